@@ -1,0 +1,37 @@
+//! Exit-code policy: a [`BadInput`] anywhere in the error chain exits 2, anything else 1.
+
+use std::fmt;
+use std::process::ExitCode;
+
+/// Marks an error as the user's input being wrong (bad file, bad value): exit code 2.
+#[derive(Debug)]
+pub struct BadInput(pub String);
+
+impl fmt::Display for BadInput {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadInput {}
+
+/// Wraps any error as bad input, keeping its message (with its causes on one line).
+pub fn bad_input(e: impl fmt::Display) -> anyhow::Error {
+    anyhow::Error::new(BadInput(e.to_string()))
+}
+
+/// Prints the one-line cause and maps the result to an exit code.
+pub fn report(result: anyhow::Result<()>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let line = format!("{e:#}").replace('\n', " ");
+            eprintln!("wheelvib: error: {line}");
+            if e.chain().any(|c| c.is::<BadInput>()) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}

@@ -1,0 +1,48 @@
+//! `wheelvib`: the command-line front end. Thin: parse flags, call the library crates,
+//! print results. Exit codes: 0 success, 2 bad usage or bad input, 1 other failures.
+
+mod cmd;
+mod exit;
+
+use clap::{Parser, Subcommand};
+
+/// Wheelchair-occupant vibration: an 11-mass model solved exactly, streamed over Zenoh,
+/// logged to Rerun and Parquet, with ISO 2631-1 / EU 2002/44/EC exposure and strain alarms.
+#[derive(Parser, Debug)]
+#[command(name = "wheelvib", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a pipeline (default: the bundled replay pipeline, no server needed).
+    Run(cmd::run::RunArgs),
+    /// Solve one recorded file without Zenoh and write Parquet (and optionally .rrd).
+    Simulate(cmd::simulate::SimulateArgs),
+    /// Publish a recorded file over Zenoh as live excitation.
+    Replay(cmd::replay::ReplayArgs),
+    /// Generate synthetic road-excitation recordings (the bundled datasets are made this way).
+    Synth(cmd::synth::SynthArgs),
+    /// Eigenvalues, natural frequencies, damping ratios and transmissibility of the model.
+    Model(cmd::model::ModelArgs),
+    /// Reproduce the paper's analyses with this model, next to the paper's own numbers.
+    Paper(cmd::paper::PaperArgs),
+    /// Throughput of the solver alone, the exposure metrics and the whole pipeline.
+    Bench(cmd::bench::BenchArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(a) => cmd::run::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Replay(a) => cmd::replay::run(a),
+        Command::Synth(a) => cmd::synth::run(a),
+        Command::Model(a) => cmd::model::run(a),
+        Command::Paper(a) => cmd::paper::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
+    };
+    exit::report(result)
+}

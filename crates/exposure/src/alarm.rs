@@ -1,0 +1,59 @@
+//! Alarm and exposure-row types shared by the pipeline, the sinks and the wire codec.
+
+use serde::{Deserialize, Serialize};
+
+/// Severity of an alarm (`warning` | `critical` in tables and JSON).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AlarmLevel {
+    /// Action value / warning threshold crossed.
+    Warning,
+    /// Limit value / critical threshold crossed.
+    Critical,
+}
+
+impl AlarmLevel {
+    /// The table/JSON spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AlarmLevel::Warning => "warning",
+            AlarmLevel::Critical => "critical",
+        }
+    }
+}
+
+/// One raised alarm: the `alarms` table row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Alarm {
+    /// Time of the crossing (s, on the stream's `t_s` axis).
+    pub t_s: f64,
+    /// What crossed: `strain`, `vdv`, `a8`, `input_gap`, `stream_incomplete`.
+    pub kind: String,
+    /// Severity.
+    pub level: AlarmLevel,
+    /// The value that crossed.
+    pub value: f64,
+    /// The threshold it crossed.
+    pub threshold: f64,
+    /// Human-readable explanation.
+    pub message: String,
+}
+
+/// One `exposure` table row: a record's exposure at one location.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExposureRow {
+    /// Mass name (`seat`, `head`, `pelvis`, ...).
+    pub location: String,
+    /// Duration of the record (s).
+    pub duration_s: f64,
+    /// ISO 2631-1 Wk-weighted r.m.s. acceleration (m/s²).
+    pub aw_m_s2: f64,
+    /// Maximum transient vibration value, τ = 1 s (m/s²).
+    pub mtvv_m_s2: f64,
+    /// Vibration dose value (m/s^1.75).
+    pub vdv_m_s1_75: f64,
+    /// Crest factor (peak |a_w| / a_w).
+    pub crest_factor: f64,
+    /// Partial daily exposure a_w √(T / 8 h) (m/s²).
+    pub a8_m_s2: f64,
+}

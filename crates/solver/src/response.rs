@@ -1,0 +1,137 @@
+//! Response data the solver hands downstream: column-major chunks with a shared schema.
+//!
+//! Column order is the public `response` table order of CONTRACTS.md:
+//! `t_s`, `front_road_m`, `rear_road_m`, then per mass `<mass>_disp_m`, `<mass>_vel_m_s`,
+//! `<mass>_acc_m_s2`, then per link `<link>_rel_m`, then `abdomen_pelvis_strain`.
+
+use std::sync::Arc;
+
+/// Names and column layout of one model's response table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResponseSchema {
+    /// Mass names in model order.
+    pub mass_names: Vec<String>,
+    /// Link names in model order.
+    pub link_names: Vec<String>,
+    /// All column names, in table order.
+    pub columns: Vec<String>,
+}
+
+impl ResponseSchema {
+    /// Builds the schema for the given mass and link names.
+    pub fn new(mass_names: Vec<String>, link_names: Vec<String>) -> Self {
+        let mut columns = vec!["t_s".into(), "front_road_m".into(), "rear_road_m".into()];
+        for m in &mass_names {
+            columns.push(format!("{m}_disp_m"));
+            columns.push(format!("{m}_vel_m_s"));
+            columns.push(format!("{m}_acc_m_s2"));
+        }
+        for l in &link_names {
+            columns.push(format!("{l}_rel_m"));
+        }
+        columns.push("abdomen_pelvis_strain".into());
+        Self { mass_names, link_names, columns }
+    }
+    /// Number of masses.
+    pub fn n_masses(&self) -> usize {
+        self.mass_names.len()
+    }
+    /// Number of links.
+    pub fn n_links(&self) -> usize {
+        self.link_names.len()
+    }
+    /// Index of `t_s`.
+    pub const COL_T: usize = 0;
+    /// Index of `front_road_m`.
+    pub const COL_FRONT: usize = 1;
+    /// Index of `rear_road_m`.
+    pub const COL_REAR: usize = 2;
+    /// Index of `<mass i>_disp_m`.
+    pub fn col_disp(&self, i: usize) -> usize {
+        3 + 3 * i
+    }
+    /// Index of `<mass i>_vel_m_s`.
+    pub fn col_vel(&self, i: usize) -> usize {
+        4 + 3 * i
+    }
+    /// Index of `<mass i>_acc_m_s2`.
+    pub fn col_acc(&self, i: usize) -> usize {
+        5 + 3 * i
+    }
+    /// Index of `<link j>_rel_m`.
+    pub fn col_link(&self, j: usize) -> usize {
+        3 + 3 * self.n_masses() + j
+    }
+    /// Index of `abdomen_pelvis_strain`.
+    pub fn col_strain(&self) -> usize {
+        3 + 3 * self.n_masses() + self.n_links()
+    }
+    /// Index of a mass by name.
+    pub fn mass_index(&self, name: &str) -> Option<usize> {
+        self.mass_names.iter().position(|m| m == name)
+    }
+    /// Index of a column by name.
+    pub fn column_index(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+}
+
+/// A run of consecutive response rows, column-major (`columns[col][row]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResponseChunk {
+    /// Column layout.
+    pub schema: Arc<ResponseSchema>,
+    /// One vector per schema column, all of equal length.
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl ResponseChunk {
+    /// An empty chunk with capacity for `rows` rows.
+    pub fn with_capacity(schema: Arc<ResponseSchema>, rows: usize) -> Self {
+        let columns = (0..schema.columns.len()).map(|_| Vec::with_capacity(rows)).collect();
+        Self { schema, columns }
+    }
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.columns.first().map_or(0, Vec::len)
+    }
+    /// True when the chunk holds no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// A column by index.
+    pub fn column(&self, col: usize) -> &[f64] {
+        &self.columns[col]
+    }
+    /// Time column.
+    pub fn t_s(&self) -> &[f64] {
+        &self.columns[ResponseSchema::COL_T]
+    }
+    /// Absolute acceleration of mass `i`.
+    pub fn acc_m_s2(&self, i: usize) -> &[f64] {
+        &self.columns[self.schema.col_acc(i)]
+    }
+    /// Abdomen–pelvis strain.
+    pub fn strain(&self) -> &[f64] {
+        &self.columns[self.schema.col_strain()]
+    }
+}
+
+/// Per-window summary: the `windows` table row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WindowSummary {
+    /// Window number, counted from 0 per stream.
+    pub window: u64,
+    /// Time of the first sample in the window.
+    pub t_start_s: f64,
+    /// Time of the last sample in the window.
+    pub t_end_s: f64,
+    /// Per link: peak |relative displacement| within the window.
+    pub link_peak_rel_m: Vec<f64>,
+    /// Per link: time of that peak.
+    pub link_peak_t_s: Vec<f64>,
+    /// Per link: dominant frequency of the relative displacement within the window (Hz).
+    pub link_dominant_freq_hz: Vec<f64>,
+    /// Peak |abdomen–pelvis strain| within the window.
+    pub abdomen_pelvis_peak_strain: f64,
+}
