@@ -3,6 +3,7 @@
 
 mod cmd;
 mod exit;
+mod plot;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +24,10 @@ enum Command {
     Simulate(cmd::simulate::SimulateArgs),
     /// Publish a recorded file over Zenoh as live excitation.
     Replay(cmd::replay::ReplayArgs),
+    /// Sink-only node: record the results other nodes publish on Zenoh.
+    Record(cmd::record::RecordArgs),
+    /// A Zenoh router joining nodes on several hosts.
+    Router(cmd::router::RouterArgs),
     /// Generate synthetic road-excitation recordings (the bundled datasets are made this way).
     Synth(cmd::synth::SynthArgs),
     /// Eigenvalues, natural frequencies, damping ratios and transmissibility of the model.
@@ -39,6 +44,8 @@ fn main() -> std::process::ExitCode {
         Command::Run(a) => cmd::run::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::Replay(a) => cmd::replay::run(a),
+        Command::Record(a) => cmd::record::run(a),
+        Command::Router(a) => cmd::router::run(a),
         Command::Synth(a) => cmd::synth::run(a),
         Command::Model(a) => cmd::model::run(a),
         Command::Paper(a) => cmd::paper::run(a),

@@ -1,1 +1,145 @@
-//! placeholder
+//! Where solver results go: Parquet files, a Rerun recording, Zenoh, or memory.
+//!
+//! The pipeline pushes every stream's results into a [`Sink`]: first
+//! [`Sink::begin_stream`] with a [`StreamInfo`], then any number of
+//! [`Sink::response`], [`Sink::window`], [`Sink::alarm`] and [`Sink::exposure`] calls,
+//! then [`Sink::end_stream`]. [`Sink::finish`] flushes and closes whatever is still open
+//! (the shutdown path). The solver never learns which sinks exist.
+//!
+//! - [`ParquetSink`]: the four hive-partitioned tables of `CONTRACTS.md`, complete or absent.
+//! - [`RerunSink`]: a `.rrd` file, a live viewer, or memory; columns sent in batches.
+//! - [`ZenohSink`]: response chunks as Arrow IPC and alarms as JSON on the stream's keys.
+//! - [`MemorySink`]: records everything, for tests.
+//! - [`FanOut`]: one run feeding several sinks, each with its own failure policy.
+//!
+//! ```
+//! use std::sync::Arc;
+//! use wheelvib_sink::{FanOut, MemorySink, OnError, Sink, StreamInfo};
+//! use wheelvib_solver::response::{ResponseChunk, ResponseSchema};
+//! use wheelvib_wire::stream::StreamId;
+//!
+//! let schema = Arc::new(ResponseSchema::new(vec!["seat".into()], vec!["seat_road".into()]));
+//! let id = StreamId::new("t1", "c1").unwrap();
+//! let info = StreamInfo {
+//!     id: id.clone(),
+//!     schema: schema.clone(),
+//!     dt_s: 0.01,
+//!     params_toml: String::new(),
+//!     source: "example".into(),
+//! };
+//! let memory = MemorySink::new();
+//! let mut fan = FanOut::new();
+//! fan.add(Box::new(memory.clone()), OnError::Stop);
+//! fan.begin_stream(&info).unwrap();
+//! fan.response(&id, &ResponseChunk::with_capacity(schema, 0)).unwrap();
+//! fan.end_stream(&id, true).unwrap();
+//! fan.finish().unwrap();
+//! assert_eq!(memory.recorded().streams.len(), 1);
+//! ```
+
+mod error;
+mod fanout;
+mod memory;
+pub mod parquet;
+// pub mod rerun_sink;
+pub mod units;
+// pub mod zenoh_sink;
+
+use std::sync::Arc;
+
+use wheelvib_exposure::alarm::{Alarm, ExposureRow};
+use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
+use wheelvib_wire::stream::StreamId;
+
+pub use error::SinkError;
+pub use fanout::{DroppedSink, FanOut, OnError};
+pub use memory::{MemorySink, RecordedStream, Recorded};
+pub use parquet::{ParquetOptions, ParquetSink};
+// pub use rerun_sink::{RerunOptions, RerunSink};
+// pub use zenoh_sink::{ZenohOptions, ZenohSink};
+
+/// Everything a sink needs to know about a stream before its first row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamInfo {
+    /// Which trial and chair.
+    pub id: StreamId,
+    /// Column layout of the stream's response chunks.
+    pub schema: Arc<ResponseSchema>,
+    /// Sample interval (s).
+    pub dt_s: f64,
+    /// The model parameters in force, as TOML text (written into file metadata).
+    pub params_toml: String,
+    /// Where the input came from: a file path or a Zenoh key.
+    pub source: String,
+}
+
+/// What a sink reports when it finishes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SinkReport {
+    /// Sink name (`parquet`, `rerun`, `zenoh`, `memory`, `fanout`).
+    pub sink: String,
+    /// Streams begun.
+    pub streams: usize,
+    /// Response rows accepted.
+    pub response_rows: u64,
+    /// Files written and renamed into place (Parquet parts, the `.rrd`).
+    pub files: Vec<std::path::PathBuf>,
+    /// Sinks that failed and were dropped (only from a [`FanOut`]).
+    pub dropped: Vec<DroppedSink>,
+    /// Reports of the sinks behind a [`FanOut`].
+    pub children: Vec<SinkReport>,
+}
+
+/// A destination for one run's results. Synchronous: the pipeline runs each sink on its own
+/// blocking thread fed by a bounded channel.
+///
+/// Calls for one stream arrive in order: `begin_stream`, data, `end_stream`. Calls for
+/// different streams may interleave.
+pub trait Sink: Send {
+    /// Short name for reports and errors.
+    fn name(&self) -> &str;
+    /// A new stream starts. Sinks create folders/files here so that a run fails early.
+    fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError>;
+    /// Consecutive response rows of a stream.
+    fn response(&mut self, id: &StreamId, chunk: &ResponseChunk) -> Result<(), SinkError>;
+    /// One solver window's summary.
+    fn window(&mut self, id: &StreamId, w: &WindowSummary) -> Result<(), SinkError>;
+    /// One raised alarm.
+    fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError>;
+    /// Exposure rows (one per location) of a stream.
+    fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError>;
+    /// The stream ended; `complete` is false when it was cut short (what arrived is kept).
+    fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError>;
+    /// Flush and close everything still open (streams not ended count as incomplete).
+    fn finish(&mut self) -> Result<SinkReport, SinkError>;
+}
+
+impl<S: Sink + ?Sized> Sink for Box<S> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
+        (**self).begin_stream(info)
+    }
+    fn response(&mut self, id: &StreamId, chunk: &ResponseChunk) -> Result<(), SinkError> {
+        (**self).response(id, chunk)
+    }
+    fn window(&mut self, id: &StreamId, w: &WindowSummary) -> Result<(), SinkError> {
+        (**self).window(id, w)
+    }
+    fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError> {
+        (**self).alarm(id, a)
+    }
+    fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
+        (**self).exposure(id, rows)
+    }
+    fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
+        (**self).end_stream(id, complete)
+    }
+    fn finish(&mut self) -> Result<SinkReport, SinkError> {
+        (**self).finish()
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod testutil;

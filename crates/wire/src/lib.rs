@@ -1,1 +1,39 @@
-//! placeholder
+//! Wire formats of wheelvib's Zenoh streams (pure: no I/O).
+//!
+//! - Excitation (`wheelvib/<trial>/<chair>/excitation`) and response
+//!   (`wheelvib/<trial>/<chair>/response`) payloads are Arrow IPC streams holding exactly
+//!   one record batch of Float64 columns; a batch with zero rows ends the stream.
+//! - Alarm payloads (`wheelvib/<trial>/<chair>/alarm`) are UTF-8 JSON objects.
+//!
+//! Decoders never panic: a malformed payload is a [`WireError`] the caller counts and logs.
+//! See `docs/wire-format.md` for the full description and a Python publisher.
+//!
+//! ```
+//! use wheelvib_wire::{ExcitationChunk, Road, decode_excitation, encode_excitation};
+//! let chunk = ExcitationChunk {
+//!     t_s: vec![0.0, 0.001],
+//!     road: Road::FrontRear { front_m: vec![0.0, 1e-3], rear_m: vec![0.0, 0.0] },
+//! };
+//! let bytes = encode_excitation(&chunk).unwrap();
+//! assert_eq!(decode_excitation(&bytes).unwrap(), chunk);
+//! ```
+
+mod alarm;
+mod error;
+mod excitation;
+mod ipc;
+mod response;
+pub mod stream;
+
+pub use alarm::{decode_alarm, encode_alarm};
+pub use error::WireError;
+pub use excitation::{decode_excitation, encode_excitation};
+pub use response::{decode_response, encode_response, end_of_stream_response};
+pub use stream::{ExcitationChunk, InvalidName, Road, StreamId};
+
+/// Largest accepted Arrow payload (64 MiB).
+pub const MAX_PAYLOAD_BYTES: usize = 64 * 1024 * 1024;
+/// Largest accepted row count of one record batch.
+pub const MAX_ROWS: usize = 4 * 1024 * 1024;
+/// Largest accepted alarm JSON payload (64 KiB).
+pub const MAX_ALARM_BYTES: usize = 64 * 1024;

@@ -1,12 +1,155 @@
-//! `wheelvib bench` (placeholder until implemented).
+//! `wheelvib bench`: throughput of the solver alone, the exposure metrics, and the whole
+//! pipeline (Zenoh loopback in, solver, exposure, Parquet and Rerun out).
 
+use std::io::Write;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
 use clap::Args;
+use serde_json::json;
+use wheelvib_pipeline::config::{PipelineFile, SourceConfig, SourceKind};
+use wheelvib_pipeline::runtime::RunStats;
+use wheelvib_solver::SolverMode;
+use wheelvib_wire::StreamId;
+
+use crate::cmd::common::pipeline_error;
 
 /// Arguments of `wheelvib bench`.
 #[derive(Args, Debug)]
-pub struct BenchArgs {}
+#[command(after_help = "Figures depend on the build: use `cargo run --release -- bench`. \
+`--json` prints `solver_samples_per_s` (one core, every response column computed) and \
+`pipeline_samples_per_s` (Zenoh loopback in, Parquet and Rerun out), plus the details.")]
+pub struct BenchArgs {
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Seconds of 1 kHz signal per solver measurement.
+    #[arg(long, default_value_t = 20.0)]
+    pub solver_s: f64,
+    /// Concurrent streams in the pipeline measurement.
+    #[arg(long, default_value_t = 8)]
+    pub streams: usize,
+    /// Seconds of 1 kHz recording per stream in the pipeline measurement.
+    #[arg(long, default_value_t = 30.0)]
+    pub stream_s: f64,
+    /// Skip the end-to-end pipeline measurement.
+    #[arg(long)]
+    pub no_pipeline: bool,
+}
 
 /// Runs `wheelvib bench`.
-pub fn run(_args: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`wheelvib bench` is not implemented yet")
+pub fn run(a: BenchArgs) -> anyhow::Result<()> {
+    if a.streams == 0 || !(a.stream_s > 0.0) || !(a.solver_s > 0.0) {
+        return Err(crate::exit::bad_input("--streams, --stream-s and --solver-s must be positive"));
+    }
+    let model = wheelvib_pipeline::load_model(None).map_err(pipeline_error)?;
+    let modal = wheelvib_solver::throughput_samples_per_s(&model, a.solver_s, SolverMode::Modal)?;
+    let dense = wheelvib_solver::throughput_samples_per_s(&model, a.solver_s.min(5.0), SolverMode::Dense)?;
+    let exposure_ns = wheelvib_exposure::bench_ns_per_sample((a.solver_s * 1000.0) as usize, 1000.0)?;
+    if !a.json {
+        println!("solver (modal, one core, all response columns + window summaries): {:>12.0} samples/s ({:.1} ns/sample)", modal, 1e9 / modal);
+        println!("solver (dense 22x22 reference):                                     {:>12.0} samples/s ({:.1} ns/sample)", dense, 1e9 / dense);
+        println!("exposure (Wk weighting + every metric, one location):                {:>12.0} samples/s ({exposure_ns:.1} ns/sample)", 1e9 / exposure_ns);
+        let _ = std::io::stdout().flush();
+    }
+    let pipeline = if a.no_pipeline { None } else { Some(pipeline_bench(a.streams, a.stream_s)?) };
+    if a.json {
+        let out = json!({
+            "solver_samples_per_s": modal,
+            "solver_dense_samples_per_s": dense,
+            "exposure_ns_per_sample": exposure_ns,
+            "pipeline_samples_per_s": pipeline.as_ref().map(|p| p.samples_per_s),
+            "pipeline": pipeline.as_ref().map(|p| json!({
+                "streams": p.streams, "samples": p.samples, "seconds": p.seconds,
+                "sinks": ["parquet", "rerun (.rrd)"], "transport": "zenoh tcp loopback",
+            })),
+            "build": if cfg!(debug_assertions) { "debug" } else { "release" },
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else if let Some(p) = &pipeline {
+        println!(
+            "pipeline (Zenoh loopback in, solver, exposure, Parquet + Rerun out; {} streams x {} samples): {:>10.0} samples/s ({:.2} s)",
+            p.streams, p.samples / p.streams as u64, p.samples_per_s, p.seconds
+        );
+    }
+    if cfg!(debug_assertions) {
+        eprintln!("note: this is a debug build; use `cargo run --release -- bench` for representative figures");
+    }
+    Ok(())
+}
+
+struct PipelineFigures {
+    streams: usize,
+    samples: u64,
+    seconds: f64,
+    samples_per_s: f64,
+}
+
+fn pipeline_bench(streams: usize, stream_s: f64) -> anyhow::Result<PipelineFigures> {
+    let dir = tempfile::tempdir()?;
+    // A synthetic 1 kHz recording: two sines under both tyres.
+    let input = dir.path().join("bench.csv");
+    {
+        let mut f = std::io::BufWriter::new(std::fs::File::create(&input)?);
+        writeln!(f, "t_s,front_m,rear_m")?;
+        let n = (stream_s * 1000.0) as usize;
+        for i in 0..n {
+            let t = i as f64 * 1e-3;
+            let y = 0.005 * (2.0 * std::f64::consts::PI * 2.0 * t).sin() + 0.002 * (2.0 * std::f64::consts::PI * 7.3 * t).sin();
+            writeln!(f, "{t},{y},{y}")?;
+        }
+    }
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut p = PipelineFile::from_toml_str("[source]\nkind = \"live\"\n", "bench").map_err(pipeline_error)?;
+    p.source = SourceConfig { kind: SourceKind::Live, ..p.source };
+    p.zenoh.listen = vec![endpoint.clone()];
+    p.exit_on_eos = true;
+    p.sinks.parquet_dir = Some(dir.path().join("parquet"));
+    p.sinks.rrd = Some(dir.path().join("bench.rrd"));
+    let stats = Arc::new(RunStats::default());
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<()>();
+    let run = rt.spawn(wheelvib_pipeline::runtime::run(p, stats.clone(), std::future::pending(), move |_| {
+        let _ = ready_tx.send(());
+    }));
+    let started = rt.block_on(async {
+        ready_rx.await.context("pipeline did not start")?;
+        let settings = wheelvib_ingest::ZenohSettings {
+            mode: "peer".into(),
+            listen: vec![],
+            connect: vec![endpoint.clone()],
+            multicast_scouting: false,
+        };
+        let session = wheelvib_ingest::open_session(&settings).await?;
+        let started = Instant::now();
+        let mut tasks = Vec::new();
+        for s in 0..streams {
+            let session = session.clone();
+            let input = input.clone();
+            tasks.push(tokio::spawn(async move {
+                let id = StreamId::new("bench", &format!("c{s}"))?;
+                let reader = wheelvib_ingest::open(&input)?;
+                let opts = wheelvib_ingest::ReplayOptions {
+                    speed: wheelvib_ingest::Speed::Max,
+                    chunk_rows: 1000,
+                    wait_for_subscriber: Some(Duration::from_secs(30)),
+                };
+                wheelvib_ingest::replay(&session, &id, reader, opts, |_| {}).await?;
+                anyhow::Ok(())
+            }));
+        }
+        for t in tasks {
+            t.await??;
+        }
+        anyhow::Ok((started, session))
+    })?;
+    let summary = rt.block_on(run)?.map_err(pipeline_error)?;
+    let seconds = started.0.elapsed().as_secs_f64();
+    let samples = stats.samples_solved.load(Ordering::Relaxed);
+    anyhow::ensure!(summary.streams.iter().all(|s| s.complete), "a bench stream did not complete");
+    drop(started.1);
+    Ok(PipelineFigures { streams, samples, seconds, samples_per_s: samples as f64 / seconds })
 }

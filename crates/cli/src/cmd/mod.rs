@@ -1,9 +1,12 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod common;
 pub mod model;
 pub mod paper;
+pub mod record;
 pub mod replay;
+pub mod router;
 pub mod run;
 pub mod simulate;
 pub mod synth;

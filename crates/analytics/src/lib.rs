@@ -1,0 +1,142 @@
+//! Analytics over wheelvib results: long-term exposure, cushion comparison, model validation.
+//!
+//! - [`report`]: [`exposure_report`] reads the hive-partitioned Parquet tables that
+//!   `wheelvib simulate` / `wheelvib run` write (`DIR/<table>/trial=<t>/chair=<c>/*.parquet`)
+//!   with lazy polars scans (projection and aggregation pushed into the scan; the `response`
+//!   table is never read) and builds, per chair per day, the combined A(8), the total VDV,
+//!   time above the EU action and limit values, alarm counts and peak strain, plus a
+//!   least-squares trend across days.
+//! - [`cushion`]: bundled cushion presets (`params/cushions/*.toml`) and user files, each a
+//!   set of overrides of the `pelvis_seat` / `seat_suspension` links; [`compare_cushions`] runs
+//!   the same recordings through every preset (solver + ISO 2631-1 Wk meters, as the pipeline
+//!   stage does) and ranks them.
+//! - [`validate`]: goodness-of-fit of the model's acceleration ratio against a measured
+//!   curve, and a bounded derivative-free fit of chosen parameters to it.
+//!
+//! ```
+//! use wheelvib_analytics::validate::{goodness_of_fit, model_ratio};
+//! let params = wheelvib_model::Params::paper();
+//! let freqs = [1.0, 2.0, 4.0, 8.0];
+//! let model = model_ratio(&params, &freqs, "pelvis", "seat").unwrap();
+//! let gof = goodness_of_fit(&model, &model).unwrap();
+//! assert_eq!(gof.fit_percent, 100.0);
+//! assert_eq!(gof.r_squared, 1.0);
+//! ```
+
+pub mod cushion;
+pub mod date;
+pub mod report;
+pub mod validate;
+
+use std::path::PathBuf;
+
+pub use cushion::{CushionPreset, CushionComparison, RoadInput, compare_cushions};
+pub use date::Date;
+pub use report::{DayRule, ExposureReport, ReportOptions, Thresholds, exposure_report};
+pub use validate::{FitOptions, FitParam, FitResult, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit};
+
+/// Everything that can go wrong in the analytics.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalyticsError {
+    /// A file or folder could not be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The results folder has no Parquet files for a table the report needs.
+    #[error("{dir} has no `{table}` table (expected {dir}/{table}/trial=<t>/chair=<c>/*.parquet, as `wheelvib simulate --out` writes)")]
+    MissingTable {
+        /// The results folder.
+        dir: PathBuf,
+        /// The table.
+        table: &'static str,
+    },
+    /// polars failed to scan or aggregate a table.
+    #[error("reading the `{table}` table: {source}")]
+    Polars {
+        /// The table.
+        table: &'static str,
+        /// polars' error.
+        source: polars::error::PolarsError,
+    },
+    /// A date that is not `YYYY-MM-DD` (optionally followed by a time).
+    #[error("{what}: {value:?} is not a date of the form YYYY-MM-DD")]
+    BadDate {
+        /// Where the value came from.
+        what: String,
+        /// The offending text.
+        value: String,
+    },
+    /// A cushion preset or parameter file could not be parsed.
+    #[error("cushion preset {origin}: {message}")]
+    Preset {
+        /// File or bundled preset name.
+        origin: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A preset name that is neither bundled nor a file.
+    #[error("unknown cushion preset {name:?} (bundled: {known}; or give a path to a .toml file)")]
+    UnknownPreset {
+        /// The name asked for.
+        name: String,
+        /// Bundled names, comma separated.
+        known: String,
+    },
+    /// The model parameters are invalid.
+    #[error(transparent)]
+    Model(#[from] wheelvib_model::ModelError),
+    /// The solver refused the road input.
+    #[error(transparent)]
+    Solver(#[from] wheelvib_solver::SolverError),
+    /// The exposure meters could not be set up (e.g. sampling rate too low for Wk).
+    #[error(transparent)]
+    Exposure(#[from] wheelvib_exposure::ExposureError),
+    /// A road input that cannot be simulated.
+    #[error("recording {name}: {reason}")]
+    BadRoad {
+        /// Recording name.
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A measured curve that cannot be used.
+    #[error("measured curve {origin}: {reason}")]
+    BadMeasured {
+        /// File name.
+        origin: String,
+        /// What is wrong (names the row and column).
+        reason: String,
+    },
+    /// A parameter-to-fit specification that cannot be used.
+    #[error("fit parameter {spec:?}: {reason}")]
+    BadFitParam {
+        /// The specification as given.
+        spec: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl AnalyticsError {
+    /// True when the user's input is at fault (the CLI exits 2); false for I/O and
+    /// internal failures (exit 1).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            AnalyticsError::Io { .. } | AnalyticsError::Polars { .. } => false,
+            AnalyticsError::MissingTable { .. }
+            | AnalyticsError::BadDate { .. }
+            | AnalyticsError::Preset { .. }
+            | AnalyticsError::UnknownPreset { .. }
+            | AnalyticsError::Model(_)
+            | AnalyticsError::Solver(_)
+            | AnalyticsError::Exposure(_)
+            | AnalyticsError::BadRoad { .. }
+            | AnalyticsError::BadMeasured { .. }
+            | AnalyticsError::BadFitParam { .. } => true,
+        }
+    }
+}

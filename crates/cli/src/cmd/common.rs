@@ -1,0 +1,75 @@
+//! Helpers shared by the subcommands: progress bars, error classification, signals.
+
+use std::path::Path;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use wheelvib_pipeline::PipelineError;
+
+/// A progress bar on stderr, hidden when stderr is not a terminal.
+pub struct Progress(ProgressBar);
+
+impl Progress {
+    /// A bar counting samples up to `total` (a spinner when 0).
+    pub fn samples(total: u64, what: &str) -> Self {
+        let bar = if total > 0 { ProgressBar::new(total) } else { ProgressBar::new_spinner() };
+        bar.set_draw_target(ProgressDrawTarget::stderr_with_hz(10));
+        if let Ok(style) = ProgressStyle::with_template(
+            "{msg:>10} [{elapsed_precise}] {wide_bar} {human_pos}/{human_len} samples ({per_sec}, eta {eta})",
+        ) {
+            bar.set_style(style);
+        }
+        bar.set_message(what.to_string());
+        Self(bar)
+    }
+    /// Sets the total.
+    pub fn set_length(&self, n: u64) {
+        self.0.set_length(n);
+    }
+    /// Sets the position.
+    pub fn set(&self, n: u64) {
+        self.0.set_position(n);
+    }
+    /// Sets the message.
+    pub fn message(&self, m: String) {
+        self.0.set_message(m);
+    }
+    /// Removes the bar.
+    pub fn finish(&self) {
+        self.0.finish_and_clear();
+    }
+}
+
+/// Classifies a pipeline error: the user's input or settings → exit 2, else exit 1.
+pub fn pipeline_error(e: PipelineError) -> anyhow::Error {
+    if e.is_bad_input() { crate::exit::bad_input(e) } else { anyhow::Error::new(e) }
+}
+
+/// Reads an `[alarms]`-style TOML file (or the defaults).
+pub fn load_alarm_config(path: Option<&Path>) -> anyhow::Result<wheelvib_exposure::AlarmConfig> {
+    let Some(path) = path else { return Ok(wheelvib_exposure::AlarmConfig::default()) };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| crate::exit::bad_input(format!("cannot read {}: {e}", path.display())))?;
+    toml::from_str(&text).map_err(|e| crate::exit::bad_input(format!("{}: {}", path.display(), e.message())))
+}
+
+/// Resolves on Ctrl-C or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {}
+        () = term => {}
+    }
+}

@@ -1,0 +1,71 @@
+//! `wheelvib record`: a sink-only node writing what solver nodes publish.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use clap::Args;
+use wheelvib_ingest::ZenohSettings;
+use wheelvib_pipeline::config::SinksConfig;
+use wheelvib_pipeline::runtime::RunStats;
+
+use crate::cmd::common::{pipeline_error, shutdown_signal};
+
+/// Arguments of `wheelvib record`.
+#[derive(Args, Debug)]
+#[command(after_help = "Subscribes to <PREFIX>/response (Arrow IPC) and <PREFIX>/alarm (JSON), as \
+published by `wheelvib run` with zenoh_results on, and writes the response and alarms tables \
+(and optionally a .rrd). The windows and exposure tables stay with the solver node.")]
+pub struct RecordArgs {
+    /// Parquet output folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Rerun .rrd output file.
+    #[arg(long)]
+    pub rrd: Option<PathBuf>,
+    /// Key prefix of the streams to record (`wheelvib/*/*` = all).
+    #[arg(long, default_value = "wheelvib/*/*")]
+    pub prefix: String,
+    /// Zenoh endpoint to connect to, e.g. the router (repeatable).
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// Zenoh endpoint to listen on (repeatable).
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// Zenoh mode: peer or client.
+    #[arg(long, default_value = "peer")]
+    pub mode: String,
+    /// Exit once every stream seen has ended.
+    #[arg(long)]
+    pub exit_on_eos: bool,
+}
+
+/// Runs `wheelvib record`.
+pub fn run(a: RecordArgs) -> anyhow::Result<()> {
+    if a.out.is_none() && a.rrd.is_none() {
+        return Err(crate::exit::bad_input("give --out DIR and/or --rrd FILE: nothing to record into"));
+    }
+    let zenoh = ZenohSettings { mode: a.mode.clone(), listen: a.listen.clone(), connect: a.connect.clone(), multicast_scouting: false };
+    let sinks = SinksConfig { parquet_dir: a.out.clone(), rrd: a.rrd.clone(), ..SinksConfig::default() };
+    let stats = Arc::new(RunStats::default());
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let summary = rt
+        .block_on(wheelvib_pipeline::record::record(&zenoh, &a.prefix, &sinks, a.exit_on_eos, stats.clone(), shutdown_signal(), || {
+            eprintln!("ready: recording {}/response and {}/alarm", a.prefix, a.prefix);
+        }))
+        .map_err(pipeline_error)?;
+    for s in &summary.streams {
+        eprintln!("stream {}: {} samples{}", s.id, s.samples, if s.complete { "" } else { " (INCOMPLETE)" });
+    }
+    for w in &summary.warnings {
+        eprintln!("warning: {w}");
+    }
+    eprintln!(
+        "recorded {} stream(s), {} samples, {} alarm(s), {} malformed payload(s) skipped",
+        summary.streams.len(),
+        stats.samples_solved.load(Ordering::Relaxed),
+        summary.alarms,
+        summary.malformed
+    );
+    Ok(())
+}

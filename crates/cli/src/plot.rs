@@ -1,0 +1,135 @@
+//! PNG line charts (plotters, bitmap backend, an embedded DejaVu Sans Mono font).
+
+use std::path::Path;
+use std::sync::Once;
+
+use anyhow::Context;
+use plotters::prelude::*;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
+static REGISTER: Once = Once::new();
+
+/// One curve.
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Points (x, y).
+    pub points: Vec<(f64, f64)>,
+    /// Dashed (drawn as points every few samples) instead of a solid line.
+    pub dashed: bool,
+}
+
+/// A horizontal reference line (e.g. an action or limit value).
+pub struct HLine {
+    /// Legend label.
+    pub label: String,
+    /// Height.
+    pub y: f64,
+}
+
+/// A line chart.
+pub struct Chart<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// X axis label with unit.
+    pub x_label: &'a str,
+    /// Y axis label with unit.
+    pub y_label: &'a str,
+    /// Curves.
+    pub series: Vec<Series>,
+    /// Reference lines.
+    pub hlines: Vec<HLine>,
+}
+
+const COLORS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+/// Draws `chart` to a PNG at `path` (1000 × 620 px), written to a temporary name and renamed.
+pub fn line_chart(path: &Path, chart: &Chart<'_>) -> anyhow::Result<()> {
+    REGISTER.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for s in &chart.series {
+        for &(x, y) in &s.points {
+            if x.is_finite() && y.is_finite() {
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(y);
+                y1 = y1.max(y);
+            }
+        }
+    }
+    for h in &chart.hlines {
+        y0 = y0.min(h.y);
+        y1 = y1.max(h.y);
+    }
+    if !(x0.is_finite() && x1.is_finite()) {
+        anyhow::bail!("nothing to plot for {}", path.display());
+    }
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    let pad = ((y1 - y0) * 0.08).max(1e-12);
+    let (y0, y1) = (y0.min(0.0).min(y0 - pad), y1 + pad);
+    // The encoder picks the format from the extension, so the temporary name ends in .png.
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.inprogress.png"));
+    {
+        let root = BitMapBackend::new(&tmp, (1000, 620)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let mut c = ChartBuilder::on(&root)
+            .caption(chart.title, ("sans-serif", 22))
+            .margin(16)
+            .x_label_area_size(44)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        c.configure_mesh()
+            .x_desc(chart.x_label)
+            .y_desc(chart.y_label)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        for (i, s) in chart.series.iter().enumerate() {
+            let color = COLORS[i % COLORS.len()];
+            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            if s.dashed {
+                let step = (pts.len() / 60).max(1);
+                c.draw_series(pts.iter().step_by(step).map(|&p| Circle::new(p, 3, color.filled())))
+                    .map_err(|e| anyhow::anyhow!("{e}"))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+            } else {
+                c.draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                    .map_err(|e| anyhow::anyhow!("{e}"))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            }
+        }
+        for (i, h) in chart.hlines.iter().enumerate() {
+            let color = if i % 2 == 0 { RGBColor(230, 150, 0) } else { RGBColor(200, 0, 0) };
+            c.draw_series(LineSeries::new(vec![(x0, h.y), (x1, h.y)], color.stroke_width(1)))
+                .map_err(|e| anyhow::anyhow!("{e}"))?
+                .label(h.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(1)));
+        }
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,47 @@
+//! Throughput of Wk weighting plus all metrics, and of the full tracker.
+
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use std::hint::black_box;
+use wheelvib_exposure::{
+    AlarmConfig, ExposureMeter, ExposureTracker, Weighting, WeightingFilter, bench_signal,
+};
+
+const FS_HZ: f64 = 1000.0;
+const N: usize = 100_000;
+
+fn benches(c: &mut Criterion) {
+    let x = bench_signal(N, FS_HZ);
+    let t: Vec<f64> = (0..N).map(|i| i as f64 / FS_HZ).collect();
+    let strain: Vec<f64> = x.iter().map(|a| 0.01 * a).collect();
+    let mut g = c.benchmark_group("exposure");
+    g.throughput(Throughput::Elements(N as u64));
+    g.bench_function("wk_filter", |b| {
+        let mut f = WeightingFilter::new(Weighting::Wk, FS_HZ).unwrap();
+        let mut out = vec![0.0; N];
+        b.iter(|| {
+            f.process(black_box(&x), &mut out);
+            black_box(out[N - 1])
+        })
+    });
+    g.bench_function("wk_meter_all_metrics", |b| {
+        let mut m = ExposureMeter::new("seat", Weighting::Wk, FS_HZ).unwrap();
+        b.iter(|| {
+            m.push(black_box(&x));
+            black_box(m.row())
+        })
+    });
+    g.bench_function("tracker_3_locations_with_alarms", |b| {
+        let cfg = AlarmConfig::default();
+        let mut tr = ExposureTracker::new(&cfg, FS_HZ, &["seat", "head", "pelvis"]).unwrap();
+        b.iter(|| {
+            let alarms = tr.push(&t, &[&x, &x, &x], &strain).unwrap();
+            black_box(alarms.len())
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(exposure, benches);
+criterion_main!(exposure);

@@ -1,0 +1,549 @@
+//! Streaming exposure metrics of one location (ISO 2631-1:1997 §6).
+//!
+//! Every metric is updated sample by sample, so feeding a record in windows of any length
+//! gives exactly the same numbers as feeding it at once; the `*_batch` functions in the crate
+//! root are the batch definitions the tests compare with.
+//!
+//! Running r.m.s. (τ = 1 s):
+//! - linear (ISO 2631-1 eq. 1): an exact sliding window of `N = round(τ fs)` samples,
+//!   `a_w(t0) = sqrt(Σ_{last N} a_w² / N)`; before `N` samples have been seen the missing
+//!   samples count as zero (the integral starts at the record's start). The window sum is
+//!   updated incrementally and recomputed exactly every `N` samples, so rounding cannot drift.
+//! - exponential (ISO 2631-1 eq. 2, ISO 8041-1 discrete form):
+//!   `m[n] = α m[n-1] + (1 - α) a_w[n]²`, `α = e^{-Δt/τ}`, running value `sqrt(m[n])`.
+//!
+//! MTVV is the maximum of the **linear** running r.m.s. ([`ExposureMeter::mtvv_m_s2`]); the
+//! maximum of the exponential one is [`ExposureMeter::mtvv_exp_m_s2`].
+
+use crate::alarm::ExposureRow;
+use crate::weighting::{Weighting, WeightingFilter};
+use crate::{ExposureError, RUNNING_RMS_TAU_S};
+
+/// ISO 2631-1 §6.2.1 / §6.3 indicators that the basic r.m.s. method may underestimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Flags {
+    /// Crest factor (peak / a_w) above 9 (ISO 2631-1 §6.2.1).
+    pub crest_factor_gt_9: bool,
+    /// MTVV / a_w above 1.5 (ISO 2631-1 §6.3.3, eq. 4).
+    pub mtvv_ratio_gt_1_5: bool,
+    /// VDV / (a_w T^¼) above 1.75 (ISO 2631-1 §6.3.3, eq. 5).
+    pub vdv_ratio_gt_1_75: bool,
+}
+
+impl Flags {
+    /// True when any indicator is set.
+    pub fn any(&self) -> bool {
+        self.crest_factor_gt_9 || self.mtvv_ratio_gt_1_5 || self.vdv_ratio_gt_1_75
+    }
+}
+
+/// Streaming weighting and exposure metrics for one location.
+#[derive(Debug, Clone)]
+pub struct ExposureMeter {
+    location: String,
+    filter: WeightingFilter,
+    dt_s: f64,
+    n: u64,
+    sum2: f64,
+    sum4: f64,
+    peak: f64,
+    /// Sliding window of a_w² for the linear running r.m.s.
+    window: Vec<f64>,
+    win_pos: usize,
+    win_sum: f64,
+    max_win_sum: f64,
+    exp_alpha: f64,
+    exp_ms: f64,
+    max_exp_ms: f64,
+}
+
+impl ExposureMeter {
+    /// Meter for `location` with weighting `w` at `fs_hz`.
+    ///
+    /// # Errors
+    /// As [`WeightingFilter::new`].
+    pub fn new(location: &str, w: Weighting, fs_hz: f64) -> Result<Self, ExposureError> {
+        let filter = WeightingFilter::new(w, fs_hz)?;
+        Ok(Self::with_filter(location, filter))
+    }
+
+    /// Meter around an existing (e.g. differently designed) filter.
+    pub fn with_filter(location: &str, filter: WeightingFilter) -> Self {
+        let fs_hz = filter.fs_hz();
+        let dt_s = 1.0 / fs_hz;
+        let n_win = window_len(fs_hz);
+        Self {
+            location: location.to_string(),
+            filter,
+            dt_s,
+            n: 0,
+            sum2: 0.0,
+            sum4: 0.0,
+            peak: 0.0,
+            window: vec![0.0; n_win],
+            win_pos: 0,
+            win_sum: 0.0,
+            max_win_sum: 0.0,
+            exp_alpha: (-dt_s / RUNNING_RMS_TAU_S).exp(),
+            exp_ms: 0.0,
+            max_exp_ms: 0.0,
+        }
+    }
+
+    /// Adds one unweighted acceleration sample (m/s²); returns the weighted sample.
+    #[inline]
+    pub fn push_one(&mut self, acc_m_s2: f64) -> f64 {
+        debug_assert!(acc_m_s2.is_finite(), "non-finite acceleration {acc_m_s2}");
+        let y = self.filter.step(acc_m_s2);
+        let y2 = y * y;
+        self.n += 1;
+        self.sum2 += y2;
+        self.sum4 += y2 * y2;
+        self.peak = self.peak.max(y.abs());
+        // Linear running r.m.s.: exact sliding window, resummed once per wrap.
+        self.win_sum += y2 - self.window[self.win_pos];
+        self.window[self.win_pos] = y2;
+        self.win_pos += 1;
+        if self.win_pos == self.window.len() {
+            self.win_pos = 0;
+            self.win_sum = self.window.iter().sum();
+        }
+        self.max_win_sum = self.max_win_sum.max(self.win_sum);
+        // Exponential running r.m.s.
+        self.exp_ms = self.exp_alpha * self.exp_ms + (1.0 - self.exp_alpha) * y2;
+        self.max_exp_ms = self.max_exp_ms.max(self.exp_ms);
+        y
+    }
+
+    /// Adds unweighted acceleration samples (m/s²), streaming.
+    pub fn push(&mut self, acc_m_s2: &[f64]) {
+        for &x in acc_m_s2 {
+            self.push_one(x);
+        }
+    }
+
+    /// Location name.
+    pub fn location(&self) -> &str {
+        &self.location
+    }
+
+    /// Weighting used.
+    pub fn weighting(&self) -> Weighting {
+        self.filter.weighting()
+    }
+
+    /// Sampling rate (Hz).
+    pub fn fs_hz(&self) -> f64 {
+        self.filter.fs_hz()
+    }
+
+    /// Samples seen.
+    pub fn sample_count(&self) -> u64 {
+        self.n
+    }
+
+    /// Duration so far, `n / fs` (s).
+    pub fn duration_s(&self) -> f64 {
+        self.n as f64 * self.dt_s
+    }
+
+    /// Weighted r.m.s. acceleration a_w so far (m/s²); 0 before any sample.
+    pub fn aw_m_s2(&self) -> f64 {
+        self.aw2().sqrt()
+    }
+
+    /// Vibration dose value `(∫ a_w⁴ dt)^¼` so far (m/s^1.75). It never decreases, so it is
+    /// also the running VDV the alarms watch.
+    pub fn vdv_m_s1_75(&self) -> f64 {
+        (self.sum4 * self.dt_s).powf(0.25)
+    }
+
+    /// Running VDV (same as [`ExposureMeter::vdv_m_s1_75`]).
+    pub fn running_vdv_m_s1_75(&self) -> f64 {
+        self.vdv_m_s1_75()
+    }
+
+    /// MTVV: maximum linear running r.m.s., τ = 1 s (m/s²).
+    pub fn mtvv_m_s2(&self) -> f64 {
+        (self.max_win_sum.max(0.0) / self.window.len() as f64).sqrt()
+    }
+
+    /// Maximum of the exponential running r.m.s., τ = 1 s (m/s²).
+    pub fn mtvv_exp_m_s2(&self) -> f64 {
+        self.max_exp_ms.sqrt()
+    }
+
+    /// Current linear running r.m.s. (m/s²).
+    pub fn running_rms_linear_m_s2(&self) -> f64 {
+        (self.win_sum.max(0.0) / self.window.len() as f64).sqrt()
+    }
+
+    /// Current exponential running r.m.s. (m/s²).
+    pub fn running_rms_exp_m_s2(&self) -> f64 {
+        self.exp_ms.sqrt()
+    }
+
+    /// Peak |a_w| so far (m/s²).
+    pub fn peak_m_s2(&self) -> f64 {
+        self.peak
+    }
+
+    /// Crest factor peak |a_w| / a_w; 0 while a_w is 0.
+    pub fn crest_factor(&self) -> f64 {
+        let aw = self.aw_m_s2();
+        if aw > 0.0 { self.peak / aw } else { 0.0 }
+    }
+
+    /// Partial daily exposure `A(8) = a_w √(T / 8 h)` of this record (m/s², k = 1).
+    pub fn a8_m_s2(&self) -> f64 {
+        crate::a8_m_s2(self.aw_m_s2(), self.duration_s())
+    }
+
+    /// A(8) if the ride went on like this for `daily_exposure_s`:
+    /// `a_w(so far) · √(daily_exposure_s / 8 h)` (m/s²). With the default 8 h it is a_w.
+    pub fn projected_a8_m_s2(&self, daily_exposure_s: f64) -> f64 {
+        crate::a8_m_s2(self.aw_m_s2(), daily_exposure_s)
+    }
+
+    /// Motion sickness dose value `(∫ a_w² dt)^½` (m/s^1.5; meaningful with Wf, ISO 2631-1
+    /// §9.2.2).
+    pub fn msdv(&self) -> f64 {
+        (self.sum2 * self.dt_s).sqrt()
+    }
+
+    /// `∫ a_w² dt` so far (m²/s³).
+    pub fn energy_m2_s3(&self) -> f64 {
+        self.sum2 * self.dt_s
+    }
+
+    /// `∫ a_w⁴ dt` so far (m⁴/s⁷).
+    pub fn dose4_m4_s7(&self) -> f64 {
+        self.sum4 * self.dt_s
+    }
+
+    /// `Σ a_w⁴` (raw sum, for the tracker's root-free threshold tests).
+    #[inline]
+    pub(crate) fn sum4(&self) -> f64 {
+        self.sum4
+    }
+
+    /// `a_w²` so far (0 before any sample).
+    #[inline]
+    pub(crate) fn aw2(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            self.sum2 / self.n as f64
+        }
+    }
+
+    /// The ISO 2631-1 indicators that r.m.s. alone is not enough.
+    pub fn flags(&self) -> Flags {
+        flags(
+            self.aw_m_s2(),
+            self.peak,
+            self.mtvv_m_s2(),
+            self.vdv_m_s1_75(),
+            self.duration_s(),
+        )
+    }
+
+    /// The `exposure` table row of this location.
+    pub fn row(&self) -> ExposureRow {
+        ExposureRow {
+            location: self.location.clone(),
+            duration_s: self.duration_s(),
+            aw_m_s2: self.aw_m_s2(),
+            mtvv_m_s2: self.mtvv_m_s2(),
+            vdv_m_s1_75: self.vdv_m_s1_75(),
+            crest_factor: self.crest_factor(),
+            a8_m_s2: self.a8_m_s2(),
+        }
+    }
+
+    /// Starts over (filter state and all sums cleared).
+    pub fn reset(&mut self) {
+        self.filter.reset();
+        self.n = 0;
+        self.sum2 = 0.0;
+        self.sum4 = 0.0;
+        self.peak = 0.0;
+        self.window.fill(0.0);
+        self.win_pos = 0;
+        self.win_sum = 0.0;
+        self.max_win_sum = 0.0;
+        self.exp_ms = 0.0;
+        self.max_exp_ms = 0.0;
+    }
+}
+
+/// Samples in the τ = 1 s linear running window: `round(τ fs)`, at least 1.
+pub fn window_len(fs_hz: f64) -> usize {
+    ((RUNNING_RMS_TAU_S * fs_hz).round() as usize).max(1)
+}
+
+/// The flags from the metric values (all false when `aw` is 0).
+pub(crate) fn flags(aw: f64, peak: f64, mtvv: f64, vdv: f64, duration_s: f64) -> Flags {
+    if aw <= 0.0 || duration_s <= 0.0 {
+        return Flags::default();
+    }
+    Flags {
+        crest_factor_gt_9: peak / aw > 9.0,
+        mtvv_ratio_gt_1_5: mtvv / aw > 1.5,
+        vdv_ratio_gt_1_75: vdv / (aw * duration_s.powf(0.25)) > 1.75,
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::*;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    fn rel(a: f64, b: f64) -> f64 {
+        if a == b {
+            0.0
+        } else {
+            (a - b).abs() / a.abs().max(b.abs())
+        }
+    }
+
+    /// Broadband noise plus a sine plus a few shocks.
+    fn test_record(rng: &mut StdRng, n: usize, fs_hz: f64) -> Vec<f64> {
+        (0..n)
+            .map(|i| {
+                let t = i as f64 / fs_hz;
+                let shock = if i % 1777 == 0 { 25.0 } else { 0.0 };
+                rng.random_range(-1.0..1.0) + 0.8 * (TAU_F * 3.1 * t).sin() + shock
+            })
+            .collect()
+    }
+
+    const TAU_F: f64 = std::f64::consts::TAU;
+
+    fn random_chunks(rng: &mut StdRng, n: usize) -> Vec<usize> {
+        let mut out = Vec::new();
+        let mut left = n;
+        while left > 0 {
+            let c = match rng.random_range(0..4) {
+                0 => 0,
+                1 => 1,
+                2 => rng.random_range(1..50),
+                _ => rng.random_range(1..3000),
+            }
+            .min(left);
+            out.push(c);
+            left -= c;
+        }
+        out
+    }
+
+    #[test]
+    fn streaming_in_random_chunks_equals_batch_definitions() {
+        let mut rng = StdRng::seed_from_u64(7);
+        for (w, fs_hz, n) in [
+            (Weighting::Wk, 500.0, 10_000),
+            (Weighting::Wd, 400.0, 9_000),
+            (Weighting::Wf, 10.0, 3_000),
+        ] {
+            let x = test_record(&mut rng, n, fs_hz);
+            let aw = weighted_batch(w, fs_hz, &x).unwrap();
+            let exp_max = running_rms_exp_batch(&aw, fs_hz)
+                .into_iter()
+                .fold(0.0, f64::max);
+            for _ in 0..4 {
+                let mut m = ExposureMeter::new("seat", w, fs_hz).unwrap();
+                let mut at = 0;
+                for c in random_chunks(&mut rng, n) {
+                    m.push(&x[at..at + c]);
+                    at += c;
+                }
+                let pairs = [
+                    ("aw", m.aw_m_s2(), aw_batch(&aw)),
+                    ("vdv", m.vdv_m_s1_75(), vdv_batch(&aw, fs_hz)),
+                    ("mtvv", m.mtvv_m_s2(), mtvv_batch(&aw, fs_hz)),
+                    ("mtvv_exp", m.mtvv_exp_m_s2(), exp_max),
+                    ("crest", m.crest_factor(), crest_factor_batch(&aw)),
+                    ("peak", m.peak_m_s2(), peak_batch(&aw)),
+                    ("msdv", m.msdv(), msdv_batch(&aw, fs_hz)),
+                    ("a8", m.a8_m_s2(), a8_m_s2(aw_batch(&aw), n as f64 / fs_hz)),
+                    ("duration", m.duration_s(), n as f64 / fs_hz),
+                ];
+                for (name, s, b) in pairs {
+                    assert!(rel(s, b) < 1e-12, "{w} {name}: streaming {s} batch {b}");
+                }
+                assert_eq!(m.flags(), flags_batch(&aw, fs_hz));
+                let last = running_rms_linear_batch(&aw, fs_hz)[n - 1];
+                assert!(rel(m.running_rms_linear_m_s2(), last) < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn linear_running_rms_equals_the_naive_window_sum() {
+        let mut rng = StdRng::seed_from_u64(11);
+        let fs_hz = 250.0;
+        let x = test_record(&mut rng, 3000, fs_hz);
+        let fast = running_rms_linear_batch(&x, fs_hz);
+        let n_win = window_len(fs_hz);
+        assert_eq!(n_win, 250);
+        let max = fast.iter().cloned().fold(0.0, f64::max);
+        for (i, &f) in fast.iter().enumerate() {
+            let lo = (i + 1).saturating_sub(n_win);
+            let naive = (x[lo..=i].iter().map(|a| a * a).sum::<f64>() / n_win as f64).sqrt();
+            assert!(
+                (f - naive).abs() < 1e-12 * max,
+                "sample {i}: {f} vs {naive}"
+            );
+        }
+    }
+
+    /// Random-phase multisine on exact DFT bins of a 60 s record: its exact a_w is
+    /// `√(Σ (A_k |W(f_k)|)² / 2)` with the analog weighting.
+    fn multisine(fs_hz: f64, seed: u64) -> (Vec<f64>, f64) {
+        let n = (60.0 * fs_hz) as usize;
+        let table: Vec<f64> = (0..n)
+            .map(|i| (TAU_F * i as f64 / n as f64).sin())
+            .collect();
+        let mut rng = StdRng::seed_from_u64(seed);
+        let mut x = vec![0.0; n];
+        let mut exact2 = 0.0;
+        // Bins from 0.5 Hz to 80 Hz every 0.05 Hz (bin spacing 1/60 Hz).
+        for k in (30..=4800).step_by(3) {
+            let f_hz = k as f64 / 60.0;
+            let amp = rng.random_range(0.02..0.06);
+            let phase = rng.random_range(0..n);
+            for (i, xi) in x.iter_mut().enumerate() {
+                *xi += amp * table[(k * i + phase) % n];
+            }
+            exact2 += (amp * Weighting::Wk.analog_magnitude(f_hz)).powi(2) / 2.0;
+        }
+        (x, exact2.sqrt())
+    }
+
+    #[test]
+    fn broadband_aw_matches_exact_frequency_domain_value_within_1_percent() {
+        for fs_hz in [250.0, 400.0, 1000.0] {
+            let (x, exact) = multisine(fs_hz, 3);
+            // Steady state: the record is periodic, so run one period to settle the filter.
+            let mut f = WeightingFilter::new(Weighting::Wk, fs_hz).unwrap();
+            let mut y = vec![0.0; x.len()];
+            f.process(&x, &mut y);
+            f.process(&x, &mut y);
+            let steady = aw_batch(&y);
+            assert!(rel(steady, exact) < 0.01, "fs {fs_hz}: {steady} vs {exact}");
+            // From rest, through the meter (start-up transient included).
+            let mut m = ExposureMeter::new("seat", Weighting::Wk, fs_hz).unwrap();
+            m.push(&x);
+            assert!(
+                rel(m.aw_m_s2(), exact) < 0.01,
+                "fs {fs_hz}: {} vs {exact}",
+                m.aw_m_s2()
+            );
+        }
+    }
+
+    #[test]
+    fn pure_sine_gives_weighting_times_amplitude_over_root_two() {
+        let fs_hz = 1000.0;
+        for f_hz in [1.0, 2.0, 4.0, 6.3, 8.0, 16.0, 31.5, 63.0] {
+            let amp = 2.0;
+            let n = (10.0 * fs_hz) as usize; // 10 s: integer number of periods for all f
+            let x: Vec<f64> = (0..2 * n)
+                .map(|i| amp * (TAU_F * f_hz * i as f64 / fs_hz).sin())
+                .collect();
+            let y = weighted_batch(Weighting::Wk, fs_hz, &x).unwrap();
+            let aw = aw_batch(&y[n..]);
+            let expect = Weighting::Wk.analog_magnitude(f_hz) * amp / 2f64.sqrt();
+            assert!(rel(aw, expect) < 2e-3, "{f_hz} Hz: {aw} vs {expect}");
+        }
+    }
+
+    #[test]
+    fn combined_partials_equal_the_whole_record() {
+        let mut rng = StdRng::seed_from_u64(5);
+        let fs_hz = 400.0;
+        let aw = weighted_batch(Weighting::Wk, fs_hz, &test_record(&mut rng, 8000, fs_hz)).unwrap();
+        let (a, b) = aw.split_at(3000);
+        let t = |v: &[f64]| v.len() as f64 / fs_hz;
+        let whole_a8 = a8_m_s2(aw_batch(&aw), t(&aw));
+        let parts_a8 = combine_a8(&[a8_m_s2(aw_batch(a), t(a)), a8_m_s2(aw_batch(b), t(b))]);
+        assert!(rel(whole_a8, parts_a8) < 1e-12);
+        let parts_vdv = combine_vdv(&[vdv_batch(a, fs_hz), vdv_batch(b, fs_hz)]);
+        assert!(rel(vdv_batch(&aw, fs_hz), parts_vdv) < 1e-12);
+        assert!(rel(combine_a8(&[0.3, 0.4]), 0.5) < 1e-15);
+        assert!(rel(combine_vdv(&[1.0, 1.0]), 2f64.powf(0.25)) < 1e-15);
+        assert_eq!(combine_a8(&[]), 0.0);
+        // A(8) of an 8 h record is its a_w; of a 2 h record, half.
+        assert_eq!(a8_m_s2(0.8, 28_800.0), 0.8);
+        assert!(rel(a8_m_s2(0.8, 7_200.0), 0.4) < 1e-15);
+    }
+
+    #[test]
+    fn flags_and_crest_factor() {
+        let fs_hz = 500.0;
+        let sine: Vec<f64> = (0..20_000)
+            .map(|i| (TAU_F * 5.0 * i as f64 / fs_hz).sin())
+            .collect();
+        let mut m = ExposureMeter::new("seat", Weighting::Wk, fs_hz).unwrap();
+        m.push(&sine);
+        assert!(!m.flags().any(), "{:?}", m.flags());
+        assert!(
+            (m.crest_factor() - 2f64.sqrt()).abs() < 0.05,
+            "{}",
+            m.crest_factor()
+        );
+        // Quiet record with one big shock: every indicator trips.
+        let mut shock = vec![0.01; 20_000];
+        for (i, s) in shock.iter_mut().enumerate() {
+            *s *= (TAU_F * 5.0 * i as f64 / fs_hz).sin();
+        }
+        shock[10_000] = 200.0;
+        let mut m = ExposureMeter::new("seat", Weighting::Wk, fs_hz).unwrap();
+        m.push(&shock);
+        let f = m.flags();
+        assert!(
+            f.crest_factor_gt_9 && f.mtvv_ratio_gt_1_5 && f.vdv_ratio_gt_1_75,
+            "{f:?}"
+        );
+        // Empty meter: zeros, no flags, no NaN.
+        let m = ExposureMeter::new("seat", Weighting::Wk, fs_hz).unwrap();
+        let row = m.row();
+        assert_eq!(
+            (row.aw_m_s2, row.crest_factor, row.vdv_m_s1_75),
+            (0.0, 0.0, 0.0)
+        );
+        assert!(!m.flags().any());
+    }
+
+    #[test]
+    fn reset_starts_over_and_row_carries_location() {
+        let fs_hz = 300.0;
+        let x = bench_signal(3000, fs_hz);
+        let mut m = ExposureMeter::new("pelvis", Weighting::Wk, fs_hz).unwrap();
+        m.push(&x);
+        let first = m.row();
+        m.reset();
+        m.push(&x);
+        assert_eq!(m.row(), first);
+        assert_eq!(first.location, "pelvis");
+        assert_eq!(first.duration_s, 10.0);
+        assert!(bench_ns_per_sample(1000, fs_hz).unwrap() > 0.0);
+    }
+
+    #[test]
+    fn wf_msdv_of_a_sine() {
+        let fs_hz = 10.0;
+        let f_hz = 0.2;
+        let n = 6000; // 600 s, 120 periods
+        let x: Vec<f64> = (0..2 * n)
+            .map(|i| (TAU_F * f_hz * i as f64 / fs_hz).sin())
+            .collect();
+        let y = weighted_batch(Weighting::Wf, fs_hz, &x).unwrap();
+        let msdv = msdv_batch(&y[n..], fs_hz);
+        let expect = Weighting::Wf.analog_magnitude(f_hz) / 2f64.sqrt() * (600f64).sqrt();
+        assert!(rel(msdv, expect) < 5e-3, "{msdv} vs {expect}");
+    }
+}

@@ -1,0 +1,351 @@
+//! One stream's exposure meters and alarms together.
+
+use crate::alarm::{Alarm, AlarmLevel, ExposureRow};
+use crate::engine::{AlarmConfig, AlarmEngine, ExposureKind, Latch, exposure_alarm};
+use crate::meter::{ExposureMeter, window_len};
+use crate::weighting::Weighting;
+use crate::{A8_REFERENCE_S, ExposureError};
+
+/// VDV and A(8) latches of one location, on transformed values that need no root per
+/// sample: `Σ a_w⁴` for VDV, `Σ a_w² / n` (= a_w²) for A(8).
+#[derive(Debug, Clone)]
+struct LocationLatches {
+    vdv: [Latch; 2],
+    a8: [Latch; 2],
+}
+
+/// Wk meters for several locations of one stream, strain alarms, and per-location VDV and
+/// projected-A(8) alarms, all evaluated sample by sample (so the result does not depend on
+/// how the samples are split into pushes).
+///
+/// Exposure alarms are evaluated for every location (the message starts with its name);
+/// the EU directive's values refer to the seat. The projected A(8) (a_w so far ×
+/// √(daily_exposure_s / 8 h)) is watched only from the sample that completes the first
+/// τ = 1 s running window (`round(fs)` samples): the r.m.s. of a shorter stretch says nothing
+/// about the ride's rate. The running VDV is a cumulative dose and is watched from the start.
+#[derive(Debug, Clone)]
+pub struct ExposureTracker {
+    cfg: AlarmConfig,
+    meters: Vec<ExposureMeter>,
+    latches: Vec<LocationLatches>,
+    strain: AlarmEngine,
+    a8_min_samples: u64,
+}
+
+impl ExposureTracker {
+    /// Tracker with a Wk meter (vertical axis, k = 1) for each of `locations`.
+    ///
+    /// # Errors
+    /// [`ExposureError::InvalidConfig`] for a bad `cfg`; sampling-rate errors as
+    /// [`crate::WeightingFilter::new`].
+    pub fn new(cfg: &AlarmConfig, fs_hz: f64, locations: &[&str]) -> Result<Self, ExposureError> {
+        let strain = AlarmEngine::new(*cfg)?;
+        let dt_s = 1.0 / fs_hz;
+        let h = cfg.hysteresis;
+        // vdv > thr  <=>  Σ a_w⁴ > thr⁴ / dt ;  A8_proj > thr  <=>  a_w² > thr² T0 / T_exp.
+        let vdv_latch = |thr: f64| Latch::new(thr.powi(4) / dt_s, (h * thr).powi(4) / dt_s);
+        let a8_scale = A8_REFERENCE_S / cfg.daily_exposure_s;
+        let a8_latch =
+            |thr: f64| Latch::new(thr * thr * a8_scale, (h * thr) * (h * thr) * a8_scale);
+        let mut meters = Vec::with_capacity(locations.len());
+        let mut latches = Vec::with_capacity(locations.len());
+        for loc in locations {
+            meters.push(ExposureMeter::new(loc, Weighting::Wk, fs_hz)?);
+            latches.push(LocationLatches {
+                vdv: [
+                    vdv_latch(cfg.vdv_action_m_s1_75),
+                    vdv_latch(cfg.vdv_limit_m_s1_75),
+                ],
+                a8: [a8_latch(cfg.a8_action_m_s2), a8_latch(cfg.a8_limit_m_s2)],
+            });
+        }
+        Ok(Self {
+            cfg: *cfg,
+            meters,
+            latches,
+            strain,
+            a8_min_samples: window_len(fs_hz) as u64,
+        })
+    }
+
+    /// Feeds one block: sample times, the unweighted vertical acceleration of each location
+    /// (in the order given to [`ExposureTracker::new`]) and the abdomen–pelvis strain (or an
+    /// empty slice to skip strain alarms). Returns the alarms raised, in time order.
+    ///
+    /// # Errors
+    /// [`ExposureError::LocationCount`] or [`ExposureError::LengthMismatch`]; nothing is
+    /// consumed then.
+    pub fn push(
+        &mut self,
+        t_s: &[f64],
+        acc_by_location: &[&[f64]],
+        strain: &[f64],
+    ) -> Result<Vec<Alarm>, ExposureError> {
+        if acc_by_location.len() != self.meters.len() {
+            return Err(ExposureError::LocationCount {
+                expected: self.meters.len(),
+                got: acc_by_location.len(),
+            });
+        }
+        let n = t_s.len();
+        for acc in acc_by_location {
+            if acc.len() != n {
+                return Err(ExposureError::LengthMismatch {
+                    what: "acceleration",
+                    expected: n,
+                    got: acc.len(),
+                });
+            }
+        }
+        if !strain.is_empty() && strain.len() != n {
+            return Err(ExposureError::LengthMismatch {
+                what: "strain",
+                expected: n,
+                got: strain.len(),
+            });
+        }
+        let mut out = Vec::new();
+        let levels = [AlarmLevel::Warning, AlarmLevel::Critical];
+        let vdv_thr = [self.cfg.vdv_action_m_s1_75, self.cfg.vdv_limit_m_s1_75];
+        let a8_thr = [self.cfg.a8_action_m_s2, self.cfg.a8_limit_m_s2];
+        for i in 0..n {
+            let t = t_s[i];
+            if let Some(&s) = strain.get(i) {
+                self.strain.strain_one(t, s, &mut out);
+            }
+            for ((meter, latch), acc) in self
+                .meters
+                .iter_mut()
+                .zip(&mut self.latches)
+                .zip(acc_by_location)
+            {
+                meter.push_one(acc[i]);
+                // Projected A(8) is watched only once a full τ = 1 s window has been seen.
+                let aw2 = if meter.sample_count() >= self.a8_min_samples {
+                    meter.aw2()
+                } else {
+                    0.0
+                };
+                let sum4 = meter.sum4();
+                for k in 0..2 {
+                    if latch.vdv[k].update(sum4) {
+                        out.push(exposure_alarm(
+                            t,
+                            ExposureKind::Vdv,
+                            levels[k],
+                            meter.vdv_m_s1_75(),
+                            vdv_thr[k],
+                            meter.location(),
+                            self.cfg.daily_exposure_s,
+                        ));
+                    }
+                }
+                for k in 0..2 {
+                    if latch.a8[k].update(aw2) {
+                        out.push(exposure_alarm(
+                            t,
+                            ExposureKind::A8,
+                            levels[k],
+                            meter.projected_a8_m_s2(self.cfg.daily_exposure_s),
+                            a8_thr[k],
+                            meter.location(),
+                            self.cfg.daily_exposure_s,
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// One `exposure` row per location.
+    pub fn rows(&self) -> Vec<ExposureRow> {
+        self.meters.iter().map(ExposureMeter::row).collect()
+    }
+
+    /// The meters, in location order.
+    pub fn meters(&self) -> &[ExposureMeter] {
+        &self.meters
+    }
+
+    /// The thresholds in use.
+    pub fn config(&self) -> &AlarmConfig {
+        &self.cfg
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+    use std::f64::consts::TAU;
+
+    const FS_HZ: f64 = 400.0;
+    const LOCS: [&str; 3] = ["seat", "head", "pelvis"];
+
+    struct Record {
+        t: Vec<f64>,
+        acc: Vec<Vec<f64>>,
+        strain: Vec<f64>,
+    }
+
+    /// 20 s with a_w of about 10 m/s² (VDV passes 9.1 within seconds and 21 later at the
+    /// seat; projected A(8) passes both at once) and a strain that swings through ±0.10
+    /// six times and through 0.42 once.
+    fn loud_record(seed: u64) -> Record {
+        let n = (20.0 * FS_HZ) as usize;
+        let mut rng = StdRng::seed_from_u64(seed);
+        let t: Vec<f64> = (0..n).map(|i| i as f64 / FS_HZ).collect();
+        let base: Vec<f64> = t
+            .iter()
+            .map(|&t| 15.0 * (TAU * 5.0 * t).sin() + rng.random_range(-5.0..5.0))
+            .collect();
+        let acc = [1.0, 0.7, 0.9]
+            .iter()
+            .map(|g| base.iter().map(|a| g * a).collect())
+            .collect();
+        let strain = t
+            .iter()
+            .map(|&t| {
+                let bump = if (9.0..9.5).contains(&t) { 0.35 } else { 0.0 };
+                0.12 * (TAU * 0.15 * t).sin() + bump
+            })
+            .collect();
+        Record { t, acc, strain }
+    }
+
+    fn run_chunked(rec: &Record, chunks: &[usize]) -> (Vec<Alarm>, Vec<ExposureRow>) {
+        let mut tr = ExposureTracker::new(&AlarmConfig::default(), FS_HZ, &LOCS).unwrap();
+        let mut alarms = Vec::new();
+        let mut at = 0;
+        for &c in chunks {
+            let r = at..at + c;
+            let acc: Vec<&[f64]> = rec.acc.iter().map(|a| &a[r.clone()]).collect();
+            alarms.extend(tr.push(&rec.t[r.clone()], &acc, &rec.strain[r]).unwrap());
+            at += c;
+        }
+        assert_eq!(at, rec.t.len());
+        (alarms, tr.rows())
+    }
+
+    #[test]
+    fn alarms_and_rows_do_not_depend_on_how_samples_are_split() {
+        let rec = loud_record(1);
+        let n = rec.t.len();
+        let (whole_alarms, whole_rows) = run_chunked(&rec, &[n]);
+        let kinds = |k: &str, l: AlarmLevel| {
+            whole_alarms
+                .iter()
+                .filter(|a| a.kind == k && a.level == l)
+                .count()
+        };
+        // Strain: |0.12 sin| has six lobes above 0.10 in 20 s (the bump at 9 s comes while the
+        // warning is still raised); one crossing of 0.42.
+        assert_eq!(kinds("strain", AlarmLevel::Warning), 6, "{whole_alarms:#?}");
+        assert_eq!(kinds("strain", AlarmLevel::Critical), 1);
+        // VDV and A(8): one per location and level (the record is loud everywhere).
+        assert_eq!(kinds("vdv", AlarmLevel::Warning), 3);
+        assert_eq!(kinds("a8", AlarmLevel::Warning), 3);
+        assert!(kinds("vdv", AlarmLevel::Critical) >= 1);
+        assert_eq!(kinds("a8", AlarmLevel::Critical), 3);
+        let first_a8 = whole_alarms.iter().find(|a| a.kind == "a8").unwrap();
+        assert_eq!(
+            first_a8.t_s,
+            (FS_HZ - 1.0) / FS_HZ,
+            "A(8) waits for a full 1 s window"
+        );
+        assert!(whole_alarms.windows(2).all(|w| w[0].t_s <= w[1].t_s));
+        let mut rng = StdRng::seed_from_u64(2);
+        for _ in 0..5 {
+            let mut chunks = Vec::new();
+            let mut left = n;
+            while left > 0 {
+                let c = rng.random_range(0..700).min(left);
+                chunks.push(c);
+                left -= c;
+            }
+            let (alarms, rows) = run_chunked(&rec, &chunks);
+            assert_eq!(alarms, whole_alarms);
+            assert_eq!(rows, whole_rows);
+        }
+        let locs: Vec<_> = whole_rows.iter().map(|r| r.location.as_str()).collect();
+        assert_eq!(locs, LOCS);
+    }
+
+    #[test]
+    fn tracker_exposure_alarms_equal_the_engine_fed_per_sample() {
+        let rec = loud_record(3);
+        let (alarms, _) = run_chunked(&rec, &[rec.t.len()]);
+        let cfg = AlarmConfig::default();
+        let mut meter = ExposureMeter::new("seat", Weighting::Wk, FS_HZ).unwrap();
+        let mut engine = AlarmEngine::new(cfg).unwrap().with_location("seat");
+        let mut expect = Vec::new();
+        for (&t, &a) in rec.t.iter().zip(&rec.acc[0]) {
+            meter.push_one(a);
+            let full_window = meter.sample_count() >= window_len(FS_HZ) as u64;
+            let a8 = if full_window {
+                meter.projected_a8_m_s2(cfg.daily_exposure_s)
+            } else {
+                0.0
+            };
+            expect.extend(engine.exposure(t, meter.running_vdv_m_s1_75(), a8));
+        }
+        let got: Vec<_> = alarms
+            .iter()
+            .filter(|a| a.kind != "strain" && a.message.starts_with("seat:"))
+            .collect();
+        assert_eq!(got.len(), expect.len());
+        for (g, e) in got.iter().zip(&expect) {
+            assert_eq!(
+                (g.t_s, &g.kind, g.level, g.threshold),
+                (e.t_s, &e.kind, e.level, e.threshold)
+            );
+            assert!((g.value - e.value).abs() < 1e-9 * e.value);
+            assert!(g.value > g.threshold);
+        }
+    }
+
+    #[test]
+    fn quiet_input_raises_no_alarm() {
+        let n = (30.0 * FS_HZ) as usize;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 / FS_HZ).collect();
+        // a_w ≈ 0.3 m/s²: projected A(8) 0.3 < 0.5, VDV after 30 s ≈ 0.8 < 9.1.
+        let acc: Vec<f64> = t.iter().map(|&t| 0.4 * (TAU * 5.0 * t).sin()).collect();
+        let strain: Vec<f64> = t.iter().map(|&t| 0.09 * (TAU * 1.0 * t).sin()).collect();
+        let mut tr = ExposureTracker::new(&AlarmConfig::default(), FS_HZ, &LOCS).unwrap();
+        let alarms = tr.push(&t, &[&acc, &acc, &acc], &strain).unwrap();
+        assert!(alarms.is_empty(), "{alarms:#?}");
+        // Empty strain slice: strain alarms skipped, exposure still tracked.
+        let alarms = tr.push(&t, &[&acc, &acc, &acc], &[]).unwrap();
+        assert!(alarms.is_empty());
+        assert!((tr.meters()[0].duration_s() - 60.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_input_is_refused_without_consuming() {
+        let mut tr = ExposureTracker::new(&AlarmConfig::default(), FS_HZ, &LOCS).unwrap();
+        let t = [0.0, 0.0025];
+        let a = [0.0, 1.0];
+        assert!(matches!(
+            tr.push(&t, &[&a, &a], &[]),
+            Err(ExposureError::LocationCount {
+                expected: 3,
+                got: 2
+            })
+        ));
+        assert!(matches!(
+            tr.push(&t, &[&a, &a, &a[..1]], &[]),
+            Err(ExposureError::LengthMismatch { .. })
+        ));
+        assert!(tr.push(&t, &[&a, &a, &a], &[0.0]).is_err());
+        assert_eq!(tr.meters()[0].sample_count(), 0);
+        assert!(ExposureTracker::new(&AlarmConfig::default(), 100.0, &LOCS).is_err());
+        let bad = AlarmConfig {
+            hysteresis: 0.0,
+            ..AlarmConfig::default()
+        };
+        assert!(ExposureTracker::new(&bad, FS_HZ, &LOCS).is_err());
+    }
+}

@@ -1,0 +1,238 @@
+//! Errors of the ingest adapters.
+
+use std::path::PathBuf;
+
+/// Where a bad value sits in a file: `<file>: row <r> (line <l>)`.
+fn at(row: &u64, line: &Option<u64>) -> String {
+    match line {
+        Some(l) => format!("row {row} (line {l})"),
+        None => format!("row {row}"),
+    }
+}
+
+/// Why a recording could not be read, or a live stream could not be served.
+///
+/// File errors name the file, the 1-based data row (and, for CSV, the 1-based line of the
+/// file, the header being line 1) and the column.
+#[derive(Debug, thiserror::Error)]
+pub enum IngestError {
+    /// The file has no header or no data rows.
+    #[error("{}: empty recording: {what}", path.display())]
+    Empty {
+        /// File.
+        path: PathBuf,
+        /// `no header row`, `no data rows`, ...
+        what: &'static str,
+    },
+    /// Only one data row: no sampling interval.
+    #[error("{}: only {rows} data row(s); at least 2 are needed to define the sampling interval", path.display())]
+    TooShort {
+        /// File.
+        path: PathBuf,
+        /// Data rows found.
+        rows: u64,
+    },
+    /// The file extension is neither `.csv` nor `.parquet`.
+    #[error("{}: unsupported recording format (use .csv or .parquet)", path.display())]
+    UnsupportedFormat {
+        /// File.
+        path: PathBuf,
+    },
+    /// A required column is absent.
+    #[error("{}: missing column `{column}` (found: {})", path.display(), found.join(", "))]
+    MissingColumn {
+        /// File.
+        path: PathBuf,
+        /// The required column (or the alternatives).
+        column: String,
+        /// The columns present.
+        found: Vec<String>,
+    },
+    /// Both `road_m` and `front_m`/`rear_m` are present.
+    #[error("{}: ambiguous road columns: give either `road_m` or both `front_m` and `rear_m`, not both", path.display())]
+    AmbiguousRoad {
+        /// File.
+        path: PathBuf,
+    },
+    /// A column name appears twice.
+    #[error("{}: column `{column}` appears twice in the header", path.display())]
+    DuplicateColumn {
+        /// File.
+        path: PathBuf,
+        /// Column name.
+        column: String,
+    },
+    /// A required value is empty (or null in Parquet).
+    #[error("{}: {}, column `{column}`: missing value", path.display(), at(row, line))]
+    MissingValue {
+        /// File.
+        path: PathBuf,
+        /// 1-based data row.
+        row: u64,
+        /// 1-based file line (CSV only).
+        line: Option<u64>,
+        /// Column name.
+        column: String,
+    },
+    /// A value is not a number.
+    #[error("{}: {}, column `{column}`: not a number: {value:?}", path.display(), at(row, line))]
+    NonNumeric {
+        /// File.
+        path: PathBuf,
+        /// 1-based data row.
+        row: u64,
+        /// 1-based file line (CSV only).
+        line: Option<u64>,
+        /// Column name.
+        column: String,
+        /// The text found (or the Parquet type).
+        value: String,
+    },
+    /// NaN or infinity.
+    #[error("{}: {}, column `{column}`: non-finite value {value}", path.display(), at(row, line))]
+    NonFinite {
+        /// File.
+        path: PathBuf,
+        /// 1-based data row.
+        row: u64,
+        /// 1-based file line (CSV only).
+        line: Option<u64>,
+        /// Column name.
+        column: String,
+        /// The value as written.
+        value: String,
+    },
+    /// A CSV row has fewer (or more) fields than the header.
+    #[error("{}: {}: truncated row: {found} field(s), the header has {expected}{}", path.display(), at(row, line), column.as_ref().map(|c| format!(" (column `{c}` missing)")).unwrap_or_default())]
+    TruncatedRow {
+        /// File.
+        path: PathBuf,
+        /// 1-based data row.
+        row: u64,
+        /// 1-based file line.
+        line: Option<u64>,
+        /// Fields found.
+        found: usize,
+        /// Fields in the header.
+        expected: usize,
+        /// First column without a value, when fields are missing.
+        column: Option<String>,
+    },
+    /// `t_s` does not increase.
+    #[error("{}: {}, column `t_s`: time not strictly increasing: {t_s} after {prev_t_s}", path.display(), at(row, line))]
+    NonMonotonicTime {
+        /// File.
+        path: PathBuf,
+        /// 1-based data row.
+        row: u64,
+        /// 1-based file line (CSV only).
+        line: Option<u64>,
+        /// Previous time.
+        prev_t_s: f64,
+        /// This row's time.
+        t_s: f64,
+    },
+    /// A time step differs from the sampling interval by more than 1e-6 relative and is not
+    /// a whole multiple of it.
+    #[error("{}: {}, column `t_s`: non-uniform sampling: step {step_s} s, expected {dt_s} s (within 1e-6 relative)", path.display(), at(row, line))]
+    NonUniformTime {
+        /// File.
+        path: PathBuf,
+        /// 1-based data row (first offending).
+        row: u64,
+        /// 1-based file line (CSV only).
+        line: Option<u64>,
+        /// Sampling interval (the first step).
+        dt_s: f64,
+        /// The offending step.
+        step_s: f64,
+    },
+    /// A step of a whole multiple (≥ 2) of the sampling interval: samples are missing.
+    #[error("{}: {}, column `t_s`: gap of {missing_samples} missing sample(s) between t = {t_before_s} s and {t_after_s} s (pass allow_gaps to accept)", path.display(), at(row, line))]
+    Gap {
+        /// File.
+        path: PathBuf,
+        /// 1-based data row after the gap.
+        row: u64,
+        /// 1-based file line (CSV only).
+        line: Option<u64>,
+        /// Last time before the gap.
+        t_before_s: f64,
+        /// First time after the gap.
+        t_after_s: f64,
+        /// Samples missing.
+        missing_samples: u64,
+    },
+    /// Reading the file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The CSV parser failed (other than a truncated row).
+    #[error("{}: CSV: {source}", path.display())]
+    Csv {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: csv::Error,
+    },
+    /// The Parquet reader or writer failed.
+    #[error("{}: Parquet: {source}", path.display())]
+    Parquet {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: polars::error::PolarsError,
+    },
+    /// Invalid Zenoh settings.
+    #[error("invalid Zenoh setting `{key}`: {source}")]
+    Config {
+        /// Setting.
+        key: String,
+        /// Cause.
+        #[source]
+        source: zenoh::Error,
+    },
+    /// A Zenoh operation failed.
+    #[error("Zenoh {what} failed: {source}")]
+    Zenoh {
+        /// The operation.
+        what: &'static str,
+        /// Cause.
+        #[source]
+        source: zenoh::Error,
+    },
+    /// No subscriber appeared in time.
+    #[error("no subscriber matched `{key}` within {waited_s} s")]
+    NoSubscriber {
+        /// Key expression.
+        key: String,
+        /// Time waited.
+        waited_s: f64,
+    },
+    /// Encoding a chunk failed.
+    #[error(transparent)]
+    Wire(#[from] wheelvib_wire::WireError),
+    /// An invalid synthesis parameter.
+    #[error("invalid synthesis parameter `{name}`: {reason}")]
+    SynthParam {
+        /// Parameter.
+        name: &'static str,
+        /// Why.
+        reason: String,
+    },
+}
+
+impl IngestError {
+    /// True when the error is the input's fault (bad file, bad setting), i.e. exit code 2.
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self, IngestError::Zenoh { .. } | IngestError::NoSubscriber { .. } | IngestError::Wire(_))
+            && !matches!(self, IngestError::Io { source, .. } if source.kind() != std::io::ErrorKind::NotFound)
+    }
+}

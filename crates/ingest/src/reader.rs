@@ -1,0 +1,605 @@
+//! Streaming readers for recorded road-excitation files (CSV and Parquet).
+//!
+//! A [`RecordingReader`] yields [`ExcitationChunk`]s of `chunk_rows` rows and validates
+//! every row as it goes: missing columns, empty or non-numeric values, NaN/infinity,
+//! truncated rows, non-monotonic or non-uniform time and gaps are errors naming the file,
+//! the 1-based data row (plus the file line for CSV) and the column.
+//!
+//! Because the contract says nothing is half-written on error, commands call
+//! [`validate`] first: a constant-memory streaming pass over the whole file that returns a
+//! [`RecordingSummary`], and only then open the file again with [`open`] to process it.
+//!
+//! Memory: CSV is parsed record by record into a reused `csv::ByteRecord`; Parquet is read
+//! in blocks of [`PARQUET_BLOCK_ROWS`] rows with polars' `ParquetReader::with_slice`
+//! (memory-mapped file, only the row groups overlapping the block decoded, the footer
+//! parsed once). Neither ever holds more than one block plus one chunk.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use polars::prelude::{DataType, FileMetadataRef, ParquetReader, SerReader};
+use wheelvib_wire::{ExcitationChunk, Road};
+
+use crate::IngestError;
+
+/// Relative tolerance of the uniform-sampling check.
+pub const UNIFORM_REL_TOL: f64 = 1e-6;
+/// Rows decoded per Parquet read.
+pub const PARQUET_BLOCK_ROWS: usize = 65_536;
+/// Default rows per chunk.
+pub const DEFAULT_CHUNK_ROWS: usize = 1000;
+
+/// Which road columns a recording has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// `front_m` and `rear_m`.
+    FrontRear,
+    /// `road_m`, with or without `speed_m_s`.
+    RoadSpeed {
+        /// True when `speed_m_s` is present.
+        speed: bool,
+    },
+}
+
+impl Layout {
+    /// The data columns after `t_s`, in chunk order.
+    pub fn columns(self) -> &'static [&'static str] {
+        match self {
+            Layout::FrontRear => &["front_m", "rear_m"],
+            Layout::RoadSpeed { speed: true } => &["road_m", "speed_m_s"],
+            Layout::RoadSpeed { speed: false } => &["road_m"],
+        }
+    }
+}
+
+/// Reading options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReadOptions {
+    /// Rows per chunk (at least 2).
+    pub chunk_rows: usize,
+    /// Accept gaps (time steps of a whole multiple ≥ 2 of the sampling interval) and only
+    /// report them in the summary. Off by default: a gap is an error for file input.
+    pub allow_gaps: bool,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        Self { chunk_rows: DEFAULT_CHUNK_ROWS, allow_gaps: false }
+    }
+}
+
+/// A span of missing samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GapInfo {
+    /// 1-based data row after the gap.
+    pub row: u64,
+    /// Last time before the gap (s).
+    pub t_before_s: f64,
+    /// First time after the gap (s).
+    pub t_after_s: f64,
+    /// Number of missing samples.
+    pub missing_samples: u64,
+}
+
+/// What [`validate`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingSummary {
+    /// Data rows.
+    pub rows: u64,
+    /// Sampling interval (s).
+    pub dt_s: f64,
+    /// First time (s).
+    pub t0_s: f64,
+    /// Last time (s).
+    pub t_end_s: f64,
+    /// Road columns.
+    pub layout: Layout,
+    /// Columns present but not used (ignored, with a note).
+    pub ignored_columns: Vec<String>,
+    /// Gaps (only non-empty with [`ReadOptions::allow_gaps`]).
+    pub gaps: Vec<GapInfo>,
+}
+
+impl RecordingSummary {
+    /// A one-line note about ignored columns, if any.
+    pub fn ignored_note(&self) -> Option<String> {
+        (!self.ignored_columns.is_empty())
+            .then(|| format!("ignoring unknown column(s): {}", self.ignored_columns.join(", ")))
+    }
+}
+
+/// What is known about a recording once opened.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingMeta {
+    /// The file.
+    pub path: PathBuf,
+    /// Road columns.
+    pub layout: Layout,
+    /// Columns present but not used.
+    pub ignored_columns: Vec<String>,
+    /// Sampling interval from the first two rows (s).
+    pub dt_s: f64,
+    /// First time (s).
+    pub t0_s: f64,
+    /// Number of data rows, when the format records it (Parquet).
+    pub rows: Option<u64>,
+}
+
+/// Validates a whole recording with default options (gaps are errors). Constant memory.
+pub fn validate(path: &Path) -> Result<RecordingSummary, IngestError> {
+    validate_with(path, ReadOptions { chunk_rows: 8192, ..ReadOptions::default() })
+}
+
+/// Validates a whole recording with the given options. Constant memory.
+pub fn validate_with(path: &Path, opts: ReadOptions) -> Result<RecordingSummary, IngestError> {
+    let mut reader = open_with(path, opts)?;
+    for chunk in reader.by_ref() {
+        chunk?;
+    }
+    Ok(reader.summary())
+}
+
+/// Opens a recording with default options, choosing CSV or Parquet by extension.
+pub fn open(path: &Path) -> Result<RecordingReader, IngestError> {
+    open_with(path, ReadOptions::default())
+}
+
+/// Opens a recording, choosing CSV (`.csv`) or Parquet (`.parquet`, `.pq`) by extension.
+/// Reads the header and the first chunk (so `meta().dt_s` is known).
+pub fn open_with(path: &Path, opts: ReadOptions) -> Result<RecordingReader, IngestError> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let (source, header, rows) = match ext.as_deref() {
+        Some("csv") => {
+            let s = CsvSource::open(path)?;
+            let h = s.header.clone();
+            (Source::Csv(s), h, None)
+        }
+        Some("parquet" | "pq") => {
+            let s = ParquetSource::open(path)?;
+            let h = s.header.clone();
+            let n = s.total_rows as u64;
+            (Source::Parquet(Box::new(s)), h, Some(n))
+        }
+        _ => return Err(IngestError::UnsupportedFormat { path: path.into() }),
+    };
+    let (layout, ignored) = resolve_columns(path, &header)?;
+    let mut reader = RecordingReader {
+        path: path.into(),
+        source,
+        layout,
+        ignored,
+        opts: ReadOptions { chunk_rows: opts.chunk_rows.max(2), ..opts },
+        time: TimeChecker::new(opts.allow_gaps),
+        pending: None,
+        done: false,
+        rows_hint: rows,
+    };
+    let first = reader.read_chunk()?;
+    match reader.time.rows {
+        0 => return Err(IngestError::Empty { path: path.into(), what: "no data rows" }),
+        1 => return Err(IngestError::TooShort { path: path.into(), rows: 1 }),
+        _ => {}
+    }
+    reader.pending = first;
+    Ok(reader)
+}
+
+fn resolve_columns(path: &Path, header: &[String]) -> Result<(Layout, Vec<String>), IngestError> {
+    for (i, h) in header.iter().enumerate() {
+        if header[..i].contains(h) {
+            return Err(IngestError::DuplicateColumn { path: path.into(), column: h.clone() });
+        }
+    }
+    let has = |n: &str| header.iter().any(|h| h == n);
+    let missing = |c: &str| IngestError::MissingColumn {
+        path: path.into(),
+        column: c.into(),
+        found: header.to_vec(),
+    };
+    if !has("t_s") {
+        return Err(missing("t_s"));
+    }
+    let layout = match (has("front_m"), has("rear_m"), has("road_m")) {
+        (true, true, false) => Layout::FrontRear,
+        (false, false, true) => Layout::RoadSpeed { speed: has("speed_m_s") },
+        (_, _, true) => return Err(IngestError::AmbiguousRoad { path: path.into() }),
+        (true, false, false) => return Err(missing("rear_m")),
+        (false, true, false) => return Err(missing("front_m")),
+        (false, false, false) => return Err(missing("road_m (or front_m and rear_m)")),
+    };
+    let used: Vec<&str> = std::iter::once("t_s").chain(layout.columns().iter().copied()).collect();
+    let ignored = header.iter().filter(|h| !used.contains(&h.as_str())).cloned().collect();
+    Ok((layout, ignored))
+}
+
+/// Streaming check of the time column.
+#[derive(Debug, Clone)]
+struct TimeChecker {
+    allow_gaps: bool,
+    rows: u64,
+    t0_s: f64,
+    prev_t_s: f64,
+    dt_s: f64,
+    gaps: Vec<GapInfo>,
+}
+
+impl TimeChecker {
+    fn new(allow_gaps: bool) -> Self {
+        Self { allow_gaps, rows: 0, t0_s: f64::NAN, prev_t_s: f64::NAN, dt_s: f64::NAN, gaps: Vec::new() }
+    }
+
+    /// Checks the next time; `row` is 1-based.
+    #[inline]
+    fn check(&mut self, path: &Path, row: u64, line: Option<u64>, t_s: f64) -> Result<(), IngestError> {
+        self.rows = row;
+        if row == 1 {
+            self.t0_s = t_s;
+            self.prev_t_s = t_s;
+            return Ok(());
+        }
+        let step = t_s - self.prev_t_s;
+        if step <= 0.0 {
+            return Err(IngestError::NonMonotonicTime { path: path.into(), row, line, prev_t_s: self.prev_t_s, t_s });
+        }
+        if row == 2 {
+            self.dt_s = step;
+        } else if (step - self.dt_s).abs() > UNIFORM_REL_TOL * self.dt_s {
+            let m = (step / self.dt_s).round();
+            if m >= 2.0 && (step - m * self.dt_s).abs() <= UNIFORM_REL_TOL * m * self.dt_s {
+                let gap = GapInfo {
+                    row,
+                    t_before_s: self.prev_t_s,
+                    t_after_s: t_s,
+                    missing_samples: m as u64 - 1,
+                };
+                if !self.allow_gaps {
+                    return Err(IngestError::Gap {
+                        path: path.into(),
+                        row,
+                        line,
+                        t_before_s: gap.t_before_s,
+                        t_after_s: gap.t_after_s,
+                        missing_samples: gap.missing_samples,
+                    });
+                }
+                self.gaps.push(gap);
+            } else {
+                return Err(IngestError::NonUniformTime { path: path.into(), row, line, dt_s: self.dt_s, step_s: step });
+            }
+        }
+        self.prev_t_s = t_s;
+        Ok(())
+    }
+}
+
+enum Source {
+    Csv(CsvSource),
+    Parquet(Box<ParquetSource>),
+}
+
+/// A validated, streaming reader of one recording: an iterator of chunks.
+pub struct RecordingReader {
+    path: PathBuf,
+    source: Source,
+    layout: Layout,
+    ignored: Vec<String>,
+    opts: ReadOptions,
+    time: TimeChecker,
+    pending: Option<ExcitationChunk>,
+    done: bool,
+    rows_hint: Option<u64>,
+}
+
+impl std::fmt::Debug for RecordingReader {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RecordingReader").field("path", &self.path).field("layout", &self.layout).finish()
+    }
+}
+
+impl RecordingReader {
+    /// What is known so far about the recording.
+    pub fn meta(&self) -> RecordingMeta {
+        RecordingMeta {
+            path: self.path.clone(),
+            layout: self.layout,
+            ignored_columns: self.ignored.clone(),
+            dt_s: self.time.dt_s,
+            t0_s: self.time.t0_s,
+            rows: self.rows_hint,
+        }
+    }
+
+    /// Changes the rows per chunk for the chunks still to come (at least 2; the first chunk
+    /// was read at open with the options given there).
+    pub fn set_chunk_rows(&mut self, chunk_rows: usize) {
+        self.opts.chunk_rows = chunk_rows.max(2);
+    }
+
+    /// Rows per chunk.
+    pub fn chunk_rows(&self) -> usize {
+        self.opts.chunk_rows
+    }
+
+    /// Summary of the rows read so far (complete once the iterator is exhausted).
+    pub fn summary(&self) -> RecordingSummary {
+        RecordingSummary {
+            rows: self.time.rows,
+            dt_s: self.time.dt_s,
+            t0_s: self.time.t0_s,
+            t_end_s: self.time.prev_t_s,
+            layout: self.layout,
+            ignored_columns: self.ignored.clone(),
+            gaps: self.time.gaps.clone(),
+        }
+    }
+
+    fn read_chunk(&mut self) -> Result<Option<ExcitationChunk>, IngestError> {
+        let n = self.opts.chunk_rows;
+        let ncols = self.layout.columns().len();
+        let mut t = Vec::with_capacity(n);
+        let mut a = Vec::with_capacity(n);
+        let mut b = Vec::with_capacity(if ncols == 2 { n } else { 0 });
+        match &mut self.source {
+            Source::Csv(s) => s.read(&self.path, self.layout, n, &mut self.time, &mut t, &mut a, &mut b)?,
+            Source::Parquet(s) => s.read(&self.path, self.layout, n, &mut self.time, &mut t, &mut a, &mut b)?,
+        }
+        if t.is_empty() {
+            return Ok(None);
+        }
+        let road = match self.layout {
+            Layout::FrontRear => Road::FrontRear { front_m: a, rear_m: b },
+            Layout::RoadSpeed { speed } => Road::RoadSpeed { road_m: a, speed_m_s: speed.then_some(b) },
+        };
+        Ok(Some(ExcitationChunk { t_s: t, road }))
+    }
+}
+
+impl Iterator for RecordingReader {
+    type Item = Result<ExcitationChunk, IngestError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if let Some(c) = self.pending.take() {
+            return Some(Ok(c));
+        }
+        if self.done {
+            return None;
+        }
+        match self.read_chunk() {
+            Ok(Some(c)) => Some(Ok(c)),
+            Ok(None) => {
+                self.done = true;
+                None
+            }
+            Err(e) => {
+                self.done = true;
+                Some(Err(e))
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------- CSV
+
+struct CsvSource {
+    rdr: csv::Reader<BufReader<File>>,
+    rec: csv::ByteRecord,
+    header: Vec<String>,
+    /// Field index of t_s and the layout's columns, resolved on first read.
+    idx: Option<[usize; 3]>,
+}
+
+enum FieldError {
+    Missing,
+    NonNumeric,
+    NonFinite,
+}
+
+#[inline]
+fn parse_field(bytes: &[u8]) -> Result<f64, FieldError> {
+    let bytes = bytes.trim_ascii();
+    if bytes.is_empty() {
+        return Err(FieldError::Missing);
+    }
+    let s = std::str::from_utf8(bytes).map_err(|_| FieldError::NonNumeric)?;
+    let v: f64 = s.parse().map_err(|_| FieldError::NonNumeric)?;
+    if v.is_finite() { Ok(v) } else { Err(FieldError::NonFinite) }
+}
+
+impl CsvSource {
+    fn open(path: &Path) -> Result<Self, IngestError> {
+        let file = File::open(path).map_err(|source| IngestError::Io { path: path.into(), source })?;
+        let mut rdr = csv::ReaderBuilder::new()
+            .has_headers(true)
+            .flexible(true)
+            .buffer_capacity(1 << 16)
+            .from_reader(BufReader::with_capacity(1 << 16, file));
+        let header = rdr.byte_headers().map_err(|e| csv_err(path, e))?;
+        if header.is_empty() || (header.len() == 1 && header[0].trim_ascii().is_empty()) {
+            return Err(IngestError::Empty { path: path.into(), what: "no header row" });
+        }
+        let header: Vec<String> = header
+            .iter()
+            .map(|h| String::from_utf8_lossy(h.trim_ascii()).trim_start_matches('\u{feff}').to_string())
+            .collect();
+        Ok(Self { rdr, rec: csv::ByteRecord::new(), header, idx: None })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn read(
+        &mut self,
+        path: &Path,
+        layout: Layout,
+        n: usize,
+        time: &mut TimeChecker,
+        t: &mut Vec<f64>,
+        a: &mut Vec<f64>,
+        b: &mut Vec<f64>,
+    ) -> Result<(), IngestError> {
+        let pos = |name: &str| self.header.iter().position(|h| h == name).unwrap_or(0);
+        let cols = layout.columns();
+        let idx = *self.idx.get_or_insert_with(|| {
+            [pos("t_s"), pos(cols[0]), cols.get(1).map_or(usize::MAX, |c| pos(c))]
+        });
+        let expected = self.header.len();
+        while t.len() < n {
+            match self.rdr.read_byte_record(&mut self.rec) {
+                Ok(true) => {}
+                Ok(false) => break,
+                Err(e) => return Err(csv_err(path, e)),
+            }
+            let row = time.rows + 1;
+            let line = self.rec.position().map(|p| p.line());
+            if self.rec.len() != expected {
+                let column = (self.rec.len() < expected).then(|| self.header[self.rec.len()].clone());
+                return Err(IngestError::TruncatedRow { path: path.into(), row, line, found: self.rec.len(), expected, column });
+            }
+            let field = |i: usize, rec: &csv::ByteRecord| -> Result<f64, IngestError> {
+                let raw = rec.get(i).unwrap_or_default();
+                parse_field(raw).map_err(|e| {
+                    let column = self.header[i].clone();
+                    let value = String::from_utf8_lossy(raw).trim().to_string();
+                    let path = path.into();
+                    match e {
+                        FieldError::Missing => IngestError::MissingValue { path, row, line, column },
+                        FieldError::NonNumeric => IngestError::NonNumeric { path, row, line, column, value },
+                        FieldError::NonFinite => IngestError::NonFinite { path, row, line, column, value },
+                    }
+                })
+            };
+            let tv = field(idx[0], &self.rec)?;
+            let av = field(idx[1], &self.rec)?;
+            let bv = if idx[2] == usize::MAX { None } else { Some(field(idx[2], &self.rec)?) };
+            time.check(path, row, line, tv)?;
+            t.push(tv);
+            a.push(av);
+            if let Some(bv) = bv {
+                b.push(bv);
+            }
+        }
+        Ok(())
+    }
+}
+
+fn csv_err(path: &Path, e: csv::Error) -> IngestError {
+    if e.is_io_error() {
+        if let csv::ErrorKind::Io(io) = e.into_kind() {
+            return IngestError::Io { path: path.into(), source: io };
+        }
+        return IngestError::Empty { path: path.into(), what: "unreadable" };
+    }
+    IngestError::Csv { path: path.into(), source: e }
+}
+
+// ---------------------------------------------------------------- Parquet
+
+struct ParquetSource {
+    header: Vec<String>,
+    metadata: FileMetadataRef,
+    total_rows: usize,
+    offset: usize,
+    /// Current block: columns t_s, a[, b] and the read position.
+    block: Vec<Vec<f64>>,
+    block_pos: usize,
+}
+
+fn pq_err(path: &Path, source: polars::error::PolarsError) -> IngestError {
+    IngestError::Parquet { path: path.into(), source }
+}
+
+impl ParquetSource {
+    fn open(path: &Path) -> Result<Self, IngestError> {
+        let file = File::open(path).map_err(|source| IngestError::Io { path: path.into(), source })?;
+        let len = file.metadata().map_err(|source| IngestError::Io { path: path.into(), source })?.len();
+        if len == 0 {
+            return Err(IngestError::Empty { path: path.into(), what: "zero-byte file" });
+        }
+        let mut reader = ParquetReader::new(file);
+        let schema = reader.schema().map_err(|e| pq_err(path, e))?;
+        let header: Vec<String> = schema.iter_names().map(|n| n.to_string()).collect();
+        let metadata = reader.get_metadata().map_err(|e| pq_err(path, e))?.clone();
+        let total_rows = metadata.num_rows;
+        Ok(Self { header, metadata, total_rows, offset: 0, block: Vec::new(), block_pos: 0 })
+    }
+
+    fn load_block(&mut self, path: &Path, layout: Layout) -> Result<(), IngestError> {
+        let names: Vec<String> =
+            std::iter::once("t_s").chain(layout.columns().iter().copied()).map(String::from).collect();
+        let file = File::open(path).map_err(|source| IngestError::Io { path: path.into(), source })?;
+        let mut reader = ParquetReader::new(file)
+            .with_columns(Some(names.clone()))
+            .with_slice(Some((self.offset, PARQUET_BLOCK_ROWS)));
+        reader.set_metadata(self.metadata.clone());
+        let df = reader.finish().map_err(|e| pq_err(path, e))?;
+        let height = df.height();
+        let mut block = Vec::with_capacity(names.len());
+        for name in &names {
+            let col = df.column(name).map_err(|e| pq_err(path, e))?;
+            let series = col.as_materialized_series();
+            let dtype = series.dtype().clone();
+            if !dtype.is_primitive_numeric() {
+                return Err(IngestError::NonNumeric {
+                    path: path.into(),
+                    row: self.offset as u64 + 1,
+                    line: None,
+                    column: name.clone(),
+                    value: format!("column of type {dtype}"),
+                });
+            }
+            let cast = series.cast(&DataType::Float64).map_err(|e| pq_err(path, e))?;
+            let ca = cast.f64().map_err(|e| pq_err(path, e))?;
+            let mut values = Vec::with_capacity(height);
+            for (i, v) in ca.into_iter().enumerate() {
+                let row = (self.offset + i) as u64 + 1;
+                let Some(v) = v else {
+                    return Err(IngestError::MissingValue { path: path.into(), row, line: None, column: name.clone() });
+                };
+                if !v.is_finite() {
+                    return Err(IngestError::NonFinite { path: path.into(), row, line: None, column: name.clone(), value: v.to_string() });
+                }
+                values.push(v);
+            }
+            block.push(values);
+        }
+        self.offset += height;
+        self.block = block;
+        self.block_pos = 0;
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn read(
+        &mut self,
+        path: &Path,
+        layout: Layout,
+        n: usize,
+        time: &mut TimeChecker,
+        t: &mut Vec<f64>,
+        a: &mut Vec<f64>,
+        b: &mut Vec<f64>,
+    ) -> Result<(), IngestError> {
+        while t.len() < n {
+            if self.block.first().is_none_or(|c| self.block_pos >= c.len()) {
+                if self.offset >= self.total_rows {
+                    break;
+                }
+                self.load_block(path, layout)?;
+                if self.block.first().is_none_or(Vec::is_empty) {
+                    break;
+                }
+            }
+            let take = (n - t.len()).min(self.block[0].len() - self.block_pos);
+            let range = self.block_pos..self.block_pos + take;
+            for &tv in &self.block[0][range.clone()] {
+                time.check(path, time.rows + 1, None, tv)?;
+            }
+            t.extend_from_slice(&self.block[0][range.clone()]);
+            a.extend_from_slice(&self.block[1][range.clone()]);
+            if let Some(c) = self.block.get(2) {
+                b.extend_from_slice(&c[range]);
+            }
+            self.block_pos += take;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,84 @@
+//! Writing recordings (used by `wheelvib synth`): CSV or Parquet by extension, `t_s` first,
+//! written to a temporary file beside the target and renamed, so a file appears complete
+//! or not at all.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use polars::prelude::{Column, DataFrame, ParquetWriter};
+use wheelvib_wire::{ExcitationChunk, Road};
+
+use crate::IngestError;
+
+fn columns(chunk: &ExcitationChunk) -> Vec<(&'static str, &[f64])> {
+    let mut cols: Vec<(&'static str, &[f64])> = vec![("t_s", &chunk.t_s)];
+    match &chunk.road {
+        Road::FrontRear { front_m, rear_m } => {
+            cols.push(("front_m", front_m));
+            cols.push(("rear_m", rear_m));
+        }
+        Road::RoadSpeed { road_m, speed_m_s } => {
+            cols.push(("road_m", road_m));
+            if let Some(s) = speed_m_s {
+                cols.push(("speed_m_s", s));
+            }
+        }
+    }
+    cols
+}
+
+fn tmp_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(format!(".tmp-{}", std::process::id()));
+    path.with_file_name(name)
+}
+
+/// Writes a recording as CSV (`.csv`) or Parquet (`.parquet`/`.pq`).
+///
+/// CSV values use Rust's shortest round-trip formatting, so reading the file back gives the
+/// same `f64`s bit for bit.
+pub fn write_recording(path: &Path, chunk: &ExcitationChunk) -> Result<(), IngestError> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let tmp = tmp_path(path);
+    let io = |source| IngestError::Io { path: path.into(), source };
+    let result = match ext.as_deref() {
+        Some("csv") => write_csv(&tmp, chunk).map_err(io),
+        Some("parquet" | "pq") => write_parquet(&tmp, path, chunk),
+        _ => return Err(IngestError::UnsupportedFormat { path: path.into() }),
+    };
+    match result.and_then(|()| std::fs::rename(&tmp, path).map_err(io)) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+fn write_csv(tmp: &Path, chunk: &ExcitationChunk) -> std::io::Result<()> {
+    let cols = columns(chunk);
+    let mut w = BufWriter::with_capacity(1 << 16, File::create(tmp)?);
+    let names: Vec<&str> = cols.iter().map(|c| c.0).collect();
+    writeln!(w, "{}", names.join(","))?;
+    for i in 0..chunk.t_s.len() {
+        for (j, (_, v)) in cols.iter().enumerate() {
+            if j > 0 {
+                w.write_all(b",")?;
+            }
+            // `{:?}` is the shortest representation that round-trips (exponent when tiny).
+            write!(w, "{:?}", v.get(i).copied().unwrap_or(f64::NAN))?;
+        }
+        w.write_all(b"\n")?;
+    }
+    w.into_inner().map_err(|e| e.into_error())?.sync_all()
+}
+
+fn write_parquet(tmp: &Path, path: &Path, chunk: &ExcitationChunk) -> Result<(), IngestError> {
+    let cols: Vec<Column> = columns(chunk).into_iter().map(|(n, v)| Column::new(n.into(), v)).collect();
+    let pq = |source| IngestError::Parquet { path: path.into(), source };
+    let mut df = DataFrame::new_infer_height(cols).map_err(pq)?;
+    let file = File::create(tmp).map_err(|source| IngestError::Io { path: path.into(), source })?;
+    ParquetWriter::new(file).finish(&mut df).map_err(pq)?;
+    Ok(())
+}

@@ -1,0 +1,393 @@
+//! The runtime of `wheelvib run`.
+//!
+//! ```text
+//!  Zenoh subscriber(s) ──bounded mpsc──▶ solver thread ──bounded channel──▶ sink thread
+//!  (+ in-process replay publisher)        one StreamProcessor per stream     FanOut: Parquet,
+//!                                                                            Rerun, Zenoh
+//! ```
+//! Every hop is bounded: a slow sink fills the sink channel, which blocks the solver thread,
+//! which fills the ingest channel, which blocks Zenoh's receive path, which (with the
+//! publisher's blocking congestion control) slows the publisher. Nothing is dropped silently.
+//!
+//! Shutdown (Ctrl-C, SIGTERM, `exit_on_eos`, or a failed sink): intake stops first (the
+//! subscribers are undeclared), the solver thread finishes every open stream (streams
+//! without an end-of-stream marker are reported incomplete), then every sink flushes.
+
+use std::collections::BTreeMap;
+use std::future::Future;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use tokio::sync::{Notify, mpsc};
+use wheelvib_ingest::{IngestEvent, OrderConfig, ReplayOptions, Speed};
+use wheelvib_model::Model;
+use wheelvib_sink::{FanOut, OnError, ParquetOptions, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo, ZenohSink};
+use wheelvib_wire::StreamId;
+
+use crate::config::{OnErrorConfig, PipelineFile, SinksConfig, SourceKind, parse_speed};
+use crate::simulate::dispatch;
+use crate::stage::{Output, StageConfig, StreamProcessor};
+use crate::{PipelineError, load_model};
+
+/// Live counters of a run, for progress bars and status lines.
+#[derive(Debug, Default)]
+pub struct RunStats {
+    /// Samples received from Zenoh.
+    pub samples_in: AtomicU64,
+    /// Samples solved and handed to the sinks.
+    pub samples_solved: AtomicU64,
+    /// Alarms raised.
+    pub alarms: AtomicU64,
+    /// Streams seen.
+    pub streams_seen: AtomicU64,
+    /// Streams ended.
+    pub streams_ended: AtomicU64,
+    /// Malformed payloads received (counted, logged, skipped).
+    pub malformed: AtomicU64,
+    /// For a replay: the recording's sample count (0 when unknown).
+    pub expected_samples: AtomicU64,
+}
+
+/// How one stream ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamReport {
+    /// The stream.
+    pub id: StreamId,
+    /// Samples solved.
+    pub samples: u64,
+    /// True when its end-of-stream marker arrived.
+    pub complete: bool,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Per stream.
+    pub streams: Vec<StreamReport>,
+    /// Alarms raised.
+    pub alarms: u64,
+    /// Malformed payloads skipped.
+    pub malformed: u64,
+    /// Warnings from sinks dropped under `on_error = "drop"`, and other notes.
+    pub warnings: Vec<String>,
+}
+
+enum SinkMsg {
+    Begin(StreamInfo),
+    Out(StreamId, Output),
+    End(StreamId, bool),
+}
+
+/// Builds the configured sinks. `session` is needed for Zenoh results.
+pub fn build_sinks(cfg: &SinksConfig, session: Option<&zenoh::Session>) -> Result<FanOut, PipelineError> {
+    let policy = match cfg.on_error {
+        OnErrorConfig::Stop => OnError::Stop,
+        OnErrorConfig::Drop => OnError::Drop,
+    };
+    let mut fan = FanOut::new();
+    if let Some(dir) = &cfg.parquet_dir {
+        fan.add(Box::new(ParquetSink::new(dir, ParquetOptions::default())), policy);
+    }
+    let rerun_opts = RerunOptions { decimate_to_hz: cfg.rerun_hz, ..RerunOptions::default() };
+    if let Some(rrd) = &cfg.rrd {
+        fan.add(Box::new(RerunSink::to_file(rrd, rerun_opts.clone())?), policy);
+    }
+    if let Some(url) = &cfg.rerun_connect {
+        fan.add(Box::new(RerunSink::connect(url, rerun_opts)?), policy);
+    }
+    if cfg.zenoh_results {
+        let session = session.ok_or_else(|| PipelineError::Internal("zenoh results need a session".into()))?;
+        fan.add(Box::new(ZenohSink::new(session.clone())), policy);
+    }
+    Ok(fan)
+}
+
+fn stage_config(p: &PipelineFile) -> StageConfig {
+    StageConfig {
+        window_s: p.solver.window_s,
+        initial_state: p.solver.initial_state,
+        locations: p.exposure.locations.clone(),
+        alarms: p.alarms.clone(),
+    }
+}
+
+/// Runs a pipeline until `shutdown` resolves, every stream ended (`exit_on_eos`, always
+/// on for a replay source), or a stage fails.
+pub async fn run(
+    p: PipelineFile,
+    stats: Arc<RunStats>,
+    shutdown: impl Future<Output = ()> + Send,
+    on_ready: impl FnOnce(&[String]),
+) -> Result<RunSummary, PipelineError> {
+    let model = Arc::new(load_model(p.model.params.as_deref())?);
+    let stage = stage_config(&p);
+    // Validate a replayed file before anything is written.
+    let replay = match p.source.kind {
+        SourceKind::Replay => {
+            let file = p.source.file.clone().ok_or_else(|| PipelineError::Internal("no file".into()))?;
+            let summary = wheelvib_ingest::validate(&file)?;
+            stats.expected_samples.store(summary.rows, Ordering::Relaxed);
+            let trial = match &p.source.trial {
+                Some(t) => t.clone(),
+                None => default_trial(&file),
+            };
+            let chair = p.source.chair.clone().unwrap_or_else(|| "0".into());
+            Some((file, StreamId::new(&trial, &chair)?))
+        }
+        SourceKind::Live => None,
+    };
+    // Probe the model and stage settings once, so a bad location fails before any I/O.
+    StreamProcessor::new(model.clone(), stage.clone())?;
+
+    let session = wheelvib_ingest::open_session(&p.zenoh).await?;
+    let sinks = build_sinks(&p.sinks, Some(&session))?;
+    let exit_on_eos = p.exit_on_eos || replay.is_some();
+
+    let (ev_tx, ev_rx) = mpsc::channel::<IngestEvent>(64);
+    let order = OrderConfig { reorder_chunks: p.source.reorder_chunks, ..OrderConfig::default() };
+    let key_exprs = match &replay {
+        Some((_, id)) => vec![id.excitation_key()],
+        None => p.source.key_exprs.clone(),
+    };
+    let mut subs = Vec::new();
+    for k in &key_exprs {
+        subs.push(wheelvib_ingest::subscribe_excitation(&session, k, ev_tx.clone(), order.clone()).await?);
+    }
+    drop(ev_tx);
+    on_ready(&key_exprs);
+
+    let stop = Arc::new(Notify::new());
+    let (sink_tx, sink_rx) = std::sync::mpsc::sync_channel::<SinkMsg>(64);
+    let solver_thread = {
+        let (stats, stop, model) = (stats.clone(), stop.clone(), model.clone());
+        std::thread::Builder::new()
+            .name("wheelvib-solver".into())
+            .spawn(move || solve_loop(ev_rx, sink_tx, model, stage, stats, stop, exit_on_eos))
+            .map_err(|e| PipelineError::Internal(e.to_string()))?
+    };
+    let sink_thread = {
+        let stop = stop.clone();
+        std::thread::Builder::new()
+            .name("wheelvib-sinks".into())
+            .spawn(move || sink_loop(sink_rx, sinks, stop))
+            .map_err(|e| PipelineError::Internal(e.to_string()))?
+    };
+
+    let replay_task = replay.map(|(file, id)| {
+        let session = session.clone();
+        let speed = match parse_speed(&p.source.speed) {
+            Ok(Some(x)) => Speed::Realtime(x),
+            _ => Speed::Max,
+        };
+        let opts = ReplayOptions { speed, chunk_rows: p.source.chunk_rows, wait_for_subscriber: None };
+        tokio::spawn(async move {
+            let reader = wheelvib_ingest::open(&file)?;
+            wheelvib_ingest::replay(&session, &id, reader, opts, |_| {}).await
+        })
+    });
+
+    // Wait for a signal, the end of every stream, a failed stage, or a failed replay.
+    let mut warnings = Vec::new();
+    let mut replay_task = replay_task;
+    let mut replay_error = None;
+    tokio::pin!(shutdown);
+    loop {
+        let replay_done = async {
+            match replay_task.as_mut() {
+                Some(t) => t.await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            () = &mut shutdown => break,
+            () = stop.notified() => break,
+            res = replay_done => {
+                replay_task = None;
+                match res {
+                    Ok(Ok(_)) => continue,
+                    Ok(Err(e)) => { replay_error = Some(PipelineError::from(e)); break; }
+                    Err(e) => { replay_error = Some(PipelineError::Internal(format!("replay task: {e}"))); break; }
+                }
+            }
+        }
+    }
+    // Stop intake, then let the solver and sink threads drain and flush.
+    drop(subs);
+    if let Some(task) = replay_task {
+        task.abort();
+        warnings.push("replay stopped before the end of the recording".to_string());
+    }
+    let reports = tokio::task::spawn_blocking(move || solver_thread.join())
+        .await
+        .map_err(|e| PipelineError::Internal(e.to_string()))?
+        .map_err(|_| PipelineError::Internal("solver thread panicked".into()))?;
+    let sink_result = tokio::task::spawn_blocking(move || sink_thread.join())
+        .await
+        .map_err(|e| PipelineError::Internal(e.to_string()))?
+        .map_err(|_| PipelineError::Internal("sink thread panicked".into()))?;
+    let sink_warnings = sink_result?;
+    let streams = reports?;
+    if let Some(e) = replay_error {
+        return Err(e);
+    }
+    warnings.extend(sink_warnings);
+    let _ = session.close().await;
+    Ok(RunSummary {
+        streams,
+        alarms: stats.alarms.load(Ordering::Relaxed),
+        malformed: stats.malformed.load(Ordering::Relaxed),
+        warnings,
+    })
+}
+
+/// Trial name for a file: its stem, reduced to `[A-Za-z0-9_-]`.
+pub fn default_trial(file: &Path) -> String {
+    let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let clean: String = stem
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' })
+        .take(64)
+        .collect();
+    if clean.is_empty() { "trial".into() } else { clean }
+}
+
+struct StreamSlot {
+    proc: StreamProcessor,
+    ended: bool,
+}
+
+fn solve_loop(
+    mut rx: mpsc::Receiver<IngestEvent>,
+    tx: std::sync::mpsc::SyncSender<SinkMsg>,
+    model: Arc<Model>,
+    stage: StageConfig,
+    stats: Arc<RunStats>,
+    stop: Arc<Notify>,
+    exit_on_eos: bool,
+) -> Result<Vec<StreamReport>, PipelineError> {
+    let mut streams: BTreeMap<StreamId, StreamSlot> = BTreeMap::new();
+    let params_toml = model.params().to_toml_string()?;
+    let send = |m: SinkMsg| tx.send(m).map_err(|_| PipelineError::Internal("sink stage stopped".into()));
+    let result = (|| -> Result<(), PipelineError> {
+        while let Some(ev) = rx.blocking_recv() {
+            match ev {
+                IngestEvent::Chunk { id, chunk } => {
+                    stats.samples_in.fetch_add(chunk.len() as u64, Ordering::Relaxed);
+                    if !streams.contains_key(&id) {
+                        let proc = StreamProcessor::new(model.clone(), stage.clone())?;
+                        let dt_s = if chunk.t_s.len() >= 2 { chunk.t_s[1] - chunk.t_s[0] } else { f64::NAN };
+                        send(SinkMsg::Begin(StreamInfo {
+                            id: id.clone(),
+                            schema: proc.schema(),
+                            dt_s,
+                            params_toml: params_toml.clone(),
+                            source: id.excitation_key(),
+                        }))?;
+                        stats.streams_seen.fetch_add(1, Ordering::Relaxed);
+                        streams.insert(id.clone(), StreamSlot { proc, ended: false });
+                    }
+                    let Some(slot) = streams.get_mut(&id) else { continue };
+                    if slot.ended {
+                        continue;
+                    }
+                    for o in slot.proc.push(&chunk)? {
+                        count(&stats, &o);
+                        send(SinkMsg::Out(id.clone(), o))?;
+                    }
+                }
+                IngestEvent::Gap { id, alarm } => {
+                    stats.alarms.fetch_add(1, Ordering::Relaxed);
+                    if streams.contains_key(&id) {
+                        send(SinkMsg::Out(id, Output::Alarm(alarm)))?;
+                    }
+                }
+                IngestEvent::Malformed { .. } => {
+                    stats.malformed.fetch_add(1, Ordering::Relaxed);
+                }
+                IngestEvent::End { id } => {
+                    let Some(slot) = streams.get_mut(&id) else { continue };
+                    if slot.ended {
+                        continue;
+                    }
+                    for o in slot.proc.finish()? {
+                        count(&stats, &o);
+                        send(SinkMsg::Out(id.clone(), o))?;
+                    }
+                    slot.ended = true;
+                    send(SinkMsg::End(id, true))?;
+                    stats.streams_ended.fetch_add(1, Ordering::Relaxed);
+                    if exit_on_eos && streams.values().all(|s| s.ended) {
+                        stop.notify_one();
+                    }
+                }
+            }
+        }
+        Ok(())
+    })();
+    // Intake stopped (or failed): close every open stream so what arrived is kept.
+    let mut reports = Vec::new();
+    for (id, slot) in streams.iter_mut() {
+        if !slot.ended {
+            if let Ok(outs) = slot.proc.finish() {
+                for o in outs {
+                    count(&stats, &o);
+                    let _ = send(SinkMsg::Out(id.clone(), o));
+                }
+            }
+            let _ = send(SinkMsg::End(id.clone(), false));
+        }
+        reports.push(StreamReport { id: id.clone(), samples: slot.proc.samples(), complete: slot.ended });
+    }
+    if result.is_err() {
+        stop.notify_one();
+    }
+    result.map(|()| reports)
+}
+
+fn count(stats: &RunStats, o: &Output) {
+    match o {
+        Output::Response(c) => {
+            stats.samples_solved.fetch_add(c.len() as u64, Ordering::Relaxed);
+        }
+        Output::Alarm(_) => {
+            stats.alarms.fetch_add(1, Ordering::Relaxed);
+        }
+        _ => {}
+    }
+}
+
+/// Human-readable notes about sinks dropped under `on_error = "drop"`.
+pub fn sink_warnings(report: &wheelvib_sink::SinkReport) -> Vec<String> {
+    report
+        .dropped
+        .iter()
+        .map(|d| format!("sink {} failed during {} and was dropped: {}", d.sink, d.during, d.error))
+        .collect()
+}
+
+fn sink_loop(
+    rx: std::sync::mpsc::Receiver<SinkMsg>,
+    mut fan: FanOut,
+    stop: Arc<Notify>,
+) -> Result<Vec<String>, PipelineError> {
+    let r = (|| -> Result<(), PipelineError> {
+        for msg in rx.iter() {
+            match msg {
+                SinkMsg::Begin(info) => fan.begin_stream(&info)?,
+                SinkMsg::Out(id, o) => dispatch(&mut fan, &id, &o)?,
+                SinkMsg::End(id, complete) => fan.end_stream(&id, complete)?,
+            }
+        }
+        Ok(())
+    })();
+    if r.is_err() {
+        // Wake the main task; the solver thread sees the closed channel and stops.
+        stop.notify_one();
+        // Keep what the other sinks have.
+        let _ = fan.finish();
+        return r.map(|()| Vec::new());
+    }
+    let report = fan.finish()?;
+    Ok(sink_warnings(&report))
+}

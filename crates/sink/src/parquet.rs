@@ -1,0 +1,607 @@
+//! Parquet output: the four hive-partitioned tables of `CONTRACTS.md`.
+//!
+//! Layout: `DIR/<table>/trial=<trial>/chair=<chair>/part-NNNNN.parquet` for the tables
+//! `response`, `windows`, `alarms` and `exposure`. Each part is written through polars'
+//! batched writer (zstd, one row group per `row_group_rows` rows) into a hidden temporary
+//! file `.part-NNNNN.parquet.inprogress` in the same folder, then footer-written, fsynced and
+//! renamed: a `*.parquet` file is always complete. A killed process leaves only hidden
+//! `.inprogress` files, which neither a `**/*.parquet` glob nor polars/pyarrow directory
+//! scans pick up.
+//!
+//! Every table of a stream gets at least one part, even with zero rows: an empty `alarms`
+//! part says "no alarms", and the last part of each table carries the stream's end marker.
+//!
+//! File key-value metadata (all values strings):
+//! `wheelvib.version`, `wheelvib.table`, `wheelvib.trial`, `wheelvib.chair`,
+//! `wheelvib.source`, `wheelvib.dt_s`, `wheelvib.params_toml`, `wheelvib.units` (JSON object
+//! column → unit), `wheelvib.part` (index), `wheelvib.rows` (rows in this part),
+//! `wheelvib.stream_end` (`complete` | `incomplete` | `continued`) and `wheelvib.complete`
+//! (`true` only on the last part of a stream that ended normally).
+
+use std::collections::BTreeMap;
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use polars::prelude::{
+    Column, DataFrame, DataType, Field, Float64Chunked, IntoColumn, IntoSeries, KeyValueMetadata, NamedFrom,
+    ParquetCompression, ParquetWriter, Schema, Series, UInt64Chunked,
+};
+use polars::io::parquet::write::BatchedWriter;
+use wheelvib_exposure::alarm::{Alarm, ExposureRow};
+use wheelvib_solver::response::{ResponseChunk, WindowSummary};
+use wheelvib_wire::stream::StreamId;
+
+use crate::units::units_json;
+use crate::{Sink, SinkError, SinkReport, StreamInfo};
+
+const SINK: &str = "parquet";
+
+/// Table names, in the order they are written.
+pub const TABLES: [&str; 4] = ["response", "windows", "alarms", "exposure"];
+
+/// How the Parquet sink batches and rolls files.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParquetOptions {
+    /// Rows per row group (each row group is written as it fills). At least 1.
+    pub row_group_rows: usize,
+    /// Roll to a new part file after this many rows. At least 1.
+    pub part_max_rows: usize,
+    /// Replace the parts a previous run left for the same stream (default). When false,
+    /// `begin_stream` fails if the stream's folder already holds parts.
+    pub overwrite: bool,
+}
+
+impl Default for ParquetOptions {
+    fn default() -> Self {
+        Self { row_group_rows: 65_536, part_max_rows: 16_777_216, overwrite: true }
+    }
+}
+
+/// Writes the four tables of every stream, each stream into its own hive folder.
+pub struct ParquetSink {
+    out_dir: PathBuf,
+    opts: ParquetOptions,
+    streams: BTreeMap<StreamId, StreamFiles>,
+    files: Vec<PathBuf>,
+    streams_begun: usize,
+    response_rows: u64,
+    finished: bool,
+}
+
+impl ParquetSink {
+    /// A sink writing below `out_dir` (created on the first `begin_stream`).
+    pub fn new(out_dir: &Path, opts: ParquetOptions) -> Self {
+        let opts = ParquetOptions {
+            row_group_rows: opts.row_group_rows.max(1),
+            part_max_rows: opts.part_max_rows.max(1),
+            overwrite: opts.overwrite,
+        };
+        Self {
+            out_dir: out_dir.to_path_buf(),
+            opts,
+            streams: BTreeMap::new(),
+            files: Vec::new(),
+            streams_begun: 0,
+            response_rows: 0,
+            finished: false,
+        }
+    }
+
+    /// The folder holding one table of one stream.
+    pub fn stream_dir(out_dir: &Path, table: &str, id: &StreamId) -> PathBuf {
+        out_dir.join(table).join(format!("trial={}", id.trial)).join(format!("chair={}", id.chair))
+    }
+
+    /// Final part files written so far.
+    pub fn files(&self) -> &[PathBuf] {
+        &self.files
+    }
+
+    fn stream(&mut self, id: &StreamId) -> Result<&mut StreamFiles, SinkError> {
+        if self.finished {
+            return Err(SinkError::Finished { sink: SINK });
+        }
+        self.streams.get_mut(id).ok_or_else(|| SinkError::UnknownStream { sink: SINK, id: id.clone() })
+    }
+
+    fn close_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
+        let Some(mut s) = self.streams.remove(id) else {
+            return Err(SinkError::UnknownStream { sink: SINK, id: id.clone() });
+        };
+        let mut first_err = None;
+        for t in [&mut s.response, &mut s.windows, &mut s.alarms, &mut s.exposure] {
+            match t.close(complete) {
+                Ok(()) => {}
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                }
+            }
+            self.files.append(&mut t.written);
+        }
+        first_err.map_or(Ok(()), Err)
+    }
+}
+
+impl Sink for ParquetSink {
+    fn name(&self) -> &str {
+        SINK
+    }
+
+    fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
+        if self.finished {
+            return Err(SinkError::Finished { sink: SINK });
+        }
+        if self.streams.contains_key(&info.id) {
+            return Err(SinkError::DuplicateStream { sink: SINK, id: info.id.clone() });
+        }
+        let schema = &info.schema;
+        let mut window_cols = vec![col_u64("window"), col_f64("t_start_s"), col_f64("t_end_s")];
+        for l in &schema.link_names {
+            window_cols.push(col_f64(&format!("{l}_peak_rel_m")));
+            window_cols.push(col_f64(&format!("{l}_peak_t_s")));
+            window_cols.push(col_f64(&format!("{l}_dominant_freq_hz")));
+        }
+        window_cols.push(col_f64("abdomen_pelvis_peak_strain"));
+        let alarm_cols = vec![
+            col_f64("t_s"),
+            col_str("kind"),
+            col_str("level"),
+            col_f64("value"),
+            col_f64("threshold"),
+            col_str("message"),
+        ];
+        let exposure_cols = vec![
+            col_str("location"),
+            col_f64("duration_s"),
+            col_f64("aw_m_s2"),
+            col_f64("mtvv_m_s2"),
+            col_f64("vdv_m_s1_75"),
+            col_f64("crest_factor"),
+            col_f64("a8_m_s2"),
+        ];
+        let response_cols = schema.columns.iter().map(|c| col_f64(c)).collect();
+        let mk = |table: &'static str, cols: Vec<(String, Kind)>| {
+            Table::begin(Self::stream_dir(&self.out_dir, table, &info.id), table, cols, info, &self.opts)
+        };
+        let files = StreamFiles {
+            response: mk("response", response_cols)?,
+            windows: mk("windows", window_cols)?,
+            alarms: mk("alarms", alarm_cols)?,
+            exposure: mk("exposure", exposure_cols)?,
+            n_links: schema.n_links(),
+            n_columns: schema.columns.len(),
+        };
+        self.streams.insert(info.id.clone(), files);
+        self.streams_begun += 1;
+        Ok(())
+    }
+
+    fn response(&mut self, id: &StreamId, chunk: &ResponseChunk) -> Result<(), SinkError> {
+        let s = self.stream(id)?;
+        let n = chunk.len();
+        if chunk.columns.len() != s.n_columns || chunk.columns.iter().any(|c| c.len() != n) {
+            return Err(SinkError::BadChunk {
+                sink: SINK,
+                id: id.clone(),
+                message: format!(
+                    "response chunk has {} columns of lengths {:?}, the stream's schema has {}",
+                    chunk.columns.len(),
+                    chunk.columns.iter().map(Vec::len).collect::<Vec<_>>(),
+                    s.n_columns
+                ),
+            });
+        }
+        let cols: Vec<&[f64]> = chunk.columns.iter().map(Vec::as_slice).collect();
+        s.response.push_f64_rows(&cols)?;
+        self.response_rows += n as u64;
+        Ok(())
+    }
+
+    fn window(&mut self, id: &StreamId, w: &WindowSummary) -> Result<(), SinkError> {
+        let s = self.stream(id)?;
+        let n = s.n_links;
+        if w.link_peak_rel_m.len() != n || w.link_peak_t_s.len() != n || w.link_dominant_freq_hz.len() != n {
+            return Err(SinkError::BadChunk {
+                sink: SINK,
+                id: id.clone(),
+                message: format!("window {} has per-link vectors of the wrong length (want {n})", w.window),
+            });
+        }
+        s.windows.push_row(|b| {
+            b[0].push_u64(w.window);
+            b[1].push_f64(w.t_start_s);
+            b[2].push_f64(w.t_end_s);
+            for j in 0..n {
+                b[3 + 3 * j].push_f64(w.link_peak_rel_m[j]);
+                b[4 + 3 * j].push_f64(w.link_peak_t_s[j]);
+                b[5 + 3 * j].push_f64(w.link_dominant_freq_hz[j]);
+            }
+            b[3 + 3 * n].push_f64(w.abdomen_pelvis_peak_strain);
+        })
+    }
+
+    fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError> {
+        self.stream(id)?.alarms.push_row(|b| {
+            b[0].push_f64(a.t_s);
+            b[1].push_str(&a.kind);
+            b[2].push_str(a.level.as_str());
+            b[3].push_f64(a.value);
+            b[4].push_f64(a.threshold);
+            b[5].push_str(&a.message);
+        })
+    }
+
+    fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
+        let t = &mut self.stream(id)?.exposure;
+        for r in rows {
+            t.push_row(|b| {
+                b[0].push_str(&r.location);
+                b[1].push_f64(r.duration_s);
+                b[2].push_f64(r.aw_m_s2);
+                b[3].push_f64(r.mtvv_m_s2);
+                b[4].push_f64(r.vdv_m_s1_75);
+                b[5].push_f64(r.crest_factor);
+                b[6].push_f64(r.a8_m_s2);
+            })?;
+        }
+        Ok(())
+    }
+
+    fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
+        if self.finished {
+            return Err(SinkError::Finished { sink: SINK });
+        }
+        self.close_stream(id, complete)
+    }
+
+    fn finish(&mut self) -> Result<SinkReport, SinkError> {
+        if !self.finished {
+            let ids: Vec<StreamId> = self.streams.keys().cloned().collect();
+            let mut first_err = None;
+            for id in ids {
+                if let Err(e) = self.close_stream(&id, false) {
+                    first_err.get_or_insert(e);
+                }
+            }
+            self.finished = true;
+            if let Some(e) = first_err {
+                return Err(e);
+            }
+        }
+        Ok(SinkReport {
+            sink: SINK.into(),
+            streams: self.streams_begun,
+            response_rows: self.response_rows,
+            files: self.files.clone(),
+            ..SinkReport::default()
+        })
+    }
+}
+
+struct StreamFiles {
+    response: Table,
+    windows: Table,
+    alarms: Table,
+    exposure: Table,
+    n_links: usize,
+    n_columns: usize,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Kind {
+    F64,
+    U64,
+    Str,
+}
+
+fn col_f64(name: &str) -> (String, Kind) {
+    (name.to_string(), Kind::F64)
+}
+fn col_u64(name: &str) -> (String, Kind) {
+    (name.to_string(), Kind::U64)
+}
+fn col_str(name: &str) -> (String, Kind) {
+    (name.to_string(), Kind::Str)
+}
+
+enum ColBuf {
+    F64(Vec<f64>),
+    U64(Vec<u64>),
+    Str(Vec<String>),
+}
+
+impl ColBuf {
+    fn new(kind: Kind, cap: usize) -> Self {
+        match kind {
+            Kind::F64 => Self::F64(Vec::with_capacity(cap)),
+            Kind::U64 => Self::U64(Vec::with_capacity(cap)),
+            Kind::Str => Self::Str(Vec::with_capacity(cap)),
+        }
+    }
+    // The column kinds are fixed per table by `begin_stream`, so a mismatch is a bug in this
+    // file; it would show as a column shorter than the others, which polars rejects.
+    fn push_f64(&mut self, v: f64) {
+        if let Self::F64(c) = self {
+            c.push(v);
+        }
+    }
+    fn push_u64(&mut self, v: u64) {
+        if let Self::U64(c) = self {
+            c.push(v);
+        }
+    }
+    fn push_str(&mut self, v: &str) {
+        if let Self::Str(c) = self {
+            c.push(v.to_string());
+        }
+    }
+    fn into_column(self, name: &str) -> Column {
+        match self {
+            Self::F64(v) => Float64Chunked::from_vec(name.into(), v).into_series().into_column(),
+            Self::U64(v) => UInt64Chunked::from_vec(name.into(), v).into_series().into_column(),
+            Self::Str(v) => Series::new(name.into(), v).into_column(),
+        }
+    }
+}
+
+/// A `Write` over a buffered file that stays reachable after polars' writer has taken it,
+/// so the sink can flush and fsync before renaming.
+#[derive(Clone)]
+struct SharedFile(Arc<Mutex<BufWriter<File>>>);
+
+impl Write for SharedFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().map_err(|_| std::io::Error::other("file lock poisoned"))?.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.0.lock().map_err(|_| std::io::Error::other("file lock poisoned"))?.write_all(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.lock().map_err(|_| std::io::Error::other("file lock poisoned"))?.flush()
+    }
+}
+
+struct OpenPart {
+    tmp: PathBuf,
+    final_path: PathBuf,
+    file: SharedFile,
+    writer: BatchedWriter<SharedFile>,
+    rows: usize,
+}
+
+/// One table of one stream: a column buffer and the part being written.
+struct Table {
+    dir: PathBuf,
+    columns: Vec<(String, Kind)>,
+    schema: Schema,
+    buf: Vec<ColBuf>,
+    buffered: usize,
+    /// Rows to reserve in each fresh column buffer.
+    prealloc: usize,
+    row_group_rows: usize,
+    part_max_rows: usize,
+    next_part: usize,
+    open: Option<OpenPart>,
+    static_meta: Vec<(String, String)>,
+    /// Final files renamed into place, not yet reported.
+    written: Vec<PathBuf>,
+    /// Parts a previous run left (indices), removed when this stream closes if not replaced.
+    stale: Vec<PathBuf>,
+}
+
+fn part_name(i: usize) -> String {
+    format!("part-{i:05}.parquet")
+}
+
+fn tmp_name(i: usize) -> String {
+    format!(".part-{i:05}.parquet.inprogress")
+}
+
+fn pl_err(path: &Path) -> impl Fn(polars::error::PolarsError) -> SinkError + '_ {
+    move |e| SinkError::Parquet { path: path.to_path_buf(), message: e.to_string() }
+}
+
+impl Table {
+    fn begin(
+        dir: PathBuf,
+        table: &'static str,
+        columns: Vec<(String, Kind)>,
+        info: &StreamInfo,
+        opts: &ParquetOptions,
+    ) -> Result<Self, SinkError> {
+        fs::create_dir_all(&dir).map_err(|e| SinkError::io(SINK, "create folder", &dir, e))?;
+        let mut stale = Vec::new();
+        let entries = fs::read_dir(&dir).map_err(|e| SinkError::io(SINK, "list folder", &dir, e))?;
+        for entry in entries {
+            let entry = entry.map_err(|e| SinkError::io(SINK, "list folder", &dir, e))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.starts_with(".part-") && name.ends_with(".inprogress") {
+                // Left by a run that died; this run owns the stream now.
+                let p = entry.path();
+                fs::remove_file(&p).map_err(|e| SinkError::io(SINK, "remove stale temporary", &p, e))?;
+            } else if name.starts_with("part-") && name.ends_with(".parquet") {
+                if !opts.overwrite {
+                    return Err(SinkError::io(
+                        SINK,
+                        "refusing to overwrite (ParquetOptions::overwrite is off)",
+                        entry.path(),
+                        std::io::Error::from(std::io::ErrorKind::AlreadyExists),
+                    ));
+                }
+                stale.push(entry.path());
+            }
+        }
+        let schema = Schema::from_iter(columns.iter().map(|(n, k)| {
+            let dt = match k {
+                Kind::F64 => DataType::Float64,
+                Kind::U64 => DataType::UInt64,
+                Kind::Str => DataType::String,
+            };
+            Field::new(n.as_str().into(), dt)
+        }));
+        let static_meta = vec![
+            ("wheelvib.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+            ("wheelvib.table".to_string(), table.to_string()),
+            ("wheelvib.trial".to_string(), info.id.trial.clone()),
+            ("wheelvib.chair".to_string(), info.id.chair.clone()),
+            ("wheelvib.source".to_string(), info.source.clone()),
+            // `{:?}` prints the shortest text that parses back to the same f64.
+            ("wheelvib.dt_s".to_string(), format!("{:?}", info.dt_s)),
+            ("wheelvib.params_toml".to_string(), info.params_toml.clone()),
+            ("wheelvib.units".to_string(), units_json(columns.iter().map(|(n, _)| n.as_str()))),
+        ];
+        let cap = opts.row_group_rows.min(opts.part_max_rows).min(1 << 20);
+        let prealloc = if table == "response" { cap } else { 0 };
+        let buf = columns.iter().map(|(_, k)| ColBuf::new(*k, prealloc)).collect();
+        let mut t = Self {
+            dir,
+            columns,
+            schema,
+            buf,
+            buffered: 0,
+            prealloc,
+            row_group_rows: opts.row_group_rows,
+            part_max_rows: opts.part_max_rows,
+            next_part: 0,
+            open: None,
+            static_meta,
+            written: Vec::new(),
+            stale,
+        };
+        // Open the first part now so an unwritable folder fails the run at its start.
+        t.open_part()?;
+        Ok(t)
+    }
+
+    fn open_part(&mut self) -> Result<(), SinkError> {
+        let tmp = self.dir.join(tmp_name(self.next_part));
+        let final_path = self.dir.join(part_name(self.next_part));
+        let f = File::create(&tmp).map_err(|e| SinkError::io(SINK, "create", &tmp, e))?;
+        let file = SharedFile(Arc::new(Mutex::new(BufWriter::with_capacity(1 << 20, f))));
+        let writer = ParquetWriter::new(file.clone())
+            .with_compression(ParquetCompression::Zstd(None))
+            .with_row_group_size(Some(self.row_group_rows))
+            .batched(&self.schema)
+            .map_err(pl_err(&tmp))?;
+        self.open = Some(OpenPart { tmp, final_path, file, writer, rows: 0 });
+        self.next_part += 1;
+        Ok(())
+    }
+
+    /// Rows the buffer may hold before it is written as a row group.
+    fn capacity(&self) -> usize {
+        let in_part = self.open.as_ref().map_or(0, |p| p.rows);
+        let room = if in_part >= self.part_max_rows { self.part_max_rows } else { self.part_max_rows - in_part };
+        self.row_group_rows.min(room)
+    }
+
+    fn push_f64_rows(&mut self, cols: &[&[f64]]) -> Result<(), SinkError> {
+        let n = cols.first().map_or(0, |c| c.len());
+        let mut at = 0;
+        while at < n {
+            let take = (self.capacity() - self.buffered).min(n - at);
+            for (b, c) in self.buf.iter_mut().zip(cols) {
+                if let ColBuf::F64(v) = b {
+                    v.extend_from_slice(&c[at..at + take]);
+                }
+            }
+            self.buffered += take;
+            at += take;
+            if self.buffered >= self.capacity() {
+                self.flush_row_group()?;
+            }
+        }
+        Ok(())
+    }
+
+    fn push_row(&mut self, f: impl FnOnce(&mut [ColBuf])) -> Result<(), SinkError> {
+        f(&mut self.buf);
+        self.buffered += 1;
+        if self.buffered >= self.capacity() {
+            self.flush_row_group()?;
+        }
+        Ok(())
+    }
+
+    /// Writes the buffered rows as one row group, rolling to a new part first if the open
+    /// one is full.
+    fn flush_row_group(&mut self) -> Result<(), SinkError> {
+        if self.buffered == 0 {
+            return Ok(());
+        }
+        if self.open.as_ref().is_some_and(|p| p.rows >= self.part_max_rows) {
+            self.close_part("continued")?;
+        }
+        if self.open.is_none() {
+            self.open_part()?;
+        }
+        let height = self.buffered;
+        let bufs = std::mem::take(&mut self.buf);
+        self.buf = self.columns.iter().map(|(_, k)| ColBuf::new(*k, self.prealloc)).collect();
+        self.buffered = 0;
+        let cols: Vec<Column> = bufs.into_iter().zip(&self.columns).map(|(b, (n, _))| b.into_column(n)).collect();
+        let Some(part) = self.open.as_mut() else {
+            return Ok(());
+        };
+        let df = DataFrame::new(height, cols).map_err(pl_err(&part.tmp))?;
+        part.writer.write_batch(&df).map_err(pl_err(&part.tmp))?;
+        part.rows += height;
+        Ok(())
+    }
+
+    /// Ends the open part: footer with metadata, flush, fsync, rename into place.
+    fn close_part(&mut self, stream_end: &str) -> Result<(), SinkError> {
+        let Some(part) = self.open.take() else {
+            return Ok(());
+        };
+        let mut meta = self.static_meta.clone();
+        meta.push(("wheelvib.part".into(), (self.next_part - 1).to_string()));
+        meta.push(("wheelvib.rows".into(), part.rows.to_string()));
+        meta.push(("wheelvib.stream_end".into(), stream_end.to_string()));
+        meta.push(("wheelvib.complete".into(), (stream_end == "complete").to_string()));
+        let kv = match KeyValueMetadata::from_static(meta) {
+            KeyValueMetadata::Static(kv) => kv,
+            _ => Vec::new(),
+        };
+        {
+            let mut w = part.writer.get_writer().lock().map_err(|_| SinkError::Parquet {
+                path: part.tmp.clone(),
+                message: "writer lock poisoned".into(),
+            })?;
+            w.end(Some(kv)).map_err(pl_err(&part.tmp))?;
+        }
+        drop(part.writer);
+        {
+            let mut f = part.file.0.lock().map_err(|_| SinkError::Parquet {
+                path: part.tmp.clone(),
+                message: "file lock poisoned".into(),
+            })?;
+            f.flush().map_err(|e| SinkError::io(SINK, "write", &part.tmp, e))?;
+            f.get_ref().sync_all().map_err(|e| SinkError::io(SINK, "fsync", &part.tmp, e))?;
+        }
+        fs::rename(&part.tmp, &part.final_path).map_err(|e| SinkError::io(SINK, "rename", &part.tmp, e))?;
+        File::open(&self.dir)
+            .and_then(|d| d.sync_all())
+            .map_err(|e| SinkError::io(SINK, "fsync folder", &self.dir, e))?;
+        self.stale.retain(|p| p != &part.final_path);
+        self.written.push(part.final_path);
+        Ok(())
+    }
+
+    fn close(&mut self, complete: bool) -> Result<(), SinkError> {
+        self.flush_row_group()?;
+        if self.open.is_none() && self.next_part == 0 {
+            self.open_part()?;
+        }
+        self.close_part(if complete { "complete" } else { "incomplete" })?;
+        for p in std::mem::take(&mut self.stale) {
+            fs::remove_file(&p).map_err(|e| SinkError::io(SINK, "remove part of an earlier run", &p, e))?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,59 @@
+//! Units of output columns, read off the unit suffix every column name carries.
+
+/// The SI unit of a column, from its name's suffix; `"1"` for dimensionless quantities
+/// (strain, crest factor, window number) and `""` for text columns.
+pub fn unit_of(column: &str) -> &'static str {
+    const SUFFIXES: [(&str, &str); 9] = [
+        ("_m_s1_75", "m/s^1.75"),
+        ("_m_s2", "m/s^2"),
+        ("_m_s", "m/s"),
+        ("_freq_hz", "Hz"),
+        ("_hz", "Hz"),
+        ("_t_s", "s"),
+        ("_s", "s"),
+        ("_m", "m"),
+        ("_strain", "1"),
+    ];
+    match column {
+        "t_s" => return "s",
+        "kind" | "level" | "message" | "location" => return "",
+        "window" | "crest_factor" => return "1",
+        _ => {}
+    }
+    for (suffix, unit) in SUFFIXES {
+        if column.ends_with(suffix) {
+            return unit;
+        }
+    }
+    // `value` and `threshold` of the alarms table: the unit of the alarm's kind.
+    "depends on kind"
+}
+
+/// A JSON object mapping each column to its unit, for the `wheelvib.units` metadata key.
+pub fn units_json<'a>(columns: impl IntoIterator<Item = &'a str>) -> String {
+    let map: serde_json::Map<String, serde_json::Value> =
+        columns.into_iter().map(|c| (c.to_string(), serde_json::Value::from(unit_of(c)))).collect();
+    serde_json::Value::Object(map).to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn suffixes() {
+        assert_eq!(unit_of("t_s"), "s");
+        assert_eq!(unit_of("head_disp_m"), "m");
+        assert_eq!(unit_of("head_vel_m_s"), "m/s");
+        assert_eq!(unit_of("head_acc_m_s2"), "m/s^2");
+        assert_eq!(unit_of("vdv_m_s1_75"), "m/s^1.75");
+        assert_eq!(unit_of("head_back_peak_t_s"), "s");
+        assert_eq!(unit_of("head_back_dominant_freq_hz"), "Hz");
+        assert_eq!(unit_of("abdomen_pelvis_strain"), "1");
+        assert_eq!(unit_of("abdomen_pelvis_peak_strain"), "1");
+        assert_eq!(unit_of("duration_s"), "s");
+        assert_eq!(unit_of("location"), "");
+        let j: serde_json::Value = serde_json::from_str(&units_json(["t_s", "seat_acc_m_s2"])).unwrap();
+        assert_eq!(j["seat_acc_m_s2"], "m/s^2");
+    }
+}

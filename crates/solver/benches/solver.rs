@@ -1,0 +1,42 @@
+//! Solver throughput: samples per second of `process_into` (every response column and the
+//! window summary), 1 s windows at 1 kHz, one core, modal and dense.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use wheelvib_model::Model;
+use wheelvib_solver::{InitialState, ResponseChunk, Solver, SolverMode};
+
+fn bench_process(c: &mut Criterion) {
+    let model = Model::paper();
+    let dt_s = 1e-3;
+    let win = 1000;
+    let mut group = c.benchmark_group("solver_process_1s_window_1kHz");
+    group.throughput(Throughput::Elements(win as u64));
+    for (name, mode) in [("modal", SolverMode::Modal), ("dense", SolverMode::Dense)] {
+        let mut solver = match Solver::with_mode(&model, dt_s, InitialState::AtRest, mode) {
+            Ok(s) => s,
+            Err(e) => panic!("solver: {e}"),
+        };
+        let mut out = ResponseChunk::with_capacity(solver.schema(), win);
+        let mut t0 = 0.0;
+        let mut t = vec![0.0; win];
+        // A 2 Hz sine repeats every 1 s window: computed once, outside the timed loop.
+        let road: Vec<f64> =
+            (0..win).map(|i| 0.005 * (2.0 * std::f64::consts::PI * 2.0 * i as f64 * dt_s).sin()).collect();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                for (i, ti) in t.iter_mut().enumerate() {
+                    *ti = t0 + i as f64 * dt_s;
+                }
+                t0 += win as f64 * dt_s;
+                let s = solver.process_into(&t, &road, &road, &mut out);
+                black_box((&out, s.is_ok()));
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_process);
+criterion_main!(benches);

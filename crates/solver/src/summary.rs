@@ -1,0 +1,159 @@
+//! Per-window summaries and the cheap dominant-frequency estimate.
+
+use crate::{ResponseChunk, WindowSummary};
+
+/// Dominant frequency of a uniformly sampled signal, Hz, by the spectral r.m.s. frequency
+/// (Rice's zero-crossing rate):
+/// `f = asin(sqrt(ρ) / 2) / (π dt)` with `ρ = mean((x_k − x_{k−1})²) / var(x)`.
+///
+/// For a pure sine of any amplitude, offset and phase over whole periods this is its
+/// frequency exactly (the `asin` undoes the sampling of the difference; a partial period at
+/// the window's end biases it slightly); for a mixture it is the r.m.s. frequency
+/// of the spectrum (the square root of the power-weighted mean of f²), which equals the
+/// mean zero-crossing rate of a Gaussian signal and leans towards the components carrying
+/// the most velocity. One vectorised pass; no hysteresis or thresholds. Returns 0 for a
+/// constant signal or fewer than three samples.
+pub fn dominant_freq_rms(dt_s: f64, x: &[f64]) -> f64 {
+    let st = Stats::of(x);
+    st.rms_freq_hz(dt_s)
+}
+
+/// One-pass statistics of a window: peak |x|, and the sums behind the r.m.s. frequency.
+#[derive(Clone, Copy, Debug)]
+struct Stats {
+    peak: f64,
+    n: usize,
+    sum_d: f64,
+    sum_d2: f64,
+    sum_diff2: f64,
+}
+
+impl Stats {
+    fn of(x: &[f64]) -> Self {
+        const L: usize = 4;
+        let x0 = x.first().copied().unwrap_or(0.0);
+        let mut peak = [0.0f64; L];
+        let mut sd = [0.0f64; L];
+        let mut sd2 = [0.0f64; L];
+        let mut sdf = [0.0f64; L];
+        let diffs = x.len().saturating_sub(1);
+        let body = diffs / L * L;
+        // Lanes over k = 1..=body; differences x[k] - x[k-1].
+        for (cur, prev) in x[1..1 + body].chunks_exact(L).zip(x[..body].chunks_exact(L)) {
+            for l in 0..L {
+                let d = cur[l] - x0;
+                let df = cur[l] - prev[l];
+                peak[l] = peak[l].max(cur[l].abs());
+                sd[l] += d;
+                sd2[l] += d * d;
+                sdf[l] += df * df;
+            }
+        }
+        let mut st = Stats {
+            peak: x0.abs().max(peak[0].max(peak[1]).max(peak[2].max(peak[3]))),
+            n: x.len(),
+            sum_d: (sd[0] + sd[1]) + (sd[2] + sd[3]),
+            sum_d2: (sd2[0] + sd2[1]) + (sd2[2] + sd2[3]),
+            sum_diff2: (sdf[0] + sdf[1]) + (sdf[2] + sdf[3]),
+        };
+        for k in 1 + body..x.len() {
+            let d = x[k] - x0;
+            let df = x[k] - x[k - 1];
+            st.peak = st.peak.max(x[k].abs());
+            st.sum_d += d;
+            st.sum_d2 += d * d;
+            st.sum_diff2 += df * df;
+        }
+        st
+    }
+
+    fn rms_freq_hz(&self, dt_s: f64) -> f64 {
+        if self.n < 3 {
+            return 0.0;
+        }
+        let n = self.n as f64;
+        let var = self.sum_d2 / n - (self.sum_d / n).powi(2);
+        let msd = self.sum_diff2 / (n - 1.0);
+        if !(var > 0.0 && msd > 0.0) {
+            return 0.0;
+        }
+        let rho = (msd / var).min(4.0);
+        (rho.sqrt() / 2.0).asin() / (std::f64::consts::PI * dt_s)
+    }
+}
+
+/// Peak |x| and the time of its first occurrence.
+pub fn peak_abs(t_s: &[f64], x: &[f64]) -> (f64, f64) {
+    let mut best = (0.0, t_s.first().copied().unwrap_or(f64::NAN));
+    for (&t, &v) in t_s.iter().zip(x) {
+        if v.abs() > best.0 {
+            best = (v.abs(), t);
+        }
+    }
+    best
+}
+
+pub(crate) fn summarize(chunk: &ResponseChunk, window: u64) -> WindowSummary {
+    let schema = &chunk.schema;
+    let t = chunk.t_s();
+    let nl = schema.n_links();
+    let mut link_peak_rel_m = Vec::with_capacity(nl);
+    let mut link_peak_t_s = Vec::with_capacity(nl);
+    let mut link_dominant_freq_hz = Vec::with_capacity(nl);
+    let dt_s = if t.len() > 1 { (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64 } else { 0.0 };
+    for j in 0..nl {
+        let col = chunk.column(schema.col_link(j));
+        let st = Stats::of(col);
+        let k = col.iter().position(|v| v.abs() == st.peak).unwrap_or(0);
+        link_peak_rel_m.push(st.peak);
+        link_peak_t_s.push(t.get(k).copied().unwrap_or(f64::NAN));
+        link_dominant_freq_hz.push(st.rms_freq_hz(dt_s));
+    }
+    let strain = chunk.strain();
+    let abdomen_pelvis_peak_strain =
+        if strain.first().is_some_and(|v| v.is_nan()) { f64::NAN } else { Stats::of(strain).peak };
+    WindowSummary {
+        window,
+        t_start_s: t.first().copied().unwrap_or(f64::NAN),
+        t_end_s: t.last().copied().unwrap_or(f64::NAN),
+        link_peak_rel_m,
+        link_peak_t_s,
+        link_dominant_freq_hz,
+        abdomen_pelvis_peak_strain,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rms_frequency_of_a_sine_is_exact() {
+        let dt = 1e-3;
+        for n in [3usize, 4, 5, 101, 2000, 2003] {
+            for f in [1.3, 2.0, 7.5, 40.0, 300.0] {
+                let x: Vec<f64> =
+                    (0..n).map(|i| 0.3 + 2.0 * (2.0 * std::f64::consts::PI * f * i as f64 * dt + 0.4).sin()).collect();
+                let est = dominant_freq_rms(dt, &x);
+                if n == 2000 {
+                    // Whole periods (all but 1.3 Hz): exact up to one sample's share; a
+                    // partial period (1.3 Hz: 2.6 periods) biases by a few per cent.
+                    let tol = if f == 1.3 { 0.03 } else { 1e-3 };
+                    assert!((est - f).abs() < tol * f, "{n} {f}: {est}");
+                }
+                assert!(est.is_finite() && est >= 0.0);
+                let st = Stats::of(&x);
+                let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                assert_eq!(st.peak, peak, "peak over lanes and remainder");
+            }
+        }
+        assert_eq!(dominant_freq_rms(dt, &[1.0; 2000]), 0.0);
+        assert_eq!(dominant_freq_rms(dt, &[1.0, 2.0]), 0.0);
+    }
+
+    #[test]
+    fn peak_first_occurrence() {
+        let t = [0.0, 1.0, 2.0, 3.0];
+        assert_eq!(peak_abs(&t, &[0.0, -2.0, 2.0, 1.0]), (2.0, 1.0));
+    }
+}

@@ -1,0 +1,484 @@
+//! Solver tests: the "must hold" list of issue 2, plus errors and initial states.
+
+use nalgebra::{DMatrix, DVector};
+use wheelvib_model::{Model, Params, RoadWeights};
+
+use super::*;
+
+const DT: f64 = 1e-3;
+
+fn times(n: usize, dt: f64) -> Vec<f64> {
+    (0..n).map(|i| i as f64 * dt).collect()
+}
+
+/// A deterministic rough road: two sines plus LCG noise (fixed seed).
+fn rough_road(t: &[f64], seed: u64) -> Vec<f64> {
+    let mut s = seed;
+    t.iter()
+        .map(|t| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let noise = ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5;
+            0.004 * (2.0 * std::f64::consts::PI * 1.7 * t).sin()
+                + 0.002 * (2.0 * std::f64::consts::PI * 8.3 * t).sin()
+                + 0.001 * noise
+        })
+        .collect()
+}
+
+fn run_windows(solver: &mut Solver, t: &[f64], f: &[f64], r: &[f64], lens: &[usize]) -> Vec<Vec<f64>> {
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); solver.schema().columns.len()];
+    let (mut start, mut li) = (0, 0);
+    while start < t.len() {
+        let end = (start + lens[li % lens.len()]).min(t.len());
+        let (chunk, _) = solver.process(&t[start..end], &f[start..end], &r[start..end]).unwrap();
+        for (c, v) in cols.iter_mut().zip(chunk.columns) {
+            c.extend(v);
+        }
+        start = end;
+        li += 1;
+    }
+    cols
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+#[test]
+fn modal_form_is_used_for_the_paper_model() {
+    let s = Solver::new(&Model::paper(), DT, InitialState::AtRest).unwrap();
+    assert_eq!(s.mode(), SolverMode::Modal, "{:?}", s.modal_fallback());
+}
+
+#[test]
+fn zero_input_gives_exactly_zero() {
+    let m = Model::paper();
+    for mode in [SolverMode::Modal, SolverMode::Dense] {
+        for init in [InitialState::AtRest, InitialState::StaticEquilibrium] {
+            let mut s = Solver::with_mode(&m, DT, init, mode).unwrap();
+            let t = times(2000, DT);
+            let z = vec![0.0; t.len()];
+            let (chunk, sum) = s.process(&t, &z, &z).unwrap();
+            for c in 1..chunk.columns.len() {
+                assert!(chunk.columns[c].iter().all(|v| *v == 0.0), "column {}", chunk.schema.columns[c]);
+            }
+            assert!(sum.link_peak_rel_m.iter().all(|v| *v == 0.0));
+            assert_eq!(sum.abdomen_pelvis_peak_strain, 0.0);
+        }
+    }
+}
+
+#[test]
+fn constant_offset_settles_at_the_offset() {
+    let m = Model::paper();
+    let off = 0.01;
+    for mode in [SolverMode::Modal, SolverMode::Dense] {
+        // From rest at zero, a step to the offset: after 10 s every mass sits at it.
+        let mut s = Solver::with_mode(&m, DT, InitialState::AtRest, mode).unwrap();
+        let t = times(10_001, DT);
+        let road = vec![off; t.len()];
+        let (chunk, _) = s.process(&t, &road, &road).unwrap();
+        for i in 0..m.n() {
+            let y = chunk.column(chunk.schema.col_disp(i));
+            assert!((y[y.len() - 1] - off).abs() < 1e-9, "{mode:?} mass {i}: {}", y[y.len() - 1]);
+        }
+        // From static equilibrium it is there from the start.
+        let mut s = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
+        let (chunk, _) = s.process(&t[..500], &road[..500], &road[..500]).unwrap();
+        for i in 0..m.n() {
+            for v in chunk.column(chunk.schema.col_disp(i)) {
+                assert!((v - off).abs() < 1e-12, "{mode:?} mass {i}: {v}");
+            }
+            assert!(max_abs(chunk.column(chunk.schema.col_acc(i))) < 1e-8);
+        }
+    }
+}
+
+/// After transients, amplitude and phase per mass equal the frequency response.
+///
+/// The road is sampled and linearly interpolated (first-order hold), whose fundamental is
+/// the sine scaled by sinc²(ω dt / 2) (no phase shift); that factor is applied. dt = 0.2 ms
+/// keeps the alias images (which fold onto the fundamental at the samples) below 1e-7.
+/// Amplitude and phase come from a least-squares projection over the last whole periods.
+#[test]
+fn sine_steady_state_matches_frequency_response() {
+    let m = Model::paper();
+    let dt = 2e-4;
+    // (frequency, whole periods that span an integer number of samples)
+    for (f, periods) in [(2.0, 10.0), (6.5, 13.0)] {
+        let w = 2.0 * std::f64::consts::PI * f;
+        let t = times(75_001, dt);
+        let road: Vec<f64> = t.iter().map(|t| 0.005 * (w * t).sin()).collect();
+        let mut s = Solver::new(&m, dt, InitialState::AtRest).unwrap();
+        let (chunk, _) = s.process(&t, &road, &road).unwrap();
+        let fr = m.frequency_response(&[f], RoadWeights::SameRoad).unwrap();
+        let x = w * dt / 2.0;
+        let hold = (x.sin() / x).powi(2);
+        let n_tail = (periods / f / dt).round() as usize;
+        let start = t.len() - n_tail;
+        for i in 0..m.n() {
+            let y = chunk.column(chunk.schema.col_disp(i));
+            let (mut a, mut b) = (0.0, 0.0);
+            for k in start..t.len() {
+                a += y[k] * (w * t[k]).sin();
+                b += y[k] * (w * t[k]).cos();
+            }
+            let (a, b) = (2.0 * a / n_tail as f64, 2.0 * b / n_tail as f64);
+            let sim = nalgebra::Complex::new(a, b);
+            let want = fr.h[i][0] * 0.005 * hold;
+            let rel = (sim - want).norm() / want.norm();
+            assert!(rel < 1e-6, "{f} Hz mass {i}: rel error {rel:e}");
+            let dphase = (sim.arg() - want.arg()).abs();
+            assert!(dphase < 1e-6, "{f} Hz mass {i}: phase error {dphase:e}");
+        }
+    }
+}
+
+#[test]
+fn window_splitting_is_bit_identical() {
+    let m = Model::paper();
+    let t = times(10_000, DT);
+    let f = rough_road(&t, 7);
+    let r = rough_road(&t, 11);
+    for mode in [SolverMode::Modal, SolverMode::Dense] {
+        let mut one = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
+        let long = run_windows(&mut one, &t, &f, &r, &[t.len()]);
+        for lens in [&[137usize][..], &[1, 2, 3, 7, 129, 250, 1, 64, 127, 128, 129, 1000][..]] {
+            let mut s = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
+            let split = run_windows(&mut s, &t, &f, &r, lens);
+            for (c, (x, y)) in long.iter().zip(&split).enumerate() {
+                assert!(x == y, "{mode:?} {lens:?}: column {c} differs");
+            }
+            // The stated requirement, 1e-12 m, holds trivially when bit-identical.
+            for i in 0..m.n() {
+                let col = one.schema().col_disp(i);
+                for (a, b) in long[col].iter().zip(&split[col]) {
+                    assert!((a - b).abs() <= 1e-12);
+                }
+            }
+            assert_eq!(s.state(), one.state());
+        }
+    }
+}
+
+/// The AVX2 build of the kernel and the portable one give bit-identical output.
+#[test]
+fn simd_paths_are_bit_identical() {
+    let m = Model::paper();
+    let t = times(3_000, DT);
+    let f = rough_road(&t, 21);
+    let r = rough_road(&t, 22);
+    for mode in [SolverMode::Modal, SolverMode::Dense] {
+        let mut a = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
+        let mut b = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
+        b.set_avx2(false);
+        assert_eq!(a.process(&t, &f, &r).unwrap(), b.process(&t, &f, &r).unwrap());
+    }
+}
+
+#[test]
+fn modal_matches_dense() {
+    let m = Model::paper();
+    let t = times(5_000, DT);
+    let f = rough_road(&t, 3);
+    let r = rough_road(&t, 5);
+    let x0: Vec<f64> = (0..22).map(|i| 1e-3 * ((i as f64) * 0.7).sin()).collect();
+    for init in [InitialState::StaticEquilibrium, InitialState::Explicit(x0)] {
+        let mut a = Solver::with_mode(&m, DT, init.clone(), SolverMode::Modal).unwrap();
+        let mut d = Solver::with_mode(&m, DT, init, SolverMode::Dense).unwrap();
+        let (ca, sa) = a.process(&t, &f, &r).unwrap();
+        let (cd, sd) = d.process(&t, &f, &r).unwrap();
+        for c in 1..ca.columns.len() {
+            let scale = max_abs(&cd.columns[c]).max(1e-300);
+            let err = ca.columns[c].iter().zip(&cd.columns[c]).fold(0.0f64, |e, (x, y)| e.max((x - y).abs()));
+            assert!(err <= 1e-10 * scale, "column {}: {err:e} vs {scale:e}", ca.schema.columns[c]);
+        }
+        for (x, y) in sa.link_peak_rel_m.iter().zip(&sd.link_peak_rel_m) {
+            assert!((x - y).abs() <= 1e-10 * y);
+        }
+    }
+}
+
+/// RK4 with 1e-6 s steps over one sample of the continuous system with linearly
+/// interpolated road: an evaluation independent of the matrix exponential.
+fn rk4_one_sample(m: &Model, x: &DVector<f64>, r0: [f64; 2], r1: [f64; 2], dt: f64) -> DVector<f64> {
+    let ss = m.state_space();
+    let steps = (dt / 1e-6).round() as usize;
+    let h = dt / steps as f64;
+    let rate = [(r1[0] - r0[0]) / dt, (r1[1] - r0[1]) / dt];
+    let u = |tau: f64| {
+        DVector::from_vec(vec![r0[0] + rate[0] * tau, r0[1] + rate[1] * tau, rate[0], rate[1]])
+    };
+    let f = |tau: f64, x: &DVector<f64>| &ss.a * x + &ss.b * u(tau);
+    let mut x = x.clone();
+    for k in 0..steps {
+        let tau = k as f64 * h;
+        let k1 = f(tau, &x);
+        let k2 = f(tau + h / 2.0, &(&x + &k1 * (h / 2.0)));
+        let k3 = f(tau + h / 2.0, &(&x + &k2 * (h / 2.0)));
+        let k4 = f(tau + h, &(&x + &k3 * h));
+        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    }
+    x
+}
+
+#[test]
+fn discrete_update_matches_rk4() {
+    let m = Model::paper();
+    let disc = Discretization::new(&m, DT).unwrap();
+    let n = m.n();
+    let x: Vec<f64> = (0..2 * n).map(|i| if i < n { 2e-3 * (i as f64).cos() } else { 5e-2 * (i as f64).sin() }).collect();
+    let (r0, r1) = ([0.003, -0.001], [0.0045, 0.002]);
+    let got = disc.step(&x, r0, r1);
+    let want = rk4_one_sample(&m, &DVector::from_vec(x), r0, r1, DT);
+    for (part, range) in [("displacement", 0..n), ("velocity", n..2 * n)] {
+        let scale = want.rows(range.start, n).amax();
+        let err = range.clone().map(|i| (got[i] - want[i]).abs()).fold(0.0, f64::max);
+        assert!(err <= 1e-10 * scale, "{part}: {err:e} vs {scale:e}");
+    }
+}
+
+/// Taylor series of the augmented exponential (scaled by 2^-s to norm < 1/2, 30 terms,
+/// squared back): a second independent evaluation of Ad, G0, G1.
+#[test]
+fn discrete_matrices_match_taylor_series() {
+    let m = Model::paper();
+    for dt in [DT, 1e-4, 0.01] {
+        let disc = Discretization::new(&m, dt).unwrap();
+        let ss = m.state_space();
+        let ns = ss.a.nrows();
+        let mut f = DMatrix::zeros(ns + 4, ns + 4);
+        f.view_mut((0, 0), (ns, ns)).copy_from(&ss.a);
+        f.view_mut((0, ns), (ns, 4)).copy_from(&ss.b);
+        f[(ns, ns + 2)] = 1.0;
+        f[(ns + 1, ns + 3)] = 1.0;
+        let fdt = f * dt;
+        let norm = fdt.abs().row_sum().max();
+        let s = (norm / 0.5).log2().ceil().max(0.0) as i32;
+        let scaled = &fdt / 2f64.powi(s);
+        let mut term = DMatrix::<f64>::identity(ns + 4, ns + 4);
+        let mut sum = term.clone();
+        for k in 1..=30 {
+            term = &term * &scaled / k as f64;
+            sum += &term;
+        }
+        for _ in 0..s {
+            sum = &sum * &sum;
+        }
+        let ad = sum.view((0, 0), (ns, ns)).into_owned();
+        let g1 = sum.view((0, ns + 2), (ns, 2)).into_owned() / dt;
+        let g0 = sum.view((0, ns), (ns, 2)).into_owned() - &g1;
+        for (name, x, y) in [("ad", &disc.ad, &ad), ("g0", &disc.g0, &g0), ("g1", &disc.g1, &g1)] {
+            // Column by column, relative to the column's largest entry.
+            for j in 0..x.ncols() {
+                let scale = y.column(j).amax();
+                let err = (x.column(j) - y.column(j)).amax();
+                assert!(err <= 1e-10 * scale, "dt {dt} {name} column {j}: {err:e} / {scale:e}");
+            }
+        }
+    }
+}
+
+#[test]
+fn modal_blocks_are_stable() {
+    let m = Model::paper();
+    let disc = Discretization::new(&m, DT).unwrap();
+    let f = modal::ModalForm::new(&m.state_space().a, &disc).unwrap();
+    assert_eq!(2 * f.n_pairs + f.real_diag.len(), 22);
+    for b in &f.pair_blocks {
+        let det = b[0] * b[3] - b[1] * b[2];
+        assert!(det > 0.0 && det < 1.0, "|λd|² = {det}");
+    }
+    for d in &f.real_diag {
+        assert!(*d > 0.0 && *d < 1.0);
+    }
+}
+
+/// Accelerations from the link list equal the state-space output rows C x + D u.
+#[test]
+fn accelerations_match_state_space() {
+    let m = Model::paper();
+    let ss = m.state_space();
+    let n = m.n();
+    let t = times(2000, DT);
+    let f = rough_road(&t, 1);
+    let r = rough_road(&t, 2);
+    let mut s = Solver::new(&m, DT, InitialState::StaticEquilibrium).unwrap();
+    let (chunk, _) = s.process(&t, &f, &r).unwrap();
+    let sc = &chunk.schema;
+    for k in [0usize, 1, 17, 999, 1999] {
+        let mut x = DVector::zeros(2 * n);
+        for i in 0..n {
+            x[i] = chunk.column(sc.col_disp(i))[k];
+            x[n + i] = chunk.column(sc.col_vel(i))[k];
+        }
+        let rate = |c: &[f64]| if k == 0 { 0.0 } else { (c[k] - c[k - 1]) / DT };
+        let u = DVector::from_vec(vec![f[k], r[k], rate(&f), rate(&r)]);
+        let y = &ss.c * &x + &ss.d * &u;
+        for i in 0..n {
+            let want = y[2 * n + i];
+            let got = chunk.acc_m_s2(i)[k];
+            assert!((got - want).abs() <= 1e-9 * want.abs().max(1e-3), "sample {k} mass {i}: {got} vs {want}");
+        }
+    }
+    // Strain and link columns.
+    let (ab, pe) = (m.abdomen_index().unwrap(), m.pelvis_index().unwrap());
+    for k in 0..t.len() {
+        let d = chunk.column(sc.col_disp(ab))[k] - chunk.column(sc.col_disp(pe))[k];
+        assert_eq!(chunk.strain()[k], d / 0.10);
+        assert_eq!(chunk.column(sc.col_link(6))[k], d, "abdomen_pelvis link is abdomen minus pelvis");
+        let tire_road = chunk.column(sc.col_disp(9))[k] - f[k];
+        assert_eq!(chunk.column(sc.col_link(11))[k], tire_road);
+    }
+}
+
+#[test]
+fn summary_matches_columns() {
+    let m = Model::paper();
+    let t = times(3000, DT);
+    let f = rough_road(&t, 9);
+    let mut s = Solver::new(&m, DT, InitialState::StaticEquilibrium).unwrap();
+    let (_, s0) = s.process(&t[..1500], &f[..1500], &f[..1500]).unwrap();
+    let (chunk, s1) = s.process(&t[1500..], &f[1500..], &f[1500..]).unwrap();
+    assert_eq!((s0.window, s1.window), (0, 1));
+    assert_eq!((s1.t_start_s, s1.t_end_s), (t[1500], t[2999]));
+    for j in 0..m.link_names().len() {
+        let col = chunk.column(chunk.schema.col_link(j));
+        let k = col.iter().enumerate().fold(0, |b, (i, v)| if v.abs() > col[b].abs() { i } else { b });
+        assert_eq!(s1.link_peak_rel_m[j], col[k].abs());
+        assert_eq!(s1.link_peak_t_s[j], chunk.t_s()[k]);
+        assert!(s1.link_dominant_freq_hz[j] >= 0.0);
+    }
+    assert_eq!(s1.abdomen_pelvis_peak_strain, max_abs(chunk.strain()));
+    assert_eq!(s.windows_done(), 2);
+}
+
+#[test]
+fn initial_states() {
+    let m = Model::paper();
+    let n = m.n();
+    let t = times(10, DT);
+    let road = vec![0.02; 10];
+    // Static equilibrium with a raised first sample: no false drop.
+    let mut s = Solver::new(&m, DT, InitialState::StaticEquilibrium).unwrap();
+    let (c, _) = s.process(&t, &road, &road).unwrap();
+    assert!((c.column(c.schema.col_disp(0))[0] - 0.02).abs() < 1e-14);
+    // At rest on a raised road: the first row is zero, then the masses move up.
+    let mut s = Solver::new(&m, DT, InitialState::AtRest).unwrap();
+    let (c, _) = s.process(&t, &road, &road).unwrap();
+    assert_eq!(c.column(c.schema.col_disp(9))[0], 0.0);
+    assert!(c.column(c.schema.col_disp(9))[9] > 0.0);
+    // Explicit: the first row is x0, and free decay matches the dense reference.
+    let x0: Vec<f64> = (0..2 * n).map(|i| if i == 2 { 0.01 } else { 0.0 }).collect();
+    let mut s = Solver::new(&m, DT, InitialState::Explicit(x0.clone())).unwrap();
+    for (a, b) in s.state().iter().zip(&x0) {
+        assert!((a - b).abs() < 1e-15);
+    }
+    let z = vec![0.0; 10];
+    let (c, _) = s.process(&t, &z, &z).unwrap();
+    assert!((c.column(c.schema.col_disp(2))[0] - 0.01).abs() < 1e-15);
+    assert!(c.column(c.schema.col_disp(2))[9] < 0.01);
+    // When the first road sample is zero, static equilibrium and at rest coincide.
+    let mut a = Solver::new(&m, DT, InitialState::StaticEquilibrium).unwrap();
+    let mut b = Solver::new(&m, DT, InitialState::AtRest).unwrap();
+    let rr = rough_road(&t, 4);
+    let mut rr0 = rr.clone();
+    rr0[0] = 0.0;
+    assert_eq!(a.process(&t, &rr0, &rr0).unwrap().0, b.process(&t, &rr0, &rr0).unwrap().0);
+    assert!(matches!(
+        Solver::new(&m, DT, InitialState::Explicit(vec![0.0; 3])),
+        Err(SolverError::BadInitialState { len: 3, expected: 22 })
+    ));
+    let mut bad = vec![0.0; 22];
+    bad[4] = f64::NAN;
+    assert!(matches!(
+        Solver::new(&m, DT, InitialState::Explicit(bad)),
+        Err(SolverError::NonFiniteInitialState { index: 4 })
+    ));
+}
+
+#[test]
+fn input_errors_leave_state_untouched() {
+    let m = Model::paper();
+    let mut s = Solver::new(&m, DT, InitialState::default()).unwrap();
+    assert!(matches!(Solver::new(&m, 0.0, InitialState::default()), Err(SolverError::BadDt { .. })));
+    let t = times(100, DT);
+    let f = rough_road(&t, 1);
+    assert!(matches!(s.process(&t, &f, &f[..99]), Err(SolverError::LengthMismatch { .. })));
+    assert!(matches!(s.process(&[], &[], &[]), Err(SolverError::EmptyWindow)));
+    let mut nan = f.clone();
+    nan[42] = f64::NAN;
+    assert!(matches!(
+        s.process(&t, &f, &nan),
+        Err(SolverError::NonFinite { column: "rear_m", index: 42, .. })
+    ));
+    let mut tj = t.clone();
+    tj[50] += 1e-4;
+    assert!(matches!(s.process(&tj, &f, &f), Err(SolverError::DtMismatch { index: 50, .. })));
+    assert_eq!(s.windows_done(), 0);
+    s.process(&t[..50], &f[..50], &f[..50]).unwrap();
+    // A gap between windows.
+    assert!(matches!(
+        s.process(&t[51..], &f[51..], &f[51..]),
+        Err(SolverError::DtMismatch { index: 0, .. })
+    ));
+    let (c, _) = s.process(&t[50..], &f[50..], &f[50..]).unwrap();
+    let mut fresh = Solver::new(&m, DT, InitialState::default()).unwrap();
+    let (whole, _) = fresh.process(&t, &f, &f).unwrap();
+    assert_eq!(c.column(3), &whole.column(3)[50..]);
+}
+
+#[test]
+fn rear_delay_reaches_the_solver() {
+    // One road plus speed through RoadDelay: with a very long wheelbase delay the rear tyre
+    // starts moving later than the front.
+    let params = Params::paper();
+    let m = params.build().unwrap();
+    let t = times(400, DT);
+    let road: Vec<f64> = t.iter().map(|t| if *t >= 0.01 { 0.01 } else { 0.0 }).collect();
+    let mut d = RoadDelay::new(0.45, Some(1.5)).unwrap();
+    let (front, rear) = d.push(&t, &road, None).unwrap();
+    let k_delay = (0.3 / DT).round() as usize + 10;
+    assert!(rear[k_delay - 1].abs() < 1e-12);
+    assert!(rear[k_delay + 1] > 0.0);
+    let mut s = Solver::new(&m, DT, InitialState::AtRest).unwrap();
+    let (c, _) = s.process(&t, &front, &rear).unwrap();
+    assert!(c.column(c.schema.col_disp(9))[100] > 1e-4);
+    assert!(c.column(c.schema.col_disp(10))[100].abs() < c.column(c.schema.col_disp(9))[100]);
+}
+
+#[test]
+fn paper_analyses() {
+    let m = Model::paper();
+    let rows = analysis::table3(&m).unwrap();
+    assert_eq!(rows.len(), 7);
+    for r in &rows {
+        assert!(r.rel_amplitude_mm.is_finite() && r.rel_amplitude_mm > 0.0);
+        assert!(r.time_s >= 0.0 && r.time_s <= analysis::TABLE3_DURATION_S);
+        assert!(r.freq_hz > 0.25 && r.freq_hz < 30.0);
+        // The run's maximum is at least the steady-state relative amplitude (minus the
+        // sampling of the peak).
+        assert!(r.rel_amplitude_mm >= 0.99 * r.steady_rel_amplitude_mm, "{r:?}");
+    }
+    assert_eq!(rows[6].paper.pair, "Pelvis-Back");
+    assert_eq!(rows[5].paper.rel_amplitude_mm, 0.0368);
+    let st = analysis::strain_check(&m).unwrap();
+    assert!(st.peak_strain > 0.0 && st.below_critical);
+    assert_eq!((st.critical_strain, st.paper_strain), (0.42, 0.057));
+    let c = analysis::acceleration_ratio_curve(&m, "pelvis", "seat", 0.5, 11.0, 106).unwrap();
+    assert_eq!(c.freqs_hz.len(), 106);
+    assert!((c.freqs_hz[105] - 11.0).abs() < 1e-12);
+    assert!((c.ratio[0] - 1.0).abs() < 0.05, "at 0.5 Hz the body moves with the seat: {}", c.ratio[0]);
+    assert_eq!(analysis::ERRATA.len(), 7);
+    let sine = analysis::sine_response(&m, 0.005, 2.0, 3.0, 1e-3).unwrap();
+    for ms in &sine.masses {
+        let rel = (ms.last_period_amplitude_m - ms.steady_amplitude_m).abs() / ms.steady_amplitude_m;
+        assert!(rel < 0.01, "{}: {rel}", ms.name);
+    }
+}
+
+#[test]
+fn throughput_helper_runs() {
+    let v = throughput_samples_per_s(&Model::paper(), 1.0, SolverMode::Modal).unwrap();
+    assert!(v > 0.0 && v.is_finite());
+}

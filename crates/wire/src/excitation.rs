@@ -1,0 +1,86 @@
+//! Excitation chunks as Arrow IPC.
+
+use arrow_array::RecordBatch;
+
+use crate::ipc::{self, FloatCol};
+use crate::stream::{ExcitationChunk, Road};
+use crate::WireError;
+
+/// Encodes an excitation chunk as an Arrow IPC stream with one record batch of Float64
+/// columns: `t_s` then `front_m`, `rear_m` or `road_m` [, `speed_m_s`]. A chunk with zero
+/// rows encodes the end-of-stream marker.
+pub fn encode_excitation(chunk: &ExcitationChunk) -> Result<Vec<u8>, WireError> {
+    let t = chunk.t_s.as_slice();
+    match &chunk.road {
+        Road::FrontRear { front_m, rear_m } => {
+            ipc::encode_f64_columns(&[("t_s", t), ("front_m", front_m), ("rear_m", rear_m)])
+        }
+        Road::RoadSpeed { road_m, speed_m_s: Some(speed) } => {
+            ipc::encode_f64_columns(&[("t_s", t), ("road_m", road_m), ("speed_m_s", speed)])
+        }
+        Road::RoadSpeed { road_m, speed_m_s: None } => {
+            ipc::encode_f64_columns(&[("t_s", t), ("road_m", road_m)])
+        }
+    }
+}
+
+/// Decodes and validates an excitation payload.
+///
+/// Accepts Float64 or Float32 columns, ignores unknown columns, refuses nulls, NaN,
+/// infinity and a `t_s` that is not strictly increasing, payloads over
+/// [`crate::MAX_PAYLOAD_BYTES`] and anything but exactly one record batch. Zero rows is the
+/// end-of-stream marker (an empty chunk of the layout the columns name).
+pub fn decode_excitation(bytes: &[u8]) -> Result<ExcitationChunk, WireError> {
+    let batch = ipc::decode_one_batch(bytes)?;
+    excitation_from_batch(&batch)
+}
+
+fn required(batch: &RecordBatch, name: &str) -> Result<Vec<f64>, WireError> {
+    let col = ipc::float_col(batch, name)?
+        .ok_or_else(|| WireError::MissingColumn { column: name.into() })?;
+    checked(name, &col)
+}
+
+/// Copies a column and checks that every value is finite.
+fn checked(name: &str, col: &FloatCol<'_>) -> Result<Vec<f64>, WireError> {
+    let values = col.to_vec();
+    let all_finite = values.iter().all(|v| v.is_finite());
+    if !all_finite {
+        let (row, value) = values
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+            .map_or((0, f64::NAN), |(i, v)| (i, *v));
+        return Err(WireError::NonFinite { column: name.into(), row, value });
+    }
+    Ok(values)
+}
+
+fn excitation_from_batch(batch: &RecordBatch) -> Result<ExcitationChunk, WireError> {
+    let t_s = required(batch, "t_s")?;
+    if let Some(row) = t_s.windows(2).position(|w| w[1] <= w[0]) {
+        return Err(WireError::NonMonotonicTime { row: row + 1, prev_t_s: t_s[row], t_s: t_s[row + 1] });
+    }
+    let has = |n: &str| batch.column_by_name(n).is_some();
+    let (front, rear, road) = (has("front_m"), has("rear_m"), has("road_m"));
+    let road = match (front, rear, road) {
+        (true, true, false) => Road::FrontRear {
+            front_m: required(batch, "front_m")?,
+            rear_m: required(batch, "rear_m")?,
+        },
+        (false, false, true) => {
+            let speed_m_s = match ipc::float_col(batch, "speed_m_s")? {
+                Some(col) => Some(checked("speed_m_s", &col)?),
+                None => None,
+            };
+            Road::RoadSpeed { road_m: required(batch, "road_m")?, speed_m_s }
+        }
+        (_, _, true) => return Err(WireError::AmbiguousRoad),
+        (true, false, false) => return Err(WireError::MissingColumn { column: "rear_m".into() }),
+        (false, true, false) => return Err(WireError::MissingColumn { column: "front_m".into() }),
+        (false, false, false) => {
+            return Err(WireError::MissingColumn { column: "road_m (or front_m and rear_m)".into() });
+        }
+    };
+    Ok(ExcitationChunk { t_s, road })
+}

@@ -1,0 +1,227 @@
+//! Arrow IPC framing shared by the excitation and response codecs.
+//!
+//! Decoding runs in three steps: a size check, a structural pre-check of the stream
+//! framing (every flatbuffer verified, every buffer inside its message body, no
+//! compression, no dictionaries, one record batch), then Arrow's own
+//! [`StreamDecoder`] with full data validation. The pre-check exists because Arrow's
+//! decoder assumes well-formed buffer offsets; the decode itself also runs under
+//! `catch_unwind` so that a payload no check anticipated is still only an error.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Arc;
+
+use arrow_array::{Array, ArrayRef, Float32Array, Float64Array, RecordBatch};
+use arrow_ipc::reader::StreamDecoder;
+use arrow_ipc::writer::StreamWriter;
+use arrow_schema::{DataType, Field, Schema};
+
+use crate::{MAX_PAYLOAD_BYTES, MAX_ROWS, WireError};
+
+const CONTINUATION: [u8; 4] = [0xff; 4];
+
+/// Writes named Float64 columns as an Arrow IPC stream with one record batch.
+pub(crate) fn encode_f64_columns(cols: &[(&str, &[f64])]) -> Result<Vec<u8>, WireError> {
+    let expected = cols.first().map_or(0, |c| c.1.len());
+    let mut fields = Vec::with_capacity(cols.len());
+    let mut arrays: Vec<ArrayRef> = Vec::with_capacity(cols.len());
+    for (name, values) in cols {
+        if values.len() != expected {
+            return Err(WireError::LengthMismatch {
+                column: (*name).to_string(),
+                len: values.len(),
+                expected,
+            });
+        }
+        fields.push(Field::new(*name, DataType::Float64, false));
+        arrays.push(Arc::new(Float64Array::from(values.to_vec())));
+    }
+    let schema = Arc::new(Schema::new(fields));
+    let batch = RecordBatch::try_new(schema.clone(), arrays)?;
+    let bytes_estimate = 512 + cols.len() * (expected * 8 + 64);
+    let mut writer = StreamWriter::try_new(Vec::with_capacity(bytes_estimate), &schema)?;
+    writer.write(&batch)?;
+    writer.finish()?;
+    let bytes = writer.into_inner()?;
+    if bytes.len() > MAX_PAYLOAD_BYTES {
+        return Err(WireError::TooLarge { bytes: bytes.len(), limit: MAX_PAYLOAD_BYTES });
+    }
+    Ok(bytes)
+}
+
+fn read_u32(bytes: &[u8], pos: usize) -> Option<u32> {
+    let b = bytes.get(pos..pos.checked_add(4)?)?;
+    Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+}
+
+fn framing(msg: impl Into<String>) -> WireError {
+    WireError::Framing(msg.into())
+}
+
+/// Walks the stream's messages and checks what Arrow's decoder takes on trust.
+fn precheck(bytes: &[u8]) -> Result<(), WireError> {
+    let mut pos = 0usize;
+    let mut batches = 0usize;
+    let mut saw_schema = false;
+    loop {
+        if pos == bytes.len() {
+            break; // EOF without an end marker is allowed by the IPC spec
+        }
+        let mut len = read_u32(bytes, pos).ok_or_else(|| framing("truncated message length"))?;
+        pos += 4;
+        if len.to_le_bytes() == CONTINUATION {
+            len = read_u32(bytes, pos).ok_or_else(|| framing("truncated message length"))?;
+            pos += 4;
+        }
+        if len == 0 {
+            if pos != bytes.len() {
+                return Err(framing("bytes after the end-of-stream marker"));
+            }
+            break;
+        }
+        let len = len as usize;
+        let end = pos.checked_add(len).filter(|e| *e <= bytes.len());
+        let end = end.ok_or_else(|| framing("message header runs past the payload"))?;
+        let message = arrow_ipc::root_as_message(&bytes[pos..end])
+            .map_err(|e| framing(format!("invalid message header: {e}")))?;
+        pos = end;
+        let body_len = usize::try_from(message.bodyLength())
+            .map_err(|_| framing("negative message body length"))?;
+        let body_end = pos.checked_add(body_len).filter(|e| *e <= bytes.len());
+        let body_end = body_end.ok_or_else(|| framing("message body runs past the payload"))?;
+        match message.header_type() {
+            arrow_ipc::MessageHeader::Schema => {
+                if saw_schema {
+                    return Err(framing("second schema message"));
+                }
+                if message.header_as_schema().is_none() {
+                    return Err(framing("schema message without a schema"));
+                }
+                saw_schema = true;
+            }
+            arrow_ipc::MessageHeader::RecordBatch => {
+                if !saw_schema {
+                    return Err(framing("record batch before the schema"));
+                }
+                let rb = message
+                    .header_as_record_batch()
+                    .ok_or_else(|| framing("record batch message without a batch"))?;
+                if rb.length() < 0 || rb.length() as u64 > MAX_ROWS as u64 {
+                    return Err(WireError::TooManyRows { rows: rb.length(), limit: MAX_ROWS });
+                }
+                if rb.compression().is_some() {
+                    return Err(framing("compressed record batches are not supported"));
+                }
+                if let Some(nodes) = rb.nodes() {
+                    for node in nodes.iter() {
+                        if node.length() < 0
+                            || node.length() > rb.length()
+                            || node.null_count() < 0
+                            || node.null_count() > node.length()
+                        {
+                            return Err(framing("invalid field node length"));
+                        }
+                    }
+                }
+                if let Some(buffers) = rb.buffers() {
+                    for b in buffers.iter() {
+                        let ok = u64::try_from(b.offset()).ok().and_then(|o| {
+                            let l = u64::try_from(b.length()).ok()?;
+                            o.checked_add(l)
+                        });
+                        match ok {
+                            Some(e) if e <= body_len as u64 => {}
+                            _ => return Err(framing("buffer outside the message body")),
+                        }
+                    }
+                }
+                batches += 1;
+            }
+            arrow_ipc::MessageHeader::DictionaryBatch => {
+                return Err(framing("dictionary-encoded columns are not supported"));
+            }
+            other => return Err(framing(format!("unsupported message type {other:?}"))),
+        }
+        pos = body_end;
+    }
+    if !saw_schema {
+        return Err(framing("no schema message"));
+    }
+    if batches != 1 {
+        return Err(WireError::BatchCount { found: batches });
+    }
+    Ok(())
+}
+
+/// Decodes a payload that must hold exactly one record batch.
+pub(crate) fn decode_one_batch(bytes: &[u8]) -> Result<RecordBatch, WireError> {
+    if bytes.len() > MAX_PAYLOAD_BYTES {
+        return Err(WireError::TooLarge { bytes: bytes.len(), limit: MAX_PAYLOAD_BYTES });
+    }
+    precheck(bytes)?;
+    let result = catch_unwind(AssertUnwindSafe(|| -> Result<RecordBatch, WireError> {
+        let mut decoder = StreamDecoder::new();
+        let mut buffer = arrow_buffer_from(bytes);
+        let mut batch = None;
+        while !buffer.is_empty() {
+            if let Some(b) = decoder.decode(&mut buffer)? {
+                if batch.is_some() {
+                    return Err(WireError::BatchCount { found: 2 });
+                }
+                batch = Some(b);
+            }
+        }
+        decoder.finish()?;
+        batch.ok_or(WireError::BatchCount { found: 0 })
+    }));
+    match result {
+        Ok(r) => r,
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(WireError::DecoderPanic(msg))
+        }
+    }
+}
+
+fn arrow_buffer_from(bytes: &[u8]) -> arrow_buffer::Buffer {
+    arrow_buffer::Buffer::from(bytes.to_vec())
+}
+
+/// A float column read as `f64`, refusing nulls and other types.
+pub(crate) enum FloatCol<'a> {
+    /// Float64 values, borrowed.
+    F64(&'a [f64]),
+    /// Float32 values, widened on use.
+    F32(&'a [f32]),
+}
+
+impl FloatCol<'_> {
+    /// Copies the values into a `Vec<f64>`.
+    pub(crate) fn to_vec(&self) -> Vec<f64> {
+        match self {
+            FloatCol::F64(v) => v.to_vec(),
+            FloatCol::F32(v) => v.iter().map(|x| f64::from(*x)).collect(),
+        }
+    }
+}
+
+/// Looks up a float column by name; `None` when absent.
+pub(crate) fn float_col<'a>(batch: &'a RecordBatch, name: &str) -> Result<Option<FloatCol<'a>>, WireError> {
+    let Some(array) = batch.column_by_name(name) else {
+        return Ok(None);
+    };
+    if array.null_count() > 0 {
+        let row = (0..array.len()).find(|i| array.is_null(*i)).unwrap_or(0);
+        return Err(WireError::Null { column: name.into(), row });
+    }
+    if let Some(a) = array.as_any().downcast_ref::<Float64Array>() {
+        return Ok(Some(FloatCol::F64(a.values())));
+    }
+    if let Some(a) = array.as_any().downcast_ref::<Float32Array>() {
+        return Ok(Some(FloatCol::F32(a.values())));
+    }
+    Err(WireError::WrongType { column: name.into(), data_type: array.data_type().to_string() })
+}

@@ -1,0 +1,29 @@
+# wheelvib tasks. `just --list` shows them.
+# All recipes share one build cache outside the clone (as .ci/run does).
+export CARGO_TARGET_DIR := env_var_or_default("CARGO_TARGET_DIR", env_var("HOME") + "/.cache/wheelvib-target")
+
+# The main job on the bundled default: replay -> solve -> Parquet + .rrd
+run *ARGS:
+    cargo run -- run {{ARGS}}
+
+# The test suite (what CI runs)
+test:
+    cargo test --workspace
+
+# Formatting and lints, as CI checks them
+lint:
+    cargo fmt --all -- --check
+    cargo clippy --workspace --all-targets -- -D warnings
+
+# Benchmarks: criterion benches of the pure crates, then the end-to-end figure
+bench:
+    cargo bench -p wheelvib-solver -p wheelvib-exposure -p wheelvib-wire
+    cargo run --release -- bench
+
+# Open the default run's recording in the Rerun viewer 0.36 (pip install rerun-sdk==0.36.3)
+view FILE="out/wheelvib.rrd":
+    rerun {{FILE}}
+
+# Regenerate the bundled datasets
+datasets:
+    bash datasets/make.sh

@@ -1,0 +1,121 @@
+//! Helpers for the integration tests: run the real binary, free loopback ports, read
+//! Parquet back with polars.
+#![allow(dead_code)]
+
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use polars::prelude::*;
+
+/// The `wheelvib` binary under test.
+pub fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_wheelvib"));
+    c.env("NO_COLOR", "1");
+    c
+}
+
+/// Runs the binary to completion.
+pub fn run(args: &[&str], cwd: &Path) -> Output {
+    bin().args(args).current_dir(cwd).output().expect("spawn wheelvib")
+}
+
+/// Stderr as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Stdout as text.
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().expect("repo root")
+}
+
+/// A bundled dataset.
+pub fn dataset(name: &str) -> PathBuf {
+    repo().join("datasets").join(name)
+}
+
+/// A loopback TCP port that was free a moment ago.
+pub fn free_port() -> u16 {
+    let l = TcpListener::bind("127.0.0.1:0").expect("bind");
+    l.local_addr().expect("addr").port()
+}
+
+/// `tcp/127.0.0.1:<port>`
+pub fn endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// Every file below `dir` (recursively).
+pub fn files_below(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let Ok(rd) = std::fs::read_dir(dir) else { return out };
+    for e in rd.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(files_below(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Reads one table of one stream (all parts, sorted by `sort_by` when given).
+pub fn read_table(out: &Path, table: &str, trial: &str, chair: &str, sort_by: Option<&str>) -> DataFrame {
+    let dir = out.join(table).join(format!("trial={trial}")).join(format!("chair={chair}"));
+    let mut parts: Vec<PathBuf> = files_below(&dir)
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
+        .collect();
+    parts.sort();
+    assert!(!parts.is_empty(), "no parquet parts in {}", dir.display());
+    let mut df: Option<DataFrame> = None;
+    for p in parts {
+        let f = std::fs::File::open(&p).expect("open part");
+        let part = ParquetReader::new(f).finish().expect("read part");
+        df = Some(match df {
+            None => part,
+            Some(mut d) => {
+                d.vstack_mut(&part).expect("vstack");
+                d
+            }
+        });
+    }
+    let df = df.expect("at least one part");
+    match sort_by {
+        Some(c) => df.sort([c], SortMultipleOptions::default()).expect("sort"),
+        None => df,
+    }
+}
+
+/// Asserts two tables hold the same columns with bit-identical f64 values.
+pub fn assert_bit_identical(a: &DataFrame, b: &DataFrame, what: &str) {
+    assert_eq!(a.height(), b.height(), "{what}: row counts differ");
+    let names_a: Vec<String> = a.get_column_names().iter().map(|s| s.to_string()).collect();
+    let names_b: Vec<String> = b.get_column_names().iter().map(|s| s.to_string()).collect();
+    assert_eq!(names_a, names_b, "{what}: columns differ");
+    for name in &names_a {
+        let ca = a.column(name).expect("col");
+        let cb = b.column(name).expect("col");
+        if let (Ok(fa), Ok(fb)) = (ca.f64(), cb.f64()) {
+            for (i, (x, y)) in fa.into_iter().zip(fb.into_iter()).enumerate() {
+                let (x, y) = (x.expect("no nulls"), y.expect("no nulls"));
+                assert!(x.to_bits() == y.to_bits(), "{what}: column {name} row {i}: {x:e} != {y:e}");
+            }
+        } else {
+            assert!(ca.equals(cb), "{what}: column {name} differs");
+        }
+    }
+}
+
+/// A fresh temporary folder.
+pub fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().expect("tempdir")
+}

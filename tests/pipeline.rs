@@ -1,0 +1,378 @@
+//! Replay-based tests of the whole pipeline: recorded datasets over Zenoh (loopback,
+//! multicast scouting off, free ports) through the real binary into the real sinks,
+//! compared with `simulate` of the same file, bit for bit.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use common::*;
+use zenoh::Wait;
+
+const DATASET: &str = "sine_2hz_5mm.csv";
+
+fn simulate(input: &Path, out: &Path, trial: &str, chair: &str, extra: &[&str]) {
+    let mut args = vec![
+        "simulate",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--trial",
+        trial,
+        "--chair",
+        chair,
+    ];
+    args.extend_from_slice(extra);
+    let o = run(&args, out.parent().unwrap());
+    assert!(o.status.success(), "simulate failed: {}", stderr(&o));
+}
+
+fn write_pipeline(dir: &Path, name: &str, body: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, body).unwrap();
+    p
+}
+
+/// Spawns a long-running wheelvib process and returns it with a channel of its stderr lines.
+fn spawn(args: &[&str], cwd: &Path) -> (Child, mpsc::Receiver<String>) {
+    let mut child = bin()
+        .args(args)
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let err = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(err).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    (child, rx)
+}
+
+/// Waits (bounded) for a stderr line containing `needle`; returns every line seen.
+fn wait_line(rx: &mpsc::Receiver<String>, needle: &str) -> Vec<String> {
+    let mut seen = Vec::new();
+    loop {
+        match rx.recv_timeout(Duration::from_secs(120)) {
+            Ok(l) => {
+                let hit = l.contains(needle);
+                seen.push(l);
+                if hit {
+                    return seen;
+                }
+            }
+            Err(e) => panic!("no line with {needle:?} ({e}); saw: {seen:#?}"),
+        }
+    }
+}
+
+fn rest(rx: mpsc::Receiver<String>) -> String {
+    rx.iter().collect::<Vec<_>>().join("\n")
+}
+
+fn wait_ok(mut child: Child, what: &str) {
+    let st = child.wait().expect("wait");
+    assert!(st.success(), "{what} exited with {st}");
+}
+
+fn signal(child: &Child, sig: &str) {
+    let st = std::process::Command::new("kill").args([sig, &child.id().to_string()]).status().unwrap();
+    assert!(st.success());
+}
+
+fn zenoh_session(connect: &str) -> zenoh::Session {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"peer\"").unwrap();
+    c.insert_json5("listen/endpoints", "[]").unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"{connect}\"]")).unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    zenoh::open(c).wait().unwrap()
+}
+
+/// All samples of a recording as (t_s, front_m, rear_m).
+fn load_front_rear(path: &Path) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let (mut t, mut f, mut r) = (vec![], vec![], vec![]);
+    for c in wheelvib_ingest::open(path).unwrap() {
+        let c = c.unwrap();
+        t.extend_from_slice(&c.t_s);
+        match c.road {
+            wheelvib_wire::Road::FrontRear { front_m, rear_m } => {
+                f.extend(front_m);
+                r.extend(rear_m);
+            }
+            wheelvib_wire::Road::RoadSpeed { .. } => panic!("test dataset must have front_m/rear_m"),
+        }
+    }
+    (t, f, r)
+}
+
+fn chunk(t: &[f64], f: &[f64], r: &[f64]) -> Vec<u8> {
+    wheelvib_wire::encode_excitation(&wheelvib_wire::ExcitationChunk {
+        t_s: t.to_vec(),
+        road: wheelvib_wire::Road::FrontRear { front_m: f.to_vec(), rear_m: r.to_vec() },
+    })
+    .unwrap()
+}
+
+fn wait_matching(p: &zenoh::pubsub::Publisher<'_>) {
+    let listener = p.matching_listener().wait().unwrap();
+    if p.matching_status().wait().unwrap().matching() {
+        return;
+    }
+    while let Ok(s) = listener.recv() {
+        if s.matching() {
+            return;
+        }
+    }
+    panic!("no subscriber ever matched");
+}
+
+#[test]
+fn replayed_run_equals_simulate_bit_for_bit_whatever_the_window() {
+    let dir = tmp();
+    let input = dataset(DATASET);
+    let sim = dir.path().join("sim");
+    simulate(&input, &sim, "demo", "0", &[]);
+    let pipe = write_pipeline(
+        dir.path(),
+        "p.toml",
+        &format!(
+            r#"exit_on_eos = true
+[source]
+kind = "replay"
+file = "{}"
+trial = "demo"
+chair = "0"
+chunk_rows = 333
+[zenoh]
+listen = ["tcp/127.0.0.1:0"]
+[solver]
+window_s = 0.137
+[sinks]
+parquet_dir = "run"
+rrd = "run.rrd"
+"#,
+            input.display()
+        ),
+    );
+    let o = run(&["run", pipe.to_str().unwrap()], dir.path());
+    assert!(o.status.success(), "run failed: {}", stderr(&o));
+    let run_dir = dir.path().join("run");
+    for table in ["response", "alarms", "exposure"] {
+        let a = read_table(&sim, table, "demo", "0", None);
+        let b = read_table(&run_dir, table, "demo", "0", None);
+        assert_bit_identical(&a, &b, table);
+    }
+    let w_sim = read_table(&sim, "windows", "demo", "0", None);
+    let w_run = read_table(&run_dir, "windows", "demo", "0", None);
+    let rows = read_table(&sim, "response", "demo", "0", None).height();
+    assert_eq!(w_run.height(), rows.div_ceil(137), "one windows row per 0.137 s window");
+    assert!(w_sim.height() < w_run.height());
+    assert!(dir.path().join("run.rrd").metadata().unwrap().len() > 1000);
+    // Nothing half-written is left behind.
+    for f in files_below(dir.path()) {
+        assert!(!f.to_string_lossy().contains("inprogress"), "left over: {}", f.display());
+    }
+}
+
+#[test]
+fn the_default_run_needs_no_server_and_writes_parquet_and_rrd() {
+    let dir = tmp();
+    let o = run(&["run"], dir.path());
+    assert!(o.status.success(), "wheelvib run failed: {}", stderr(&o));
+    let files = files_below(&dir.path().join("out"));
+    assert!(files.iter().any(|f| f.ends_with("wheelvib.rrd")), "{files:?}");
+    assert!(files.iter().any(|f| f.to_string_lossy().contains("response/trial=")), "{files:?}");
+    assert!(stderr(&o).contains("done:"), "{}", stderr(&o));
+}
+
+#[test]
+fn two_live_streams_from_two_replay_processes() {
+    let dir = tmp();
+    let port = free_port();
+    let ep = endpoint(port);
+    let input = dataset(DATASET);
+    let input2 = dataset("curb_5cm.csv");
+    let pipe = write_pipeline(
+        dir.path(),
+        "live.toml",
+        r#"exit_on_eos = true
+[source]
+kind = "live"
+[solver]
+window_s = 0.5
+[sinks]
+parquet_dir = "live"
+"#,
+    );
+    let (run_child, run_err) = spawn(&["run", pipe.to_str().unwrap(), "--listen", &ep], dir.path());
+    wait_line(&run_err, "ready");
+    let r1 = spawn(
+        &["replay", input.to_str().unwrap(), "--trial", "a", "--chair", "1", "--connect", &ep, "--speed", "max"],
+        dir.path(),
+    );
+    let r2 = spawn(
+        &["replay", input2.to_str().unwrap(), "--trial", "b", "--chair", "2", "--connect", &ep, "--speed", "max"],
+        dir.path(),
+    );
+    wait_ok(r1.0, "replay a");
+    wait_ok(r2.0, "replay b");
+    wait_ok(run_child, "run");
+    let log = rest(run_err);
+    assert!(!log.contains("INCOMPLETE"), "{log}");
+    for (file, trial, chair) in [(&input, "a", "1"), (&input2, "b", "2")] {
+        let sim = dir.path().join(format!("sim_{trial}"));
+        simulate(file, &sim, trial, chair, &[]);
+        let a = read_table(&sim, "response", trial, chair, None);
+        let b = read_table(&dir.path().join("live"), "response", trial, chair, None);
+        assert_bit_identical(&a, &b, &format!("stream {trial}/{chair}"));
+    }
+}
+
+/// One stream gets a malformed payload mid-stream, another is cut off (publisher gone, no
+/// end-of-stream), a third is clean; then the run gets Ctrl-C. Every stream keeps exactly what
+/// arrived, the clean and the disturbed ones equal `simulate`, and the alarms that reached a
+/// Zenoh subscriber are the alarms table.
+#[test]
+fn malformed_payload_cut_stream_and_ctrl_c() {
+    let dir = tmp();
+    let port = free_port();
+    let ep = endpoint(port);
+    let input = dataset(DATASET);
+    let (t, f, r) = load_front_rear(&input);
+    let alarms_cfg = "[alarms]\nstrain_warning = 0.002\nstrain_critical = 0.004\n";
+    let pipe = write_pipeline(
+        dir.path(),
+        "live.toml",
+        &format!(
+            "[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.1\n{alarms_cfg}[sinks]\nparquet_dir = \"live\"\nzenoh_results = true\n"
+        ),
+    );
+    let (run_child, run_err) = spawn(&["run", pipe.to_str().unwrap(), "--listen", &ep], dir.path());
+    wait_line(&run_err, "ready");
+
+    let session = zenoh_session(&ep);
+    let responses = session.declare_subscriber("wheelvib/*/*/response").wait().unwrap();
+    let alarms = session.declare_subscriber("wheelvib/*/*/alarm").wait().unwrap();
+    let publish = |trial: &str, upto: usize, garbage_at: Option<usize>, eos: bool| {
+        let p = session
+            .declare_publisher(format!("wheelvib/{trial}/0/excitation"))
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .unwrap();
+        wait_matching(&p);
+        let mut i = 0;
+        let mut k = 0;
+        while i < upto {
+            let j = (i + 100).min(upto);
+            if garbage_at == Some(k) {
+                p.put(b"this is not arrow ipc".to_vec()).wait().unwrap();
+            }
+            p.put(chunk(&t[i..j], &f[i..j], &r[i..j])).wait().unwrap();
+            i = j;
+            k += 1;
+        }
+        if eos {
+            p.put(chunk(&[], &[], &[])).wait().unwrap();
+        }
+    };
+    let n = t.len();
+    let cut = (n / 2) / 100 * 100;
+    publish("clean", n, None, true);
+    publish("garbled", n, Some(3), true);
+    publish("cut", cut, None, false);
+    // Wait until every published sample of every stream has come back as a response.
+    let mut got = std::collections::BTreeMap::<String, usize>::new();
+    let want = [("clean", n), ("garbled", n), ("cut", cut)];
+    while want.iter().any(|(s, w)| got.get(*s).copied().unwrap_or(0) < *w) {
+        let s = responses.recv_timeout(Duration::from_secs(120)).unwrap().expect("responses stopped");
+        let key = s.key_expr().as_str().to_string();
+        let c = wheelvib_wire::decode_response(&s.payload().to_bytes()).unwrap();
+        *got.entry(key.split('/').nth(1).unwrap().to_string()).or_default() += c.len();
+    }
+    signal(&run_child, "-INT");
+    wait_ok(run_child, "run after Ctrl-C");
+    let log = rest(run_err);
+    assert!(log.contains("cut/0: ") && log.contains("INCOMPLETE"), "{log}");
+    assert!(log.contains("1 malformed"), "{log}");
+
+    let sim = dir.path().join("sim");
+    simulate(&input, &sim, "sim", "0", &["--window-s", "0.1", "--alarms", write_pipeline(dir.path(), "a.toml", &alarms_cfg.replace("[alarms]\n", "")).to_str().unwrap()]);
+    let expect = read_table(&sim, "response", "sim", "0", None);
+    let live = dir.path().join("live");
+    for trial in ["clean", "garbled"] {
+        assert_bit_identical(&expect, &read_table(&live, "response", trial, "0", None), trial);
+    }
+    let cut_df = read_table(&live, "response", "cut", "0", None);
+    assert_bit_identical(&expect.slice(0, cut), &cut_df, "cut stream keeps what arrived");
+
+    // Alarms on Zenoh == alarms table.
+    let mut zenoh_alarms = Vec::new();
+    while let Ok(Some(s)) = alarms.try_recv() {
+        let (id, a) = wheelvib_wire::decode_alarm(&s.payload().to_bytes()).unwrap();
+        zenoh_alarms.push((id.trial, a.t_s.to_bits(), a.kind, a.threshold.to_bits()));
+    }
+    let mut table_alarms = Vec::new();
+    for trial in ["clean", "garbled", "cut"] {
+        let df = read_table(&live, "alarms", trial, "0", None);
+        let ts = df.column("t_s").unwrap().f64().unwrap().clone();
+        let kind = df.column("kind").unwrap().str().unwrap().clone();
+        let th = df.column("threshold").unwrap().f64().unwrap().clone();
+        for i in 0..df.height() {
+            table_alarms.push((trial.to_string(), ts.get(i).unwrap().to_bits(), kind.get(i).unwrap().to_string(), th.get(i).unwrap().to_bits()));
+        }
+    }
+    zenoh_alarms.sort();
+    table_alarms.sort();
+    assert!(!table_alarms.is_empty(), "the low thresholds must raise alarms");
+    assert_eq!(zenoh_alarms, table_alarms);
+}
+
+/// Many hosts, on loopback: a router, a solver node, a sink-only recorder and a replay, as
+/// four processes. The recorder's table equals the solver node's, which equals `simulate`.
+#[test]
+fn router_solver_node_and_recorder_as_separate_processes() {
+    let dir = tmp();
+    let port = free_port();
+    let ep = endpoint(port);
+    let input = dataset(DATASET);
+    let (router, router_err) = spawn(&["router", "--listen", &ep], dir.path());
+    wait_line(&router_err, "listening");
+    let (recorder, rec_err) = spawn(
+        &["record", "--connect", &ep, "--mode", "client", "--out", "recorded", "--exit-on-eos"],
+        dir.path(),
+    );
+    wait_line(&rec_err, "ready");
+    let pipe = write_pipeline(
+        dir.path(),
+        "solver.toml",
+        "exit_on_eos = true\n[source]\nkind = \"live\"\n[zenoh]\nmode = \"client\"\nlisten = []\n[sinks]\nparquet_dir = \"solved\"\nzenoh_results = true\n",
+    );
+    let (solver, solver_err) = spawn(&["run", pipe.to_str().unwrap(), "--connect", &ep], dir.path());
+    wait_line(&solver_err, "ready");
+    let replay = spawn(
+        &["replay", input.to_str().unwrap(), "--trial", "field", "--chair", "c1", "--connect", &ep, "--speed", "max"],
+        dir.path(),
+    );
+    wait_ok(replay.0, "replay");
+    wait_ok(solver, "solver node");
+    wait_ok(recorder, "recorder");
+    signal(&router, "-TERM");
+    wait_ok(router, "router");
+    let sim = dir.path().join("sim");
+    simulate(&input, &sim, "field", "c1", &[]);
+    let expect = read_table(&sim, "response", "field", "c1", None);
+    assert_bit_identical(&expect, &read_table(&dir.path().join("solved"), "response", "field", "c1", None), "solver node");
+    assert_bit_identical(&expect, &read_table(&dir.path().join("recorded"), "response", "field", "c1", None), "recorder");
+    let _ = (rest(rec_err), rest(solver_err));
+}
