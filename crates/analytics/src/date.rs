@@ -34,18 +34,28 @@ fn days_in_month(y: i32, m: u32) -> u32 {
 impl Date {
     /// A checked date.
     pub fn new(year: i32, month: u32, day: u32) -> Option<Self> {
-        ((1..=9999).contains(&year) && (1..=12).contains(&month) && day >= 1 && day <= days_in_month(year, month))
-            .then_some(Self { year, month, day })
+        ((1..=9999).contains(&year)
+            && (1..=12).contains(&month)
+            && day >= 1
+            && day <= days_in_month(year, month))
+        .then_some(Self { year, month, day })
     }
 
     /// Parses `YYYY-MM-DD`, optionally followed by `T`/space and a time (e.g. an RFC 3339
     /// timestamp `2026-03-01T08:30:00Z`): the date part is taken as written (no time-zone
     /// conversion). `what` names the value in the error.
     pub fn parse(text: &str, what: &str) -> Result<Self, AnalyticsError> {
-        let bad = || AnalyticsError::BadDate { what: what.to_string(), value: text.to_string() };
+        let bad = || AnalyticsError::BadDate {
+            what: what.to_string(),
+            value: text.to_string(),
+        };
         let t = text.trim();
         let rest = t.get(10..).unwrap_or("");
-        if !(rest.is_empty() || rest.starts_with('T') || rest.starts_with('t') || rest.starts_with(' ')) {
+        if !(rest.is_empty()
+            || rest.starts_with('T')
+            || rest.starts_with('t')
+            || rest.starts_with(' '))
+        {
             return Err(bad());
         }
         Self::parse_dashed(t.get(..10).ok_or_else(bad)?).ok_or_else(bad)
@@ -72,10 +82,11 @@ impl Date {
     pub fn from_name_prefix(name: &str) -> Option<Self> {
         let b = name.as_bytes();
         let ends_ok = |n: usize| b.get(n).is_none_or(|c| !c.is_ascii_digit());
-        if b.len() >= 10 && ends_ok(10) {
-            if let Some(d) = Self::parse_dashed(&name[..10]) {
-                return Some(d);
-            }
+        if b.len() >= 10
+            && ends_ok(10)
+            && let Some(d) = Self::parse_dashed(&name[..10])
+        {
+            return Some(d);
         }
         if b.len() >= 8 && ends_ok(8) && name.is_char_boundary(8) {
             return Self::from_digits(&name[0..4], &name[4..6], &name[6..8]);
@@ -114,19 +125,45 @@ mod tests {
 
     #[test]
     fn parses_dates_and_timestamps() {
-        assert_eq!(Date::parse("2026-03-01", "x").unwrap(), Date::new(2026, 3, 1).unwrap());
-        assert_eq!(Date::parse("2026-03-01T23:59:00Z", "x").unwrap().to_string(), "2026-03-01");
+        assert_eq!(
+            Date::parse("2026-03-01", "x").unwrap(),
+            Date::new(2026, 3, 1).unwrap()
+        );
+        assert_eq!(
+            Date::parse("2026-03-01T23:59:00Z", "x")
+                .unwrap()
+                .to_string(),
+            "2026-03-01"
+        );
         assert_eq!(Date::parse("2024-02-29", "x").unwrap().day, 29);
-        for bad in ["2026-02-29", "2026-13-01", "2026-3-01", "yesterday", "2026-03-01x", ""] {
+        for bad in [
+            "2026-02-29",
+            "2026-13-01",
+            "2026-3-01",
+            "yesterday",
+            "2026-03-01x",
+            "",
+        ] {
             assert!(Date::parse(bad, "x").is_err(), "{bad}");
         }
     }
 
     #[test]
     fn name_prefixes() {
-        assert_eq!(Date::from_name_prefix("2026-03-01_am").unwrap().to_string(), "2026-03-01");
-        assert_eq!(Date::from_name_prefix("20260301-chairA").unwrap().to_string(), "2026-03-01");
-        assert_eq!(Date::from_name_prefix("2026-03-01").unwrap().to_string(), "2026-03-01");
+        assert_eq!(
+            Date::from_name_prefix("2026-03-01_am").unwrap().to_string(),
+            "2026-03-01"
+        );
+        assert_eq!(
+            Date::from_name_prefix("20260301-chairA")
+                .unwrap()
+                .to_string(),
+            "2026-03-01"
+        );
+        assert_eq!(
+            Date::from_name_prefix("2026-03-01").unwrap().to_string(),
+            "2026-03-01"
+        );
         assert!(Date::from_name_prefix("trial1").is_none());
         assert!(Date::from_name_prefix("202603011").is_none());
         assert!(Date::from_name_prefix("2026-03-011").is_none());

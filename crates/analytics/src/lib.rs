@@ -23,6 +23,8 @@
 //! assert_eq!(gof.r_squared, 1.0);
 //! ```
 
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod cushion;
 pub mod date;
 pub mod report;
@@ -30,10 +32,12 @@ pub mod validate;
 
 use std::path::PathBuf;
 
-pub use cushion::{CushionPreset, CushionComparison, RoadInput, compare_cushions};
+pub use cushion::{CushionComparison, CushionPreset, RoadInput, StageSettings, compare_cushions};
 pub use date::Date;
 pub use report::{DayRule, ExposureReport, ReportOptions, Thresholds, exposure_report};
-pub use validate::{FitOptions, FitParam, FitResult, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit};
+pub use validate::{
+    FitOptions, FitParam, FitResult, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit,
+};
 
 /// Everything that can go wrong in the analytics.
 #[derive(Debug, thiserror::Error)]
@@ -47,12 +51,22 @@ pub enum AnalyticsError {
         source: std::io::Error,
     },
     /// The results folder has no Parquet files for a table the report needs.
-    #[error("{dir} has no `{table}` table (expected {dir}/{table}/trial=<t>/chair=<c>/*.parquet, as `wheelvib simulate --out` writes)")]
+    #[error(
+        "{dir} has no `{table}` table (expected {dir}/{table}/trial=<t>/chair=<c>/*.parquet, as `wheelvib simulate --out` writes)"
+    )]
     MissingTable {
         /// The results folder.
         dir: PathBuf,
         /// The table.
         table: &'static str,
+    },
+    /// No `exposure` row has the requested location.
+    #[error("no exposure rows at location {location:?} (locations present: {present})")]
+    NoLocation {
+        /// The location asked for.
+        location: String,
+        /// Locations in the table, comma separated.
+        present: String,
     },
     /// polars failed to scan or aggregate a table.
     #[error("reading the `{table}` table: {source}")]
@@ -128,6 +142,7 @@ impl AnalyticsError {
         match self {
             AnalyticsError::Io { .. } | AnalyticsError::Polars { .. } => false,
             AnalyticsError::MissingTable { .. }
+            | AnalyticsError::NoLocation { .. }
             | AnalyticsError::BadDate { .. }
             | AnalyticsError::Preset { .. }
             | AnalyticsError::UnknownPreset { .. }

@@ -58,7 +58,12 @@ pub struct Thresholds {
 
 impl Default for Thresholds {
     fn default() -> Self {
-        Self { a8_action_m_s2: 0.5, a8_limit_m_s2: 1.15, vdv_action_m_s1_75: 9.1, vdv_limit_m_s1_75: 21.0 }
+        Self {
+            a8_action_m_s2: 0.5,
+            a8_limit_m_s2: 1.15,
+            vdv_action_m_s1_75: 9.1,
+            vdv_limit_m_s1_75: 21.0,
+        }
     }
 }
 
@@ -75,7 +80,11 @@ pub struct DayRule {
 
 impl Default for DayRule {
     fn default() -> Self {
-        Self { trial_dates: BTreeMap::new(), from_metadata: true, from_name: true }
+        Self {
+            trial_dates: BTreeMap::new(),
+            from_metadata: true,
+            from_name: true,
+        }
     }
 }
 
@@ -92,7 +101,11 @@ pub struct ReportOptions {
 
 impl Default for ReportOptions {
     fn default() -> Self {
-        Self { location: "seat".into(), day_of: DayRule::default(), thresholds: Thresholds::default() }
+        Self {
+            location: "seat".into(),
+            day_of: DayRule::default(),
+            thresholds: Thresholds::default(),
+        }
     }
 }
 
@@ -130,6 +143,14 @@ impl Status {
             Status::AboveAction
         } else {
             Status::Below
+        }
+    }
+    /// JSON/CSV spelling: `below`, `above_action`, `above_limit`.
+    pub fn key(self) -> &'static str {
+        match self {
+            Status::Below => "below",
+            Status::AboveAction => "above_action",
+            Status::AboveLimit => "above_limit",
         }
     }
     /// Table spelling: `below`, `ACTION`, `LIMIT`.
@@ -281,9 +302,15 @@ fn has_parquet(dir: &Path) -> Result<bool, AnalyticsError> {
     }
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
-        let rd = std::fs::read_dir(&d).map_err(|source| AnalyticsError::Io { path: d.clone(), source })?;
+        let rd = std::fs::read_dir(&d).map_err(|source| AnalyticsError::Io {
+            path: d.clone(),
+            source,
+        })?;
         for e in rd {
-            let e = e.map_err(|source| AnalyticsError::Io { path: d.clone(), source })?;
+            let e = e.map_err(|source| AnalyticsError::Io {
+                path: d.clone(),
+                source,
+            })?;
             let p = e.path();
             let name = e.file_name().to_string_lossy().into_owned();
             if name.starts_with('.') {
@@ -319,18 +346,30 @@ fn scan(dir: &Path, table: &'static str) -> Result<Option<LazyFrame>, AnalyticsE
         ..ScanArgsParquet::default()
     };
     let glob = format!("{}/**/*.parquet", root.display());
-    LazyFrame::scan_parquet(PlRefPath::new(glob.as_str()), args).map(Some).map_err(pl(table))
+    LazyFrame::scan_parquet(PlRefPath::new(glob.as_str()), args)
+        .map(Some)
+        .map_err(pl(table))
 }
 
 fn strs(df: &DataFrame, name: &str, table: &'static str) -> Result<Vec<String>, AnalyticsError> {
-    let c = df.column(name).map_err(pl(table))?.str().map_err(pl(table))?;
-    Ok(c.into_iter().map(|v| v.unwrap_or_default().to_string()).collect())
+    let c = df
+        .column(name)
+        .map_err(pl(table))?
+        .str()
+        .map_err(pl(table))?;
+    Ok((0..c.len())
+        .map(|i| c.get(i).unwrap_or_default().to_string())
+        .collect())
 }
 
 fn f64s(df: &DataFrame, name: &str, table: &'static str) -> Result<Vec<f64>, AnalyticsError> {
-    let s = df.column(name).map_err(pl(table))?.cast(&DataType::Float64).map_err(pl(table))?;
+    let s = df
+        .column(name)
+        .map_err(pl(table))?
+        .cast(&DataType::Float64)
+        .map_err(pl(table))?;
     let c = s.f64().map_err(pl(table))?;
-    Ok(c.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+    Ok((0..c.len()).map(|i| c.get(i).unwrap_or(f64::NAN)).collect())
 }
 
 type Key = (String, String);
@@ -344,7 +383,10 @@ struct ExpAgg {
 
 fn read_exposure(dir: &Path, location: &str) -> Result<BTreeMap<Key, ExpAgg>, AnalyticsError> {
     const T: &str = "exposure";
-    let lf = scan(dir, T)?.ok_or_else(|| AnalyticsError::MissingTable { dir: dir.to_path_buf(), table: T })?;
+    let lf = scan(dir, T)?.ok_or_else(|| AnalyticsError::MissingTable {
+        dir: dir.to_path_buf(),
+        table: T,
+    })?;
     let a8 = col("a8_m_s2");
     let vdv = col("vdv_m_s1_75");
     let df = lf
@@ -355,15 +397,24 @@ fn read_exposure(dir: &Path, location: &str) -> Result<BTreeMap<Key, ExpAgg>, An
             len().cast(DataType::Float64).alias("records"),
             col("duration_s").sum().alias("duration_s"),
             (a8.clone() * a8).sum().alias("a8_sq"),
-            (vdv.clone() * vdv.clone() * vdv.clone() * vdv).sum().alias("vdv_4"),
+            (vdv.clone() * vdv.clone() * vdv.clone() * vdv)
+                .sum()
+                .alias("vdv_4"),
         ])
         .collect()
         .map_err(pl(T))?;
     if df.height() == 0 {
-        let locs = lf.select([col("location")]).unique(None, UniqueKeepStrategy::Any).collect().map_err(pl(T))?;
+        let locs = lf
+            .select([col("location")])
+            .unique(None, UniqueKeepStrategy::Any)
+            .collect()
+            .map_err(pl(T))?;
         let mut present = strs(&locs, "location", T)?;
         present.sort();
-        return Err(AnalyticsError::NoLocation { location: location.to_string(), present: present.join(", ") });
+        return Err(AnalyticsError::NoLocation {
+            location: location.to_string(),
+            present: present.join(", "),
+        });
     }
     let (trial, chair) = (strs(&df, "trial", T)?, strs(&df, "chair", T)?);
     let (records, dur) = (f64s(&df, "records", T)?, f64s(&df, "duration_s", T)?);
@@ -372,7 +423,12 @@ fn read_exposure(dir: &Path, location: &str) -> Result<BTreeMap<Key, ExpAgg>, An
     for i in 0..df.height() {
         out.insert(
             (trial[i].clone(), chair[i].clone()),
-            ExpAgg { records: records[i] as u64, duration_s: dur[i], a8_sq: a8_sq[i], vdv_4: vdv_4[i] },
+            ExpAgg {
+                records: records[i] as u64,
+                duration_s: dur[i],
+                a8_sq: a8_sq[i],
+                vdv_4: vdv_4[i],
+            },
         );
     }
     Ok(out)
@@ -385,7 +441,9 @@ struct WinAgg {
 
 fn read_windows(dir: &Path) -> Result<Option<BTreeMap<Key, WinAgg>>, AnalyticsError> {
     const T: &str = "windows";
-    let Some(lf) = scan(dir, T)? else { return Ok(None) };
+    let Some(lf) = scan(dir, T)? else {
+        return Ok(None);
+    };
     let df = lf
         .group_by([col("trial"), col("chair")])
         .agg([
@@ -398,7 +456,15 @@ fn read_windows(dir: &Path) -> Result<Option<BTreeMap<Key, WinAgg>>, AnalyticsEr
     let (peak, end) = (f64s(&df, "peak_strain", T)?, f64s(&df, "end_s", T)?);
     Ok(Some(
         (0..df.height())
-            .map(|i| ((trial[i].clone(), chair[i].clone()), WinAgg { peak_strain: peak[i], end_s: end[i] }))
+            .map(|i| {
+                (
+                    (trial[i].clone(), chair[i].clone()),
+                    WinAgg {
+                        peak_strain: peak[i],
+                        end_s: end[i],
+                    },
+                )
+            })
             .collect(),
     ))
 }
@@ -410,9 +476,14 @@ struct AlarmAgg {
     first: BTreeMap<(String, String), f64>,
 }
 
-fn read_alarms(dir: &Path, location: &str) -> Result<Option<BTreeMap<Key, AlarmAgg>>, AnalyticsError> {
+fn read_alarms(
+    dir: &Path,
+    location: &str,
+) -> Result<Option<BTreeMap<Key, AlarmAgg>>, AnalyticsError> {
     const T: &str = "alarms";
-    let Some(lf) = scan(dir, T)? else { return Ok(None) };
+    let Some(lf) = scan(dir, T)? else {
+        return Ok(None);
+    };
     let counts = lf
         .clone()
         .group_by([col("trial"), col("chair"), col("kind"), col("level")])
@@ -423,15 +494,28 @@ fn read_alarms(dir: &Path, location: &str) -> Result<Option<BTreeMap<Key, AlarmA
     // location prefix checked here (the alarms table has no location column).
     let exp = lf
         .filter(col("kind").eq(lit("vdv")).or(col("kind").eq(lit("a8"))))
-        .select([col("trial"), col("chair"), col("kind"), col("level"), col("t_s"), col("message")])
+        .select([
+            col("trial"),
+            col("chair"),
+            col("kind"),
+            col("level"),
+            col("t_s"),
+            col("message"),
+        ])
         .collect()
         .map_err(pl(T))?;
     let mut out: BTreeMap<Key, AlarmAgg> = BTreeMap::new();
     let (trial, chair) = (strs(&counts, "trial", T)?, strs(&counts, "chair", T)?);
-    let (kind, level, n) = (strs(&counts, "kind", T)?, strs(&counts, "level", T)?, f64s(&counts, "n", T)?);
+    let (kind, level, n) = (
+        strs(&counts, "kind", T)?,
+        strs(&counts, "level", T)?,
+        f64s(&counts, "n", T)?,
+    );
     for i in 0..counts.height() {
         let e = out.entry((trial[i].clone(), chair[i].clone())).or_default();
-        *e.counts.entry(format!("{}.{}", kind[i], level[i])).or_default() += n[i] as u64;
+        *e.counts
+            .entry(format!("{}.{}", kind[i], level[i]))
+            .or_default() += n[i] as u64;
     }
     let prefix = format!("{location}: ");
     let (trial, chair) = (strs(&exp, "trial", T)?, strs(&exp, "chair", T)?);
@@ -442,7 +526,10 @@ fn read_alarms(dir: &Path, location: &str) -> Result<Option<BTreeMap<Key, AlarmA
             continue;
         }
         let e = out.entry((trial[i].clone(), chair[i].clone())).or_default();
-        let t = e.first.entry((kind[i].clone(), level[i].clone())).or_insert(f64::INFINITY);
+        let t = e
+            .first
+            .entry((kind[i].clone(), level[i].clone()))
+            .or_insert(f64::INFINITY);
         *t = t.min(t_s[i]);
     }
     Ok(Some(out))
@@ -451,7 +538,9 @@ fn read_alarms(dir: &Path, location: &str) -> Result<Option<BTreeMap<Key, AlarmA
 /// `wheelvib.start_utc` of the first `exposure` part of `trial` (any chair), if present.
 fn start_from_metadata(dir: &Path, trial: &str) -> Result<Option<Date>, AnalyticsError> {
     let tdir = dir.join("exposure").join(format!("trial={trial}"));
-    let Ok(chairs) = std::fs::read_dir(&tdir) else { return Ok(None) };
+    let Ok(chairs) = std::fs::read_dir(&tdir) else {
+        return Ok(None);
+    };
     let mut files: Vec<PathBuf> = Vec::new();
     for c in chairs.flatten() {
         if let Ok(parts) = std::fs::read_dir(c.path()) {
@@ -459,18 +548,32 @@ fn start_from_metadata(dir: &Path, trial: &str) -> Result<Option<Date>, Analytic
                 parts
                     .flatten()
                     .map(|p| p.path())
-                    .filter(|p| p.file_name().is_some_and(|n| !n.to_string_lossy().starts_with('.')))
+                    .filter(|p| {
+                        p.file_name()
+                            .is_some_and(|n| !n.to_string_lossy().starts_with('.'))
+                    })
                     .filter(|p| p.extension().is_some_and(|e| e == "parquet")),
             );
         }
     }
     files.sort();
-    let Some(first) = files.first() else { return Ok(None) };
-    let f = File::open(first).map_err(|source| AnalyticsError::Io { path: first.clone(), source })?;
+    let Some(first) = files.first() else {
+        return Ok(None);
+    };
+    let f = File::open(first).map_err(|source| AnalyticsError::Io {
+        path: first.clone(),
+        source,
+    })?;
     let mut reader = ParquetReader::new(f);
     let meta = reader.get_metadata().map_err(pl("exposure"))?;
-    let Some(kv) = meta.key_value_metadata.as_ref() else { return Ok(None) };
-    match kv.iter().find(|k| k.key == "wheelvib.start_utc").and_then(|k| k.value.as_deref()) {
+    let Some(kv) = meta.key_value_metadata.as_ref() else {
+        return Ok(None);
+    };
+    match kv
+        .iter()
+        .find(|k| k.key == "wheelvib.start_utc")
+        .and_then(|k| k.value.as_deref())
+    {
         Some(v) => Date::parse(v, &format!("{}: wheelvib.start_utc", first.display())).map(Some),
         None => Ok(None),
     }
@@ -485,7 +588,11 @@ pub fn ls_slope(x: &[f64], y: &[f64]) -> Option<f64> {
     let mx = x[..n].iter().sum::<f64>() / n as f64;
     let my = y[..n].iter().sum::<f64>() / n as f64;
     let sxx: f64 = x[..n].iter().map(|v| (v - mx) * (v - mx)).sum();
-    let sxy: f64 = x[..n].iter().zip(&y[..n]).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxy: f64 = x[..n]
+        .iter()
+        .zip(&y[..n])
+        .map(|(a, b)| (a - mx) * (b - my))
+        .sum();
     (sxx > 0.0).then(|| sxy / sxx)
 }
 
@@ -513,7 +620,11 @@ pub fn exposure_report(dir: &Path, opts: &ReportOptions) -> Result<ExposureRepor
         let rule = &opts.day_of;
         let found = if let Some(d) = rule.trial_dates.get(t) {
             (Some(*d), DateSource::Flag)
-        } else if let Some(d) = if rule.from_metadata { start_from_metadata(dir, t)? } else { None } {
+        } else if let Some(d) = if rule.from_metadata {
+            start_from_metadata(dir, t)?
+        } else {
+            None
+        } {
             (Some(d), DateSource::Metadata)
         } else if let Some(d) = rule.from_name.then(|| Date::from_name_prefix(t)).flatten() {
             (Some(d), DateSource::TrialName)
@@ -522,14 +633,20 @@ pub fn exposure_report(dir: &Path, opts: &ReportOptions) -> Result<ExposureRepor
         };
         day_of.insert(t.to_string(), found);
     }
-    let undated_trials: Vec<String> =
-        day_of.iter().filter(|(_, (d, _))| d.is_none()).map(|(t, _)| t.clone()).collect();
+    let undated_trials: Vec<String> = day_of
+        .iter()
+        .filter(|(_, (d, _))| d.is_none())
+        .map(|(t, _)| t.clone())
+        .collect();
 
     // Per trial.
     let mut trials = Vec::with_capacity(exposure.len());
     for ((trial, chair), e) in &exposure {
         let key = (trial.clone(), chair.clone());
-        let (day, date_source) = day_of.get(trial).copied().unwrap_or((None, DateSource::Undated));
+        let (day, date_source) = day_of
+            .get(trial)
+            .copied()
+            .unwrap_or((None, DateSource::Undated));
         let win = windows.as_ref().and_then(|w| w.get(&key));
         let al = alarms.as_ref().and_then(|a| a.get(&key));
         let time_above = win.map(|w| {
@@ -561,7 +678,10 @@ pub fn exposure_report(dir: &Path, opts: &ReportOptions) -> Result<ExposureRepor
     // Undated (None) after every dated day.
     let day_key = |d: &Option<Date>| (d.is_none(), *d);
     trials.sort_by(|a, b| {
-        a.chair.cmp(&b.chair).then(day_key(&a.day).cmp(&day_key(&b.day))).then(a.trial.cmp(&b.trial))
+        a.chair
+            .cmp(&b.chair)
+            .then(day_key(&a.day).cmp(&day_key(&b.day)))
+            .then(a.trial.cmp(&b.trial))
     });
 
     // Per chair per day, from the per-trial sums (Σ A², Σ VDV⁴ are additive).
@@ -570,12 +690,23 @@ pub fn exposure_report(dir: &Path, opts: &ReportOptions) -> Result<ExposureRepor
     let mut i = 0;
     while i < trials.len() {
         let mut j = i;
-        while j < trials.len() && trials[j].chair == trials[i].chair && trials[j].day == trials[i].day {
+        while j < trials.len()
+            && trials[j].chair == trials[i].chair
+            && trials[j].day == trials[i].day
+        {
             j += 1;
         }
         let group = &trials[i..j];
-        let a8 = group.iter().map(|t| t.a8_m_s2 * t.a8_m_s2).sum::<f64>().sqrt();
-        let vdv = group.iter().map(|t| t.vdv_m_s1_75.powi(4)).sum::<f64>().powf(0.25);
+        let a8 = group
+            .iter()
+            .map(|t| t.a8_m_s2 * t.a8_m_s2)
+            .sum::<f64>()
+            .sqrt();
+        let vdv = group
+            .iter()
+            .map(|t| t.vdv_m_s1_75.powi(4))
+            .sum::<f64>()
+            .powf(0.25);
         let mut alarms: BTreeMap<String, u64> = BTreeMap::new();
         for t in group {
             for (k, n) in &t.alarms {
@@ -613,8 +744,15 @@ pub fn exposure_report(dir: &Path, opts: &ReportOptions) -> Result<ExposureRepor
     let trends = chairs
         .into_iter()
         .map(|chair| {
-            let dated: Vec<&DayExposure> = days.iter().filter(|d| d.chair == chair && d.day.is_some()).collect();
-            let x: Vec<f64> = dated.iter().filter_map(|d| d.day).map(|d| d.days_since_epoch() as f64).collect();
+            let dated: Vec<&DayExposure> = days
+                .iter()
+                .filter(|d| d.chair == chair && d.day.is_some())
+                .collect();
+            let x: Vec<f64> = dated
+                .iter()
+                .filter_map(|d| d.day)
+                .map(|d| d.days_since_epoch() as f64)
+                .collect();
             let a8: Vec<f64> = dated.iter().map(|d| d.a8_m_s2).collect();
             let vdv: Vec<f64> = dated.iter().map(|d| d.vdv_m_s1_75).collect();
             let count = |f: &dyn Fn(&DayExposure) -> bool| dated.iter().filter(|d| f(d)).count();
@@ -625,7 +763,11 @@ pub fn exposure_report(dir: &Path, opts: &ReportOptions) -> Result<ExposureRepor
                 last_day: dated.last().and_then(|d| d.day),
                 a8_slope_m_s2_per_day: ls_slope(&x, &a8),
                 vdv_slope_m_s1_75_per_day: ls_slope(&x, &vdv),
-                mean_a8_m_s2: if a8.is_empty() { 0.0 } else { a8.iter().sum::<f64>() / a8.len() as f64 },
+                mean_a8_m_s2: if a8.is_empty() {
+                    0.0
+                } else {
+                    a8.iter().sum::<f64>() / a8.len() as f64
+                },
                 max_a8_m_s2: a8.iter().copied().fold(0.0, f64::max),
                 max_vdv_m_s1_75: vdv.iter().copied().fold(0.0, f64::max),
                 days_above_a8_action: count(&|d| d.a8_status >= Status::AboveAction),
@@ -683,15 +825,19 @@ impl ExposureReport {
                 format!("{:?}", d.duration_s),
                 format!("{:?}", d.a8_m_s2),
                 format!("{:?}", d.vdv_m_s1_75),
-                format!("{:?}", d.a8_status).to_lowercase(),
-                format!("{:?}", d.vdv_status).to_lowercase(),
+                d.a8_status.key().to_string(),
+                d.vdv_status.key().to_string(),
                 opt(ta.map(|t| t.a8_action_s)),
                 opt(ta.map(|t| t.a8_limit_s)),
                 opt(ta.map(|t| t.vdv_action_s)),
                 opt(ta.map(|t| t.vdv_limit_s)),
                 opt(d.peak_strain),
             ];
-            row.extend(kinds.iter().map(|k| d.alarms.get(*k).copied().unwrap_or(0).to_string()));
+            row.extend(
+                kinds
+                    .iter()
+                    .map(|k| d.alarms.get(*k).copied().unwrap_or(0).to_string()),
+            );
             rows.push(row);
         }
         for r in rows {

@@ -232,7 +232,9 @@ pub enum IngestError {
 impl IngestError {
     /// True when the error is the input's fault (bad file, bad setting), i.e. exit code 2.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, IngestError::Zenoh { .. } | IngestError::NoSubscriber { .. } | IngestError::Wire(_))
-            && !matches!(self, IngestError::Io { source, .. } if source.kind() != std::io::ErrorKind::NotFound)
+        !matches!(
+            self,
+            IngestError::Zenoh { .. } | IngestError::NoSubscriber { .. } | IngestError::Wire(_)
+        ) && !matches!(self, IngestError::Io { source, .. } if source.kind() != std::io::ErrorKind::NotFound)
     }
 }

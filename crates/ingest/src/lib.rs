@@ -1,1 +1,34 @@
-//! placeholder
+//! Ingest adapters of wheelvib: recorded files in, live Zenoh excitation in, replay out.
+//!
+//! - [`reader`]: streaming, validating CSV/Parquet readers ([`open`], [`validate`]).
+//! - [`live`]: Zenoh settings, the live subscriber ([`subscribe_excitation`]) and
+//!   [`replay`].
+//! - [`order`]: per-stream ordering, duplicates and gaps ([`StreamOrder`]), pure.
+//! - [`synth`]: synthetic road excitations (`wheelvib synth`), pure; [`writer`] writes them.
+//!
+//! Commands that write output call [`validate`] on a file before anything else, so a bad
+//! file is refused (exit 2) before any output exists; then they [`open`] it again to read.
+
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
+mod error;
+pub mod live;
+pub mod order;
+pub mod reader;
+pub mod synth;
+pub mod writer;
+
+pub use error::IngestError;
+pub use live::{
+    IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, ZenohSettings,
+    open_session, replay, subscribe_excitation, zenoh_config,
+};
+pub use order::{OrderConfig, Ordered, StreamCounters, StreamOrder};
+pub use reader::{
+    GapInfo, Layout, ReadOptions, RecordingMeta, RecordingReader, RecordingSummary, open,
+    open_with, validate, validate_with,
+};
+pub use writer::write_recording;
+
+/// Alias kept for the design's naming: a recording is read through a [`RecordingReader`].
+pub type Recording = RecordingReader;

@@ -39,7 +39,12 @@ pub struct OrderConfig {
 
 impl Default for OrderConfig {
     fn default() -> Self {
-        Self { reorder_window: 8, gap_factor: 1.5, nominal_dt_s: None, fifo_capacity: 256 }
+        Self {
+            reorder_window: 8,
+            gap_factor: 1.5,
+            nominal_dt_s: None,
+            fifo_capacity: 256,
+        }
     }
 }
 
@@ -231,14 +236,18 @@ impl StreamOrder {
 
     /// Releases a chunk that follows the last released sample (possibly across a gap).
     fn release(&mut self, chunk: ExcitationChunk, out: &mut Vec<Ordered>) {
-        if let (Some(prev), Some(th)) = (self.last_t_s, self.threshold_s()) {
-            if chunk.t_s[0] - prev > th {
-                self.gap_alarm(prev, chunk.t_s[0], out);
-            }
+        if let (Some(prev), Some(th)) = (self.last_t_s, self.threshold_s())
+            && chunk.t_s[0] - prev > th
+        {
+            self.gap_alarm(prev, chunk.t_s[0], out);
         }
         if let Some(th) = self.threshold_s() {
-            let jumps: Vec<(f64, f64)> =
-                chunk.t_s.windows(2).filter(|w| w[1] - w[0] > th).map(|w| (w[0], w[1])).collect();
+            let jumps: Vec<(f64, f64)> = chunk
+                .t_s
+                .windows(2)
+                .filter(|w| w[1] - w[0] > th)
+                .map(|w| (w[0], w[1]))
+                .collect();
             for (a, b) in jumps {
                 self.gap_alarm(a, b, out);
             }
@@ -254,10 +263,19 @@ fn tail(chunk: ExcitationChunk, skip: usize) -> ExcitationChunk {
     use wheelvib_wire::Road;
     let cut = |v: Vec<f64>| v[skip.min(v.len())..].to_vec();
     let road = match chunk.road {
-        Road::FrontRear { front_m, rear_m } => Road::FrontRear { front_m: cut(front_m), rear_m: cut(rear_m) },
-        Road::RoadSpeed { road_m, speed_m_s } => Road::RoadSpeed { road_m: cut(road_m), speed_m_s: speed_m_s.map(cut) },
+        Road::FrontRear { front_m, rear_m } => Road::FrontRear {
+            front_m: cut(front_m),
+            rear_m: cut(rear_m),
+        },
+        Road::RoadSpeed { road_m, speed_m_s } => Road::RoadSpeed {
+            road_m: cut(road_m),
+            speed_m_s: speed_m_s.map(cut),
+        },
     };
-    ExcitationChunk { t_s: cut(chunk.t_s), road }
+    ExcitationChunk {
+        t_s: cut(chunk.t_s),
+        road,
+    }
 }
 
 #[cfg(test)]
@@ -270,16 +288,34 @@ mod tests {
     fn chunk(start: usize, n: usize) -> ExcitationChunk {
         let t_s: Vec<f64> = (start..start + n).map(|i| i as f64 * DT).collect();
         let road_m = t_s.iter().map(|t| t * 2.0).collect();
-        ExcitationChunk { t_s, road: Road::RoadSpeed { road_m, speed_m_s: None } }
+        ExcitationChunk {
+            t_s,
+            road: Road::RoadSpeed {
+                road_m,
+                speed_m_s: None,
+            },
+        }
     }
 
     fn eos() -> ExcitationChunk {
-        ExcitationChunk { t_s: vec![], road: Road::RoadSpeed { road_m: vec![], speed_m_s: None } }
+        ExcitationChunk {
+            t_s: vec![],
+            road: Road::RoadSpeed {
+                road_m: vec![],
+                speed_m_s: None,
+            },
+        }
     }
 
     fn times(out: &[Ordered]) -> Vec<f64> {
         out.iter()
-            .filter_map(|o| if let Ordered::Chunk(c) = o { Some(c.t_s.clone()) } else { None })
+            .filter_map(|o| {
+                if let Ordered::Chunk(c) = o {
+                    Some(c.t_s.clone())
+                } else {
+                    None
+                }
+            })
             .flatten()
             .collect()
     }
@@ -330,7 +366,10 @@ mod tests {
 
     #[test]
     fn overflow_declares_a_gap_and_late_chunk_is_refused() {
-        let cfg = OrderConfig { reorder_window: 2, ..OrderConfig::default() };
+        let cfg = OrderConfig {
+            reorder_window: 2,
+            ..OrderConfig::default()
+        };
         let mut s = StreamOrder::new(cfg);
         let mut out = s.push(chunk(0, 10));
         for k in 2..5 {
@@ -338,12 +377,25 @@ mod tests {
         }
         // Third held chunk overflowed the window of 2: chunk 2 released across the hole.
         assert_eq!(gaps(&out), 1);
-        let alarm = out.iter().find_map(|o| if let Ordered::Gap(a) = o { Some(a.clone()) } else { None }).unwrap();
+        let alarm = out
+            .iter()
+            .find_map(|o| {
+                if let Ordered::Gap(a) = o {
+                    Some(a.clone())
+                } else {
+                    None
+                }
+            })
+            .unwrap();
         assert_eq!(alarm.kind, "input_gap");
         assert_eq!(alarm.level, AlarmLevel::Warning);
         assert!((alarm.t_s - 0.020).abs() < 1e-12);
         assert!((alarm.value - 0.011).abs() < 1e-12, "{}", alarm.value);
-        assert!(alarm.message.contains("10 sample(s) missing"), "{}", alarm.message);
+        assert!(
+            alarm.message.contains("10 sample(s) missing"),
+            "{}",
+            alarm.message
+        );
         out.extend(s.push(chunk(10, 10))); // too late
         assert_eq!(s.counters().refused, 1);
         out.extend(s.push(eos()));

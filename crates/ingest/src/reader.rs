@@ -65,7 +65,10 @@ pub struct ReadOptions {
 
 impl Default for ReadOptions {
     fn default() -> Self {
-        Self { chunk_rows: DEFAULT_CHUNK_ROWS, allow_gaps: false }
+        Self {
+            chunk_rows: DEFAULT_CHUNK_ROWS,
+            allow_gaps: false,
+        }
     }
 }
 
@@ -104,8 +107,12 @@ pub struct RecordingSummary {
 impl RecordingSummary {
     /// A one-line note about ignored columns, if any.
     pub fn ignored_note(&self) -> Option<String> {
-        (!self.ignored_columns.is_empty())
-            .then(|| format!("ignoring unknown column(s): {}", self.ignored_columns.join(", ")))
+        (!self.ignored_columns.is_empty()).then(|| {
+            format!(
+                "ignoring unknown column(s): {}",
+                self.ignored_columns.join(", ")
+            )
+        })
     }
 }
 
@@ -128,7 +135,13 @@ pub struct RecordingMeta {
 
 /// Validates a whole recording with default options (gaps are errors). Constant memory.
 pub fn validate(path: &Path) -> Result<RecordingSummary, IngestError> {
-    validate_with(path, ReadOptions { chunk_rows: 8192, ..ReadOptions::default() })
+    validate_with(
+        path,
+        ReadOptions {
+            chunk_rows: 8192,
+            ..ReadOptions::default()
+        },
+    )
 }
 
 /// Validates a whole recording with the given options. Constant memory.
@@ -148,7 +161,10 @@ pub fn open(path: &Path) -> Result<RecordingReader, IngestError> {
 /// Opens a recording, choosing CSV (`.csv`) or Parquet (`.parquet`, `.pq`) by extension.
 /// Reads the header and the first chunk (so `meta().dt_s` is known).
 pub fn open_with(path: &Path, opts: ReadOptions) -> Result<RecordingReader, IngestError> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
     let (source, header, rows) = match ext.as_deref() {
         Some("csv") => {
             let s = CsvSource::open(path)?;
@@ -159,7 +175,7 @@ pub fn open_with(path: &Path, opts: ReadOptions) -> Result<RecordingReader, Inge
             let s = ParquetSource::open(path)?;
             let h = s.header.clone();
             let n = s.total_rows as u64;
-            (Source::Parquet(Box::new(s)), h, Some(n))
+            (Source::Parquet(s), h, Some(n))
         }
         _ => return Err(IngestError::UnsupportedFormat { path: path.into() }),
     };
@@ -169,7 +185,10 @@ pub fn open_with(path: &Path, opts: ReadOptions) -> Result<RecordingReader, Inge
         source,
         layout,
         ignored,
-        opts: ReadOptions { chunk_rows: opts.chunk_rows.max(2), ..opts },
+        opts: ReadOptions {
+            chunk_rows: opts.chunk_rows.max(2),
+            ..opts
+        },
         time: TimeChecker::new(opts.allow_gaps),
         pending: None,
         done: false,
@@ -177,8 +196,18 @@ pub fn open_with(path: &Path, opts: ReadOptions) -> Result<RecordingReader, Inge
     };
     let first = reader.read_chunk()?;
     match reader.time.rows {
-        0 => return Err(IngestError::Empty { path: path.into(), what: "no data rows" }),
-        1 => return Err(IngestError::TooShort { path: path.into(), rows: 1 }),
+        0 => {
+            return Err(IngestError::Empty {
+                path: path.into(),
+                what: "no data rows",
+            });
+        }
+        1 => {
+            return Err(IngestError::TooShort {
+                path: path.into(),
+                rows: 1,
+            });
+        }
         _ => {}
     }
     reader.pending = first;
@@ -188,7 +217,10 @@ pub fn open_with(path: &Path, opts: ReadOptions) -> Result<RecordingReader, Inge
 fn resolve_columns(path: &Path, header: &[String]) -> Result<(Layout, Vec<String>), IngestError> {
     for (i, h) in header.iter().enumerate() {
         if header[..i].contains(h) {
-            return Err(IngestError::DuplicateColumn { path: path.into(), column: h.clone() });
+            return Err(IngestError::DuplicateColumn {
+                path: path.into(),
+                column: h.clone(),
+            });
         }
     }
     let has = |n: &str| header.iter().any(|h| h == n);
@@ -202,14 +234,22 @@ fn resolve_columns(path: &Path, header: &[String]) -> Result<(Layout, Vec<String
     }
     let layout = match (has("front_m"), has("rear_m"), has("road_m")) {
         (true, true, false) => Layout::FrontRear,
-        (false, false, true) => Layout::RoadSpeed { speed: has("speed_m_s") },
+        (false, false, true) => Layout::RoadSpeed {
+            speed: has("speed_m_s"),
+        },
         (_, _, true) => return Err(IngestError::AmbiguousRoad { path: path.into() }),
         (true, false, false) => return Err(missing("rear_m")),
         (false, true, false) => return Err(missing("front_m")),
         (false, false, false) => return Err(missing("road_m (or front_m and rear_m)")),
     };
-    let used: Vec<&str> = std::iter::once("t_s").chain(layout.columns().iter().copied()).collect();
-    let ignored = header.iter().filter(|h| !used.contains(&h.as_str())).cloned().collect();
+    let used: Vec<&str> = std::iter::once("t_s")
+        .chain(layout.columns().iter().copied())
+        .collect();
+    let ignored = header
+        .iter()
+        .filter(|h| !used.contains(&h.as_str()))
+        .cloned()
+        .collect();
     Ok((layout, ignored))
 }
 
@@ -226,12 +266,25 @@ struct TimeChecker {
 
 impl TimeChecker {
     fn new(allow_gaps: bool) -> Self {
-        Self { allow_gaps, rows: 0, t0_s: f64::NAN, prev_t_s: f64::NAN, dt_s: f64::NAN, gaps: Vec::new() }
+        Self {
+            allow_gaps,
+            rows: 0,
+            t0_s: f64::NAN,
+            prev_t_s: f64::NAN,
+            dt_s: f64::NAN,
+            gaps: Vec::new(),
+        }
     }
 
     /// Checks the next time; `row` is 1-based.
     #[inline]
-    fn check(&mut self, path: &Path, row: u64, line: Option<u64>, t_s: f64) -> Result<(), IngestError> {
+    fn check(
+        &mut self,
+        path: &Path,
+        row: u64,
+        line: Option<u64>,
+        t_s: f64,
+    ) -> Result<(), IngestError> {
         self.rows = row;
         if row == 1 {
             self.t0_s = t_s;
@@ -240,7 +293,13 @@ impl TimeChecker {
         }
         let step = t_s - self.prev_t_s;
         if step <= 0.0 {
-            return Err(IngestError::NonMonotonicTime { path: path.into(), row, line, prev_t_s: self.prev_t_s, t_s });
+            return Err(IngestError::NonMonotonicTime {
+                path: path.into(),
+                row,
+                line,
+                prev_t_s: self.prev_t_s,
+                t_s,
+            });
         }
         if row == 2 {
             self.dt_s = step;
@@ -265,7 +324,13 @@ impl TimeChecker {
                 }
                 self.gaps.push(gap);
             } else {
-                return Err(IngestError::NonUniformTime { path: path.into(), row, line, dt_s: self.dt_s, step_s: step });
+                return Err(IngestError::NonUniformTime {
+                    path: path.into(),
+                    row,
+                    line,
+                    dt_s: self.dt_s,
+                    step_s: step,
+                });
             }
         }
         self.prev_t_s = t_s;
@@ -273,9 +338,10 @@ impl TimeChecker {
     }
 }
 
+#[allow(clippy::large_enum_variant)] // one per reader, never moved in bulk
 enum Source {
     Csv(CsvSource),
-    Parquet(Box<ParquetSource>),
+    Parquet(ParquetSource),
 }
 
 /// A validated, streaming reader of one recording: an iterator of chunks.
@@ -293,7 +359,10 @@ pub struct RecordingReader {
 
 impl std::fmt::Debug for RecordingReader {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RecordingReader").field("path", &self.path).field("layout", &self.layout).finish()
+        f.debug_struct("RecordingReader")
+            .field("path", &self.path)
+            .field("layout", &self.layout)
+            .finish()
     }
 }
 
@@ -341,15 +410,37 @@ impl RecordingReader {
         let mut a = Vec::with_capacity(n);
         let mut b = Vec::with_capacity(if ncols == 2 { n } else { 0 });
         match &mut self.source {
-            Source::Csv(s) => s.read(&self.path, self.layout, n, &mut self.time, &mut t, &mut a, &mut b)?,
-            Source::Parquet(s) => s.read(&self.path, self.layout, n, &mut self.time, &mut t, &mut a, &mut b)?,
+            Source::Csv(s) => s.read(
+                &self.path,
+                self.layout,
+                n,
+                &mut self.time,
+                &mut t,
+                &mut a,
+                &mut b,
+            )?,
+            Source::Parquet(s) => s.read(
+                &self.path,
+                self.layout,
+                n,
+                &mut self.time,
+                &mut t,
+                &mut a,
+                &mut b,
+            )?,
         }
         if t.is_empty() {
             return Ok(None);
         }
         let road = match self.layout {
-            Layout::FrontRear => Road::FrontRear { front_m: a, rear_m: b },
-            Layout::RoadSpeed { speed } => Road::RoadSpeed { road_m: a, speed_m_s: speed.then_some(b) },
+            Layout::FrontRear => Road::FrontRear {
+                front_m: a,
+                rear_m: b,
+            },
+            Layout::RoadSpeed { speed } => Road::RoadSpeed {
+                road_m: a,
+                speed_m_s: speed.then_some(b),
+            },
         };
         Ok(Some(ExcitationChunk { t_s: t, road }))
     }
@@ -403,12 +494,19 @@ fn parse_field(bytes: &[u8]) -> Result<f64, FieldError> {
     }
     let s = std::str::from_utf8(bytes).map_err(|_| FieldError::NonNumeric)?;
     let v: f64 = s.parse().map_err(|_| FieldError::NonNumeric)?;
-    if v.is_finite() { Ok(v) } else { Err(FieldError::NonFinite) }
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(FieldError::NonFinite)
+    }
 }
 
 impl CsvSource {
     fn open(path: &Path) -> Result<Self, IngestError> {
-        let file = File::open(path).map_err(|source| IngestError::Io { path: path.into(), source })?;
+        let file = File::open(path).map_err(|source| IngestError::Io {
+            path: path.into(),
+            source,
+        })?;
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(true)
             .flexible(true)
@@ -416,13 +514,25 @@ impl CsvSource {
             .from_reader(BufReader::with_capacity(1 << 16, file));
         let header = rdr.byte_headers().map_err(|e| csv_err(path, e))?;
         if header.is_empty() || (header.len() == 1 && header[0].trim_ascii().is_empty()) {
-            return Err(IngestError::Empty { path: path.into(), what: "no header row" });
+            return Err(IngestError::Empty {
+                path: path.into(),
+                what: "no header row",
+            });
         }
         let header: Vec<String> = header
             .iter()
-            .map(|h| String::from_utf8_lossy(h.trim_ascii()).trim_start_matches('\u{feff}').to_string())
+            .map(|h| {
+                String::from_utf8_lossy(h.trim_ascii())
+                    .trim_start_matches('\u{feff}')
+                    .to_string()
+            })
             .collect();
-        Ok(Self { rdr, rec: csv::ByteRecord::new(), header, idx: None })
+        Ok(Self {
+            rdr,
+            rec: csv::ByteRecord::new(),
+            header,
+            idx: None,
+        })
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -439,7 +549,11 @@ impl CsvSource {
         let pos = |name: &str| self.header.iter().position(|h| h == name).unwrap_or(0);
         let cols = layout.columns();
         let idx = *self.idx.get_or_insert_with(|| {
-            [pos("t_s"), pos(cols[0]), cols.get(1).map_or(usize::MAX, |c| pos(c))]
+            [
+                pos("t_s"),
+                pos(cols[0]),
+                cols.get(1).map_or(usize::MAX, |c| pos(c)),
+            ]
         });
         let expected = self.header.len();
         while t.len() < n {
@@ -451,8 +565,16 @@ impl CsvSource {
             let row = time.rows + 1;
             let line = self.rec.position().map(|p| p.line());
             if self.rec.len() != expected {
-                let column = (self.rec.len() < expected).then(|| self.header[self.rec.len()].clone());
-                return Err(IngestError::TruncatedRow { path: path.into(), row, line, found: self.rec.len(), expected, column });
+                let column =
+                    (self.rec.len() < expected).then(|| self.header[self.rec.len()].clone());
+                return Err(IngestError::TruncatedRow {
+                    path: path.into(),
+                    row,
+                    line,
+                    found: self.rec.len(),
+                    expected,
+                    column,
+                });
             }
             let field = |i: usize, rec: &csv::ByteRecord| -> Result<f64, IngestError> {
                 let raw = rec.get(i).unwrap_or_default();
@@ -461,15 +583,36 @@ impl CsvSource {
                     let value = String::from_utf8_lossy(raw).trim().to_string();
                     let path = path.into();
                     match e {
-                        FieldError::Missing => IngestError::MissingValue { path, row, line, column },
-                        FieldError::NonNumeric => IngestError::NonNumeric { path, row, line, column, value },
-                        FieldError::NonFinite => IngestError::NonFinite { path, row, line, column, value },
+                        FieldError::Missing => IngestError::MissingValue {
+                            path,
+                            row,
+                            line,
+                            column,
+                        },
+                        FieldError::NonNumeric => IngestError::NonNumeric {
+                            path,
+                            row,
+                            line,
+                            column,
+                            value,
+                        },
+                        FieldError::NonFinite => IngestError::NonFinite {
+                            path,
+                            row,
+                            line,
+                            column,
+                            value,
+                        },
                     }
                 })
             };
             let tv = field(idx[0], &self.rec)?;
             let av = field(idx[1], &self.rec)?;
-            let bv = if idx[2] == usize::MAX { None } else { Some(field(idx[2], &self.rec)?) };
+            let bv = if idx[2] == usize::MAX {
+                None
+            } else {
+                Some(field(idx[2], &self.rec)?)
+            };
             time.check(path, row, line, tv)?;
             t.push(tv);
             a.push(av);
@@ -484,11 +627,20 @@ impl CsvSource {
 fn csv_err(path: &Path, e: csv::Error) -> IngestError {
     if e.is_io_error() {
         if let csv::ErrorKind::Io(io) = e.into_kind() {
-            return IngestError::Io { path: path.into(), source: io };
+            return IngestError::Io {
+                path: path.into(),
+                source: io,
+            };
         }
-        return IngestError::Empty { path: path.into(), what: "unreadable" };
+        return IngestError::Empty {
+            path: path.into(),
+            what: "unreadable",
+        };
     }
-    IngestError::Csv { path: path.into(), source: e }
+    IngestError::Csv {
+        path: path.into(),
+        source: e,
+    }
 }
 
 // ---------------------------------------------------------------- Parquet
@@ -504,28 +656,55 @@ struct ParquetSource {
 }
 
 fn pq_err(path: &Path, source: polars::error::PolarsError) -> IngestError {
-    IngestError::Parquet { path: path.into(), source }
+    IngestError::Parquet {
+        path: path.into(),
+        source,
+    }
 }
 
 impl ParquetSource {
     fn open(path: &Path) -> Result<Self, IngestError> {
-        let file = File::open(path).map_err(|source| IngestError::Io { path: path.into(), source })?;
-        let len = file.metadata().map_err(|source| IngestError::Io { path: path.into(), source })?.len();
+        let file = File::open(path).map_err(|source| IngestError::Io {
+            path: path.into(),
+            source,
+        })?;
+        let len = file
+            .metadata()
+            .map_err(|source| IngestError::Io {
+                path: path.into(),
+                source,
+            })?
+            .len();
         if len == 0 {
-            return Err(IngestError::Empty { path: path.into(), what: "zero-byte file" });
+            return Err(IngestError::Empty {
+                path: path.into(),
+                what: "zero-byte file",
+            });
         }
         let mut reader = ParquetReader::new(file);
         let schema = reader.schema().map_err(|e| pq_err(path, e))?;
         let header: Vec<String> = schema.iter_names().map(|n| n.to_string()).collect();
         let metadata = reader.get_metadata().map_err(|e| pq_err(path, e))?.clone();
         let total_rows = metadata.num_rows;
-        Ok(Self { header, metadata, total_rows, offset: 0, block: Vec::new(), block_pos: 0 })
+        Ok(Self {
+            header,
+            metadata,
+            total_rows,
+            offset: 0,
+            block: Vec::new(),
+            block_pos: 0,
+        })
     }
 
     fn load_block(&mut self, path: &Path, layout: Layout) -> Result<(), IngestError> {
-        let names: Vec<String> =
-            std::iter::once("t_s").chain(layout.columns().iter().copied()).map(String::from).collect();
-        let file = File::open(path).map_err(|source| IngestError::Io { path: path.into(), source })?;
+        let names: Vec<String> = std::iter::once("t_s")
+            .chain(layout.columns().iter().copied())
+            .map(String::from)
+            .collect();
+        let file = File::open(path).map_err(|source| IngestError::Io {
+            path: path.into(),
+            source,
+        })?;
         let mut reader = ParquetReader::new(file)
             .with_columns(Some(names.clone()))
             .with_slice(Some((self.offset, PARQUET_BLOCK_ROWS)));
@@ -546,18 +725,34 @@ impl ParquetSource {
                     value: format!("column of type {dtype}"),
                 });
             }
-            let cast = series.cast(&DataType::Float64).map_err(|e| pq_err(path, e))?;
+            let cast = series
+                .cast(&DataType::Float64)
+                .map_err(|e| pq_err(path, e))?;
             let ca = cast.f64().map_err(|e| pq_err(path, e))?;
-            let mut values = Vec::with_capacity(height);
-            for (i, v) in ca.into_iter().enumerate() {
+            if ca.null_count() > 0 {
+                let i = (0..ca.len()).find(|&i| ca.get(i).is_none()).unwrap_or(0);
                 let row = (self.offset + i) as u64 + 1;
-                let Some(v) = v else {
-                    return Err(IngestError::MissingValue { path: path.into(), row, line: None, column: name.clone() });
-                };
-                if !v.is_finite() {
-                    return Err(IngestError::NonFinite { path: path.into(), row, line: None, column: name.clone(), value: v.to_string() });
-                }
-                values.push(v);
+                return Err(IngestError::MissingValue {
+                    path: path.into(),
+                    row,
+                    line: None,
+                    column: name.clone(),
+                });
+            }
+            let mut values = Vec::with_capacity(height);
+            for arr in ca.downcast_iter() {
+                values.extend_from_slice(arr.values());
+            }
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                let row = (self.offset + i) as u64 + 1;
+                let value = values[i].to_string();
+                return Err(IngestError::NonFinite {
+                    path: path.into(),
+                    row,
+                    line: None,
+                    column: name.clone(),
+                    value,
+                });
             }
             block.push(values);
         }

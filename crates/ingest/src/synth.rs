@@ -133,7 +133,10 @@ impl SynthParams {
 fn positive(name: &'static str, v: Option<f64>) -> Result<f64, IngestError> {
     match v {
         Some(x) if x.is_finite() && x > 0.0 => Ok(x),
-        other => Err(IngestError::SynthParam { name, reason: format!("must be a positive number, got {other:?}") }),
+        other => Err(IngestError::SynthParam {
+            name,
+            reason: format!("must be a positive number, got {other:?}"),
+        }),
     }
 }
 
@@ -150,7 +153,11 @@ fn smooth_step(u: f64) -> f64 {
 
 /// Raised-cosine bump 0 → 1 → 0 over `u` in [0, 1].
 fn bump(u: f64) -> f64 {
-    if (0.0..=1.0).contains(&u) { 0.5 * (1.0 - (2.0 * PI * u).cos()) } else { 0.0 }
+    if (0.0..=1.0).contains(&u) {
+        0.5 * (1.0 - (2.0 * PI * u).cos())
+    } else {
+        0.0
+    }
 }
 
 /// Synthesises a recording. Deterministic for a given kind, parameters and seed.
@@ -161,11 +168,20 @@ pub fn synthesize(kind: SynthKind, params: &SynthParams) -> Result<ExcitationChu
     let v = positive("speed_m_s", p.speed_m_s)?;
     let n = (duration_s * fs_hz).round() as usize + 1;
     if n > 100_000_000 {
-        return Err(IngestError::SynthParam { name: "duration_s", reason: "more than 1e8 samples".into() });
+        return Err(IngestError::SynthParam {
+            name: "duration_s",
+            reason: "more than 1e8 samples".into(),
+        });
     }
     let t_s: Vec<f64> = (0..n).map(|i| i as f64 / fs_hz).collect();
-    let both = |y: Vec<f64>| Road::FrontRear { front_m: y.clone(), rear_m: y };
-    let with_speed = |road_m: Vec<f64>| Road::RoadSpeed { road_m, speed_m_s: Some(vec![v; n]) };
+    let both = |y: Vec<f64>| Road::FrontRear {
+        front_m: y.clone(),
+        rear_m: y,
+    };
+    let with_speed = |road_m: Vec<f64>| Road::RoadSpeed {
+        road_m,
+        speed_m_s: Some(vec![v; n]),
+    };
     let road = match kind {
         SynthKind::Sine => {
             let a = positive("amplitude_m", p.amplitude_m)?;
@@ -189,7 +205,11 @@ pub fn synthesize(kind: SynthKind, params: &SynthParams) -> Result<ExcitationChu
         SynthKind::Curb => {
             let h = positive("amplitude_m", p.amplitude_m)?;
             let x0 = p.feature_at_s.unwrap_or(1.0) * v;
-            with_speed(t_s.iter().map(|t| -h * smooth_step((v * t - x0) / CURB_EDGE_M)).collect())
+            with_speed(
+                t_s.iter()
+                    .map(|t| 0.0 - h * smooth_step((v * t - x0) / CURB_EDGE_M))
+                    .collect(),
+            )
         }
         SynthKind::Threshold => {
             let h = positive("amplitude_m", p.amplitude_m)?;
@@ -202,7 +222,10 @@ pub fn synthesize(kind: SynthKind, params: &SynthParams) -> Result<ExcitationChu
             let w = positive("feature_width_m", p.feature_width_m)?;
             let spacing = positive("crack_spacing_m", p.crack_spacing_m)?;
             if w >= spacing {
-                return Err(IngestError::SynthParam { name: "feature_width_m", reason: "must be smaller than the crack spacing".into() });
+                return Err(IngestError::SynthParam {
+                    name: "feature_width_m",
+                    reason: "must be smaller than the crack spacing".into(),
+                });
             }
             let x0 = p.feature_at_s.unwrap_or(1.0) * v;
             with_speed(
@@ -212,7 +235,7 @@ pub fn synthesize(kind: SynthKind, params: &SynthParams) -> Result<ExcitationChu
                         if x < 0.0 {
                             return 0.0;
                         }
-                        -depth * bump(x.rem_euclid(spacing) / w)
+                        0.0 - depth * bump(x.rem_euclid(spacing) / w)
                     })
                     .collect(),
             )
@@ -283,16 +306,27 @@ mod tests {
         // Variance of a sum of cosines = Σ a_i²/2 = ∫ Gd(n) dn over the band.
         let (lo, hi) = ISO_BAND_CYCLES_M;
         let expected_var = 16e-6 * 0.01 * (1.0 / lo - 1.0 / hi);
-        let p = SynthParams { duration_s: Some(600.0), fs_hz: Some(100.0), seed: 1, ..Default::default() };
+        let p = SynthParams {
+            duration_s: Some(600.0),
+            fs_hz: Some(100.0),
+            seed: 1,
+            ..Default::default()
+        };
         let c = synthesize(SynthKind::Iso8608(RoadClass::A), &p).unwrap();
         let y = road(&c);
         let mean = y.iter().sum::<f64>() / y.len() as f64;
         let var = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / y.len() as f64;
         // A 600 m record of a 1/n² road: within 50 % of the theoretical variance.
-        assert!((var / expected_var - 1.0).abs() < 0.5, "var {var} vs {expected_var}");
+        assert!(
+            (var / expected_var - 1.0).abs() < 0.5,
+            "var {var} vs {expected_var}"
+        );
         let cb = synthesize(SynthKind::Iso8608(RoadClass::B), &p).unwrap();
         let ratio = road(&cb)[123] / y[123];
-        assert!((ratio - 2.0).abs() < 1e-9, "class B is twice class A in amplitude: {ratio}");
+        assert!(
+            (ratio - 2.0).abs() < 1e-9,
+            "class B is twice class A in amplitude: {ratio}"
+        );
         // Same seed, same road.
         assert_eq!(synthesize(SynthKind::Iso8608(RoadClass::A), &p).unwrap(), c);
     }
@@ -312,7 +346,88 @@ mod tests {
 
     #[test]
     fn bad_parameters_are_refused() {
-        let p = SynthParams { fs_hz: Some(0.0), ..Default::default() };
-        assert!(matches!(synthesize(SynthKind::Sine, &p), Err(IngestError::SynthParam { name: "fs_hz", .. })));
+        let p = SynthParams {
+            fs_hz: Some(0.0),
+            ..Default::default()
+        };
+        assert!(matches!(
+            synthesize(SynthKind::Sine, &p),
+            Err(IngestError::SynthParam { name: "fs_hz", .. })
+        ));
     }
+}
+
+/// One bundled dataset: file name, recipe and the `wheelvib synth` command that makes it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BundledDataset {
+    /// File name inside `datasets/`.
+    pub file: &'static str,
+    /// Kind.
+    pub kind: SynthKind,
+    /// Parameters.
+    pub params: SynthParams,
+    /// The equivalent command line.
+    pub command: &'static str,
+}
+
+/// The recipes of the bundled `datasets/` (all synthetic).
+pub fn bundled_datasets() -> Vec<BundledDataset> {
+    let d = SynthParams::default();
+    let seeded = SynthParams { seed: 8608, ..d };
+    let b = |file, kind, params, command| BundledDataset {
+        file,
+        kind,
+        params,
+        command,
+    };
+    vec![
+        b(
+            "sine_2hz_5mm.csv",
+            SynthKind::Sine,
+            d,
+            "wheelvib synth sine --out datasets/sine_2hz_5mm.csv",
+        ),
+        b(
+            "sweep_0p5_11hz.csv",
+            SynthKind::Sweep { linear: false },
+            d,
+            "wheelvib synth sweep --out datasets/sweep_0p5_11hz.csv",
+        ),
+        b(
+            "curb_drop_5cm.csv",
+            SynthKind::Curb,
+            d,
+            "wheelvib synth curb --out datasets/curb_drop_5cm.csv",
+        ),
+        b(
+            "door_threshold_2cm.csv",
+            SynthKind::Threshold,
+            d,
+            "wheelvib synth threshold --out datasets/door_threshold_2cm.csv",
+        ),
+        b(
+            "iso8608_class_a.csv",
+            SynthKind::Iso8608(RoadClass::A),
+            seeded,
+            "wheelvib synth iso8608 --class A --seed 8608 --out datasets/iso8608_class_a.csv",
+        ),
+        b(
+            "iso8608_class_b.csv",
+            SynthKind::Iso8608(RoadClass::B),
+            seeded,
+            "wheelvib synth iso8608 --class B --seed 8608 --out datasets/iso8608_class_b.csv",
+        ),
+        b(
+            "iso8608_class_c.csv",
+            SynthKind::Iso8608(RoadClass::C),
+            seeded,
+            "wheelvib synth iso8608 --class C --seed 8608 --out datasets/iso8608_class_c.csv",
+        ),
+        b(
+            "pavement_cracks.csv",
+            SynthKind::Cracks,
+            d,
+            "wheelvib synth cracks --out datasets/pavement_cracks.csv",
+        ),
+    ]
 }

@@ -29,7 +29,10 @@ fn columns(chunk: &ExcitationChunk) -> Vec<(&'static str, &[f64])> {
 }
 
 fn tmp_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    let mut name = path
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
     name.push(format!(".tmp-{}", std::process::id()));
     path.with_file_name(name)
 }
@@ -39,9 +42,15 @@ fn tmp_path(path: &Path) -> PathBuf {
 /// CSV values use Rust's shortest round-trip formatting, so reading the file back gives the
 /// same `f64`s bit for bit.
 pub fn write_recording(path: &Path, chunk: &ExcitationChunk) -> Result<(), IngestError> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
     let tmp = tmp_path(path);
-    let io = |source| IngestError::Io { path: path.into(), source };
+    let io = |source| IngestError::Io {
+        path: path.into(),
+        source,
+    };
     let result = match ext.as_deref() {
         Some("csv") => write_csv(&tmp, chunk).map_err(io),
         Some("parquet" | "pq") => write_parquet(&tmp, path, chunk),
@@ -75,10 +84,19 @@ fn write_csv(tmp: &Path, chunk: &ExcitationChunk) -> std::io::Result<()> {
 }
 
 fn write_parquet(tmp: &Path, path: &Path, chunk: &ExcitationChunk) -> Result<(), IngestError> {
-    let cols: Vec<Column> = columns(chunk).into_iter().map(|(n, v)| Column::new(n.into(), v)).collect();
-    let pq = |source| IngestError::Parquet { path: path.into(), source };
+    let cols: Vec<Column> = columns(chunk)
+        .into_iter()
+        .map(|(n, v)| Column::new(n.into(), v))
+        .collect();
+    let pq = |source| IngestError::Parquet {
+        path: path.into(),
+        source,
+    };
     let mut df = DataFrame::new_infer_height(cols).map_err(pq)?;
-    let file = File::create(tmp).map_err(|source| IngestError::Io { path: path.into(), source })?;
+    let file = File::create(tmp).map_err(|source| IngestError::Io {
+        path: path.into(),
+        source,
+    })?;
     ParquetWriter::new(file).finish(&mut df).map_err(pq)?;
     Ok(())
 }

@@ -56,7 +56,11 @@ impl FrequencyResponse {
     /// |H_num / H_den| at every frequency: the ratio of the acceleration amplitudes of two
     /// masses (the paper's Fig. 2 plots pelvis over seat).
     pub fn ratio(&self, num: usize, den: usize) -> Vec<f64> {
-        self.h[num].iter().zip(&self.h[den]).map(|(a, b)| (a / b).norm()).collect()
+        self.h[num]
+            .iter()
+            .zip(&self.h[den])
+            .map(|(a, b)| (a / b).norm())
+            .collect()
     }
 }
 
@@ -82,20 +86,28 @@ impl Model {
             let dyn_stiff = &kc - &mc * Complex::new(w * w, 0.0) + &cc * jw;
             let road = match weights {
                 RoadWeights::SameRoad => [Complex::new(1.0, 0.0), Complex::new(1.0, 0.0)],
-                RoadWeights::RearDelay { delay_s } => {
-                    [Complex::new(1.0, 0.0), Complex::from_polar(1.0, -w * delay_s)]
-                }
+                RoadWeights::RearDelay { delay_s } => [
+                    Complex::new(1.0, 0.0),
+                    Complex::from_polar(1.0, -w * delay_s),
+                ],
                 RoadWeights::FrontRear { front, rear } => {
                     [Complex::new(front.0, front.1), Complex::new(rear.0, rear.1)]
                 }
             };
             let rhs = (&krc + &crc * jw) * DVector::from_vec(road.to_vec());
-            let y = dyn_stiff.lu().solve(&rhs).ok_or(ModelError::SingularSystem { freq_hz: f })?;
+            let y = dyn_stiff
+                .lu()
+                .solve(&rhs)
+                .ok_or(ModelError::SingularSystem { freq_hz: f })?;
             for (i, hi) in h.iter_mut().enumerate() {
                 hi.push(y[i]);
             }
         }
-        Ok(FrequencyResponse { freqs_hz: freqs_hz.to_vec(), mass_names: self.mass_names().to_vec(), h })
+        Ok(FrequencyResponse {
+            freqs_hz: freqs_hz.to_vec(),
+            mass_names: self.mass_names().to_vec(),
+            h,
+        })
     }
 
     /// |acceleration of `num_mass` / acceleration of `den_mass`| over `freqs_hz`, both tyres
@@ -107,9 +119,14 @@ impl Model {
         den_mass: &str,
     ) -> Result<Vec<f64>, ModelError> {
         let idx = |name: &str| {
-            self.mass_index(name).ok_or_else(|| ModelError::UnknownMassName { name: name.to_string() })
+            self.mass_index(name)
+                .ok_or_else(|| ModelError::UnknownMassName {
+                    name: name.to_string(),
+                })
         };
         let (num, den) = (idx(num_mass)?, idx(den_mass)?);
-        Ok(self.frequency_response(freqs_hz, RoadWeights::SameRoad)?.ratio(num, den))
+        Ok(self
+            .frequency_response(freqs_hz, RoadWeights::SameRoad)?
+            .ratio(num, den))
     }
 }

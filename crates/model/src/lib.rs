@@ -115,7 +115,9 @@ pub enum ModelError {
         c_n_s_m: f64,
     },
     /// A link end that is neither a mass nor a road contact.
-    #[error("link `{link}` names unknown mass `{mass}` (known: the [[mass]] names, road_front, road_rear)")]
+    #[error(
+        "link `{link}` names unknown mass `{mass}` (known: the [[mass]] names, road_front, road_rear)"
+    )]
     UnknownMass {
         /// Link name.
         link: String,

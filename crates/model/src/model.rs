@@ -125,13 +125,20 @@ impl Params {
         let mut index: HashMap<&str, usize> = HashMap::new();
         for (i, m) in self.mass.iter().enumerate() {
             if road_side(&m.name).is_some() {
-                return Err(ModelError::ReservedName { name: m.name.clone() });
+                return Err(ModelError::ReservedName {
+                    name: m.name.clone(),
+                });
             }
             if !(m.mass_kg.is_finite() && m.mass_kg > 0.0) {
-                return Err(ModelError::NonPositiveMass { name: m.name.clone(), mass_kg: m.mass_kg });
+                return Err(ModelError::NonPositiveMass {
+                    name: m.name.clone(),
+                    mass_kg: m.mass_kg,
+                });
             }
             if index.insert(m.name.as_str(), i).is_some() {
-                return Err(ModelError::DuplicateMass { name: m.name.clone() });
+                return Err(ModelError::DuplicateMass {
+                    name: m.name.clone(),
+                });
             }
         }
         let g = &self.geometry;
@@ -143,10 +150,13 @@ impl Params {
                 return Err(ModelError::BadGeometry { field, value: v });
             }
         }
-        if let Some(v) = g.speed_m_s {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ModelError::BadGeometry { field: "speed_m_s", value: v });
-            }
+        if let Some(v) = g.speed_m_s
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(ModelError::BadGeometry {
+                field: "speed_m_s",
+                value: v,
+            });
         }
 
         let n = self.mass.len();
@@ -154,20 +164,31 @@ impl Params {
         let mut links = Vec::with_capacity(self.link.len());
         for l in &self.link {
             if !link_seen.insert(l.name.as_str()) {
-                return Err(ModelError::DuplicateLink { name: l.name.clone() });
+                return Err(ModelError::DuplicateLink {
+                    name: l.name.clone(),
+                });
             }
             if !(l.k_n_m.is_finite() && l.k_n_m >= 0.0) {
-                return Err(ModelError::NegativeStiffness { link: l.name.clone(), k_n_m: l.k_n_m });
+                return Err(ModelError::NegativeStiffness {
+                    link: l.name.clone(),
+                    k_n_m: l.k_n_m,
+                });
             }
             if !(l.c_n_s_m.is_finite() && l.c_n_s_m >= 0.0) {
-                return Err(ModelError::NegativeDamping { link: l.name.clone(), c_n_s_m: l.c_n_s_m });
+                return Err(ModelError::NegativeDamping {
+                    link: l.name.clone(),
+                    c_n_s_m: l.c_n_s_m,
+                });
             }
             let end = |name: &str| -> Result<LinkEnd, ModelError> {
                 if let Some(side) = road_side(name) {
                     Ok(LinkEnd::Road(side))
                 } else {
                     index.get(name).map(|&i| LinkEnd::Mass(i)).ok_or_else(|| {
-                        ModelError::UnknownMass { link: l.name.clone(), mass: name.to_string() }
+                        ModelError::UnknownMass {
+                            link: l.name.clone(),
+                            mass: name.to_string(),
+                        }
                     })
                 }
             };
@@ -178,11 +199,23 @@ impl Params {
                 (x, y) => x == y,
             };
             if same {
-                return Err(ModelError::SelfLink { link: l.name.clone(), a: l.a.clone(), b: l.b.clone() });
+                return Err(ModelError::SelfLink {
+                    link: l.name.clone(),
+                    a: l.a.clone(),
+                    b: l.b.clone(),
+                });
             }
-            links.push(LinkEnds { a, b, k_n_m: l.k_n_m, c_n_s_m: l.c_n_s_m });
+            links.push(LinkEnds {
+                a,
+                b,
+                k_n_m: l.k_n_m,
+                c_n_s_m: l.c_n_s_m,
+            });
         }
-        if !links.iter().any(|l| matches!(l.a, LinkEnd::Road(_)) || matches!(l.b, LinkEnd::Road(_))) {
+        if !links
+            .iter()
+            .any(|l| matches!(l.a, LinkEnd::Road(_)) || matches!(l.b, LinkEnd::Road(_)))
+        {
             return Err(ModelError::NoRoadLink);
         }
 
@@ -190,11 +223,12 @@ impl Params {
         let mut grounded = vec![false; n];
         let mut queue = VecDeque::new();
         for l in links.iter().filter(|l| l.k_n_m > 0.0) {
-            if let (LinkEnd::Mass(i), LinkEnd::Road(_)) | (LinkEnd::Road(_), LinkEnd::Mass(i)) = (l.a, l.b) {
-                if !grounded[i] {
-                    grounded[i] = true;
-                    queue.push_back(i);
-                }
+            if let (LinkEnd::Mass(i), LinkEnd::Road(_)) | (LinkEnd::Road(_), LinkEnd::Mass(i)) =
+                (l.a, l.b)
+                && !grounded[i]
+            {
+                grounded[i] = true;
+                queue.push_back(i);
             }
         }
         while let Some(i) = queue.pop_front() {
@@ -215,7 +249,9 @@ impl Params {
             }
         }
         if let Some(i) = grounded.iter().position(|g| !g) {
-            return Err(ModelError::NotConnectedToRoad { mass: self.mass[i].name.clone() });
+            return Err(ModelError::NotConnectedToRoad {
+                mass: self.mass[i].name.clone(),
+            });
         }
 
         // Assembly.

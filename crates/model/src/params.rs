@@ -54,7 +54,11 @@ pub struct Geometry {
 
 impl Default for Geometry {
     fn default() -> Self {
-        Self { wheelbase_m: 0.45, abdomen_pelvis_length_m: 0.10, speed_m_s: None }
+        Self {
+            wheelbase_m: 0.45,
+            abdomen_pelvis_length_m: 0.10,
+            speed_m_s: None,
+        }
     }
 }
 
@@ -75,7 +79,9 @@ pub struct Params {
 }
 
 /// The paper's masses (MODEL.md, Table 2), kg, in [`MASS_NAMES`] order.
-const PAPER_MASSES_KG: [f64; 11] = [5.5, 6.94, 33.33, 1.38, 0.46, 6.02, 27.7, 1.5, 15.0, 1.0, 1.6];
+const PAPER_MASSES_KG: [f64; 11] = [
+    5.5, 6.94, 33.33, 1.38, 0.46, 6.02, 27.7, 1.5, 15.0, 1.0, 1.6,
+];
 
 /// The paper's links (MODEL.md): (a, b, k N/m, c N s/m), in [`LINK_NAMES`] order.
 const PAPER_LINKS: [(&str, &str, f64, f64); 13] = [
@@ -101,7 +107,10 @@ impl Params {
         let mass = MASS_NAMES
             .iter()
             .zip(PAPER_MASSES_KG)
-            .map(|(n, m)| MassParam { name: (*n).to_string(), mass_kg: m })
+            .map(|(n, m)| MassParam {
+                name: (*n).to_string(),
+                mass_kg: m,
+            })
             .collect();
         let link = LINK_NAMES
             .iter()
@@ -114,7 +123,11 @@ impl Params {
                 c_n_s_m: c,
             })
             .collect();
-        Self { mass, link, geometry: Geometry::default() }
+        Self {
+            mass,
+            link,
+            geometry: Geometry::default(),
+        }
     }
 
     /// Parses a TOML parameter file. Unknown keys and wrong types are refused with
@@ -132,11 +145,13 @@ impl Params {
     /// is a different `pelvis_seat` link). Errors if no link has that name.
     pub fn with_link(&self, name: &str, k_n_m: f64, c_n_s_m: f64) -> Result<Self, ModelError> {
         let mut p = self.clone();
-        let link = p
-            .link
-            .iter_mut()
-            .find(|l| l.name == name)
-            .ok_or_else(|| ModelError::UnknownLink { name: name.to_string() })?;
+        let link =
+            p.link
+                .iter_mut()
+                .find(|l| l.name == name)
+                .ok_or_else(|| ModelError::UnknownLink {
+                    name: name.to_string(),
+                })?;
         link.k_n_m = k_n_m;
         link.c_n_s_m = c_n_s_m;
         Ok(p)
@@ -145,11 +160,11 @@ impl Params {
     /// Returns a copy with mass `name` replaced. Errors if no mass has that name.
     pub fn with_mass(&self, name: &str, mass_kg: f64) -> Result<Self, ModelError> {
         let mut p = self.clone();
-        let m = p
-            .mass
-            .iter_mut()
-            .find(|m| m.name == name)
-            .ok_or_else(|| ModelError::UnknownMassName { name: name.to_string() })?;
+        let m = p.mass.iter_mut().find(|m| m.name == name).ok_or_else(|| {
+            ModelError::UnknownMassName {
+                name: name.to_string(),
+            }
+        })?;
         m.mass_kg = mass_kg;
         Ok(p)
     }

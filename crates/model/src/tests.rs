@@ -1,3 +1,5 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use nalgebra::{Complex, DMatrix, DVector};
 
 use super::*;
@@ -9,8 +11,14 @@ fn sym_err(m: &DMatrix<f64>) -> f64 {
 #[test]
 fn paper_params_match_names_and_build() {
     let p = Params::paper();
-    assert_eq!(p.mass.iter().map(|m| m.name.as_str()).collect::<Vec<_>>(), MASS_NAMES);
-    assert_eq!(p.link.iter().map(|l| l.name.as_str()).collect::<Vec<_>>(), LINK_NAMES);
+    assert_eq!(
+        p.mass.iter().map(|m| m.name.as_str()).collect::<Vec<_>>(),
+        MASS_NAMES
+    );
+    assert_eq!(
+        p.link.iter().map(|l| l.name.as_str()).collect::<Vec<_>>(),
+        LINK_NAMES
+    );
     let m = p.build().unwrap();
     assert_eq!(m.n(), 11);
     assert_eq!(m.abdomen_index(), Some(5));
@@ -21,7 +29,9 @@ fn paper_params_match_names_and_build() {
 
 #[test]
 fn toml_round_trip() {
-    let p = Params::paper().with_link("pelvis_seat", 30000.0, 400.0).unwrap();
+    let p = Params::paper()
+        .with_link("pelvis_seat", 30000.0, 400.0)
+        .unwrap();
     let mut p = p;
     p.geometry.speed_m_s = Some(1.2);
     let text = p.to_toml_string().unwrap();
@@ -30,7 +40,10 @@ fn toml_round_trip() {
     assert_eq!(back, p);
     // Without speed, the key is omitted and reads back as None.
     let q = Params::paper();
-    assert_eq!(Params::from_toml_str(&q.to_toml_string().unwrap()).unwrap(), q);
+    assert_eq!(
+        Params::from_toml_str(&q.to_toml_string().unwrap()).unwrap(),
+        q
+    );
 }
 
 #[test]
@@ -64,22 +77,37 @@ fn validation_errors_name_the_item() {
         assert!(msg.contains(want), "`{msg}` should contain `{want}`");
         err
     };
-    assert!(matches!(check(p.with_mass("seat", 0.0).unwrap(), "seat"), ModelError::NonPositiveMass { .. }));
-    assert!(matches!(check(p.with_mass("head", -1.0).unwrap(), "head"), ModelError::NonPositiveMass { .. }));
+    assert!(matches!(
+        check(p.with_mass("seat", 0.0).unwrap(), "seat"),
+        ModelError::NonPositiveMass { .. }
+    ));
+    assert!(matches!(
+        check(p.with_mass("head", -1.0).unwrap(), "head"),
+        ModelError::NonPositiveMass { .. }
+    ));
     assert!(matches!(
         check(p.with_mass("head", f64::NAN).unwrap(), "head"),
         ModelError::NonPositiveMass { .. }
     ));
     assert!(matches!(
-        check(p.with_link("pelvis_seat", -1.0, 10.0).unwrap(), "pelvis_seat"),
+        check(
+            p.with_link("pelvis_seat", -1.0, 10.0).unwrap(),
+            "pelvis_seat"
+        ),
         ModelError::NegativeStiffness { .. }
     ));
     assert!(matches!(
-        check(p.with_link("pelvis_seat", 1.0, -10.0).unwrap(), "pelvis_seat"),
+        check(
+            p.with_link("pelvis_seat", 1.0, -10.0).unwrap(),
+            "pelvis_seat"
+        ),
         ModelError::NegativeDamping { .. }
     ));
     assert!(matches!(
-        check(p.with_link("head_back", f64::INFINITY, 1.0).unwrap(), "head_back"),
+        check(
+            p.with_link("head_back", f64::INFINITY, 1.0).unwrap(),
+            "head_back"
+        ),
         ModelError::NegativeStiffness { .. }
     ));
     let mut q = p.clone();
@@ -93,14 +121,26 @@ fn validation_errors_name_the_item() {
     q.link[0].b = ROAD_REAR.into();
     assert!(matches!(check(q, "head_back"), ModelError::SelfLink { .. }));
     let mut q = p.clone();
-    q.mass.push(MassParam { name: "head".into(), mass_kg: 1.0 });
+    q.mass.push(MassParam {
+        name: "head".into(),
+        mass_kg: 1.0,
+    });
     assert!(matches!(check(q, "head"), ModelError::DuplicateMass { .. }));
     let mut q = p.clone();
     q.link.push(q.link[0].clone());
-    assert!(matches!(check(q, "head_back"), ModelError::DuplicateLink { .. }));
+    assert!(matches!(
+        check(q, "head_back"),
+        ModelError::DuplicateLink { .. }
+    ));
     let mut q = p.clone();
-    q.mass.push(MassParam { name: "thigh".into(), mass_kg: 3.0 });
-    assert!(matches!(check(q, "thigh"), ModelError::NotConnectedToRoad { .. }));
+    q.mass.push(MassParam {
+        name: "thigh".into(),
+        mass_kg: 3.0,
+    });
+    assert!(matches!(
+        check(q, "thigh"),
+        ModelError::NotConnectedToRoad { .. }
+    ));
     // A link of zero stiffness does not hold the head.
     assert!(matches!(
         check(p.with_link("head_back", 0.0, 10.0).unwrap(), "head"),
@@ -111,16 +151,32 @@ fn validation_errors_name_the_item() {
     assert!(matches!(check(q, "road"), ModelError::NoRoadLink));
     let mut q = p.clone();
     q.mass[0].name = ROAD_REAR.into();
-    assert!(matches!(check(q, "road_rear"), ModelError::ReservedName { .. }));
+    assert!(matches!(
+        check(q, "road_rear"),
+        ModelError::ReservedName { .. }
+    ));
     let mut q = p.clone();
     q.geometry.abdomen_pelvis_length_m = 0.0;
-    assert!(matches!(check(q, "abdomen_pelvis_length_m"), ModelError::BadGeometry { .. }));
+    assert!(matches!(
+        check(q, "abdomen_pelvis_length_m"),
+        ModelError::BadGeometry { .. }
+    ));
     let mut q = p.clone();
     q.geometry.speed_m_s = Some(-1.0);
-    assert!(matches!(check(q, "speed_m_s"), ModelError::BadGeometry { .. }));
-    let q = Params { mass: vec![], link: vec![], geometry: Geometry::default() };
+    assert!(matches!(
+        check(q, "speed_m_s"),
+        ModelError::BadGeometry { .. }
+    ));
+    let q = Params {
+        mass: vec![],
+        link: vec![],
+        geometry: Geometry::default(),
+    };
     assert!(matches!(q.build(), Err(ModelError::NoMasses)));
-    assert!(matches!(p.with_link("nope", 1.0, 1.0), Err(ModelError::UnknownLink { .. })));
+    assert!(matches!(
+        p.with_link("nope", 1.0, 1.0),
+        Err(ModelError::UnknownLink { .. })
+    ));
 }
 
 #[test]
@@ -137,8 +193,16 @@ fn matrices_symmetric_and_consistent() {
     }
     // Head-back: k1 between head (0) and back (1).
     assert_eq!(m.k()[(0, 1)], -53640.0);
-    assert_eq!(m.k()[(1, 6)], -53640.0, "k2 joins back and pelvis (erratum 1)");
-    assert_eq!(m.k()[(6, 7)], -25500.0, "k7 joins pelvis and seat (erratum 2)");
+    assert_eq!(
+        m.k()[(1, 6)],
+        -53640.0,
+        "k2 joins back and pelvis (erratum 1)"
+    );
+    assert_eq!(
+        m.k()[(6, 7)],
+        -25500.0,
+        "k7 joins pelvis and seat (erratum 2)"
+    );
     assert_eq!(m.k_road()[(9, 0)], 60000.0);
     assert_eq!(m.k_road()[(10, 1)], 6000.0);
     assert_eq!(m.c_road()[(9, 0)], 500.0);
@@ -229,19 +293,38 @@ fn delay_and_weights() {
     let m = Model::paper();
     let f = [3.0];
     let same = m.frequency_response(&f, RoadWeights::SameRoad).unwrap();
-    let zero = m.frequency_response(&f, RoadWeights::RearDelay { delay_s: 0.0 }).unwrap();
+    let zero = m
+        .frequency_response(&f, RoadWeights::RearDelay { delay_s: 0.0 })
+        .unwrap();
     assert_eq!(same, zero);
     let fw = m
-        .frequency_response(&f, RoadWeights::FrontRear { front: (1.0, 0.0), rear: (0.0, 0.0) })
+        .frequency_response(
+            &f,
+            RoadWeights::FrontRear {
+                front: (1.0, 0.0),
+                rear: (0.0, 0.0),
+            },
+        )
         .unwrap();
     let rw = m
-        .frequency_response(&f, RoadWeights::FrontRear { front: (0.0, 0.0), rear: (1.0, 0.0) })
+        .frequency_response(
+            &f,
+            RoadWeights::FrontRear {
+                front: (0.0, 0.0),
+                rear: (1.0, 0.0),
+            },
+        )
         .unwrap();
     for i in 0..m.n() {
-        assert!((fw.h[i][0] + rw.h[i][0] - same.h[i][0]).norm() < 1e-12, "superposition");
+        assert!(
+            (fw.h[i][0] + rw.h[i][0] - same.h[i][0]).norm() < 1e-12,
+            "superposition"
+        );
     }
     // A delay of one full period is the same as no delay.
-    let per = m.frequency_response(&f, RoadWeights::RearDelay { delay_s: 1.0 / 3.0 }).unwrap();
+    let per = m
+        .frequency_response(&f, RoadWeights::RearDelay { delay_s: 1.0 / 3.0 })
+        .unwrap();
     for i in 0..m.n() {
         assert!((per.h[i][0] - same.h[i][0]).norm() < 1e-12);
     }
@@ -257,7 +340,10 @@ fn acceleration_ratio_pelvis_seat() {
         let want = fr.h[6][k].norm() / fr.h[7][k].norm();
         assert!((v - want).abs() < 1e-12 * want);
     }
-    assert!(matches!(m.acceleration_ratio(&freqs, "neck", "seat"), Err(ModelError::UnknownMassName { .. })));
+    assert!(matches!(
+        m.acceleration_ratio(&freqs, "neck", "seat"),
+        Err(ModelError::UnknownMassName { .. })
+    ));
     assert!(matches!(
         m.frequency_response(&[-1.0], RoadWeights::SameRoad),
         Err(ModelError::BadFrequency { .. })

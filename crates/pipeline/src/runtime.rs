@@ -22,7 +22,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use tokio::sync::{Notify, mpsc};
 use wheelvib_ingest::{IngestEvent, OrderConfig, ReplayOptions, Speed};
 use wheelvib_model::Model;
-use wheelvib_sink::{FanOut, OnError, ParquetOptions, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo, ZenohSink};
+use wheelvib_sink::{FanOut, OnError, ParquetOptions, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo, ZenohOptions, ZenohSink};
 use wheelvib_wire::StreamId;
 
 use crate::config::{OnErrorConfig, PipelineFile, SinksConfig, SourceKind, parse_speed};
@@ -98,7 +98,7 @@ pub fn build_sinks(cfg: &SinksConfig, session: Option<&zenoh::Session>) -> Resul
     }
     if cfg.zenoh_results {
         let session = session.ok_or_else(|| PipelineError::Internal("zenoh results need a session".into()))?;
-        fan.add(Box::new(ZenohSink::new(session.clone())), policy);
+        fan.add(Box::new(ZenohSink::new(session.clone(), ZenohOptions::default())), policy);
     }
     Ok(fan)
 }
@@ -145,14 +145,14 @@ pub async fn run(
     let exit_on_eos = p.exit_on_eos || replay.is_some();
 
     let (ev_tx, ev_rx) = mpsc::channel::<IngestEvent>(64);
-    let order = OrderConfig { reorder_chunks: p.source.reorder_chunks, ..OrderConfig::default() };
+    let order = OrderConfig { reorder_window: p.source.reorder_chunks, ..OrderConfig::default() };
     let key_exprs = match &replay {
         Some((_, id)) => vec![id.excitation_key()],
         None => p.source.key_exprs.clone(),
     };
     let mut subs = Vec::new();
     for k in &key_exprs {
-        subs.push(wheelvib_ingest::subscribe_excitation(&session, k, ev_tx.clone(), order.clone()).await?);
+        subs.push(wheelvib_ingest::subscribe_excitation(&session, k, ev_tx.clone(), order).await?);
     }
     drop(ev_tx);
     on_ready(&key_exprs);
@@ -180,10 +180,14 @@ pub async fn run(
             Ok(Some(x)) => Speed::Realtime(x),
             _ => Speed::Max,
         };
-        let opts = ReplayOptions { speed, chunk_rows: p.source.chunk_rows, wait_for_subscriber: None };
-        tokio::spawn(async move {
+        let opts = ReplayOptions { speed, chunk_rows: p.source.chunk_rows, wait_for_subscriber: Some(std::time::Duration::from_secs(30)) };
+        // On a blocking thread: Zenoh delivers to this process's own subscriber inside
+        // `put`, and that delivery blocks while the subscriber's queue is full
+        // (back-pressure), which must not stall a runtime worker.
+        let handle = tokio::runtime::Handle::current();
+        tokio::task::spawn_blocking(move || {
             let reader = wheelvib_ingest::open(&file)?;
-            wheelvib_ingest::replay(&session, &id, reader, opts, |_| {}).await
+            handle.block_on(wheelvib_ingest::replay(&session, &id, reader, opts, |_| {}))
         })
     });
 

@@ -96,7 +96,17 @@ pub enum SinkError {
 }
 
 impl SinkError {
-    pub(crate) fn io(sink: &'static str, op: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Self::Io { sink, op, path: path.into(), source }
+    pub(crate) fn io(
+        sink: &'static str,
+        op: &'static str,
+        path: impl Into<PathBuf>,
+        source: std::io::Error,
+    ) -> Self {
+        Self::Io {
+            sink,
+            op,
+            path: path.into(),
+            source,
+        }
     }
 }

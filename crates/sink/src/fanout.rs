@@ -79,7 +79,10 @@ impl FanOut {
                 Ok(()) => i += 1,
                 Err(e) => match entry.on_error {
                     OnError::Stop => {
-                        return Err(SinkError::Child { sink: entry.sink.name().to_string(), source: Box::new(e) });
+                        return Err(SinkError::Child {
+                            sink: entry.sink.name().to_string(),
+                            source: Box::new(e),
+                        });
                     }
                     OnError::Drop => {
                         let entry = self.sinks.remove(i);
@@ -121,7 +124,10 @@ impl Sink for FanOut {
     /// Finishes every live sink. With a `Stop` sink failing, the other sinks are still
     /// finished (so their files are complete) before the first such error is returned.
     fn finish(&mut self) -> Result<SinkReport, SinkError> {
-        let mut report = SinkReport { sink: "fanout".into(), ..SinkReport::default() };
+        let mut report = SinkReport {
+            sink: "fanout".into(),
+            ..SinkReport::default()
+        };
         let mut first_err = None;
         for entry in std::mem::take(&mut self.sinks) {
             let mut sink = entry.sink;
@@ -135,7 +141,10 @@ impl Sink for FanOut {
                 Err(e) => match entry.on_error {
                     OnError::Stop => {
                         if first_err.is_none() {
-                            first_err = Some(SinkError::Child { sink: sink.name().to_string(), source: Box::new(e) });
+                            first_err = Some(SinkError::Child {
+                                sink: sink.name().to_string(),
+                                source: Box::new(e),
+                            });
                         }
                     }
                     OnError::Drop => self.dropped.push(DroppedSink {
@@ -155,6 +164,7 @@ impl Sink for FanOut {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
     use crate::MemorySink;
@@ -198,7 +208,10 @@ mod tests {
             Ok(())
         }
         fn finish(&mut self) -> Result<SinkReport, SinkError> {
-            Ok(SinkReport { sink: "failing".into(), ..Default::default() })
+            Ok(SinkReport {
+                sink: "failing".into(),
+                ..Default::default()
+            })
         }
     }
 
@@ -206,7 +219,13 @@ mod tests {
     fn stop_returns_the_error_naming_sink_and_path() {
         let mem = MemorySink::new();
         let mut fan = FanOut::new();
-        fan.add(Box::new(Failing { fail_at: 2, calls: 0 }), OnError::Stop);
+        fan.add(
+            Box::new(Failing {
+                fail_at: 2,
+                calls: 0,
+            }),
+            OnError::Stop,
+        );
         fan.add(Box::new(mem.clone()), OnError::Stop);
         let (info, chunk) = info("tr", "c", 4);
         fan.begin_stream(&info).unwrap();
@@ -223,7 +242,13 @@ mod tests {
     fn drop_removes_counts_and_keeps_feeding_the_others() {
         let mem = MemorySink::new();
         let mut fan = FanOut::new();
-        fan.add(Box::new(Failing { fail_at: 1, calls: 0 }), OnError::Drop);
+        fan.add(
+            Box::new(Failing {
+                fail_at: 1,
+                calls: 0,
+            }),
+            OnError::Drop,
+        );
         fan.add(Box::new(mem.clone()), OnError::Stop);
         let (info, chunk) = info("tr", "c", 4);
         fan.begin_stream(&info).unwrap();

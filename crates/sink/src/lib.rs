@@ -41,9 +41,9 @@ mod error;
 mod fanout;
 mod memory;
 pub mod parquet;
-// pub mod rerun_sink;
+pub mod rerun_sink;
 pub mod units;
-// pub mod zenoh_sink;
+pub mod zenoh_sink;
 
 use std::sync::Arc;
 
@@ -53,10 +53,10 @@ use wheelvib_wire::stream::StreamId;
 
 pub use error::SinkError;
 pub use fanout::{DroppedSink, FanOut, OnError};
-pub use memory::{MemorySink, RecordedStream, Recorded};
+pub use memory::{MemorySink, Recorded, RecordedStream};
 pub use parquet::{ParquetOptions, ParquetSink};
-// pub use rerun_sink::{RerunOptions, RerunSink};
-// pub use zenoh_sink::{ZenohOptions, ZenohSink};
+pub use rerun_sink::{RerunOptions, RerunSink};
+pub use zenoh_sink::{ZenohOptions, ZenohSink};
 
 /// Everything a sink needs to know about a stream before its first row.
 #[derive(Debug, Clone, PartialEq)]

@@ -34,7 +34,12 @@ impl RecordedStream {
     /// One response column over all chunks, by name.
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         let col = self.info.schema.column_index(name)?;
-        Some(self.chunks.iter().flat_map(|c| c.column(col).iter().copied()).collect())
+        Some(
+            self.chunks
+                .iter()
+                .flat_map(|c| c.column(col).iter().copied())
+                .collect(),
+        )
     }
 }
 
@@ -79,7 +84,9 @@ impl MemorySink {
     fn lock(&self) -> MutexGuard<'_, Recorded> {
         // A panic while holding the lock cannot leave `Recorded` half-updated in a way that
         // matters to a test, so a poisoned lock is still read.
-        self.shared.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+        self.shared
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
     fn with_stream<R>(
@@ -90,7 +97,10 @@ impl MemorySink {
         let mut rec = self.lock();
         match rec.streams.get_mut(id) {
             Some(s) if s.ended.is_none() => Ok(f(s)),
-            _ => Err(SinkError::UnknownStream { sink: "memory", id: id.clone() }),
+            _ => Err(SinkError::UnknownStream {
+                sink: "memory",
+                id: id.clone(),
+            }),
         }
     }
 }
@@ -102,7 +112,10 @@ impl Sink for MemorySink {
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
         let mut rec = self.lock();
         if rec.streams.get(&info.id).is_some_and(|s| s.ended.is_none()) {
-            return Err(SinkError::DuplicateStream { sink: "memory", id: info.id.clone() });
+            return Err(SinkError::DuplicateStream {
+                sink: "memory",
+                id: info.id.clone(),
+            });
         }
         rec.streams.insert(
             info.id.clone(),
@@ -148,6 +161,7 @@ impl Sink for MemorySink {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
     use crate::testutil::info;
@@ -156,14 +170,28 @@ mod tests {
     fn records_and_rejects_unknown_streams() {
         let mut m = MemorySink::new();
         let (info, chunk) = info("a", "b", 5);
-        assert!(matches!(m.response(&info.id, &chunk), Err(SinkError::UnknownStream { .. })));
+        assert!(matches!(
+            m.response(&info.id, &chunk),
+            Err(SinkError::UnknownStream { .. })
+        ));
         m.begin_stream(&info).unwrap();
-        assert!(matches!(m.begin_stream(&info), Err(SinkError::DuplicateStream { .. })));
+        assert!(matches!(
+            m.begin_stream(&info),
+            Err(SinkError::DuplicateStream { .. })
+        ));
         m.response(&info.id, &chunk).unwrap();
         m.end_stream(&info.id, true).unwrap();
         assert!(m.response(&info.id, &chunk).is_err());
         let r = m.finish().unwrap();
         assert_eq!(r.response_rows, 5);
-        assert_eq!(m.recorded().stream(&info.id).unwrap().column("t_s").unwrap().len(), 5);
+        assert_eq!(
+            m.recorded()
+                .stream(&info.id)
+                .unwrap()
+                .column("t_s")
+                .unwrap()
+                .len(),
+            5
+        );
     }
 }

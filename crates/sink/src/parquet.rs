@@ -24,11 +24,11 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
-use polars::prelude::{
-    Column, DataFrame, DataType, Field, Float64Chunked, IntoColumn, IntoSeries, KeyValueMetadata, NamedFrom,
-    ParquetCompression, ParquetWriter, Schema, Series, UInt64Chunked,
-};
 use polars::io::parquet::write::BatchedWriter;
+use polars::prelude::{
+    Column, DataFrame, DataType, Field, Float64Chunked, IntoColumn, IntoSeries, KeyValueMetadata,
+    NamedFrom, ParquetCompression, ParquetWriter, Schema, Series, UInt64Chunked,
+};
 use wheelvib_exposure::alarm::{Alarm, ExposureRow};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
@@ -55,7 +55,11 @@ pub struct ParquetOptions {
 
 impl Default for ParquetOptions {
     fn default() -> Self {
-        Self { row_group_rows: 65_536, part_max_rows: 16_777_216, overwrite: true }
+        Self {
+            row_group_rows: 65_536,
+            part_max_rows: 16_777_216,
+            overwrite: true,
+        }
     }
 }
 
@@ -91,7 +95,10 @@ impl ParquetSink {
 
     /// The folder holding one table of one stream.
     pub fn stream_dir(out_dir: &Path, table: &str, id: &StreamId) -> PathBuf {
-        out_dir.join(table).join(format!("trial={}", id.trial)).join(format!("chair={}", id.chair))
+        out_dir
+            .join(table)
+            .join(format!("trial={}", id.trial))
+            .join(format!("chair={}", id.chair))
     }
 
     /// Final part files written so far.
@@ -103,15 +110,28 @@ impl ParquetSink {
         if self.finished {
             return Err(SinkError::Finished { sink: SINK });
         }
-        self.streams.get_mut(id).ok_or_else(|| SinkError::UnknownStream { sink: SINK, id: id.clone() })
+        self.streams
+            .get_mut(id)
+            .ok_or_else(|| SinkError::UnknownStream {
+                sink: SINK,
+                id: id.clone(),
+            })
     }
 
     fn close_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         let Some(mut s) = self.streams.remove(id) else {
-            return Err(SinkError::UnknownStream { sink: SINK, id: id.clone() });
+            return Err(SinkError::UnknownStream {
+                sink: SINK,
+                id: id.clone(),
+            });
         };
         let mut first_err = None;
-        for t in [&mut s.response, &mut s.windows, &mut s.alarms, &mut s.exposure] {
+        for t in [
+            &mut s.response,
+            &mut s.windows,
+            &mut s.alarms,
+            &mut s.exposure,
+        ] {
             match t.close(complete) {
                 Ok(()) => {}
                 Err(e) => {
@@ -134,7 +154,10 @@ impl Sink for ParquetSink {
             return Err(SinkError::Finished { sink: SINK });
         }
         if self.streams.contains_key(&info.id) {
-            return Err(SinkError::DuplicateStream { sink: SINK, id: info.id.clone() });
+            return Err(SinkError::DuplicateStream {
+                sink: SINK,
+                id: info.id.clone(),
+            });
         }
         let schema = &info.schema;
         let mut window_cols = vec![col_u64("window"), col_f64("t_start_s"), col_f64("t_end_s")];
@@ -163,7 +186,13 @@ impl Sink for ParquetSink {
         ];
         let response_cols = schema.columns.iter().map(|c| col_f64(c)).collect();
         let mk = |table: &'static str, cols: Vec<(String, Kind)>| {
-            Table::begin(Self::stream_dir(&self.out_dir, table, &info.id), table, cols, info, &self.opts)
+            Table::begin(
+                Self::stream_dir(&self.out_dir, table, &info.id),
+                table,
+                cols,
+                info,
+                &self.opts,
+            )
         };
         let files = StreamFiles {
             response: mk("response", response_cols)?,
@@ -202,11 +231,17 @@ impl Sink for ParquetSink {
     fn window(&mut self, id: &StreamId, w: &WindowSummary) -> Result<(), SinkError> {
         let s = self.stream(id)?;
         let n = s.n_links;
-        if w.link_peak_rel_m.len() != n || w.link_peak_t_s.len() != n || w.link_dominant_freq_hz.len() != n {
+        if w.link_peak_rel_m.len() != n
+            || w.link_peak_t_s.len() != n
+            || w.link_dominant_freq_hz.len() != n
+        {
             return Err(SinkError::BadChunk {
                 sink: SINK,
                 id: id.clone(),
-                message: format!("window {} has per-link vectors of the wrong length (want {n})", w.window),
+                message: format!(
+                    "window {} has per-link vectors of the wrong length (want {n})",
+                    w.window
+                ),
             });
         }
         s.windows.push_row(|b| {
@@ -339,8 +374,12 @@ impl ColBuf {
     }
     fn into_column(self, name: &str) -> Column {
         match self {
-            Self::F64(v) => Float64Chunked::from_vec(name.into(), v).into_series().into_column(),
-            Self::U64(v) => UInt64Chunked::from_vec(name.into(), v).into_series().into_column(),
+            Self::F64(v) => Float64Chunked::from_vec(name.into(), v)
+                .into_series()
+                .into_column(),
+            Self::U64(v) => UInt64Chunked::from_vec(name.into(), v)
+                .into_series()
+                .into_column(),
             Self::Str(v) => Series::new(name.into(), v).into_column(),
         }
     }
@@ -353,13 +392,22 @@ struct SharedFile(Arc<Mutex<BufWriter<File>>>);
 
 impl Write for SharedFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.lock().map_err(|_| std::io::Error::other("file lock poisoned"))?.write(buf)
+        self.0
+            .lock()
+            .map_err(|_| std::io::Error::other("file lock poisoned"))?
+            .write(buf)
     }
     fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
-        self.0.lock().map_err(|_| std::io::Error::other("file lock poisoned"))?.write_all(buf)
+        self.0
+            .lock()
+            .map_err(|_| std::io::Error::other("file lock poisoned"))?
+            .write_all(buf)
     }
     fn flush(&mut self) -> std::io::Result<()> {
-        self.0.lock().map_err(|_| std::io::Error::other("file lock poisoned"))?.flush()
+        self.0
+            .lock()
+            .map_err(|_| std::io::Error::other("file lock poisoned"))?
+            .flush()
     }
 }
 
@@ -400,7 +448,10 @@ fn tmp_name(i: usize) -> String {
 }
 
 fn pl_err(path: &Path) -> impl Fn(polars::error::PolarsError) -> SinkError + '_ {
-    move |e| SinkError::Parquet { path: path.to_path_buf(), message: e.to_string() }
+    move |e| SinkError::Parquet {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
 }
 
 impl Table {
@@ -413,14 +464,16 @@ impl Table {
     ) -> Result<Self, SinkError> {
         fs::create_dir_all(&dir).map_err(|e| SinkError::io(SINK, "create folder", &dir, e))?;
         let mut stale = Vec::new();
-        let entries = fs::read_dir(&dir).map_err(|e| SinkError::io(SINK, "list folder", &dir, e))?;
+        let entries =
+            fs::read_dir(&dir).map_err(|e| SinkError::io(SINK, "list folder", &dir, e))?;
         for entry in entries {
             let entry = entry.map_err(|e| SinkError::io(SINK, "list folder", &dir, e))?;
             let name = entry.file_name().to_string_lossy().into_owned();
             if name.starts_with(".part-") && name.ends_with(".inprogress") {
                 // Left by a run that died; this run owns the stream now.
                 let p = entry.path();
-                fs::remove_file(&p).map_err(|e| SinkError::io(SINK, "remove stale temporary", &p, e))?;
+                fs::remove_file(&p)
+                    .map_err(|e| SinkError::io(SINK, "remove stale temporary", &p, e))?;
             } else if name.starts_with("part-") && name.ends_with(".parquet") {
                 if !opts.overwrite {
                     return Err(SinkError::io(
@@ -442,7 +495,10 @@ impl Table {
             Field::new(n.as_str().into(), dt)
         }));
         let static_meta = vec![
-            ("wheelvib.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+            (
+                "wheelvib.version".to_string(),
+                env!("CARGO_PKG_VERSION").to_string(),
+            ),
             ("wheelvib.table".to_string(), table.to_string()),
             ("wheelvib.trial".to_string(), info.id.trial.clone()),
             ("wheelvib.chair".to_string(), info.id.chair.clone()),
@@ -450,11 +506,17 @@ impl Table {
             // `{:?}` prints the shortest text that parses back to the same f64.
             ("wheelvib.dt_s".to_string(), format!("{:?}", info.dt_s)),
             ("wheelvib.params_toml".to_string(), info.params_toml.clone()),
-            ("wheelvib.units".to_string(), units_json(columns.iter().map(|(n, _)| n.as_str()))),
+            (
+                "wheelvib.units".to_string(),
+                units_json(columns.iter().map(|(n, _)| n.as_str())),
+            ),
         ];
         let cap = opts.row_group_rows.min(opts.part_max_rows).min(1 << 20);
         let prealloc = if table == "response" { cap } else { 0 };
-        let buf = columns.iter().map(|(_, k)| ColBuf::new(*k, prealloc)).collect();
+        let buf = columns
+            .iter()
+            .map(|(_, k)| ColBuf::new(*k, prealloc))
+            .collect();
         let mut t = Self {
             dir,
             columns,
@@ -485,7 +547,13 @@ impl Table {
             .with_row_group_size(Some(self.row_group_rows))
             .batched(&self.schema)
             .map_err(pl_err(&tmp))?;
-        self.open = Some(OpenPart { tmp, final_path, file, writer, rows: 0 });
+        self.open = Some(OpenPart {
+            tmp,
+            final_path,
+            file,
+            writer,
+            rows: 0,
+        });
         self.next_part += 1;
         Ok(())
     }
@@ -493,7 +561,11 @@ impl Table {
     /// Rows the buffer may hold before it is written as a row group.
     fn capacity(&self) -> usize {
         let in_part = self.open.as_ref().map_or(0, |p| p.rows);
-        let room = if in_part >= self.part_max_rows { self.part_max_rows } else { self.part_max_rows - in_part };
+        let room = if in_part >= self.part_max_rows {
+            self.part_max_rows
+        } else {
+            self.part_max_rows - in_part
+        };
         self.row_group_rows.min(room)
     }
 
@@ -531,7 +603,11 @@ impl Table {
         if self.buffered == 0 {
             return Ok(());
         }
-        if self.open.as_ref().is_some_and(|p| p.rows >= self.part_max_rows) {
+        if self
+            .open
+            .as_ref()
+            .is_some_and(|p| p.rows >= self.part_max_rows)
+        {
             self.close_part("continued")?;
         }
         if self.open.is_none() {
@@ -539,9 +615,17 @@ impl Table {
         }
         let height = self.buffered;
         let bufs = std::mem::take(&mut self.buf);
-        self.buf = self.columns.iter().map(|(_, k)| ColBuf::new(*k, self.prealloc)).collect();
+        self.buf = self
+            .columns
+            .iter()
+            .map(|(_, k)| ColBuf::new(*k, self.prealloc))
+            .collect();
         self.buffered = 0;
-        let cols: Vec<Column> = bufs.into_iter().zip(&self.columns).map(|(b, (n, _))| b.into_column(n)).collect();
+        let cols: Vec<Column> = bufs
+            .into_iter()
+            .zip(&self.columns)
+            .map(|(b, (n, _))| b.into_column(n))
+            .collect();
         let Some(part) = self.open.as_mut() else {
             return Ok(());
         };
@@ -560,16 +644,23 @@ impl Table {
         meta.push(("wheelvib.part".into(), (self.next_part - 1).to_string()));
         meta.push(("wheelvib.rows".into(), part.rows.to_string()));
         meta.push(("wheelvib.stream_end".into(), stream_end.to_string()));
-        meta.push(("wheelvib.complete".into(), (stream_end == "complete").to_string()));
+        meta.push((
+            "wheelvib.complete".into(),
+            (stream_end == "complete").to_string(),
+        ));
         let kv = match KeyValueMetadata::from_static(meta) {
             KeyValueMetadata::Static(kv) => kv,
             _ => Vec::new(),
         };
         {
-            let mut w = part.writer.get_writer().lock().map_err(|_| SinkError::Parquet {
-                path: part.tmp.clone(),
-                message: "writer lock poisoned".into(),
-            })?;
+            let mut w = part
+                .writer
+                .get_writer()
+                .lock()
+                .map_err(|_| SinkError::Parquet {
+                    path: part.tmp.clone(),
+                    message: "writer lock poisoned".into(),
+                })?;
             w.end(Some(kv)).map_err(pl_err(&part.tmp))?;
         }
         drop(part.writer);
@@ -578,10 +669,14 @@ impl Table {
                 path: part.tmp.clone(),
                 message: "file lock poisoned".into(),
             })?;
-            f.flush().map_err(|e| SinkError::io(SINK, "write", &part.tmp, e))?;
-            f.get_ref().sync_all().map_err(|e| SinkError::io(SINK, "fsync", &part.tmp, e))?;
+            f.flush()
+                .map_err(|e| SinkError::io(SINK, "write", &part.tmp, e))?;
+            f.get_ref()
+                .sync_all()
+                .map_err(|e| SinkError::io(SINK, "fsync", &part.tmp, e))?;
         }
-        fs::rename(&part.tmp, &part.final_path).map_err(|e| SinkError::io(SINK, "rename", &part.tmp, e))?;
+        fs::rename(&part.tmp, &part.final_path)
+            .map_err(|e| SinkError::io(SINK, "rename", &part.tmp, e))?;
         File::open(&self.dir)
             .and_then(|d| d.sync_all())
             .map_err(|e| SinkError::io(SINK, "fsync folder", &self.dir, e))?;
@@ -597,7 +692,8 @@ impl Table {
         }
         self.close_part(if complete { "complete" } else { "incomplete" })?;
         for p in std::mem::take(&mut self.stale) {
-            fs::remove_file(&p).map_err(|e| SinkError::io(SINK, "remove part of an earlier run", &p, e))?;
+            fs::remove_file(&p)
+                .map_err(|e| SinkError::io(SINK, "remove part of an earlier run", &p, e))?;
         }
         Ok(())
     }

@@ -10,7 +10,17 @@ use wheelvib_wire::stream::StreamId;
 use crate::StreamInfo;
 
 pub const MASSES: [&str; 11] = [
-    "head", "back", "torso", "thorax", "diaphragm", "abdomen", "pelvis", "seat", "suspension", "front_tire", "rear_tire",
+    "head",
+    "back",
+    "torso",
+    "thorax",
+    "diaphragm",
+    "abdomen",
+    "pelvis",
+    "seat",
+    "suspension",
+    "front_tire",
+    "rear_tire",
 ];
 pub const LINKS: [&str; 13] = [
     "head_back",

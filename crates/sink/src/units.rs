@@ -31,12 +31,15 @@ pub fn unit_of(column: &str) -> &'static str {
 
 /// A JSON object mapping each column to its unit, for the `wheelvib.units` metadata key.
 pub fn units_json<'a>(columns: impl IntoIterator<Item = &'a str>) -> String {
-    let map: serde_json::Map<String, serde_json::Value> =
-        columns.into_iter().map(|c| (c.to_string(), serde_json::Value::from(unit_of(c)))).collect();
+    let map: serde_json::Map<String, serde_json::Value> = columns
+        .into_iter()
+        .map(|c| (c.to_string(), serde_json::Value::from(unit_of(c))))
+        .collect();
     serde_json::Value::Object(map).to_string()
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 
@@ -53,7 +56,8 @@ mod tests {
         assert_eq!(unit_of("abdomen_pelvis_peak_strain"), "1");
         assert_eq!(unit_of("duration_s"), "s");
         assert_eq!(unit_of("location"), "");
-        let j: serde_json::Value = serde_json::from_str(&units_json(["t_s", "seat_acc_m_s2"])).unwrap();
+        let j: serde_json::Value =
+            serde_json::from_str(&units_json(["t_s", "seat_acc_m_s2"])).unwrap();
         assert_eq!(j["seat_acc_m_s2"], "m/s^2");
     }
 }

@@ -22,8 +22,9 @@ fn bench_process(c: &mut Criterion) {
         let mut t0 = 0.0;
         let mut t = vec![0.0; win];
         // A 2 Hz sine repeats every 1 s window: computed once, outside the timed loop.
-        let road: Vec<f64> =
-            (0..win).map(|i| 0.005 * (2.0 * std::f64::consts::PI * 2.0 * i as f64 * dt_s).sin()).collect();
+        let road: Vec<f64> = (0..win)
+            .map(|i| 0.005 * (2.0 * std::f64::consts::PI * 2.0 * i as f64 * dt_s).sin())
+            .collect();
         group.bench_function(name, |b| {
             b.iter(|| {
                 for (i, ti) in t.iter_mut().enumerate() {

@@ -67,18 +67,66 @@ const fn row(
     freq_hz: f64,
     time_s: f64,
 ) -> PaperTable3Row {
-    PaperTable3Row { mass, pair, a, b, rel_amplitude_mm, freq_hz, time_s }
+    PaperTable3Row {
+        mass,
+        pair,
+        a,
+        b,
+        rel_amplitude_mm,
+        freq_hz,
+        time_s,
+    }
 }
 
 /// The paper's Table 3 as printed (these numbers are not reproducible; see MODEL.md).
 pub const PAPER_TABLE3: [PaperTable3Row; 7] = [
     row("Head", "Head-Back", "head", "back", 0.0023, 1.53, 0.065),
     row("Back", "Back-Torso", "back", "torso", 0.0149, 2.34, 0.0806),
-    row("Torso", "Torso-Thorax", "torso", "thorax", 0.0096, 4.83, 0.113),
-    row("Thorax", "Thorax-Diaphragm", "thorax", "diaphragm", 0.0042, 6.18, 0.161),
-    row("Diaphragm", "Diaphragm-Abdomen", "diaphragm", "abdomen", 0.0039, 8.86, 0.194),
-    row("Abdomen", "Abdomen-Pelvis", "abdomen", "pelvis", 0.0368, 10.52, 0.0806),
-    row("Pelvis", "Pelvis-Back", "pelvis", "back", 0.0196, 12.87, 0.0806),
+    row(
+        "Torso",
+        "Torso-Thorax",
+        "torso",
+        "thorax",
+        0.0096,
+        4.83,
+        0.113,
+    ),
+    row(
+        "Thorax",
+        "Thorax-Diaphragm",
+        "thorax",
+        "diaphragm",
+        0.0042,
+        6.18,
+        0.161,
+    ),
+    row(
+        "Diaphragm",
+        "Diaphragm-Abdomen",
+        "diaphragm",
+        "abdomen",
+        0.0039,
+        8.86,
+        0.194,
+    ),
+    row(
+        "Abdomen",
+        "Abdomen-Pelvis",
+        "abdomen",
+        "pelvis",
+        0.0368,
+        10.52,
+        0.0806,
+    ),
+    row(
+        "Pelvis",
+        "Pelvis-Back",
+        "pelvis",
+        "back",
+        0.0196,
+        12.87,
+        0.0806,
+    ),
 ];
 
 /// Per-mass results of a sine run.
@@ -132,7 +180,11 @@ pub fn sine_response(
     let mut solver = Solver::new(model, dt_s, InitialState::AtRest)?;
     let (response, summary) = solver.process(&t, &road, &road)?;
     let fr = model.frequency_response(&[freq_hz], RoadWeights::SameRoad)?;
-    let period_samples = if freq_hz > 0.0 { ((1.0 / freq_hz) / dt_s).ceil() as usize } else { n_samples };
+    let period_samples = if freq_hz > 0.0 {
+        ((1.0 / freq_hz) / dt_s).ceil() as usize
+    } else {
+        n_samples
+    };
     let tail = n_samples.saturating_sub(period_samples);
     let masses = (0..model.n())
         .map(|i| {
@@ -149,7 +201,14 @@ pub fn sine_response(
             }
         })
         .collect();
-    Ok(SineResponse { amplitude_m, freq_hz, dt_s, response, summary, masses })
+    Ok(SineResponse {
+        amplitude_m,
+        freq_hz,
+        dt_s,
+        response,
+        summary,
+        masses,
+    })
 }
 
 /// One row of this model's Table 3 equivalent, beside the paper's printed row.
@@ -210,12 +269,22 @@ pub fn dominant_freq_dft(t_s: &[f64], x: &[f64], f_lo: f64, f_hi: f64) -> f64 {
 /// run, and of the transient part (the run minus the steady state `Re(H e^{jωt}) Y0`);
 /// the steady-state relative amplitude from the frequency response.
 pub fn table3(model: &Model) -> Result<Vec<Table3Row>, SolverError> {
-    let run = sine_response(model, PAPER_AMPLITUDE_M, PAPER_SINE_FREQ_HZ, TABLE3_DURATION_S, TABLE3_DT_S)?;
+    let run = sine_response(
+        model,
+        PAPER_AMPLITUDE_M,
+        PAPER_SINE_FREQ_HZ,
+        TABLE3_DURATION_S,
+        TABLE3_DT_S,
+    )?;
     let fr = model.frequency_response(&[PAPER_SINE_FREQ_HZ], RoadWeights::SameRoad)?;
     let t = run.response.t_s();
     let w = 2.0 * std::f64::consts::PI * PAPER_SINE_FREQ_HZ;
     let idx = |name: &str| {
-        model.mass_index(name).ok_or_else(|| ModelError::UnknownMassName { name: name.to_string() })
+        model
+            .mass_index(name)
+            .ok_or_else(|| ModelError::UnknownMassName {
+                name: name.to_string(),
+            })
     };
     PAPER_TABLE3
         .iter()
@@ -262,7 +331,13 @@ pub struct StrainCheck {
 
 /// Peak abdomen–pelvis strain of the 5 mm, 2 Hz run from rest (as [`table3`]).
 pub fn strain_check(model: &Model) -> Result<StrainCheck, SolverError> {
-    let run = sine_response(model, PAPER_AMPLITUDE_M, PAPER_SINE_FREQ_HZ, TABLE3_DURATION_S, TABLE3_DT_S)?;
+    let run = sine_response(
+        model,
+        PAPER_AMPLITUDE_M,
+        PAPER_SINE_FREQ_HZ,
+        TABLE3_DURATION_S,
+        TABLE3_DT_S,
+    )?;
     let (peak_strain, peak_t_s) = peak_abs(run.response.t_s(), run.response.strain());
     Ok(StrainCheck {
         peak_strain,
@@ -298,10 +373,16 @@ pub fn acceleration_ratio_curve(
     n_points: usize,
 ) -> Result<RatioCurve, ModelError> {
     let n = n_points.max(2);
-    let freqs_hz: Vec<f64> =
-        (0..n).map(|i| f_lo_hz + (f_hi_hz - f_lo_hz) * i as f64 / (n - 1) as f64).collect();
+    let freqs_hz: Vec<f64> = (0..n)
+        .map(|i| f_lo_hz + (f_hi_hz - f_lo_hz) * i as f64 / (n - 1) as f64)
+        .collect();
     let ratio = model.acceleration_ratio(&freqs_hz, num, den)?;
-    Ok(RatioCurve { num: num.to_string(), den: den.to_string(), freqs_hz, ratio })
+    Ok(RatioCurve {
+        num: num.to_string(),
+        den: den.to_string(),
+        freqs_hz,
+        ratio,
+    })
 }
 
 /// Everything `wheelvib paper` prints.
@@ -321,7 +402,13 @@ pub struct PaperReport {
 
 /// Runs all the paper's analyses.
 pub fn paper_report(model: &Model) -> Result<PaperReport, SolverError> {
-    let sine = sine_response(model, PAPER_AMPLITUDE_M, PAPER_SINE_FREQ_HZ, TABLE3_DURATION_S, TABLE3_DT_S)?;
+    let sine = sine_response(
+        model,
+        PAPER_AMPLITUDE_M,
+        PAPER_SINE_FREQ_HZ,
+        TABLE3_DURATION_S,
+        TABLE3_DT_S,
+    )?;
     Ok(PaperReport {
         sine: sine.masses,
         table3: table3(model)?,

@@ -33,10 +33,13 @@ impl RoadDelay {
         if !(wheelbase_m.is_finite() && wheelbase_m > 0.0) {
             return Err(SolverError::BadWheelbase { wheelbase_m });
         }
-        if let Some(v) = fixed_speed_m_s {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(SolverError::BadSpeed { index: 0, speed_m_s: v });
-            }
+        if let Some(v) = fixed_speed_m_s
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(SolverError::BadSpeed {
+                index: 0,
+                speed_m_s: v,
+            });
         }
         Ok(Self {
             wheelbase_m,
@@ -65,20 +68,31 @@ impl RoadDelay {
     ) -> Result<(Vec<f64>, Vec<f64>), SolverError> {
         let speed_len = speed_m_s.map_or(t_s.len(), <[f64]>::len);
         if t_s.len() != road_m.len() || t_s.len() != speed_len {
-            return Err(SolverError::LengthMismatch { t: t_s.len(), front: road_m.len(), rear: speed_len });
+            return Err(SolverError::LengthMismatch {
+                t: t_s.len(),
+                front: road_m.len(),
+                rear: speed_len,
+            });
         }
         if speed_m_s.is_none() && self.fixed_speed_m_s.is_none() {
             return Err(SolverError::NoSpeed);
         }
         for (column, v) in [("t_s", t_s), ("road_m", road_m)] {
             if let Some(index) = v.iter().position(|x| !x.is_finite()) {
-                return Err(SolverError::NonFinite { column, index, value: v[index] });
+                return Err(SolverError::NonFinite {
+                    column,
+                    index,
+                    value: v[index],
+                });
             }
         }
-        if let Some(sp) = speed_m_s {
-            if let Some(index) = sp.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
-                return Err(SolverError::BadSpeed { index, speed_m_s: sp[index] });
-            }
+        if let Some(sp) = speed_m_s
+            && let Some(index) = sp.iter().position(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return Err(SolverError::BadSpeed {
+                index,
+                speed_m_s: sp[index],
+            });
         }
         let speed_at = |i: usize| match speed_m_s {
             Some(sp) => sp[i],
@@ -87,12 +101,16 @@ impl RoadDelay {
         for i in 0..t_s.len() {
             let delay = self.wheelbase_m / speed_at(i);
             if delay > self.max_delay_s {
-                return Err(SolverError::DelayTooLong { index: i, delay_s: delay, max_delay_s: self.max_delay_s });
+                return Err(SolverError::DelayTooLong {
+                    index: i,
+                    delay_s: delay,
+                    max_delay_s: self.max_delay_s,
+                });
             }
         }
         let mut last = self.t_hist.back().copied().unwrap_or(f64::NEG_INFINITY);
         for (i, &t) in t_s.iter().enumerate() {
-            if !(t > last) {
+            if t <= last {
                 return Err(SolverError::TimeNotIncreasing { index: i, t_s: t });
             }
             last = t;
@@ -136,6 +154,7 @@ impl RoadDelay {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -158,7 +177,11 @@ mod tests {
         }
         let tol = (w * dt).powi(2) / 8.0 + 1e-12;
         for (i, &ti) in t.iter().enumerate() {
-            let want = if ti < delay { 0.0 } else { (w * (ti - delay)).sin() };
+            let want = if ti < delay {
+                0.0
+            } else {
+                (w * (ti - delay)).sin()
+            };
             assert!((rear[i] - want).abs() <= tol, "{ti}: {} vs {want}", rear[i]);
         }
         // Per-sample speed column equal to the fixed speed gives the same result.
@@ -170,16 +193,27 @@ mod tests {
     #[test]
     fn before_first_sample_is_first_value() {
         let mut d = RoadDelay::new(0.5, Some(1.0)).unwrap();
-        let (_, rear) = d.push(&[10.0, 10.1, 10.2], &[0.02, 0.03, 0.04], None).unwrap();
+        let (_, rear) = d
+            .push(&[10.0, 10.1, 10.2], &[0.02, 0.03, 0.04], None)
+            .unwrap();
         assert_eq!(rear, vec![0.02; 3]);
     }
 
     #[test]
     fn errors() {
-        assert!(matches!(RoadDelay::new(0.0, None), Err(SolverError::BadWheelbase { .. })));
-        assert!(matches!(RoadDelay::new(0.4, Some(-1.0)), Err(SolverError::BadSpeed { .. })));
+        assert!(matches!(
+            RoadDelay::new(0.0, None),
+            Err(SolverError::BadWheelbase { .. })
+        ));
+        assert!(matches!(
+            RoadDelay::new(0.4, Some(-1.0)),
+            Err(SolverError::BadSpeed { .. })
+        ));
         let mut d = RoadDelay::new(0.4, None).unwrap();
-        assert!(matches!(d.push(&[0.0], &[0.0], None), Err(SolverError::NoSpeed)));
+        assert!(matches!(
+            d.push(&[0.0], &[0.0], None),
+            Err(SolverError::NoSpeed)
+        ));
         assert!(matches!(
             d.push(&[0.0, 0.1], &[0.0, 0.0], Some(&[1.0, 0.0])),
             Err(SolverError::BadSpeed { index: 1, .. })
@@ -188,13 +222,19 @@ mod tests {
             d.push(&[0.0, 0.1], &[0.0, f64::NAN], Some(&[1.0, 1.0])),
             Err(SolverError::NonFinite { index: 1, .. })
         ));
-        assert!(matches!(d.push(&[0.0, 0.1], &[0.0], Some(&[1.0, 1.0])), Err(SolverError::LengthMismatch { .. })));
+        assert!(matches!(
+            d.push(&[0.0, 0.1], &[0.0], Some(&[1.0, 1.0])),
+            Err(SolverError::LengthMismatch { .. })
+        ));
         d.push(&[0.0, 0.1], &[0.0, 0.0], Some(&[1.0, 1.0])).unwrap();
         assert!(matches!(
             d.push(&[0.1], &[0.0], Some(&[1.0])),
             Err(SolverError::TimeNotIncreasing { index: 0, .. })
         ));
         let mut d = RoadDelay::new(0.4, Some(1e-3)).unwrap();
-        assert!(matches!(d.push(&[0.0], &[0.0], None), Err(SolverError::DelayTooLong { .. })));
+        assert!(matches!(
+            d.push(&[0.0], &[0.0], None),
+            Err(SolverError::DelayTooLong { .. })
+        ));
     }
 }

@@ -71,7 +71,9 @@ pub enum SolverError {
         value: f64,
     },
     /// The time step does not match the solver's sample period (within 1e-6 relative).
-    #[error("row {index}: time step {dt_s} s differs from the sample period {expected_s} s (gap or jitter)")]
+    #[error(
+        "row {index}: time step {dt_s} s differs from the sample period {expected_s} s (gap or jitter)"
+    )]
     DtMismatch {
         /// Row within the window (0 = the step from the previous window's last sample).
         index: usize,
@@ -120,7 +122,9 @@ pub enum SolverError {
         t_s: f64,
     },
     /// Rear delay longer than the stored history.
-    #[error("row {index}: rear delay {delay_s} s exceeds the {max_delay_s} s history (speed too low)")]
+    #[error(
+        "row {index}: rear delay {delay_s} s exceeds the {max_delay_s} s history (speed too low)"
+    )]
     DelayTooLong {
         /// Row within the window.
         index: usize,
@@ -134,7 +138,11 @@ pub enum SolverError {
 /// Solver throughput on this machine, samples per second: `seconds` of a road signal at
 /// 1 kHz processed in 1 s windows through [`Solver::process_into`] (every response column
 /// and the window summaries), single thread, after one warm-up pass.
-pub fn throughput_samples_per_s(model: &Model, seconds: f64, mode: SolverMode) -> Result<f64, SolverError> {
+pub fn throughput_samples_per_s(
+    model: &Model,
+    seconds: f64,
+    mode: SolverMode,
+) -> Result<f64, SolverError> {
     let dt_s = 1e-3;
     let win = 1000;
     let n_win = (seconds.max(1.0)).ceil() as usize;
@@ -142,7 +150,10 @@ pub fn throughput_samples_per_s(model: &Model, seconds: f64, mode: SolverMode) -
     let t: Vec<f64> = (0..win * (n_win + 1)).map(|i| i as f64 * dt_s).collect();
     let road: Vec<f64> = t
         .iter()
-        .map(|t| 0.005 * (2.0 * std::f64::consts::PI * 2.0 * t).sin() + 0.001 * (2.0 * std::f64::consts::PI * 9.0 * t).sin())
+        .map(|t| {
+            0.005 * (2.0 * std::f64::consts::PI * 2.0 * t).sin()
+                + 0.001 * (2.0 * std::f64::consts::PI * 9.0 * t).sin()
+        })
         .collect();
     let mut out = ResponseChunk::with_capacity(solver.schema(), win);
     // Warm-up window.

@@ -45,13 +45,18 @@ pub struct ModalForm {
     pub t_inv: DMatrix<f64>,
 }
 
-fn inverse_iteration(a: &DMatrix<Complex<f64>>, lambda: Complex<f64>) -> Option<(DVector<Complex<f64>>, f64)> {
+fn inverse_iteration(
+    a: &DMatrix<Complex<f64>>,
+    lambda: Complex<f64>,
+) -> Option<(DVector<Complex<f64>>, f64)> {
     let ns = a.nrows();
     let scale = lambda.norm().max(1.0);
     let mu = lambda + Complex::new(1e-11, 1e-11) * scale;
     let shifted = a - DMatrix::<Complex<f64>>::identity(ns, ns) * mu;
     let lu = shifted.lu();
-    let mut v = DVector::from_fn(ns, |i, _| Complex::new(1.0 + 0.1 * i as f64, 0.3 - 0.05 * i as f64));
+    let mut v = DVector::from_fn(ns, |i, _| {
+        Complex::new(1.0 + 0.1 * i as f64, 0.3 - 0.05 * i as f64)
+    });
     for _ in 0..4 {
         let w = lu.solve(&v)?;
         let nrm = w.norm();
@@ -101,14 +106,17 @@ impl ModalForm {
             let l = Complex::new(r, 0.0);
             let (v, res) = inverse_iteration(&ac, l).ok_or(ModalError::Eigenvector(l, f64::NAN))?;
             // Rotate so the largest component is real, then keep the real part.
-            let (imax, _) = v
-                .iter()
-                .enumerate()
-                .fold((0, 0.0), |(bi, bn), (i, z)| if z.norm() > bn { (i, z.norm()) } else { (bi, bn) });
+            let (imax, _) = v.iter().enumerate().fold((0, 0.0), |(bi, bn), (i, z)| {
+                if z.norm() > bn {
+                    (i, z.norm())
+                } else {
+                    (bi, bn)
+                }
+            });
             let rot = v[imax].conj() / v[imax].norm();
             let vr: Vec<f64> = v.iter().map(|z| (z * rot).re).collect();
             let nrm = vr.iter().map(|x| x * x).sum::<f64>().sqrt();
-            if res > 1e-10 || !(nrm > 0.5) {
+            if res > 1e-10 || nrm.is_nan() || nrm <= 0.5 {
                 return Err(ModalError::Eigenvector(l, res));
             }
             for (i, x) in vr.iter().enumerate() {
@@ -119,9 +127,12 @@ impl ModalForm {
         if col != ns {
             return Err(ModalError::IllConditioned(f64::INFINITY));
         }
-        let t_inv = t.clone().try_inverse().ok_or(ModalError::IllConditioned(f64::INFINITY))?;
+        let t_inv = t
+            .clone()
+            .try_inverse()
+            .ok_or(ModalError::IllConditioned(f64::INFINITY))?;
         let id_err = (&t * &t_inv - DMatrix::<f64>::identity(ns, ns)).abs().max();
-        if !(id_err < 1e-8) {
+        if id_err.is_nan() || id_err >= 1e-8 {
             return Err(ModalError::IllConditioned(id_err));
         }
         let lam = &t_inv * &disc.ad * &t;
@@ -131,14 +142,18 @@ impl ModalForm {
         let mut off: f64 = 0.0;
         for i in 0..ns {
             for j in 0..ns {
-                let same_block = if i < 2 * n_pairs && j < 2 * n_pairs { i / 2 == j / 2 } else { i == j };
+                let same_block = if i < 2 * n_pairs && j < 2 * n_pairs {
+                    i / 2 == j / 2
+                } else {
+                    i == j
+                };
                 if !same_block {
                     off = off.max(lam[(i, j)].abs());
                 }
             }
         }
         let lam_max = lam.abs().max();
-        if !(off <= 1e-9 * lam_max) {
+        if off.is_nan() || off > 1e-9 * lam_max {
             return Err(ModalError::NotBlockDiagonal(off / lam_max));
         }
         for p in 0..n_pairs {
@@ -150,7 +165,16 @@ impl ModalForm {
         }
         let h0 = &t_inv * &disc.g0;
         let h1 = &t_inv * &disc.g1;
-        let input = (0..ns).map(|k| [h0[(k, 0)], h0[(k, 1)], h1[(k, 0)], h1[(k, 1)]]).collect();
-        Ok(Self { n_pairs, pair_blocks, real_diag, input, t, t_inv })
+        let input = (0..ns)
+            .map(|k| [h0[(k, 0)], h0[(k, 1)], h1[(k, 0)], h1[(k, 1)]])
+            .collect();
+        Ok(Self {
+            n_pairs,
+            pair_blocks,
+            real_diag,
+            input,
+            t,
+            t_inv,
+        })
     }
 }

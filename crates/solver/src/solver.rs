@@ -1,5 +1,8 @@
 //! The streaming solver: windows of road samples in, every response column out.
 
+// The numerical kernels index several parallel buffers by the same loop variable on purpose.
+#![allow(clippy::needless_range_loop)]
+
 use std::sync::Arc;
 
 use nalgebra::DVector;
@@ -129,6 +132,11 @@ impl Scratch {
 ///
 /// `abdomen_pelvis_strain = (y_abdomen − y_pelvis) / abdomen_pelvis_length_m` (signed; NaN
 /// when the model has no abdomen or pelvis).
+///
+/// Window summary: per link the peak |relative displacement| and the time of its first
+/// occurrence, the dominant frequency by the spectral r.m.s. frequency of the window
+/// ([`crate::summary::dominant_freq_rms`]: exact for a sine, one vectorised pass), and the
+/// peak |strain|.
 #[derive(Clone, Debug)]
 pub struct Solver {
     schema: Arc<ResponseSchema>,
@@ -195,7 +203,10 @@ impl Solver {
         let ns = 2 * n;
         if let InitialState::Explicit(x0) = &init {
             if x0.len() != ns {
-                return Err(SolverError::BadInitialState { len: x0.len(), expected: ns });
+                return Err(SolverError::BadInitialState {
+                    len: x0.len(),
+                    expected: ns,
+                });
             }
             if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
                 return Err(SolverError::NonFiniteInitialState { index: i });
@@ -203,7 +214,16 @@ impl Solver {
         }
         let dense = || DenseKernel {
             ad: row_major(&disc.ad),
-            input: (0..ns).map(|k| [disc.g0[(k, 0)], disc.g0[(k, 1)], disc.g1[(k, 0)], disc.g1[(k, 1)]]).collect(),
+            input: (0..ns)
+                .map(|k| {
+                    [
+                        disc.g0[(k, 0)],
+                        disc.g0[(k, 1)],
+                        disc.g1[(k, 0)],
+                        disc.g1[(k, 1)],
+                    ]
+                })
+                .collect(),
         };
         let (kernel, fallback) = match mode {
             SolverMode::Dense => (Kernel::Dense(dense()), None),
@@ -227,9 +247,9 @@ impl Solver {
         let mut static_gain = vec![[0.0; 2]; n];
         for side in 0..2 {
             let col = DVector::from_fn(n, |i, _| kr[(i, side)]);
-            let y = lu.solve(&col).ok_or(SolverError::Model(wheelvib_model::ModelError::SingularSystem {
-                freq_hz: 0.0,
-            }))?;
+            let y = lu.solve(&col).ok_or(SolverError::Model(
+                wheelvib_model::ModelError::SingularSystem { freq_hz: 0.0 },
+            ))?;
             for i in 0..n {
                 static_gain[i][side] = y[i];
             }
@@ -241,9 +261,17 @@ impl Solver {
         let links = model
             .links()
             .iter()
-            .map(|l| LinkOp { a: end(l.a), b: end(l.b), k: l.k_n_m, c: l.c_n_s_m })
+            .map(|l| LinkOp {
+                a: end(l.a),
+                b: end(l.b),
+                k: l.k_n_m,
+                c: l.c_n_s_m,
+            })
             .collect();
-        let schema = Arc::new(ResponseSchema::new(model.mass_names().to_vec(), model.link_names().to_vec()));
+        let schema = Arc::new(ResponseSchema::new(
+            model.mass_names().to_vec(),
+            model.link_names().to_vec(),
+        ));
         let mut s = Self {
             schema,
             n,
@@ -331,20 +359,32 @@ impl Solver {
 
     fn validate(&self, t_s: &[f64], front_m: &[f64], rear_m: &[f64]) -> Result<(), SolverError> {
         if t_s.len() != front_m.len() || t_s.len() != rear_m.len() {
-            return Err(SolverError::LengthMismatch { t: t_s.len(), front: front_m.len(), rear: rear_m.len() });
+            return Err(SolverError::LengthMismatch {
+                t: t_s.len(),
+                front: front_m.len(),
+                rear: rear_m.len(),
+            });
         }
         if t_s.is_empty() {
             return Err(SolverError::EmptyWindow);
         }
         for (column, v) in [("t_s", t_s), ("front_m", front_m), ("rear_m", rear_m)] {
             if let Some(index) = v.iter().position(|x| !x.is_finite()) {
-                return Err(SolverError::NonFinite { column, index, value: v[index] });
+                return Err(SolverError::NonFinite {
+                    column,
+                    index,
+                    value: v[index],
+                });
             }
         }
         let tol = DT_REL_TOL * self.dt_s;
         let check = |index: usize, dt: f64| {
             if (dt - self.dt_s).abs() > tol {
-                Err(SolverError::DtMismatch { index, dt_s: dt, expected_s: self.dt_s })
+                Err(SolverError::DtMismatch {
+                    index,
+                    dt_s: dt,
+                    expected_s: self.dt_s,
+                })
             } else {
                 Ok(())
             }
@@ -534,7 +574,10 @@ impl Solver {
         for (j, op) in self.links.iter().enumerate() {
             let disp = |e: End| -> (&[f64], &[f64]) {
                 match e {
-                    End::Mass(i) => (&sc.x[i * BLK..i * BLK + len], &sc.x[(n + i) * BLK..(n + i) * BLK + len]),
+                    End::Mass(i) => (
+                        &sc.x[i * BLK..i * BLK + len],
+                        &sc.x[(n + i) * BLK..(n + i) * BLK + len],
+                    ),
                     End::Road(0) => (rf, &sc.rate_f[..len]),
                     End::Road(_) => (rr, &sc.rate_r[..len]),
                 }
@@ -567,7 +610,8 @@ impl Solver {
                 *a *= im;
             }
             out.columns[self.schema.col_disp(i)].extend_from_slice(&sc.x[i * BLK..i * BLK + len]);
-            out.columns[self.schema.col_vel(i)].extend_from_slice(&sc.x[(n + i) * BLK..(n + i) * BLK + len]);
+            out.columns[self.schema.col_vel(i)]
+                .extend_from_slice(&sc.x[(n + i) * BLK..(n + i) * BLK + len]);
             out.columns[self.schema.col_acc(i)].extend_from_slice(acc);
         }
         let strain = &mut sc.strain[..len];
@@ -596,33 +640,58 @@ fn detect_avx2() -> bool {
     }
 }
 
-/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block, summed over k in fixed order for every
-/// sample (so the result does not depend on where a sample falls in a block). Chunks of
-/// `LANES` samples keep their accumulators in registers; the remainder uses the same
-/// operation order one sample at a time.
+/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block, summed over k in fixed order (from 0.0,
+/// k = 0, 1, ...) for every sample, so the result does not depend on where a sample falls
+/// in a block. Four outputs and `LANES` samples at a time keep their accumulators in
+/// registers and share each load of z; the remainder uses the same operation order.
 #[inline(always)]
 fn output_map(t: &[f64], ns: usize, z: &[f64], x: &mut [f64], len: usize) {
-    for i in 0..ns {
-        let trow = &t[i * ns..(i + 1) * ns];
-        let out = &mut x[i * BLK..i * BLK + len];
-        let mut s = 0;
-        while s + LANES <= len {
-            let mut acc = [0.0f64; LANES];
-            for (k, &c) in trow.iter().enumerate() {
-                let zk = &z[k * BLK + s..k * BLK + s + LANES];
+    let mut i = 0;
+    while i + 4 <= ns {
+        output_rows::<4>(t, ns, i, z, x, len);
+        i += 4;
+    }
+    while i < ns {
+        output_rows::<1>(t, ns, i, z, x, len);
+        i += 1;
+    }
+}
+
+#[inline(always)]
+fn output_rows<const R: usize>(
+    t: &[f64],
+    ns: usize,
+    i0: usize,
+    z: &[f64],
+    x: &mut [f64],
+    len: usize,
+) {
+    let rows: [&[f64]; R] = std::array::from_fn(|r| &t[(i0 + r) * ns..(i0 + r + 1) * ns]);
+    let mut s = 0;
+    while s + LANES <= len {
+        let mut acc = [[0.0f64; LANES]; R];
+        for k in 0..ns {
+            let zk = &z[k * BLK + s..k * BLK + s + LANES];
+            for r in 0..R {
+                let c = rows[r][k];
                 for l in 0..LANES {
-                    acc[l] += c * zk[l];
+                    acc[r][l] += c * zk[l];
                 }
             }
-            out[s..s + LANES].copy_from_slice(&acc);
-            s += LANES;
         }
-        for s in s..len {
+        for (r, a) in acc.iter().enumerate() {
+            let o = (i0 + r) * BLK + s;
+            x[o..o + LANES].copy_from_slice(a);
+        }
+        s += LANES;
+    }
+    for s in s..len {
+        for (r, row) in rows.iter().enumerate() {
             let mut acc = 0.0;
-            for (k, &c) in trow.iter().enumerate() {
+            for (k, &c) in row.iter().enumerate() {
                 acc += c * z[k * BLK + s];
             }
-            out[s] = acc;
+            x[(i0 + r) * BLK + s] = acc;
         }
     }
 }

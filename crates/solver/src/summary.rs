@@ -39,7 +39,10 @@ impl Stats {
         let diffs = x.len().saturating_sub(1);
         let body = diffs / L * L;
         // Lanes over k = 1..=body; differences x[k] - x[k-1].
-        for (cur, prev) in x[1..1 + body].chunks_exact(L).zip(x[..body].chunks_exact(L)) {
+        for (cur, prev) in x[1..1 + body]
+            .chunks_exact(L)
+            .zip(x[..body].chunks_exact(L))
+        {
             for l in 0..L {
                 let d = cur[l] - x0;
                 let df = cur[l] - prev[l];
@@ -100,7 +103,11 @@ pub(crate) fn summarize(chunk: &ResponseChunk, window: u64) -> WindowSummary {
     let mut link_peak_rel_m = Vec::with_capacity(nl);
     let mut link_peak_t_s = Vec::with_capacity(nl);
     let mut link_dominant_freq_hz = Vec::with_capacity(nl);
-    let dt_s = if t.len() > 1 { (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64 } else { 0.0 };
+    let dt_s = if t.len() > 1 {
+        (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64
+    } else {
+        0.0
+    };
     for j in 0..nl {
         let col = chunk.column(schema.col_link(j));
         let st = Stats::of(col);
@@ -110,8 +117,11 @@ pub(crate) fn summarize(chunk: &ResponseChunk, window: u64) -> WindowSummary {
         link_dominant_freq_hz.push(st.rms_freq_hz(dt_s));
     }
     let strain = chunk.strain();
-    let abdomen_pelvis_peak_strain =
-        if strain.first().is_some_and(|v| v.is_nan()) { f64::NAN } else { Stats::of(strain).peak };
+    let abdomen_pelvis_peak_strain = if strain.first().is_some_and(|v| v.is_nan()) {
+        f64::NAN
+    } else {
+        Stats::of(strain).peak
+    };
     WindowSummary {
         window,
         t_start_s: t.first().copied().unwrap_or(f64::NAN),
@@ -124,6 +134,7 @@ pub(crate) fn summarize(chunk: &ResponseChunk, window: u64) -> WindowSummary {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -132,8 +143,11 @@ mod tests {
         let dt = 1e-3;
         for n in [3usize, 4, 5, 101, 2000, 2003] {
             for f in [1.3, 2.0, 7.5, 40.0, 300.0] {
-                let x: Vec<f64> =
-                    (0..n).map(|i| 0.3 + 2.0 * (2.0 * std::f64::consts::PI * f * i as f64 * dt + 0.4).sin()).collect();
+                let x: Vec<f64> = (0..n)
+                    .map(|i| {
+                        0.3 + 2.0 * (2.0 * std::f64::consts::PI * f * i as f64 * dt + 0.4).sin()
+                    })
+                    .collect();
                 let est = dominant_freq_rms(dt, &x);
                 if n == 2000 {
                     // Whole periods (all but 1.3 Hz): exact up to one sample's share; a

@@ -1,4 +1,5 @@
 //! Solver tests: the "must hold" list of issue 2, plus errors and initial states.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::needless_range_loop)]
 
 use nalgebra::{DMatrix, DVector};
 use wheelvib_model::{Model, Params, RoadWeights};
@@ -16,7 +17,9 @@ fn rough_road(t: &[f64], seed: u64) -> Vec<f64> {
     let mut s = seed;
     t.iter()
         .map(|t| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let noise = ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5;
             0.004 * (2.0 * std::f64::consts::PI * 1.7 * t).sin()
                 + 0.002 * (2.0 * std::f64::consts::PI * 8.3 * t).sin()
@@ -25,12 +28,20 @@ fn rough_road(t: &[f64], seed: u64) -> Vec<f64> {
         .collect()
 }
 
-fn run_windows(solver: &mut Solver, t: &[f64], f: &[f64], r: &[f64], lens: &[usize]) -> Vec<Vec<f64>> {
+fn run_windows(
+    solver: &mut Solver,
+    t: &[f64],
+    f: &[f64],
+    r: &[f64],
+    lens: &[usize],
+) -> Vec<Vec<f64>> {
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); solver.schema().columns.len()];
     let (mut start, mut li) = (0, 0);
     while start < t.len() {
         let end = (start + lens[li % lens.len()]).min(t.len());
-        let (chunk, _) = solver.process(&t[start..end], &f[start..end], &r[start..end]).unwrap();
+        let (chunk, _) = solver
+            .process(&t[start..end], &f[start..end], &r[start..end])
+            .unwrap();
         for (c, v) in cols.iter_mut().zip(chunk.columns) {
             c.extend(v);
         }
@@ -60,7 +71,11 @@ fn zero_input_gives_exactly_zero() {
             let z = vec![0.0; t.len()];
             let (chunk, sum) = s.process(&t, &z, &z).unwrap();
             for c in 1..chunk.columns.len() {
-                assert!(chunk.columns[c].iter().all(|v| *v == 0.0), "column {}", chunk.schema.columns[c]);
+                assert!(
+                    chunk.columns[c].iter().all(|v| *v == 0.0),
+                    "column {}",
+                    chunk.schema.columns[c]
+                );
             }
             assert!(sum.link_peak_rel_m.iter().all(|v| *v == 0.0));
             assert_eq!(sum.abdomen_pelvis_peak_strain, 0.0);
@@ -80,7 +95,11 @@ fn constant_offset_settles_at_the_offset() {
         let (chunk, _) = s.process(&t, &road, &road).unwrap();
         for i in 0..m.n() {
             let y = chunk.column(chunk.schema.col_disp(i));
-            assert!((y[y.len() - 1] - off).abs() < 1e-9, "{mode:?} mass {i}: {}", y[y.len() - 1]);
+            assert!(
+                (y[y.len() - 1] - off).abs() < 1e-9,
+                "{mode:?} mass {i}: {}",
+                y[y.len() - 1]
+            );
         }
         // From static equilibrium it is there from the start.
         let mut s = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
@@ -143,7 +162,10 @@ fn window_splitting_is_bit_identical() {
     for mode in [SolverMode::Modal, SolverMode::Dense] {
         let mut one = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
         let long = run_windows(&mut one, &t, &f, &r, &[t.len()]);
-        for lens in [&[137usize][..], &[1, 2, 3, 7, 129, 250, 1, 64, 127, 128, 129, 1000][..]] {
+        for lens in [
+            &[137usize][..],
+            &[1, 2, 3, 7, 129, 250, 1, 64, 127, 128, 129, 1000][..],
+        ] {
             let mut s = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
             let split = run_windows(&mut s, &t, &f, &r, lens);
             for (c, (x, y)) in long.iter().zip(&split).enumerate() {
@@ -172,7 +194,10 @@ fn simd_paths_are_bit_identical() {
         let mut a = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
         let mut b = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
         b.set_avx2(false);
-        assert_eq!(a.process(&t, &f, &r).unwrap(), b.process(&t, &f, &r).unwrap());
+        assert_eq!(
+            a.process(&t, &f, &r).unwrap(),
+            b.process(&t, &f, &r).unwrap()
+        );
     }
 }
 
@@ -190,8 +215,15 @@ fn modal_matches_dense() {
         let (cd, sd) = d.process(&t, &f, &r).unwrap();
         for c in 1..ca.columns.len() {
             let scale = max_abs(&cd.columns[c]).max(1e-300);
-            let err = ca.columns[c].iter().zip(&cd.columns[c]).fold(0.0f64, |e, (x, y)| e.max((x - y).abs()));
-            assert!(err <= 1e-10 * scale, "column {}: {err:e} vs {scale:e}", ca.schema.columns[c]);
+            let err = ca.columns[c]
+                .iter()
+                .zip(&cd.columns[c])
+                .fold(0.0f64, |e, (x, y)| e.max((x - y).abs()));
+            assert!(
+                err <= 1e-10 * scale,
+                "column {}: {err:e} vs {scale:e}",
+                ca.schema.columns[c]
+            );
         }
         for (x, y) in sa.link_peak_rel_m.iter().zip(&sd.link_peak_rel_m) {
             assert!((x - y).abs() <= 1e-10 * y);
@@ -201,13 +233,24 @@ fn modal_matches_dense() {
 
 /// RK4 with 1e-6 s steps over one sample of the continuous system with linearly
 /// interpolated road: an evaluation independent of the matrix exponential.
-fn rk4_one_sample(m: &Model, x: &DVector<f64>, r0: [f64; 2], r1: [f64; 2], dt: f64) -> DVector<f64> {
+fn rk4_one_sample(
+    m: &Model,
+    x: &DVector<f64>,
+    r0: [f64; 2],
+    r1: [f64; 2],
+    dt: f64,
+) -> DVector<f64> {
     let ss = m.state_space();
     let steps = (dt / 1e-6).round() as usize;
     let h = dt / steps as f64;
     let rate = [(r1[0] - r0[0]) / dt, (r1[1] - r0[1]) / dt];
     let u = |tau: f64| {
-        DVector::from_vec(vec![r0[0] + rate[0] * tau, r0[1] + rate[1] * tau, rate[0], rate[1]])
+        DVector::from_vec(vec![
+            r0[0] + rate[0] * tau,
+            r0[1] + rate[1] * tau,
+            rate[0],
+            rate[1],
+        ])
     };
     let f = |tau: f64, x: &DVector<f64>| &ss.a * x + &ss.b * u(tau);
     let mut x = x.clone();
@@ -227,13 +270,24 @@ fn discrete_update_matches_rk4() {
     let m = Model::paper();
     let disc = Discretization::new(&m, DT).unwrap();
     let n = m.n();
-    let x: Vec<f64> = (0..2 * n).map(|i| if i < n { 2e-3 * (i as f64).cos() } else { 5e-2 * (i as f64).sin() }).collect();
+    let x: Vec<f64> = (0..2 * n)
+        .map(|i| {
+            if i < n {
+                2e-3 * (i as f64).cos()
+            } else {
+                5e-2 * (i as f64).sin()
+            }
+        })
+        .collect();
     let (r0, r1) = ([0.003, -0.001], [0.0045, 0.002]);
     let got = disc.step(&x, r0, r1);
     let want = rk4_one_sample(&m, &DVector::from_vec(x), r0, r1, DT);
     for (part, range) in [("displacement", 0..n), ("velocity", n..2 * n)] {
         let scale = want.rows(range.start, n).amax();
-        let err = range.clone().map(|i| (got[i] - want[i]).abs()).fold(0.0, f64::max);
+        let err = range
+            .clone()
+            .map(|i| (got[i] - want[i]).abs())
+            .fold(0.0, f64::max);
         assert!(err <= 1e-10 * scale, "{part}: {err:e} vs {scale:e}");
     }
 }
@@ -268,12 +322,19 @@ fn discrete_matrices_match_taylor_series() {
         let ad = sum.view((0, 0), (ns, ns)).into_owned();
         let g1 = sum.view((0, ns + 2), (ns, 2)).into_owned() / dt;
         let g0 = sum.view((0, ns), (ns, 2)).into_owned() - &g1;
-        for (name, x, y) in [("ad", &disc.ad, &ad), ("g0", &disc.g0, &g0), ("g1", &disc.g1, &g1)] {
+        for (name, x, y) in [
+            ("ad", &disc.ad, &ad),
+            ("g0", &disc.g0, &g0),
+            ("g1", &disc.g1, &g1),
+        ] {
             // Column by column, relative to the column's largest entry.
             for j in 0..x.ncols() {
                 let scale = y.column(j).amax();
                 let err = (x.column(j) - y.column(j)).amax();
-                assert!(err <= 1e-10 * scale, "dt {dt} {name} column {j}: {err:e} / {scale:e}");
+                assert!(
+                    err <= 1e-10 * scale,
+                    "dt {dt} {name} column {j}: {err:e} / {scale:e}"
+                );
             }
         }
     }
@@ -318,7 +379,10 @@ fn accelerations_match_state_space() {
         for i in 0..n {
             let want = y[2 * n + i];
             let got = chunk.acc_m_s2(i)[k];
-            assert!((got - want).abs() <= 1e-9 * want.abs().max(1e-3), "sample {k} mass {i}: {got} vs {want}");
+            assert!(
+                (got - want).abs() <= 1e-9 * want.abs().max(1e-3),
+                "sample {k} mass {i}: {got} vs {want}"
+            );
         }
     }
     // Strain and link columns.
@@ -326,7 +390,11 @@ fn accelerations_match_state_space() {
     for k in 0..t.len() {
         let d = chunk.column(sc.col_disp(ab))[k] - chunk.column(sc.col_disp(pe))[k];
         assert_eq!(chunk.strain()[k], d / 0.10);
-        assert_eq!(chunk.column(sc.col_link(6))[k], d, "abdomen_pelvis link is abdomen minus pelvis");
+        assert_eq!(
+            chunk.column(sc.col_link(6))[k],
+            d,
+            "abdomen_pelvis link is abdomen minus pelvis"
+        );
         let tire_road = chunk.column(sc.col_disp(9))[k] - f[k];
         assert_eq!(chunk.column(sc.col_link(11))[k], tire_road);
     }
@@ -344,7 +412,10 @@ fn summary_matches_columns() {
     assert_eq!((s1.t_start_s, s1.t_end_s), (t[1500], t[2999]));
     for j in 0..m.link_names().len() {
         let col = chunk.column(chunk.schema.col_link(j));
-        let k = col.iter().enumerate().fold(0, |b, (i, v)| if v.abs() > col[b].abs() { i } else { b });
+        let k = col
+            .iter()
+            .enumerate()
+            .fold(0, |b, (i, v)| if v.abs() > col[b].abs() { i } else { b });
         assert_eq!(s1.link_peak_rel_m[j], col[k].abs());
         assert_eq!(s1.link_peak_t_s[j], chunk.t_s()[k]);
         assert!(s1.link_dominant_freq_hz[j] >= 0.0);
@@ -369,7 +440,9 @@ fn initial_states() {
     assert_eq!(c.column(c.schema.col_disp(9))[0], 0.0);
     assert!(c.column(c.schema.col_disp(9))[9] > 0.0);
     // Explicit: the first row is x0, and free decay matches the dense reference.
-    let x0: Vec<f64> = (0..2 * n).map(|i| if i == 2 { 0.01 } else { 0.0 }).collect();
+    let x0: Vec<f64> = (0..2 * n)
+        .map(|i| if i == 2 { 0.01 } else { 0.0 })
+        .collect();
     let mut s = Solver::new(&m, DT, InitialState::Explicit(x0.clone())).unwrap();
     for (a, b) in s.state().iter().zip(&x0) {
         assert!((a - b).abs() < 1e-15);
@@ -384,10 +457,16 @@ fn initial_states() {
     let rr = rough_road(&t, 4);
     let mut rr0 = rr.clone();
     rr0[0] = 0.0;
-    assert_eq!(a.process(&t, &rr0, &rr0).unwrap().0, b.process(&t, &rr0, &rr0).unwrap().0);
+    assert_eq!(
+        a.process(&t, &rr0, &rr0).unwrap().0,
+        b.process(&t, &rr0, &rr0).unwrap().0
+    );
     assert!(matches!(
         Solver::new(&m, DT, InitialState::Explicit(vec![0.0; 3])),
-        Err(SolverError::BadInitialState { len: 3, expected: 22 })
+        Err(SolverError::BadInitialState {
+            len: 3,
+            expected: 22
+        })
     ));
     let mut bad = vec![0.0; 22];
     bad[4] = f64::NAN;
@@ -401,20 +480,36 @@ fn initial_states() {
 fn input_errors_leave_state_untouched() {
     let m = Model::paper();
     let mut s = Solver::new(&m, DT, InitialState::default()).unwrap();
-    assert!(matches!(Solver::new(&m, 0.0, InitialState::default()), Err(SolverError::BadDt { .. })));
+    assert!(matches!(
+        Solver::new(&m, 0.0, InitialState::default()),
+        Err(SolverError::BadDt { .. })
+    ));
     let t = times(100, DT);
     let f = rough_road(&t, 1);
-    assert!(matches!(s.process(&t, &f, &f[..99]), Err(SolverError::LengthMismatch { .. })));
-    assert!(matches!(s.process(&[], &[], &[]), Err(SolverError::EmptyWindow)));
+    assert!(matches!(
+        s.process(&t, &f, &f[..99]),
+        Err(SolverError::LengthMismatch { .. })
+    ));
+    assert!(matches!(
+        s.process(&[], &[], &[]),
+        Err(SolverError::EmptyWindow)
+    ));
     let mut nan = f.clone();
     nan[42] = f64::NAN;
     assert!(matches!(
         s.process(&t, &f, &nan),
-        Err(SolverError::NonFinite { column: "rear_m", index: 42, .. })
+        Err(SolverError::NonFinite {
+            column: "rear_m",
+            index: 42,
+            ..
+        })
     ));
     let mut tj = t.clone();
     tj[50] += 1e-4;
-    assert!(matches!(s.process(&tj, &f, &f), Err(SolverError::DtMismatch { index: 50, .. })));
+    assert!(matches!(
+        s.process(&tj, &f, &f),
+        Err(SolverError::DtMismatch { index: 50, .. })
+    ));
     assert_eq!(s.windows_done(), 0);
     s.process(&t[..50], &f[..50], &f[..50]).unwrap();
     // A gap between windows.
@@ -435,7 +530,10 @@ fn rear_delay_reaches_the_solver() {
     let params = Params::paper();
     let m = params.build().unwrap();
     let t = times(400, DT);
-    let road: Vec<f64> = t.iter().map(|t| if *t >= 0.01 { 0.01 } else { 0.0 }).collect();
+    let road: Vec<f64> = t
+        .iter()
+        .map(|t| if *t >= 0.01 { 0.01 } else { 0.0 })
+        .collect();
     let mut d = RoadDelay::new(0.45, Some(1.5)).unwrap();
     let (front, rear) = d.push(&t, &road, None).unwrap();
     let k_delay = (0.3 / DT).round() as usize + 10;
@@ -458,7 +556,10 @@ fn paper_analyses() {
         assert!(r.freq_hz > 0.25 && r.freq_hz < 30.0);
         // The run's maximum is at least the steady-state relative amplitude (minus the
         // sampling of the peak).
-        assert!(r.rel_amplitude_mm >= 0.99 * r.steady_rel_amplitude_mm, "{r:?}");
+        assert!(
+            r.rel_amplitude_mm >= 0.99 * r.steady_rel_amplitude_mm,
+            "{r:?}"
+        );
     }
     assert_eq!(rows[6].paper.pair, "Pelvis-Back");
     assert_eq!(rows[5].paper.rel_amplitude_mm, 0.0368);
@@ -468,11 +569,16 @@ fn paper_analyses() {
     let c = analysis::acceleration_ratio_curve(&m, "pelvis", "seat", 0.5, 11.0, 106).unwrap();
     assert_eq!(c.freqs_hz.len(), 106);
     assert!((c.freqs_hz[105] - 11.0).abs() < 1e-12);
-    assert!((c.ratio[0] - 1.0).abs() < 0.05, "at 0.5 Hz the body moves with the seat: {}", c.ratio[0]);
+    assert!(
+        (c.ratio[0] - 1.0).abs() < 0.05,
+        "at 0.5 Hz the body moves with the seat: {}",
+        c.ratio[0]
+    );
     assert_eq!(analysis::ERRATA.len(), 7);
     let sine = analysis::sine_response(&m, 0.005, 2.0, 3.0, 1e-3).unwrap();
     for ms in &sine.masses {
-        let rel = (ms.last_period_amplitude_m - ms.steady_amplitude_m).abs() / ms.steady_amplitude_m;
+        let rel =
+            (ms.last_period_amplitude_m - ms.steady_amplitude_m).abs() / ms.steady_amplitude_m;
         assert!(rel < 0.01, "{}: {rel}", ms.name);
     }
 }

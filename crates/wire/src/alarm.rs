@@ -51,7 +51,10 @@ pub fn encode_alarm(id: &StreamId, alarm: &Alarm) -> Vec<u8> {
 /// Decodes an alarm JSON object; `null` `value`/`threshold` read as NaN.
 pub fn decode_alarm(bytes: &[u8]) -> Result<(StreamId, Alarm), WireError> {
     if bytes.len() > MAX_ALARM_BYTES {
-        return Err(WireError::TooLarge { bytes: bytes.len(), limit: MAX_ALARM_BYTES });
+        return Err(WireError::TooLarge {
+            bytes: bytes.len(),
+            limit: MAX_ALARM_BYTES,
+        });
     }
     let a: AlarmIn = serde_json::from_slice(bytes)?;
     let id = StreamId::new(&a.trial, &a.chair)?;

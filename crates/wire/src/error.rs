@@ -41,7 +41,9 @@ pub enum WireError {
         column: String,
     },
     /// Both road layouts are present, or neither is complete.
-    #[error("ambiguous road columns: give either `road_m` or both `front_m` and `rear_m`, not both")]
+    #[error(
+        "ambiguous road columns: give either `road_m` or both `front_m` and `rear_m`, not both"
+    )]
     AmbiguousRoad,
     /// A column has an unsupported type.
     #[error("column `{column}` has type {data_type}, expected Float64 (or Float32)")]

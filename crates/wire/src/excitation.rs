@@ -2,9 +2,9 @@
 
 use arrow_array::RecordBatch;
 
+use crate::WireError;
 use crate::ipc::{self, FloatCol};
 use crate::stream::{ExcitationChunk, Road};
-use crate::WireError;
 
 /// Encodes an excitation chunk as an Arrow IPC stream with one record batch of Float64
 /// columns: `t_s` then `front_m`, `rear_m` or `road_m` [, `speed_m_s`]. A chunk with zero
@@ -15,12 +15,14 @@ pub fn encode_excitation(chunk: &ExcitationChunk) -> Result<Vec<u8>, WireError> 
         Road::FrontRear { front_m, rear_m } => {
             ipc::encode_f64_columns(&[("t_s", t), ("front_m", front_m), ("rear_m", rear_m)])
         }
-        Road::RoadSpeed { road_m, speed_m_s: Some(speed) } => {
-            ipc::encode_f64_columns(&[("t_s", t), ("road_m", road_m), ("speed_m_s", speed)])
-        }
-        Road::RoadSpeed { road_m, speed_m_s: None } => {
-            ipc::encode_f64_columns(&[("t_s", t), ("road_m", road_m)])
-        }
+        Road::RoadSpeed {
+            road_m,
+            speed_m_s: Some(speed),
+        } => ipc::encode_f64_columns(&[("t_s", t), ("road_m", road_m), ("speed_m_s", speed)]),
+        Road::RoadSpeed {
+            road_m,
+            speed_m_s: None,
+        } => ipc::encode_f64_columns(&[("t_s", t), ("road_m", road_m)]),
     }
 }
 
@@ -36,8 +38,9 @@ pub fn decode_excitation(bytes: &[u8]) -> Result<ExcitationChunk, WireError> {
 }
 
 fn required(batch: &RecordBatch, name: &str) -> Result<Vec<f64>, WireError> {
-    let col = ipc::float_col(batch, name)?
-        .ok_or_else(|| WireError::MissingColumn { column: name.into() })?;
+    let col = ipc::float_col(batch, name)?.ok_or_else(|| WireError::MissingColumn {
+        column: name.into(),
+    })?;
     checked(name, &col)
 }
 
@@ -51,7 +54,11 @@ fn checked(name: &str, col: &FloatCol<'_>) -> Result<Vec<f64>, WireError> {
             .enumerate()
             .find(|(_, v)| !v.is_finite())
             .map_or((0, f64::NAN), |(i, v)| (i, *v));
-        return Err(WireError::NonFinite { column: name.into(), row, value });
+        return Err(WireError::NonFinite {
+            column: name.into(),
+            row,
+            value,
+        });
     }
     Ok(values)
 }
@@ -59,7 +66,11 @@ fn checked(name: &str, col: &FloatCol<'_>) -> Result<Vec<f64>, WireError> {
 fn excitation_from_batch(batch: &RecordBatch) -> Result<ExcitationChunk, WireError> {
     let t_s = required(batch, "t_s")?;
     if let Some(row) = t_s.windows(2).position(|w| w[1] <= w[0]) {
-        return Err(WireError::NonMonotonicTime { row: row + 1, prev_t_s: t_s[row], t_s: t_s[row + 1] });
+        return Err(WireError::NonMonotonicTime {
+            row: row + 1,
+            prev_t_s: t_s[row],
+            t_s: t_s[row + 1],
+        });
     }
     let has = |n: &str| batch.column_by_name(n).is_some();
     let (front, rear, road) = (has("front_m"), has("rear_m"), has("road_m"));
@@ -73,13 +84,26 @@ fn excitation_from_batch(batch: &RecordBatch) -> Result<ExcitationChunk, WireErr
                 Some(col) => Some(checked("speed_m_s", &col)?),
                 None => None,
             };
-            Road::RoadSpeed { road_m: required(batch, "road_m")?, speed_m_s }
+            Road::RoadSpeed {
+                road_m: required(batch, "road_m")?,
+                speed_m_s,
+            }
         }
         (_, _, true) => return Err(WireError::AmbiguousRoad),
-        (true, false, false) => return Err(WireError::MissingColumn { column: "rear_m".into() }),
-        (false, true, false) => return Err(WireError::MissingColumn { column: "front_m".into() }),
+        (true, false, false) => {
+            return Err(WireError::MissingColumn {
+                column: "rear_m".into(),
+            });
+        }
+        (false, true, false) => {
+            return Err(WireError::MissingColumn {
+                column: "front_m".into(),
+            });
+        }
         (false, false, false) => {
-            return Err(WireError::MissingColumn { column: "road_m (or front_m and rear_m)".into() });
+            return Err(WireError::MissingColumn {
+                column: "road_m (or front_m and rear_m)".into(),
+            });
         }
     };
     Ok(ExcitationChunk { t_s, road })

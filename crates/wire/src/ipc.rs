@@ -43,7 +43,10 @@ pub(crate) fn encode_f64_columns(cols: &[(&str, &[f64])]) -> Result<Vec<u8>, Wir
     writer.finish()?;
     let bytes = writer.into_inner()?;
     if bytes.len() > MAX_PAYLOAD_BYTES {
-        return Err(WireError::TooLarge { bytes: bytes.len(), limit: MAX_PAYLOAD_BYTES });
+        return Err(WireError::TooLarge {
+            bytes: bytes.len(),
+            limit: MAX_PAYLOAD_BYTES,
+        });
     }
     Ok(bytes)
 }
@@ -106,7 +109,10 @@ fn precheck(bytes: &[u8]) -> Result<(), WireError> {
                     .header_as_record_batch()
                     .ok_or_else(|| framing("record batch message without a batch"))?;
                 if rb.length() < 0 || rb.length() as u64 > MAX_ROWS as u64 {
-                    return Err(WireError::TooManyRows { rows: rb.length(), limit: MAX_ROWS });
+                    return Err(WireError::TooManyRows {
+                        rows: rb.length(),
+                        limit: MAX_ROWS,
+                    });
                 }
                 if rb.compression().is_some() {
                     return Err(framing("compressed record batches are not supported"));
@@ -155,7 +161,10 @@ fn precheck(bytes: &[u8]) -> Result<(), WireError> {
 /// Decodes a payload that must hold exactly one record batch.
 pub(crate) fn decode_one_batch(bytes: &[u8]) -> Result<RecordBatch, WireError> {
     if bytes.len() > MAX_PAYLOAD_BYTES {
-        return Err(WireError::TooLarge { bytes: bytes.len(), limit: MAX_PAYLOAD_BYTES });
+        return Err(WireError::TooLarge {
+            bytes: bytes.len(),
+            limit: MAX_PAYLOAD_BYTES,
+        });
     }
     precheck(bytes)?;
     let result = catch_unwind(AssertUnwindSafe(|| -> Result<RecordBatch, WireError> {
@@ -209,13 +218,19 @@ impl FloatCol<'_> {
 }
 
 /// Looks up a float column by name; `None` when absent.
-pub(crate) fn float_col<'a>(batch: &'a RecordBatch, name: &str) -> Result<Option<FloatCol<'a>>, WireError> {
+pub(crate) fn float_col<'a>(
+    batch: &'a RecordBatch,
+    name: &str,
+) -> Result<Option<FloatCol<'a>>, WireError> {
     let Some(array) = batch.column_by_name(name) else {
         return Ok(None);
     };
     if array.null_count() > 0 {
         let row = (0..array.len()).find(|i| array.is_null(*i)).unwrap_or(0);
-        return Err(WireError::Null { column: name.into(), row });
+        return Err(WireError::Null {
+            column: name.into(),
+            row,
+        });
     }
     if let Some(a) = array.as_any().downcast_ref::<Float64Array>() {
         return Ok(Some(FloatCol::F64(a.values())));
@@ -223,5 +238,8 @@ pub(crate) fn float_col<'a>(batch: &'a RecordBatch, name: &str) -> Result<Option
     if let Some(a) = array.as_any().downcast_ref::<Float32Array>() {
         return Ok(Some(FloatCol::F32(a.values())));
     }
-    Err(WireError::WrongType { column: name.into(), data_type: array.data_type().to_string() })
+    Err(WireError::WrongType {
+        column: name.into(),
+        data_type: array.data_type().to_string(),
+    })
 }

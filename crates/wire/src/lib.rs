@@ -18,6 +18,8 @@
 //! assert_eq!(decode_excitation(&bytes).unwrap(), chunk);
 //! ```
 
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
 mod alarm;
 mod error;
 mod excitation;

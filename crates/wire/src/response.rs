@@ -4,8 +4,8 @@ use std::sync::Arc;
 
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema};
 
-use crate::ipc;
 use crate::WireError;
+use crate::ipc;
 
 /// Encodes a response chunk: one Float64 column per schema column, in table order.
 pub fn encode_response(chunk: &ResponseChunk) -> Result<Vec<u8>, WireError> {
@@ -28,7 +28,11 @@ pub fn encode_response(chunk: &ResponseChunk) -> Result<Vec<u8>, WireError> {
 
 /// The end-of-stream marker of a response stream: a zero-row batch with the schema's columns.
 pub fn end_of_stream_response(schema: &ResponseSchema) -> Vec<u8> {
-    let empty: Vec<(&str, &[f64])> = schema.columns.iter().map(|n| (n.as_str(), &[][..])).collect();
+    let empty: Vec<(&str, &[f64])> = schema
+        .columns
+        .iter()
+        .map(|n| (n.as_str(), &[][..]))
+        .collect();
     // Writing a zero-row batch into memory cannot fail (no I/O, equal lengths, far below the
     // size limit), so an empty Vec here is unreachable in practice.
     ipc::encode_f64_columns(&empty).unwrap_or_default()
@@ -75,12 +79,18 @@ fn schema_from_names(names: &[String]) -> Result<ResponseSchema, WireError> {
 /// (masses from `<mass>_disp_m`, links from `<link>_rel_m`). Zero rows is end of stream.
 pub fn decode_response(bytes: &[u8]) -> Result<ResponseChunk, WireError> {
     let batch = ipc::decode_one_batch(bytes)?;
-    let names: Vec<String> = batch.schema().fields().iter().map(|f| f.name().clone()).collect();
+    let names: Vec<String> = batch
+        .schema()
+        .fields()
+        .iter()
+        .map(|f| f.name().clone())
+        .collect();
     let schema = Arc::new(schema_from_names(&names)?);
     let mut columns = Vec::with_capacity(names.len());
     for name in &names {
-        let col = ipc::float_col(&batch, name)?
-            .ok_or_else(|| WireError::MissingColumn { column: name.clone() })?;
+        let col = ipc::float_col(&batch, name)?.ok_or_else(|| WireError::MissingColumn {
+            column: name.clone(),
+        })?;
         columns.push(col.to_vec());
     }
     Ok(ResponseChunk { schema, columns })
@@ -96,7 +106,10 @@ mod tests {
         assert_eq!(schema_from_names(&s.columns).unwrap(), s);
         let mut wrong = s.columns.clone();
         wrong.swap(3, 4);
-        assert!(matches!(schema_from_names(&wrong), Err(WireError::ResponseLayout(_))));
+        assert!(matches!(
+            schema_from_names(&wrong),
+            Err(WireError::ResponseLayout(_))
+        ));
         let mut short = s.columns.clone();
         short.pop();
         assert!(schema_from_names(&short).is_err());

@@ -22,19 +22,31 @@ pub struct InvalidName {
 }
 
 fn valid_part(s: &str) -> bool {
-    !s.is_empty() && s.len() <= 64 && s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+    !s.is_empty()
+        && s.len() <= 64
+        && s.bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
 }
 
 impl StreamId {
     /// Validates and builds a stream id.
     pub fn new(trial: &str, chair: &str) -> Result<Self, InvalidName> {
         if !valid_part(trial) {
-            return Err(InvalidName { what: "trial", value: trial.into() });
+            return Err(InvalidName {
+                what: "trial",
+                value: trial.into(),
+            });
         }
         if !valid_part(chair) {
-            return Err(InvalidName { what: "chair", value: chair.into() });
+            return Err(InvalidName {
+                what: "chair",
+                value: chair.into(),
+            });
         }
-        Ok(Self { trial: trial.into(), chair: chair.into() })
+        Ok(Self {
+            trial: trial.into(),
+            chair: chair.into(),
+        })
     }
     /// `wheelvib/<trial>/<chair>/excitation`
     pub fn excitation_key(&self) -> String {

@@ -1,5 +1,7 @@
 //! Round trips, randomised inputs and fuzz-style corruption of the wire codec.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::sync::Arc;
 
 use rand::rngs::StdRng;
@@ -13,11 +15,24 @@ fn random_chunk(rng: &mut StdRng) -> ExcitationChunk {
     let t0: f64 = rng.random_range(-10.0..10.0);
     let dt: f64 = rng.random_range(1e-4..1e-1);
     let t_s: Vec<f64> = (0..n).map(|i| t0 + i as f64 * dt).collect();
-    let v = |rng: &mut StdRng| (0..n).map(|_| rng.random_range(-0.1..0.1)).collect::<Vec<f64>>();
+    let v = |rng: &mut StdRng| {
+        (0..n)
+            .map(|_| rng.random_range(-0.1..0.1))
+            .collect::<Vec<f64>>()
+    };
     let road = match rng.random_range(0..3) {
-        0 => Road::FrontRear { front_m: v(rng), rear_m: v(rng) },
-        1 => Road::RoadSpeed { road_m: v(rng), speed_m_s: None },
-        _ => Road::RoadSpeed { road_m: v(rng), speed_m_s: Some(v(rng)) },
+        0 => Road::FrontRear {
+            front_m: v(rng),
+            rear_m: v(rng),
+        },
+        1 => Road::RoadSpeed {
+            road_m: v(rng),
+            speed_m_s: None,
+        },
+        _ => Road::RoadSpeed {
+            road_m: v(rng),
+            speed_m_s: Some(v(rng)),
+        },
     };
     ExcitationChunk { t_s, road }
 }
@@ -63,7 +78,13 @@ fn response_round_trip_randomised() {
 
 #[test]
 fn end_of_stream_is_zero_rows() {
-    let c = ExcitationChunk { t_s: vec![], road: Road::FrontRear { front_m: vec![], rear_m: vec![] } };
+    let c = ExcitationChunk {
+        t_s: vec![],
+        road: Road::FrontRear {
+            front_m: vec![],
+            rear_m: vec![],
+        },
+    };
     let d = decode_excitation(&encode_excitation(&c).unwrap()).unwrap();
     assert!(d.is_empty());
 }
@@ -81,12 +102,20 @@ fn alarm_round_trip() {
     };
     let bytes = encode_alarm(&id, &a);
     let text = std::str::from_utf8(&bytes).unwrap();
-    for field in ["\"trial\":\"trial-1\"", "\"chair\":\"c_2\"", "\"level\":\"warning\"", "\"kind\":\"input_gap\""] {
+    for field in [
+        "\"trial\":\"trial-1\"",
+        "\"chair\":\"c_2\"",
+        "\"level\":\"warning\"",
+        "\"kind\":\"input_gap\"",
+    ] {
         assert!(text.contains(field), "{text}");
     }
     assert_eq!(decode_alarm(&bytes).unwrap(), (id.clone(), a.clone()));
     // Non-finite values travel as null and come back as NaN.
-    let nan = Alarm { value: f64::INFINITY, ..a };
+    let nan = Alarm {
+        value: f64::INFINITY,
+        ..a
+    };
     let (_, back) = decode_alarm(&encode_alarm(&id, &nan)).unwrap();
     assert!(back.value.is_nan());
     assert!(decode_alarm(br#"{"trial":"a/b","chair":"c","t_s":0,"kind":"x","level":"warning","value":0,"threshold":0,"message":""}"#).is_err());
@@ -99,12 +128,19 @@ fn float32_and_unknown_columns_are_accepted() {
     let t: ArrayRef = Arc::new(Float64Array::from(vec![0.0, 0.5]));
     let road: ArrayRef = Arc::new(Float32Array::from(vec![0.25f32, 0.5]));
     let extra: ArrayRef = Arc::new(StringArray::from(vec!["a", "b"]));
-    let batch = RecordBatch::try_from_iter([("t_s", t), ("note", extra), ("road_m", road)]).unwrap();
+    let batch =
+        RecordBatch::try_from_iter([("t_s", t), ("note", extra), ("road_m", road)]).unwrap();
     let mut w = arrow_ipc::writer::StreamWriter::try_new(Vec::new(), &batch.schema()).unwrap();
     w.write(&batch).unwrap();
     w.finish().unwrap();
     let c = decode_excitation(&w.into_inner().unwrap()).unwrap();
-    assert_eq!(c.road, Road::RoadSpeed { road_m: vec![0.25, 0.5], speed_m_s: None });
+    assert_eq!(
+        c.road,
+        Road::RoadSpeed {
+            road_m: vec![0.25, 0.5],
+            speed_m_s: None
+        }
+    );
 }
 
 fn ipc_of(batch: &arrow_array::RecordBatch, batches: usize) -> Vec<u8> {
@@ -122,27 +158,78 @@ fn invalid_contents_are_errors() {
     let f = |v: Vec<Option<f64>>| -> ArrayRef { Arc::new(Float64Array::from(v)) };
     let ok_t = || f(vec![Some(0.0), Some(1.0)]);
     let cases: Vec<(RecordBatch, &str)> = vec![
-        (RecordBatch::try_from_iter([("t_s", ok_t()), ("road_m", f(vec![Some(0.0), None]))]).unwrap(), "null"),
-        (RecordBatch::try_from_iter([("t_s", ok_t()), ("road_m", f(vec![Some(0.0), Some(f64::NAN)]))]).unwrap(), "non-finite"),
-        (RecordBatch::try_from_iter([("t_s", f(vec![Some(1.0), Some(1.0)])), ("road_m", ok_t())]).unwrap(), "not strictly"),
-        (RecordBatch::try_from_iter([("t_s", ok_t()), ("front_m", ok_t())]).unwrap(), "rear_m"),
-        (RecordBatch::try_from_iter([("t_s", ok_t())]).unwrap(), "missing column"),
-        (RecordBatch::try_from_iter([("road_m", ok_t())]).unwrap(), "`t_s`"),
-        (RecordBatch::try_from_iter([("t_s", ok_t()), ("road_m", ok_t()), ("front_m", ok_t()), ("rear_m", ok_t())]).unwrap(), "ambiguous"),
         (
-            RecordBatch::try_from_iter([("t_s", ok_t()), ("road_m", Arc::new(Int32Array::from(vec![1, 2])) as ArrayRef)]).unwrap(),
+            RecordBatch::try_from_iter([("t_s", ok_t()), ("road_m", f(vec![Some(0.0), None]))])
+                .unwrap(),
+            "null",
+        ),
+        (
+            RecordBatch::try_from_iter([
+                ("t_s", ok_t()),
+                ("road_m", f(vec![Some(0.0), Some(f64::NAN)])),
+            ])
+            .unwrap(),
+            "non-finite",
+        ),
+        (
+            RecordBatch::try_from_iter([
+                ("t_s", f(vec![Some(1.0), Some(1.0)])),
+                ("road_m", ok_t()),
+            ])
+            .unwrap(),
+            "not strictly",
+        ),
+        (
+            RecordBatch::try_from_iter([("t_s", ok_t()), ("front_m", ok_t())]).unwrap(),
+            "rear_m",
+        ),
+        (
+            RecordBatch::try_from_iter([("t_s", ok_t())]).unwrap(),
+            "missing column",
+        ),
+        (
+            RecordBatch::try_from_iter([("road_m", ok_t())]).unwrap(),
+            "`t_s`",
+        ),
+        (
+            RecordBatch::try_from_iter([
+                ("t_s", ok_t()),
+                ("road_m", ok_t()),
+                ("front_m", ok_t()),
+                ("rear_m", ok_t()),
+            ])
+            .unwrap(),
+            "ambiguous",
+        ),
+        (
+            RecordBatch::try_from_iter([
+                ("t_s", ok_t()),
+                ("road_m", Arc::new(Int32Array::from(vec![1, 2])) as ArrayRef),
+            ])
+            .unwrap(),
             "Float64",
         ),
     ];
     for (batch, needle) in cases {
-        let err = decode_excitation(&ipc_of(&batch, 1)).unwrap_err().to_string();
+        let err = decode_excitation(&ipc_of(&batch, 1))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains(needle), "{err:?} should mention {needle:?}");
     }
     let two = RecordBatch::try_from_iter([("t_s", ok_t()), ("road_m", ok_t())]).unwrap();
-    assert!(matches!(decode_excitation(&ipc_of(&two, 2)), Err(WireError::BatchCount { found: 2 })));
-    assert!(matches!(decode_excitation(&ipc_of(&two, 0)), Err(WireError::BatchCount { found: 0 })));
+    assert!(matches!(
+        decode_excitation(&ipc_of(&two, 2)),
+        Err(WireError::BatchCount { found: 2 })
+    ));
+    assert!(matches!(
+        decode_excitation(&ipc_of(&two, 0)),
+        Err(WireError::BatchCount { found: 0 })
+    ));
     let huge = vec![0u8; MAX_PAYLOAD_BYTES + 1];
-    assert!(matches!(decode_excitation(&huge), Err(WireError::TooLarge { .. })));
+    assert!(matches!(
+        decode_excitation(&huge),
+        Err(WireError::TooLarge { .. })
+    ));
     assert!(decode_excitation(&[]).is_err());
 }
 
@@ -188,5 +275,8 @@ fn fuzz_random_bytes_truncations_and_bit_flips_never_panic() {
             check(&b);
         }
     }
-    assert!(errors > 2000, "random bytes must be rejected, got {errors} errors");
+    assert!(
+        errors > 2000,
+        "random bytes must be rejected, got {errors} errors"
+    );
 }

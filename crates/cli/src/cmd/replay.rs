@@ -1,12 +1,130 @@
-//! `wheelvib replay` (placeholder until implemented).
+//! `wheelvib replay`: publish a recorded file over Zenoh as live excitation.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Duration;
 
 use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use wheelvib_ingest::live::DEFAULT_LISTEN;
+use wheelvib_ingest::{
+    ReadOptions, ReplayOptions, Speed, ZenohSettings, open_session, open_with, replay, validate,
+};
+use wheelvib_wire::StreamId;
+
+use crate::exit::bad_input;
 
 /// Arguments of `wheelvib replay`.
 #[derive(Args, Debug)]
-pub struct ReplayArgs {}
+pub struct ReplayArgs {
+    /// Recorded file (`.csv` or `.parquet`), validated before anything is published.
+    pub input: PathBuf,
+    /// Trial name ([A-Za-z0-9_-]).
+    #[arg(long)]
+    pub trial: String,
+    /// Chair name ([A-Za-z0-9_-]).
+    #[arg(long)]
+    pub chair: String,
+    /// Pace: a factor of real time (1 = real time), or 0 / `max` = as fast as the
+    /// subscriber takes it (blocking congestion control: nothing is dropped).
+    #[arg(long, default_value = "1")]
+    pub speed: Speed,
+    /// Endpoint to connect to (repeatable) [default: tcp/127.0.0.1:7447 when no --listen].
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// Endpoint to listen on (repeatable) [default: none].
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// Seconds of data per published chunk [default: 0.1, or 1 at `--speed max`].
+    #[arg(long)]
+    pub chunk_s: Option<f64>,
+    /// Wait up to this many seconds for a subscriber before publishing (0 = don't wait).
+    #[arg(long, default_value_t = 30.0)]
+    pub wait_s: f64,
+}
 
 /// Runs `wheelvib replay`.
-pub fn run(_args: ReplayArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`wheelvib replay` is not implemented yet")
+pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
+    let id = StreamId::new(&args.trial, &args.chair).map_err(bad_input)?;
+    if !(args.wait_s.is_finite() && args.wait_s >= 0.0) {
+        return Err(bad_input(format!(
+            "invalid --wait-s {}: use a number of seconds >= 0",
+            args.wait_s
+        )));
+    }
+    let chunk_s = args
+        .chunk_s
+        .unwrap_or(if args.speed == Speed::Max { 1.0 } else { 0.1 });
+    if !(chunk_s.is_finite() && chunk_s > 0.0) {
+        return Err(bad_input(format!(
+            "invalid --chunk-s {chunk_s}: use a positive number of seconds"
+        )));
+    }
+    // Validate the whole file before publishing anything.
+    let summary = validate(&args.input).map_err(bad_input)?;
+    if let Some(note) = summary.ignored_note() {
+        eprintln!("wheelvib: note: {}: {note}", args.input.display());
+    }
+    let chunk_rows = ((chunk_s / summary.dt_s).round() as usize).clamp(2, 1 << 20);
+    let reader = open_with(
+        &args.input,
+        ReadOptions {
+            chunk_rows,
+            allow_gaps: false,
+        },
+    )
+    .map_err(bad_input)?;
+    let connect = if args.connect.is_empty() && args.listen.is_empty() {
+        vec![DEFAULT_LISTEN.to_string()]
+    } else {
+        args.connect.clone()
+    };
+    let settings = ZenohSettings {
+        listen: args.listen.clone(),
+        connect,
+        ..ZenohSettings::default()
+    };
+    let opts = ReplayOptions {
+        speed: args.speed,
+        chunk_rows,
+        wait_for_subscriber: (args.wait_s > 0.0).then(|| Duration::from_secs_f64(args.wait_s)),
+    };
+
+    let bar = if std::io::stderr().is_terminal() {
+        ProgressBar::new(summary.rows)
+    } else {
+        ProgressBar::hidden()
+    };
+    if let Ok(style) =
+        ProgressStyle::with_template("{spinner} {bar:40} {pos}/{len} samples {per_sec} eta {eta}")
+    {
+        bar.set_style(style);
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let stats = rt.block_on(async {
+        let session = open_session(&settings).await.map_err(|e| {
+            if e.is_bad_input() {
+                bad_input(e)
+            } else {
+                anyhow::Error::new(e)
+            }
+        })?;
+        let stats = replay(&session, &id, reader, opts, |n| bar.set_position(n)).await;
+        // Closing drains Zenoh's transmission queue: the end-of-stream marker goes out.
+        let _ = session.close().await;
+        stats.map_err(anyhow::Error::new)
+    })?;
+    bar.finish_and_clear();
+    eprintln!(
+        "replayed {} samples ({:.3} s of data, {} chunks) on {} in {:.3} s ({:.2} M samples/s), then end of stream",
+        stats.samples,
+        summary.t_end_s - summary.t0_s,
+        stats.chunks,
+        id.excitation_key(),
+        stats.elapsed_s,
+        stats.samples as f64 / stats.elapsed_s.max(1e-9) / 1e6
+    );
+    Ok(())
 }

@@ -74,7 +74,7 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
     }
     let mut fan = FanOut::new();
     fan.add(
-        Box::new(ParquetSink::new(&a.out, ParquetOptions::default()).context("cannot create the Parquet sink")?),
+        Box::new(ParquetSink::new(&a.out, ParquetOptions::default())),
         OnError::Stop,
     );
     if let Some(rrd) = &a.rrd {

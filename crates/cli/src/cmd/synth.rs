@@ -1,12 +1,140 @@
-//! `wheelvib synth` (placeholder until implemented).
+//! `wheelvib synth`: synthetic road-excitation recordings (how `datasets/` was made).
 
-use clap::Args;
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use wheelvib_ingest::synth::{RoadClass, SynthKind, SynthParams, synthesize};
+use wheelvib_ingest::{IngestError, write_recording};
+
+use crate::exit::bad_input;
+
+/// What to synthesise.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// The paper's case: 5 mm, 2 Hz sine on both tyres (`front_m`, `rear_m`).
+    Sine,
+    /// 0.5–11 Hz chirp, 5 mm, on both tyres (logarithmic unless `--linear`).
+    Sweep,
+    /// Rolling off a 5 cm curb (`road_m` + `speed_m_s`).
+    Curb,
+    /// A 2 cm door threshold bump (`road_m` + `speed_m_s`).
+    Threshold,
+    /// ISO 8608 random road of `--class` A, B or C at 1 m/s (`road_m` + `speed_m_s`).
+    Iso8608,
+    /// Pavement with regularly spaced cracks (`road_m` + `speed_m_s`).
+    Cracks,
+}
+
+/// ISO 8608 road class.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Class {
+    /// Gd(n0) = 16e-6 m³.
+    #[value(alias = "a")]
+    A,
+    /// Gd(n0) = 64e-6 m³.
+    #[value(alias = "b")]
+    B,
+    /// Gd(n0) = 256e-6 m³.
+    #[value(alias = "c")]
+    C,
+}
 
 /// Arguments of `wheelvib synth`.
 #[derive(Args, Debug)]
-pub struct SynthArgs {}
+pub struct SynthArgs {
+    /// Kind of excitation.
+    #[arg(value_enum)]
+    pub kind: Kind,
+    /// Output file: `.csv` or `.parquet` (written whole or not at all).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Duration (s) [default: sine 10, sweep 30, curb 5, threshold 5, iso8608 30, cracks 15].
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Sampling rate (Hz) [default: 1000].
+    #[arg(long)]
+    pub fs_hz: Option<f64>,
+    /// Random seed (iso8608).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Travel speed (m/s) for the `road_m` kinds [default: 1].
+    #[arg(long)]
+    pub speed_m_s: Option<f64>,
+    /// Amplitude / curb drop / bump height / crack depth (m)
+    /// [default: 0.005, 0.005, 0.05, 0.02, -, 0.005].
+    #[arg(long)]
+    pub amplitude_m: Option<f64>,
+    /// Sine frequency (Hz) [default: 2].
+    #[arg(long)]
+    pub freq_hz: Option<f64>,
+    /// Sweep start frequency (Hz) [default: 0.5].
+    #[arg(long)]
+    pub f_start_hz: Option<f64>,
+    /// Sweep end frequency (Hz) [default: 11].
+    #[arg(long)]
+    pub f_end_hz: Option<f64>,
+    /// Linear instead of logarithmic sweep.
+    #[arg(long)]
+    pub linear: bool,
+    /// ISO 8608 class.
+    #[arg(long, value_enum, default_value = "b")]
+    pub class: Class,
+    /// Time at which the curb, threshold or first crack is met (s) [default: 1].
+    #[arg(long)]
+    pub at_s: Option<f64>,
+    /// Threshold bump length or crack width (m) [default: 0.10 / 0.02].
+    #[arg(long)]
+    pub width_m: Option<f64>,
+    /// Crack spacing (m) [default: 1.5].
+    #[arg(long)]
+    pub spacing_m: Option<f64>,
+}
 
 /// Runs `wheelvib synth`.
-pub fn run(_args: SynthArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`wheelvib synth` is not implemented yet")
+pub fn run(args: SynthArgs) -> anyhow::Result<()> {
+    let kind = match args.kind {
+        Kind::Sine => SynthKind::Sine,
+        Kind::Sweep => SynthKind::Sweep {
+            linear: args.linear,
+        },
+        Kind::Curb => SynthKind::Curb,
+        Kind::Threshold => SynthKind::Threshold,
+        Kind::Iso8608 => SynthKind::Iso8608(match args.class {
+            Class::A => RoadClass::A,
+            Class::B => RoadClass::B,
+            Class::C => RoadClass::C,
+        }),
+        Kind::Cracks => SynthKind::Cracks,
+    };
+    let params = SynthParams {
+        duration_s: args.duration_s,
+        fs_hz: args.fs_hz,
+        seed: args.seed,
+        speed_m_s: args.speed_m_s,
+        amplitude_m: args.amplitude_m,
+        freq_hz: args.freq_hz,
+        f_start_hz: args.f_start_hz,
+        f_end_hz: args.f_end_hz,
+        feature_at_s: args.at_s,
+        feature_width_m: args.width_m,
+        crack_spacing_m: args.spacing_m,
+    };
+    let chunk = synthesize(kind, &params).map_err(bad_input)?;
+    write_recording(&args.out, &chunk).map_err(|e| match e {
+        IngestError::UnsupportedFormat { .. } => bad_input(e),
+        other => anyhow::Error::new(other),
+    })?;
+    let cols = match &chunk.road {
+        wheelvib_wire::Road::FrontRear { .. } => "t_s, front_m, rear_m",
+        wheelvib_wire::Road::RoadSpeed { .. } => "t_s, road_m, speed_m_s",
+    };
+    let p = params.resolved(kind);
+    eprintln!(
+        "wrote {}: {} rows ({cols}), {} s at {} Hz, synthetic",
+        args.out.display(),
+        chunk.len(),
+        p.duration_s.unwrap_or_default(),
+        p.fs_hz.unwrap_or_default()
+    );
+    Ok(())
 }

@@ -29,7 +29,10 @@ fn all_files(dir: &Path) -> Vec<PathBuf> {
 }
 
 fn parquet_files(dir: &Path) -> Vec<PathBuf> {
-    all_files(dir).into_iter().filter(|p| p.extension().is_some_and(|e| e == "parquet")).collect()
+    all_files(dir)
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
+        .collect()
 }
 
 fn metadata(path: &Path) -> HashMap<String, String> {
@@ -52,11 +55,21 @@ fn scan(dir: &Path, table: &str) -> DataFrame {
     args.hive_options.enabled = Some(true);
     args.hive_options.schema = Some(hive_schema);
     let path = PlRefPath::new(dir.join(table).to_str().unwrap());
-    LazyFrame::scan_parquet(path, args).unwrap().collect().unwrap()
+    LazyFrame::scan_parquet(path, args)
+        .unwrap()
+        .collect()
+        .unwrap()
 }
 
 /// Feeds both a Parquet sink and a memory sink the same data.
-fn write_stream(sink: &mut ParquetSink, mem: &mut MemorySink, trial: &str, chair: &str, sizes: &[usize], complete: bool) {
+fn write_stream(
+    sink: &mut ParquetSink,
+    mem: &mut MemorySink,
+    trial: &str,
+    chair: &str,
+    sizes: &[usize],
+    complete: bool,
+) {
     let info = stream_info(trial, chair);
     sink.begin_stream(&info).unwrap();
     mem.begin_stream(&info).unwrap();
@@ -71,7 +84,10 @@ fn write_stream(sink: &mut ParquetSink, mem: &mut MemorySink, trial: &str, chair
         sink.window(&info.id, &window(k)).unwrap();
         mem.window(&info.id, &window(k)).unwrap();
     }
-    for a in [alarm(0.5, AlarmLevel::Warning), alarm(0.75, AlarmLevel::Critical)] {
+    for a in [
+        alarm(0.5, AlarmLevel::Warning),
+        alarm(0.75, AlarmLevel::Critical),
+    ] {
         sink.alarm(&info.id, &a).unwrap();
         mem.alarm(&info.id, &a).unwrap();
     }
@@ -84,7 +100,11 @@ fn write_stream(sink: &mut ParquetSink, mem: &mut MemorySink, trial: &str, chair
 #[test]
 fn round_trip_is_bit_for_bit_through_polars_hive_scan() {
     let dir = tempfile::tempdir().unwrap();
-    let opts = ParquetOptions { row_group_rows: 512, part_max_rows: 1000, overwrite: true };
+    let opts = ParquetOptions {
+        row_group_rows: 512,
+        part_max_rows: 1000,
+        overwrite: true,
+    };
     let mut sink = ParquetSink::new(dir.path(), opts);
     let mut mem = MemorySink::new();
     write_stream(&mut sink, &mut mem, "trialA", "c-1", &[700, 1, 1299], true);
@@ -92,7 +112,11 @@ fn round_trip_is_bit_for_bit_through_polars_hive_scan() {
     assert_eq!(report.response_rows, 2000);
 
     // Two full parts of 1000 rows; row groups of at most 512 rows.
-    let resp_dir = ParquetSink::stream_dir(dir.path(), "response", &crate::testutil::sid("trialA", "c-1"));
+    let resp_dir = ParquetSink::stream_dir(
+        dir.path(),
+        "response",
+        &crate::testutil::sid("trialA", "c-1"),
+    );
     let parts = parquet_files(&resp_dir);
     assert_eq!(parts.len(), 2, "{parts:?}");
     for p in &parts {
@@ -104,11 +128,19 @@ fn round_trip_is_bit_for_bit_through_polars_hive_scan() {
 
     let rec = mem.recorded();
     let stream = rec.stream(&crate::testutil::sid("trialA", "c-1")).unwrap();
-    let df = scan(dir.path(), "response").sort(["t_s"], SortMultipleOptions::default()).unwrap();
+    let df = scan(dir.path(), "response")
+        .sort(["t_s"], SortMultipleOptions::default())
+        .unwrap();
     assert_eq!(df.height(), 2000);
     for name in &stream.info.schema.columns {
         let want = stream.column(name).unwrap();
-        let got: Vec<f64> = df.column(name).unwrap().f64().unwrap().into_no_null_iter().collect();
+        let got: Vec<f64> = df
+            .column(name)
+            .unwrap()
+            .f64()
+            .unwrap()
+            .into_no_null_iter()
+            .collect();
         assert_eq!(want.len(), got.len());
         for (i, (w, g)) in want.iter().zip(&got).enumerate() {
             assert_eq!(w.to_bits(), g.to_bits(), "{name} row {i}: {w:e} != {g:e}");
@@ -116,18 +148,36 @@ fn round_trip_is_bit_for_bit_through_polars_hive_scan() {
     }
     // The hive path supplies trial and chair.
     let trial = df.column("trial").unwrap().str().unwrap();
-    assert!(trial.into_no_null_iter().all(|t| t == "trialA"));
+    assert!(trial.iter().map(|x| x.unwrap()).all(|t| t == "trialA"));
     let chair = df.column("chair").unwrap().str().unwrap();
-    assert!(chair.into_no_null_iter().all(|t| t == "c-1"));
+    assert!(chair.iter().map(|x| x.unwrap()).all(|t| t == "c-1"));
 
     // windows
     let w = scan(dir.path(), "windows");
     assert_eq!(w.height(), 3);
-    let win: Vec<u64> = w.column("window").unwrap().u64().unwrap().into_no_null_iter().collect();
+    let win: Vec<u64> = w
+        .column("window")
+        .unwrap()
+        .u64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
     assert_eq!(win, vec![0, 1, 2]);
-    let rel = w.column("back_pelvis_peak_rel_m").unwrap().f64().unwrap().get(1).unwrap();
+    let rel = w
+        .column("back_pelvis_peak_rel_m")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .get(1)
+        .unwrap();
     assert_eq!(rel.to_bits(), window(1).link_peak_rel_m[2].to_bits());
-    let f = w.column("rear_tire_road_dominant_freq_hz").unwrap().f64().unwrap().get(2).unwrap();
+    let f = w
+        .column("rear_tire_road_dominant_freq_hz")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .get(2)
+        .unwrap();
     assert_eq!(f.to_bits(), window(2).link_dominant_freq_hz[12].to_bits());
     assert!(w.column("abdomen_pelvis_peak_strain").is_ok());
     assert!(w.column("head_back_peak_t_s").is_ok());
@@ -135,12 +185,38 @@ fn round_trip_is_bit_for_bit_through_polars_hive_scan() {
     // alarms
     let a = scan(dir.path(), "alarms");
     assert_eq!(
-        a.get_column_names().iter().map(|s| s.as_str()).collect::<Vec<_>>(),
-        ["t_s", "kind", "level", "value", "threshold", "message", "trial", "chair"]
+        a.get_column_names()
+            .iter()
+            .map(|s| s.as_str())
+            .collect::<Vec<_>>(),
+        [
+            "t_s",
+            "kind",
+            "level",
+            "value",
+            "threshold",
+            "message",
+            "trial",
+            "chair"
+        ]
     );
-    let levels: Vec<&str> = a.column("level").unwrap().str().unwrap().into_no_null_iter().collect();
+    let levels: Vec<&str> = a
+        .column("level")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .map(|x| x.unwrap())
+        .collect();
     assert_eq!(levels, ["warning", "critical"]);
-    let msg = a.column("message").unwrap().str().unwrap().get(0).unwrap().to_string();
+    let msg = a
+        .column("message")
+        .unwrap()
+        .str()
+        .unwrap()
+        .get(0)
+        .unwrap()
+        .to_string();
     assert_eq!(msg, stream.alarms[0].message);
 
     // exposure
@@ -148,14 +224,25 @@ fn round_trip_is_bit_for_bit_through_polars_hive_scan() {
     assert_eq!(e.height(), 2);
     let aw = e.column("aw_m_s2").unwrap().f64().unwrap().sum().unwrap();
     assert_eq!(aw, exposure_rows()[0].aw_m_s2 * 2.0);
-    let loc: Vec<&str> = e.column("location").unwrap().str().unwrap().into_no_null_iter().collect();
+    let loc: Vec<&str> = e
+        .column("location")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .map(|x| x.unwrap())
+        .collect();
     assert_eq!(loc, ["seat", "head"]);
 }
 
 #[test]
 fn file_metadata_holds_units_params_version_and_end_marker() {
     let dir = tempfile::tempdir().unwrap();
-    let opts = ParquetOptions { row_group_rows: 100, part_max_rows: 150, overwrite: true };
+    let opts = ParquetOptions {
+        row_group_rows: 100,
+        part_max_rows: 150,
+        overwrite: true,
+    };
     let mut sink = ParquetSink::new(dir.path(), opts);
     let mut mem = MemorySink::new();
     write_stream(&mut sink, &mut mem, "t", "0", &[200], true);
@@ -205,8 +292,10 @@ fn many_streams_get_separate_files_and_incomplete_streams_are_kept_and_marked() 
             sink.response(&info.id, &ch).unwrap();
         }
     }
-    sink.end_stream(&crate::testutil::sid("t1", "a"), true).unwrap();
-    sink.end_stream(&crate::testutil::sid("t1", "b"), false).unwrap();
+    sink.end_stream(&crate::testutil::sid("t1", "a"), true)
+        .unwrap();
+    sink.end_stream(&crate::testutil::sid("t1", "b"), false)
+        .unwrap();
     // t2/a never ends: finish closes it as incomplete.
     let report = sink.finish().unwrap();
     assert_eq!(report.streams, 3);
@@ -217,7 +306,11 @@ fn many_streams_get_separate_files_and_incomplete_streams_are_kept_and_marked() 
             let files = parquet_files(&ParquetSink::stream_dir(dir.path(), table, &id));
             assert_eq!(files.len(), 1, "{table} {id}");
             let m = metadata(&files[0]);
-            let want = if (t, c) == ("t1", "a") { "true" } else { "false" };
+            let want = if (t, c) == ("t1", "a") {
+                "true"
+            } else {
+                "false"
+            };
             assert_eq!(m["wheelvib.complete"], want, "{table} {id}");
         }
     }
@@ -227,18 +320,28 @@ fn many_streams_get_separate_files_and_incomplete_streams_are_kept_and_marked() 
     let a = scan(dir.path(), "alarms");
     assert_eq!(a.height(), 0);
     assert!(a.column("threshold").is_ok());
-    assert!(all_files(dir.path()).iter().all(|p| !p.to_string_lossy().ends_with(".inprogress")));
+    assert!(
+        all_files(dir.path())
+            .iter()
+            .all(|p| !p.to_string_lossy().ends_with(".inprogress"))
+    );
 }
 
 #[test]
 fn a_crash_mid_write_leaves_nothing_that_looks_like_a_parquet_file() {
     let dir = tempfile::tempdir().unwrap();
-    let opts = ParquetOptions { row_group_rows: 64, part_max_rows: 1 << 20, overwrite: true };
+    let opts = ParquetOptions {
+        row_group_rows: 64,
+        part_max_rows: 1 << 20,
+        overwrite: true,
+    };
     let mut sink = ParquetSink::new(dir.path(), opts);
     let info = stream_info("crash", "0");
     sink.begin_stream(&info).unwrap();
-    sink.response(&info.id, &chunk(&info.schema, 0, 1000, 0)).unwrap();
-    sink.alarm(&info.id, &alarm(0.1, AlarmLevel::Warning)).unwrap();
+    sink.response(&info.id, &chunk(&info.schema, 0, 1000, 0))
+        .unwrap();
+    sink.alarm(&info.id, &alarm(0.1, AlarmLevel::Warning))
+        .unwrap();
     // The process dies: no end_stream, no finish, not even a destructor.
     std::mem::forget(sink);
     let files = all_files(dir.path());
@@ -246,33 +349,62 @@ fn a_crash_mid_write_leaves_nothing_that_looks_like_a_parquet_file() {
     assert!(parquet_files(dir.path()).is_empty(), "{files:?}");
     for f in &files {
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
-        assert!(name.starts_with('.') && name.ends_with(".inprogress"), "{name}");
+        assert!(
+            name.starts_with('.') && name.ends_with(".inprogress"),
+            "{name}"
+        );
     }
     // A later run of the same stream cleans the temporaries up and writes complete files.
     let mut again = ParquetSink::new(dir.path(), ParquetOptions::default());
     again.begin_stream(&info).unwrap();
     again.end_stream(&info.id, true).unwrap();
     assert_eq!(parquet_files(dir.path()).len(), 4);
-    assert!(all_files(dir.path()).iter().all(|p| !p.to_string_lossy().ends_with(".inprogress")));
+    assert!(
+        all_files(dir.path())
+            .iter()
+            .all(|p| !p.to_string_lossy().ends_with(".inprogress"))
+    );
 }
 
 #[test]
 fn rerun_replaces_parts_of_the_previous_run_or_refuses() {
     let dir = tempfile::tempdir().unwrap();
-    let opts = ParquetOptions { row_group_rows: 10, part_max_rows: 10, overwrite: true };
+    let opts = ParquetOptions {
+        row_group_rows: 10,
+        part_max_rows: 10,
+        overwrite: true,
+    };
     let mut a = ParquetSink::new(dir.path(), opts.clone());
     let mut mem = MemorySink::new();
     write_stream(&mut a, &mut mem, "t", "c", &[35], true);
     let id = crate::testutil::sid("t", "c");
-    assert_eq!(parquet_files(&ParquetSink::stream_dir(dir.path(), "response", &id)).len(), 4);
+    assert_eq!(
+        parquet_files(&ParquetSink::stream_dir(dir.path(), "response", &id)).len(),
+        4
+    );
     let mut b = ParquetSink::new(dir.path(), opts.clone());
     let mut mem = MemorySink::new();
     write_stream(&mut b, &mut mem, "t", "c", &[12], true);
-    assert_eq!(parquet_files(&ParquetSink::stream_dir(dir.path(), "response", &id)).len(), 2);
+    assert_eq!(
+        parquet_files(&ParquetSink::stream_dir(dir.path(), "response", &id)).len(),
+        2
+    );
     assert_eq!(scan(dir.path(), "response").height(), 12);
-    let mut c = ParquetSink::new(dir.path(), ParquetOptions { overwrite: false, ..opts });
-    let err = c.begin_stream(&stream_info("t", "c")).unwrap_err().to_string();
-    assert!(err.contains("refusing to overwrite") && err.contains("part-00000.parquet"), "{err}");
+    let mut c = ParquetSink::new(
+        dir.path(),
+        ParquetOptions {
+            overwrite: false,
+            ..opts
+        },
+    );
+    let err = c
+        .begin_stream(&stream_info("t", "c"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("refusing to overwrite") && err.contains("chair=c/part-0"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -294,12 +426,24 @@ fn calls_for_unknown_streams_and_bad_chunks_are_errors() {
     let mut sink = ParquetSink::new(dir.path(), ParquetOptions::default());
     let info = stream_info("t", "c");
     let c = chunk(&info.schema, 0, 3, 0);
-    assert!(matches!(sink.response(&info.id, &c), Err(SinkError::UnknownStream { .. })));
+    assert!(matches!(
+        sink.response(&info.id, &c),
+        Err(SinkError::UnknownStream { .. })
+    ));
     sink.begin_stream(&info).unwrap();
-    assert!(matches!(sink.begin_stream(&info), Err(SinkError::DuplicateStream { .. })));
+    assert!(matches!(
+        sink.begin_stream(&info),
+        Err(SinkError::DuplicateStream { .. })
+    ));
     let mut bad = c.clone();
     bad.columns[3].pop();
-    assert!(matches!(sink.response(&info.id, &bad), Err(SinkError::BadChunk { .. })));
+    assert!(matches!(
+        sink.response(&info.id, &bad),
+        Err(SinkError::BadChunk { .. })
+    ));
     sink.finish().unwrap();
-    assert!(matches!(sink.begin_stream(&info), Err(SinkError::Finished { .. })));
+    assert!(matches!(
+        sink.begin_stream(&info),
+        Err(SinkError::Finished { .. })
+    ));
 }

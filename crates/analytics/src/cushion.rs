@@ -1,0 +1,737 @@
+//! Cushion comparison: the same recordings through several cushion parameter sets.
+//!
+//! A cushion preset (`params/cushions/*.toml`, bundled into the binary, or a user file of the
+//! same form) overrides the `pelvis_seat` link (the occupant on the cushion), optionally the
+//! `seat_suspension` link (the cushion on the chair frame) and the seat (cushion) mass:
+//!
+//! ```toml
+//! name = "soft_foam"
+//! description = "..."
+//! source = "where the numbers come from, or ASSUMPTION: ..."
+//! seat_mass_kg = 1.5          # optional
+//! [pelvis_seat]
+//! k_n_m = 15300.0
+//! c_n_s_m = 302.4
+//! [seat_suspension]           # optional
+//! k_n_m = 183200.0
+//! c_n_s_m = 1689.0
+//! ```
+//!
+//! # Metrics (per preset and recording)
+//! Each recording runs through what the pipeline stage runs: the exact solver in windows of
+//! `window_s` from static equilibrium on the first road sample (the `simulate` default), and
+//! ISO 2631-1 Wk meters (k = 1) on the absolute vertical acceleration of `seat` and
+//! `suspension`, sample by sample.
+//! - `peak_strain`: max |abdomen–pelvis strain| (the `windows` table's
+//!   `abdomen_pelvis_peak_strain`, maximised).
+//! - `seat_aw_m_s2`, `seat_vdv_m_s1_75`, `seat_a8_m_s2`: the `exposure` row of `seat`.
+//! - `seat_ratio` (SEAT, ISO 10326-1 style): a_w(seat) / a_w(suspension), both Wk-weighted;
+//!   the suspension (chair frame) is the cushion's base. Below 1: the cushion attenuates.
+//!
+//! Over several recordings: durations add, VDV combines as (Σ VDV⁴)^¼, a_w as the
+//! duration-weighted r.m.s. √(Σ a_w² T / Σ T), peak strain is the maximum, and SEAT is the
+//! ratio of the combined a_w values.
+//!
+//! Per preset, from the model alone: the pelvis/seat acceleration ratio over 0.5–20 Hz, its
+//! peak value and frequency (grid of 0.01 Hz, then refined by golden-section search between
+//! the grid neighbours of the maximum).
+//!
+//! # Ranking
+//! By combined seat VDV (lowest first), ties by peak strain, then by name: the order depends
+//! only on the inputs.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use wheelvib_exposure::{ExposureMeter, Weighting};
+use wheelvib_model::{Geometry, Model, Params};
+use wheelvib_solver::{InitialState, RoadDelay, Solver};
+
+use crate::AnalyticsError;
+
+/// Stiffness and damping of one link.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkOverride {
+    /// Stiffness (N/m).
+    pub k_n_m: f64,
+    /// Damping (N s/m).
+    pub c_n_s_m: f64,
+}
+
+/// A cushion parameter set (see the module docs for the file format).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CushionPreset {
+    /// Short name (`[A-Za-z0-9_-]`).
+    pub name: String,
+    /// One line for tables.
+    pub description: String,
+    /// Where the numbers come from, or the stated assumption.
+    pub source: String,
+    /// Seat (cushion) mass, kg; default: unchanged.
+    #[serde(default)]
+    pub seat_mass_kg: Option<f64>,
+    /// The occupant-on-cushion link.
+    pub pelvis_seat: LinkOverride,
+    /// The cushion-on-frame link; default: unchanged.
+    #[serde(default)]
+    pub seat_suspension: Option<LinkOverride>,
+}
+
+/// Bundled presets: (file stem, TOML text).
+const BUNDLED: [(&str, &str); 6] = [
+    (
+        "paper_foam",
+        include_str!("../../../params/cushions/paper_foam.toml"),
+    ),
+    (
+        "soft_foam",
+        include_str!("../../../params/cushions/soft_foam.toml"),
+    ),
+    (
+        "firm_foam",
+        include_str!("../../../params/cushions/firm_foam.toml"),
+    ),
+    (
+        "viscoelastic_foam",
+        include_str!("../../../params/cushions/viscoelastic_foam.toml"),
+    ),
+    (
+        "air_cell",
+        include_str!("../../../params/cushions/air_cell.toml"),
+    ),
+    (
+        "no_cushion",
+        include_str!("../../../params/cushions/no_cushion.toml"),
+    ),
+];
+
+impl CushionPreset {
+    /// Parses a preset; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, AnalyticsError> {
+        let p: Self = toml::from_str(text).map_err(|e| AnalyticsError::Preset {
+            origin: origin.into(),
+            message: e.message().to_string(),
+        })?;
+        let bad = |message: String| AnalyticsError::Preset {
+            origin: origin.into(),
+            message,
+        };
+        if p.name.is_empty()
+            || !p
+                .name
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+        {
+            return Err(bad(format!(
+                "name {:?} must be non-empty [A-Za-z0-9_-]",
+                p.name
+            )));
+        }
+        let links = std::iter::once(("pelvis_seat", p.pelvis_seat))
+            .chain(p.seat_suspension.map(|l| ("seat_suspension", l)));
+        for (link, l) in links {
+            if !(l.k_n_m.is_finite() && l.k_n_m > 0.0 && l.c_n_s_m.is_finite() && l.c_n_s_m >= 0.0)
+            {
+                return Err(bad(format!(
+                    "{link}: k_n_m must be positive and c_n_s_m non-negative, finite"
+                )));
+            }
+        }
+        if let Some(m) = p.seat_mass_kg
+            && !(m.is_finite() && m > 0.0)
+        {
+            return Err(bad(format!(
+                "seat_mass_kg = {m} must be positive and finite"
+            )));
+        }
+        Ok(p)
+    }
+
+    /// Names of the bundled presets.
+    pub fn bundled_names() -> Vec<&'static str> {
+        BUNDLED.iter().map(|(n, _)| *n).collect()
+    }
+
+    /// Every bundled preset, in [`CushionPreset::bundled_names`] order.
+    pub fn bundled() -> Result<Vec<Self>, AnalyticsError> {
+        BUNDLED
+            .iter()
+            .map(|(n, t)| Self::from_toml_str(t, &format!("bundled {n}")))
+            .collect()
+    }
+
+    /// A bundled preset by name, or a preset file when `name_or_path` ends in `.toml` or
+    /// names an existing file.
+    pub fn resolve(name_or_path: &str) -> Result<Self, AnalyticsError> {
+        let path = Path::new(name_or_path);
+        if name_or_path.ends_with(".toml") || path.is_file() {
+            let text = std::fs::read_to_string(path).map_err(|source| AnalyticsError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            return Self::from_toml_str(&text, name_or_path);
+        }
+        match BUNDLED.iter().find(|(n, _)| *n == name_or_path) {
+            Some((n, t)) => Self::from_toml_str(t, &format!("bundled {n}")),
+            None => Err(AnalyticsError::UnknownPreset {
+                name: name_or_path.to_string(),
+                known: Self::bundled_names().join(", "),
+            }),
+        }
+    }
+
+    /// `base` with this cushion's links and seat mass.
+    pub fn apply(&self, base: &Params) -> Result<Params, AnalyticsError> {
+        let mut p = base.with_link(
+            "pelvis_seat",
+            self.pelvis_seat.k_n_m,
+            self.pelvis_seat.c_n_s_m,
+        )?;
+        if let Some(l) = self.seat_suspension {
+            p = p.with_link("seat_suspension", l.k_n_m, l.c_n_s_m)?;
+        }
+        if let Some(m) = self.seat_mass_kg {
+            p = p.with_mass("seat", m)?;
+        }
+        Ok(p)
+    }
+}
+
+/// One recording's road input under both tyres.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadInput {
+    /// Name for tables (e.g. the file stem).
+    pub name: String,
+    /// Sample times (s), uniform, strictly increasing.
+    pub t_s: Vec<f64>,
+    /// Road height under the front tyres (m).
+    pub front_m: Vec<f64>,
+    /// Road height under the rear tyres (m).
+    pub rear_m: Vec<f64>,
+}
+
+impl RoadInput {
+    /// From separate front and rear profiles.
+    pub fn front_rear(
+        name: &str,
+        t_s: Vec<f64>,
+        front_m: Vec<f64>,
+        rear_m: Vec<f64>,
+    ) -> Result<Self, AnalyticsError> {
+        if t_s.len() != front_m.len() || t_s.len() != rear_m.len() {
+            return Err(AnalyticsError::BadRoad {
+                name: name.into(),
+                reason: format!(
+                    "column lengths differ: t_s {}, front {}, rear {}",
+                    t_s.len(),
+                    front_m.len(),
+                    rear_m.len()
+                ),
+            });
+        }
+        if t_s.len() < 2 {
+            return Err(AnalyticsError::BadRoad {
+                name: name.into(),
+                reason: "needs at least two samples".into(),
+            });
+        }
+        Ok(Self {
+            name: name.into(),
+            t_s,
+            front_m,
+            rear_m,
+        })
+    }
+
+    /// From one profile under the front tyres: the rear sees it `wheelbase_m / speed` later
+    /// (the solver's [`RoadDelay`], as the pipeline does), speed per sample or the
+    /// parameters' fixed `speed_m_s`.
+    pub fn road_speed(
+        name: &str,
+        t_s: Vec<f64>,
+        road_m: &[f64],
+        speed_m_s: Option<&[f64]>,
+        geometry: &Geometry,
+    ) -> Result<Self, AnalyticsError> {
+        let mut delay = RoadDelay::new(geometry.wheelbase_m, geometry.speed_m_s)?;
+        let (front, rear) = delay.push(&t_s, road_m, speed_m_s)?;
+        Self::front_rear(name, t_s, front, rear)
+    }
+}
+
+/// How the recordings are run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageSettings {
+    /// Solver window (s); does not change any metric, only how the work is split.
+    pub window_s: f64,
+    /// Initial state (default: static equilibrium on the first road sample).
+    pub initial_state: InitialState,
+}
+
+impl Default for StageSettings {
+    fn default() -> Self {
+        Self {
+            window_s: 1.0,
+            initial_state: InitialState::StaticEquilibrium,
+        }
+    }
+}
+
+/// Metrics of one recording under one parameter set (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecordingMetrics {
+    /// Recording name.
+    pub recording: String,
+    /// Duration (s): samples / sampling rate.
+    pub duration_s: f64,
+    /// Peak |abdomen–pelvis strain|.
+    pub peak_strain: f64,
+    /// Wk-weighted r.m.s. seat acceleration (m/s²).
+    pub seat_aw_m_s2: f64,
+    /// Seat VDV (m/s^1.75).
+    pub seat_vdv_m_s1_75: f64,
+    /// Seat partial daily exposure a_w √(T / 8 h) (m/s²).
+    pub seat_a8_m_s2: f64,
+    /// Wk-weighted r.m.s. suspension (frame) acceleration (m/s²).
+    pub suspension_aw_m_s2: f64,
+    /// SEAT = seat a_w / suspension a_w.
+    pub seat_ratio: f64,
+}
+
+fn ratio(a: f64, b: f64) -> f64 {
+    if b > 0.0 { a / b } else { f64::NAN }
+}
+
+/// Runs one recording through `model` (solver windows + Wk meters) and returns its metrics.
+pub fn run_recording(
+    model: &Model,
+    road: &RoadInput,
+    settings: &StageSettings,
+) -> Result<RecordingMetrics, AnalyticsError> {
+    let bad = |reason: String| AnalyticsError::BadRoad {
+        name: road.name.clone(),
+        reason,
+    };
+    if road.t_s.len() < 2 {
+        return Err(bad("needs at least two samples".into()));
+    }
+    if !(settings.window_s.is_finite() && settings.window_s > 0.0) {
+        return Err(bad(format!(
+            "window_s = {} must be positive",
+            settings.window_s
+        )));
+    }
+    let idx = |name: &str| {
+        model
+            .mass_index(name)
+            .ok_or_else(|| wheelvib_model::ModelError::UnknownMassName { name: name.into() })
+    };
+    let (seat, susp) = (idx("seat")?, idx("suspension")?);
+    let dt_s = road.t_s[1] - road.t_s[0];
+    let fs_hz = 1.0 / dt_s;
+    let mut solver = Solver::new(model, dt_s, settings.initial_state.clone())?;
+    let mut seat_m = ExposureMeter::new("seat", Weighting::Wk, fs_hz)?;
+    let mut susp_m = ExposureMeter::new("suspension", Weighting::Wk, fs_hz)?;
+    let rows = ((settings.window_s / dt_s).round() as usize).max(1);
+    let mut peak_strain: f64 = 0.0;
+    let mut start = 0;
+    while start < road.t_s.len() {
+        let end = (start + rows).min(road.t_s.len());
+        let (chunk, summary) = solver.process(
+            &road.t_s[start..end],
+            &road.front_m[start..end],
+            &road.rear_m[start..end],
+        )?;
+        seat_m.push(chunk.acc_m_s2(seat));
+        susp_m.push(chunk.acc_m_s2(susp));
+        peak_strain = peak_strain.max(summary.abdomen_pelvis_peak_strain);
+        start = end;
+    }
+    let row = seat_m.row();
+    let susp_aw = susp_m.aw_m_s2();
+    Ok(RecordingMetrics {
+        recording: road.name.clone(),
+        duration_s: row.duration_s,
+        peak_strain,
+        seat_aw_m_s2: row.aw_m_s2,
+        seat_vdv_m_s1_75: row.vdv_m_s1_75,
+        seat_a8_m_s2: row.a8_m_s2,
+        suspension_aw_m_s2: susp_aw,
+        seat_ratio: ratio(row.aw_m_s2, susp_aw),
+    })
+}
+
+/// An acceleration-ratio curve with its peak.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RatioCurve {
+    /// Numerator mass.
+    pub num: String,
+    /// Denominator mass.
+    pub den: String,
+    /// Frequencies (Hz).
+    pub freq_hz: Vec<f64>,
+    /// |a_num / a_den| at each frequency.
+    pub ratio: Vec<f64>,
+    /// Frequency of the peak (Hz), refined between grid points.
+    pub peak_hz: f64,
+    /// Ratio at the peak.
+    pub peak_ratio: f64,
+}
+
+/// |a_num / a_den| of `model` on `n` evenly spaced frequencies over `[f_lo_hz, f_hi_hz]`, with
+/// its peak refined by golden-section search between the grid neighbours of the largest value.
+pub fn ratio_curve(
+    model: &Model,
+    num: &str,
+    den: &str,
+    f_lo_hz: f64,
+    f_hi_hz: f64,
+    n: usize,
+) -> Result<RatioCurve, AnalyticsError> {
+    let n = n.max(3);
+    let step = (f_hi_hz - f_lo_hz) / (n - 1) as f64;
+    let freq_hz: Vec<f64> = (0..n).map(|i| f_lo_hz + step * i as f64).collect();
+    let ratio = model.acceleration_ratio(&freq_hz, num, den)?;
+    let (imax, _) = ratio
+        .iter()
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, &v)| {
+            if v > bv { (i, v) } else { (bi, bv) }
+        });
+    let (mut a, mut b) = (
+        freq_hz[imax.saturating_sub(1)],
+        freq_hz[(imax + 1).min(n - 1)],
+    );
+    let f = |x: f64| -> Result<f64, AnalyticsError> {
+        Ok(model.acceleration_ratio(&[x], num, den)?[0])
+    };
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (f(c)?, f(d)?);
+    for _ in 0..60 {
+        if fc > fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = f(c)?;
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = f(d)?;
+        }
+    }
+    let (mut peak_hz, mut peak_ratio) = if fc > fd { (c, fc) } else { (d, fd) };
+    if ratio[imax] > peak_ratio {
+        peak_hz = freq_hz[imax];
+        peak_ratio = ratio[imax];
+    }
+    Ok(RatioCurve {
+        num: num.into(),
+        den: den.into(),
+        freq_hz,
+        ratio,
+        peak_hz,
+        peak_ratio,
+    })
+}
+
+/// Combined metrics of one preset over every recording (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CombinedMetrics {
+    /// Total duration (s).
+    pub duration_s: f64,
+    /// Largest peak |strain|.
+    pub peak_strain: f64,
+    /// Duration-weighted r.m.s. of the seat a_w (m/s²).
+    pub seat_aw_m_s2: f64,
+    /// (Σ VDV⁴)^¼ of the seat (m/s^1.75).
+    pub seat_vdv_m_s1_75: f64,
+    /// √(Σ A_i(8)²) of the seat (m/s²).
+    pub seat_a8_m_s2: f64,
+    /// Duration-weighted r.m.s. of the suspension a_w (m/s²).
+    pub suspension_aw_m_s2: f64,
+    /// SEAT of the combined a_w values.
+    pub seat_ratio: f64,
+}
+
+fn combine(rows: &[RecordingMetrics]) -> CombinedMetrics {
+    let t: f64 = rows.iter().map(|r| r.duration_s).sum();
+    let wrms = |f: &dyn Fn(&RecordingMetrics) -> f64| {
+        if t > 0.0 {
+            (rows.iter().map(|r| f(r) * f(r) * r.duration_s).sum::<f64>() / t).sqrt()
+        } else {
+            0.0
+        }
+    };
+    let seat_aw = wrms(&|r| r.seat_aw_m_s2);
+    let susp_aw = wrms(&|r| r.suspension_aw_m_s2);
+    let vdv: Vec<f64> = rows.iter().map(|r| r.seat_vdv_m_s1_75).collect();
+    let a8: Vec<f64> = rows.iter().map(|r| r.seat_a8_m_s2).collect();
+    CombinedMetrics {
+        duration_s: t,
+        peak_strain: rows.iter().map(|r| r.peak_strain).fold(0.0, f64::max),
+        seat_aw_m_s2: seat_aw,
+        seat_vdv_m_s1_75: wheelvib_exposure::combine_vdv(&vdv),
+        seat_a8_m_s2: wheelvib_exposure::combine_a8(&a8),
+        suspension_aw_m_s2: susp_aw,
+        seat_ratio: ratio(seat_aw, susp_aw),
+    }
+}
+
+/// One preset's results.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CushionResult {
+    /// 1 = best.
+    pub rank: usize,
+    /// The preset.
+    pub preset: CushionPreset,
+    /// Per recording, in input order.
+    pub recordings: Vec<RecordingMetrics>,
+    /// Over all recordings.
+    pub combined: CombinedMetrics,
+    /// Pelvis/seat acceleration ratio over 0.5–20 Hz with its peak.
+    pub transmissibility: RatioCurve,
+}
+
+/// The ranked comparison.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CushionComparison {
+    /// The ranking rule in words.
+    pub criterion: String,
+    /// Recording names, in input order.
+    pub recordings: Vec<String>,
+    /// Best first.
+    pub results: Vec<CushionResult>,
+}
+
+/// Lowest and highest frequency of the transmissibility curves (Hz).
+pub const CURVE_RANGE_HZ: (f64, f64) = (0.5, 20.0);
+/// Points of the transmissibility curves (0.01 Hz spacing).
+pub const CURVE_POINTS: usize = 1951;
+
+/// Runs every recording through every preset applied to `base` and ranks the presets.
+pub fn compare_cushions(
+    base: &Params,
+    presets: &[CushionPreset],
+    roads: &[RoadInput],
+    settings: &StageSettings,
+) -> Result<CushionComparison, AnalyticsError> {
+    let mut results = Vec::with_capacity(presets.len());
+    for preset in presets {
+        let model = preset.apply(base)?.build()?;
+        let recordings = roads
+            .iter()
+            .map(|r| run_recording(&model, r, settings))
+            .collect::<Result<Vec<_>, _>>()?;
+        let combined = combine(&recordings);
+        let transmissibility = ratio_curve(
+            &model,
+            "pelvis",
+            "seat",
+            CURVE_RANGE_HZ.0,
+            CURVE_RANGE_HZ.1,
+            CURVE_POINTS,
+        )?;
+        results.push(CushionResult {
+            rank: 0,
+            preset: preset.clone(),
+            recordings,
+            combined,
+            transmissibility,
+        });
+    }
+    results.sort_by(|a, b| {
+        a.combined
+            .seat_vdv_m_s1_75
+            .total_cmp(&b.combined.seat_vdv_m_s1_75)
+            .then(a.combined.peak_strain.total_cmp(&b.combined.peak_strain))
+            .then(a.preset.name.cmp(&b.preset.name))
+    });
+    for (i, r) in results.iter_mut().enumerate() {
+        r.rank = i + 1;
+    }
+    Ok(CushionComparison {
+        criterion: "combined seat VDV (lowest first), ties by peak strain, then name".into(),
+        recordings: roads.iter().map(|r| r.name.clone()).collect(),
+        results,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn road(seconds: f64, fs_hz: f64) -> RoadInput {
+        let n = (seconds * fs_hz) as usize;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 / fs_hz).collect();
+        // A 4 Hz, 5 mm sine plus a half-sine bump at 1 s (deterministic).
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                let bump = if (1.0..1.1).contains(&t) {
+                    0.02 * (std::f64::consts::PI * (t - 1.0) / 0.1).sin()
+                } else {
+                    0.0
+                };
+                0.005 * (std::f64::consts::TAU * 4.0 * t).sin() + bump
+            })
+            .collect();
+        let rear: Vec<f64> = y.iter().map(|v| 0.9 * v).collect();
+        RoadInput::front_rear("sine_bump", t, y, rear).unwrap()
+    }
+
+    #[test]
+    fn bundled_presets_parse_and_paper_foam_is_the_default() {
+        let all = CushionPreset::bundled().unwrap();
+        assert_eq!(all.len(), 6);
+        for p in &all {
+            assert!(!p.source.is_empty(), "{} states no source", p.name);
+            assert!(
+                p.name == "paper_foam" || p.source.contains("ASSUMPTION"),
+                "{}: every preset but the paper's is an assumption and must say so",
+                p.name
+            );
+        }
+        let paper = CushionPreset::resolve("paper_foam").unwrap();
+        assert_eq!(paper.apply(&Params::paper()).unwrap(), Params::paper());
+        assert!(matches!(
+            CushionPreset::resolve("nope"),
+            Err(AnalyticsError::UnknownPreset { .. })
+        ));
+        let e = CushionPreset::from_toml_str(
+            "name='x'\ndescription=''\nsource=''\nbogus=1\n[pelvis_seat]\nk_n_m=1\nc_n_s_m=1\n",
+            "t",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("bogus"), "{e}");
+    }
+
+    /// The metrics equal a by-hand run: the solver over the whole record in ONE window, then
+    /// the exposure crate's batch definitions on the response columns.
+    #[test]
+    fn metrics_equal_a_by_hand_stage_run() {
+        let fs_hz = 500.0;
+        let r = road(3.0, fs_hz);
+        let preset = CushionPreset::resolve("soft_foam").unwrap();
+        let model = preset.apply(&Params::paper()).unwrap().build().unwrap();
+        let m = run_recording(
+            &model,
+            &r,
+            &StageSettings {
+                window_s: 0.37,
+                ..StageSettings::default()
+            },
+        )
+        .unwrap();
+
+        let mut solver = Solver::new(&model, 1.0 / fs_hz, InitialState::StaticEquilibrium).unwrap();
+        let (chunk, _) = solver.process(&r.t_s, &r.front_m, &r.rear_m).unwrap();
+        let seat = model.mass_index("seat").unwrap();
+        let susp = model.mass_index("suspension").unwrap();
+        let ws =
+            wheelvib_exposure::weighted_batch(Weighting::Wk, fs_hz, chunk.acc_m_s2(seat)).unwrap();
+        let wf =
+            wheelvib_exposure::weighted_batch(Weighting::Wk, fs_hz, chunk.acc_m_s2(susp)).unwrap();
+        let aw = wheelvib_exposure::aw_batch(&ws);
+        let vdv = wheelvib_exposure::vdv_batch(&ws, fs_hz);
+        let aw_f = wheelvib_exposure::aw_batch(&wf);
+        let strain = chunk.strain().iter().fold(0.0f64, |a, s| a.max(s.abs()));
+        let close = |a: f64, b: f64, what: &str| {
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1e-12),
+                "{what}: {a} vs {b}"
+            )
+        };
+        close(m.seat_aw_m_s2, aw, "seat a_w");
+        close(m.seat_vdv_m_s1_75, vdv, "seat VDV");
+        close(m.suspension_aw_m_s2, aw_f, "suspension a_w");
+        close(m.seat_ratio, aw / aw_f, "SEAT");
+        close(m.peak_strain, strain, "peak strain");
+        close(m.duration_s, 3.0, "duration");
+        close(m.seat_a8_m_s2, aw * (3.0f64 / 28_800.0).sqrt(), "A(8)");
+        assert!(m.seat_aw_m_s2 > 0.0 && m.peak_strain > 0.0);
+    }
+
+    #[test]
+    fn ranking_is_reproducible_and_ordered_by_vdv() {
+        let roads = [road(2.0, 400.0)];
+        let presets = CushionPreset::bundled().unwrap();
+        let a = compare_cushions(
+            &Params::paper(),
+            &presets,
+            &roads,
+            &StageSettings::default(),
+        )
+        .unwrap();
+        let mut reversed = presets.clone();
+        reversed.reverse();
+        let b = compare_cushions(
+            &Params::paper(),
+            &reversed,
+            &roads,
+            &StageSettings::default(),
+        )
+        .unwrap();
+        let names = |c: &CushionComparison| {
+            c.results
+                .iter()
+                .map(|r| r.preset.name.clone())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            names(&a),
+            names(&b),
+            "ranking must not depend on the input order"
+        );
+        assert_eq!(a, b);
+        for w in a.results.windows(2) {
+            assert!(w[0].combined.seat_vdv_m_s1_75 <= w[1].combined.seat_vdv_m_s1_75);
+        }
+        assert_eq!(
+            a.results.iter().map(|r| r.rank).collect::<Vec<_>>(),
+            (1..=6).collect::<Vec<_>>()
+        );
+        // One recording: the combined values are that recording's.
+        let r0 = &a.results[0];
+        assert_eq!(
+            r0.combined.seat_vdv_m_s1_75,
+            r0.recordings[0].seat_vdv_m_s1_75
+        );
+        assert!((r0.combined.seat_aw_m_s2 - r0.recordings[0].seat_aw_m_s2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn ratio_peak_is_refined_and_above_every_grid_point() {
+        let model = Model::paper();
+        let c = ratio_curve(&model, "pelvis", "seat", 0.5, 20.0, 196).unwrap();
+        assert!(c.ratio.iter().all(|&r| r <= c.peak_ratio + 1e-12));
+        let fine = ratio_curve(&model, "pelvis", "seat", 0.5, 20.0, 19_501).unwrap();
+        assert!(
+            (c.peak_hz - fine.peak_hz).abs() < 1e-4,
+            "{} vs {}",
+            c.peak_hz,
+            fine.peak_hz
+        );
+        assert!(c.peak_hz > 0.5 && c.peak_hz < 20.0 && c.peak_ratio > 1.0);
+    }
+
+    #[test]
+    fn combining_two_recordings() {
+        let model = Model::paper();
+        let (a, b) = (road(1.0, 400.0), road(2.0, 400.0));
+        let s = StageSettings::default();
+        let ma = run_recording(&model, &a, &s).unwrap();
+        let mb = run_recording(&model, &b, &s).unwrap();
+        let c = combine(&[ma.clone(), mb.clone()]);
+        let vdv = (ma.seat_vdv_m_s1_75.powi(4) + mb.seat_vdv_m_s1_75.powi(4)).powf(0.25);
+        assert!((c.seat_vdv_m_s1_75 - vdv).abs() < 1e-12);
+        let aw = ((ma.seat_aw_m_s2.powi(2) * 1.0 + mb.seat_aw_m_s2.powi(2) * 2.0) / 3.0).sqrt();
+        assert!((c.seat_aw_m_s2 - aw).abs() < 1e-12);
+        assert_eq!(c.peak_strain, ma.peak_strain.max(mb.peak_strain));
+    }
+}

@@ -1,0 +1,557 @@
+//! Zenoh adapters: session settings, the live excitation subscriber and replay.
+//!
+//! # Backpressure (nothing is dropped)
+//! The subscriber uses Zenoh's FIFO handler of [`OrderConfig::fifo_capacity`] samples; a
+//! tokio task drains it, decodes, orders and sends [`IngestEvent`]s into the caller's
+//! bounded `mpsc` channel with `send().await`. When the pipeline is slow, that send waits,
+//! the task stops draining, the FIFO fills, Zenoh's receive thread blocks on it, TCP's
+//! window closes, and a publisher declared with `CongestionControl::Block` (as [`replay`]
+//! does) blocks in `put`. So a slow pipeline slows the publisher down instead of losing
+//! samples. (A callback calling `blocking_send` is not used: Zenoh runs callbacks on its
+//! own tokio runtime, where blocking a runtime thread that way panics.)
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+use wheelvib_exposure::alarm::Alarm;
+use wheelvib_wire::{ExcitationChunk, Road, StreamId, decode_excitation, encode_excitation};
+use zenoh::handlers::FifoChannel;
+use zenoh::qos::CongestionControl;
+
+use crate::IngestError;
+use crate::order::{OrderConfig, Ordered, StreamCounters, StreamOrder};
+use crate::reader::RecordingReader;
+
+/// Zenoh session settings (the `[zenoh]` table of a pipeline file).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZenohSettings {
+    /// `peer`, `client` or `router`.
+    pub mode: String,
+    /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447`.
+    pub listen: Vec<String>,
+    /// Endpoints to connect to.
+    pub connect: Vec<String>,
+    /// Multicast scouting (off by default; explicit endpoints are used instead).
+    pub multicast_scouting: bool,
+}
+
+/// The default listen endpoint.
+pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
+
+impl Default for ZenohSettings {
+    fn default() -> Self {
+        Self {
+            mode: "peer".into(),
+            listen: vec![DEFAULT_LISTEN.into()],
+            connect: Vec::new(),
+            multicast_scouting: false,
+        }
+    }
+}
+
+/// Builds a Zenoh configuration from the settings.
+///
+/// Sets `mode`, `listen/endpoints`, `connect/endpoints` and
+/// `scouting/multicast/enabled`. Gossip scouting is left at Zenoh's default (on), which
+/// only travels over sessions that already exist, so peers with explicit endpoints on
+/// loopback find each other without multicast.
+pub fn zenoh_config(settings: &ZenohSettings) -> Result<zenoh::Config, IngestError> {
+    if !matches!(settings.mode.as_str(), "peer" | "client" | "router") {
+        return Err(IngestError::Config {
+            key: "mode".into(),
+            source: format!("{:?} is not one of peer, client, router", settings.mode).into(),
+        });
+    }
+    let mut config = zenoh::Config::default();
+    let json = |v: &dyn erased::Json| v.to_json();
+    let set = |config: &mut zenoh::Config, key: &str, value: String| {
+        config
+            .insert_json5(key, &value)
+            .map_err(|source| IngestError::Config {
+                key: key.into(),
+                source,
+            })
+    };
+    set(&mut config, "mode", json(&settings.mode))?;
+    set(&mut config, "listen/endpoints", json(&settings.listen))?;
+    set(&mut config, "connect/endpoints", json(&settings.connect))?;
+    set(
+        &mut config,
+        "scouting/multicast/enabled",
+        json(&settings.multicast_scouting),
+    )?;
+    Ok(config)
+}
+
+mod erased {
+    /// Serialises a value to JSON (used for json5 config values).
+    pub(super) trait Json {
+        fn to_json(&self) -> String;
+    }
+    impl<T: serde::Serialize> Json for T {
+        fn to_json(&self) -> String {
+            serde_json::to_string(self).unwrap_or_default()
+        }
+    }
+}
+
+/// Opens a Zenoh session with the settings.
+pub async fn open_session(settings: &ZenohSettings) -> Result<zenoh::Session, IngestError> {
+    let config = zenoh_config(settings)?;
+    zenoh::open(config)
+        .await
+        .map_err(|source| IngestError::Zenoh {
+            what: "session open",
+            source,
+        })
+}
+
+/// What the live subscriber hands the pipeline.
+#[derive(Debug, Clone, PartialEq)]
+pub enum IngestEvent {
+    /// The next chunk of a stream, in order.
+    Chunk {
+        /// Stream.
+        id: StreamId,
+        /// Samples.
+        chunk: ExcitationChunk,
+    },
+    /// A stream ended (zero-row chunk).
+    End {
+        /// Stream.
+        id: StreamId,
+    },
+    /// Samples are missing before the next chunk of a stream.
+    Gap {
+        /// Stream.
+        id: StreamId,
+        /// The `input_gap` alarm (level warning).
+        alarm: Alarm,
+    },
+    /// A payload (or key) could not be decoded; counted and skipped.
+    Malformed {
+        /// Key expression of the sample.
+        key: String,
+        /// Why.
+        error: String,
+    },
+}
+
+/// Counters shared between the subscriber task and its handle.
+#[derive(Debug, Default)]
+pub struct IngestStats {
+    streams: Mutex<BTreeMap<StreamId, StreamCounters>>,
+    malformed_keys: Mutex<u64>,
+}
+
+impl IngestStats {
+    /// Counters of every stream seen.
+    pub fn per_stream(&self) -> BTreeMap<StreamId, StreamCounters> {
+        self.streams
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
+    }
+    /// Counters of one stream.
+    pub fn stream(&self, id: &StreamId) -> Option<StreamCounters> {
+        self.streams
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .get(id)
+            .copied()
+    }
+    /// Samples on keys that are not `wheelvib/<trial>/<chair>/excitation`.
+    pub fn malformed_keys(&self) -> u64 {
+        *self
+            .malformed_keys
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+    }
+    /// Malformed payloads over all streams (plus bad keys).
+    pub fn malformed_total(&self) -> u64 {
+        self.per_stream().values().map(|c| c.malformed).sum::<u64>() + self.malformed_keys()
+    }
+}
+
+/// A running subscription. Dropping it stops the subscription.
+#[derive(Debug)]
+pub struct SubscriptionHandle {
+    stats: Arc<IngestStats>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl SubscriptionHandle {
+    /// Shared counters.
+    pub fn stats(&self) -> Arc<IngestStats> {
+        self.stats.clone()
+    }
+    /// Stops the subscription (the subscriber is undeclared).
+    pub fn stop(self) {
+        self.task.abort();
+    }
+}
+
+impl Drop for SubscriptionHandle {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
+}
+
+/// Subscribes to excitation streams on `key_expr` (e.g. `wheelvib/*/*/excitation`) and
+/// sends ordered [`IngestEvent`]s to `tx`, each stream with its own [`StreamOrder`].
+/// Must be called inside a tokio runtime (the draining task is spawned on it).
+///
+/// A malformed payload is counted against its stream, logged to stderr once per 1000 and
+/// sent as [`IngestEvent::Malformed`]; it does not touch any other stream's state.
+pub async fn subscribe_excitation(
+    session: &zenoh::Session,
+    key_expr: &str,
+    tx: tokio::sync::mpsc::Sender<IngestEvent>,
+    cfg: OrderConfig,
+) -> Result<SubscriptionHandle, IngestError> {
+    let subscriber = session
+        .declare_subscriber(key_expr.to_string())
+        .with(FifoChannel::new(cfg.fifo_capacity.max(1)))
+        .await
+        .map_err(|source| IngestError::Zenoh {
+            what: "subscriber declaration",
+            source,
+        })?;
+    let stats = Arc::new(IngestStats::default());
+    let task_stats = stats.clone();
+    let task = tokio::spawn(async move {
+        let mut orders: BTreeMap<StreamId, StreamOrder> = BTreeMap::new();
+        while let Ok(sample) = subscriber.recv_async().await {
+            let key = sample.key_expr().as_str().to_string();
+            let events = handle_sample(
+                &key,
+                &sample.payload().to_bytes(),
+                &mut orders,
+                &cfg,
+                &task_stats,
+            );
+            for e in events {
+                if tx.send(e).await.is_err() {
+                    return; // receiver gone: stop
+                }
+            }
+        }
+    });
+    Ok(SubscriptionHandle { stats, task })
+}
+
+/// Decodes and orders one sample (pure apart from the shared counters).
+fn handle_sample(
+    key: &str,
+    payload: &[u8],
+    orders: &mut BTreeMap<StreamId, StreamOrder>,
+    cfg: &OrderConfig,
+    stats: &IngestStats,
+) -> Vec<IngestEvent> {
+    let malformed = |error: String| {
+        vec![IngestEvent::Malformed {
+            key: key.to_string(),
+            error,
+        }]
+    };
+    let Some((id, "excitation")) = StreamId::from_key(key) else {
+        let mut n = stats
+            .malformed_keys
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        *n += 1;
+        return malformed("key is not wheelvib/<trial>/<chair>/excitation".into());
+    };
+    let order = orders
+        .entry(id.clone())
+        .or_insert_with(|| StreamOrder::new(*cfg));
+    let events = match decode_excitation(payload) {
+        Err(e) => {
+            order.count_malformed();
+            let n = order.counters().malformed;
+            if n == 1 || n.is_multiple_of(1000) {
+                eprintln!("wheelvib: malformed excitation payload #{n} on {key}: {e}");
+            }
+            malformed(e.to_string())
+        }
+        Ok(chunk) => order
+            .push(chunk)
+            .into_iter()
+            .map(|o| match o {
+                Ordered::Chunk(chunk) => IngestEvent::Chunk {
+                    id: id.clone(),
+                    chunk,
+                },
+                Ordered::Gap(alarm) => IngestEvent::Gap {
+                    id: id.clone(),
+                    alarm,
+                },
+                Ordered::End => IngestEvent::End { id: id.clone() },
+            })
+            .collect(),
+    };
+    stats
+        .streams
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .insert(id, order.counters());
+    events
+}
+
+/// Replay pace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Speed {
+    /// × this factor of real time (1 = real time), against a monotonic clock.
+    Realtime(f64),
+    /// As fast as the subscriber takes it (blocking congestion control: nothing dropped).
+    Max,
+}
+
+impl std::str::FromStr for Speed {
+    type Err = String;
+    /// `max` or `0` → [`Speed::Max`]; a positive number → [`Speed::Realtime`].
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s.eq_ignore_ascii_case("max") {
+            return Ok(Speed::Max);
+        }
+        match s.parse::<f64>() {
+            Ok(0.0) => Ok(Speed::Max),
+            Ok(x) if x.is_finite() && x > 0.0 => Ok(Speed::Realtime(x)),
+            _ => Err(format!(
+                "invalid speed {s:?}: use a positive factor (1 = real time), 0 or `max`"
+            )),
+        }
+    }
+}
+
+/// Replay settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReplayOptions {
+    /// Pace.
+    pub speed: Speed,
+    /// Rows per published chunk.
+    pub chunk_rows: usize,
+    /// Wait up to this long for a matching subscriber before publishing (`None`: don't).
+    pub wait_for_subscriber: Option<Duration>,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        Self {
+            speed: Speed::Realtime(1.0),
+            chunk_rows: 100,
+            wait_for_subscriber: None,
+        }
+    }
+}
+
+/// What a replay sent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReplayStats {
+    /// Samples published.
+    pub samples: u64,
+    /// Chunks published (excluding the end-of-stream marker).
+    pub chunks: u64,
+    /// Payload bytes published.
+    pub bytes: u64,
+    /// Wall time (s).
+    pub elapsed_s: f64,
+}
+
+/// An empty chunk of the same layout (the end-of-stream marker).
+fn end_marker(like: Option<&Road>) -> ExcitationChunk {
+    let road = match like {
+        Some(Road::FrontRear { .. }) | None => Road::FrontRear {
+            front_m: vec![],
+            rear_m: vec![],
+        },
+        Some(Road::RoadSpeed { speed_m_s, .. }) => Road::RoadSpeed {
+            road_m: vec![],
+            speed_m_s: speed_m_s.as_ref().map(|_| vec![]),
+        },
+    };
+    ExcitationChunk { t_s: vec![], road }
+}
+
+/// Waits until a subscriber matches the publisher, or the timeout passes.
+async fn wait_for_match(
+    publisher: &zenoh::pubsub::Publisher<'_>,
+    key: &str,
+    timeout: Duration,
+) -> Result<(), IngestError> {
+    let listener = publisher
+        .matching_listener()
+        .await
+        .map_err(|source| IngestError::Zenoh {
+            what: "matching listener",
+            source,
+        })?;
+    let status = publisher
+        .matching_status()
+        .await
+        .map_err(|source| IngestError::Zenoh {
+            what: "matching status",
+            source,
+        })?;
+    if status.matching() {
+        return Ok(());
+    }
+    let wait = async {
+        while let Ok(s) = listener.recv_async().await {
+            if s.matching() {
+                return true;
+            }
+        }
+        false
+    };
+    match tokio::time::timeout(timeout, wait).await {
+        Ok(true) => Ok(()),
+        _ => Err(IngestError::NoSubscriber {
+            key: key.into(),
+            waited_s: timeout.as_secs_f64(),
+        }),
+    }
+}
+
+/// Publishes a recording on `id.excitation_key()`, paced by `opts.speed`, then the
+/// end-of-stream marker. The publisher is reliable with `CongestionControl::Block`, so at
+/// [`Speed::Max`] it goes exactly as fast as the subscribers take it and drops nothing.
+/// `progress` is called with the number of samples sent so far after each chunk.
+///
+/// Validate the file first ([`crate::validate`]): an error in the middle of the file ends
+/// the replay with that error and no end-of-stream marker.
+pub async fn replay(
+    session: &zenoh::Session,
+    id: &StreamId,
+    mut reader: RecordingReader,
+    opts: ReplayOptions,
+    mut progress: impl FnMut(u64),
+) -> Result<ReplayStats, IngestError> {
+    let key = id.excitation_key();
+    let publisher = session
+        .declare_publisher(key.clone())
+        .congestion_control(CongestionControl::Block)
+        .await
+        .map_err(|source| IngestError::Zenoh {
+            what: "publisher declaration",
+            source,
+        })?;
+    if let Some(timeout) = opts.wait_for_subscriber {
+        wait_for_match(&publisher, &key, timeout).await?;
+    }
+    reader.set_chunk_rows(opts.chunk_rows);
+    let start = Instant::now();
+    let mut stats = ReplayStats {
+        samples: 0,
+        chunks: 0,
+        bytes: 0,
+        elapsed_s: 0.0,
+    };
+    let mut t_first: Option<f64> = None;
+    let mut last_road: Option<Road> = None;
+    for chunk in reader.by_ref() {
+        let chunk = chunk?;
+        if let (Speed::Realtime(factor), Some(&t0)) = (opts.speed, chunk.t_s.first()) {
+            let first = *t_first.get_or_insert(t0);
+            let due = Duration::from_secs_f64(((t0 - first) / factor).max(0.0));
+            tokio::time::sleep_until(tokio::time::Instant::from_std(start + due)).await;
+        }
+        let bytes = encode_excitation(&chunk)?;
+        stats.bytes += bytes.len() as u64;
+        publisher
+            .put(bytes)
+            .await
+            .map_err(|source| IngestError::Zenoh {
+                what: "put",
+                source,
+            })?;
+        stats.samples += chunk.len() as u64;
+        stats.chunks += 1;
+        progress(stats.samples);
+        if last_road.is_none() {
+            last_road = Some(chunk.road.clone());
+        }
+    }
+    let eos = encode_excitation(&end_marker(last_road.as_ref()))?;
+    publisher
+        .put(eos)
+        .await
+        .map_err(|source| IngestError::Zenoh {
+            what: "put",
+            source,
+        })?;
+    stats.elapsed_s = start.elapsed().as_secs_f64();
+    Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_settings_build_a_config() {
+        let s = ZenohSettings::default();
+        assert_eq!(s.mode, "peer");
+        assert!(!s.multicast_scouting);
+        zenoh_config(&s).unwrap();
+        let bad = ZenohSettings {
+            mode: "tower".into(),
+            ..s.clone()
+        };
+        assert!(matches!(
+            zenoh_config(&bad),
+            Err(IngestError::Config { .. })
+        ));
+        let bad = ZenohSettings {
+            listen: vec!["nonsense".into()],
+            ..s
+        };
+        assert!(zenoh_config(&bad).is_err());
+        let toml_err = serde_json::from_str::<ZenohSettings>(r#"{"mode":"peer","typo":1}"#);
+        assert!(toml_err.is_err(), "unknown keys are refused");
+    }
+
+    #[test]
+    fn speed_parses() {
+        assert_eq!("max".parse::<Speed>(), Ok(Speed::Max));
+        assert_eq!("0".parse::<Speed>(), Ok(Speed::Max));
+        assert_eq!("2.5".parse::<Speed>(), Ok(Speed::Realtime(2.5)));
+        assert!("-1".parse::<Speed>().is_err());
+        assert!("fast".parse::<Speed>().is_err());
+    }
+
+    #[test]
+    fn malformed_payload_counts_only_against_its_stream() {
+        let cfg = OrderConfig::default();
+        let stats = IngestStats::default();
+        let mut orders = BTreeMap::new();
+        let good = ExcitationChunk {
+            t_s: vec![0.0, 0.001],
+            road: Road::RoadSpeed {
+                road_m: vec![0.0; 2],
+                speed_m_s: None,
+            },
+        };
+        let bytes = encode_excitation(&good).unwrap();
+        let ev = handle_sample("wheelvib/t/a/excitation", &bytes, &mut orders, &cfg, &stats);
+        assert!(matches!(&ev[..], [IngestEvent::Chunk { .. }]));
+        let ev = handle_sample(
+            "wheelvib/t/b/excitation",
+            b"garbage",
+            &mut orders,
+            &cfg,
+            &stats,
+        );
+        assert!(matches!(&ev[..], [IngestEvent::Malformed { .. }]));
+        let ev = handle_sample("not/a/key", &bytes, &mut orders, &cfg, &stats);
+        assert!(matches!(&ev[..], [IngestEvent::Malformed { .. }]));
+        let a = StreamId::new("t", "a").unwrap();
+        let b = StreamId::new("t", "b").unwrap();
+        assert_eq!(stats.stream(&a).unwrap().malformed, 0);
+        assert_eq!(stats.stream(&b).unwrap().malformed, 1);
+        assert_eq!(stats.malformed_total(), 2);
+    }
+}
