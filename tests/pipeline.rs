@@ -196,37 +196,49 @@ fn the_default_run_needs_no_server_and_writes_parquet_and_rrd() {
     assert!(stderr(&o).contains("done:"), "{}", stderr(&o));
 }
 
+/// Two streams at once into one live run: each gets its own solver state and equals
+/// `simulate` of its file. The test publishes both from one session, interleaved so that the
+/// second stream ends while the first is still open (`--exit-on-eos` waits for every stream).
 #[test]
-fn two_live_streams_from_two_replay_processes() {
+fn two_live_streams_at_once() {
     let dir = tmp();
     let port = free_port();
     let ep = endpoint(port);
     let input = dataset(DATASET);
-    let input2 = dataset("curb_5cm.csv");
+    let input2 = dataset("door_threshold_2cm.csv");
     let pipe = write_pipeline(
         dir.path(),
         "live.toml",
-        r#"exit_on_eos = true
-[source]
-kind = "live"
-[solver]
-window_s = 0.5
-[sinks]
-parquet_dir = "live"
-"#,
+        "exit_on_eos = true\n[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.5\n[sinks]\nparquet_dir = \"live\"\n",
     );
     let (run_child, run_err) = spawn(&["run", pipe.to_str().unwrap(), "--listen", &ep], dir.path());
     wait_line(&run_err, "ready");
-    let r1 = spawn(
-        &["replay", input.to_str().unwrap(), "--trial", "a", "--chair", "1", "--connect", &ep, "--speed", "max"],
-        dir.path(),
-    );
-    let r2 = spawn(
-        &["replay", input2.to_str().unwrap(), "--trial", "b", "--chair", "2", "--connect", &ep, "--speed", "max"],
-        dir.path(),
-    );
-    wait_ok(r1.0, "replay a");
-    wait_ok(r2.0, "replay b");
+    let session = zenoh_session(&ep);
+    let publisher = |key: &str| {
+        let p = session
+            .declare_publisher(key.to_string())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .unwrap();
+        wait_matching(&p);
+        p
+    };
+    let pa = publisher("wheelvib/a/1/excitation");
+    let pb = publisher("wheelvib/b/2/excitation");
+    let chunks = |path: &Path| -> Vec<Vec<u8>> {
+        wheelvib_ingest::open(path).unwrap().map(|c| wheelvib_wire::encode_excitation(&c.unwrap()).unwrap()).collect()
+    };
+    let (ca, cb) = (chunks(&input), chunks(&input2));
+    let eos = chunk(&[], &[], &[]);
+    pa.put(ca[0].clone()).wait().unwrap();
+    for c in &cb {
+        pb.put(c.clone()).wait().unwrap();
+    }
+    pb.put(eos.clone()).wait().unwrap();
+    for c in &ca[1..] {
+        pa.put(c.clone()).wait().unwrap();
+    }
+    pa.put(eos).wait().unwrap();
     wait_ok(run_child, "run");
     let log = rest(run_err);
     assert!(!log.contains("INCOMPLETE"), "{log}");
@@ -237,6 +249,7 @@ parquet_dir = "live"
         let b = read_table(&dir.path().join("live"), "response", trial, chair, None);
         assert_bit_identical(&a, &b, &format!("stream {trial}/{chair}"));
     }
+    drop(session);
 }
 
 /// One stream gets a malformed payload mid-stream, another is cut off (publisher gone, no
@@ -325,11 +338,12 @@ fn malformed_payload_cut_stream_and_ctrl_c() {
     let mut table_alarms = Vec::new();
     for trial in ["clean", "garbled", "cut"] {
         let df = read_table(&live, "alarms", trial, "0", None);
-        let ts = df.column("t_s").unwrap().f64().unwrap().clone();
-        let kind = df.column("kind").unwrap().str().unwrap().clone();
-        let th = df.column("threshold").unwrap().f64().unwrap().clone();
+        let ts: Vec<f64> = df.column("t_s").unwrap().f64().unwrap().into_no_null_iter().collect();
+        let kind: Vec<String> =
+            df.column("kind").unwrap().str().unwrap().iter().map(|x| x.unwrap().to_string()).collect();
+        let th: Vec<f64> = df.column("threshold").unwrap().f64().unwrap().into_no_null_iter().collect();
         for i in 0..df.height() {
-            table_alarms.push((trial.to_string(), ts.get(i).unwrap().to_bits(), kind.get(i).unwrap().to_string(), th.get(i).unwrap().to_bits()));
+            table_alarms.push((trial.to_string(), ts[i].to_bits(), kind[i].clone(), th[i].to_bits()));
         }
     }
     zenoh_alarms.sort();

@@ -105,8 +105,7 @@ pub fn assert_bit_identical(a: &DataFrame, b: &DataFrame, what: &str) {
         let ca = a.column(name).expect("col");
         let cb = b.column(name).expect("col");
         if let (Ok(fa), Ok(fb)) = (ca.f64(), cb.f64()) {
-            for (i, (x, y)) in fa.into_iter().zip(fb.into_iter()).enumerate() {
-                let (x, y) = (x.expect("no nulls"), y.expect("no nulls"));
+            for (i, (x, y)) in fa.into_no_null_iter().zip(fb.into_no_null_iter()).enumerate() {
                 assert!(x.to_bits() == y.to_bits(), "{what}: column {name} row {i}: {x:e} != {y:e}");
             }
         } else {

@@ -84,12 +84,12 @@ impl Date {
         let ends_ok = |n: usize| b.get(n).is_none_or(|c| !c.is_ascii_digit());
         if b.len() >= 10
             && ends_ok(10)
-            && let Some(d) = Self::parse_dashed(&name[..10])
+            && let Some(d) = name.get(..10).and_then(Self::parse_dashed)
         {
             return Some(d);
         }
-        if b.len() >= 8 && ends_ok(8) && name.is_char_boundary(8) {
-            return Self::from_digits(&name[0..4], &name[4..6], &name[6..8]);
+        if b.len() >= 8 && ends_ok(8) {
+            return Self::from_digits(name.get(0..4)?, name.get(4..6)?, name.get(6..8)?);
         }
         None
     }
@@ -167,6 +167,8 @@ mod tests {
         assert!(Date::from_name_prefix("trial1").is_none());
         assert!(Date::from_name_prefix("202603011").is_none());
         assert!(Date::from_name_prefix("2026-03-011").is_none());
+        assert!(Date::from_name_prefix("2026-0é-01").is_none());
+        assert!(Date::from_name_prefix("2026é0301").is_none());
     }
 
     #[test]

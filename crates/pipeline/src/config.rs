@@ -142,6 +142,14 @@ pub struct ExposureConfig {
     /// Masses whose absolute acceleration gets ISO 2631-1 Wk metrics.
     #[serde(default = "default_locations")]
     pub locations: Vec<String>,
+    /// Masses whose running VDV and projected A(8) raise alarms (EU 2002/44/EC values
+    /// apply at the seat).
+    #[serde(default = "default_alarm_locations")]
+    pub alarm_locations: Vec<String>,
+}
+
+fn default_alarm_locations() -> Vec<String> {
+    vec!["seat".into()]
 }
 
 fn default_locations() -> Vec<String> {
@@ -150,7 +158,7 @@ fn default_locations() -> Vec<String> {
 
 impl Default for ExposureConfig {
     fn default() -> Self {
-        Self { locations: default_locations() }
+        Self { locations: default_locations(), alarm_locations: default_alarm_locations() }
     }
 }
 

@@ -19,7 +19,7 @@ pub mod record;
 mod simulate;
 pub mod stage;
 
-pub use simulate::{SimulateSummary, simulate};
+pub use simulate::{SimulateSummary, check_layout, simulate};
 
 use std::path::PathBuf;
 

@@ -108,6 +108,7 @@ fn stage_config(p: &PipelineFile) -> StageConfig {
         window_s: p.solver.window_s,
         initial_state: p.solver.initial_state,
         locations: p.exposure.locations.clone(),
+        alarm_locations: p.exposure.alarm_locations.clone(),
         alarms: p.alarms.clone(),
     }
 }
@@ -127,6 +128,7 @@ pub async fn run(
         SourceKind::Replay => {
             let file = p.source.file.clone().ok_or_else(|| PipelineError::Internal("no file".into()))?;
             let summary = wheelvib_ingest::validate(&file)?;
+            crate::check_layout(&summary, &model)?;
             stats.expected_samples.store(summary.rows, Ordering::Relaxed);
             let trial = match &p.source.trial {
                 Some(t) => t.clone(),

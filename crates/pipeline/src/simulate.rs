@@ -21,6 +21,16 @@ pub struct SimulateSummary {
     pub alarms: u64,
 }
 
+/// Refuses a recording the model cannot be driven by (before any output exists).
+pub fn check_layout(summary: &wheelvib_ingest::RecordingSummary, model: &Model) -> Result<(), PipelineError> {
+    if summary.layout == (wheelvib_ingest::Layout::RoadSpeed { speed: false })
+        && model.params().geometry.speed_m_s.is_none()
+    {
+        return Err(PipelineError::NoSpeed);
+    }
+    Ok(())
+}
+
 /// Hands one stage output to a sink.
 pub(crate) fn dispatch(sink: &mut dyn Sink, id: &StreamId, out: &Output) -> Result<(), PipelineError> {
     match out {
@@ -44,6 +54,7 @@ pub fn simulate(
     mut progress: impl FnMut(u64, u64),
 ) -> Result<SimulateSummary, PipelineError> {
     let summary = wheelvib_ingest::validate(input)?;
+    check_layout(&summary, &model)?;
     let params_toml = model.params().to_toml_string()?;
     let mut proc = StreamProcessor::new(model, stage)?;
     let reader = wheelvib_ingest::open(input)?;

@@ -8,7 +8,7 @@
 
 use std::sync::Arc;
 
-use wheelvib_exposure::{AlarmConfig, ExposureRow, ExposureTracker};
+use wheelvib_exposure::{AlarmConfig, ExposureMeter, ExposureRow, ExposureTracker, Weighting};
 use wheelvib_model::Model;
 use wheelvib_solver::{InitialState, ResponseChunk, ResponseSchema, RoadDelay, Solver, WindowSummary};
 use wheelvib_wire::{ExcitationChunk, Road};
@@ -23,8 +23,11 @@ pub struct StageConfig {
     pub window_s: f64,
     /// Initial state of the solver.
     pub initial_state: InitialStateConfig,
-    /// Masses that get exposure metrics.
+    /// Masses that get exposure metrics (rows of the `exposure` table).
     pub locations: Vec<String>,
+    /// Of those, the masses whose running VDV and projected A(8) raise alarms. The EU
+    /// 2002/44/EC values are defined at the seat interface, so the default is `seat`.
+    pub alarm_locations: Vec<String>,
     /// Alarm thresholds.
     pub alarms: AlarmConfig,
 }
@@ -44,8 +47,11 @@ pub enum Output {
 
 struct Running {
     solver: Solver,
-    exposure: ExposureTracker,
-    location_idx: Vec<usize>,
+    /// Strain alarms and the alarm locations' meters and exposure alarms.
+    tracker: ExposureTracker,
+    tracker_idx: Vec<usize>,
+    /// Metrics-only locations.
+    meters: Vec<(usize, ExposureMeter)>,
     window_rows: usize,
 }
 
@@ -65,7 +71,7 @@ impl StreamProcessor {
     /// A processor for one stream. The solver starts once the sample period is known
     /// (from the first two samples).
     pub fn new(model: Arc<Model>, cfg: StageConfig) -> Result<Self, PipelineError> {
-        for loc in &cfg.locations {
+        for loc in cfg.locations.iter().chain(&cfg.alarm_locations) {
             if !model.mass_names().iter().any(|m| m == loc) {
                 return Err(PipelineError::UnknownLocation(loc.clone()));
             }
@@ -122,7 +128,15 @@ impl StreamProcessor {
     pub fn finish(&mut self) -> Result<Vec<Output>, PipelineError> {
         let mut out = self.drain(true)?;
         if let Some(r) = &self.running {
-            out.push(Output::Exposure(r.exposure.rows()));
+            // Rows in the configured location order.
+            let mut rows = r.tracker.rows();
+            rows.extend(r.meters.iter().map(|(_, m)| m.row()));
+            let order = |row: &ExposureRow| {
+                self.cfg.locations.iter().position(|l| *l == row.location).unwrap_or(usize::MAX)
+            };
+            rows.retain(|row| order(row) != usize::MAX);
+            rows.sort_by_key(order);
+            out.push(Output::Exposure(rows));
         }
         Ok(out)
     }
@@ -134,16 +148,19 @@ impl StreamProcessor {
             InitialStateConfig::Rest => InitialState::AtRest,
         };
         let solver = Solver::new(&self.model, dt_s, init)?;
-        let locs: Vec<&str> = self.cfg.locations.iter().map(String::as_str).collect();
-        let exposure = ExposureTracker::new(&self.cfg.alarms, 1.0 / dt_s, &locs)?;
-        let location_idx = self
-            .cfg
-            .locations
-            .iter()
-            .filter_map(|l| self.model.mass_names().iter().position(|m| m == l))
-            .collect();
+        let fs_hz = 1.0 / dt_s;
+        let index = |l: &String| self.model.mass_names().iter().position(|m| m == l);
+        let alarm_locs: Vec<&str> = self.cfg.alarm_locations.iter().map(String::as_str).collect();
+        let tracker = ExposureTracker::new(&self.cfg.alarms, fs_hz, &alarm_locs)?;
+        let tracker_idx = self.cfg.alarm_locations.iter().filter_map(index).collect();
+        let mut meters = Vec::new();
+        for l in self.cfg.locations.iter().filter(|l| !self.cfg.alarm_locations.contains(l)) {
+            if let Some(i) = index(l) {
+                meters.push((i, ExposureMeter::new(l, Weighting::Wk, fs_hz)?));
+            }
+        }
         let window_rows = ((self.cfg.window_s / dt_s).round() as usize).max(1);
-        self.running = Some(Running { solver, exposure, location_idx, window_rows });
+        self.running = Some(Running { solver, tracker, tracker_idx, meters, window_rows });
         Ok(())
     }
 
@@ -164,8 +181,11 @@ impl StreamProcessor {
                 &self.front_m[start..end],
                 &self.rear_m[start..end],
             )?;
-            let acc: Vec<&[f64]> = r.location_idx.iter().map(|&i| chunk.acc_m_s2(i)).collect();
-            let alarms = r.exposure.push(chunk.t_s(), &acc, chunk.strain())?;
+            let acc: Vec<&[f64]> = r.tracker_idx.iter().map(|&i| chunk.acc_m_s2(i)).collect();
+            let alarms = r.tracker.push(chunk.t_s(), &acc, chunk.strain())?;
+            for (i, m) in &mut r.meters {
+                m.push(chunk.acc_m_s2(*i));
+            }
             out.push(Output::Response(chunk));
             out.push(Output::Window(summary));
             out.extend(alarms.into_iter().map(Output::Alarm));

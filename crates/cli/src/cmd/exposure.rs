@@ -188,6 +188,8 @@ fn plot(r: &ExposureReport, path: &Path) -> anyhow::Result<()> {
                 dashed: false,
             })
             .filter(|s| !s.points.is_empty())
+            // Daily values are discrete: markers (every point drawn up to 60 days), a line beyond.
+            .map(|s| Series { dashed: s.points.len() <= 60, ..s })
             .collect()
     };
     let th = r.thresholds;

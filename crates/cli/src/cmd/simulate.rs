@@ -48,6 +48,9 @@ pub struct SimulateArgs {
     /// Masses that get ISO 2631-1 exposure metrics.
     #[arg(long, value_delimiter = ',', default_value = "seat,head,pelvis")]
     pub locations: Vec<String>,
+    /// Masses whose running VDV and projected A(8) raise alarms (EU values apply at the seat).
+    #[arg(long, value_delimiter = ',', default_value = "seat")]
+    pub alarm_locations: Vec<String>,
     /// Dashboard rate for the .rrd scalars (Hz); Parquet is always full rate.
     #[arg(long, default_value_t = 100.0)]
     pub rerun_hz: f64,
@@ -65,6 +68,7 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         window_s: a.window_s,
         initial_state: if a.at_rest { InitialStateConfig::Rest } else { InitialStateConfig::Equilibrium },
         locations: a.locations.clone(),
+        alarm_locations: a.alarm_locations.clone(),
         alarms: load_alarm_config(a.alarms.as_deref())?,
     };
     // Validate before creating any output.

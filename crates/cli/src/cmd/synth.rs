@@ -29,13 +29,13 @@ pub enum Kind {
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Class {
     /// Gd(n0) = 16e-6 m³.
-    #[value(alias = "a")]
+    #[value(name = "A", alias = "a")]
     A,
     /// Gd(n0) = 64e-6 m³.
-    #[value(alias = "b")]
+    #[value(name = "B", alias = "b")]
     B,
     /// Gd(n0) = 256e-6 m³.
-    #[value(alias = "c")]
+    #[value(name = "C", alias = "c")]
     C,
 }
 
@@ -49,44 +49,44 @@ pub struct SynthArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Duration (s) [default: sine 10, sweep 30, curb 5, threshold 5, iso8608 30, cracks 15].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration_s: Option<f64>,
     /// Sampling rate (Hz) [default: 1000].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub fs_hz: Option<f64>,
     /// Random seed (iso8608).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Travel speed (m/s) for the `road_m` kinds [default: 1].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub speed_m_s: Option<f64>,
     /// Amplitude / curb drop / bump height / crack depth (m)
     /// [default: 0.005, 0.005, 0.05, 0.02, -, 0.005].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub amplitude_m: Option<f64>,
     /// Sine frequency (Hz) [default: 2].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub freq_hz: Option<f64>,
     /// Sweep start frequency (Hz) [default: 0.5].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub f_start_hz: Option<f64>,
     /// Sweep end frequency (Hz) [default: 11].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub f_end_hz: Option<f64>,
     /// Linear instead of logarithmic sweep.
     #[arg(long)]
     pub linear: bool,
     /// ISO 8608 class.
-    #[arg(long, value_enum, default_value = "b")]
+    #[arg(long, value_enum, default_value = "B")]
     pub class: Class,
     /// Time at which the curb, threshold or first crack is met (s) [default: 1].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub at_s: Option<f64>,
     /// Threshold bump length or crack width (m) [default: 0.10 / 0.02].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub width_m: Option<f64>,
     /// Crack spacing (m) [default: 1.5].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub spacing_m: Option<f64>,
 }
 
