@@ -1,5 +1,6 @@
 //! The command line as users meet it: help, exit codes, messages, and that bad input
 //! writes nothing.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
 
@@ -8,7 +9,9 @@ use common::*;
 #[test]
 fn every_command_has_help() {
     let dir = tmp();
-    for cmd in ["run", "simulate", "replay", "synth", "model", "paper", "bench", "record", "router"] {
+    for cmd in [
+        "run", "simulate", "replay", "synth", "model", "paper", "bench", "record", "router",
+    ] {
         let o = run(&[cmd, "--help"], dir.path());
         assert!(o.status.success(), "{cmd} --help failed: {}", stderr(&o));
         assert!(stdout(&o).contains("Usage"), "{cmd} --help: {}", stdout(&o));
@@ -27,26 +30,77 @@ fn bad_recordings_exit_2_name_the_problem_and_write_nothing() {
     let dir = tmp();
     let cases: &[(&str, &str, &[&str])] = &[
         ("empty.csv", "", &["empty.csv"]),
-        ("header_only.csv", "t_s,front_m,rear_m\n", &["header_only.csv"]),
-        ("missing.csv", "t_s,front_m\n0,0\n0.001,0\n", &["missing.csv", "rear_m"]),
-        ("nonnum.csv", "t_s,front_m,rear_m\n0,0,0\n0.001,abc,0\n0.002,0,0\n", &["nonnum.csv", "front_m", "3"]),
-        ("nan.csv", "t_s,front_m,rear_m\n0,0,0\n0.001,0,NaN\n0.002,0,0\n", &["nan.csv", "rear_m"]),
-        ("inf.csv", "t_s,front_m,rear_m\n0,0,0\n0.001,inf,0\n0.002,0,0\n", &["inf.csv", "front_m"]),
-        ("backwards.csv", "t_s,front_m,rear_m\n0,0,0\n0.002,0,0\n0.001,0,0\n", &["backwards.csv", "t_s"]),
-        ("uneven.csv", "t_s,front_m,rear_m\n0,0,0\n0.001,0,0\n0.0025,0,0\n0.0035,0,0\n", &["uneven.csv", "t_s"]),
-        ("truncated.csv", "t_s,front_m,rear_m\n0,0,0\n0.001,0\n0.002,0,0\n", &["truncated.csv"]),
+        (
+            "header_only.csv",
+            "t_s,front_m,rear_m\n",
+            &["header_only.csv"],
+        ),
+        (
+            "missing.csv",
+            "t_s,front_m\n0,0\n0.001,0\n",
+            &["missing.csv", "rear_m"],
+        ),
+        (
+            "nonnum.csv",
+            "t_s,front_m,rear_m\n0,0,0\n0.001,abc,0\n0.002,0,0\n",
+            &["nonnum.csv", "front_m", "3"],
+        ),
+        (
+            "nan.csv",
+            "t_s,front_m,rear_m\n0,0,0\n0.001,0,NaN\n0.002,0,0\n",
+            &["nan.csv", "rear_m"],
+        ),
+        (
+            "inf.csv",
+            "t_s,front_m,rear_m\n0,0,0\n0.001,inf,0\n0.002,0,0\n",
+            &["inf.csv", "front_m"],
+        ),
+        (
+            "backwards.csv",
+            "t_s,front_m,rear_m\n0,0,0\n0.002,0,0\n0.001,0,0\n",
+            &["backwards.csv", "t_s"],
+        ),
+        (
+            "uneven.csv",
+            "t_s,front_m,rear_m\n0,0,0\n0.001,0,0\n0.0025,0,0\n0.0035,0,0\n",
+            &["uneven.csv", "t_s"],
+        ),
+        (
+            "truncated.csv",
+            "t_s,front_m,rear_m\n0,0,0\n0.001,0\n0.002,0,0\n",
+            &["truncated.csv"],
+        ),
         ("nospeed.csv", "t_s,road_m\n0,0\n0.001,0\n", &["speed"]),
     ];
     for (name, text, needles) in cases {
         let input = write(dir.path(), name, text);
         let out = dir.path().join(format!("out_{name}"));
-        let o = run(&["simulate", input.to_str().unwrap(), "--out", out.to_str().unwrap()], dir.path());
+        let o = run(
+            &[
+                "simulate",
+                input.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            dir.path(),
+        );
         let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{name}: expected exit 2, got {:?}: {err}", o.status.code());
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{name}: expected exit 2, got {:?}: {err}",
+            o.status.code()
+        );
         for n in *needles {
-            assert!(err.contains(n), "{name}: message should mention {n:?}: {err}");
+            assert!(
+                err.contains(n),
+                "{name}: message should mention {n:?}: {err}"
+            );
         }
-        assert!(err.lines().filter(|l| !l.trim().is_empty()).count() <= 3, "{name}: one-line cause: {err}");
+        assert!(
+            err.lines().filter(|l| !l.trim().is_empty()).count() <= 3,
+            "{name}: one-line cause: {err}"
+        );
         assert!(!out.exists(), "{name}: {} was created", out.display());
     }
 }
@@ -55,7 +109,15 @@ fn bad_recordings_exit_2_name_the_problem_and_write_nothing() {
 fn a_missing_input_file_is_bad_input() {
     let dir = tmp();
     let out = dir.path().join("out");
-    let o = run(&["simulate", "no_such_file.csv", "--out", out.to_str().unwrap()], dir.path());
+    let o = run(
+        &[
+            "simulate",
+            "no_such_file.csv",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("no_such_file.csv"), "{}", stderr(&o));
     assert!(!out.exists());
@@ -67,22 +129,50 @@ fn bad_parameter_files_exit_2_naming_the_key_or_value() {
     let good = run(&["model", "--print-params"], dir.path());
     assert!(good.status.success(), "{}", stderr(&good));
     let text = stdout(&good);
-    assert!(text.contains("[[mass]]") && text.contains("[[link]]"), "{text}");
+    assert!(
+        text.contains("[[mass]]") && text.contains("[[link]]"),
+        "{text}"
+    );
     // The printed parameters parse back.
     let p = write(dir.path(), "good.toml", &text);
-    let o = run(&["model", "--params", p.to_str().unwrap(), "--json"], dir.path());
+    let o = run(
+        &["model", "--params", p.to_str().unwrap(), "--json"],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
 
-    let unknown = write(dir.path(), "unknown.toml", &format!("{text}\n[extra]\nfoo = 1\n"));
-    let o = run(&["model", "--params", unknown.to_str().unwrap()], dir.path());
+    let unknown = write(
+        dir.path(),
+        "unknown.toml",
+        &format!("{text}\n[extra]\nfoo = 1\n"),
+    );
+    let o = run(
+        &["model", "--params", unknown.to_str().unwrap()],
+        dir.path(),
+    );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("extra"), "{}", stderr(&o));
 
-    let negative = write(dir.path(), "neg.toml", &text.replacen("k_n_m = 53640.0", "k_n_m = -5.0", 1));
-    assert_ne!(text, std::fs::read_to_string(&negative).unwrap(), "replacement must apply");
-    let o = run(&["model", "--params", negative.to_str().unwrap()], dir.path());
+    let negative = write(
+        dir.path(),
+        "neg.toml",
+        &text.replacen("k_n_m = 53640.0", "k_n_m = -5.0", 1),
+    );
+    assert_ne!(
+        text,
+        std::fs::read_to_string(&negative).unwrap(),
+        "replacement must apply"
+    );
+    let o = run(
+        &["model", "--params", negative.to_str().unwrap()],
+        dir.path(),
+    );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("head_back") && stderr(&o).contains("-5"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("head_back") && stderr(&o).contains("-5"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -91,9 +181,30 @@ fn bad_arguments_exit_2() {
     let input = dataset("sine_2hz_5mm.csv");
     let out = dir.path().join("out");
     for args in [
-        vec!["simulate", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--window-s", "-1"],
-        vec!["simulate", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--trial", "bad/name"],
-        vec!["simulate", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--locations", "elbow"],
+        vec![
+            "simulate",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--window-s",
+            "-1",
+        ],
+        vec![
+            "simulate",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--trial",
+            "bad/name",
+        ],
+        vec![
+            "simulate",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--locations",
+            "elbow",
+        ],
         vec!["simulate", input.to_str().unwrap()],
         vec!["model", "--f-min-hz", "5", "--f-max-hz", "1"],
         vec!["frobnicate"],
@@ -119,8 +230,22 @@ fn model_json_contract() {
     let f0 = f.first().unwrap().as_f64().unwrap();
     let f1 = f.last().unwrap().as_f64().unwrap();
     assert!(f0 <= 0.5 && f1 >= 11.0, "grid {f0}..{f1}");
-    for m in ["head", "back", "torso", "thorax", "diaphragm", "abdomen", "pelvis", "seat", "suspension", "front_tire", "rear_tire"] {
-        let t = v["transmissibility"][m].as_array().unwrap_or_else(|| panic!("{m} missing"));
+    for m in [
+        "head",
+        "back",
+        "torso",
+        "thorax",
+        "diaphragm",
+        "abdomen",
+        "pelvis",
+        "seat",
+        "suspension",
+        "front_tire",
+        "rear_tire",
+    ] {
+        let t = v["transmissibility"][m]
+            .as_array()
+            .unwrap_or_else(|| panic!("{m} missing"));
         assert_eq!(t.len(), f.len());
         // At the lowest frequency everything follows the road.
         assert!((t[0].as_f64().unwrap() - 1.0).abs() < 0.05, "{m}: {}", t[0]);

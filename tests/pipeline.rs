@@ -1,6 +1,7 @@
 //! Replay-based tests of the whole pipeline: recorded datasets over Zenoh (loopback,
 //! multicast scouting off, free ports) through the real binary into the real sinks,
 //! compared with `simulate` of the same file, bit for bit.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
 
@@ -86,7 +87,10 @@ fn wait_ok(mut child: Child, what: &str) {
 }
 
 fn signal(child: &Child, sig: &str) {
-    let st = std::process::Command::new("kill").args([sig, &child.id().to_string()]).status().unwrap();
+    let st = std::process::Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap();
     assert!(st.success());
 }
 
@@ -94,8 +98,10 @@ fn zenoh_session(connect: &str) -> zenoh::Session {
     let mut c = zenoh::Config::default();
     c.insert_json5("mode", "\"peer\"").unwrap();
     c.insert_json5("listen/endpoints", "[]").unwrap();
-    c.insert_json5("connect/endpoints", &format!("[\"{connect}\"]")).unwrap();
-    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"{connect}\"]"))
+        .unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
     zenoh::open(c).wait().unwrap()
 }
 
@@ -110,7 +116,9 @@ fn load_front_rear(path: &Path) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
                 f.extend(front_m);
                 r.extend(rear_m);
             }
-            wheelvib_wire::Road::RoadSpeed { .. } => panic!("test dataset must have front_m/rear_m"),
+            wheelvib_wire::Road::RoadSpeed { .. } => {
+                panic!("test dataset must have front_m/rear_m")
+            }
         }
     }
     (t, f, r)
@@ -119,7 +127,10 @@ fn load_front_rear(path: &Path) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 fn chunk(t: &[f64], f: &[f64], r: &[f64]) -> Vec<u8> {
     wheelvib_wire::encode_excitation(&wheelvib_wire::ExcitationChunk {
         t_s: t.to_vec(),
-        road: wheelvib_wire::Road::FrontRear { front_m: f.to_vec(), rear_m: r.to_vec() },
+        road: wheelvib_wire::Road::FrontRear {
+            front_m: f.to_vec(),
+            rear_m: r.to_vec(),
+        },
     })
     .unwrap()
 }
@@ -176,12 +187,20 @@ rrd = "run.rrd"
     let w_sim = read_table(&sim, "windows", "demo", "0", None);
     let w_run = read_table(&run_dir, "windows", "demo", "0", None);
     let rows = read_table(&sim, "response", "demo", "0", None).height();
-    assert_eq!(w_run.height(), rows.div_ceil(137), "one windows row per 0.137 s window");
+    assert_eq!(
+        w_run.height(),
+        rows.div_ceil(137),
+        "one windows row per 0.137 s window"
+    );
     assert!(w_sim.height() < w_run.height());
     assert!(dir.path().join("run.rrd").metadata().unwrap().len() > 1000);
     // Nothing half-written is left behind.
     for f in files_below(dir.path()) {
-        assert!(!f.to_string_lossy().contains("inprogress"), "left over: {}", f.display());
+        assert!(
+            !f.to_string_lossy().contains("inprogress"),
+            "left over: {}",
+            f.display()
+        );
     }
 }
 
@@ -191,8 +210,16 @@ fn the_default_run_needs_no_server_and_writes_parquet_and_rrd() {
     let o = run(&["run"], dir.path());
     assert!(o.status.success(), "wheelvib run failed: {}", stderr(&o));
     let files = files_below(&dir.path().join("out"));
-    assert!(files.iter().any(|f| f.ends_with("wheelvib.rrd")), "{files:?}");
-    assert!(files.iter().any(|f| f.to_string_lossy().contains("response/trial=")), "{files:?}");
+    assert!(
+        files.iter().any(|f| f.ends_with("wheelvib.rrd")),
+        "{files:?}"
+    );
+    assert!(
+        files
+            .iter()
+            .any(|f| f.to_string_lossy().contains("response/trial=")),
+        "{files:?}"
+    );
     assert!(stderr(&o).contains("done:"), "{}", stderr(&o));
 }
 
@@ -211,7 +238,10 @@ fn two_live_streams_at_once() {
         "live.toml",
         "exit_on_eos = true\n[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.5\n[sinks]\nparquet_dir = \"live\"\n",
     );
-    let (run_child, run_err) = spawn(&["run", pipe.to_str().unwrap(), "--listen", &ep], dir.path());
+    let (run_child, run_err) = spawn(
+        &["run", pipe.to_str().unwrap(), "--listen", &ep],
+        dir.path(),
+    );
     wait_line(&run_err, "ready");
     let session = zenoh_session(&ep);
     let publisher = |key: &str| {
@@ -226,7 +256,10 @@ fn two_live_streams_at_once() {
     let pa = publisher("wheelvib/a/1/excitation");
     let pb = publisher("wheelvib/b/2/excitation");
     let chunks = |path: &Path| -> Vec<Vec<u8>> {
-        wheelvib_ingest::open(path).unwrap().map(|c| wheelvib_wire::encode_excitation(&c.unwrap()).unwrap()).collect()
+        wheelvib_ingest::open(path)
+            .unwrap()
+            .map(|c| wheelvib_wire::encode_excitation(&c.unwrap()).unwrap())
+            .collect()
     };
     let (ca, cb) = (chunks(&input), chunks(&input2));
     let eos = chunk(&[], &[], &[]);
@@ -271,12 +304,21 @@ fn malformed_payload_cut_stream_and_ctrl_c() {
             "[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.1\n{alarms_cfg}[sinks]\nparquet_dir = \"live\"\nzenoh_results = true\n"
         ),
     );
-    let (run_child, run_err) = spawn(&["run", pipe.to_str().unwrap(), "--listen", &ep], dir.path());
+    let (run_child, run_err) = spawn(
+        &["run", pipe.to_str().unwrap(), "--listen", &ep],
+        dir.path(),
+    );
     wait_line(&run_err, "ready");
 
     let session = zenoh_session(&ep);
-    let responses = session.declare_subscriber("wheelvib/*/*/response").wait().unwrap();
-    let alarms = session.declare_subscriber("wheelvib/*/*/alarm").wait().unwrap();
+    let responses = session
+        .declare_subscriber("wheelvib/*/*/response")
+        .wait()
+        .unwrap();
+    let alarms = session
+        .declare_subscriber("wheelvib/*/*/alarm")
+        .wait()
+        .unwrap();
     let publish = |trial: &str, upto: usize, garbage_at: Option<usize>, eos: bool| {
         let p = session
             .declare_publisher(format!("wheelvib/{trial}/0/excitation"))
@@ -307,27 +349,58 @@ fn malformed_payload_cut_stream_and_ctrl_c() {
     // Wait until every published sample of every stream has come back as a response.
     let mut got = std::collections::BTreeMap::<String, usize>::new();
     let want = [("clean", n), ("garbled", n), ("cut", cut)];
-    while want.iter().any(|(s, w)| got.get(*s).copied().unwrap_or(0) < *w) {
-        let s = responses.recv_timeout(Duration::from_secs(120)).unwrap().expect("responses stopped");
+    while want
+        .iter()
+        .any(|(s, w)| got.get(*s).copied().unwrap_or(0) < *w)
+    {
+        let s = responses
+            .recv_timeout(Duration::from_secs(120))
+            .unwrap()
+            .expect("responses stopped");
         let key = s.key_expr().as_str().to_string();
         let c = wheelvib_wire::decode_response(&s.payload().to_bytes()).unwrap();
-        *got.entry(key.split('/').nth(1).unwrap().to_string()).or_default() += c.len();
+        *got.entry(key.split('/').nth(1).unwrap().to_string())
+            .or_default() += c.len();
     }
     signal(&run_child, "-INT");
     wait_ok(run_child, "run after Ctrl-C");
     let log = rest(run_err);
-    assert!(log.contains("cut/0: ") && log.contains("INCOMPLETE"), "{log}");
+    assert!(
+        log.contains("cut/0: ") && log.contains("INCOMPLETE"),
+        "{log}"
+    );
     assert!(log.contains("1 malformed"), "{log}");
 
     let sim = dir.path().join("sim");
-    simulate(&input, &sim, "sim", "0", &["--window-s", "0.1", "--alarms", write_pipeline(dir.path(), "a.toml", &alarms_cfg.replace("[alarms]\n", "")).to_str().unwrap()]);
+    simulate(
+        &input,
+        &sim,
+        "sim",
+        "0",
+        &[
+            "--window-s",
+            "0.1",
+            "--alarms",
+            write_pipeline(dir.path(), "a.toml", &alarms_cfg.replace("[alarms]\n", ""))
+                .to_str()
+                .unwrap(),
+        ],
+    );
     let expect = read_table(&sim, "response", "sim", "0", None);
     let live = dir.path().join("live");
     for trial in ["clean", "garbled"] {
-        assert_bit_identical(&expect, &read_table(&live, "response", trial, "0", None), trial);
+        assert_bit_identical(
+            &expect,
+            &read_table(&live, "response", trial, "0", None),
+            trial,
+        );
     }
     let cut_df = read_table(&live, "response", "cut", "0", None);
-    assert_bit_identical(&expect.slice(0, cut), &cut_df, "cut stream keeps what arrived");
+    assert_bit_identical(
+        &expect.slice(0, cut),
+        &cut_df,
+        "cut stream keeps what arrived",
+    );
 
     // Alarms on Zenoh == alarms table.
     let mut zenoh_alarms = Vec::new();
@@ -338,17 +411,43 @@ fn malformed_payload_cut_stream_and_ctrl_c() {
     let mut table_alarms = Vec::new();
     for trial in ["clean", "garbled", "cut"] {
         let df = read_table(&live, "alarms", trial, "0", None);
-        let ts: Vec<f64> = df.column("t_s").unwrap().f64().unwrap().into_no_null_iter().collect();
-        let kind: Vec<String> =
-            df.column("kind").unwrap().str().unwrap().iter().map(|x| x.unwrap().to_string()).collect();
-        let th: Vec<f64> = df.column("threshold").unwrap().f64().unwrap().into_no_null_iter().collect();
+        let ts: Vec<f64> = df
+            .column("t_s")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .into_no_null_iter()
+            .collect();
+        let kind: Vec<String> = df
+            .column("kind")
+            .unwrap()
+            .str()
+            .unwrap()
+            .iter()
+            .map(|x| x.unwrap().to_string())
+            .collect();
+        let th: Vec<f64> = df
+            .column("threshold")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .into_no_null_iter()
+            .collect();
         for i in 0..df.height() {
-            table_alarms.push((trial.to_string(), ts[i].to_bits(), kind[i].clone(), th[i].to_bits()));
+            table_alarms.push((
+                trial.to_string(),
+                ts[i].to_bits(),
+                kind[i].clone(),
+                th[i].to_bits(),
+            ));
         }
     }
     zenoh_alarms.sort();
     table_alarms.sort();
-    assert!(!table_alarms.is_empty(), "the low thresholds must raise alarms");
+    assert!(
+        !table_alarms.is_empty(),
+        "the low thresholds must raise alarms"
+    );
     assert_eq!(zenoh_alarms, table_alarms);
 }
 
@@ -363,7 +462,16 @@ fn router_solver_node_and_recorder_as_separate_processes() {
     let (router, router_err) = spawn(&["router", "--listen", &ep], dir.path());
     wait_line(&router_err, "listening");
     let (recorder, rec_err) = spawn(
-        &["record", "--connect", &ep, "--mode", "client", "--out", "recorded", "--exit-on-eos"],
+        &[
+            "record",
+            "--connect",
+            &ep,
+            "--mode",
+            "client",
+            "--out",
+            "recorded",
+            "--exit-on-eos",
+        ],
         dir.path(),
     );
     wait_line(&rec_err, "ready");
@@ -372,10 +480,24 @@ fn router_solver_node_and_recorder_as_separate_processes() {
         "solver.toml",
         "exit_on_eos = true\n[source]\nkind = \"live\"\n[zenoh]\nmode = \"client\"\nlisten = []\n[sinks]\nparquet_dir = \"solved\"\nzenoh_results = true\n",
     );
-    let (solver, solver_err) = spawn(&["run", pipe.to_str().unwrap(), "--connect", &ep], dir.path());
+    let (solver, solver_err) = spawn(
+        &["run", pipe.to_str().unwrap(), "--connect", &ep],
+        dir.path(),
+    );
     wait_line(&solver_err, "ready");
     let replay = spawn(
-        &["replay", input.to_str().unwrap(), "--trial", "field", "--chair", "c1", "--connect", &ep, "--speed", "max"],
+        &[
+            "replay",
+            input.to_str().unwrap(),
+            "--trial",
+            "field",
+            "--chair",
+            "c1",
+            "--connect",
+            &ep,
+            "--speed",
+            "max",
+        ],
         dir.path(),
     );
     wait_ok(replay.0, "replay");
@@ -386,7 +508,81 @@ fn router_solver_node_and_recorder_as_separate_processes() {
     let sim = dir.path().join("sim");
     simulate(&input, &sim, "field", "c1", &[]);
     let expect = read_table(&sim, "response", "field", "c1", None);
-    assert_bit_identical(&expect, &read_table(&dir.path().join("solved"), "response", "field", "c1", None), "solver node");
-    assert_bit_identical(&expect, &read_table(&dir.path().join("recorded"), "response", "field", "c1", None), "recorder");
+    assert_bit_identical(
+        &expect,
+        &read_table(&dir.path().join("solved"), "response", "field", "c1", None),
+        "solver node",
+    );
+    assert_bit_identical(
+        &expect,
+        &read_table(
+            &dir.path().join("recorded"),
+            "response",
+            "field",
+            "c1",
+            None,
+        ),
+        "recorder",
+    );
     let _ = (rest(rec_err), rest(solver_err));
+}
+
+/// `kill -9` in the middle of a stream: no Parquet file that looks complete is left, only
+/// hidden `.inprogress` files that every `*.parquet` glob skips (and the next run removes).
+#[test]
+fn killed_mid_write_leaves_no_file_that_looks_complete() {
+    let dir = tmp();
+    let ep = endpoint(free_port());
+    let input = dataset(DATASET);
+    let (t, f, r) = load_front_rear(&input);
+    let pipe = write_pipeline(
+        dir.path(),
+        "live.toml",
+        "[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.1\n[sinks]\nparquet_dir = \"live\"\nrrd = \"live.rrd\"\nzenoh_results = true\n",
+    );
+    let (mut run_child, run_err) = spawn(
+        &["run", pipe.to_str().unwrap(), "--listen", &ep],
+        dir.path(),
+    );
+    wait_line(&run_err, "ready");
+    let session = zenoh_session(&ep);
+    let responses = session
+        .declare_subscriber("wheelvib/k/0/response")
+        .wait()
+        .unwrap();
+    let p = session
+        .declare_publisher("wheelvib/k/0/excitation")
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .unwrap();
+    wait_matching(&p);
+    p.put(chunk(&t[..500], &f[..500], &r[..500]))
+        .wait()
+        .unwrap();
+    let mut got = 0;
+    while got < 500 {
+        let s = responses
+            .recv_timeout(Duration::from_secs(120))
+            .unwrap()
+            .expect("responses");
+        got += wheelvib_wire::decode_response(&s.payload().to_bytes())
+            .unwrap()
+            .len();
+    }
+    run_child.kill().unwrap();
+    run_child.wait().unwrap();
+    let files = files_below(dir.path());
+    assert!(
+        !files
+            .iter()
+            .any(|f| f.extension().is_some_and(|e| e == "parquet" || e == "rrd")),
+        "a killed run left files that look complete: {files:#?}"
+    );
+    assert!(
+        files
+            .iter()
+            .any(|f| f.to_string_lossy().ends_with(".inprogress")),
+        "{files:#?}"
+    );
+    drop(session);
 }

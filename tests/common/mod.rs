@@ -1,6 +1,6 @@
 //! Helpers for the integration tests: run the real binary, free loopback ports, read
 //! Parquet back with polars.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
@@ -17,7 +17,11 @@ pub fn bin() -> Command {
 
 /// Runs the binary to completion.
 pub fn run(args: &[&str], cwd: &Path) -> Output {
-    bin().args(args).current_dir(cwd).output().expect("spawn wheelvib")
+    bin()
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("spawn wheelvib")
 }
 
 /// Stderr as text.
@@ -32,7 +36,10 @@ pub fn stdout(o: &Output) -> String {
 
 /// The repository root.
 pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().expect("repo root")
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .expect("repo root")
 }
 
 /// A bundled dataset.
@@ -54,7 +61,9 @@ pub fn endpoint(port: u16) -> String {
 /// Every file below `dir` (recursively).
 pub fn files_below(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
-    let Ok(rd) = std::fs::read_dir(dir) else { return out };
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return out;
+    };
     for e in rd.flatten() {
         let p = e.path();
         if p.is_dir() {
@@ -68,8 +77,17 @@ pub fn files_below(dir: &Path) -> Vec<PathBuf> {
 }
 
 /// Reads one table of one stream (all parts, sorted by `sort_by` when given).
-pub fn read_table(out: &Path, table: &str, trial: &str, chair: &str, sort_by: Option<&str>) -> DataFrame {
-    let dir = out.join(table).join(format!("trial={trial}")).join(format!("chair={chair}"));
+pub fn read_table(
+    out: &Path,
+    table: &str,
+    trial: &str,
+    chair: &str,
+    sort_by: Option<&str>,
+) -> DataFrame {
+    let dir = out
+        .join(table)
+        .join(format!("trial={trial}"))
+        .join(format!("chair={chair}"));
     let mut parts: Vec<PathBuf> = files_below(&dir)
         .into_iter()
         .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
@@ -105,8 +123,15 @@ pub fn assert_bit_identical(a: &DataFrame, b: &DataFrame, what: &str) {
         let ca = a.column(name).expect("col");
         let cb = b.column(name).expect("col");
         if let (Ok(fa), Ok(fb)) = (ca.f64(), cb.f64()) {
-            for (i, (x, y)) in fa.into_no_null_iter().zip(fb.into_no_null_iter()).enumerate() {
-                assert!(x.to_bits() == y.to_bits(), "{what}: column {name} row {i}: {x:e} != {y:e}");
+            for (i, (x, y)) in fa
+                .into_no_null_iter()
+                .zip(fb.into_no_null_iter())
+                .enumerate()
+            {
+                assert!(
+                    x.to_bits() == y.to_bits(),
+                    "{what}: column {name} row {i}: {x:e} != {y:e}"
+                );
             }
         } else {
             assert!(ca.equals(cb), "{what}: column {name} differs");

@@ -57,7 +57,12 @@ pub fn line_chart(path: &Path, chart: &Chart<'_>) -> anyhow::Result<()> {
     REGISTER.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for s in &chart.series {
         for &(x, y) in &s.points {
             if x.is_finite() && y.is_finite() {
@@ -81,7 +86,10 @@ pub fn line_chart(path: &Path, chart: &Chart<'_>) -> anyhow::Result<()> {
     let pad = ((y1 - y0) * 0.08).max(1e-12);
     let (y0, y1) = (y0.min(0.0).min(y0 - pad), y1 + pad);
     // The encoder picks the format from the extension, so the temporary name ends in .png.
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.inprogress.png"));
     {
         let root = BitMapBackend::new(&tmp, (1000, 620)).into_drawing_area();
@@ -101,26 +109,46 @@ pub fn line_chart(path: &Path, chart: &Chart<'_>) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         for (i, s) in chart.series.iter().enumerate() {
             let color = COLORS[i % COLORS.len()];
-            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
             if s.dashed {
                 let step = (pts.len() / 60).max(1);
-                c.draw_series(pts.iter().step_by(step).map(|&p| Circle::new(p, 3, color.filled())))
-                    .map_err(|e| anyhow::anyhow!("{e}"))?
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+                c.draw_series(
+                    pts.iter()
+                        .step_by(step)
+                        .map(|&p| Circle::new(p, 3, color.filled())),
+                )
+                .map_err(|e| anyhow::anyhow!("{e}"))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
             } else {
                 c.draw_series(LineSeries::new(pts, color.stroke_width(2)))
                     .map_err(|e| anyhow::anyhow!("{e}"))?
                     .label(s.label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
             }
         }
         for (i, h) in chart.hlines.iter().enumerate() {
-            let color = if i % 2 == 0 { RGBColor(230, 150, 0) } else { RGBColor(200, 0, 0) };
-            c.draw_series(LineSeries::new(vec![(x0, h.y), (x1, h.y)], color.stroke_width(1)))
-                .map_err(|e| anyhow::anyhow!("{e}"))?
-                .label(h.label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(1)));
+            let color = if i % 2 == 0 {
+                RGBColor(230, 150, 0)
+            } else {
+                RGBColor(200, 0, 0)
+            };
+            c.draw_series(LineSeries::new(
+                vec![(x0, h.y), (x1, h.y)],
+                color.stroke_width(1),
+            ))
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+            .label(h.label.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(1))
+            });
         }
         c.configure_series_labels()
             .background_style(WHITE.mix(0.85))

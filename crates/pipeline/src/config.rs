@@ -131,7 +131,10 @@ fn default_window_s() -> f64 {
 
 impl Default for SolverConfig {
     fn default() -> Self {
-        Self { window_s: default_window_s(), initial_state: InitialStateConfig::default() }
+        Self {
+            window_s: default_window_s(),
+            initial_state: InitialStateConfig::default(),
+        }
     }
 }
 
@@ -158,7 +161,10 @@ fn default_locations() -> Vec<String> {
 
 impl Default for ExposureConfig {
     fn default() -> Self {
-        Self { locations: default_locations(), alarm_locations: default_alarm_locations() }
+        Self {
+            locations: default_locations(),
+            alarm_locations: default_alarm_locations(),
+        }
     }
 }
 
@@ -217,16 +223,20 @@ impl Default for SinksConfig {
 impl PipelineFile {
     /// Parses a pipeline file's text. `origin` names it in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, PipelineError> {
-        let file: PipelineFile = toml::from_str(text)
-            .map_err(|e| PipelineError::Config { path: origin.into(), message: e.message().to_string() })?;
+        let file: PipelineFile = toml::from_str(text).map_err(|e| PipelineError::Config {
+            path: origin.into(),
+            message: e.message().to_string(),
+        })?;
         file.validate(origin)?;
         Ok(file)
     }
 
     /// Reads, parses and validates a pipeline file, resolving its relative input paths.
     pub fn load(path: &Path) -> Result<Self, PipelineError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| PipelineError::Config { path: path.display().to_string(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| PipelineError::Config {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
         let mut file = Self::from_toml_str(&text, &path.display().to_string())?;
         let base = path.parent().unwrap_or_else(|| Path::new("."));
         file.resolve_inputs(base);
@@ -249,17 +259,28 @@ impl PipelineFile {
     }
 
     fn validate(&self, origin: &str) -> Result<(), PipelineError> {
-        let bad = |message: String| PipelineError::Config { path: origin.into(), message };
+        let bad = |message: String| PipelineError::Config {
+            path: origin.into(),
+            message,
+        };
         if !(self.solver.window_s.is_finite() && self.solver.window_s > 0.0) {
-            return Err(bad(format!("solver.window_s must be a positive number, got {}", self.solver.window_s)));
+            return Err(bad(format!(
+                "solver.window_s must be a positive number, got {}",
+                self.solver.window_s
+            )));
         }
         if !(self.sinks.rerun_hz.is_finite() && self.sinks.rerun_hz > 0.0) {
-            return Err(bad(format!("sinks.rerun_hz must be a positive number, got {}", self.sinks.rerun_hz)));
+            return Err(bad(format!(
+                "sinks.rerun_hz must be a positive number, got {}",
+                self.sinks.rerun_hz
+            )));
         }
         match self.source.kind {
             SourceKind::Replay => {
                 if self.source.file.is_none() {
-                    return Err(bad("source.file is required when source.kind = \"replay\"".into()));
+                    return Err(bad(
+                        "source.file is required when source.kind = \"replay\"".into()
+                    ));
                 }
                 parse_speed(&self.source.speed).map_err(bad)?;
                 if self.source.chunk_rows == 0 {
@@ -268,7 +289,9 @@ impl PipelineFile {
             }
             SourceKind::Live => {
                 if self.source.key_exprs.is_empty() {
-                    return Err(bad("source.key_exprs must list at least one key expression".into()));
+                    return Err(bad(
+                        "source.key_exprs must list at least one key expression".into(),
+                    ));
                 }
             }
         }
@@ -282,9 +305,11 @@ pub fn parse_speed(s: &str) -> Result<Option<f64>, String> {
         return Ok(None);
     }
     match s.parse::<f64>() {
-        Ok(v) if v == 0.0 => Ok(None),
+        Ok(0.0) => Ok(None),
         Ok(v) if v.is_finite() && v > 0.0 => Ok(Some(v)),
-        _ => Err(format!("source.speed must be `max`, 0 or a positive factor of real time, got {s:?}")),
+        _ => Err(format!(
+            "source.speed must be `max`, 0 or a positive factor of real time, got {s:?}"
+        )),
     }
 }
 
@@ -293,7 +318,9 @@ mod tests {
     use super::*;
 
     fn bundled(name: &str) -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pipelines").join(name)
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../pipelines")
+            .join(name)
     }
 
     #[test]
@@ -307,7 +334,10 @@ mod tests {
                 n += 1;
             }
         }
-        assert!(n >= 3, "expected replay, live and a multi-host example, found {n}");
+        assert!(
+            n >= 3,
+            "expected replay, live and a multi-host example, found {n}"
+        );
     }
 
     #[test]
@@ -320,10 +350,14 @@ mod tests {
 
     #[test]
     fn unknown_keys_are_refused_with_their_name() {
-        let e = PipelineFile::from_toml_str("[source]\nkind = \"live\"\nbogus = 1\n", "x.toml").unwrap_err();
-        assert!(e.to_string().contains("bogus"), "{e}");
-        let e = PipelineFile::from_toml_str("[source]\nkind = \"live\"\n[sinks]\nparquet = \"x\"\n", "x.toml")
+        let e = PipelineFile::from_toml_str("[source]\nkind = \"live\"\nbogus = 1\n", "x.toml")
             .unwrap_err();
+        assert!(e.to_string().contains("bogus"), "{e}");
+        let e = PipelineFile::from_toml_str(
+            "[source]\nkind = \"live\"\n[sinks]\nparquet = \"x\"\n",
+            "x.toml",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("parquet"), "{e}");
     }
 
@@ -337,8 +371,11 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("fast"), "{e}");
-        let e = PipelineFile::from_toml_str("[source]\nkind = \"live\"\n[solver]\nwindow_s = -1\n", "x.toml")
-            .unwrap_err();
+        let e = PipelineFile::from_toml_str(
+            "[source]\nkind = \"live\"\n[solver]\nwindow_s = -1\n",
+            "x.toml",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("window_s"), "{e}");
     }
 

@@ -14,8 +14,8 @@
 //! ```
 
 pub mod config;
-pub mod runtime;
 pub mod record;
+pub mod runtime;
 mod simulate;
 pub mod stage;
 
@@ -64,7 +64,9 @@ pub enum PipelineError {
     #[error("exposure location {0:?} is not a mass of the model")]
     UnknownLocation(String),
     /// `road_m` without `speed_m_s` and no fixed speed in the parameters.
-    #[error("the input has `road_m` but no `speed_m_s` column, and the parameters fix no geometry.speed_m_s")]
+    #[error(
+        "the input has `road_m` but no `speed_m_s` column, and the parameters fix no geometry.speed_m_s"
+    )]
     NoSpeed,
     /// Zenoh failed.
     #[error("zenoh: {0}")]
@@ -93,12 +95,16 @@ impl PipelineError {
 }
 
 /// Loads model parameters (a TOML file, or the paper's values) and builds the model.
-pub fn load_model(params: Option<&std::path::Path>) -> Result<wheelvib_model::Model, PipelineError> {
+pub fn load_model(
+    params: Option<&std::path::Path>,
+) -> Result<wheelvib_model::Model, PipelineError> {
     let p = match params {
         None => wheelvib_model::Params::paper(),
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|source| PipelineError::ParamsIo { path: path.to_path_buf(), source })?;
+            let text = std::fs::read_to_string(path).map_err(|source| PipelineError::ParamsIo {
+                path: path.to_path_buf(),
+                source,
+            })?;
             wheelvib_model::Params::from_toml_str(&text)?
         }
     };

@@ -43,7 +43,11 @@ pub async fn record(
         .with(FifoChannel::new(256))
         .await
         .map_err(z)?;
-    let alarms = session.declare_subscriber(format!("{prefix}/alarm")).with(FifoChannel::new(256)).await.map_err(z)?;
+    let alarms = session
+        .declare_subscriber(format!("{prefix}/alarm"))
+        .with(FifoChannel::new(256))
+        .await
+        .map_err(z)?;
     on_ready();
     let (tx, rx) = std::sync::mpsc::sync_channel::<Msg>(64);
     let worker_stats = stats.clone();
@@ -51,77 +55,104 @@ pub async fn record(
     let worker_done = done.clone();
     let worker = std::thread::Builder::new()
         .name("wheelvib-record".into())
-        .spawn(move || -> Result<(Vec<StreamReport>, Vec<String>), PipelineError> {
-            let r = (|| -> Result<(Vec<StreamReport>, Vec<String>), PipelineError> {
-                let mut streams: BTreeMap<StreamId, StreamReport> = BTreeMap::new();
-                let mut warnings = Vec::new();
-                for msg in rx.iter() {
-                    match msg {
-                        Msg::Response(id, bytes) => match wheelvib_wire::decode_response(&bytes) {
-                            Ok(chunk) => {
-                                if !streams.contains_key(&id) {
-                                    if chunk.is_empty() {
-                                        continue;
+        .spawn(
+            move || -> Result<(Vec<StreamReport>, Vec<String>), PipelineError> {
+                let r = (|| -> Result<(Vec<StreamReport>, Vec<String>), PipelineError> {
+                    let mut streams: BTreeMap<StreamId, StreamReport> = BTreeMap::new();
+                    let mut warnings = Vec::new();
+                    for msg in rx.iter() {
+                        match msg {
+                            Msg::Response(id, bytes) => {
+                                match wheelvib_wire::decode_response(&bytes) {
+                                    Ok(chunk) => {
+                                        if !streams.contains_key(&id) {
+                                            if chunk.is_empty() {
+                                                continue;
+                                            }
+                                            let t = chunk.t_s();
+                                            let dt_s =
+                                                if t.len() >= 2 { t[1] - t[0] } else { f64::NAN };
+                                            fan.begin_stream(&StreamInfo {
+                                                id: id.clone(),
+                                                schema: chunk.schema.clone(),
+                                                dt_s,
+                                                params_toml: String::new(),
+                                                source: id.response_key(),
+                                            })?;
+                                            worker_stats
+                                                .streams_seen
+                                                .fetch_add(1, Ordering::Relaxed);
+                                            streams.insert(
+                                                id.clone(),
+                                                StreamReport {
+                                                    id: id.clone(),
+                                                    samples: 0,
+                                                    complete: false,
+                                                },
+                                            );
+                                        }
+                                        let Some(rep) = streams.get_mut(&id) else {
+                                            continue;
+                                        };
+                                        if rep.complete {
+                                            continue;
+                                        }
+                                        if chunk.is_empty() {
+                                            rep.complete = true;
+                                            fan.end_stream(&id, true)?;
+                                            worker_stats
+                                                .streams_ended
+                                                .fetch_add(1, Ordering::Relaxed);
+                                            if exit_on_eos && streams.values().all(|s| s.complete) {
+                                                break;
+                                            }
+                                        } else {
+                                            rep.samples += chunk.len() as u64;
+                                            worker_stats
+                                                .samples_solved
+                                                .fetch_add(chunk.len() as u64, Ordering::Relaxed);
+                                            fan.response(&id, &chunk)?;
+                                        }
                                     }
-                                    let t = chunk.t_s();
-                                    let dt_s = if t.len() >= 2 { t[1] - t[0] } else { f64::NAN };
-                                    fan.begin_stream(&StreamInfo {
-                                        id: id.clone(),
-                                        schema: chunk.schema.clone(),
-                                        dt_s,
-                                        params_toml: String::new(),
-                                        source: id.response_key(),
-                                    })?;
-                                    worker_stats.streams_seen.fetch_add(1, Ordering::Relaxed);
-                                    streams.insert(id.clone(), StreamReport { id: id.clone(), samples: 0, complete: false });
-                                }
-                                let Some(rep) = streams.get_mut(&id) else { continue };
-                                if rep.complete {
-                                    continue;
-                                }
-                                if chunk.is_empty() {
-                                    rep.complete = true;
-                                    fan.end_stream(&id, true)?;
-                                    worker_stats.streams_ended.fetch_add(1, Ordering::Relaxed);
-                                    if exit_on_eos && streams.values().all(|s| s.complete) {
-                                        break;
+                                    Err(e) => {
+                                        worker_stats.malformed.fetch_add(1, Ordering::Relaxed);
+                                        warnings.push(format!(
+                                            "malformed response payload on {}: {e}",
+                                            id.response_key()
+                                        ));
                                     }
-                                } else {
-                                    rep.samples += chunk.len() as u64;
-                                    worker_stats.samples_solved.fetch_add(chunk.len() as u64, Ordering::Relaxed);
-                                    fan.response(&id, &chunk)?;
                                 }
                             }
-                            Err(e) => {
-                                worker_stats.malformed.fetch_add(1, Ordering::Relaxed);
-                                warnings.push(format!("malformed response payload on {}: {e}", id.response_key()));
-                            }
-                        },
-                        Msg::Alarm(bytes) => match wheelvib_wire::decode_alarm(&bytes) {
-                            Ok((id, alarm)) if streams.get(&id).is_some_and(|s| !s.complete) => {
-                                worker_stats.alarms.fetch_add(1, Ordering::Relaxed);
-                                fan.alarm(&id, &alarm)?;
-                            }
-                            Ok((id, _)) => warnings.push(format!("alarm for {id} outside its stream was not recorded")),
-                            Err(e) => {
-                                worker_stats.malformed.fetch_add(1, Ordering::Relaxed);
-                                warnings.push(format!("malformed alarm payload: {e}"));
-                            }
-                        },
+                            Msg::Alarm(bytes) => match wheelvib_wire::decode_alarm(&bytes) {
+                                Ok((id, alarm))
+                                    if streams.get(&id).is_some_and(|s| !s.complete) =>
+                                {
+                                    worker_stats.alarms.fetch_add(1, Ordering::Relaxed);
+                                    fan.alarm(&id, &alarm)?;
+                                }
+                                Ok((id, _)) => warnings.push(format!(
+                                    "alarm for {id} outside its stream was not recorded"
+                                )),
+                                Err(e) => {
+                                    worker_stats.malformed.fetch_add(1, Ordering::Relaxed);
+                                    warnings.push(format!("malformed alarm payload: {e}"));
+                                }
+                            },
+                        }
                     }
-                }
-                for (id, rep) in &streams {
-                    if !rep.complete {
-                        fan.end_stream(id, false)?;
+                    for (id, rep) in &streams {
+                        if !rep.complete {
+                            fan.end_stream(id, false)?;
+                        }
                     }
-                }
-                let report = fan.finish()?;
-                warnings.extend(crate::runtime::sink_warnings(&report));
-                Ok((streams.into_values().collect(), warnings))
-            })();
-            worker_done.notify_one();
-            r
-        })
+                    let report = fan.finish()?;
+                    warnings.extend(crate::runtime::sink_warnings(&report));
+                    Ok((streams.into_values().collect(), warnings))
+                })();
+                worker_done.notify_one();
+                r
+            },
+        )
         .map_err(|e| PipelineError::Internal(e.to_string()))?;
 
     tokio::pin!(shutdown);
@@ -163,7 +194,12 @@ pub async fn router(
     shutdown: impl Future<Output = ()>,
     on_ready: impl FnOnce(),
 ) -> Result<(), PipelineError> {
-    let cfg = ZenohSettings { mode: "router".into(), listen, connect: vec![], multicast_scouting: false };
+    let cfg = ZenohSettings {
+        mode: "router".into(),
+        listen,
+        connect: vec![],
+        multicast_scouting: false,
+    };
     let session = wheelvib_ingest::open_session(&cfg).await?;
     on_ready();
     shutdown.await;

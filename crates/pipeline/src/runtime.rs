@@ -22,7 +22,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use tokio::sync::{Notify, mpsc};
 use wheelvib_ingest::{IngestEvent, OrderConfig, ReplayOptions, Speed};
 use wheelvib_model::Model;
-use wheelvib_sink::{FanOut, OnError, ParquetOptions, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo, ZenohOptions, ZenohSink};
+use wheelvib_sink::{
+    FanOut, OnError, ParquetOptions, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo,
+    ZenohOptions, ZenohSink,
+};
 use wheelvib_wire::StreamId;
 
 use crate::config::{OnErrorConfig, PipelineFile, SinksConfig, SourceKind, parse_speed};
@@ -80,25 +83,41 @@ enum SinkMsg {
 }
 
 /// Builds the configured sinks. `session` is needed for Zenoh results.
-pub fn build_sinks(cfg: &SinksConfig, session: Option<&zenoh::Session>) -> Result<FanOut, PipelineError> {
+pub fn build_sinks(
+    cfg: &SinksConfig,
+    session: Option<&zenoh::Session>,
+) -> Result<FanOut, PipelineError> {
     let policy = match cfg.on_error {
         OnErrorConfig::Stop => OnError::Stop,
         OnErrorConfig::Drop => OnError::Drop,
     };
     let mut fan = FanOut::new();
     if let Some(dir) = &cfg.parquet_dir {
-        fan.add(Box::new(ParquetSink::new(dir, ParquetOptions::default())), policy);
+        fan.add(
+            Box::new(ParquetSink::new(dir, ParquetOptions::default())),
+            policy,
+        );
     }
-    let rerun_opts = RerunOptions { decimate_to_hz: cfg.rerun_hz, ..RerunOptions::default() };
+    let rerun_opts = RerunOptions {
+        decimate_to_hz: cfg.rerun_hz,
+        ..RerunOptions::default()
+    };
     if let Some(rrd) = &cfg.rrd {
-        fan.add(Box::new(RerunSink::to_file(rrd, rerun_opts.clone())?), policy);
+        fan.add(
+            Box::new(RerunSink::to_file(rrd, rerun_opts.clone())?),
+            policy,
+        );
     }
     if let Some(url) = &cfg.rerun_connect {
         fan.add(Box::new(RerunSink::connect(url, rerun_opts)?), policy);
     }
     if cfg.zenoh_results {
-        let session = session.ok_or_else(|| PipelineError::Internal("zenoh results need a session".into()))?;
-        fan.add(Box::new(ZenohSink::new(session.clone(), ZenohOptions::default())), policy);
+        let session = session
+            .ok_or_else(|| PipelineError::Internal("zenoh results need a session".into()))?;
+        fan.add(
+            Box::new(ZenohSink::new(session.clone(), ZenohOptions::default())),
+            policy,
+        );
     }
     Ok(fan)
 }
@@ -109,7 +128,7 @@ fn stage_config(p: &PipelineFile) -> StageConfig {
         initial_state: p.solver.initial_state,
         locations: p.exposure.locations.clone(),
         alarm_locations: p.exposure.alarm_locations.clone(),
-        alarms: p.alarms.clone(),
+        alarms: p.alarms,
     }
 }
 
@@ -126,10 +145,16 @@ pub async fn run(
     // Validate a replayed file before anything is written.
     let replay = match p.source.kind {
         SourceKind::Replay => {
-            let file = p.source.file.clone().ok_or_else(|| PipelineError::Internal("no file".into()))?;
+            let file = p
+                .source
+                .file
+                .clone()
+                .ok_or_else(|| PipelineError::Internal("no file".into()))?;
             let summary = wheelvib_ingest::validate(&file)?;
             crate::check_layout(&summary, &model)?;
-            stats.expected_samples.store(summary.rows, Ordering::Relaxed);
+            stats
+                .expected_samples
+                .store(summary.rows, Ordering::Relaxed);
             let trial = match &p.source.trial {
                 Some(t) => t.clone(),
                 None => default_trial(&file),
@@ -147,7 +172,10 @@ pub async fn run(
     let exit_on_eos = p.exit_on_eos || replay.is_some();
 
     let (ev_tx, ev_rx) = mpsc::channel::<IngestEvent>(64);
-    let order = OrderConfig { reorder_window: p.source.reorder_chunks, ..OrderConfig::default() };
+    let order = OrderConfig {
+        reorder_window: p.source.reorder_chunks,
+        ..OrderConfig::default()
+    };
     let key_exprs = match &replay {
         Some((_, id)) => vec![id.excitation_key()],
         None => p.source.key_exprs.clone(),
@@ -182,7 +210,11 @@ pub async fn run(
             Ok(Some(x)) => Speed::Realtime(x),
             _ => Speed::Max,
         };
-        let opts = ReplayOptions { speed, chunk_rows: p.source.chunk_rows, wait_for_subscriber: Some(std::time::Duration::from_secs(30)) };
+        let opts = ReplayOptions {
+            speed,
+            chunk_rows: p.source.chunk_rows,
+            wait_for_subscriber: Some(std::time::Duration::from_secs(30)),
+        };
         // On a blocking thread: Zenoh delivers to this process's own subscriber inside
         // `put`, and that delivery blocks while the subscriber's queue is full
         // (back-pressure), which must not stall a runtime worker.
@@ -249,13 +281,26 @@ pub async fn run(
 
 /// Trial name for a file: its stem, reduced to `[A-Za-z0-9_-]`.
 pub fn default_trial(file: &Path) -> String {
-    let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let clean: String = stem
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .take(64)
         .collect();
-    if clean.is_empty() { "trial".into() } else { clean }
+    if clean.is_empty() {
+        "trial".into()
+    } else {
+        clean
+    }
 }
 
 struct StreamSlot {
@@ -274,15 +319,24 @@ fn solve_loop(
 ) -> Result<Vec<StreamReport>, PipelineError> {
     let mut streams: BTreeMap<StreamId, StreamSlot> = BTreeMap::new();
     let params_toml = model.params().to_toml_string()?;
-    let send = |m: SinkMsg| tx.send(m).map_err(|_| PipelineError::Internal("sink stage stopped".into()));
+    let send = |m: SinkMsg| {
+        tx.send(m)
+            .map_err(|_| PipelineError::Internal("sink stage stopped".into()))
+    };
     let result = (|| -> Result<(), PipelineError> {
         while let Some(ev) = rx.blocking_recv() {
             match ev {
                 IngestEvent::Chunk { id, chunk } => {
-                    stats.samples_in.fetch_add(chunk.len() as u64, Ordering::Relaxed);
+                    stats
+                        .samples_in
+                        .fetch_add(chunk.len() as u64, Ordering::Relaxed);
                     if !streams.contains_key(&id) {
                         let proc = StreamProcessor::new(model.clone(), stage.clone())?;
-                        let dt_s = if chunk.t_s.len() >= 2 { chunk.t_s[1] - chunk.t_s[0] } else { f64::NAN };
+                        let dt_s = if chunk.t_s.len() >= 2 {
+                            chunk.t_s[1] - chunk.t_s[0]
+                        } else {
+                            f64::NAN
+                        };
                         send(SinkMsg::Begin(StreamInfo {
                             id: id.clone(),
                             schema: proc.schema(),
@@ -293,7 +347,9 @@ fn solve_loop(
                         stats.streams_seen.fetch_add(1, Ordering::Relaxed);
                         streams.insert(id.clone(), StreamSlot { proc, ended: false });
                     }
-                    let Some(slot) = streams.get_mut(&id) else { continue };
+                    let Some(slot) = streams.get_mut(&id) else {
+                        continue;
+                    };
                     if slot.ended {
                         continue;
                     }
@@ -312,7 +368,9 @@ fn solve_loop(
                     stats.malformed.fetch_add(1, Ordering::Relaxed);
                 }
                 IngestEvent::End { id } => {
-                    let Some(slot) = streams.get_mut(&id) else { continue };
+                    let Some(slot) = streams.get_mut(&id) else {
+                        continue;
+                    };
                     if slot.ended {
                         continue;
                     }
@@ -343,7 +401,11 @@ fn solve_loop(
             }
             let _ = send(SinkMsg::End(id.clone(), false));
         }
-        reports.push(StreamReport { id: id.clone(), samples: slot.proc.samples(), complete: slot.ended });
+        reports.push(StreamReport {
+            id: id.clone(),
+            samples: slot.proc.samples(),
+            complete: slot.ended,
+        });
     }
     if result.is_err() {
         stop.notify_one();
@@ -354,7 +416,9 @@ fn solve_loop(
 fn count(stats: &RunStats, o: &Output) {
     match o {
         Output::Response(c) => {
-            stats.samples_solved.fetch_add(c.len() as u64, Ordering::Relaxed);
+            stats
+                .samples_solved
+                .fetch_add(c.len() as u64, Ordering::Relaxed);
         }
         Output::Alarm(_) => {
             stats.alarms.fetch_add(1, Ordering::Relaxed);
@@ -368,7 +432,12 @@ pub fn sink_warnings(report: &wheelvib_sink::SinkReport) -> Vec<String> {
     report
         .dropped
         .iter()
-        .map(|d| format!("sink {} failed during {} and was dropped: {}", d.sink, d.during, d.error))
+        .map(|d| {
+            format!(
+                "sink {} failed during {} and was dropped: {}",
+                d.sink, d.during, d.error
+            )
+        })
         .collect()
 }
 

@@ -22,7 +22,10 @@ pub struct SimulateSummary {
 }
 
 /// Refuses a recording the model cannot be driven by (before any output exists).
-pub fn check_layout(summary: &wheelvib_ingest::RecordingSummary, model: &Model) -> Result<(), PipelineError> {
+pub fn check_layout(
+    summary: &wheelvib_ingest::RecordingSummary,
+    model: &Model,
+) -> Result<(), PipelineError> {
     if summary.layout == (wheelvib_ingest::Layout::RoadSpeed { speed: false })
         && model.params().geometry.speed_m_s.is_none()
     {
@@ -32,7 +35,11 @@ pub fn check_layout(summary: &wheelvib_ingest::RecordingSummary, model: &Model) 
 }
 
 /// Hands one stage output to a sink.
-pub(crate) fn dispatch(sink: &mut dyn Sink, id: &StreamId, out: &Output) -> Result<(), PipelineError> {
+pub(crate) fn dispatch(
+    sink: &mut dyn Sink,
+    id: &StreamId,
+    out: &Output,
+) -> Result<(), PipelineError> {
     match out {
         Output::Response(c) => sink.response(id, c)?,
         Output::Window(w) => sink.window(id, w)?,
@@ -66,7 +73,11 @@ pub fn simulate(
         source: input.display().to_string(),
     })?;
     let total = summary.rows;
-    let mut done = SimulateSummary { samples: 0, windows: 0, alarms: 0 };
+    let mut done = SimulateSummary {
+        samples: 0,
+        windows: 0,
+        alarms: 0,
+    };
     let mut emit = |outs: Vec<Output>, done: &mut SimulateSummary| -> Result<(), PipelineError> {
         for o in &outs {
             match o {

@@ -10,7 +10,9 @@ use std::sync::Arc;
 
 use wheelvib_exposure::{AlarmConfig, ExposureMeter, ExposureRow, ExposureTracker, Weighting};
 use wheelvib_model::Model;
-use wheelvib_solver::{InitialState, ResponseChunk, ResponseSchema, RoadDelay, Solver, WindowSummary};
+use wheelvib_solver::{
+    InitialState, ResponseChunk, ResponseSchema, RoadDelay, Solver, WindowSummary,
+};
 use wheelvib_wire::{ExcitationChunk, Road};
 
 use crate::PipelineError;
@@ -113,7 +115,9 @@ impl StreamProcessor {
                 if self.delay.is_none() {
                     self.delay = Some(RoadDelay::new(geometry.wheelbase_m, geometry.speed_m_s)?);
                 }
-                let Some(delay) = self.delay.as_mut() else { return Err(PipelineError::NoSpeed) };
+                let Some(delay) = self.delay.as_mut() else {
+                    return Err(PipelineError::NoSpeed);
+                };
                 delay.push(&chunk.t_s, road_m, speed_m_s.as_deref())?
             }
         };
@@ -132,7 +136,11 @@ impl StreamProcessor {
             let mut rows = r.tracker.rows();
             rows.extend(r.meters.iter().map(|(_, m)| m.row()));
             let order = |row: &ExposureRow| {
-                self.cfg.locations.iter().position(|l| *l == row.location).unwrap_or(usize::MAX)
+                self.cfg
+                    .locations
+                    .iter()
+                    .position(|l| *l == row.location)
+                    .unwrap_or(usize::MAX)
             };
             rows.retain(|row| order(row) != usize::MAX);
             rows.sort_by_key(order);
@@ -150,17 +158,33 @@ impl StreamProcessor {
         let solver = Solver::new(&self.model, dt_s, init)?;
         let fs_hz = 1.0 / dt_s;
         let index = |l: &String| self.model.mass_names().iter().position(|m| m == l);
-        let alarm_locs: Vec<&str> = self.cfg.alarm_locations.iter().map(String::as_str).collect();
+        let alarm_locs: Vec<&str> = self
+            .cfg
+            .alarm_locations
+            .iter()
+            .map(String::as_str)
+            .collect();
         let tracker = ExposureTracker::new(&self.cfg.alarms, fs_hz, &alarm_locs)?;
         let tracker_idx = self.cfg.alarm_locations.iter().filter_map(index).collect();
         let mut meters = Vec::new();
-        for l in self.cfg.locations.iter().filter(|l| !self.cfg.alarm_locations.contains(l)) {
+        for l in self
+            .cfg
+            .locations
+            .iter()
+            .filter(|l| !self.cfg.alarm_locations.contains(l))
+        {
             if let Some(i) = index(l) {
                 meters.push((i, ExposureMeter::new(l, Weighting::Wk, fs_hz)?));
             }
         }
         let window_rows = ((self.cfg.window_s / dt_s).round() as usize).max(1);
-        self.running = Some(Running { solver, tracker, tracker_idx, meters, window_rows });
+        self.running = Some(Running {
+            solver,
+            tracker,
+            tracker_idx,
+            meters,
+            window_rows,
+        });
         Ok(())
     }
 
@@ -172,7 +196,9 @@ impl StreamProcessor {
             }
             self.start()?;
         }
-        let Some(r) = self.running.as_mut() else { return Ok(out) };
+        let Some(r) = self.running.as_mut() else {
+            return Ok(out);
+        };
         let mut start = 0;
         while self.t_s.len() - start >= r.window_rows || (all && start < self.t_s.len()) {
             let end = (start + r.window_rows).min(self.t_s.len());

@@ -18,9 +18,11 @@ use crate::cmd::common::pipeline_error;
 
 /// Arguments of `wheelvib bench`.
 #[derive(Args, Debug)]
-#[command(after_help = "Figures depend on the build: use `cargo run --release -- bench`. \
+#[command(
+    after_help = "Figures depend on the build: use `cargo run --release -- bench`. \
 `--json` prints `solver_samples_per_s` (one core, every response column computed) and \
-`pipeline_samples_per_s` (Zenoh loopback in, Parquet and Rerun out), plus the details.")]
+`pipeline_samples_per_s` (Zenoh loopback in, Parquet and Rerun out), plus the details."
+)]
 pub struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
@@ -41,20 +43,39 @@ pub struct BenchArgs {
 
 /// Runs `wheelvib bench`.
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
-    if a.streams == 0 || !(a.stream_s > 0.0) || !(a.solver_s > 0.0) {
-        return Err(crate::exit::bad_input("--streams, --stream-s and --solver-s must be positive"));
+    if a.streams == 0 || a.stream_s.is_nan() || a.stream_s <= 0.0 || a.solver_s.is_nan() || a.solver_s <= 0.0 {
+        return Err(crate::exit::bad_input(
+            "--streams, --stream-s and --solver-s must be positive",
+        ));
     }
     let model = wheelvib_pipeline::load_model(None).map_err(pipeline_error)?;
     let modal = wheelvib_solver::throughput_samples_per_s(&model, a.solver_s, SolverMode::Modal)?;
-    let dense = wheelvib_solver::throughput_samples_per_s(&model, a.solver_s.min(5.0), SolverMode::Dense)?;
-    let exposure_ns = wheelvib_exposure::bench_ns_per_sample((a.solver_s * 1000.0) as usize, 1000.0)?;
+    let dense =
+        wheelvib_solver::throughput_samples_per_s(&model, a.solver_s.min(5.0), SolverMode::Dense)?;
+    let exposure_ns =
+        wheelvib_exposure::bench_ns_per_sample((a.solver_s * 1000.0) as usize, 1000.0)?;
     if !a.json {
-        println!("solver (modal, one core, all response columns + window summaries): {:>12.0} samples/s ({:.1} ns/sample)", modal, 1e9 / modal);
-        println!("solver (dense 22x22 reference):                                     {:>12.0} samples/s ({:.1} ns/sample)", dense, 1e9 / dense);
-        println!("exposure (Wk weighting + every metric, one location):                {:>12.0} samples/s ({exposure_ns:.1} ns/sample)", 1e9 / exposure_ns);
+        println!(
+            "solver (modal, one core, all response columns + window summaries): {:>12.0} samples/s ({:.1} ns/sample)",
+            modal,
+            1e9 / modal
+        );
+        println!(
+            "solver (dense 22x22 reference):                                     {:>12.0} samples/s ({:.1} ns/sample)",
+            dense,
+            1e9 / dense
+        );
+        println!(
+            "exposure (Wk weighting + every metric, one location):                {:>12.0} samples/s ({exposure_ns:.1} ns/sample)",
+            1e9 / exposure_ns
+        );
         let _ = std::io::stdout().flush();
     }
-    let pipeline = if a.no_pipeline { None } else { Some(pipeline_bench(a.streams, a.stream_s)?) };
+    let pipeline = if a.no_pipeline {
+        None
+    } else {
+        Some(pipeline_bench(a.streams, a.stream_s)?)
+    };
     if a.json {
         let out = json!({
             "solver_samples_per_s": modal,
@@ -71,11 +92,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     } else if let Some(p) = &pipeline {
         println!(
             "pipeline (Zenoh loopback in, solver, exposure, Parquet + Rerun out; {} streams x {} samples): {:>10.0} samples/s ({:.2} s)",
-            p.streams, p.samples / p.streams as u64, p.samples_per_s, p.seconds
+            p.streams,
+            p.samples / p.streams as u64,
+            p.samples_per_s,
+            p.seconds
         );
     }
     if cfg!(debug_assertions) {
-        eprintln!("note: this is a debug build; use `cargo run --release -- bench` for representative figures");
+        eprintln!(
+            "note: this is a debug build; use `cargo run --release -- bench` for representative figures"
+        );
     }
     Ok(())
 }
@@ -97,24 +123,38 @@ fn pipeline_bench(streams: usize, stream_s: f64) -> anyhow::Result<PipelineFigur
         let n = (stream_s * 1000.0) as usize;
         for i in 0..n {
             let t = i as f64 * 1e-3;
-            let y = 0.005 * (2.0 * std::f64::consts::PI * 2.0 * t).sin() + 0.002 * (2.0 * std::f64::consts::PI * 7.3 * t).sin();
+            let y = 0.005 * (2.0 * std::f64::consts::PI * 2.0 * t).sin()
+                + 0.002 * (2.0 * std::f64::consts::PI * 7.3 * t).sin();
             writeln!(f, "{t},{y},{y}")?;
         }
     }
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut p = PipelineFile::from_toml_str("[source]\nkind = \"live\"\n", "bench").map_err(pipeline_error)?;
-    p.source = SourceConfig { kind: SourceKind::Live, ..p.source };
+    let mut p = PipelineFile::from_toml_str("[source]\nkind = \"live\"\n", "bench")
+        .map_err(pipeline_error)?;
+    p.source = SourceConfig {
+        kind: SourceKind::Live,
+        ..p.source
+    };
     p.zenoh.listen = vec![endpoint.clone()];
     p.exit_on_eos = true;
     p.sinks.parquet_dir = Some(dir.path().join("parquet"));
     p.sinks.rrd = Some(dir.path().join("bench.rrd"));
     let stats = Arc::new(RunStats::default());
-    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
     let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<()>();
-    let run = rt.spawn(wheelvib_pipeline::runtime::run(p, stats.clone(), std::future::pending(), move |_| {
-        let _ = ready_tx.send(());
-    }));
+    let run = rt.spawn(wheelvib_pipeline::runtime::run(
+        p,
+        stats.clone(),
+        std::future::pending(),
+        move |_| {
+            let _ = ready_tx.send(());
+        },
+    ));
     let started = rt.block_on(async {
         ready_rx.await.context("pipeline did not start")?;
         let settings = wheelvib_ingest::ZenohSettings {
@@ -149,7 +189,15 @@ fn pipeline_bench(streams: usize, stream_s: f64) -> anyhow::Result<PipelineFigur
     let summary = rt.block_on(run)?.map_err(pipeline_error)?;
     let seconds = started.0.elapsed().as_secs_f64();
     let samples = stats.samples_solved.load(Ordering::Relaxed);
-    anyhow::ensure!(summary.streams.iter().all(|s| s.complete), "a bench stream did not complete");
+    anyhow::ensure!(
+        summary.streams.iter().all(|s| s.complete),
+        "a bench stream did not complete"
+    );
     drop(started.1);
-    Ok(PipelineFigures { streams, samples, seconds, samples_per_s: samples as f64 / seconds })
+    Ok(PipelineFigures {
+        streams,
+        samples,
+        seconds,
+        samples_per_s: samples as f64 / seconds,
+    })
 }

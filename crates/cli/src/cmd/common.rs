@@ -11,7 +11,11 @@ pub struct Progress(ProgressBar);
 impl Progress {
     /// A bar counting samples up to `total` (a spinner when 0).
     pub fn samples(total: u64, what: &str) -> Self {
-        let bar = if total > 0 { ProgressBar::new(total) } else { ProgressBar::new_spinner() };
+        let bar = if total > 0 {
+            ProgressBar::new(total)
+        } else {
+            ProgressBar::new_spinner()
+        };
         bar.set_draw_target(ProgressDrawTarget::stderr_with_hz(10));
         if let Ok(style) = ProgressStyle::with_template(
             "{msg:>10} [{elapsed_precise}] {wide_bar} {human_pos}/{human_len} samples ({per_sec}, eta {eta})",
@@ -41,15 +45,22 @@ impl Progress {
 
 /// Classifies a pipeline error: the user's input or settings → exit 2, else exit 1.
 pub fn pipeline_error(e: PipelineError) -> anyhow::Error {
-    if e.is_bad_input() { crate::exit::bad_input(e) } else { anyhow::Error::new(e) }
+    if e.is_bad_input() {
+        crate::exit::bad_input(e)
+    } else {
+        anyhow::Error::new(e)
+    }
 }
 
 /// Reads an `[alarms]`-style TOML file (or the defaults).
 pub fn load_alarm_config(path: Option<&Path>) -> anyhow::Result<wheelvib_exposure::AlarmConfig> {
-    let Some(path) = path else { return Ok(wheelvib_exposure::AlarmConfig::default()) };
+    let Some(path) = path else {
+        return Ok(wheelvib_exposure::AlarmConfig::default());
+    };
     let text = std::fs::read_to_string(path)
         .map_err(|e| crate::exit::bad_input(format!("cannot read {}: {e}", path.display())))?;
-    toml::from_str(&text).map_err(|e| crate::exit::bad_input(format!("{}: {}", path.display(), e.message())))
+    toml::from_str(&text)
+        .map_err(|e| crate::exit::bad_input(format!("{}: {}", path.display(), e.message())))
 }
 
 /// Resolves on Ctrl-C or SIGTERM.

@@ -4,17 +4,32 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use wheelvib_analytics::cushion::CushionComparison;
-use wheelvib_analytics::{AnalyticsError, CushionPreset, RoadInput, StageSettings, compare_cushions};
+use wheelvib_analytics::{
+    AnalyticsError, CushionPreset, RoadInput, StageSettings, compare_cushions,
+};
 use wheelvib_model::Params;
 use wheelvib_solver::InitialState;
 use wheelvib_wire::Road;
 
 use crate::cmd::common::pipeline_error;
+use crate::cmd::exposure::emit;
 use crate::plot::{Chart, Series, line_chart};
+
+/// Appends one formatted line to a `String` (formatting into a `String` cannot fail).
+macro_rules! outln {
+    ($out:expr) => {
+        $out.push('\n')
+    };
+    ($out:expr, $($arg:tt)*) => {{
+        $out.push_str(&format!($($arg)*));
+        $out.push('\n');
+    }};
+}
 
 /// Arguments of `wheelvib cushions`.
 #[derive(Args, Debug)]
-#[command(after_help = "Each preset overrides the pelvis_seat link (and optionally seat_suspension and the seat \
+#[command(
+    after_help = "Each preset overrides the pelvis_seat link (and optionally seat_suspension and the seat \
 mass) of the base parameters. Every recording runs through the same solver and ISO 2631-1 Wk meters as \
 `wheelvib simulate` (static equilibrium start unless --at-rest). Metrics: peak |abdomen-pelvis strain|, seat \
 a_w, seat VDV, seat A(8), SEAT = a_w(seat) / a_w(suspension) (ISO 10326-1 style, both Wk-weighted), and from \
@@ -23,7 +38,8 @@ recordings VDV combines as (sum VDV^4)^(1/4) and a_w as the duration-weighted r.
 Ranking: combined seat VDV (lowest first), ties by peak strain, then by name.\n\n\
 Bundled presets (params/cushions/*.toml; all but paper_foam are stated assumptions scaled from the paper's \
 foam, not measurements): paper_foam, soft_foam, firm_foam, viscoelastic_foam, air_cell, no_cushion. \
-See docs/analytics.md.")]
+See docs/analytics.md."
+)]
 pub struct CushionsArgs {
     /// Recorded road excitation files (CSV or Parquet), as for `wheelvib simulate`.
     #[arg(required_unless_present = "list")]
@@ -53,20 +69,30 @@ pub struct CushionsArgs {
 }
 
 fn classify(e: AnalyticsError) -> anyhow::Error {
-    if e.is_bad_input() { crate::exit::bad_input(e) } else { anyhow::Error::new(e) }
+    if e.is_bad_input() {
+        crate::exit::bad_input(e)
+    } else {
+        anyhow::Error::new(e)
+    }
 }
 
 fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
-    let Some(path) = path else { return Ok(Params::paper()) };
+    let Some(path) = path else {
+        return Ok(Params::paper());
+    };
     let text = std::fs::read_to_string(path)
         .map_err(|e| crate::exit::bad_input(format!("cannot read {}: {e}", path.display())))?;
-    Params::from_toml_str(&text).map_err(|e| crate::exit::bad_input(format!("{}: {e}", path.display())))
+    Params::from_toml_str(&text)
+        .map_err(|e| crate::exit::bad_input(format!("{}: {e}", path.display())))
 }
 
 /// Reads a whole recording (validated first, as `simulate` does) into front/rear road inputs.
 fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
     wheelvib_ingest::validate(path).map_err(|e| pipeline_error(e.into()))?;
-    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string());
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string());
     let mut t_s = Vec::new();
     let (mut a, mut b) = (Vec::new(), Vec::new());
     // None: no rows yet; Some(None): front/rear; Some(Some(has_speed)): road (+ speed).
@@ -98,29 +124,55 @@ fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
 /// Runs `wheelvib cushions`.
 pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
     if a.list {
+        let mut out = String::new();
         for p in CushionPreset::bundled().map_err(anyhow::Error::new)? {
-            println!("{:<18} {}\n{:<18} source: {}", p.name, p.description, "", p.source);
+            outln!(
+                out,
+                "{:<18} {}\n{:<18} source: {}",
+                p.name,
+                p.description,
+                "",
+                p.source
+            );
         }
-        return Ok(());
+        return emit(&out);
     }
     if !(a.window_s.is_finite() && a.window_s > 0.0) {
-        return Err(crate::exit::bad_input(format!("--window-s must be a positive number, got {}", a.window_s)));
+        return Err(crate::exit::bad_input(format!(
+            "--window-s must be a positive number, got {}",
+            a.window_s
+        )));
     }
     let base = load_params(a.params.as_deref())?;
     let presets: Vec<CushionPreset> = if a.presets.is_empty() {
         CushionPreset::bundled().map_err(anyhow::Error::new)?
     } else {
-        a.presets.iter().map(|p| CushionPreset::resolve(p)).collect::<Result<_, _>>().map_err(classify)?
+        a.presets
+            .iter()
+            .map(|p| CushionPreset::resolve(p))
+            .collect::<Result<_, _>>()
+            .map_err(classify)?
     };
     let mut names: Vec<&str> = presets.iter().map(|p| p.name.as_str()).collect();
     names.sort_unstable();
     if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        return Err(crate::exit::bad_input(format!("preset {:?} is given twice", w[0])));
+        return Err(crate::exit::bad_input(format!(
+            "preset {:?} is given twice",
+            w[0]
+        )));
     }
-    let roads = a.inputs.iter().map(|p| read_recording(p, &base)).collect::<anyhow::Result<Vec<_>>>()?;
+    let roads = a
+        .inputs
+        .iter()
+        .map(|p| read_recording(p, &base))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let settings = StageSettings {
         window_s: a.window_s,
-        initial_state: if a.at_rest { InitialState::AtRest } else { InitialState::StaticEquilibrium },
+        initial_state: if a.at_rest {
+            InitialState::AtRest
+        } else {
+            InitialState::StaticEquilibrium
+        },
     };
     let cmp = compare_cushions(&base, &presets, &roads, &settings).map_err(classify)?;
     if let Some(path) = &a.plot {
@@ -128,27 +180,52 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
         eprintln!("chart: {}", path.display());
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&cmp)?);
+        emit(&(serde_json::to_string_pretty(&cmp)? + "\n"))
     } else {
-        print_table(&cmp);
+        emit(&table(&cmp))
     }
-    Ok(())
 }
 
-fn print_table(c: &CushionComparison) {
-    println!("Cushions ranked by {} over {} recording(s): {}", c.criterion, c.recordings.len(), c.recordings.join(", "));
-    println!();
-    println!(
-        "{:>4} {:<18} {:>11} {:>12} {:>12} {:>12} {:>7} {:>9} {:>9}",
-        "rank", "preset", "peak strain", "seat aw", "seat VDV", "seat A(8)", "SEAT", "f_res Hz", "peak P/S"
+fn table(c: &CushionComparison) -> String {
+    let mut out = String::new();
+    outln!(
+        out,
+        "Cushions ranked by {} over {} recording(s): {}",
+        c.criterion,
+        c.recordings.len(),
+        c.recordings.join(", ")
     );
-    println!(
+    outln!(out);
+    outln!(
+        out,
         "{:>4} {:<18} {:>11} {:>12} {:>12} {:>12} {:>7} {:>9} {:>9}",
-        "", "", "[-]", "[m/s^2]", "[m/s^1.75]", "[m/s^2]", "[-]", "", "[-]"
+        "rank",
+        "preset",
+        "peak strain",
+        "seat aw",
+        "seat VDV",
+        "seat A(8)",
+        "SEAT",
+        "f_res Hz",
+        "peak P/S"
+    );
+    outln!(
+        out,
+        "{:>4} {:<18} {:>11} {:>12} {:>12} {:>12} {:>7} {:>9} {:>9}",
+        "",
+        "",
+        "[-]",
+        "[m/s^2]",
+        "[m/s^1.75]",
+        "[m/s^2]",
+        "[-]",
+        "",
+        "[-]"
     );
     for r in &c.results {
         let m = &r.combined;
-        println!(
+        outln!(
+            out,
             "{:>4} {:<18} {:>11.5} {:>12.5} {:>12.5} {:>12.6} {:>7.3} {:>9.3} {:>9.3}",
             r.rank,
             r.preset.name,
@@ -161,11 +238,15 @@ fn print_table(c: &CushionComparison) {
             r.transmissibility.peak_ratio
         );
     }
-    println!();
-    println!("SEAT = a_w(seat) / a_w(suspension), Wk; f_res and peak P/S: maximum of |a_pelvis / a_seat| over 0.5-20 Hz.");
+    outln!(out);
+    outln!(
+        out,
+        "SEAT = a_w(seat) / a_w(suspension), Wk; f_res and peak P/S: maximum of |a_pelvis / a_seat| over 0.5-20 Hz."
+    );
     for r in &c.results {
-        println!("  {:<18} {}", r.preset.name, r.preset.source);
+        outln!(out, "  {:<18} {}", r.preset.name, r.preset.source);
     }
+    out
 }
 
 fn plot(c: &CushionComparison, path: &Path) -> anyhow::Result<()> {
@@ -174,7 +255,13 @@ fn plot(c: &CushionComparison, path: &Path) -> anyhow::Result<()> {
         .iter()
         .map(|r| Series {
             label: format!("#{} {}", r.rank, r.preset.name),
-            points: r.transmissibility.freq_hz.iter().copied().zip(r.transmissibility.ratio.iter().copied()).collect(),
+            points: r
+                .transmissibility
+                .freq_hz
+                .iter()
+                .copied()
+                .zip(r.transmissibility.ratio.iter().copied())
+                .collect(),
             dashed: false,
         })
         .collect();

@@ -8,9 +8,21 @@ use wheelvib_analytics::{AnalyticsError, Date, ReportOptions, exposure_report};
 
 use crate::plot::{Chart, HLine, Series, line_chart};
 
+/// Appends one formatted line to a `String` (formatting into a `String` cannot fail).
+macro_rules! outln {
+    ($out:expr) => {
+        $out.push('\n')
+    };
+    ($out:expr, $($arg:tt)*) => {{
+        $out.push_str(&format!($($arg)*));
+        $out.push('\n');
+    }};
+}
+
 /// Arguments of `wheelvib exposure`.
 #[derive(Args, Debug)]
-#[command(after_help = "Reads DIR/exposure (required), DIR/windows and DIR/alarms, the hive-partitioned Parquet \
+#[command(
+    after_help = "Reads DIR/exposure (required), DIR/windows and DIR/alarms, the hive-partitioned Parquet \
 tables that `wheelvib simulate --out DIR` and `wheelvib run` write, with lazy scans (the response table is \
 never read). Per chair and day: daily A(8) = sqrt(sum of the records' partial A(8)^2), total VDV = \
 (sum of VDV^4)^(1/4), status against the EU 2002/44/EC action/limit values (A(8) 0.5/1.15 m/s^2, \
@@ -18,7 +30,8 @@ VDV 9.1/21 m/s^1.75), time above them, alarm counts and peak strain; per chair, 
 daily A(8) and VDV.\n\n\
 Day of a trial, first rule that applies: --trial-date TRIAL=YYYY-MM-DD; the Parquet metadata key \
 wheelvib.start_utc; a trial name starting with YYYY-MM-DD or YYYYMMDD (e.g. 2026-03-01_am). Other trials \
-are reported as undated and left out of the trends. See docs/analytics.md for every definition.")]
+are reported as undated and left out of the trends. See docs/analytics.md for every definition."
+)]
 pub struct ExposureArgs {
     /// Results folder (as given to `wheelvib simulate --out`).
     pub dir: PathBuf,
@@ -33,7 +46,11 @@ pub struct ExposureArgs {
     pub location: String,
     /// Day of a trial: TRIAL=YYYY-MM-DD (an RFC 3339 start time such as 2026-03-01T08:00:00Z also works;
     /// its date part is used). Repeatable; overrides every other rule.
-    #[arg(long = "trial-date", visible_alias = "start", value_name = "TRIAL=DATE")]
+    #[arg(
+        long = "trial-date",
+        visible_alias = "start",
+        value_name = "TRIAL=DATE"
+    )]
     pub trial_dates: Vec<String>,
     /// Do not read trial dates from the `wheelvib.start_utc` file metadata.
     #[arg(long)]
@@ -48,28 +65,42 @@ pub struct ExposureArgs {
 }
 
 fn classify(e: AnalyticsError) -> anyhow::Error {
-    if e.is_bad_input() { crate::exit::bad_input(e) } else { anyhow::Error::new(e) }
+    if e.is_bad_input() {
+        crate::exit::bad_input(e)
+    } else {
+        anyhow::Error::new(e)
+    }
 }
 
 /// Runs `wheelvib exposure`.
 pub fn run(a: ExposureArgs) -> anyhow::Result<()> {
-    let mut opts = ReportOptions { location: a.location.clone(), ..ReportOptions::default() };
+    let mut opts = ReportOptions {
+        location: a.location.clone(),
+        ..ReportOptions::default()
+    };
     opts.day_of.from_metadata = !a.no_metadata_dates;
     opts.day_of.from_name = !a.no_name_dates;
     for td in &a.trial_dates {
-        let (trial, date) = td
-            .split_once('=')
-            .ok_or_else(|| crate::exit::bad_input(format!("--trial-date {td:?}: expected TRIAL=YYYY-MM-DD")))?;
+        let (trial, date) = td.split_once('=').ok_or_else(|| {
+            crate::exit::bad_input(format!("--trial-date {td:?}: expected TRIAL=YYYY-MM-DD"))
+        })?;
         let d = Date::parse(date, &format!("--trial-date {trial}")).map_err(classify)?;
         opts.day_of.trial_dates.insert(trial.to_string(), d);
     }
     if !a.dir.is_dir() {
-        return Err(crate::exit::bad_input(format!("{} is not a folder", a.dir.display())));
+        return Err(crate::exit::bad_input(format!(
+            "{} is not a folder",
+            a.dir.display()
+        )));
     }
     let report = exposure_report(&a.dir, &opts).map_err(classify)?;
     for t in &opts.day_of.trial_dates {
         if !report.trials.iter().any(|x| &x.trial == t.0) {
-            eprintln!("note: --trial-date {}: no such trial in {}", t.0, a.dir.display());
+            eprintln!(
+                "note: --trial-date {}: no such trial in {}",
+                t.0,
+                a.dir.display()
+            );
         }
     }
     if !report.undated_trials.is_empty() {
@@ -77,33 +108,60 @@ pub fn run(a: ExposureArgs) -> anyhow::Result<()> {
             "note: {} trial(s) have no date ({}{}); they are grouped as `undated` and left out of the trends \
              (give --trial-date TRIAL=YYYY-MM-DD)",
             report.undated_trials.len(),
-            report.undated_trials.iter().take(5).cloned().collect::<Vec<_>>().join(", "),
-            if report.undated_trials.len() > 5 { ", ..." } else { "" }
+            report
+                .undated_trials
+                .iter()
+                .take(5)
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", "),
+            if report.undated_trials.len() > 5 {
+                ", ..."
+            } else {
+                ""
+            }
         );
     }
     for t in &report.missing_tables {
-        eprintln!("note: no `{t}` table in {}: the values that need it are left empty", a.dir.display());
+        eprintln!(
+            "note: no `{t}` table in {}: the values that need it are left empty",
+            a.dir.display()
+        );
     }
     if let Some(path) = &a.plot {
         plot(&report, path)?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        emit(&(serde_json::to_string_pretty(&report)? + "\n"))
     } else if a.csv {
-        print!("{}", report.days_csv());
+        emit(&report.days_csv())
     } else {
-        print_table(&report);
+        emit(&table(&report))
     }
-    Ok(())
+}
+
+/// Writes `text` to stdout in one go; a closed pipe (`wheelvib ... | head`) is not an error.
+pub(crate) fn emit(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
+    }
 }
 
 fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
     v.map(f).unwrap_or_else(|| "-".into())
 }
 
-fn print_table(r: &ExposureReport) {
+fn table(r: &ExposureReport) -> String {
+    let mut out = String::new();
     let th = r.thresholds;
-    println!(
+    outln!(
+        out,
         "Exposure at `{}` in {} (EU 2002/44/EC: A(8) action {} / limit {} m/s^2, VDV action {} / limit {} m/s^1.75)",
         r.location,
         r.dir.display(),
@@ -112,26 +170,52 @@ fn print_table(r: &ExposureReport) {
         th.vdv_action_m_s1_75,
         th.vdv_limit_m_s1_75
     );
-    println!();
-    println!(
+    outln!(out);
+    outln!(
+        out,
         "{:<10} {:<10} {:>6} {:>8} {:>9} {:>7} {:>10} {:>7} {:>10} {:>10} {:>7} {:>8}",
-        "chair", "day", "trials", "hours", "A(8)", "", "VDV", "", "t>A8act h", "t>VDVact h", "alarms", "strain"
+        "chair",
+        "day",
+        "trials",
+        "hours",
+        "A(8)",
+        "",
+        "VDV",
+        "",
+        "t>A8act h",
+        "t>VDVact h",
+        "alarms",
+        "strain"
     );
     for d in &r.days {
-        print_day(d);
+        day_row(&mut out, d);
     }
-    println!();
-    println!(
+    outln!(out);
+    outln!(
+        out,
         "{:<10} {:>5} {:<10} {:<10} {:>14} {:>14} {:>9} {:>11} {:>11}",
-        "chair", "days", "first", "last", "A(8)/day", "VDV/day", "max A(8)", "A8>act/lim", "VDV>act/lim"
+        "chair",
+        "days",
+        "first",
+        "last",
+        "A(8)/day",
+        "VDV/day",
+        "max A(8)",
+        "A8>act/lim",
+        "VDV>act/lim"
     );
     for t in &r.trends {
-        println!(
+        outln!(
+            out,
             "{:<10} {:>5} {:<10} {:<10} {:>14} {:>14} {:>9.3} {:>11} {:>11}",
             t.chair,
             t.days,
-            t.first_day.map(|d| d.to_string()).unwrap_or_else(|| "-".into()),
-            t.last_day.map(|d| d.to_string()).unwrap_or_else(|| "-".into()),
+            t.first_day
+                .map(|d| d.to_string())
+                .unwrap_or_else(|| "-".into()),
+            t.last_day
+                .map(|d| d.to_string())
+                .unwrap_or_else(|| "-".into()),
             opt(t.a8_slope_m_s2_per_day, |v| format!("{v:+.4}")),
             opt(t.vdv_slope_m_s1_75_per_day, |v| format!("{v:+.4}")),
             t.max_a8_m_s2,
@@ -139,30 +223,46 @@ fn print_table(r: &ExposureReport) {
             format!("{}/{}", t.days_above_vdv_action, t.days_above_vdv_limit),
         );
     }
+    out
 }
 
-fn print_day(d: &DayExposure) {
+fn day_row(out: &mut String, d: &DayExposure) {
     let alarms: u64 = d.alarms.values().sum();
-    println!(
+    outln!(
+        out,
         "{:<10} {:<10} {:>6} {:>8.3} {:>9.4} {:>7} {:>10.3} {:>7} {:>10} {:>10} {:>7} {:>8}",
         d.chair,
-        d.day.map(|d| d.to_string()).unwrap_or_else(|| "undated".into()),
+        d.day
+            .map(|d| d.to_string())
+            .unwrap_or_else(|| "undated".into()),
         d.trials.len(),
         d.duration_s / 3600.0,
         d.a8_m_s2,
         d.a8_status.as_str(),
         d.vdv_m_s1_75,
         d.vdv_status.as_str(),
-        opt(d.time_above.map(|t| t.a8_action_s), |v| format!("{:.3}", v / 3600.0)),
-        opt(d.time_above.map(|t| t.vdv_action_s), |v| format!("{:.3}", v / 3600.0)),
+        opt(d.time_above.map(|t| t.a8_action_s), |v| format!(
+            "{:.3}",
+            v / 3600.0
+        )),
+        opt(d.time_above.map(|t| t.vdv_action_s), |v| format!(
+            "{:.3}",
+            v / 3600.0
+        )),
         alarms,
         opt(d.peak_strain, |v| format!("{v:.4}")),
     );
 }
 
 fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let ext = path.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_else(|| "png".into());
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "png".into());
     path.with_file_name(format!("{stem}{suffix}.{ext}"))
 }
 
@@ -183,13 +283,23 @@ fn plot(r: &ExposureReport, path: &Path) -> anyhow::Result<()> {
                     .days
                     .iter()
                     .filter(|d| d.chair == c)
-                    .filter_map(|d| d.day.map(|day| ((day.days_since_epoch() - first.days_since_epoch()) as f64, value(d))))
+                    .filter_map(|d| {
+                        d.day.map(|day| {
+                            (
+                                (day.days_since_epoch() - first.days_since_epoch()) as f64,
+                                value(d),
+                            )
+                        })
+                    })
                     .collect(),
                 dashed: false,
             })
             .filter(|s| !s.points.is_empty())
             // Daily values are discrete: markers (every point drawn up to 60 days), a line beyond.
-            .map(|s| Series { dashed: s.points.len() <= 60, ..s })
+            .map(|s| Series {
+                dashed: s.points.len() <= 60,
+                ..s
+            })
             .collect()
     };
     let th = r.thresholds;
@@ -202,8 +312,14 @@ fn plot(r: &ExposureReport, path: &Path) -> anyhow::Result<()> {
             y_label: "A(8) [m/s^2]",
             series: series(&|d| d.a8_m_s2),
             hlines: vec![
-                HLine { label: format!("EU action value {} m/s^2", th.a8_action_m_s2), y: th.a8_action_m_s2 },
-                HLine { label: format!("EU limit value {} m/s^2", th.a8_limit_m_s2), y: th.a8_limit_m_s2 },
+                HLine {
+                    label: format!("EU action value {} m/s^2", th.a8_action_m_s2),
+                    y: th.a8_action_m_s2,
+                },
+                HLine {
+                    label: format!("EU limit value {} m/s^2", th.a8_limit_m_s2),
+                    y: th.a8_limit_m_s2,
+                },
             ],
         },
     )?;
@@ -217,8 +333,14 @@ fn plot(r: &ExposureReport, path: &Path) -> anyhow::Result<()> {
             y_label: "VDV [m/s^1.75]",
             series: series(&|d| d.vdv_m_s1_75),
             hlines: vec![
-                HLine { label: format!("EU action value {} m/s^1.75", th.vdv_action_m_s1_75), y: th.vdv_action_m_s1_75 },
-                HLine { label: format!("EU limit value {} m/s^1.75", th.vdv_limit_m_s1_75), y: th.vdv_limit_m_s1_75 },
+                HLine {
+                    label: format!("EU action value {} m/s^1.75", th.vdv_action_m_s1_75),
+                    y: th.vdv_action_m_s1_75,
+                },
+                HLine {
+                    label: format!("EU limit value {} m/s^1.75", th.vdv_limit_m_s1_75),
+                    y: th.vdv_limit_m_s1_75,
+                },
             ],
         },
     )?;

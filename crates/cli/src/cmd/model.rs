@@ -11,9 +11,11 @@ use crate::plot::{Chart, Series, line_chart};
 
 /// Arguments of `wheelvib model`.
 #[derive(Args, Debug)]
-#[command(after_help = "Transmissibility is |Y_mass / Y_road| with both tyres on the same road and no \
+#[command(
+    after_help = "Transmissibility is |Y_mass / Y_road| with both tyres on the same road and no \
 delay; for absolute acceleration it is the same ratio. `--json` prints one object with \
-`eigenvalues` ([re, im] pairs, rad/s), `modes`, and `transmissibility` (`freq_hz` and one array per mass).")]
+`eigenvalues` ([re, im] pairs, rad/s), `modes`, and `transmissibility` (`freq_hz` and one array per mass)."
+)]
 pub struct ModelArgs {
     /// Model parameter file (TOML); default: the paper's values.
     #[arg(long)]
@@ -47,14 +49,17 @@ pub fn grid(lo: f64, hi: f64, df: f64) -> anyhow::Result<Vec<f64>> {
     }
     let n = ((hi - lo) / df).round() as usize;
     if n > 1_000_000 {
-        return Err(crate::exit::bad_input(format!("frequency grid of {n} points is too fine")));
+        return Err(crate::exit::bad_input(format!(
+            "frequency grid of {n} points is too fine"
+        )));
     }
     Ok((0..=n).map(|i| lo + i as f64 * df).collect())
 }
 
 /// Runs `wheelvib model`.
 pub fn run(a: ModelArgs) -> anyhow::Result<()> {
-    let model: Model = wheelvib_pipeline::load_model(a.params.as_deref()).map_err(pipeline_error)?;
+    let model: Model =
+        wheelvib_pipeline::load_model(a.params.as_deref()).map_err(pipeline_error)?;
     if a.print_params {
         print!("{}", model.params().to_toml_string()?);
         return Ok(());
@@ -82,8 +87,14 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!("Modes of the {}-mass model (eigenvalues of A, one line per complex pair):", model.n());
-        println!("{:>4} {:>14} {:>14} {:>10} {:>9}", "#", "Re λ [1/s]", "Im λ [rad/s]", "f_n [Hz]", "ζ");
+        println!(
+            "Modes of the {}-mass model (eigenvalues of A, one line per complex pair):",
+            model.n()
+        );
+        println!(
+            "{:>4} {:>14} {:>14} {:>10} {:>9}",
+            "#", "Re λ [1/s]", "Im λ [rad/s]", "f_n [Hz]", "ζ"
+        );
         let mut k = 0;
         for m in modes.iter().filter(|m| m.eigenvalue_im >= 0.0) {
             k += 1;
@@ -97,7 +108,9 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
             .iter()
             .filter_map(|f| freqs.iter().position(|g| (g - f).abs() < a.df_hz / 2.0))
             .collect();
-        println!("\nDisplacement (= acceleration) transmissibility |Y/Y_road|, same road under both tyres:");
+        println!(
+            "\nDisplacement (= acceleration) transmissibility |Y/Y_road|, same road under both tyres:"
+        );
         print!("{:>12}", "mass");
         for &i in &idx {
             print!(" {:>8}", format!("{} Hz", freqs[i]));
@@ -118,10 +131,16 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
             .mass_names()
             .iter()
             .enumerate()
-            .filter(|(_, n)| ["head", "torso", "abdomen", "pelvis", "seat", "suspension"].contains(&n.as_str()))
+            .filter(|(_, n)| {
+                ["head", "torso", "abdomen", "pelvis", "seat", "suspension"].contains(&n.as_str())
+            })
             .map(|(i, n)| Series {
                 label: n.clone(),
-                points: freqs.iter().copied().zip(fr.disp_transmissibility(i)).collect(),
+                points: freqs
+                    .iter()
+                    .copied()
+                    .zip(fr.disp_transmissibility(i))
+                    .collect(),
                 dashed: false,
             })
             .collect();

@@ -11,11 +11,13 @@ use crate::plot::{Chart, HLine, Series, line_chart};
 
 /// Arguments of `wheelvib paper`.
 #[derive(Args, Debug)]
-#[command(after_help = "Runs the paper's case (5 mm sine at 2 Hz under both tyres, from rest) through \
+#[command(
+    after_help = "Runs the paper's case (5 mm sine at 2 Hz under both tyres, from rest) through \
 the corrected model of MODEL.md, prints a Table 3 equivalent next to the paper's printed numbers, \
 checks the abdomen-pelvis strain against the 42 % breaking index, tabulates the pelvis/seat \
 acceleration ratio over 0.5-11 Hz (the paper's Fig. 2) and draws it to a PNG, and lists the \
-errata that were corrected. The paper's figures that this model does not reproduce are labelled.")]
+errata that were corrected. The paper's figures that this model does not reproduce are labelled."
+)]
 pub struct PaperArgs {
     /// Model parameter file (TOML); default: the paper's values.
     #[arg(long)]
@@ -41,7 +43,13 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
         }
         let series = vec![Series {
             label: format!("model: |a_{}| / |a_{}|", r.fig2.num, r.fig2.den),
-            points: r.fig2.freqs_hz.iter().copied().zip(r.fig2.ratio.iter().copied()).collect(),
+            points: r
+                .fig2
+                .freqs_hz
+                .iter()
+                .copied()
+                .zip(r.fig2.ratio.iter().copied())
+                .collect(),
             dashed: false,
         }];
         line_chart(
@@ -51,7 +59,10 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
                 x_label: "frequency [Hz]",
                 y_label: "acceleration ratio [-]",
                 series,
-                hlines: vec![HLine { label: "ratio 1".into(), y: 1.0 }],
+                hlines: vec![HLine {
+                    label: "ratio 1".into(),
+                    y: 1.0,
+                }],
             },
         )?;
     }
@@ -144,7 +155,11 @@ paper gives none)\n   paper: {:.1} %; critical (breaking index, Patil & Palanich
         r.strain.length_m,
         r.strain.paper_strain * 100.0,
         r.strain.critical_strain * 100.0,
-        if r.strain.below_critical { "below critical" } else { "AT OR ABOVE CRITICAL" }
+        if r.strain.below_critical {
+            "below critical"
+        } else {
+            "AT OR ABOVE CRITICAL"
+        }
     );
     println!(
         "\n4. Acceleration ratio |a_{}| / |a_{}| (paper Fig. 2; the paper's experimental curve is not \

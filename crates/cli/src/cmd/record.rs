@@ -13,9 +13,11 @@ use crate::cmd::common::{pipeline_error, shutdown_signal};
 
 /// Arguments of `wheelvib record`.
 #[derive(Args, Debug)]
-#[command(after_help = "Subscribes to <PREFIX>/response (Arrow IPC) and <PREFIX>/alarm (JSON), as \
+#[command(
+    after_help = "Subscribes to <PREFIX>/response (Arrow IPC) and <PREFIX>/alarm (JSON), as \
 published by `wheelvib run` with zenoh_results on, and writes the response and alarms tables \
-(and optionally a .rrd). The windows and exposure tables stay with the solver node.")]
+(and optionally a .rrd). The windows and exposure tables stay with the solver node."
+)]
 pub struct RecordArgs {
     /// Parquet output folder.
     #[arg(long)]
@@ -43,19 +45,48 @@ pub struct RecordArgs {
 /// Runs `wheelvib record`.
 pub fn run(a: RecordArgs) -> anyhow::Result<()> {
     if a.out.is_none() && a.rrd.is_none() {
-        return Err(crate::exit::bad_input("give --out DIR and/or --rrd FILE: nothing to record into"));
+        return Err(crate::exit::bad_input(
+            "give --out DIR and/or --rrd FILE: nothing to record into",
+        ));
     }
-    let zenoh = ZenohSettings { mode: a.mode.clone(), listen: a.listen.clone(), connect: a.connect.clone(), multicast_scouting: false };
-    let sinks = SinksConfig { parquet_dir: a.out.clone(), rrd: a.rrd.clone(), ..SinksConfig::default() };
+    let zenoh = ZenohSettings {
+        mode: a.mode.clone(),
+        listen: a.listen.clone(),
+        connect: a.connect.clone(),
+        multicast_scouting: false,
+    };
+    let sinks = SinksConfig {
+        parquet_dir: a.out.clone(),
+        rrd: a.rrd.clone(),
+        ..SinksConfig::default()
+    };
     let stats = Arc::new(RunStats::default());
-    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
     let summary = rt
-        .block_on(wheelvib_pipeline::record::record(&zenoh, &a.prefix, &sinks, a.exit_on_eos, stats.clone(), shutdown_signal(), || {
-            eprintln!("ready: recording {}/response and {}/alarm", a.prefix, a.prefix);
-        }))
+        .block_on(wheelvib_pipeline::record::record(
+            &zenoh,
+            &a.prefix,
+            &sinks,
+            a.exit_on_eos,
+            stats.clone(),
+            shutdown_signal(),
+            || {
+                eprintln!(
+                    "ready: recording {}/response and {}/alarm",
+                    a.prefix, a.prefix
+                );
+            },
+        ))
         .map_err(pipeline_error)?;
     for s in &summary.streams {
-        eprintln!("stream {}: {} samples{}", s.id, s.samples, if s.complete { "" } else { " (INCOMPLETE)" });
+        eprintln!(
+            "stream {}: {} samples{}",
+            s.id,
+            s.samples,
+            if s.complete { "" } else { " (INCOMPLETE)" }
+        );
     }
     for w in &summary.warnings {
         eprintln!("warning: {w}");

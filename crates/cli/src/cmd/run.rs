@@ -16,10 +16,12 @@ const DEFAULT_PIPELINE: &str = include_str!("../../../../pipelines/replay.toml")
 
 /// Arguments of `wheelvib run`.
 #[derive(Args, Debug)]
-#[command(after_help = "With no PIPELINE file, runs the bundled pipelines/replay.toml: a bundled \
+#[command(
+    after_help = "With no PIPELINE file, runs the bundled pipelines/replay.toml: a bundled \
 dataset replayed over an embedded Zenoh peer on loopback, solved, and written to out/parquet \
 (hive-partitioned Parquet) and out/wheelvib.rrd (open with `rerun out/wheelvib.rrd`, viewer 0.36). \
-Ctrl-C or SIGTERM stops intake, flushes every sink and exits 0.")]
+Ctrl-C or SIGTERM stops intake, flushes every sink and exits 0."
+)]
 pub struct RunArgs {
     /// Pipeline file (TOML). Default: the bundled replay pipeline.
     pub pipeline: Option<PathBuf>,
@@ -57,8 +59,9 @@ fn load(a: &RunArgs) -> anyhow::Result<PipelineFile> {
             if local.exists() {
                 PipelineFile::load(local).map_err(pipeline_error)?
             } else {
-                let mut p = PipelineFile::from_toml_str(DEFAULT_PIPELINE, "bundled pipelines/replay.toml")
-                    .map_err(pipeline_error)?;
+                let mut p =
+                    PipelineFile::from_toml_str(DEFAULT_PIPELINE, "bundled pipelines/replay.toml")
+                        .map_err(pipeline_error)?;
                 p.resolve_inputs(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pipelines"));
                 p
             }
@@ -92,7 +95,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let p = load(&a)?;
     let outputs = describe_outputs(&p);
     let replay = p.source.kind == SourceKind::Replay;
-    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
     let stats = Arc::new(RunStats::default());
     let started = Instant::now();
     let ticker = {
@@ -121,9 +126,11 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             }
         })
     };
-    let summary = rt.block_on(run_pipeline(p, stats.clone(), shutdown_signal(), |keys| {
-        eprintln!("ready: subscribed to {}", keys.join(", "));
-    })).map_err(pipeline_error);
+    let summary = rt
+        .block_on(run_pipeline(p, stats.clone(), shutdown_signal(), |keys| {
+            eprintln!("ready: subscribed to {}", keys.join(", "));
+        }))
+        .map_err(pipeline_error);
     ticker.abort();
     let summary = summary?;
     let secs = started.elapsed().as_secs_f64();
@@ -132,7 +139,11 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             "stream {}: {} samples{}",
             s.id,
             s.samples,
-            if s.complete { "" } else { " (INCOMPLETE: no end-of-stream marker arrived)" }
+            if s.complete {
+                ""
+            } else {
+                " (INCOMPLETE: no end-of-stream marker arrived)"
+            }
         );
     }
     for w in &summary.warnings {
@@ -155,7 +166,11 @@ fn describe_outputs(p: &PipelineFile) -> String {
         s += &format!("; Parquet in {}", d.display());
     }
     if let Some(r) = &p.sinks.rrd {
-        s += &format!("; Rerun in {} (open with `rerun {}`)", r.display(), r.display());
+        s += &format!(
+            "; Rerun in {} (open with `rerun {}`)",
+            r.display(),
+            r.display()
+        );
     }
     s
 }

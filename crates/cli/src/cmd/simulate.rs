@@ -15,9 +15,11 @@ use crate::cmd::common::{Progress, load_alarm_config, pipeline_error};
 
 /// Arguments of `wheelvib simulate`.
 #[derive(Args, Debug)]
-#[command(after_help = "Writes DIR/response, DIR/windows, DIR/alarms and DIR/exposure as hive-partitioned \
+#[command(
+    after_help = "Writes DIR/response, DIR/windows, DIR/alarms and DIR/exposure as hive-partitioned \
 Parquet (DIR/<table>/trial=<T>/chair=<C>/part-00000.parquet). The input is validated completely \
-before anything is written; on bad input the exit code is 2 and nothing is written.")]
+before anything is written; on bad input the exit code is 2 and nothing is written."
+)]
 pub struct SimulateArgs {
     /// Recorded road excitation (CSV or Parquet): `t_s` plus `front_m`/`rear_m` or `road_m` [+ `speed_m_s`].
     pub input: PathBuf,
@@ -59,14 +61,22 @@ pub struct SimulateArgs {
 /// Runs `wheelvib simulate`.
 pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
     if !(a.window_s.is_finite() && a.window_s > 0.0) {
-        return Err(crate::exit::bad_input(format!("--window-s must be a positive number, got {}", a.window_s)));
+        return Err(crate::exit::bad_input(format!(
+            "--window-s must be a positive number, got {}",
+            a.window_s
+        )));
     }
     let trial = a.trial.clone().unwrap_or_else(|| default_trial(&a.input));
     let id = StreamId::new(&trial, &a.chair).map_err(crate::exit::bad_input)?;
-    let model = Arc::new(wheelvib_pipeline::load_model(a.params.as_deref()).map_err(pipeline_error)?);
+    let model =
+        Arc::new(wheelvib_pipeline::load_model(a.params.as_deref()).map_err(pipeline_error)?);
     let stage = StageConfig {
         window_s: a.window_s,
-        initial_state: if a.at_rest { InitialStateConfig::Rest } else { InitialStateConfig::Equilibrium },
+        initial_state: if a.at_rest {
+            InitialStateConfig::Rest
+        } else {
+            InitialStateConfig::Equilibrium
+        },
         locations: a.locations.clone(),
         alarm_locations: a.alarm_locations.clone(),
         alarms: load_alarm_config(a.alarms.as_deref())?,
@@ -74,7 +84,10 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
     // Validate before creating any output.
     let summary = wheelvib_ingest::validate(&a.input).map_err(|e| pipeline_error(e.into()))?;
     for note in &summary.ignored_columns {
-        eprintln!("note: {}: column {note:?} is not used and was ignored", a.input.display());
+        eprintln!(
+            "note: {}: column {note:?} is not used and was ignored",
+            a.input.display()
+        );
     }
     let mut fan = FanOut::new();
     fan.add(
@@ -82,12 +95,20 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         OnError::Stop,
     );
     if let Some(rrd) = &a.rrd {
-        let opts = RerunOptions { decimate_to_hz: a.rerun_hz, ..RerunOptions::default() };
-        fan.add(Box::new(RerunSink::to_file(rrd, opts).context("cannot create the Rerun sink")?), OnError::Stop);
+        let opts = RerunOptions {
+            decimate_to_hz: a.rerun_hz,
+            ..RerunOptions::default()
+        };
+        fan.add(
+            Box::new(RerunSink::to_file(rrd, opts).context("cannot create the Rerun sink")?),
+            OnError::Stop,
+        );
     }
     let progress = Progress::samples(summary.rows, "solving");
-    let done = wheelvib_pipeline::simulate(&a.input, &id, model, stage, &mut fan, |n, _| progress.set(n))
-        .map_err(pipeline_error)?;
+    let done = wheelvib_pipeline::simulate(&a.input, &id, model, stage, &mut fan, |n, _| {
+        progress.set(n)
+    })
+    .map_err(pipeline_error)?;
     progress.finish();
     eprintln!(
         "simulated {} samples in {} windows of {} ({id}); {} alarm(s); Parquet in {}{}",
@@ -96,7 +117,10 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         a.input.display(),
         done.alarms,
         a.out.display(),
-        a.rrd.as_ref().map(|r| format!(", Rerun in {}", r.display())).unwrap_or_default()
+        a.rrd
+            .as_ref()
+            .map(|r| format!(", Rerun in {}", r.display()))
+            .unwrap_or_default()
     );
     Ok(())
 }

@@ -7,15 +7,29 @@ use clap::Args;
 use serde::Serialize;
 use wheelvib_analytics::validate::{FittedValue, model_ratio};
 use wheelvib_analytics::{
-    AnalyticsError, FitOptions, FitParam, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit,
+    AnalyticsError, FitOptions, FitParam, GoodnessOfFit, MeasuredCurve, fit_parameters,
+    goodness_of_fit,
 };
 use wheelvib_model::Params;
 
+use crate::cmd::exposure::emit;
 use crate::plot::{Chart, Series, line_chart};
+
+/// Appends one formatted line to a `String` (formatting into a `String` cannot fail).
+macro_rules! outln {
+    ($out:expr) => {
+        $out.push('\n')
+    };
+    ($out:expr, $($arg:tt)*) => {{
+        $out.push_str(&format!($($arg)*));
+        $out.push('\n');
+    }};
+}
 
 /// Arguments of `wheelvib validate`.
 #[derive(Args, Debug)]
-#[command(after_help = "MEASURED.csv has a header row with at least the columns freq_hz and ratio (the measured \
+#[command(
+    after_help = "MEASURED.csv has a header row with at least the columns freq_hz and ratio (the measured \
 |a_num / a_den|, e.g. pelvis over seat as in the paper's Fig. 2); other columns are ignored, # starts a comment.\n\n\
 Goodness of fit, with y the measured ratios, y^ the model's at the same frequencies and ybar the mean of y:\n\
   fit %  = 100 * (1 - ||y - y^|| / ||y - ybar||)   (normalised-RMSE fit, as in system identification)\n\
@@ -24,7 +38,8 @@ Goodness of fit, with y the measured ratios, y^ the model's at the same frequenc
 The paper's 89.7 % is not defined there and its measured curve is not published.\n\n\
 --fit runs a bounded Nelder-Mead search on the logarithms of the chosen parameters minimising SS_res, \
 starting from the base parameters (default bounds x0.1..x10 of the start; --bounds SPEC=LOW:HIGH to change). \
-Example: wheelvib validate fig2.csv --fit pelvis_seat.k_n_m,pelvis_seat.c_n_s_m --plot fit.png")]
+Example: wheelvib validate fig2.csv --fit pelvis_seat.k_n_m,pelvis_seat.c_n_s_m --plot fit.png"
+)]
 pub struct ValidateArgs {
     /// Measured curve (CSV with columns freq_hz,ratio).
     pub measured: PathBuf,
@@ -58,14 +73,21 @@ pub struct ValidateArgs {
 }
 
 fn classify(e: AnalyticsError) -> anyhow::Error {
-    if e.is_bad_input() { crate::exit::bad_input(e) } else { anyhow::Error::new(e) }
+    if e.is_bad_input() {
+        crate::exit::bad_input(e)
+    } else {
+        anyhow::Error::new(e)
+    }
 }
 
 fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
-    let Some(path) = path else { return Ok(Params::paper()) };
+    let Some(path) = path else {
+        return Ok(Params::paper());
+    };
     let text = std::fs::read_to_string(path)
         .map_err(|e| crate::exit::bad_input(format!("cannot read {}: {e}", path.display())))?;
-    Params::from_toml_str(&text).map_err(|e| crate::exit::bad_input(format!("{}: {e}", path.display())))
+    Params::from_toml_str(&text)
+        .map_err(|e| crate::exit::bad_input(format!("{}: {e}", path.display())))
 }
 
 #[derive(Serialize)]
@@ -102,23 +124,37 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
         specs.push(FitParam::parse(s, &base).map_err(classify)?);
     }
     for b in &a.bounds {
-        let bad = || crate::exit::bad_input(format!("--bounds {b:?}: expected SPEC=LOW:HIGH, e.g. pelvis_seat.k_n_m=5000:100000"));
+        let bad = || {
+            crate::exit::bad_input(format!(
+                "--bounds {b:?}: expected SPEC=LOW:HIGH, e.g. pelvis_seat.k_n_m=5000:100000"
+            ))
+        };
         let (spec, range) = b.split_once('=').ok_or_else(bad)?;
         let (lo, hi) = range.split_once(':').ok_or_else(bad)?;
-        let (lo, hi): (f64, f64) = (lo.trim().parse().map_err(|_| bad())?, hi.trim().parse().map_err(|_| bad())?);
+        let (lo, hi): (f64, f64) = (
+            lo.trim().parse().map_err(|_| bad())?,
+            hi.trim().parse().map_err(|_| bad())?,
+        );
         let Some(i) = specs.iter().position(|p| p.spec == spec) else {
-            return Err(crate::exit::bad_input(format!("--bounds {spec}: not among the --fit parameters")));
+            return Err(crate::exit::bad_input(format!(
+                "--bounds {spec}: not among the --fit parameters"
+            )));
         };
         specs[i] = specs[i].clone().with_bounds(lo, hi).map_err(classify)?;
     }
     let fit = if specs.is_empty() {
         None
     } else {
-        let opts = FitOptions { max_evals: a.max_evals.max(10), ..FitOptions::default() };
+        let opts = FitOptions {
+            max_evals: a.max_evals.max(10),
+            ..FitOptions::default()
+        };
         Some(fit_parameters(&base, &measured, &a.num, &a.den, &specs, &opts).map_err(classify)?)
     };
     let fitted_ratio = match &fit {
-        Some(f) => Some(model_ratio(&f.params, &measured.freq_hz, &a.num, &a.den).map_err(classify)?),
+        Some(f) => {
+            Some(model_ratio(&f.params, &measured.freq_hz, &a.num, &a.den).map_err(classify)?)
+        }
         None => None,
     };
 
@@ -128,7 +164,8 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
     }
     if let (Some(path), Some(f)) = (&a.write_params, &fit) {
         let text = f.params.to_toml_string().map_err(anyhow::Error::new)?;
-        std::fs::write(path, text).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+        std::fs::write(path, text)
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
         eprintln!("fitted parameters: {}", path.display());
     }
 
@@ -149,10 +186,11 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
                 converged: f.converged,
             }),
         };
-        println!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
+        return emit(&(serde_json::to_string_pretty(&out)? + "\n"));
     }
-    println!(
+    let mut out = String::new();
+    outln!(
+        out,
         "{} vs model |a_{} / a_{}| at {} frequencies ({:.3}-{:.3} Hz)",
         a.measured.display(),
         a.num,
@@ -161,39 +199,64 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
         measured.freq_hz.first().copied().unwrap_or(f64::NAN),
         measured.freq_hz.last().copied().unwrap_or(f64::NAN)
     );
-    let line = |what: &str, g: &GoodnessOfFit| {
-        println!(
+    let line = |out: &mut String, what: &str, g: &GoodnessOfFit| {
+        outln!(
+            out,
             "  {what:<8} fit {:>7.2} %   R^2 {:>8.5}   RMSE {:.5}   max |error| {:.5}",
-            g.fit_percent, g.r_squared, g.rmse, g.max_abs_error
+            g.fit_percent,
+            g.r_squared,
+            g.rmse,
+            g.max_abs_error
         );
     };
-    line("model", &gof);
+    line(&mut out, "model", &gof);
     if let Some(f) = &fit {
-        line("fitted", &f.after);
-        println!(
+        line(&mut out, "fitted", &f.after);
+        outln!(
+            out,
             "  fit: {} model evaluations, {}",
             f.evaluations,
-            if f.converged { "converged" } else { "stopped at --max-evals" }
+            if f.converged {
+                "converged"
+            } else {
+                "stopped at --max-evals"
+            }
         );
         for v in &f.values {
-            println!(
+            outln!(
+                out,
                 "  {:<24} {:>14.6} -> {:>14.6}   bounds [{}, {}]{}",
                 v.spec,
                 v.initial,
                 v.fitted,
                 v.lower,
                 v.upper,
-                if v.at_bound { "   AT BOUND (the optimum may lie outside)" } else { "" }
+                if v.at_bound {
+                    "   AT BOUND (the optimum may lie outside)"
+                } else {
+                    ""
+                }
             );
         }
     }
-    Ok(())
+    emit(&out)
 }
 
-fn plot(a: &ValidateArgs, base: &Params, m: &MeasuredCurve, fitted: Option<&Params>, path: &Path) -> anyhow::Result<()> {
-    let (lo, hi) = (m.freq_hz.first().copied().unwrap_or(0.5), m.freq_hz.last().copied().unwrap_or(11.0));
+fn plot(
+    a: &ValidateArgs,
+    base: &Params,
+    m: &MeasuredCurve,
+    fitted: Option<&Params>,
+    path: &Path,
+) -> anyhow::Result<()> {
+    let (lo, hi) = (
+        m.freq_hz.first().copied().unwrap_or(0.5),
+        m.freq_hz.last().copied().unwrap_or(11.0),
+    );
     let n = 400;
-    let grid: Vec<f64> = (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect();
+    let grid: Vec<f64> = (0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect();
     let curve = |p: &Params| -> anyhow::Result<Vec<(f64, f64)>> {
         let r = model_ratio(p, &grid, &a.num, &a.den).map_err(classify)?;
         Ok(grid.iter().copied().zip(r).collect())
@@ -201,15 +264,40 @@ fn plot(a: &ValidateArgs, base: &Params, m: &MeasuredCurve, fitted: Option<&Para
     let mut series = vec![
         Series {
             label: "measured".into(),
-            points: m.freq_hz.iter().copied().zip(m.ratio.iter().copied()).collect(),
+            points: m
+                .freq_hz
+                .iter()
+                .copied()
+                .zip(m.ratio.iter().copied())
+                .collect(),
             dashed: true,
         },
-        Series { label: "model".into(), points: curve(base)?, dashed: false },
+        Series {
+            label: "model".into(),
+            points: curve(base)?,
+            dashed: false,
+        },
     ];
     if let Some(p) = fitted {
-        series.push(Series { label: "fitted model".into(), points: curve(p)?, dashed: false });
+        series.push(Series {
+            label: "fitted model".into(),
+            points: curve(p)?,
+            dashed: false,
+        });
     }
-    let title = format!("Acceleration ratio {} / {}: measured and model", a.num, a.den);
+    let title = format!(
+        "Acceleration ratio {} / {}: measured and model",
+        a.num, a.den
+    );
     let y_label = format!("|a_{} / a_{}| [-]", a.num, a.den);
-    line_chart(path, &Chart { title: &title, x_label: "frequency [Hz]", y_label: &y_label, series, hlines: Vec::new() })
+    line_chart(
+        path,
+        &Chart {
+            title: &title,
+            x_label: "frequency [Hz]",
+            y_label: &y_label,
+            series,
+            hlines: Vec::new(),
+        },
+    )
 }
