@@ -36,9 +36,17 @@
 //! peak value and frequency (grid of 0.01 Hz, then refined by golden-section search between
 //! the grid neighbours of the maximum).
 //!
+//! - `pelvis_aw_m_s2`, `pelvis_vdv_m_s1_75`: the same Wk metrics at the pelvis, i.e. what
+//!   reaches the body through the cushion (the seat mass is the cushion itself).
+//!
 //! # Ranking
-//! By combined seat VDV (lowest first), ties by peak strain, then by name: the order depends
-//! only on the inputs.
+//! By default by combined **pelvis** VDV (lowest first), ties by peak strain, then by name;
+//! other criteria (seat VDV, seat a_w, SEAT, peak strain) with [`RankBy`]. The order depends
+//! only on the inputs. Why the pelvis and not the seat: in this lumped model the `seat` mass
+//! is the cushion itself, and a very stiff `pelvis_seat` link (no cushion) ties it to the
+//! 27.7 kg pelvis, which then calms the seat mass — ranking by seat VDV would call "no cushion"
+//! the best cushion (a SEAT of about 0.5), although everything above the seat shakes more. The
+//! pelvis VDV is what the occupant's body receives whatever the cushion.
 
 use std::path::Path;
 
@@ -167,9 +175,9 @@ impl CushionPreset {
     pub fn resolve(name_or_path: &str) -> Result<Self, AnalyticsError> {
         let path = Path::new(name_or_path);
         if name_or_path.ends_with(".toml") || path.is_file() {
-            let text = std::fs::read_to_string(path).map_err(|source| AnalyticsError::Io {
+            let text = std::fs::read_to_string(path).map_err(|error| AnalyticsError::Io {
                 path: path.to_path_buf(),
-                source,
+                error,
             })?;
             return Self::from_toml_str(&text, name_or_path);
         }
@@ -298,6 +306,10 @@ pub struct RecordingMetrics {
     pub suspension_aw_m_s2: f64,
     /// SEAT = seat a_w / suspension a_w.
     pub seat_ratio: f64,
+    /// Wk-weighted r.m.s. pelvis acceleration (m/s²): what reaches the body through the cushion.
+    pub pelvis_aw_m_s2: f64,
+    /// Pelvis VDV (m/s^1.75).
+    pub pelvis_vdv_m_s1_75: f64,
 }
 
 fn ratio(a: f64, b: f64) -> f64 {
@@ -328,12 +340,13 @@ pub fn run_recording(
             .mass_index(name)
             .ok_or_else(|| wheelvib_model::ModelError::UnknownMassName { name: name.into() })
     };
-    let (seat, susp) = (idx("seat")?, idx("suspension")?);
+    let (seat, susp, pelvis) = (idx("seat")?, idx("suspension")?, idx("pelvis")?);
     let dt_s = road.t_s[1] - road.t_s[0];
     let fs_hz = 1.0 / dt_s;
     let mut solver = Solver::new(model, dt_s, settings.initial_state.clone())?;
     let mut seat_m = ExposureMeter::new("seat", Weighting::Wk, fs_hz)?;
     let mut susp_m = ExposureMeter::new("suspension", Weighting::Wk, fs_hz)?;
+    let mut pelvis_m = ExposureMeter::new("pelvis", Weighting::Wk, fs_hz)?;
     let rows = ((settings.window_s / dt_s).round() as usize).max(1);
     let mut peak_strain: f64 = 0.0;
     let mut start = 0;
@@ -346,6 +359,7 @@ pub fn run_recording(
         )?;
         seat_m.push(chunk.acc_m_s2(seat));
         susp_m.push(chunk.acc_m_s2(susp));
+        pelvis_m.push(chunk.acc_m_s2(pelvis));
         peak_strain = peak_strain.max(summary.abdomen_pelvis_peak_strain);
         start = end;
     }
@@ -360,6 +374,8 @@ pub fn run_recording(
         seat_a8_m_s2: row.a8_m_s2,
         suspension_aw_m_s2: susp_aw,
         seat_ratio: ratio(row.aw_m_s2, susp_aw),
+        pelvis_aw_m_s2: pelvis_m.aw_m_s2(),
+        pelvis_vdv_m_s1_75: pelvis_m.vdv_m_s1_75(),
     })
 }
 
@@ -457,6 +473,10 @@ pub struct CombinedMetrics {
     pub suspension_aw_m_s2: f64,
     /// SEAT of the combined a_w values.
     pub seat_ratio: f64,
+    /// Duration-weighted r.m.s. of the pelvis a_w (m/s²).
+    pub pelvis_aw_m_s2: f64,
+    /// (Σ VDV⁴)^¼ of the pelvis (m/s^1.75).
+    pub pelvis_vdv_m_s1_75: f64,
 }
 
 fn combine(rows: &[RecordingMetrics]) -> CombinedMetrics {
@@ -472,6 +492,7 @@ fn combine(rows: &[RecordingMetrics]) -> CombinedMetrics {
     let susp_aw = wrms(&|r| r.suspension_aw_m_s2);
     let vdv: Vec<f64> = rows.iter().map(|r| r.seat_vdv_m_s1_75).collect();
     let a8: Vec<f64> = rows.iter().map(|r| r.seat_a8_m_s2).collect();
+    let pelvis_vdv: Vec<f64> = rows.iter().map(|r| r.pelvis_vdv_m_s1_75).collect();
     CombinedMetrics {
         duration_s: t,
         peak_strain: rows.iter().map(|r| r.peak_strain).fold(0.0, f64::max),
@@ -480,6 +501,78 @@ fn combine(rows: &[RecordingMetrics]) -> CombinedMetrics {
         seat_a8_m_s2: wheelvib_exposure::combine_a8(&a8),
         suspension_aw_m_s2: susp_aw,
         seat_ratio: ratio(seat_aw, susp_aw),
+        pelvis_aw_m_s2: wrms(&|r| r.pelvis_aw_m_s2),
+        pelvis_vdv_m_s1_75: wheelvib_exposure::combine_vdv(&pelvis_vdv),
+    }
+}
+
+/// What the presets are ranked by (lowest first; ties by peak strain, then name).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RankBy {
+    /// Combined seat VDV.
+    SeatVdv,
+    /// Combined seat a_w.
+    SeatAw,
+    /// SEAT (seat a_w / suspension a_w).
+    Seat,
+    /// Combined pelvis VDV (the default): the dose that reaches the body through the cushion.
+    #[default]
+    PelvisVdv,
+    /// Peak |abdomen–pelvis strain| (ties by seat VDV).
+    PeakStrain,
+}
+
+impl RankBy {
+    /// Every choice.
+    pub const ALL: [RankBy; 5] = [
+        RankBy::SeatVdv,
+        RankBy::SeatAw,
+        RankBy::Seat,
+        RankBy::PelvisVdv,
+        RankBy::PeakStrain,
+    ];
+
+    /// The command-line spelling (`seat_vdv`, `seat_aw`, `seat`, `pelvis_vdv`, `peak_strain`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RankBy::SeatVdv => "seat_vdv",
+            RankBy::SeatAw => "seat_aw",
+            RankBy::Seat => "seat",
+            RankBy::PelvisVdv => "pelvis_vdv",
+            RankBy::PeakStrain => "peak_strain",
+        }
+    }
+
+    /// Parses the [`RankBy::as_str`] spellings.
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| r.as_str() == s)
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            RankBy::SeatVdv => "combined seat VDV (lowest first), ties by peak strain, then name",
+            RankBy::SeatAw => "combined seat a_w (lowest first), ties by peak strain, then name",
+            RankBy::Seat => {
+                "SEAT = seat a_w / suspension a_w (lowest first), ties by peak strain, then name"
+            }
+            RankBy::PelvisVdv => {
+                "combined pelvis VDV (lowest first), ties by peak strain, then name"
+            }
+            RankBy::PeakStrain => {
+                "peak abdomen-pelvis strain (lowest first), ties by seat VDV, then name"
+            }
+        }
+    }
+
+    fn key(self, m: &CombinedMetrics) -> (f64, f64) {
+        match self {
+            RankBy::SeatVdv => (m.seat_vdv_m_s1_75, m.peak_strain),
+            RankBy::SeatAw => (m.seat_aw_m_s2, m.peak_strain),
+            RankBy::Seat => (m.seat_ratio, m.peak_strain),
+            RankBy::PelvisVdv => (m.pelvis_vdv_m_s1_75, m.peak_strain),
+            RankBy::PeakStrain => (m.peak_strain, m.seat_vdv_m_s1_75),
+        }
     }
 }
 
@@ -503,6 +596,8 @@ pub struct CushionResult {
 pub struct CushionComparison {
     /// The ranking rule in words.
     pub criterion: String,
+    /// The ranking rule.
+    pub rank_by: RankBy,
     /// Recording names, in input order.
     pub recordings: Vec<String>,
     /// Best first.
@@ -520,6 +615,7 @@ pub fn compare_cushions(
     presets: &[CushionPreset],
     roads: &[RoadInput],
     settings: &StageSettings,
+    rank_by: RankBy,
 ) -> Result<CushionComparison, AnalyticsError> {
     let mut results = Vec::with_capacity(presets.len());
     for preset in presets {
@@ -546,17 +642,17 @@ pub fn compare_cushions(
         });
     }
     results.sort_by(|a, b| {
-        a.combined
-            .seat_vdv_m_s1_75
-            .total_cmp(&b.combined.seat_vdv_m_s1_75)
-            .then(a.combined.peak_strain.total_cmp(&b.combined.peak_strain))
+        let (ka, kb) = (rank_by.key(&a.combined), rank_by.key(&b.combined));
+        ka.0.total_cmp(&kb.0)
+            .then(ka.1.total_cmp(&kb.1))
             .then(a.preset.name.cmp(&b.preset.name))
     });
     for (i, r) in results.iter_mut().enumerate() {
         r.rank = i + 1;
     }
     Ok(CushionComparison {
-        criterion: "combined seat VDV (lowest first), ties by peak strain, then name".into(),
+        criterion: rank_by.describe().into(),
+        rank_by,
         recordings: roads.iter().map(|r| r.name.clone()).collect(),
         results,
     })
@@ -652,13 +748,26 @@ mod tests {
         close(m.suspension_aw_m_s2, aw_f, "suspension a_w");
         close(m.seat_ratio, aw / aw_f, "SEAT");
         close(m.peak_strain, strain, "peak strain");
+        let pelvis = model.mass_index("pelvis").unwrap();
+        let wp = wheelvib_exposure::weighted_batch(Weighting::Wk, fs_hz, chunk.acc_m_s2(pelvis))
+            .unwrap();
+        close(
+            m.pelvis_aw_m_s2,
+            wheelvib_exposure::aw_batch(&wp),
+            "pelvis a_w",
+        );
+        close(
+            m.pelvis_vdv_m_s1_75,
+            wheelvib_exposure::vdv_batch(&wp, fs_hz),
+            "pelvis VDV",
+        );
         close(m.duration_s, 3.0, "duration");
         close(m.seat_a8_m_s2, aw * (3.0f64 / 28_800.0).sqrt(), "A(8)");
         assert!(m.seat_aw_m_s2 > 0.0 && m.peak_strain > 0.0);
     }
 
     #[test]
-    fn ranking_is_reproducible_and_ordered_by_vdv() {
+    fn ranking_is_reproducible_and_ordered_by_pelvis_vdv() {
         let roads = [road(2.0, 400.0)];
         let presets = CushionPreset::bundled().unwrap();
         let a = compare_cushions(
@@ -666,6 +775,7 @@ mod tests {
             &presets,
             &roads,
             &StageSettings::default(),
+            RankBy::default(),
         )
         .unwrap();
         let mut reversed = presets.clone();
@@ -675,6 +785,7 @@ mod tests {
             &reversed,
             &roads,
             &StageSettings::default(),
+            RankBy::default(),
         )
         .unwrap();
         let names = |c: &CushionComparison| {
@@ -690,12 +801,25 @@ mod tests {
         );
         assert_eq!(a, b);
         for w in a.results.windows(2) {
-            assert!(w[0].combined.seat_vdv_m_s1_75 <= w[1].combined.seat_vdv_m_s1_75);
+            assert!(w[0].combined.pelvis_vdv_m_s1_75 <= w[1].combined.pelvis_vdv_m_s1_75);
         }
         assert_eq!(
             a.results.iter().map(|r| r.rank).collect::<Vec<_>>(),
             (1..=6).collect::<Vec<_>>()
         );
+        let by_strain = compare_cushions(
+            &Params::paper(),
+            &presets,
+            &roads,
+            &StageSettings::default(),
+            RankBy::PeakStrain,
+        )
+        .unwrap();
+        for w in by_strain.results.windows(2) {
+            assert!(w[0].combined.peak_strain <= w[1].combined.peak_strain);
+        }
+        assert_eq!(RankBy::parse("pelvis_vdv"), Some(RankBy::PelvisVdv));
+        assert_eq!(RankBy::parse("x"), None);
         // One recording: the combined values are that recording's.
         let r0 = &a.results[0];
         assert_eq!(

@@ -32,7 +32,9 @@ pub mod validate;
 
 use std::path::PathBuf;
 
-pub use cushion::{CushionComparison, CushionPreset, RoadInput, StageSettings, compare_cushions};
+pub use cushion::{
+    CushionComparison, CushionPreset, RankBy, RoadInput, StageSettings, compare_cushions,
+};
 pub use date::Date;
 pub use report::{DayRule, ExposureReport, ReportOptions, Thresholds, exposure_report};
 pub use validate::{
@@ -43,12 +45,12 @@ pub use validate::{
 #[derive(Debug, thiserror::Error)]
 pub enum AnalyticsError {
     /// A file or folder could not be read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {error}")]
     Io {
         /// The file or folder.
         path: PathBuf,
-        /// Why.
-        source: std::io::Error,
+        /// Why (in the message, not a `source()`, so a one-line report does not repeat it).
+        error: std::io::Error,
     },
     /// The results folder has no Parquet files for a table the report needs.
     #[error(
@@ -69,12 +71,12 @@ pub enum AnalyticsError {
         present: String,
     },
     /// polars failed to scan or aggregate a table.
-    #[error("reading the `{table}` table: {source}")]
+    #[error("reading the `{table}` table: {error}")]
     Polars {
         /// The table.
         table: &'static str,
-        /// polars' error.
-        source: polars::error::PolarsError,
+        /// polars' error (in the message, not a `source()`).
+        error: polars::error::PolarsError,
     },
     /// A date that is not `YYYY-MM-DD` (optionally followed by a time).
     #[error("{what}: {value:?} is not a date of the form YYYY-MM-DD")]
@@ -136,11 +138,18 @@ pub enum AnalyticsError {
 }
 
 impl AnalyticsError {
-    /// True when the user's input is at fault (the CLI exits 2); false for I/O and
-    /// internal failures (exit 1).
+    /// True when the user's input is at fault (the CLI exits 2: bad values, a missing or
+    /// unreadable input file); false for other I/O and polars failures (exit 1).
     pub fn is_bad_input(&self) -> bool {
         match self {
-            AnalyticsError::Io { .. } | AnalyticsError::Polars { .. } => false,
+            // A file the user named that is missing, unreadable or not text is their input.
+            AnalyticsError::Io { error, .. } => matches!(
+                error.kind(),
+                std::io::ErrorKind::NotFound
+                    | std::io::ErrorKind::PermissionDenied
+                    | std::io::ErrorKind::InvalidData
+            ),
+            AnalyticsError::Polars { .. } => false,
             AnalyticsError::MissingTable { .. }
             | AnalyticsError::NoLocation { .. }
             | AnalyticsError::BadDate { .. }

@@ -292,7 +292,7 @@ pub struct ExposureReport {
 }
 
 fn pl(table: &'static str) -> impl Fn(PolarsError) -> AnalyticsError {
-    move |source| AnalyticsError::Polars { table, source }
+    move |error| AnalyticsError::Polars { table, error }
 }
 
 /// True when `dir` holds at least one `*.parquet` file at any depth (hidden files skipped).
@@ -302,14 +302,14 @@ fn has_parquet(dir: &Path) -> Result<bool, AnalyticsError> {
     }
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
-        let rd = std::fs::read_dir(&d).map_err(|source| AnalyticsError::Io {
+        let rd = std::fs::read_dir(&d).map_err(|error| AnalyticsError::Io {
             path: d.clone(),
-            source,
+            error,
         })?;
         for e in rd {
-            let e = e.map_err(|source| AnalyticsError::Io {
+            let e = e.map_err(|error| AnalyticsError::Io {
                 path: d.clone(),
-                source,
+                error,
             })?;
             let p = e.path();
             let name = e.file_name().to_string_lossy().into_owned();
@@ -484,53 +484,49 @@ fn read_alarms(
     let Some(lf) = scan(dir, T)? else {
         return Ok(None);
     };
-    let counts = lf
-        .clone()
-        .group_by([col("trial"), col("chair"), col("kind"), col("level")])
-        .agg([len().cast(DataType::Float64).alias("n")])
-        .collect()
-        .map_err(pl(T))?;
-    // Exposure alarms are few (once per crossing), so their messages are collected and the
-    // location prefix checked here (the alarms table has no location column).
-    let exp = lf
-        .filter(col("kind").eq(lit("vdv")).or(col("kind").eq(lit("a8"))))
-        .select([
+    // The table has no location column: exposure alarms name it as the message prefix
+    // `<location>: `. "starts with P" is tested as the byte range P <= message < P' (P with its
+    // last byte, the space, raised to `!`), so one scan aggregates everything in polars.
+    let (lo, hi) = (format!("{location}: "), format!("{location}:!"));
+    let at_loc = col("message")
+        .gt_eq(lit(lo))
+        .and(col("message").lt(lit(hi)));
+    let agg = lf
+        .with_column(at_loc.alias("at_location"))
+        .group_by([
             col("trial"),
             col("chair"),
             col("kind"),
             col("level"),
-            col("t_s"),
-            col("message"),
+            col("at_location"),
+        ])
+        .agg([
+            len().cast(DataType::Float64).alias("n"),
+            col("t_s").min().alias("first_t_s"),
         ])
         .collect()
         .map_err(pl(T))?;
+    let (trial, chair) = (strs(&agg, "trial", T)?, strs(&agg, "chair", T)?);
+    let (kind, level) = (strs(&agg, "kind", T)?, strs(&agg, "level", T)?);
+    let (n, first) = (f64s(&agg, "n", T)?, f64s(&agg, "first_t_s", T)?);
+    let here = agg
+        .column("at_location")
+        .map_err(pl(T))?
+        .bool()
+        .map_err(pl(T))?;
     let mut out: BTreeMap<Key, AlarmAgg> = BTreeMap::new();
-    let (trial, chair) = (strs(&counts, "trial", T)?, strs(&counts, "chair", T)?);
-    let (kind, level, n) = (
-        strs(&counts, "kind", T)?,
-        strs(&counts, "level", T)?,
-        f64s(&counts, "n", T)?,
-    );
-    for i in 0..counts.height() {
+    for i in 0..agg.height() {
         let e = out.entry((trial[i].clone(), chair[i].clone())).or_default();
         *e.counts
             .entry(format!("{}.{}", kind[i], level[i]))
             .or_default() += n[i] as u64;
-    }
-    let prefix = format!("{location}: ");
-    let (trial, chair) = (strs(&exp, "trial", T)?, strs(&exp, "chair", T)?);
-    let (kind, level) = (strs(&exp, "kind", T)?, strs(&exp, "level", T)?);
-    let (t_s, msg) = (f64s(&exp, "t_s", T)?, strs(&exp, "message", T)?);
-    for i in 0..exp.height() {
-        if !msg[i].starts_with(&prefix) {
-            continue;
+        if here.get(i) == Some(true) && (kind[i] == "vdv" || kind[i] == "a8") {
+            let t = e
+                .first
+                .entry((kind[i].clone(), level[i].clone()))
+                .or_insert(f64::INFINITY);
+            *t = t.min(first[i]);
         }
-        let e = out.entry((trial[i].clone(), chair[i].clone())).or_default();
-        let t = e
-            .first
-            .entry((kind[i].clone(), level[i].clone()))
-            .or_insert(f64::INFINITY);
-        *t = t.min(t_s[i]);
     }
     Ok(Some(out))
 }
@@ -560,9 +556,9 @@ fn start_from_metadata(dir: &Path, trial: &str) -> Result<Option<Date>, Analytic
     let Some(first) = files.first() else {
         return Ok(None);
     };
-    let f = File::open(first).map_err(|source| AnalyticsError::Io {
+    let f = File::open(first).map_err(|error| AnalyticsError::Io {
         path: first.clone(),
-        source,
+        error,
     })?;
     let mut reader = ParquetReader::new(f);
     let meta = reader.get_metadata().map_err(pl("exposure"))?;

@@ -99,9 +99,9 @@ impl MeasuredCurve {
 
     /// Reads a CSV file.
     pub fn read(path: &Path) -> Result<Self, AnalyticsError> {
-        let text = std::fs::read_to_string(path).map_err(|source| AnalyticsError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| AnalyticsError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Self::from_csv_str(&text, &path.display().to_string())
     }
@@ -589,6 +589,15 @@ mod tests {
         assert!(e.to_string().contains("freq_hz"), "{e}");
         let e = MeasuredCurve::from_csv_str("freq_hz,ratio\n1,inf\n2,2\n", "m.csv").unwrap_err();
         assert!(e.to_string().contains("not finite"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_file_is_bad_input_named_once() {
+        let e = MeasuredCurve::read(Path::new("/nonexistent/m.csv")).unwrap_err();
+        assert!(e.is_bad_input());
+        let msg = e.to_string();
+        assert_eq!(msg.matches("No such file").count(), 1, "{msg}");
+        assert!(std::error::Error::source(&e).is_none());
     }
 
     #[test]

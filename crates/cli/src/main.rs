@@ -34,6 +34,12 @@ enum Command {
     Model(cmd::model::ModelArgs),
     /// Reproduce the paper's analyses with this model, next to the paper's own numbers.
     Paper(cmd::paper::PaperArgs),
+    /// Long-term exposure analytics over Parquet outputs: daily A(8), VDV, alarms, trends.
+    Exposure(cmd::exposure::ExposureArgs),
+    /// Compare cushion parameter sets on the same recording(s) and rank them.
+    Cushions(cmd::cushions::CushionsArgs),
+    /// Compare the model's acceleration ratio with a measured curve; optionally fit parameters.
+    Validate(cmd::validate::ValidateArgs),
     /// Throughput of the solver alone, the exposure metrics and the whole pipeline.
     Bench(cmd::bench::BenchArgs),
 }
@@ -49,6 +55,9 @@ fn main() -> std::process::ExitCode {
         Command::Synth(a) => cmd::synth::run(a),
         Command::Model(a) => cmd::model::run(a),
         Command::Paper(a) => cmd::paper::run(a),
+        Command::Exposure(a) => cmd::exposure::run(a),
+        Command::Cushions(a) => cmd::cushions::run(a),
+        Command::Validate(a) => cmd::validate::run(a),
         Command::Bench(a) => cmd::bench::run(a),
     };
     exit::report(result)

@@ -219,21 +219,52 @@ async fn malformed_payload_on_one_stream_does_not_disturb_another() {
 async fn replay_max_large_chunks_delivers_everything() {
     let d = tempfile::tempdir().unwrap();
     let path = d.path().join("long.parquet");
-    let orig = synthesize(SynthKind::Sine, &SynthParams { duration_s: Some(600.0), ..Default::default() }).unwrap();
+    let orig = synthesize(
+        SynthKind::Sine,
+        &SynthParams {
+            duration_s: Some(600.0),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     write_recording(&path, &orig).unwrap();
     let (sub_session, pub_session) = two_sessions().await;
     let (tx, mut rx) = tokio::sync::mpsc::channel(16);
-    let _handle = subscribe_excitation(&sub_session, "wheelvib/*/*/excitation", tx, OrderConfig::default())
-        .await
-        .unwrap();
+    let _handle = subscribe_excitation(
+        &sub_session,
+        "wheelvib/*/*/excitation",
+        tx,
+        OrderConfig::default(),
+    )
+    .await
+    .unwrap();
     let id = StreamId::new("big", "0").unwrap();
-    let reader = open_with(&path, ReadOptions { chunk_rows: 10_000, ..ReadOptions::default() }).unwrap();
-    let opts = ReplayOptions { speed: Speed::Max, chunk_rows: 10_000, wait_for_subscriber: Some(Duration::from_secs(10)) };
-    let publisher = tokio::spawn(async move { replay(&pub_session, &id, reader, opts, |_| {}).await.unwrap() });
+    let reader = open_with(
+        &path,
+        ReadOptions {
+            chunk_rows: 10_000,
+            ..ReadOptions::default()
+        },
+    )
+    .unwrap();
+    let opts = ReplayOptions {
+        speed: Speed::Max,
+        chunk_rows: 10_000,
+        wait_for_subscriber: Some(Duration::from_secs(10)),
+    };
+    let publisher = tokio::spawn(async move {
+        replay(&pub_session, &id, reader, opts, |_| {})
+            .await
+            .unwrap()
+    });
     let mut n = 0usize;
     let mut last = f64::NEG_INFINITY;
     loop {
-        match tokio::time::timeout(Duration::from_secs(120), rx.recv()).await.unwrap().unwrap() {
+        match tokio::time::timeout(Duration::from_secs(120), rx.recv())
+            .await
+            .unwrap()
+            .unwrap()
+        {
             IngestEvent::Chunk { chunk, .. } => {
                 assert!(chunk.t_s[0] > last);
                 last = *chunk.t_s.last().unwrap();

@@ -20,6 +20,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use tokio::sync::{Notify, mpsc};
+use wheelvib_exposure::{Alarm, AlarmLevel};
 use wheelvib_ingest::{IngestEvent, OrderConfig, ReplayOptions, Speed};
 use wheelvib_model::Model;
 use wheelvib_sink::{
@@ -399,6 +400,21 @@ fn solve_loop(
                     let _ = send(SinkMsg::Out(id.clone(), o));
                 }
             }
+            // Say so in the alarms table (and on Zenoh): the stream was cut short.
+            let n = slot.proc.samples();
+            let alarm = Alarm {
+                t_s: slot.proc.last_t_s(),
+                kind: "stream_incomplete".into(),
+                level: AlarmLevel::Warning,
+                value: n as f64,
+                threshold: 0.0,
+                message: format!(
+                    "stream {id} ended without an end-of-stream marker after {n} samples: what arrived is kept"
+                ),
+            };
+            let o = Output::Alarm(alarm);
+            count(&stats, &o);
+            let _ = send(SinkMsg::Out(id.clone(), o));
             let _ = send(SinkMsg::End(id.clone(), false));
         }
         reports.push(StreamReport {

@@ -67,6 +67,7 @@ pub struct StreamProcessor {
     front_m: Vec<f64>,
     rear_m: Vec<f64>,
     samples: u64,
+    last_t_s: f64,
 }
 
 impl StreamProcessor {
@@ -87,12 +88,18 @@ impl StreamProcessor {
             front_m: Vec::new(),
             rear_m: Vec::new(),
             samples: 0,
+            last_t_s: f64::NAN,
         })
     }
 
     /// Samples accepted so far.
     pub fn samples(&self) -> u64 {
         self.samples
+    }
+
+    /// Time of the last sample accepted (NaN before the first).
+    pub fn last_t_s(&self) -> f64 {
+        self.last_t_s
     }
 
     /// The response schema of this model.
@@ -125,6 +132,9 @@ impl StreamProcessor {
         self.front_m.extend_from_slice(&front);
         self.rear_m.extend_from_slice(&rear);
         self.samples += chunk.t_s.len() as u64;
+        if let Some(t) = chunk.t_s.last() {
+            self.last_t_s = *t;
+        }
         self.drain(false)
     }
 

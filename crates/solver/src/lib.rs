@@ -23,6 +23,7 @@
 pub mod analysis;
 mod delay;
 mod discretize;
+mod kernel;
 pub mod modal;
 pub mod response;
 mod solver;

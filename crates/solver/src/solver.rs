@@ -3,19 +3,16 @@
 // The numerical kernels index several parallel buffers by the same loop variable on purpose.
 #![allow(clippy::needless_range_loop)]
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use nalgebra::DVector;
 use wheelvib_model::{LinkEnd, Model};
 
+use crate::kernel::{self, BLK, Fused, Madd, Plain};
 use crate::modal::{ModalError, ModalForm};
 use crate::summary::summarize;
 use crate::{Discretization, ResponseChunk, ResponseSchema, SolverError, WindowSummary};
 
-/// Samples processed per inner block (scratch buffers hold one block).
-const BLK: usize = 128;
-/// Samples per register-blocked chunk of the output map.
-const LANES: usize = 8;
 /// Relative tolerance on the sample period.
 const DT_REL_TOL: f64 = 1e-6;
 
@@ -94,6 +91,8 @@ struct Scratch {
     rel: Vec<f64>,
     force: Vec<f64>,
     strain: Vec<f64>,
+    /// Next state of the dense update.
+    next: Vec<f64>,
 }
 
 impl Scratch {
@@ -111,6 +110,7 @@ impl Scratch {
             rel: vec![0.0; BLK],
             force: vec![0.0; BLK],
             strain: vec![0.0; BLK],
+            next: vec![0.0; ns],
         }
     }
 }
@@ -158,8 +158,8 @@ pub struct Solver {
     /// Modal state (modal kernel) or physical state (dense kernel).
     state: Vec<f64>,
     scratch: Scratch,
-    /// Run the AVX2 build of the block kernel (CPU support detected at construction).
-    use_avx2: bool,
+    /// Which build of the block kernel runs ([`Isa::detected`], once per process).
+    isa: Isa,
 }
 
 fn row_major(m: &nalgebra::DMatrix<f64>) -> Vec<f64> {
@@ -290,7 +290,7 @@ impl Solver {
             window: 0,
             state: vec![0.0; ns],
             scratch: Scratch::new(n),
-            use_avx2: detect_avx2(),
+            isa: Isa::detected(),
         };
         if let InitialState::Explicit(x0) = &s.init {
             s.state = s.to_internal(x0);
@@ -419,7 +419,7 @@ impl Solver {
         rear_m: &[f64],
         out: &mut ResponseChunk,
     ) -> Result<WindowSummary, SolverError> {
-        self.validate(t_s, front_m, rear_m)?;
+        if ablate() & 32 == 0 { self.validate(t_s, front_m, rear_m)?; }
         if !Arc::ptr_eq(&out.schema, &self.schema) {
             out.schema = self.schema.clone();
         }
@@ -431,51 +431,89 @@ impl Solver {
         out.columns[ResponseSchema::COL_T].extend_from_slice(t_s);
         out.columns[ResponseSchema::COL_FRONT].extend_from_slice(front_m);
         out.columns[ResponseSchema::COL_REAR].extend_from_slice(rear_m);
-        let mut start = 0;
-        while start < t_s.len() {
-            let end = (start + BLK).min(t_s.len());
-            self.block(&front_m[start..end], &rear_m[start..end], out);
-            start = end;
-        }
+        let summary = self.run_window(front_m, rear_m, out);
         self.last_t_s = t_s[t_s.len() - 1];
-        let summary = summarize(out, self.window);
         self.window += 1;
         Ok(summary)
     }
 
-    /// One block of at most `BLK` samples, with AVX2 code generation when the CPU has it.
-    ///
-    /// Both versions perform the same IEEE operations in the same order (no fused
-    /// multiply-add: Rust never contracts `a * b + c`), so they give bit-identical results;
-    /// AVX2 only widens the vectors of the output map and the per-link loops.
+    /// Every block of one window, then its summary, in the build chosen for this CPU.
     #[allow(unsafe_code)]
-    fn block(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) {
-        #[cfg(target_arch = "x86_64")]
-        if self.use_avx2 {
-            // SAFETY: `use_avx2` is only true when `is_x86_feature_detected!("avx2")` said
-            // the CPU supports AVX2 (set in `with_mode`), which is `block_avx2`'s only
-            // requirement.
-            unsafe { self.block_avx2(rf, rr, out) };
-            return;
+    fn run_window(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) -> WindowSummary {
+        match self.isa {
+            // SAFETY (all three arms): `self.isa` is `Isa::detected()` or a level below it
+            // (`set_isa` only lowers it), and `Isa::detected()` returns a level only when
+            // `is_x86_feature_detected!` confirmed every target feature that level's
+            // function enables.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { self.window_avx512(rf, rr, out) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2Fma => unsafe { self.window_avx2_fma(rf, rr, out) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { self.window_avx2(rf, rr, out) },
+            _ => self.window_generic::<Plain, 4, 8>(rf, rr, out),
         }
-        self.block_generic(rf, rr, out);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    fn window_avx512(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) -> WindowSummary {
+        self.window_generic::<Fused, 8, 8>(rf, rr, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn window_avx2_fma(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) -> WindowSummary {
+        self.window_generic::<Fused, 4, 8>(rf, rr, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn block_avx2(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) {
-        self.block_generic(rf, rr, out);
+    fn window_avx2(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) -> WindowSummary {
+        self.window_generic::<Plain, 4, 8>(rf, rr, out)
     }
 
-    /// Turns the AVX2 path off (for the test that compares both paths).
+    /// Runs a lower instruction-set level than detected (for the tests comparing builds).
+    /// Returns false (and changes nothing) when `isa` is above the detected level.
     #[cfg(test)]
-    pub(crate) fn set_avx2(&mut self, on: bool) {
-        self.use_avx2 = on && self.use_avx2;
+    pub(crate) fn set_isa(&mut self, isa: Isa) -> bool {
+        if isa <= Isa::detected() {
+            self.isa = isa;
+            true
+        } else {
+            false
+        }
     }
 
     #[inline(always)]
-    fn block_generic(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) {
-        let len = rf.len();
+    fn window_generic<M: Madd, const R: usize, const L: usize>(
+        &mut self,
+        rf: &[f64],
+        rr: &[f64],
+        out: &mut ResponseChunk,
+    ) -> WindowSummary {
+        let mut start = 0;
+        while start < rf.len() {
+            let end = (start + BLK).min(rf.len());
+            self.block_generic::<M, R, L>(&rf[start..end], &rr[start..end], out);
+            start = end;
+        }
+        if ablate() & 1 != 0 { return WindowSummary{window:0,t_start_s:0.0,t_end_s:0.0,link_peak_rel_m:vec![],link_peak_t_s:vec![],link_dominant_freq_hz:vec![],abdomen_pelvis_peak_strain:0.0}; }
+        summarize::<M>(out, self.window)
+    }
+
+    #[inline(always)]
+    fn block_generic<M: Madd, const R: usize, const L: usize>(
+        &mut self,
+        rf: &[f64],
+        rr: &[f64],
+        out: &mut ResponseChunk,
+    ) {
+        let len = rf.len().min(rr.len()).min(BLK);
+        if len == 0 {
+            return;
+        }
+        let (rf, rr) = (&rf[..len], &rr[..len]);
         let n = self.n;
         let ns = 2 * n;
         // First sample of the stream: the initial state, no step.
@@ -488,210 +526,207 @@ impl Solver {
         }
         let s0 = usize::from(first);
         let sc = &mut self.scratch;
+        let state = &mut self.state[..ns];
+        let forcing = &mut sc.forcing[..ns * BLK];
+        let zbuf = &mut sc.z[..ns * BLK];
+        let xbuf = &mut sc.x[..ns * BLK];
+        let accbuf = &mut sc.acc[..n * BLK];
         // Previous road samples and road rates.
         let inv_dt = 1.0 / self.dt_s;
-        sc.prev_f[0] = self.prev_road[0];
-        sc.prev_r[0] = self.prev_road[1];
-        sc.prev_f[1..len].copy_from_slice(&rf[..len - 1]);
-        sc.prev_r[1..len].copy_from_slice(&rr[..len - 1]);
+        let (prev_f, prev_r) = (&mut sc.prev_f[..len], &mut sc.prev_r[..len]);
+        let (rate_f, rate_r) = (&mut sc.rate_f[..len], &mut sc.rate_r[..len]);
+        prev_f[0] = self.prev_road[0];
+        prev_r[0] = self.prev_road[1];
+        prev_f[1..].copy_from_slice(&rf[..len - 1]);
+        prev_r[1..].copy_from_slice(&rr[..len - 1]);
         for s in 0..len {
-            sc.rate_f[s] = (rf[s] - sc.prev_f[s]) * inv_dt;
-            sc.rate_r[s] = (rr[s] - sc.prev_r[s]) * inv_dt;
+            rate_f[s] = (rf[s] - prev_f[s]) * inv_dt;
+            rate_r[s] = (rr[s] - prev_r[s]) * inv_dt;
         }
         if first {
-            sc.rate_f[0] = 0.0;
-            sc.rate_r[0] = 0.0;
+            rate_f[0] = 0.0;
+            rate_r[0] = 0.0;
         }
         let input = match &self.kernel {
             Kernel::Modal(m) => &m.input,
             Kernel::Dense(d) => &d.input,
         };
-        for (k, h) in input.iter().enumerate() {
-            let f = &mut sc.forcing[k * BLK..k * BLK + len];
-            let (pf, pr) = (&sc.prev_f[..len], &sc.prev_r[..len]);
-            for s in 0..len {
-                f[s] = h[0] * pf[s] + h[1] * pr[s] + h[2] * rf[s] + h[3] * rr[s];
+        if ablate() & 16 == 0 { for (h, f) in input.iter().zip(forcing.chunks_exact_mut(BLK)) {
+            kernel::forcing::<M>(h, prev_f, prev_r, rf, rr, &mut f[..len]);
+        }}
+        // Displacement and velocity rows of the physical state go straight to their columns.
+        let schema = &*self.schema;
+        let mut sink = |i: usize, v: &[f64]| {
+            let col = if i < n { schema.col_disp(i) } else { schema.col_vel(i - n) };
+            if let Some(c) = out.columns.get_mut(col) {
+                c.extend_from_slice(v);
             }
-        }
-        let z = &mut self.state;
+        };
         match &self.kernel {
             Kernel::Modal(m) => {
                 if first {
                     for k in 0..ns {
-                        sc.z[k * BLK] = z[k];
+                        zbuf[k * BLK] = state[k];
                     }
                 }
-                let np = m.n_pairs;
-                for s in s0..len {
-                    for (p, bl) in m.pair_blocks.iter().enumerate() {
-                        let i = 2 * p;
-                        let (a, b) = (z[i], z[i + 1]);
-                        let na = bl[0] * a + bl[1] * b + sc.forcing[i * BLK + s];
-                        let nb = bl[2] * a + bl[3] * b + sc.forcing[(i + 1) * BLK + s];
-                        z[i] = na;
-                        z[i + 1] = nb;
-                        sc.z[i * BLK + s] = na;
-                        sc.z[(i + 1) * BLK + s] = nb;
+                let np = if ablate() & 2 != 0 { 0 } else { m.n_pairs.min(m.pair_blocks.len()) };
+                let mut p = 0;
+                for g in kernel::group_sizes(np, kernel::MAX_PAIR_GROUP) {
+                    let (bl, st) = (&m.pair_blocks[p..], &mut state[2 * p..]);
+                    let (f, z) = (&forcing[2 * p * BLK..], &mut zbuf[2 * p * BLK..]);
+                    match g {
+                        1 => kernel::recur_pairs::<M, 1>(bl, st, f, z, s0, len),
+                        2 => kernel::recur_pairs::<M, 2>(bl, st, f, z, s0, len),
+                        3 => kernel::recur_pairs::<M, 3>(bl, st, f, z, s0, len),
+                        4 => kernel::recur_pairs::<M, 4>(bl, st, f, z, s0, len),
+                        5 => kernel::recur_pairs::<M, 5>(bl, st, f, z, s0, len),
+                        _ => kernel::recur_pairs::<M, 6>(bl, st, f, z, s0, len),
                     }
-                    for (r, d) in m.real_diag.iter().enumerate() {
-                        let k = 2 * np + r;
-                        let v = d * z[k] + sc.forcing[k * BLK + s];
-                        z[k] = v;
-                        sc.z[k * BLK + s] = v;
-                    }
+                    p += g;
                 }
-                output_map(&m.t, ns, &sc.z, &mut sc.x, len);
+                let mut r = 0;
+                for g in kernel::group_sizes(m.real_diag.len(), kernel::MAX_REAL_GROUP) {
+                    let k = 2 * np + r;
+                    let (d, st) = (&m.real_diag[r..], &mut state[k..]);
+                    let (f, z) = (&forcing[k * BLK..], &mut zbuf[k * BLK..]);
+                    match g {
+                        1 => kernel::recur_reals::<M, 1>(d, st, f, z, s0, len),
+                        2 => kernel::recur_reals::<M, 2>(d, st, f, z, s0, len),
+                        3 => kernel::recur_reals::<M, 3>(d, st, f, z, s0, len),
+                        4 => kernel::recur_reals::<M, 4>(d, st, f, z, s0, len),
+                        5 => kernel::recur_reals::<M, 5>(d, st, f, z, s0, len),
+                        6 => kernel::recur_reals::<M, 6>(d, st, f, z, s0, len),
+                        7 => kernel::recur_reals::<M, 7>(d, st, f, z, s0, len),
+                        _ => kernel::recur_reals::<M, 8>(d, st, f, z, s0, len),
+                    }
+                    r += g;
+                }
+                if ablate() & 4 == 0 { kernel::output_map::<M, R, L>(&m.t, ns, zbuf, len, &mut sink); }
             }
             Kernel::Dense(d) => {
                 if first {
                     for k in 0..ns {
-                        sc.x[k * BLK] = z[k];
+                        xbuf[k * BLK] = state[k];
                     }
                 }
-                let mut next = vec![0.0; ns];
+                let next = &mut sc.next[..ns];
+                let ad = &d.ad[..ns * ns];
                 for s in s0..len {
                     for (i, nx) in next.iter_mut().enumerate() {
-                        let row = &d.ad[i * ns..(i + 1) * ns];
+                        let row = &ad[i * ns..(i + 1) * ns];
                         let mut acc = 0.0;
-                        for (a, x) in row.iter().zip(z.iter()) {
-                            acc += a * x;
+                        for (a, x) in row.iter().zip(state.iter()) {
+                            acc = M::madd(*a, *x, acc);
                         }
-                        *nx = acc + sc.forcing[i * BLK + s];
+                        *nx = acc + forcing[i * BLK + s];
                     }
-                    z.copy_from_slice(&next);
+                    state.copy_from_slice(next);
                     for k in 0..ns {
-                        sc.x[k * BLK + s] = z[k];
+                        xbuf[k * BLK + s] = state[k];
                     }
+                }
+                for (i, row) in xbuf.chunks_exact(BLK).enumerate() {
+                    sink(i, &row[..len]);
                 }
             }
         }
         self.prev_road = [rf[len - 1], rr[len - 1]];
 
-        // Accelerations and link relative displacements.
-        for a in &mut sc.acc[..n * BLK] {
-            *a = 0.0;
-        }
-        for (j, op) in self.links.iter().enumerate() {
-            let disp = |e: End| -> (&[f64], &[f64]) {
+        if ablate() & 8 != 0 { for c in out.columns[3..].iter_mut() { c.extend_from_slice(&rf[..len]); } return; }
+        // Accelerations and link relative displacements, from this block's rows of the
+        // displacement and velocity columns.
+        accbuf.fill(0.0);
+        let force = &mut sc.force[..len];
+        let nl = self.links.len();
+        let split = schema.col_link(0).min(out.columns.len());
+        let (mass_cols, rest) = out.columns.split_at_mut(split);
+        let tail = |c: usize| -> &[f64] {
+            let v = mass_cols.get(c).map_or(&[][..], |v| &v[..]);
+            &v[v.len().saturating_sub(len)..]
+        };
+        for (op, rel_col) in self.links.iter().zip(rest.iter_mut()) {
+            let ends = |e: End| -> (&[f64], &[f64]) {
                 match e {
-                    End::Mass(i) => (
-                        &sc.x[i * BLK..i * BLK + len],
-                        &sc.x[(n + i) * BLK..(n + i) * BLK + len],
-                    ),
-                    End::Road(0) => (rf, &sc.rate_f[..len]),
-                    End::Road(_) => (rr, &sc.rate_r[..len]),
+                    End::Mass(i) => (tail(schema.col_disp(i)), tail(schema.col_vel(i))),
+                    End::Road(0) => (rf, &rate_f[..]),
+                    End::Road(_) => (rr, &rate_r[..]),
                 }
             };
-            let (ya, va) = disp(op.a);
-            let (yb, vb) = disp(op.b);
-            let rel = &mut sc.rel[..len];
-            let force = &mut sc.force[..len];
+            let ((ya, va), (yb, vb)) = (ends(op.a), ends(op.b));
+            let (ya, va, yb, vb) = (&ya[..len], &va[..len], &yb[..len], &vb[..len]);
+            rel_col.extend(ya.iter().zip(yb).map(|(a, b)| a - b));
             for s in 0..len {
-                let d = ya[s] - yb[s];
-                rel[s] = d;
-                force[s] = op.k * d + op.c * (va[s] - vb[s]);
+                force[s] = M::madd(op.k, ya[s] - yb[s], op.c * (va[s] - vb[s]));
             }
-            out.columns[self.schema.col_link(j)].extend_from_slice(rel);
             if let End::Mass(i) = op.a {
-                for (acc, f) in sc.acc[i * BLK..i * BLK + len].iter_mut().zip(force.iter()) {
+                for (acc, f) in accbuf[i * BLK..i * BLK + len].iter_mut().zip(force.iter()) {
                     *acc -= f;
                 }
             }
             if let End::Mass(i) = op.b {
-                for (acc, f) in sc.acc[i * BLK..i * BLK + len].iter_mut().zip(force.iter()) {
+                for (acc, f) in accbuf[i * BLK..i * BLK + len].iter_mut().zip(force.iter()) {
                     *acc += f;
                 }
             }
         }
-        for i in 0..n {
+        if let Some(strain_col) = rest.get_mut(nl) {
+            match self.strain_pair {
+                Some((ab, pe)) => {
+                    let (ya, yp) = (tail(schema.col_disp(ab)), tail(schema.col_disp(pe)));
+                    let l_m = self.strain_len_m;
+                    strain_col.extend(ya.iter().zip(yp).map(|(a, p)| (a - p) / l_m));
+                }
+                None => strain_col.resize(strain_col.len() + len, f64::NAN),
+            }
+        }
+        for (i, acc) in accbuf.chunks_exact(BLK).enumerate() {
             let im = self.inv_mass[i];
-            let acc = &mut sc.acc[i * BLK..i * BLK + len];
-            for a in acc.iter_mut() {
-                *a *= im;
+            if let Some(c) = mass_cols.get_mut(schema.col_acc(i)) {
+                c.extend(acc[..len].iter().map(|a| a * im));
             }
-            out.columns[self.schema.col_disp(i)].extend_from_slice(&sc.x[i * BLK..i * BLK + len]);
-            out.columns[self.schema.col_vel(i)]
-                .extend_from_slice(&sc.x[(n + i) * BLK..(n + i) * BLK + len]);
-            out.columns[self.schema.col_acc(i)].extend_from_slice(acc);
         }
-        let strain = &mut sc.strain[..len];
-        match self.strain_pair {
-            Some((ab, pe)) => {
-                let ya = &sc.x[ab * BLK..ab * BLK + len];
-                let yp = &sc.x[pe * BLK..pe * BLK + len];
-                for s in 0..len {
-                    strain[s] = (ya[s] - yp[s]) / self.strain_len_m;
+    }
+}
+
+/// Instruction-set level of the block kernel, ordered from least to most capable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Isa {
+    /// Baseline code generation, separate multiply and add.
+    Portable,
+    /// AVX2 code generation, separate multiply and add (bit-identical to `Portable`).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    Avx2,
+    /// AVX2 with fused multiply-add.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    Avx2Fma,
+    /// AVX-512F with fused multiply-add (bit-identical to `Avx2Fma`).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    Avx512,
+}
+
+impl Isa {
+    /// The best level this CPU supports, detected once per process.
+    pub(crate) fn detected() -> Isa {
+        static LEVEL: OnceLock<Isa> = OnceLock::new();
+        *LEVEL.get_or_init(|| {
+            #[cfg(target_arch = "x86_64")]
+            {
+                let avx2 = std::is_x86_feature_detected!("avx2");
+                let fma = std::is_x86_feature_detected!("fma");
+                let avx512 = std::is_x86_feature_detected!("avx512f") && std::env::var("NO512").is_err();
+                match (avx2, fma, avx512) {
+                    (true, true, true) => Isa::Avx512,
+                    (true, true, false) => Isa::Avx2Fma,
+                    (true, false, _) => Isa::Avx2,
+                    _ => Isa::Portable,
                 }
             }
-            None => strain.fill(f64::NAN),
-        }
-        out.columns[self.schema.col_strain()].extend_from_slice(strain);
-    }
-}
-
-fn detect_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block, summed over k in fixed order (from 0.0,
-/// k = 0, 1, ...) for every sample, so the result does not depend on where a sample falls
-/// in a block. Four outputs and `LANES` samples at a time keep their accumulators in
-/// registers and share each load of z; the remainder uses the same operation order.
-#[inline(always)]
-fn output_map(t: &[f64], ns: usize, z: &[f64], x: &mut [f64], len: usize) {
-    let mut i = 0;
-    while i + 4 <= ns {
-        output_rows::<4>(t, ns, i, z, x, len);
-        i += 4;
-    }
-    while i < ns {
-        output_rows::<1>(t, ns, i, z, x, len);
-        i += 1;
-    }
-}
-
-#[inline(always)]
-fn output_rows<const R: usize>(
-    t: &[f64],
-    ns: usize,
-    i0: usize,
-    z: &[f64],
-    x: &mut [f64],
-    len: usize,
-) {
-    let rows: [&[f64]; R] = std::array::from_fn(|r| &t[(i0 + r) * ns..(i0 + r + 1) * ns]);
-    let mut s = 0;
-    while s + LANES <= len {
-        let mut acc = [[0.0f64; LANES]; R];
-        for k in 0..ns {
-            let zk = &z[k * BLK + s..k * BLK + s + LANES];
-            for r in 0..R {
-                let c = rows[r][k];
-                for l in 0..LANES {
-                    acc[r][l] += c * zk[l];
-                }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                Isa::Portable
             }
-        }
-        for (r, a) in acc.iter().enumerate() {
-            let o = (i0 + r) * BLK + s;
-            x[o..o + LANES].copy_from_slice(a);
-        }
-        s += LANES;
-    }
-    for s in s..len {
-        for (r, row) in rows.iter().enumerate() {
-            let mut acc = 0.0;
-            for (k, &c) in row.iter().enumerate() {
-                acc += c * z[k * BLK + s];
-            }
-            x[(i0 + r) * BLK + s] = acc;
-        }
+        })
     }
 }
+
+fn ablate() -> u32 { static A: OnceLock<u32> = OnceLock::new(); *A.get_or_init(|| std::env::var("ABL").ok().and_then(|v| v.parse().ok()).unwrap_or(0)) }

@@ -1,5 +1,6 @@
 //! Per-window summaries and the cheap dominant-frequency estimate.
 
+use crate::kernel::{Madd, Plain};
 use crate::{ResponseChunk, WindowSummary};
 
 /// Dominant frequency of a uniformly sampled signal, Hz, by the spectral r.m.s. frequency
@@ -18,10 +19,13 @@ pub fn dominant_freq_rms(dt_s: f64, x: &[f64]) -> f64 {
     st.rms_freq_hz(dt_s)
 }
 
-/// One-pass statistics of a window: peak |x|, and the sums behind the r.m.s. frequency.
+/// One-pass statistics of a window: peak |x| with the index of its first occurrence, and
+/// the sums behind the r.m.s. frequency.
 #[derive(Clone, Copy, Debug)]
 struct Stats {
     peak: f64,
+    /// First index where `|x| == peak` (0 for an empty or all-NaN window).
+    peak_at: usize,
     n: usize,
     sum_d: f64,
     sum_d2: f64,
@@ -30,42 +34,71 @@ struct Stats {
 
 impl Stats {
     fn of(x: &[f64]) -> Self {
-        const L: usize = 4;
+        Self::of_with::<Plain>(x)
+    }
+
+    /// Sums and peak over `L` interleaved lanes (lane `l` takes `k ≡ l + 1 mod L`), the
+    /// lanes combined pairwise, then the remainder in order. Each lane keeps the first
+    /// index of its own peak (strictly greater replaces), so the first occurrence overall is
+    /// the smallest such index among the lanes that reach the overall peak.
+    #[inline(always)]
+    fn of_with<M: Madd>(x: &[f64]) -> Self {
+        const L: usize = 16;
         let x0 = x.first().copied().unwrap_or(0.0);
         let mut peak = [0.0f64; L];
+        let mut at = [0usize; L];
         let mut sd = [0.0f64; L];
         let mut sd2 = [0.0f64; L];
         let mut sdf = [0.0f64; L];
         let diffs = x.len().saturating_sub(1);
         let body = diffs / L * L;
         // Lanes over k = 1..=body; differences x[k] - x[k-1].
-        for (cur, prev) in x[1..1 + body]
+        for (c, (cur, prev)) in x[1..1 + body]
             .chunks_exact(L)
             .zip(x[..body].chunks_exact(L))
+            .enumerate()
         {
             for l in 0..L {
                 let d = cur[l] - x0;
                 let df = cur[l] - prev[l];
-                peak[l] = peak[l].max(cur[l].abs());
+                let a = cur[l].abs();
+                if a > peak[l] {
+                    peak[l] = a;
+                    at[l] = 1 + c * L + l;
+                }
                 sd[l] += d;
-                sd2[l] += d * d;
-                sdf[l] += df * df;
+                sd2[l] = M::madd(d, d, sd2[l]);
+                sdf[l] = M::madd(df, df, sdf[l]);
             }
         }
         let mut st = Stats {
-            peak: x0.abs().max(peak[0].max(peak[1]).max(peak[2].max(peak[3]))),
+            peak: x0.abs(),
+            peak_at: 0,
             n: x.len(),
-            sum_d: (sd[0] + sd[1]) + (sd[2] + sd[3]),
-            sum_d2: (sd2[0] + sd2[1]) + (sd2[2] + sd2[3]),
-            sum_diff2: (sdf[0] + sdf[1]) + (sdf[2] + sdf[3]),
+            sum_d: tree_sum(&sd),
+            sum_d2: tree_sum(&sd2),
+            sum_diff2: tree_sum(&sdf),
         };
+        // `x0` wins ties (index 0); a NaN `x0` never compares greater, like the lanes.
+        if st.peak.is_nan() {
+            st.peak = 0.0;
+        }
+        for l in 0..L {
+            if peak[l] > st.peak || (peak[l] == st.peak && peak[l] > 0.0 && at[l] < st.peak_at) {
+                st.peak = peak[l];
+                st.peak_at = at[l];
+            }
+        }
         for k in 1 + body..x.len() {
             let d = x[k] - x0;
             let df = x[k] - x[k - 1];
-            st.peak = st.peak.max(x[k].abs());
+            if x[k].abs() > st.peak {
+                st.peak = x[k].abs();
+                st.peak_at = k;
+            }
             st.sum_d += d;
-            st.sum_d2 += d * d;
-            st.sum_diff2 += df * df;
+            st.sum_d2 = M::madd(d, d, st.sum_d2);
+            st.sum_diff2 = M::madd(df, df, st.sum_diff2);
         }
         st
     }
@@ -96,7 +129,16 @@ pub fn peak_abs(t_s: &[f64], x: &[f64]) -> (f64, f64) {
     best
 }
 
-pub(crate) fn summarize(chunk: &ResponseChunk, window: u64) -> WindowSummary {
+/// Pairwise sum of 16 lanes in a fixed order.
+#[inline(always)]
+fn tree_sum(v: &[f64; 16]) -> f64 {
+    let h: [f64; 8] = std::array::from_fn(|i| v[i] + v[i + 8]);
+    let q: [f64; 4] = std::array::from_fn(|i| h[i] + h[i + 4]);
+    (q[0] + q[2]) + (q[1] + q[3])
+}
+
+#[inline(always)]
+pub(crate) fn summarize<M: Madd>(chunk: &ResponseChunk, window: u64) -> WindowSummary {
     let schema = &chunk.schema;
     let t = chunk.t_s();
     let nl = schema.n_links();
@@ -110,17 +152,16 @@ pub(crate) fn summarize(chunk: &ResponseChunk, window: u64) -> WindowSummary {
     };
     for j in 0..nl {
         let col = chunk.column(schema.col_link(j));
-        let st = Stats::of(col);
-        let k = col.iter().position(|v| v.abs() == st.peak).unwrap_or(0);
+        let st = Stats::of_with::<M>(col);
         link_peak_rel_m.push(st.peak);
-        link_peak_t_s.push(t.get(k).copied().unwrap_or(f64::NAN));
+        link_peak_t_s.push(t.get(st.peak_at).copied().unwrap_or(f64::NAN));
         link_dominant_freq_hz.push(st.rms_freq_hz(dt_s));
     }
     let strain = chunk.strain();
     let abdomen_pelvis_peak_strain = if strain.first().is_some_and(|v| v.is_nan()) {
         f64::NAN
     } else {
-        Stats::of(strain).peak
+        Stats::of_with::<M>(strain).peak
     };
     WindowSummary {
         window,

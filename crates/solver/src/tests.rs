@@ -5,6 +5,7 @@ use nalgebra::{DMatrix, DVector};
 use wheelvib_model::{Model, Params, RoadWeights};
 
 use super::*;
+use crate::solver::Isa;
 
 const DT: f64 = 1e-3;
 
@@ -183,21 +184,55 @@ fn window_splitting_is_bit_identical() {
     }
 }
 
-/// The AVX2 build of the kernel and the portable one give bit-identical output.
+/// Builds of the kernel compared on this CPU (levels it lacks are skipped).
+///
+/// - Builds with the same arithmetic are bit-identical: AVX2 = portable (separate multiply
+///   and add), AVX-512 = AVX2+FMA (fused multiply-add); vector width only changes which
+///   samples share an instruction, never a sample's operation order.
+/// - Fused and separate multiply-add differ in the last bits (one rounding instead of two
+///   per term), so the FMA builds are compared with the portable one to 1e-12 of each
+///   column's largest magnitude (plus 1e-300 for all-zero columns): the state update is
+///   stable, so rounding differences do not grow; observed differences are ~1e-15.
 #[test]
-fn simd_paths_are_bit_identical() {
+fn simd_paths_agree() {
     let m = Model::paper();
     let t = times(3_000, DT);
     let f = rough_road(&t, 21);
     let r = rough_road(&t, 22);
     for mode in [SolverMode::Modal, SolverMode::Dense] {
-        let mut a = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
-        let mut b = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
-        b.set_avx2(false);
-        assert_eq!(
-            a.process(&t, &f, &r).unwrap(),
-            b.process(&t, &f, &r).unwrap()
-        );
+        let run = |isa: Isa| {
+            let mut s = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
+            s.set_isa(isa).then(|| s.process(&t, &f, &r).unwrap())
+        };
+        let portable = run(Isa::Portable).unwrap();
+        if let Some(avx2) = run(Isa::Avx2) {
+            assert_eq!(avx2, portable, "{mode:?}: AVX2 vs portable");
+        }
+        let Some(fma) = run(Isa::Avx2Fma) else {
+            continue;
+        };
+        if let Some(avx512) = run(Isa::Avx512) {
+            assert_eq!(avx512, fma, "{mode:?}: AVX-512 vs AVX2+FMA");
+        }
+        let ((cf, sf), (cp, sp)) = (&fma, &portable);
+        for c in 0..cp.columns.len() {
+            let scale = max_abs(&cp.columns[c]) + 1e-300;
+            let err = cf.columns[c]
+                .iter()
+                .zip(&cp.columns[c])
+                .fold(0.0f64, |e, (x, y)| e.max((x - y).abs()));
+            assert!(
+                err <= 1e-12 * scale,
+                "{mode:?} column {}: {err:e} vs {scale:e}",
+                cp.schema.columns[c]
+            );
+        }
+        for (x, y) in sf.link_peak_rel_m.iter().zip(&sp.link_peak_rel_m) {
+            assert!((x - y).abs() <= 1e-12 * y.abs(), "{mode:?}: peak {x} vs {y}");
+        }
+        for (x, y) in sf.link_dominant_freq_hz.iter().zip(&sp.link_dominant_freq_hz) {
+            assert!((x - y).abs() <= 1e-9 * y.abs(), "{mode:?}: freq {x} vs {y}");
+        }
     }
 }
 

@@ -65,6 +65,7 @@ fn precheck(bytes: &[u8]) -> Result<(), WireError> {
     let mut pos = 0usize;
     let mut batches = 0usize;
     let mut saw_schema = false;
+    let mut kinds: Vec<ColKind> = Vec::new();
     loop {
         if pos == bytes.len() {
             break; // EOF without an end marker is allowed by the IPC spec
@@ -96,9 +97,10 @@ fn precheck(bytes: &[u8]) -> Result<(), WireError> {
                 if saw_schema {
                     return Err(framing("second schema message"));
                 }
-                if message.header_as_schema().is_none() {
-                    return Err(framing("schema message without a schema"));
-                }
+                let schema = message
+                    .header_as_schema()
+                    .ok_or_else(|| framing("schema message without a schema"))?;
+                kinds = schema_kinds(&schema)?;
                 saw_schema = true;
             }
             arrow_ipc::MessageHeader::RecordBatch => {
@@ -117,28 +119,50 @@ fn precheck(bytes: &[u8]) -> Result<(), WireError> {
                 if rb.compression().is_some() {
                     return Err(framing("compressed record batches are not supported"));
                 }
-                if let Some(nodes) = rb.nodes() {
-                    for node in nodes.iter() {
-                        if node.length() < 0
-                            || node.length() > rb.length()
-                            || node.null_count() < 0
-                            || node.null_count() > node.length()
-                        {
-                            return Err(framing("invalid field node length"));
-                        }
+                let nodes: Vec<_> = rb.nodes().map(|n| n.iter().collect()).unwrap_or_default();
+                let buffers: Vec<_> = rb.buffers().map(|b| b.iter().collect()).unwrap_or_default();
+                if nodes.len() != kinds.len() {
+                    return Err(framing("field node count differs from the schema"));
+                }
+                let wanted: usize = kinds.iter().map(|k| k.buffers()).sum();
+                if buffers.len() != wanted {
+                    return Err(framing("buffer count differs from the schema"));
+                }
+                for node in &nodes {
+                    if node.length() < 0
+                        || node.length() > rb.length()
+                        || node.null_count() < 0
+                        || node.null_count() > node.length()
+                    {
+                        return Err(framing("invalid field node length"));
                     }
                 }
-                if let Some(buffers) = rb.buffers() {
-                    for b in buffers.iter() {
-                        let ok = u64::try_from(b.offset()).ok().and_then(|o| {
-                            let l = u64::try_from(b.length()).ok()?;
-                            o.checked_add(l)
-                        });
-                        match ok {
-                            Some(e) if e <= body_len as u64 => {}
-                            _ => return Err(framing("buffer outside the message body")),
+                for b in &buffers {
+                    let ok = u64::try_from(b.offset()).ok().and_then(|o| {
+                        let l = u64::try_from(b.length()).ok()?;
+                        o.checked_add(l)
+                    });
+                    match ok {
+                        Some(e) if e <= body_len as u64 => {}
+                        _ => return Err(framing("buffer outside the message body")),
+                    }
+                }
+                // Bitmaps must cover their rows (Arrow asserts this instead of erroring).
+                let mut bi = 0;
+                for (kind, node) in kinds.iter().zip(&nodes) {
+                    let rows_bits = node.length() as u64;
+                    if kind.buffers() > 0 {
+                        let validity = buffers[bi].length() as u64;
+                        if node.null_count() > 0 && validity * 8 < rows_bits {
+                            return Err(framing("validity bitmap shorter than its column"));
+                        }
+                        if *kind == ColKind::Bool
+                            && (buffers[bi + 1].length() as u64) * 8 < rows_bits
+                        {
+                            return Err(framing("boolean bitmap shorter than its column"));
                         }
                     }
+                    bi += kind.buffers();
                 }
                 batches += 1;
             }
@@ -156,6 +180,108 @@ fn precheck(bytes: &[u8]) -> Result<(), WireError> {
         return Err(WireError::BatchCount { found: batches });
     }
     Ok(())
+}
+
+/// Column types the decoder accepts (others are refused before Arrow sees them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ColKind {
+    /// Float16/32/64, Int8..64, UInt8..64: validity + values.
+    Primitive,
+    /// Boolean: validity + bit-packed values.
+    Bool,
+    /// Utf8/Binary (and Large): validity + offsets + values.
+    Variable,
+    /// Null: no buffers.
+    Null,
+}
+
+impl ColKind {
+    fn buffers(self) -> usize {
+        match self {
+            ColKind::Primitive | ColKind::Bool => 2,
+            ColKind::Variable => 3,
+            ColKind::Null => 0,
+        }
+    }
+}
+
+/// Checks every top-level field of a schema message: flat, not dictionary-encoded, of a
+/// supported type with a well-formed type table (Arrow's converter unwraps these).
+fn schema_kinds(schema: &arrow_ipc::Schema<'_>) -> Result<Vec<ColKind>, WireError> {
+    use arrow_ipc::{Precision, Type};
+    let Some(fields) = schema.fields() else {
+        return Ok(Vec::new());
+    };
+    let mut kinds = Vec::with_capacity(fields.len());
+    for field in fields.iter() {
+        if field.dictionary().is_some() {
+            return Err(framing("dictionary-encoded columns are not supported"));
+        }
+        if field.children().is_some_and(|c| !c.is_empty()) {
+            return Err(framing("nested columns are not supported"));
+        }
+        let kind = match field.type_type() {
+            Type::FloatingPoint => {
+                let f = field
+                    .type_as_floating_point()
+                    .ok_or_else(|| framing("bad float type"))?;
+                match f.precision() {
+                    Precision::HALF | Precision::SINGLE | Precision::DOUBLE => ColKind::Primitive,
+                    _ => return Err(framing("bad float precision")),
+                }
+            }
+            Type::Int => {
+                let i = field.type_as_int().ok_or_else(|| framing("bad int type"))?;
+                if !matches!(i.bitWidth(), 8 | 16 | 32 | 64) {
+                    return Err(framing("bad int width"));
+                }
+                ColKind::Primitive
+            }
+            Type::Bool => {
+                field
+                    .type_as_bool()
+                    .ok_or_else(|| framing("bad bool type"))?;
+                ColKind::Bool
+            }
+            Type::Utf8 => {
+                field
+                    .type_as_utf_8()
+                    .ok_or_else(|| framing("bad utf8 type"))?;
+                ColKind::Variable
+            }
+            Type::LargeUtf8 => {
+                field
+                    .type_as_large_utf_8()
+                    .ok_or_else(|| framing("bad utf8 type"))?;
+                ColKind::Variable
+            }
+            Type::Binary => {
+                field
+                    .type_as_binary()
+                    .ok_or_else(|| framing("bad binary type"))?;
+                ColKind::Variable
+            }
+            Type::LargeBinary => {
+                field
+                    .type_as_large_binary()
+                    .ok_or_else(|| framing("bad binary type"))?;
+                ColKind::Variable
+            }
+            Type::Null => {
+                field
+                    .type_as_null()
+                    .ok_or_else(|| framing("bad null type"))?;
+                ColKind::Null
+            }
+            other => {
+                return Err(framing(format!(
+                    "unsupported column type {other:?} (use Float64)"
+                )));
+            }
+        };
+        kinds.push(kind);
+    }
+    Ok(kinds)
 }
 
 /// Decodes a payload that must hold exactly one record batch.

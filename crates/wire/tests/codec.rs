@@ -244,10 +244,15 @@ fn fuzz_random_bytes_truncations_and_bit_flips_never_panic() {
     let mut errors = 0usize;
     let mut check = |b: &[u8]| {
         // Must return (Ok or Err), never panic; count the errors so the test can fail.
-        if decode_excitation(b).is_err() {
+        let r = decode_excitation(b);
+        // The structural pre-check must catch what Arrow would panic on (the catch_unwind
+        // behind it is only a last resort).
+        assert!(!matches!(r, Err(WireError::DecoderPanic(_))), "{r:?}");
+        if r.is_err() {
             errors += 1;
         }
-        let _ = decode_response(b);
+        let r = decode_response(b);
+        assert!(!matches!(r, Err(WireError::DecoderPanic(_))), "{r:?}");
         let _ = decode_alarm(b);
     };
     for _ in 0..2000 {
@@ -259,7 +264,7 @@ fn fuzz_random_bytes_truncations_and_bit_flips_never_panic() {
         for cut in (0..v.len()).step_by(7) {
             check(&v[..cut]);
         }
-        for _ in 0..300 {
+        for _ in 0..500 {
             let mut b = v.clone();
             for _ in 0..rng.random_range(1..4) {
                 let i = rng.random_range(0..b.len());
@@ -268,7 +273,7 @@ fn fuzz_random_bytes_truncations_and_bit_flips_never_panic() {
             check(&b);
         }
         // Mutate the header region hard: that is where lengths and offsets live.
-        for _ in 0..300 {
+        for _ in 0..500 {
             let mut b = v.clone();
             let i = rng.random_range(0..b.len().min(400));
             b[i] = rng.random();

@@ -76,6 +76,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     } else {
         Some(pipeline_bench(a.streams, a.stream_s)?)
     };
+    let latency = if a.no_pipeline { None } else { Some(alarm_latency(20)?) };
     if a.json {
         let out = json!({
             "solver_samples_per_s": modal,
@@ -85,6 +86,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             "pipeline": pipeline.as_ref().map(|p| json!({
                 "streams": p.streams, "samples": p.samples, "seconds": p.seconds,
                 "sinks": ["parquet", "rerun (.rrd)"], "transport": "zenoh tcp loopback",
+            })),
+            "alarm_latency_ms": latency.as_ref().map(|l| json!({
+                "median": l.median_ms, "max": l.max_ms, "window_s": l.window_s, "trials": l.trials,
             })),
             "build": if cfg!(debug_assertions) { "debug" } else { "release" },
         });
@@ -96,6 +100,12 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             p.samples / p.streams as u64,
             p.samples_per_s,
             p.seconds
+        );
+    }
+    if let (false, Some(l)) = (a.json, &latency) {
+        println!(
+            "alarm latency (window of {} s arrives -> alarm received on Zenoh, {} trials): median {:.2} ms, max {:.2} ms",
+            l.window_s, l.trials, l.median_ms, l.max_ms
         );
     }
     if cfg!(debug_assertions) {
@@ -200,4 +210,104 @@ fn pipeline_bench(streams: usize, stream_s: f64) -> anyhow::Result<PipelineFigur
         seconds,
         samples_per_s: samples as f64 / seconds,
     })
+}
+
+struct Latency {
+    window_s: f64,
+    trials: usize,
+    median_ms: f64,
+    max_ms: f64,
+}
+
+/// Time from publishing a window whose last sample crosses the strain warning to receiving
+/// the alarm on Zenoh (`wheelvib/<trial>/<chair>/alarm`), through a live pipeline.
+fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
+    use zenoh::Wait;
+    let dir = tempfile::tempdir()?;
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let window_s = 0.1;
+    let rows = 100;
+    let mut p = PipelineFile::from_toml_str(
+        "[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.1\n[alarms]\nstrain_warning = 1e-4\nstrain_critical = 0.42\n",
+        "latency",
+    )
+    .map_err(pipeline_error)?;
+    p.zenoh.listen = vec![endpoint.clone()];
+    p.sinks.parquet_dir = Some(dir.path().join("parquet"));
+    p.sinks.zenoh_results = true;
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<()>();
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let stats = Arc::new(RunStats::default());
+    let run = rt.spawn(wheelvib_pipeline::runtime::run(
+        p,
+        stats,
+        async move {
+            let _ = stop_rx.await;
+        },
+        move |_| {
+            let _ = ready_tx.send(());
+        },
+    ));
+    rt.block_on(ready_rx).context("pipeline did not start")?;
+    let settings = wheelvib_ingest::ZenohSettings {
+        mode: "peer".into(),
+        listen: vec![],
+        connect: vec![endpoint],
+        multicast_scouting: false,
+    };
+    let session = rt.block_on(wheelvib_ingest::open_session(&settings))?;
+    let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
+    let alarms = session.declare_subscriber("wheelvib/latency/0/alarm").wait().map_err(z)?;
+    let publisher = session
+        .declare_publisher("wheelvib/latency/0/excitation")
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .map_err(z)?;
+    let listener = publisher.matching_listener().wait().map_err(z)?;
+    while !publisher.matching_status().wait().map_err(z)?.matching() {
+        if listener.recv().is_err() {
+            anyhow::bail!("the pipeline's subscriber never matched");
+        }
+    }
+    let mut samples_ms = Vec::new();
+    let mut i0 = 0usize;
+    let mut level = 0.0;
+    for trial in 0..trials + 1 {
+        // Three quiet seconds at the current level (the strain decays under the warning's
+        // hysteresis and the alarm clears), then a window that starts with a 5 cm step.
+        for w in 0..31 {
+            let step = w == 30;
+            if step {
+                level = if level == 0.0 { 0.05 } else { 0.0 };
+            }
+            let t: Vec<f64> = (0..rows).map(|k| (i0 + k) as f64 * 1e-3).collect();
+            i0 += rows;
+            let y = vec![level; rows];
+            let bytes = wheelvib_wire::encode_excitation(&wheelvib_wire::ExcitationChunk {
+                t_s: t,
+                road: wheelvib_wire::Road::FrontRear { front_m: y.clone(), rear_m: y },
+            })?;
+            if step {
+                // Nothing may be pending from the quiet part.
+                while let Ok(Some(_)) = alarms.try_recv() {}
+            }
+            let sent = Instant::now();
+            publisher.put(bytes).wait().map_err(z)?;
+            if step {
+                let s = alarms.recv_timeout(Duration::from_secs(10)).map_err(|e| anyhow::anyhow!("{e}"))?;
+                anyhow::ensure!(s.is_some(), "no alarm arrived for a 5 cm step");
+                if trial > 0 {
+                    samples_ms.push(sent.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+        }
+    }
+    let _ = stop_tx.send(());
+    rt.block_on(run)?.map_err(pipeline_error)?;
+    samples_ms.sort_by(f64::total_cmp);
+    let median_ms = samples_ms[samples_ms.len() / 2];
+    let max_ms = samples_ms.last().copied().unwrap_or(f64::NAN);
+    Ok(Latency { window_s, trials, median_ms, max_ms })
 }

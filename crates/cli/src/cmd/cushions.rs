@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use wheelvib_analytics::cushion::CushionComparison;
 use wheelvib_analytics::{
-    AnalyticsError, CushionPreset, RoadInput, StageSettings, compare_cushions,
+    AnalyticsError, CushionPreset, RankBy, RoadInput, StageSettings, compare_cushions,
 };
 use wheelvib_model::Params;
 use wheelvib_solver::InitialState;
@@ -35,7 +35,10 @@ mass) of the base parameters. Every recording runs through the same solver and I
 a_w, seat VDV, seat A(8), SEAT = a_w(seat) / a_w(suspension) (ISO 10326-1 style, both Wk-weighted), and from \
 the model the peak of the pelvis/seat acceleration ratio over 0.5-20 Hz and its frequency. Over several \
 recordings VDV combines as (sum VDV^4)^(1/4) and a_w as the duration-weighted r.m.s.\n\n\
-Ranking: combined seat VDV (lowest first), ties by peak strain, then by name.\n\n\
+Ranking (--rank-by): pelvis_vdv (default: combined pelvis VDV, what reaches the body through the cushion; \
+the model's seat mass is the cushion itself, so a stiff cushion calms it while the body shakes more), seat_vdv, \
+seat_aw, seat (SEAT) or peak_strain; lowest first, ties by peak strain (by seat VDV for \
+peak_strain), then by name.\n\n\
 Bundled presets (params/cushions/*.toml; all but paper_foam are stated assumptions scaled from the paper's \
 foam, not measurements): paper_foam, soft_foam, firm_foam, viscoelastic_foam, air_cell, no_cushion. \
 See docs/analytics.md."
@@ -66,6 +69,16 @@ pub struct CushionsArgs {
     /// List the bundled presets with their sources and exit.
     #[arg(long)]
     pub list: bool,
+    /// Ranking criterion: seat_vdv, seat_aw, seat, pelvis_vdv or peak_strain (lowest first).
+    #[arg(long, default_value = "pelvis_vdv", value_parser = parse_rank_by)]
+    pub rank_by: RankBy,
+}
+
+fn parse_rank_by(s: &str) -> Result<RankBy, String> {
+    RankBy::parse(s).ok_or_else(|| {
+        let all: Vec<&str> = RankBy::ALL.iter().map(|r| r.as_str()).collect();
+        format!("expected one of {}", all.join(", "))
+    })
 }
 
 fn classify(e: AnalyticsError) -> anyhow::Error {
@@ -174,7 +187,7 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
             InitialState::StaticEquilibrium
         },
     };
-    let cmp = compare_cushions(&base, &presets, &roads, &settings).map_err(classify)?;
+    let cmp = compare_cushions(&base, &presets, &roads, &settings, a.rank_by).map_err(classify)?;
     if let Some(path) = &a.plot {
         plot(&cmp, path)?;
         eprintln!("chart: {}", path.display());
@@ -198,7 +211,7 @@ fn table(c: &CushionComparison) -> String {
     outln!(out);
     outln!(
         out,
-        "{:>4} {:<18} {:>11} {:>12} {:>12} {:>12} {:>7} {:>9} {:>9}",
+        "{:>4} {:<18} {:>11} {:>12} {:>12} {:>12} {:>7} {:>11} {:>9} {:>9}",
         "rank",
         "preset",
         "peak strain",
@@ -206,12 +219,13 @@ fn table(c: &CushionComparison) -> String {
         "seat VDV",
         "seat A(8)",
         "SEAT",
+        "pelvis VDV",
         "f_res Hz",
         "peak P/S"
     );
     outln!(
         out,
-        "{:>4} {:<18} {:>11} {:>12} {:>12} {:>12} {:>7} {:>9} {:>9}",
+        "{:>4} {:<18} {:>11} {:>12} {:>12} {:>12} {:>7} {:>11} {:>9} {:>9}",
         "",
         "",
         "[-]",
@@ -219,6 +233,7 @@ fn table(c: &CushionComparison) -> String {
         "[m/s^1.75]",
         "[m/s^2]",
         "[-]",
+        "[m/s^1.75]",
         "",
         "[-]"
     );
@@ -226,7 +241,7 @@ fn table(c: &CushionComparison) -> String {
         let m = &r.combined;
         outln!(
             out,
-            "{:>4} {:<18} {:>11.5} {:>12.5} {:>12.5} {:>12.6} {:>7.3} {:>9.3} {:>9.3}",
+            "{:>4} {:<18} {:>11.5} {:>12.5} {:>12.5} {:>12.6} {:>7.3} {:>11.5} {:>9.3} {:>9.3}",
             r.rank,
             r.preset.name,
             m.peak_strain,
@@ -234,6 +249,7 @@ fn table(c: &CushionComparison) -> String {
             m.seat_vdv_m_s1_75,
             m.seat_a8_m_s2,
             m.seat_ratio,
+            m.pelvis_vdv_m_s1_75,
             r.transmissibility.peak_hz,
             r.transmissibility.peak_ratio
         );

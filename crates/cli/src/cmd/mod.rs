@@ -2,6 +2,8 @@
 
 pub mod bench;
 pub mod common;
+pub mod cushions;
+pub mod exposure;
 pub mod model;
 pub mod paper;
 pub mod record;
@@ -10,3 +12,4 @@ pub mod router;
 pub mod run;
 pub mod simulate;
 pub mod synth;
+pub mod validate;

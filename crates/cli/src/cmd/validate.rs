@@ -225,7 +225,7 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
         for v in &f.values {
             outln!(
                 out,
-                "  {:<24} {:>14.6} -> {:>14.6}   bounds [{}, {}]{}",
+                "  {:<24} {:>14.6} -> {:>14.6}   bounds [{:.6}, {:.6}]{}",
                 v.spec,
                 v.initial,
                 v.fitted,

@@ -1,0 +1,256 @@
+//! Numerical building blocks of the block kernel, generic over how `a * b + c` is evaluated.
+//!
+//! Every routine here fixes the order of operations per sample (never per block position),
+//! so a sample's result does not depend on where it falls in a block or window. The two
+//! arithmetic flavours give different last bits: [`Plain`] (separate multiply and add; the
+//! portable build, bit-identical across SSE2 and AVX2 code generation) and [`Fused`]
+//! (`f64::mul_add`, only used inside functions compiled with the `fma` target feature, where
+//! it is one `vfmadd` instruction; outside them it would be a slow libm call).
+
+// The kernels index several parallel buffers by the same loop variable on purpose.
+#![allow(clippy::needless_range_loop)]
+
+/// Samples processed per inner block (scratch buffers hold one block).
+pub(crate) const BLK: usize = 128;
+
+/// How `a * b + c` is evaluated.
+pub(crate) trait Madd {
+    /// `a * b + c`.
+    fn madd(a: f64, b: f64, c: f64) -> f64;
+    /// `a0 * x0 + a1 * x1 + c`.
+    fn dot2(a0: f64, x0: f64, a1: f64, x1: f64, c: f64) -> f64;
+}
+
+/// Separate multiply and add, left to right.
+pub(crate) struct Plain;
+
+impl Madd for Plain {
+    #[inline(always)]
+    fn madd(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+    #[inline(always)]
+    fn dot2(a0: f64, x0: f64, a1: f64, x1: f64, c: f64) -> f64 {
+        a0 * x0 + a1 * x1 + c
+    }
+}
+
+/// Fused multiply-add (one rounding); only for `fma`-enabled functions.
+pub(crate) struct Fused;
+
+impl Madd for Fused {
+    #[inline(always)]
+    fn madd(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+    #[inline(always)]
+    fn dot2(a0: f64, x0: f64, a1: f64, x1: f64, c: f64) -> f64 {
+        a0.mul_add(x0, a1.mul_add(x1, c))
+    }
+}
+
+/// Forcing of one state for one block:
+/// `f[s] = h0 pf[s] + h1 pr[s] + h2 rf[s] + h3 rr[s]`.
+#[inline(always)]
+pub(crate) fn forcing<M: Madd>(
+    h: &[f64; 4],
+    pf: &[f64],
+    pr: &[f64],
+    rf: &[f64],
+    rr: &[f64],
+    f: &mut [f64],
+) {
+    let len = f.len().min(pf.len()).min(pr.len()).min(rf.len()).min(rr.len());
+    let (f, pf, pr, rf, rr) = (&mut f[..len], &pf[..len], &pr[..len], &rf[..len], &rr[..len]);
+    for s in 0..len {
+        let v = M::madd(h[1], pr[s], h[0] * pf[s]);
+        let v = M::madd(h[2], rf[s], v);
+        f[s] = M::madd(h[3], rr[s], v);
+    }
+}
+
+/// Advances `G` independent 2 × 2 modal pairs over samples `s0..len` of one block, the
+/// pairs interleaved so their recurrences overlap.
+///
+/// `state` holds the `2G` modal states (updated), `f` and `z` the `2G` forcing and output
+/// rows of `BLK` samples each.
+#[inline(always)]
+pub(crate) fn recur_pairs<M: Madd, const G: usize>(
+    blocks: &[[f64; 4]],
+    state: &mut [f64],
+    f: &[f64],
+    z: &mut [f64],
+    s0: usize,
+    len: usize,
+) {
+    let rows = 2 * G * BLK;
+    if blocks.len() < G || state.len() < 2 * G || f.len() < rows || z.len() < rows {
+        return;
+    }
+    let (f, z) = (&f[..rows], &mut z[..rows]);
+    let len = len.min(BLK);
+    let bl: [[f64; 4]; G] = std::array::from_fn(|g| blocks[g]);
+    let mut a: [f64; G] = std::array::from_fn(|g| state[2 * g]);
+    let mut b: [f64; G] = std::array::from_fn(|g| state[2 * g + 1]);
+    for s in s0..len {
+        for g in 0..G {
+            let (ia, ib) = (2 * g * BLK + s, (2 * g + 1) * BLK + s);
+            let na = M::dot2(bl[g][0], a[g], bl[g][1], b[g], f[ia]);
+            let nb = M::dot2(bl[g][2], a[g], bl[g][3], b[g], f[ib]);
+            a[g] = na;
+            b[g] = nb;
+            z[ia] = na;
+            z[ib] = nb;
+        }
+    }
+    for g in 0..G {
+        state[2 * g] = a[g];
+        state[2 * g + 1] = b[g];
+    }
+}
+
+/// Advances `G` independent real modes (`z ← d z + f`) over samples `s0..len`.
+#[inline(always)]
+pub(crate) fn recur_reals<M: Madd, const G: usize>(
+    diag: &[f64],
+    state: &mut [f64],
+    f: &[f64],
+    z: &mut [f64],
+    s0: usize,
+    len: usize,
+) {
+    let rows = G * BLK;
+    if diag.len() < G || state.len() < G || f.len() < rows || z.len() < rows {
+        return;
+    }
+    let (f, z) = (&f[..rows], &mut z[..rows]);
+    let len = len.min(BLK);
+    let d: [f64; G] = std::array::from_fn(|g| diag[g]);
+    let mut v: [f64; G] = std::array::from_fn(|g| state[g]);
+    for s in s0..len {
+        for g in 0..G {
+            let i = g * BLK + s;
+            let nv = M::madd(d[g], v[g], f[i]);
+            v[g] = nv;
+            z[i] = nv;
+        }
+    }
+    state[..G].copy_from_slice(&v);
+}
+
+/// Largest interleave for the pair recurrence.
+pub(crate) const MAX_PAIR_GROUP: usize = 6;
+/// Largest interleave for the real-mode recurrence.
+pub(crate) const MAX_REAL_GROUP: usize = 8;
+
+/// Sizes of `count` items split into near-equal groups of at most `max`.
+pub(crate) fn group_sizes(count: usize, max: usize) -> impl Iterator<Item = usize> {
+    let groups = count.div_ceil(max.max(1));
+    (0..groups).map(move |g| count / groups + usize::from(g < count % groups))
+}
+
+/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block, summed over k in fixed order (from 0.0,
+/// k = 0, 1, ...) for every sample, so the result does not depend on where a sample falls
+/// in a block. `R` rows and `L` samples at a time keep their accumulators in registers and
+/// share each load of z; the tail uses narrower chunks with the same operation order.
+///
+/// Results go to `sink(i, values)`, row by row in sample order (each row's chunks are
+/// appended in order), straight from the accumulators.
+#[inline(always)]
+pub(crate) fn output_map<M: Madd, const R: usize, const L: usize>(
+    t: &[f64],
+    ns: usize,
+    z: &[f64],
+    len: usize,
+    sink: &mut impl FnMut(usize, &[f64]),
+) {
+    let mut i = 0;
+    while i + R <= ns {
+        output_rows::<M, R, L>(t, ns, i, z, len, sink);
+        i += R;
+    }
+    if R > 4 && i + 4 <= ns {
+        output_rows::<M, 4, L>(t, ns, i, z, len, sink);
+        i += 4;
+    }
+    if i + 2 <= ns {
+        output_rows::<M, 2, L>(t, ns, i, z, len, sink);
+        i += 2;
+    }
+    if i < ns {
+        output_rows::<M, 1, L>(t, ns, i, z, len, sink);
+    }
+}
+
+#[inline(always)]
+fn output_rows<M: Madd, const R: usize, const L: usize>(
+    t: &[f64],
+    ns: usize,
+    i0: usize,
+    z: &[f64],
+    len: usize,
+    sink: &mut impl FnMut(usize, &[f64]),
+) {
+    if t.len() < (i0 + R) * ns || z.len() < ns * BLK {
+        return;
+    }
+    let len = len.min(BLK);
+    let rows: [&[f64]; R] = std::array::from_fn(|r| &t[(i0 + r) * ns..(i0 + r + 1) * ns]);
+    let mut s = chunks::<M, R, L>(&rows, z, i0, 0, len, sink);
+    if L > 8 {
+        s = chunks::<M, R, 8>(&rows, z, i0, s, len, sink);
+    }
+    if L > 4 {
+        s = chunks::<M, R, 4>(&rows, z, i0, s, len, sink);
+    }
+    chunks::<M, R, 1>(&rows, z, i0, s, len, sink);
+}
+
+/// Chunks of `L` samples from `s` while they fit before `len`; returns where it stopped.
+#[inline(always)]
+fn chunks<M: Madd, const R: usize, const L: usize>(
+    rows: &[&[f64]; R],
+    z: &[f64],
+    i0: usize,
+    mut s: usize,
+    len: usize,
+    sink: &mut impl FnMut(usize, &[f64]),
+) -> usize {
+    let ns = rows.first().map_or(0, |r| r.len());
+    while s + L <= len {
+        let mut acc = [[0.0f64; L]; R];
+        for k in 0..ns {
+            let zk = &z[k * BLK + s..k * BLK + s + L];
+            for r in 0..R {
+                let c = rows[r][k];
+                for l in 0..L {
+                    acc[r][l] = M::madd(c, zk[l], acc[r][l]);
+                }
+            }
+        }
+        for (r, a) in acc.iter().enumerate() {
+            sink(i0 + r, a);
+        }
+        s += L;
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn group_sizes_cover_and_balance() {
+        for count in 0..40 {
+            for max in 1..9 {
+                let g: Vec<usize> = group_sizes(count, max).collect();
+                assert_eq!(g.iter().sum::<usize>(), count, "{count} {max}");
+                assert!(g.iter().all(|&x| x >= 1 && x <= max), "{count} {max}: {g:?}");
+                let (lo, hi) = (g.iter().min(), g.iter().max());
+                assert!(hi.zip(lo).is_none_or(|(h, l)| h - l <= 1), "{g:?}");
+            }
+        }
+        assert_eq!(group_sizes(11, 6).collect::<Vec<_>>(), vec![6, 5]);
+    }
+}
