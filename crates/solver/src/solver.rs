@@ -88,9 +88,7 @@ struct Scratch {
     z: Vec<f64>,
     x: Vec<f64>,
     acc: Vec<f64>,
-    rel: Vec<f64>,
     force: Vec<f64>,
-    strain: Vec<f64>,
     /// Next state of the dense update.
     next: Vec<f64>,
 }
@@ -107,9 +105,7 @@ impl Scratch {
             z: vec![0.0; ns * BLK],
             x: vec![0.0; ns * BLK],
             acc: vec![0.0; n * BLK],
-            rel: vec![0.0; BLK],
             force: vec![0.0; BLK],
-            strain: vec![0.0; BLK],
             next: vec![0.0; ns],
         }
     }
@@ -458,7 +454,7 @@ impl Solver {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx2,fma")]
     fn window_avx512(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) -> WindowSummary {
-        self.window_generic::<Fused, 8, 8>(rf, rr, out)
+        self.window_generic::<Fused, 11, 16>(rf, rr, out)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -632,7 +628,7 @@ impl Solver {
         }
         self.prev_road = [rf[len - 1], rr[len - 1]];
 
-        if ablate() & 8 != 0 { for c in out.columns[3..].iter_mut() { c.extend_from_slice(&rf[..len]); } return; }
+        if ablate() & 8 != 0 { return; }
         // Accelerations and link relative displacements, from this block's rows of the
         // displacement and velocity columns.
         accbuf.fill(0.0);

@@ -46,7 +46,7 @@ impl Stats {
         const L: usize = 16;
         let x0 = x.first().copied().unwrap_or(0.0);
         let mut peak = [0.0f64; L];
-        let mut at = [0usize; L];
+        let mut at = [0.0f64; L];
         let mut sd = [0.0f64; L];
         let mut sd2 = [0.0f64; L];
         let mut sdf = [0.0f64; L];
@@ -62,10 +62,9 @@ impl Stats {
                 let d = cur[l] - x0;
                 let df = cur[l] - prev[l];
                 let a = cur[l].abs();
-                if a > peak[l] {
-                    peak[l] = a;
-                    at[l] = 1 + c * L + l;
-                }
+                let up = a > peak[l];
+                at[l] = if up { (1 + c * L + l) as f64 } else { at[l] };
+                peak[l] = if up { a } else { peak[l] };
                 sd[l] += d;
                 sd2[l] = M::madd(d, d, sd2[l]);
                 sdf[l] = M::madd(df, df, sdf[l]);
@@ -84,9 +83,10 @@ impl Stats {
             st.peak = 0.0;
         }
         for l in 0..L {
-            if peak[l] > st.peak || (peak[l] == st.peak && peak[l] > 0.0 && at[l] < st.peak_at) {
+            let at_l = at[l] as usize;
+            if peak[l] > st.peak || (peak[l] == st.peak && peak[l] > 0.0 && at_l < st.peak_at) {
                 st.peak = peak[l];
-                st.peak_at = at[l];
+                st.peak_at = at_l;
             }
         }
         for k in 1 + body..x.len() {

@@ -1,0 +1,263 @@
+//! Long-term analytics through the real binary, checked against direct computations from
+//! the Parquet rows that `simulate` wrote.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+
+fn col(df: &polars::prelude::DataFrame, name: &str) -> Vec<f64> {
+    df.column(name)
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect()
+}
+
+fn seat_row(out: &std::path::Path, trial: &str, column: &str) -> f64 {
+    let df = read_table(out, "exposure", trial, "0", None);
+    let loc: Vec<String> = df
+        .column("location")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .map(|x| x.unwrap().to_string())
+        .collect();
+    let i = loc.iter().position(|l| l == "seat").unwrap();
+    col(&df, column)[i]
+}
+
+fn close(a: f64, b: f64, rel: f64, what: &str) {
+    assert!(
+        (a - b).abs() <= rel * b.abs().max(1e-300),
+        "{what}: {a} vs {b}"
+    );
+}
+
+#[test]
+fn daily_exposure_equals_a_direct_computation_from_the_tables() {
+    let dir = tmp();
+    let out = dir.path().join("out");
+    for (file, trial) in [
+        ("iso8608_class_b.csv", "2026-03-01_am"),
+        ("iso8608_class_c.csv", "2026-03-01_pm"),
+        ("door_threshold_2cm.csv", "2026-03-02_am"),
+    ] {
+        let o = run(
+            &[
+                "simulate",
+                dataset(file).to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--trial",
+                trial,
+            ],
+            dir.path(),
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let png = dir.path().join("daily.png");
+    let o = run(
+        &[
+            "exposure",
+            out.to_str().unwrap(),
+            "--json",
+            "--plot",
+            png.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let days = v["days"].as_array().unwrap();
+    assert_eq!(days.len(), 2, "{v}");
+    let day1 = days.iter().find(|d| d["day"] == "2026-03-01").unwrap();
+    let (a, b) = ("2026-03-01_am", "2026-03-01_pm");
+    let a8 = (seat_row(&out, a, "a8_m_s2").powi(2) + seat_row(&out, b, "a8_m_s2").powi(2)).sqrt();
+    let vdv = (seat_row(&out, a, "vdv_m_s1_75").powi(4) + seat_row(&out, b, "vdv_m_s1_75").powi(4))
+        .powf(0.25);
+    close(
+        day1["a8_m_s2"].as_f64().unwrap(),
+        a8,
+        1e-12,
+        "combined A(8)",
+    );
+    close(
+        day1["vdv_m_s1_75"].as_f64().unwrap(),
+        vdv,
+        1e-12,
+        "total VDV",
+    );
+    // Peak strain straight from the raw response rows.
+    let raw_peak = [a, b]
+        .iter()
+        .flat_map(|t| {
+            col(
+                &read_table(&out, "response", t, "0", None),
+                "abdomen_pelvis_strain",
+            )
+        })
+        .fold(0.0f64, |m, s| m.max(s.abs()));
+    close(
+        day1["peak_strain"].as_f64().unwrap(),
+        raw_peak,
+        1e-12,
+        "peak strain",
+    );
+    // A(8) of a record straight from the raw seat acceleration: Wk-weighted r.m.s. over T.
+    let resp = read_table(&out, "response", a, "0", None);
+    let acc = col(&resp, "seat_acc_m_s2");
+    let aw = wheelvib_exposure::aw_batch(
+        &wheelvib_exposure::weighted_batch(wheelvib_exposure::Weighting::Wk, 1000.0, &acc).unwrap(),
+    );
+    let t = acc.len() as f64 / 1000.0;
+    close(
+        seat_row(&out, a, "a8_m_s2"),
+        aw * (t / 28800.0).sqrt(),
+        1e-3,
+        "A(8) from raw rows",
+    );
+    assert!(png.exists(), "the daily chart is written");
+    // Table and CSV forms work too.
+    let o = run(&["exposure", out.to_str().unwrap(), "--csv"], dir.path());
+    assert!(
+        o.status.success() && stdout(&o).lines().count() >= 3,
+        "{}",
+        stdout(&o)
+    );
+}
+
+#[test]
+fn cushion_metrics_equal_simulate_and_ranking_is_reproducible() {
+    let dir = tmp();
+    let input = dataset("door_threshold_2cm.csv");
+    let out = dir.path().join("out");
+    let o = run(
+        &[
+            "simulate",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cushions = |extra: &[&str]| -> Value {
+        let mut args = vec!["cushions", input.to_str().unwrap(), "--json"];
+        args.extend_from_slice(extra);
+        let o = run(&args, dir.path());
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let v = cushions(&[]);
+    let names = |v: &Value| -> Vec<String> {
+        v["results"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["preset"]["name"].as_str().unwrap().to_string())
+            .collect()
+    };
+    let ranked = names(&v);
+    assert!(
+        ranked.len() >= 4 && ranked.contains(&"paper_foam".to_string()),
+        "{ranked:?}"
+    );
+    let again = cushions(&[
+        "--preset",
+        &ranked.iter().rev().cloned().collect::<Vec<_>>().join(","),
+    ]);
+    assert_eq!(
+        ranked,
+        names(&again),
+        "ranking must not depend on the order presets are given"
+    );
+    let paper = v["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["preset"]["name"] == "paper_foam")
+        .unwrap();
+    let m = &paper["combined"];
+    let trial = "door_threshold_2cm";
+    close(
+        m["seat_aw_m_s2"].as_f64().unwrap(),
+        seat_row(&out, trial, "aw_m_s2"),
+        1e-9,
+        "seat a_w",
+    );
+    close(
+        m["seat_vdv_m_s1_75"].as_f64().unwrap(),
+        seat_row(&out, trial, "vdv_m_s1_75"),
+        1e-9,
+        "seat VDV",
+    );
+    let raw_peak = col(
+        &read_table(&out, "response", trial, "0", None),
+        "abdomen_pelvis_strain",
+    )
+    .iter()
+    .fold(0.0f64, |m, s| m.max(s.abs()));
+    close(
+        m["peak_strain"].as_f64().unwrap(),
+        raw_peak,
+        1e-9,
+        "peak strain",
+    );
+}
+
+#[test]
+fn validate_recovers_a_known_cushion_stiffness() {
+    let dir = tmp();
+    let p = run(&["model", "--print-params"], dir.path());
+    let stiff = stdout(&p).replace("k_n_m = 25500.0", "k_n_m = 33150.0");
+    assert!(stiff.contains("33150"));
+    std::fs::write(dir.path().join("stiff.toml"), &stiff).unwrap();
+    let o = run(&["model", "--json", "--params", "stiff.toml"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let t = &v["transmissibility"];
+    let mut csv = String::from("freq_hz,ratio\n");
+    for ((f, p), s) in t["freq_hz"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(t["pelvis"].as_array().unwrap())
+        .zip(t["seat"].as_array().unwrap())
+    {
+        let f = f.as_f64().unwrap();
+        if (0.5..=11.0).contains(&f) {
+            csv += &format!("{f},{}\n", p.as_f64().unwrap() / s.as_f64().unwrap());
+        }
+    }
+    std::fs::write(dir.path().join("measured.csv"), csv).unwrap();
+    let png = dir.path().join("overlay.png");
+    let o = run(
+        &[
+            "validate",
+            "measured.csv",
+            "--fit",
+            "pelvis_seat.k_n_m",
+            "--json",
+            "--plot",
+            png.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let fitted = v["fit"]["values"][0]["fitted"].as_f64().unwrap();
+    close(fitted, 33150.0, 0.01, "fitted pelvis_seat stiffness");
+    assert!(
+        v["goodness_of_fit"]["r_squared"].as_f64().unwrap() < 1.0,
+        "the default model differs from the curve"
+    );
+    assert!(png.exists());
+    // A bad measured file is bad input.
+    std::fs::write(dir.path().join("bad.csv"), "freq_hz,ratio\n1,abc\n").unwrap();
+    let o = run(&["validate", "bad.csv"], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
