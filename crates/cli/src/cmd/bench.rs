@@ -43,7 +43,12 @@ pub struct BenchArgs {
 
 /// Runs `wheelvib bench`.
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
-    if a.streams == 0 || a.stream_s.is_nan() || a.stream_s <= 0.0 || a.solver_s.is_nan() || a.solver_s <= 0.0 {
+    if a.streams == 0
+        || a.stream_s.is_nan()
+        || a.stream_s <= 0.0
+        || a.solver_s.is_nan()
+        || a.solver_s <= 0.0
+    {
         return Err(crate::exit::bad_input(
             "--streams, --stream-s and --solver-s must be positive",
         ));
@@ -76,7 +81,11 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     } else {
         Some(pipeline_bench(a.streams, a.stream_s)?)
     };
-    let latency = if a.no_pipeline { None } else { Some(alarm_latency(20)?) };
+    let latency = if a.no_pipeline {
+        None
+    } else {
+        Some(alarm_latency(20)?)
+    };
     if a.json {
         let out = json!({
             "solver_samples_per_s": modal,
@@ -224,7 +233,9 @@ struct Latency {
 fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
     use zenoh::Wait;
     let dir = tempfile::tempdir()?;
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let window_s = 0.1;
     let rows = 100;
@@ -236,7 +247,9 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
     p.zenoh.listen = vec![endpoint.clone()];
     p.sinks.parquet_dir = Some(dir.path().join("parquet"));
     p.sinks.zenoh_results = true;
-    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
     let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<()>();
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let stats = Arc::new(RunStats::default());
@@ -259,7 +272,10 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
     };
     let session = rt.block_on(wheelvib_ingest::open_session(&settings))?;
     let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
-    let alarms = session.declare_subscriber("wheelvib/latency/0/alarm").wait().map_err(z)?;
+    let alarms = session
+        .declare_subscriber("wheelvib/latency/0/alarm")
+        .wait()
+        .map_err(z)?;
     let publisher = session
         .declare_publisher("wheelvib/latency/0/excitation")
         .congestion_control(zenoh::qos::CongestionControl::Block)
@@ -287,7 +303,10 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
             let y = vec![level; rows];
             let bytes = wheelvib_wire::encode_excitation(&wheelvib_wire::ExcitationChunk {
                 t_s: t,
-                road: wheelvib_wire::Road::FrontRear { front_m: y.clone(), rear_m: y },
+                road: wheelvib_wire::Road::FrontRear {
+                    front_m: y.clone(),
+                    rear_m: y,
+                },
             })?;
             if step {
                 // Nothing may be pending from the quiet part.
@@ -296,7 +315,9 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
             let sent = Instant::now();
             publisher.put(bytes).wait().map_err(z)?;
             if step {
-                let s = alarms.recv_timeout(Duration::from_secs(10)).map_err(|e| anyhow::anyhow!("{e}"))?;
+                let s = alarms
+                    .recv_timeout(Duration::from_secs(10))
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
                 anyhow::ensure!(s.is_some(), "no alarm arrived for a 5 cm step");
                 if trial > 0 {
                     samples_ms.push(sent.elapsed().as_secs_f64() * 1e3);
@@ -309,5 +330,10 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
     samples_ms.sort_by(f64::total_cmp);
     let median_ms = samples_ms[samples_ms.len() / 2];
     let max_ms = samples_ms.last().copied().unwrap_or(f64::NAN);
-    Ok(Latency { window_s, trials, median_ms, max_ms })
+    Ok(Latency {
+        window_s,
+        trials,
+        median_ms,
+        max_ms,
+    })
 }
