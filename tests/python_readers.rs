@@ -1,0 +1,94 @@
+//! The Parquet tables as a user's notebook reads them: pyarrow and Python polars, unchanged,
+//! with hive partitioning. Skipped with a note when those packages are not installed
+//! (`.ci/run` installs them).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::process::Command;
+
+use common::*;
+
+fn python_has(modules: &[&str]) -> bool {
+    let code = modules
+        .iter()
+        .map(|m| format!("import {m}"))
+        .collect::<Vec<_>>()
+        .join("; ");
+    Command::new("python3")
+        .args(["-c", &code])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+#[test]
+fn pyarrow_and_polars_read_the_tables_unchanged() {
+    if !python_has(&["pyarrow", "polars"]) {
+        eprintln!(
+            "note: pyarrow/polars not installed for python3; skipping the Python reader check"
+        );
+        return;
+    }
+    let dir = tmp();
+    let out = dir.path().join("out");
+    let o = run(
+        &[
+            "simulate",
+            dataset("sine_2hz_5mm.csv").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--trial",
+            "t1",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rust = read_table(&out, "response", "t1", "0", None);
+    let strain: Vec<f64> = rust
+        .column("abdomen_pelvis_strain")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    let sum_bits: u64 = strain.iter().fold(0u64, |a, s| a.wrapping_add(s.to_bits()));
+    let script = r#"
+import sys, struct
+import pyarrow.dataset as ds, polars as pl
+out = sys.argv[1]
+t = ds.dataset(out + "/response", format="parquet", partitioning="hive").to_table()
+p = pl.scan_parquet(out + "/response/**/*.parquet", hive_partitioning=True).collect()
+assert t.num_rows == p.height, (t.num_rows, p.height)
+assert "trial" in t.column_names and "trial" in p.columns
+col = t.column("abdomen_pelvis_strain").to_pylist()
+assert col == p["abdomen_pelvis_strain"].to_list()
+s = 0
+for v in col:
+    s = (s + struct.unpack("<Q", struct.pack("<d", v))[0]) % (1 << 64)
+md = ds.dataset(out + "/response", format="parquet").files
+import pyarrow.parquet as pq
+meta = pq.read_metadata(md[0]).metadata
+assert b"wheelvib.version" in meta and b"wheelvib.units" in meta, meta.keys()
+for table in ("windows", "alarms", "exposure"):
+    pl.scan_parquet(out + "/" + table + "/**/*.parquet", hive_partitioning=True).collect()
+print(t.num_rows, s)
+"#;
+    let o = Command::new("python3")
+        .args(["-c", script, out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    let mut it = text.split_whitespace();
+    let rows: usize = it.next().unwrap().parse().unwrap();
+    let bits: u64 = it.next().unwrap().parse().unwrap();
+    assert_eq!(rows, rust.height());
+    assert_eq!(
+        bits, sum_bits,
+        "pyarrow reads the same doubles, bit for bit"
+    );
+}
