@@ -251,3 +251,61 @@ fn model_json_contract() {
         assert!((t[0].as_f64().unwrap() - 1.0).abs() < 0.05, "{m}: {}", t[0]);
     }
 }
+
+#[test]
+fn replay_and_run_refuse_bad_input_with_exit_2() {
+    let dir = tmp();
+    let bad = write(
+        dir.path(),
+        "bad.csv",
+        "t_s,front_m,rear_m\n0,0,0\n0.001,NaN,0\n",
+    );
+    let o = run(
+        &[
+            "replay",
+            bad.to_str().unwrap(),
+            "--trial",
+            "t",
+            "--chair",
+            "c",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("bad.csv") && stderr(&o).contains("front_m"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(
+        &[
+            "replay",
+            bad.to_str().unwrap(),
+            "--trial",
+            "no/slash",
+            "--chair",
+            "c",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+
+    let pipe = write(dir.path(), "p.toml", "[source]\nkind = \"live\"\n[sinkz]\n");
+    let o = run(&["run", pipe.to_str().unwrap()], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("sinkz"), "{}", stderr(&o));
+    let pipe = write(
+        dir.path(),
+        "r.toml",
+        &format!(
+            "[source]\nkind = \"replay\"\nfile = \"{}\"\n[sinks]\nparquet_dir = \"out\"\n",
+            bad.display()
+        ),
+    );
+    let o = run(&["run", pipe.to_str().unwrap()], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        !dir.path().join("out").exists(),
+        "a refused replay wrote output"
+    );
+}
