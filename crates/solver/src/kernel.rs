@@ -36,6 +36,7 @@ impl Madd for Plain {
 }
 
 /// Fused multiply-add (one rounding); only for `fma`-enabled functions.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) struct Fused;
 
 impl Madd for Fused {
@@ -60,8 +61,19 @@ pub(crate) fn forcing<M: Madd>(
     rr: &[f64],
     f: &mut [f64],
 ) {
-    let len = f.len().min(pf.len()).min(pr.len()).min(rf.len()).min(rr.len());
-    let (f, pf, pr, rf, rr) = (&mut f[..len], &pf[..len], &pr[..len], &rf[..len], &rr[..len]);
+    let len = f
+        .len()
+        .min(pf.len())
+        .min(pr.len())
+        .min(rf.len())
+        .min(rr.len());
+    let (f, pf, pr, rf, rr) = (
+        &mut f[..len],
+        &pf[..len],
+        &pr[..len],
+        &rf[..len],
+        &rr[..len],
+    );
     for s in 0..len {
         let v = M::madd(h[1], pr[s], h[0] * pf[s]);
         let v = M::madd(h[2], rf[s], v);
@@ -138,10 +150,11 @@ pub(crate) fn recur_reals<M: Madd, const G: usize>(
     state[..G].copy_from_slice(&v);
 }
 
-/// Largest interleave for the pair recurrence.
-pub(crate) const MAX_PAIR_GROUP: usize = 6;
 /// Largest interleave for the real-mode recurrence.
 pub(crate) const MAX_REAL_GROUP: usize = 8;
+
+/// Largest interleave for the pair recurrence.
+pub(crate) const MAX_PAIR_GROUP: usize = 12;
 
 /// Sizes of `count` items split into near-equal groups of at most `max`.
 pub(crate) fn group_sizes(count: usize, max: usize) -> impl Iterator<Item = usize> {
@@ -246,7 +259,10 @@ mod tests {
             for max in 1..9 {
                 let g: Vec<usize> = group_sizes(count, max).collect();
                 assert_eq!(g.iter().sum::<usize>(), count, "{count} {max}");
-                assert!(g.iter().all(|&x| x >= 1 && x <= max), "{count} {max}: {g:?}");
+                assert!(
+                    g.iter().all(|&x| x >= 1 && x <= max),
+                    "{count} {max}: {g:?}"
+                );
                 let (lo, hi) = (g.iter().min(), g.iter().max());
                 assert!(hi.zip(lo).is_none_or(|(h, l)| h - l <= 1), "{g:?}");
             }

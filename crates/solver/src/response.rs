@@ -30,7 +30,11 @@ impl ResponseSchema {
             columns.push(format!("{l}_rel_m"));
         }
         columns.push("abdomen_pelvis_strain".into());
-        Self { mass_names, link_names, columns }
+        Self {
+            mass_names,
+            link_names,
+            columns,
+        }
     }
     /// Number of masses.
     pub fn n_masses(&self) -> usize {
@@ -88,7 +92,9 @@ pub struct ResponseChunk {
 impl ResponseChunk {
     /// An empty chunk with capacity for `rows` rows.
     pub fn with_capacity(schema: Arc<ResponseSchema>, rows: usize) -> Self {
-        let columns = (0..schema.columns.len()).map(|_| Vec::with_capacity(rows)).collect();
+        let columns = (0..schema.columns.len())
+            .map(|_| Vec::with_capacity(rows))
+            .collect();
         Self { schema, columns }
     }
     /// Number of rows.

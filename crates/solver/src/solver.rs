@@ -8,7 +8,9 @@ use std::sync::{Arc, OnceLock};
 use nalgebra::DVector;
 use wheelvib_model::{LinkEnd, Model};
 
-use crate::kernel::{self, BLK, Fused, Madd, Plain};
+#[cfg(target_arch = "x86_64")]
+use crate::kernel::Fused;
+use crate::kernel::{self, BLK, Madd, Plain};
 use crate::modal::{ModalError, ModalForm};
 use crate::summary::summarize;
 use crate::{Discretization, ResponseChunk, ResponseSchema, SolverError, WindowSummary};
@@ -117,6 +119,11 @@ impl Scratch {
 /// the window counter carry over between calls, so splitting a stream into windows of any
 /// lengths gives bit-identical output (every sample goes through the same operations in
 /// the same order).
+///
+/// Arithmetic: the kernel build is chosen once per process from the CPU. With AVX2 and FMA
+/// (x86-64) it uses fused multiply-adds (one rounding per term); otherwise separate
+/// multiplies and adds. The two differ in the last bits (≤ ~1e-13 of a column's scale,
+/// tested to stay below 1e-12); each is deterministic and independent of window splitting.
 ///
 /// Sample semantics: the very first sample of the stream is the initial state itself; each
 /// further sample advances the state by one exact first-order-hold step
@@ -365,6 +372,10 @@ impl Solver {
             return Err(SolverError::EmptyWindow);
         }
         for (column, v) in [("t_s", t_s), ("front_m", front_m), ("rear_m", rear_m)] {
+            // Branch-free scan first (vectorises); locate the offender only on failure.
+            if v.iter().fold(true, |ok, x| ok & x.is_finite()) {
+                continue;
+            }
             if let Some(index) = v.iter().position(|x| !x.is_finite()) {
                 return Err(SolverError::NonFinite {
                     column,
@@ -388,8 +399,13 @@ impl Solver {
         if self.started {
             check(0, t_s[0] - self.last_t_s)?;
         }
-        for i in 1..t_s.len() {
-            check(i, t_s[i] - t_s[i - 1])?;
+        let steps_ok = t_s.windows(2).fold(true, |ok, w| {
+            ok & ((w[1] - w[0]) - self.dt_s).abs().le(&tol)
+        });
+        if !steps_ok {
+            for i in 1..t_s.len() {
+                check(i, t_s[i] - t_s[i - 1])?;
+            }
         }
         Ok(())
     }
@@ -415,7 +431,7 @@ impl Solver {
         rear_m: &[f64],
         out: &mut ResponseChunk,
     ) -> Result<WindowSummary, SolverError> {
-        if ablate() & 32 == 0 { self.validate(t_s, front_m, rear_m)?; }
+        self.validate(t_s, front_m, rear_m)?;
         if !Arc::ptr_eq(&out.schema, &self.schema) {
             out.schema = self.schema.clone();
         }
@@ -459,7 +475,12 @@ impl Solver {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn window_avx2_fma(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) -> WindowSummary {
+    fn window_avx2_fma(
+        &mut self,
+        rf: &[f64],
+        rr: &[f64],
+        out: &mut ResponseChunk,
+    ) -> WindowSummary {
         self.window_generic::<Fused, 4, 8>(rf, rr, out)
     }
 
@@ -494,7 +515,6 @@ impl Solver {
             self.block_generic::<M, R, L>(&rf[start..end], &rr[start..end], out);
             start = end;
         }
-        if ablate() & 1 != 0 { return WindowSummary{window:0,t_start_s:0.0,t_end_s:0.0,link_peak_rel_m:vec![],link_peak_t_s:vec![],link_dominant_freq_hz:vec![],abdomen_pelvis_peak_strain:0.0}; }
         summarize::<M>(out, self.window)
     }
 
@@ -547,13 +567,17 @@ impl Solver {
             Kernel::Modal(m) => &m.input,
             Kernel::Dense(d) => &d.input,
         };
-        if ablate() & 16 == 0 { for (h, f) in input.iter().zip(forcing.chunks_exact_mut(BLK)) {
+        for (h, f) in input.iter().zip(forcing.chunks_exact_mut(BLK)) {
             kernel::forcing::<M>(h, prev_f, prev_r, rf, rr, &mut f[..len]);
-        }}
+        }
         // Displacement and velocity rows of the physical state go straight to their columns.
         let schema = &*self.schema;
         let mut sink = |i: usize, v: &[f64]| {
-            let col = if i < n { schema.col_disp(i) } else { schema.col_vel(i - n) };
+            let col = if i < n {
+                schema.col_disp(i)
+            } else {
+                schema.col_vel(i - n)
+            };
             if let Some(c) = out.columns.get_mut(col) {
                 c.extend_from_slice(v);
             }
@@ -565,7 +589,7 @@ impl Solver {
                         zbuf[k * BLK] = state[k];
                     }
                 }
-                let np = if ablate() & 2 != 0 { 0 } else { m.n_pairs.min(m.pair_blocks.len()) };
+                let np = m.n_pairs.min(m.pair_blocks.len());
                 let mut p = 0;
                 for g in kernel::group_sizes(np, kernel::MAX_PAIR_GROUP) {
                     let (bl, st) = (&m.pair_blocks[p..], &mut state[2 * p..]);
@@ -576,7 +600,13 @@ impl Solver {
                         3 => kernel::recur_pairs::<M, 3>(bl, st, f, z, s0, len),
                         4 => kernel::recur_pairs::<M, 4>(bl, st, f, z, s0, len),
                         5 => kernel::recur_pairs::<M, 5>(bl, st, f, z, s0, len),
-                        _ => kernel::recur_pairs::<M, 6>(bl, st, f, z, s0, len),
+                        6 => kernel::recur_pairs::<M, 6>(bl, st, f, z, s0, len),
+                        7 => kernel::recur_pairs::<M, 7>(bl, st, f, z, s0, len),
+                        8 => kernel::recur_pairs::<M, 8>(bl, st, f, z, s0, len),
+                        9 => kernel::recur_pairs::<M, 9>(bl, st, f, z, s0, len),
+                        10 => kernel::recur_pairs::<M, 10>(bl, st, f, z, s0, len),
+                        11 => kernel::recur_pairs::<M, 11>(bl, st, f, z, s0, len),
+                        _ => kernel::recur_pairs::<M, 12>(bl, st, f, z, s0, len),
                     }
                     p += g;
                 }
@@ -597,7 +627,7 @@ impl Solver {
                     }
                     r += g;
                 }
-                if ablate() & 4 == 0 { kernel::output_map::<M, R, L>(&m.t, ns, zbuf, len, &mut sink); }
+                kernel::output_map::<M, R, L>(&m.t, ns, zbuf, len, &mut sink);
             }
             Kernel::Dense(d) => {
                 if first {
@@ -628,7 +658,6 @@ impl Solver {
         }
         self.prev_road = [rf[len - 1], rr[len - 1]];
 
-        if ablate() & 8 != 0 { return; }
         // Accelerations and link relative displacements, from this block's rows of the
         // displacement and velocity columns.
         accbuf.fill(0.0);
@@ -709,7 +738,7 @@ impl Isa {
             {
                 let avx2 = std::is_x86_feature_detected!("avx2");
                 let fma = std::is_x86_feature_detected!("fma");
-                let avx512 = std::is_x86_feature_detected!("avx512f") && std::env::var("NO512").is_err();
+                let avx512 = std::is_x86_feature_detected!("avx512f");
                 match (avx2, fma, avx512) {
                     (true, true, true) => Isa::Avx512,
                     (true, true, false) => Isa::Avx2Fma,
@@ -724,5 +753,3 @@ impl Isa {
         })
     }
 }
-
-fn ablate() -> u32 { static A: OnceLock<u32> = OnceLock::new(); *A.get_or_init(|| std::env::var("ABL").ok().and_then(|v| v.parse().ok()).unwrap_or(0)) }

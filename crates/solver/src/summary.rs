@@ -53,7 +53,8 @@ impl Stats {
         let diffs = x.len().saturating_sub(1);
         let body = diffs / L * L;
         // Lanes over k = 1..=body; differences x[k] - x[k-1].
-        for (c, (cur, prev)) in x[1..1 + body]
+        let cur_all = x.get(1..1 + body).unwrap_or(&[]);
+        for (c, (cur, prev)) in cur_all
             .chunks_exact(L)
             .zip(x[..body].chunks_exact(L))
             .enumerate()
@@ -204,6 +205,47 @@ mod tests {
         }
         assert_eq!(dominant_freq_rms(dt, &[1.0; 2000]), 0.0);
         assert_eq!(dominant_freq_rms(dt, &[1.0, 2.0]), 0.0);
+    }
+
+    /// Peak and its first index against a plain scan: ties within and across lanes, the
+    /// remainder, a peak at index 0, all zeros, NaN and an empty window.
+    #[test]
+    fn peak_index_is_the_first_occurrence() {
+        let naive = |x: &[f64]| {
+            let mut best = (0.0, 0);
+            for (k, v) in x.iter().enumerate() {
+                if v.abs() > best.0 {
+                    best = (v.abs(), k);
+                }
+            }
+            best
+        };
+        let mut cases: Vec<Vec<f64>> = vec![vec![], vec![0.0; 40], vec![-3.0, 1.0, 3.0]];
+        for n in [2usize, 16, 17, 18, 33, 100, 1000] {
+            for at in [0, 1, n / 3, n / 2, n - 1] {
+                for twin in [
+                    None,
+                    Some(n - 1),
+                    Some(n / 2 + 1),
+                    Some(at.saturating_sub(1)),
+                ] {
+                    let mut x: Vec<f64> = (0..n).map(|k| ((k * 7919) % 97) as f64 * 0.01).collect();
+                    x[at] = -2.0;
+                    if let Some(j) = twin {
+                        x[j.min(n - 1)] = 2.0;
+                    }
+                    cases.push(x);
+                }
+            }
+        }
+        let mut with_nan: Vec<f64> = (0..50).map(|k| k as f64).collect();
+        with_nan[20] = f64::NAN;
+        cases.push(with_nan);
+        for x in &cases {
+            let st = Stats::of(x);
+            assert_eq!((st.peak, st.peak_at), naive(x), "{x:?}");
+        }
+        assert_eq!(dominant_freq_rms(1e-3, &[]), 0.0);
     }
 
     #[test]

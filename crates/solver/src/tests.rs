@@ -160,17 +160,24 @@ fn window_splitting_is_bit_identical() {
     let t = times(10_000, DT);
     let f = rough_road(&t, 7);
     let r = rough_road(&t, 11);
-    for mode in [SolverMode::Modal, SolverMode::Dense] {
+    // The build this CPU runs, and the portable one (what CPUs without AVX2/FMA run).
+    for (mode, isa) in [
+        (SolverMode::Modal, Isa::detected()),
+        (SolverMode::Dense, Isa::detected()),
+        (SolverMode::Modal, Isa::Portable),
+    ] {
         let mut one = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
+        assert!(one.set_isa(isa));
         let long = run_windows(&mut one, &t, &f, &r, &[t.len()]);
         for lens in [
             &[137usize][..],
             &[1, 2, 3, 7, 129, 250, 1, 64, 127, 128, 129, 1000][..],
         ] {
             let mut s = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
+            assert!(s.set_isa(isa));
             let split = run_windows(&mut s, &t, &f, &r, lens);
             for (c, (x, y)) in long.iter().zip(&split).enumerate() {
-                assert!(x == y, "{mode:?} {lens:?}: column {c} differs");
+                assert!(x == y, "{mode:?} {isa:?} {lens:?}: column {c} differs");
             }
             // The stated requirement, 1e-12 m, holds trivially when bit-identical.
             for i in 0..m.n() {
@@ -192,7 +199,10 @@ fn window_splitting_is_bit_identical() {
 /// - Fused and separate multiply-add differ in the last bits (one rounding instead of two
 ///   per term), so the FMA builds are compared with the portable one to 1e-12 of each
 ///   column's largest magnitude (plus 1e-300 for all-zero columns): the state update is
-///   stable, so rounding differences do not grow; observed differences are ~1e-15.
+///   stable, so rounding differences do not grow. Observed on the paper model (Sapphire
+///   Rapids): ≤ 6e-14 of the column scale in modal mode, ≤ 1.6e-13 in dense mode (largest
+///   on link columns, differences of nearly equal displacements). Deterministic inputs, so
+///   the margin does not flake.
 #[test]
 fn simd_paths_agree() {
     let m = Model::paper();
@@ -228,9 +238,16 @@ fn simd_paths_agree() {
             );
         }
         for (x, y) in sf.link_peak_rel_m.iter().zip(&sp.link_peak_rel_m) {
-            assert!((x - y).abs() <= 1e-12 * y.abs(), "{mode:?}: peak {x} vs {y}");
+            assert!(
+                (x - y).abs() <= 1e-12 * y.abs(),
+                "{mode:?}: peak {x} vs {y}"
+            );
         }
-        for (x, y) in sf.link_dominant_freq_hz.iter().zip(&sp.link_dominant_freq_hz) {
+        for (x, y) in sf
+            .link_dominant_freq_hz
+            .iter()
+            .zip(&sp.link_dominant_freq_hz)
+        {
             assert!((x - y).abs() <= 1e-9 * y.abs(), "{mode:?}: freq {x} vs {y}");
         }
     }
