@@ -86,9 +86,16 @@ pub struct RerunSink {
     streams: BTreeMap<StreamId, StreamState>,
     streams_begun: usize,
     response_rows: u64,
+    rows_since_flush: u64,
     rrd_bytes: Option<Vec<u8>>,
     files: Vec<PathBuf>,
 }
+
+/// Response rows (over all streams) after which the sink waits for Rerun's writer to catch
+/// up. Rerun queues logged chunks in an unbounded channel in front of its file/gRPC writer;
+/// waiting here turns a slow writer into back-pressure on the pipeline instead of growing
+/// memory.
+const FLUSH_EVERY_ROWS: u64 = 20_000;
 
 fn builder() -> RecordingStreamBuilder {
     RecordingStreamBuilder::new("wheelvib")
@@ -158,6 +165,7 @@ impl RerunSink {
             streams: BTreeMap::new(),
             streams_begun: 0,
             response_rows: 0,
+            rows_since_flush: 0,
             rrd_bytes: None,
             files: Vec::new(),
         }
@@ -214,6 +222,31 @@ struct StreamState {
     layout: Layout,
     /// Running peak |rel| per link, for the side view's colours.
     link_peak_m: Vec<f64>,
+    /// Scalars waiting to be sent, per entity path: (times, values).
+    pending: BTreeMap<String, (Vec<f64>, Vec<f64>)>,
+    /// Decimated response rows in `pending`.
+    pending_rows: usize,
+}
+
+/// Decimated rows per stream gathered before one `send_columns` per entity. Every chunk adds
+/// an entry to the `.rrd` footer's index, which Rerun keeps in memory until the file is
+/// closed, so few large chunks keep memory flat over hours of data.
+const SCALAR_BATCH_ROWS: usize = 2_000;
+
+impl StreamState {
+    fn queue(&mut self, path: String, t: &[f64], v: &[f64]) {
+        let e = self.pending.entry(path).or_default();
+        e.0.extend_from_slice(t);
+        e.1.extend_from_slice(v);
+    }
+
+    fn send_pending(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+        for (path, (t, v)) in std::mem::take(&mut self.pending) {
+            send_scalars(rec, &path, &t, &v)?;
+        }
+        self.pending_rows = 0;
+        Ok(())
+    }
 }
 
 fn stride(dt_s: f64, hz: f64) -> u64 {
@@ -447,7 +480,11 @@ impl StreamState {
         for (col, path) in self.scalar_paths() {
             let c = chunk.column(col);
             let v: Vec<f64> = rows.iter().map(|&r| c[r]).collect();
-            send_scalars(rec, &path, &t, &v)?;
+            self.queue(path, &t, &v);
+        }
+        self.pending_rows += rows.len();
+        if self.pending_rows >= SCALAR_BATCH_ROWS {
+            self.send_pending(rec)?;
         }
         if opts.side_view {
             self.log_side_view(rec, chunk, &pick(self.side_stride), opts)?;
@@ -557,6 +594,8 @@ impl Sink for RerunSink {
             last_t_s: 0.0,
             layout: Layout::new(&info.schema),
             link_peak_m: vec![0.0; info.schema.n_links()],
+            pending: BTreeMap::new(),
+            pending_rows: 0,
         };
         state
             .log_static(rec, info, &self.opts)
@@ -580,32 +619,31 @@ impl Sink for RerunSink {
         }
         s.log_chunk(rec, chunk, opts).map_err(rerr(&target))?;
         self.response_rows += chunk.len() as u64;
+        self.rows_since_flush += chunk.len() as u64;
+        if self.rows_since_flush >= FLUSH_EVERY_ROWS {
+            self.rows_since_flush = 0;
+            self.flush()?;
+        }
         Ok(())
     }
 
     fn window(&mut self, id: &StreamId, w: &WindowSummary) -> Result<(), SinkError> {
         let target = self.target_name();
         let (rec, s, _) = self.parts(id)?;
+        let _ = (rec, &target);
         let t = [w.t_end_s];
-        let go = || -> Result<(), rerun::RecordingStreamError> {
-            for (j, l) in s.schema.link_names.iter().enumerate() {
-                if let Some(v) = w.link_peak_rel_m.get(j) {
-                    send_scalars(
-                        rec,
-                        &format!("{}/windows/{l}/peak_rel_m", s.base),
-                        &t,
-                        &[*v],
-                    )?;
-                }
+        let links = s.schema.clone();
+        for (j, l) in links.link_names.iter().enumerate() {
+            if let Some(v) = w.link_peak_rel_m.get(j) {
+                s.queue(format!("{}/windows/{l}/peak_rel_m", s.base), &t, &[*v]);
             }
-            send_scalars(
-                rec,
-                &format!("{}/windows/peak_strain", s.base),
-                &t,
-                &[w.abdomen_pelvis_peak_strain],
-            )
-        };
-        go().map_err(rerr(&target))
+        }
+        s.queue(
+            format!("{}/windows/peak_strain", s.base),
+            &t,
+            &[w.abdomen_pelvis_peak_strain],
+        );
+        Ok(())
     }
 
     fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError> {
@@ -660,6 +698,7 @@ impl Sink for RerunSink {
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         let target = self.target_name();
         let (rec, s, _) = self.parts(id)?;
+        s.send_pending(rec).map_err(rerr(&target))?;
         if !complete {
             let time = TimeColumn::new_duration_secs(TIMELINE, [s.last_t_s]);
             let cols = TextLog::new("stream ended incomplete: what arrived is kept")
