@@ -586,3 +586,79 @@ fn killed_mid_write_leaves_no_file_that_looks_complete() {
     );
     drop(session);
 }
+
+/// A gap in live input: reported as an `input_gap` alarm, nothing filled in, the true times
+/// kept, and the run finishes normally.
+#[test]
+fn a_gap_in_live_input_is_an_alarm_and_the_times_are_kept() {
+    let dir = tmp();
+    let ep = endpoint(free_port());
+    let (t, f, r) = load_front_rear(&dataset(DATASET));
+    let pipe = write_pipeline(
+        dir.path(),
+        "live.toml",
+        "exit_on_eos = true\n[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.25\n[sinks]\nparquet_dir = \"live\"\n",
+    );
+    let (run_child, run_err) = spawn(
+        &["run", pipe.to_str().unwrap(), "--listen", &ep],
+        dir.path(),
+    );
+    wait_line(&run_err, "ready");
+    let session = zenoh_session(&ep);
+    let p = session
+        .declare_publisher("wheelvib/gap/0/excitation")
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .unwrap();
+    wait_matching(&p);
+    // 0..1000, then a 50-sample hole, then 1050..2000.
+    let mut sent_t = Vec::new();
+    for (a, b) in [(0, 500), (500, 1000), (1050, 1500), (1500, 2000)] {
+        p.put(chunk(&t[a..b], &f[a..b], &r[a..b])).wait().unwrap();
+        sent_t.extend_from_slice(&t[a..b]);
+    }
+    p.put(chunk(&[], &[], &[])).wait().unwrap();
+    wait_ok(run_child, "run");
+    let log = rest(run_err);
+    assert!(!log.contains("INCOMPLETE"), "{log}");
+    let live = dir.path().join("live");
+    let resp = read_table(&live, "response", "gap", "0", None);
+    let got_t: Vec<f64> = resp
+        .column("t_s")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    assert_eq!(
+        got_t, sent_t,
+        "the true times are kept, nothing is filled in"
+    );
+    let alarms = read_table(&live, "alarms", "gap", "0", None);
+    let kinds: Vec<String> = alarms
+        .column("kind")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .map(|x| x.unwrap().to_string())
+        .collect();
+    assert_eq!(
+        kinds.iter().filter(|k| *k == "input_gap").count(),
+        1,
+        "{kinds:?}"
+    );
+    let at: Vec<f64> = alarms
+        .column("t_s")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    let i = kinds.iter().position(|k| k == "input_gap").unwrap();
+    assert_eq!(
+        at[i], t[1050],
+        "the alarm is at the first sample after the gap"
+    );
+    drop(session);
+}

@@ -55,6 +55,11 @@ struct Running {
     /// Metrics-only locations.
     meters: Vec<(usize, ExposureMeter)>,
     window_rows: usize,
+    /// First sample time and sample period: the solver's uniform time axis.
+    t0_s: f64,
+    dt_s: f64,
+    /// Samples solved so far.
+    solved: u64,
 }
 
 /// One stream's processing state.
@@ -194,6 +199,9 @@ impl StreamProcessor {
             tracker_idx,
             meters,
             window_rows,
+            t0_s: self.t_s[0],
+            dt_s,
+            solved: 0,
         });
         Ok(())
     }
@@ -212,11 +220,33 @@ impl StreamProcessor {
         let mut start = 0;
         while self.t_s.len() - start >= r.window_rows || (all && start < self.t_s.len()) {
             let end = (start + r.window_rows).min(self.t_s.len());
-            let (chunk, summary) = r.solver.process(
-                &self.t_s[start..end],
-                &self.front_m[start..end],
-                &self.rear_m[start..end],
-            )?;
+            // The solver sees a uniform time axis: across a live-input gap (reported as an
+            // `input_gap` alarm upstream) it continues from its last state with the next
+            // sample. The output keeps the true times.
+            let true_t = &self.t_s[start..end];
+            let t0 = r.t0_s;
+            let dt = r.dt_s;
+            let axis: Vec<f64> = (0..true_t.len())
+                .map(|k| t0 + (r.solved + k as u64) as f64 * dt)
+                .collect();
+            let (mut chunk, mut summary) =
+                r.solver
+                    .process(&axis, &self.front_m[start..end], &self.rear_m[start..end])?;
+            r.solved += true_t.len() as u64;
+            chunk.columns[ResponseSchema::COL_T].copy_from_slice(true_t);
+            let to_true = |t: f64| -> f64 {
+                let k = ((t - axis[0]) / dt).round();
+                if k.is_finite() && k >= 0.0 && (k as usize) < true_t.len() {
+                    true_t[k as usize]
+                } else {
+                    t
+                }
+            };
+            summary.t_start_s = true_t[0];
+            summary.t_end_s = true_t[true_t.len() - 1];
+            for t in &mut summary.link_peak_t_s {
+                *t = to_true(*t);
+            }
             let acc: Vec<&[f64]> = r.tracker_idx.iter().map(|&i| chunk.acc_m_s2(i)).collect();
             let alarms = r.tracker.push(chunk.t_s(), &acc, chunk.strain())?;
             for (i, m) in &mut r.meters {
