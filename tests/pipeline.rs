@@ -148,6 +148,26 @@ fn wait_matching(p: &zenoh::pubsub::Publisher<'_>) {
     panic!("no subscriber ever matched");
 }
 
+/// Starts `wheelvib run` on a live pipeline file with `body`, listening on `ep`, and waits
+/// until it has subscribed.
+fn start_live(dir: &Path, ep: &str, body: &str) -> (Child, mpsc::Receiver<String>) {
+    let pipe = write_pipeline(dir, "live.toml", body);
+    let (child, err) = spawn(&["run", pipe.to_str().unwrap(), "--listen", ep], dir);
+    wait_line(&err, "ready");
+    (child, err)
+}
+
+/// A lossless publisher on `key` that has seen its subscriber.
+fn publisher(session: &zenoh::Session, key: String) -> zenoh::pubsub::Publisher<'static> {
+    let p = session
+        .declare_publisher(key)
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .unwrap();
+    wait_matching(&p);
+    p
+}
+
 #[test]
 fn replayed_run_equals_simulate_bit_for_bit_whatever_the_window() {
     let dir = tmp();
@@ -233,28 +253,14 @@ fn two_live_streams_at_once() {
     let ep = endpoint(port);
     let input = dataset(DATASET);
     let input2 = dataset("door_threshold_2cm.csv");
-    let pipe = write_pipeline(
+    let (run_child, run_err) = start_live(
         dir.path(),
-        "live.toml",
+        &ep,
         "exit_on_eos = true\n[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.5\n[sinks]\nparquet_dir = \"live\"\n",
     );
-    let (run_child, run_err) = spawn(
-        &["run", pipe.to_str().unwrap(), "--listen", &ep],
-        dir.path(),
-    );
-    wait_line(&run_err, "ready");
     let session = zenoh_session(&ep);
-    let publisher = |key: &str| {
-        let p = session
-            .declare_publisher(key.to_string())
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .wait()
-            .unwrap();
-        wait_matching(&p);
-        p
-    };
-    let pa = publisher("wheelvib/a/1/excitation");
-    let pb = publisher("wheelvib/b/2/excitation");
+    let pa = publisher(&session, "wheelvib/a/1/excitation".to_string());
+    let pb = publisher(&session, "wheelvib/b/2/excitation".to_string());
     let chunks = |path: &Path| -> Vec<Vec<u8>> {
         wheelvib_ingest::open(path)
             .unwrap()
@@ -297,18 +303,13 @@ fn malformed_payload_cut_stream_and_ctrl_c() {
     let input = dataset(DATASET);
     let (t, f, r) = load_front_rear(&input);
     let alarms_cfg = "[alarms]\nstrain_warning = 0.002\nstrain_critical = 0.004\n";
-    let pipe = write_pipeline(
+    let (run_child, run_err) = start_live(
         dir.path(),
-        "live.toml",
+        &ep,
         &format!(
             "[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.1\n{alarms_cfg}[sinks]\nparquet_dir = \"live\"\nzenoh_results = true\n"
         ),
     );
-    let (run_child, run_err) = spawn(
-        &["run", pipe.to_str().unwrap(), "--listen", &ep],
-        dir.path(),
-    );
-    wait_line(&run_err, "ready");
 
     let session = zenoh_session(&ep);
     let responses = session
@@ -320,12 +321,7 @@ fn malformed_payload_cut_stream_and_ctrl_c() {
         .wait()
         .unwrap();
     let publish = |trial: &str, upto: usize, garbage_at: Option<usize>, eos: bool| {
-        let p = session
-            .declare_publisher(format!("wheelvib/{trial}/0/excitation"))
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .wait()
-            .unwrap();
-        wait_matching(&p);
+        let p = publisher(&session, format!("wheelvib/{trial}/0/excitation"));
         let mut i = 0;
         let mut k = 0;
         while i < upto {
@@ -535,27 +531,17 @@ fn killed_mid_write_leaves_no_file_that_looks_complete() {
     let ep = endpoint(free_port());
     let input = dataset(DATASET);
     let (t, f, r) = load_front_rear(&input);
-    let pipe = write_pipeline(
+    let (mut run_child, _run_err) = start_live(
         dir.path(),
-        "live.toml",
+        &ep,
         "[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.1\n[sinks]\nparquet_dir = \"live\"\nrrd = \"live.rrd\"\nzenoh_results = true\n",
     );
-    let (mut run_child, run_err) = spawn(
-        &["run", pipe.to_str().unwrap(), "--listen", &ep],
-        dir.path(),
-    );
-    wait_line(&run_err, "ready");
     let session = zenoh_session(&ep);
     let responses = session
         .declare_subscriber("wheelvib/k/0/response")
         .wait()
         .unwrap();
-    let p = session
-        .declare_publisher("wheelvib/k/0/excitation")
-        .congestion_control(zenoh::qos::CongestionControl::Block)
-        .wait()
-        .unwrap();
-    wait_matching(&p);
+    let p = publisher(&session, "wheelvib/k/0/excitation".to_string());
     p.put(chunk(&t[..500], &f[..500], &r[..500]))
         .wait()
         .unwrap();
@@ -594,23 +580,13 @@ fn a_gap_in_live_input_is_an_alarm_and_the_times_are_kept() {
     let dir = tmp();
     let ep = endpoint(free_port());
     let (t, f, r) = load_front_rear(&dataset(DATASET));
-    let pipe = write_pipeline(
+    let (run_child, run_err) = start_live(
         dir.path(),
-        "live.toml",
+        &ep,
         "exit_on_eos = true\n[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.25\n[sinks]\nparquet_dir = \"live\"\n",
     );
-    let (run_child, run_err) = spawn(
-        &["run", pipe.to_str().unwrap(), "--listen", &ep],
-        dir.path(),
-    );
-    wait_line(&run_err, "ready");
     let session = zenoh_session(&ep);
-    let p = session
-        .declare_publisher("wheelvib/gap/0/excitation")
-        .congestion_control(zenoh::qos::CongestionControl::Block)
-        .wait()
-        .unwrap();
-    wait_matching(&p);
+    let p = publisher(&session, "wheelvib/gap/0/excitation".to_string());
     // 0..1000, then a 50-sample hole, then 1050..2000.
     let mut sent_t = Vec::new();
     for (a, b) in [(0, 500), (500, 1000), (1050, 1500), (1500, 2000)] {
