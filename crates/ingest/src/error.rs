@@ -216,6 +216,16 @@ pub enum IngestError {
         /// Time waited.
         waited_s: f64,
     },
+    /// No subscriber confirmed the end of stream in time.
+    #[error(
+        "no subscriber confirmed the end of stream on `{key}` within {waited_s} s: the data may not all have been delivered"
+    )]
+    NoAck {
+        /// Liveliness key waited for.
+        key: String,
+        /// Time waited.
+        waited_s: f64,
+    },
     /// Encoding a chunk failed.
     #[error(transparent)]
     Wire(#[from] wheelvib_wire::WireError),
@@ -234,7 +244,10 @@ impl IngestError {
     pub fn is_bad_input(&self) -> bool {
         !matches!(
             self,
-            IngestError::Zenoh { .. } | IngestError::NoSubscriber { .. } | IngestError::Wire(_)
+            IngestError::Zenoh { .. }
+                | IngestError::NoSubscriber { .. }
+                | IngestError::NoAck { .. }
+                | IngestError::Wire(_)
         ) && !matches!(self, IngestError::Io { source, .. } if source.kind() != std::io::ErrorKind::NotFound)
     }
 }

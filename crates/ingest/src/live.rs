@@ -222,8 +222,11 @@ pub async fn subscribe_excitation(
         })?;
     let stats = Arc::new(IngestStats::default());
     let task_stats = stats.clone();
+    let session = session.clone();
     let task = tokio::spawn(async move {
         let mut orders: BTreeMap<StreamId, StreamOrder> = BTreeMap::new();
+        // End-of-stream confirmations (liveliness tokens), held while subscribed.
+        let mut ended = Vec::new();
         while let Ok(sample) = subscriber.recv_async().await {
             let key = sample.key_expr().as_str().to_string();
             let events = handle_sample(
@@ -234,8 +237,18 @@ pub async fn subscribe_excitation(
                 &task_stats,
             );
             for e in events {
+                let end = match &e {
+                    IngestEvent::End { id } => Some(id.ended_key()),
+                    _ => None,
+                };
                 if tx.send(e).await.is_err() {
                     return; // receiver gone: stop
+                }
+                if let Some(key) = end {
+                    match session.liveliness().declare_token(key).await {
+                        Ok(token) => ended.push(token),
+                        Err(e) => eprintln!("wheelvib: cannot confirm an end of stream: {e}"),
+                    }
                 }
             }
         }
@@ -336,6 +349,11 @@ pub struct ReplayOptions {
     pub chunk_rows: usize,
     /// Wait up to this long for a matching subscriber before publishing (`None`: don't).
     pub wait_for_subscriber: Option<Duration>,
+    /// After the end-of-stream marker, wait (at most this long) until a subscriber confirms
+    /// it with the liveliness token `wheelvib/<trial>/<chair>/ended`, so that a process that
+    /// exits right after the replay does not cut off data still in flight. `None`: don't wait
+    /// (for a replay inside the subscribing process).
+    pub wait_for_ack: Option<Duration>,
 }
 
 impl Default for ReplayOptions {
@@ -344,6 +362,7 @@ impl Default for ReplayOptions {
             speed: Speed::Realtime(1.0),
             chunk_rows: 100,
             wait_for_subscriber: None,
+            wait_for_ack: None,
         }
     }
 }
@@ -475,6 +494,22 @@ pub async fn replay(
             last_road = Some(chunk.road.clone());
         }
     }
+    // Subscribe to the confirmation before sending the marker, so it cannot be missed.
+    let ack = match opts.wait_for_ack {
+        Some(timeout) => Some((
+            session
+                .liveliness()
+                .declare_subscriber(id.ended_key())
+                .history(true)
+                .await
+                .map_err(|source| IngestError::Zenoh {
+                    what: "liveliness subscriber",
+                    source,
+                })?,
+            timeout,
+        )),
+        None => None,
+    };
     let eos = encode_excitation(&end_marker(last_road.as_ref()))?;
     publisher
         .put(eos)
@@ -483,6 +518,22 @@ pub async fn replay(
             what: "put",
             source,
         })?;
+    if let Some((sub, timeout)) = ack {
+        let wait = async {
+            while let Ok(s) = sub.recv_async().await {
+                if s.kind() == zenoh::sample::SampleKind::Put {
+                    return true;
+                }
+            }
+            false
+        };
+        if !matches!(tokio::time::timeout(timeout, wait).await, Ok(true)) {
+            return Err(IngestError::NoAck {
+                key: id.ended_key(),
+                waited_s: timeout.as_secs_f64(),
+            });
+        }
+    }
     stats.elapsed_s = start.elapsed().as_secs_f64();
     Ok(stats)
 }

@@ -39,6 +39,11 @@ pub struct PipelineFile {
     /// Exit once every stream seen has ended and every sink has flushed.
     #[serde(default)]
     pub exit_on_eos: bool,
+    /// Exit once this many streams have ended (for runs that know how many chairs to
+    /// expect: with `exit_on_eos` alone, a stream that ends before another one has started
+    /// ends the run).
+    #[serde(default)]
+    pub expect_streams: Option<usize>,
 }
 
 /// Kind of source.

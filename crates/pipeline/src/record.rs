@@ -185,6 +185,7 @@ pub async fn record(
         alarms: stats.alarms.load(Ordering::Relaxed),
         malformed: stats.malformed.load(Ordering::Relaxed),
         warnings,
+        ingest: Vec::new(),
     })
 }
 

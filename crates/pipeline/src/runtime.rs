@@ -75,6 +75,9 @@ pub struct RunSummary {
     pub malformed: u64,
     /// Warnings from sinks dropped under `on_error = "drop"`, and other notes.
     pub warnings: Vec<String>,
+    /// What the live subscription counted per stream: chunks received, duplicates dropped,
+    /// chunks reordered or refused, gaps, end markers.
+    pub ingest: Vec<(StreamId, wheelvib_ingest::StreamCounters)>,
 }
 
 enum SinkMsg {
@@ -171,6 +174,7 @@ pub async fn run(
     let session = wheelvib_ingest::open_session(&p.zenoh).await?;
     let sinks = build_sinks(&p.sinks, Some(&session))?;
     let exit_on_eos = p.exit_on_eos || replay.is_some();
+    let expect_streams = p.expect_streams;
 
     let (ev_tx, ev_rx) = mpsc::channel::<IngestEvent>(64);
     let order = OrderConfig {
@@ -194,7 +198,13 @@ pub async fn run(
         let (stats, stop, model) = (stats.clone(), stop.clone(), model.clone());
         std::thread::Builder::new()
             .name("wheelvib-solver".into())
-            .spawn(move || solve_loop(ev_rx, sink_tx, model, stage, stats, stop, exit_on_eos))
+            .spawn(move || {
+                let exit = ExitWhen {
+                    all_seen_ended: exit_on_eos,
+                    streams: expect_streams,
+                };
+                solve_loop(ev_rx, sink_tx, model, stage, stats, stop, exit)
+            })
             .map_err(|e| PipelineError::Internal(e.to_string()))?
     };
     let sink_thread = {
@@ -215,6 +225,7 @@ pub async fn run(
             speed,
             chunk_rows: p.source.chunk_rows,
             wait_for_subscriber: Some(std::time::Duration::from_secs(30)),
+            wait_for_ack: None,
         };
         // On a blocking thread: Zenoh delivers to this process's own subscriber inside
         // `put`, and that delivery blocks while the subscriber's queue is full
@@ -252,6 +263,10 @@ pub async fn run(
         }
     }
     // Stop intake, then let the solver and sink threads drain and flush.
+    let mut ingest: BTreeMap<StreamId, wheelvib_ingest::StreamCounters> = BTreeMap::new();
+    for s in &subs {
+        ingest.extend(s.stats().per_stream());
+    }
     drop(subs);
     if let Some(task) = replay_task {
         task.abort();
@@ -277,6 +292,7 @@ pub async fn run(
         alarms: stats.alarms.load(Ordering::Relaxed),
         malformed: stats.malformed.load(Ordering::Relaxed),
         warnings,
+        ingest: ingest.into_iter().collect(),
     })
 }
 
@@ -304,6 +320,15 @@ pub fn default_trial(file: &Path) -> String {
     }
 }
 
+/// When the solver loop asks the run to stop.
+#[derive(Debug, Clone, Copy)]
+struct ExitWhen {
+    /// Every stream seen so far has ended.
+    all_seen_ended: bool,
+    /// This many streams have ended (overrides `all_seen_ended`).
+    streams: Option<usize>,
+}
+
 struct StreamSlot {
     proc: StreamProcessor,
     ended: bool,
@@ -316,7 +341,7 @@ fn solve_loop(
     stage: StageConfig,
     stats: Arc<RunStats>,
     stop: Arc<Notify>,
-    exit_on_eos: bool,
+    exit: ExitWhen,
 ) -> Result<Vec<StreamReport>, PipelineError> {
     let mut streams: BTreeMap<StreamId, StreamSlot> = BTreeMap::new();
     let params_toml = model.params().to_toml_string()?;
@@ -382,7 +407,12 @@ fn solve_loop(
                     slot.ended = true;
                     send(SinkMsg::End(id, true))?;
                     stats.streams_ended.fetch_add(1, Ordering::Relaxed);
-                    if exit_on_eos && streams.values().all(|s| s.ended) {
+                    let ended = streams.values().filter(|s| s.ended).count();
+                    let done = match exit.streams {
+                        Some(n) => ended >= n,
+                        None => exit.all_seen_ended && ended == streams.len(),
+                    };
+                    if done {
                         stop.notify_one();
                     }
                 }

@@ -60,6 +60,11 @@ impl StreamId {
     pub fn alarm_key(&self) -> String {
         format!("wheelvib/{}/{}/alarm", self.trial, self.chair)
     }
+    /// `wheelvib/<trial>/<chair>/ended`: a liveliness token a subscriber declares once it
+    /// has received the stream's end-of-stream marker (and so everything before it).
+    pub fn ended_key(&self) -> String {
+        format!("wheelvib/{}/{}/ended", self.trial, self.chair)
+    }
     /// Parses `wheelvib/<trial>/<chair>/<leaf>` and returns the id and the leaf.
     pub fn from_key(key: &str) -> Option<(Self, &str)> {
         let mut it = key.split('/');

@@ -158,7 +158,7 @@ fn pipeline_bench(streams: usize, stream_s: f64) -> anyhow::Result<PipelineFigur
         ..p.source
     };
     p.zenoh.listen = vec![endpoint.clone()];
-    p.exit_on_eos = true;
+    p.expect_streams = Some(streams);
     p.sinks.parquet_dir = Some(dir.path().join("parquet"));
     p.sinks.rrd = Some(dir.path().join("bench.rrd"));
     let stats = Arc::new(RunStats::default());
@@ -182,10 +182,14 @@ fn pipeline_bench(streams: usize, stream_s: f64) -> anyhow::Result<PipelineFigur
             connect: vec![endpoint.clone()],
             multicast_scouting: false,
         };
-        let session = wheelvib_ingest::open_session(&settings).await?;
+        // One session per chair, as separate chairs would be.
+        let mut sessions = Vec::new();
+        for _ in 0..streams {
+            sessions.push(wheelvib_ingest::open_session(&settings).await?);
+        }
         let started = Instant::now();
         let mut tasks = Vec::new();
-        for s in 0..streams {
+        for (s, session) in sessions.iter().enumerate() {
             let session = session.clone();
             let input = input.clone();
             tasks.push(tokio::spawn(async move {
@@ -195,6 +199,7 @@ fn pipeline_bench(streams: usize, stream_s: f64) -> anyhow::Result<PipelineFigur
                     speed: wheelvib_ingest::Speed::Max,
                     chunk_rows: 1000,
                     wait_for_subscriber: Some(Duration::from_secs(30)),
+                    wait_for_ack: None,
                 };
                 wheelvib_ingest::replay(&session, &id, reader, opts, |_| {}).await?;
                 anyhow::Ok(())
@@ -203,7 +208,7 @@ fn pipeline_bench(streams: usize, stream_s: f64) -> anyhow::Result<PipelineFigur
         for t in tasks {
             t.await??;
         }
-        anyhow::Ok((started, session))
+        anyhow::Ok((started, sessions))
     })?;
     let summary = rt.block_on(run)?.map_err(pipeline_error)?;
     let seconds = started.0.elapsed().as_secs_f64();

@@ -88,6 +88,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         speed: args.speed,
         chunk_rows,
         wait_for_subscriber: (args.wait_s > 0.0).then(|| Duration::from_secs_f64(args.wait_s)),
+        wait_for_ack: (args.wait_s > 0.0).then(|| Duration::from_secs_f64(args.wait_s)),
     };
 
     let bar = if std::io::stderr().is_terminal() {

@@ -49,6 +49,10 @@ pub struct RunArgs {
     /// Exit once every stream seen has ended and every sink has flushed.
     #[arg(long)]
     pub exit_on_eos: bool,
+    /// Exit once this many streams have ended (a stream ending before another has started
+    /// does not end the run).
+    #[arg(long)]
+    pub expect_streams: Option<usize>,
 }
 
 fn load(a: &RunArgs) -> anyhow::Result<PipelineFile> {
@@ -87,6 +91,9 @@ fn load(a: &RunArgs) -> anyhow::Result<PipelineFile> {
     }
     p.sinks.zenoh_results |= a.zenoh_results;
     p.exit_on_eos |= a.exit_on_eos;
+    if a.expect_streams.is_some() {
+        p.expect_streams = a.expect_streams;
+    }
     Ok(p)
 }
 
@@ -145,6 +152,14 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
                 " (INCOMPLETE: no end-of-stream marker arrived)"
             }
         );
+    }
+    for (id, c) in &summary.ingest {
+        if c.duplicates + c.refused + c.reordered + c.gaps + c.malformed > 0 {
+            eprintln!(
+                "input {id}: {} chunk(s) received, {} duplicate(s) dropped, {} reordered, {} refused (too late), {} gap(s), {} malformed",
+                c.received, c.duplicates, c.reordered, c.refused, c.gaps, c.malformed
+            );
+        }
     }
     for w in &summary.warnings {
         eprintln!("warning: {w}");
