@@ -10,34 +10,8 @@ use wheelvib_sink::{ParquetOptions, ParquetSink, Sink, StreamInfo};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema};
 use wheelvib_wire::stream::StreamId;
 
-const MASSES: [&str; 11] = [
-    "head",
-    "back",
-    "torso",
-    "thorax",
-    "diaphragm",
-    "abdomen",
-    "pelvis",
-    "seat",
-    "suspension",
-    "front_tire",
-    "rear_tire",
-];
-const LINKS: [&str; 13] = [
-    "head_back",
-    "back_torso",
-    "back_pelvis",
-    "torso_thorax",
-    "thorax_diaphragm",
-    "diaphragm_abdomen",
-    "abdomen_pelvis",
-    "pelvis_seat",
-    "seat_suspension",
-    "suspension_front_tire",
-    "suspension_rear_tire",
-    "front_tire_road",
-    "rear_tire_road",
-];
+const MASSES: [&str; 11] = wheelvib_model::MASS_NAMES;
+const LINKS: [&str; 13] = wheelvib_model::LINK_NAMES;
 
 fn main() {
     let rows: usize = std::env::args()

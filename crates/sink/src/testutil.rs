@@ -9,34 +9,8 @@ use wheelvib_wire::stream::StreamId;
 
 use crate::StreamInfo;
 
-pub const MASSES: [&str; 11] = [
-    "head",
-    "back",
-    "torso",
-    "thorax",
-    "diaphragm",
-    "abdomen",
-    "pelvis",
-    "seat",
-    "suspension",
-    "front_tire",
-    "rear_tire",
-];
-pub const LINKS: [&str; 13] = [
-    "head_back",
-    "back_torso",
-    "back_pelvis",
-    "torso_thorax",
-    "thorax_diaphragm",
-    "diaphragm_abdomen",
-    "abdomen_pelvis",
-    "pelvis_seat",
-    "seat_suspension",
-    "suspension_front_tire",
-    "suspension_rear_tire",
-    "front_tire_road",
-    "rear_tire_road",
-];
+pub const MASSES: [&str; 11] = wheelvib_model::MASS_NAMES;
+pub const LINKS: [&str; 13] = wheelvib_model::LINK_NAMES;
 
 pub fn sid(trial: &str, chair: &str) -> StreamId {
     StreamId::new(trial, chair).unwrap()
