@@ -543,7 +543,11 @@ impl Table {
         let f = File::create(&tmp).map_err(|e| SinkError::io(SINK, "create", &tmp, e))?;
         let file = SharedFile(Arc::new(Mutex::new(BufWriter::with_capacity(1 << 20, f))));
         let writer = ParquetWriter::new(file.clone())
-            .with_compression(ParquetCompression::Zstd(None))
+            // zstd level 1: about twice the speed of the default level for ~10 % larger files
+            // of simulated doubles.
+            .with_compression(ParquetCompression::Zstd(
+                polars::polars_utils::compression::ZstdLevel::try_new(1).ok(),
+            ))
             .with_row_group_size(Some(self.row_group_rows))
             .batched(&self.schema)
             .map_err(pl_err(&tmp))?;
