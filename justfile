@@ -15,15 +15,20 @@ lint:
     cargo fmt --all -- --check
     cargo clippy --workspace --all-targets -- -D warnings
 
-# Benchmarks: criterion benches of the pure crates, then the end-to-end figure
+# Benchmarks: criterion benches of the pure crates, the C reference, then the end-to-end figures
 bench:
     cargo bench -p wheelvib-solver -p wheelvib-exposure -p wheelvib-wire
+    gcc -O3 -march=native crates/solver/benches/c_baseline/dense.c -lm -o /tmp/wheelvib-dense && /tmp/wheelvib-dense
     cargo run --release -- bench
 
 # Open the default run's recording in the Rerun viewer 0.36 (pip install rerun-sdk==0.36.3)
 view FILE="out/wheelvib.rrd":
     rerun {{FILE}}
 
-# Regenerate the bundled datasets
+# Regenerate the bundled datasets (same recipes as the `wheelvib synth` commands in datasets/README.md)
 datasets:
-    bash datasets/make.sh
+    cargo run -p wheelvib-ingest --example make_datasets -- datasets
+
+# The paper's analyses with this model (tables + out/paper_fig2_acceleration_ratio.png)
+paper:
+    cargo run -- paper
