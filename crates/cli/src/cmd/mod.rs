@@ -1,5 +1,22 @@
 //! One module per subcommand.
 
+/// Appends a line to a `String` (writing to a `String` cannot fail).
+macro_rules! outln {
+    ($o:expr) => {
+        $o.push('\n')
+    };
+    ($o:expr, $($t:tt)*) => {{
+        let _ = writeln!($o, $($t)*);
+    }};
+}
+
+/// Appends to a `String` without a newline.
+macro_rules! outp {
+    ($o:expr, $($t:tt)*) => {{
+        let _ = write!($o, $($t)*);
+    }};
+}
+
 pub mod bench;
 pub mod common;
 pub mod cushions;

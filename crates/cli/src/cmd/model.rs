@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use std::fmt::Write as _;
+
 use clap::Args;
 use serde_json::json;
 use wheelvib_model::{Model, RoadWeights};
@@ -61,19 +63,19 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
     let model: Model =
         wheelvib_pipeline::load_model(a.params.as_deref()).map_err(pipeline_error)?;
     if a.print_params {
-        print!("{}", model.params().to_toml_string()?);
-        return Ok(());
+        return crate::cmd::exposure::emit(&model.params().to_toml_string()?);
     }
     let freqs = grid(a.f_min_hz, a.f_max_hz, a.df_hz)?;
     let modes = model.modes();
     let fr = model.frequency_response(&freqs, RoadWeights::SameRoad)?;
+    let mut out = String::new();
     if a.json {
         let mut tr = serde_json::Map::new();
         tr.insert("freq_hz".into(), json!(freqs));
         for (i, name) in model.mass_names().iter().enumerate() {
             tr.insert(name.clone(), json!(fr.disp_transmissibility(i)));
         }
-        let out = json!({
+        let doc = json!({
             "masses": model.mass_names(),
             "links": model.link_names(),
             "state_order": "x = [y_1..y_n, dy_1..dy_n] in mass order (m, m/s)",
@@ -85,22 +87,32 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
             })).collect::<Vec<_>>(),
             "transmissibility": tr,
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        outln!(out, "{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        println!(
-            "Modes of the {}-mass model (eigenvalues of A, one line per complex pair):",
+        outln!(
+            out,
+            "Modes of the {}-mass model (eigenvalues of A: one line per real eigenvalue or complex-conjugate pair):",
             model.n()
         );
-        println!(
+        outln!(
+            out,
             "{:>4} {:>14} {:>14} {:>10} {:>9}",
-            "#", "Re λ [1/s]", "Im λ [rad/s]", "f_n [Hz]", "ζ"
+            "#",
+            "Re λ [1/s]",
+            "Im λ [rad/s]",
+            "f_n [Hz]",
+            "ζ"
         );
         let mut k = 0;
         for m in modes.iter().filter(|m| m.eigenvalue_im >= 0.0) {
             k += 1;
-            println!(
+            outln!(
+                out,
                 "{k:>4} {:>14.4} {:>14.4} {:>10.3} {:>9.4}",
-                m.eigenvalue_re, m.eigenvalue_im, m.natural_freq_hz, m.damping_ratio
+                m.eigenvalue_re,
+                m.eigenvalue_im,
+                m.natural_freq_hz,
+                m.damping_ratio
             );
         }
         let show = [0.5, 1.0, 2.0, 4.0, 5.0, 8.0, 11.0];
@@ -108,24 +120,26 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
             .iter()
             .filter_map(|f| freqs.iter().position(|g| (g - f).abs() < a.df_hz / 2.0))
             .collect();
-        println!(
+        outln!(
+            out,
             "\nDisplacement (= acceleration) transmissibility |Y/Y_road|, same road under both tyres:"
         );
-        print!("{:>12}", "mass");
+        outp!(out, "{:>12}", "mass");
         for &i in &idx {
-            print!(" {:>8}", format!("{} Hz", freqs[i]));
+            outp!(out, " {:>8}", format!("{} Hz", freqs[i]));
         }
-        println!();
+        outln!(out);
         for (m, name) in model.mass_names().iter().enumerate() {
             let t = fr.disp_transmissibility(m);
-            print!("{name:>12}");
+            outp!(out, "{name:>12}");
             for &i in &idx {
-                print!(" {:>8.3}", t[i]);
+                outp!(out, " {:>8.3}", t[i]);
             }
-            println!();
+            outln!(out);
         }
-        println!("\n(--json for the full grid, --png FILE for a plot)");
+        outln!(out, "\n(--json for the full grid, --png FILE for a plot)");
     }
+    crate::cmd::exposure::emit(&out)?;
     if let Some(png) = &a.png {
         let series = model
             .mass_names()

@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use std::fmt::Write as _;
+
 use clap::Args;
 use serde_json::json;
 use wheelvib_solver::analysis::{self, PaperReport};
@@ -66,15 +68,16 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
             },
         )?;
     }
+    let mut out = String::new();
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&to_json(&r))?);
+        outln!(out, "{}", serde_json::to_string_pretty(&to_json(&r))?);
     } else {
-        print_report(&r);
+        print_report(&mut out, &r);
         if !a.no_png {
-            println!("\nPlot: {}", a.png.display());
+            outln!(out, "\nPlot: {}", a.png.display());
         }
     }
-    Ok(())
+    crate::cmd::exposure::emit(&out)
 }
 
 fn to_json(r: &PaperReport) -> serde_json::Value {
@@ -100,21 +103,29 @@ fn to_json(r: &PaperReport) -> serde_json::Value {
     })
 }
 
-fn print_report(r: &PaperReport) {
-    println!(
+fn print_report(out: &mut String, r: &PaperReport) {
+    outln!(
+        out,
         "The paper's case: y0(t) = {} mm · sin(2π·{} Hz·t) under both tyres, from rest, {} s at dt = {} s.",
         analysis::PAPER_AMPLITUDE_M * 1e3,
         analysis::PAPER_SINE_FREQ_HZ,
         analysis::TABLE3_DURATION_S,
         analysis::TABLE3_DT_S
     );
-    println!("\n1. Displacement response of every mass (model)");
-    println!(
+    outln!(out, "\n1. Displacement response of every mass (model)");
+    outln!(
+        out,
         "{:>12} {:>12} {:>10} {:>16} {:>16} {:>12}",
-        "mass", "peak [mm]", "at [s]", "last period [mm]", "steady |H|Y0 [mm]", "phase [deg]"
+        "mass",
+        "peak [mm]",
+        "at [s]",
+        "last period [mm]",
+        "steady |H|Y0 [mm]",
+        "phase [deg]"
     );
     for m in &r.sine {
-        println!(
+        outln!(
+            out,
             "{:>12} {:>12.4} {:>10.4} {:>16.4} {:>16.4} {:>12.1}",
             m.name,
             m.peak_disp_m * 1e3,
@@ -124,13 +135,25 @@ fn print_report(r: &PaperReport) {
             m.steady_phase_rad.to_degrees()
         );
     }
-    println!("\n2. Table 3 equivalent: maximum relative displacement of adjacent parts");
-    println!(
+    outln!(
+        out,
+        "\n2. Table 3 equivalent: maximum relative displacement of adjacent parts"
+    );
+    outln!(
+        out,
         "{:>18} | {:>10} {:>9} {:>8} {:>10} | {:>10} {:>9} {:>8}",
-        "pair", "model [mm]", "f [Hz]", "t [s]", "steady[mm]", "paper [mm]", "f [Hz]", "t [s]"
+        "pair",
+        "model [mm]",
+        "f [Hz]",
+        "t [s]",
+        "steady[mm]",
+        "paper [mm]",
+        "f [Hz]",
+        "t [s]"
     );
     for t in &r.table3 {
-        println!(
+        outln!(
+            out,
             "{:>18} | {:>10.4} {:>9.2} {:>8.4} {:>10.4} | {:>10.4} {:>9.2} {:>8.4}",
             t.paper.pair,
             t.rel_amplitude_mm,
@@ -142,12 +165,14 @@ fn print_report(r: &PaperReport) {
             t.paper.time_s
         );
     }
-    println!(
+    outln!(
+        out,
         "   The paper's amplitudes (~0.02 mm for a 5 mm input) and frequencies up to 12.87 Hz are not \
 reproduced by its own parameters (MODEL.md); the model's numbers are shown, not tuned."
     );
-    println!("\n3. Abdomen-pelvis strain");
-    println!(
+    outln!(out, "\n3. Abdomen-pelvis strain");
+    outln!(
+        out,
         "   model peak |strain| = {:.2} % at t = {:.3} s (reference length {:.3} m, an assumption: the \
 paper gives none)\n   paper: {:.1} %; critical (breaking index, Patil & Palanichamy): {:.0} % -> {}",
         r.strain.peak_strain * 100.0,
@@ -161,20 +186,22 @@ paper gives none)\n   paper: {:.1} %; critical (breaking index, Patil & Palanich
             "AT OR ABOVE CRITICAL"
         }
     );
-    println!(
+    outln!(
+        out,
         "\n4. Acceleration ratio |a_{}| / |a_{}| (paper Fig. 2; the paper's experimental curve is not \
 published, so its 89.7 % goodness-of-fit cannot be recomputed; see `wheelvib validate`)",
-        r.fig2.num, r.fig2.den
+        r.fig2.num,
+        r.fig2.den
     );
-    println!("{:>10} {:>10}", "f [Hz]", "ratio");
+    outln!(out, "{:>10} {:>10}", "f [Hz]", "ratio");
     for (f, v) in r.fig2.freqs_hz.iter().zip(&r.fig2.ratio) {
         let on_grid = ((f * 2.0).round() - f * 2.0).abs() < 1e-9;
         if on_grid {
-            println!("{f:>10.1} {v:>10.4}");
+            outln!(out, "{f:>10.1} {v:>10.4}");
         }
     }
-    println!("\n5. Errata corrected (MODEL.md)");
+    outln!(out, "\n5. Errata corrected (MODEL.md)");
     for (i, e) in r.errata.iter().enumerate() {
-        println!("   {}. {e}", i + 1);
+        outln!(out, "   {}. {e}", i + 1);
     }
 }
