@@ -3,6 +3,8 @@
 use std::path::Path;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use wheelvib_analytics::AnalyticsError;
+use wheelvib_model::Params;
 use wheelvib_pipeline::PipelineError;
 
 /// A progress bar on stderr, hidden when stderr is not a terminal.
@@ -82,5 +84,38 @@ pub async fn shutdown_signal() {
     tokio::select! {
         () = ctrl_c => {}
         () = term => {}
+    }
+}
+
+/// Classifies an analytics error: the user's input → exit 2, else exit 1.
+pub fn analytics_error(e: AnalyticsError) -> anyhow::Error {
+    if e.is_bad_input() {
+        crate::exit::bad_input(e)
+    } else {
+        anyhow::Error::new(e)
+    }
+}
+
+/// Model parameters from a TOML file, or the paper's values.
+pub fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
+    let Some(path) = path else {
+        return Ok(Params::paper());
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| crate::exit::bad_input(format!("cannot read {}: {e}", path.display())))?;
+    Params::from_toml_str(&text)
+        .map_err(|e| crate::exit::bad_input(format!("{}: {e}", path.display())))
+}
+
+/// Writes `text` to stdout in one go; a closed pipe (`wheelvib ... | head`) is not an error.
+pub fn emit(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
     }
 }

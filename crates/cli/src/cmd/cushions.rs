@@ -4,15 +4,13 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use wheelvib_analytics::cushion::CushionComparison;
-use wheelvib_analytics::{
-    AnalyticsError, CushionPreset, RankBy, RoadInput, StageSettings, compare_cushions,
-};
+use wheelvib_analytics::{CushionPreset, RankBy, RoadInput, StageSettings, compare_cushions};
 use wheelvib_model::Params;
 use wheelvib_solver::InitialState;
 use wheelvib_wire::Road;
 
 use crate::cmd::common::pipeline_error;
-use crate::cmd::exposure::emit;
+use crate::cmd::common::{analytics_error, emit, load_params};
 use crate::plot::{Chart, Series, line_chart};
 
 /// Appends one formatted line to a `String` (formatting into a `String` cannot fail).
@@ -81,24 +79,6 @@ fn parse_rank_by(s: &str) -> Result<RankBy, String> {
     })
 }
 
-fn classify(e: AnalyticsError) -> anyhow::Error {
-    if e.is_bad_input() {
-        crate::exit::bad_input(e)
-    } else {
-        anyhow::Error::new(e)
-    }
-}
-
-fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
-    let Some(path) = path else {
-        return Ok(Params::paper());
-    };
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| crate::exit::bad_input(format!("cannot read {}: {e}", path.display())))?;
-    Params::from_toml_str(&text)
-        .map_err(|e| crate::exit::bad_input(format!("{}: {e}", path.display())))
-}
-
 /// Reads a whole recording (validated first, as `simulate` does) into front/rear road inputs.
 fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
     wheelvib_ingest::validate(path).map_err(|e| pipeline_error(e.into()))?;
@@ -131,7 +111,7 @@ fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
         Some(Some(true)) => RoadInput::road_speed(&name, t_s, &a, Some(&b), &params.geometry),
         Some(Some(false)) | None => RoadInput::road_speed(&name, t_s, &a, None, &params.geometry),
     };
-    r.map_err(classify)
+    r.map_err(analytics_error)
 }
 
 /// Runs `wheelvib cushions`.
@@ -164,7 +144,7 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
             .iter()
             .map(|p| CushionPreset::resolve(p))
             .collect::<Result<_, _>>()
-            .map_err(classify)?
+            .map_err(analytics_error)?
     };
     let mut names: Vec<&str> = presets.iter().map(|p| p.name.as_str()).collect();
     names.sort_unstable();
@@ -187,7 +167,8 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
             InitialState::StaticEquilibrium
         },
     };
-    let cmp = compare_cushions(&base, &presets, &roads, &settings, a.rank_by).map_err(classify)?;
+    let cmp =
+        compare_cushions(&base, &presets, &roads, &settings, a.rank_by).map_err(analytics_error)?;
     if let Some(path) = &a.plot {
         plot(&cmp, path)?;
         eprintln!("chart: {}", path.display());

@@ -3,8 +3,10 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
+
+use crate::cmd::common::{analytics_error, emit};
 use wheelvib_analytics::report::{DayExposure, ExposureReport};
-use wheelvib_analytics::{AnalyticsError, Date, ReportOptions, exposure_report};
+use wheelvib_analytics::{Date, ReportOptions, exposure_report};
 
 use crate::plot::{Chart, HLine, Series, line_chart};
 
@@ -64,14 +66,6 @@ pub struct ExposureArgs {
     pub plot: Option<PathBuf>,
 }
 
-fn classify(e: AnalyticsError) -> anyhow::Error {
-    if e.is_bad_input() {
-        crate::exit::bad_input(e)
-    } else {
-        anyhow::Error::new(e)
-    }
-}
-
 /// Runs `wheelvib exposure`.
 pub fn run(a: ExposureArgs) -> anyhow::Result<()> {
     let mut opts = ReportOptions {
@@ -84,7 +78,7 @@ pub fn run(a: ExposureArgs) -> anyhow::Result<()> {
         let (trial, date) = td.split_once('=').ok_or_else(|| {
             crate::exit::bad_input(format!("--trial-date {td:?}: expected TRIAL=YYYY-MM-DD"))
         })?;
-        let d = Date::parse(date, &format!("--trial-date {trial}")).map_err(classify)?;
+        let d = Date::parse(date, &format!("--trial-date {trial}")).map_err(analytics_error)?;
         opts.day_of.trial_dates.insert(trial.to_string(), d);
     }
     if !a.dir.is_dir() {
@@ -93,7 +87,7 @@ pub fn run(a: ExposureArgs) -> anyhow::Result<()> {
             a.dir.display()
         )));
     }
-    let report = exposure_report(&a.dir, &opts).map_err(classify)?;
+    let report = exposure_report(&a.dir, &opts).map_err(analytics_error)?;
     for t in &opts.day_of.trial_dates {
         if !report.trials.iter().any(|x| &x.trial == t.0) {
             eprintln!(
@@ -137,19 +131,6 @@ pub fn run(a: ExposureArgs) -> anyhow::Result<()> {
         emit(&report.days_csv())
     } else {
         emit(&table(&report))
-    }
-}
-
-/// Writes `text` to stdout in one go; a closed pipe (`wheelvib ... | head`) is not an error.
-pub(crate) fn emit(text: &str) -> anyhow::Result<()> {
-    use std::io::Write;
-    let mut stdout = std::io::stdout().lock();
-    match stdout
-        .write_all(text.as_bytes())
-        .and_then(|()| stdout.flush())
-    {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
-        _ => Ok(()),
     }
 }
 

@@ -63,7 +63,7 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
     let model: Model =
         wheelvib_pipeline::load_model(a.params.as_deref()).map_err(pipeline_error)?;
     if a.print_params {
-        return crate::cmd::exposure::emit(&model.params().to_toml_string()?);
+        return crate::cmd::common::emit(&model.params().to_toml_string()?);
     }
     let freqs = grid(a.f_min_hz, a.f_max_hz, a.df_hz)?;
     let modes = model.modes();
@@ -139,7 +139,7 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
         }
         outln!(out, "\n(--json for the full grid, --png FILE for a plot)");
     }
-    crate::cmd::exposure::emit(&out)?;
+    crate::cmd::common::emit(&out)?;
     if let Some(png) = &a.png {
         let series = model
             .mass_names()

@@ -77,7 +77,7 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
             outln!(out, "\nPlot: {}", a.png.display());
         }
     }
-    crate::cmd::exposure::emit(&out)
+    crate::cmd::common::emit(&out)
 }
 
 fn to_json(r: &PaperReport) -> serde_json::Value {

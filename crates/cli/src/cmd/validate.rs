@@ -7,12 +7,11 @@ use clap::Args;
 use serde::Serialize;
 use wheelvib_analytics::validate::{FittedValue, model_ratio};
 use wheelvib_analytics::{
-    AnalyticsError, FitOptions, FitParam, GoodnessOfFit, MeasuredCurve, fit_parameters,
-    goodness_of_fit,
+    FitOptions, FitParam, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit,
 };
 use wheelvib_model::Params;
 
-use crate::cmd::exposure::emit;
+use crate::cmd::common::{analytics_error, emit, load_params};
 use crate::plot::{Chart, Series, line_chart};
 
 /// Appends one formatted line to a `String` (formatting into a `String` cannot fail).
@@ -72,24 +71,6 @@ pub struct ValidateArgs {
     pub write_params: Option<PathBuf>,
 }
 
-fn classify(e: AnalyticsError) -> anyhow::Error {
-    if e.is_bad_input() {
-        crate::exit::bad_input(e)
-    } else {
-        anyhow::Error::new(e)
-    }
-}
-
-fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
-    let Some(path) = path else {
-        return Ok(Params::paper());
-    };
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| crate::exit::bad_input(format!("cannot read {}: {e}", path.display())))?;
-    Params::from_toml_str(&text)
-        .map_err(|e| crate::exit::bad_input(format!("{}: {e}", path.display())))
-}
-
 #[derive(Serialize)]
 struct Output<'a> {
     measured: &'a Path,
@@ -115,13 +96,13 @@ struct FitOutput<'a> {
 /// Runs `wheelvib validate`.
 pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
     let base = load_params(a.params.as_deref())?;
-    let measured = MeasuredCurve::read(&a.measured).map_err(classify)?;
-    let model = model_ratio(&base, &measured.freq_hz, &a.num, &a.den).map_err(classify)?;
-    let gof = goodness_of_fit(&measured.ratio, &model).map_err(classify)?;
+    let measured = MeasuredCurve::read(&a.measured).map_err(analytics_error)?;
+    let model = model_ratio(&base, &measured.freq_hz, &a.num, &a.den).map_err(analytics_error)?;
+    let gof = goodness_of_fit(&measured.ratio, &model).map_err(analytics_error)?;
 
     let mut specs = Vec::with_capacity(a.fit.len());
     for s in &a.fit {
-        specs.push(FitParam::parse(s, &base).map_err(classify)?);
+        specs.push(FitParam::parse(s, &base).map_err(analytics_error)?);
     }
     for b in &a.bounds {
         let bad = || {
@@ -140,7 +121,10 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
                 "--bounds {spec}: not among the --fit parameters"
             )));
         };
-        specs[i] = specs[i].clone().with_bounds(lo, hi).map_err(classify)?;
+        specs[i] = specs[i]
+            .clone()
+            .with_bounds(lo, hi)
+            .map_err(analytics_error)?;
     }
     let fit = if specs.is_empty() {
         None
@@ -149,12 +133,15 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
             max_evals: a.max_evals.max(10),
             ..FitOptions::default()
         };
-        Some(fit_parameters(&base, &measured, &a.num, &a.den, &specs, &opts).map_err(classify)?)
+        Some(
+            fit_parameters(&base, &measured, &a.num, &a.den, &specs, &opts)
+                .map_err(analytics_error)?,
+        )
     };
     let fitted_ratio = match &fit {
-        Some(f) => {
-            Some(model_ratio(&f.params, &measured.freq_hz, &a.num, &a.den).map_err(classify)?)
-        }
+        Some(f) => Some(
+            model_ratio(&f.params, &measured.freq_hz, &a.num, &a.den).map_err(analytics_error)?,
+        ),
         None => None,
     };
 
@@ -258,7 +245,7 @@ fn plot(
         .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
         .collect();
     let curve = |p: &Params| -> anyhow::Result<Vec<(f64, f64)>> {
-        let r = model_ratio(p, &grid, &a.num, &a.den).map_err(classify)?;
+        let r = model_ratio(p, &grid, &a.num, &a.den).map_err(analytics_error)?;
         Ok(grid.iter().copied().zip(r).collect())
     };
     let mut series = vec![
