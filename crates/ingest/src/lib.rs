@@ -21,7 +21,7 @@ pub mod writer;
 pub use error::IngestError;
 pub use live::{
     IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, ZenohSettings,
-    open_session, replay, subscribe_excitation, zenoh_config,
+    open_session, replay, replay_chunks, subscribe_excitation, zenoh_config,
 };
 pub use order::{OrderConfig, Ordered, StreamCounters, StreamOrder};
 pub use reader::{

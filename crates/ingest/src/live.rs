@@ -83,6 +83,17 @@ pub fn zenoh_config(settings: &ZenohSettings) -> Result<zenoh::Config, IngestErr
         "scouting/multicast/enabled",
         json(&settings.multicast_scouting),
     )?;
+    // Blocking congestion control is our back-pressure: a publisher waits for as long as
+    // the pipeline needs. Zenoh's default closes the whole session after a put has waited
+    // 5 s, which under a sustained slow sink silently lost the rest of every stream on that
+    // link (found with 16 streams x 240 s at full speed). 24 h instead (zenoh 1.10 panics
+    // on its own "forever", -1, adding it to an Instant); a peer that dies is still
+    // detected by the link lease.
+    set(
+        &mut config,
+        "transport/link/tx/queue/congestion_control/block/wait_before_close",
+        BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+    )?;
     Ok(config)
 }
 
@@ -97,6 +108,9 @@ mod erased {
         }
     }
 }
+
+/// How long a blocked put may wait for the subscriber before Zenoh closes the session (µs).
+pub const BLOCK_WAIT_BEFORE_CLOSE_US: u64 = 86_400_000_000;
 
 /// Opens a Zenoh session with the settings.
 pub async fn open_session(settings: &ZenohSettings) -> Result<zenoh::Session, IngestError> {
@@ -180,7 +194,7 @@ impl IngestStats {
 #[derive(Debug)]
 pub struct SubscriptionHandle {
     stats: Arc<IngestStats>,
-    task: tokio::task::JoinHandle<()>,
+    stop: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl SubscriptionHandle {
@@ -188,21 +202,28 @@ impl SubscriptionHandle {
     pub fn stats(&self) -> Arc<IngestStats> {
         self.stats.clone()
     }
-    /// Stops the subscription (the subscriber is undeclared).
-    pub fn stop(self) {
-        self.task.abort();
-    }
+    /// Stops the subscription: no event is sent after this returns (samples still queued
+    /// are discarded); the subscriber is undeclared within [`STOP_POLL`].
+    pub fn stop(self) {}
 }
 
 impl Drop for SubscriptionHandle {
     fn drop(&mut self) {
-        self.task.abort();
+        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
     }
 }
 
+/// How often the ingest thread looks at its stop flag while no sample arrives.
+pub const STOP_POLL: Duration = Duration::from_millis(50);
+
 /// Subscribes to excitation streams on `key_expr` (e.g. `wheelvib/*/*/excitation`) and
 /// sends ordered [`IngestEvent`]s to `tx`, each stream with its own [`StreamOrder`].
-/// Must be called inside a tokio runtime (the draining task is spawned on it).
+///
+/// The samples are decoded and forwarded on a thread of their own (`wheelvib-ingest`), not
+/// on a tokio worker: Zenoh's receive threads block while its queue is full (that is the
+/// back-pressure), so forwarding must not depend on a runtime whose workers may themselves
+/// be blocked in blocking-congestion `put`s (an in-process publisher on the same runtime
+/// deadlocked that way).
 ///
 /// A malformed payload is counted against its stream, logged to stderr once per 1000 and
 /// sent as [`IngestEvent::Malformed`]; it does not touch any other stream's state.
@@ -223,37 +244,58 @@ pub async fn subscribe_excitation(
     let stats = Arc::new(IngestStats::default());
     let task_stats = stats.clone();
     let session = session.clone();
-    let task = tokio::spawn(async move {
-        let mut orders: BTreeMap<StreamId, StreamOrder> = BTreeMap::new();
-        // End-of-stream confirmations (liveliness tokens), held while subscribed.
-        let mut ended = Vec::new();
-        while let Ok(sample) = subscriber.recv_async().await {
-            let key = sample.key_expr().as_str().to_string();
-            let events = handle_sample(
-                &key,
-                &sample.payload().to_bytes(),
-                &mut orders,
-                &cfg,
-                &task_stats,
-            );
-            for e in events {
-                let end = match &e {
-                    IngestEvent::End { id } => Some(id.ended_key()),
-                    _ => None,
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let thread_stop = stop.clone();
+    let stopped = move || thread_stop.load(std::sync::atomic::Ordering::SeqCst);
+    std::thread::Builder::new()
+        .name("wheelvib-ingest".into())
+        .spawn(move || {
+            use zenoh::Wait;
+            let mut orders: BTreeMap<StreamId, StreamOrder> = BTreeMap::new();
+            // End-of-stream confirmations (liveliness tokens), held while subscribed.
+            let mut ended = Vec::new();
+            while !stopped() {
+                let sample = match subscriber.recv_timeout(STOP_POLL) {
+                    Ok(Some(sample)) => sample,
+                    Ok(None) => continue,
+                    Err(_) => break, // the session closed
                 };
-                if tx.send(e).await.is_err() {
-                    return; // receiver gone: stop
-                }
-                if let Some(key) = end {
-                    match session.liveliness().declare_token(key).await {
-                        Ok(token) => ended.push(token),
-                        Err(e) => eprintln!("wheelvib: cannot confirm an end of stream: {e}"),
+                let key = sample.key_expr().as_str().to_string();
+                let events = handle_sample(
+                    &key,
+                    &sample.payload().to_bytes(),
+                    &mut orders,
+                    &cfg,
+                    &task_stats,
+                );
+                for e in events {
+                    if stopped() {
+                        return;
+                    }
+                    let end = match &e {
+                        IngestEvent::End { id } => Some(id.ended_key()),
+                        _ => None,
+                    };
+                    if tx.blocking_send(e).is_err() {
+                        return; // receiver gone: stop
+                    }
+                    if let Some(key) = end {
+                        match session.liveliness().declare_token(key).wait() {
+                            Ok(token) => ended.push(token),
+                            Err(e) => {
+                                eprintln!("wheelvib: cannot confirm an end of stream: {e}")
+                            }
+                        }
                     }
                 }
             }
-        }
-    });
-    Ok(SubscriptionHandle { stats, task })
+            drop(ended);
+        })
+        .map_err(|e| IngestError::Zenoh {
+            what: "ingest thread",
+            source: e.to_string().into(),
+        })?;
+    Ok(SubscriptionHandle { stats, stop })
 }
 
 /// Decodes and orders one sample (pure apart from the shared counters).
@@ -447,6 +489,20 @@ pub async fn replay(
     id: &StreamId,
     mut reader: RecordingReader,
     opts: ReplayOptions,
+    progress: impl FnMut(u64),
+) -> Result<ReplayStats, IngestError> {
+    reader.set_chunk_rows(opts.chunk_rows);
+    replay_chunks(session, id, reader, opts, progress).await
+}
+
+/// Like [`replay`], from chunks already in memory or from any other source (each item one
+/// Zenoh sample; `opts.chunk_rows` is not applied). An error item ends the replay with that
+/// error and no end-of-stream marker.
+pub async fn replay_chunks(
+    session: &zenoh::Session,
+    id: &StreamId,
+    chunks: impl IntoIterator<Item = Result<ExcitationChunk, IngestError>>,
+    opts: ReplayOptions,
     mut progress: impl FnMut(u64),
 ) -> Result<ReplayStats, IngestError> {
     let key = id.excitation_key();
@@ -461,7 +517,6 @@ pub async fn replay(
     if let Some(timeout) = opts.wait_for_subscriber {
         wait_for_match(&publisher, &key, timeout).await?;
     }
-    reader.set_chunk_rows(opts.chunk_rows);
     let start = Instant::now();
     let mut stats = ReplayStats {
         samples: 0,
@@ -471,7 +526,7 @@ pub async fn replay(
     };
     let mut t_first: Option<f64> = None;
     let mut last_road: Option<Road> = None;
-    for chunk in reader.by_ref() {
+    for chunk in chunks {
         let chunk = chunk?;
         if let (Speed::Realtime(factor), Some(&t0)) = (opts.speed, chunk.t_s.first()) {
             let first = *t_first.get_or_insert(t0);
@@ -547,7 +602,12 @@ mod tests {
         let s = ZenohSettings::default();
         assert_eq!(s.mode, "peer");
         assert!(!s.multicast_scouting);
-        zenoh_config(&s).unwrap();
+        let c = zenoh_config(&s).unwrap();
+        // Back-pressure never closes the session.
+        let wait = c
+            .get_json("transport/link/tx/queue/congestion_control/block/wait_before_close")
+            .unwrap();
+        assert_eq!(wait, BLOCK_WAIT_BEFORE_CLOSE_US.to_string());
         let bad = ZenohSettings {
             mode: "tower".into(),
             ..s.clone()

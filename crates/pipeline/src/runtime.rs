@@ -1,13 +1,16 @@
 //! The runtime of `wheelvib run`.
 //!
 //! ```text
-//!  Zenoh subscriber(s) ──bounded mpsc──▶ solver thread ──bounded channel──▶ sink thread
-//!  (+ in-process replay publisher)        one StreamProcessor per stream     FanOut: Parquet,
-//!                                                                            Rerun, Zenoh
+//!  Zenoh subscriber(s) ──bounded mpsc──▶ solver thread ──┬─bounded channel─▶ Parquet thread
+//!  (+ in-process replay publisher)        one Stream-    ├─bounded channel─▶ Rerun thread
+//!                                         Processor per  └─bounded channel─▶ Zenoh results
+//!                                         stream            (one thread per configured sink)
 //! ```
-//! Every hop is bounded: a slow sink fills the sink channel, which blocks the solver thread,
-//! which fills the ingest channel, which blocks Zenoh's receive path, which (with the
-//! publisher's blocking congestion control) slows the publisher. Nothing is dropped silently.
+//! Each sink runs on its own thread and gets every message (shared, not copied: `Arc`), so
+//! the sinks work in parallel and a new sink never touches the solver. Every hop is
+//! bounded: a slow sink fills its channel, which blocks the solver thread, which fills the
+//! ingest channel, which blocks Zenoh's receive path, which (with the publisher's blocking
+//! congestion control) slows the publisher. Nothing is dropped silently.
 //!
 //! Shutdown (Ctrl-C, SIGTERM, `exit_on_eos`, or a failed sink): intake stops first (the
 //! subscribers are undeclared), the solver thread finishes every open stream (streams
@@ -86,44 +89,115 @@ enum SinkMsg {
     End(StreamId, bool),
 }
 
-/// Builds the configured sinks. `session` is needed for Zenoh results.
+/// Builds the configured sinks into one fan-out (all on the caller's thread).
+/// `session` is needed for Zenoh results.
 pub fn build_sinks(
     cfg: &SinksConfig,
     session: Option<&zenoh::Session>,
 ) -> Result<FanOut, PipelineError> {
+    let mut fan = FanOut::new();
+    for (sink, policy) in build_sink_list(cfg, session)? {
+        fan.add(sink, policy);
+    }
+    Ok(fan)
+}
+
+/// Sinks with their failure policies.
+pub type SinkList = Vec<(Box<dyn Sink>, OnError)>;
+
+/// The configured sinks, each with its failure policy, in a fixed order (Parquet, `.rrd`
+/// file, live viewer, Zenoh results).
+pub fn build_sink_list(
+    cfg: &SinksConfig,
+    session: Option<&zenoh::Session>,
+) -> Result<SinkList, PipelineError> {
     let policy = match cfg.on_error {
         OnErrorConfig::Stop => OnError::Stop,
         OnErrorConfig::Drop => OnError::Drop,
     };
-    let mut fan = FanOut::new();
+    let mut fan: SinkList = Vec::new();
     if let Some(dir) = &cfg.parquet_dir {
-        fan.add(
+        fan.push((
             Box::new(ParquetSink::new(dir, ParquetOptions::default())),
             policy,
-        );
+        ));
     }
     let rerun_opts = RerunOptions {
         decimate_to_hz: cfg.rerun_hz,
         ..RerunOptions::default()
     };
     if let Some(rrd) = &cfg.rrd {
-        fan.add(
+        fan.push((
             Box::new(RerunSink::to_file(rrd, rerun_opts.clone())?),
             policy,
-        );
+        ));
     }
     if let Some(url) = &cfg.rerun_connect {
-        fan.add(Box::new(RerunSink::connect(url, rerun_opts)?), policy);
+        fan.push((Box::new(RerunSink::connect(url, rerun_opts)?), policy));
     }
     if cfg.zenoh_results {
         let session = session
             .ok_or_else(|| PipelineError::Internal("zenoh results need a session".into()))?;
-        fan.add(
+        fan.push((
             Box::new(ZenohSink::new(session.clone(), ZenohOptions::default())),
             policy,
-        );
+        ));
     }
     Ok(fan)
+}
+
+/// Messages queued per sink thread (each holds at most one window of responses).
+const SINK_QUEUE: usize = 64;
+
+/// The solver thread's end of the sink threads: every message goes to every sink.
+struct SinkTx(Vec<std::sync::mpsc::SyncSender<Arc<SinkMsg>>>);
+
+impl SinkTx {
+    /// Blocks while a sink's queue is full (back-pressure); fails when a sink thread has
+    /// stopped on an error.
+    fn send(&self, m: SinkMsg) -> Result<(), PipelineError> {
+        let m = Arc::new(m);
+        // The other sinks still get the message when one has stopped, so they keep
+        // everything up to the end.
+        let mut stopped = false;
+        for tx in &self.0 {
+            stopped |= tx.send(m.clone()).is_err();
+        }
+        if stopped {
+            return Err(PipelineError::Internal("sink stage stopped".into()));
+        }
+        Ok(())
+    }
+}
+
+/// Starts one thread per sink. Returns the sender side and the threads' handles.
+#[allow(clippy::type_complexity)]
+fn spawn_sinks(
+    sinks: SinkList,
+    stop: &Arc<Notify>,
+) -> Result<
+    (
+        SinkTx,
+        Vec<std::thread::JoinHandle<Result<Vec<String>, PipelineError>>>,
+    ),
+    PipelineError,
+> {
+    let mut txs = Vec::new();
+    let mut handles = Vec::new();
+    for (sink, policy) in sinks {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Arc<SinkMsg>>(SINK_QUEUE);
+        let name = format!("wheelvib-sink-{}", sink.name());
+        let mut fan = FanOut::new();
+        fan.add(sink, policy);
+        let stop = stop.clone();
+        let h = std::thread::Builder::new()
+            .name(name)
+            .spawn(move || sink_loop(rx, fan, stop))
+            .map_err(|e| PipelineError::Internal(e.to_string()))?;
+        txs.push(tx);
+        handles.push(h);
+    }
+    Ok((SinkTx(txs), handles))
 }
 
 fn stage_config(p: &PipelineFile) -> StageConfig {
@@ -172,7 +246,7 @@ pub async fn run(
     StreamProcessor::new(model.clone(), stage.clone())?;
 
     let session = wheelvib_ingest::open_session(&p.zenoh).await?;
-    let sinks = build_sinks(&p.sinks, Some(&session))?;
+    let sinks = build_sink_list(&p.sinks, Some(&session))?;
     let exit_on_eos = p.exit_on_eos || replay.is_some();
     let expect_streams = p.expect_streams;
 
@@ -193,7 +267,7 @@ pub async fn run(
     on_ready(&key_exprs);
 
     let stop = Arc::new(Notify::new());
-    let (sink_tx, sink_rx) = std::sync::mpsc::sync_channel::<SinkMsg>(64);
+    let (sink_tx, sink_threads) = spawn_sinks(sinks, &stop)?;
     let solver_thread = {
         let (stats, stop, model) = (stats.clone(), stop.clone(), model.clone());
         std::thread::Builder::new()
@@ -205,13 +279,6 @@ pub async fn run(
                 };
                 solve_loop(ev_rx, sink_tx, model, stage, stats, stop, exit)
             })
-            .map_err(|e| PipelineError::Internal(e.to_string()))?
-    };
-    let sink_thread = {
-        let stop = stop.clone();
-        std::thread::Builder::new()
-            .name("wheelvib-sinks".into())
-            .spawn(move || sink_loop(sink_rx, sinks, stop))
             .map_err(|e| PipelineError::Internal(e.to_string()))?
     };
 
@@ -276,11 +343,24 @@ pub async fn run(
         .await
         .map_err(|e| PipelineError::Internal(e.to_string()))?
         .map_err(|_| PipelineError::Internal("solver thread panicked".into()))?;
-    let sink_result = tokio::task::spawn_blocking(move || sink_thread.join())
-        .await
-        .map_err(|e| PipelineError::Internal(e.to_string()))?
-        .map_err(|_| PipelineError::Internal("sink thread panicked".into()))?;
-    let sink_warnings = sink_result?;
+    // Every sink thread finishes (so each sink's files are complete) before the first
+    // error among them is returned.
+    let sink_results = tokio::task::spawn_blocking(move || {
+        sink_threads
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .map_err(|_| PipelineError::Internal("sink thread panicked".into()))
+                    .and_then(|r| r)
+            })
+            .collect::<Vec<_>>()
+    })
+    .await
+    .map_err(|e| PipelineError::Internal(e.to_string()))?;
+    let mut sink_warnings = Vec::new();
+    for r in sink_results {
+        sink_warnings.extend(r?);
+    }
     let streams = reports?;
     if let Some(e) = replay_error {
         return Err(e);
@@ -336,7 +416,7 @@ struct StreamSlot {
 
 fn solve_loop(
     mut rx: mpsc::Receiver<IngestEvent>,
-    tx: std::sync::mpsc::SyncSender<SinkMsg>,
+    tx: SinkTx,
     model: Arc<Model>,
     stage: StageConfig,
     stats: Arc<RunStats>,
@@ -345,10 +425,7 @@ fn solve_loop(
 ) -> Result<Vec<StreamReport>, PipelineError> {
     let mut streams: BTreeMap<StreamId, StreamSlot> = BTreeMap::new();
     let params_toml = model.params().to_toml_string()?;
-    let send = |m: SinkMsg| {
-        tx.send(m)
-            .map_err(|_| PipelineError::Internal("sink stage stopped".into()))
-    };
+    let send = |m: SinkMsg| tx.send(m);
     let result = (|| -> Result<(), PipelineError> {
         while let Some(ev) = rx.blocking_recv() {
             match ev {
@@ -487,17 +564,20 @@ pub fn sink_warnings(report: &wheelvib_sink::SinkReport) -> Vec<String> {
         .collect()
 }
 
+/// One sink's thread: applies every message to its fan-out of one sink. A sink dropped
+/// under `on_error = "drop"` leaves the fan-out empty; the loop keeps draining its queue
+/// so the solver never blocks on it.
 fn sink_loop(
-    rx: std::sync::mpsc::Receiver<SinkMsg>,
+    rx: std::sync::mpsc::Receiver<Arc<SinkMsg>>,
     mut fan: FanOut,
     stop: Arc<Notify>,
 ) -> Result<Vec<String>, PipelineError> {
     let r = (|| -> Result<(), PipelineError> {
         for msg in rx.iter() {
-            match msg {
-                SinkMsg::Begin(info) => fan.begin_stream(&info)?,
-                SinkMsg::Out(id, o) => dispatch(&mut fan, &id, &o)?,
-                SinkMsg::End(id, complete) => fan.end_stream(&id, complete)?,
+            match &*msg {
+                SinkMsg::Begin(info) => fan.begin_stream(info)?,
+                SinkMsg::Out(id, o) => dispatch(&mut fan, id, o)?,
+                SinkMsg::End(id, complete) => fan.end_stream(id, *complete)?,
             }
         }
         Ok(())

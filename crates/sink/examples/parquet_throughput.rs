@@ -1,12 +1,12 @@
 //! Parquet sink throughput: response rows per second, full 11-mass schema (50 columns).
 //!
-//! `cargo run -p wheelvib-sink --example parquet_throughput [-- ROWS]`
+//! `cargo run --release -p wheelvib-sink --example parquet_throughput [-- ROWS [none|zstd|lz4|snappy]]`
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::sync::Arc;
 use std::time::Instant;
 
-use wheelvib_sink::{ParquetOptions, ParquetSink, Sink, StreamInfo};
+use wheelvib_sink::{ParquetCompression, ParquetOptions, ParquetSink, Sink, StreamInfo};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema};
 use wheelvib_wire::stream::StreamId;
 
@@ -18,6 +18,13 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(4_000_000);
+    let compression = match std::env::args().nth(2).as_deref() {
+        None | Some("none") => ParquetCompression::Uncompressed,
+        Some("lz4") => ParquetCompression::Lz4,
+        Some("zstd") => ParquetCompression::Zstd(1),
+        Some("snappy") => ParquetCompression::Snappy,
+        Some(other) => panic!("unknown compression {other}"),
+    };
     let chunk_rows = 8192;
     let schema = Arc::new(ResponseSchema::new(
         MASSES.iter().map(|s| s.to_string()).collect(),
@@ -35,7 +42,13 @@ fn main() {
         }
     }
     let dir = tempfile::tempdir().unwrap();
-    let mut sink = ParquetSink::new(dir.path(), ParquetOptions::default());
+    let mut sink = ParquetSink::new(
+        dir.path(),
+        ParquetOptions {
+            response_compression: compression,
+            ..ParquetOptions::default()
+        },
+    );
     let info = StreamInfo {
         id: StreamId::new("bench", "0").unwrap(),
         schema,
@@ -69,7 +82,7 @@ fn main() {
         "release"
     };
     println!(
-        "{done} rows x {} columns in {s:.3} s: {:.0} rows/s ({profile} profile), {:.1} MB on disk",
+        "{done} rows x {} columns, {compression:?}, in {s:.3} s: {:.0} rows/s ({profile} profile), {:.1} MB on disk",
         chunk.columns.len(),
         done as f64 / s,
         bytes as f64 / 1e6

@@ -54,7 +54,7 @@ use wheelvib_wire::stream::StreamId;
 pub use error::SinkError;
 pub use fanout::{DroppedSink, FanOut, OnError};
 pub use memory::{MemorySink, Recorded, RecordedStream};
-pub use parquet::{ParquetOptions, ParquetSink};
+pub use parquet::{ParquetCompression, ParquetOptions, ParquetSink};
 pub use rerun_sink::{RerunOptions, RerunSink};
 pub use zenoh_sink::{ZenohOptions, ZenohSink};
 

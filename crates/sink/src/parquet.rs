@@ -2,7 +2,10 @@
 //!
 //! Layout: `DIR/<table>/trial=<trial>/chair=<chair>/part-NNNNN.parquet` for the tables
 //! `response`, `windows`, `alarms` and `exposure`. Each part is written through polars'
-//! batched writer (zstd, one row group per `row_group_rows` rows) into a hidden temporary
+//! Parquet layer (plain encoding; the response table uncompressed by default, the others
+//! zstd level 1 — see [`ParquetCompression`]; one row group per
+//! `row_group_rows` rows; min/max statistics on every column except the response table's
+//! signal columns, which keep only null counts — `t_s` keeps min/max) into a hidden temporary
 //! file `.part-NNNNN.parquet.inprogress` in the same folder, then footer-written, fsynced and
 //! renamed: a `*.parquet` file is always complete. A killed process leaves only hidden
 //! `.inprogress` files, which neither a `**/*.parquet` glob nor polars/pyarrow directory
@@ -22,12 +25,15 @@ use std::collections::BTreeMap;
 use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
-use polars::io::parquet::write::BatchedWriter;
-use polars::prelude::{
-    Column, DataFrame, DataType, Field, Float64Chunked, IntoColumn, IntoSeries, KeyValueMetadata,
-    NamedFrom, ParquetCompression, ParquetWriter, Schema, Series, UInt64Chunked,
+use polars::error::PolarsError;
+use polars_arrow::array::{Array, PrimitiveArray, Utf8Array};
+use polars_arrow::datatypes::{ArrowDataType, ArrowSchema, Field};
+use polars_parquet::parquet::error::ParquetError;
+use polars_parquet::write::{
+    CompressionOptions, Compressor, DynIter, DynStreamingIterator, Encoding,
+    FallibleStreamingIterator, FileWriter, KeyValue, ParquetType, StatisticsOptions, Version,
+    WriteOptions, ZstdLevel, array_to_columns, schema_to_metadata_key, to_parquet_schema,
 };
 use wheelvib_exposure::alarm::{Alarm, ExposureRow};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
@@ -51,14 +57,51 @@ pub struct ParquetOptions {
     /// Replace the parts a previous run left for the same stream (default). When false,
     /// `begin_stream` fails if the stream's folder already holds parts.
     pub overwrite: bool,
+    /// Page compression of the `response` table (the other, small tables always use zstd
+    /// level 1). Default: none — see [`ParquetCompression`].
+    pub response_compression: ParquetCompression,
+}
+
+/// Page compression of the Parquet files.
+///
+/// Simulated responses are full-precision doubles whose low bits are noise: zstd level 1
+/// shrinks the bundled ISO 8608 class B response table by 7 % (11.2 MB against 12.0 MB for
+/// 30 001 rows) while it costs about 1 µs per 50-column row, more than the solver, the
+/// exposure metrics and Zenoh together. So the response table is written uncompressed by
+/// default; choose zstd when disk matters more than throughput. (Only on artificially
+/// smooth, repetitive data does zstd pay: `cargo run --release -p wheelvib-sink --example
+/// parquet_throughput -- 4000000 zstd` shrinks such rows 8×.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ParquetCompression {
+    /// LZ4 (raw).
+    Lz4,
+    /// zstd at the given level (1–22); level 1 is the default.
+    Zstd(i32),
+    /// Snappy.
+    Snappy,
+    /// None (the default for the response table).
+    #[default]
+    Uncompressed,
+}
+
+fn compression(c: ParquetCompression) -> CompressionOptions {
+    match c {
+        ParquetCompression::Lz4 => CompressionOptions::Lz4Raw,
+        ParquetCompression::Zstd(level) => {
+            CompressionOptions::Zstd(ZstdLevel::try_new(level.clamp(1, 22)).ok())
+        }
+        ParquetCompression::Snappy => CompressionOptions::Snappy,
+        ParquetCompression::Uncompressed => CompressionOptions::Uncompressed,
+    }
 }
 
 impl Default for ParquetOptions {
     fn default() -> Self {
         Self {
-            row_group_rows: 65_536,
+            row_group_rows: 16_384,
             part_max_rows: 16_777_216,
             overwrite: true,
+            response_compression: ParquetCompression::default(),
         }
     }
 }
@@ -80,7 +123,7 @@ impl ParquetSink {
         let opts = ParquetOptions {
             row_group_rows: opts.row_group_rows.max(1),
             part_max_rows: opts.part_max_rows.max(1),
-            overwrite: opts.overwrite,
+            ..opts
         };
         Self {
             out_dir: out_dir.to_path_buf(),
@@ -372,58 +415,113 @@ impl ColBuf {
             c.push(v.to_string());
         }
     }
-    fn into_column(self, name: &str) -> Column {
+    fn into_array(self) -> Box<dyn Array> {
         match self {
-            Self::F64(v) => Float64Chunked::from_vec(name.into(), v)
-                .into_series()
-                .into_column(),
-            Self::U64(v) => UInt64Chunked::from_vec(name.into(), v)
-                .into_series()
-                .into_column(),
-            Self::Str(v) => Series::new(name.into(), v).into_column(),
+            Self::F64(v) => PrimitiveArray::from_vec(v).boxed(),
+            Self::U64(v) => PrimitiveArray::from_vec(v).boxed(),
+            Self::Str(v) => Utf8Array::<i64>::from_slice(v).boxed(),
         }
-    }
-}
-
-/// A `Write` over a buffered file that stays reachable after polars' writer has taken it,
-/// so the sink can flush and fsync before renaming.
-#[derive(Clone)]
-struct SharedFile(Arc<Mutex<BufWriter<File>>>);
-
-impl Write for SharedFile {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0
-            .lock()
-            .map_err(|_| std::io::Error::other("file lock poisoned"))?
-            .write(buf)
-    }
-    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
-        self.0
-            .lock()
-            .map_err(|_| std::io::Error::other("file lock poisoned"))?
-            .write_all(buf)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.0
-            .lock()
-            .map_err(|_| std::io::Error::other("file lock poisoned"))?
-            .flush()
     }
 }
 
 struct OpenPart {
     tmp: PathBuf,
     final_path: PathBuf,
-    file: SharedFile,
-    writer: BatchedWriter<SharedFile>,
+    writer: FileWriter<WritebackFile>,
     rows: usize,
+}
+
+/// Streaming-write hygiene for a file written once, front to back (Linux): starts the
+/// writeback of the range `[from, to)` just written, then waits for the writeback of the
+/// range before it (`[prev, from)`) and drops those pages from the page cache. The file
+/// reaches the disk as it grows instead of all at the fsync, the writer is held to the
+/// disk's pace (back-pressure, not a growing pile of dirty pages), and the machine's page
+/// cache is not flooded with output nobody reads back; recycled pages are also much
+/// cheaper to write into than fresh ones. Errors only mean less of this; the fsync before
+/// the rename still guarantees the file. Elsewhere a no-op.
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+fn stream_out(f: &File, prev: u64, from: u64, to: u64) {
+    use std::os::fd::AsRawFd;
+    let fd = f.as_raw_fd();
+    let off = |x: u64| libc::off64_t::try_from(x).unwrap_or(libc::off64_t::MAX);
+    // SAFETY: both calls only read their integer arguments; the descriptor is owned by
+    // `f`, which outlives them. Failures are ignored on purpose (see above).
+    unsafe {
+        let _ = libc::sync_file_range(fd, off(from), off(to - from), libc::SYNC_FILE_RANGE_WRITE);
+        if from > prev {
+            let _ = libc::sync_file_range(
+                fd,
+                off(prev),
+                off(from - prev),
+                libc::SYNC_FILE_RANGE_WAIT_BEFORE
+                    | libc::SYNC_FILE_RANGE_WRITE
+                    | libc::SYNC_FILE_RANGE_WAIT_AFTER,
+            );
+            let _ = libc::posix_fadvise(fd, off(prev), off(from - prev), libc::POSIX_FADV_DONTNEED);
+        }
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn stream_out(_f: &File, _prev: u64, _from: u64, _to: u64) {}
+
+/// A buffered file that streams its data out every [`WRITEBACK_BYTES`] ([`stream_out`])
+/// instead of leaving it all to the fsync at the end of the part (at a million rows per
+/// second, with every stream ending together, that fsync was half a second of stall).
+struct WritebackFile {
+    inner: BufWriter<File>,
+    /// Bytes written so far, and where the last two writeback ranges started.
+    written: u64,
+    range_start: u64,
+    prev_start: u64,
+}
+
+/// Bytes written between writeback starts.
+const WRITEBACK_BYTES: u64 = 8 << 20;
+
+impl WritebackFile {
+    fn new(f: File) -> Self {
+        Self {
+            inner: BufWriter::with_capacity(1 << 20, f),
+            written: 0,
+            range_start: 0,
+            prev_start: 0,
+        }
+    }
+}
+
+impl Write for WritebackFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.written += n as u64;
+        if self.written - self.range_start >= WRITEBACK_BYTES {
+            self.inner.flush()?;
+            stream_out(
+                self.inner.get_ref(),
+                self.prev_start,
+                self.range_start,
+                self.written,
+            );
+            self.prev_start = self.range_start;
+            self.range_start = self.written;
+        }
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// One table of one stream: a column buffer and the part being written.
 struct Table {
     dir: PathBuf,
     columns: Vec<(String, Kind)>,
-    schema: Schema,
+    schema: ArrowSchema,
+    parquet_fields: Vec<ParquetType>,
+    /// Per column: write options (statistics on or off) and encoding.
+    col_opts: Vec<WriteOptions>,
+    file_opts: WriteOptions,
     buf: Vec<ColBuf>,
     buffered: usize,
     /// Rows to reserve in each fresh column buffer.
@@ -486,14 +584,49 @@ impl Table {
                 stale.push(entry.path());
             }
         }
-        let schema = Schema::from_iter(columns.iter().map(|(n, k)| {
+        let schema = ArrowSchema::from_iter(columns.iter().map(|(n, k)| {
             let dt = match k {
-                Kind::F64 => DataType::Float64,
-                Kind::U64 => DataType::UInt64,
-                Kind::Str => DataType::String,
+                Kind::F64 => ArrowDataType::Float64,
+                Kind::U64 => ArrowDataType::UInt64,
+                Kind::Str => ArrowDataType::LargeUtf8,
             };
-            Field::new(n.as_str().into(), dt)
+            Field::new(n.as_str().into(), dt, false)
         }));
+        let parquet_fields = to_parquet_schema(&schema)
+            .map_err(pl_err(&dir))?
+            .fields()
+            .to_vec();
+        let file_opts = WriteOptions {
+            statistics: StatisticsOptions::default(),
+            version: Version::V1,
+            compression: compression(if table == "response" {
+                opts.response_compression
+            } else {
+                ParquetCompression::Zstd(1)
+            }),
+            data_page_size: None,
+        };
+        // Min/max statistics let readers skip row groups by value. In the response table
+        // only `t_s` gets them (time-range queries); on the 49 signal columns they would
+        // cost a pass over every value for no query anyone runs on them.
+        let col_opts = columns
+            .iter()
+            .map(|(n, _)| {
+                if table != "response" || n == "t_s" {
+                    file_opts
+                } else {
+                    // Null counts only (free: the columns are required); a file has
+                    // statistics on every column or on none.
+                    WriteOptions {
+                        statistics: StatisticsOptions {
+                            null_count: true,
+                            ..StatisticsOptions::empty()
+                        },
+                        ..file_opts
+                    }
+                }
+            })
+            .collect();
         let static_meta = vec![
             (
                 "wheelvib.version".to_string(),
@@ -521,6 +654,9 @@ impl Table {
             dir,
             columns,
             schema,
+            parquet_fields,
+            col_opts,
+            file_opts,
             buf,
             buffered: 0,
             prealloc,
@@ -541,20 +677,18 @@ impl Table {
         let tmp = self.dir.join(tmp_name(self.next_part));
         let final_path = self.dir.join(part_name(self.next_part));
         let f = File::create(&tmp).map_err(|e| SinkError::io(SINK, "create", &tmp, e))?;
-        let file = SharedFile(Arc::new(Mutex::new(BufWriter::with_capacity(1 << 20, f))));
-        let writer = ParquetWriter::new(file.clone())
-            // zstd level 1: about twice the speed of the default level for ~10 % larger files
-            // of simulated doubles.
-            .with_compression(ParquetCompression::Zstd(
-                polars::polars_utils::compression::ZstdLevel::try_new(1).ok(),
-            ))
-            .with_row_group_size(Some(self.row_group_rows))
-            .batched(&self.schema)
-            .map_err(pl_err(&tmp))?;
+        let writer = FileWriter::new_with_parquet_schema(
+            WritebackFile::new(f),
+            self.schema.clone(),
+            polars_parquet::write::SchemaDescriptor::new(
+                "root".into(),
+                self.parquet_fields.clone(),
+            ),
+            self.file_opts,
+        );
         self.open = Some(OpenPart {
             tmp,
             final_path,
-            file,
             writer,
             rows: 0,
         });
@@ -625,16 +759,33 @@ impl Table {
             .map(|(_, k)| ColBuf::new(*k, self.prealloc))
             .collect();
         self.buffered = 0;
-        let cols: Vec<Column> = bufs
-            .into_iter()
-            .zip(&self.columns)
-            .map(|(b, (n, _))| b.into_column(n))
-            .collect();
         let Some(part) = self.open.as_mut() else {
             return Ok(());
         };
-        let df = DataFrame::new(height, cols).map_err(pl_err(&part.tmp))?;
-        part.writer.write_batch(&df).map_err(pl_err(&part.tmp))?;
+        let err = pl_err(&part.tmp);
+        let mut columns = Vec::with_capacity(bufs.len());
+        for ((b, type_), opts) in bufs
+            .into_iter()
+            .zip(&self.parquet_fields)
+            .zip(&self.col_opts)
+        {
+            // Plain encoding: polars' default would first estimate every column's
+            // cardinality to try a dictionary, which never pays off for sampled signals.
+            let pages = array_to_columns(b.into_array(), type_.clone(), *opts, &[Encoding::Plain])
+                .map_err(&err)?;
+            let compression = opts.compression;
+            columns.extend(pages.into_iter().map(move |pages| {
+                let pages = DynIter::new(
+                    pages.map(|p| p.map_err(|e| ParquetError::OutOfSpec(e.to_string()))),
+                );
+                let compressed = Compressor::new(pages, compression, Vec::new())
+                    .map_err(|e| PolarsError::ComputeError(e.to_string().into()));
+                Ok(DynStreamingIterator::new(compressed))
+            }));
+        }
+        part.writer
+            .write(height as u64, DynIter::new(columns.into_iter()))
+            .map_err(&err)?;
         part.rows += height;
         Ok(())
     }
@@ -652,33 +803,22 @@ impl Table {
             "wheelvib.complete".into(),
             (stream_end == "complete").to_string(),
         ));
-        let kv = match KeyValueMetadata::from_static(meta) {
-            KeyValueMetadata::Static(kv) => kv,
-            _ => Vec::new(),
-        };
-        {
-            let mut w = part
-                .writer
-                .get_writer()
-                .lock()
-                .map_err(|_| SinkError::Parquet {
-                    path: part.tmp.clone(),
-                    message: "writer lock poisoned".into(),
-                })?;
-            w.end(Some(kv)).map_err(pl_err(&part.tmp))?;
-        }
-        drop(part.writer);
-        {
-            let mut f = part.file.0.lock().map_err(|_| SinkError::Parquet {
-                path: part.tmp.clone(),
-                message: "file lock poisoned".into(),
-            })?;
-            f.flush()
-                .map_err(|e| SinkError::io(SINK, "write", &part.tmp, e))?;
-            f.get_ref()
-                .sync_all()
-                .map_err(|e| SinkError::io(SINK, "fsync", &part.tmp, e))?;
-        }
+        // The Arrow schema first, as polars and pyarrow expect it, then ours.
+        let mut kv = vec![schema_to_metadata_key(&self.schema)];
+        kv.extend(meta.into_iter().map(|(key, value)| KeyValue {
+            key,
+            value: Some(value),
+        }));
+        let mut writer = part.writer;
+        writer.end(Some(kv)).map_err(pl_err(&part.tmp))?;
+        let mut f = writer.into_inner();
+        f.flush()
+            .map_err(|e| SinkError::io(SINK, "write", &part.tmp, e))?;
+        f.inner
+            .get_ref()
+            .sync_all()
+            .map_err(|e| SinkError::io(SINK, "fsync", &part.tmp, e))?;
+        drop(f);
         fs::rename(&part.tmp, &part.final_path)
             .map_err(|e| SinkError::io(SINK, "rename", &part.tmp, e))?;
         File::open(&self.dir)

@@ -6,19 +6,27 @@
 //! | path | archetype | content |
 //! |---|---|---|
 //! | `/<trial>/<chair>/model` | `TextDocument` (static) | the model parameters (TOML) and the stream's source |
-//! | `/<trial>/<chair>/road/front_m`, `/road/rear_m` | `Scalars` | road height under the tyres |
-//! | `/<trial>/<chair>/body/<mass>/disp_m`, `/vel_m_s`, `/acc_m_s2` | `Scalars` | per mass |
-//! | `/<trial>/<chair>/links/<link>/rel_m` | `Scalars` | first-named mass minus second |
+//! | `/<trial>/<chair>/road` | `Scalars` ×2 | road height under the tyres: `front_m`, `rear_m` |
+//! | `/<trial>/<chair>/body/disp_m`, `/body/vel_m_s`, `/body/acc_m_s2` | `Scalars` ×11 | one series per mass, named `<mass>_disp_m` … (model order) |
+//! | `/<trial>/<chair>/links/rel_m` | `Scalars` ×13 | one series per link (`<link>_rel_m`: first-named mass minus second) |
 //! | `/<trial>/<chair>/strain` | `Scalars` | abdomen–pelvis strain |
-//! | `/<trial>/<chair>/windows/<link>/peak_rel_m`, `/windows/peak_strain` | `Scalars` | per window, at its end time |
+//! | `/<trial>/<chair>/windows/peak_rel_m` (×13), `/windows/peak_strain` | `Scalars` | per window, at its end time |
 //! | `/<trial>/<chair>/exposure/<location>/<quantity>` | `Scalars` | `aw_m_s2`, `mtvv_m_s2`, `vdv_m_s1_75`, `crest_factor`, `a8_m_s2`, at the stream's last time |
 //! | `/<trial>/<chair>/alarms` | `TextLog` | level `WARN` (warning) or `ERROR` (critical) |
 //! | `/<trial>/<chair>/side_view/masses` | `Boxes2D` | one box per mass at (x, base + scale·disp) |
 //! | `/<trial>/<chair>/side_view/links` | `LineStrips2D` | one segment per link, coloured by load |
 //!
+//! Each quantity is one entity holding a series per mass or link (one plot per quantity,
+//! each series named and toggled in the legend), so a chair has 8 plotted entities rather
+//! than 50: fewer, larger chunks to write and a viewer that stays responsive with hundreds
+//! of chairs.
+//!
 //! Scalars are decimated to `decimate_to_hz` and the side view to `side_view_hz` (by keeping
-//! every n-th sample, counted over the whole stream); Parquet keeps the full rate. Every
-//! batch goes out with one `send_columns` call per entity.
+//! every n-th sample, counted over the whole stream); Parquet keeps the full rate. Both are
+//! gathered per stream and go out together, one `send_columns` call per entity, every
+//! 2000 decimated rows (20 s of data at 100 Hz) and at the end of the stream: few large
+//! chunks keep the `.rrd` small and cheap to write (each chunk costs its own Arrow schema
+//! and index entry), at the price of that much delay in a live viewer.
 
 use std::collections::BTreeMap;
 use std::fs::{self, File};
@@ -222,10 +230,52 @@ struct StreamState {
     layout: Layout,
     /// Running peak |rel| per link, for the side view's colours.
     link_peak_m: Vec<f64>,
-    /// Scalars waiting to be sent, per entity path: (times, values).
-    pending: BTreeMap<String, (Vec<f64>, Vec<f64>)>,
+    /// The plotted entities, each with the scalars waiting to be sent: the response
+    /// groups first, then [`WIN_PEAK`] and [`WIN_STRAIN`] positions from the end.
+    series: Vec<SeriesGroup>,
     /// Decimated response rows in `pending`.
     pending_rows: usize,
+    /// Side-view frames waiting to be sent with the scalars.
+    pending_side: SideFrames,
+}
+
+/// One plotted entity holding several series (one Rerun `Scalars` instance per series,
+/// named by `SeriesLines`), logged together: one chunk per batch for all of them.
+struct SeriesGroup {
+    path: String,
+    names: Vec<String>,
+    /// Response columns plotted (empty for the window series, queued explicitly).
+    cols: Vec<usize>,
+    t_s: Vec<f64>,
+    /// Row-major: `names.len()` values per time.
+    values: Vec<f64>,
+}
+
+impl SeriesGroup {
+    fn new(path: String, names: Vec<String>, cols: Vec<usize>) -> Self {
+        Self {
+            path,
+            names,
+            cols,
+            t_s: Vec::new(),
+            values: Vec::new(),
+        }
+    }
+}
+
+/// Position from the end of `StreamState::series`: per-window peak |rel| of every link.
+const WIN_PEAK: usize = 2;
+/// Position from the end of `StreamState::series`: per-window peak strain.
+const WIN_STRAIN: usize = 1;
+
+/// Side-view frames gathered for one `send_columns` per entity (each frame is one time
+/// point: `nm` boxes and `nl` line strips).
+#[derive(Default)]
+struct SideFrames {
+    t_s: Vec<f64>,
+    centers: Vec<[f32; 2]>,
+    strips: Vec<Vec<[f32; 2]>>,
+    colors: Vec<Color>,
 }
 
 /// Decimated rows per stream gathered before one `send_columns` per entity. Every chunk adds
@@ -234,17 +284,52 @@ struct StreamState {
 const SCALAR_BATCH_ROWS: usize = 2_000;
 
 impl StreamState {
-    fn queue(&mut self, path: String, t: &[f64], v: &[f64]) {
-        let e = self.pending.entry(path).or_default();
-        e.0.extend_from_slice(t);
-        e.1.extend_from_slice(v);
+    /// Queues one row of a window series (`from_end`: [`WIN_PEAK`] or [`WIN_STRAIN`]).
+    fn queue_window(&mut self, from_end: usize, t_s: f64, v: &[f64]) {
+        let n = self.series.len();
+        if let Some(g) = n.checked_sub(from_end).and_then(|i| self.series.get_mut(i))
+            && v.len() == g.names.len()
+        {
+            g.t_s.push(t_s);
+            g.values.extend_from_slice(v);
+        }
     }
 
     fn send_pending(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
-        for (path, (t, v)) in std::mem::take(&mut self.pending) {
-            send_scalars(rec, &path, &t, &v)?;
+        for g in &mut self.series {
+            if g.t_s.is_empty() {
+                continue;
+            }
+            let time = TimeColumn::new_duration_secs(TIMELINE, g.t_s.drain(..));
+            let width = g.names.len();
+            let rows = g.values.len() / width.max(1);
+            rec.send_columns(
+                g.path.as_str(),
+                [time],
+                Scalars::new(g.values.drain(..)).columns(std::iter::repeat_n(width, rows))?,
+            )?;
         }
         self.pending_rows = 0;
+        let side = std::mem::take(&mut self.pending_side);
+        let frames = side.t_s.len();
+        if frames > 0 {
+            let (nm, nl) = (self.schema.n_masses(), self.schema.n_links());
+            let time = || TimeColumn::new_duration_secs(TIMELINE, side.t_s.iter().copied());
+            rec.send_columns(
+                format!("{}/side_view/masses", self.base),
+                [time()],
+                Boxes2D::update_fields()
+                    .with_centers(side.centers)
+                    .columns(std::iter::repeat_n(nm, frames))?,
+            )?;
+            rec.send_columns(
+                format!("{}/side_view/links", self.base),
+                [time()],
+                LineStrips2D::new(side.strips)
+                    .with_colors(side.colors)
+                    .columns(std::iter::repeat_n(nl, frames))?,
+            )?;
+        }
         Ok(())
     }
 }
@@ -389,28 +474,61 @@ fn send_scalars(
 }
 
 impl StreamState {
-    fn scalar_paths(&self) -> Vec<(usize, String)> {
-        let s = &self.schema;
-        let mut out = vec![
-            (
-                ResponseSchema::COL_FRONT,
-                format!("{}/road/front_m", self.base),
+    /// The plotted entities of a stream's schema (see the module's entity tree).
+    fn series_groups(base: &str, s: &ResponseSchema) -> Vec<SeriesGroup> {
+        let masses = |suffix: &str| {
+            s.mass_names
+                .iter()
+                .map(|m| format!("{m}_{suffix}"))
+                .collect()
+        };
+        let nm = s.n_masses();
+        let nl = s.n_links();
+        vec![
+            SeriesGroup::new(
+                format!("{base}/road"),
+                vec!["front_m".into(), "rear_m".into()],
+                vec![ResponseSchema::COL_FRONT, ResponseSchema::COL_REAR],
             ),
-            (
-                ResponseSchema::COL_REAR,
-                format!("{}/road/rear_m", self.base),
+            SeriesGroup::new(
+                format!("{base}/body/disp_m"),
+                masses("disp_m"),
+                (0..nm).map(|i| s.col_disp(i)).collect(),
             ),
-        ];
-        for (i, m) in s.mass_names.iter().enumerate() {
-            out.push((s.col_disp(i), format!("{}/body/{m}/disp_m", self.base)));
-            out.push((s.col_vel(i), format!("{}/body/{m}/vel_m_s", self.base)));
-            out.push((s.col_acc(i), format!("{}/body/{m}/acc_m_s2", self.base)));
-        }
-        for (j, l) in s.link_names.iter().enumerate() {
-            out.push((s.col_link(j), format!("{}/links/{l}/rel_m", self.base)));
-        }
-        out.push((s.col_strain(), format!("{}/strain", self.base)));
-        out
+            SeriesGroup::new(
+                format!("{base}/body/vel_m_s"),
+                masses("vel_m_s"),
+                (0..nm).map(|i| s.col_vel(i)).collect(),
+            ),
+            SeriesGroup::new(
+                format!("{base}/body/acc_m_s2"),
+                masses("acc_m_s2"),
+                (0..nm).map(|i| s.col_acc(i)).collect(),
+            ),
+            SeriesGroup::new(
+                format!("{base}/links/rel_m"),
+                s.link_names.iter().map(|l| format!("{l}_rel_m")).collect(),
+                (0..nl).map(|j| s.col_link(j)).collect(),
+            ),
+            SeriesGroup::new(
+                format!("{base}/strain"),
+                vec!["abdomen_pelvis_strain".into()],
+                vec![s.col_strain()],
+            ),
+            SeriesGroup::new(
+                format!("{base}/windows/peak_rel_m"),
+                s.link_names
+                    .iter()
+                    .map(|l| format!("{l}_peak_rel_m"))
+                    .collect(),
+                Vec::new(),
+            ),
+            SeriesGroup::new(
+                format!("{base}/windows/peak_strain"),
+                vec!["abdomen_pelvis_peak_strain".into()],
+                Vec::new(),
+            ),
+        ]
     }
 
     fn log_static(
@@ -432,13 +550,12 @@ impl StreamState {
             format!("{}/model", self.base),
             &TextDocument::new(doc).with_media_type(MediaType::markdown()),
         )?;
-        for (k, (col, path)) in self.scalar_paths().into_iter().enumerate() {
-            let name = self.schema.columns.get(col).cloned().unwrap_or_default();
+        for g in &self.series {
             rec.log_static(
-                path,
+                g.path.as_str(),
                 &SeriesLines::new()
-                    .with_names([name])
-                    .with_colors([series_color(k)]),
+                    .with_names(g.names.iter().cloned())
+                    .with_colors((0..g.names.len()).map(series_color)),
             )?;
         }
         if opts.side_view {
@@ -476,31 +593,26 @@ impl StreamState {
             (off as usize..n).step_by(stride as usize).collect()
         };
         let rows = pick(self.scalar_stride);
-        let t: Vec<f64> = rows.iter().map(|&r| t_all[r]).collect();
-        for (col, path) in self.scalar_paths() {
-            let c = chunk.column(col);
-            let v: Vec<f64> = rows.iter().map(|&r| c[r]).collect();
-            self.queue(path, &t, &v);
+        for g in self.series.iter_mut().filter(|g| !g.cols.is_empty()) {
+            g.t_s.extend(rows.iter().map(|&r| t_all[r]));
+            for &r in &rows {
+                g.values.extend(g.cols.iter().map(|&c| chunk.column(c)[r]));
+            }
         }
         self.pending_rows += rows.len();
+        if opts.side_view {
+            self.queue_side_view(chunk, &pick(self.side_stride), opts);
+        }
         if self.pending_rows >= SCALAR_BATCH_ROWS {
             self.send_pending(rec)?;
-        }
-        if opts.side_view {
-            self.log_side_view(rec, chunk, &pick(self.side_stride), opts)?;
         }
         Ok(())
     }
 
-    fn log_side_view(
-        &mut self,
-        rec: &RecordingStream,
-        chunk: &ResponseChunk,
-        rows: &[usize],
-        opts: &RerunOptions,
-    ) -> Result<(), rerun::RecordingStreamError> {
+    /// Adds the side-view frames of `rows` to the pending batch (sent with the scalars).
+    fn queue_side_view(&mut self, chunk: &ResponseChunk, rows: &[usize], opts: &RerunOptions) {
         if rows.is_empty() {
-            return Ok(());
+            return;
         }
         let s = self.schema.clone();
         let scale = opts.disp_scale;
@@ -514,9 +626,8 @@ impl StreamState {
                 .fold(0.0_f64, |a, v| a.max(v.abs()));
             self.link_peak_m[j] = self.link_peak_m[j].max(peak);
         }
-        let mut centers: Vec<[f32; 2]> = Vec::with_capacity(rows.len() * nm);
-        let mut strips: Vec<Vec<[f32; 2]>> = Vec::with_capacity(rows.len() * nl);
-        let mut colors: Vec<Color> = Vec::with_capacity(rows.len() * nl);
+        let side = &mut self.pending_side;
+        let (centers, strips, colors) = (&mut side.centers, &mut side.strips, &mut side.colors);
         let strain_col = s.col_strain();
         for &r in rows {
             let pos: Vec<[f32; 2]> = (0..nm)
@@ -549,23 +660,7 @@ impl StreamState {
                 colors.push(load_color(load));
             }
         }
-        let t: Vec<f64> = rows.iter().map(|&r| chunk.t_s()[r]).collect();
-        let time = || TimeColumn::new_duration_secs(TIMELINE, t.iter().copied());
-        rec.send_columns(
-            format!("{}/side_view/masses", self.base),
-            [time()],
-            Boxes2D::update_fields()
-                .with_centers(centers)
-                .columns(std::iter::repeat_n(nm, rows.len()))?,
-        )?;
-        rec.send_columns(
-            format!("{}/side_view/links", self.base),
-            [time()],
-            LineStrips2D::new(strips)
-                .with_colors(colors)
-                .columns(std::iter::repeat_n(nl, rows.len()))?,
-        )?;
-        Ok(())
+        side.t_s.extend(rows.iter().map(|&r| chunk.t_s()[r]));
     }
 }
 
@@ -585,8 +680,10 @@ impl Sink for RerunSink {
                 id: info.id.clone(),
             });
         }
+        let base = format!("/{}/{}", info.id.trial, info.id.chair);
         let state = StreamState {
-            base: format!("/{}/{}", info.id.trial, info.id.chair),
+            series: StreamState::series_groups(&base, &info.schema),
+            base,
             schema: info.schema.clone(),
             scalar_stride: stride(info.dt_s, self.opts.decimate_to_hz),
             side_stride: stride(info.dt_s, self.opts.side_view_hz),
@@ -594,8 +691,8 @@ impl Sink for RerunSink {
             last_t_s: 0.0,
             layout: Layout::new(&info.schema),
             link_peak_m: vec![0.0; info.schema.n_links()],
-            pending: BTreeMap::new(),
             pending_rows: 0,
+            pending_side: SideFrames::default(),
         };
         state
             .log_static(rec, info, &self.opts)
@@ -631,18 +728,8 @@ impl Sink for RerunSink {
         let target = self.target_name();
         let (rec, s, _) = self.parts(id)?;
         let _ = (rec, &target);
-        let t = [w.t_end_s];
-        let links = s.schema.clone();
-        for (j, l) in links.link_names.iter().enumerate() {
-            if let Some(v) = w.link_peak_rel_m.get(j) {
-                s.queue(format!("{}/windows/{l}/peak_rel_m", s.base), &t, &[*v]);
-            }
-        }
-        s.queue(
-            format!("{}/windows/peak_strain", s.base),
-            &t,
-            &[w.abdomen_pelvis_peak_strain],
-        );
+        s.queue_window(WIN_PEAK, w.t_end_s, &w.link_peak_rel_m);
+        s.queue_window(WIN_STRAIN, w.t_end_s, &[w.abdomen_pelvis_peak_strain]);
         Ok(())
     }
 

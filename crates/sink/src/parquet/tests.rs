@@ -2,8 +2,11 @@
 
 use std::collections::HashMap;
 
+use std::sync::Arc;
+
 use polars::prelude::{
-    ChunkAgg, LazyFrame, ParquetReader, PlRefPath, ScanArgsParquet, SerReader, SortMultipleOptions,
+    ChunkAgg, DataFrame, DataType, Field, LazyFrame, ParquetReader, PlRefPath, ScanArgsParquet,
+    Schema, SerReader, SortMultipleOptions,
 };
 use wheelvib_exposure::alarm::AlarmLevel;
 
@@ -104,6 +107,7 @@ fn round_trip_is_bit_for_bit_through_polars_hive_scan() {
         row_group_rows: 512,
         part_max_rows: 1000,
         overwrite: true,
+        ..ParquetOptions::default()
     };
     let mut sink = ParquetSink::new(dir.path(), opts);
     let mut mem = MemorySink::new();
@@ -242,6 +246,7 @@ fn file_metadata_holds_units_params_version_and_end_marker() {
         row_group_rows: 100,
         part_max_rows: 150,
         overwrite: true,
+        ..ParquetOptions::default()
     };
     let mut sink = ParquetSink::new(dir.path(), opts);
     let mut mem = MemorySink::new();
@@ -334,6 +339,7 @@ fn a_crash_mid_write_leaves_nothing_that_looks_like_a_parquet_file() {
         row_group_rows: 64,
         part_max_rows: 1 << 20,
         overwrite: true,
+        ..ParquetOptions::default()
     };
     let mut sink = ParquetSink::new(dir.path(), opts);
     let info = stream_info("crash", "0");
@@ -373,6 +379,7 @@ fn rerun_replaces_parts_of_the_previous_run_or_refuses() {
         row_group_rows: 10,
         part_max_rows: 10,
         overwrite: true,
+        ..ParquetOptions::default()
     };
     let mut a = ParquetSink::new(dir.path(), opts.clone());
     let mut mem = MemorySink::new();

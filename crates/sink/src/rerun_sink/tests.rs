@@ -69,14 +69,13 @@ fn rrd_file_decodes_with_the_expected_entity_tree() {
         let b = format!("/trialA/{chair}");
         for p in [
             format!("{b}/model"),
-            format!("{b}/road/front_m"),
-            format!("{b}/body/head/disp_m"),
-            format!("{b}/body/seat/acc_m_s2"),
-            format!("{b}/body/pelvis/vel_m_s"),
-            format!("{b}/links/abdomen_pelvis/rel_m"),
-            format!("{b}/links/rear_tire_road/rel_m"),
+            format!("{b}/road"),
+            format!("{b}/body/disp_m"),
+            format!("{b}/body/acc_m_s2"),
+            format!("{b}/body/vel_m_s"),
+            format!("{b}/links/rel_m"),
             format!("{b}/strain"),
-            format!("{b}/windows/head_back/peak_rel_m"),
+            format!("{b}/windows/peak_rel_m"),
             format!("{b}/windows/peak_strain"),
             format!("{b}/exposure/seat/aw_m_s2"),
             format!("{b}/exposure/head/vdv_m_s1_75"),
@@ -91,7 +90,7 @@ fn rrd_file_decodes_with_the_expected_entity_tree() {
             );
         }
         // 2000 samples at 1 kHz decimated to 100 Hz: every 10th sample, plus the static styling row.
-        let (rows, timelines) = &entities[&format!("{b}/body/head/disp_m")];
+        let (rows, timelines) = &entities[&format!("{b}/body/disp_m")];
         assert_eq!(*rows, 200 + 1);
         assert!(timelines.contains(TIMELINE));
         // Side view at 25 Hz: every 40th sample.
@@ -153,4 +152,45 @@ fn link_names_split_into_masses_and_road() {
     assert_eq!(stride(0.001, 100.0), 10);
     assert_eq!(stride(0.001, 0.0), 1);
     assert_eq!(stride(0.01, 1000.0), 1);
+}
+
+#[test]
+fn grouped_series_carry_every_mass_in_model_order() {
+    let opts = RerunOptions {
+        decimate_to_hz: 0.0,
+        side_view: false,
+        ..RerunOptions::default()
+    };
+    let mut sink = RerunSink::memory(opts).unwrap();
+    feed(&mut sink, "t", "0");
+    sink.finish().unwrap();
+    let info = stream_info("t", "0");
+    let schema = info.schema.clone();
+    let expected = chunk(&schema, 0, 2000, 1);
+    let component = Scalars::descriptor_scalars().component;
+    let mut rows = 0;
+    let bytes = sink.rrd_bytes().unwrap();
+    for msg in re_log_encoding::DecoderApp::decode_eager(bytes).unwrap() {
+        let LogMsg::ArrowMsg(_, arrow) = msg.unwrap() else {
+            continue;
+        };
+        let c = Chunk::from_arrow_msg(&arrow).unwrap();
+        if c.entity_path().to_string() != "/t/0/body/disp_m" || c.is_static() {
+            continue;
+        }
+        let times = c.timelines()[&TIMELINE.into()].times_raw().to_vec();
+        for (values, t_ns) in c.iter_slices::<f64>(component).zip(times) {
+            // 1 kHz samples on the t_s timeline (ns): row index from the time.
+            let r = (t_ns as f64 / 1e6).round() as usize;
+            assert_eq!(values.len(), schema.n_masses());
+            for (i, v) in values.iter().enumerate() {
+                assert_eq!(
+                    v.to_bits(),
+                    expected.column(schema.col_disp(i))[r].to_bits()
+                );
+            }
+            rows += 1;
+        }
+    }
+    assert_eq!(rows, 2000);
 }
