@@ -44,7 +44,28 @@ enum Command {
     Bench(cmd::bench::BenchArgs),
 }
 
+/// glibc malloc tuning for a streaming process: the pipeline allocates and frees
+/// window-sized buffers (hundreds of kB) continuously. By default glibc serves each from a
+/// fresh `mmap` and trims freed heap back to the kernel, so every window paid page faults and
+/// page zeroing again (a few % of the whole run in `perf`). Keeping blocks up to 32 MiB on
+/// the heap and trimming only above 128 MiB of free heap lets them be reused.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[allow(unsafe_code)]
+fn tune_malloc() {
+    // SAFETY: `mallopt` only adjusts allocator parameters; it is called once, first thing
+    // in `main`, before any other thread exists. A refused value (returns 0) leaves the
+    // default, which is only slower.
+    unsafe {
+        let _ = libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        let _ = libc::mallopt(libc::M_TRIM_THRESHOLD, 128 << 20);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn tune_malloc() {}
+
 fn main() -> std::process::ExitCode {
+    tune_malloc();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(a) => cmd::run::run(a),

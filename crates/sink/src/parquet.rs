@@ -483,7 +483,9 @@ const WRITEBACK_BYTES: u64 = 8 << 20;
 impl WritebackFile {
     fn new(f: File) -> Self {
         Self {
-            inner: BufWriter::with_capacity(1 << 20, f),
+            // Smaller than a column page (16 384 rows x 8 B), so pages go straight to the
+            // file without a copy through the buffer; the footer and small writes are buffered.
+            inner: BufWriter::with_capacity(64 << 10, f),
             written: 0,
             range_start: 0,
             prev_start: 0,

@@ -21,20 +21,20 @@ use crate::cmd::common::pipeline_error;
 #[command(
     after_help = "Figures depend on the build: use `cargo run --release -- bench`. \
 `--json` prints `solver_samples_per_s` (one core, every response column computed) and \
-`pipeline_samples_per_s` (Zenoh loopback in, Parquet and Rerun out), plus the details."
+`pipeline_samples_per_s` (Zenoh loopback in, Parquet and Rerun out), plus the details. The pipeline measurement runs a live pipeline (default sinks: Parquet and a .rrd file in a temporary folder) and --streams in-process chairs, each with its own Zenoh session on loopback, publishing a 1 kHz recording read into memory beforehand (the chairs' file parsing is not the pipeline's work) as fast as the pipeline takes it."
 )]
 pub struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
     /// Seconds of 1 kHz signal per solver measurement.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 200.0)]
     pub solver_s: f64,
     /// Concurrent streams in the pipeline measurement.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 16)]
     pub streams: usize,
     /// Seconds of 1 kHz recording per stream in the pipeline measurement.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 60.0)]
     pub stream_s: f64,
     /// Skip the end-to-end pipeline measurement.
     #[arg(long)]
