@@ -486,11 +486,121 @@ enum FieldError {
     NonFinite,
 }
 
+/// Powers of ten exactly representable as `f64`.
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// Clinger's fast path for a plain decimal (`[+-]digits[.digits][(e|E)[+-]digits]`): when
+/// the significant digits form an integer `w ≤ 2^53` and the decimal exponent `q` has
+/// `|q| ≤ 22`, both `w` and `10^|q|` are exact doubles, so the one multiplication or
+/// division is correctly rounded — the same bits `str::parse` gives. Anything else (more
+/// digits, larger exponents, `inf`, `nan`, stray characters) returns None and takes the
+/// general parser.
+#[inline]
+fn parse_f64_fast(b: &[u8]) -> Option<f64> {
+    let (neg, mut i) = match b.first()? {
+        b'-' => (true, 1),
+        b'+' => (false, 1),
+        _ => (false, 0),
+    };
+    let mut w: u64 = 0;
+    let mut digits = 0u32; // significant digits in w (leading zeros not counted)
+    let mut exp: i32 = 0;
+    let mut any = false;
+    while let Some(&c) = b.get(i) {
+        let d = c.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        any = true;
+        if w != 0 || d != 0 {
+            digits += 1;
+            if digits > 19 {
+                return None;
+            }
+        }
+        w = w * 10 + u64::from(d);
+        i += 1;
+    }
+    if b.get(i) == Some(&b'.') {
+        i += 1;
+        while let Some(&c) = b.get(i) {
+            let d = c.wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            any = true;
+            if w != 0 || d != 0 {
+                digits += 1;
+                if digits > 19 {
+                    return None;
+                }
+            }
+            w = w * 10 + u64::from(d);
+            exp -= 1;
+            i += 1;
+        }
+    }
+    if !any {
+        return None;
+    }
+    if matches!(b.get(i), Some(b'e' | b'E')) {
+        i += 1;
+        let eneg = match b.get(i) {
+            Some(b'-') => {
+                i += 1;
+                true
+            }
+            Some(b'+') => {
+                i += 1;
+                false
+            }
+            _ => false,
+        };
+        let mut e: i32 = 0;
+        let start = i;
+        while let Some(&c) = b.get(i) {
+            let d = c.wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            if e > 10_000 {
+                return None;
+            }
+            e = e * 10 + i32::from(d);
+            i += 1;
+        }
+        if i == start {
+            return None;
+        }
+        exp += if eneg { -e } else { e };
+    }
+    if i != b.len() || w > (1u64 << 53) {
+        return None;
+    }
+    let v = w as f64;
+    let v = if w == 0 {
+        0.0
+    } else if (0..=22).contains(&exp) {
+        v * POW10[exp as usize]
+    } else if (-22..0).contains(&exp) {
+        v / POW10[(-exp) as usize]
+    } else {
+        return None;
+    };
+    Some(if neg { -v } else { v })
+}
+
 #[inline]
 fn parse_field(bytes: &[u8]) -> Result<f64, FieldError> {
     let bytes = bytes.trim_ascii();
     if bytes.is_empty() {
         return Err(FieldError::Missing);
+    }
+    if let Some(v) = parse_f64_fast(bytes) {
+        return Ok(v);
     }
     let s = std::str::from_utf8(bytes).map_err(|_| FieldError::NonNumeric)?;
     let v: f64 = s.parse().map_err(|_| FieldError::NonNumeric)?;
@@ -796,5 +906,96 @@ impl ParquetSource {
             self.block_pos += take;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod fast_float_tests {
+    use super::*;
+
+    fn std_parse(s: &str) -> Option<f64> {
+        s.parse::<f64>().ok()
+    }
+
+    /// Whatever the fast path accepts, it returns exactly `str::parse`'s bits.
+    fn check(s: &str) {
+        if let Some(v) = parse_f64_fast(s.as_bytes()) {
+            let want = std_parse(s).unwrap_or_else(|| panic!("fast path accepted {s:?}"));
+            assert_eq!(v.to_bits(), want.to_bits(), "{s:?}: {v:e} vs {want:e}");
+        }
+    }
+
+    #[test]
+    fn fast_path_equals_std_parse_bit_for_bit() {
+        // A small deterministic generator (xorshift), no dependency.
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut accepted = 0;
+        for _ in 0..40_000 {
+            let r = next();
+            let mag = 10f64.powi((r % 30) as i32 - 15);
+            let v = (next() as f64 / u64::MAX as f64 - 0.5) * mag;
+            for s in [
+                format!("{v}"),
+                format!("{v:e}"),
+                format!("{v:.6}"),
+                format!("{v:.3e}"),
+                format!("{v:.9}"),
+                format!("{:.17e}", v),
+            ] {
+                check(&s);
+                accepted += usize::from(parse_f64_fast(s.as_bytes()).is_some());
+            }
+        }
+        // The fast path must actually carry most of this traffic.
+        assert!(
+            accepted > 120_000,
+            "only {accepted} of 240000 strings took the fast path"
+        );
+        for s in [
+            "0",
+            "-0",
+            "+0",
+            "0.0",
+            "-0.0",
+            "1",
+            "1.",
+            ".5",
+            "-.5",
+            "1e5",
+            "1E5",
+            "1e+5",
+            "1e-5",
+            "2.5e-22",
+            "9007199254740992",
+            "9007199254740993",
+            "0.001",
+            "123.456e2",
+            "000000000000000000000000001.5",
+            "1e22",
+            "1e23",
+            "4.9e-324",
+            "1.7976931348623157e308",
+        ] {
+            check(s);
+        }
+        for s in [
+            "", ".", "e5", "1e", "1e+", "--1", "1.2.3", "1,5", "nan", "inf", "-inf", "0x10", "1 ",
+        ] {
+            assert!(
+                parse_f64_fast(s.as_bytes()).is_none(),
+                "{s:?} must fall through"
+            );
+        }
+        // Signed zero keeps its sign.
+        assert_eq!(
+            parse_f64_fast(b"-0").map(f64::to_bits),
+            Some((-0.0f64).to_bits())
+        );
     }
 }

@@ -33,14 +33,40 @@ pub fn encode_excitation(chunk: &ExcitationChunk) -> Result<Vec<u8>, WireError> 
 /// [`crate::MAX_PAYLOAD_BYTES`] and anything but exactly one record batch. Zero rows is the
 /// end-of-stream marker (an empty chunk of the layout the columns name).
 pub fn decode_excitation(bytes: &[u8]) -> Result<ExcitationChunk, WireError> {
+    if let Some(cols) = ipc::decode_f64_columns(bytes)? {
+        return excitation_from_batch(&Cols::Fast(&cols));
+    }
     let batch = ipc::decode_one_batch(bytes)?;
-    excitation_from_batch(&batch)
+    excitation_from_batch(&Cols::Batch(&batch))
 }
 
-fn required(batch: &RecordBatch, name: &str) -> Result<Vec<f64>, WireError> {
-    let col = ipc::float_col(batch, name)?.ok_or_else(|| WireError::MissingColumn {
-        column: name.into(),
-    })?;
+/// The decoded columns: read straight from the payload (all Float64) or through Arrow.
+enum Cols<'a> {
+    Fast(&'a ipc::F64Cols),
+    Batch(&'a RecordBatch),
+}
+
+impl Cols<'_> {
+    fn has(&self, name: &str) -> bool {
+        match self {
+            Cols::Fast(c) => c.get(name).is_some(),
+            Cols::Batch(b) => b.column_by_name(name).is_some(),
+        }
+    }
+    fn float_col(&self, name: &str) -> Result<Option<FloatCol<'_>>, WireError> {
+        match self {
+            Cols::Fast(c) => Ok(c.get(name).map(FloatCol::F64)),
+            Cols::Batch(b) => ipc::float_col(b, name),
+        }
+    }
+}
+
+fn required(batch: &Cols<'_>, name: &str) -> Result<Vec<f64>, WireError> {
+    let col = batch
+        .float_col(name)?
+        .ok_or_else(|| WireError::MissingColumn {
+            column: name.into(),
+        })?;
     checked(name, &col)
 }
 
@@ -63,7 +89,7 @@ fn checked(name: &str, col: &FloatCol<'_>) -> Result<Vec<f64>, WireError> {
     Ok(values)
 }
 
-fn excitation_from_batch(batch: &RecordBatch) -> Result<ExcitationChunk, WireError> {
+fn excitation_from_batch(batch: &Cols<'_>) -> Result<ExcitationChunk, WireError> {
     let t_s = required(batch, "t_s")?;
     if let Some(row) = t_s.windows(2).position(|w| w[1] <= w[0]) {
         return Err(WireError::NonMonotonicTime {
@@ -72,7 +98,7 @@ fn excitation_from_batch(batch: &RecordBatch) -> Result<ExcitationChunk, WireErr
             t_s: t_s[row + 1],
         });
     }
-    let has = |n: &str| batch.column_by_name(n).is_some();
+    let has = |n: &str| batch.has(n);
     let (front, rear, road) = (has("front_m"), has("rear_m"), has("road_m"));
     let road = match (front, rear, road) {
         (true, true, false) => Road::FrontRear {
@@ -80,7 +106,7 @@ fn excitation_from_batch(batch: &RecordBatch) -> Result<ExcitationChunk, WireErr
             rear_m: required(batch, "rear_m")?,
         },
         (false, false, true) => {
-            let speed_m_s = match ipc::float_col(batch, "speed_m_s")? {
+            let speed_m_s = match batch.float_col("speed_m_s")? {
                 Some(col) => Some(checked("speed_m_s", &col)?),
                 None => None,
             };
@@ -107,4 +133,45 @@ fn excitation_from_batch(batch: &RecordBatch) -> Result<ExcitationChunk, WireErr
         }
     };
     Ok(ExcitationChunk { t_s, road })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    /// The all-Float64 fast path and Arrow's decoder give the same chunk, bit for bit.
+    #[test]
+    fn fast_path_equals_arrow_decoder() {
+        for rows in [0usize, 1, 7, 100, 1000] {
+            let t_s: Vec<f64> = (0..rows).map(|i| i as f64 * 1e-3).collect();
+            let y: Vec<f64> = t_s.iter().map(|t| (t * 7.3).sin() * 1e-3 - 0.0).collect();
+            for road in [
+                Road::FrontRear {
+                    front_m: y.clone(),
+                    rear_m: y.iter().map(|v| -v).collect(),
+                },
+                Road::RoadSpeed {
+                    road_m: y.clone(),
+                    speed_m_s: Some(vec![1.25; rows]),
+                },
+                Road::RoadSpeed {
+                    road_m: y.clone(),
+                    speed_m_s: None,
+                },
+            ] {
+                let chunk = ExcitationChunk {
+                    t_s: t_s.clone(),
+                    road,
+                };
+                let bytes = encode_excitation(&chunk).unwrap();
+                let fast = ipc::decode_f64_columns(&bytes).unwrap().expect("fast path");
+                let a = excitation_from_batch(&Cols::Fast(&fast)).unwrap();
+                let batch = ipc::decode_one_batch(&bytes).unwrap();
+                let b = excitation_from_batch(&Cols::Batch(&batch)).unwrap();
+                assert_eq!(format!("{a:?}"), format!("{b:?}"));
+                assert_eq!(a, chunk);
+            }
+        }
+    }
 }

@@ -60,8 +60,23 @@ fn framing(msg: impl Into<String>) -> WireError {
     WireError::Framing(msg.into())
 }
 
+/// What the pre-check learned, for the all-Float64 fast path.
+#[derive(Debug, Default)]
+struct Plan {
+    /// Per field: its name when it is a Float64 column (None: any other type).
+    f64_names: Vec<Option<String>>,
+    /// Rows of the batch, where its body starts, per field the null count, and per
+    /// buffer `(offset, length)` within the body.
+    rows: usize,
+    body_start: usize,
+    null_counts: Vec<i64>,
+    node_lengths: Vec<i64>,
+    buffers: Vec<(usize, usize)>,
+}
+
 /// Walks the stream's messages and checks what Arrow's decoder takes on trust.
-fn precheck(bytes: &[u8]) -> Result<(), WireError> {
+fn precheck(bytes: &[u8]) -> Result<Plan, WireError> {
+    let mut plan = Plan::default();
     let mut pos = 0usize;
     let mut batches = 0usize;
     let mut saw_schema = false;
@@ -101,6 +116,7 @@ fn precheck(bytes: &[u8]) -> Result<(), WireError> {
                     .header_as_schema()
                     .ok_or_else(|| framing("schema message without a schema"))?;
                 kinds = schema_kinds(&schema)?;
+                plan.f64_names = f64_names(&schema);
                 saw_schema = true;
             }
             arrow_ipc::MessageHeader::RecordBatch => {
@@ -164,6 +180,14 @@ fn precheck(bytes: &[u8]) -> Result<(), WireError> {
                     }
                     bi += kind.buffers();
                 }
+                plan.rows = rb.length() as usize;
+                plan.body_start = pos;
+                plan.null_counts = nodes.iter().map(|n| n.null_count()).collect();
+                plan.node_lengths = nodes.iter().map(|n| n.length()).collect();
+                plan.buffers = buffers
+                    .iter()
+                    .map(|b| (b.offset() as usize, b.length() as usize))
+                    .collect();
                 batches += 1;
             }
             arrow_ipc::MessageHeader::DictionaryBatch => {
@@ -179,7 +203,89 @@ fn precheck(bytes: &[u8]) -> Result<(), WireError> {
     if batches != 1 {
         return Err(WireError::BatchCount { found: batches });
     }
-    Ok(())
+    Ok(plan)
+}
+
+/// Per field of a schema message: its name if it is a Float64 column.
+fn f64_names(schema: &arrow_ipc::Schema<'_>) -> Vec<Option<String>> {
+    let Some(fields) = schema.fields() else {
+        return Vec::new();
+    };
+    if schema.endianness() != arrow_ipc::Endianness::Little {
+        return Vec::new(); // Arrow's decoder decides what to do with it
+    }
+    fields
+        .iter()
+        .map(|f| {
+            let double = f.type_type() == arrow_ipc::Type::FloatingPoint
+                && f.type_as_floating_point()
+                    .is_some_and(|t| t.precision() == arrow_ipc::Precision::DOUBLE);
+            double.then(|| f.name().unwrap_or_default().to_string())
+        })
+        .collect()
+}
+
+/// Named Float64 columns read straight from a payload.
+#[derive(Debug)]
+pub(crate) struct F64Cols {
+    pub cols: Vec<(String, Vec<f64>)>,
+}
+
+impl F64Cols {
+    /// The first column of that name.
+    pub(crate) fn get(&self, name: &str) -> Option<&[f64]> {
+        self.cols
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
+    }
+}
+
+/// The fast path of decoding: when every column of the payload is a Float64 without nulls
+/// (what wheelvib and the documented Python publisher send), the values are read straight
+/// from the message body after the same pre-check, without building Arrow arrays. `None`
+/// for anything else, which then takes Arrow's decoder ([`decode_one_batch`]); errors are
+/// the pre-check's, the same either way.
+pub(crate) fn decode_f64_columns(bytes: &[u8]) -> Result<Option<F64Cols>, WireError> {
+    if bytes.len() > MAX_PAYLOAD_BYTES {
+        return Err(WireError::TooLarge {
+            bytes: bytes.len(),
+            limit: MAX_PAYLOAD_BYTES,
+        });
+    }
+    let plan = precheck(bytes)?;
+    let n_fields = plan.f64_names.len();
+    if n_fields == 0
+        || plan.null_counts.len() != n_fields
+        || plan.buffers.len() != 2 * n_fields
+        || plan.null_counts.iter().any(|&c| c != 0)
+        || plan.node_lengths.iter().any(|&l| l as usize != plan.rows)
+    {
+        return Ok(None);
+    }
+    let mut cols = Vec::with_capacity(n_fields);
+    for (j, name) in plan.f64_names.iter().enumerate() {
+        let Some(name) = name else {
+            return Ok(None);
+        };
+        let (off, len) = plan.buffers[2 * j + 1];
+        let need = plan.rows * 8;
+        let Some(start) = plan.body_start.checked_add(off) else {
+            return Ok(None);
+        };
+        let Some(raw) = bytes.get(start..start + need.min(len)) else {
+            return Ok(None);
+        };
+        if raw.len() != need {
+            return Ok(None);
+        }
+        let values = raw
+            .chunks_exact(8)
+            .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+            .collect();
+        cols.push((name.clone(), values));
+    }
+    Ok(Some(F64Cols { cols }))
 }
 
 /// Column types the decoder accepts (others are refused before Arrow sees them).

@@ -78,6 +78,12 @@ fn schema_from_names(names: &[String]) -> Result<ResponseSchema, WireError> {
 /// Decodes a response payload, rebuilding the [`ResponseSchema`] from its column names
 /// (masses from `<mass>_disp_m`, links from `<link>_rel_m`). Zero rows is end of stream.
 pub fn decode_response(bytes: &[u8]) -> Result<ResponseChunk, WireError> {
+    if let Some(fast) = ipc::decode_f64_columns(bytes)? {
+        let names: Vec<String> = fast.cols.iter().map(|(n, _)| n.clone()).collect();
+        let schema = Arc::new(schema_from_names(&names)?);
+        let columns = fast.cols.into_iter().map(|(_, v)| v).collect();
+        return Ok(ResponseChunk { schema, columns });
+    }
     let batch = ipc::decode_one_batch(bytes)?;
     let names: Vec<String> = batch
         .schema()
