@@ -335,6 +335,21 @@ pub async fn run(
         ingest.extend(s.stats().per_stream());
     }
     drop(subs);
+    // Every stream ended: the in-process replay has sent its end marker and is only
+    // returning; let it, rather than calling a complete replay cut short.
+    let all_ended = stats.streams_seen.load(Ordering::Relaxed) > 0
+        && stats.streams_ended.load(Ordering::Relaxed)
+            >= stats.streams_seen.load(Ordering::Relaxed);
+    if let (true, Some(task)) = (all_ended && replay_error.is_none(), replay_task.as_mut()) {
+        match tokio::time::timeout(std::time::Duration::from_secs(5), task).await {
+            Ok(Ok(Ok(_))) => replay_task = None,
+            Ok(Ok(Err(e))) => {
+                replay_task = None;
+                replay_error = Some(PipelineError::from(e));
+            }
+            _ => {}
+        }
+    }
     if let Some(task) = replay_task {
         task.abort();
         warnings.push("replay stopped before the end of the recording".to_string());
