@@ -24,9 +24,10 @@
 //! Scalars are decimated to `decimate_to_hz` and the side view to `side_view_hz` (by keeping
 //! every n-th sample, counted over the whole stream); Parquet keeps the full rate. Both are
 //! gathered per stream and go out together, one `send_columns` call per entity, every
-//! 2000 decimated rows (20 s of data at 100 Hz) and at the end of the stream: few large
-//! chunks keep the `.rrd` small and cheap to write (each chunk costs its own Arrow schema
-//! and index entry), at the price of that much delay in a live viewer.
+//! 2000 decimated rows (20 s of data at 100 Hz) and at the end of the stream into a file —
+//! few large chunks keep the `.rrd` small and cheap to write (each chunk costs its own Arrow
+//! schema and index entry) — and every window to a live viewer, which then trails by one
+//! window.
 
 use std::collections::BTreeMap;
 use std::fs::{self, File};
@@ -237,6 +238,9 @@ struct StreamState {
     pending_rows: usize,
     /// Side-view frames waiting to be sent with the scalars.
     pending_side: SideFrames,
+    /// Decimated rows gathered before a send: [`SCALAR_BATCH_ROWS`] into a file, 1 (every
+    /// window) to a live viewer, which should not trail by 20 s.
+    batch_rows: usize,
 }
 
 /// One plotted entity holding several series (one Rerun `Scalars` instance per series,
@@ -603,7 +607,7 @@ impl StreamState {
         if opts.side_view {
             self.queue_side_view(chunk, &pick(self.side_stride), opts);
         }
-        if self.pending_rows >= SCALAR_BATCH_ROWS {
+        if self.pending_rows >= self.batch_rows {
             self.send_pending(rec)?;
         }
         Ok(())
@@ -693,6 +697,10 @@ impl Sink for RerunSink {
             link_peak_m: vec![0.0; info.schema.n_links()],
             pending_rows: 0,
             pending_side: SideFrames::default(),
+            batch_rows: match self.target {
+                Target::Viewer { .. } => 1,
+                Target::File { .. } | Target::Memory { .. } => SCALAR_BATCH_ROWS,
+            },
         };
         state
             .log_static(rec, info, &self.opts)
