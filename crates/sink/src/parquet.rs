@@ -7,7 +7,9 @@
 //! `row_group_rows` rows; min/max statistics on every column except the response table's
 //! signal columns, which keep only null counts — `t_s` keeps min/max) into a hidden temporary
 //! file `.part-NNNNN.parquet.inprogress` in the same folder, then footer-written, fsynced and
-//! renamed: a `*.parquet` file is always complete. A killed process leaves only hidden
+//! renamed: a `*.parquet` file is always complete. The fsync and rename run on background
+//! threads, so `end_stream` returns before the stream's parts are in place and `finish`
+//! returns once every part is. A killed process leaves only hidden
 //! `.inprogress` files, which neither a `**/*.parquet` glob nor polars/pyarrow directory
 //! scans pick up.
 //!
@@ -25,6 +27,7 @@ use std::collections::BTreeMap;
 use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex};
 
 use polars::error::PolarsError;
 use polars_arrow::array::{Array, PrimitiveArray, Utf8Array};
@@ -115,6 +118,9 @@ pub struct ParquetSink {
     streams_begun: usize,
     response_rows: u64,
     finished: bool,
+    closer: Arc<Closer>,
+    /// Streams already closed (their parts may still be on their way to the disk).
+    closed: std::collections::BTreeSet<StreamId>,
 }
 
 impl ParquetSink {
@@ -133,6 +139,8 @@ impl ParquetSink {
             streams_begun: 0,
             response_rows: 0,
             finished: false,
+            closer: Arc::new(Closer::new()),
+            closed: std::collections::BTreeSet::new(),
         }
     }
 
@@ -181,7 +189,25 @@ impl ParquetSink {
                     first_err.get_or_insert(e);
                 }
             }
-            self.files.append(&mut t.written);
+        }
+        self.closed.insert(id.clone());
+        if let Err(e) = self.collect_closed(false) {
+            first_err.get_or_insert(e);
+        }
+        first_err.map_or(Ok(()), Err)
+    }
+
+    /// Moves the parts made durable so far into `files` (with `wait`, every queued one);
+    /// returns the first failure among them.
+    fn collect_closed(&mut self, wait: bool) -> Result<(), SinkError> {
+        let mut first_err = None;
+        for r in self.closer.take(wait) {
+            match r {
+                Ok(p) => self.files.push(p),
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                }
+            }
         }
         first_err.map_or(Ok(()), Err)
     }
@@ -201,6 +227,10 @@ impl Sink for ParquetSink {
                 sink: SINK,
                 id: info.id.clone(),
             });
+        }
+        if self.closed.contains(&info.id) {
+            // Its earlier parts must be in place before its folders are scanned again.
+            self.collect_closed(true)?;
         }
         let schema = &info.schema;
         let mut window_cols = vec![col_u64("window"), col_f64("t_start_s"), col_f64("t_end_s")];
@@ -235,6 +265,7 @@ impl Sink for ParquetSink {
                 cols,
                 info,
                 &self.opts,
+                self.closer.clone(),
             )
         };
         let files = StreamFiles {
@@ -344,6 +375,10 @@ impl Sink for ParquetSink {
                 }
             }
             self.finished = true;
+            if let Err(e) = self.collect_closed(true) {
+                first_err.get_or_insert(e);
+            }
+            self.files.sort();
             if let Some(e) = first_err {
                 return Err(e);
             }
@@ -355,6 +390,137 @@ impl Sink for ParquetSink {
             files: self.files.clone(),
             ..SinkReport::default()
         })
+    }
+}
+
+/// A finished part waiting for fsync and rename.
+struct CloseJob {
+    file: File,
+    tmp: PathBuf,
+    final_path: PathBuf,
+    dir: PathBuf,
+}
+
+#[derive(Default)]
+struct CloserState {
+    pending: usize,
+    done: Vec<Result<PathBuf, SinkError>>,
+}
+
+/// Makes finished parts durable off the writing thread: fsync, rename into place, fsync
+/// the folder. A stream's end no longer stalls every other stream's writing for its four
+/// fsyncs, and the fsyncs of streams ending together overlap. A part is still only ever
+/// visible under its final name once complete on disk.
+struct Closer {
+    tx: Option<std::sync::mpsc::Sender<CloseJob>>,
+    state: Arc<(Mutex<CloserState>, Condvar)>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+/// Threads making parts durable (they mostly wait on the disk).
+const CLOSER_THREADS: usize = 4;
+
+impl Closer {
+    fn new() -> Self {
+        let (tx, rx) = std::sync::mpsc::channel::<CloseJob>();
+        let rx = Arc::new(Mutex::new(rx));
+        let state = Arc::new((Mutex::new(CloserState::default()), Condvar::new()));
+        let threads = (0..CLOSER_THREADS)
+            .filter_map(|i| {
+                let (rx, state) = (rx.clone(), state.clone());
+                std::thread::Builder::new()
+                    .name(format!("wheelvib-parquet-close-{i}"))
+                    .spawn(move || {
+                        loop {
+                            let job = match rx.lock() {
+                                Ok(guard) => guard.recv(),
+                                Err(_) => return,
+                            };
+                            let Ok(job) = job else { return };
+                            let result = Self::make_durable(job);
+                            let (lock, cvar) = &*state;
+                            if let Ok(mut st) = lock.lock() {
+                                st.pending = st.pending.saturating_sub(1);
+                                st.done.push(result);
+                            }
+                            cvar.notify_all();
+                        }
+                    })
+                    .ok()
+            })
+            .collect();
+        Self {
+            tx: Some(tx),
+            state,
+            threads,
+        }
+    }
+
+    fn make_durable(job: CloseJob) -> Result<PathBuf, SinkError> {
+        job.file
+            .sync_all()
+            .map_err(|e| SinkError::io(SINK, "fsync", &job.tmp, e))?;
+        drop(job.file);
+        fs::rename(&job.tmp, &job.final_path)
+            .map_err(|e| SinkError::io(SINK, "rename", &job.tmp, e))?;
+        File::open(&job.dir)
+            .and_then(|d| d.sync_all())
+            .map_err(|e| SinkError::io(SINK, "fsync folder", &job.dir, e))?;
+        Ok(job.final_path)
+    }
+
+    /// Queues a part; without worker threads (spawn failed) it is made durable here.
+    fn submit(&self, job: CloseJob) -> Result<(), SinkError> {
+        let (lock, _) = &*self.state;
+        match (&self.tx, self.threads.is_empty()) {
+            (Some(tx), false) => {
+                if let Ok(mut st) = lock.lock() {
+                    st.pending += 1;
+                }
+                tx.send(job).map_err(|e| {
+                    if let Ok(mut st) = lock.lock() {
+                        st.pending = st.pending.saturating_sub(1);
+                    }
+                    SinkError::io(
+                        SINK,
+                        "hand over for fsync",
+                        &e.0.tmp,
+                        std::io::Error::other("closer stopped"),
+                    )
+                })
+            }
+            _ => {
+                let r = Self::make_durable(job);
+                if let Ok(mut st) = lock.lock() {
+                    st.done.push(r);
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Results so far; with `wait`, after every queued part is done.
+    fn take(&self, wait: bool) -> Vec<Result<PathBuf, SinkError>> {
+        let (lock, cvar) = &*self.state;
+        let Ok(mut st) = lock.lock() else {
+            return Vec::new();
+        };
+        while wait && st.pending > 0 {
+            st = match cvar.wait(st) {
+                Ok(g) => g,
+                Err(_) => return Vec::new(),
+            };
+        }
+        std::mem::take(&mut st.done)
+    }
+}
+
+impl Drop for Closer {
+    fn drop(&mut self) {
+        self.tx = None;
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
     }
 }
 
@@ -533,8 +699,8 @@ struct Table {
     next_part: usize,
     open: Option<OpenPart>,
     static_meta: Vec<(String, String)>,
-    /// Final files renamed into place, not yet reported.
-    written: Vec<PathBuf>,
+    /// Makes finished parts durable and renames them into place.
+    closer: Arc<Closer>,
     /// Parts a previous run left (indices), removed when this stream closes if not replaced.
     stale: Vec<PathBuf>,
 }
@@ -561,6 +727,7 @@ impl Table {
         columns: Vec<(String, Kind)>,
         info: &StreamInfo,
         opts: &ParquetOptions,
+        closer: Arc<Closer>,
     ) -> Result<Self, SinkError> {
         fs::create_dir_all(&dir).map_err(|e| SinkError::io(SINK, "create folder", &dir, e))?;
         let mut stale = Vec::new();
@@ -667,7 +834,7 @@ impl Table {
             next_part: 0,
             open: None,
             static_meta,
-            written: Vec::new(),
+            closer,
             stale,
         };
         // Open the first part now so an unwritable folder fails the run at its start.
@@ -816,19 +983,21 @@ impl Table {
         let mut f = writer.into_inner();
         f.flush()
             .map_err(|e| SinkError::io(SINK, "write", &part.tmp, e))?;
-        f.inner
-            .get_ref()
-            .sync_all()
-            .map_err(|e| SinkError::io(SINK, "fsync", &part.tmp, e))?;
-        drop(f);
-        fs::rename(&part.tmp, &part.final_path)
-            .map_err(|e| SinkError::io(SINK, "rename", &part.tmp, e))?;
-        File::open(&self.dir)
-            .and_then(|d| d.sync_all())
-            .map_err(|e| SinkError::io(SINK, "fsync folder", &self.dir, e))?;
+        let file = f.inner.into_inner().map_err(|e| {
+            SinkError::io(
+                SINK,
+                "write",
+                &part.tmp,
+                std::io::Error::other(e.to_string()),
+            )
+        })?;
         self.stale.retain(|p| p != &part.final_path);
-        self.written.push(part.final_path);
-        Ok(())
+        self.closer.submit(CloseJob {
+            file,
+            tmp: part.tmp,
+            final_path: part.final_path,
+            dir: self.dir.clone(),
+        })
     }
 
     fn close(&mut self, complete: bool) -> Result<(), SinkError> {

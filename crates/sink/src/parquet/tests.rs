@@ -364,6 +364,8 @@ fn a_crash_mid_write_leaves_nothing_that_looks_like_a_parquet_file() {
     let mut again = ParquetSink::new(dir.path(), ParquetOptions::default());
     again.begin_stream(&info).unwrap();
     again.end_stream(&info.id, true).unwrap();
+    // Parts are made durable in the background; `finish` waits for them.
+    again.finish().unwrap();
     assert_eq!(parquet_files(dir.path()).len(), 4);
     assert!(
         all_files(dir.path())
