@@ -509,6 +509,26 @@ const POW10: [f64; 23] = [
     1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
 ];
 
+/// The value of `b[i]` if it is an ASCII digit.
+#[inline]
+fn digit_at(b: &[u8], i: usize) -> Option<u8> {
+    b.get(i).map(|c| c.wrapping_sub(b'0')).filter(|d| *d <= 9)
+}
+
+/// Appends one decimal digit to the significand `w`, counting significant digits (leading
+/// zeros are not); None past 19, where `w` could overflow.
+#[inline]
+fn push_digit(w: &mut u64, digits: &mut u32, d: u8) -> Option<()> {
+    if *w != 0 || d != 0 {
+        *digits += 1;
+        if *digits > 19 {
+            return None;
+        }
+    }
+    *w = *w * 10 + u64::from(d);
+    Some(())
+}
+
 /// Fast path for a plain decimal (`[+-]digits[.digits][(e|E)[+-]digits]`) with at most 19
 /// significant digits `w` and a decimal exponent `|q| ≤ 22` — what data loggers and
 /// shortest-representation writers produce. With `w ≤ 2^53` it is Clinger's fast path
@@ -527,19 +547,9 @@ fn parse_f64_fast(b: &[u8]) -> Option<f64> {
     let mut digits = 0u32; // significant digits in w (leading zeros not counted)
     let mut exp: i32 = 0;
     let mut any = false;
-    while let Some(&c) = b.get(i) {
-        let d = c.wrapping_sub(b'0');
-        if d > 9 {
-            break;
-        }
+    while let Some(d) = digit_at(b, i) {
         any = true;
-        if w != 0 || d != 0 {
-            digits += 1;
-            if digits > 19 {
-                return None;
-            }
-        }
-        w = w * 10 + u64::from(d);
+        push_digit(&mut w, &mut digits, d)?;
         i += 1;
     }
     if b.get(i) == Some(&b'.') {
@@ -557,19 +567,9 @@ fn parse_f64_fast(b: &[u8]) -> Option<f64> {
                 any = true;
                 continue;
             }
-            let Some(&c) = b.get(i) else { break };
-            let d = c.wrapping_sub(b'0');
-            if d > 9 {
-                break;
-            }
+            let Some(d) = digit_at(b, i) else { break };
             any = true;
-            if w != 0 || d != 0 {
-                digits += 1;
-                if digits > 19 {
-                    return None;
-                }
-            }
-            w = w * 10 + u64::from(d);
+            push_digit(&mut w, &mut digits, d)?;
             exp -= 1;
             i += 1;
         }
@@ -592,11 +592,7 @@ fn parse_f64_fast(b: &[u8]) -> Option<f64> {
         };
         let mut e: i32 = 0;
         let start = i;
-        while let Some(&c) = b.get(i) {
-            let d = c.wrapping_sub(b'0');
-            if d > 9 {
-                break;
-            }
+        while let Some(d) = digit_at(b, i) {
             if e > 10_000 {
                 return None;
             }
