@@ -1,9 +1,7 @@
 //! Excitation chunks as Arrow IPC.
 
-use arrow_array::RecordBatch;
-
 use crate::WireError;
-use crate::ipc::{self, FloatCol};
+use crate::ipc::{self, Decoded, FloatCol};
 use crate::stream::{ExcitationChunk, Road};
 
 /// Encodes an excitation chunk as an Arrow IPC stream with one record batch of Float64
@@ -33,35 +31,10 @@ pub fn encode_excitation(chunk: &ExcitationChunk) -> Result<Vec<u8>, WireError> 
 /// [`crate::MAX_PAYLOAD_BYTES`] and anything but exactly one record batch. Zero rows is the
 /// end-of-stream marker (an empty chunk of the layout the columns name).
 pub fn decode_excitation(bytes: &[u8]) -> Result<ExcitationChunk, WireError> {
-    if let Some(cols) = ipc::decode_f64_columns(bytes)? {
-        return excitation_from_batch(&Cols::Fast(&cols));
-    }
-    let batch = ipc::decode_one_batch(bytes)?;
-    excitation_from_batch(&Cols::Batch(&batch))
+    excitation_from_batch(&ipc::decode_payload(bytes)?)
 }
 
-/// The decoded columns: read straight from the payload (all Float64) or through Arrow.
-enum Cols<'a> {
-    Fast(&'a ipc::F64Cols),
-    Batch(&'a RecordBatch),
-}
-
-impl Cols<'_> {
-    fn has(&self, name: &str) -> bool {
-        match self {
-            Cols::Fast(c) => c.get(name).is_some(),
-            Cols::Batch(b) => b.column_by_name(name).is_some(),
-        }
-    }
-    fn float_col(&self, name: &str) -> Result<Option<FloatCol<'_>>, WireError> {
-        match self {
-            Cols::Fast(c) => Ok(c.get(name).map(FloatCol::F64)),
-            Cols::Batch(b) => ipc::float_col(b, name),
-        }
-    }
-}
-
-fn required(batch: &Cols<'_>, name: &str) -> Result<Vec<f64>, WireError> {
+fn required(batch: &Decoded, name: &str) -> Result<Vec<f64>, WireError> {
     let col = batch
         .float_col(name)?
         .ok_or_else(|| WireError::MissingColumn {
@@ -89,7 +62,7 @@ fn checked(name: &str, col: &FloatCol<'_>) -> Result<Vec<f64>, WireError> {
     Ok(values)
 }
 
-fn excitation_from_batch(batch: &Cols<'_>) -> Result<ExcitationChunk, WireError> {
+fn excitation_from_batch(batch: &Decoded) -> Result<ExcitationChunk, WireError> {
     let t_s = required(batch, "t_s")?;
     if let Some(row) = t_s.windows(2).position(|w| w[1] <= w[0]) {
         return Err(WireError::NonMonotonicTime {
@@ -165,10 +138,11 @@ mod tests {
                     road,
                 };
                 let bytes = encode_excitation(&chunk).unwrap();
-                let fast = ipc::decode_f64_columns(&bytes).unwrap().expect("fast path");
-                let a = excitation_from_batch(&Cols::Fast(&fast)).unwrap();
-                let batch = ipc::decode_one_batch(&bytes).unwrap();
-                let b = excitation_from_batch(&Cols::Batch(&batch)).unwrap();
+                let fast = ipc::decode_payload(&bytes).unwrap();
+                assert!(matches!(fast, Decoded::Fast(_)), "fast path");
+                let a = excitation_from_batch(&fast).unwrap();
+                let batch = Decoded::Batch(ipc::arrow_decode(&bytes).unwrap());
+                let b = excitation_from_batch(&batch).unwrap();
                 assert_eq!(format!("{a:?}"), format!("{b:?}"));
                 assert_eq!(a, chunk);
             }

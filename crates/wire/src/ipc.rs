@@ -2,8 +2,9 @@
 //!
 //! Decoding runs in three steps: a size check, a structural pre-check of the stream
 //! framing (every flatbuffer verified, every buffer inside its message body, no
-//! compression, no dictionaries, one record batch), then Arrow's own
-//! [`StreamDecoder`] with full data validation. The pre-check exists because Arrow's
+//! compression, no dictionaries, one record batch), then either the values read straight
+//! from the body (every column a Float64 without nulls) or Arrow's own [`StreamDecoder`]
+//! with full data validation ([`decode_payload`]). The pre-check exists because Arrow's
 //! decoder assumes well-formed buffer offsets; the decode itself also runs under
 //! `catch_unwind` so that a payload no check anticipated is still only an error.
 
@@ -241,12 +242,48 @@ impl F64Cols {
     }
 }
 
-/// The fast path of decoding: when every column of the payload is a Float64 without nulls
-/// (what wheelvib and the documented Python publisher send), the values are read straight
-/// from the message body after the same pre-check, without building Arrow arrays. `None`
-/// for anything else, which then takes Arrow's decoder ([`decode_one_batch`]); errors are
-/// the pre-check's, the same either way.
-pub(crate) fn decode_f64_columns(bytes: &[u8]) -> Result<Option<F64Cols>, WireError> {
+/// A decoded payload holding exactly one record batch.
+pub(crate) enum Decoded {
+    /// Every column a Float64 without nulls (what wheelvib and the documented Python
+    /// publisher send): read straight from the message body, no Arrow arrays built.
+    Fast(F64Cols),
+    /// Anything else the pre-check accepts, through Arrow's decoder.
+    Batch(RecordBatch),
+}
+
+impl Decoded {
+    /// Column names in payload order.
+    pub(crate) fn names(&self) -> Vec<String> {
+        match self {
+            Decoded::Fast(c) => c.cols.iter().map(|(n, _)| n.clone()).collect(),
+            Decoded::Batch(b) => b
+                .schema()
+                .fields()
+                .iter()
+                .map(|f| f.name().clone())
+                .collect(),
+        }
+    }
+    /// True when a column of that name exists.
+    pub(crate) fn has(&self, name: &str) -> bool {
+        match self {
+            Decoded::Fast(c) => c.get(name).is_some(),
+            Decoded::Batch(b) => b.column_by_name(name).is_some(),
+        }
+    }
+    /// The first column of that name as floats (`None` when absent); nulls and non-float
+    /// types are errors.
+    pub(crate) fn float_col(&self, name: &str) -> Result<Option<FloatCol<'_>>, WireError> {
+        match self {
+            Decoded::Fast(c) => Ok(c.get(name).map(FloatCol::F64)),
+            Decoded::Batch(b) => float_col(b, name),
+        }
+    }
+}
+
+/// Decodes a payload: size check, the structural pre-check, then the all-Float64 fast
+/// path or, for anything else, Arrow's decoder. Errors are the same on either path.
+pub(crate) fn decode_payload(bytes: &[u8]) -> Result<Decoded, WireError> {
     if bytes.len() > MAX_PAYLOAD_BYTES {
         return Err(WireError::TooLarge {
             bytes: bytes.len(),
@@ -254,6 +291,15 @@ pub(crate) fn decode_f64_columns(bytes: &[u8]) -> Result<Option<F64Cols>, WireEr
         });
     }
     let plan = precheck(bytes)?;
+    match read_f64_columns(bytes, &plan) {
+        Some(cols) => Ok(Decoded::Fast(cols)),
+        None => arrow_decode(bytes).map(Decoded::Batch),
+    }
+}
+
+/// The fast path: the Float64 columns of a pre-checked payload read from its body, or
+/// `None` when any column is of another type, has nulls or a short buffer.
+fn read_f64_columns(bytes: &[u8], plan: &Plan) -> Option<F64Cols> {
     let n_fields = plan.f64_names.len();
     if n_fields == 0
         || plan.null_counts.len() != n_fields
@@ -261,23 +307,17 @@ pub(crate) fn decode_f64_columns(bytes: &[u8]) -> Result<Option<F64Cols>, WireEr
         || plan.null_counts.iter().any(|&c| c != 0)
         || plan.node_lengths.iter().any(|&l| l as usize != plan.rows)
     {
-        return Ok(None);
+        return None;
     }
     let mut cols = Vec::with_capacity(n_fields);
     for (j, name) in plan.f64_names.iter().enumerate() {
-        let Some(name) = name else {
-            return Ok(None);
-        };
+        let name = name.as_ref()?;
         let (off, len) = plan.buffers[2 * j + 1];
         let need = plan.rows * 8;
-        let Some(start) = plan.body_start.checked_add(off) else {
-            return Ok(None);
-        };
-        let Some(raw) = bytes.get(start..start + need.min(len)) else {
-            return Ok(None);
-        };
+        let start = plan.body_start.checked_add(off)?;
+        let raw = bytes.get(start..start + need.min(len))?;
         if raw.len() != need {
-            return Ok(None);
+            return None;
         }
         let values = raw
             .chunks_exact(8)
@@ -285,7 +325,7 @@ pub(crate) fn decode_f64_columns(bytes: &[u8]) -> Result<Option<F64Cols>, WireEr
             .collect();
         cols.push((name.clone(), values));
     }
-    Ok(Some(F64Cols { cols }))
+    Some(F64Cols { cols })
 }
 
 /// Column types the decoder accepts (others are refused before Arrow sees them).
@@ -390,15 +430,9 @@ fn schema_kinds(schema: &arrow_ipc::Schema<'_>) -> Result<Vec<ColKind>, WireErro
     Ok(kinds)
 }
 
-/// Decodes a payload that must hold exactly one record batch.
-pub(crate) fn decode_one_batch(bytes: &[u8]) -> Result<RecordBatch, WireError> {
-    if bytes.len() > MAX_PAYLOAD_BYTES {
-        return Err(WireError::TooLarge {
-            bytes: bytes.len(),
-            limit: MAX_PAYLOAD_BYTES,
-        });
-    }
-    precheck(bytes)?;
+/// Arrow's decoder on a payload that passed [`precheck`] (it must hold exactly one
+/// record batch), under `catch_unwind`.
+pub(crate) fn arrow_decode(bytes: &[u8]) -> Result<RecordBatch, WireError> {
     let result = catch_unwind(AssertUnwindSafe(|| -> Result<RecordBatch, WireError> {
         let mut decoder = StreamDecoder::new();
         let mut buffer = arrow_buffer_from(bytes);

@@ -78,25 +78,16 @@ fn schema_from_names(names: &[String]) -> Result<ResponseSchema, WireError> {
 /// Decodes a response payload, rebuilding the [`ResponseSchema`] from its column names
 /// (masses from `<mass>_disp_m`, links from `<link>_rel_m`). Zero rows is end of stream.
 pub fn decode_response(bytes: &[u8]) -> Result<ResponseChunk, WireError> {
-    if let Some(fast) = ipc::decode_f64_columns(bytes)? {
-        let names: Vec<String> = fast.cols.iter().map(|(n, _)| n.clone()).collect();
-        let schema = Arc::new(schema_from_names(&names)?);
-        let columns = fast.cols.into_iter().map(|(_, v)| v).collect();
-        return Ok(ResponseChunk { schema, columns });
-    }
-    let batch = ipc::decode_one_batch(bytes)?;
-    let names: Vec<String> = batch
-        .schema()
-        .fields()
-        .iter()
-        .map(|f| f.name().clone())
-        .collect();
+    let decoded = ipc::decode_payload(bytes)?;
+    let names = decoded.names();
     let schema = Arc::new(schema_from_names(&names)?);
     let mut columns = Vec::with_capacity(names.len());
     for name in &names {
-        let col = ipc::float_col(&batch, name)?.ok_or_else(|| WireError::MissingColumn {
-            column: name.clone(),
-        })?;
+        let col = decoded
+            .float_col(name)?
+            .ok_or_else(|| WireError::MissingColumn {
+                column: name.clone(),
+            })?;
         columns.push(col.to_vec());
     }
     Ok(ResponseChunk { schema, columns })
