@@ -108,8 +108,8 @@ fn rrd_file_decodes_with_the_expected_entity_tree() {
     }
 }
 
-#[test]
-fn memory_recording_decodes_and_full_rate_when_decimation_is_off() {
+/// Stream `t/0` fed in memory with decimation off and no side view, finished.
+fn full_rate_memory_recording() -> RerunSink {
     let opts = RerunOptions {
         decimate_to_hz: 0.0,
         side_view: false,
@@ -118,6 +118,12 @@ fn memory_recording_decodes_and_full_rate_when_decimation_is_off() {
     let mut sink = RerunSink::memory(opts).unwrap();
     feed(&mut sink, "t", "0");
     sink.finish().unwrap();
+    sink
+}
+
+#[test]
+fn memory_recording_decodes_and_full_rate_when_decimation_is_off() {
+    let sink = full_rate_memory_recording();
     let entities = decode(sink.rrd_bytes().unwrap());
     assert_eq!(entities["/t/0/strain"].0, 2000 + 1);
     assert!(!entities.contains_key("/t/0/side_view/links"));
@@ -156,14 +162,7 @@ fn link_names_split_into_masses_and_road() {
 
 #[test]
 fn grouped_series_carry_every_mass_in_model_order() {
-    let opts = RerunOptions {
-        decimate_to_hz: 0.0,
-        side_view: false,
-        ..RerunOptions::default()
-    };
-    let mut sink = RerunSink::memory(opts).unwrap();
-    feed(&mut sink, "t", "0");
-    sink.finish().unwrap();
+    let sink = full_rate_memory_recording();
     let info = stream_info("t", "0");
     let schema = info.schema.clone();
     let expected = chunk(&schema, 0, 2000, 1);
