@@ -60,7 +60,7 @@ fn daily_exposure_equals_a_direct_computation_from_the_tables() {
         assert!(o.status.success(), "{}", stderr(&o));
     }
     let png = dir.path().join("daily.png");
-    let o = run(
+    let v = run_json(
         &[
             "exposure",
             out.to_str().unwrap(),
@@ -70,8 +70,6 @@ fn daily_exposure_equals_a_direct_computation_from_the_tables() {
         ],
         dir.path(),
     );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     let days = v["days"].as_array().unwrap();
     assert_eq!(days.len(), 2, "{v}");
     let day1 = days.iter().find(|d| d["day"] == "2026-03-01").unwrap();
@@ -148,9 +146,7 @@ fn cushion_metrics_equal_simulate_and_ranking_is_reproducible() {
     let cushions = |extra: &[&str]| -> Value {
         let mut args = vec!["cushions", input.to_str().unwrap(), "--json"];
         args.extend_from_slice(extra);
-        let o = run(&args, dir.path());
-        assert!(o.status.success(), "{}", stderr(&o));
-        serde_json::from_slice(&o.stdout).unwrap()
+        run_json(&args, dir.path())
     };
     let v = cushions(&[]);
     let names = |v: &Value| -> Vec<String> {
@@ -216,9 +212,7 @@ fn validate_recovers_a_known_cushion_stiffness() {
     let stiff = stdout(&p).replace("k_n_m = 25500.0", "k_n_m = 33150.0");
     assert!(stiff.contains("33150"));
     std::fs::write(dir.path().join("stiff.toml"), &stiff).unwrap();
-    let o = run(&["model", "--json", "--params", "stiff.toml"], dir.path());
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = run_json(&["model", "--json", "--params", "stiff.toml"], dir.path());
     let t = &v["transmissibility"];
     let mut csv = String::from("freq_hz,ratio\n");
     for ((f, p), s) in t["freq_hz"]
@@ -235,7 +229,7 @@ fn validate_recovers_a_known_cushion_stiffness() {
     }
     std::fs::write(dir.path().join("measured.csv"), csv).unwrap();
     let png = dir.path().join("overlay.png");
-    let o = run(
+    let v = run_json(
         &[
             "validate",
             "measured.csv",
@@ -247,8 +241,6 @@ fn validate_recovers_a_known_cushion_stiffness() {
         ],
         dir.path(),
     );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     let fitted = v["fit"]["values"][0]["fitted"].as_f64().unwrap();
     close(fitted, 33150.0, 0.01, "fitted pelvis_seat stiffness");
     assert!(

@@ -218,9 +218,7 @@ fn bad_arguments_exit_2() {
 #[test]
 fn model_json_contract() {
     let dir = tmp();
-    let o = run(&["model", "--json"], dir.path());
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = run_json(&["model", "--json"], dir.path());
     let eig = v["eigenvalues"].as_array().unwrap();
     assert_eq!(eig.len(), 22);
     for e in eig {

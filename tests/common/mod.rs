@@ -24,6 +24,14 @@ pub fn run(args: &[&str], cwd: &Path) -> Output {
         .expect("spawn wheelvib")
 }
 
+/// Runs `wheelvib`, asserts it succeeded (showing its stderr otherwise) and parses its
+/// stdout as JSON.
+pub fn run_json(args: &[&str], cwd: &Path) -> serde_json::Value {
+    let o = run(args, cwd);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_slice(&o.stdout).expect("stdout is JSON")
+}
+
 /// Stderr as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
