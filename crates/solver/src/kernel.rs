@@ -11,7 +11,7 @@
 #![allow(clippy::needless_range_loop)]
 
 /// Samples processed per inner block (scratch buffers hold one block).
-pub(crate) const BLK: usize = 128;
+pub(crate) const BLK: usize = 64;
 
 /// How `a * b + c` is evaluated.
 pub(crate) trait Madd {

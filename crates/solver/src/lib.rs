@@ -24,6 +24,8 @@ pub mod analysis;
 mod delay;
 mod discretize;
 mod kernel;
+#[cfg(target_arch = "x86_64")]
+mod lanes;
 pub mod modal;
 pub mod response;
 mod solver;

@@ -54,6 +54,9 @@ struct LinkOp {
     c: f64,
 }
 
+/// Samples per register chunk of the acceleration sums.
+const LINK_CHUNK: usize = 16;
+
 #[derive(Clone, Debug)]
 struct ModalKernel {
     n_pairs: usize,
@@ -64,6 +67,9 @@ struct ModalKernel {
     /// T row-major (physical state i from modal state k at `i * ns + k`).
     t: Vec<f64>,
     t_inv: Vec<f64>,
+    /// The update by lane for the AVX-512 recurrence (`None`: too many modes).
+    #[cfg(target_arch = "x86_64")]
+    lanes: Option<Box<crate::lanes::LaneForm>>,
 }
 
 #[derive(Clone, Debug)]
@@ -89,14 +95,14 @@ struct Scratch {
     forcing: Vec<f64>,
     z: Vec<f64>,
     x: Vec<f64>,
-    acc: Vec<f64>,
+    /// Link forces of one block (`BLK` per link).
     force: Vec<f64>,
     /// Next state of the dense update.
     next: Vec<f64>,
 }
 
 impl Scratch {
-    fn new(n: usize) -> Self {
+    fn new(n: usize, n_links: usize) -> Self {
         let ns = 2 * n;
         Self {
             prev_f: vec![0.0; BLK],
@@ -106,8 +112,7 @@ impl Scratch {
             forcing: vec![0.0; ns * BLK],
             z: vec![0.0; ns * BLK],
             x: vec![0.0; ns * BLK],
-            acc: vec![0.0; n * BLK],
-            force: vec![0.0; BLK],
+            force: vec![0.0; n_links * BLK],
             next: vec![0.0; ns],
         }
     }
@@ -124,6 +129,9 @@ impl Scratch {
 /// (x86-64) it uses fused multiply-adds (one rounding per term); otherwise separate
 /// multiplies and adds. The two differ in the last bits (≤ ~1e-13 of a column's scale,
 /// tested to stay below 1e-12); each is deterministic and independent of window splitting.
+/// With AVX-512F the modal recurrence runs with the modes side by side in vector lanes
+/// (module `lanes`) and computes its forcing on the fly; its operations per mode are those
+/// of the AVX2+FMA build, so the two agree bit for bit.
 ///
 /// Sample semantics: the very first sample of the stream is the initial state itself; each
 /// further sample advances the state by one exact first-order-hold step
@@ -151,6 +159,10 @@ pub struct Solver {
     kernel: Kernel,
     fallback: Option<ModalError>,
     links: Vec<LinkOp>,
+    /// Per mass, the links acting on it in link order (`true`: the mass is end `b`, the
+    /// force adds); mass `i` owns `mass_terms[mass_term_at[i]..mass_term_at[i + 1]]`.
+    mass_terms: Vec<(usize, bool)>,
+    mass_term_at: Vec<usize>,
     inv_mass: Vec<f64>,
     strain_pair: Option<(usize, usize)>,
     strain_len_m: f64,
@@ -233,6 +245,13 @@ impl Solver {
             SolverMode::Modal => match ModalForm::new(&model.state_space().a, &disc) {
                 Ok(f) => (
                     Kernel::Modal(ModalKernel {
+                        #[cfg(target_arch = "x86_64")]
+                        lanes: crate::lanes::LaneForm::new(
+                            &f.pair_blocks[..f.n_pairs.min(f.pair_blocks.len())],
+                            &f.real_diag,
+                            &f.input,
+                        )
+                        .map(Box::new),
                         n_pairs: f.n_pairs,
                         pair_blocks: f.pair_blocks,
                         real_diag: f.real_diag,
@@ -261,7 +280,7 @@ impl Solver {
             LinkEnd::Mass(i) => End::Mass(i),
             LinkEnd::Road(s) => End::Road(s.index()),
         };
-        let links = model
+        let links: Vec<LinkOp> = model
             .links()
             .iter()
             .map(|l| LinkOp {
@@ -271,6 +290,19 @@ impl Solver {
                 c: l.c_n_s_m,
             })
             .collect();
+        let mut mass_terms = Vec::new();
+        let mut mass_term_at = vec![0];
+        for i in 0..n {
+            for (j, l) in model.links().iter().enumerate() {
+                if l.a == LinkEnd::Mass(i) {
+                    mass_terms.push((j, false));
+                }
+                if l.b == LinkEnd::Mass(i) {
+                    mass_terms.push((j, true));
+                }
+            }
+            mass_term_at.push(mass_terms.len());
+        }
         let schema = Arc::new(ResponseSchema::new(
             model.mass_names().to_vec(),
             model.link_names().to_vec(),
@@ -283,7 +315,10 @@ impl Solver {
             static_gain,
             kernel,
             fallback,
+            scratch: Scratch::new(n, links.len()),
             links,
+            mass_terms,
+            mass_term_at,
             inv_mass: model.masses_kg().iter().map(|m| 1.0 / m).collect(),
             strain_pair: model.abdomen_index().zip(model.pelvis_index()),
             strain_len_m: model.abdomen_pelvis_length_m(),
@@ -292,7 +327,6 @@ impl Solver {
             last_t_s: f64::NAN,
             window: 0,
             state: vec![0.0; ns],
-            scratch: Scratch::new(n),
             isa: Isa::detected(),
         };
         if let InitialState::Explicit(x0) = &s.init {
@@ -519,6 +553,7 @@ impl Solver {
     }
 
     #[inline(always)]
+    #[allow(unsafe_code)]
     fn block_generic<M: Madd, const R: usize, const L: usize>(
         &mut self,
         rf: &[f64],
@@ -546,7 +581,6 @@ impl Solver {
         let forcing = &mut sc.forcing[..ns * BLK];
         let zbuf = &mut sc.z[..ns * BLK];
         let xbuf = &mut sc.x[..ns * BLK];
-        let accbuf = &mut sc.acc[..n * BLK];
         // Previous road samples and road rates.
         let inv_dt = 1.0 / self.dt_s;
         let (prev_f, prev_r) = (&mut sc.prev_f[..len], &mut sc.prev_r[..len]);
@@ -563,12 +597,22 @@ impl Solver {
             rate_f[0] = 0.0;
             rate_r[0] = 0.0;
         }
-        let input = match &self.kernel {
-            Kernel::Modal(m) => &m.input,
-            Kernel::Dense(d) => &d.input,
+        // The AVX-512 lane recurrence computes its forcing as it goes.
+        #[cfg(target_arch = "x86_64")]
+        let lane_form = match &self.kernel {
+            Kernel::Modal(m) if self.isa == Isa::Avx512 => m.lanes.as_deref(),
+            _ => None,
         };
-        for (h, f) in input.iter().zip(forcing.chunks_exact_mut(BLK)) {
-            kernel::forcing::<M>(h, prev_f, prev_r, rf, rr, &mut f[..len]);
+        #[cfg(not(target_arch = "x86_64"))]
+        let lane_form: Option<&()> = None;
+        if lane_form.is_none() {
+            let input = match &self.kernel {
+                Kernel::Modal(m) => &m.input,
+                Kernel::Dense(d) => &d.input,
+            };
+            for (h, f) in input.iter().zip(forcing.chunks_exact_mut(BLK)) {
+                kernel::forcing::<M>(h, prev_f, prev_r, rf, rr, &mut f[..len]);
+            }
         }
         // Displacement and velocity rows of the physical state go straight to their columns.
         let schema = &*self.schema;
@@ -590,6 +634,23 @@ impl Solver {
                     }
                 }
                 let np = m.n_pairs.min(m.pair_blocks.len());
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `lane_form` is only `Some` when `self.isa` is `Isa::Avx512`, which
+                // `Isa::detected()` returns only after `is_x86_feature_detected!("avx512f")`
+                // (and `set_isa` only lowers the level). `recur` checks every length.
+                let laned = lane_form.is_some_and(|lf| unsafe {
+                    crate::lanes::recur(lf, state, [prev_f, prev_r, rf, rr], zbuf, s0, len)
+                });
+                #[cfg(not(target_arch = "x86_64"))]
+                let laned = false;
+                if !laned && lane_form.is_some() {
+                    // Not reached (the buffers always fit); the scalar path needs its forcing.
+                    for (h, f) in m.input.iter().zip(forcing.chunks_exact_mut(BLK)) {
+                        kernel::forcing::<M>(h, prev_f, prev_r, rf, rr, &mut f[..len]);
+                    }
+                }
+                let np = if laned { 0 } else { np };
+                let nr = if laned { 0 } else { m.real_diag.len() };
                 let mut p = 0;
                 for g in kernel::group_sizes(np, kernel::MAX_PAIR_GROUP) {
                     let (bl, st) = (&m.pair_blocks[p..], &mut state[2 * p..]);
@@ -611,7 +672,7 @@ impl Solver {
                     p += g;
                 }
                 let mut r = 0;
-                for g in kernel::group_sizes(m.real_diag.len(), kernel::MAX_REAL_GROUP) {
+                for g in kernel::group_sizes(nr, kernel::MAX_REAL_GROUP) {
                     let k = 2 * np + r;
                     let (d, st) = (&m.real_diag[r..], &mut state[k..]);
                     let (f, z) = (&forcing[k * BLK..], &mut zbuf[k * BLK..]);
@@ -658,18 +719,17 @@ impl Solver {
         }
         self.prev_road = [rf[len - 1], rr[len - 1]];
 
-        // Accelerations and link relative displacements, from this block's rows of the
-        // displacement and velocity columns.
-        accbuf.fill(0.0);
-        let force = &mut sc.force[..len];
+        // Link relative displacements and forces, then accelerations and strain, from this
+        // block's rows of the displacement and velocity columns.
         let nl = self.links.len();
+        let force = &mut sc.force[..nl * BLK];
         let split = schema.col_link(0).min(out.columns.len());
         let (mass_cols, rest) = out.columns.split_at_mut(split);
         let tail = |c: usize| -> &[f64] {
             let v = mass_cols.get(c).map_or(&[][..], |v| &v[..]);
             &v[v.len().saturating_sub(len)..]
         };
-        for (op, rel_col) in self.links.iter().zip(rest.iter_mut()) {
+        for (j, (op, rel_col)) in self.links.iter().zip(rest.iter_mut()).enumerate() {
             let ends = |e: End| -> (&[f64], &[f64]) {
                 match e {
                     End::Mass(i) => (tail(schema.col_disp(i)), tail(schema.col_vel(i))),
@@ -679,19 +739,15 @@ impl Solver {
             };
             let ((ya, va), (yb, vb)) = (ends(op.a), ends(op.b));
             let (ya, va, yb, vb) = (&ya[..len], &va[..len], &yb[..len], &vb[..len]);
+            let at = rel_col.len();
             rel_col.extend(ya.iter().zip(yb).map(|(a, b)| a - b));
-            for s in 0..len {
-                force[s] = M::madd(op.k, ya[s] - yb[s], op.c * (va[s] - vb[s]));
-            }
-            if let End::Mass(i) = op.a {
-                for (acc, f) in accbuf[i * BLK..i * BLK + len].iter_mut().zip(force.iter()) {
-                    *acc -= f;
-                }
-            }
-            if let End::Mass(i) = op.b {
-                for (acc, f) in accbuf[i * BLK..i * BLK + len].iter_mut().zip(force.iter()) {
-                    *acc += f;
-                }
+            let d = &rel_col[at..];
+            let (k, c) = (op.k, op.c);
+            for (f, (d, (va, vb))) in force[j * BLK..j * BLK + len]
+                .iter_mut()
+                .zip(d.iter().zip(va.iter().zip(vb)))
+            {
+                *f = M::madd(k, *d, c * (va - vb));
             }
         }
         if let Some(strain_col) = rest.get_mut(nl) {
@@ -704,10 +760,44 @@ impl Solver {
                 None => strain_col.resize(strain_col.len() + len, f64::NAN),
             }
         }
-        for (i, acc) in accbuf.chunks_exact(BLK).enumerate() {
-            let im = self.inv_mass[i];
-            if let Some(c) = mass_cols.get_mut(schema.col_acc(i)) {
-                c.extend(acc[..len].iter().map(|a| a * im));
+        // Each mass: the sum from 0 of its links' forces in link order (subtracted where it
+        // is end a), times 1 / m; `LINK_CHUNK` samples at a time in registers.
+        let force = &*force;
+        for (i, &im) in self.inv_mass.iter().enumerate() {
+            let terms = &self.mass_terms[self.mass_term_at[i]..self.mass_term_at[i + 1]];
+            let Some(col) = mass_cols.get_mut(schema.col_acc(i)) else {
+                continue;
+            };
+            let mut s = 0;
+            while s + LINK_CHUNK <= len {
+                let mut acc = [0.0f64; LINK_CHUNK];
+                for &(j, adds) in terms {
+                    let Some(f) = force
+                        .get(j * BLK + s..j * BLK + s + LINK_CHUNK)
+                        .and_then(|f| <&[f64; LINK_CHUNK]>::try_from(f).ok())
+                    else {
+                        continue;
+                    };
+                    if adds {
+                        for l in 0..LINK_CHUNK {
+                            acc[l] += f[l];
+                        }
+                    } else {
+                        for l in 0..LINK_CHUNK {
+                            acc[l] -= f[l];
+                        }
+                    }
+                }
+                col.extend_from_slice(&acc.map(|a| a * im));
+                s += LINK_CHUNK;
+            }
+            for s in s..len {
+                let mut acc = 0.0f64;
+                for &(j, adds) in terms {
+                    let f = force.get(j * BLK + s).copied().unwrap_or(0.0);
+                    acc = if adds { acc + f } else { acc - f };
+                }
+                col.push(acc * im);
             }
         }
     }
