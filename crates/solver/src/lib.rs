@@ -140,12 +140,33 @@ pub enum SolverError {
 
 /// Solver throughput on this machine, samples per second: `seconds` of a road signal at
 /// 1 kHz processed in 1 s windows through [`Solver::process_into`] (every response column
-/// and the window summaries), single thread, after one warm-up pass.
+/// and the window summaries), single thread, after one warm-up pass. The whole run's rate;
+/// see [`throughput`] for the per-window spread.
 pub fn throughput_samples_per_s(
     model: &Model,
     seconds: f64,
     mode: SolverMode,
 ) -> Result<f64, SolverError> {
+    Ok(throughput(model, seconds, mode)?.overall_samples_per_s)
+}
+
+/// Throughput of one run of [`throughput`], samples per second.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Throughput {
+    /// All samples over the whole run's time.
+    pub overall_samples_per_s: f64,
+    /// The median of the per-window rates (robust to a busy neighbour on a shared machine).
+    pub median_samples_per_s: f64,
+    /// The fastest window's rate (what the code does when nothing else competes).
+    pub best_samples_per_s: f64,
+}
+
+/// Like [`throughput_samples_per_s`], with each 1 s window timed on its own.
+pub fn throughput(
+    model: &Model,
+    seconds: f64,
+    mode: SolverMode,
+) -> Result<Throughput, SolverError> {
     let dt_s = 1e-3;
     let win = 1000;
     let n_win = (seconds.max(1.0)).ceil() as usize;
@@ -161,13 +182,22 @@ pub fn throughput_samples_per_s(
     let mut out = ResponseChunk::with_capacity(solver.schema(), win);
     // Warm-up window.
     solver.process_into(&t[..win], &road[..win], &road[..win], &mut out)?;
+    let mut per_window_s = Vec::with_capacity(n_win);
     let start = std::time::Instant::now();
     for w in 1..=n_win {
         let r = w * win..(w + 1) * win;
+        let t0 = std::time::Instant::now();
         solver.process_into(&t[r.clone()], &road[r.clone()], &road[r], &mut out)?;
+        per_window_s.push(t0.elapsed().as_secs_f64().max(1e-12));
     }
-    let el = start.elapsed().as_secs_f64();
-    Ok((n_win * win) as f64 / el.max(1e-12))
+    let el = start.elapsed().as_secs_f64().max(1e-12);
+    per_window_s.sort_by(f64::total_cmp);
+    let rate = |s: f64| win as f64 / s;
+    Ok(Throughput {
+        overall_samples_per_s: (n_win * win) as f64 / el,
+        median_samples_per_s: rate(per_window_s[per_window_s.len() / 2]),
+        best_samples_per_s: rate(per_window_s[0]),
+    })
 }
 
 #[cfg(test)]

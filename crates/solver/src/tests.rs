@@ -639,4 +639,6 @@ fn paper_analyses() {
 fn throughput_helper_runs() {
     let v = throughput_samples_per_s(&Model::paper(), 1.0, SolverMode::Modal).unwrap();
     assert!(v > 0.0 && v.is_finite());
+    let t = crate::throughput(&Model::paper(), 3.0, SolverMode::Modal).unwrap();
+    assert!(t.best_samples_per_s >= t.median_samples_per_s && t.median_samples_per_s > 0.0);
 }

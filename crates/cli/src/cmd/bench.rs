@@ -20,7 +20,9 @@ use crate::cmd::common::pipeline_error;
 #[derive(Args, Debug)]
 #[command(
     after_help = "Figures depend on the build: use `cargo run --release -- bench`. \
-`--json` prints `solver_samples_per_s` (one core, every response column computed) and \
+`--json` prints `solver_samples_per_s` (one core, every response column computed, over the \
+whole run; `solver_window_median_samples_per_s` and `solver_window_best_samples_per_s` time \
+each 1 s window on its own, which a busy neighbour on a shared machine disturbs less) and \
 `pipeline_samples_per_s` (Zenoh loopback in, Parquet and Rerun out), plus the details. The pipeline measurement runs a live pipeline (default sinks: Parquet and a .rrd file in a temporary folder) and --streams in-process chairs, each with its own Zenoh session on loopback, publishing a 1 kHz recording read into memory beforehand (the chairs' file parsing is not the pipeline's work) as fast as the pipeline takes it."
 )]
 pub struct BenchArgs {
@@ -54,7 +56,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         ));
     }
     let model = wheelvib_pipeline::load_model(None).map_err(pipeline_error)?;
-    let modal = wheelvib_solver::throughput_samples_per_s(&model, a.solver_s, SolverMode::Modal)?;
+    let modal_t = wheelvib_solver::throughput(&model, a.solver_s, SolverMode::Modal)?;
+    let modal = modal_t.overall_samples_per_s;
     let dense =
         wheelvib_solver::throughput_samples_per_s(&model, a.solver_s.min(5.0), SolverMode::Dense)?;
     let exposure_ns =
@@ -64,6 +67,13 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             "solver (modal, one core, all response columns + window summaries): {:>12.0} samples/s ({:.1} ns/sample)",
             modal,
             1e9 / modal
+        );
+        println!(
+            "  per 1 s window: median {:.0} samples/s ({:.1} ns/sample), best {:.0} ({:.1} ns/sample)",
+            modal_t.median_samples_per_s,
+            1e9 / modal_t.median_samples_per_s,
+            modal_t.best_samples_per_s,
+            1e9 / modal_t.best_samples_per_s
         );
         println!(
             "solver (dense 22x22 reference):                                     {:>12.0} samples/s ({:.1} ns/sample)",
@@ -89,6 +99,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     if a.json {
         let out = json!({
             "solver_samples_per_s": modal,
+            "solver_window_median_samples_per_s": modal_t.median_samples_per_s,
+            "solver_window_best_samples_per_s": modal_t.best_samples_per_s,
             "solver_dense_samples_per_s": dense,
             "exposure_ns_per_sample": exposure_ns,
             "pipeline_samples_per_s": pipeline.as_ref().map(|p| p.samples_per_s),
