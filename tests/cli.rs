@@ -307,3 +307,47 @@ fn replay_and_run_refuse_bad_input_with_exit_2() {
         "a refused replay wrote output"
     );
 }
+
+/// `replay` reads the file once into a temporary spool and publishes from it; when no spool
+/// can be made (here: the temporary folder does not exist) it says so and reads the file a
+/// second time instead. Both publish every sample.
+#[test]
+fn replay_spools_and_falls_back_when_the_temporary_folder_fails() {
+    let dir = tmp();
+    let mut text = String::from("t_s,front_m,rear_m\n");
+    for i in 0..2500 {
+        text.push_str(&format!("{},{},0\n", i as f64 * 0.001, 1e-3 * i as f64));
+    }
+    let input = write(dir.path(), "ok.csv", &text);
+    for tmpdir in [None, Some(dir.path().join("no-such-folder"))] {
+        let mut cmd = bin();
+        cmd.args([
+            "replay",
+            input.to_str().unwrap(),
+            "--trial",
+            "t",
+            "--chair",
+            "c",
+            "--speed",
+            "max",
+            "--wait-s",
+            "0",
+            "--listen",
+            &endpoint(free_port()),
+        ])
+        .current_dir(dir.path());
+        if let Some(t) = &tmpdir {
+            cmd.env("TMPDIR", t);
+        }
+        let o = cmd.output().unwrap();
+        let err = stderr(&o);
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains("read and checked 2500 samples"), "{err}");
+        assert!(err.contains("3 chunks"), "{err}");
+        assert_eq!(
+            err.contains("temporary spool file"),
+            tmpdir.is_some(),
+            "fallback note only when the spool failed: {err}"
+        );
+    }
+}

@@ -229,6 +229,14 @@ pub enum IngestError {
     /// Encoding a chunk failed.
     #[error(transparent)]
     Wire(#[from] wheelvib_wire::WireError),
+    /// Writing or reading the temporary spool file of a replay failed (e.g. the temporary
+    /// folder is full); the recording itself is fine.
+    #[error("temporary spool file (in {}): {source}", std::env::temp_dir().display())]
+    Spool {
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
     /// An invalid synthesis parameter.
     #[error("invalid synthesis parameter `{name}`: {reason}")]
     SynthParam {
@@ -248,6 +256,7 @@ impl IngestError {
                 | IngestError::NoSubscriber { .. }
                 | IngestError::NoAck { .. }
                 | IngestError::Wire(_)
+                | IngestError::Spool { .. }
         ) && !matches!(self, IngestError::Io { source, .. } if source.kind() != std::io::ErrorKind::NotFound)
     }
 }

@@ -4,6 +4,7 @@
 //! - [`live`]: Zenoh settings, the live subscriber ([`subscribe_excitation`]) and
 //!   [`replay`].
 //! - [`order`]: per-stream ordering, duplicates and gaps ([`StreamOrder`]), pure.
+//! - [`spool`]: a recording validated and encoded once, for [`replay`] ([`Spool`]).
 //! - [`synth`]: synthetic road excitations (`wheelvib synth`), pure; [`writer`] writes them.
 //!
 //! Commands that write output call [`validate`] on a file before anything else, so a bad
@@ -15,19 +16,21 @@ mod error;
 pub mod live;
 pub mod order;
 pub mod reader;
+pub mod spool;
 pub mod synth;
 pub mod writer;
 
 pub use error::IngestError;
 pub use live::{
     IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, ZenohSettings,
-    open_session, replay, replay_chunks, subscribe_excitation, zenoh_config,
+    open_session, replay, replay_chunks, replay_spool, subscribe_excitation, zenoh_config,
 };
 pub use order::{OrderConfig, Ordered, StreamCounters, StreamOrder};
 pub use reader::{
     GapInfo, Layout, ReadOptions, RecordingMeta, RecordingReader, RecordingSummary, open,
     open_with, validate, validate_with,
 };
+pub use spool::{Spool, SpoolChunks, SpooledChunk};
 pub use writer::write_recording;
 
 /// Alias kept for the design's naming: a recording is read through a [`RecordingReader`].

@@ -503,7 +503,69 @@ pub async fn replay_chunks(
     id: &StreamId,
     chunks: impl IntoIterator<Item = Result<ExcitationChunk, IngestError>>,
     opts: ReplayOptions,
+    progress: impl FnMut(u64),
+) -> Result<ReplayStats, IngestError> {
+    // The first chunk's layout, for the end-of-stream marker (a lock only because the
+    // future must be `Send`; never contended).
+    let layout: std::sync::Mutex<Option<Road>> = std::sync::Mutex::new(None);
+    let encoded = chunks.into_iter().map(|chunk| {
+        let chunk = chunk?;
+        if let Ok(mut first) = layout.lock()
+            && first.is_none()
+        {
+            *first = Some(chunk.road.clone());
+        }
+        Ok(Encoded {
+            t0_s: chunk.t_s.first().copied(),
+            rows: chunk.len() as u64,
+            payload: encode_excitation(&chunk)?,
+        })
+    });
+    publish(session, id, encoded, opts, progress, || {
+        let first = layout.lock().ok().and_then(|l| l.clone());
+        Ok(encode_excitation(&end_marker(first.as_ref()))?)
+    })
+    .await
+}
+
+/// Publishes a [`Spool`](crate::Spool) (a recording already read, validated and encoded)
+/// as [`replay`] would: paced by `opts.speed`, then the end-of-stream marker. Publishing
+/// only copies payloads, so at [`Speed::Max`] the subscribers set the pace.
+pub async fn replay_spool(
+    session: &zenoh::Session,
+    id: &StreamId,
+    spool: crate::Spool,
+    opts: ReplayOptions,
+    progress: impl FnMut(u64),
+) -> Result<ReplayStats, IngestError> {
+    let eos = spool.end_marker().to_vec();
+    let encoded = spool.into_chunks().map(|c| {
+        c.map(|c| Encoded {
+            t0_s: Some(c.t0_s),
+            rows: c.rows,
+            payload: c.payload,
+        })
+    });
+    publish(session, id, encoded, opts, progress, move || Ok(eos)).await
+}
+
+/// One chunk's payload, ready to put.
+struct Encoded {
+    t0_s: Option<f64>,
+    rows: u64,
+    payload: Vec<u8>,
+}
+
+/// The publishing loop shared by the replays: declare the publisher, wait for a subscriber
+/// if asked, put every payload (paced), then the end-of-stream marker, then wait for the
+/// subscriber's confirmation if asked.
+async fn publish(
+    session: &zenoh::Session,
+    id: &StreamId,
+    chunks: impl Iterator<Item = Result<Encoded, IngestError>>,
+    opts: ReplayOptions,
     mut progress: impl FnMut(u64),
+    end_of_stream: impl FnOnce() -> Result<Vec<u8>, IngestError>,
 ) -> Result<ReplayStats, IngestError> {
     let key = id.excitation_key();
     let publisher = session
@@ -525,29 +587,24 @@ pub async fn replay_chunks(
         elapsed_s: 0.0,
     };
     let mut t_first: Option<f64> = None;
-    let mut last_road: Option<Road> = None;
     for chunk in chunks {
         let chunk = chunk?;
-        if let (Speed::Realtime(factor), Some(&t0)) = (opts.speed, chunk.t_s.first()) {
+        if let (Speed::Realtime(factor), Some(t0)) = (opts.speed, chunk.t0_s) {
             let first = *t_first.get_or_insert(t0);
             let due = Duration::from_secs_f64(((t0 - first) / factor).max(0.0));
             tokio::time::sleep_until(tokio::time::Instant::from_std(start + due)).await;
         }
-        let bytes = encode_excitation(&chunk)?;
-        stats.bytes += bytes.len() as u64;
+        stats.bytes += chunk.payload.len() as u64;
         publisher
-            .put(bytes)
+            .put(chunk.payload)
             .await
             .map_err(|source| IngestError::Zenoh {
                 what: "put",
                 source,
             })?;
-        stats.samples += chunk.len() as u64;
+        stats.samples += chunk.rows;
         stats.chunks += 1;
         progress(stats.samples);
-        if last_road.is_none() {
-            last_road = Some(chunk.road.clone());
-        }
     }
     // Subscribe to the confirmation before sending the marker, so it cannot be missed.
     let ack = match opts.wait_for_ack {
@@ -565,9 +622,8 @@ pub async fn replay_chunks(
         )),
         None => None,
     };
-    let eos = encode_excitation(&end_marker(last_road.as_ref()))?;
     publisher
-        .put(eos)
+        .put(end_of_stream()?)
         .await
         .map_err(|source| IngestError::Zenoh {
             what: "put",

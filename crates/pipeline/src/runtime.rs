@@ -221,6 +221,7 @@ pub async fn run(
     let model = Arc::new(load_model(p.model.params.as_deref())?);
     let stage = stage_config(&p);
     // Validate a replayed file before anything is written.
+    let mut notes = Vec::new();
     let replay = match p.source.kind {
         SourceKind::Replay => {
             let file = p
@@ -228,7 +229,29 @@ pub async fn run(
                 .file
                 .clone()
                 .ok_or_else(|| PipelineError::Internal("no file".into()))?;
-            let summary = wheelvib_ingest::validate(&file)?;
+            // Read (so validate) and encode the file once into a temporary spool; if no
+            // spool can be made, validate now and read the file again to publish.
+            let reader = wheelvib_ingest::open_with(
+                &file,
+                wheelvib_ingest::ReadOptions {
+                    chunk_rows: 8192,
+                    allow_gaps: false,
+                },
+            )?;
+            let spool = match wheelvib_ingest::Spool::build(reader, p.source.chunk_rows, |_| {}) {
+                Ok(spool) => Some(spool),
+                Err(e @ wheelvib_ingest::IngestError::Spool { .. }) => {
+                    notes.push(format!(
+                        "{e}; validated first, then read the file again to replay it"
+                    ));
+                    None
+                }
+                Err(e) => return Err(e.into()),
+            };
+            let summary = match &spool {
+                Some(s) => s.summary().clone(),
+                None => wheelvib_ingest::validate(&file)?,
+            };
             crate::check_layout(&summary, &model)?;
             stats
                 .expected_samples
@@ -238,7 +261,7 @@ pub async fn run(
                 None => default_trial(&file),
             };
             let chair = p.source.chair.clone().unwrap_or_else(|| "0".into());
-            Some((file, StreamId::new(&trial, &chair)?))
+            Some((file, spool, StreamId::new(&trial, &chair)?))
         }
         SourceKind::Live => None,
     };
@@ -256,7 +279,7 @@ pub async fn run(
         ..OrderConfig::default()
     };
     let key_exprs = match &replay {
-        Some((_, id)) => vec![id.excitation_key()],
+        Some((_, _, id)) => vec![id.excitation_key()],
         None => p.source.key_exprs.clone(),
     };
     let mut subs = Vec::new();
@@ -282,7 +305,7 @@ pub async fn run(
             .map_err(|e| PipelineError::Internal(e.to_string()))?
     };
 
-    let replay_task = replay.map(|(file, id)| {
+    let replay_task = replay.map(|(file, spool, id)| {
         let session = session.clone();
         let speed = match parse_speed(&p.source.speed) {
             Ok(Some(x)) => Speed::Realtime(x),
@@ -298,14 +321,23 @@ pub async fn run(
         // `put`, and that delivery blocks while the subscriber's queue is full
         // (back-pressure), which must not stall a runtime worker.
         let handle = tokio::runtime::Handle::current();
-        tokio::task::spawn_blocking(move || {
-            let reader = wheelvib_ingest::open(&file)?;
-            handle.block_on(wheelvib_ingest::replay(&session, &id, reader, opts, |_| {}))
+        tokio::task::spawn_blocking(move || match spool {
+            Some(spool) => handle.block_on(wheelvib_ingest::replay_spool(
+                &session,
+                &id,
+                spool,
+                opts,
+                |_| {},
+            )),
+            None => {
+                let reader = wheelvib_ingest::open(&file)?;
+                handle.block_on(wheelvib_ingest::replay(&session, &id, reader, opts, |_| {}))
+            }
         })
     });
 
     // Wait for a signal, the end of every stream, a failed stage, or a failed replay.
-    let mut warnings = Vec::new();
+    let mut warnings = notes;
     let mut replay_task = replay_task;
     let mut replay_error = None;
     tokio::pin!(shutdown);

@@ -8,7 +8,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use wheelvib_ingest::live::DEFAULT_LISTEN;
 use wheelvib_ingest::{
-    ReadOptions, ReplayOptions, Speed, ZenohSettings, open_session, open_with, replay, validate,
+    IngestError, ReadOptions, RecordingSummary, ReplayOptions, Speed, Spool, ZenohSettings,
+    open_session, open_with, replay, replay_spool, validate,
 };
 use wheelvib_wire::StreamId;
 
@@ -60,20 +61,42 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             "invalid --chunk-s {chunk_s}: use a positive number of seconds"
         )));
     }
-    // Validate the whole file before publishing anything.
-    let summary = validate(&args.input).map_err(bad_input)?;
+    // Read (so validate) the whole file before publishing anything, encoding it once into a
+    // temporary spool that the publishing pass then only copies to Zenoh.
+    let open = |chunk_rows| {
+        open_with(
+            &args.input,
+            ReadOptions {
+                chunk_rows,
+                allow_gaps: false,
+            },
+        )
+        .map_err(bad_input)
+    };
+    let read_start = std::time::Instant::now();
+    let reader = open(8192)?;
+    let dt_s = reader.meta().dt_s;
+    let chunk_rows = ((chunk_s / dt_s).round() as usize).clamp(2, 1 << 20);
+    let read_bar = progress_bar(
+        reader.meta().rows,
+        "{spinner} reading and checking {pos} samples {per_sec}",
+    );
+    let source = match Spool::build(reader, chunk_rows, |n| read_bar.set_position(n)) {
+        Ok(spool) => Source::Spool(spool),
+        Err(e @ IngestError::Spool { .. }) => {
+            // Not the file's fault: read it twice instead (validate, then read to publish).
+            eprintln!("wheelvib: note: {e}; validating first, then reading the file again");
+            let summary = validate(&args.input).map_err(bad_input)?;
+            Source::File(summary, Box::new(open(chunk_rows)?))
+        }
+        Err(e) => return Err(bad_input(e)),
+    };
+    read_bar.finish_and_clear();
+    let read_s = read_start.elapsed().as_secs_f64();
+    let summary = source.summary().clone();
     if let Some(note) = summary.ignored_note() {
         eprintln!("wheelvib: note: {}: {note}", args.input.display());
     }
-    let chunk_rows = ((chunk_s / summary.dt_s).round() as usize).clamp(2, 1 << 20);
-    let reader = open_with(
-        &args.input,
-        ReadOptions {
-            chunk_rows,
-            allow_gaps: false,
-        },
-    )
-    .map_err(bad_input)?;
     let connect = if args.connect.is_empty() && args.listen.is_empty() {
         vec![DEFAULT_LISTEN.to_string()]
     } else {
@@ -91,16 +114,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         wait_for_ack: (args.wait_s > 0.0).then(|| Duration::from_secs_f64(args.wait_s)),
     };
 
-    let bar = if std::io::stderr().is_terminal() {
-        ProgressBar::new(summary.rows)
-    } else {
-        ProgressBar::hidden()
-    };
-    if let Ok(style) =
-        ProgressStyle::with_template("{spinner} {bar:40} {pos}/{len} samples {per_sec} eta {eta}")
-    {
-        bar.set_style(style);
-    }
+    let bar = progress_bar(
+        Some(summary.rows),
+        "{spinner} {bar:40} {pos}/{len} samples {per_sec} eta {eta}",
+    );
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
@@ -112,15 +129,21 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 anyhow::Error::new(e)
             }
         })?;
-        let stats = replay(&session, &id, reader, opts, |n| bar.set_position(n)).await;
+        let progress = |n| bar.set_position(n);
+        let stats = match source {
+            Source::Spool(spool) => replay_spool(&session, &id, spool, opts, progress).await,
+            Source::File(_, reader) => replay(&session, &id, *reader, opts, progress).await,
+        };
         // Closing drains Zenoh's transmission queue: the end-of-stream marker goes out.
         let _ = session.close().await;
         stats.map_err(anyhow::Error::new)
     })?;
     bar.finish_and_clear();
     eprintln!(
-        "replayed {} samples ({:.3} s of data, {} chunks) on {} in {:.3} s ({:.2} M samples/s), then end of stream",
-        stats.samples,
+        "read and checked {} samples in {:.3} s ({:.2} M samples/s); replayed them ({:.3} s of data, {} chunks) on {} in {:.3} s ({:.2} M samples/s), then end of stream",
+        summary.rows,
+        read_s,
+        summary.rows as f64 / read_s.max(1e-9) / 1e6,
         summary.t_end_s - summary.t0_s,
         stats.chunks,
         id.excitation_key(),
@@ -128,4 +151,34 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         stats.samples as f64 / stats.elapsed_s.max(1e-9) / 1e6
     );
     Ok(())
+}
+
+/// What is published: the spool, or (when the spool failed) the file read a second time.
+enum Source {
+    Spool(Spool),
+    File(RecordingSummary, Box<wheelvib_ingest::RecordingReader>),
+}
+
+impl Source {
+    fn summary(&self) -> &RecordingSummary {
+        match self {
+            Source::Spool(s) => s.summary(),
+            Source::File(s, _) => s,
+        }
+    }
+}
+
+/// A progress bar on a terminal (hidden otherwise): `len` known or a spinner.
+fn progress_bar(len: Option<u64>, template: &str) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = match len {
+        Some(n) => ProgressBar::new(n),
+        None => ProgressBar::new_spinner(),
+    };
+    if let Ok(style) = ProgressStyle::with_template(template) {
+        bar.set_style(style);
+    }
+    bar
 }

@@ -1,0 +1,342 @@
+//! A recording read (so validated) and encoded once, into an unnamed temporary file.
+//!
+//! `wheelvib replay` must refuse a bad file before it publishes anything, so the whole file
+//! is read before the first put. Reading it twice (validate, then read again to publish)
+//! parses every number twice, and parsing is what replay spends its time on. Instead the
+//! validating pass encodes each chunk into its wire payload and appends it to a spool
+//! file; publishing then only copies payloads from the spool (from the page cache, for
+//! any file that fits in memory) to Zenoh.
+//!
+//! The spool is an unnamed temporary file ([`tempfile::tempfile`]: it has no name in the
+//! file system, so it disappears when the process ends however it ends). Memory stays
+//! bounded: one chunk and the write buffer. Records are
+//! `[payload bytes: u64 LE][rows: u64 LE][first t_s: f64 LE][payload]`.
+
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+
+use wheelvib_wire::{ExcitationChunk, Road, encode_excitation};
+
+use crate::{IngestError, Layout, RecordingReader, RecordingSummary};
+
+/// Bytes of a record header.
+const HEADER: usize = 24;
+
+/// A validated recording, encoded in chunks, ready to publish.
+#[derive(Debug)]
+pub struct Spool {
+    file: File,
+    summary: RecordingSummary,
+    chunks: u64,
+    bytes: u64,
+    end_marker: Vec<u8>,
+}
+
+/// One spooled chunk.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpooledChunk {
+    /// Time of the chunk's first row, s.
+    pub t0_s: f64,
+    /// Rows in the chunk.
+    pub rows: u64,
+    /// The chunk's wire payload (Arrow IPC, as [`encode_excitation`] makes it).
+    pub payload: Vec<u8>,
+}
+
+fn spool_error(source: std::io::Error) -> IngestError {
+    IngestError::Spool { source }
+}
+
+/// Collects rows into chunks of exactly `rows` rows (the last one shorter).
+struct Rechunk {
+    rows: usize,
+    layout: Layout,
+    t: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Rechunk {
+    fn new(layout: Layout, rows: usize) -> Self {
+        Self {
+            rows,
+            layout,
+            t: Vec::with_capacity(rows),
+            a: Vec::with_capacity(rows),
+            b: Vec::with_capacity(rows),
+        }
+    }
+
+    /// Appends `chunk`'s rows, handing every full chunk to `emit`.
+    fn push(
+        &mut self,
+        chunk: &ExcitationChunk,
+        emit: &mut impl FnMut(ExcitationChunk) -> Result<(), IngestError>,
+    ) -> Result<(), IngestError> {
+        let (a, b): (&[f64], &[f64]) = match &chunk.road {
+            Road::FrontRear { front_m, rear_m } => (front_m, rear_m),
+            Road::RoadSpeed { road_m, speed_m_s } => (road_m, speed_m_s.as_deref().unwrap_or(&[])),
+        };
+        let mut i = 0;
+        while i < chunk.t_s.len() {
+            let take = (self.rows - self.t.len()).min(chunk.t_s.len() - i);
+            self.t.extend_from_slice(&chunk.t_s[i..i + take]);
+            self.a.extend_from_slice(&a[i..i + take]);
+            if let Some(b) = b.get(i..i + take) {
+                self.b.extend_from_slice(b);
+            }
+            i += take;
+            if self.t.len() == self.rows {
+                emit(self.take())?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The rows collected so far as one chunk (emptying the collector).
+    fn take(&mut self) -> ExcitationChunk {
+        let cap = self.rows;
+        let t_s = std::mem::replace(&mut self.t, Vec::with_capacity(cap));
+        let a = std::mem::replace(&mut self.a, Vec::with_capacity(cap));
+        let b = std::mem::replace(&mut self.b, Vec::with_capacity(cap));
+        let road = match self.layout {
+            Layout::FrontRear => Road::FrontRear {
+                front_m: a,
+                rear_m: b,
+            },
+            Layout::RoadSpeed { speed } => Road::RoadSpeed {
+                road_m: a,
+                speed_m_s: speed.then_some(b),
+            },
+        };
+        ExcitationChunk { t_s, road }
+    }
+}
+
+impl Spool {
+    /// Reads the whole recording (every row validated as [`crate::validate`] does),
+    /// encoding it in chunks of `chunk_rows` rows (at least 2; the last chunk may be
+    /// shorter). `progress` gets the rows read so far after each chunk. A bad file gives
+    /// its reader error; a failing spool file [`IngestError::Spool`].
+    pub fn build(
+        mut reader: RecordingReader,
+        chunk_rows: usize,
+        mut progress: impl FnMut(u64),
+    ) -> Result<Self, IngestError> {
+        let layout = reader.meta().layout;
+        let file = tempfile::tempfile().map_err(spool_error)?;
+        let mut out = BufWriter::with_capacity(1 << 20, file);
+        let mut chunks = 0u64;
+        let mut bytes = 0u64;
+        let mut rows = 0u64;
+        let mut emit = |c: ExcitationChunk| -> Result<(), IngestError> {
+            let payload = encode_excitation(&c)?;
+            let mut head = [0u8; HEADER];
+            head[..8].copy_from_slice(&(payload.len() as u64).to_le_bytes());
+            head[8..16].copy_from_slice(&(c.len() as u64).to_le_bytes());
+            head[16..].copy_from_slice(&c.t_s.first().copied().unwrap_or(f64::NAN).to_le_bytes());
+            out.write_all(&head).map_err(spool_error)?;
+            out.write_all(&payload).map_err(spool_error)?;
+            chunks += 1;
+            bytes += payload.len() as u64;
+            Ok(())
+        };
+        let mut collect = Rechunk::new(layout, chunk_rows.max(2));
+        for chunk in reader.by_ref() {
+            let chunk = chunk?;
+            rows += chunk.len() as u64;
+            collect.push(&chunk, &mut emit)?;
+            progress(rows);
+        }
+        if !collect.t.is_empty() {
+            emit(collect.take())?;
+        }
+        let end_marker = encode_excitation(&Rechunk::new(layout, 2).take())?;
+        let mut file = out.into_inner().map_err(|e| spool_error(e.into_error()))?;
+        file.flush().map_err(spool_error)?;
+        file.seek(SeekFrom::Start(0)).map_err(spool_error)?;
+        Ok(Self {
+            file,
+            summary: reader.summary(),
+            chunks,
+            bytes,
+            end_marker,
+        })
+    }
+
+    /// The recording's summary (rows, time base, layout, ignored columns).
+    pub fn summary(&self) -> &RecordingSummary {
+        &self.summary
+    }
+
+    /// Chunks spooled.
+    pub fn chunks(&self) -> u64 {
+        self.chunks
+    }
+
+    /// Payload bytes spooled (without record headers).
+    pub fn payload_bytes(&self) -> u64 {
+        self.bytes
+    }
+
+    /// The end-of-stream payload of this recording's layout (zero rows).
+    pub fn end_marker(&self) -> &[u8] {
+        &self.end_marker
+    }
+
+    /// The spooled chunks in order, read back from the spool file.
+    pub fn into_chunks(self) -> SpoolChunks {
+        SpoolChunks {
+            reader: BufReader::with_capacity(1 << 20, self.file),
+            left: self.chunks,
+        }
+    }
+}
+
+/// Iterator over a spool's chunks ([`Spool::into_chunks`]).
+#[derive(Debug)]
+pub struct SpoolChunks {
+    reader: BufReader<File>,
+    left: u64,
+}
+
+impl Iterator for SpoolChunks {
+    type Item = Result<SpooledChunk, IngestError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        let mut read = || -> std::io::Result<SpooledChunk> {
+            let mut head = [0u8; HEADER];
+            self.reader.read_exact(&mut head)?;
+            let word = |i: usize| {
+                let mut w = [0u8; 8];
+                w.copy_from_slice(&head[i..i + 8]);
+                w
+            };
+            let len = usize::try_from(u64::from_le_bytes(word(0)))
+                .map_err(|_| std::io::Error::other("spool record too large"))?;
+            let mut payload = vec![0u8; len];
+            self.reader.read_exact(&mut payload)?;
+            Ok(SpooledChunk {
+                t0_s: f64::from_le_bytes(word(16)),
+                rows: u64::from_le_bytes(word(8)),
+                payload,
+            })
+        };
+        Some(read().map_err(spool_error))
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let n = usize::try_from(self.left).unwrap_or(usize::MAX);
+        (n, Some(n))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{ReadOptions, open_with};
+    use wheelvib_wire::decode_excitation;
+
+    fn write(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    /// Every row comes back, in order, in chunks of exactly the asked size (the last one
+    /// shorter), for both layouts, whatever the reader's own chunk size.
+    #[test]
+    fn spool_round_trip_rechunks() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut fr = String::from("t_s,front_m,rear_m\n");
+        let mut rs = String::from("t_s,road_m,speed_m_s,extra\n");
+        for i in 0..1003 {
+            let t = i as f64 * 0.001;
+            fr.push_str(&format!("{t},{},{}\n", 0.1 * t, -0.2 * t));
+            rs.push_str(&format!("{t},{},1.5,x\n", 0.3 * t));
+        }
+        for (name, text) in [("fr.csv", fr), ("rs.csv", rs)] {
+            let path = write(dir.path(), name, &text);
+            for read_rows in [7usize, 100, 8192] {
+                let reader = open_with(
+                    &path,
+                    ReadOptions {
+                        chunk_rows: read_rows,
+                        allow_gaps: false,
+                    },
+                )
+                .unwrap();
+                let mut seen = 0;
+                let spool = Spool::build(reader, 100, |n| seen = n).unwrap();
+                assert_eq!(seen, 1003);
+                assert_eq!(spool.summary().rows, 1003);
+                assert_eq!(spool.chunks(), 11);
+                let eos = decode_excitation(spool.end_marker()).unwrap();
+                assert!(eos.is_empty());
+                let mut rows = 0usize;
+                for (k, c) in spool.into_chunks().enumerate() {
+                    let c = c.unwrap();
+                    let chunk = decode_excitation(&c.payload).unwrap();
+                    assert_eq!(chunk.len() as u64, c.rows);
+                    assert_eq!(chunk.len(), if k < 10 { 100 } else { 3 });
+                    assert_eq!(c.t0_s, chunk.t_s[0]);
+                    for (j, t) in chunk.t_s.iter().enumerate() {
+                        assert_eq!(*t, ((rows + j) as f64 * 0.001), "{name}");
+                    }
+                    match (&chunk.road, &eos.road) {
+                        (Road::FrontRear { front_m, rear_m }, Road::FrontRear { .. }) => {
+                            assert_eq!(front_m[1], 0.1 * chunk.t_s[1]);
+                            assert_eq!(rear_m[1], -0.2 * chunk.t_s[1]);
+                        }
+                        (
+                            Road::RoadSpeed {
+                                road_m,
+                                speed_m_s: Some(v),
+                            },
+                            Road::RoadSpeed {
+                                speed_m_s: Some(_), ..
+                            },
+                        ) => {
+                            assert_eq!(road_m[1], 0.3 * chunk.t_s[1]);
+                            assert!(v.iter().all(|s| *s == 1.5));
+                        }
+                        other => panic!("{name}: layout {other:?}"),
+                    }
+                    rows += chunk.len();
+                }
+                assert_eq!(rows, 1003);
+            }
+        }
+    }
+
+    /// A bad row anywhere refuses the whole file with the reader's error.
+    #[test]
+    fn bad_row_refuses_the_spool() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut text = String::from("t_s,front_m,rear_m\n");
+        for i in 0..500 {
+            let v = if i == 377 {
+                "nan".to_string()
+            } else {
+                "0.0".into()
+            };
+            text.push_str(&format!("{},{v},0.0\n", i as f64 * 0.01));
+        }
+        let path = write(dir.path(), "bad.csv", &text);
+        // Small reader chunks, so the bad row is met while spooling, not at open.
+        let opts = ReadOptions {
+            chunk_rows: 50,
+            allow_gaps: false,
+        };
+        let reader = open_with(&path, opts).unwrap();
+        let err = Spool::build(reader, 50, |_| {}).unwrap_err();
+        assert!(
+            matches!(err, IngestError::NonFinite { row: 378, .. }),
+            "{err}"
+        );
+    }
+}
