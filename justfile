@@ -21,6 +21,11 @@ bench:
     gcc -O3 -march=native crates/solver/benches/c_baseline/dense.c -lm -o /tmp/wheelvib-dense && /tmp/wheelvib-dense
     cargo run --release -- bench
 
+# Issue 2's target: the solver against the C dense 22x22 update, run alternately (median ratio)
+bench-vs-c rounds="7":
+    cargo build --release
+    crates/solver/benches/c_baseline/compare.sh {{rounds}}
+
 # Open the default run's recording in the Rerun viewer 0.36 (pip install rerun-sdk==0.36.3)
 view FILE="out/wheelvib.rrd":
     rerun {{FILE}}

@@ -51,6 +51,21 @@ impl Layout {
             Layout::RoadSpeed { speed: false } => &["road_m"],
         }
     }
+
+    /// The road of a chunk of this layout from its data columns in [`Layout::columns`]
+    /// order (`b` is ignored when the layout has one data column).
+    pub fn road(self, a: Vec<f64>, b: Vec<f64>) -> Road {
+        match self {
+            Layout::FrontRear => Road::FrontRear {
+                front_m: a,
+                rear_m: b,
+            },
+            Layout::RoadSpeed { speed } => Road::RoadSpeed {
+                road_m: a,
+                speed_m_s: speed.then_some(b),
+            },
+        }
+    }
 }
 
 /// Reading options.
@@ -432,17 +447,10 @@ impl RecordingReader {
         if t.is_empty() {
             return Ok(None);
         }
-        let road = match self.layout {
-            Layout::FrontRear => Road::FrontRear {
-                front_m: a,
-                rear_m: b,
-            },
-            Layout::RoadSpeed { speed } => Road::RoadSpeed {
-                road_m: a,
-                speed_m_s: speed.then_some(b),
-            },
-        };
-        Ok(Some(ExcitationChunk { t_s: t, road }))
+        Ok(Some(ExcitationChunk {
+            t_s: t,
+            road: self.layout.road(a, b),
+        }))
     }
 }
 

@@ -99,17 +99,10 @@ impl Rechunk {
         let t_s = std::mem::replace(&mut self.t, Vec::with_capacity(cap));
         let a = std::mem::replace(&mut self.a, Vec::with_capacity(cap));
         let b = std::mem::replace(&mut self.b, Vec::with_capacity(cap));
-        let road = match self.layout {
-            Layout::FrontRear => Road::FrontRear {
-                front_m: a,
-                rear_m: b,
-            },
-            Layout::RoadSpeed { speed } => Road::RoadSpeed {
-                road_m: a,
-                speed_m_s: speed.then_some(b),
-            },
-        };
-        ExcitationChunk { t_s, road }
+        ExcitationChunk {
+            t_s,
+            road: self.layout.road(a, b),
+        }
     }
 }
 
