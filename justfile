@@ -17,7 +17,7 @@ lint:
 
 # Benchmarks: criterion benches of the pure crates, the C reference, then the end-to-end figures
 bench:
-    cargo bench -p wheelvib-solver -p wheelvib-exposure -p wheelvib-wire
+    cargo bench -p wheelvib-solver -p wheelvib-exposure -p wheelvib-wire -p wheelvib-ingest
     gcc -O3 -march=native crates/solver/benches/c_baseline/dense.c -lm -o /tmp/wheelvib-dense && /tmp/wheelvib-dense
     cargo run --release -- bench
 

@@ -17,6 +17,13 @@ use crate::exit::bad_input;
 
 /// Arguments of `wheelvib replay`.
 #[derive(Args, Debug)]
+#[command(
+    after_help = "The whole file is read and checked before anything is published (a bad file \
+exits 2 naming file, row and column, with nothing sent). That pass also encodes every chunk into \
+an unnamed temporary spool file in $TMPDIR, gone when the process ends; publishing then only \
+copies the spool to Zenoh. If no spool can be made, replay says so and reads the file a second \
+time instead. At the end it prints both passes' sample rates. Payload format: docs/wire-format.md."
+)]
 pub struct ReplayArgs {
     /// Recorded file (`.csv` or `.parquet`), validated before anything is published.
     pub input: PathBuf,
