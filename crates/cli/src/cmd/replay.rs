@@ -147,10 +147,11 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     })?;
     bar.finish_and_clear();
     eprintln!(
-        "read and checked {} samples in {:.3} s ({:.2} M samples/s); replayed them ({:.3} s of data, {} chunks) on {} in {:.3} s ({:.2} M samples/s), then end of stream",
+        "read and checked {} samples in {:.3} s ({:.2} M samples/s); replayed {} samples ({:.3} s of data, {} chunks) on {} in {:.3} s ({:.2} M samples/s), then end of stream",
         summary.rows,
         read_s,
         summary.rows as f64 / read_s.max(1e-9) / 1e6,
+        stats.samples,
         summary.t_end_s - summary.t0_s,
         stats.chunks,
         id.excitation_key(),
