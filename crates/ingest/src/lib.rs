@@ -23,14 +23,15 @@ pub mod writer;
 pub use error::IngestError;
 pub use live::{
     IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, ZenohSettings,
-    open_session, replay, replay_chunks, replay_spool, subscribe_excitation, zenoh_config,
+    open_session, replay, replay_chunks, replay_prepared, replay_spool, subscribe_excitation,
+    zenoh_config,
 };
 pub use order::{OrderConfig, Ordered, StreamCounters, StreamOrder};
 pub use reader::{
     GapInfo, Layout, ReadOptions, RecordingMeta, RecordingReader, RecordingSummary, open,
     open_with, validate, validate_with,
 };
-pub use spool::{Spool, SpoolChunks, SpooledChunk};
+pub use spool::{Prepared, Spool, SpoolChunks, SpooledChunk};
 pub use writer::write_recording;
 
 /// Alias kept for the design's naming: a recording is read through a [`RecordingReader`].

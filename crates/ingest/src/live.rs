@@ -549,6 +549,23 @@ pub async fn replay_spool(
     publish(session, id, encoded, opts, progress, move || Ok(eos)).await
 }
 
+/// Publishes a [`Prepared`](crate::Prepared) recording: from its spool
+/// ([`replay_spool`]), or by reading the file again ([`replay`]).
+pub async fn replay_prepared(
+    session: &zenoh::Session,
+    id: &StreamId,
+    prepared: crate::Prepared,
+    opts: ReplayOptions,
+    progress: impl FnMut(u64),
+) -> Result<ReplayStats, IngestError> {
+    match prepared {
+        crate::Prepared::Spool(spool) => replay_spool(session, id, spool, opts, progress).await,
+        crate::Prepared::Reread { reader, .. } => {
+            replay(session, id, *reader, opts, progress).await
+        }
+    }
+}
+
 /// One chunk's payload, ready to put.
 struct Encoded {
     t0_s: Option<f64>,

@@ -186,6 +186,72 @@ impl Spool {
     }
 }
 
+/// A recording made ready to replay: read, validated and spooled, or, when no spool could
+/// be made (e.g. the temporary folder is full), validated and opened again for a second
+/// read. Either way the whole file has passed before anything is published.
+#[derive(Debug)]
+pub enum Prepared {
+    /// Validated and encoded once.
+    Spool(Spool),
+    /// Validated; `reader` reads the file again to publish it.
+    Reread {
+        /// The recording's summary.
+        summary: RecordingSummary,
+        /// A fresh reader of the file.
+        reader: Box<RecordingReader>,
+        /// Why no spool could be made.
+        spool_error: IngestError,
+    },
+}
+
+impl Prepared {
+    /// Reads `reader`'s whole recording into a [`Spool`] of `chunk_rows`-row chunks
+    /// ([`Spool::build`]; `progress` as there); falls back to [`Prepared::Reread`] only when
+    /// the spool file fails, never when the recording is bad (its error is returned).
+    pub fn prepare(
+        reader: RecordingReader,
+        chunk_rows: usize,
+        progress: impl FnMut(u64),
+    ) -> Result<Self, IngestError> {
+        let path = reader.meta().path;
+        match Spool::build(reader, chunk_rows, progress) {
+            Ok(spool) => Ok(Prepared::Spool(spool)),
+            Err(spool_error @ IngestError::Spool { .. }) => {
+                let summary = crate::validate(&path)?;
+                let reader = crate::open_with(
+                    &path,
+                    crate::ReadOptions {
+                        chunk_rows,
+                        allow_gaps: false,
+                    },
+                )?;
+                Ok(Prepared::Reread {
+                    summary,
+                    reader: Box::new(reader),
+                    spool_error,
+                })
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The recording's summary (rows, time base, layout, ignored columns).
+    pub fn summary(&self) -> &RecordingSummary {
+        match self {
+            Prepared::Spool(s) => s.summary(),
+            Prepared::Reread { summary, .. } => summary,
+        }
+    }
+
+    /// Why no spool could be made, when the file is read a second time instead.
+    pub fn spool_error(&self) -> Option<&IngestError> {
+        match self {
+            Prepared::Spool(_) => None,
+            Prepared::Reread { spool_error, .. } => Some(spool_error),
+        }
+    }
+}
+
 /// Iterator over a spool's chunks ([`Spool::into_chunks`]).
 #[derive(Debug)]
 pub struct SpoolChunks {

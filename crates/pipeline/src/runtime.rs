@@ -238,20 +238,13 @@ pub async fn run(
                     allow_gaps: false,
                 },
             )?;
-            let spool = match wheelvib_ingest::Spool::build(reader, p.source.chunk_rows, |_| {}) {
-                Ok(spool) => Some(spool),
-                Err(e @ wheelvib_ingest::IngestError::Spool { .. }) => {
-                    notes.push(format!(
-                        "{e}; validated first, then read the file again to replay it"
-                    ));
-                    None
-                }
-                Err(e) => return Err(e.into()),
-            };
-            let summary = match &spool {
-                Some(s) => s.summary().clone(),
-                None => wheelvib_ingest::validate(&file)?,
-            };
+            let prepared = wheelvib_ingest::Prepared::prepare(reader, p.source.chunk_rows, |_| {})?;
+            if let Some(e) = prepared.spool_error() {
+                notes.push(format!(
+                    "{e}; validated first, then read the file again to replay it"
+                ));
+            }
+            let summary = prepared.summary().clone();
             crate::check_layout(&summary, &model)?;
             stats
                 .expected_samples
@@ -261,7 +254,7 @@ pub async fn run(
                 None => default_trial(&file),
             };
             let chair = p.source.chair.clone().unwrap_or_else(|| "0".into());
-            Some((file, spool, StreamId::new(&trial, &chair)?))
+            Some((prepared, StreamId::new(&trial, &chair)?))
         }
         SourceKind::Live => None,
     };
@@ -279,7 +272,7 @@ pub async fn run(
         ..OrderConfig::default()
     };
     let key_exprs = match &replay {
-        Some((_, _, id)) => vec![id.excitation_key()],
+        Some((_, id)) => vec![id.excitation_key()],
         None => p.source.key_exprs.clone(),
     };
     let mut subs = Vec::new();
@@ -305,7 +298,7 @@ pub async fn run(
             .map_err(|e| PipelineError::Internal(e.to_string()))?
     };
 
-    let replay_task = replay.map(|(file, spool, id)| {
+    let replay_task = replay.map(|(prepared, id)| {
         let session = session.clone();
         let speed = match parse_speed(&p.source.speed) {
             Ok(Some(x)) => Speed::Realtime(x),
@@ -321,18 +314,14 @@ pub async fn run(
         // `put`, and that delivery blocks while the subscriber's queue is full
         // (back-pressure), which must not stall a runtime worker.
         let handle = tokio::runtime::Handle::current();
-        tokio::task::spawn_blocking(move || match spool {
-            Some(spool) => handle.block_on(wheelvib_ingest::replay_spool(
+        tokio::task::spawn_blocking(move || {
+            handle.block_on(wheelvib_ingest::replay_prepared(
                 &session,
                 &id,
-                spool,
+                prepared,
                 opts,
                 |_| {},
-            )),
-            None => {
-                let reader = wheelvib_ingest::open(&file)?;
-                handle.block_on(wheelvib_ingest::replay(&session, &id, reader, opts, |_| {}))
-            }
+            ))
         })
     });
 

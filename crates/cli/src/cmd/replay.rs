@@ -8,8 +8,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use wheelvib_ingest::live::DEFAULT_LISTEN;
 use wheelvib_ingest::{
-    IngestError, ReadOptions, RecordingSummary, ReplayOptions, Speed, Spool, ZenohSettings,
-    open_session, open_with, replay, replay_spool, validate,
+    Prepared, ReadOptions, ReplayOptions, Speed, ZenohSettings, open_session, open_with,
+    replay_prepared,
 };
 use wheelvib_wire::StreamId;
 
@@ -88,19 +88,15 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         reader.meta().rows,
         "{spinner} reading and checking {pos} samples {per_sec}",
     );
-    let source = match Spool::build(reader, chunk_rows, |n| read_bar.set_position(n)) {
-        Ok(spool) => Source::Spool(spool),
-        Err(e @ IngestError::Spool { .. }) => {
-            // Not the file's fault: read it twice instead (validate, then read to publish).
-            eprintln!("wheelvib: note: {e}; validating first, then reading the file again");
-            let summary = validate(&args.input).map_err(bad_input)?;
-            Source::File(summary, Box::new(open(chunk_rows)?))
-        }
-        Err(e) => return Err(bad_input(e)),
-    };
+    let prepared =
+        Prepared::prepare(reader, chunk_rows, |n| read_bar.set_position(n)).map_err(bad_input)?;
+    if let Some(e) = prepared.spool_error() {
+        // Not the file's fault: it was validated first and is read again to publish.
+        eprintln!("wheelvib: note: {e}; validating first, then reading the file again");
+    }
     read_bar.finish_and_clear();
     let read_s = read_start.elapsed().as_secs_f64();
-    let summary = source.summary().clone();
+    let summary = prepared.summary().clone();
     if let Some(note) = summary.ignored_note() {
         eprintln!("wheelvib: note: {}: {note}", args.input.display());
     }
@@ -136,11 +132,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 anyhow::Error::new(e)
             }
         })?;
-        let progress = |n| bar.set_position(n);
-        let stats = match source {
-            Source::Spool(spool) => replay_spool(&session, &id, spool, opts, progress).await,
-            Source::File(_, reader) => replay(&session, &id, *reader, opts, progress).await,
-        };
+        let stats = replay_prepared(&session, &id, prepared, opts, |n| bar.set_position(n)).await;
         // Closing drains Zenoh's transmission queue: the end-of-stream marker goes out.
         let _ = session.close().await;
         stats.map_err(anyhow::Error::new)
@@ -159,21 +151,6 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         stats.samples as f64 / stats.elapsed_s.max(1e-9) / 1e6
     );
     Ok(())
-}
-
-/// What is published: the spool, or (when the spool failed) the file read a second time.
-enum Source {
-    Spool(Spool),
-    File(RecordingSummary, Box<wheelvib_ingest::RecordingReader>),
-}
-
-impl Source {
-    fn summary(&self) -> &RecordingSummary {
-        match self {
-            Source::Spool(s) => s.summary(),
-            Source::File(s, _) => s,
-        }
-    }
 }
 
 /// A progress bar on a terminal (hidden otherwise): `len` known or a spinner.
