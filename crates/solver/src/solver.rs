@@ -597,15 +597,30 @@ impl Solver {
             rate_f[0] = 0.0;
             rate_r[0] = 0.0;
         }
-        // The AVX-512 lane recurrence computes its forcing as it goes.
+        // Modal kernel: the stream's first sample is its initial modal state.
+        if first && matches!(self.kernel, Kernel::Modal(_)) {
+            for k in 0..ns {
+                zbuf[k * BLK] = state[k];
+            }
+        }
+        // With AVX-512 the lane recurrence advances the modal state, computing its forcing
+        // as it goes; otherwise (or if it refuses the buffers) the forcing rows feed the
+        // scalar recurrences below.
         #[cfg(target_arch = "x86_64")]
-        let lane_form = match &self.kernel {
-            Kernel::Modal(m) if self.isa == Isa::Avx512 => m.lanes.as_deref(),
-            _ => None,
+        let laned = match &self.kernel {
+            // SAFETY: this arm runs only when `self.isa` is `Isa::Avx512`, which
+            // `Isa::detected()` returns only after `is_x86_feature_detected!("avx512f")`
+            // (and `set_isa` only lowers the level). `recur` checks every length.
+            Kernel::Modal(m) if self.isa == Isa::Avx512 => {
+                m.lanes.as_deref().is_some_and(|lf| unsafe {
+                    crate::lanes::recur(lf, state, [prev_f, prev_r, rf, rr], zbuf, s0, len)
+                })
+            }
+            _ => false,
         };
         #[cfg(not(target_arch = "x86_64"))]
-        let lane_form: Option<&()> = None;
-        if lane_form.is_none() {
+        let laned = false;
+        if !laned {
             let input = match &self.kernel {
                 Kernel::Modal(m) => &m.input,
                 Kernel::Dense(d) => &d.input,
@@ -628,28 +643,12 @@ impl Solver {
         };
         match &self.kernel {
             Kernel::Modal(m) => {
-                if first {
-                    for k in 0..ns {
-                        zbuf[k * BLK] = state[k];
-                    }
-                }
-                let np = m.n_pairs.min(m.pair_blocks.len());
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: `lane_form` is only `Some` when `self.isa` is `Isa::Avx512`, which
-                // `Isa::detected()` returns only after `is_x86_feature_detected!("avx512f")`
-                // (and `set_isa` only lowers the level). `recur` checks every length.
-                let laned = lane_form.is_some_and(|lf| unsafe {
-                    crate::lanes::recur(lf, state, [prev_f, prev_r, rf, rr], zbuf, s0, len)
-                });
-                #[cfg(not(target_arch = "x86_64"))]
-                let laned = false;
-                if !laned && lane_form.is_some() {
-                    // Not reached (the buffers always fit); the scalar path needs its forcing.
-                    for (h, f) in m.input.iter().zip(forcing.chunks_exact_mut(BLK)) {
-                        kernel::forcing::<M>(h, prev_f, prev_r, rf, rr, &mut f[..len]);
-                    }
-                }
-                let np = if laned { 0 } else { np };
+                // The lane recurrence has done the pairs and the real modes.
+                let np = if laned {
+                    0
+                } else {
+                    m.n_pairs.min(m.pair_blocks.len())
+                };
                 let nr = if laned { 0 } else { m.real_diag.len() };
                 let mut p = 0;
                 for g in kernel::group_sizes(np, kernel::MAX_PAIR_GROUP) {
@@ -760,47 +759,55 @@ impl Solver {
                 None => strain_col.resize(strain_col.len() + len, f64::NAN),
             }
         }
-        // Each mass: the sum from 0 of its links' forces in link order (subtracted where it
-        // is end a), times 1 / m; `LINK_CHUNK` samples at a time in registers.
+        // Each mass's acceleration, `LINK_CHUNK` samples at a time in registers, then the
+        // rest one by one.
         let force = &*force;
         for (i, &im) in self.inv_mass.iter().enumerate() {
             let terms = &self.mass_terms[self.mass_term_at[i]..self.mass_term_at[i + 1]];
-            let Some(col) = mass_cols.get_mut(schema.col_acc(i)) else {
-                continue;
-            };
-            let mut s = 0;
-            while s + LINK_CHUNK <= len {
-                let mut acc = [0.0f64; LINK_CHUNK];
-                for &(j, adds) in terms {
-                    let Some(f) = force
-                        .get(j * BLK + s..j * BLK + s + LINK_CHUNK)
-                        .and_then(|f| <&[f64; LINK_CHUNK]>::try_from(f).ok())
-                    else {
-                        continue;
-                    };
-                    if adds {
-                        for l in 0..LINK_CHUNK {
-                            acc[l] += f[l];
-                        }
-                    } else {
-                        for l in 0..LINK_CHUNK {
-                            acc[l] -= f[l];
-                        }
-                    }
-                }
-                col.extend_from_slice(&acc.map(|a| a * im));
-                s += LINK_CHUNK;
-            }
-            for s in s..len {
-                let mut acc = 0.0f64;
-                for &(j, adds) in terms {
-                    let f = force.get(j * BLK + s).copied().unwrap_or(0.0);
-                    acc = if adds { acc + f } else { acc - f };
-                }
-                col.push(acc * im);
+            if let Some(col) = mass_cols.get_mut(schema.col_acc(i)) {
+                let s = acc_chunks::<LINK_CHUNK>(force, terms, im, col, 0, len);
+                acc_chunks::<1>(force, terms, im, col, s, len);
             }
         }
     }
+}
+
+/// One mass's acceleration for samples `s..` of a block, `W` at a time while they fit
+/// before `len`, appended to `col`; returns where it stopped. Per sample: the sum from 0 of
+/// the mass's link forces (`force`, `BLK` per link) in link order, subtracted where the
+/// mass is end a (`terms`), times `inv_mass`; the order does not depend on `W`.
+#[inline(always)]
+fn acc_chunks<const W: usize>(
+    force: &[f64],
+    terms: &[(usize, bool)],
+    inv_mass: f64,
+    col: &mut Vec<f64>,
+    mut s: usize,
+    len: usize,
+) -> usize {
+    while s + W <= len {
+        let mut acc = [0.0f64; W];
+        for &(j, adds) in terms {
+            let Some(f) = force
+                .get(j * BLK + s..j * BLK + s + W)
+                .and_then(|f| <&[f64; W]>::try_from(f).ok())
+            else {
+                continue;
+            };
+            if adds {
+                for l in 0..W {
+                    acc[l] += f[l];
+                }
+            } else {
+                for l in 0..W {
+                    acc[l] -= f[l];
+                }
+            }
+        }
+        col.extend_from_slice(&acc.map(|a| a * inv_mass));
+        s += W;
+    }
+    s
 }
 
 /// Instruction-set level of the block kernel, ordered from least to most capable.
