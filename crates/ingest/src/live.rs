@@ -505,15 +505,15 @@ pub async fn replay_chunks(
     opts: ReplayOptions,
     progress: impl FnMut(u64),
 ) -> Result<ReplayStats, IngestError> {
-    // The first chunk's layout, for the end-of-stream marker (a lock only because the
-    // future must be `Send`; never contended).
-    let layout: std::sync::Mutex<Option<Road>> = std::sync::Mutex::new(None);
+    // The end-of-stream marker in the first chunk's layout (a lock only because the future
+    // must be `Send`; never contended).
+    let marker: std::sync::Mutex<Option<ExcitationChunk>> = std::sync::Mutex::new(None);
     let encoded = chunks.into_iter().map(|chunk| {
         let chunk = chunk?;
-        if let Ok(mut first) = layout.lock()
+        if let Ok(mut first) = marker.lock()
             && first.is_none()
         {
-            *first = Some(chunk.road.clone());
+            *first = Some(end_marker(Some(&chunk.road)));
         }
         Ok(Encoded {
             t0_s: chunk.t_s.first().copied(),
@@ -522,8 +522,8 @@ pub async fn replay_chunks(
         })
     });
     publish(session, id, encoded, opts, progress, || {
-        let first = layout.lock().ok().and_then(|l| l.clone());
-        Ok(encode_excitation(&end_marker(first.as_ref()))?)
+        let eos = marker.lock().ok().and_then(|m| m.clone());
+        Ok(encode_excitation(&eos.unwrap_or_else(|| end_marker(None)))?)
     })
     .await
 }

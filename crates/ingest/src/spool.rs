@@ -144,7 +144,10 @@ impl Spool {
         if !collect.t.is_empty() {
             emit(collect.take())?;
         }
-        let end_marker = encode_excitation(&Rechunk::new(layout, 2).take())?;
+        let end_marker = encode_excitation(&ExcitationChunk {
+            t_s: Vec::new(),
+            road: layout.road(Vec::new(), Vec::new()),
+        })?;
         let mut file = out.into_inner().map_err(|e| spool_error(e.into_error()))?;
         file.flush().map_err(spool_error)?;
         file.seek(SeekFrom::Start(0)).map_err(spool_error)?;
