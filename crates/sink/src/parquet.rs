@@ -420,6 +420,45 @@ struct Closer {
 /// Threads making parts durable (they mostly wait on the disk).
 const CLOSER_THREADS: usize = 4;
 
+/// Folders in which parts are still being made durable by this process (any sink), with
+/// how many: a table must not clean up its folder (removing `.inprogress` files of "a run
+/// that died") while one of them is only waiting for its fsync and rename.
+static CLOSING: std::sync::LazyLock<(Mutex<BTreeMap<PathBuf, usize>>, Condvar)> =
+    std::sync::LazyLock::new(|| (Mutex::new(BTreeMap::new()), Condvar::new()));
+
+/// Counts a part of `dir` handed to a closer thread.
+fn closing_started(dir: &Path) {
+    if let Ok(mut m) = CLOSING.0.lock() {
+        *m.entry(dir.to_path_buf()).or_default() += 1;
+    }
+}
+
+/// Counts a part of `dir` made durable (or failed).
+fn closing_done(dir: &Path) {
+    if let Ok(mut m) = CLOSING.0.lock()
+        && let Some(n) = m.get_mut(dir)
+    {
+        *n -= 1;
+        if *n == 0 {
+            m.remove(dir);
+        }
+    }
+    CLOSING.1.notify_all();
+}
+
+/// Waits until no part of `dir` is being made durable by this process.
+fn wait_until_closed(dir: &Path) {
+    let Ok(mut m) = CLOSING.0.lock() else {
+        return;
+    };
+    while m.contains_key(dir) {
+        m = match CLOSING.1.wait(m) {
+            Ok(g) => g,
+            Err(_) => return,
+        };
+    }
+}
+
 impl Closer {
     fn new() -> Self {
         let (tx, rx) = std::sync::mpsc::channel::<CloseJob>();
@@ -437,7 +476,9 @@ impl Closer {
                                 Err(_) => return,
                             };
                             let Ok(job) = job else { return };
+                            let dir = job.dir.clone();
                             let result = Self::make_durable(job);
+                            closing_done(&dir);
                             let (lock, cvar) = &*state;
                             if let Ok(mut st) = lock.lock() {
                                 st.pending = st.pending.saturating_sub(1);
@@ -477,10 +518,12 @@ impl Closer {
                 if let Ok(mut st) = lock.lock() {
                     st.pending += 1;
                 }
+                closing_started(&job.dir);
                 tx.send(job).map_err(|e| {
                     if let Ok(mut st) = lock.lock() {
                         st.pending = st.pending.saturating_sub(1);
                     }
+                    closing_done(&e.0.dir);
                     SinkError::io(
                         SINK,
                         "hand over for fsync",
@@ -730,6 +773,9 @@ impl Table {
         closer: Arc<Closer>,
     ) -> Result<Self, SinkError> {
         fs::create_dir_all(&dir).map_err(|e| SinkError::io(SINK, "create folder", &dir, e))?;
+        // Parts of this folder still on their way to disk (an earlier run of this stream in
+        // this process) are not leftovers of a dead run: let them land first.
+        wait_until_closed(&dir);
         let mut stale = Vec::new();
         let entries =
             fs::read_dir(&dir).map_err(|e| SinkError::io(SINK, "list folder", &dir, e))?;

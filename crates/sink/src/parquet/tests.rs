@@ -386,6 +386,8 @@ fn rerun_replaces_parts_of_the_previous_run_or_refuses() {
     let mut a = ParquetSink::new(dir.path(), opts.clone());
     let mut mem = MemorySink::new();
     write_stream(&mut a, &mut mem, "t", "c", &[35], true);
+    // `end_stream` returns before the parts are in place; `finish` waits for them.
+    a.finish().unwrap();
     let id = crate::testutil::sid("t", "c");
     assert_eq!(
         parquet_files(&ParquetSink::stream_dir(dir.path(), "response", &id)).len(),
@@ -455,4 +457,33 @@ fn calls_for_unknown_streams_and_bad_chunks_are_errors() {
         sink.begin_stream(&info),
         Err(SinkError::Finished { .. })
     ));
+}
+
+/// A stream that starts again at once in the same sink (a second replay of the same chair):
+/// the second run's parts replace the first's, whole. (The first run's parts may still be
+/// on their way to disk when the second begins; `Table::begin` waits for them rather than
+/// removing their `.inprogress` files. The repetitions give that overlap a chance; the test
+/// cannot force it.)
+#[test]
+fn stream_restarted_at_once_replaces_the_first_run_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = ParquetOptions {
+        row_group_rows: 10,
+        part_max_rows: 10,
+        overwrite: true,
+        ..ParquetOptions::default()
+    };
+    let id = crate::testutil::sid("t", "c");
+    for _ in 0..5 {
+        let mut sink = ParquetSink::new(dir.path(), opts.clone());
+        let mut mem = MemorySink::new();
+        write_stream(&mut sink, &mut mem, "t", "c", &[35], true);
+        write_stream(&mut sink, &mut mem, "t", "c", &[12], true);
+        sink.finish().unwrap();
+        assert_eq!(
+            parquet_files(&ParquetSink::stream_dir(dir.path(), "response", &id)).len(),
+            2
+        );
+        assert_eq!(scan(dir.path(), "response").height(), 12);
+    }
 }
