@@ -162,7 +162,7 @@ pub(crate) fn group_sizes(count: usize, max: usize) -> impl Iterator<Item = usiz
     (0..groups).map(move |g| count / groups + usize::from(g < count % groups))
 }
 
-/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block, summed over k in fixed order (from 0.0,
+/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block (row `k` of `z` at `k * Z`), summed over k in fixed order (from 0.0,
 /// k = 0, 1, ...) for every sample, so the result does not depend on where a sample falls
 /// in a block. `R` rows and `L` samples at a time keep their accumulators in registers and
 /// share each load of z; the tail uses narrower chunks with the same operation order.
@@ -170,7 +170,7 @@ pub(crate) fn group_sizes(count: usize, max: usize) -> impl Iterator<Item = usiz
 /// Results go to `sink(i, values)`, row by row in sample order (each row's chunks are
 /// appended in order), straight from the accumulators.
 #[inline(always)]
-pub(crate) fn output_map<M: Madd, const R: usize, const L: usize>(
+pub(crate) fn output_map<M: Madd, const R: usize, const L: usize, const Z: usize>(
     t: &[f64],
     ns: usize,
     z: &[f64],
@@ -179,24 +179,24 @@ pub(crate) fn output_map<M: Madd, const R: usize, const L: usize>(
 ) {
     let mut i = 0;
     while i + R <= ns {
-        output_rows::<M, R, L>(t, ns, i, z, len, sink);
+        output_rows::<M, R, L, Z>(t, ns, i, z, len, sink);
         i += R;
     }
     if R > 4 && i + 4 <= ns {
-        output_rows::<M, 4, L>(t, ns, i, z, len, sink);
+        output_rows::<M, 4, L, Z>(t, ns, i, z, len, sink);
         i += 4;
     }
     if i + 2 <= ns {
-        output_rows::<M, 2, L>(t, ns, i, z, len, sink);
+        output_rows::<M, 2, L, Z>(t, ns, i, z, len, sink);
         i += 2;
     }
     if i < ns {
-        output_rows::<M, 1, L>(t, ns, i, z, len, sink);
+        output_rows::<M, 1, L, Z>(t, ns, i, z, len, sink);
     }
 }
 
 #[inline(always)]
-fn output_rows<M: Madd, const R: usize, const L: usize>(
+fn output_rows<M: Madd, const R: usize, const L: usize, const Z: usize>(
     t: &[f64],
     ns: usize,
     i0: usize,
@@ -204,24 +204,24 @@ fn output_rows<M: Madd, const R: usize, const L: usize>(
     len: usize,
     sink: &mut impl FnMut(usize, &[f64]),
 ) {
-    if t.len() < (i0 + R) * ns || z.len() < ns * BLK {
+    if t.len() < (i0 + R) * ns || z.len() < ns * Z {
         return;
     }
-    let len = len.min(BLK);
+    let len = len.min(Z);
     let rows: [&[f64]; R] = std::array::from_fn(|r| &t[(i0 + r) * ns..(i0 + r + 1) * ns]);
-    let mut s = chunks::<M, R, L>(&rows, z, i0, 0, len, sink);
+    let mut s = chunks::<M, R, L, Z>(&rows, z, i0, 0, len, sink);
     if L > 8 {
-        s = chunks::<M, R, 8>(&rows, z, i0, s, len, sink);
+        s = chunks::<M, R, 8, Z>(&rows, z, i0, s, len, sink);
     }
     if L > 4 {
-        s = chunks::<M, R, 4>(&rows, z, i0, s, len, sink);
+        s = chunks::<M, R, 4, Z>(&rows, z, i0, s, len, sink);
     }
-    chunks::<M, R, 1>(&rows, z, i0, s, len, sink);
+    chunks::<M, R, 1, Z>(&rows, z, i0, s, len, sink);
 }
 
 /// Chunks of `L` samples from `s` while they fit before `len`; returns where it stopped.
 #[inline(always)]
-fn chunks<M: Madd, const R: usize, const L: usize>(
+fn chunks<M: Madd, const R: usize, const L: usize, const Z: usize>(
     rows: &[&[f64]; R],
     z: &[f64],
     i0: usize,
@@ -233,7 +233,7 @@ fn chunks<M: Madd, const R: usize, const L: usize>(
     while s + L <= len {
         let mut acc = [[0.0f64; L]; R];
         for k in 0..ns {
-            let zk = &z[k * BLK + s..k * BLK + s + L];
+            let zk = &z[k * Z + s..k * Z + s + L];
             for r in 0..R {
                 let c = rows[r][k];
                 for l in 0..L {

@@ -2,16 +2,21 @@
 //!
 //! The portable kernel ([`crate::kernel::recur_pairs`]) advances each 2 × 2 modal pair with
 //! scalar arithmetic, reading a forcing row and writing a state row per mode. Here the
-//! modes sit side by side in vectors of eight lanes (up to 16 pairs, each split over an `a`
-//! and a `b` vector, and up to 24 real modes), so one sample of all modes is a handful of vector
-//! fused multiply-adds, and the forcing is computed in the same loop from the four road
-//! values (no forcing rows). Every eight samples the vectors are transposed in registers
-//! and written to the state-major rows the output map reads.
+//! modes sit side by side in vectors of eight lanes: four pairs per pair vector (their `a`
+//! states in the low half, their `b` states in the high half; up to four vectors, 16
+//! pairs) and eight real modes per real vector (up to three, 24 real modes). One sample of
+//! all modes is then a handful of vector fused multiply-adds, the forcing is computed in
+//! the same loop from the four road values (no forcing rows), and the state and
+//! coefficients stay in registers for the whole block ([`advance`], which leaves each
+//! sample's vectors in a staging buffer). [`unstage`] then transposes 8 × 8 tiles in
+//! registers to give the output map up to 16 samples of every modal row at a time, in a
+//! buffer small enough to stay in the L1 cache.
 //!
 //! Per lane, the operations and their order equal the scalar fused kernel (forcing
 //! `h3 rr + (h2 rf + (h1 pr + h0 pf))`, then `a' = l00 a + (l01 b + f_a)` and
-//! `b' = l10 a + (l11 b + f_b)`, each step one fused multiply-add), so the result is bit for
-//! bit that of the AVX2+FMA build. Real modes (`v' = d v + f`) have vectors of their own.
+//! `b' = l10 a + (l11 b + f_b)`, each step one fused multiply-add; the pair vector gets `a`
+//! and `b` into every lane by duplicating its halves), so the result is bit for bit that
+//! of the AVX2+FMA build. Real modes (`v' = d v + f`) have vectors of their own.
 
 #![allow(unsafe_code)]
 // The lane loops index several parallel arrays by the same lane or vector number.
@@ -27,25 +32,36 @@ use crate::kernel::BLK;
 
 /// Lanes per vector.
 const V: usize = 8;
-/// Most pairs and real modes the lane form holds (two and three vectors).
-const MAX_PAIRS: usize = 2 * V;
+/// Pairs per pair vector: its low half holds their `a` states, its high half their `b`.
+const H: usize = V / 2;
+/// Most pairs and real modes the lane form holds (four pair vectors, three real vectors).
+const MAX_PAIRS: usize = 4 * H;
 const MAX_REALS: usize = 3 * V;
 
-/// The modal update rearranged by lane: pair `j` in lane `j` of the pair vectors (its two
-/// states in the `a` and `b` vectors), real mode `r` in lane `r` of the real vectors.
+/// The modal update rearranged by lane: pair `j` in lanes `j mod 4` (its `a` state) and
+/// `4 + j mod 4` (its `b` state) of pair vector `j / 4`, real mode `r` in lane `r mod 8` of
+/// real vector `r / 8`. Pair vectors are stored lane by lane, vector `g` at `8 g`.
 #[derive(Clone, Debug)]
 pub(crate) struct LaneForm {
     n_pairs: usize,
     n_reals: usize,
-    /// Update coefficients `l00, l01, l10, l11` per pair.
-    p: [[f64; MAX_PAIRS]; 4],
-    /// Forcing coefficients `h0f, h0r, h1f, h1r` of each pair's `a` and `b` state.
-    ha: [[f64; MAX_PAIRS]; 4],
-    hb: [[f64; MAX_PAIRS]; 4],
+    /// Update coefficients by lane: `[l00 | l10]` (times the `a` state) and `[l01 | l11]`
+    /// (times the `b` state).
+    p: [[f64; 2 * MAX_PAIRS]; 2],
+    /// Forcing coefficients `h0f, h0r, h1f, h1r` of each pair lane's state.
+    hp: [[f64; 2 * MAX_PAIRS]; 4],
     /// Diagonal entry and forcing coefficients per real mode.
     d: [f64; MAX_REALS],
     hr: [[f64; MAX_REALS]; 4],
+    /// State row of each lane of each vector (`NO_ROW`: the lane holds no mode).
+    rows: [[usize; V]; MAX_VECS],
+    /// Vectors in use: pair vectors, then real vectors.
+    gp: usize,
+    nq: usize,
 }
+
+/// Marks a lane that holds no mode in [`LaneForm`]'s row table.
+const NO_ROW: usize = usize::MAX;
 
 impl LaneForm {
     /// The lane form of the pairs (states `2p`, `2p + 1`) followed by the real modes, or
@@ -62,17 +78,24 @@ impl LaneForm {
         let mut f = LaneForm {
             n_pairs: np,
             n_reals: nr,
-            p: [[0.0; MAX_PAIRS]; 4],
-            ha: [[0.0; MAX_PAIRS]; 4],
-            hb: [[0.0; MAX_PAIRS]; 4],
+            p: [[0.0; 2 * MAX_PAIRS]; 2],
+            hp: [[0.0; 2 * MAX_PAIRS]; 4],
             d: [0.0; MAX_REALS],
             hr: [[0.0; MAX_REALS]; 4],
+            rows: [[NO_ROW; V]; MAX_VECS],
+            gp: np.div_ceil(H),
+            nq: np.div_ceil(H) + nr.div_ceil(V),
         };
         for (j, bl) in pair_blocks.iter().enumerate() {
+            let (la, lb) = (V * (j / H) + j % H, V * (j / H) + H + j % H);
+            // a' = l00 a + (l01 b + f_a), b' = l10 a + (l11 b + f_b).
+            f.p[0][la] = bl[0];
+            f.p[1][la] = bl[1];
+            f.p[0][lb] = bl[2];
+            f.p[1][lb] = bl[3];
             for q in 0..4 {
-                f.p[q][j] = bl[q];
-                f.ha[q][j] = input[2 * j][q];
-                f.hb[q][j] = input[2 * j + 1][q];
+                f.hp[q][la] = input[2 * j][q];
+                f.hp[q][lb] = input[2 * j + 1][q];
             }
         }
         for (r, &d) in real_diag.iter().enumerate() {
@@ -81,93 +104,120 @@ impl LaneForm {
                 f.hr[q][r] = input[2 * np + r][q];
             }
         }
+        for q in 0..f.nq {
+            for l in 0..V {
+                f.rows[q][l] = f.row(f.gp, q, l).unwrap_or(NO_ROW);
+            }
+        }
         Some(f)
     }
 
-    /// State row of lane `l` of vector `q` (pair `a` vectors, pair `b` vectors, then real
-    /// vectors; `gp` pair vectors), if that lane holds a mode.
+    /// State row of lane `l` of vector `q` (`gp` pair vectors, then the real vectors), if
+    /// that lane holds a mode.
     fn row(&self, gp: usize, q: usize, l: usize) -> Option<usize> {
         let (np, nr) = (self.n_pairs, self.n_reals);
-        if q < 2 * gp {
-            let j = V * (q / 2) + l;
-            (j < np).then_some(2 * j + q % 2)
+        if q < gp {
+            let j = H * q + l % H;
+            (j < np).then_some(2 * j + l / H)
         } else {
-            let r = V * (q - 2 * gp) + l;
+            let r = V * (q - gp) + l;
             (r < nr).then_some(2 * np + r)
         }
     }
 }
 
-/// Advances the modes over samples `s0..len` of one block and writes every sample's modal
-/// state to `z` (row `k` at `k * BLK`), as [`crate::kernel::recur_pairs`] and
-/// [`crate::kernel::recur_reals`] would from the forcing of [`crate::kernel::forcing`].
-/// `road` holds the previous front, previous rear, current front and current rear road
-/// samples. Returns false (and changes nothing) if a buffer is too short.
+/// Advances the modes over samples `s0..len` of one block, computing their forcing from
+/// `road` (previous front, previous rear, current front and current rear road samples),
+/// and leaves every sample's modal state in `stage` by lane (read it with [`unstage`];
+/// samples before `s0` hold the state as it was on entry). The operations per mode are
+/// those of [`crate::kernel::forcing`] followed by [`crate::kernel::recur_pairs`] or
+/// [`crate::kernel::recur_reals`]. Returns false (and changes nothing) if a buffer is too
+/// short.
 ///
 /// # Safety
 /// The CPU must support AVX-512F.
 #[target_feature(enable = "avx512f")]
-pub(crate) unsafe fn recur(
+pub(crate) unsafe fn advance(
     lf: &LaneForm,
     state: &mut [f64],
     road: [&[f64]; 4],
-    z: &mut [f64],
+    stage: &mut [f64],
     s0: usize,
     len: usize,
 ) -> bool {
     let ns = 2 * lf.n_pairs + lf.n_reals;
-    if len > BLK || road.iter().any(|r| r.len() < len) || state.len() < ns || z.len() < ns * BLK {
+    if len > BLK
+        || s0 > 1
+        || road.iter().any(|r| r.len() < len)
+        || state.len() < ns
+        || stage.len() < STAGE_LEN
+    {
         return false;
     }
-    let (gp, gr) = (lf.n_pairs.div_ceil(V), lf.n_reals.div_ceil(V));
-    // SAFETY (every arm): AVX-512F is available (the caller's contract); the lengths were
-    // just checked.
-    unsafe {
-        match (gp, gr) {
-            (0, 1) => recur_g::<0, 1>(lf, state, road, z, s0, len),
-            (0, 2) => recur_g::<0, 2>(lf, state, road, z, s0, len),
-            (0, 3) => recur_g::<0, 3>(lf, state, road, z, s0, len),
-            (1, 0) => recur_g::<1, 0>(lf, state, road, z, s0, len),
-            (1, 1) => recur_g::<1, 1>(lf, state, road, z, s0, len),
-            (1, 2) => recur_g::<1, 2>(lf, state, road, z, s0, len),
-            (1, 3) => recur_g::<1, 3>(lf, state, road, z, s0, len),
-            (2, 0) => recur_g::<2, 0>(lf, state, road, z, s0, len),
-            (2, 1) => recur_g::<2, 1>(lf, state, road, z, s0, len),
-            (2, 2) => recur_g::<2, 2>(lf, state, road, z, s0, len),
-            (2, 3) => recur_g::<2, 3>(lf, state, road, z, s0, len),
-            _ => {}
-        }
+    let (gp, gr) = (lf.n_pairs.div_ceil(H), lf.n_reals.div_ceil(V));
+    macro_rules! arms {
+        ($(($p:literal, $r:literal)),*) => {
+            match (gp, gr) {
+                // SAFETY (every arm): AVX-512F is available (the caller's contract); the
+                // lengths were just checked.
+                $(($p, $r) => unsafe { advance_g::<$p, $r>(lf, state, road, stage, s0, len) },)*
+                _ => {}
+            }
+        };
     }
+    arms!(
+        (0, 1),
+        (0, 2),
+        (0, 3),
+        (1, 0),
+        (1, 1),
+        (1, 2),
+        (1, 3),
+        (2, 0),
+        (2, 1),
+        (2, 2),
+        (2, 3),
+        (3, 0),
+        (3, 1),
+        (3, 2),
+        (3, 3),
+        (4, 0),
+        (4, 1),
+        (4, 2),
+        (4, 3)
+    );
     true
 }
 
-/// Most vectors per sample: two pair halves of two vectors, three real vectors.
-const MAX_VECS: usize = 2 * 2 + 3;
+/// Most vectors per sample: four pair vectors, three real vectors.
+const MAX_VECS: usize = 4 + 3;
 
-/// [`recur`] with `GP` pair vectors per half and `GR` real vectors, lengths checked.
+/// Length of the staging buffer [`advance`] needs: every vector of `BLK + 16` samples.
+pub(crate) const STAGE_LEN: usize = (BLK + 2 * V) * MAX_VECS * V;
+
+/// [`advance`] with `GP` pair vectors and `GR` real vectors, lengths checked.
 #[target_feature(enable = "avx512f")]
-unsafe fn recur_g<const GP: usize, const GR: usize>(
+unsafe fn advance_g<const GP: usize, const GR: usize>(
     lf: &LaneForm,
     state: &mut [f64],
     road: [&[f64]; 4],
-    z: &mut [f64],
+    stage: &mut [f64],
     s0: usize,
     len: usize,
 ) {
-    // SAFETY (both): `g < GP ≤ 2` or `g < GR ≤ 3`, so `8g + 8` is within the 16- or
+    // SAFETY (both): `g < GP ≤ 4` or `g < GR ≤ 3`, so `8g + 8` is within the 32- or
     // 24-element array.
-    let ldp = |v: &[f64; MAX_PAIRS], g: usize| unsafe { _mm512_loadu_pd(v.as_ptr().add(V * g)) };
+    let ldp =
+        |v: &[f64; 2 * MAX_PAIRS], g: usize| unsafe { _mm512_loadu_pd(v.as_ptr().add(V * g)) };
     let ldr = |v: &[f64; MAX_REALS], g: usize| unsafe { _mm512_loadu_pd(v.as_ptr().add(V * g)) };
-    let p: [[__m512d; GP]; 4] = std::array::from_fn(|q| std::array::from_fn(|g| ldp(&lf.p[q], g)));
-    let ha: [[__m512d; GP]; 4] =
-        std::array::from_fn(|q| std::array::from_fn(|g| ldp(&lf.ha[q], g)));
-    let hb: [[__m512d; GP]; 4] =
-        std::array::from_fn(|q| std::array::from_fn(|g| ldp(&lf.hb[q], g)));
+    let p: [[__m512d; GP]; 2] = std::array::from_fn(|q| std::array::from_fn(|g| ldp(&lf.p[q], g)));
+    let hp: [[__m512d; GP]; 4] =
+        std::array::from_fn(|q| std::array::from_fn(|g| ldp(&lf.hp[q], g)));
     let d: [__m512d; GR] = std::array::from_fn(|g| ldr(&lf.d, g));
     let hr: [[__m512d; GR]; 4] =
         std::array::from_fn(|q| std::array::from_fn(|g| ldr(&lf.hr[q], g)));
     // The state in lane order (vector q, lane l at 8q + l).
-    let nq = 2 * GP + GR;
+    let nq = GP + GR;
     let mut lane_state = [0.0f64; V * MAX_VECS];
     for q in 0..nq {
         for l in 0..V {
@@ -178,72 +228,53 @@ unsafe fn recur_g<const GP: usize, const GR: usize>(
     }
     // SAFETY: `q < nq ≤ 7`: `8q + 8 ≤ 56` elements.
     let ldq = |q: usize| unsafe { _mm512_loadu_pd(lane_state.as_ptr().add(V * q)) };
-    let mut a: [__m512d; GP] = std::array::from_fn(|g| ldq(2 * g));
-    let mut b: [__m512d; GP] = std::array::from_fn(|g| ldq(2 * g + 1));
-    let mut v: [__m512d; GR] = std::array::from_fn(|g| ldq(2 * GP + g));
-    let [pf, pr, rf, rr] = road;
-    // Eight samples of the vectors, sample-major: vector `q` of sample `i` at
-    // `(i * nq + q) * 8`.
-    let mut stage = [0.0f64; V * V * MAX_VECS];
-    let mut s = s0;
-    while s < len {
-        let m = V.min(len - s);
-        for i in 0..m {
-            let k = s + i;
-            let u = [pf[k], pr[k], rf[k], rr[k]].map(|x| _mm512_set1_pd(x));
-            let force = |h0: __m512d, h1: __m512d, h2: __m512d, h3: __m512d| {
-                let f = _mm512_fmadd_pd(h1, u[1], _mm512_mul_pd(h0, u[0]));
-                let f = _mm512_fmadd_pd(h2, u[2], f);
-                _mm512_fmadd_pd(h3, u[3], f)
-            };
-            let at = |q: usize| (i * nq + q) * V;
-            for g in 0..GP {
-                let fa = force(ha[0][g], ha[1][g], ha[2][g], ha[3][g]);
-                let fb = force(hb[0][g], hb[1][g], hb[2][g], hb[3][g]);
-                let na = _mm512_fmadd_pd(p[0][g], a[g], _mm512_fmadd_pd(p[1][g], b[g], fa));
-                let nb = _mm512_fmadd_pd(p[2][g], a[g], _mm512_fmadd_pd(p[3][g], b[g], fb));
-                a[g] = na;
-                b[g] = nb;
-                // SAFETY: `i < 8`, `q < nq`: each store ends within the 8 × 8 × 7 stage.
-                unsafe {
-                    _mm512_storeu_pd(stage.as_mut_ptr().add(at(2 * g)), na);
-                    _mm512_storeu_pd(stage.as_mut_ptr().add(at(2 * g + 1)), nb);
-                }
-            }
-            for g in 0..GR {
-                let f = force(hr[0][g], hr[1][g], hr[2][g], hr[3][g]);
-                v[g] = _mm512_fmadd_pd(d[g], v[g], f);
-                // SAFETY: as above.
-                unsafe { _mm512_storeu_pd(stage.as_mut_ptr().add(at(2 * GP + g)), v[g]) };
-            }
-        }
-        let mask = if m == V { u8::MAX } else { (1u8 << m) - 1 };
+    let mut pv: [__m512d; GP] = std::array::from_fn(ldq);
+    let mut v: [__m512d; GR] = std::array::from_fn(|g| ldq(GP + g));
+    // Every sample of the block, the vectors of sample `k` at `stage[(k * nq + q) * 8]`
+    // (the loop keeps its state and coefficients in registers); the entry state for the
+    // samples before `s0`.
+    for k in 0..s0 {
         for q in 0..nq {
-            // SAFETY: rows `i < 8` of vector `q < nq` lie within `stage` (see above).
-            let tile: [__m512d; V] = std::array::from_fn(|i| unsafe {
-                _mm512_loadu_pd(stage.as_ptr().add((i * nq + q) * V))
-            });
-            let cols = transpose8(tile);
-            for (l, col) in cols.iter().enumerate() {
-                if let Some(row) = lf.row(GP, q, l) {
-                    // SAFETY: `row < ns ≤ z.len() / BLK` and `s + m ≤ len ≤ BLK`: the `m`
-                    // stored elements are inside row `row`; the rest are masked off.
-                    unsafe { _mm512_mask_storeu_pd(z.as_mut_ptr().add(row * BLK + s), mask, *col) };
-                }
+            // SAFETY: `k < s0 ≤ 1`, `q < nq ≤ MAX_VECS`: within the checked stage and the
+            // 56-element lane state.
+            unsafe {
+                let x = _mm512_loadu_pd(lane_state.as_ptr().add(V * q));
+                _mm512_storeu_pd(stage.as_mut_ptr().add((k * nq + q) * V), x);
             }
         }
-        s += m;
+    }
+    let [pf, pr, rf, rr] = road;
+    for k in s0..len {
+        let u = [pf[k], pr[k], rf[k], rr[k]].map(|x| _mm512_set1_pd(x));
+        let force = |h0: __m512d, h1: __m512d, h2: __m512d, h3: __m512d| {
+            let f = _mm512_fmadd_pd(h1, u[1], _mm512_mul_pd(h0, u[0]));
+            let f = _mm512_fmadd_pd(h2, u[2], f);
+            _mm512_fmadd_pd(h3, u[3], f)
+        };
+        let at = |q: usize| (k * nq + q) * V;
+        for g in 0..GP {
+            let f = force(hp[0][g], hp[1][g], hp[2][g], hp[3][g]);
+            // Every pair's `a` in both halves, and its `b`.
+            let a = _mm512_shuffle_f64x2::<0x44>(pv[g], pv[g]);
+            let b = _mm512_shuffle_f64x2::<0xEE>(pv[g], pv[g]);
+            pv[g] = _mm512_fmadd_pd(p[0][g], a, _mm512_fmadd_pd(p[1][g], b, f));
+            // SAFETY: `k < len ≤ BLK`, `q < nq ≤ MAX_VECS`: within the checked stage.
+            unsafe { _mm512_storeu_pd(stage.as_mut_ptr().add(at(g)), pv[g]) };
+        }
+        for g in 0..GR {
+            let f = force(hr[0][g], hr[1][g], hr[2][g], hr[3][g]);
+            v[g] = _mm512_fmadd_pd(d[g], v[g], f);
+            // SAFETY: as above.
+            unsafe { _mm512_storeu_pd(stage.as_mut_ptr().add(at(GP + g)), v[g]) };
+        }
     }
     for g in 0..GP {
         // SAFETY: `q < nq ≤ 7`: `8q + 8 ≤ 56` elements.
-        unsafe {
-            _mm512_storeu_pd(lane_state.as_mut_ptr().add(V * 2 * g), a[g]);
-            _mm512_storeu_pd(lane_state.as_mut_ptr().add(V * (2 * g + 1)), b[g]);
-        }
+        unsafe { _mm512_storeu_pd(lane_state.as_mut_ptr().add(V * g), pv[g]) };
     }
     for g in 0..GR {
         // SAFETY: as above.
-        unsafe { _mm512_storeu_pd(lane_state.as_mut_ptr().add(V * (2 * GP + g)), v[g]) };
+        unsafe { _mm512_storeu_pd(lane_state.as_mut_ptr().add(V * (GP + g)), v[g]) };
     }
     for q in 0..nq {
         for l in 0..V {
@@ -252,6 +283,55 @@ unsafe fn recur_g<const GP: usize, const GR: usize>(
             }
         }
     }
+}
+
+/// Samples `s..s + m` (`m ≤ 16`) of every mode from `stage` (as [`advance`] left it for the
+/// block) to rows of `out`: mode row `k`, sample `s + i` at `out[k * stride + i]`. Returns
+/// false (and writes nothing) if a buffer is too short.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[inline]
+#[target_feature(enable = "avx512f")]
+pub(crate) unsafe fn unstage(
+    lf: &LaneForm,
+    stage: &[f64],
+    s: usize,
+    m: usize,
+    out: &mut [f64],
+    stride: usize,
+) -> bool {
+    let ns = 2 * lf.n_pairs + lf.n_reals;
+    let nq = lf.nq;
+    if m > 2 * V || s + m > BLK || stride < m || out.len() < ns * stride || stage.len() < STAGE_LEN
+    {
+        return false;
+    }
+    let mut h = 0;
+    while h < m {
+        let mh = V.min(m - h);
+        let mask = if mh == V { u8::MAX } else { (1u8 << mh) - 1 };
+        for q in 0..nq {
+            // Samples past `s + m` read stale (or zero) stage entries, which the mask drops.
+            // SAFETY: `s + h + i < BLK + 16` samples of `nq ≤ MAX_VECS` vectors: within
+            // the checked stage.
+            let tile: [__m512d; V] = std::array::from_fn(|i| unsafe {
+                _mm512_loadu_pd(stage.as_ptr().add(((s + h + i) * nq + q) * V))
+            });
+            let cols = transpose8(tile);
+            for (&row, col) in lf.rows[q].iter().zip(&cols) {
+                if row != NO_ROW {
+                    // SAFETY: `row < ns`, `h + mh ≤ m ≤ stride`: the `mh` stored elements
+                    // are inside row `row` of the checked `out`; the rest are masked off.
+                    unsafe {
+                        _mm512_mask_storeu_pd(out.as_mut_ptr().add(row * stride + h), mask, *col)
+                    };
+                }
+            }
+        }
+        h += mh;
+    }
+    true
 }
 
 /// Transposes an 8 × 8 tile: `rows[i][l]` becomes `out[l][i]`.
@@ -382,8 +462,22 @@ mod tests {
                 let mut z = vec![7.0; ns * BLK];
                 let mut st = init.clone();
                 let rd = [&road[0][..], &road[1][..], &road[2][..], &road[3][..]];
+                let mut stage = vec![0.0; STAGE_LEN];
                 // SAFETY: AVX-512F was detected above.
-                assert!(unsafe { recur(&lf, &mut st, rd, &mut z, s0, len) });
+                assert!(unsafe { advance(&lf, &mut st, rd, &mut stage, s0, len) });
+                // Rows from the stage in chunks of up to 16 samples, as the solver reads it.
+                let mut at = s0;
+                while at < len {
+                    let m = (len - at).min(16);
+                    let mut rows = vec![0.0; ns * 16];
+                    // SAFETY: AVX-512F was detected above.
+                    assert!(unsafe { unstage(&lf, &stage, at, m, &mut rows, 16) });
+                    for k in 0..ns {
+                        z[k * BLK + at..k * BLK + at + m]
+                            .copy_from_slice(&rows[k * 16..k * 16 + m]);
+                    }
+                    at += m;
+                }
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(
                     bits(&st),

@@ -99,6 +99,9 @@ struct Scratch {
     force: Vec<f64>,
     /// Next state of the dense update.
     next: Vec<f64>,
+    /// The AVX-512 recurrence's lane vectors of one block.
+    #[cfg(target_arch = "x86_64")]
+    stage: Vec<f64>,
 }
 
 impl Scratch {
@@ -114,6 +117,8 @@ impl Scratch {
             x: vec![0.0; ns * BLK],
             force: vec![0.0; n_links * BLK],
             next: vec![0.0; ns],
+            #[cfg(target_arch = "x86_64")]
+            stage: vec![0.0; crate::lanes::STAGE_LEN],
         }
     }
 }
@@ -610,10 +615,17 @@ impl Solver {
         let laned = match &self.kernel {
             // SAFETY: this arm runs only when `self.isa` is `Isa::Avx512`, which
             // `Isa::detected()` returns only after `is_x86_feature_detected!("avx512f")`
-            // (and `set_isa` only lowers the level). `recur` checks every length.
+            // (and `set_isa` only lowers the level). `advance` checks every length.
             Kernel::Modal(m) if self.isa == Isa::Avx512 => {
                 m.lanes.as_deref().is_some_and(|lf| unsafe {
-                    crate::lanes::recur(lf, state, [prev_f, prev_r, rf, rr], zbuf, s0, len)
+                    crate::lanes::advance(
+                        lf,
+                        state,
+                        [prev_f, prev_r, rf, rr],
+                        &mut sc.stage,
+                        s0,
+                        len,
+                    )
                 })
             }
             _ => false,
@@ -687,7 +699,33 @@ impl Solver {
                     }
                     r += g;
                 }
-                kernel::output_map::<M, R, L>(&m.t, ns, zbuf, len, &mut sink);
+                #[cfg(target_arch = "x86_64")]
+                if let (true, Some(lf)) = (laned, m.lanes.as_deref()) {
+                    // The modal rows 16 samples at a time from the lane recurrence's stage
+                    // (a small buffer that stays in the L1 cache), each chunk mapped at once.
+                    const ZT: usize = 16;
+                    let zt = &mut zbuf[..ns * ZT];
+                    let mut s = 0;
+                    while s < len {
+                        let m_s = ZT.min(len - s);
+                        // SAFETY: `laned` is true only when `self.isa` is `Isa::Avx512`
+                        // (see above), so AVX-512F is available; `unstage` checks lengths.
+                        let ok = unsafe { crate::lanes::unstage(lf, &sc.stage, s, m_s, zt, ZT) };
+                        // `advance` accepted these lengths, and `zt` holds `ns` rows of
+                        // `ZT`, so `unstage` cannot refuse; if it ever did, the rows would
+                        // be NaN (never missing).
+                        debug_assert!(ok, "unstage refused a block advance accepted");
+                        if !ok {
+                            zt.fill(f64::NAN);
+                        }
+                        kernel::output_map::<M, R, L, ZT>(&m.t, ns, zt, m_s, &mut sink);
+                        s += m_s;
+                    }
+                } else {
+                    kernel::output_map::<M, R, L, BLK>(&m.t, ns, zbuf, len, &mut sink);
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                kernel::output_map::<M, R, L, BLK>(&m.t, ns, zbuf, len, &mut sink);
             }
             Kernel::Dense(d) => {
                 if first {
