@@ -167,15 +167,15 @@ pub(crate) fn group_sizes(count: usize, max: usize) -> impl Iterator<Item = usiz
 /// in a block. `R` rows and `L` samples at a time keep their accumulators in registers and
 /// share each load of z; the tail uses narrower chunks with the same operation order.
 ///
-/// Results go to `sink(i, values)`, row by row in sample order (each row's chunks are
-/// appended in order), straight from the accumulators.
+/// Results go to `sink(i, s, values)` (row `i`, samples from `s` of the block), straight
+/// from the accumulators.
 #[inline(always)]
 pub(crate) fn output_map<M: Madd, const R: usize, const L: usize, const Z: usize>(
     t: &[f64],
     ns: usize,
     z: &[f64],
     len: usize,
-    sink: &mut impl FnMut(usize, &[f64]),
+    sink: &mut impl FnMut(usize, usize, &[f64]),
 ) {
     let mut i = 0;
     while i + R <= ns {
@@ -202,7 +202,7 @@ fn output_rows<M: Madd, const R: usize, const L: usize, const Z: usize>(
     i0: usize,
     z: &[f64],
     len: usize,
-    sink: &mut impl FnMut(usize, &[f64]),
+    sink: &mut impl FnMut(usize, usize, &[f64]),
 ) {
     if t.len() < (i0 + R) * ns || z.len() < ns * Z {
         return;
@@ -227,7 +227,7 @@ fn chunks<M: Madd, const R: usize, const L: usize, const Z: usize>(
     i0: usize,
     mut s: usize,
     len: usize,
-    sink: &mut impl FnMut(usize, &[f64]),
+    sink: &mut impl FnMut(usize, usize, &[f64]),
 ) -> usize {
     let ns = rows.first().map_or(0, |r| r.len());
     while s + L <= len {
@@ -242,7 +242,7 @@ fn chunks<M: Madd, const R: usize, const L: usize, const Z: usize>(
             }
         }
         for (r, a) in acc.iter().enumerate() {
-            sink(i0 + r, a);
+            sink(i0 + r, s, a);
         }
         s += L;
     }

@@ -462,7 +462,10 @@ impl Solver {
     }
 
     /// Like [`Solver::process`] but reuses `out`'s buffers (no allocation once they have
-    /// grown). `out` is cleared and given this solver's schema. On error nothing changes.
+    /// grown). `out` is given this solver's schema and every column the window's length,
+    /// and every row is overwritten; a chunk reused for windows of one length is written
+    /// once per window (a fresh or shorter one is zero-filled first). On error nothing
+    /// changes.
     pub fn process_into(
         &mut self,
         t_s: &[f64],
@@ -474,14 +477,15 @@ impl Solver {
         if !Arc::ptr_eq(&out.schema, &self.schema) {
             out.schema = self.schema.clone();
         }
+        // Every column takes the window's length (no writes when a reused buffer already
+        // has it), and the blocks then overwrite every row of every column.
         out.columns.resize_with(self.schema.columns.len(), Vec::new);
         for c in &mut out.columns {
-            c.clear();
-            c.reserve(t_s.len());
+            c.resize(t_s.len(), 0.0);
         }
-        out.columns[ResponseSchema::COL_T].extend_from_slice(t_s);
-        out.columns[ResponseSchema::COL_FRONT].extend_from_slice(front_m);
-        out.columns[ResponseSchema::COL_REAR].extend_from_slice(rear_m);
+        out.columns[ResponseSchema::COL_T].copy_from_slice(t_s);
+        out.columns[ResponseSchema::COL_FRONT].copy_from_slice(front_m);
+        out.columns[ResponseSchema::COL_REAR].copy_from_slice(rear_m);
         let summary = self.run_window(front_m, rear_m, out);
         self.last_t_s = t_s[t_s.len() - 1];
         self.window += 1;
@@ -551,7 +555,7 @@ impl Solver {
         let mut start = 0;
         while start < rf.len() {
             let end = (start + BLK).min(rf.len());
-            self.block_generic::<M, R, L>(&rf[start..end], &rr[start..end], out);
+            self.block_generic::<M, R, L>(&rf[start..end], &rr[start..end], out, start);
             start = end;
         }
         summarize::<M>(out, self.window)
@@ -564,9 +568,11 @@ impl Solver {
         rf: &[f64],
         rr: &[f64],
         out: &mut ResponseChunk,
+        off: usize,
     ) {
+        // Rows `off..off + len` of every column (each as long as the window).
         let len = rf.len().min(rr.len()).min(BLK);
-        if len == 0 {
+        if len == 0 || out.columns.iter().any(|c| c.len() < off + len) {
             return;
         }
         let (rf, rr) = (&rf[..len], &rr[..len]);
@@ -643,14 +649,14 @@ impl Solver {
         }
         // Displacement and velocity rows of the physical state go straight to their columns.
         let schema = &*self.schema;
-        let mut sink = |i: usize, v: &[f64]| {
+        let mut sink = |i: usize, s: usize, v: &[f64]| {
             let col = if i < n {
                 schema.col_disp(i)
             } else {
                 schema.col_vel(i - n)
             };
             if let Some(c) = out.columns.get_mut(col) {
-                c.extend_from_slice(v);
+                c[off + s..off + s + v.len()].copy_from_slice(v);
             }
         };
         match &self.kernel {
@@ -718,7 +724,8 @@ impl Solver {
                         if !ok {
                             zt.fill(f64::NAN);
                         }
-                        kernel::output_map::<M, R, L, ZT>(&m.t, ns, zt, m_s, &mut sink);
+                        let mut at_s = |i: usize, at: usize, v: &[f64]| sink(i, s + at, v);
+                        kernel::output_map::<M, R, L, ZT>(&m.t, ns, zt, m_s, &mut at_s);
                         s += m_s;
                     }
                 } else {
@@ -750,7 +757,7 @@ impl Solver {
                     }
                 }
                 for (i, row) in xbuf.chunks_exact(BLK).enumerate() {
-                    sink(i, &row[..len]);
+                    sink(i, 0, &row[..len]);
                 }
             }
         }
@@ -762,10 +769,8 @@ impl Solver {
         let force = &mut sc.force[..nl * BLK];
         let split = schema.col_link(0).min(out.columns.len());
         let (mass_cols, rest) = out.columns.split_at_mut(split);
-        let tail = |c: usize| -> &[f64] {
-            let v = mass_cols.get(c).map_or(&[][..], |v| &v[..]);
-            &v[v.len().saturating_sub(len)..]
-        };
+        let tail =
+            |c: usize| -> &[f64] { mass_cols.get(c).map_or(&[][..], |v| &v[off..off + len]) };
         for (j, (op, rel_col)) in self.links.iter().zip(rest.iter_mut()).enumerate() {
             let ends = |e: End| -> (&[f64], &[f64]) {
                 match e {
@@ -776,9 +781,11 @@ impl Solver {
             };
             let ((ya, va), (yb, vb)) = (ends(op.a), ends(op.b));
             let (ya, va, yb, vb) = (&ya[..len], &va[..len], &yb[..len], &vb[..len]);
-            let at = rel_col.len();
-            rel_col.extend(ya.iter().zip(yb).map(|(a, b)| a - b));
-            let d = &rel_col[at..];
+            let d = &mut rel_col[off..off + len];
+            for (d, (a, b)) in d.iter_mut().zip(ya.iter().zip(yb)) {
+                *d = a - b;
+            }
+            let d = &*d;
             let (k, c) = (op.k, op.c);
             for (f, (d, (va, vb))) in force[j * BLK..j * BLK + len]
                 .iter_mut()
@@ -792,9 +799,12 @@ impl Solver {
                 Some((ab, pe)) => {
                     let (ya, yp) = (tail(schema.col_disp(ab)), tail(schema.col_disp(pe)));
                     let l_m = self.strain_len_m;
-                    strain_col.extend(ya.iter().zip(yp).map(|(a, p)| (a - p) / l_m));
+                    for (e, (a, p)) in strain_col[off..off + len].iter_mut().zip(ya.iter().zip(yp))
+                    {
+                        *e = (a - p) / l_m;
+                    }
                 }
-                None => strain_col.resize(strain_col.len() + len, f64::NAN),
+                None => strain_col[off..off + len].fill(f64::NAN),
             }
         }
         // Each mass's acceleration, `LINK_CHUNK` samples at a time in registers, then the
@@ -803,15 +813,16 @@ impl Solver {
         for (i, &im) in self.inv_mass.iter().enumerate() {
             let terms = &self.mass_terms[self.mass_term_at[i]..self.mass_term_at[i + 1]];
             if let Some(col) = mass_cols.get_mut(schema.col_acc(i)) {
-                let s = acc_chunks::<LINK_CHUNK>(force, terms, im, col, 0, len);
-                acc_chunks::<1>(force, terms, im, col, s, len);
+                let col = &mut col[off..off + len];
+                let s = acc_chunks::<LINK_CHUNK>(force, terms, im, col, 0);
+                acc_chunks::<1>(force, terms, im, col, s);
             }
         }
     }
 }
 
 /// One mass's acceleration for samples `s..` of a block, `W` at a time while they fit
-/// before `len`, appended to `col`; returns where it stopped. Per sample: the sum from 0 of
+/// in `col` (the block's rows of the column), written to `col`; returns where it stopped. Per sample: the sum from 0 of
 /// the mass's link forces (`force`, `BLK` per link) in link order, subtracted where the
 /// mass is end a (`terms`), times `inv_mass`; the order does not depend on `W`.
 #[inline(always)]
@@ -819,11 +830,10 @@ fn acc_chunks<const W: usize>(
     force: &[f64],
     terms: &[(usize, bool)],
     inv_mass: f64,
-    col: &mut Vec<f64>,
+    col: &mut [f64],
     mut s: usize,
-    len: usize,
 ) -> usize {
-    while s + W <= len {
+    while s + W <= col.len() {
         let mut acc = [0.0f64; W];
         for &(j, adds) in terms {
             let Some(f) = force
@@ -842,7 +852,9 @@ fn acc_chunks<const W: usize>(
                 }
             }
         }
-        col.extend_from_slice(&acc.map(|a| a * inv_mass));
+        for (c, a) in col[s..s + W].iter_mut().zip(acc) {
+            *c = a * inv_mass;
+        }
         s += W;
     }
     s

@@ -191,6 +191,52 @@ fn window_splitting_is_bit_identical() {
     }
 }
 
+/// `process_into` overwrites every row of every column of a reused chunk: a chunk left
+/// longer, shorter or equal by earlier windows (and scribbled over) gives exactly what a
+/// fresh chunk gives, summary included, in every build.
+#[test]
+fn reused_chunks_are_overwritten_whole() {
+    let m = Model::paper();
+    let t = times(3_000, DT);
+    let f = rough_road(&t, 3);
+    let r = rough_road(&t, 5);
+    for (mode, isa) in [
+        (SolverMode::Modal, Isa::detected()),
+        (SolverMode::Dense, Isa::detected()),
+        (SolverMode::Modal, Isa::Portable),
+    ] {
+        let mut fresh = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
+        let mut reuse = fresh.clone();
+        assert!(fresh.set_isa(isa) && reuse.set_isa(isa));
+        let mut out = ResponseChunk::with_capacity(reuse.schema(), 0);
+        let mut start = 0;
+        for len in [1000usize, 137, 137, 1, 900, 825] {
+            let w = start..start + len;
+            let (want, want_sum) = fresh
+                .process(&t[w.clone()], &f[w.clone()], &r[w.clone()])
+                .unwrap();
+            let got_sum = reuse
+                .process_into(&t[w.clone()], &f[w.clone()], &r[w], &mut out)
+                .unwrap();
+            assert_eq!(out.len(), len);
+            for (c, (a, b)) in want.columns.iter().zip(&out.columns).enumerate() {
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(a),
+                    bits(b),
+                    "{mode:?} {isa:?} window of {len}: column {c}"
+                );
+            }
+            assert_eq!(format!("{want_sum:?}"), format!("{got_sum:?}"));
+            // Scribble over the chunk before the next window.
+            for c in &mut out.columns {
+                c.iter_mut().for_each(|x| *x = f64::NAN);
+            }
+            start += len;
+        }
+    }
+}
+
 /// Builds of the kernel compared on this CPU (levels it lacks are skipped).
 ///
 /// - Builds with the same arithmetic are bit-identical: AVX2 = portable (separate multiply
