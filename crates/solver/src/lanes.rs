@@ -220,9 +220,9 @@ unsafe fn advance_g<const GP: usize, const GR: usize>(
     let nq = GP + GR;
     let mut lane_state = [0.0f64; V * MAX_VECS];
     for q in 0..nq {
-        for l in 0..V {
-            if let Some(row) = lf.row(GP, q, l) {
-                lane_state[V * q + l] = state.get(row).copied().unwrap_or(0.0);
+        for (x, &row) in lane_state[V * q..V * q + V].iter_mut().zip(&lf.rows[q]) {
+            if let Some(v) = state.get(row) {
+                *x = *v;
             }
         }
     }
@@ -277,9 +277,9 @@ unsafe fn advance_g<const GP: usize, const GR: usize>(
         unsafe { _mm512_storeu_pd(lane_state.as_mut_ptr().add(V * (GP + g)), v[g]) };
     }
     for q in 0..nq {
-        for l in 0..V {
-            if let Some(x) = lf.row(GP, q, l).and_then(|row| state.get_mut(row)) {
-                *x = lane_state[V * q + l];
+        for (x, &row) in lane_state[V * q..V * q + V].iter().zip(&lf.rows[q]) {
+            if let Some(v) = state.get_mut(row) {
+                *v = *x;
             }
         }
     }

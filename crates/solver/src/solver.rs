@@ -570,9 +570,10 @@ impl Solver {
         out: &mut ResponseChunk,
         off: usize,
     ) {
-        // Rows `off..off + len` of every column (each as long as the window).
+        // Rows `off..off + len` of every column ([`Solver::process_into`] gave each the
+        // window's length).
         let len = rf.len().min(rr.len()).min(BLK);
-        if len == 0 || out.columns.iter().any(|c| c.len() < off + len) {
+        if len == 0 {
             return;
         }
         let (rf, rr) = (&rf[..len], &rr[..len]);
