@@ -54,17 +54,17 @@ impl Stats {
         let body = diffs / L * L;
         // Lanes over k = 1..=body; differences x[k] - x[k-1].
         let cur_all = x.get(1..1 + body).unwrap_or(&[]);
-        for (c, (cur, prev)) in cur_all
-            .chunks_exact(L)
-            .zip(x[..body].chunks_exact(L))
-            .enumerate()
-        {
+        // Each lane's sample index as a double (exact below 2^53), stepped by L per chunk:
+        // cheaper than converting an integer index every chunk.
+        let mut idx: [f64; L] = std::array::from_fn(|l| (1 + l) as f64);
+        for (cur, prev) in cur_all.chunks_exact(L).zip(x[..body].chunks_exact(L)) {
             for l in 0..L {
                 let d = cur[l] - x0;
                 let df = cur[l] - prev[l];
                 let a = cur[l].abs();
                 let up = a > peak[l];
-                at[l] = if up { (1 + c * L + l) as f64 } else { at[l] };
+                at[l] = if up { idx[l] } else { at[l] };
+                idx[l] += L as f64;
                 peak[l] = if up { a } else { peak[l] };
                 sd[l] += d;
                 sd2[l] = M::madd(d, d, sd2[l]);
