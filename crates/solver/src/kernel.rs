@@ -107,7 +107,7 @@ pub(crate) fn recur_pairs<M: Madd, const G: usize>(
     for s in s0..len {
         for g in 0..G {
             let (ia, ib) = (2 * g * BLK + s, (2 * g + 1) * BLK + s);
-            let na = M::dot2(bl[g][0], a[g], bl[g][1], b[g], f[ia]);
+            let na = M::dot2(bl[g][1], b[g], bl[g][0], a[g], f[ia]);
             let nb = M::dot2(bl[g][2], a[g], bl[g][3], b[g], f[ib]);
             a[g] = na;
             b[g] = nb;

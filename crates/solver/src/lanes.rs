@@ -13,10 +13,10 @@
 //! buffer small enough to stay in the L1 cache.
 //!
 //! Per lane, the operations and their order equal the scalar fused kernel (forcing
-//! `h3 rr + (h2 rf + (h1 pr + h0 pf))`, then `a' = l00 a + (l01 b + f_a)` and
-//! `b' = l10 a + (l11 b + f_b)`, each step one fused multiply-add; the pair vector gets `a`
-//! and `b` into every lane by duplicating its halves), so the result is bit for bit that
-//! of the AVX2+FMA build. Real modes (`v' = d v + f`) have vectors of their own.
+//! `h3 rr + (h2 rf + (h1 pr + h0 pf))`, then `a' = l01 b + (l00 a + f_a)` and
+//! `b' = l10 a + (l11 b + f_b)`, each step one fused multiply-add; the pair vector gets the
+//! other state of each pair by swapping its halves), so the result is bit for bit that of
+//! the AVX2+FMA build. Real modes (`v' = d v + f`) have vectors of their own.
 
 #![allow(unsafe_code)]
 // The lane loops index several parallel arrays by the same lane or vector number.
@@ -45,8 +45,8 @@ const MAX_REALS: usize = 3 * V;
 pub(crate) struct LaneForm {
     n_pairs: usize,
     n_reals: usize,
-    /// Update coefficients by lane: `[l00 | l10]` (times the `a` state) and `[l01 | l11]`
-    /// (times the `b` state).
+    /// Update coefficients by lane: `[l00 | l11]` (times the lane's own state) and
+    /// `[l01 | l10]` (times the other state of its pair, from the swapped halves).
     p: [[f64; 2 * MAX_PAIRS]; 2],
     /// Forcing coefficients `h0f, h0r, h1f, h1r` of each pair lane's state.
     hp: [[f64; 2 * MAX_PAIRS]; 4],
@@ -88,11 +88,11 @@ impl LaneForm {
         };
         for (j, bl) in pair_blocks.iter().enumerate() {
             let (la, lb) = (V * (j / H) + j % H, V * (j / H) + H + j % H);
-            // a' = l00 a + (l01 b + f_a), b' = l10 a + (l11 b + f_b).
+            // a' = l01 b + (l00 a + f_a), b' = l10 a + (l11 b + f_b).
             f.p[0][la] = bl[0];
             f.p[1][la] = bl[1];
-            f.p[0][lb] = bl[2];
-            f.p[1][lb] = bl[3];
+            f.p[0][lb] = bl[3];
+            f.p[1][lb] = bl[2];
             for q in 0..4 {
                 f.hp[q][la] = input[2 * j][q];
                 f.hp[q][lb] = input[2 * j + 1][q];
@@ -254,10 +254,11 @@ unsafe fn advance_g<const GP: usize, const GR: usize>(
         let at = |q: usize| (k * nq + q) * V;
         for g in 0..GP {
             let f = force(hp[0][g], hp[1][g], hp[2][g], hp[3][g]);
-            // Every pair's `a` in both halves, and its `b`.
-            let a = _mm512_shuffle_f64x2::<0x44>(pv[g], pv[g]);
-            let b = _mm512_shuffle_f64x2::<0xEE>(pv[g], pv[g]);
-            pv[g] = _mm512_fmadd_pd(p[0][g], a, _mm512_fmadd_pd(p[1][g], b, f));
+            // The halves swapped (each lane gets the other state of its pair) while the
+            // lane's own term is added: the chain from one sample to the next is two
+            // multiply-adds.
+            let other = _mm512_shuffle_f64x2::<0x4E>(pv[g], pv[g]);
+            pv[g] = _mm512_fmadd_pd(p[1][g], other, _mm512_fmadd_pd(p[0][g], pv[g], f));
             // SAFETY: `k < len ≤ BLK`, `q < nq ≤ MAX_VECS`: within the checked stage.
             unsafe { _mm512_storeu_pd(stage.as_mut_ptr().add(at(g)), pv[g]) };
         }
