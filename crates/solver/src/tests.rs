@@ -52,6 +52,16 @@ fn run_windows(
     cols
 }
 
+/// The builds this CPU runs (modal and dense) and the portable one (what CPUs without
+/// AVX2/FMA run).
+fn builds() -> [(SolverMode, Isa); 3] {
+    [
+        (SolverMode::Modal, Isa::detected()),
+        (SolverMode::Dense, Isa::detected()),
+        (SolverMode::Modal, Isa::Portable),
+    ]
+}
+
 fn max_abs(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
@@ -160,12 +170,7 @@ fn window_splitting_is_bit_identical() {
     let t = times(10_000, DT);
     let f = rough_road(&t, 7);
     let r = rough_road(&t, 11);
-    // The build this CPU runs, and the portable one (what CPUs without AVX2/FMA run).
-    for (mode, isa) in [
-        (SolverMode::Modal, Isa::detected()),
-        (SolverMode::Dense, Isa::detected()),
-        (SolverMode::Modal, Isa::Portable),
-    ] {
+    for (mode, isa) in builds() {
         let mut one = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
         assert!(one.set_isa(isa));
         let long = run_windows(&mut one, &t, &f, &r, &[t.len()]);
@@ -200,11 +205,7 @@ fn reused_chunks_are_overwritten_whole() {
     let t = times(3_000, DT);
     let f = rough_road(&t, 3);
     let r = rough_road(&t, 5);
-    for (mode, isa) in [
-        (SolverMode::Modal, Isa::detected()),
-        (SolverMode::Dense, Isa::detected()),
-        (SolverMode::Modal, Isa::Portable),
-    ] {
+    for (mode, isa) in builds() {
         let mut fresh = Solver::with_mode(&m, DT, InitialState::StaticEquilibrium, mode).unwrap();
         let mut reuse = fresh.clone();
         assert!(fresh.set_isa(isa) && reuse.set_isa(isa));
