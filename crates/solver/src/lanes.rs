@@ -23,9 +23,10 @@
 #![allow(clippy::needless_range_loop)]
 
 use std::arch::x86_64::{
-    __m512d, _mm512_fmadd_pd, _mm512_loadu_pd, _mm512_mask_storeu_pd, _mm512_mul_pd,
-    _mm512_permutex2var_pd, _mm512_set_epi64, _mm512_set1_pd, _mm512_shuffle_f64x2,
-    _mm512_storeu_pd, _mm512_unpackhi_pd, _mm512_unpacklo_pd,
+    __m512d, _mm256_loadu_pd, _mm512_castpd256_pd512, _mm512_fmadd_pd, _mm512_insertf64x4,
+    _mm512_loadu_pd, _mm512_mask_storeu_pd, _mm512_mul_pd, _mm512_permutex2var_pd,
+    _mm512_set_epi64, _mm512_set1_pd, _mm512_shuffle_f64x2, _mm512_storeu_pd, _mm512_unpackhi_pd,
+    _mm512_unpacklo_pd,
 };
 
 use crate::kernel::BLK;
@@ -287,8 +288,9 @@ unsafe fn advance_g<const GP: usize, const GR: usize>(
 }
 
 /// Samples `s..s + m` (`m ≤ 16`) of every mode from `stage` (as [`advance`] left it for the
-/// block) to rows of `out`: mode row `k`, sample `s + i` at `out[k * stride + i]`. Returns
-/// false (and writes nothing) if a buffer is too short.
+/// block) to rows of `out`: mode row `k`, sample `s + i` at `out[k * stride + i]`; `out`
+/// has one row more than there are modes, a spare that takes the lanes without a mode.
+/// Returns false (and writes nothing) if a buffer is too short.
 ///
 /// # Safety
 /// The CPU must support AVX-512F.
@@ -304,7 +306,11 @@ pub(crate) unsafe fn unstage(
 ) -> bool {
     let ns = 2 * lf.n_pairs + lf.n_reals;
     let nq = lf.nq;
-    if m > 2 * V || s + m > BLK || stride < m || out.len() < ns * stride || stage.len() < STAGE_LEN
+    if m > 2 * V
+        || s + m > BLK
+        || stride < m
+        || out.len() < (ns + 1) * stride
+        || stage.len() < STAGE_LEN
     {
         return false;
     }
@@ -316,18 +322,18 @@ pub(crate) unsafe fn unstage(
             // Samples past `s + m` read stale (or zero) stage entries, which the mask drops.
             // SAFETY: `s + h + i < BLK + 16` samples of `nq ≤ MAX_VECS` vectors: within
             // the checked stage.
-            let tile: [__m512d; V] = std::array::from_fn(|i| unsafe {
-                _mm512_loadu_pd(stage.as_ptr().add(((s + h + i) * nq + q) * V))
-            });
-            let cols = transpose8(tile);
+            let base = stage.as_ptr().wrapping_add(((s + h) * nq + q) * V);
+            // SAFETY: row `i < 8` of the tile is the 8 elements at `base + i nq 8`, the
+            // vector `q` of sample `s + h + i`, inside the stage (see above).
+            let cols = unsafe { transpose8_at(base, nq * V) };
             for (&row, col) in lf.rows[q].iter().zip(&cols) {
-                if row != NO_ROW {
-                    // SAFETY: `row < ns`, `h + mh ≤ m ≤ stride`: the `mh` stored elements
-                    // are inside row `row` of the checked `out`; the rest are masked off.
-                    unsafe {
-                        _mm512_mask_storeu_pd(out.as_mut_ptr().add(row * stride + h), mask, *col)
-                    };
-                }
+                // Lanes without a mode go to the spare row `ns` (no branch to mispredict).
+                let row = if row == NO_ROW { ns } else { row };
+                // SAFETY: `row ≤ ns`, `h + mh ≤ m ≤ stride`: the `mh` stored elements are
+                // inside row `row` of the checked `out`; the rest are masked off.
+                unsafe {
+                    _mm512_mask_storeu_pd(out.as_mut_ptr().add(row * stride + h), mask, *col)
+                };
             }
         }
         h += mh;
@@ -335,44 +341,50 @@ pub(crate) unsafe fn unstage(
     true
 }
 
-/// Transposes an 8 × 8 tile: `rows[i][l]` becomes `out[l][i]`.
+/// Transposes the 8 × 8 tile whose row `i` is the 8 elements at `base + i * pitch`: lane
+/// `i` of the result's vector `l` is element `l` of row `i`. The transpose swaps each bit of
+/// the row index with the same bit of the lane index, and the three swaps are independent:
+/// the 256-bit halves are exchanged as the rows are loaded (a half loaded into the upper
+/// half of a register is a load, not a shuffle), the 128-bit pieces and the single lanes
+/// by two rounds of shuffles (16 instead of 24 on the one shuffle port).
+///
+/// # Safety
+/// The CPU must support AVX-512F, and the 8 rows must be readable.
+#[inline]
 #[target_feature(enable = "avx512f")]
-fn transpose8(r: [__m512d; 8]) -> [__m512d; 8] {
-    let t: [__m512d; 8] = std::array::from_fn(|q| {
-        let (x, y) = (r[2 * (q / 2)], r[2 * (q / 2) + 1]);
-        if q % 2 == 0 {
-            _mm512_unpacklo_pd(x, y)
-        } else {
-            _mm512_unpackhi_pd(x, y)
+unsafe fn transpose8_at(base: *const f64, pitch: usize) -> [__m512d; 8] {
+    // x[i] = [row (i & 3) | 0, lanes 0..4 or 4..8 by bit 2 of i; then row (i & 3) | 4, the
+    // same lanes]: bit 2 of the row swapped with bit 2 of the lane.
+    let x: [__m512d; 8] = std::array::from_fn(|i| {
+        let (lo, hi, half) = (i & 3, (i & 3) | 4, 4 * (i >> 2));
+        // SAFETY: rows `lo`, `hi < 8` at `base + row * pitch + half`, 4 elements each,
+        // inside the 8 readable rows (the caller's contract).
+        unsafe {
+            let a = _mm256_loadu_pd(base.add(lo * pitch + half));
+            let b = _mm256_loadu_pd(base.add(hi * pitch + half));
+            _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(a), b)
         }
     });
-    // t[0] = [r0.0 r1.0 r0.2 r1.2 r0.4 r1.4 r0.6 r1.6], t[1] the odd lanes, t[2], t[3] the
-    // same for rows 2, 3, and so on.
+    // Bit 0: rows 2m and 2m + 1 exchange their odd and even lanes.
+    let t: [__m512d; 8] = std::array::from_fn(|i| {
+        let (x0, x1) = (x[i & !1], x[i | 1]);
+        if i % 2 == 0 {
+            _mm512_unpacklo_pd(x0, x1)
+        } else {
+            _mm512_unpackhi_pd(x0, x1)
+        }
+    });
+    // Bit 1: rows i and i + 2 exchange 128-bit pieces.
     let lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
     let hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
-    let quad = |x: __m512d, y: __m512d| {
-        (
-            _mm512_permutex2var_pd(x, lo, y),
-            _mm512_permutex2var_pd(x, hi, y),
-        )
-    };
-    // u0 = lanes 0 | 4 of rows 0..3, u2 = lanes 2 | 6, u1 = lanes 1 | 5, u3 = lanes 3 | 7.
-    let (u0, u2) = quad(t[0], t[2]);
-    let (u1, u3) = quad(t[1], t[3]);
-    let (v0, v2) = quad(t[4], t[6]);
-    let (v1, v3) = quad(t[5], t[7]);
-    let first = |x, y| _mm512_shuffle_f64x2::<0x44>(x, y);
-    let second = |x, y| _mm512_shuffle_f64x2::<0xEE>(x, y);
-    [
-        first(u0, v0),
-        first(u1, v1),
-        first(u2, v2),
-        first(u3, v3),
-        second(u0, v0),
-        second(u1, v1),
-        second(u2, v2),
-        second(u3, v3),
-    ]
+    std::array::from_fn(|i| {
+        let (y0, y2) = (t[i & !2], t[i | 2]);
+        if i & 2 == 0 {
+            _mm512_permutex2var_pd(y0, lo, y2)
+        } else {
+            _mm512_permutex2var_pd(y0, hi, y2)
+        }
+    })
 }
 
 /// `true` when this CPU can run [`recur`].
@@ -391,20 +403,20 @@ mod tests {
         if !available() {
             return;
         }
-        let m: Vec<f64> = (0..64).map(|x| x as f64).collect();
+        // Rows 11 elements apart (a pitch other than 8, as the stage's).
+        let m: Vec<f64> = (0..88).map(|x| x as f64).collect();
         let mut out = [0.0f64; 64];
-        // SAFETY: AVX-512F was detected; every access is within the 64-element buffers.
+        // SAFETY: AVX-512F was detected; every access is within the buffers (row 7 ends at
+        // 7 * 11 + 8 = 85 < 88).
         unsafe {
-            let rows: [__m512d; 8] =
-                std::array::from_fn(|i| _mm512_loadu_pd(m.as_ptr().add(8 * i)));
-            let cols = transpose8(rows);
+            let cols = transpose8_at(m.as_ptr(), 11);
             for (l, c) in cols.iter().enumerate() {
                 _mm512_storeu_pd(out.as_mut_ptr().add(8 * l), *c);
             }
         }
         for i in 0..8 {
             for l in 0..8 {
-                assert_eq!(out[8 * l + i], m[8 * i + l], "row {i} lane {l}");
+                assert_eq!(out[8 * l + i], m[11 * i + l], "row {i} lane {l}");
             }
         }
     }
@@ -470,7 +482,7 @@ mod tests {
                 let mut at = s0;
                 while at < len {
                     let m = (len - at).min(16);
-                    let mut rows = vec![0.0; ns * 16];
+                    let mut rows = vec![0.0; (ns + 1) * 16];
                     // SAFETY: AVX-512F was detected above.
                     assert!(unsafe { unstage(&lf, &stage, at, m, &mut rows, 16) });
                     for k in 0..ns {

@@ -711,7 +711,8 @@ impl Solver {
                     // The modal rows 16 samples at a time from the lane recurrence's stage
                     // (a small buffer that stays in the L1 cache), each chunk mapped at once.
                     const ZT: usize = 16;
-                    let zt = &mut zbuf[..ns * ZT];
+                    // `ns` modal rows and the spare row `unstage` needs.
+                    let zt = &mut zbuf[..(ns + 1) * ZT];
                     let mut s = 0;
                     while s < len {
                         let m_s = ZT.min(len - s);
