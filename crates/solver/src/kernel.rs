@@ -162,9 +162,9 @@ pub(crate) fn group_sizes(count: usize, max: usize) -> impl Iterator<Item = usiz
     (0..groups).map(move |g| count / groups + usize::from(g < count % groups))
 }
 
-/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block (row `k` of `z` at `k * Z`), summed over k in fixed order (from 0.0,
-/// k = 0, 1, ...) for every sample, so the result does not depend on where a sample falls
-/// in a block. `R` rows and `L` samples at a time keep their accumulators in registers and
+/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block (row `k` of `z` at `k * Z`), summed over
+/// k in fixed order (from 0.0, k = 0, 1, ...) for every sample, so the result does not
+/// depend on where a sample falls in a block. `R` rows and `L` samples at a time keep their accumulators in registers and
 /// share each load of z; the tail uses narrower chunks with the same operation order.
 ///
 /// Results go to `sink(i, s, values)` (row `i`, samples from `s` of the block), straight

@@ -823,10 +823,11 @@ impl Solver {
     }
 }
 
-/// One mass's acceleration for samples `s..` of a block, `W` at a time while they fit
-/// in `col` (the block's rows of the column), written to `col`; returns where it stopped. Per sample: the sum from 0 of
-/// the mass's link forces (`force`, `BLK` per link) in link order, subtracted where the
-/// mass is end a (`terms`), times `inv_mass`; the order does not depend on `W`.
+/// One mass's acceleration for samples `s..` of a block, `W` at a time while they fit in
+/// `col` (the block's rows of the column), written to `col`; returns where it stopped. Per
+/// sample: the sum from 0 of the mass's link forces (`force`, `BLK` per link) in link
+/// order, subtracted where the mass is end a (`terms`), times `inv_mass`; the order does
+/// not depend on `W`.
 #[inline(always)]
 fn acc_chunks<const W: usize>(
     force: &[f64],
