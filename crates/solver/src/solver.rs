@@ -55,7 +55,7 @@ struct LinkOp {
 }
 
 /// Samples per register chunk of the acceleration sums.
-const LINK_CHUNK: usize = 16;
+const LINK_CHUNK: usize = 32;
 
 #[derive(Clone, Debug)]
 struct ModalKernel {
@@ -809,14 +809,15 @@ impl Solver {
                 None => strain_col[off..off + len].fill(f64::NAN),
             }
         }
-        // Each mass's acceleration, `LINK_CHUNK` samples at a time in registers, then the
-        // rest one by one.
+        // Each mass's acceleration, `LINK_CHUNK` samples at a time in registers, then 8 at a
+        // time, then the rest one by one.
         let force = &*force;
         for (i, &im) in self.inv_mass.iter().enumerate() {
             let terms = &self.mass_terms[self.mass_term_at[i]..self.mass_term_at[i + 1]];
             if let Some(col) = mass_cols.get_mut(schema.col_acc(i)) {
                 let col = &mut col[off..off + len];
                 let s = acc_chunks::<LINK_CHUNK>(force, terms, im, col, 0);
+                let s = acc_chunks::<8>(force, terms, im, col, s);
                 acc_chunks::<1>(force, terms, im, col, s);
             }
         }
