@@ -719,9 +719,9 @@ impl Solver {
                         // SAFETY: `laned` is true only when `self.isa` is `Isa::Avx512`
                         // (see above), so AVX-512F is available; `unstage` checks lengths.
                         let ok = unsafe { crate::lanes::unstage(lf, &sc.stage, s, m_s, zt, ZT) };
-                        // `advance` accepted these lengths, and `zt` holds `ns` rows of
-                        // `ZT`, so `unstage` cannot refuse; if it ever did, the rows would
-                        // be NaN (never missing).
+                        // `advance` accepted these lengths, and `zt` holds `ns + 1` rows
+                        // of `ZT`, so `unstage` cannot refuse; if it ever did, the rows
+                        // would be NaN (never missing).
                         debug_assert!(ok, "unstage refused a block advance accepted");
                         if !ok {
                             zt.fill(f64::NAN);
