@@ -783,17 +783,15 @@ impl Solver {
             };
             let ((ya, va), (yb, vb)) = (ends(op.a), ends(op.b));
             let (ya, va, yb, vb) = (&ya[..len], &va[..len], &yb[..len], &vb[..len]);
-            let d = &mut rel_col[off..off + len];
-            for (d, (a, b)) in d.iter_mut().zip(ya.iter().zip(yb)) {
-                *d = a - b;
-            }
-            let d = &*d;
             let (k, c) = (op.k, op.c);
-            for (f, (d, (va, vb))) in force[j * BLK..j * BLK + len]
+            for ((d, f), ((a, b), (va, vb))) in rel_col[off..off + len]
                 .iter_mut()
-                .zip(d.iter().zip(va.iter().zip(vb)))
+                .zip(&mut force[j * BLK..j * BLK + len])
+                .zip(ya.iter().zip(yb).zip(va.iter().zip(vb)))
             {
-                *f = M::madd(k, *d, c * (va - vb));
+                let r = a - b;
+                *d = r;
+                *f = M::madd(k, r, c * (va - vb));
             }
         }
         if let Some(strain_col) = rest.get_mut(nl) {
