@@ -107,16 +107,21 @@ impl LaneForm {
         }
         for q in 0..f.nq {
             for l in 0..V {
-                f.rows[q][l] = f.row(f.gp, q, l).unwrap_or(NO_ROW);
+                f.rows[q][l] = f.row(q, l).unwrap_or(NO_ROW);
             }
         }
         Some(f)
     }
 
-    /// State row of lane `l` of vector `q` (`gp` pair vectors, then the real vectors), if
+    /// Modal states: two per pair, one per real mode.
+    fn n_states(&self) -> usize {
+        2 * self.n_pairs + self.n_reals
+    }
+
+    /// State row of lane `l` of vector `q` (the pair vectors, then the real vectors), if
     /// that lane holds a mode.
-    fn row(&self, gp: usize, q: usize, l: usize) -> Option<usize> {
-        let (np, nr) = (self.n_pairs, self.n_reals);
+    fn row(&self, q: usize, l: usize) -> Option<usize> {
+        let (np, nr, gp) = (self.n_pairs, self.n_reals, self.gp);
         if q < gp {
             let j = H * q + l % H;
             (j < np).then_some(2 * j + l / H)
@@ -146,7 +151,7 @@ pub(crate) unsafe fn advance(
     s0: usize,
     len: usize,
 ) -> bool {
-    let ns = 2 * lf.n_pairs + lf.n_reals;
+    let ns = lf.n_states();
     if len > BLK
         || s0 > 1
         || road.iter().any(|r| r.len() < len)
@@ -155,7 +160,7 @@ pub(crate) unsafe fn advance(
     {
         return false;
     }
-    let (gp, gr) = (lf.n_pairs.div_ceil(H), lf.n_reals.div_ceil(V));
+    let (gp, gr) = (lf.gp, lf.nq - lf.gp);
     macro_rules! arms {
         ($(($p:literal, $r:literal)),*) => {
             match (gp, gr) {
@@ -304,7 +309,7 @@ pub(crate) unsafe fn unstage(
     out: &mut [f64],
     stride: usize,
 ) -> bool {
-    let ns = 2 * lf.n_pairs + lf.n_reals;
+    let ns = lf.n_states();
     let nq = lf.nq;
     if m > 2 * V
         || s + m > BLK
