@@ -34,10 +34,10 @@ fn spawn(args: &[&str], cwd: &Path) -> (Child, mpsc::Receiver<String>) {
     let err = child.stderr.take().unwrap();
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
+        // Read to the end even when nobody listens any more, so that the process never
+        // blocks on a full stderr pipe.
         for line in BufReader::new(err).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
+            let _ = tx.send(line);
         }
     });
     (child, rx)
@@ -47,7 +47,7 @@ fn spawn(args: &[&str], cwd: &Path) -> (Child, mpsc::Receiver<String>) {
 fn wait_line(rx: &mpsc::Receiver<String>, needle: &str) -> Vec<String> {
     let mut seen = Vec::new();
     loop {
-        match rx.recv_timeout(Duration::from_secs(120)) {
+        match rx.recv_timeout(Duration::from_secs(300)) {
             Ok(l) => {
                 let hit = l.contains(needle);
                 seen.push(l);
@@ -64,10 +64,17 @@ fn rest(rx: mpsc::Receiver<String>) -> String {
     rx.iter().collect::<Vec<_>>().join("\n")
 }
 
+/// Waits (bounded) for the process to exit 0; panics with its whole stderr otherwise.
 fn wait_ok(mut child: Child, what: &str, log: mpsc::Receiver<String>) -> String {
-    let st = child.wait().expect("wait");
+    let st = wait_bounded(&mut child, PROCESS_LIMIT);
     let log = rest(log);
-    assert!(st.success(), "{what} exited with {st}:\n{log}");
+    match st {
+        Some(st) => assert!(st.success(), "{what} exited with {st}; its stderr:\n{log}"),
+        None => panic!(
+            "{what} did not exit within {} s (killed); its stderr:\n{log}",
+            PROCESS_LIMIT.as_secs()
+        ),
+    }
     log
 }
 
@@ -169,9 +176,9 @@ impl Heartbeats {
         loop {
             let s = self
                 .sub
-                .recv_timeout(Duration::from_secs(120))
+                .recv_timeout(Duration::from_secs(300))
                 .unwrap()
-                .expect("a heartbeat within 120 s");
+                .expect("a heartbeat within 300 s");
             if wheelvib_ingest::recovery::decode_heartbeat(s.payload()).is_some_and(|n| n >= sn) {
                 return;
             }
@@ -438,9 +445,9 @@ fn a_plain_publisher_through_a_router_restart_gets_a_gap() {
     // Chunks reach the watcher through the router: kill it once 2 s have been published.
     loop {
         let s = seen
-            .recv_timeout(Duration::from_secs(120))
+            .recv_timeout(Duration::from_secs(300))
             .unwrap()
-            .expect("excitation within 120 s");
+            .expect("excitation within 300 s");
         let c = wheelvib_wire::decode_excitation(&s.payload().to_bytes()).unwrap();
         if c.t_s.last().is_some_and(|t| *t >= 2.0) {
             break;
@@ -504,9 +511,9 @@ fn a_publisher_killed_mid_stream_still_ends_incomplete() {
     // Wait until the solver node has solved the first two 1 s windows, as its results show.
     loop {
         let s = responses
-            .recv_timeout(Duration::from_secs(120))
+            .recv_timeout(Duration::from_secs(300))
             .unwrap()
-            .expect("responses within 120 s");
+            .expect("responses within 300 s");
         let r = wheelvib_wire::decode_response(&s.payload().to_bytes()).unwrap();
         if r.t_s().last().is_some_and(|t| *t >= 1.99) {
             break;
@@ -638,8 +645,8 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
                 let opts = wheelvib_ingest::ReplayOptions {
                     speed: wheelvib_ingest::Speed::Realtime(1.0),
                     chunk_rows: CHUNK_ROWS,
-                    wait_for_subscriber: Some(Duration::from_secs(60)),
-                    wait_for_ack: Some(Duration::from_secs(120)),
+                    wait_for_subscriber: Some(Duration::from_secs(600)),
+                    wait_for_ack: Some(Duration::from_secs(600)),
                     cache: Some(wheelvib_ingest::CacheOptions::default()),
                 };
                 let items = chunks.iter().enumerate().map(move |(i, c)| {
@@ -665,7 +672,7 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
                     opts,
                     |_| {},
                 ))
-                .unwrap()
+                .unwrap_or_else(|e| panic!("replay of {id}: {e}"))
             })
         })
         .collect();

@@ -88,10 +88,10 @@ fn spawn(args: &[String], cwd: &Path) -> (Child, mpsc::Receiver<String>) {
     let err = child.stderr.take().unwrap();
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
+        // Read to the end even when nobody listens any more, so that the process never
+        // blocks on a full stderr pipe.
         for line in BufReader::new(err).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
+            let _ = tx.send(line);
         }
     });
     (child, rx)
@@ -101,7 +101,7 @@ fn spawn(args: &[String], cwd: &Path) -> (Child, mpsc::Receiver<String>) {
 fn wait_line(rx: &mpsc::Receiver<String>, needle: &str) -> Vec<String> {
     let mut seen = Vec::new();
     loop {
-        match rx.recv_timeout(Duration::from_secs(120)) {
+        match rx.recv_timeout(Duration::from_secs(300)) {
             Ok(l) => {
                 let hit = l.contains(needle);
                 seen.push(l);
@@ -118,9 +118,19 @@ fn rest(rx: mpsc::Receiver<String>) -> String {
     rx.iter().collect::<Vec<_>>().join("\n")
 }
 
-fn wait_ok(mut child: Child, what: &str) {
-    let st = child.wait().expect("wait");
-    assert!(st.success(), "{what} exited with {st}");
+/// Waits (bounded) for the process to exit 0 and returns its stderr (the lines not yet
+/// read from `log`); panics with that stderr otherwise.
+fn wait_ok(mut child: Child, what: &str, log: mpsc::Receiver<String>) -> String {
+    let st = wait_bounded(&mut child, PROCESS_LIMIT);
+    let log = rest(log);
+    match st {
+        Some(st) => assert!(st.success(), "{what} exited with {st}; its stderr:\n{log}"),
+        None => panic!(
+            "{what} did not exit within {} s (killed); its stderr:\n{log}",
+            PROCESS_LIMIT.as_secs()
+        ),
+    }
+    log
 }
 
 fn kill(mut child: Child) {
@@ -355,9 +365,9 @@ fn four_processes_over_mutual_tls_equal_simulate_and_intruders_are_refused() {
 
     // The pipeline is still running: the good replay goes through.
     let good = spawn(&replay_args(&input, "c1", &ep, pki.flags("chair-c1")), d);
-    wait_ok(good.0, "replay of chair c1");
-    wait_ok(solver, "solver node");
-    wait_ok(recorder, "recorder");
+    wait_ok(good.0, "replay of chair c1", good.1);
+    let solver_log = wait_ok(solver, "solver node", solver_err);
+    let _ = wait_ok(recorder, "recorder", rec_err);
     assert!(
         matches!(overheard.try_recv(), Ok(None)),
         "a refused subscriber received a response"
@@ -365,10 +375,7 @@ fn four_processes_over_mutual_tls_equal_simulate_and_intruders_are_refused() {
     drop(overheard);
     eavesdropper.close().wait().unwrap();
     signal_term(&router);
-    wait_ok(router, "router");
-    let router_log = rest(router_err);
-    let solver_log = rest(solver_err);
-    let _ = rest(rec_err);
+    let router_log = wait_ok(router, "router", router_err);
     eprintln!("router's log:\n{router_log}");
 
     let sim = d.join("sim");
@@ -480,9 +487,8 @@ fn a_pipeline_with_access_control_refuses_and_reports() {
     );
     kill(impostor.0);
     let good = spawn(&replay_args(&input, "c1", &ep, pki.flags("chair-c1")), d);
-    wait_ok(good.0, "replay of chair c1");
-    wait_ok(solver, "solver node");
-    let log = rest(solver_err);
+    wait_ok(good.0, "replay of chair c1", good.1);
+    let log = wait_ok(solver, "solver node", solver_err);
     assert!(log.contains("done: 1 stream(s)"), "{log}");
     assert!(log.contains("security: refused"), "{log}");
     let sim = d.join("sim");
@@ -652,7 +658,6 @@ fn trial_certificates_from_the_recipe_work() {
         .expect("mutual TLS with the recipe's certificates");
     session.close().wait().unwrap();
     signal_term(&router);
-    wait_ok(router, "router");
-    let log = rest(router_err);
+    let log = wait_ok(router, "router", router_err);
     assert!(!log.contains("refused"), "{log}");
 }

@@ -151,3 +151,28 @@ pub fn assert_bit_identical(a: &DataFrame, b: &DataFrame, what: &str) {
 pub fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().expect("tempdir")
 }
+
+/// The longest a test waits for a process to exit (generous: the machine may be loaded by
+/// other builds).
+pub const PROCESS_LIMIT: std::time::Duration = std::time::Duration::from_secs(900);
+
+/// Waits for `child` to exit, at most `limit`: past it the child is killed (SIGKILL) and
+/// `None` is returned. A watchdog thread waits on a channel, so nothing sleeps or polls.
+pub fn wait_bounded(
+    child: &mut std::process::Child,
+    limit: std::time::Duration,
+) -> Option<std::process::ExitStatus> {
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+    let pid = child.id().to_string();
+    let watchdog = std::thread::spawn(move || {
+        if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = done_rx.recv_timeout(limit) {
+            let _ = Command::new("kill").args(["-KILL", &pid]).status();
+            return true;
+        }
+        false
+    });
+    let st = child.wait().expect("wait for child");
+    let _ = done_tx.send(());
+    let killed = watchdog.join().unwrap_or(false);
+    (!killed).then_some(st)
+}

@@ -23,12 +23,12 @@ use wheelvib_exposure::alarm::Alarm;
 use wheelvib_wire::{ExcitationChunk, Road, StreamId, decode_excitation, encode_excitation};
 use zenoh::qos::CongestionControl;
 use zenoh::session::EntityGlobalId;
-use zenoh_ext::{AdvancedPublisherBuilderExt, AdvancedSubscriberBuilderExt};
+use zenoh_ext::AdvancedPublisherBuilderExt;
 
 use crate::IngestError;
 use crate::order::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
 use crate::reader::RecordingReader;
-use crate::recovery::{CacheOptions, LiveLog};
+use crate::recovery::{CacheOptions, Recovery};
 
 /// Zenoh session settings (the `[zenoh]` table of a pipeline file).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -285,11 +285,13 @@ pub const STOP_POLL: Duration = Duration::from_millis(50);
 /// Subscribes to excitation streams on `key_expr` (e.g. `wheelvib/*/*/excitation`) and
 /// sends ordered [`IngestEvent`]s to `tx`, each stream with its own [`StreamOrder`].
 ///
-/// With [`OrderConfig::recovery_window`] set (the default), the subscription is zenoh-ext's
-/// `AdvancedSubscriber`: chunks that a numbering publisher (`AdvancedPublisher`, as
-/// [`replay`] with [`ReplayOptions::cache`]) sent while the route was down are recovered
-/// from its cache, in order, before the chunks behind them are released ([`crate::recovery`]).
-/// Chunks from plain publishers pass straight through. With `None`, a plain subscriber.
+/// With [`OrderConfig::recovery_window`] set (the default), chunks that a numbering
+/// publisher (zenoh-ext's `AdvancedPublisher`, as [`replay`] with [`ReplayOptions::cache`])
+/// sent while the route was down are recovered from its cache, in order, before the chunks
+/// behind them are released: a subscriber on the publishers' heartbeats
+/// (`<key_expr>/@adv/pub/**`) and queries to their caches, retried until the window runs
+/// out ([`crate::recovery::Recovery`]). Chunks from plain publishers pass straight through.
+/// With `None`, a plain subscriber.
 ///
 /// The samples are decoded and forwarded on a thread of their own (`wheelvib-ingest`), not
 /// on a tokio worker: Zenoh's receive threads block while its queue is full (that is the
@@ -309,147 +311,95 @@ pub async fn subscribe_excitation(
     // Zenoh's callbacks block on this queue while it is full: back-pressure, as with its
     // FIFO handler.
     let (item_tx, item_rx) = std::sync::mpsc::sync_channel::<Item>(cfg.fifo_capacity.max(1));
-    let live_log: Arc<Mutex<LiveLog<EntityGlobalId>>> = Arc::default();
-    let declared = match cfg.recovery_window {
-        None => {
-            let item_tx = item_tx.clone();
-            Declared::Plain {
-                _subscriber: session
-                    .declare_subscriber(key_expr.to_string())
-                    .callback(move |s| {
-                        let _ = item_tx.send(Item::Sample(s));
-                    })
-                    .await
-                    .map_err(zerr("subscriber declaration"))?,
-            }
-        }
+    let sample_tx = item_tx.clone();
+    let subscriber = session
+        .declare_subscriber(key_expr.to_string())
+        .callback(move |s| {
+            let _ = sample_tx.send(Item::Sample(s));
+        })
+        .await
+        .map_err(zerr("subscriber declaration"))?;
+    let recovery = match cfg.recovery_window {
+        None => None,
         Some(window) => {
-            let log = live_log.clone();
-            let observer = session
-                .declare_subscriber(key_expr.to_string())
-                .callback(move |s| {
-                    if let Some(si) = s.source_info() {
-                        lock(&log).live(*si.source_id(), si.source_sn());
-                    }
-                })
-                .await
-                .map_err(zerr("subscriber declaration"))?;
-            let log = live_log.clone();
+            let beat_tx = item_tx.clone();
             let heartbeats = session
                 .declare_subscriber(format!("{key_expr}/@adv/pub/**"))
                 .callback(move |s| {
                     if let Some((src, sn)) = heartbeat_of(&s) {
-                        lock(&log).heartbeat(src, sn);
+                        let _ = beat_tx.send(Item::Heartbeat(src, sn));
                     }
                 })
                 .await
                 .map_err(zerr("heartbeat subscriber declaration"))?;
-            let sample_tx = item_tx.clone();
-            let subscriber = session
-                .declare_subscriber(key_expr.to_string())
-                .recovery(zenoh_ext::RecoveryConfig::<false>::default().heartbeat())
-                .query_timeout(window)
-                .callback(move |s| {
-                    let _ = sample_tx.send(Item::Sample(s));
-                })
-                .await
-                .map_err(zerr("subscriber declaration"))?;
-            let miss_tx = item_tx.clone();
-            let misses = subscriber
-                .sample_miss_listener()
-                .callback(move |m| {
-                    let _ = miss_tx.send(Item::Miss(m.source(), m.nb()));
-                })
-                .await
-                .map_err(zerr("sample miss listener"))?;
-            Declared::Advanced {
-                _observer: observer,
-                _heartbeats: heartbeats,
-                _misses: misses,
-                _subscriber: subscriber,
-            }
+            let settings =
+                crate::recovery::RecoverySettings::new(window, cfg.recovery_query_timeout);
+            Some((heartbeats, settings))
         }
     };
-    drop(item_tx);
     let stats = Arc::new(IngestStats::default());
     let task_stats = stats.clone();
     let session = session.clone();
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let thread_stop = stop.clone();
     let stopped = move || thread_stop.load(std::sync::atomic::Ordering::SeqCst);
-    let advanced = cfg.recovery_window.is_some();
     std::thread::Builder::new()
         .name("wheelvib-ingest".into())
         .spawn(move || {
-            use zenoh::Wait;
             // Undeclared when this thread ends.
-            let _declared = declared;
-            let mut orders: BTreeMap<StreamId, StreamOrder> = BTreeMap::new();
-            // The stream each numbering publisher feeds (for its misses).
-            let mut sources: HashMap<EntityGlobalId, StreamId> = HashMap::new();
-            // End-of-stream confirmations (liveliness tokens), held while subscribed.
-            let mut ended = Vec::new();
+            let _subscriber = subscriber;
+            let (_heartbeats, settings) = match recovery {
+                Some((h, s)) => (Some(h), Some(s)),
+                None => (None, None),
+            };
+            let mut ingest = Ingest {
+                session,
+                cfg,
+                stats: task_stats,
+                tx,
+                orders: BTreeMap::new(),
+                streams: HashMap::new(),
+                recovery: settings.map(Recovery::new),
+                queries: Queries::new(item_tx),
+                ended: Vec::new(),
+            };
+            let mut idle = Duration::ZERO;
+            let mut last_tick = Instant::now();
             while !stopped() {
-                let sample = match item_rx.recv_timeout(STOP_POLL) {
-                    Ok(Item::Sample(sample)) => sample,
-                    Ok(Item::Miss(src, nb)) => {
-                        if let Some(id) = sources.get(&src)
-                            && let Some(order) = orders.get_mut(id)
-                        {
-                            order.note_lost(u64::from(nb));
-                            task_stats.update(id, order.counters());
+                let waiting = Instant::now();
+                let item = item_rx.recv_timeout(STOP_POLL);
+                idle += waiting.elapsed();
+                let now = Instant::now();
+                let steps = match item {
+                    Ok(Item::Sample(sample)) => ingest.sample(sample, now),
+                    Ok(Item::Heartbeat(src, sn)) => ingest.heartbeat(src, sn, now),
+                    Ok(Item::Reply(attempt, sample)) => ingest.reply(attempt, sample, now),
+                    Ok(Item::Wake) => Vec::new(),
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                        if ingest.session.is_closed() {
+                            break;
                         }
-                        continue;
+                        Vec::new()
                     }
-                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => continue,
                     // Every callback dropped: the session closed.
                     Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
                 };
-                let key = sample.key_expr().as_str().to_string();
-                let source = sample
-                    .source_info()
-                    .map(|si| (*si.source_id(), si.source_sn()));
-                let arrival = match source {
-                    Some((src, sn)) if advanced => lock(&live_log).classify(src, sn),
-                    _ => Arrival::Live,
-                };
-                let events = handle_sample(
-                    &key,
-                    &sample.payload().to_bytes(),
-                    arrival,
-                    &mut orders,
-                    &cfg,
-                    &task_stats,
-                );
-                if let (Some((src, _)), Some((id, _))) = (source, StreamId::from_key(&key)) {
-                    sources.insert(src, id);
+                let mut steps = steps;
+                steps.extend(ingest.finished_queries(now));
+                if now.duration_since(last_tick) >= TICK {
+                    last_tick = now;
+                    if let Some(r) = ingest.recovery.as_mut() {
+                        steps.extend(r.tick(now, std::mem::take(&mut idle)));
+                    }
+                } else if ingest.recovery.is_none() {
+                    idle = Duration::ZERO;
                 }
-                for e in events {
-                    if stopped() {
+                for step in steps {
+                    if stopped() || !ingest.apply(step) {
                         return;
-                    }
-                    let end = match &e {
-                        IngestEvent::End { id } => Some(id.ended_key()),
-                        _ => None,
-                    };
-                    if tx.blocking_send(e).is_err() {
-                        return; // receiver gone: stop
-                    }
-                    if let Some(key) = end {
-                        if let Some((src, _)) = source {
-                            sources.remove(&src);
-                            lock(&live_log).forget(&src);
-                        }
-                        match session.liveliness().declare_token(key).wait() {
-                            Ok(token) => ended.push(token),
-                            Err(e) => {
-                                eprintln!("wheelvib: cannot confirm an end of stream: {e}")
-                            }
-                        }
                     }
                 }
             }
-            drop(ended);
         })
         .map_err(|e| IngestError::Zenoh {
             what: "ingest thread",
@@ -458,29 +408,284 @@ pub async fn subscribe_excitation(
     Ok(SubscriptionHandle { stats, stop })
 }
 
+/// How often the ingest thread counts its idle time against open holes and sends the
+/// recovery queries that are due again.
+const TICK: Duration = Duration::from_millis(100);
+
 /// What Zenoh's callbacks hand the ingest thread, in the order they happened. Moved by
 /// value through a bounded channel; a sample (240 bytes) is not worth a box per chunk.
 #[allow(clippy::large_enum_variant)]
 enum Item {
+    /// A chunk on the live path.
     Sample(zenoh::sample::Sample),
-    /// `nb` chunks of a numbering publisher could not be recovered (reported right before
-    /// the chunk after them is delivered).
-    Miss(EntityGlobalId, u32),
+    /// A numbering publisher announced the number of its last chunk.
+    Heartbeat(EntityGlobalId, u32),
+    /// A chunk from a publisher's cache, in reply to recovery query `attempt`.
+    Reply(u64, zenoh::sample::Sample),
+    /// A recovery query ended (see [`Queries`]).
+    Wake,
 }
 
-/// The subscriptions of one [`subscribe_excitation`], undeclared when dropped (one value
-/// per subscription: its size does not matter).
-#[allow(clippy::large_enum_variant)]
-enum Declared {
-    Plain {
-        _subscriber: zenoh::pubsub::Subscriber<()>,
-    },
-    Advanced {
-        _observer: zenoh::pubsub::Subscriber<()>,
-        _heartbeats: zenoh::pubsub::Subscriber<()>,
-        _misses: zenoh_ext::SampleMissListener<()>,
-        _subscriber: zenoh_ext::AdvancedSubscriber<()>,
-    },
+/// What the ingest thread carries out: a chunk to order, or a recovery step.
+type RecoveryStep = crate::recovery::Step<EntityGlobalId, zenoh::sample::Sample>;
+
+/// The recovery queries in flight. A query's replies go through the ingest queue like any
+/// sample; when the query ends (its callback is dropped, on whichever thread), it reports
+/// how many replies it queued on an unbounded side channel and wakes the thread. The query
+/// is finished once the thread has handled that many, whatever order the two arrive in, so
+/// that the end never blocks on the (bounded) queue and never overtakes its replies.
+struct Queries {
+    item_tx: std::sync::mpsc::SyncSender<Item>,
+    done_tx: std::sync::mpsc::Sender<(u64, u64)>,
+    done_rx: std::sync::mpsc::Receiver<(u64, u64)>,
+    /// Replies handled, per query.
+    handled: HashMap<u64, u64>,
+    /// Queries that ended, with the replies they queued.
+    ended: HashMap<u64, u64>,
+}
+
+impl Queries {
+    fn new(item_tx: std::sync::mpsc::SyncSender<Item>) -> Self {
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
+        Self {
+            item_tx,
+            done_tx,
+            done_rx,
+            handled: HashMap::new(),
+            ended: HashMap::new(),
+        }
+    }
+
+    /// Sends recovery query `attempt` for chunks `from..=to` of the publisher `src` of
+    /// `key`. Returns false if Zenoh refused to send it (it then counts as ended, with no
+    /// reply).
+    fn send(
+        &mut self,
+        session: &zenoh::Session,
+        key: &str,
+        src: EntityGlobalId,
+        attempt: u64,
+        (from, to): (u32, u32),
+        timeout: Duration,
+    ) -> bool {
+        use zenoh::Wait;
+        let selector = format!(
+            "{key}/@adv/pub/{}/{}/**?_sn={from}..{to}",
+            src.zid(),
+            src.eid()
+        );
+        let queued = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let (item_tx, wake_tx, done_tx) = (
+            self.item_tx.clone(),
+            self.item_tx.clone(),
+            self.done_tx.clone(),
+        );
+        let counter = queued.clone();
+        self.handled.insert(attempt, 0);
+        let handler = zenoh::handlers::CallbackDrop {
+            callback: move |reply: zenoh::query::Reply| {
+                if let Ok(sample) = reply.into_result()
+                    && item_tx.send(Item::Reply(attempt, sample)).is_ok()
+                {
+                    counter.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                }
+            },
+            drop: move || {
+                let _ = done_tx.send((attempt, queued.load(std::sync::atomic::Ordering::SeqCst)));
+                let _ = wake_tx.try_send(Item::Wake);
+            },
+        };
+        session
+            .get(selector)
+            .with(handler)
+            .consolidation(zenoh::query::ConsolidationMode::None)
+            .accept_replies(zenoh::query::ReplyKeyExpr::Any)
+            .target(zenoh::query::QueryTarget::All)
+            .timeout(timeout)
+            .wait()
+            .is_ok()
+    }
+
+    /// Counts a reply handled.
+    fn handled(&mut self, attempt: u64) {
+        if let Some(n) = self.handled.get_mut(&attempt) {
+            *n += 1;
+        }
+    }
+
+    /// The queries that have ended and whose replies have all been handled.
+    fn finished(&mut self) -> Vec<u64> {
+        while let Ok((attempt, queued)) = self.done_rx.try_recv() {
+            self.ended.insert(attempt, queued);
+        }
+        let done: Vec<u64> = self
+            .ended
+            .iter()
+            .filter(|(a, queued)| self.handled.get(a).is_none_or(|h| h >= queued))
+            .map(|(a, _)| *a)
+            .collect();
+        for a in &done {
+            self.ended.remove(a);
+            self.handled.remove(a);
+        }
+        done
+    }
+}
+
+/// The state of the ingest thread.
+struct Ingest {
+    session: zenoh::Session,
+    cfg: OrderConfig,
+    stats: Arc<IngestStats>,
+    tx: tokio::sync::mpsc::Sender<IngestEvent>,
+    orders: BTreeMap<StreamId, StreamOrder>,
+    /// The key and stream of each numbering publisher.
+    streams: HashMap<EntityGlobalId, (String, StreamId)>,
+    /// Sequencing and recovery of numbered chunks (`None`: a plain subscription).
+    recovery: Option<Recovery<EntityGlobalId, zenoh::sample::Sample>>,
+    queries: Queries,
+    /// End-of-stream confirmations (liveliness tokens), held while subscribed.
+    ended: Vec<zenoh::liveliness::LivelinessToken>,
+}
+
+impl Ingest {
+    fn sample(&mut self, sample: zenoh::sample::Sample, now: Instant) -> Vec<RecoveryStep> {
+        let source = sample
+            .source_info()
+            .map(|si| (*si.source_id(), si.source_sn()));
+        match (source, self.recovery.as_mut()) {
+            (Some((src, sn)), Some(r)) => {
+                if let Some((id, _)) = StreamId::from_key(sample.key_expr().as_str()) {
+                    self.streams
+                        .entry(src)
+                        .or_insert_with(|| (sample.key_expr().as_str().to_string(), id));
+                }
+                r.live(src, sn, sample, now)
+            }
+            _ => {
+                let src = source.map(|(s, _)| s);
+                vec![crate::recovery::Step::Release {
+                    src: src.unwrap_or_default(),
+                    sample,
+                    arrival: Arrival::Live,
+                }]
+            }
+        }
+    }
+
+    fn heartbeat(&mut self, src: EntityGlobalId, sn: u32, now: Instant) -> Vec<RecoveryStep> {
+        match self.recovery.as_mut() {
+            Some(r) => r.heartbeat(src, sn, now),
+            None => Vec::new(),
+        }
+    }
+
+    fn reply(
+        &mut self,
+        attempt: u64,
+        sample: zenoh::sample::Sample,
+        now: Instant,
+    ) -> Vec<RecoveryStep> {
+        self.queries.handled(attempt);
+        let (Some(r), Some(sn)) = (
+            self.recovery.as_mut(),
+            sample.source_info().map(|si| si.source_sn()),
+        ) else {
+            return Vec::new();
+        };
+        r.reply(attempt, sn, sample, now)
+    }
+
+    fn finished_queries(&mut self, now: Instant) -> Vec<RecoveryStep> {
+        let mut out = Vec::new();
+        for attempt in self.queries.finished() {
+            if let Some(r) = self.recovery.as_mut() {
+                out.extend(r.query_done(attempt, now));
+            }
+        }
+        out
+    }
+
+    /// Carries out one step; false when the receiver is gone (stop).
+    fn apply(&mut self, step: RecoveryStep) -> bool {
+        use crate::recovery::Step;
+        match step {
+            Step::Release {
+                src,
+                sample,
+                arrival,
+            } => self.release(src, sample, arrival),
+            Step::Lost { src, chunks } => {
+                if let Some((_, id)) = self.streams.get(&src)
+                    && let Some(order) = self.orders.get_mut(id)
+                {
+                    order.note_lost(chunks);
+                    self.stats.update(id, order.counters());
+                }
+                true
+            }
+            Step::Query {
+                src,
+                attempt,
+                from,
+                to,
+            } => {
+                let timeout = self.cfg.recovery_query_timeout;
+                let sent = match self.streams.get(&src) {
+                    Some((key, _)) => {
+                        self.queries
+                            .send(&self.session, key, src, attempt, (from, to), timeout)
+                    }
+                    None => false,
+                };
+                if !sent {
+                    // Counts as a query that brought nothing back: tried again later.
+                    let _ = self.queries.done_tx.send((attempt, 0));
+                }
+                true
+            }
+        }
+    }
+
+    fn release(
+        &mut self,
+        src: EntityGlobalId,
+        sample: zenoh::sample::Sample,
+        arrival: Arrival,
+    ) -> bool {
+        use zenoh::Wait;
+        let key = sample.key_expr().as_str().to_string();
+        let events = handle_sample(
+            &key,
+            &sample.payload().to_bytes(),
+            arrival,
+            &mut self.orders,
+            &self.cfg,
+            &self.stats,
+        );
+        for e in events {
+            let end = match &e {
+                IngestEvent::End { id } => Some(id.ended_key()),
+                _ => None,
+            };
+            if self.tx.blocking_send(e).is_err() {
+                return false; // receiver gone: stop
+            }
+            if let Some(key) = end {
+                if sample.source_info().is_some() {
+                    self.streams.remove(&src);
+                    if let Some(r) = self.recovery.as_mut() {
+                        r.forget(&src);
+                    }
+                }
+                match self.session.liveliness().declare_token(key).wait() {
+                    Ok(token) => self.ended.push(token),
+                    Err(e) => eprintln!("wheelvib: cannot confirm an end of stream: {e}"),
+                }
+            }
+        }
+        true
+    }
 }
 
 /// The publisher and sequence number a heartbeat announces.
@@ -489,10 +694,6 @@ fn heartbeat_of(s: &zenoh::sample::Sample) -> Option<(EntityGlobalId, u32)> {
     let zid: zenoh::config::ZenohId = zid.parse().ok()?;
     let sn = crate::recovery::decode_heartbeat(s.payload())?;
     Some((EntityGlobalId::new(zid, eid), sn))
-}
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 /// Decodes and orders one sample (pure apart from the shared counters).

@@ -42,10 +42,14 @@ pub struct OrderConfig {
     /// Samples the subscriber's FIFO holds before Zenoh's receive thread blocks
     /// (backpressure; see [`crate::live`]).
     pub fifo_capacity: usize,
-    /// Recover chunks missed on the live path from the publisher's cache, waiting at most
-    /// this long for them (the chunks behind a hole are held meanwhile); `None`: a plain
-    /// subscription, holes are gaps ([`crate::recovery`]).
+    /// Recover chunks missed on the live path from the publisher's cache, keeping a hole
+    /// open for at most this long while the subscriber waits idle for them (the chunks
+    /// behind it are held meanwhile; [`crate::recovery::RecoverySettings::window`]);
+    /// `None`: a plain subscription, holes are gaps ([`crate::recovery`]).
     pub recovery_window: Option<std::time::Duration>,
+    /// How long one recovery query waits for the publisher's answer before it is sent
+    /// again ([`crate::recovery::RecoverySettings::query_timeout`]).
+    pub recovery_query_timeout: std::time::Duration,
 }
 
 impl Default for OrderConfig {
@@ -56,6 +60,7 @@ impl Default for OrderConfig {
             nominal_dt_s: None,
             fifo_capacity: 256,
             recovery_window: Some(crate::recovery::DEFAULT_RECOVERY_WINDOW),
+            recovery_query_timeout: crate::recovery::DEFAULT_QUERY_TIMEOUT,
         }
     }
 }

@@ -3,29 +3,32 @@
 //! **Publisher** ([`crate::replay`] with [`CacheOptions`]): zenoh-ext's `AdvancedPublisher`.
 //! It numbers every chunk it puts (sample-miss detection), keeps the last chunks in a
 //! bounded cache (the smaller of [`CacheOptions::cache_s`] seconds of data and
-//! [`CacheOptions::max_bytes`] payload bytes) behind a queryable, announces its last number
-//! with a heartbeat every [`CacheOptions::heartbeat`] (so a lost *tail* is noticed too) and
-//! declares a liveliness token (publisher detection). None of this needs timestamps or
-//! anything else from the session.
+//! [`CacheOptions::max_bytes`] payload bytes) behind a queryable on
+//! `<key>/@adv/pub/<zid>/<eid>/_`, announces its last number with a heartbeat on that key
+//! every [`CacheOptions::heartbeat`] (so a lost *tail* is noticed too) and declares a
+//! liveliness token (publisher detection). None of this needs timestamps or anything else
+//! from the session. The Python `zenoh.ext.AdvancedPublisher` speaks the same protocol.
 //!
 //! **Subscriber** ([`crate::subscribe_excitation`] with [`crate::OrderConfig::recovery_window`]):
-//! zenoh-ext's `AdvancedSubscriber` with recovery on heartbeats. When a numbered chunk
-//! arrives after a hole (or a heartbeat announces chunks not seen), it holds the chunks
-//! behind the hole and asks the publisher's cache for the missing ones; they are delivered
-//! in order, then the held ones. What the cache can no longer give back (or what the
-//! publisher does not send within the recovery window, the query's timeout) is reported as
-//! a miss, and the stream's [`crate::StreamOrder`] declares that hole an `input_gap` at once,
-//! naming the lost chunks. Chunks from plain publishers (no numbers) pass straight through
-//! and get today's reorder-and-gap handling.
+//! a plain subscriber on the excitation keys and one on the heartbeats, with the
+//! sequencing and recovery of [`Recovery`] (ours, not zenoh-ext's `AdvancedSubscriber`,
+//! which asks a publisher's cache once and declares everything that query did not bring
+//! back lost: a query that times out because its answer queues behind a busy node's
+//! backlog, or that ends at once because the route to the publisher is not back yet, lost
+//! whole streams that the cache still held). When a numbered chunk arrives after a hole (or
+//! a heartbeat announces chunks not seen), the chunks behind the hole are held and the
+//! publisher's cache is queried for the missing ones, again until they arrive or the
+//! recovery window runs out; they are released in order, then the held ones. What the cache
+//! can no longer give back (it answers from a later number on), or what does not arrive
+//! within the window, is reported lost, and the stream's [`crate::StreamOrder`] declares
+//! that hole an `input_gap` at once, naming the lost chunks. Chunks from plain publishers
+//! (no numbers) pass straight through and get today's reorder-and-gap handling.
 //!
-//! The `AdvancedSubscriber` hands live and recovered chunks to one callback alike. To count
-//! them apart, a plain subscriber on the same keys keeps a [`LiveLog`]: per publisher, the
-//! sequence numbers that arrived on the live path and the holes between them. A chunk the
-//! `AdvancedSubscriber` delivers from inside such a hole came from the cache.
+//! A chunk is counted *recovered* exactly when it arrived in a reply from the cache.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::{BTreeMap, HashMap};
 use std::hash::Hash;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use crate::order::Arrival;
 
@@ -35,9 +38,16 @@ pub const DEFAULT_CACHE_S: f64 = 300.0;
 pub const DEFAULT_CACHE_BYTES: u64 = 32 << 20;
 /// Default heartbeat period of a publisher.
 pub const DEFAULT_HEARTBEAT: Duration = Duration::from_secs(1);
-/// Default recovery window of a subscriber: how long it waits for a publisher's cache to
-/// give back missed chunks, holding the chunks behind them meanwhile.
+/// Default recovery window of a subscriber: how long a hole may stay open while the
+/// subscriber waits, idle, for the publisher's cache ([`RecoverySettings::window`]).
 pub const DEFAULT_RECOVERY_WINDOW: Duration = Duration::from_secs(30);
+/// Default time one recovery query waits for the publisher's answer
+/// ([`RecoverySettings::query_timeout`]). Long, because the answer queues behind whatever
+/// the node is still working through (64 chairs recovering 7 s each on a loaded 2-core
+/// machine took over 30 s); a query that ends early without its chunks is sent again.
+pub const DEFAULT_QUERY_TIMEOUT: Duration = Duration::from_secs(60);
+/// After a recovery query that brought nothing back, the next is sent this much later.
+pub const RETRY_AFTER: Duration = Duration::from_secs(1);
 
 /// A publisher's recovery cache.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,105 +90,271 @@ impl CacheOptions {
     }
 }
 
-/// What arrived on the live path from each numbering publisher, kept by a plain subscriber
-/// beside the `AdvancedSubscriber`. Keyed by publisher (`K`: its global entity id).
+/// How the subscriber recovers missed chunks ([`Recovery`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecoverySettings {
+    /// How long a hole may stay open while the subscriber waits for the publisher's cache,
+    /// counting only the time the subscriber spends waiting for input: time spent
+    /// processing other data (a busy or back-pressured node) does not count, and every chunk
+    /// that closes part of the hole starts it again. When it runs out, what is still missing
+    /// is declared lost.
+    pub window: Duration,
+    /// How long one recovery query waits for the publisher's answer (zenoh's query
+    /// timeout). A query that ends without the missing chunks is sent again.
+    pub query_timeout: Duration,
+    /// After a query that brought nothing back (no route to the publisher yet, the link
+    /// closed, a timeout), the next one is sent this much later.
+    pub retry_after: Duration,
+}
+
+impl RecoverySettings {
+    /// The given window and query timeout, retrying after [`RETRY_AFTER`].
+    pub fn new(window: Duration, query_timeout: Duration) -> Self {
+        Self {
+            window,
+            query_timeout,
+            retry_after: RETRY_AFTER,
+        }
+    }
+}
+
+impl Default for RecoverySettings {
+    fn default() -> Self {
+        Self::new(DEFAULT_RECOVERY_WINDOW, DEFAULT_QUERY_TIMEOUT)
+    }
+}
+
+/// What [`Recovery`] asks its caller to do, in order.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step<K, S> {
+    /// Hand this chunk of `src` on: it is the next one, in order.
+    Release {
+        /// Publisher.
+        src: K,
+        /// The chunk.
+        sample: S,
+        /// How it reached the subscriber.
+        arrival: Arrival,
+    },
+    /// `chunks` chunks of `src` before the next one released could not be recovered.
+    Lost {
+        /// Publisher.
+        src: K,
+        /// How many.
+        chunks: u64,
+    },
+    /// Ask `src`'s cache for its chunks `from..=to` (`<key>/@adv/pub/<zid>/<eid>/**`,
+    /// parameters `_sn=from..to`); hand the replies to [`Recovery::reply`] with `attempt`,
+    /// then call [`Recovery::query_done`] once the query has ended and every reply was
+    /// handed over.
+    Query {
+        /// Publisher.
+        src: K,
+        /// Names this query.
+        attempt: u64,
+        /// First chunk number asked for.
+        from: u32,
+        /// Last chunk number asked for.
+        to: u32,
+    },
+}
+
+/// Sequencing and recovery of numbered chunks, per publisher (pure: no Zenoh, the caller
+/// passes the time and carries out the [`Step`]s).
 ///
-/// Sequence numbers are compared as plain `u32` (a publisher would wrap after 2^32 chunks,
+/// A publisher is tracked from the first chunk heard live. Chunks are released in number
+/// order. A chunk that arrives after a hole (or a heartbeat announcing chunks that never
+/// came) opens the hole: the chunks behind it are held, and the publisher's cache is asked
+/// for the missing ones, again and again until they arrive or the window runs out
+/// ([`RecoverySettings`]). What the cache answers from a later number on than asked for, it
+/// no longer held: lost at once. `K` names a publisher, `S` is a chunk.
+///
+/// Numbers are compared as plain `u32` (a publisher would wrap after 2^32 chunks,
 /// 13 years of 0.1 s chunks).
 #[derive(Debug)]
-pub struct LiveLog<K> {
-    sources: HashMap<K, SourceLive>,
+pub struct Recovery<K, S> {
+    settings: RecoverySettings,
+    sources: HashMap<K, Source<S>>,
+    attempts: HashMap<u64, Attempt<K>>,
+    next_attempt: u64,
 }
 
-impl<K> Default for LiveLog<K> {
-    fn default() -> Self {
+#[derive(Debug)]
+struct Source<S> {
+    /// The number of the next chunk to release.
+    next: u32,
+    /// Chunks that arrived but cannot be released yet (all numbered after `next`).
+    held: BTreeMap<u32, (S, Arrival)>,
+    /// Every chunk up to this number was sent (heartbeats say so).
+    sent: Option<u32>,
+    /// The last heartbeat's number.
+    last_heartbeat: Option<u32>,
+    /// The open hole, if any.
+    hole: Option<Hole>,
+}
+
+#[derive(Debug)]
+struct Hole {
+    /// Waiting time counted against the window.
+    waited: Duration,
+    /// The query in flight.
+    attempt: Option<u64>,
+    /// No query before this.
+    retry_at: Option<Instant>,
+}
+
+#[derive(Debug)]
+struct Attempt<K> {
+    src: K,
+    from: u32,
+    /// The lowest number among its replies.
+    first_reply: Option<u32>,
+}
+
+impl<S> Source<S> {
+    fn new(next: u32) -> Self {
         Self {
+            next,
+            held: BTreeMap::new(),
+            sent: None,
+            last_heartbeat: None,
+            hole: None,
+        }
+    }
+
+    /// The last missing number of the first hole.
+    fn hole_end(&self) -> Option<u32> {
+        if let Some((&k, _)) = self.held.iter().next() {
+            return Some(k.saturating_sub(1));
+        }
+        self.sent.filter(|&sent| sent >= self.next)
+    }
+}
+
+impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
+    /// No publisher tracked yet.
+    pub fn new(settings: RecoverySettings) -> Self {
+        Self {
+            settings,
             sources: HashMap::new(),
+            attempts: HashMap::new(),
+            next_attempt: 0,
         }
     }
-}
 
-#[derive(Debug, Default)]
-struct SourceLive {
-    /// The next number expected on the live path.
-    next: Option<u32>,
-    /// Numbers that did not arrive live (inclusive ranges, ascending).
-    holes: VecDeque<(u32, u32)>,
-    /// The last heartbeat's number, and whether it was announced twice in a row.
-    heartbeat: Option<(u32, bool)>,
-}
-
-impl SourceLive {
-    fn hole_up_to(&mut self, last: u32) {
-        let from = self.next.unwrap_or(0);
-        if last >= from {
-            self.holes.push_back((from, last));
-            self.next = Some(last.saturating_add(1));
-        }
+    /// The settings.
+    pub fn settings(&self) -> RecoverySettings {
+        self.settings
     }
-}
 
-impl<K: Hash + Eq + Copy> LiveLog<K> {
     /// Chunk `sn` of `src` arrived on the live path.
-    pub fn live(&mut self, src: K, sn: u32) {
-        let s = self.sources.entry(src).or_default();
-        match s.next {
-            None => s.next = Some(sn.saturating_add(1)),
-            Some(next) if sn >= next => {
-                if sn > next {
-                    s.holes.push_back((next, sn - 1));
-                }
-                s.next = Some(sn.saturating_add(1));
-            }
-            Some(_) => {} // an older copy: already counted
-        }
+    pub fn live(&mut self, src: K, sn: u32, sample: S, now: Instant) -> Vec<Step<K, S>> {
+        self.sources.entry(src).or_insert_with(|| Source::new(sn));
+        let mut out = Vec::new();
+        self.arrive(src, sn, sample, Arrival::Live, now, &mut out);
+        out
     }
 
-    /// `src` announced `last` as the number of its last chunk.
-    ///
-    /// Chunks before `last` that have not arrived live never will (the heartbeat travels
-    /// behind them on the same path). Chunk `last` itself may still be on its way (the
-    /// publisher numbers a chunk before it sends it), unless the same number is announced
-    /// twice in a row.
-    pub fn heartbeat(&mut self, src: K, last: u32) {
-        let s = self.sources.entry(src).or_default();
-        let repeated = s.heartbeat.is_some_and(|(n, _)| n == last);
-        s.heartbeat = Some((last, repeated));
-        if repeated {
-            s.hole_up_to(last);
-        } else if last > 0 {
-            s.hole_up_to(last - 1);
-        }
-    }
-
-    /// How chunk `sn` of `src`, delivered in order by the `AdvancedSubscriber`, arrived.
-    /// Forgets the holes before it.
-    pub fn classify(&mut self, src: K, sn: u32) -> Arrival {
-        let Some(s) = self.sources.get_mut(&src) else {
-            // Not seen here yet: the same live sample is on its way to this log.
-            return Arrival::Live;
+    /// Chunk `sn` arrived in reply to query `attempt`. A reply to a query that has ended
+    /// (or of a publisher no longer tracked) is dropped.
+    pub fn reply(&mut self, attempt: u64, sn: u32, sample: S, now: Instant) -> Vec<Step<K, S>> {
+        let mut out = Vec::new();
+        let Some(a) = self.attempts.get_mut(&attempt) else {
+            return out;
         };
-        while s.holes.front().is_some_and(|&(_, b)| b < sn) {
-            s.holes.pop_front();
-        }
-        if s.holes.front().is_some_and(|&(a, b)| a <= sn && sn <= b) {
-            return Arrival::Recovered;
-        }
-        // Not seen here yet. Usually the same live sample is on its way to this log. If the
-        // publisher announced it twice in a row, it was sent long ago and lost: the reply
-        // to the query the heartbeat started. (Announced once, it may just be in flight
-        // behind its heartbeat; counted live then, so a fault-free run never counts a
-        // recovery. A lost last chunk recovered on the first heartbeat is counted live.)
-        if s.next.is_none_or(|next| sn >= next)
-            && s.heartbeat
-                .is_some_and(|(hb, repeated)| repeated && hb >= sn)
-        {
-            return Arrival::Recovered;
-        }
-        Arrival::Live
+        a.first_reply = Some(a.first_reply.map_or(sn, |f| f.min(sn)));
+        let src = a.src;
+        self.arrive(src, sn, sample, Arrival::Recovered, now, &mut out);
+        out
     }
 
-    /// Forgets a publisher (its stream ended).
+    /// `src` announced `sn` as the number of its last chunk.
+    ///
+    /// Chunks before `sn` were sent before the heartbeat, on the same path: those that have
+    /// not arrived never will. Chunk `sn` itself may still be on its way (the publisher
+    /// numbers a chunk before it sends it), unless the same number is announced twice in a
+    /// row. A publisher not heard yet is not tracked from its heartbeats: it starts with
+    /// its first chunk.
+    pub fn heartbeat(&mut self, src: K, sn: u32, now: Instant) -> Vec<Step<K, S>> {
+        let mut out = Vec::new();
+        let Some(s) = self.sources.get_mut(&src) else {
+            return out;
+        };
+        let repeated = s.last_heartbeat == Some(sn);
+        s.last_heartbeat = Some(sn);
+        let sent = if repeated {
+            Some(sn)
+        } else {
+            sn.checked_sub(1)
+        };
+        if let Some(sent) = sent {
+            s.sent = Some(s.sent.map_or(sent, |k| k.max(sent)));
+        }
+        self.settle(src, now, &mut out);
+        out
+    }
+
+    /// Query `attempt` has ended, and every reply it brought was passed to
+    /// [`Recovery::reply`].
+    pub fn query_done(&mut self, attempt: u64, now: Instant) -> Vec<Step<K, S>> {
+        let mut out = Vec::new();
+        let Some(a) = self.attempts.remove(&attempt) else {
+            return out;
+        };
+        let Some(s) = self.sources.get_mut(&a.src) else {
+            return out;
+        };
+        // The cache answers in order from the oldest chunk it holds: what it did not send
+        // before its first reply, it no longer has.
+        if let Some(first) = a.first_reply
+            && first > a.from
+            && s.next < first
+        {
+            skip_to(a.src, s, first, &mut out);
+        }
+        if let Some(h) = s.hole.as_mut()
+            && h.attempt == Some(attempt)
+        {
+            h.attempt = None;
+            h.retry_at = a
+                .first_reply
+                .is_none()
+                .then(|| now + self.settings.retry_after);
+        }
+        self.settle(a.src, now, &mut out);
+        out
+    }
+
+    /// The subscriber waited `idle` for input since the last call: counts it against every
+    /// open hole, declares lost what a hole whose window ran out still misses, and sends
+    /// the queries that are due again.
+    pub fn tick(&mut self, now: Instant, idle: Duration) -> Vec<Step<K, S>> {
+        let mut out = Vec::new();
+        let open: Vec<K> = self
+            .sources
+            .iter()
+            .filter(|(_, s)| s.hole.is_some())
+            .map(|(k, _)| *k)
+            .collect();
+        for src in open {
+            let Some(s) = self.sources.get_mut(&src) else {
+                continue;
+            };
+            let end = s.hole_end();
+            let (Some(h), Some(end)) = (s.hole.as_mut(), end) else {
+                continue;
+            };
+            h.waited += idle;
+            if h.waited >= self.settings.window {
+                s.hole = None;
+                skip_to(src, s, end.saturating_add(1), &mut out);
+            }
+            self.settle(src, now, &mut out);
+        }
+        out
+    }
+
+    /// Stops tracking `src` (its stream ended).
     pub fn forget(&mut self, src: &K) {
         self.sources.remove(src);
     }
@@ -191,6 +367,106 @@ impl<K: Hash + Eq + Copy> LiveLog<K> {
     /// True when no publisher is tracked.
     pub fn is_empty(&self) -> bool {
         self.sources.is_empty()
+    }
+
+    /// Publishers with an open hole.
+    pub fn open_holes(&self) -> usize {
+        self.sources.values().filter(|s| s.hole.is_some()).count()
+    }
+
+    fn arrive(
+        &mut self,
+        src: K,
+        sn: u32,
+        sample: S,
+        arrival: Arrival,
+        now: Instant,
+        out: &mut Vec<Step<K, S>>,
+    ) {
+        let Some(s) = self.sources.get_mut(&src) else {
+            return;
+        };
+        if sn < s.next || s.held.contains_key(&sn) {
+            return; // a duplicate
+        }
+        s.held.insert(sn, (sample, arrival));
+        self.settle(src, now, out);
+    }
+
+    /// Releases what is in order, then opens, keeps or closes the hole, sending a query
+    /// when one is due.
+    fn settle(&mut self, src: K, now: Instant, out: &mut Vec<Step<K, S>>) {
+        let Some(s) = self.sources.get_mut(&src) else {
+            return;
+        };
+        let before = s.next;
+        while let Some((sample, arrival)) = s.held.remove(&s.next) {
+            out.push(Step::Release {
+                src,
+                sample,
+                arrival,
+            });
+            s.next = s.next.wrapping_add(1);
+        }
+        let Some(end) = s.hole_end() else {
+            s.hole = None;
+            return;
+        };
+        let hole = s.hole.get_or_insert(Hole {
+            waited: Duration::ZERO,
+            attempt: None,
+            retry_at: None,
+        });
+        if s.next != before {
+            hole.waited = Duration::ZERO; // progress
+        }
+        if hole.attempt.is_none() && hole.retry_at.is_none_or(|t| now >= t) {
+            let attempt = self.next_attempt;
+            self.next_attempt += 1;
+            hole.attempt = Some(attempt);
+            hole.retry_at = None;
+            self.attempts.insert(
+                attempt,
+                Attempt {
+                    src,
+                    from: s.next,
+                    first_reply: None,
+                },
+            );
+            out.push(Step::Query {
+                src,
+                attempt,
+                from: s.next,
+                to: end,
+            });
+        }
+    }
+}
+
+/// Declares lost the chunks of `s` missing before `upto`, releasing the held ones in
+/// between in order.
+fn skip_to<K: Copy, S>(src: K, s: &mut Source<S>, upto: u32, out: &mut Vec<Step<K, S>>) {
+    while s.next < upto {
+        if let Some((sample, arrival)) = s.held.remove(&s.next) {
+            out.push(Step::Release {
+                src,
+                sample,
+                arrival,
+            });
+            s.next = s.next.wrapping_add(1);
+            continue;
+        }
+        let k = s
+            .held
+            .range(s.next..)
+            .next()
+            .map_or(upto, |(k, _)| *k)
+            .min(upto);
+        out.push(Step::Lost {
+            src,
+            chunks: u64::from(k - s.next),
+        });
+        s.next = k;
     }
 }
 
@@ -234,74 +510,199 @@ mod tests {
         assert_eq!(c.max_chunks(f64::NAN, 3000), (32 << 20) / 3000);
     }
 
+    type R = Recovery<u8, u32>;
+
+    fn rec() -> R {
+        Recovery::new(RecoverySettings::new(
+            Duration::from_secs(30),
+            Duration::from_secs(60),
+        ))
+    }
+
+    /// What was released (with `R` for recovered), lost (`L<n>`) and queried (`Q<a>:<from>-<to>`).
+    fn show(steps: &[Step<u8, u32>]) -> Vec<String> {
+        steps
+            .iter()
+            .map(|s| match s {
+                Step::Release {
+                    sample, arrival, ..
+                } => match arrival {
+                    Arrival::Live => format!("{sample}"),
+                    Arrival::Recovered => format!("{sample}R"),
+                },
+                Step::Lost { chunks, .. } => format!("L{chunks}"),
+                Step::Query {
+                    attempt, from, to, ..
+                } => format!("Q{attempt}:{from}-{to}"),
+            })
+            .collect()
+    }
+
     #[test]
-    fn live_log_tells_recovered_from_live() {
-        let mut log = LiveLog::<u8>::default();
-        for sn in 0..5 {
-            log.live(1, sn);
-            assert_eq!(log.classify(1, sn), Arrival::Live);
-        }
-        // 5..=9 lost on the live path, 10 arrives.
-        log.live(1, 10);
+    fn in_order_chunks_pass_straight_through() {
+        let mut r = rec();
+        let t = Instant::now();
+        let mut out = Vec::new();
         for sn in 5..10 {
-            assert_eq!(log.classify(1, sn), Arrival::Recovered, "{sn}");
+            out.extend(r.live(1, sn, sn, t));
         }
-        assert_eq!(log.classify(1, 10), Arrival::Live);
-        // A delivered chunk the log has not seen yet (same sample on its way) is live.
-        assert_eq!(log.classify(1, 11), Arrival::Live);
-        log.live(1, 11);
-        assert_eq!(log.classify(1, 11), Arrival::Live);
+        assert_eq!(show(&out), ["5", "6", "7", "8", "9"]);
+        assert_eq!(r.open_holes(), 0);
+        // Duplicates are dropped.
+        assert!(r.live(1, 7, 7, t).is_empty());
         // Another publisher is independent.
-        log.live(2, 7);
-        assert_eq!(log.classify(2, 7), Arrival::Live);
-        log.forget(&1);
-        assert_eq!(log.len(), 1);
+        assert_eq!(show(&r.live(2, 0, 100, t)), ["100"]);
+    }
+
+    #[test]
+    fn a_hole_is_held_queried_and_filled_in_order() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        // 1..=3 lost on the live path; 4 and 5 arrive and are held.
+        assert_eq!(show(&r.live(1, 4, 4, t)), ["Q0:1-3"]);
+        assert!(r.live(1, 5, 5, t).is_empty(), "one query at a time");
+        assert_eq!(r.open_holes(), 1);
+        assert_eq!(show(&r.reply(0, 1, 1, t)), ["1R"]);
+        assert_eq!(show(&r.reply(0, 2, 2, t)), ["2R"]);
+        assert_eq!(show(&r.reply(0, 3, 3, t)), ["3R", "4", "5"]);
+        assert_eq!(r.open_holes(), 0);
+        assert!(r.query_done(0, t).is_empty());
+        assert_eq!(show(&r.live(1, 6, 6, t)), ["6"]);
+    }
+
+    #[test]
+    fn a_query_that_brings_nothing_is_sent_again_until_it_does() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        assert_eq!(show(&r.live(1, 3, 3, t)), ["Q0:1-2"]);
+        // No route to the publisher yet (or the link closed, or a timeout): nothing back.
+        assert!(r.query_done(0, t).is_empty());
+        // Not at once: after `retry_after`.
+        assert!(
+            r.tick(t + Duration::from_millis(500), Duration::ZERO)
+                .is_empty()
+        );
+        assert_eq!(
+            show(&r.tick(t + Duration::from_secs(1), Duration::ZERO)),
+            ["Q1:1-2"]
+        );
+        // A second failure, then an answer: nothing lost.
+        assert!(r.query_done(1, t + Duration::from_secs(2)).is_empty());
+        let t3 = t + Duration::from_secs(3);
+        assert_eq!(show(&r.tick(t3, Duration::ZERO)), ["Q2:1-2"]);
+        assert_eq!(show(&r.reply(2, 1, 1, t3)), ["1R"]);
+        assert_eq!(show(&r.reply(2, 2, 2, t3)), ["2R", "3"]);
+        assert!(r.query_done(2, t3).is_empty());
+        // A reply to a query that has ended is dropped.
+        assert!(r.reply(0, 9, 9, t3).is_empty());
+    }
+
+    #[test]
+    fn a_partial_answer_is_asked_again_for_the_rest_at_once() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        assert_eq!(show(&r.live(1, 5, 5, t)), ["Q0:1-4"]);
+        // The query timed out after two replies.
+        r.reply(0, 1, 1, t);
+        r.reply(0, 2, 2, t);
+        assert_eq!(show(&r.query_done(0, t)), ["Q1:3-4"]);
+        r.reply(1, 3, 3, t);
+        assert_eq!(show(&r.reply(1, 4, 4, t)), ["4R", "5"]);
+    }
+
+    #[test]
+    fn busy_time_does_not_count_against_the_window() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        r.live(1, 2, 2, t);
+        // Ten minutes of wall time, but the subscriber was busy (no idle time): kept open.
+        let later = t + Duration::from_secs(600);
+        assert!(r.tick(later, Duration::ZERO).is_empty());
+        assert_eq!(r.open_holes(), 1);
+        assert_eq!(show(&r.reply(0, 1, 1, later)), ["1R", "2"]);
+    }
+
+    #[test]
+    fn the_window_runs_out_on_idle_time_and_progress_restarts_it() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        r.live(1, 4, 4, t);
+        r.tick(t, Duration::from_secs(20));
+        // A recovered chunk is progress: the window starts again.
+        assert_eq!(show(&r.reply(0, 1, 1, t)), ["1R"]);
+        assert!(r.tick(t, Duration::from_secs(20)).is_empty());
+        // 30 s idle without progress: 2 and 3 are lost, 4 goes on.
+        assert_eq!(show(&r.tick(t, Duration::from_secs(10))), ["L2", "4"]);
+        assert_eq!(r.open_holes(), 0);
+        // Their late replies are dropped as duplicates.
+        assert!(r.reply(0, 2, 2, t).is_empty());
+        assert!(r.query_done(0, t).is_empty());
+    }
+
+    #[test]
+    fn what_the_cache_no_longer_holds_is_lost_at_once() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        assert_eq!(show(&r.live(1, 10, 10, t)), ["Q0:1-9"]);
+        // The cache holds 6.. only.
+        for sn in 6..10 {
+            assert!(r.reply(0, sn, sn, t).is_empty());
+        }
+        assert_eq!(
+            show(&r.query_done(0, t)),
+            ["L5", "6R", "7R", "8R", "9R", "10"]
+        );
+        assert_eq!(r.open_holes(), 0);
     }
 
     #[test]
     fn heartbeats_reveal_a_lost_tail() {
-        let mut log = LiveLog::<u8>::default();
+        let mut r = rec();
+        let t = Instant::now();
         for sn in 0..3 {
-            log.live(1, sn);
+            r.live(1, sn, sn, t);
         }
-        // 3..=6 lost; heartbeat says 6: 3..=5 surely lost, 6 may still be on its way.
-        log.heartbeat(1, 6);
-        assert_eq!(log.classify(1, 3), Arrival::Recovered);
-        assert_eq!(log.classify(1, 5), Arrival::Recovered);
-        // 6 was announced once: it may be in flight behind the heartbeat.
-        assert_eq!(log.classify(1, 6), Arrival::Live);
-        // A repeated heartbeat makes 6 certain as well.
-        let mut log = LiveLog::<u8>::default();
-        log.live(1, 0);
-        log.heartbeat(1, 2);
-        log.heartbeat(1, 2);
-        log.live(1, 3);
-        assert_eq!(log.classify(1, 1), Arrival::Recovered);
-        assert_eq!(log.classify(1, 2), Arrival::Recovered);
-        assert_eq!(log.classify(1, 3), Arrival::Live);
+        // Heartbeat 6: 3..=5 surely lost, 6 may still be on its way.
+        assert_eq!(show(&r.heartbeat(1, 6, t)), ["Q0:3-5"]);
+        r.reply(0, 3, 3, t);
+        r.reply(0, 4, 4, t);
+        assert_eq!(show(&r.reply(0, 5, 5, t)), ["5R"]);
+        assert!(r.query_done(0, t).is_empty());
+        assert_eq!(r.open_holes(), 0);
+        assert_eq!(show(&r.live(1, 6, 6, t)), ["6"]);
+        // A repeated heartbeat makes its own number certain.
+        let mut r = rec();
+        r.live(1, 0, 0, t);
+        assert!(r.heartbeat(1, 1, t).is_empty());
+        assert_eq!(show(&r.heartbeat(1, 1, t)), ["Q0:1-1"]);
+        assert_eq!(show(&r.reply(0, 1, 1, t)), ["1R"]);
         // A heartbeat behind the live path changes nothing.
-        let mut log = LiveLog::<u8>::default();
+        let mut r = rec();
         for sn in 0..5 {
-            log.live(1, sn);
+            r.live(1, sn, sn, t);
         }
-        log.heartbeat(1, 3);
-        log.heartbeat(1, 4);
-        log.heartbeat(1, 4);
-        for sn in 0..5 {
-            assert_eq!(log.classify(1, sn), Arrival::Live);
-        }
+        assert!(r.heartbeat(1, 3, t).is_empty());
+        assert!(r.heartbeat(1, 4, t).is_empty());
+        assert!(r.heartbeat(1, 4, t).is_empty());
+        assert_eq!(r.open_holes(), 0);
     }
 
     #[test]
-    fn a_late_joiner_counts_the_cache_as_recovered() {
-        let mut log = LiveLog::<u8>::default();
-        log.heartbeat(1, 9);
-        for sn in 0..9 {
-            assert_eq!(log.classify(1, sn), Arrival::Recovered);
-        }
-        assert_eq!(log.classify(1, 9), Arrival::Live);
-        log.live(1, 10);
-        assert_eq!(log.classify(1, 10), Arrival::Live);
+    fn a_publisher_is_tracked_from_its_first_chunk() {
+        let mut r = rec();
+        let t = Instant::now();
+        // Heartbeats of a publisher not heard yet are not a hole.
+        assert!(r.heartbeat(1, 9, t).is_empty());
+        assert_eq!(show(&r.live(1, 10, 10, t)), ["10"]);
+        r.forget(&1);
+        assert!(r.is_empty());
+        assert!(r.heartbeat(1, 20, t).is_empty());
     }
 
     #[test]

@@ -85,10 +85,16 @@ pub struct SourceConfig {
     #[serde(default = "default_reorder")]
     pub reorder_chunks: usize,
     /// Live: recover chunks missed while the route was down from the publisher's cache
-    /// (publishers with a cache, e.g. `wheelvib replay`), waiting at most this long (s) for
-    /// them; the chunks behind a hole are held meanwhile. 0 = no recovery (holes are gaps).
+    /// (publishers with a cache, e.g. `wheelvib replay`), keeping a hole open for at most
+    /// this long (s) while the node waits idle for them (time spent working through other
+    /// data does not count); the chunks behind a hole are held meanwhile. 0 = no recovery
+    /// (holes are gaps).
     #[serde(default = "default_recovery_window_s")]
     pub recovery_window_s: f64,
+    /// Live: how long one recovery query waits for the publisher's answer (s); a query
+    /// that ends without the missing chunks is sent again while the window lasts.
+    #[serde(default = "default_recovery_query_timeout_s")]
+    pub recovery_query_timeout_s: f64,
     /// What drives the model: `road` (the default: road columns under the tyres) or a mass
     /// name (`seat`, `suspension`, …) whose measured vertical acceleration
     /// (`<mass>_acc_m_s2` / `<mass>_acc_g`) drives the part of the model it separates from
@@ -142,6 +148,9 @@ fn default_reorder() -> usize {
 }
 fn default_recovery_window_s() -> f64 {
     wheelvib_ingest::recovery::DEFAULT_RECOVERY_WINDOW.as_secs_f64()
+}
+fn default_recovery_query_timeout_s() -> f64 {
+    wheelvib_ingest::recovery::DEFAULT_QUERY_TIMEOUT.as_secs_f64()
 }
 
 /// `[model]`
@@ -352,6 +361,12 @@ impl PipelineFile {
                 self.source.recovery_window_s
             )));
         }
+        let q = self.source.recovery_query_timeout_s;
+        if !(q.is_finite() && q > 0.0 && q <= 86_400.0) {
+            return Err(bad(format!(
+                "source.recovery_query_timeout_s must be a number of seconds > 0 and <= 86400, got {q}"
+            )));
+        }
         match self.source.kind {
             SourceKind::Replay => {
                 if self.source.file.is_none() {
@@ -495,6 +510,12 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("recovery_window_s"), "{e}");
+        let e = PipelineFile::from_toml_str(
+            "[source]\nkind = \"live\"\nrecovery_query_timeout_s = 0\n",
+            "x.toml",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("recovery_query_timeout_s"), "{e}");
     }
 
     #[test]

@@ -288,6 +288,9 @@ pub async fn run(
         reorder_window: p.source.reorder_chunks,
         recovery_window: (p.source.recovery_window_s > 0.0)
             .then(|| std::time::Duration::from_secs_f64(p.source.recovery_window_s)),
+        recovery_query_timeout: std::time::Duration::from_secs_f64(
+            p.source.recovery_query_timeout_s,
+        ),
         ..OrderConfig::default()
     };
     let key_exprs = match &replay {
