@@ -152,16 +152,44 @@ default_permission = "deny"
 
 [[zenoh.access_control.rules]]
 id = "c1-excitation"
-messages = ["put"]
+messages = ["put", "reply"]
 flows = ["ingress"]
 key_exprs = ["wheelvib/field/c1/excitation"]
 permission = "allow"
 
 [[zenoh.access_control.rules]]
+id = "c1-cache"
+messages = ["put", "declare_queryable", "liveliness_token"]
+flows = ["ingress"]
+key_exprs = ["wheelvib/field/c1/excitation/@adv/pub/**"]
+permission = "allow"
+
+[[zenoh.access_control.rules]]
+id = "c1-cache-queries"
+messages = ["query"]
+flows = ["egress"]
+key_exprs = ["wheelvib/field/c1/excitation/@adv/pub/**"]
+permission = "allow"
+
+[[zenoh.access_control.rules]]
 id = "c2-excitation"
-messages = ["put"]
+messages = ["put", "reply"]
 flows = ["ingress"]
 key_exprs = ["wheelvib/field/c2/excitation"]
+permission = "allow"
+
+[[zenoh.access_control.rules]]
+id = "c2-cache"
+messages = ["put", "declare_queryable", "liveliness_token"]
+flows = ["ingress"]
+key_exprs = ["wheelvib/field/c2/excitation/@adv/pub/**"]
+permission = "allow"
+
+[[zenoh.access_control.rules]]
+id = "c2-cache-queries"
+messages = ["query"]
+flows = ["egress"]
+key_exprs = ["wheelvib/field/c2/excitation/@adv/pub/**"]
 permission = "allow"
 
 [[zenoh.access_control.rules]]
@@ -180,13 +208,19 @@ permission = "allow"
 id = "chairs-see-solvers"
 messages = ["declare_subscriber"]
 flows = ["egress"]
-key_exprs = ["wheelvib/field/*/excitation"]
+key_exprs = ["wheelvib/field/*/excitation", "wheelvib/field/*/excitation/@adv/pub/**"]
 permission = "allow"
 
 [[zenoh.access_control.rules]]
 id = "solver-trial"
-messages = ["put", "declare_subscriber", "liveliness_token"]
+messages = ["put", "declare_subscriber", "liveliness_token", "reply"]
 key_exprs = ["wheelvib/field/**"]
+permission = "allow"
+
+[[zenoh.access_control.rules]]
+id = "solver-recovery"
+messages = ["put", "declare_subscriber", "query"]
+key_exprs = ["wheelvib/field/*/excitation/@adv/pub/**"]
 permission = "allow"
 
 [[zenoh.access_control.rules]]
@@ -212,15 +246,15 @@ id = "recorder"
 cert_common_names = ["recorder"]
 
 [[zenoh.access_control.policies]]
-rules = ["c1-excitation", "c1-ack", "chairs-see-solvers"]
+rules = ["c1-excitation", "c1-cache", "c1-cache-queries", "c1-ack", "chairs-see-solvers"]
 subjects = ["chair-c1"]
 
 [[zenoh.access_control.policies]]
-rules = ["c2-excitation", "c2-ack", "chairs-see-solvers"]
+rules = ["c2-excitation", "c2-cache", "c2-cache-queries", "c2-ack", "chairs-see-solvers"]
 subjects = ["chair-c2"]
 
 [[zenoh.access_control.policies]]
-rules = ["solver-trial"]
+rules = ["solver-trial", "solver-recovery"]
 subjects = ["solver"]
 
 [[zenoh.access_control.policies]]
@@ -449,6 +483,35 @@ fn tls_client(ep: &str, pki: &Pki, cn: &str) -> zenoh::Session {
     zenoh::open(cfg).wait().expect("mutual TLS session")
 }
 
+/// A zenoh peer session of the test process with `cn`'s certificate, connected to `ep`
+/// only (no listening, no scouting).
+fn tls_peer(ep: &str, pki: &Pki, cn: &str) -> zenoh::Session {
+    let mut cfg = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"peer\"".to_string()),
+        ("listen/endpoints", "[]".into()),
+        ("connect/endpoints", format!("[\"{ep}\"]")),
+        ("scouting/multicast/enabled", "false".into()),
+        ("scouting/gossip/enabled", "false".into()),
+        (
+            "transport/link/tls/root_ca_certificate",
+            format!("\"{}\"", pki.ca()),
+        ),
+        (
+            "transport/link/tls/connect_certificate",
+            format!("\"{}\"", pki.cert(cn)),
+        ),
+        (
+            "transport/link/tls/connect_private_key",
+            format!("\"{}\"", pki.key(cn)),
+        ),
+        ("transport/link/tls/enable_mtls", "true".into()),
+    ] {
+        cfg.insert_json5(k, &v).unwrap();
+    }
+    zenoh::open(cfg).wait().expect("peer session")
+}
+
 fn signal_term(child: &Child) {
     let st = std::process::Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
@@ -660,4 +723,137 @@ fn trial_certificates_from_the_recipe_work() {
     signal_term(&router);
     let log = wait_ok(router, "router", router_err);
     assert!(!log.contains("refused"), "{log}");
+}
+
+/// The access-control section of the router example in docs/security.md (from
+/// `[zenoh.access_control]` to the end of that TOML block).
+fn documented_acl() -> String {
+    let doc = std::fs::read_to_string(repo().join("docs/security.md")).unwrap();
+    let block = doc
+        .split("```toml\n")
+        .find(|b| b.starts_with("# router.toml (example)"))
+        .expect("docs/security.md has the router example");
+    let block = &block[..block.find("```").expect("the block ends")];
+    let acl = &block[block
+        .find("[zenoh.access_control]")
+        .expect("the example has an ACL")..];
+    acl.to_string()
+}
+
+/// Alarm kinds of a stream's alarms table (none if it has no alarms).
+fn alarm_kinds(out: &Path, trial: &str, chair: &str) -> Vec<String> {
+    let dir = out
+        .join("alarms")
+        .join(format!("trial={trial}"))
+        .join(format!("chair={chair}"));
+    if !dir.exists() {
+        return Vec::new();
+    }
+    let a = read_table(out, "alarms", trial, chair, None);
+    let kinds = a.column("kind").unwrap().str().unwrap().clone();
+    (0..a.height())
+        .map(|i| kinds.get(i).unwrap_or_default().to_string())
+        .collect()
+}
+
+/// Recovery under default-deny: a router with the documented three-role ACL (mutual TLS)
+/// is killed while chair c1 replays in real time and restarted 3 s later. The chair's
+/// cache, heartbeats and the solver node's recovery queries are allowed by the documented
+/// rules, so every missed chunk is recovered: the solver node's table equals `simulate` bit
+/// for bit, with an `input_recovered` notice and no `input_gap`, and the router refuses
+/// nothing of the legitimate nodes. The router's restart is timed by the chair's heartbeats,
+/// heard on a direct TLS link to the chair.
+#[test]
+fn a_router_with_the_documented_acl_still_recovers_a_stream_across_a_restart() {
+    let dir = tmp();
+    let d = dir.path();
+    let pki = Pki::new(d, "trial", &["router", "solver", "chair-c1", "watcher"]);
+    let ep = format!("tls/127.0.0.1:{}", free_port());
+    let chair_ep = format!("tls/127.0.0.1:{}", free_port());
+    let input = dataset(DATASET);
+    let router_file = d.join("router.toml");
+    std::fs::write(
+        &router_file,
+        format!(
+            "[zenoh]\nlisten = [\"{ep}\"]\n[zenoh.tls]\nroot_ca = \"trial/ca.pem\"\ncert = \"trial/router.pem\"\nkey = \"trial/router.key\"\n{}",
+            documented_acl()
+        ),
+    )
+    .unwrap();
+    let start_router = || {
+        let (router, err) = spawn(&strs(&["router", router_file.to_str().unwrap()]), d);
+        wait_line(&err, "listening");
+        (router, err)
+    };
+    let (router, router_err) = start_router();
+    let pipe = d.join("solver.toml");
+    std::fs::write(
+        &pipe,
+        "exit_on_eos = true\n[source]\nkind = \"live\"\nkey_exprs = [\"wheelvib/field/*/excitation\"]\n[zenoh]\nmode = \"client\"\nlisten = []\n[zenoh.tls]\nroot_ca = \"trial/ca.pem\"\ncert = \"trial/solver.pem\"\nkey = \"trial/solver.key\"\n[sinks]\nparquet_dir = \"solved\"\n",
+    )
+    .unwrap();
+    let (solver, solver_err) = spawn(&strs(&["run", pipe.to_str().unwrap(), "--connect", &ep]), d);
+    wait_line(&solver_err, "ready");
+    let mut args = replay_args(&input, "c1", &ep, pki.flags("chair-c1"));
+    let speed = args.iter().position(|a| a == "max").unwrap();
+    args[speed] = "1".into();
+    args.extend(strs(&["--listen", &chair_ep]));
+    let (replay, replay_err) = spawn(&args, d);
+    // The chair's heartbeats (the number of its last chunk), straight from the chair: a
+    // peer, which keeps trying to connect until the chair listens (a client would give up).
+    let watcher = tls_peer(&chair_ep, &pki, "watcher");
+    let beats = watcher
+        .declare_subscriber("wheelvib/field/c1/excitation/@adv/pub/**")
+        .wait()
+        .unwrap();
+    let wait_for = |sn: u32| loop {
+        let s = beats
+            .recv_timeout(Duration::from_secs(300))
+            .unwrap()
+            .expect("a heartbeat within 300 s");
+        if wheelvib_ingest::recovery::decode_heartbeat(s.payload()).is_some_and(|n| n >= sn) {
+            return;
+        }
+    };
+    // Killed 2 s into the stream (0.1 s chunks), restarted 3 s later.
+    wait_for(20);
+    kill(router);
+    drop(router_err);
+    wait_for(50);
+    let (router, router_err) = start_router();
+    wait_ok(replay, "replay of chair c1", replay_err);
+    let solver_log = wait_ok(solver, "solver node", solver_err);
+    drop(beats);
+    watcher.close().wait().unwrap();
+    signal_term(&router);
+    let router_log = wait_ok(router, "restarted router", router_err);
+
+    let sim = d.join("sim");
+    simulate(&input, &sim, "field", "c1");
+    assert_bit_identical(
+        &read_table(&sim, "response", "field", "c1", None),
+        &read_table(&d.join("solved"), "response", "field", "c1", None),
+        "solver node behind a restarted router with the documented ACL",
+    );
+    let kinds = alarm_kinds(&d.join("solved"), "field", "c1");
+    assert!(
+        kinds.iter().any(|k| k == "input_recovered"),
+        "{kinds:?}\n{solver_log}"
+    );
+    assert!(
+        !kinds
+            .iter()
+            .any(|k| k == "input_gap" || k == "stream_incomplete"),
+        "{kinds:?}\n{solver_log}"
+    );
+    let line = solver_log
+        .lines()
+        .find(|l| l.contains("recovered from the publisher's cache"))
+        .unwrap_or_else(|| panic!("{solver_log}"));
+    assert!(line.contains(" 0 chunk(s) lost"), "{line}");
+    assert!(!line.contains(": 0 chunk(s) recovered"), "{line}");
+    assert!(
+        !router_log.contains("access control refused"),
+        "the documented ACL refused a legitimate node:\n{router_log}"
+    );
 }

@@ -155,6 +155,7 @@ pub async fn open_cached_publisher_session(
             key: "transport/link/tx/queue/congestion_control/block/wait_before_close".into(),
             source,
         })?;
+    crate::security::install_refusal_log();
     zenoh::open(config)
         .await
         .map_err(|source| IngestError::Zenoh {
