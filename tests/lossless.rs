@@ -23,8 +23,14 @@ const RECORDING_S: &str = "20";
 const CHUNK_ROWS: usize = 100;
 
 fn spawn(args: &[&str], cwd: &Path) -> (Child, mpsc::Receiver<String>) {
-    let mut child = bin()
-        .args(args)
+    let mut cmd = bin();
+    cmd.args(args);
+    spawn_cmd(cmd, cwd)
+}
+
+/// Spawns any command with its stderr lines on a channel.
+fn spawn_cmd(mut cmd: std::process::Command, cwd: &Path) -> (Child, mpsc::Receiver<String>) {
+    let mut child = cmd
         .current_dir(cwd)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
@@ -203,26 +209,42 @@ fn run_outage(
     kill_at: u32,
     restart_at: u32,
 ) -> Outage {
+    run_outage_with(dir, id, kill_at, restart_at, |ep, replay_ep| {
+        let mut cmd = bin();
+        cmd.args([
+            "replay",
+            input.to_str().unwrap(),
+            "--trial",
+            id.0,
+            "--chair",
+            id.1,
+            "--connect",
+            ep,
+            "--listen",
+            replay_ep,
+            "--speed",
+            "1",
+        ]);
+        cmd.args(replay_args);
+        cmd
+    })
+}
+
+/// [`run_outage`] with any publisher: `publisher(router endpoint, its own listen endpoint)`
+/// makes the command, which must publish `wheelvib/<trial>/<chair>/excitation` with a cache
+/// and heartbeats, listening on the second endpoint.
+fn run_outage_with(
+    dir: &Path,
+    id: (&str, &str),
+    kill_at: u32,
+    restart_at: u32,
+    publisher: impl FnOnce(&str, &str) -> std::process::Command,
+) -> Outage {
     let ep = endpoint(free_port());
     let replay_ep = endpoint(free_port());
     let (mut router, router_err) = start_router(dir, &ep);
     let (solver, solver_err) = start_solver(dir, &ep, "");
-    let mut args = vec![
-        "replay",
-        input.to_str().unwrap(),
-        "--trial",
-        id.0,
-        "--chair",
-        id.1,
-        "--connect",
-        &ep,
-        "--listen",
-        &replay_ep,
-        "--speed",
-        "1",
-    ];
-    args.extend_from_slice(replay_args);
-    let (replay, replay_err) = spawn(&args, dir);
+    let (replay, replay_err) = spawn_cmd(publisher(&ep, &replay_ep), dir);
     let key = format!("wheelvib/{}/{}/excitation", id.0, id.1);
     let beats = Heartbeats::new(&replay_ep, &key);
     beats.wait_for(kill_at);
@@ -721,4 +743,83 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
         "solver node peak RSS {solver_kb} kB"
     );
     assert!(router_kb < 256 * 1024, "router peak RSS {router_kb} kB");
+}
+
+/// True when `python3` imports every module.
+fn python_has(modules: &[&str]) -> bool {
+    let code = modules
+        .iter()
+        .map(|m| format!("import {m}"))
+        .collect::<Vec<_>>()
+        .join("; ");
+    std::process::Command::new("python3")
+        .args(["-c", &code])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// The documented Python chair publisher (`docs/python/chair_publisher.py`: eclipse-zenoh's
+/// `zenoh.ext.AdvancedPublisher` and pyarrow) feeding the real pipeline through a router
+/// that is killed and restarted mid-stream: its chunks are recovered from its cache like
+/// `wheelvib replay`'s, and the solver node's table equals `simulate` bit for bit. Skipped
+/// (and said so) without the Python packages, unless `WHEELVIB_REQUIRE_PYTHON=1` (set by
+/// `.ci/run`, which installs them) makes that a failure.
+#[test]
+fn the_python_chair_publisher_survives_a_router_restart() {
+    if !python_has(&["zenoh", "zenoh.ext", "pyarrow"]) {
+        assert!(
+            std::env::var_os("WHEELVIB_REQUIRE_PYTHON").is_none_or(|v| v != "1"),
+            "WHEELVIB_REQUIRE_PYTHON=1 but python3 cannot import zenoh.ext and pyarrow \
+             (python3 -m pip install eclipse-zenoh==1.10.2 pyarrow)"
+        );
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED the_python_chair_publisher_survives_a_router_restart: python3 cannot \
+             import zenoh.ext and pyarrow (WHEELVIB_REQUIRE_PYTHON=1 makes this a failure)"
+        );
+        return;
+    }
+    let dir = tmp();
+    let input = synth(dir.path());
+    let script = repo().join("docs/python/chair_publisher.py");
+    let o = run_outage_with(dir.path(), ("py", "c1"), 20, 50, |ep, own_ep| {
+        let mut cmd = std::process::Command::new("python3");
+        cmd.arg(&script).arg(&input).args([
+            "--trial",
+            "py",
+            "--chair",
+            "c1",
+            "--connect",
+            ep,
+            "--listen",
+            own_ep,
+            "--wait-s",
+            "600",
+        ]);
+        cmd
+    });
+    assert!(o.replay_log.contains("end confirmed"), "{}", o.replay_log);
+    let sim = dir.path().join("sim");
+    simulate(&input, &sim, "py", "c1");
+    let expect = read_table(&sim, "response", "py", "c1", None);
+    let got = read_table(&o.solved, "response", "py", "c1", None);
+    assert_bit_identical(
+        &expect,
+        &got,
+        "Python chair publisher through a router restart",
+    );
+    let alarms = alarm_kinds(&o.solved, "py", "c1");
+    assert!(
+        alarms.iter().any(|a| a.0 == "input_recovered"),
+        "{alarms:#?}\n{}",
+        o.solver_log
+    );
+    assert!(
+        !alarms
+            .iter()
+            .any(|a| a.0 == "input_gap" || a.0 == "stream_incomplete"),
+        "{alarms:#?}\n{}",
+        o.solver_log
+    );
 }
