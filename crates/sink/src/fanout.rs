@@ -121,6 +121,9 @@ impl Sink for FanOut {
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         self.each("end_stream", |s| s.end_stream(id, complete))
     }
+    fn abort_stream(&mut self, id: &StreamId) -> Result<(), SinkError> {
+        self.each("abort_stream", |s| s.abort_stream(id))
+    }
     /// Finishes every live sink. With a `Stop` sink failing, the other sinks are still
     /// finished (so their files are complete) before the first such error is returned.
     fn finish(&mut self) -> Result<SinkReport, SinkError> {

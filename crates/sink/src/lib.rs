@@ -55,7 +55,10 @@ use wheelvib_wire::stream::StreamId;
 pub use error::SinkError;
 pub use fanout::{DroppedSink, FanOut, OnError};
 pub use memory::{MemorySink, Recorded, RecordedStream};
-pub use parquet::{ParquetCompression, ParquetOptions, ParquetSink};
+pub use parquet::{
+    Decimation, DecimationMode, ParquetCompression, ParquetOptions, ParquetSink, TableName,
+    TableSet,
+};
 pub use rerun_sink::{RerunOptions, RerunSink};
 pub use zenoh_sink::{ZenohOptions, ZenohSink};
 
@@ -114,6 +117,12 @@ pub trait Sink: Send {
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError>;
     /// The stream ended; `complete` is false when it was cut short (what arrived is kept).
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError>;
+    /// The stream is abandoned (its input turned out bad, or the run was interrupted, and it
+    /// will be produced again): a sink that can should make nothing of it visible. The
+    /// default keeps what arrived, as an incomplete stream.
+    fn abort_stream(&mut self, id: &StreamId) -> Result<(), SinkError> {
+        self.end_stream(id, false)
+    }
     /// Flush and close everything still open (streams not ended count as incomplete).
     fn finish(&mut self) -> Result<SinkReport, SinkError>;
 }
@@ -139,6 +148,9 @@ impl<S: Sink + ?Sized> Sink for Box<S> {
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         (**self).end_stream(id, complete)
+    }
+    fn abort_stream(&mut self, id: &StreamId) -> Result<(), SinkError> {
+        (**self).abort_stream(id)
     }
     fn finish(&mut self) -> Result<SinkReport, SinkError> {
         (**self).finish()

@@ -21,7 +21,16 @@
 //! `wheelvib.source`, `wheelvib.dt_s`, `wheelvib.params_toml`, `wheelvib.units` (JSON object
 //! column → unit), `wheelvib.part` (index), `wheelvib.rows` (rows in this part),
 //! `wheelvib.stream_end` (`complete` | `incomplete` | `continued`) and `wheelvib.complete`
-//! (`true` only on the last part of a stream that ended normally).
+//! (`true` only on the last part of a stream that ended normally); what was selected:
+//! `wheelvib.tables` (the tables this run writes), `wheelvib.compression` (this file's
+//! codec) and, in the `response` table, `wheelvib.response_decimation` (`none`, `peak` or
+//! `sample`, with `wheelvib.response_hz`, `wheelvib.response_stride` and
+//! `wheelvib.response_dt_s` when decimated); then the stream's own keys
+//! ([`StreamInfo::metadata`]).
+//!
+//! [`ParquetOptions::tables`] picks the tables written (the others get no folder), and
+//! [`ParquetOptions::response_decimation`] writes the response table at a lower rate
+//! ([`Decimation`]).
 
 use std::collections::BTreeMap;
 use std::fs::{self, File};
@@ -45,6 +54,13 @@ use wheelvib_wire::stream::StreamId;
 use crate::units::units_json;
 use crate::{Sink, SinkError, SinkReport, StreamInfo};
 
+mod select;
+mod status;
+
+use select::Decimator;
+pub use select::{Decimation, DecimationMode, TableName, TableSet};
+pub use status::{PartInfo, stream_parts};
+
 const SINK: &str = "parquet";
 
 /// Table names, in the order they are written.
@@ -60,9 +76,16 @@ pub struct ParquetOptions {
     /// Replace the parts a previous run left for the same stream (default). When false,
     /// `begin_stream` fails if the stream's folder already holds parts.
     pub overwrite: bool,
-    /// Page compression of the `response` table (the other, small tables always use zstd
-    /// level 1). Default: none — see [`ParquetCompression`].
+    /// Page compression of the `response` table. Default: none — see
+    /// [`ParquetCompression`].
     pub response_compression: ParquetCompression,
+    /// Page compression of the `windows`, `alarms` and `exposure` tables. Default: zstd
+    /// level 1.
+    pub table_compression: ParquetCompression,
+    /// The tables written (default: all four). A table not in the set gets no folder.
+    pub tables: TableSet,
+    /// Write the `response` table at a lower rate (default: every sample).
+    pub response_decimation: Option<Decimation>,
 }
 
 /// Page compression of the Parquet files.
@@ -86,7 +109,7 @@ pub enum ParquetCompression {
     Uncompressed,
 }
 
-fn compression(c: ParquetCompression) -> CompressionOptions {
+fn codec(c: ParquetCompression) -> CompressionOptions {
     match c {
         ParquetCompression::Lz4 => CompressionOptions::Lz4Raw,
         ParquetCompression::Zstd(level) => {
@@ -104,6 +127,9 @@ impl Default for ParquetOptions {
             part_max_rows: 16_777_216,
             overwrite: true,
             response_compression: ParquetCompression::default(),
+            table_compression: ParquetCompression::Zstd(1),
+            tables: TableSet::all(),
+            response_decimation: None,
         }
     }
 }
@@ -176,12 +202,10 @@ impl ParquetSink {
             });
         };
         let mut first_err = None;
-        for t in [
-            &mut s.response,
-            &mut s.windows,
-            &mut s.alarms,
-            &mut s.exposure,
-        ] {
+        if let Err(e) = s.flush_decimated() {
+            first_err.get_or_insert(e);
+        }
+        for t in s.tables_mut() {
             match t.close(complete) {
                 Ok(()) => {}
                 Err(e) => {
@@ -284,24 +308,62 @@ impl Sink for ParquetSink {
             .enumerate()
             .map(|(i, c)| solved_or_null(c.clone(), schema.is_solved(i)))
             .collect();
-        let mk = |table: &'static str, cols: Vec<(String, Kind)>| {
+        let opts = &self.opts;
+        let decimation = opts.response_decimation.map(|d| (d, d.stride(info.dt_s)));
+        let mk = |table: TableName,
+                  cols: Vec<(String, Kind)>|
+         -> Result<Option<Table>, SinkError> {
+            if !opts.tables.contains(table) {
+                return Ok(None);
+            }
+            let compression = if table == TableName::Response {
+                opts.response_compression
+            } else {
+                opts.table_compression
+            };
+            let mut selected = vec![
+                ("wheelvib.tables".to_string(), opts.tables.to_string()),
+                ("wheelvib.compression".to_string(), compression.label()),
+            ];
+            if table == TableName::Response {
+                match decimation {
+                    None => selected.push(("wheelvib.response_decimation".into(), "none".into())),
+                    Some((d, stride)) => selected.extend([
+                        (
+                            "wheelvib.response_decimation".into(),
+                            d.mode.as_str().into(),
+                        ),
+                        ("wheelvib.response_hz".into(), format!("{:?}", d.hz)),
+                        ("wheelvib.response_stride".into(), stride.to_string()),
+                        (
+                            "wheelvib.response_dt_s".into(),
+                            format!("{:?}", stride as f64 * info.dt_s),
+                        ),
+                    ]),
+                }
+            }
             Table::begin(
-                Self::stream_dir(&self.out_dir, table, &info.id),
-                table,
+                Self::stream_dir(&self.out_dir, table.as_str(), &info.id),
+                table.as_str(),
                 cols,
                 info,
-                &self.opts,
+                selected,
+                compression,
+                opts,
                 self.closer.clone(),
             )
+            .map(Some)
         };
+        let n_columns = schema.columns.len();
         let files = StreamFiles {
-            response: mk("response", response_cols)?,
-            windows: mk("windows", window_cols)?,
-            alarms: mk("alarms", alarm_cols)?,
-            exposure: mk("exposure", exposure_cols)?,
+            response: mk(TableName::Response, response_cols)?,
+            windows: mk(TableName::Windows, window_cols)?,
+            alarms: mk(TableName::Alarms, alarm_cols)?,
+            exposure: mk(TableName::Exposure, exposure_cols)?,
+            decimator: decimation.map(|(d, stride)| Decimator::new(stride, d.mode, n_columns)),
             n_links: schema.n_links(),
             n_measured: schema.measured.len(),
-            n_columns: schema.columns.len(),
+            n_columns,
         };
         self.streams.insert(info.id.clone(), files);
         self.streams_begun += 1;
@@ -323,8 +385,21 @@ impl Sink for ParquetSink {
                 ),
             });
         }
+        let Some(table) = s.response.as_mut() else {
+            return Ok(());
+        };
         let cols: Vec<&[f64]> = chunk.columns.iter().map(Vec::as_slice).collect();
-        s.response.push_f64_rows(&cols)?;
+        match s.decimator.as_mut() {
+            None => table.push_f64_rows(&cols)?,
+            Some(d) => {
+                let mut rows = vec![Vec::new(); cols.len()];
+                d.push(&cols, &mut rows);
+                if rows.first().is_some_and(|r| !r.is_empty()) {
+                    let rows: Vec<&[f64]> = rows.iter().map(Vec::as_slice).collect();
+                    table.push_f64_rows(&rows)?;
+                }
+            }
+        }
         self.response_rows += n as u64;
         Ok(())
     }
@@ -347,7 +422,10 @@ impl Sink for ParquetSink {
                 ),
             });
         }
-        s.windows.push_row(|b| {
+        let Some(table) = s.windows.as_mut() else {
+            return Ok(());
+        };
+        table.push_row(|b| {
             b[0].push_u64(w.window);
             b[1].push_f64(w.t_start_s);
             b[2].push_f64(w.t_end_s);
@@ -366,7 +444,10 @@ impl Sink for ParquetSink {
     }
 
     fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError> {
-        self.stream(id)?.alarms.push_row(|b| {
+        let Some(table) = self.stream(id)?.alarms.as_mut() else {
+            return Ok(());
+        };
+        table.push_row(|b| {
             b[0].push_f64(a.t_s);
             b[1].push_str(&a.kind);
             b[2].push_str(a.level.as_str());
@@ -377,7 +458,9 @@ impl Sink for ParquetSink {
     }
 
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
-        let t = &mut self.stream(id)?.exposure;
+        let Some(t) = self.stream(id)?.exposure.as_mut() else {
+            return Ok(());
+        };
         for r in rows {
             t.push_row(|b| {
                 b[0].push_str(&r.location);
@@ -398,6 +481,52 @@ impl Sink for ParquetSink {
             return Err(SinkError::Finished { sink: SINK });
         }
         self.close_stream(id, complete)
+    }
+
+    /// Nothing of this run of the stream becomes visible: the open parts' temporaries are
+    /// removed, and the parts a previous run left stay as they were. Only when the stream
+    /// had already rolled to a second part (so a finished part of this run replaced one of
+    /// the previous run) are all of its parts in that table removed, so that no folder
+    /// mixes two runs. An empty stream folder is removed.
+    fn abort_stream(&mut self, id: &StreamId) -> Result<(), SinkError> {
+        if self.finished {
+            return Err(SinkError::Finished { sink: SINK });
+        }
+        let Some(mut s) = self.streams.remove(id) else {
+            return Err(SinkError::UnknownStream {
+                sink: SINK,
+                id: id.clone(),
+            });
+        };
+        let mut first_err = None;
+        let mut rolled = Vec::new();
+        for t in s.tables_mut() {
+            match t.abort() {
+                Ok(parts) => rolled.extend(parts),
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                }
+            }
+        }
+        if !rolled.is_empty() {
+            // Those parts are on their way to disk: let them land, then remove them.
+            if let Err(e) = self.collect_closed(true) {
+                first_err.get_or_insert(e);
+            }
+            self.files.retain(|f| !rolled.contains(f));
+            for p in &rolled {
+                if let Err(e) = fs::remove_file(p)
+                    && e.kind() != std::io::ErrorKind::NotFound
+                {
+                    first_err.get_or_insert(SinkError::io(SINK, "remove aborted part", p, e));
+                }
+            }
+        }
+        for t in s.tables_mut() {
+            // Fails (and is meant to) when the folder still holds parts of an earlier run.
+            let _ = fs::remove_dir(&t.dir);
+        }
+        first_err.map_or(Ok(()), Err)
     }
 
     fn finish(&mut self) -> Result<SinkReport, SinkError> {
@@ -603,13 +732,42 @@ impl Drop for Closer {
 }
 
 struct StreamFiles {
-    response: Table,
-    windows: Table,
-    alarms: Table,
-    exposure: Table,
+    response: Option<Table>,
+    windows: Option<Table>,
+    alarms: Option<Table>,
+    exposure: Option<Table>,
+    /// Decimates the response rows, when the response table is written at a lower rate.
+    decimator: Option<Decimator>,
     n_links: usize,
     n_measured: usize,
     n_columns: usize,
+}
+
+impl StreamFiles {
+    /// The tables written, in [`TABLES`] order.
+    fn tables_mut(&mut self) -> impl Iterator<Item = &mut Table> {
+        [
+            self.response.as_mut(),
+            self.windows.as_mut(),
+            self.alarms.as_mut(),
+            self.exposure.as_mut(),
+        ]
+        .into_iter()
+        .flatten()
+    }
+
+    /// The last, partial decimation bucket into the response table.
+    fn flush_decimated(&mut self) -> Result<(), SinkError> {
+        if let (Some(d), Some(t)) = (self.decimator.as_mut(), self.response.as_mut()) {
+            let mut rows = vec![Vec::new(); self.n_columns];
+            d.flush(&mut rows);
+            if rows.first().is_some_and(|r| !r.is_empty()) {
+                let rows: Vec<&[f64]> = rows.iter().map(Vec::as_slice).collect();
+                t.push_f64_rows(&rows)?;
+            }
+        }
+        Ok(())
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -790,6 +948,8 @@ struct Table {
     closer: Arc<Closer>,
     /// Parts a previous run left (indices), removed when this stream closes if not replaced.
     stale: Vec<PathBuf>,
+    /// Final paths of this run's parts handed to the closer so far.
+    submitted: Vec<PathBuf>,
 }
 
 fn part_name(i: usize) -> String {
@@ -808,11 +968,14 @@ fn pl_err(path: &Path) -> impl Fn(polars::error::PolarsError) -> SinkError + '_ 
 }
 
 impl Table {
+    #[allow(clippy::too_many_arguments)]
     fn begin(
         dir: PathBuf,
         table: &'static str,
         columns: Vec<(String, Kind)>,
         info: &StreamInfo,
+        selected: Vec<(String, String)>,
+        compression: ParquetCompression,
         opts: &ParquetOptions,
         closer: Arc<Closer>,
     ) -> Result<Self, SinkError> {
@@ -858,11 +1021,7 @@ impl Table {
         let file_opts = WriteOptions {
             statistics: StatisticsOptions::default(),
             version: Version::V1,
-            compression: compression(if table == "response" {
-                opts.response_compression
-            } else {
-                ParquetCompression::Zstd(1)
-            }),
+            compression: codec(compression),
             data_page_size: None,
         };
         // Min/max statistics let readers skip row groups by value. In the response table
@@ -904,6 +1063,7 @@ impl Table {
             ),
         ]
         .into_iter()
+        .chain(selected)
         .chain(info.metadata.iter().cloned())
         .collect();
         let cap = opts.row_group_rows.min(opts.part_max_rows).min(1 << 20);
@@ -929,6 +1089,7 @@ impl Table {
             static_meta,
             closer,
             stale,
+            submitted: Vec::new(),
         };
         // Open the first part now so an unwritable folder fails the run at its start.
         t.open_part()?;
@@ -1087,12 +1248,38 @@ impl Table {
             )
         })?;
         self.stale.retain(|p| p != &part.final_path);
+        self.submitted.push(part.final_path.clone());
         self.closer.submit(CloseJob {
             file,
             tmp: part.tmp,
             final_path: part.final_path,
             dir: self.dir.clone(),
         })
+    }
+
+    /// Drops the open part and removes its temporary. Returns nothing when no part of this
+    /// run was handed over yet; otherwise those parts and the previous run's leftovers,
+    /// for the caller to remove once they have landed.
+    fn abort(&mut self) -> Result<Vec<PathBuf>, SinkError> {
+        let mut result = Ok(());
+        if let Some(part) = self.open.take() {
+            let tmp = part.tmp.clone();
+            drop(part);
+            if let Err(e) = fs::remove_file(&tmp)
+                && e.kind() != std::io::ErrorKind::NotFound
+            {
+                result = Err(SinkError::io(SINK, "remove temporary", &tmp, e));
+            }
+        }
+        self.buf.clear();
+        self.buffered = 0;
+        let mut parts = std::mem::take(&mut self.submitted);
+        if parts.is_empty() {
+            self.stale.clear();
+        } else {
+            parts.append(&mut self.stale);
+        }
+        result.map(|()| parts)
     }
 
     fn close(&mut self, complete: bool) -> Result<(), SinkError> {

@@ -487,3 +487,189 @@ fn stream_restarted_at_once_replaces_the_first_run_whole() {
         assert_eq!(scan(dir.path(), "response").height(), 12);
     }
 }
+
+/// Only the selected tables get folders; every file says what was selected; compression per
+/// table as chosen.
+#[test]
+fn selected_tables_only_and_the_selection_in_the_metadata() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = ParquetOptions {
+        tables: "windows,exposure".parse().unwrap(),
+        table_compression: ParquetCompression::Lz4,
+        ..ParquetOptions::default()
+    };
+    let mut sink = ParquetSink::new(dir.path(), opts);
+    let mut mem = MemorySink::new();
+    write_stream(&mut sink, &mut mem, "t", "c", &[100, 50], true);
+    sink.finish().unwrap();
+    let files = parquet_files(dir.path());
+    let tables: Vec<String> = files
+        .iter()
+        .map(|p| metadata(p)["wheelvib.table"].clone())
+        .collect();
+    assert_eq!(tables, ["exposure", "windows"], "{files:?}");
+    assert!(!dir.path().join("response").exists() && !dir.path().join("alarms").exists());
+    for f in &files {
+        let m = metadata(f);
+        assert_eq!(m["wheelvib.tables"], "windows,exposure");
+        assert_eq!(m["wheelvib.compression"], "lz4");
+        assert!(!m.contains_key("wheelvib.response_decimation"));
+    }
+    assert_eq!(scan(dir.path(), "windows").height(), 3);
+    // The default: all four, response uncompressed, the others zstd level 1.
+    let dir = tempfile::tempdir().unwrap();
+    let mut sink = ParquetSink::new(dir.path(), ParquetOptions::default());
+    write_stream(&mut sink, &mut MemorySink::new(), "t", "c", &[10], true);
+    sink.finish().unwrap();
+    for f in parquet_files(dir.path()) {
+        let m = metadata(&f);
+        assert_eq!(m["wheelvib.tables"], "response,windows,alarms,exposure");
+        let want = if m["wheelvib.table"] == "response" {
+            assert_eq!(m["wheelvib.response_decimation"], "none");
+            "none"
+        } else {
+            "zstd(1)"
+        };
+        assert_eq!(m["wheelvib.compression"], want, "{}", f.display());
+    }
+}
+
+/// A decimated response table: one row per bucket counted over the whole stream, whatever
+/// the chunks; in peak mode every column's largest magnitude survives.
+#[test]
+fn decimated_response_keeps_the_peaks_and_says_how() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = ParquetOptions {
+        response_decimation: Some(Decimation {
+            hz: 100.0,
+            mode: DecimationMode::Peak,
+        }),
+        row_group_rows: 7,
+        ..ParquetOptions::default()
+    };
+    let mut sink = ParquetSink::new(dir.path(), opts);
+    let mut mem = MemorySink::new();
+    // 1005 rows at 1 kHz in chunks that do not line up with the 10-sample buckets.
+    write_stream(&mut sink, &mut mem, "t", "c", &[333, 4, 668], true);
+    sink.finish().unwrap();
+    let df = scan(dir.path(), "response");
+    assert_eq!(df.height(), 101);
+    let recorded = mem.recorded();
+    let rec = recorded.stream(&crate::testutil::sid("t", "c")).unwrap();
+    let names: Vec<String> = df
+        .get_column_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    for (j, name) in names
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| *n != "trial" && *n != "chair")
+    {
+        let want = rec.column(name).unwrap();
+        let got: Vec<f64> = df
+            .column(name)
+            .unwrap()
+            .f64()
+            .unwrap()
+            .into_no_null_iter()
+            .collect();
+        if j == 0 {
+            let starts: Vec<f64> = want.iter().step_by(10).copied().collect();
+            assert_eq!(got, starts, "t_s: each bucket's first time");
+            continue;
+        }
+        let peak = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert_eq!(peak(&got).to_bits(), peak(&want).to_bits(), "{name}");
+        for (b, g) in got.iter().enumerate() {
+            let seg = &want[b * 10..(b * 10 + 10).min(want.len())];
+            assert!(seg.contains(g) && g.abs() == peak(seg), "{name} bucket {b}");
+        }
+    }
+    let m = metadata(&parquet_files(&dir.path().join("response"))[0]);
+    assert_eq!(m["wheelvib.response_decimation"], "peak");
+    assert_eq!(m["wheelvib.response_stride"], "10");
+    assert_eq!(m["wheelvib.response_hz"], "100.0");
+    assert_eq!(m["wheelvib.response_dt_s"], "0.01");
+    assert_eq!(m["wheelvib.dt_s"], "0.001");
+}
+
+/// An aborted stream leaves nothing of its run: the previous run's complete parts stay
+/// as they were; a stream that had already rolled to a second part leaves its tables
+/// empty rather than a mixture of two runs.
+#[test]
+fn an_aborted_stream_leaves_the_previous_run_or_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = ParquetOptions {
+        row_group_rows: 10,
+        part_max_rows: 1000,
+        ..ParquetOptions::default()
+    };
+    let id = crate::testutil::sid("t", "c");
+    let info = stream_info("t", "c");
+    // Nothing before: nothing after, not even the folders.
+    let mut sink = ParquetSink::new(dir.path(), opts.clone());
+    sink.begin_stream(&info).unwrap();
+    sink.response(&id, &chunk(&info.schema, 0, 50, 0)).unwrap();
+    sink.abort_stream(&id).unwrap();
+    sink.finish().unwrap();
+    assert!(
+        all_files(dir.path()).is_empty(),
+        "{:?}",
+        all_files(dir.path())
+    );
+    assert!(!ParquetSink::stream_dir(dir.path(), "response", &id).exists());
+    // A complete earlier run survives an aborted later one.
+    let mut first = ParquetSink::new(dir.path(), opts.clone());
+    write_stream(&mut first, &mut MemorySink::new(), "t", "c", &[30], true);
+    first.finish().unwrap();
+    let before: Vec<(PathBuf, Vec<u8>)> = parquet_files(dir.path())
+        .into_iter()
+        .map(|p| {
+            let b = fs::read(&p).unwrap();
+            (p, b)
+        })
+        .collect();
+    let mut sink = ParquetSink::new(dir.path(), opts.clone());
+    sink.begin_stream(&info).unwrap();
+    sink.response(&id, &chunk(&info.schema, 0, 500, 1)).unwrap();
+    sink.abort_stream(&id).unwrap();
+    sink.finish().unwrap();
+    let after: Vec<(PathBuf, Vec<u8>)> = all_files(dir.path())
+        .into_iter()
+        .map(|p| {
+            let b = fs::read(&p).unwrap();
+            (p, b)
+        })
+        .collect();
+    assert!(before == after, "the earlier run's files changed");
+    let parts = stream_parts(dir.path(), "response", &id).unwrap();
+    assert_eq!(parts.len(), 1);
+    assert_eq!(parts[0].get("wheelvib.complete"), Some("true"));
+    // Rolled past a part of its own, then aborted: that table is emptied.
+    let small = ParquetOptions {
+        part_max_rows: 20,
+        ..opts
+    };
+    let mut sink = ParquetSink::new(dir.path(), small);
+    sink.begin_stream(&info).unwrap();
+    sink.response(&id, &chunk(&info.schema, 0, 45, 2)).unwrap();
+    sink.abort_stream(&id).unwrap();
+    sink.finish().unwrap();
+    assert!(
+        stream_parts(dir.path(), "response", &id)
+            .unwrap()
+            .is_empty()
+    );
+    assert!(!ParquetSink::stream_dir(dir.path(), "response", &id).exists());
+    assert_eq!(
+        stream_parts(dir.path(), "windows", &id).unwrap().len(),
+        1,
+        "untouched"
+    );
+    assert!(
+        all_files(dir.path())
+            .iter()
+            .all(|p| !p.to_string_lossy().ends_with(".inprogress"))
+    );
+}
