@@ -7,9 +7,10 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use wheelvib_exposure::AlarmConfig;
 use wheelvib_ingest::ZenohSettings;
+use wheelvib_sink::{Decimation, DecimationMode, ParquetCompression, ParquetOptions, TableSet};
 
 use crate::PipelineError;
 
@@ -252,6 +253,69 @@ pub struct SinksConfig {
     /// Sink failure policy.
     #[serde(default)]
     pub on_error: OnErrorConfig,
+    /// Parquet tables written (default: all four: `response`, `windows`, `alarms`,
+    /// `exposure`).
+    #[serde(default, serialize_with = "ser_tables", deserialize_with = "de_tables")]
+    pub parquet_tables: TableSet,
+    /// Page compression of every Parquet table: `none`, `zstd` (level 1), `zstd(N)` or
+    /// `lz4`. Default: the response table uncompressed, the others zstd level 1.
+    #[serde(default, serialize_with = "ser_parsed", deserialize_with = "de_parsed")]
+    pub parquet_compression: Option<ParquetCompression>,
+    /// Write the Parquet `response` table at this rate (Hz) instead of every sample.
+    #[serde(default)]
+    pub parquet_response_hz: Option<f64>,
+    /// What a decimated response row holds: `peak` (per bucket, every column's value of
+    /// largest magnitude, the default) or `sample` (the bucket's first sample).
+    #[serde(default, serialize_with = "ser_mode", deserialize_with = "de_mode")]
+    pub parquet_response_decimation: DecimationMode,
+}
+
+impl SinksConfig {
+    /// The Parquet sink's options: the one place the `[sinks] parquet_*` keys (and the
+    /// `simulate` flags that set them) become [`ParquetOptions`].
+    pub fn parquet_options(&self) -> ParquetOptions {
+        let d = ParquetOptions::default();
+        ParquetOptions {
+            tables: self.parquet_tables,
+            response_compression: self.parquet_compression.unwrap_or(d.response_compression),
+            table_compression: self.parquet_compression.unwrap_or(d.table_compression),
+            response_decimation: self.parquet_response_hz.map(|hz| Decimation {
+                hz,
+                mode: self.parquet_response_decimation,
+            }),
+            ..d
+        }
+    }
+}
+
+fn ser_tables<S: Serializer>(t: &TableSet, s: S) -> Result<S::Ok, S::Error> {
+    let names: Vec<&str> = t.iter().map(|t| t.as_str()).collect();
+    names.serialize(s)
+}
+
+fn de_tables<'de, D: Deserializer<'de>>(d: D) -> Result<TableSet, D::Error> {
+    let names = Vec::<String>::deserialize(d)?;
+    names.join(",").parse().map_err(serde::de::Error::custom)
+}
+
+fn ser_parsed<S: Serializer>(c: &Option<ParquetCompression>, s: S) -> Result<S::Ok, S::Error> {
+    c.map(|c| c.label()).serialize(s)
+}
+
+fn de_parsed<'de, D: Deserializer<'de>>(d: D) -> Result<Option<ParquetCompression>, D::Error> {
+    Option::<String>::deserialize(d)?
+        .map(|s| s.parse().map_err(serde::de::Error::custom))
+        .transpose()
+}
+
+fn ser_mode<S: Serializer>(m: &DecimationMode, s: S) -> Result<S::Ok, S::Error> {
+    m.as_str().serialize(s)
+}
+
+fn de_mode<'de, D: Deserializer<'de>>(d: D) -> Result<DecimationMode, D::Error> {
+    String::deserialize(d)?
+        .parse()
+        .map_err(serde::de::Error::custom)
 }
 
 fn default_decimate() -> f64 {
@@ -267,6 +331,10 @@ impl Default for SinksConfig {
             rerun_hz: default_decimate(),
             zenoh_results: false,
             on_error: OnErrorConfig::default(),
+            parquet_tables: TableSet::all(),
+            parquet_compression: None,
+            parquet_response_hz: None,
+            parquet_response_decimation: DecimationMode::default(),
         }
     }
 }
@@ -313,14 +381,39 @@ impl PipelineFile {
     }
 
     fn validate(&self, origin: &str) -> Result<(), PipelineError> {
-        let bad = |message: String| PipelineError::Config {
-            path: origin.into(),
-            message,
-        };
+        self.problem().map_or(Ok(()), |message| {
+            Err(PipelineError::Config {
+                path: origin.into(),
+                message,
+            })
+        })
+    }
+
+    /// Checks settings made without a file (`simulate`'s flags fill a pipeline file's
+    /// sections): the same rules as a file's, the message naming the key.
+    pub fn check_settings(&self) -> Result<(), PipelineError> {
+        self.problem()
+            .map_or(Ok(()), |m| Err(PipelineError::Settings(m)))
+    }
+
+    /// What is wrong with the settings, if anything (the one home of these checks).
+    fn problem(&self) -> Option<String> {
+        self.check().err()
+    }
+
+    fn check(&self) -> Result<(), String> {
+        let bad = |message: String| message;
         if !(self.solver.window_s.is_finite() && self.solver.window_s > 0.0) {
             return Err(bad(format!(
                 "solver.window_s must be a positive number, got {}",
                 self.solver.window_s
+            )));
+        }
+        if let Some(hz) = self.sinks.parquet_response_hz
+            && !(hz.is_finite() && hz > 0.0)
+        {
+            return Err(bad(format!(
+                "sinks.parquet_response_hz must be a positive number, got {hz}"
             )));
         }
         if !(self.sinks.rerun_hz.is_finite() && self.sinks.rerun_hz > 0.0) {

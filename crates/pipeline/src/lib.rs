@@ -3,6 +3,8 @@
 //! * [`config`]: pipeline files (`pipelines/*.toml`), validated, unknown keys refused.
 //! * [`stage`]: the synchronous per-stream stage shared by `simulate` and `run`.
 //! * [`simulate()`]: one recorded file through the stage into sinks, no Zenoh.
+//! * [`batch`]: many recordings through `simulate` on several threads, skipping those whose
+//!   outputs are complete and current.
 //! * [`runtime`]: the tokio runtime of `wheelvib run`: a Zenoh subscriber (and, for a
 //!   replay pipeline, an in-process replay publisher), one solver state per stream,
 //!   bounded channels between stages so a slow sink slows the source.
@@ -13,6 +15,7 @@
 //! # Ok::<(), wheelvib_pipeline::PipelineError>(())
 //! ```
 
+pub mod batch;
 pub mod config;
 pub mod record;
 pub mod runtime;
@@ -20,8 +23,8 @@ mod simulate;
 pub mod stage;
 
 pub use simulate::{
-    InputOptions, SimulateSummary, accel_min_rate, accel_read_options, check_layout, known_offsets,
-    simulate,
+    InputOptions, SimulateSummary, StreamOptions, accel_min_rate, accel_read_options, check_layout,
+    known_offsets, simulate, simulate_stream,
 };
 
 use std::path::PathBuf;
@@ -37,6 +40,24 @@ pub enum PipelineError {
         /// What is wrong.
         message: String,
     },
+    /// The inputs of a `simulate` run (files, folders, patterns, names) are wrong.
+    #[error("{0}")]
+    Inputs(String),
+    /// A manifest of recordings has a bad row or column.
+    #[error("manifest {}, {row}, column {column}: {message}", path.display())]
+    Manifest {
+        /// The manifest.
+        path: PathBuf,
+        /// `header` or `row N (line L)`.
+        row: String,
+        /// The column.
+        column: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A setting given without a pipeline file (command-line flags) has a bad value.
+    #[error("invalid setting: {0}")]
+    Settings(String),
     /// Model parameters are invalid.
     #[error(transparent)]
     Model(#[from] wheelvib_model::ModelError),
@@ -173,6 +194,9 @@ pub enum PipelineError {
         /// The lowest accepted.
         min_fs_hz: f64,
     },
+    /// Stopped by a signal (Ctrl-C, SIGTERM) before the stream was complete.
+    #[error("interrupted")]
+    Interrupted,
     /// Zenoh failed.
     #[error("zenoh: {0}")]
     Zenoh(String),
@@ -186,6 +210,9 @@ impl PipelineError {
     pub fn is_bad_input(&self) -> bool {
         match self {
             PipelineError::Config { .. }
+            | PipelineError::Settings(_)
+            | PipelineError::Inputs(_)
+            | PipelineError::Manifest { .. }
             | PipelineError::Model(_)
             | PipelineError::ParamsIo { .. }
             | PipelineError::Solver(_)
@@ -204,7 +231,10 @@ impl PipelineError {
             | PipelineError::RateTooLow { .. }
             | PipelineError::NoSpeed => true,
             PipelineError::Ingest(e) => e.is_bad_input(),
-            PipelineError::Sink(_) | PipelineError::Zenoh(_) | PipelineError::Internal(_) => false,
+            PipelineError::Sink(_)
+            | PipelineError::Zenoh(_)
+            | PipelineError::Interrupted
+            | PipelineError::Internal(_) => false,
         }
     }
 }

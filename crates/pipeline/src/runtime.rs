@@ -27,8 +27,8 @@ use wheelvib_exposure::{Alarm, AlarmLevel};
 use wheelvib_ingest::{IngestEvent, OrderConfig, RecordingKind, ReplayOptions, Speed};
 use wheelvib_model::Model;
 use wheelvib_sink::{
-    FanOut, OnError, ParquetOptions, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo,
-    ZenohOptions, ZenohSink,
+    FanOut, OnError, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo, ZenohOptions,
+    ZenohSink,
 };
 use wheelvib_wire::StreamId;
 
@@ -151,7 +151,7 @@ pub fn build_sink_list(
     let mut fan: SinkList = Vec::new();
     if let Some(dir) = &cfg.parquet_dir {
         fan.push((
-            Box::new(ParquetSink::new(dir, ParquetOptions::default())),
+            Box::new(ParquetSink::new(dir, cfg.parquet_options())),
             policy,
         ));
     }
@@ -233,7 +233,8 @@ fn spawn_sinks(
     Ok((SinkTx(txs), handles))
 }
 
-fn stage_config(p: &PipelineFile) -> StageConfig {
+/// The stage settings of a pipeline (`run` and `simulate` alike).
+pub fn stage_config(p: &PipelineFile) -> StageConfig {
     StageConfig {
         window_s: p.solver.window_s,
         initial_state: p.solver.initial_state,

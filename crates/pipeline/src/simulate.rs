@@ -2,6 +2,7 @@
 
 use std::path::Path;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use wheelvib_ingest::{AccelReadOptions, MinRate, Ordered, RecordingKind, StreamOrder};
 use wheelvib_model::Model;
@@ -88,12 +89,7 @@ pub fn check_layout(
     summary: &wheelvib_ingest::RecordingSummary,
     model: &Model,
 ) -> Result<(), PipelineError> {
-    if summary.layout == (wheelvib_ingest::Layout::RoadSpeed { speed: false })
-        && model.params().geometry.speed_m_s.is_none()
-    {
-        return Err(PipelineError::NoSpeed);
-    }
-    Ok(())
+    check_road_layout(summary.layout, model)
 }
 
 /// Hands one stage output to a sink.
@@ -111,9 +107,9 @@ pub(crate) fn dispatch(
     Ok(())
 }
 
-/// Validates `input` completely, then solves it window by window into `sink`.
-/// Nothing reaches the sink when validation fails. `progress` gets the samples done so far
-/// and the total.
+/// Validates `input` completely, then solves it window by window into `sink`, then
+/// finishes the sink. Nothing reaches the sink when validation fails. `progress` gets the
+/// samples done so far and the total.
 ///
 /// A road recording needs a road-driven stage; an acceleration recording
 /// (`<mass>_acc_m_s2` / `_acc_g` columns) a stage driven at one of its masses. Its offsets
@@ -123,8 +119,59 @@ pub fn simulate(
     input: &Path,
     id: &StreamId,
     model: Arc<Model>,
-    mut stage: StageConfig,
+    stage: StageConfig,
     input_opts: InputOptions,
+    sink: &mut dyn Sink,
+    progress: impl FnMut(u64, u64),
+) -> Result<SimulateSummary, PipelineError> {
+    let opts = StreamOptions {
+        input: input_opts,
+        ..StreamOptions::default()
+    };
+    let done = simulate_stream(input, id, model, stage, &opts, sink, progress)?;
+    sink.finish()?;
+    Ok(done)
+}
+
+/// How [`simulate_stream`] reads a recording and what it adds to the outputs.
+#[derive(Debug, Clone)]
+pub struct StreamOptions<'a> {
+    /// Reading options.
+    pub input: InputOptions,
+    /// Read a road recording once completely before anything reaches the sink (the
+    /// default), so that nothing at all is written for a bad file. When false the file is
+    /// read once: a fault found part-way aborts the stream ([`Sink::abort_stream`]: what
+    /// it had written is removed). Acceleration recordings are always read in full first
+    /// (their offsets and resampling grid need the whole record).
+    pub validate_first: bool,
+    /// Further `(key, value)` pairs for the stream's output metadata.
+    pub metadata: Vec<(String, String)>,
+    /// When it becomes true, the stream is aborted at the next chunk and
+    /// [`PipelineError::Interrupted`] returned.
+    pub cancel: Option<&'a AtomicBool>,
+}
+
+impl Default for StreamOptions<'_> {
+    fn default() -> Self {
+        Self {
+            input: InputOptions::default(),
+            validate_first: true,
+            metadata: Vec::new(),
+            cancel: None,
+        }
+    }
+}
+
+/// Solves one recording into `sink` as stream `id`, ending the stream but leaving the
+/// sink open (see [`simulate`], which also finishes it). On any failure once the stream has
+/// begun (a bad row found part-way, a sink error, cancellation) the stream is aborted
+/// ([`Sink::abort_stream`]) before the error is returned.
+pub fn simulate_stream(
+    input: &Path,
+    id: &StreamId,
+    model: Arc<Model>,
+    mut stage: StageConfig,
+    opts: &StreamOptions<'_>,
     sink: &mut dyn Sink,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<SimulateSummary, PipelineError> {
@@ -132,12 +179,19 @@ pub fn simulate(
     let params_toml = model.params().to_toml_string()?;
     type Items = Box<dyn Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>>>;
     let (items, total, dt_s): (Items, u64, f64) = match (&kind, &stage.drive) {
-        (RecordingKind::Road, DriveConfig::Road) => {
+        (RecordingKind::Road, DriveConfig::Road) if opts.validate_first => {
             let summary = wheelvib_ingest::validate(input)?;
             check_layout(&summary, &model)?;
             let reader = wheelvib_ingest::open(input)?;
             let items = reader.map(|c| c.map(Ordered::Chunk));
             (Box::new(items), summary.rows, summary.dt_s)
+        }
+        (RecordingKind::Road, DriveConfig::Road) => {
+            let reader = wheelvib_ingest::open(input)?;
+            let meta = reader.meta();
+            check_road_layout(meta.layout, &model)?;
+            let items = reader.map(|c| c.map(Ordered::Chunk));
+            (Box::new(items), meta.rows.unwrap_or(0), meta.dt_s)
         }
         (RecordingKind::Road, DriveConfig::Mass { mass, .. }) => {
             return Err(PipelineError::RoadWithDrive {
@@ -152,9 +206,9 @@ pub fn simulate(
         (RecordingKind::Acceleration { .. }, DriveConfig::Mass { mass, offset }) => {
             // The drive mass must be able to drive the model before the file is read.
             model.driven_at(mass)?;
-            let opts = accel_read_options(&model, mass, offset, input_opts);
-            let summary = wheelvib_ingest::validate_accel(input, &opts)?;
-            let reader = wheelvib_ingest::open_accel_timed(input, &opts, &summary.source)?;
+            let read = accel_read_options(&model, mass, offset, opts.input);
+            let summary = wheelvib_ingest::validate_accel(input, &read)?;
+            let reader = wheelvib_ingest::open_accel_timed(input, &read, &summary.source)?;
             stage.drive = DriveConfig::Mass {
                 mass: mass.clone(),
                 offset: known_offsets(&summary),
@@ -169,34 +223,110 @@ pub fn simulate(
         }
     };
     let mut proc = StreamProcessor::new(model, stage)?;
-    let mut done = SimulateSummary {
-        samples: 0,
-        windows: 0,
-        alarms: 0,
+    let mut run = Run {
+        sink,
+        id,
+        begun: false,
+        done: SimulateSummary {
+            samples: 0,
+            windows: 0,
+            alarms: 0,
+        },
     };
-    let mut begun = false;
-    for item in items {
-        let outs = match item? {
-            Ordered::Chunk(chunk) => proc.push(&chunk)?,
-            Ordered::Gap(alarm) | Ordered::Recovered(alarm) => proc.alarm_in(alarm),
-            Ordered::End => Vec::new(),
-        };
-        // Begun after the first chunk: it fixes an acceleration stream's channels.
-        if !begun {
-            begin(sink, id, &proc, dt_s, &params_toml, input)?;
-            begun = true;
+    let result = (|| -> Result<(), PipelineError> {
+        for item in items {
+            if opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                return Err(PipelineError::Interrupted);
+            }
+            let outs = match item? {
+                Ordered::Chunk(chunk) => proc.push(&chunk)?,
+                Ordered::Gap(alarm) | Ordered::Recovered(alarm) => proc.alarm_in(alarm),
+                Ordered::End => Vec::new(),
+            };
+            // Begun after the first chunk: it fixes an acceleration stream's channels.
+            run.begin(&proc, dt_s, &params_toml, input, &opts.metadata)?;
+            run.emit(&mut proc, outs)?;
+            progress(proc.samples(), total);
         }
-        emit(sink, id, outs, &mut done)?;
-        progress(proc.samples(), total);
+        run.begin(&proc, dt_s, &params_toml, input, &opts.metadata)?;
+        let outs = proc.finish()?;
+        run.emit(&mut proc, outs)?;
+        run.sink.end_stream(id, true)?;
+        Ok(())
+    })();
+    match result {
+        Ok(()) => Ok(run.done),
+        Err(e) => {
+            if run.begun {
+                // The error is what the caller reports; a stream that cannot be removed
+                // leaves only hidden temporaries, which the next run of it clears.
+                let _ = run.sink.abort_stream(id);
+            }
+            Err(e)
+        }
     }
-    if !begun {
-        begin(sink, id, &proc, dt_s, &params_toml, input)?;
+}
+
+/// [`check_layout`] from the layout alone (known once a reader is open).
+fn check_road_layout(layout: wheelvib_ingest::Layout, model: &Model) -> Result<(), PipelineError> {
+    if layout == (wheelvib_ingest::Layout::RoadSpeed { speed: false })
+        && model.params().geometry.speed_m_s.is_none()
+    {
+        return Err(PipelineError::NoSpeed);
     }
-    let outs = proc.finish()?;
-    emit(sink, id, outs, &mut done)?;
-    sink.end_stream(id, true)?;
-    sink.finish()?;
-    Ok(done)
+    Ok(())
+}
+
+/// One stream on its way into a sink.
+struct Run<'a> {
+    sink: &'a mut dyn Sink,
+    id: &'a StreamId,
+    begun: bool,
+    done: SimulateSummary,
+}
+
+impl Run<'_> {
+    /// Begins the stream, once.
+    fn begin(
+        &mut self,
+        proc: &StreamProcessor,
+        dt_s: f64,
+        params_toml: &str,
+        input: &Path,
+        extra: &[(String, String)],
+    ) -> Result<(), PipelineError> {
+        if !self.begun {
+            begin(
+                &mut *self.sink,
+                self.id,
+                proc,
+                dt_s,
+                params_toml,
+                input,
+                extra,
+            )?;
+            self.begun = true;
+        }
+        Ok(())
+    }
+
+    /// Hands stage outputs to the sink, counting them; response chunks go back to the
+    /// processor for reuse.
+    fn emit(&mut self, proc: &mut StreamProcessor, outs: Vec<Output>) -> Result<(), PipelineError> {
+        for o in outs {
+            match &o {
+                Output::Window(_) => self.done.windows += 1,
+                Output::Alarm(_) => self.done.alarms += 1,
+                Output::Response(c) => self.done.samples += c.len() as u64,
+                Output::Exposure(_) => {}
+            }
+            dispatch(&mut *self.sink, self.id, &o)?;
+            if let Output::Response(c) = o {
+                proc.recycle(c);
+            }
+        }
+        Ok(())
+    }
 }
 
 fn begin(
@@ -206,33 +336,17 @@ fn begin(
     dt_s: f64,
     params_toml: &str,
     input: &Path,
+    extra: &[(String, String)],
 ) -> Result<(), PipelineError> {
+    let mut metadata = proc.input_metadata();
+    metadata.extend(extra.iter().cloned());
     sink.begin_stream(&StreamInfo {
         id: id.clone(),
         schema: proc.schema(),
         dt_s,
         params_toml: params_toml.to_string(),
         source: input.display().to_string(),
-        metadata: proc.input_metadata(),
+        metadata,
     })?;
-    Ok(())
-}
-
-/// Hands stage outputs to the sink, counting them.
-fn emit(
-    sink: &mut dyn Sink,
-    id: &StreamId,
-    outs: Vec<Output>,
-    done: &mut SimulateSummary,
-) -> Result<(), PipelineError> {
-    for o in &outs {
-        match o {
-            Output::Window(_) => done.windows += 1,
-            Output::Alarm(_) => done.alarms += 1,
-            Output::Response(c) => done.samples += c.len() as u64,
-            Output::Exposure(_) => {}
-        }
-        dispatch(sink, id, o)?;
-    }
     Ok(())
 }

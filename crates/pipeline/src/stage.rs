@@ -173,6 +173,9 @@ pub struct StreamProcessor {
     measured: Vec<Vec<f64>>,
     samples: u64,
     last_t_s: f64,
+    /// A response chunk handed back by the caller ([`StreamProcessor::recycle`]), whose
+    /// buffers the next window reuses.
+    spare: Option<ResponseChunk>,
 }
 
 impl StreamProcessor {
@@ -236,7 +239,15 @@ impl StreamProcessor {
             measured: Vec::new(),
             samples: 0,
             last_t_s: f64::NAN,
+            spare: None,
         })
+    }
+
+    /// Hands back a response chunk this processor emitted, once its consumers are done
+    /// with it: the next window is solved into its buffers instead of fresh ones (every
+    /// value is overwritten, so the output is the same either way).
+    pub fn recycle(&mut self, chunk: ResponseChunk) {
+        self.spare = Some(chunk);
     }
 
     /// Samples accepted so far.
@@ -631,9 +642,16 @@ impl StreamProcessor {
             let axis: Vec<f64> = (0..true_t.len())
                 .map(|k| t0 + (r.solved + k as u64) as f64 * dt)
                 .collect();
-            let (mut chunk, mut summary) =
-                r.solver
-                    .process(&axis, &self.front_m[start..end], &self.rear_m[start..end])?;
+            let mut chunk = match self.spare.take() {
+                Some(c) => c,
+                None => ResponseChunk::with_capacity(r.solver.schema(), true_t.len()),
+            };
+            let mut summary = r.solver.process_into(
+                &axis,
+                &self.front_m[start..end],
+                &self.rear_m[start..end],
+                &mut chunk,
+            )?;
             r.solved += true_t.len() as u64;
             chunk.columns[ResponseSchema::COL_T].copy_from_slice(true_t);
             let to_true = |t: f64| -> f64 {
