@@ -66,6 +66,17 @@ pub enum AnalyticsError {
         /// The table.
         table: &'static str,
     },
+    /// The results folder has other tables but not the `exposure` table the report needs:
+    /// they were written with a table selection that left it out.
+    #[error(
+        "{dir} has no `exposure` table: its outputs were written with the tables {tables}          (file metadata wheelvib.tables); the exposure report needs `exposure` (and reads          `windows` and `alarms` when present): run `wheelvib simulate` again with --tables          including exposure"
+    )]
+    ExposureNotWritten {
+        /// The results folder.
+        dir: PathBuf,
+        /// The tables the outputs say were written.
+        tables: String,
+    },
     /// No `exposure` row has the requested location.
     #[error("no exposure rows at location {location:?} (locations present: {present})")]
     NoLocation {
@@ -155,6 +166,7 @@ impl AnalyticsError {
             ),
             AnalyticsError::Polars { .. } => false,
             AnalyticsError::MissingTable { .. }
+            | AnalyticsError::ExposureNotWritten { .. }
             | AnalyticsError::NoLocation { .. }
             | AnalyticsError::BadDate { .. }
             | AnalyticsError::Preset { .. }

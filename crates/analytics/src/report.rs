@@ -12,7 +12,9 @@
 //! # Definitions
 //! - **Day of a trial** ([`DayRule`]), first rule that applies: an explicit date for the trial
 //!   (`--trial-date TRIAL=YYYY-MM-DD`); the file metadata key `wheelvib.start_utc` of the
-//!   trial's first `exposure` part (RFC 3339, its date part); a trial name that starts with
+//!   stream's first `exposure` part, or else of the trial's first `exposure` part that has
+//!   it (RFC 3339, its date part; `wheelvib simulate` writes it from a manifest's
+//!   `start_utc` or `--start-utc`); a trial name that starts with
 //!   `YYYY-MM-DD` or `YYYYMMDD`. Trials matching none are reported as *undated*: they form one
 //!   pseudo-day per chair (`day = null`) and are left out of the trends.
 //! - **Daily A(8)** of a chair = √(Σ A_i(8)²) over the `a8_m_s2` partial exposures of every
@@ -72,7 +74,7 @@ impl Default for Thresholds {
 pub struct DayRule {
     /// Explicit dates by trial name (`--trial-date TRIAL=YYYY-MM-DD`).
     pub trial_dates: BTreeMap<String, Date>,
-    /// Read `wheelvib.start_utc` from the first `exposure` part of each trial.
+    /// Read `wheelvib.start_utc` from the stream's (else the trial's) `exposure` parts.
     pub from_metadata: bool,
     /// Take a leading `YYYY-MM-DD` / `YYYYMMDD` of the trial name.
     pub from_name: bool,
@@ -383,10 +385,28 @@ struct ExpAgg {
 
 fn read_exposure(dir: &Path, location: &str) -> Result<BTreeMap<Key, ExpAgg>, AnalyticsError> {
     const T: &str = "exposure";
-    let lf = scan(dir, T)?.ok_or_else(|| AnalyticsError::MissingTable {
-        dir: dir.to_path_buf(),
-        table: T,
-    })?;
+    let Some(lf) = scan(dir, T)? else {
+        // Say so when the other tables tell that `exposure` was left out on purpose.
+        for other in ["windows", "alarms", "response"] {
+            let mut files = Vec::new();
+            parts_below(&dir.join(other), &mut files, 3);
+            if let Some(tables) = files
+                .first()
+                .map(|f| kv_metadata(f, "wheelvib.tables", other))
+                .transpose()?
+                .flatten()
+            {
+                return Err(AnalyticsError::ExposureNotWritten {
+                    dir: dir.to_path_buf(),
+                    tables,
+                });
+            }
+        }
+        return Err(AnalyticsError::MissingTable {
+            dir: dir.to_path_buf(),
+            table: T,
+        });
+    };
     let a8 = col("a8_m_s2");
     let vdv = col("vdv_m_s1_75");
     let df = lf
@@ -531,48 +551,67 @@ fn read_alarms(
     Ok(Some(out))
 }
 
-/// `wheelvib.start_utc` of the first `exposure` part of `trial` (any chair), if present.
-fn start_from_metadata(dir: &Path, trial: &str) -> Result<Option<Date>, AnalyticsError> {
-    let tdir = dir.join("exposure").join(format!("trial={trial}"));
-    let Ok(chairs) = std::fs::read_dir(&tdir) else {
-        return Ok(None);
+/// Finished parts (`*.parquet`, hidden files skipped) `depth` folder levels below `dir`,
+/// sorted (`depth` 2 from a table folder: `trial=*/chair=*/part-*`).
+fn parts_below(dir: &Path, out: &mut Vec<PathBuf>, depth: usize) {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
     };
-    let mut files: Vec<PathBuf> = Vec::new();
-    for c in chairs.flatten() {
-        if let Ok(parts) = std::fs::read_dir(c.path()) {
-            files.extend(
-                parts
-                    .flatten()
-                    .map(|p| p.path())
-                    .filter(|p| {
-                        p.file_name()
-                            .is_some_and(|n| !n.to_string_lossy().starts_with('.'))
-                    })
-                    .filter(|p| p.extension().is_some_and(|e| e == "parquet")),
-            );
+    let mut entries: Vec<PathBuf> = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| !n.to_string_lossy().starts_with('.'))
+        })
+        .collect();
+    entries.sort();
+    for p in entries {
+        if depth > 1 {
+            parts_below(&p, out, depth - 1);
+        } else if p.extension().is_some_and(|e| e == "parquet") {
+            out.push(p);
         }
     }
-    files.sort();
-    let Some(first) = files.first() else {
-        return Ok(None);
-    };
-    let f = File::open(first).map_err(|error| AnalyticsError::Io {
-        path: first.clone(),
+}
+
+/// One key-value metadata entry of a Parquet file.
+fn kv_metadata(
+    file: &Path,
+    key: &str,
+    table: &'static str,
+) -> Result<Option<String>, AnalyticsError> {
+    let f = File::open(file).map_err(|error| AnalyticsError::Io {
+        path: file.to_path_buf(),
         error,
     })?;
     let mut reader = ParquetReader::new(f);
-    let meta = reader.get_metadata().map_err(pl("exposure"))?;
-    let Some(kv) = meta.key_value_metadata.as_ref() else {
-        return Ok(None);
-    };
-    match kv
-        .iter()
-        .find(|k| k.key == "wheelvib.start_utc")
-        .and_then(|k| k.value.as_deref())
-    {
-        Some(v) => Date::parse(v, &format!("{}: wheelvib.start_utc", first.display())).map(Some),
-        None => Ok(None),
+    let meta = reader.get_metadata().map_err(pl(table))?;
+    Ok(meta
+        .key_value_metadata
+        .as_ref()
+        .and_then(|kv| kv.iter().find(|k| k.key == key))
+        .and_then(|k| k.value.clone()))
+}
+
+/// `wheelvib.start_utc` of the stream's first `exposure` part, or else of the first
+/// `exposure` part of `trial` (any chair) that has it; `None` when no part has it.
+fn start_from_metadata(
+    dir: &Path,
+    trial: &str,
+    chair: &str,
+) -> Result<Option<Date>, AnalyticsError> {
+    let tdir = dir.join("exposure").join(format!("trial={trial}"));
+    let mut own = Vec::new();
+    parts_below(&tdir.join(format!("chair={chair}")), &mut own, 1);
+    let mut all = Vec::new();
+    parts_below(&tdir, &mut all, 2);
+    for f in own.iter().take(1).chain(all.iter()) {
+        if let Some(v) = kv_metadata(f, "wheelvib.start_utc", "exposure")? {
+            return Date::parse(&v, &format!("{}: wheelvib.start_utc", f.display())).map(Some);
+        }
     }
+    Ok(None)
 }
 
 /// Ordinary least-squares slope of `y` against `x`; `None` with fewer than two distinct `x`.
@@ -609,15 +648,15 @@ pub fn exposure_report(dir: &Path, opts: &ReportOptions) -> Result<ExposureRepor
         missing_tables.push("alarms".to_string());
     }
 
-    // Day of every trial.
-    let trial_names: BTreeSet<&str> = exposure.keys().map(|(t, _)| t.as_str()).collect();
-    let mut day_of: BTreeMap<String, (Option<Date>, DateSource)> = BTreeMap::new();
-    for t in trial_names {
+    // Day of every (trial, chair): a flag for the trial, the stream's own start time (or
+    // the trial's), the trial's name.
+    let mut day_of: BTreeMap<Key, (Option<Date>, DateSource)> = BTreeMap::new();
+    for (t, c) in exposure.keys() {
         let rule = &opts.day_of;
         let found = if let Some(d) = rule.trial_dates.get(t) {
             (Some(*d), DateSource::Flag)
         } else if let Some(d) = if rule.from_metadata {
-            start_from_metadata(dir, t)?
+            start_from_metadata(dir, t, c)?
         } else {
             None
         } {
@@ -627,12 +666,14 @@ pub fn exposure_report(dir: &Path, opts: &ReportOptions) -> Result<ExposureRepor
         } else {
             (None, DateSource::Undated)
         };
-        day_of.insert(t.to_string(), found);
+        day_of.insert((t.clone(), c.clone()), found);
     }
     let undated_trials: Vec<String> = day_of
         .iter()
         .filter(|(_, (d, _))| d.is_none())
-        .map(|(t, _)| t.clone())
+        .map(|((t, _), _)| t.clone())
+        .collect::<BTreeSet<String>>()
+        .into_iter()
         .collect();
 
     // Per trial.
@@ -640,7 +681,7 @@ pub fn exposure_report(dir: &Path, opts: &ReportOptions) -> Result<ExposureRepor
     for ((trial, chair), e) in &exposure {
         let key = (trial.clone(), chair.clone());
         let (day, date_source) = day_of
-            .get(trial)
+            .get(&key)
             .copied()
             .unwrap_or((None, DateSource::Undated));
         let win = windows.as_ref().and_then(|w| w.get(&key));

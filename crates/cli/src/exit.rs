@@ -1,5 +1,6 @@
 //! Exit-code policy: a [`BadInput`] anywhere in the error chain exits 2, anything else 1
-//! ([`Differs`]: exit 1 without the word "error", for a comparison that found differences).
+//! ([`Differs`]: exit 1 without the word "error", for a comparison that found differences;
+//! [`Interrupted`]: exit 130, work stopped by a signal).
 
 use std::fmt;
 use std::process::ExitCode;
@@ -29,6 +30,19 @@ impl fmt::Display for Differs {
 
 impl std::error::Error for Differs {}
 
+/// Stopped by Ctrl-C / SIGTERM before the work was done (what was finished is complete):
+/// exit 130, the message printed as `wheelvib: <message>`.
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
 /// Wraps any error as bad input, keeping its message (with its causes on one line).
 pub fn bad_input(e: impl fmt::Display) -> anyhow::Error {
     anyhow::Error::new(BadInput(e.to_string()))
@@ -41,6 +55,10 @@ pub fn report(result: anyhow::Result<()>) -> ExitCode {
         Err(e) if e.is::<Differs>() => {
             eprintln!("wheelvib: {e}");
             ExitCode::from(1)
+        }
+        Err(e) if e.is::<Interrupted>() => {
+            eprintln!("wheelvib: {e}");
+            ExitCode::from(130)
         }
         Err(e) => {
             let line = format!("{e:#}").replace('\n', " ");

@@ -48,6 +48,9 @@ pub mod keys {
     pub const START_UTC: &str = "wheelvib.start_utc";
 }
 
+/// The reason [`up_to_date`] gives for a recording with no outputs yet.
+pub const NEW: &str = "new";
+
 /// One recording to run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recording {
@@ -447,13 +450,22 @@ fn expected_selection(opts: &ParquetOptions, table: TableName) -> Vec<(&'static 
     want
 }
 
-/// Why a recording must run (or `None`: its outputs are complete and current).
+/// Why a recording must run (or `None`: its outputs are complete and current):
+/// [`NEW`] when none of its selected tables has a part yet.
 pub fn up_to_date(
     out_dir: &Path,
     id: &StreamId,
     opts: &ParquetOptions,
     stamp: &Stamp,
 ) -> Result<Option<String>, PipelineError> {
+    let any = opts
+        .tables
+        .iter()
+        .map(|t| stream_parts(out_dir, t.as_str(), id).map(|p| !p.is_empty()))
+        .collect::<Result<Vec<bool>, _>>()?;
+    if !any.contains(&true) {
+        return Ok(Some(NEW.into()));
+    }
     for table in opts.tables.iter() {
         let parts = stream_parts(out_dir, table.as_str(), id)?;
         let Some(last) = parts.last() else {

@@ -392,3 +392,60 @@ fn slope() {
     assert_eq!(ls_slope(&[1.0], &[1.0]), None);
     assert_eq!(ls_slope(&[1.0, 1.0], &[1.0, 2.0]), None);
 }
+
+/// Two chairs of one trial recorded on different days (a manifest's `start_utc` per
+/// recording): each goes to its own day; a chair without a start time takes the trial's.
+#[test]
+fn each_stream_takes_its_own_start_time() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    for (chair, start) in [
+        ("c1", Some("2026-03-01T23:30:00Z")),
+        ("c2", Some("2026-03-02T00:10:00Z")),
+        ("c3", None),
+    ] {
+        write(
+            dir,
+            "exposure",
+            "field",
+            chair,
+            exposure(&[("seat", 600.0, 0.2, 3.0)]),
+            start.map(|s| ("wheelvib.start_utc", s)),
+        );
+    }
+    let r = exposure_report(dir, &ReportOptions::default()).unwrap();
+    let day = |c: &str| {
+        let t = r.trials.iter().find(|t| t.chair == c).unwrap();
+        (t.day.map(|d| d.to_string()), t.date_source)
+    };
+    assert_eq!(day("c1"), (Some("2026-03-01".into()), DateSource::Metadata));
+    assert_eq!(day("c2"), (Some("2026-03-02".into()), DateSource::Metadata));
+    assert_eq!(day("c3"), (Some("2026-03-01".into()), DateSource::Metadata));
+    assert!(r.undated_trials.is_empty());
+}
+
+/// Outputs written without the `exposure` table: the error says which tables were written
+/// and what the report needs.
+#[test]
+fn a_folder_written_without_exposure_says_so() {
+    let d = tempfile::tempdir().unwrap();
+    write(
+        d.path(),
+        "windows",
+        "t",
+        "c",
+        windows(&[0.1], 1.0),
+        Some(("wheelvib.tables", "response,windows")),
+    );
+    let e = exposure_report(d.path(), &ReportOptions::default()).unwrap_err();
+    assert!(
+        matches!(e, AnalyticsError::ExposureNotWritten { .. }),
+        "{e}"
+    );
+    assert!(e.is_bad_input());
+    let msg = e.to_string();
+    assert!(
+        msg.contains("response,windows") && msg.contains("--tables"),
+        "{msg}"
+    );
+}
