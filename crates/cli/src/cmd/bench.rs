@@ -41,6 +41,15 @@ pub struct BenchArgs {
     /// Skip the end-to-end pipeline measurement.
     #[arg(long)]
     pub no_pipeline: bool,
+    /// Skip the archive measurement (`simulate` over many Parquet recordings).
+    #[arg(long)]
+    pub no_batch: bool,
+    /// Recordings in the archive measurement.
+    #[arg(long, default_value_t = 8)]
+    pub batch_files: usize,
+    /// Seconds of 1 kHz recording per file in the archive measurement.
+    #[arg(long, default_value_t = 300.0)]
+    pub batch_s: f64,
     /// With --tls-ca/--tls-cert/--tls-key, the pipeline measurement runs over mutual TLS
     /// (`tls/127.0.0.1`, the pipeline and every chair presenting that certificate) instead
     /// of plain TCP on loopback, to compare the two (docs/security.md).
@@ -51,13 +60,16 @@ pub struct BenchArgs {
 /// Runs `wheelvib bench`.
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     if a.streams == 0
+        || a.batch_files == 0
+        || a.batch_s.is_nan()
+        || a.batch_s <= 0.0
         || a.stream_s.is_nan()
         || a.stream_s <= 0.0
         || a.solver_s.is_nan()
         || a.solver_s <= 0.0
     {
         return Err(crate::exit::bad_input(
-            "--streams, --stream-s and --solver-s must be positive",
+            "--streams, --stream-s, --solver-s, --batch-files and --batch-s must be positive",
         ));
     }
     let model = wheelvib_pipeline::load_model(None).map_err(pipeline_error)?;
@@ -111,6 +123,11 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     } else {
         Some(alarm_latency(20)?)
     };
+    let batch = if a.no_batch {
+        None
+    } else {
+        Some(batch_bench(a.batch_files, a.batch_s)?)
+    };
     if a.json {
         let out = json!({
             "solver_samples_per_s": modal,
@@ -125,6 +142,14 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             "pipeline": pipeline.as_ref().map(|p| json!({
                 "streams": p.streams, "samples": p.samples, "seconds": p.seconds,
                 "sinks": ["parquet", "rerun (.rrd)"], "transport": p.transport,
+            })),
+            "batch_samples_per_s": batch.as_ref().map(|b| b.jobs[b.jobs.len() - 1].1),
+            "batch": batch.as_ref().map(|b| json!({
+                "files": b.files, "samples": b.samples, "input": "parquet (t_s, front_m, rear_m), 1 kHz",
+                "one_file_at_a_time_samples_per_s": b.one_at_a_time,
+                "one_file_at_a_time_tables": "response,windows,alarms,exposure",
+                "tables": "windows,exposure,alarms",
+                "jobs": b.jobs.iter().map(|(j, r)| json!({"jobs": j, "samples_per_s": r})).collect::<Vec<_>>(),
             })),
             "alarm_latency_ms": latency.as_ref().map(|l| json!({
                 "median": l.median_ms, "max": l.max_ms, "window_s": l.window_s, "trials": l.trials,
@@ -147,6 +172,25 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             "alarm latency (window of {} s arrives -> alarm received on Zenoh, {} trials): median {:.2} ms, max {:.2} ms",
             l.window_s, l.trials, l.median_ms, l.max_ms
         );
+    }
+    if let (false, Some(b)) = (a.json, &batch) {
+        println!(
+            "archive ({} Parquet files x {} samples, 1 kHz): one file at a time, every table: {:>10.0} samples/s",
+            b.files,
+            b.samples / b.files as u64,
+            b.one_at_a_time
+        );
+        for (jobs, r) in &b.jobs {
+            println!(
+                "  --tables windows,exposure,alarms --jobs {jobs}: {r:>10.0} samples/s ({:.2}x one at a time{})",
+                r / b.one_at_a_time,
+                if *jobs > 1 {
+                    format!(", {:.2}x --jobs 1", r / b.jobs[0].1)
+                } else {
+                    String::new()
+                }
+            );
+        }
     }
     if cfg!(debug_assertions) {
         eprintln!(
@@ -278,6 +322,106 @@ fn pipeline_bench(
         seconds,
         samples_per_s: samples as f64 / seconds,
         transport,
+    })
+}
+
+struct BatchFigures {
+    files: usize,
+    samples: u64,
+    /// Each file on its own with the default outputs (every table, full-rate response).
+    one_at_a_time: f64,
+    /// (jobs, samples/s) with `--tables windows,exposure,alarms`.
+    jobs: Vec<(usize, f64)>,
+}
+
+/// `simulate` over an archive of Parquet recordings, in this process through the same
+/// library calls as the command: each file alone with every table (what `simulate FILE`
+/// writes), then all of them with `--tables windows,exposure,alarms` at `--jobs 1` and
+/// `--jobs 2`. Every run is forced (nothing skipped); each writes to a fresh folder that
+/// is removed afterwards.
+fn batch_bench(files: usize, secs: f64) -> anyhow::Result<BatchFigures> {
+    use std::sync::atomic::AtomicBool;
+    use wheelvib_pipeline::batch::{BatchProgress, BatchSettings, Outcome, Recording, run_batch};
+    let dir = tempfile::tempdir()?;
+    let n = (secs * 1000.0) as usize;
+    let mut recs = Vec::new();
+    for k in 0..files {
+        let path = dir.path().join(format!("bench_c{k}.parquet"));
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+        let phase = k as f64 * 0.37;
+        let front: Vec<f64> = t
+            .iter()
+            .map(|t| {
+                0.005 * (2.0 * std::f64::consts::PI * 2.0 * t + phase).sin()
+                    + 0.002 * (2.0 * std::f64::consts::PI * 7.3 * t).sin()
+            })
+            .collect();
+        let rear: Vec<f64> = front.iter().map(|y| 0.9 * y).collect();
+        wheelvib_ingest::write_columns(
+            &path,
+            &[("t_s", &t), ("front_m", &front), ("rear_m", &rear)],
+        )?;
+        recs.push(Recording {
+            path,
+            id: StreamId::new("bench", &format!("c{k}"))?,
+            start_utc: None,
+        });
+    }
+    let mut p =
+        PipelineFile::from_toml_str("[source]\nkind = \"replay\"\nfile = \"bench\"\n", "bench")
+            .map_err(pipeline_error)?;
+    let cancel = AtomicBool::new(false);
+    let case = |recs: &[Recording], p: &PipelineFile, jobs: usize, single: bool| {
+        let out = dir.path().join("out");
+        let mut p = p.clone();
+        p.sinks.parquet_dir = Some(out.clone());
+        let settings = BatchSettings {
+            pipeline: p,
+            jobs,
+            force: true,
+            fail_fast: true,
+            validate_first: single,
+        };
+        let started = Instant::now();
+        let reports = run_batch(
+            recs,
+            &settings,
+            &cancel,
+            &BatchProgress::default(),
+            &|_, _| {},
+        )
+        .map_err(pipeline_error)?;
+        let seconds = started.elapsed().as_secs_f64();
+        let mut samples = 0;
+        for r in reports {
+            match r.outcome {
+                Outcome::Done(d) => samples += d.samples,
+                other => anyhow::bail!("bench recording did not complete: {other:?}"),
+            }
+        }
+        let _ = std::fs::remove_dir_all(&out);
+        anyhow::Ok((samples, seconds))
+    };
+    let (mut samples, mut seconds) = (0, 0.0);
+    for r in &recs {
+        let (n, s) = case(std::slice::from_ref(r), &p, 1, true)?;
+        samples += n;
+        seconds += s;
+    }
+    let one_at_a_time = samples as f64 / seconds;
+    p.sinks.parquet_tables = "windows,exposure,alarms"
+        .parse()
+        .map_err(anyhow::Error::msg)?;
+    let mut jobs = Vec::new();
+    for j in [1, 2] {
+        let (n, s) = case(&recs, &p, j, false)?;
+        jobs.push((j, n as f64 / s));
+    }
+    Ok(BatchFigures {
+        files,
+        samples,
+        one_at_a_time,
+        jobs,
     })
 }
 
