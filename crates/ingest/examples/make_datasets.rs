@@ -7,15 +7,26 @@
 
 use std::path::PathBuf;
 
-use wheelvib_ingest::synth::{bundled_datasets, synthesize};
-use wheelvib_ingest::write_recording;
+use wheelvib_ingest::synth::field::{FieldParams, synthesize_field};
+use wheelvib_ingest::synth::{bundled_datasets, bundled_field_datasets, synthesize};
+use wheelvib_ingest::{write_columns, write_recording};
 
-fn main() -> Result<(), wheelvib_ingest::IngestError> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "datasets".into()));
     for d in bundled_datasets() {
         let chunk = synthesize(d.kind, &d.params)?;
         write_recording(&dir.join(d.file), &chunk)?;
         println!("{}: {} rows  ({})", d.file, chunk.len(), d.command);
+    }
+    for d in bundled_field_datasets() {
+        let subject = std::fs::read_to_string(dir.join(d.subject))?;
+        let params = wheelvib_model::Params::from_toml_str(&subject)?;
+        let record = synthesize_field(&FieldParams {
+            params,
+            ..d.recipe.clone()
+        })?;
+        write_columns(&dir.join(d.file), &record.named())?;
+        println!("{}: {} rows  ({})", d.file, record.t_s.len(), d.command);
     }
     Ok(())
 }

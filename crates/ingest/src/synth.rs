@@ -14,6 +14,11 @@
 //!   uniform random phase each, n_i uniform over 0.011–2.83 cycles/m (ISO 8608's band).
 //! - `cracks`: a pavement with cracks every `crack_spacing_m` metres: raised-cosine dips
 //!   `amplitude_m` deep and `feature_width_m` wide.
+//! - `field` ([`field`]): not a road but what accelerometers on the seat pad and the pelvis
+//!   would log over an ISO 8608 road, from a full road-driven run of the model, with gravity,
+//!   bias, noise and jittered time stamps.
+
+pub mod field;
 
 use std::f64::consts::PI;
 
@@ -431,4 +436,28 @@ pub fn bundled_datasets() -> Vec<BundledDataset> {
             "wheelvib synth cracks --out datasets/pavement_cracks.csv",
         ),
     ]
+}
+
+/// A bundled field-style dataset ([`field`]): file name, the parameter file of its
+/// synthetic subject (inside `datasets/`), the recipe and the `wheelvib synth` command.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BundledField {
+    /// File name inside `datasets/`.
+    pub file: &'static str,
+    /// Model parameter file of the subject, inside `datasets/`.
+    pub subject: &'static str,
+    /// The recipe; its `params` are replaced by the subject file's.
+    pub recipe: field::FieldParams,
+    /// The equivalent command line.
+    pub command: &'static str,
+}
+
+/// The recipes of the bundled field-style datasets (synthetic).
+pub fn bundled_field_datasets() -> Vec<BundledField> {
+    vec![BundledField {
+        file: "field_seat_pad_class_c.csv",
+        subject: "field_subject.toml",
+        recipe: field::FieldParams::default(),
+        command: "wheelvib synth field --params datasets/field_subject.toml --out datasets/field_seat_pad_class_c.csv",
+    }]
 }

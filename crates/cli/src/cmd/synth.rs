@@ -1,11 +1,14 @@
-//! `wheelvib synth`: synthetic road-excitation recordings (how `datasets/` was made).
+//! `wheelvib synth`: synthetic recordings (how `datasets/` was made): road excitations, and a
+//! field-style accelerometer record made by a full road-driven run of the model.
 
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
+use wheelvib_ingest::synth::field::{FieldParams, synthesize_field};
 use wheelvib_ingest::synth::{RoadClass, SynthKind, SynthParams, synthesize};
-use wheelvib_ingest::{IngestError, write_recording};
+use wheelvib_ingest::{IngestError, write_columns, write_recording};
 
+use crate::cmd::common::load_params;
 use crate::exit::bad_input;
 
 /// What to synthesise.
@@ -23,6 +26,10 @@ pub enum Kind {
     Iso8608,
     /// Pavement with regularly spaced cracks (`road_m` + `speed_m_s`).
     Cracks,
+    /// Field-style accelerometer record (`t_s`, `seat_acc_g`, `pelvis_acc_g`): the model
+    /// (`--params`) driven over an ISO 8608 road of `--class` (default C), read as a seat pad
+    /// and a pelvis sensor would: in g with gravity, a bias, noise, jittered time stamps.
+    Field,
 }
 
 /// ISO 8608 road class.
@@ -54,7 +61,7 @@ pub struct SynthArgs {
     /// Sampling rate (Hz) [default: 1000].
     #[arg(long, allow_negative_numbers = true)]
     pub fs_hz: Option<f64>,
-    /// Random seed (iso8608).
+    /// Random seed (iso8608, field).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Travel speed (m/s) for the `road_m` kinds [default: 1].
@@ -76,9 +83,9 @@ pub struct SynthArgs {
     /// Linear instead of logarithmic sweep.
     #[arg(long)]
     pub linear: bool,
-    /// ISO 8608 class.
-    #[arg(long, value_enum, default_value = "B")]
-    pub class: Class,
+    /// ISO 8608 class [default: B for iso8608, C for field].
+    #[arg(long, value_enum)]
+    pub class: Option<Class>,
     /// Time at which the curb, threshold or first crack is met (s) [default: 1].
     #[arg(long, allow_negative_numbers = true)]
     pub at_s: Option<f64>,
@@ -88,10 +95,33 @@ pub struct SynthArgs {
     /// Crack spacing (m) [default: 1.5].
     #[arg(long, allow_negative_numbers = true)]
     pub spacing_m: Option<f64>,
+    /// field: model parameters of the synthetic subject [default: the paper's].
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// field: each time stamp is late by a uniform random 0..J s [default: 0.1 period].
+    #[arg(long, value_name = "J")]
+    pub jitter_s: Option<f64>,
+    /// field: sensor noise, r.m.s. (g) [default: 0.002].
+    #[arg(long)]
+    pub noise_g: Option<f64>,
+    /// field: seat pad bias (g) [default: 0.012].
+    #[arg(long, allow_negative_numbers = true)]
+    pub seat_bias_g: Option<f64>,
+    /// field: pelvis sensor bias (g) [default: -0.008].
+    #[arg(long, allow_negative_numbers = true)]
+    pub pelvis_bias_g: Option<f64>,
 }
 
 /// Runs `wheelvib synth`.
 pub fn run(args: SynthArgs) -> anyhow::Result<()> {
+    let class = |c: Class| match c {
+        Class::A => RoadClass::A,
+        Class::B => RoadClass::B,
+        Class::C => RoadClass::C,
+    };
+    if args.kind == Kind::Field {
+        return run_field(&args, class(args.class.unwrap_or(Class::C)));
+    }
     let kind = match args.kind {
         Kind::Sine => SynthKind::Sine,
         Kind::Sweep => SynthKind::Sweep {
@@ -99,12 +129,9 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
         },
         Kind::Curb => SynthKind::Curb,
         Kind::Threshold => SynthKind::Threshold,
-        Kind::Iso8608 => SynthKind::Iso8608(match args.class {
-            Class::A => RoadClass::A,
-            Class::B => RoadClass::B,
-            Class::C => RoadClass::C,
-        }),
+        Kind::Iso8608 => SynthKind::Iso8608(class(args.class.unwrap_or(Class::B))),
         Kind::Cracks => SynthKind::Cracks,
+        Kind::Field => return Err(bad_input("field is made by run_field")),
     };
     let params = SynthParams {
         duration_s: args.duration_s,
@@ -136,6 +163,40 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
         chunk.len(),
         p.duration_s.unwrap_or_default(),
         p.fs_hz.unwrap_or_default()
+    );
+    Ok(())
+}
+
+/// `wheelvib synth field`.
+fn run_field(args: &SynthArgs, class: RoadClass) -> anyhow::Result<()> {
+    let d = FieldParams::default();
+    let fs_hz = args.fs_hz.unwrap_or(d.fs_hz);
+    let p = FieldParams {
+        duration_s: args.duration_s.unwrap_or(d.duration_s),
+        fs_hz,
+        seed: args.seed,
+        class,
+        speed_m_s: args.speed_m_s.unwrap_or(d.speed_m_s),
+        jitter_s: args.jitter_s.unwrap_or(0.1 / fs_hz),
+        noise_g: args.noise_g.unwrap_or(d.noise_g),
+        seat_bias_g: args.seat_bias_g.unwrap_or(d.seat_bias_g),
+        pelvis_bias_g: args.pelvis_bias_g.unwrap_or(d.pelvis_bias_g),
+        resolution_g: d.resolution_g,
+        params: load_params(args.params.as_deref())?,
+    };
+    let record = synthesize_field(&p).map_err(bad_input)?;
+    write_columns(&args.out, &record.named()).map_err(|e| match e {
+        IngestError::UnsupportedFormat { .. } => bad_input(e),
+        other => anyhow::Error::new(other),
+    })?;
+    eprintln!(
+        "wrote {}: {} rows (t_s, seat_acc_g, pelvis_acc_g), {} s at {} Hz nominal, ISO 8608 class {:?} at {} m/s, synthetic",
+        args.out.display(),
+        record.t_s.len(),
+        p.duration_s,
+        p.fs_hz,
+        p.class,
+        p.speed_m_s
     );
     Ok(())
 }
