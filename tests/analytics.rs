@@ -253,3 +253,116 @@ fn validate_recovers_a_known_cushion_stiffness() {
     let o = run(&["validate", "bad.csv"], dir.path());
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+/// The paper's experiment from raw data, through the binary: `synth field` records a
+/// subject whose pelvis_seat link is k = 1.3x and c = 0.8x the paper's (a full road-driven
+/// run, in g with gravity, bias, noise and jittered time stamps); `validate REC --drive seat
+/// --measured pelvis --fit` finds k and c again within a few per cent, with the curve mode's
+/// JSON shape, and plots the estimate with its coherence.
+#[test]
+fn validate_from_a_recording_recovers_the_pelvis_seat_link() {
+    let dir = tmp();
+    let p = run(&["model", "--print-params"], dir.path());
+    let truth = stdout(&p).replace(
+        "k_n_m = 25500.0\nc_n_s_m = 378.0",
+        "k_n_m = 33150.0\nc_n_s_m = 302.4",
+    );
+    assert!(truth.contains("33150") && truth.contains("302.4"));
+    std::fs::write(dir.path().join("truth.toml"), &truth).unwrap();
+    let o = run(
+        &[
+            "synth",
+            "field",
+            "--params",
+            "truth.toml",
+            "--duration-s",
+            "120",
+            "--fs-hz",
+            "500",
+            "--seed",
+            "7",
+            "--out",
+            "rec.csv",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let head = std::fs::read_to_string(dir.path().join("rec.csv")).unwrap();
+    assert!(
+        head.starts_with("t_s,seat_acc_g,pelvis_acc_g\n"),
+        "{}",
+        &head[..60]
+    );
+    let png = dir.path().join("h1.png");
+    let v = run_json(
+        &[
+            "validate",
+            "rec.csv",
+            "--drive",
+            "seat",
+            "--measured",
+            "pelvis",
+            "--fit",
+            "pelvis_seat.k_n_m,pelvis_seat.c_n_s_m",
+            "--json",
+            "--plot",
+            png.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    let values = v["fit"]["values"].as_array().unwrap();
+    assert_eq!(values[0]["spec"], "pelvis_seat.k_n_m");
+    assert_eq!(values[1]["spec"], "pelvis_seat.c_n_s_m");
+    close(values[0]["fitted"].as_f64().unwrap(), 33150.0, 0.03, "k");
+    close(values[1]["fitted"].as_f64().unwrap(), 302.4, 0.04, "c");
+    let before = v["goodness_of_fit"]["fit_percent"].as_f64().unwrap();
+    let after = v["fit"]["goodness_of_fit"]["fit_percent"].as_f64().unwrap();
+    assert!(after > 90.0 && after > before, "{before} -> {after}");
+    assert_eq!(v["num"], "pelvis");
+    assert_eq!(v["den"], "seat");
+    assert_eq!(v["estimator"]["segment_samples"], 8192);
+    assert!(v["estimator"]["segments"].as_u64().unwrap() >= 8);
+    let n = v["freq_hz"].as_array().unwrap().len();
+    assert_eq!(v["coherence"].as_array().unwrap().len(), n);
+    assert!(n > 50, "{n} coherent bins");
+    assert!(png.exists());
+}
+
+/// Recording mode refuses, exit 2, what it cannot compare.
+#[test]
+fn validate_from_a_recording_refuses_bad_requests() {
+    let dir = tmp();
+    let rec = dataset("field_seat_pad_class_c.csv");
+    let rec = rec.to_str().unwrap();
+    for (args, needle) in [
+        (
+            vec!["validate", rec, "--drive", "head", "--measured", "pelvis"],
+            "head_acc_m_s2",
+        ),
+        (
+            vec!["validate", rec, "--drive", "seat", "--measured", "head"],
+            "no column for the measured mass `head`",
+        ),
+        (
+            vec!["validate", rec, "--drive", "pelvis", "--measured", "seat"],
+            "does not follow",
+        ),
+        (
+            vec![
+                "validate",
+                rec,
+                "--drive",
+                "seat",
+                "--f-min-hz",
+                "600",
+                "--f-max-hz",
+                "700",
+            ],
+            "Nyquist",
+        ),
+    ] {
+        let o = run(&args, dir.path());
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}

@@ -21,12 +21,52 @@
 //! on the logarithms of the parameters, each trial point clamped into the bounds, restarted
 //! from its best point until a restart no longer improves (derivative-free, deterministic).
 
+//!
+//! # Transmissibility from raw data
+//! [`spectral`] estimates |a_measured / a_drive| from two time series (H1 with Welch
+//! averaging and coherence; settings in its docs). [`check_drive`] makes sure the comparison
+//! is meaningful: the drive mass must separate the measured mass from the road (then the
+//! measured mass's motion follows from the drive's alone, and the model's transmissibility is
+//! the ratio of the full model's responses, [`model_ratio`] with `den` = the drive mass).
+//! [`TransferEstimate::curve`] turns the coherent bins into a [`MeasuredCurve`] for
+//! [`goodness_of_fit`] and [`fit_parameters`].
+
+pub mod spectral;
+
 use std::path::Path;
 
 use serde::Serialize;
 use wheelvib_model::Params;
 
+pub use self::spectral::{H1Welch, TransferEstimate, WelchSettings};
 use crate::AnalyticsError;
+
+/// Checks that the motion of `measured` follows from that of `drive` alone: `drive` is a mass
+/// that separates some masses from the road (else the model's error lists the ones that can
+/// drive), and `measured` is one of them.
+pub fn check_drive(params: &Params, drive: &str, measured: &str) -> Result<(), AnalyticsError> {
+    let model = params.build()?;
+    if model.mass_index(measured).is_none() {
+        return Err(AnalyticsError::BadMeasured {
+            origin: format!("--measured {measured}"),
+            reason: format!(
+                "not a mass of the model (masses: {})",
+                model.mass_names().join(", ")
+            ),
+        });
+    }
+    let driven = model.driven_at(drive)?;
+    if !driven.mass_names().iter().any(|m| m == measured) {
+        return Err(AnalyticsError::BadMeasured {
+            origin: format!("--measured {measured}"),
+            reason: format!(
+                "its motion does not follow from the {drive} acceleration alone: {drive} separates only {} from the road",
+                driven.mass_names().join(", ")
+            ),
+        });
+    }
+    Ok(())
+}
 
 /// A measured ratio curve.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -650,6 +690,113 @@ mod tests {
         );
         assert!(r.values.iter().all(|v| !v.at_bound));
         assert_eq!(r.values[0].initial, 25_500.0);
+    }
+
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+
+    /// The paper's experiment from raw data: records made by the full road-driven solver
+    /// with pelvis_seat k = 1.3x and c = 0.8x the paper's values, noise on both channels;
+    /// H1 of pelvis over seat, fitted from the paper's values, gives back k and c within a
+    /// few per cent.
+    #[test]
+    fn h1_fit_recovers_the_pelvis_seat_link_from_time_series() {
+        use wheelvib_solver::{InitialState, Solver};
+        let base = Params::paper();
+        let (k_true, c_true) = (1.3 * 25_500.0, 0.8 * 378.0);
+        let truth = base.with_link("pelvis_seat", k_true, c_true).unwrap();
+        let model = truth.build().unwrap();
+        let fs = 500.0;
+        let n = (240.0 * fs) as usize;
+        // A rough random road: 400 cosines over 0.2-30 Hz, displacement amplitude ~ 1/f
+        // (a flat road acceleration spectrum), random phases.
+        let mut s = 42u64;
+        let comps: Vec<(f64, f64, f64)> = (0..400)
+            .map(|i| {
+                let f = 0.2 + (i as f64 + 0.5) * (29.8 / 400.0);
+                (
+                    2e-4 / f,
+                    2.0 * std::f64::consts::PI * f,
+                    6.3 * (lcg(&mut s) + 0.5),
+                )
+            })
+            .collect();
+        let t: Vec<f64> = (0..n).map(|i| i as f64 / fs).collect();
+        let road: Vec<f64> = t
+            .iter()
+            .map(|t| comps.iter().map(|(a, w, p)| a * (w * t + p).cos()).sum())
+            .collect();
+        let mut solver = Solver::new(&model, 1.0 / fs, InitialState::StaticEquilibrium).unwrap();
+        let seat_i = model.mass_index("seat").unwrap();
+        let pelvis_i = model.mass_index("pelvis").unwrap();
+        let (mut seat, mut pelvis) = (Vec::new(), Vec::new());
+        for (tc, rc) in t.chunks(5000).zip(road.chunks(5000)) {
+            let (chunk, _) = solver.process(tc, rc, rc).unwrap();
+            seat.extend_from_slice(chunk.acc_m_s2(seat_i));
+            pelvis.extend_from_slice(chunk.acc_m_s2(pelvis_i));
+        }
+        let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+        let (ns, np) = (0.03 * rms(&seat), 0.03 * rms(&pelvis));
+        // Sensor readings: gravity, a bias, 3 % noise (uniform, same r.m.s. as stated).
+        let noisy = |v: &[f64], level: f64, s: &mut u64| -> Vec<f64> {
+            v.iter()
+                .map(|x| x + 9.80665 + 0.05 + level * 12f64.sqrt() * lcg(s))
+                .collect()
+        };
+        let seat = noisy(&seat, ns, &mut s);
+        let pelvis = noisy(&pelvis, np, &mut s);
+        let settings = WelchSettings::auto(fs, &[n]).unwrap();
+        assert_eq!(settings.segment_samples, 8192, "16.4 s segments");
+        let mut h1 = H1Welch::new(settings).unwrap();
+        for (a, b) in seat.chunks(1000).zip(pelvis.chunks(1000)) {
+            h1.push(a, b);
+        }
+        let est = h1.finish().unwrap();
+        let curve = est.curve().unwrap();
+        check_drive(&base, "seat", "pelvis").unwrap();
+        let fit = [
+            FitParam::parse("pelvis_seat.k_n_m", &base).unwrap(),
+            FitParam::parse("pelvis_seat.c_n_s_m", &base).unwrap(),
+        ];
+        let r = fit_parameters(
+            &base,
+            &curve,
+            "pelvis",
+            "seat",
+            &fit,
+            &FitOptions::default(),
+        )
+        .unwrap();
+        let (k, c) = (r.values[0].fitted, r.values[1].fitted);
+        eprintln!(
+            "H1 fit from time series: k {:+.2} %, c {:+.2} %, {} segments, {} of {} bins kept, fit {:.2} %",
+            100.0 * (k / k_true - 1.0),
+            100.0 * (c / c_true - 1.0),
+            est.segments,
+            curve.freq_hz.len(),
+            est.freq_hz.len(),
+            r.after.fit_percent
+        );
+        assert!((k / k_true - 1.0).abs() < 0.02, "k = {k} vs {k_true}");
+        assert!((c / c_true - 1.0).abs() < 0.03, "c = {c} vs {c_true}");
+        assert!(r.after.fit_percent > 90.0 && r.after.fit_percent > r.before.fit_percent);
+    }
+
+    #[test]
+    fn drives_that_do_not_carry_the_measured_mass_are_refused() {
+        let p = Params::paper();
+        assert!(check_drive(&p, "seat", "pelvis").is_ok());
+        assert!(check_drive(&p, "suspension", "head").is_ok());
+        let e = check_drive(&p, "seat", "suspension").unwrap_err();
+        assert!(e.to_string().contains("does not follow"), "{e}");
+        let e = check_drive(&p, "front_tire", "pelvis").unwrap_err();
+        assert!(e.to_string().contains("seat"), "{e}");
+        assert!(check_drive(&p, "seat", "knee").is_err());
+        assert!(e.is_bad_input());
     }
 
     #[test]

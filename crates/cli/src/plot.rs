@@ -54,9 +54,45 @@ const COLORS: [RGBColor; 8] = [
 
 /// Draws `chart` to a PNG at `path` (1000 × 620 px), written to a temporary name and renamed.
 pub fn line_chart(path: &Path, chart: &Chart<'_>) -> anyhow::Result<()> {
+    line_charts(path, std::slice::from_ref(chart), 620)
+}
+
+/// Draws `charts` one above the other (1000 px wide, `height` px each) to a PNG at `path`,
+/// written to a temporary name and renamed.
+pub fn line_charts(path: &Path, charts: &[Chart<'_>], height: u32) -> anyhow::Result<()> {
     REGISTER.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
+    // The encoder picks the format from the extension, so the temporary name ends in .png.
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.inprogress.png"));
+    let result = (|| -> anyhow::Result<()> {
+        let rows = charts.len().max(1);
+        let root = BitMapBackend::new(&tmp, (1000, height * rows as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+        for (area, chart) in root.split_evenly((rows, 1)).iter().zip(charts) {
+            draw(area, chart, path)?;
+        }
+        root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(())
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// Draws one chart into `area`.
+fn draw(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    chart: &Chart<'_>,
+    path: &Path,
+) -> anyhow::Result<()> {
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
@@ -85,80 +121,66 @@ pub fn line_chart(path: &Path, chart: &Chart<'_>) -> anyhow::Result<()> {
     }
     let pad = ((y1 - y0) * 0.08).max(1e-12);
     let (y0, y1) = (y0.min(0.0).min(y0 - pad), y1 + pad);
-    // The encoder picks the format from the extension, so the temporary name ends in .png.
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.inprogress.png"));
-    {
-        let root = BitMapBackend::new(&tmp, (1000, 620)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let mut c = ChartBuilder::on(&root)
-            .caption(chart.title, ("sans-serif", 22))
-            .margin(16)
-            .x_label_area_size(44)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        c.configure_mesh()
-            .x_desc(chart.x_label)
-            .y_desc(chart.y_label)
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        for (i, s) in chart.series.iter().enumerate() {
-            let color = COLORS[i % COLORS.len()];
-            let pts: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .copied()
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .collect();
-            if s.dashed {
-                let step = (pts.len() / 60).max(1);
-                c.draw_series(
-                    pts.iter()
-                        .step_by(step)
-                        .map(|&p| Circle::new(p, 3, color.filled())),
-                )
+    let mut c = ChartBuilder::on(area)
+        .caption(chart.title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    c.configure_mesh()
+        .x_desc(chart.x_label)
+        .y_desc(chart.y_label)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    for (i, s) in chart.series.iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .collect();
+        if s.dashed {
+            let step = (pts.len() / 60).max(1);
+            c.draw_series(
+                pts.iter()
+                    .step_by(step)
+                    .map(|&p| Circle::new(p, 3, color.filled())),
+            )
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+            .label(s.label.clone())
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+        } else {
+            c.draw_series(LineSeries::new(pts, color.stroke_width(2)))
                 .map_err(|e| anyhow::anyhow!("{e}"))?
                 .label(s.label.clone())
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
-            } else {
-                c.draw_series(LineSeries::new(pts, color.stroke_width(2)))
-                    .map_err(|e| anyhow::anyhow!("{e}"))?
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
-            }
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
         }
-        for (i, h) in chart.hlines.iter().enumerate() {
-            let color = if i % 2 == 0 {
-                RGBColor(230, 150, 0)
-            } else {
-                RGBColor(200, 0, 0)
-            };
-            c.draw_series(LineSeries::new(
-                vec![(x0, h.y), (x1, h.y)],
-                color.stroke_width(1),
-            ))
-            .map_err(|e| anyhow::anyhow!("{e}"))?
-            .label(h.label.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(1))
-            });
-        }
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
     }
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    for (i, h) in chart.hlines.iter().enumerate() {
+        let color = if i % 2 == 0 {
+            RGBColor(230, 150, 0)
+        } else {
+            RGBColor(200, 0, 0)
+        };
+        c.draw_series(LineSeries::new(
+            vec![(x0, h.y), (x1, h.y)],
+            color.stroke_width(1),
+        ))
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+        .label(h.label.clone())
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(1)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
 }
 

@@ -1,18 +1,25 @@
 //! `wheelvib validate MEASURED.csv`: the model's acceleration ratio against a measured curve,
-//! optionally fitting chosen parameters to it.
+//! optionally fitting chosen parameters to it. `wheelvib validate REC --drive MASS --measured
+//! MASS`: the same from an acceleration recording, the curve estimated from the two time
+//! series (H1 with Welch averaging and coherence).
 
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 use serde::Serialize;
 use wheelvib_analytics::validate::{FittedValue, model_ratio};
+use wheelvib_analytics::validate::{H1Welch, TransferEstimate, WelchSettings, check_drive};
 use wheelvib_analytics::{
-    FitOptions, FitParam, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit,
+    FitOptions, FitParam, FitResult, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit,
+};
+use wheelvib_ingest::{
+    AccelReadOptions, AccelSummary, IngestError, open_accel_timed, validate_accel,
 };
 use wheelvib_model::Params;
+use wheelvib_wire::Road;
 
-use crate::cmd::common::{analytics_error, emit, load_params};
-use crate::plot::{Chart, Series, line_chart};
+use crate::cmd::common::{Progress, analytics_error, emit, load_params};
+use crate::plot::{Chart, HLine, Series, line_chart, line_charts};
 
 /// Appends one formatted line to a `String` (formatting into a `String` cannot fail).
 macro_rules! outln {
@@ -37,20 +44,55 @@ Goodness of fit, with y the measured ratios, y^ the model's at the same frequenc
 The paper's 89.7 % is not defined there and its measured curve is not published.\n\n\
 --fit runs a bounded Nelder-Mead search on the logarithms of the chosen parameters minimising SS_res, \
 starting from the base parameters (default bounds x0.1..x10 of the start; --bounds SPEC=LOW:HIGH to change). \
-Example: wheelvib validate fig2.csv --fit pelvis_seat.k_n_m,pelvis_seat.c_n_s_m --plot fit.png"
+Example: wheelvib validate fig2.csv --fit pelvis_seat.k_n_m,pelvis_seat.c_n_s_m --plot fit.png\n\n\
+From raw data (--drive): REC is an acceleration recording (t_s, then <mass>_acc_m_s2 or <mass>_acc_g \
+columns; docs/inputs.md), resampled onto a uniform grid. The transmissibility |a_measured / a_drive| is \
+estimated with H1 = S_xy / S_xx (x = the drive channel, y = the measured one), Welch-averaged over \
+segments overlapping by 50 %, each with its mean removed (so gravity and bias do not matter) and a Hann \
+window; segments never span a gap. Segment length: the longest power of two up to ~16 s that still gives \
+8 segments (short segments flatten the resonance and read as extra damping), or --segment-s. Bins from \
+--f-min-hz to --f-max-hz (0.5-11 Hz) whose coherence |S_xy|^2 / (S_xx S_yy) is under --min-coherence \
+(0.8) are excluded and reported. The model's transmissibility is the ratio of its responses at the two \
+masses, exact when the drive mass separates the measured one from the road (seat: head to pelvis). \
+Example: wheelvib validate trial.csv --drive seat --measured pelvis --fit pelvis_seat.k_n_m,pelvis_seat.c_n_s_m --plot h1.png"
 )]
 pub struct ValidateArgs {
-    /// Measured curve (CSV with columns freq_hz,ratio).
+    /// Measured curve (CSV with columns freq_hz,ratio), or with --drive an acceleration
+    /// recording (CSV or Parquet).
     pub measured: PathBuf,
     /// Base model parameter file (TOML); default: the paper's values.
     #[arg(long)]
     pub params: Option<PathBuf>,
     /// Numerator mass of the acceleration ratio.
-    #[arg(long, default_value = "pelvis")]
+    #[arg(long, default_value = "pelvis", conflicts_with = "drive")]
     pub num: String,
     /// Denominator mass of the acceleration ratio.
-    #[arg(long, default_value = "seat")]
+    #[arg(long, default_value = "seat", conflicts_with = "drive")]
     pub den: String,
+    /// The input is an acceleration recording; this mass's channel is the drive (the
+    /// denominator), e.g. `seat` for a seat pad.
+    #[arg(long, value_name = "MASS")]
+    pub drive: Option<String>,
+    /// With --drive: the measured channel compared (the numerator) [default: the
+    /// recording's only other channel].
+    #[arg(long = "measured", value_name = "MASS", requires = "drive")]
+    pub measured_mass: Option<String>,
+    /// With --drive: segment length of the Welch average (s, rounded up to a power of two
+    /// of samples) [default: automatic, up to ~16 s].
+    #[arg(long, value_name = "S", requires = "drive")]
+    pub segment_s: Option<f64>,
+    /// With --drive: bins with a coherence under this are excluded.
+    #[arg(long, default_value_t = wheelvib_analytics::validate::spectral::DEFAULT_MIN_COHERENCE, requires = "drive")]
+    pub min_coherence: f64,
+    /// With --drive: lowest frequency compared (Hz).
+    #[arg(long, default_value_t = wheelvib_analytics::validate::spectral::DEFAULT_F_MIN_HZ, requires = "drive")]
+    pub f_min_hz: f64,
+    /// With --drive: highest frequency compared (Hz).
+    #[arg(long, default_value_t = wheelvib_analytics::validate::spectral::DEFAULT_F_MAX_HZ, requires = "drive")]
+    pub f_max_hz: f64,
+    /// With --drive: grid rate of the recording (Hz) [default: its median sampling rate].
+    #[arg(long, value_name = "HZ", requires = "drive")]
+    pub resample_hz: Option<f64>,
     /// Parameters to fit, comma separated: <link>.k_n_m, <link>.c_n_s_m or <mass>.mass_kg.
     #[arg(long, value_delimiter = ',', value_name = "SPEC")]
     pub fit: Vec<String>,
@@ -95,37 +137,15 @@ struct FitOutput<'a> {
 
 /// Runs `wheelvib validate`.
 pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
+    if a.drive.is_some() {
+        return run_recording(&a);
+    }
     let base = load_params(a.params.as_deref())?;
     let measured = MeasuredCurve::read(&a.measured).map_err(analytics_error)?;
     let model = model_ratio(&base, &measured.freq_hz, &a.num, &a.den).map_err(analytics_error)?;
     let gof = goodness_of_fit(&measured.ratio, &model).map_err(analytics_error)?;
 
-    let mut specs = Vec::with_capacity(a.fit.len());
-    for s in &a.fit {
-        specs.push(FitParam::parse(s, &base).map_err(analytics_error)?);
-    }
-    for b in &a.bounds {
-        let bad = || {
-            crate::exit::bad_input(format!(
-                "--bounds {b:?}: expected SPEC=LOW:HIGH, e.g. pelvis_seat.k_n_m=5000:100000"
-            ))
-        };
-        let (spec, range) = b.split_once('=').ok_or_else(bad)?;
-        let (lo, hi) = range.split_once(':').ok_or_else(bad)?;
-        let (lo, hi): (f64, f64) = (
-            lo.trim().parse().map_err(|_| bad())?,
-            hi.trim().parse().map_err(|_| bad())?,
-        );
-        let Some(i) = specs.iter().position(|p| p.spec == spec) else {
-            return Err(crate::exit::bad_input(format!(
-                "--bounds {spec}: not among the --fit parameters"
-            )));
-        };
-        specs[i] = specs[i]
-            .clone()
-            .with_bounds(lo, hi)
-            .map_err(analytics_error)?;
-    }
+    let specs = fit_specs(&a, &base)?;
     let fit = if specs.is_empty() {
         None
     } else {
@@ -149,12 +169,7 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
         plot(&a, &base, &measured, fit.as_ref().map(|f| &f.params), path)?;
         eprintln!("chart: {}", path.display());
     }
-    if let (Some(path), Some(f)) = (&a.write_params, &fit) {
-        let text = f.params.to_toml_string().map_err(anyhow::Error::new)?;
-        std::fs::write(path, text)
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
-        eprintln!("fitted parameters: {}", path.display());
-    }
+    write_fitted(&a, fit.as_ref())?;
 
     if a.json {
         let out = Output {
@@ -186,6 +201,54 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
         measured.freq_hz.first().copied().unwrap_or(f64::NAN),
         measured.freq_hz.last().copied().unwrap_or(f64::NAN)
     );
+    fit_lines(&mut out, &gof, fit.as_ref());
+    emit(&out)
+}
+
+/// The --fit parameters with their --bounds.
+fn fit_specs(a: &ValidateArgs, base: &Params) -> anyhow::Result<Vec<FitParam>> {
+    let mut specs = Vec::with_capacity(a.fit.len());
+    for s in &a.fit {
+        specs.push(FitParam::parse(s, base).map_err(analytics_error)?);
+    }
+    for b in &a.bounds {
+        let bad = || {
+            crate::exit::bad_input(format!(
+                "--bounds {b:?}: expected SPEC=LOW:HIGH, e.g. pelvis_seat.k_n_m=5000:100000"
+            ))
+        };
+        let (spec, range) = b.split_once('=').ok_or_else(bad)?;
+        let (lo, hi) = range.split_once(':').ok_or_else(bad)?;
+        let (lo, hi): (f64, f64) = (
+            lo.trim().parse().map_err(|_| bad())?,
+            hi.trim().parse().map_err(|_| bad())?,
+        );
+        let Some(i) = specs.iter().position(|p| p.spec == spec) else {
+            return Err(crate::exit::bad_input(format!(
+                "--bounds {spec}: not among the --fit parameters"
+            )));
+        };
+        specs[i] = specs[i]
+            .clone()
+            .with_bounds(lo, hi)
+            .map_err(analytics_error)?;
+    }
+    Ok(specs)
+}
+
+/// `--write-params`: the fitted parameter set as a TOML file.
+fn write_fitted(a: &ValidateArgs, fit: Option<&FitResult>) -> anyhow::Result<()> {
+    if let (Some(path), Some(f)) = (&a.write_params, fit) {
+        let text = f.params.to_toml_string().map_err(anyhow::Error::new)?;
+        std::fs::write(path, text)
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+        eprintln!("fitted parameters: {}", path.display());
+    }
+    Ok(())
+}
+
+/// The goodness-of-fit lines, and the fitted values.
+fn fit_lines(out: &mut String, gof: &GoodnessOfFit, fit: Option<&FitResult>) {
     let line = |out: &mut String, what: &str, g: &GoodnessOfFit| {
         outln!(
             out,
@@ -196,9 +259,9 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
             g.max_abs_error
         );
     };
-    line(&mut out, "model", &gof);
-    if let Some(f) = &fit {
-        line(&mut out, "fitted", &f.after);
+    line(out, "model", gof);
+    if let Some(f) = fit {
+        line(out, "fitted", &f.after);
         outln!(
             out,
             "  fit: {} model evaluations, {}",
@@ -226,7 +289,6 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
             );
         }
     }
-    emit(&out)
 }
 
 fn plot(
@@ -286,5 +348,442 @@ fn plot(
             series,
             hlines: Vec::new(),
         },
+    )
+}
+
+/// What the recording mode prints as JSON: the curve mode's keys (`num` = the measured
+/// mass, `den` = the drive mass, `freq_hz` / `measured_ratio` = the coherent bins of the
+/// estimate), plus the estimator, the coherence and the excluded bins.
+#[derive(Serialize)]
+struct RecordingOutput<'a> {
+    #[serde(flatten)]
+    curve: Output<'a>,
+    mode: &'static str,
+    drive: &'a str,
+    measured_mass: &'a str,
+    phase_rad: Vec<f64>,
+    coherence: Vec<f64>,
+    excluded: Excluded,
+    estimator: Estimator,
+    recording: RecordingInfo,
+}
+
+#[derive(Serialize)]
+struct Excluded {
+    freq_hz: Vec<f64>,
+    coherence: Vec<f64>,
+    measured_ratio: Vec<f64>,
+}
+
+#[derive(Serialize)]
+struct Estimator {
+    method: &'static str,
+    window: &'static str,
+    detrend: &'static str,
+    #[serde(flatten)]
+    settings: WelchSettings,
+    segment_s: f64,
+    resolution_hz: f64,
+    segments: usize,
+}
+
+#[derive(Serialize)]
+struct RecordingInfo {
+    grid_rows: u64,
+    dt_s: f64,
+    source_median_rate_hz: f64,
+    source_jitter_rms_s: f64,
+    resampling: String,
+    gaps: usize,
+}
+
+/// `wheelvib validate REC --drive MASS [--measured MASS]`.
+fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
+    let Some(drive) = a.drive.as_deref() else {
+        return Err(crate::exit::bad_input("--drive MASS is required here"));
+    };
+    let base = load_params(a.params.as_deref())?;
+    let ingest = |e: IngestError| {
+        if e.is_bad_input() {
+            crate::exit::bad_input(e)
+        } else {
+            anyhow::Error::new(e)
+        }
+    };
+    let opts = AccelReadOptions {
+        chunk_rows: 8192,
+        masses: base.mass.iter().map(|m| m.name.clone()).collect(),
+        drive: Some(drive.to_string()),
+        resample_hz: a.resample_hz,
+        ..AccelReadOptions::default()
+    };
+    let progress = Progress::samples(0, "reading and resampling");
+    let summary = validate_accel(&a.measured, &opts).map_err(ingest)?;
+    let channels: Vec<&str> = summary
+        .channels
+        .iter()
+        .map(|c| c.info.mass.as_str())
+        .collect();
+    let measured_mass = match &a.measured_mass {
+        Some(m) if channels.contains(&m.as_str()) => m.clone(),
+        Some(m) => {
+            return Err(crate::exit::bad_input(format!(
+                "{}: no column for the measured mass `{m}`: expected `{m}_acc_m_s2` or `{m}_acc_g` (channels: {})",
+                a.measured.display(),
+                channels.join(", ")
+            )));
+        }
+        None => {
+            let others: Vec<&str> = channels.iter().copied().filter(|c| *c != drive).collect();
+            match others.as_slice() {
+                [one] => (*one).to_string(),
+                _ => {
+                    return Err(crate::exit::bad_input(format!(
+                        "{}: choose the measured channel with --measured ({})",
+                        a.measured.display(),
+                        if others.is_empty() {
+                            "the recording has none besides the drive".to_string()
+                        } else {
+                            format!("one of {}", others.join(", "))
+                        }
+                    )));
+                }
+            }
+        }
+    };
+    if measured_mass == drive {
+        return Err(crate::exit::bad_input(format!(
+            "--measured {measured_mass} is the drive mass; compare another channel"
+        )));
+    }
+    check_drive(&base, drive, &measured_mass).map_err(analytics_error)?;
+    let fs_hz = 1.0 / summary.dt_s;
+    let mut settings = match a.segment_s {
+        Some(s) => WelchSettings::new(fs_hz, s),
+        None => WelchSettings::auto(fs_hz, &stretches(&summary)),
+    }
+    .map_err(analytics_error)?;
+    settings.f_min_hz = a.f_min_hz;
+    settings.f_max_hz = a.f_max_hz;
+    settings.min_coherence = a.min_coherence;
+    let mut h1 = H1Welch::new(settings).map_err(analytics_error)?;
+
+    // The drive (x) and measured (y) channels, stretch by stretch.
+    let xi = channels.iter().position(|c| *c == drive);
+    let yi = channels.iter().position(|c| *c == measured_mass.as_str());
+    let (Some(xi), Some(yi)) = (xi, yi) else {
+        return Err(crate::exit::bad_input("channels changed between passes"));
+    };
+    progress.set_length(summary.rows);
+    let reader = open_accel_timed(&a.measured, &opts, &summary.source).map_err(ingest)?;
+    let mut last_t = f64::NAN;
+    let mut done = 0u64;
+    for chunk in reader {
+        let chunk = chunk.map_err(ingest)?;
+        let Road::Acceleration { channels } = &chunk.road else {
+            continue;
+        };
+        let (x, y) = (&channels[xi].acc_m_s2, &channels[yi].acc_m_s2);
+        let mut start = 0;
+        for (i, t) in chunk.t_s.iter().enumerate() {
+            if t - last_t > 1.5 * summary.dt_s {
+                h1.push(&x[start..i], &y[start..i]);
+                h1.restart();
+                start = i;
+            }
+            last_t = *t;
+        }
+        h1.push(&x[start..], &y[start..]);
+        done += chunk.t_s.len() as u64;
+        progress.set(done);
+    }
+    progress.finish();
+    let est = h1
+        .finish()
+        .map_err(|e| analytics_error(named(e, &a.measured)))?;
+    let curve = est
+        .curve()
+        .map_err(|e| analytics_error(named(e, &a.measured)))?;
+    let model =
+        model_ratio(&base, &curve.freq_hz, &measured_mass, drive).map_err(analytics_error)?;
+    let gof = goodness_of_fit(&curve.ratio, &model).map_err(analytics_error)?;
+    let specs = fit_specs(a, &base)?;
+    let fit = if specs.is_empty() {
+        None
+    } else {
+        let opts = FitOptions {
+            max_evals: a.max_evals.max(10),
+            ..FitOptions::default()
+        };
+        Some(
+            fit_parameters(&base, &curve, &measured_mass, drive, &specs, &opts)
+                .map_err(analytics_error)?,
+        )
+    };
+    let fitted_ratio = match &fit {
+        Some(f) => Some(
+            model_ratio(&f.params, &curve.freq_hz, &measured_mass, drive)
+                .map_err(analytics_error)?,
+        ),
+        None => None,
+    };
+    let used = est.used();
+    let pick = |v: &[f64], keep: bool| -> Vec<f64> {
+        v.iter()
+            .zip(&used)
+            .filter(|(_, u)| **u == keep)
+            .map(|(x, _)| *x)
+            .collect()
+    };
+    if let Some(path) = &a.plot {
+        plot_recording(
+            &base,
+            &est,
+            (&measured_mass, drive),
+            fit.as_ref().map(|f| &f.params),
+            path,
+        )?;
+        eprintln!("chart: {}", path.display());
+    }
+    write_fitted(a, fit.as_ref())?;
+    let excluded = Excluded {
+        freq_hz: pick(&est.freq_hz, false),
+        coherence: pick(&est.coherence, false),
+        measured_ratio: pick(&est.magnitude, false),
+    };
+    if a.json {
+        let out = RecordingOutput {
+            curve: Output {
+                measured: &a.measured,
+                num: &measured_mass,
+                den: drive,
+                freq_hz: &curve.freq_hz,
+                measured_ratio: &curve.ratio,
+                model_ratio: &model,
+                goodness_of_fit: gof,
+                fit: fit.as_ref().zip(fitted_ratio).map(|(f, r)| FitOutput {
+                    values: &f.values,
+                    fitted_ratio: r,
+                    goodness_of_fit: f.after,
+                    evaluations: f.evaluations,
+                    converged: f.converged,
+                }),
+            },
+            mode: "recording",
+            drive,
+            measured_mass: &measured_mass,
+            phase_rad: pick(&est.phase_rad, true),
+            coherence: pick(&est.coherence, true),
+            excluded,
+            estimator: Estimator {
+                method: "H1 = S_xy / S_xx, Welch average",
+                window: "hann (periodic)",
+                detrend: "segment mean removed",
+                settings: est.settings,
+                segment_s: est.settings.segment_s(),
+                resolution_hz: est.settings.resolution_hz(),
+                segments: est.segments,
+            },
+            recording: RecordingInfo {
+                grid_rows: summary.rows,
+                dt_s: summary.dt_s,
+                source_median_rate_hz: summary.source.median_rate_hz,
+                source_jitter_rms_s: summary.source.jitter_rms_s,
+                resampling: summary.resampling.to_string(),
+                gaps: summary.gaps.len(),
+            },
+        };
+        return emit(&(serde_json::to_string_pretty(&out)? + "\n"));
+    }
+    let mut out = String::new();
+    outln!(
+        out,
+        "{}: H1 estimate of |a_{measured_mass} / a_{drive}| vs the model at {} of {} bins ({:.3}-{:.3} Hz)",
+        a.measured.display(),
+        curve.freq_hz.len(),
+        est.freq_hz.len(),
+        est.settings.f_min_hz,
+        est.settings.f_max_hz
+    );
+    outln!(
+        out,
+        "  estimator: {} segments of {:.3} s ({} samples at {:.3} Hz, resolution {:.4} Hz), Hann window, 50 % overlap, segment mean removed",
+        est.segments,
+        est.settings.segment_s(),
+        est.settings.segment_samples,
+        fs_hz,
+        est.settings.resolution_hz()
+    );
+    outln!(
+        out,
+        "  recording: {} grid samples, source {:.3} Hz median (jitter r.m.s. {:.3} ms), {}{}",
+        summary.rows,
+        summary.source.median_rate_hz,
+        summary.source.jitter_rms_s * 1e3,
+        summary.resampling,
+        if summary.gaps.is_empty() {
+            String::new()
+        } else {
+            format!(", {} gap(s)", summary.gaps.len())
+        }
+    );
+    if excluded.freq_hz.is_empty() {
+        outln!(
+            out,
+            "  every bin has a coherence of at least {}",
+            est.settings.min_coherence
+        );
+    } else {
+        outln!(
+            out,
+            "  excluded (coherence < {}): {} bin(s): {}",
+            est.settings.min_coherence,
+            excluded.freq_hz.len(),
+            ranges(&excluded.freq_hz, est.settings.resolution_hz())
+        );
+    }
+    fit_lines(&mut out, &gof, fit.as_ref());
+    emit(&out)
+}
+
+/// A transfer-estimate error names the recording.
+fn named(e: wheelvib_analytics::AnalyticsError, path: &Path) -> wheelvib_analytics::AnalyticsError {
+    match e {
+        wheelvib_analytics::AnalyticsError::BadMeasured { reason, .. } => {
+            wheelvib_analytics::AnalyticsError::BadMeasured {
+                origin: path.display().to_string(),
+                reason,
+            }
+        }
+        other => other,
+    }
+}
+
+/// Lengths (grid samples) of the recording's stretches between gaps.
+fn stretches(s: &AccelSummary) -> Vec<usize> {
+    let mut edges = vec![s.t0_s];
+    for g in &s.gaps {
+        edges.push(g.t_before_s);
+        edges.push(g.t_after_s);
+    }
+    edges.push(s.t_end_s);
+    edges
+        .chunks(2)
+        .map(|w| ((w[1] - w[0]) / s.dt_s).round().max(0.0) as usize + 1)
+        .collect()
+}
+
+/// Frequencies as runs: `0.49-0.73, 9.5 Hz`.
+fn ranges(freqs: &[f64], step: f64) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < freqs.len() {
+        let mut j = i;
+        while j + 1 < freqs.len() && freqs[j + 1] - freqs[j] < 1.5 * step {
+            j += 1;
+        }
+        parts.push(if i == j {
+            format!("{:.3}", freqs[i])
+        } else {
+            format!("{:.3}-{:.3}", freqs[i], freqs[j])
+        });
+        i = j + 1;
+    }
+    format!("{} Hz", parts.join(", "))
+}
+
+/// The measured estimate against the model before and after the fit, and its coherence.
+fn plot_recording(
+    base: &Params,
+    est: &TransferEstimate,
+    (num, den): (&str, &str),
+    fitted: Option<&Params>,
+    path: &Path,
+) -> anyhow::Result<()> {
+    let (lo, hi) = (est.settings.f_min_hz, est.settings.f_max_hz);
+    let n = 400;
+    let grid: Vec<f64> = (0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect();
+    let curve = |p: &Params| -> anyhow::Result<Vec<(f64, f64)>> {
+        let r = model_ratio(p, &grid, num, den).map_err(analytics_error)?;
+        Ok(grid.iter().copied().zip(r).collect())
+    };
+    let used = est.used();
+    let points = |keep: bool, v: &[f64]| -> Vec<(f64, f64)> {
+        est.freq_hz
+            .iter()
+            .zip(v)
+            .zip(&used)
+            .filter(|(_, u)| **u == keep)
+            .map(|((f, v), _)| (*f, *v))
+            .collect()
+    };
+    let mut series = vec![
+        Series {
+            label: format!("measured H1 (coherence >= {})", est.settings.min_coherence),
+            points: points(true, &est.magnitude),
+            dashed: true,
+        },
+        Series {
+            label: "model".into(),
+            points: curve(base)?,
+            dashed: false,
+        },
+    ];
+    if let Some(p) = fitted {
+        series.push(Series {
+            label: "fitted model".into(),
+            points: curve(p)?,
+            dashed: false,
+        });
+    }
+    let excluded = points(false, &est.magnitude);
+    if !excluded.is_empty() {
+        series.push(Series {
+            label: "measured, excluded (low coherence)".into(),
+            points: excluded,
+            dashed: true,
+        });
+    }
+    let title = format!("Transmissibility {num} / {den}: H1 estimate and model");
+    let y_label = format!("|a_{num} / a_{den}| [-]");
+    let coherence_title = format!(
+        "Coherence {num}-{den}: {} segments of {:.2} s, bins under {} excluded",
+        est.segments,
+        est.settings.segment_s(),
+        est.settings.min_coherence
+    );
+    line_charts(
+        path,
+        &[
+            Chart {
+                title: &title,
+                x_label: "frequency [Hz]",
+                y_label: &y_label,
+                series,
+                hlines: Vec::new(),
+            },
+            Chart {
+                title: &coherence_title,
+                x_label: "frequency [Hz]",
+                y_label: "coherence [-]",
+                series: vec![Series {
+                    label: "coherence".into(),
+                    points: est
+                        .freq_hz
+                        .iter()
+                        .copied()
+                        .zip(est.coherence.iter().copied())
+                        .collect(),
+                    dashed: false,
+                }],
+                hlines: vec![HLine {
+                    label: format!("threshold {}", est.settings.min_coherence),
+                    y: est.settings.min_coherence,
+                }],
+            },
+        ],
+        480,
     )
 }
