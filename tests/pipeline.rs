@@ -638,3 +638,137 @@ fn a_gap_in_live_input_is_an_alarm_and_the_times_are_kept() {
     );
     drop(session);
 }
+
+/// `wheelvib replay` of an acceleration recording publishes the reader's resampled grid:
+/// `<mass>_acc_m_s2` in m/s² as recorded (gravity included), every sample in order, then
+/// the end-of-stream marker that the subscriber confirms. A bad acceleration file exits 2
+/// before anything is published.
+#[test]
+fn replay_of_an_acceleration_file_publishes_its_resampled_grid() {
+    let dir = tmp();
+    let file = dataset("field_seat_pad_class_c.csv");
+    let port = free_port();
+    let ep = endpoint(port);
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (got, stats) = rt.block_on(async {
+        let session = wheelvib_ingest::open_session(&wheelvib_ingest::ZenohSettings {
+            listen: vec![ep.clone()],
+            ..wheelvib_ingest::ZenohSettings::default()
+        })
+        .await
+        .unwrap();
+        let (tx, mut rx) = tokio::sync::mpsc::channel(16);
+        let handle = wheelvib_ingest::subscribe_excitation(
+            &session,
+            "wheelvib/*/*/excitation",
+            tx,
+            wheelvib_ingest::OrderConfig::default(),
+        )
+        .await
+        .unwrap();
+        let child = bin()
+            .args([
+                "replay",
+                file.to_str().unwrap(),
+                "--trial",
+                "field",
+                "--chair",
+                "0",
+                "--connect",
+                &ep,
+                "--speed",
+                "max",
+            ])
+            .current_dir(dir.path())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut got = Vec::new();
+        loop {
+            match tokio::time::timeout(Duration::from_secs(120), rx.recv())
+                .await
+                .expect("the replay within 120 s")
+                .unwrap()
+            {
+                wheelvib_ingest::IngestEvent::Chunk { chunk, .. } => got.push(chunk),
+                wheelvib_ingest::IngestEvent::End { .. } => break,
+                other => panic!("unexpected {other:?}"),
+            }
+        }
+        let out = tokio::task::spawn_blocking(move || child.wait_with_output())
+            .await
+            .unwrap()
+            .unwrap();
+        let msg = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(out.status.success(), "replay: {msg}");
+        assert!(
+            msg.contains("acceleration recording: seat_acc_g, pelvis_acc_g"),
+            "{msg}"
+        );
+        let stats = handle
+            .stats()
+            .stream(&wheelvib_wire::StreamId::new("field", "0").unwrap())
+            .unwrap();
+        (got, stats)
+    });
+    assert_eq!((stats.gaps, stats.malformed, stats.ends), (0, 0, 1));
+    let want: Vec<wheelvib_wire::ExcitationChunk> =
+        wheelvib_ingest::open_accel(&file, &wheelvib_ingest::AccelReadOptions::default())
+            .unwrap()
+            .map(Result::unwrap)
+            .collect();
+    let flat = |chunks: &[wheelvib_wire::ExcitationChunk]| {
+        let mut t = Vec::new();
+        let mut seat = Vec::new();
+        for c in chunks {
+            t.extend_from_slice(&c.t_s);
+            let wheelvib_wire::Road::Acceleration { channels } = &c.road else {
+                panic!("{:?}", c.road)
+            };
+            assert_eq!(channels[0].mass, "seat");
+            assert_eq!(channels[1].mass, "pelvis");
+            seat.extend_from_slice(&channels[0].acc_m_s2);
+        }
+        (t, seat)
+    };
+    let (t, seat) = flat(&got);
+    assert_eq!(t.len(), 60_001);
+    assert_eq!(
+        (t, seat.clone()),
+        flat(&want),
+        "the reader's grid, bit for bit"
+    );
+    let mean = seat.iter().sum::<f64>() / seat.len() as f64;
+    assert!(
+        (mean / 9.80665 - 1.012).abs() < 0.005,
+        "gravity and bias kept: {mean}"
+    );
+
+    // A bad acceleration file: exit 2, naming row and column, nothing published.
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "t_s,seat_acc_g\n0,1\n0.001,nan\n0.002,1\n").unwrap();
+    let o = run(
+        &[
+            "replay",
+            bad.to_str().unwrap(),
+            "--trial",
+            "t",
+            "--chair",
+            "0",
+            "--connect",
+            &endpoint(free_port()),
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("row 2 (line 3), column `seat_acc_g`"),
+        "{}",
+        stderr(&o)
+    );
+}
