@@ -772,3 +772,50 @@ fn replay_of_an_acceleration_file_publishes_its_resampled_grid() {
         stderr(&o)
     );
 }
+
+/// The bundled field pipeline runs the bundled field record: the seat pad drives the model,
+/// the pelvis channel is written next to its prediction, and the exposure rows tell the
+/// measured signals from the modelled ones.
+#[test]
+fn the_bundled_field_pipeline_runs_the_field_record() {
+    let dir = tmp();
+    let file = repo().join("pipelines/field.toml");
+    let o = run(&["run", file.to_str().unwrap()], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.path().join("out/field/parquet");
+    let resp = read_table(&out, "response", "field", "0", None);
+    assert_eq!(resp.height(), 60_001);
+    let measured: Vec<f64> = resp
+        .column("measured_pelvis_acc_m_s2")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    let model: Vec<f64> = resp
+        .column("pelvis_acc_m_s2")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    // The subject's pelvis_seat link is not the paper's: close, not equal.
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let diff: Vec<f64> = measured.iter().zip(&model).map(|(a, b)| a - b).collect();
+    let rel = rms(&diff) / rms(&measured);
+    assert!(
+        rel > 0.01 && rel < 0.6,
+        "normalised r.m.s. difference {rel}"
+    );
+    let exposure = read_table(&out, "exposure", "field", "0", None);
+    let sources: Vec<String> = exposure
+        .column("source")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .map(|s| s.unwrap_or_default().to_string())
+        .collect();
+    assert!(sources.iter().any(|s| s == "measured"), "{sources:?}");
+    assert!(sources.iter().any(|s| s == "model"), "{sources:?}");
+}
