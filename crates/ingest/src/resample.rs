@@ -172,11 +172,17 @@ impl Resampler {
         let gap = self
             .seg
             .as_ref()
-            .map(|s| (t - s.prev_t > self.plan.gap_s).then_some(s.last_out_t));
+            .map(|s| t - s.prev_t > self.plan.gap_s);
         match gap {
             None => self.start(t, x),
-            Some(Some(t_before_s)) => {
-                self.end_segment();
+            Some(true) => {
+                // The segment's last grid points first (with anti-aliasing they come out
+                // only now), then the gap from the last of them.
+                if self.plan.factor > 1 {
+                    self.filter_ready(true);
+                }
+                let t_before_s = self.seg.as_ref().map_or(t, |s| s.last_out_t);
+                self.seg = None;
                 let missing = ((t - t_before_s) / self.plan.period_s).round() - 1.0;
                 self.gaps.push(GapInfo {
                     row,
@@ -186,7 +192,7 @@ impl Resampler {
                 });
                 self.start(t, x);
             }
-            Some(None) => self.advance(t, x),
+            Some(false) => self.advance(t, x),
         }
     }
 
@@ -628,6 +634,14 @@ mod tests {
         for (t, x) in ot.iter().zip(&ox) {
             assert!((x - 2.0 * t).abs() < 1e-12);
         }
+        // Going down in rate: the gap starts after the last output of the segment.
+        let (ot, _, r) = run(GridPlan::new(0.01, 0.05), &t, &x);
+        assert_eq!(r.gaps().len(), 1);
+        let g = r.gaps()[0];
+        let last_before = ot.iter().copied().filter(|t| *t < 1.0).fold(0.0, f64::max);
+        assert_eq!(g.t_before_s, last_before);
+        assert!((g.t_before_s - 0.95).abs() < 1e-12, "{}", g.t_before_s);
+        assert_eq!(g.t_after_s, 1.503);
         // A step of 2.5 periods is not a gap: it is interpolated.
         let t2 = [0.0, 0.01, 0.035, 0.045];
         let (ot, _, r) = run(GridPlan::new(0.01, 0.01), &t2, &[0.0, 1.0, 2.0, 3.0]);
