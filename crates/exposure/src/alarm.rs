@@ -57,3 +57,19 @@ pub struct ExposureRow {
     /// Partial daily exposure a_w √(T / 8 h) (m/s²).
     pub a8_m_s2: f64,
 }
+
+/// A location's exposure so far, taken at the end of a solver window: what the dashboard
+/// plots as running exposure (one snapshot per location per window). The last snapshot of a
+/// stream carries the same `row` as the `exposure` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunningExposure {
+    /// Time of the last sample seen (s, on the stream's `t_s` axis).
+    pub t_s: f64,
+    /// Linear running r.m.s. of a_w over the last τ = 1 s (m/s², ISO 2631-1 eq. 1).
+    pub running_rms_m_s2: f64,
+    /// A(8) if the ride went on like this for the alarm's daily exposure duration:
+    /// a_w so far × √(daily_exposure_s / 8 h) (m/s²); the value the `a8` alarm watches.
+    pub projected_a8_m_s2: f64,
+    /// Every `exposure` table metric so far (running VDV is `row.vdv_m_s1_75`).
+    pub row: ExposureRow,
+}

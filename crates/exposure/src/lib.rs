@@ -58,7 +58,7 @@ pub mod meter;
 pub mod tracker;
 pub mod weighting;
 
-pub use alarm::{Alarm, AlarmLevel, ExposureRow};
+pub use alarm::{Alarm, AlarmLevel, ExposureRow, RunningExposure};
 pub use engine::{AlarmConfig, AlarmEngine};
 pub use meter::{ExposureMeter, Flags, window_len};
 pub use tracker::ExposureTracker;

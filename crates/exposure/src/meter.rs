@@ -15,7 +15,7 @@
 //! MTVV is the maximum of the **linear** running r.m.s. ([`ExposureMeter::mtvv_m_s2`]); the
 //! maximum of the exponential one is [`ExposureMeter::mtvv_exp_m_s2`].
 
-use crate::alarm::ExposureRow;
+use crate::alarm::{ExposureRow, RunningExposure};
 use crate::weighting::{Weighting, WeightingFilter};
 use crate::{ExposureError, RUNNING_RMS_TAU_S};
 
@@ -258,6 +258,17 @@ impl ExposureMeter {
             vdv_m_s1_75: self.vdv_m_s1_75(),
             crest_factor: self.crest_factor(),
             a8_m_s2: self.a8_m_s2(),
+        }
+    }
+
+    /// The running exposure at `t_s` (the time of the last sample pushed), with the
+    /// projected A(8) over `daily_exposure_s`.
+    pub fn running(&self, t_s: f64, daily_exposure_s: f64) -> RunningExposure {
+        RunningExposure {
+            t_s,
+            running_rms_m_s2: self.running_rms_linear_m_s2(),
+            projected_a8_m_s2: self.projected_a8_m_s2(daily_exposure_s),
+            row: self.row(),
         }
     }
 

@@ -45,6 +45,7 @@ pub(crate) fn dispatch(
         Output::Window(w) => sink.window(id, w)?,
         Output::Alarm(a) => sink.alarm(id, a)?,
         Output::Exposure(rows) => sink.exposure(id, rows)?,
+        Output::RunningExposure(rows) => sink.running_exposure(id, rows)?,
     }
     Ok(())
 }
@@ -84,7 +85,7 @@ pub fn simulate(
                 Output::Window(_) => done.windows += 1,
                 Output::Alarm(_) => done.alarms += 1,
                 Output::Response(c) => done.samples += c.len() as u64,
-                Output::Exposure(_) => {}
+                Output::Exposure(_) | Output::RunningExposure(_) => {}
             }
             dispatch(sink, id, o)?;
         }

@@ -8,7 +8,9 @@
 
 use std::sync::Arc;
 
-use wheelvib_exposure::{AlarmConfig, ExposureMeter, ExposureRow, ExposureTracker, Weighting};
+use wheelvib_exposure::{
+    AlarmConfig, ExposureMeter, ExposureRow, ExposureTracker, RunningExposure, Weighting,
+};
 use wheelvib_model::Model;
 use wheelvib_solver::{
     InitialState, ResponseChunk, ResponseSchema, RoadDelay, Solver, WindowSummary,
@@ -45,6 +47,9 @@ pub enum Output {
     Alarm(wheelvib_exposure::Alarm),
     /// Exposure rows at end of stream.
     Exposure(Vec<ExposureRow>),
+    /// Each exposure location's running exposure at the end of a window (after the
+    /// window's alarms), in the configured location order: the dashboard's exposure series.
+    RunningExposure(Vec<RunningExposure>),
 }
 
 struct Running {
@@ -60,6 +65,25 @@ struct Running {
     dt_s: f64,
     /// Samples solved so far.
     solved: u64,
+}
+
+impl Running {
+    /// Every exposure location's running exposure, in the configured order.
+    fn running(&self, cfg: &StageConfig, t_s: f64) -> Vec<RunningExposure> {
+        let daily_s = cfg.alarms.daily_exposure_s;
+        cfg.locations
+            .iter()
+            .filter_map(|l| {
+                let meter = self
+                    .tracker
+                    .meters()
+                    .iter()
+                    .chain(self.meters.iter().map(|(_, m)| m))
+                    .find(|m| m.location() == l)?;
+                Some(meter.running(t_s, daily_s))
+            })
+            .collect()
+    }
 }
 
 /// One stream's processing state.
@@ -255,6 +279,8 @@ impl StreamProcessor {
             out.push(Output::Response(chunk));
             out.push(Output::Window(summary));
             out.extend(alarms.into_iter().map(Output::Alarm));
+            let t_end_s = true_t[true_t.len() - 1];
+            out.push(Output::RunningExposure(r.running(&self.cfg, t_end_s)));
             start = end;
         }
         self.t_s.drain(..start);

@@ -1,6 +1,6 @@
 //! One run feeding several sinks, each with its own failure policy.
 
-use wheelvib_exposure::alarm::{Alarm, ExposureRow};
+use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -117,6 +117,13 @@ impl Sink for FanOut {
     }
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
         self.each("exposure", |s| s.exposure(id, rows))
+    }
+    fn running_exposure(
+        &mut self,
+        id: &StreamId,
+        rows: &[RunningExposure],
+    ) -> Result<(), SinkError> {
+        self.each("running_exposure", |s| s.running_exposure(id, rows))
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         self.each("end_stream", |s| s.end_stream(id, complete))

@@ -47,7 +47,7 @@ pub mod zenoh_sink;
 
 use std::sync::Arc;
 
-use wheelvib_exposure::alarm::{Alarm, ExposureRow};
+use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -108,6 +108,16 @@ pub trait Sink: Send {
     fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError>;
     /// Exposure rows (one per location) of a stream.
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError>;
+    /// Every exposure location's running exposure at the end of a window (one call per
+    /// window, after its alarms). Sinks without a use for it need not implement it.
+    fn running_exposure(
+        &mut self,
+        id: &StreamId,
+        rows: &[RunningExposure],
+    ) -> Result<(), SinkError> {
+        let _ = (id, rows);
+        Ok(())
+    }
     /// The stream ended; `complete` is false when it was cut short (what arrived is kept).
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError>;
     /// Flush and close everything still open (streams not ended count as incomplete).
@@ -132,6 +142,13 @@ impl<S: Sink + ?Sized> Sink for Box<S> {
     }
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
         (**self).exposure(id, rows)
+    }
+    fn running_exposure(
+        &mut self,
+        id: &StreamId,
+        rows: &[RunningExposure],
+    ) -> Result<(), SinkError> {
+        (**self).running_exposure(id, rows)
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         (**self).end_stream(id, complete)

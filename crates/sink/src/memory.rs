@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use wheelvib_exposure::alarm::{Alarm, ExposureRow};
+use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -22,6 +22,8 @@ pub struct RecordedStream {
     pub alarms: Vec<Alarm>,
     /// Exposure rows in arrival order.
     pub exposure: Vec<ExposureRow>,
+    /// Running exposure snapshots (one call per window), in arrival order.
+    pub running_exposure: Vec<Vec<RunningExposure>>,
     /// `Some(complete)` once the stream ended (`Some(false)` also when finished unended).
     pub ended: Option<bool>,
 }
@@ -125,6 +127,7 @@ impl Sink for MemorySink {
                 windows: Vec::new(),
                 alarms: Vec::new(),
                 exposure: Vec::new(),
+                running_exposure: Vec::new(),
                 ended: None,
             },
         );
@@ -141,6 +144,13 @@ impl Sink for MemorySink {
     }
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
         self.with_stream(id, |s| s.exposure.extend_from_slice(rows))
+    }
+    fn running_exposure(
+        &mut self,
+        id: &StreamId,
+        rows: &[RunningExposure],
+    ) -> Result<(), SinkError> {
+        self.with_stream(id, |s| s.running_exposure.push(rows.to_vec()))
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         self.with_stream(id, |s| s.ended = Some(complete))
