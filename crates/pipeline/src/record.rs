@@ -36,7 +36,8 @@ pub async fn record(
     on_ready: impl FnOnce(),
 ) -> Result<RunSummary, PipelineError> {
     let session = wheelvib_ingest::open_session(zenoh_cfg).await?;
-    let mut fan = build_sinks(sinks, None)?;
+    // The solver nodes raise the alarms; the dashboard draws the default levels.
+    let mut fan = build_sinks(sinks, &wheelvib_exposure::AlarmConfig::default(), None)?;
     let z = |e: zenoh::Error| PipelineError::Zenoh(e.to_string());
     let responses = session
         .declare_subscriber(format!("{prefix}/response"))

@@ -23,7 +23,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use tokio::sync::{Notify, mpsc};
-use wheelvib_exposure::{Alarm, AlarmLevel};
+use wheelvib_exposure::{Alarm, AlarmConfig, AlarmLevel};
 use wheelvib_ingest::{IngestEvent, OrderConfig, ReplayOptions, Speed};
 use wheelvib_model::Model;
 use wheelvib_sink::{
@@ -90,13 +90,14 @@ enum SinkMsg {
 }
 
 /// Builds the configured sinks into one fan-out (all on the caller's thread).
-/// `session` is needed for Zenoh results.
+/// `session` is needed for Zenoh results; `alarms` are the levels the dashboard draws.
 pub fn build_sinks(
     cfg: &SinksConfig,
+    alarms: &AlarmConfig,
     session: Option<&zenoh::Session>,
 ) -> Result<FanOut, PipelineError> {
     let mut fan = FanOut::new();
-    for (sink, policy) in build_sink_list(cfg, session)? {
+    for (sink, policy) in build_sink_list(cfg, alarms, session)? {
         fan.add(sink, policy);
     }
     Ok(fan)
@@ -106,9 +107,11 @@ pub fn build_sinks(
 pub type SinkList = Vec<(Box<dyn Sink>, OnError)>;
 
 /// The configured sinks, each with its failure policy, in a fixed order (Parquet, `.rrd`
-/// file, live viewer, Zenoh results).
+/// file, live viewer, Zenoh results). `alarms` are the run's alarm settings: the Rerun
+/// dashboard draws their levels.
 pub fn build_sink_list(
     cfg: &SinksConfig,
+    alarms: &AlarmConfig,
     session: Option<&zenoh::Session>,
 ) -> Result<SinkList, PipelineError> {
     let policy = match cfg.on_error {
@@ -124,6 +127,7 @@ pub fn build_sink_list(
     }
     let rerun_opts = RerunOptions {
         decimate_to_hz: cfg.rerun_hz,
+        alarms: *alarms,
         ..RerunOptions::default()
     };
     if let Some(rrd) = &cfg.rrd {
@@ -262,7 +266,7 @@ pub async fn run(
     StreamProcessor::new(model.clone(), stage.clone())?;
 
     let session = wheelvib_ingest::open_session(&p.zenoh).await?;
-    let sinks = build_sink_list(&p.sinks, Some(&session))?;
+    let sinks = build_sink_list(&p.sinks, &p.alarms, Some(&session))?;
     let exit_on_eos = p.exit_on_eos || replay.is_some();
     let expect_streams = p.expect_streams;
 

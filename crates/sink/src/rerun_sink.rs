@@ -1,51 +1,62 @@
-//! Rerun output: a `.rrd` file, a live viewer, or memory.
+//! Rerun output: a `.rrd` file, a live viewer, or memory, with a designed dashboard.
 //!
 //! Entity tree, per stream (all temporal data on the `t_s` timeline, a duration in seconds;
-//! no wall-clock timeline, so the same input gives the same recording):
+//! no wall-clock timeline, so the same input gives the same data):
 //!
 //! | path | archetype | content |
 //! |---|---|---|
 //! | `/<trial>/<chair>/model` | `TextDocument` (static) | the model parameters (TOML) and the stream's source |
-//! | `/<trial>/<chair>/road` | `Scalars` ×2 | road height under the tyres: `front_m`, `rear_m` |
-//! | `/<trial>/<chair>/body/disp_m`, `/body/vel_m_s`, `/body/acc_m_s2` | `Scalars` ×11 | one series per mass, named `<mass>_disp_m` … (model order) |
-//! | `/<trial>/<chair>/links/rel_m` | `Scalars` ×13 | one series per link (`<link>_rel_m`: first-named mass minus second) |
-//! | `/<trial>/<chair>/strain` | `Scalars` | abdomen–pelvis strain |
-//! | `/<trial>/<chair>/windows/peak_rel_m` (×13), `/windows/peak_strain` | `Scalars` | per window, at its end time |
-//! | `/<trial>/<chair>/exposure/<location>/<quantity>` | `Scalars` | `aw_m_s2`, `mtvv_m_s2`, `vdv_m_s1_75`, `crest_factor`, `a8_m_s2`, at the stream's last time |
+//! | `/<trial>/<chair>/road` | `Scalars` ×2 | road height under the tires: `front`, `rear` |
+//! | `/<trial>/<chair>/body/{disp_m,vel_m_s,acc_m_s2}/{occupant,trunk,chair}` | `Scalars` | one series per mass (model order within the group): occupant = head, torso, pelvis, seat; trunk = back, thorax, diaphragm, abdomen; chair = suspension, front_tire, rear_tire |
+//! | `/<trial>/<chair>/body/acc_m_s2/<group>/measured` | `Scalars` (points) | measured channels (`measured_<mass>_acc_m_s2` columns), drawn as points in the mass's colour |
+//! | `/<trial>/<chair>/links/rel_m/{body,chair}` | `Scalars` | one series per link (`<link>`: first-named mass minus second) |
+//! | `/<trial>/<chair>/strain` | `Scalars` | abdomen–pelvis strain (peak-preserving decimation) |
+//! | `/<trial>/<chair>/levels/{strain,vdv_m_s1_75,a8_m_s2}` | `Scalars` | the alarm levels as lines (from the pipeline's alarm settings) |
+//! | `/<trial>/<chair>/windows/peak_rel_m`, `/windows/peak_strain` | `Scalars` | per window, at its end time |
+//! | `/<trial>/<chair>/exposure/<quantity>` | `Scalars`, a series per location | one row per window: `running_rms_m_s2`, `vdv_m_s1_75`, `a8_projected_m_s2`, `aw_m_s2`, `mtvv_m_s2`, `crest_factor`, `a8_m_s2` |
 //! | `/<trial>/<chair>/alarms` | `TextLog` | level `WARN` (warning) or `ERROR` (critical) |
-//! | `/<trial>/<chair>/side_view/masses` | `Boxes2D` | one box per mass at (x, base + scale·disp) |
-//! | `/<trial>/<chair>/side_view/links` | `LineStrips2D` | one segment per link, coloured by load |
+//! | `/<trial>/<chair>/side_view/{masses,links,road}` | `Boxes2D`, `LineStrips2D` | the animated side view (see [`side_view`]) |
+//! | `/<trial>/<chair>/side_view/{labels,leaders,legend,legend_labels}` | static | names of the masses and the colour scale |
 //!
-//! Each quantity is one entity holding a series per mass or link (one plot per quantity,
-//! each series named and toggled in the legend), so a chair has 8 plotted entities rather
-//! than 50: fewer, larger chunks to write and a viewer that stays responsive with hundreds
-//! of chairs.
+//! Every recording carries a blueprint (the default layout; see [`dashboard`]), activated
+//! and made the default so the viewer shows this run's layout and not one it kept.
 //!
 //! Scalars are decimated to `decimate_to_hz` and the side view to `side_view_hz` (by keeping
-//! every n-th sample, counted over the whole stream); Parquet keeps the full rate. Both are
-//! gathered per stream and go out together, one `send_columns` call per entity, every
-//! 2000 decimated rows (20 s of data at 100 Hz) and at the end of the stream into a file —
-//! few large chunks keep the `.rrd` small and cheap to write (each chunk costs its own Arrow
-//! schema and index entry) — and every window to a live viewer, which then trails by one
-//! window.
+//! every n-th sample, counted over the whole stream; the strain keeps the largest |strain|
+//! of each n samples, so a crossing drawn is a crossing alarmed); Parquet keeps the full
+//! rate. Series whose first chunk is all NaN (masses an acceleration-driven recording does
+//! not solve) are left out. Data is gathered per stream and sent together, one
+//! `send_columns` call per entity, every 2000 decimated rows (20 s of data at 100 Hz) and at
+//! the end of the stream into a file (few large chunks keep the `.rrd` small and cheap to
+//! write), and every window to a live viewer, which then trails by one window.
+
+mod blueprint;
+mod dashboard;
+mod side_view;
 
 use std::collections::BTreeMap;
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
+use rerun::components::MarkerShape;
 use rerun::{
-    Boxes2D, Color, LineStrips2D, MediaType, RecordingStream, RecordingStreamBuilder, Scalars,
-    SeriesLines, TextDocument, TextLog, TextLogLevel, TimeColumn,
+    Boxes2D, Color, LineStrips2D, MediaType, Points2D, RecordingStream, RecordingStreamBuilder,
+    Scalars, SeriesLines, SeriesPoints, TextDocument, TextLog, TextLogLevel, TimeColumn,
 };
-use wheelvib_exposure::alarm::{Alarm, AlarmLevel, ExposureRow};
+use wheelvib_exposure::AlarmConfig;
+use wheelvib_exposure::alarm::{Alarm, AlarmLevel, ExposureRow, RunningExposure};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
 use crate::{Sink, SinkError, SinkReport, StreamInfo};
+use dashboard::{Paths, critical_color, warning_color};
 
 const SINK: &str = "rerun";
 /// The timeline every temporal datum is logged on.
 pub const TIMELINE: &str = "t_s";
+/// The Rerun application id of every recording.
+pub const APP_ID: &str = "wheelvib";
 
 /// Dashboard settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,10 +67,14 @@ pub struct RerunOptions {
     pub side_view: bool,
     /// Rate of the side view (Hz); same rules as `decimate_to_hz`.
     pub side_view_hz: f64,
-    /// Side view: metres drawn per metre of displacement (so millimetres show).
+    /// Side view: drawn metres per metre of motion relative to the road (the magnification
+    /// of small motion; large offsets are compressed to stay within ±0.15 m drawn).
     pub disp_scale: f64,
-    /// Side view: strain drawn fully red (the links' colour scale for `abdomen_pelvis`).
-    pub strain_critical: f64,
+    /// The alarm settings of the run: its strain, VDV and A(8) levels are drawn as lines
+    /// and its A(8) projection names the plot.
+    pub alarms: AlarmConfig,
+    /// Send the dashboard layout (a blueprint) with the recording.
+    pub blueprint: bool,
 }
 
 impl Default for RerunOptions {
@@ -68,8 +83,9 @@ impl Default for RerunOptions {
             decimate_to_hz: 100.0,
             side_view: true,
             side_view_hz: 30.0,
-            disp_scale: 20.0,
-            strain_critical: 0.42,
+            disp_scale: 10.0,
+            alarms: AlarmConfig::default(),
+            blueprint: true,
         }
     }
 }
@@ -93,6 +109,10 @@ pub struct RerunSink {
     target: Target,
     opts: RerunOptions,
     streams: BTreeMap<StreamId, StreamState>,
+    /// Every stream begun (the layout shows them all, ended or not, in id order).
+    layout_streams: BTreeMap<StreamId, Paths>,
+    layout_dirty: bool,
+    layout_sent: Option<Instant>,
     streams_begun: usize,
     response_rows: u64,
     rows_since_flush: u64,
@@ -106,8 +126,12 @@ pub struct RerunSink {
 /// memory.
 const FLUSH_EVERY_ROWS: u64 = 20_000;
 
+/// A live viewer gets a new stream's layout at most this often (streams often begin
+/// together, and a layout for 16 chairs is about a thousand small chunks).
+const LAYOUT_EVERY: Duration = Duration::from_secs(5);
+
 fn builder() -> RecordingStreamBuilder {
-    RecordingStreamBuilder::new("wheelvib")
+    RecordingStreamBuilder::new(APP_ID)
 }
 
 fn rerr(target: &str) -> impl Fn(rerun::RecordingStreamError) -> SinkError + '_ {
@@ -172,6 +196,9 @@ impl RerunSink {
             target,
             opts,
             streams: BTreeMap::new(),
+            layout_streams: BTreeMap::new(),
+            layout_dirty: false,
+            layout_sent: None,
             streams_begun: 0,
             response_rows: 0,
             rows_since_flush: 0,
@@ -219,36 +246,69 @@ impl RerunSink {
         }
         Ok(())
     }
+
+    /// Sends the layout of every stream begun so far, if it changed since it was last sent.
+    fn send_layout(&mut self) -> Result<(), SinkError> {
+        if !(self.opts.blueprint && self.layout_dirty) {
+            return Ok(());
+        }
+        let target = self.target_name();
+        let Some(rec) = self.rec.as_ref() else {
+            return Ok(());
+        };
+        let labels = dashboard::Labels {
+            alarms: &self.opts.alarms,
+            disp_scale: self.opts.disp_scale,
+            side_view: self.opts.side_view,
+        };
+        let streams: Vec<Paths> = self.layout_streams.values().cloned().collect();
+        let root = dashboard::layout(&streams, &labels);
+        blueprint::send(rec, APP_ID, &root).map_err(rerr(&target))?;
+        self.layout_dirty = false;
+        self.layout_sent = Some(Instant::now());
+        Ok(())
+    }
+
+    /// A live viewer gets the layout as soon as a stream begins, then at most every
+    /// [`LAYOUT_EVERY`] while streams keep beginning.
+    fn send_layout_live(&mut self) -> Result<(), SinkError> {
+        let live = matches!(self.target, Target::Viewer { .. });
+        if live && self.layout_sent.is_none_or(|t| t.elapsed() >= LAYOUT_EVERY) {
+            self.send_layout()?;
+        }
+        Ok(())
+    }
+
+    /// A file gets its layout just before its first data (so a viewer opening it shows the
+    /// layout at once, with every stream that began by then), and once more at the end if
+    /// more streams began: the viewer shows the last layout it reads.
+    fn send_pending(&mut self, id: &StreamId) -> Result<(), SinkError> {
+        if !matches!(self.target, Target::Viewer { .. }) && self.layout_sent.is_none() {
+            self.send_layout()?;
+        }
+        let target = self.target_name();
+        let (rec, s, _) = self.parts(id)?;
+        s.send_pending(rec).map_err(rerr(&target))
+    }
 }
 
-struct StreamState {
-    base: String,
-    schema: std::sync::Arc<ResponseSchema>,
-    scalar_stride: u64,
-    side_stride: u64,
-    next_row: u64,
-    last_t_s: f64,
-    layout: Layout,
-    /// Running peak |rel| per link, for the side view's colours.
-    link_peak_m: Vec<f64>,
-    /// The plotted entities, each with the scalars waiting to be sent: the response
-    /// groups first, then [`WIN_PEAK`] and [`WIN_STRAIN`] positions from the end.
-    series: Vec<SeriesGroup>,
-    /// Decimated response rows in `pending`.
-    pending_rows: usize,
-    /// Side-view frames waiting to be sent with the scalars.
-    pending_side: SideFrames,
-    /// Decimated rows gathered before a send: [`SCALAR_BATCH_ROWS`] into a file, 1 (every
-    /// window) to a live viewer, which should not trail by 20 s.
-    batch_rows: usize,
+/// How a series group is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Style {
+    /// Lines of this width (ui points).
+    Line(f32),
+    /// Points (measured channels).
+    Points,
 }
 
 /// One plotted entity holding several series (one Rerun `Scalars` instance per series,
-/// named by `SeriesLines`), logged together: one chunk per batch for all of them.
+/// named by `SeriesLines` / `SeriesPoints`), logged together: one chunk per batch.
 struct SeriesGroup {
     path: String,
     names: Vec<String>,
-    /// Response columns plotted (empty for the window series, queued explicitly).
+    colors: Vec<Color>,
+    style: Style,
+    /// Response columns plotted (empty for the series queued explicitly).
     cols: Vec<usize>,
     t_s: Vec<f64>,
     /// Row-major: `names.len()` values per time.
@@ -256,87 +316,127 @@ struct SeriesGroup {
 }
 
 impl SeriesGroup {
-    fn new(path: String, names: Vec<String>, cols: Vec<usize>) -> Self {
+    fn new(path: String, names: Vec<String>, colors: Vec<Color>, style: Style) -> Self {
         Self {
             path,
             names,
-            cols,
+            colors,
+            style,
+            cols: Vec::new(),
             t_s: Vec::new(),
             values: Vec::new(),
         }
     }
+    fn with_cols(mut self, cols: Vec<usize>) -> Self {
+        self.cols = cols;
+        self
+    }
+    /// Queues one row (ignored unless it has a value per series).
+    fn push(&mut self, t_s: f64, v: &[f64]) {
+        if v.len() == self.names.len() {
+            self.t_s.push(t_s);
+            self.values.extend_from_slice(v);
+        }
+    }
+    fn log_style(&self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+        match self.style {
+            Style::Line(w) => rec.log_static(
+                self.path.as_str(),
+                &SeriesLines::new()
+                    .with_names(self.names.iter().cloned())
+                    .with_colors(self.colors.iter().copied())
+                    .with_widths(std::iter::repeat_n(w, self.names.len())),
+            ),
+            Style::Points => rec.log_static(
+                self.path.as_str(),
+                &SeriesPoints::new()
+                    .with_names(self.names.iter().cloned())
+                    .with_colors(self.colors.iter().copied())
+                    .with_markers(std::iter::repeat_n(MarkerShape::Circle, self.names.len()))
+                    .with_marker_sizes(std::iter::repeat_n(1.5f32, self.names.len())),
+            ),
+        }
+    }
+    fn send(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+        if self.t_s.is_empty() {
+            return Ok(());
+        }
+        let time = TimeColumn::new_duration_secs(TIMELINE, self.t_s.drain(..));
+        let width = self.names.len();
+        let rows = self.values.len() / width.max(1);
+        rec.send_columns(
+            self.path.as_str(),
+            [time],
+            Scalars::new(self.values.drain(..)).columns(std::iter::repeat_n(width, rows))?,
+        )
+    }
 }
 
-/// Position from the end of `StreamState::series`: per-window peak |rel| of every link.
-const WIN_PEAK: usize = 2;
-/// Position from the end of `StreamState::series`: per-window peak strain.
-const WIN_STRAIN: usize = 1;
-
-/// Side-view frames gathered for one `send_columns` per entity (each frame is one time
-/// point: `nm` boxes and `nl` line strips).
+/// The strain's peak-preserving decimation: of each `stride` samples (counted over the
+/// stream) the one with the largest |strain| is kept.
 #[derive(Default)]
-struct SideFrames {
-    t_s: Vec<f64>,
-    centers: Vec<[f32; 2]>,
-    strips: Vec<Vec<[f32; 2]>>,
-    colors: Vec<Color>,
+struct PeakPick {
+    block: Option<u64>,
+    best: Option<(f64, f64)>,
+}
+
+impl PeakPick {
+    /// Feeds sample `row` (stream index); returns a finished block's pick.
+    fn push(&mut self, row: u64, stride: u64, t_s: f64, v: f64) -> Option<(f64, f64)> {
+        let block = row / stride;
+        let mut out = None;
+        if self.block != Some(block) {
+            out = self.best.take();
+            self.block = Some(block);
+        }
+        let better = match self.best {
+            None => true,
+            Some((_, b)) => v.abs() > b.abs() || (b.is_nan() && !v.is_nan()),
+        };
+        if better {
+            self.best = Some((t_s, v));
+        }
+        out
+    }
+    /// The pick of the unfinished block.
+    fn take(&mut self) -> Option<(f64, f64)> {
+        self.block = None;
+        self.best.take()
+    }
+}
+
+/// Everything one stream has logged or is about to.
+struct StreamState {
+    paths: Paths,
+    scalar_stride: u64,
+    side_stride: u64,
+    next_row: u64,
+    last_t_s: f64,
+    /// The response-driven groups, built from the first chunk (series all NaN left out).
+    response: Vec<SeriesGroup>,
+    strain: SeriesGroup,
+    strain_col: usize,
+    /// False when the strain is not solved (all NaN): not plotted.
+    strain_ok: bool,
+    strain_pick: PeakPick,
+    peak_rel: SeriesGroup,
+    peak_strain: SeriesGroup,
+    levels: [SeriesGroup; 3],
+    /// Exposure groups (one per quantity, a series per location), built from the first
+    /// running-exposure call.
+    exposure: Vec<SeriesGroup>,
+    side: Option<side_view::SideView>,
+    /// Decimated response rows gathered since the last send.
+    pending_rows: usize,
+    /// Decimated rows gathered before a send: [`SCALAR_BATCH_ROWS`] into a file, 1 (every
+    /// window) to a live viewer, which should not trail by 20 s.
+    batch_rows: usize,
 }
 
 /// Decimated rows per stream gathered before one `send_columns` per entity. Every chunk adds
 /// an entry to the `.rrd` footer's index, which Rerun keeps in memory until the file is
 /// closed, so few large chunks keep memory flat over hours of data.
 const SCALAR_BATCH_ROWS: usize = 2_000;
-
-impl StreamState {
-    /// Queues one row of a window series (`from_end`: [`WIN_PEAK`] or [`WIN_STRAIN`]).
-    fn queue_window(&mut self, from_end: usize, t_s: f64, v: &[f64]) {
-        let n = self.series.len();
-        if let Some(g) = n.checked_sub(from_end).and_then(|i| self.series.get_mut(i))
-            && v.len() == g.names.len()
-        {
-            g.t_s.push(t_s);
-            g.values.extend_from_slice(v);
-        }
-    }
-
-    fn send_pending(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
-        for g in &mut self.series {
-            if g.t_s.is_empty() {
-                continue;
-            }
-            let time = TimeColumn::new_duration_secs(TIMELINE, g.t_s.drain(..));
-            let width = g.names.len();
-            let rows = g.values.len() / width.max(1);
-            rec.send_columns(
-                g.path.as_str(),
-                [time],
-                Scalars::new(g.values.drain(..)).columns(std::iter::repeat_n(width, rows))?,
-            )?;
-        }
-        self.pending_rows = 0;
-        let side = std::mem::take(&mut self.pending_side);
-        let frames = side.t_s.len();
-        if frames > 0 {
-            let (nm, nl) = (self.schema.n_masses(), self.schema.n_links());
-            let time = || TimeColumn::new_duration_secs(TIMELINE, side.t_s.iter().copied());
-            rec.send_columns(
-                format!("{}/side_view/masses", self.base),
-                [time()],
-                Boxes2D::update_fields()
-                    .with_centers(side.centers)
-                    .columns(std::iter::repeat_n(nm, frames))?,
-            )?;
-            rec.send_columns(
-                format!("{}/side_view/links", self.base),
-                [time()],
-                LineStrips2D::new(side.strips)
-                    .with_colors(side.colors)
-                    .columns(std::iter::repeat_n(nl, frames))?,
-            )?;
-        }
-        Ok(())
-    }
-}
 
 fn stride(dt_s: f64, hz: f64) -> u64 {
     if !(hz.is_finite() && hz > 0.0 && dt_s.is_finite() && dt_s > 0.0) {
@@ -346,193 +446,277 @@ fn stride(dt_s: f64, hz: f64) -> u64 {
     if s >= 1.0 { s as u64 } else { 1 }
 }
 
-/// Side-view layout: where each mass sits at rest, and what each link joins.
-struct Layout {
-    /// Rest position (x, y) of each mass (m, drawing units).
-    rest: Vec<[f32; 2]>,
-    half: Vec<[f32; 2]>,
-    /// Link endpoints: mass index, or `None` for the road under that tyre.
-    ends: Vec<(Option<usize>, Option<usize>)>,
-    /// For road ends: which mass touches it, and whether it is the front road.
-    road_x: Vec<f32>,
-    front: Vec<bool>,
+/// The response column of mass `i` for one quantity (`ResponseSchema::col_disp`, ...).
+type ColumnOf = fn(&ResponseSchema, usize) -> usize;
+
+/// The measured channel of a column name (`measured_<mass>_acc_m_s2` → `<mass>`).
+fn measured_mass(column: &str) -> Option<&str> {
+    column
+        .strip_prefix("measured_")
+        .and_then(|r| r.strip_suffix("_acc_m_s2"))
 }
 
-fn rest_position(name: &str, i: usize) -> [f32; 2] {
+/// Human names of masses and links on legends.
+fn pretty(name: &str) -> String {
     match name {
-        "head" => [0.02, 1.30],
-        "back" => [-0.16, 0.98],
-        "torso" => [0.00, 1.02],
-        "thorax" => [0.10, 0.92],
-        "diaphragm" => [0.10, 0.82],
-        "abdomen" => [0.10, 0.72],
-        "pelvis" => [0.00, 0.60],
-        "seat" => [0.00, 0.48],
-        "suspension" => [0.00, 0.34],
-        "front_tire" => [0.38, 0.10],
-        "rear_tire" => [-0.26, 0.16],
-        _ => [0.6 + 0.12 * i as f32, 0.5],
+        "suspension" => "frame (suspension)".into(),
+        other => other.replace('_', " "),
     }
-}
-
-impl Layout {
-    fn new(schema: &ResponseSchema) -> Self {
-        let masses = &schema.mass_names;
-        let rest: Vec<[f32; 2]> = masses
-            .iter()
-            .enumerate()
-            .map(|(i, m)| rest_position(m, i))
-            .collect();
-        let half = masses
-            .iter()
-            .map(|m| match m.as_str() {
-                "torso" | "pelvis" => [0.08, 0.05],
-                "suspension" => [0.22, 0.03],
-                "front_tire" | "rear_tire" => [0.05, 0.05],
-                _ => [0.05, 0.03],
-            })
-            .collect();
-        let mut ends = Vec::new();
-        let mut road_x = Vec::new();
-        let mut front = Vec::new();
-        for link in &schema.link_names {
-            let (a, b) = split_link(link, masses);
-            let touching = a.or(b);
-            road_x.push(touching.map_or(0.0, |i| rest[i][0]));
-            front.push(touching.is_some_and(|i| masses[i].starts_with("front")));
-            ends.push((a, b));
-        }
-        Self {
-            rest,
-            half,
-            ends,
-            road_x,
-            front,
-        }
-    }
-}
-
-/// Splits `<massA>_<massB>` (or `<mass>_road`) using the known mass names.
-fn split_link(link: &str, masses: &[String]) -> (Option<usize>, Option<usize>) {
-    for (i, a) in masses.iter().enumerate() {
-        if let Some(rest) = link
-            .strip_prefix(a.as_str())
-            .and_then(|r| r.strip_prefix('_'))
-        {
-            if let Some(j) = masses.iter().position(|m| m == rest) {
-                return (Some(i), Some(j));
-            }
-            if rest == "road" {
-                return (Some(i), None);
-            }
-        }
-    }
-    (None, None)
-}
-
-/// Green → yellow → red for load 0 → 1 (clamped).
-fn load_color(x: f64) -> Color {
-    let x = if x.is_finite() {
-        x.clamp(0.0, 1.0)
-    } else {
-        1.0
-    };
-    let (r, g) = if x < 0.5 {
-        ((510.0 * x) as u8, 200)
-    } else {
-        (255, (200.0 * (2.0 - 2.0 * x)) as u8)
-    };
-    Color::from_rgb(r, g, 40)
-}
-
-fn series_color(k: usize) -> Color {
-    const P: [(u8, u8, u8); 8] = [
-        (31, 119, 180),
-        (255, 127, 14),
-        (44, 160, 44),
-        (214, 39, 40),
-        (148, 103, 189),
-        (140, 86, 75),
-        (227, 119, 194),
-        (23, 190, 207),
-    ];
-    let (r, g, b) = P[k % P.len()];
-    Color::from_rgb(r, g, b)
-}
-
-fn send_scalars(
-    rec: &RecordingStream,
-    path: &str,
-    t: &[f64],
-    v: &[f64],
-) -> Result<(), rerun::RecordingStreamError> {
-    if t.is_empty() {
-        return Ok(());
-    }
-    let time = TimeColumn::new_duration_secs(TIMELINE, t.iter().copied());
-    rec.send_columns(
-        path,
-        [time],
-        Scalars::new(v.iter().copied()).columns_of_unit_batches()?,
-    )
 }
 
 impl StreamState {
-    /// The plotted entities of a stream's schema (see the module's entity tree).
-    fn series_groups(base: &str, s: &ResponseSchema) -> Vec<SeriesGroup> {
-        let masses = |suffix: &str| {
-            s.mass_names
-                .iter()
-                .map(|m| format!("{m}_{suffix}"))
-                .collect()
+    fn new(info: &StreamInfo, opts: &RerunOptions, ordinal: usize, viewer: bool) -> Self {
+        let paths = Paths::new(&info.id.trial, &info.id.chair);
+        let a = &opts.alarms;
+        let line = |rest: &str, names: Vec<String>, colors: Vec<Color>| {
+            SeriesGroup::new(paths.at(rest), names, colors, Style::Line(1.5))
         };
-        let nm = s.n_masses();
-        let nl = s.n_links();
-        vec![
-            SeriesGroup::new(
-                format!("{base}/road"),
-                vec!["front_m".into(), "rear_m".into()],
-                vec![ResponseSchema::COL_FRONT, ResponseSchema::COL_REAR],
+        let level = |rest: &str, names: [String; 2], colors| {
+            SeriesGroup::new(paths.at(rest), names.to_vec(), colors, Style::Line(1.0))
+        };
+        let w = a.strain_warning;
+        let c = a.strain_critical;
+        let strain_levels = SeriesGroup::new(
+            paths.at("levels/strain"),
+            vec![
+                format!("warning +{w}"),
+                format!("critical +{c}"),
+                format!("warning −{w}"),
+                format!("critical −{c}"),
+            ],
+            vec![
+                warning_color(),
+                critical_color(),
+                warning_color(),
+                critical_color(),
+            ],
+            Style::Line(1.0),
+        );
+        let chair_color = dashboard::palette(ordinal);
+        Self {
+            strain: line(
+                "strain",
+                vec![format!("abdomen–pelvis strain {}", paths.label)],
+                vec![Color::from_rgb(0, 210, 255)],
             ),
-            SeriesGroup::new(
-                format!("{base}/body/disp_m"),
-                masses("disp_m"),
-                (0..nm).map(|i| s.col_disp(i)).collect(),
+            strain_col: info.schema.col_strain(),
+            strain_ok: true,
+            strain_pick: PeakPick::default(),
+            peak_rel: line(
+                "windows/peak_rel_m",
+                info.schema.link_names.iter().map(|l| pretty(l)).collect(),
+                (0..info.schema.n_links()).map(dashboard::palette).collect(),
             ),
-            SeriesGroup::new(
-                format!("{base}/body/vel_m_s"),
-                masses("vel_m_s"),
-                (0..nm).map(|i| s.col_vel(i)).collect(),
+            peak_strain: line(
+                "windows/peak_strain",
+                vec![format!("{} peak strain", paths.label)],
+                vec![chair_color],
             ),
+            levels: [
+                strain_levels,
+                level(
+                    "levels/vdv_m_s1_75",
+                    [
+                        format!("EU action {}", a.vdv_action_m_s1_75),
+                        format!("EU limit {}", a.vdv_limit_m_s1_75),
+                    ],
+                    vec![warning_color(), critical_color()],
+                ),
+                level(
+                    "levels/a8_m_s2",
+                    [
+                        format!("EU action {}", a.a8_action_m_s2),
+                        format!("EU limit {}", a.a8_limit_m_s2),
+                    ],
+                    vec![warning_color(), critical_color()],
+                ),
+            ],
+            exposure: Vec::new(),
+            response: Vec::new(),
+            side: opts
+                .side_view
+                .then(|| side_view::SideView::new(&info.schema)),
+            scalar_stride: stride(info.dt_s, opts.decimate_to_hz),
+            side_stride: stride(info.dt_s, opts.side_view_hz),
+            next_row: 0,
+            last_t_s: 0.0,
+            pending_rows: 0,
+            batch_rows: if viewer { 1 } else { SCALAR_BATCH_ROWS },
+            paths,
+        }
+    }
+
+    /// Queues the levels at `t_s` (the lines span the stream: its first sample and every
+    /// window's end).
+    fn queue_levels(&mut self, opts: &RerunOptions, t_s: f64) {
+        let a = &opts.alarms;
+        let (w, c) = (a.strain_warning, a.strain_critical);
+        self.levels[0].push(t_s, &[w, c, -w, -c]);
+        self.levels[1].push(t_s, &[a.vdv_action_m_s1_75, a.vdv_limit_m_s1_75]);
+        self.levels[2].push(t_s, &[a.a8_action_m_s2, a.a8_limit_m_s2]);
+    }
+
+    fn explicit_groups(&mut self) -> impl Iterator<Item = &mut SeriesGroup> {
+        [&mut self.strain, &mut self.peak_rel, &mut self.peak_strain]
+            .into_iter()
+            .chain(self.levels.iter_mut())
+            .chain(self.exposure.iter_mut())
+    }
+
+    fn send_pending(&mut self, rec: &RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+        for g in &mut self.response {
+            g.send(rec)?;
+        }
+        for g in self.explicit_groups() {
+            g.send(rec)?;
+        }
+        self.pending_rows = 0;
+        let base = self.paths.base.clone();
+        if let Some(side) = self.side.as_mut() {
+            let f = std::mem::take(&mut side.pending);
+            let frames = f.t_s.len();
+            if frames > 0 {
+                let nm = side.layout.rest.len();
+                let nl = side.layout.ends.len();
+                let time = || TimeColumn::new_duration_secs(TIMELINE, f.t_s.iter().copied());
+                rec.send_columns(
+                    format!("{base}/side_view/masses"),
+                    [time()],
+                    Boxes2D::update_fields()
+                        .with_centers(f.centers)
+                        .columns(std::iter::repeat_n(nm, frames))?,
+                )?;
+                rec.send_columns(
+                    format!("{base}/side_view/links"),
+                    [time()],
+                    LineStrips2D::new(f.strips)
+                        .with_colors(f.colors)
+                        .columns(std::iter::repeat_n(nl, frames))?,
+                )?;
+                rec.send_columns(
+                    format!("{base}/side_view/road"),
+                    [time()],
+                    LineStrips2D::new(f.road).columns(std::iter::repeat_n(2, frames))?,
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The response groups of `schema`, leaving out series whose values in `first` are
+    /// all NaN, and their static styles.
+    fn build_response_groups(
+        &mut self,
+        first: &ResponseChunk,
+        rec: &RecordingStream,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let s = &first.schema;
+        let has_data = |c: usize| first.column(c).iter().any(|v| !v.is_nan());
+        let p = &self.paths;
+        let mut groups = vec![
             SeriesGroup::new(
-                format!("{base}/body/acc_m_s2"),
-                masses("acc_m_s2"),
-                (0..nm).map(|i| s.col_acc(i)).collect(),
-            ),
-            SeriesGroup::new(
-                format!("{base}/links/rel_m"),
-                s.link_names.iter().map(|l| format!("{l}_rel_m")).collect(),
-                (0..nl).map(|j| s.col_link(j)).collect(),
-            ),
-            SeriesGroup::new(
-                format!("{base}/strain"),
-                vec!["abdomen_pelvis_strain".into()],
-                vec![s.col_strain()],
-            ),
-            SeriesGroup::new(
-                format!("{base}/windows/peak_rel_m"),
-                s.link_names
-                    .iter()
-                    .map(|l| format!("{l}_peak_rel_m"))
-                    .collect(),
-                Vec::new(),
-            ),
-            SeriesGroup::new(
-                format!("{base}/windows/peak_strain"),
-                vec!["abdomen_pelvis_peak_strain".into()],
-                Vec::new(),
-            ),
-        ]
+                p.at("road"),
+                vec!["front".into(), "rear".into()],
+                vec![
+                    Color::from_rgb(170, 170, 170),
+                    Color::from_rgb(90, 170, 255),
+                ],
+                Style::Line(1.5),
+            )
+            .with_cols(vec![ResponseSchema::COL_FRONT, ResponseSchema::COL_REAR]),
+        ];
+        let quantities: [(&str, ColumnOf); 3] = [
+            ("disp_m", ResponseSchema::col_disp),
+            ("vel_m_s", ResponseSchema::col_vel),
+            ("acc_m_s2", ResponseSchema::col_acc),
+        ];
+        for (q, col) in quantities {
+            for group in dashboard::MASS_GROUPS {
+                let members: Vec<usize> = (0..s.n_masses())
+                    .filter(|&i| dashboard::mass_group(&s.mass_names[i]) == group)
+                    .filter(|&i| has_data(col(s, i)))
+                    .collect();
+                if members.is_empty() {
+                    continue;
+                }
+                groups.push(
+                    SeriesGroup::new(
+                        p.at(&format!("body/{q}/{group}")),
+                        members.iter().map(|&i| pretty(&s.mass_names[i])).collect(),
+                        members
+                            .iter()
+                            .map(|&i| dashboard::mass_color(&s.mass_names[i], i))
+                            .collect(),
+                        Style::Line(1.5),
+                    )
+                    .with_cols(members.iter().map(|&i| col(s, i)).collect()),
+                );
+            }
+        }
+        // Measured channels: points in their mass's colour, beside its prediction.
+        for group in dashboard::MASS_GROUPS {
+            let measured: Vec<(usize, usize)> = s
+                .columns
+                .iter()
+                .enumerate()
+                .filter_map(|(c, name)| {
+                    let i = s.mass_index(measured_mass(name)?)?;
+                    (dashboard::mass_group(&s.mass_names[i]) == group && has_data(c))
+                        .then_some((c, i))
+                })
+                .collect();
+            if measured.is_empty() {
+                continue;
+            }
+            groups.push(
+                SeriesGroup::new(
+                    p.at(&format!("body/acc_m_s2/{group}/measured")),
+                    measured
+                        .iter()
+                        .map(|&(_, i)| format!("{} measured", pretty(&s.mass_names[i])))
+                        .collect(),
+                    measured
+                        .iter()
+                        .map(|&(_, i)| dashboard::mass_color(&s.mass_names[i], i))
+                        .collect(),
+                    Style::Points,
+                )
+                .with_cols(measured.iter().map(|&(c, _)| c).collect()),
+            );
+        }
+        for group in ["body", "chair"] {
+            let members: Vec<usize> = (0..s.n_links())
+                .filter(|&j| dashboard::link_group(&s.link_names[j]) == group)
+                .filter(|&j| has_data(s.col_link(j)))
+                .collect();
+            if members.is_empty() {
+                continue;
+            }
+            groups.push(
+                SeriesGroup::new(
+                    p.at(&format!("links/rel_m/{group}")),
+                    members.iter().map(|&j| pretty(&s.link_names[j])).collect(),
+                    members.iter().map(|&j| dashboard::palette(j)).collect(),
+                    Style::Line(1.5),
+                )
+                .with_cols(members.iter().map(|&j| s.col_link(j)).collect()),
+            );
+        }
+        for g in &groups {
+            g.log_style(rec)?;
+        }
+        self.response = groups;
+        self.strain_ok = has_data(self.strain_col);
+        if self.strain_ok {
+            self.strain.log_style(rec)?;
+        }
+        for g in [&self.peak_rel, &self.peak_strain]
+            .into_iter()
+            .chain(self.levels.iter())
+        {
+            g.log_style(rec)?;
+        }
+        Ok(())
     }
 
     fn log_static(
@@ -541,130 +725,182 @@ impl StreamState {
         info: &StreamInfo,
         opts: &RerunOptions,
     ) -> Result<(), rerun::RecordingStreamError> {
+        let a = &opts.alarms;
         let doc = format!(
-            "# {trial} / {chair}\n\nSource: `{src}`  \nSample interval: {dt} s  \nwheelvib {ver}\n\n## Model parameters\n\n```toml\n{toml}\n```\n",
+            "# {trial} / {chair}\n\nSource: `{src}`  \nSample interval: {dt} s  \nwheelvib {ver}\n\n\
+             Alarm levels: strain warning {sw}, critical {sc}; VDV action {va}, limit {vl} m/s^1.75; \
+             projected A(8) action {aa}, limit {al} m/s² (EU 2002/44/EC).  \n\
+             Side view: motion relative to the road magnified ×{k}, compressed to at most \
+             ±{cap} m drawn; plots decimated to {hz} Hz (Parquet keeps every sample).\n\n## Model parameters\n\n```toml\n{toml}\n```\n",
             trial = info.id.trial,
             chair = info.id.chair,
             src = info.source,
             dt = info.dt_s,
             ver = env!("CARGO_PKG_VERSION"),
+            sw = a.strain_warning,
+            sc = a.strain_critical,
+            va = a.vdv_action_m_s1_75,
+            vl = a.vdv_limit_m_s1_75,
+            aa = a.a8_action_m_s2,
+            al = a.a8_limit_m_s2,
+            k = opts.disp_scale,
+            cap = side_view::OFFSET_CAP_M,
+            hz = opts.decimate_to_hz,
             toml = info.params_toml,
         );
+        let base = &self.paths.base;
         rec.log_static(
-            format!("{}/model", self.base),
+            format!("{base}/model"),
             &TextDocument::new(doc).with_media_type(MediaType::markdown()),
         )?;
-        for g in &self.series {
+        if let Some(side) = &self.side {
+            let lay = &side.layout;
             rec.log_static(
-                g.path.as_str(),
-                &SeriesLines::new()
-                    .with_names(g.names.iter().cloned())
-                    .with_colors((0..g.names.len()).map(series_color)),
-            )?;
-        }
-        if opts.side_view {
-            let labels: Vec<String> = self.schema.mass_names.clone();
-            let colors: Vec<Color> = (0..labels.len())
-                .map(|_| Color::from_rgb(120, 140, 170))
-                .collect();
-            rec.log_static(
-                format!("{}/side_view/masses", self.base),
+                format!("{base}/side_view/masses"),
                 &Boxes2D::update_fields()
-                    .with_half_sizes(self.layout.half.iter().copied())
-                    .with_labels(labels)
-                    .with_colors(colors),
+                    .with_half_sizes(lay.half.iter().copied())
+                    .with_colors([Color::from_rgb(110, 130, 160)]),
+            )?;
+            rec.log_static(
+                format!("{base}/side_view/links"),
+                &LineStrips2D::update_fields().with_radii([0.007f32]),
+            )?;
+            rec.log_static(
+                format!("{base}/side_view/road"),
+                &LineStrips2D::update_fields()
+                    .with_colors([Color::from_rgb(200, 200, 200)])
+                    .with_radii([0.006f32]),
+            )?;
+            rec.log_static(format!("{base}/side_view/labels"), &lay.labels())?;
+            rec.log_static(
+                format!("{base}/side_view/leaders"),
+                &LineStrips2D::new(lay.leaders())
+                    .with_colors([Color::from_rgb(80, 80, 80)])
+                    .with_radii([0.0015f32]),
+            )?;
+            let legend = side_view::legend(a.strain_warning, a.strain_critical);
+            rec.log_static(
+                format!("{base}/side_view/legend"),
+                &LineStrips2D::new(legend.swatches)
+                    .with_colors(legend.colors)
+                    .with_radii([legend.radius]),
+            )?;
+            let (at, text): (Vec<_>, Vec<_>) = legend.labels.into_iter().unzip();
+            rec.log_static(
+                format!("{base}/side_view/legend_labels"),
+                &Points2D::new(at)
+                    .with_labels(text)
+                    .with_radii([0.002f32])
+                    .with_colors([Color::from_rgb(220, 220, 220)])
+                    .with_show_labels(true),
             )?;
         }
         Ok(())
     }
 
+    /// Queues a chunk's decimated rows; true when a batch is due to be sent.
     fn log_chunk(
         &mut self,
         rec: &RecordingStream,
         chunk: &ResponseChunk,
         opts: &RerunOptions,
-    ) -> Result<(), rerun::RecordingStreamError> {
+    ) -> Result<bool, rerun::RecordingStreamError> {
         let n = chunk.len();
         let first = self.next_row;
         self.next_row += n as u64;
         if n == 0 {
-            return Ok(());
+            return Ok(false);
         }
         let t_all = chunk.t_s();
+        if first == 0 {
+            self.build_response_groups(chunk, rec)?;
+            self.queue_levels(opts, t_all[0]);
+        }
         self.last_t_s = t_all[n - 1];
         let pick = |stride: u64| -> Vec<usize> {
             let off = (stride - first % stride) % stride;
             (off as usize..n).step_by(stride as usize).collect()
         };
         let rows = pick(self.scalar_stride);
-        for g in self.series.iter_mut().filter(|g| !g.cols.is_empty()) {
+        for g in &mut self.response {
             g.t_s.extend(rows.iter().map(|&r| t_all[r]));
             for &r in &rows {
                 g.values.extend(g.cols.iter().map(|&c| chunk.column(c)[r]));
             }
         }
-        self.pending_rows += rows.len();
-        if opts.side_view {
-            self.queue_side_view(chunk, &pick(self.side_stride), opts);
+        let strain = chunk.column(self.strain_col);
+        let strain_ok = self.strain_ok;
+        for (k, (&t, &v)) in t_all.iter().zip(strain).enumerate().filter(|_| strain_ok) {
+            if let Some((t, v)) = self
+                .strain_pick
+                .push(first + k as u64, self.scalar_stride, t, v)
+            {
+                self.strain.push(t, &[v]);
+            }
         }
-        if self.pending_rows >= self.batch_rows {
-            self.send_pending(rec)?;
+        self.pending_rows += rows.len();
+        if let Some(side) = self.side.as_mut() {
+            let rows = pick(self.side_stride);
+            side.queue(chunk, &rows, opts.disp_scale, opts.alarms.strain_critical);
+        }
+        Ok(self.pending_rows >= self.batch_rows)
+    }
+
+    /// Queues one window of running exposure: a row per quantity, a series per location.
+    fn queue_exposure(
+        &mut self,
+        rec: &RecordingStream,
+        rows: &[RunningExposure],
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let Some(t_s) = rows.first().map(|r| r.t_s) else {
+            return Ok(());
+        };
+        let locations: Vec<String> = rows.iter().map(|r| r.row.location.clone()).collect();
+        if self.exposure.is_empty() {
+            let colors: Vec<Color> = locations
+                .iter()
+                .enumerate()
+                .map(|(i, l)| dashboard::mass_color(l, i))
+                .collect();
+            for q in dashboard::EXPOSURE {
+                let g = SeriesGroup::new(
+                    self.paths.at(&format!("exposure/{q}")),
+                    locations.clone(),
+                    colors.clone(),
+                    Style::Line(2.0),
+                );
+                g.log_style(rec)?;
+                self.exposure.push(g);
+            }
+        }
+        let values = |f: fn(&RunningExposure) -> f64| -> Vec<f64> { rows.iter().map(f).collect() };
+        let per_quantity: [Vec<f64>; 7] = [
+            values(|r| r.running_rms_m_s2),
+            values(|r| r.row.vdv_m_s1_75),
+            values(|r| r.projected_a8_m_s2),
+            values(|r| r.row.aw_m_s2),
+            values(|r| r.row.mtvv_m_s2),
+            values(|r| r.row.crest_factor),
+            values(|r| r.row.a8_m_s2),
+        ];
+        for (g, v) in self.exposure.iter_mut().zip(per_quantity) {
+            g.push(t_s, &v);
         }
         Ok(())
     }
 
-    /// Adds the side-view frames of `rows` to the pending batch (sent with the scalars).
-    fn queue_side_view(&mut self, chunk: &ResponseChunk, rows: &[usize], opts: &RerunOptions) {
-        if rows.is_empty() {
-            return;
-        }
-        let s = self.schema.clone();
-        let scale = opts.disp_scale;
-        let nm = s.n_masses();
-        let nl = s.n_links();
-        // Running peaks over everything seen (all rows, not only the drawn ones).
-        for j in 0..nl {
-            let peak = chunk
-                .column(s.col_link(j))
-                .iter()
-                .fold(0.0_f64, |a, v| a.max(v.abs()));
-            self.link_peak_m[j] = self.link_peak_m[j].max(peak);
-        }
-        let side = &mut self.pending_side;
-        let (centers, strips, colors) = (&mut side.centers, &mut side.strips, &mut side.colors);
-        let strain_col = s.col_strain();
-        for &r in rows {
-            let pos: Vec<[f32; 2]> = (0..nm)
-                .map(|i| {
-                    let [x, y] = self.layout.rest[i];
-                    [x, y + (scale * chunk.column(s.col_disp(i))[r]) as f32]
-                })
-                .collect();
-            centers.extend_from_slice(&pos);
-            for j in 0..nl {
-                let road = |front: bool| {
-                    let c = if front {
-                        ResponseSchema::COL_FRONT
-                    } else {
-                        ResponseSchema::COL_REAR
-                    };
-                    [self.layout.road_x[j], (scale * chunk.column(c)[r]) as f32]
-                };
-                let (a, b) = self.layout.ends[j];
-                let pa = a.map_or_else(|| road(self.layout.front[j]), |i| pos[i]);
-                let pb = b.map_or_else(|| road(self.layout.front[j]), |i| pos[i]);
-                strips.push(vec![pa, pb]);
-                let load = if s.link_names[j] == "abdomen_pelvis" && opts.strain_critical > 0.0 {
-                    chunk.column(strain_col)[r].abs() / opts.strain_critical
-                } else if self.link_peak_m[j] > 0.0 {
-                    chunk.column(s.col_link(j))[r].abs() / self.link_peak_m[j]
-                } else {
-                    0.0
-                };
-                colors.push(load_color(load));
-            }
-        }
-        side.t_s.extend(rows.iter().map(|&r| chunk.t_s()[r]));
+    fn log_text(
+        &self,
+        rec: &RecordingStream,
+        t_s: f64,
+        text: String,
+        level: &str,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let time = TimeColumn::new_duration_secs(TIMELINE, [t_s]);
+        let cols = TextLog::new(text)
+            .with_level(level)
+            .columns_of_unit_batches()?;
+        rec.send_columns(self.paths.at("alarms"), [time], cols)
     }
 }
 
@@ -684,37 +920,27 @@ impl Sink for RerunSink {
                 id: info.id.clone(),
             });
         }
-        let base = format!("/{}/{}", info.id.trial, info.id.chair);
-        let state = StreamState {
-            series: StreamState::series_groups(&base, &info.schema),
-            base,
-            schema: info.schema.clone(),
-            scalar_stride: stride(info.dt_s, self.opts.decimate_to_hz),
-            side_stride: stride(info.dt_s, self.opts.side_view_hz),
-            next_row: 0,
-            last_t_s: 0.0,
-            layout: Layout::new(&info.schema),
-            link_peak_m: vec![0.0; info.schema.n_links()],
-            pending_rows: 0,
-            pending_side: SideFrames::default(),
-            batch_rows: match self.target {
-                Target::Viewer { .. } => 1,
-                Target::File { .. } | Target::Memory { .. } => SCALAR_BATCH_ROWS,
-            },
-        };
+        let viewer = matches!(self.target, Target::Viewer { .. });
+        let state = StreamState::new(info, &self.opts, self.streams_begun, viewer);
         state
             .log_static(rec, info, &self.opts)
             .map_err(rerr(&target))?;
+        if !self.layout_streams.contains_key(&info.id) {
+            self.layout_streams
+                .insert(info.id.clone(), state.paths.clone());
+            self.layout_dirty = true;
+        }
         self.streams.insert(info.id.clone(), state);
         self.streams_begun += 1;
-        Ok(())
+        self.send_layout_live()
     }
 
     fn response(&mut self, id: &StreamId, chunk: &ResponseChunk) -> Result<(), SinkError> {
         let target = self.target_name();
         let (rec, s, opts) = self.parts(id)?;
-        if chunk.columns.len() != s.schema.columns.len()
+        if chunk.columns.len() != chunk.schema.columns.len()
             || chunk.columns.iter().any(|c| c.len() != chunk.len())
+            || chunk.schema.col_strain() != s.strain_col
         {
             return Err(SinkError::BadChunk {
                 sink: SINK,
@@ -722,7 +948,9 @@ impl Sink for RerunSink {
                 message: "chunk does not match the stream's schema".into(),
             });
         }
-        s.log_chunk(rec, chunk, opts).map_err(rerr(&target))?;
+        if s.log_chunk(rec, chunk, opts).map_err(rerr(&target))? {
+            self.send_pending(id)?;
+        }
         self.response_rows += chunk.len() as u64;
         self.rows_since_flush += chunk.len() as u64;
         if self.rows_since_flush >= FLUSH_EVERY_ROWS {
@@ -733,12 +961,12 @@ impl Sink for RerunSink {
     }
 
     fn window(&mut self, id: &StreamId, w: &WindowSummary) -> Result<(), SinkError> {
-        let target = self.target_name();
-        let (rec, s, _) = self.parts(id)?;
-        let _ = (rec, &target);
-        s.queue_window(WIN_PEAK, w.t_end_s, &w.link_peak_rel_m);
-        s.queue_window(WIN_STRAIN, w.t_end_s, &[w.abdomen_pelvis_peak_strain]);
-        Ok(())
+        let (_, s, opts) = self.parts(id)?;
+        s.peak_rel.push(w.t_end_s, &w.link_peak_rel_m);
+        s.peak_strain
+            .push(w.t_end_s, &[w.abdomen_pelvis_peak_strain]);
+        s.queue_levels(opts, w.t_end_s);
+        self.send_layout_live()
     }
 
     fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError> {
@@ -748,63 +976,43 @@ impl Sink for RerunSink {
             AlarmLevel::Warning => TextLogLevel::WARN,
             AlarmLevel::Critical => TextLogLevel::ERROR,
         };
-        let text = format!(
-            "[{}] {}: {} (value {}, threshold {})",
-            a.level.as_str(),
-            a.kind,
-            a.message,
-            a.value,
-            a.threshold
-        );
-        let time = TimeColumn::new_duration_secs(TIMELINE, [a.t_s]);
-        let cols = TextLog::new(text)
-            .with_level(level)
-            .columns_of_unit_batches()
-            .map_err(|e| SinkError::Rerun {
-                target: target.clone(),
-                message: e.to_string(),
-            })?;
-        rec.send_columns(format!("{}/alarms", s.base), [time], cols)
-            .map_err(rerr(&target))
+        // The time leads the line: the log's time column is narrow.
+        let text = format!("{:.2} s · {}", a.t_s, a.message);
+        s.log_text(rec, a.t_s, text, level).map_err(rerr(&target))
     }
 
-    fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
+    /// The `exposure` table's rows are not logged: the last running-exposure row of each
+    /// quantity holds the same values, at the same time.
+    fn exposure(&mut self, id: &StreamId, _rows: &[ExposureRow]) -> Result<(), SinkError> {
+        self.parts(id).map(|_| ())
+    }
+
+    fn running_exposure(
+        &mut self,
+        id: &StreamId,
+        rows: &[RunningExposure],
+    ) -> Result<(), SinkError> {
         let target = self.target_name();
         let (rec, s, _) = self.parts(id)?;
-        let t = [s.last_t_s];
-        let go = || -> Result<(), rerun::RecordingStreamError> {
-            for r in rows {
-                let base = format!("{}/exposure/{}", s.base, r.location);
-                for (q, v) in [
-                    ("aw_m_s2", r.aw_m_s2),
-                    ("mtvv_m_s2", r.mtvv_m_s2),
-                    ("vdv_m_s1_75", r.vdv_m_s1_75),
-                    ("crest_factor", r.crest_factor),
-                    ("a8_m_s2", r.a8_m_s2),
-                ] {
-                    send_scalars(rec, &format!("{base}/{q}"), &t, &[v])?;
-                }
-            }
-            Ok(())
-        };
-        go().map_err(rerr(&target))
+        s.queue_exposure(rec, rows).map_err(rerr(&target))
     }
 
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         let target = self.target_name();
+        let (_, s, _) = self.parts(id)?;
+        if let Some((t, v)) = s.strain_pick.take() {
+            s.strain.push(t, &[v]);
+        }
+        self.send_pending(id)?;
         let (rec, s, _) = self.parts(id)?;
-        s.send_pending(rec).map_err(rerr(&target))?;
         if !complete {
-            let time = TimeColumn::new_duration_secs(TIMELINE, [s.last_t_s]);
-            let cols = TextLog::new("stream ended incomplete: what arrived is kept")
-                .with_level(TextLogLevel::ERROR)
-                .columns_of_unit_batches()
-                .map_err(|e| SinkError::Rerun {
-                    target: target.clone(),
-                    message: e.to_string(),
-                })?;
-            rec.send_columns(format!("{}/alarms", s.base), [time], cols)
-                .map_err(rerr(&target))?;
+            s.log_text(
+                rec,
+                s.last_t_s,
+                "stream ended incomplete: what arrived is kept".into(),
+                TextLogLevel::ERROR,
+            )
+            .map_err(rerr(&target))?;
         }
         self.streams.remove(id);
         // Surface write errors (disk full...) now rather than at shutdown.
@@ -817,6 +1025,7 @@ impl Sink for RerunSink {
             for id in ids {
                 self.end_stream(&id, false)?;
             }
+            self.send_layout()?;
             self.flush()?;
             // Dropping the last handle closes the sink (the file writer thread joins).
             if let Some(rec) = self.rec.take() {

@@ -70,6 +70,7 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
     let id = StreamId::new(&trial, &a.chair).map_err(crate::exit::bad_input)?;
     let model =
         Arc::new(wheelvib_pipeline::load_model(a.params.as_deref()).map_err(pipeline_error)?);
+    let alarms = load_alarm_config(a.alarms.as_deref())?;
     let stage = StageConfig {
         window_s: a.window_s,
         initial_state: if a.at_rest {
@@ -79,7 +80,7 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         },
         locations: a.locations.clone(),
         alarm_locations: a.alarm_locations.clone(),
-        alarms: load_alarm_config(a.alarms.as_deref())?,
+        alarms,
     };
     // Validate before creating any output.
     let summary = wheelvib_ingest::validate(&a.input).map_err(|e| pipeline_error(e.into()))?;
@@ -97,6 +98,7 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
     if let Some(rrd) = &a.rrd {
         let opts = RerunOptions {
             decimate_to_hz: a.rerun_hz,
+            alarms,
             ..RerunOptions::default()
         };
         fan.add(
