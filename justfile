@@ -37,3 +37,24 @@ datasets:
 # The paper's analyses with this model (tables + out/paper_fig2_acceleration_ratio.png)
 paper:
     cargo run -- paper
+
+# Screenshots of the dashboard in the real Rerun viewer 0.36, without a GPU (default: the
+# default run's recording, made first if missing). Needs `apt-get install xvfb
+# mesa-vulkan-drivers xdotool` and `pip install rerun-sdk==0.36.3`; the viewer exits with
+# status 102 after saving, which is expected. PNGs go to OUT (not to the repository).
+shots FILE="out/wheelvib.rrd" OUT="out/shots":
+    #!/bin/sh
+    set -eu
+    [ -f "{{FILE}}" ] || cargo run -- run
+    mkdir -p "{{OUT}}"
+    n=90; while [ -e /tmp/.X$n-lock ]; do n=$((n + 1)); done
+    display=:$n
+    Xvfb "$display" -screen 0 1600x1000x24 >/dev/null 2>&1 & xvfb=$!
+    trap 'kill $xvfb 2>/dev/null || true' EXIT
+    export DISPLAY="$display" XDG_RUNTIME_DIR="$(mktemp -d)" HOME="$(mktemp -d)"
+    # Keep the pointer off the views: a hovered item shows a tooltip.
+    ( for i in 1 2 3 4 5 6 7 8 9 10; do sleep 1; xdotool mousemove 2 2 2>/dev/null || true; done ) &
+    name=$(basename "{{FILE}}" .rrd)
+    rerun --renderer vulkan --window-size 1600x1000 --new --screenshot-to "{{OUT}}/$name.png" "{{FILE}}" >/dev/null 2>&1 || [ $? -eq 102 ]
+    wait $!
+    echo "wrote {{OUT}}/$name.png"

@@ -14,6 +14,10 @@
 //!   uniform random phase each, n_i uniform over 0.011–2.83 cycles/m (ISO 8608's band).
 //! - `cracks`: a pavement with cracks every `crack_spacing_m` metres: raised-cosine dips
 //!   `amplitude_m` deep and `feature_width_m` wide.
+//! - `route`: a short ride out of a building, placed by distance travelled ([`ROUTE`]): a
+//!   smooth floor (ISO 8608 class A), a 2 cm door threshold at 2 m, rough pavement from 4 to
+//!   12 m (class C roughness faded in and out over 0.5 m, plus a 5 mm crack every 1.5 m),
+//!   then a curb drop of `amplitude_m` (default 15 cm) at 14 m onto the street.
 
 use std::f64::consts::PI;
 
@@ -63,6 +67,8 @@ pub enum SynthKind {
     Iso8608(RoadClass),
     /// Regularly spaced cracks.
     Cracks,
+    /// Door threshold, rough pavement and a curb drop in one short ride.
+    Route,
 }
 
 /// Parameters; `None` takes the kind's default (see [`SynthParams::resolved`]).
@@ -99,6 +105,66 @@ pub const ISO_BAND_CYCLES_M: (f64, f64) = (0.011, 2.83);
 /// Length of the curb edge's smoothing (m).
 pub const CURB_EDGE_M: f64 = 0.05;
 
+/// Where the `route` kind's events are, by distance travelled (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Route {
+    /// Start of the door threshold bump.
+    pub threshold_at_m: f64,
+    /// Its height.
+    pub threshold_m: f64,
+    /// Its length.
+    pub threshold_len_m: f64,
+    /// Where the rough pavement starts and ends.
+    pub pavement_m: (f64, f64),
+    /// Length over which its class C roughness fades in and out.
+    pub pavement_fade_m: f64,
+    /// Crack spacing, depth and width on the pavement.
+    pub crack_spacing_m: f64,
+    /// Crack depth.
+    pub crack_depth_m: f64,
+    /// Crack width.
+    pub crack_width_m: f64,
+    /// Where the curb drop is.
+    pub curb_at_m: f64,
+    /// Default curb drop (`amplitude_m`).
+    pub curb_drop_m: f64,
+}
+
+/// The `route` kind's layout.
+pub const ROUTE: Route = Route {
+    threshold_at_m: 2.0,
+    threshold_m: 0.02,
+    threshold_len_m: 0.10,
+    pavement_m: (4.0, 12.0),
+    pavement_fade_m: 0.5,
+    crack_spacing_m: 1.5,
+    crack_depth_m: 0.005,
+    crack_width_m: 0.02,
+    curb_at_m: 14.0,
+    curb_drop_m: 0.15,
+};
+
+/// The cosine components of an ISO 8608 road of `class`, drawn from `rng`.
+fn iso_components(class: RoadClass, rng: &mut StdRng) -> Vec<(f64, f64, f64)> {
+    let (n_lo, n_hi) = ISO_BAND_CYCLES_M;
+    let dn = (n_hi - n_lo) / ISO_COMPONENTS as f64;
+    let n0 = 0.1;
+    (0..ISO_COMPONENTS)
+        .map(|i| {
+            let ni = n_lo + (i as f64 + 0.5) * dn;
+            let gd = class.gd_n0_m3() * (ni / n0).powi(-2);
+            let amp = (2.0 * gd * dn).sqrt();
+            let phase = rng.random_range(0.0..2.0 * PI);
+            (amp, 2.0 * PI * ni, phase)
+        })
+        .collect()
+}
+
+/// Height of a road of `comps` at distance `x` (m).
+fn iso_height(comps: &[(f64, f64, f64)], x: f64) -> f64 {
+    comps.iter().map(|(a, k, ph)| a * (k * x + ph).cos()).sum()
+}
+
 impl SynthParams {
     /// Fills every `None` with the kind's default.
     pub fn resolved(&self, kind: SynthKind) -> SynthParams {
@@ -109,6 +175,7 @@ impl SynthParams {
             SynthKind::Threshold => (5.0, 0.02),
             SynthKind::Iso8608(_) => (30.0, f64::NAN),
             SynthKind::Cracks => (15.0, 0.005),
+            SynthKind::Route => (20.0, ROUTE.curb_drop_m),
         };
         let width = match kind {
             SynthKind::Cracks => 0.02,
@@ -242,23 +309,30 @@ pub fn synthesize(kind: SynthKind, params: &SynthParams) -> Result<ExcitationChu
         }
         SynthKind::Iso8608(class) => {
             let mut rng = StdRng::seed_from_u64(p.seed);
-            let (n_lo, n_hi) = ISO_BAND_CYCLES_M;
-            let dn = (n_hi - n_lo) / ISO_COMPONENTS as f64;
-            let n0 = 0.1;
-            let comps: Vec<(f64, f64, f64)> = (0..ISO_COMPONENTS)
-                .map(|i| {
-                    let ni = n_lo + (i as f64 + 0.5) * dn;
-                    let gd = class.gd_n0_m3() * (ni / n0).powi(-2);
-                    let amp = (2.0 * gd * dn).sqrt();
-                    let phase = rng.random_range(0.0..2.0 * PI);
-                    (amp, 2.0 * PI * ni, phase)
-                })
-                .collect();
+            let comps = iso_components(class, &mut rng);
+            with_speed(t_s.iter().map(|t| iso_height(&comps, v * t)).collect())
+        }
+        SynthKind::Route => {
+            let drop = positive("amplitude_m", p.amplitude_m)?;
+            let r = ROUTE;
+            let mut rng = StdRng::seed_from_u64(p.seed);
+            let floor = iso_components(RoadClass::A, &mut rng);
+            let rough = iso_components(RoadClass::C, &mut rng);
+            let (p0, p1) = r.pavement_m;
             with_speed(
                 t_s.iter()
                     .map(|t| {
                         let x = v * t;
-                        comps.iter().map(|(a, k, ph)| a * (k * x + ph).cos()).sum()
+                        let mut y = iso_height(&floor, x);
+                        y += r.threshold_m * bump((x - r.threshold_at_m) / r.threshold_len_m);
+                        if x > p0 && x < p1 {
+                            let fade = smooth_step((x - p0) / r.pavement_fade_m)
+                                * smooth_step((p1 - x) / r.pavement_fade_m);
+                            y += fade * iso_height(&rough, x);
+                            y -= r.crack_depth_m
+                                * bump((x - p0).rem_euclid(r.crack_spacing_m) / r.crack_width_m);
+                        }
+                        y - drop * smooth_step((x - r.curb_at_m) / CURB_EDGE_M)
                     })
                     .collect(),
             )
@@ -428,6 +502,12 @@ pub fn bundled_datasets() -> Vec<BundledDataset> {
             SynthKind::Cracks,
             d,
             "wheelvib synth cracks --out datasets/pavement_cracks.csv",
+        ),
+        b(
+            "route_threshold_pavement_curb.csv",
+            SynthKind::Route,
+            seeded,
+            "wheelvib synth route --seed 8608 --out datasets/route_threshold_pavement_curb.csv",
         ),
     ]
 }

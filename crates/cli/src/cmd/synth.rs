@@ -23,6 +23,9 @@ pub enum Kind {
     Iso8608,
     /// Pavement with regularly spaced cracks (`road_m` + `speed_m_s`).
     Cracks,
+    /// A short ride: door threshold at 2 m, rough pavement 4–12 m, curb drop at 14 m
+    /// (`--amplitude-m`, default 0.15) (`road_m` + `speed_m_s`; `--seed` sets the roughness).
+    Route,
 }
 
 /// ISO 8608 road class.
@@ -48,7 +51,8 @@ pub struct SynthArgs {
     /// Output file: `.csv` or `.parquet` (written whole or not at all).
     #[arg(long)]
     pub out: PathBuf,
-    /// Duration (s) [default: sine 10, sweep 30, curb 5, threshold 5, iso8608 30, cracks 15].
+    /// Duration (s) [default: sine 10, sweep 30, curb 5, threshold 5, iso8608 30, cracks 15,
+    /// route 20].
     #[arg(long, allow_negative_numbers = true)]
     pub duration_s: Option<f64>,
     /// Sampling rate (Hz) [default: 1000].
@@ -60,8 +64,8 @@ pub struct SynthArgs {
     /// Travel speed (m/s) for the `road_m` kinds [default: 1].
     #[arg(long, allow_negative_numbers = true)]
     pub speed_m_s: Option<f64>,
-    /// Amplitude / curb drop / bump height / crack depth (m)
-    /// [default: 0.005, 0.005, 0.05, 0.02, -, 0.005].
+    /// Amplitude / curb drop / bump height / crack depth / the route's curb drop (m)
+    /// [default: 0.005, 0.005, 0.05, 0.02, -, 0.005, 0.15].
     #[arg(long, allow_negative_numbers = true)]
     pub amplitude_m: Option<f64>,
     /// Sine frequency (Hz) [default: 2].
@@ -105,6 +109,7 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
             Class::C => RoadClass::C,
         }),
         Kind::Cracks => SynthKind::Cracks,
+        Kind::Route => SynthKind::Route,
     };
     let params = SynthParams {
         duration_s: args.duration_s,
