@@ -206,10 +206,19 @@ pub struct SinksConfig {
     /// Sink failure policy.
     #[serde(default)]
     pub on_error: OnErrorConfig,
+    /// Live viewer (`rerun_connect`): how long connecting, handing over data, flushing and
+    /// closing may each wait before the viewer counts as gone (s); at most 1 s once Ctrl-C
+    /// or SIGTERM was received.
+    #[serde(default = "default_rerun_timeout_s")]
+    pub rerun_timeout_s: f64,
 }
 
 fn default_decimate() -> f64 {
     100.0
+}
+
+fn default_rerun_timeout_s() -> f64 {
+    5.0
 }
 
 impl Default for SinksConfig {
@@ -221,6 +230,7 @@ impl Default for SinksConfig {
             rerun_hz: default_decimate(),
             zenoh_results: false,
             on_error: OnErrorConfig::default(),
+            rerun_timeout_s: default_rerun_timeout_s(),
         }
     }
 }
@@ -272,6 +282,15 @@ impl PipelineFile {
             return Err(bad(format!(
                 "solver.window_s must be a positive number, got {}",
                 self.solver.window_s
+            )));
+        }
+        if !(self.sinks.rerun_timeout_s.is_finite()
+            && self.sinks.rerun_timeout_s > 0.0
+            && self.sinks.rerun_timeout_s <= 86_400.0)
+        {
+            return Err(bad(format!(
+                "sinks.rerun_timeout_s must be a positive number of seconds (at most a day), got {}",
+                self.sinks.rerun_timeout_s
             )));
         }
         if !(self.sinks.rerun_hz.is_finite() && self.sinks.rerun_hz > 0.0) {

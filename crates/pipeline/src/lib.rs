@@ -71,6 +71,26 @@ pub enum PipelineError {
     /// Zenoh failed.
     #[error("zenoh: {0}")]
     Zenoh(String),
+    /// A sink failed and stopped the run (`on_error = "stop"`): its error with every cause,
+    /// and what became of the other outputs.
+    #[error("{error}; {outputs}")]
+    SinkStopped {
+        /// The failed sink's error and its causes, on one line.
+        error: String,
+        /// Whether the other outputs are complete, and where they are.
+        outputs: String,
+    },
+    /// After Ctrl-C or SIGTERM, some stage did not finish within the grace period; the
+    /// process ends without it.
+    #[error(
+        "stopping: {what} did not finish within {grace_s} s of the signal and was left; its files stay hidden (.inprogress) for the next run to clean"
+    )]
+    ShutdownTimeout {
+        /// The stages left.
+        what: String,
+        /// The grace period (s).
+        grace_s: u64,
+    },
     /// An internal stage stopped unexpectedly.
     #[error("internal: {0}")]
     Internal(String),
@@ -89,7 +109,11 @@ impl PipelineError {
             | PipelineError::UnknownLocation(_)
             | PipelineError::NoSpeed => true,
             PipelineError::Ingest(e) => e.is_bad_input(),
-            PipelineError::Sink(_) | PipelineError::Zenoh(_) | PipelineError::Internal(_) => false,
+            PipelineError::Sink(_)
+            | PipelineError::SinkStopped { .. }
+            | PipelineError::ShutdownTimeout { .. }
+            | PipelineError::Zenoh(_)
+            | PipelineError::Internal(_) => false,
         }
     }
 }

@@ -157,9 +157,14 @@ pub async fn record(
         .map_err(|e| PipelineError::Internal(e.to_string()))?;
 
     tokio::pin!(shutdown);
+    let mut signalled = false;
     loop {
         tokio::select! {
-            () = &mut shutdown => break,
+            () = &mut shutdown => {
+                wheelvib_sink::shutdown::request();
+                signalled = true;
+                break;
+            }
             () = done.notified() => break,
             s = responses.recv_async() => {
                 let Ok(s) = s else { break };
@@ -176,8 +181,19 @@ pub async fn record(
     drop(responses);
     drop(alarms);
     drop(tx);
-    let (streams, warnings) = tokio::task::spawn_blocking(move || worker.join())
-        .await
+    // Let the writer finish, still listening for Ctrl-C / SIGTERM (which cuts the sinks'
+    // waits on a live viewer short).
+    let mut join = tokio::task::spawn_blocking(move || worker.join());
+    let joined = loop {
+        tokio::select! {
+            r = &mut join => break r,
+            () = &mut shutdown, if !signalled => {
+                signalled = true;
+                wheelvib_sink::shutdown::request();
+            }
+        }
+    };
+    let (streams, warnings) = joined
         .map_err(|e| PipelineError::Internal(e.to_string()))?
         .map_err(|_| PipelineError::Internal("record thread panicked".into()))??;
     let _ = session.close().await;

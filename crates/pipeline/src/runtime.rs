@@ -128,6 +128,7 @@ pub fn build_sink_list(
     let rerun_opts = RerunOptions {
         decimate_to_hz: cfg.rerun_hz,
         alarms: *alarms,
+        viewer_timeout: std::time::Duration::from_secs_f64(cfg.rerun_timeout_s),
         ..RerunOptions::default()
     };
     if let Some(rrd) = &cfg.rrd {
@@ -148,6 +149,45 @@ pub fn build_sink_list(
         ));
     }
     Ok(fan)
+}
+
+/// What each sink of [`build_sink_list`] writes, in the same order (for messages).
+pub fn sink_outputs(cfg: &SinksConfig) -> Vec<String> {
+    let mut out = Vec::new();
+    if let Some(dir) = &cfg.parquet_dir {
+        out.push(format!("Parquet in {}", dir.display()));
+    }
+    if let Some(rrd) = &cfg.rrd {
+        out.push(format!("Rerun recording {}", rrd.display()));
+    }
+    if let Some(url) = &cfg.rerun_connect {
+        out.push(format!("Rerun viewer {url}"));
+    }
+    if cfg.zenoh_results {
+        out.push("Zenoh results".to_string());
+    }
+    out
+}
+
+/// After Ctrl-C or SIGTERM, how long the solver and the sinks get to finish (each wait on
+/// a live viewer is then at most 1 s); what is still running after that is left.
+const SHUTDOWN_GRACE: std::time::Duration = std::time::Duration::from_secs(8);
+
+/// Joins `h`; once the shared `deadline` is set and passes, gives up (`None`: the thread
+/// is left running and ends with the process).
+fn join_until<T>(
+    h: std::thread::JoinHandle<T>,
+    deadline: &std::sync::Mutex<Option<std::time::Instant>>,
+) -> Option<std::thread::Result<T>> {
+    // A signal may set the deadline while this waits: look every 20 ms.
+    while !h.is_finished() {
+        let d = deadline.lock().ok().and_then(|d| *d);
+        if d.is_some_and(|d| std::time::Instant::now() >= d) {
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    Some(h.join())
 }
 
 /// Messages queued per sink thread (each holds at most one window of responses).
@@ -182,7 +222,7 @@ fn spawn_sinks(
 ) -> Result<
     (
         SinkTx,
-        Vec<std::thread::JoinHandle<Result<Vec<String>, PipelineError>>>,
+        Vec<std::thread::JoinHandle<Result<SinkDone, PipelineError>>>,
     ),
     PipelineError,
 > {
@@ -302,8 +342,12 @@ pub async fn run(
             .map_err(|e| PipelineError::Internal(e.to_string()))?
     };
 
+    // Cancels the in-process replay (its blocking thread must be done before the runtime
+    // shuts down: a replay sleeping towards its next real-time chunk would find it gone).
+    let replay_cancel = Arc::new(Notify::new());
     let replay_task = replay.map(|(prepared, id)| {
         let session = session.clone();
+        let cancel = replay_cancel.clone();
         let speed = match parse_speed(&p.source.speed) {
             Ok(Some(x)) => Speed::Realtime(x),
             _ => Speed::Max,
@@ -319,13 +363,12 @@ pub async fn run(
         // (back-pressure), which must not stall a runtime worker.
         let handle = tokio::runtime::Handle::current();
         tokio::task::spawn_blocking(move || {
-            handle.block_on(wheelvib_ingest::replay_prepared(
-                &session,
-                &id,
-                prepared,
-                opts,
-                |_| {},
-            ))
+            handle.block_on(async {
+                tokio::select! {
+                    r = wheelvib_ingest::replay_prepared(&session, &id, prepared, opts, |_| {}) => Some(r),
+                    () = cancel.notified() => None,
+                }
+            })
         })
     });
 
@@ -333,6 +376,7 @@ pub async fn run(
     let mut warnings = notes;
     let mut replay_task = replay_task;
     let mut replay_error = None;
+    let mut signalled = None;
     tokio::pin!(shutdown);
     loop {
         let replay_done = async {
@@ -342,13 +386,18 @@ pub async fn run(
             }
         };
         tokio::select! {
-            () = &mut shutdown => break,
+            () = &mut shutdown, if signalled.is_none() => {
+                // Every sink's waits on the outside world are cut short from here on.
+                wheelvib_sink::shutdown::request();
+                signalled = Some(std::time::Instant::now() + SHUTDOWN_GRACE);
+                break;
+            }
             () = stop.notified() => break,
             res = replay_done => {
                 replay_task = None;
                 match res {
-                    Ok(Ok(_)) => continue,
-                    Ok(Err(e)) => { replay_error = Some(PipelineError::from(e)); break; }
+                    Ok(Some(Ok(_)) | None) => continue,
+                    Ok(Some(Err(e))) => { replay_error = Some(PipelineError::from(e)); break; }
                     Err(e) => { replay_error = Some(PipelineError::Internal(format!("replay task: {e}"))); break; }
                 }
             }
@@ -367,8 +416,8 @@ pub async fn run(
             >= stats.streams_seen.load(Ordering::Relaxed);
     if let (true, Some(task)) = (all_ended && replay_error.is_none(), replay_task.as_mut()) {
         match tokio::time::timeout(std::time::Duration::from_secs(5), task).await {
-            Ok(Ok(Ok(_))) => replay_task = None,
-            Ok(Ok(Err(e))) => {
+            Ok(Ok(Some(Ok(_)))) => replay_task = None,
+            Ok(Ok(Some(Err(e)))) => {
                 replay_task = None;
                 replay_error = Some(PipelineError::from(e));
             }
@@ -376,35 +425,123 @@ pub async fn run(
         }
     }
     if let Some(task) = replay_task {
-        task.abort();
+        replay_cancel.notify_one();
+        // A replay still inside a Zenoh put after this ends with the process.
+        let _ = tokio::time::timeout(std::time::Duration::from_secs(5), task).await;
         warnings.push("replay stopped before the end of the recording".to_string());
     }
-    let reports = tokio::task::spawn_blocking(move || solver_thread.join())
-        .await
-        .map_err(|e| PipelineError::Internal(e.to_string()))?
-        .map_err(|_| PipelineError::Internal("solver thread panicked".into()))?;
-    // Every sink thread finishes (so each sink's files are complete) before the first
-    // error among them is returned.
-    let sink_results = tokio::task::spawn_blocking(move || {
-        sink_threads
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .map_err(|_| PipelineError::Internal("sink thread panicked".into()))
-                    .and_then(|r| r)
-            })
-            .collect::<Vec<_>>()
-    })
-    .await
-    .map_err(|e| PipelineError::Internal(e.to_string()))?;
-    let mut sink_warnings = Vec::new();
-    for r in sink_results {
-        sink_warnings.extend(r?);
+    // Let the solver and every sink thread finish (so each sink's files are complete),
+    // still listening for Ctrl-C / SIGTERM: a signal now cuts the sinks' waits short and
+    // starts the grace period after which what still runs is left.
+    let deadline = Arc::new(std::sync::Mutex::new(signalled));
+    let mut joins = {
+        let deadline = deadline.clone();
+        tokio::task::spawn_blocking(move || {
+            let solver = join_until(solver_thread, &deadline);
+            let sinks: Vec<_> = sink_threads
+                .into_iter()
+                .map(|h| join_until(h, &deadline))
+                .collect();
+            (solver, sinks)
+        })
+    };
+    let mut listening = signalled.is_none();
+    let (solver, sink_results) = loop {
+        tokio::select! {
+            r = &mut joins => break r.map_err(|e| PipelineError::Internal(e.to_string()))?,
+            () = &mut shutdown, if listening => {
+                listening = false;
+                wheelvib_sink::shutdown::request();
+                if let Ok(mut d) = deadline.lock() {
+                    *d = Some(std::time::Instant::now() + SHUTDOWN_GRACE);
+                }
+            }
+        }
+    };
+    let outputs = sink_outputs(&p.sinks);
+    let mut left = Vec::new();
+    if solver.is_none() {
+        left.push("the solver".to_string());
     }
-    let streams = reports?;
+    let mut sink_warnings = Vec::new();
+    let mut dropped_warnings = Vec::new();
+    let mut failed = None;
+    let mut also_failed = Vec::new();
+    let mut complete = Vec::new();
+    for (i, r) in sink_results.into_iter().enumerate() {
+        let what = outputs
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| format!("sink {i}"));
+        match r {
+            None => left.push(what),
+            Some(Err(_)) => {
+                let e = PipelineError::Internal("sink thread panicked".into());
+                if failed.is_none() {
+                    failed = Some(e);
+                } else {
+                    also_failed.push(format!("{what}: {e}"));
+                }
+            }
+            Some(Ok(Ok(done))) => {
+                if done.dropped {
+                    dropped_warnings.extend(done.warnings);
+                } else {
+                    sink_warnings.extend(done.warnings);
+                    complete.push(what);
+                }
+            }
+            Some(Ok(Err(e))) => {
+                if failed.is_none() {
+                    failed = Some(e);
+                } else {
+                    also_failed.push(format!("{what}: {}", one_line(&e)));
+                }
+            }
+        }
+    }
+    if !left.is_empty() {
+        return Err(PipelineError::ShutdownTimeout {
+            what: left.join(", "),
+            grace_s: SHUTDOWN_GRACE.as_secs(),
+        });
+    }
+    if let Some(e) = failed {
+        return Err(match e {
+            PipelineError::Sink(e) => PipelineError::SinkStopped {
+                error: wheelvib_sink::error_chain(&e),
+                outputs: if also_failed.is_empty() {
+                    outputs_note(&complete)
+                } else {
+                    let mut note = format!(
+                        "the other outputs failed too and were removed ({})",
+                        also_failed.join("; ")
+                    );
+                    if !complete.is_empty() {
+                        note = format!("{note}; {}", outputs_note(&complete));
+                    }
+                    note
+                },
+            },
+            other => other,
+        });
+    }
+    let streams = match solver {
+        Some(Ok(r)) => r?,
+        _ => return Err(PipelineError::Internal("solver thread panicked".into())),
+    };
     if let Some(e) = replay_error {
         return Err(e);
     }
+    // A dropped sink's warning says what became of the others.
+    let note = outputs_note(&complete);
+    warnings.extend(dropped_warnings.into_iter().map(|w| {
+        if w.starts_with("sink ") && w.contains(" was dropped: ") {
+            format!("{w}; {note}")
+        } else {
+            w
+        }
+    }));
     warnings.extend(sink_warnings);
     let _ = session.close().await;
     Ok(RunSummary {
@@ -590,9 +727,27 @@ fn count(stats: &RunStats, o: &Output) {
     }
 }
 
-/// Human-readable notes about sinks dropped under `on_error = "drop"`.
+/// An error with its causes, each once.
+fn one_line(e: &PipelineError) -> String {
+    wheelvib_sink::error_chain(e)
+}
+
+/// "The other outputs are complete (…)", for messages about a failed or dropped sink.
+fn outputs_note(complete: &[String]) -> String {
+    if complete.is_empty() {
+        "no other output was configured".to_string()
+    } else {
+        format!(
+            "the other outputs are complete ({}; a stream cut short is marked incomplete)",
+            complete.join(", ")
+        )
+    }
+}
+
+/// Human-readable notes about sinks dropped under `on_error = "drop"`, and the sinks' own
+/// notes.
 pub fn sink_warnings(report: &wheelvib_sink::SinkReport) -> Vec<String> {
-    report
+    let mut out: Vec<String> = report
         .dropped
         .iter()
         .map(|d| {
@@ -601,17 +756,30 @@ pub fn sink_warnings(report: &wheelvib_sink::SinkReport) -> Vec<String> {
                 d.sink, d.during, d.error
             )
         })
-        .collect()
+        .collect();
+    out.extend(report.notes.iter().cloned());
+    for c in &report.children {
+        out.extend(c.notes.iter().cloned());
+    }
+    out
 }
 
 /// One sink's thread: applies every message to its fan-out of one sink. A sink dropped
 /// under `on_error = "drop"` leaves the fan-out empty; the loop keeps draining its queue
 /// so the solver never blocks on it.
+/// How a sink thread ended without stopping the run.
+struct SinkDone {
+    /// Its sink was dropped under `on_error = "drop"`.
+    dropped: bool,
+    /// Dropped-sink warnings and the sink's own notes.
+    warnings: Vec<String>,
+}
+
 fn sink_loop(
     rx: std::sync::mpsc::Receiver<Arc<SinkMsg>>,
     mut fan: FanOut,
     stop: Arc<Notify>,
-) -> Result<Vec<String>, PipelineError> {
+) -> Result<SinkDone, PipelineError> {
     let r = (|| -> Result<(), PipelineError> {
         for msg in rx.iter() {
             match &*msg {
@@ -627,8 +795,13 @@ fn sink_loop(
         stop.notify_one();
         // Keep what the other sinks have.
         let _ = fan.finish();
-        return r.map(|()| Vec::new());
+        return Err(r
+            .err()
+            .unwrap_or_else(|| PipelineError::Internal("sink stopped".into())));
     }
     let report = fan.finish()?;
-    Ok(sink_warnings(&report))
+    Ok(SinkDone {
+        dropped: !report.dropped.is_empty(),
+        warnings: sink_warnings(&report),
+    })
 }

@@ -79,7 +79,10 @@ pub fn simulate(
         windows: 0,
         alarms: 0,
     };
-    let mut emit = |outs: Vec<Output>, done: &mut SimulateSummary| -> Result<(), PipelineError> {
+    let emit = |sink: &mut dyn Sink,
+                outs: Vec<Output>,
+                done: &mut SimulateSummary|
+     -> Result<(), PipelineError> {
         for o in &outs {
             match o {
                 Output::Window(_) => done.windows += 1,
@@ -91,15 +94,56 @@ pub fn simulate(
         }
         Ok(())
     };
-    for chunk in reader {
-        let chunk = chunk?;
-        let outs = proc.push(&chunk)?;
-        emit(outs, &mut done)?;
-        progress(proc.samples(), total);
+    let run = || -> Result<SimulateSummary, PipelineError> {
+        for chunk in reader {
+            let chunk = chunk?;
+            let outs = proc.push(&chunk)?;
+            emit(sink, outs, &mut done)?;
+            progress(proc.samples(), total);
+        }
+        let outs = proc.finish()?;
+        emit(sink, outs, &mut done)?;
+        sink.end_stream(id, true)?;
+        Ok(done)
+    };
+    let result = run();
+    match result {
+        Ok(done) => {
+            sink.finish()?;
+            Ok(done)
+        }
+        Err(e) => {
+            // A failed sink has removed its in-progress files; the others complete theirs
+            // (the stream marked incomplete), and the message says so.
+            let others = match sink.finish() {
+                Ok(report) if report.files.is_empty() => "no other output was written".into(),
+                Ok(report) => {
+                    let mut names: Vec<String> = report
+                        .files
+                        .iter()
+                        .take(3)
+                        .map(|f| f.display().to_string())
+                        .collect();
+                    if report.files.len() > 3 {
+                        names.push(format!("{} more", report.files.len() - 3));
+                    }
+                    format!(
+                        "the other outputs are complete ({}; the stream is marked incomplete)",
+                        names.join(", ")
+                    )
+                }
+                Err(e) => format!(
+                    "the other outputs failed too and were removed: {}",
+                    wheelvib_sink::error_chain(&e)
+                ),
+            };
+            Err(match e {
+                PipelineError::Sink(e) => PipelineError::SinkStopped {
+                    error: wheelvib_sink::error_chain(&e),
+                    outputs: others,
+                },
+                other => other,
+            })
+        }
     }
-    let outs = proc.finish()?;
-    emit(outs, &mut done)?;
-    sink.end_stream(id, true)?;
-    sink.finish()?;
-    Ok(done)
 }

@@ -1,4 +1,8 @@
 //! Sink errors: each names the sink and, where there is one, the path.
+//!
+//! A variant that wraps another error returns it from `source()` and leaves it out of its
+//! own message, so a printer that walks the chain ([`error_chain`], `anyhow`'s `{:#}`) shows
+//! every cause once.
 
 use std::path::PathBuf;
 
@@ -8,7 +12,7 @@ use wheelvib_wire::stream::StreamId;
 #[derive(Debug, thiserror::Error)]
 pub enum SinkError {
     /// A file or folder operation failed.
-    #[error("{sink} sink: {op} {}: {source}", path.display())]
+    #[error("{sink} sink: {op} {}", path.display())]
     Io {
         /// Sink name.
         sink: &'static str,
@@ -79,7 +83,7 @@ pub enum SinkError {
         message: String,
     },
     /// A sink in a [`crate::FanOut`] failed; wraps its error.
-    #[error("sink {sink:?} failed: {source}")]
+    #[error("sink {sink:?} failed")]
     Child {
         /// The failing sink's name.
         sink: String,
@@ -108,5 +112,61 @@ impl SinkError {
             path: path.into(),
             source,
         }
+    }
+}
+
+/// `e` and its causes on one line, `outer: cause: cause`, each cause once (a cause whose
+/// text the line already holds, because some error type repeats its source in its own
+/// message, is skipped).
+pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = e.to_string();
+    let mut next = e.source();
+    while let Some(cause) = next {
+        let text = cause.to_string();
+        if !text.is_empty() && !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+        next = cause.source();
+    }
+    line
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_cause_is_printed_once() {
+        let io = SinkError::io(
+            "parquet",
+            "write",
+            "/out/.part-00000.parquet.inprogress",
+            std::io::Error::other("No space left on device"),
+        );
+        let e = SinkError::Child {
+            sink: "parquet".into(),
+            source: Box::new(io),
+        };
+        let line = error_chain(&e);
+        assert_eq!(
+            line,
+            "sink \"parquet\" failed: parquet sink: write /out/.part-00000.parquet.inprogress: No space left on device"
+        );
+        // The same through anyhow's alternate format, as the CLI prints it.
+        let any = format!("{:#}", anyhow_like(&e));
+        assert_eq!(any.matches("No space left").count(), 1, "{any}");
+    }
+
+    /// `{:#}`-style rendering of a chain without each layer deduplicated.
+    fn anyhow_like(e: &(dyn std::error::Error + 'static)) -> String {
+        let mut parts = vec![e.to_string()];
+        let mut next = e.source();
+        while let Some(c) = next {
+            parts.push(c.to_string());
+            next = c.source();
+        }
+        parts.join(": ")
     }
 }

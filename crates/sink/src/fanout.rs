@@ -4,9 +4,12 @@ use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
-use crate::{Sink, SinkError, SinkReport, StreamInfo};
+use crate::{Sink, SinkError, SinkReport, StreamInfo, error_chain};
 
 /// What a [`FanOut`] does when one of its sinks fails.
+///
+/// Either way the failed sink is removed and dropped at once, which removes the files it
+/// had in progress; the other sinks keep theirs and complete them at [`Sink::finish`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum OnError {
     /// Return the error: the run stops.
@@ -22,7 +25,7 @@ pub enum OnError {
 pub struct DroppedSink {
     /// Its name.
     pub sink: String,
-    /// The error it failed with (rendered, with path).
+    /// The error it failed with (rendered with its causes, with path or URL).
     pub error: String,
     /// Which call failed (`begin_stream`, `response`, ...).
     pub during: &'static str,
@@ -77,22 +80,25 @@ impl FanOut {
             let entry = &mut self.sinks[i];
             match f(entry.sink.as_mut()) {
                 Ok(()) => i += 1,
-                Err(e) => match entry.on_error {
-                    OnError::Stop => {
-                        return Err(SinkError::Child {
-                            sink: entry.sink.name().to_string(),
-                            source: Box::new(e),
-                        });
-                    }
-                    OnError::Drop => {
-                        let entry = self.sinks.remove(i);
-                        self.dropped.push(DroppedSink {
-                            sink: entry.sink.name().to_string(),
-                            error: e.to_string(),
+                Err(e) => {
+                    // Dropping the failed sink removes its in-progress files.
+                    let entry = self.sinks.remove(i);
+                    let sink = entry.sink.name().to_string();
+                    drop(entry.sink);
+                    match entry.on_error {
+                        OnError::Stop => {
+                            return Err(SinkError::Child {
+                                sink,
+                                source: Box::new(e),
+                            });
+                        }
+                        OnError::Drop => self.dropped.push(DroppedSink {
+                            sink,
+                            error: error_chain(&e),
                             during,
-                        });
+                        }),
                     }
-                },
+                }
             }
         }
         Ok(())
@@ -129,7 +135,8 @@ impl Sink for FanOut {
         self.each("end_stream", |s| s.end_stream(id, complete))
     }
     /// Finishes every live sink. With a `Stop` sink failing, the other sinks are still
-    /// finished (so their files are complete) before the first such error is returned.
+    /// finished (so their files are complete) before the first such error is returned; a
+    /// sink whose finish fails is dropped, removing what it had in progress.
     fn finish(&mut self) -> Result<SinkReport, SinkError> {
         let mut report = SinkReport {
             sink: "fanout".into(),
@@ -138,7 +145,10 @@ impl Sink for FanOut {
         let mut first_err = None;
         for entry in std::mem::take(&mut self.sinks) {
             let mut sink = entry.sink;
-            match sink.finish() {
+            let result = sink.finish();
+            let name = sink.name().to_string();
+            drop(sink);
+            match result {
                 Ok(child) => {
                     report.streams = report.streams.max(child.streams);
                     report.response_rows = report.response_rows.max(child.response_rows);
@@ -149,14 +159,14 @@ impl Sink for FanOut {
                     OnError::Stop => {
                         if first_err.is_none() {
                             first_err = Some(SinkError::Child {
-                                sink: sink.name().to_string(),
+                                sink: name,
                                 source: Box::new(e),
                             });
                         }
                     }
                     OnError::Drop => self.dropped.push(DroppedSink {
-                        sink: sink.name().to_string(),
-                        error: e.to_string(),
+                        sink: name,
+                        error: error_chain(&e),
                         during: "finish",
                     }),
                 },
@@ -237,12 +247,18 @@ mod tests {
         let (info, chunk) = info("tr", "c", 4);
         fan.begin_stream(&info).unwrap();
         fan.response(&info.id, &chunk).unwrap();
-        let err = fan.response(&info.id, &chunk).unwrap_err().to_string();
-        assert!(err.contains("failing"), "{err}");
-        assert!(err.contains("/nowhere/tr"), "{err}");
-        assert!(err.contains("disk full"), "{err}");
-        assert_eq!(fan.len(), 2);
+        let err = error_chain(&fan.response(&info.id, &chunk).unwrap_err());
+        assert_eq!(
+            err,
+            "sink \"failing\" failed: failing sink: write /nowhere/tr: disk full"
+        );
+        // The failed sink is gone (dropped: its in-progress files removed); the other one
+        // still finishes.
+        assert_eq!(fan.len(), 1);
         assert!(fan.dropped().is_empty());
+        fan.end_stream(&info.id, false).unwrap();
+        fan.finish().unwrap();
+        assert!(mem.recorded().finished);
     }
 
     #[test]

@@ -42,6 +42,7 @@ mod fanout;
 mod memory;
 pub mod parquet;
 pub mod rerun_sink;
+pub mod shutdown;
 pub mod units;
 pub mod zenoh_sink;
 
@@ -51,11 +52,11 @@ use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
-pub use error::SinkError;
+pub use error::{SinkError, error_chain};
 pub use fanout::{DroppedSink, FanOut, OnError};
 pub use memory::{MemorySink, Recorded, RecordedStream};
 pub use parquet::{ParquetCompression, ParquetOptions, ParquetSink};
-pub use rerun_sink::{RerunOptions, RerunSink};
+pub use rerun_sink::{RerunOptions, RerunSink, ViewerWait, viewer_waits};
 pub use zenoh_sink::{ZenohOptions, ZenohSink};
 
 /// Everything a sink needs to know about a stream before its first row.
@@ -88,6 +89,9 @@ pub struct SinkReport {
     pub dropped: Vec<DroppedSink>,
     /// Reports of the sinks behind a [`FanOut`].
     pub children: Vec<SinkReport>,
+    /// What the user should know that is not an error (e.g. a viewer that did not take the
+    /// last data while the run was stopping).
+    pub notes: Vec<String>,
 }
 
 /// A destination for one run's results. Synchronous: the pipeline runs each sink on its own
@@ -95,6 +99,11 @@ pub struct SinkReport {
 ///
 /// Calls for one stream arrive in order: `begin_stream`, data, `end_stream`. Calls for
 /// different streams may interleave.
+///
+/// Files are complete or absent: a sink dropped without a successful [`Sink::finish`] (it
+/// failed, or the run stopped on another sink's error) removes the files it still has in
+/// progress. No call blocks without bound: a sink waiting on something outside the
+/// process (a viewer) gives up after a documented timeout.
 pub trait Sink: Send {
     /// Short name for reports and errors.
     fn name(&self) -> &str;

@@ -393,6 +393,34 @@ impl Sink for ParquetSink {
     }
 }
 
+impl ParquetSink {
+    /// Removes every part still in progress (the sink failed, or is dropped unfinished):
+    /// the tables are complete or absent. Parts already handed over for their fsync and
+    /// rename land first; a part whose fsync or rename failed was removed then.
+    fn abort(&mut self) {
+        for (_, mut s) in std::mem::take(&mut self.streams) {
+            for t in [
+                &mut s.response,
+                &mut s.windows,
+                &mut s.alarms,
+                &mut s.exposure,
+            ] {
+                t.abort();
+            }
+        }
+        let _ = self.closer.take(true);
+        self.finished = true;
+    }
+}
+
+impl Drop for ParquetSink {
+    fn drop(&mut self) {
+        if !self.finished {
+            self.abort();
+        }
+    }
+}
+
 /// A finished part waiting for fsync and rename.
 struct CloseJob {
     file: File,
@@ -498,12 +526,14 @@ impl Closer {
     }
 
     fn make_durable(job: CloseJob) -> Result<PathBuf, SinkError> {
-        job.file
-            .sync_all()
-            .map_err(|e| SinkError::io(SINK, "fsync", &job.tmp, e))?;
+        // A part that cannot be made durable is removed: complete or absent.
+        let fail = |op, e| {
+            let _ = fs::remove_file(&job.tmp);
+            SinkError::io(SINK, op, &job.tmp, e)
+        };
+        job.file.sync_all().map_err(|e| fail("fsync", e))?;
         drop(job.file);
-        fs::rename(&job.tmp, &job.final_path)
-            .map_err(|e| SinkError::io(SINK, "rename", &job.tmp, e))?;
+        fs::rename(&job.tmp, &job.final_path).map_err(|e| fail("rename", e))?;
         File::open(&job.dir)
             .and_then(|d| d.sync_all())
             .map_err(|e| SinkError::io(SINK, "fsync folder", &job.dir, e))?;
@@ -746,6 +776,12 @@ struct Table {
     closer: Arc<Closer>,
     /// Parts a previous run left (indices), removed when this stream closes if not replaced.
     stale: Vec<PathBuf>,
+}
+
+impl Drop for Table {
+    fn drop(&mut self) {
+        self.abort();
+    }
 }
 
 fn part_name(i: usize) -> String {
@@ -1005,11 +1041,27 @@ impl Table {
         Ok(())
     }
 
-    /// Ends the open part: footer with metadata, flush, fsync, rename into place.
+    /// Removes the part in progress, if any (a table dropped unclosed does the same).
+    fn abort(&mut self) {
+        if let Some(part) = self.open.take() {
+            drop(part.writer);
+            let _ = fs::remove_file(&part.tmp);
+        }
+    }
+
+    /// Ends the open part: footer with metadata, flush, fsync, rename into place. A part
+    /// that cannot be ended is removed.
     fn close_part(&mut self, stream_end: &str) -> Result<(), SinkError> {
         let Some(part) = self.open.take() else {
             return Ok(());
         };
+        let tmp = part.tmp.clone();
+        self.end_part(part, stream_end).inspect_err(|_| {
+            let _ = fs::remove_file(&tmp);
+        })
+    }
+
+    fn end_part(&mut self, part: OpenPart, stream_end: &str) -> Result<(), SinkError> {
         let mut meta = self.static_meta.clone();
         meta.push(("wheelvib.part".into(), (self.next_part - 1).to_string()));
         meta.push(("wheelvib.rows".into(), part.rows.to_string()));

@@ -32,7 +32,11 @@
 
 mod blueprint;
 mod dashboard;
+mod file;
 mod side_view;
+mod viewer;
+
+pub use viewer::{ViewerWait, viewer_waits};
 
 use std::collections::BTreeMap;
 use std::fs::{self, File};
@@ -75,6 +79,9 @@ pub struct RerunOptions {
     pub alarms: AlarmConfig,
     /// Send the dashboard layout (a blueprint) with the recording.
     pub blueprint: bool,
+    /// A live viewer: how long connecting, handing over data, flushing and closing may each
+    /// wait before the viewer counts as gone (at most 1 s once shutdown is requested).
+    pub viewer_timeout: Duration,
 }
 
 impl Default for RerunOptions {
@@ -86,17 +93,25 @@ impl Default for RerunOptions {
             disp_scale: 10.0,
             alarms: AlarmConfig::default(),
             blueprint: true,
+            viewer_timeout: DEFAULT_VIEWER_TIMEOUT,
         }
     }
 }
+
+/// Default [`RerunOptions::viewer_timeout`].
+pub const DEFAULT_VIEWER_TIMEOUT: Duration = Duration::from_secs(5);
 
 enum Target {
     File {
         final_path: PathBuf,
         tmp: PathBuf,
+        state: std::sync::Arc<file::FileState>,
     },
     Viewer {
         url: String,
+        link: viewer::ViewerLink,
+        state: std::sync::Arc<viewer::LinkState>,
+        connected: bool,
     },
     Memory {
         storage: rerun::sink::MemorySinkStorage,
@@ -118,6 +133,9 @@ pub struct RerunSink {
     rows_since_flush: u64,
     rrd_bytes: Option<Vec<u8>>,
     files: Vec<PathBuf>,
+    /// What went wrong with a live viewer after shutdown was requested (not an error then:
+    /// the other outputs are complete; reported at the end).
+    notes: Vec<String>,
 }
 
 /// Response rows (over all streams) after which the sink waits for Rerun's writer to catch
@@ -155,28 +173,41 @@ impl RerunSink {
             |n| n.to_string_lossy().into_owned(),
         );
         let tmp = dir.join(format!(".{name}.inprogress"));
-        // Fail early, with the path, if the folder is not writable.
-        File::create(&tmp).map_err(|e| SinkError::io(SINK, "create", &tmp, e))?;
-        let target = tmp.display().to_string();
-        let rec = builder().save(&tmp).map_err(rerr(&target))?;
+        // Fails early, with the path, if the folder is not writable.
+        let (link, state) =
+            file::FileLink::create(&tmp).map_err(|e| SinkError::io(SINK, "create", &tmp, e))?;
+        let sinks: Vec<Box<dyn rerun::sink::LogSink>> = vec![Box::new(link)];
+        let rec = builder()
+            .set_sinks(sinks)
+            .map_err(rerr(&tmp.display().to_string()))?;
         Ok(Self::with(
             rec,
             Target::File {
                 final_path: path.to_path_buf(),
                 tmp,
+                state,
             },
             opts,
         ))
     }
 
     /// Streams live to a running viewer over gRPC, e.g. `rerun+http://127.0.0.1:9876/proxy`
-    /// (start it with `rerun`, version 0.36).
+    /// (start it with `rerun`, version 0.36). Connecting starts here and is awaited, at most
+    /// `opts.viewer_timeout`, when the first stream begins; every later wait on the viewer
+    /// has the same limit.
     pub fn connect(url: &str, opts: RerunOptions) -> Result<Self, SinkError> {
-        let rec = builder().connect_grpc_opts(url).map_err(rerr(url))?;
+        let (link, state) =
+            viewer::ViewerLink::start(url, opts.viewer_timeout).map_err(rerr(url))?;
+        // Built around the link directly: `set_sink` would flush it, waiting for the viewer.
+        let sinks: Vec<Box<dyn rerun::sink::LogSink>> = vec![Box::new(link.clone())];
+        let rec = builder().set_sinks(sinks).map_err(rerr(url))?;
         Ok(Self::with(
             rec,
             Target::Viewer {
                 url: url.to_string(),
+                link,
+                state,
+                connected: false,
             },
             opts,
         ))
@@ -204,6 +235,7 @@ impl RerunSink {
             rows_since_flush: 0,
             rrd_bytes: None,
             files: Vec::new(),
+            notes: Vec::new(),
         }
     }
 
@@ -215,7 +247,7 @@ impl RerunSink {
     fn target_name(&self) -> String {
         match &self.target {
             Target::File { tmp, .. } => tmp.display().to_string(),
-            Target::Viewer { url } => url.clone(),
+            Target::Viewer { url, .. } => url.clone(),
             Target::Memory { .. } => "memory".into(),
         }
     }
@@ -237,14 +269,84 @@ impl RerunSink {
         Ok((rec, s, &self.opts))
     }
 
-    fn flush(&self) -> Result<(), SinkError> {
-        if let Some(rec) = &self.rec {
-            rec.flush_blocking().map_err(|e| SinkError::Rerun {
-                target: self.target_name(),
-                message: format!("flush: {e}"),
-            })?;
+    fn flush(&mut self) -> Result<(), SinkError> {
+        let Some(rec) = &self.rec else {
+            return Ok(());
+        };
+        let result = match &self.target {
+            // The link bounds its own waits (a pending send, then the flush); this outer
+            // limit only backs it up.
+            Target::Viewer { .. } => {
+                rec.flush_with_timeout(2 * self.opts.viewer_timeout + Duration::from_secs(1))
+            }
+            Target::File { .. } | Target::Memory { .. } => rec.flush_blocking(),
+        };
+        match result {
+            Ok(()) => self.viewer_check(),
+            Err(e) => {
+                let message = match &self.target {
+                    Target::Viewer { state, .. } => {
+                        state.failure().unwrap_or_else(|| format!("flush: {e}"))
+                    }
+                    Target::File { state, .. } => {
+                        state.failure().unwrap_or_else(|| format!("flush: {e}"))
+                    }
+                    Target::Memory { .. } => format!("flush: {e}"),
+                };
+                self.viewer_failed(message)
+            }
         }
-        Ok(())
+    }
+
+    /// A live viewer's failure, if its link has failed (sends fail in the background).
+    fn viewer_check(&mut self) -> Result<(), SinkError> {
+        let failure = match &self.target {
+            Target::Viewer { state, .. } => state.failure(),
+            _ => None,
+        };
+        match failure {
+            Some(f) => self.viewer_failed(f),
+            None => Ok(()),
+        }
+    }
+
+    /// The error for `message`, or, once shutdown was requested and the target is a live
+    /// viewer, a note (reported at the end): the run is stopping anyway and the other
+    /// outputs are complete.
+    fn viewer_failed(&mut self, message: String) -> Result<(), SinkError> {
+        if let Target::Viewer { url, state, .. } = &self.target
+            && crate::shutdown::requested()
+        {
+            if self.notes.is_empty() {
+                let dropped = state.dropped();
+                self.notes.push(format!(
+                    "rerun viewer {url}: {message}; while stopping, {dropped} message(s) it did not take were dropped (the viewer has what it took)"
+                ));
+            }
+            return Ok(());
+        }
+        Err(SinkError::Rerun {
+            target: self.target_name(),
+            message,
+        })
+    }
+
+    /// Waits for a live viewer to answer (once, when the first stream begins).
+    fn viewer_connect(&mut self) -> Result<(), SinkError> {
+        let result = match &mut self.target {
+            Target::Viewer {
+                link, connected, ..
+            } if !*connected => {
+                let r = link.wait_connected();
+                *connected = r.is_ok();
+                r
+            }
+            _ => Ok(()),
+        };
+        match result {
+            Ok(()) => Ok(()),
+            Err(why) => self.viewer_failed(why),
+        }
     }
 
     /// Sends the layout of every stream begun so far, if it changed since it was last sent.
@@ -910,6 +1012,10 @@ impl Sink for RerunSink {
     }
 
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
+        if self.rec.is_none() {
+            return Err(SinkError::Finished { sink: SINK });
+        }
+        self.viewer_connect()?;
         let target = self.target_name();
         let Some(rec) = self.rec.as_ref() else {
             return Err(SinkError::Finished { sink: SINK });
@@ -932,7 +1038,8 @@ impl Sink for RerunSink {
         }
         self.streams.insert(info.id.clone(), state);
         self.streams_begun += 1;
-        self.send_layout_live()
+        self.send_layout_live()?;
+        self.viewer_check()
     }
 
     fn response(&mut self, id: &StreamId, chunk: &ResponseChunk) -> Result<(), SinkError> {
@@ -957,7 +1064,7 @@ impl Sink for RerunSink {
             self.rows_since_flush = 0;
             self.flush()?;
         }
-        Ok(())
+        self.viewer_check()
     }
 
     fn window(&mut self, id: &StreamId, w: &WindowSummary) -> Result<(), SinkError> {
@@ -966,7 +1073,8 @@ impl Sink for RerunSink {
         s.peak_strain
             .push(w.t_end_s, &[w.abdomen_pelvis_peak_strain]);
         s.queue_levels(opts, w.t_end_s);
-        self.send_layout_live()
+        self.send_layout_live()?;
+        self.viewer_check()
     }
 
     fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError> {
@@ -978,7 +1086,8 @@ impl Sink for RerunSink {
         };
         // The time leads the line: the log's time column is narrow.
         let text = format!("{:.2} s · {}", a.t_s, a.message);
-        s.log_text(rec, a.t_s, text, level).map_err(rerr(&target))
+        s.log_text(rec, a.t_s, text, level).map_err(rerr(&target))?;
+        self.viewer_check()
     }
 
     /// The `exposure` table's rows are not logged: the last running-exposure row of each
@@ -994,7 +1103,8 @@ impl Sink for RerunSink {
     ) -> Result<(), SinkError> {
         let target = self.target_name();
         let (rec, s, _) = self.parts(id)?;
-        s.queue_exposure(rec, rows).map_err(rerr(&target))
+        s.queue_exposure(rec, rows).map_err(rerr(&target))?;
+        self.viewer_check()
     }
 
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
@@ -1032,12 +1142,29 @@ impl Sink for RerunSink {
                 drop(rec);
             }
             match &self.target {
-                Target::File { final_path, tmp } => {
-                    let f = File::open(tmp).map_err(|e| SinkError::io(SINK, "open", tmp, e))?;
+                Target::File {
+                    final_path,
+                    tmp,
+                    state,
+                } => {
+                    // The recording is closed (footer written); a file that could not be
+                    // completed is removed.
+                    let fail = |e: SinkError| {
+                        let _ = fs::remove_file(tmp);
+                        e
+                    };
+                    if let Some(why) = state.failure() {
+                        return Err(fail(SinkError::Rerun {
+                            target: tmp.display().to_string(),
+                            message: why,
+                        }));
+                    }
+                    let f =
+                        File::open(tmp).map_err(|e| fail(SinkError::io(SINK, "open", tmp, e)))?;
                     f.sync_all()
-                        .map_err(|e| SinkError::io(SINK, "fsync", tmp, e))?;
+                        .map_err(|e| fail(SinkError::io(SINK, "fsync", tmp, e)))?;
                     fs::rename(tmp, final_path)
-                        .map_err(|e| SinkError::io(SINK, "rename", tmp, e))?;
+                        .map_err(|e| fail(SinkError::io(SINK, "rename", tmp, e)))?;
                     self.files.push(final_path.clone());
                 }
                 Target::Memory { storage } => {
@@ -1049,7 +1176,7 @@ impl Sink for RerunSink {
                             })?;
                     self.rrd_bytes = Some(bytes);
                 }
-                Target::Viewer { .. } => {}
+                Target::Viewer { .. } => self.viewer_check()?,
             }
         }
         Ok(SinkReport {
@@ -1057,8 +1184,22 @@ impl Sink for RerunSink {
             streams: self.streams_begun,
             response_rows: self.response_rows,
             files: self.files.clone(),
+            notes: self.notes.clone(),
             ..SinkReport::default()
         })
+    }
+}
+
+impl Drop for RerunSink {
+    /// Unfinished (it failed, or the run stopped on another sink's error): a file target's
+    /// recording is closed and its temporary removed, so the `.rrd` is complete or absent.
+    fn drop(&mut self) {
+        if let Some(rec) = self.rec.take() {
+            drop(rec);
+            if let Target::File { tmp, .. } = &self.target {
+                let _ = fs::remove_file(tmp);
+            }
+        }
     }
 }
 

@@ -43,6 +43,10 @@ impl Progress {
     pub fn finish(&self) {
         self.0.finish_and_clear();
     }
+    /// Prints a line on stderr without garbling the bar.
+    pub fn note(&self, line: &str) {
+        self.0.suspend(|| eprintln!("{line}"));
+    }
 }
 
 /// Classifies a pipeline error: the user's input or settings → exit 2, else exit 1.
@@ -65,25 +69,70 @@ pub fn load_alarm_config(path: Option<&Path>) -> anyhow::Result<wheelvib_exposur
         .map_err(|e| crate::exit::bad_input(format!("{}: {}", path.display(), e.message())))
 }
 
-/// Resolves on Ctrl-C or SIGTERM.
+/// Resolves on Ctrl-C or SIGTERM. From then on a second Ctrl-C or SIGTERM exits at once
+/// (status 130), leaving files being written as hidden `.inprogress` files, as a kill does.
 pub async fn shutdown_signal() {
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
+    let (first_tx, first_rx) = tokio::sync::oneshot::channel::<()>();
+    // One listener for the whole run, so a second signal cannot slip in between two.
+    tokio::spawn(async move {
+        let mut signals = Signals::new();
+        signals.next().await;
+        eprintln!(
+            "wheelvib: stopping: intake stopped, flushing every output (Ctrl-C again to exit at once)"
+        );
+        let _ = first_tx.send(());
+        signals.next().await;
+        eprintln!(
+            "wheelvib: exiting at once: files being written are left as hidden .inprogress files"
+        );
+        std::process::exit(130);
+    });
+    let _ = first_rx.await;
+}
+
+/// Ctrl-C (SIGINT) and SIGTERM.
+struct Signals {
     #[cfg(unix)]
-    let term = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
+    int: Option<tokio::signal::unix::Signal>,
+    #[cfg(unix)]
+    term: Option<tokio::signal::unix::Signal>,
+}
+
+impl Signals {
+    fn new() -> Self {
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{SignalKind, signal};
+            Self {
+                int: signal(SignalKind::interrupt()).ok(),
+                term: signal(SignalKind::terminate()).ok(),
             }
-            Err(_) => std::future::pending::<()>().await,
         }
-    };
-    #[cfg(not(unix))]
-    let term = std::future::pending::<()>();
-    tokio::select! {
-        () = ctrl_c => {}
-        () = term => {}
+        #[cfg(not(unix))]
+        Self {}
+    }
+
+    /// The next Ctrl-C or SIGTERM.
+    async fn next(&mut self) {
+        #[cfg(unix)]
+        {
+            async fn recv(s: &mut Option<tokio::signal::unix::Signal>) {
+                match s {
+                    Some(s) => {
+                        s.recv().await;
+                    }
+                    None => std::future::pending::<()>().await,
+                }
+            }
+            tokio::select! {
+                () = recv(&mut self.int) => {}
+                () = recv(&mut self.term) => {}
+            }
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = tokio::signal::ctrl_c().await;
+        }
     }
 }
 

@@ -20,7 +20,10 @@ const DEFAULT_PIPELINE: &str = include_str!("../../../../pipelines/replay.toml")
     after_help = "With no PIPELINE file, runs the bundled pipelines/replay.toml: a bundled \
 dataset replayed over an embedded Zenoh peer on loopback, solved, and written to out/parquet \
 (hive-partitioned Parquet) and out/wheelvib.rrd (open with `rerun out/wheelvib.rrd`, viewer 0.36). \
-Ctrl-C or SIGTERM stops intake, flushes every sink and exits 0."
+Ctrl-C or SIGTERM stops intake, flushes every sink and exits 0 within seconds; a second one \
+exits at once (status 130). A live viewer (--rerun-connect) gets at most sinks.rerun_timeout_s \
+(5 s) per wait; a failing output stops the run (exit 1) or, with sinks.on_error = \"drop\", \
+is dropped."
 )]
 pub struct RunArgs {
     /// Pipeline file (TOML). Default: the bundled replay pipeline.
@@ -112,8 +115,24 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         let bar = Progress::samples(0, if replay { "replaying" } else { "live" });
         rt.spawn(async move {
             let mut tick = tokio::time::interval(Duration::from_millis(200));
+            let mut noted: Option<String> = None;
             loop {
                 tick.tick().await;
+                // A live viewer that keeps a sink waiting: say so once per wait.
+                let wait = wheelvib_sink::viewer_waits()
+                    .into_iter()
+                    .find(|w| w.waited >= Duration::from_secs(1));
+                match wait {
+                    Some(w) if noted.as_deref() != Some(w.url.as_str()) => {
+                        bar.note(&format!(
+                            "note: waiting for the Rerun viewer at {} ({}), up to sinks.rerun_timeout_s",
+                            w.url, w.what
+                        ));
+                        noted = Some(w.url);
+                    }
+                    Some(_) => {}
+                    None => noted = None,
+                }
                 let total = stats.expected_samples.load(Ordering::Relaxed);
                 let solved = stats.samples_solved.load(Ordering::Relaxed);
                 if replay && total > 0 {
