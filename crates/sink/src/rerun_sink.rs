@@ -11,7 +11,7 @@
 //! | `/<trial>/<chair>/body/acc_m_s2/<group>/measured` | `Scalars` (points) | measured channels (`measured_<mass>_acc_m_s2` columns), drawn as points in the mass's colour |
 //! | `/<trial>/<chair>/links/rel_m/{body,chair}` | `Scalars` | one series per link (`<link>`: first-named mass minus second) |
 //! | `/<trial>/<chair>/strain` | `Scalars` | abdomen–pelvis strain (peak-preserving decimation) |
-//! | `/<trial>/<chair>/levels/{strain,vdv_m_s1_75,a8_m_s2}` | `Scalars` | the alarm levels as lines (from the pipeline's alarm settings) |
+//! | `/<trial>/<chair>/levels/{strain,vdv_m_s1_75,a8_m_s2,peak_strain}` | `Scalars` | the alarm levels as lines (from the pipeline's alarm settings) |
 //! | `/<trial>/<chair>/windows/peak_rel_m`, `/windows/peak_strain` | `Scalars` | per window, at its end time |
 //! | `/<trial>/<chair>/exposure/<quantity>` | `Scalars`, a series per location | one row per window: `running_rms_m_s2`, `vdv_m_s1_75`, `a8_projected_m_s2`, `aw_m_s2`, `mtvv_m_s2`, `crest_factor`, `a8_m_s2` |
 //! | `/<trial>/<chair>/alarms` | `TextLog` | level `WARN` (warning) or `ERROR` (critical) |
@@ -523,7 +523,8 @@ struct StreamState {
     strain_pick: PeakPick,
     peak_rel: SeriesGroup,
     peak_strain: SeriesGroup,
-    levels: [SeriesGroup; 3],
+    /// Level lines: ± strain, VDV, A(8), and the strain levels alone (for |strain| peaks).
+    levels: [SeriesGroup; 4],
     /// Exposure groups (one per quantity, a series per location), built from the first
     /// running-exposure call.
     exposure: Vec<SeriesGroup>,
@@ -632,6 +633,11 @@ impl StreamState {
                     ],
                     vec![warning_color(), critical_color()],
                 ),
+                level(
+                    "levels/peak_strain",
+                    [format!("warning {w}"), format!("critical {c}")],
+                    vec![warning_color(), critical_color()],
+                ),
             ],
             exposure: Vec::new(),
             response: Vec::new(),
@@ -656,6 +662,7 @@ impl StreamState {
         self.levels[0].push(t_s, &[w, c, -w, -c]);
         self.levels[1].push(t_s, &[a.vdv_action_m_s1_75, a.vdv_limit_m_s1_75]);
         self.levels[2].push(t_s, &[a.a8_action_m_s2, a.a8_limit_m_s2]);
+        self.levels[3].push(t_s, &[w, c]);
     }
 
     fn explicit_groups(&mut self) -> impl Iterator<Item = &mut SeriesGroup> {
@@ -1084,8 +1091,8 @@ impl Sink for RerunSink {
             AlarmLevel::Warning => TextLogLevel::WARN,
             AlarmLevel::Critical => TextLogLevel::ERROR,
         };
-        // The time leads the line: the log's time column is narrow.
-        let text = format!("{:.2} s · {}", a.t_s, a.message);
+        // Stream and time lead the line: the log's entity and time columns are narrow.
+        let text = format!("{} · {:.2} s · {}", s.paths.label, a.t_s, a.message);
         s.log_text(rec, a.t_s, text, level).map_err(rerr(&target))?;
         self.viewer_check()
     }

@@ -267,7 +267,7 @@ fn specialist(p: &Paths) -> Node {
                     ),
                     v(
                         "Abdomen–pelvis · peak |strain| per window (1 = 100 %)",
-                        vec![p.at("windows/peak_strain")],
+                        vec![p.at("windows/peak_strain"), p.at("levels/peak_strain")],
                     ),
                 ],
             ),
@@ -300,7 +300,7 @@ fn fleet(streams: &[Paths], a: &AlarmConfig) -> Node {
         .map(|p| p.at("windows/peak_strain"))
         .collect();
     if let Some(first) = streams.first() {
-        strain.push(first.at("levels/strain"));
+        strain.push(first.at("levels/peak_strain"));
     }
     Node::horizontal(
         &[1.6, 1.0],
