@@ -169,10 +169,7 @@ impl Resampler {
     /// reports.
     pub fn push(&mut self, row: u64, t: f64, x: &[f64]) {
         self.pushed += 1;
-        let gap = self
-            .seg
-            .as_ref()
-            .map(|s| t - s.prev_t > self.plan.gap_s);
+        let gap = self.seg.as_ref().map(|s| t - s.prev_t > self.plan.gap_s);
         match gap {
             None => self.start(t, x),
             Some(true) => {

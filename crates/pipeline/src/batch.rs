@@ -699,7 +699,7 @@ pub fn run_batch(
             0
         };
         let mut fan = FanOut::new();
-        match build_sink_list(&p.sinks, None) {
+        match build_sink_list(&p.sinks, &p.alarms, None) {
             Ok(list) => {
                 for (s, policy) in list {
                     fan.add(s, policy);
@@ -743,7 +743,7 @@ pub fn run_batch(
             .fetch_add(bytes.saturating_sub(bytes_seen), Ordering::Relaxed);
         let outcome = match (result, finished) {
             (Err(PipelineError::Interrupted), _) => Outcome::Interrupted,
-            (Err(e), _) => Outcome::Failed(e),
+            (Err(e), finished) => Outcome::Failed(crate::simulate::sink_stopped(e, finished)),
             (Ok(_), Err(e)) => Outcome::Failed(e.into()),
             (Ok(done), Ok(_)) => Outcome::Done(done),
         };

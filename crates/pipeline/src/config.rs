@@ -262,6 +262,11 @@ pub struct SinksConfig {
     /// Sink failure policy.
     #[serde(default)]
     pub on_error: OnErrorConfig,
+    /// Live viewer (`rerun_connect`): how long connecting, handing over data, flushing and
+    /// closing may each wait before the viewer counts as gone (s); at most 1 s once Ctrl-C
+    /// or SIGTERM was received.
+    #[serde(default = "default_rerun_timeout_s")]
+    pub rerun_timeout_s: f64,
     /// Parquet tables written (default: all four: `response`, `windows`, `alarms`,
     /// `exposure`).
     #[serde(default, serialize_with = "ser_tables", deserialize_with = "de_tables")]
@@ -331,6 +336,10 @@ fn default_decimate() -> f64 {
     100.0
 }
 
+fn default_rerun_timeout_s() -> f64 {
+    5.0
+}
+
 impl Default for SinksConfig {
     fn default() -> Self {
         Self {
@@ -344,6 +353,7 @@ impl Default for SinksConfig {
             parquet_compression: None,
             parquet_response_hz: None,
             parquet_response_decimation: DecimationMode::default(),
+            rerun_timeout_s: default_rerun_timeout_s(),
         }
     }
 }
@@ -423,6 +433,15 @@ impl PipelineFile {
         {
             return Err(bad(format!(
                 "sinks.parquet_response_hz must be a positive number, got {hz}"
+            )));
+        }
+        if !(self.sinks.rerun_timeout_s.is_finite()
+            && self.sinks.rerun_timeout_s > 0.0
+            && self.sinks.rerun_timeout_s <= 86_400.0)
+        {
+            return Err(bad(format!(
+                "sinks.rerun_timeout_s must be a positive number of seconds (at most a day), got {}",
+                self.sinks.rerun_timeout_s
             )));
         }
         if !(self.sinks.rerun_hz.is_finite() && self.sinks.rerun_hz > 0.0) {

@@ -104,6 +104,7 @@ pub(crate) fn dispatch(
         Output::Window(w) => sink.window(id, w)?,
         Output::Alarm(a) => sink.alarm(id, a)?,
         Output::Exposure(rows) => sink.exposure(id, rows)?,
+        Output::RunningExposure(rows) => sink.running_exposure(id, rows)?,
     }
     Ok(())
 }
@@ -129,9 +130,52 @@ pub fn simulate(
         input: input_opts,
         ..StreamOptions::default()
     };
-    let done = simulate_stream(input, id, model, stage, &opts, sink, progress)?;
-    sink.finish()?;
-    Ok(done)
+    let result = simulate_stream(input, id, model, stage, &opts, sink, progress);
+    let finished = sink.finish();
+    match (result, finished) {
+        (Ok(done), Ok(_)) => Ok(done),
+        (Ok(_), Err(e)) => Err(e.into()),
+        (Err(e), finished) => Err(sink_stopped(e, finished)),
+    }
+}
+
+/// The error of a stream that stopped, once the sinks were finished: a sink's failure
+/// (that sink has removed its in-progress files) says what became of the other outputs,
+/// completed by `finished` with the stream marked incomplete, or removed when they failed
+/// too. Other errors are returned as they are.
+pub fn sink_stopped(
+    e: PipelineError,
+    finished: Result<wheelvib_sink::SinkReport, wheelvib_sink::SinkError>,
+) -> PipelineError {
+    let PipelineError::Sink(e) = e else {
+        return e;
+    };
+    let outputs = match finished {
+        Ok(report) if report.files.is_empty() => "no other output was written".into(),
+        Ok(report) => {
+            let mut names: Vec<String> = report
+                .files
+                .iter()
+                .take(3)
+                .map(|f| f.display().to_string())
+                .collect();
+            if report.files.len() > 3 {
+                names.push(format!("{} more", report.files.len() - 3));
+            }
+            format!(
+                "the other outputs are complete ({}; the stream is marked incomplete)",
+                names.join(", ")
+            )
+        }
+        Err(e) => format!(
+            "the other outputs failed too and were removed: {}",
+            wheelvib_sink::error_chain(&e)
+        ),
+    };
+    PipelineError::SinkStopped {
+        error: wheelvib_sink::error_chain(&e),
+        outputs,
+    }
 }
 
 /// How [`simulate_stream`] reads a recording and what it adds to the outputs.
@@ -257,6 +301,8 @@ pub fn simulate_stream(
     })();
     match result {
         Ok(()) => Ok(run.done),
+        // A sink's failure: the caller finishes the others (see [`sink_stopped`]).
+        Err(e @ PipelineError::Sink(_)) => Err(e),
         Err(e) => {
             if run.begun {
                 // The error is what the caller reports; a stream that cannot be removed
@@ -319,7 +365,7 @@ impl Run<'_> {
                 Output::Window(_) => self.done.windows += 1,
                 Output::Alarm(_) => self.done.alarms += 1,
                 Output::Response(c) => self.done.samples += c.len() as u64,
-                Output::Exposure(_) => {}
+                Output::Exposure(_) | Output::RunningExposure(_) => {}
             }
             dispatch(&mut *self.sink, self.id, &o)?;
             if let Output::Response(c) = o {

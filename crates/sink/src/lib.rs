@@ -43,23 +43,24 @@ mod fanout;
 mod memory;
 pub mod parquet;
 pub mod rerun_sink;
+pub mod shutdown;
 pub mod units;
 pub mod zenoh_sink;
 
 use std::sync::Arc;
 
-use wheelvib_exposure::alarm::{Alarm, ExposureRow};
+use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
-pub use error::SinkError;
+pub use error::{SinkError, error_chain};
 pub use fanout::{DroppedSink, FanOut, OnError};
 pub use memory::{MemorySink, Recorded, RecordedStream};
 pub use parquet::{
     Decimation, DecimationMode, ParquetCompression, ParquetOptions, ParquetSink, TableName,
     TableSet,
 };
-pub use rerun_sink::{RerunOptions, RerunSink};
+pub use rerun_sink::{RerunOptions, RerunSink, ViewerWait, viewer_waits};
 pub use zenoh_sink::{ZenohOptions, ZenohSink};
 
 /// Everything a sink needs to know about a stream before its first row.
@@ -95,6 +96,9 @@ pub struct SinkReport {
     pub dropped: Vec<DroppedSink>,
     /// Reports of the sinks behind a [`FanOut`].
     pub children: Vec<SinkReport>,
+    /// What the user should know that is not an error (e.g. a viewer that did not take the
+    /// last data while the run was stopping).
+    pub notes: Vec<String>,
 }
 
 /// A destination for one run's results. Synchronous: the pipeline runs each sink on its own
@@ -102,6 +106,11 @@ pub struct SinkReport {
 ///
 /// Calls for one stream arrive in order: `begin_stream`, data, `end_stream`. Calls for
 /// different streams may interleave.
+///
+/// Files are complete or absent: a sink dropped without a successful [`Sink::finish`] (it
+/// failed, or the run stopped on another sink's error) removes the files it still has in
+/// progress. No call blocks without bound: a sink waiting on something outside the
+/// process (a viewer) gives up after a documented timeout.
 pub trait Sink: Send {
     /// Short name for reports and errors.
     fn name(&self) -> &str;
@@ -115,6 +124,16 @@ pub trait Sink: Send {
     fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError>;
     /// Exposure rows (one per location) of a stream.
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError>;
+    /// Every exposure location's running exposure at the end of a window (one call per
+    /// window, after its alarms). Sinks without a use for it need not implement it.
+    fn running_exposure(
+        &mut self,
+        id: &StreamId,
+        rows: &[RunningExposure],
+    ) -> Result<(), SinkError> {
+        let _ = (id, rows);
+        Ok(())
+    }
     /// The stream ended; `complete` is false when it was cut short (what arrived is kept).
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError>;
     /// The stream is abandoned (its input turned out bad, or the run was interrupted, and it
@@ -145,6 +164,13 @@ impl<S: Sink + ?Sized> Sink for Box<S> {
     }
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
         (**self).exposure(id, rows)
+    }
+    fn running_exposure(
+        &mut self,
+        id: &StreamId,
+        rows: &[RunningExposure],
+    ) -> Result<(), SinkError> {
+        (**self).running_exposure(id, rows)
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         (**self).end_stream(id, complete)

@@ -30,6 +30,9 @@ pub enum Kind {
     /// (`--params`) driven over an ISO 8608 road of `--class` (default C), read as a seat pad
     /// and a pelvis sensor would: in g with gravity, a bias, noise, jittered time stamps.
     Field,
+    /// A short ride: door threshold at 2 m, rough pavement 4–12 m, curb drop at 14 m
+    /// (`--amplitude-m`, default 0.15) (`road_m` + `speed_m_s`; `--seed` sets the roughness).
+    Route,
 }
 
 /// ISO 8608 road class.
@@ -55,7 +58,8 @@ pub struct SynthArgs {
     /// Output file: `.csv` or `.parquet` (written whole or not at all).
     #[arg(long)]
     pub out: PathBuf,
-    /// Duration (s) [default: sine 10, sweep 30, curb 5, threshold 5, iso8608 30, cracks 15].
+    /// Duration (s) [default: sine 10, sweep 30, curb 5, threshold 5, iso8608 30, cracks 15,
+    /// route 20].
     #[arg(long, allow_negative_numbers = true)]
     pub duration_s: Option<f64>,
     /// Sampling rate (Hz) [default: 1000].
@@ -67,8 +71,8 @@ pub struct SynthArgs {
     /// Travel speed (m/s) for the `road_m` kinds [default: 1].
     #[arg(long, allow_negative_numbers = true)]
     pub speed_m_s: Option<f64>,
-    /// Amplitude / curb drop / bump height / crack depth (m)
-    /// [default: 0.005, 0.005, 0.05, 0.02, -, 0.005].
+    /// Amplitude / curb drop / bump height / crack depth / the route's curb drop (m)
+    /// [default: 0.005, 0.005, 0.05, 0.02, -, 0.005, 0.15].
     #[arg(long, allow_negative_numbers = true)]
     pub amplitude_m: Option<f64>,
     /// Sine frequency (Hz) [default: 2].
@@ -132,6 +136,7 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
         Kind::Iso8608 => SynthKind::Iso8608(class(args.class.unwrap_or(Class::B))),
         Kind::Cracks => SynthKind::Cracks,
         Kind::Field => return Err(bad_input("field is made by run_field")),
+        Kind::Route => SynthKind::Route,
     };
     let params = SynthParams {
         duration_s: args.duration_s,
