@@ -63,28 +63,28 @@ pub fn line_charts(path: &Path, charts: &[Chart<'_>], height: u32) -> anyhow::Re
     REGISTER.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
-    // The encoder picks the format from the extension, so the temporary name ends in .png.
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.inprogress.png"));
-    let result = (|| -> anyhow::Result<()> {
+    write_png(path, |tmp| {
         let rows = charts.len().max(1);
-        let root = BitMapBackend::new(&tmp, (1000, height * rows as u32)).into_drawing_area();
+        let root = BitMapBackend::new(tmp, (1000, height * rows as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
         for (area, chart) in root.split_evenly((rows, 1)).iter().zip(charts) {
             draw(area, chart, path)?;
         }
         root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(())
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    })
+}
+
+/// Writes a PNG complete or absent: `draw` renders into the hidden temporary it is given
+/// (named `.<name>.inprogress.png`, as the encoder picks the format from the extension),
+/// which is then fsynced and renamed onto `path`.
+fn write_png(path: &Path, draw: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<()> {
+    wheelvib_fsio::write_atomic(path, ".png", |tmp| draw(tmp.path())).map_err(|e| match e {
+        wheelvib_fsio::WriteError::Write(e) => e,
+        wheelvib_fsio::WriteError::Commit(e) => {
+            anyhow::Error::new(e.source).context(format!("cannot write {}", path.display()))
+        }
+    })
 }
 
 /// Draws one chart into `area`.
@@ -289,24 +289,16 @@ pub fn stacked_log_x_charts(
     if x1 <= x0 {
         x1 = 10.0 * x0;
     }
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.inprogress.png"));
-    let drawn = (|| {
-        let root = BitMapBackend::new(&tmp, (1000, 900)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let (upper, lower) = root.split_vertically(540);
-        draw_log_x(&upper, top, (x0, x1), SeriesLabelPosition::LowerMiddle)?;
-        draw_log_x(&lower, bottom, (x0, x1), SeriesLabelPosition::UpperLeft)?;
-        root.present().map_err(|e| anyhow::anyhow!("{e}"))
-    })();
     // A PNG is complete or absent: nothing half-drawn stays behind.
-    if let Err(e) = drawn {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e.context(format!("cannot draw {}", path.display())));
-    }
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    write_png(path, |tmp| {
+        let drawn = (|| {
+            let root = BitMapBackend::new(tmp, (1000, 900)).into_drawing_area();
+            root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let (upper, lower) = root.split_vertically(540);
+            draw_log_x(&upper, top, (x0, x1), SeriesLabelPosition::LowerMiddle)?;
+            draw_log_x(&lower, bottom, (x0, x1), SeriesLabelPosition::UpperLeft)?;
+            root.present().map_err(|e| anyhow::anyhow!("{e}"))
+        })();
+        drawn.with_context(|| format!("cannot draw {}", path.display()))
+    })
 }

@@ -1,10 +1,10 @@
 //! Writing recordings (used by `wheelvib synth`): CSV or Parquet by extension, `t_s` first,
-//! written to a temporary file beside the target and renamed, so a file appears complete
-//! or not at all.
+//! written to a hidden temporary beside the target, fsynced and renamed
+//! ([`wheelvib_fsio::write_atomic`]), so a file appears complete or not at all.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use polars::prelude::{Column, DataFrame, ParquetWriter};
 use std::borrow::Cow;
@@ -17,15 +17,6 @@ fn columns(chunk: &ExcitationChunk) -> Vec<(Cow<'static, str>, &[f64])> {
     let mut cols = vec![(Cow::Borrowed("t_s"), chunk.t_s.as_slice())];
     cols.extend(chunk.road.columns());
     cols
-}
-
-fn tmp_path(path: &Path) -> PathBuf {
-    let mut name = path
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_default();
-    name.push(format!(".tmp-{}", std::process::id()));
-    path.with_file_name(name)
 }
 
 /// Writes a recording as CSV (`.csv`) or Parquet (`.parquet`/`.pq`).
@@ -46,28 +37,32 @@ pub fn write_columns(path: &Path, cols: &[(&str, &[f64])]) -> Result<(), IngestE
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    let tmp = tmp_path(path);
     let io = |source| IngestError::Io {
         path: path.into(),
         source,
     };
-    let result = match ext.as_deref() {
-        Some("csv") => write_csv(&tmp, cols).map_err(io),
-        Some("parquet" | "pq") => write_parquet(&tmp, path, cols),
+    let parquet = match ext.as_deref() {
+        Some("csv") => false,
+        Some("parquet" | "pq") => true,
         _ => return Err(IngestError::UnsupportedFormat { path: path.into() }),
     };
-    match result.and_then(|()| std::fs::rename(&tmp, path).map_err(io)) {
-        Ok(()) => Ok(()),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
+    // The hidden `.<name>.inprogress` beside the target, removed on any error.
+    wheelvib_fsio::write_atomic(path, "", |tmp| {
+        if parquet {
+            write_parquet(tmp.as_file_mut(), path, cols)
+        } else {
+            write_csv(tmp.as_file_mut(), cols).map_err(io)
         }
-    }
+    })
+    .map_err(|e| match e {
+        wheelvib_fsio::WriteError::Write(e) => e,
+        wheelvib_fsio::WriteError::Commit(e) => io(e.source),
+    })
 }
 
-fn write_csv(tmp: &Path, cols: &[(&str, &[f64])]) -> std::io::Result<()> {
+fn write_csv(file: &mut File, cols: &[(&str, &[f64])]) -> std::io::Result<()> {
     let rows = cols.first().map_or(0, |c| c.1.len());
-    let mut w = BufWriter::with_capacity(1 << 16, File::create(tmp)?);
+    let mut w = BufWriter::with_capacity(1 << 16, file);
     let names: Vec<&str> = cols.iter().map(|c| c.0).collect();
     writeln!(w, "{}", names.join(","))?;
     for i in 0..rows {
@@ -80,10 +75,10 @@ fn write_csv(tmp: &Path, cols: &[(&str, &[f64])]) -> std::io::Result<()> {
         }
         w.write_all(b"\n")?;
     }
-    w.into_inner().map_err(|e| e.into_error())?.sync_all()
+    w.flush()
 }
 
-fn write_parquet(tmp: &Path, path: &Path, cols: &[(&str, &[f64])]) -> Result<(), IngestError> {
+fn write_parquet(file: &mut File, path: &Path, cols: &[(&str, &[f64])]) -> Result<(), IngestError> {
     let cols: Vec<Column> = cols
         .iter()
         .map(|(n, v)| Column::new((*n).into(), *v))
@@ -93,10 +88,6 @@ fn write_parquet(tmp: &Path, path: &Path, cols: &[(&str, &[f64])]) -> Result<(),
         source,
     };
     let mut df = DataFrame::new_infer_height(cols).map_err(pq)?;
-    let file = File::create(tmp).map_err(|source| IngestError::Io {
-        path: path.into(),
-        source,
-    })?;
     ParquetWriter::new(file).finish(&mut df).map_err(pq)?;
     Ok(())
 }

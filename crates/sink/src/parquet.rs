@@ -686,16 +686,8 @@ impl Closer {
 
     fn make_durable(job: CloseJob) -> Result<PathBuf, SinkError> {
         // A part that cannot be made durable is removed: complete or absent.
-        let fail = |op, e| {
-            let _ = fs::remove_file(&job.tmp);
-            SinkError::io(SINK, op, &job.tmp, e)
-        };
-        job.file.sync_all().map_err(|e| fail("fsync", e))?;
-        drop(job.file);
-        fs::rename(&job.tmp, &job.final_path).map_err(|e| fail("rename", e))?;
-        File::open(&job.dir)
-            .and_then(|d| d.sync_all())
-            .map_err(|e| SinkError::io(SINK, "fsync folder", &job.dir, e))?;
+        wheelvib_fsio::commit(job.file, &job.tmp, &job.final_path)
+            .map_err(|e| SinkError::io(SINK, e.op, e.path, e.source))?;
         Ok(job.final_path)
     }
 
@@ -987,10 +979,6 @@ fn part_name(i: usize) -> String {
     format!("part-{i:05}.parquet")
 }
 
-fn tmp_name(i: usize) -> String {
-    format!(".part-{i:05}.parquet.inprogress")
-}
-
 fn pl_err(path: &Path) -> impl Fn(polars::error::PolarsError) -> SinkError + '_ {
     move |e| SinkError::Parquet {
         path: path.to_path_buf(),
@@ -1128,8 +1116,9 @@ impl Table {
     }
 
     fn open_part(&mut self) -> Result<(), SinkError> {
-        let tmp = self.dir.join(tmp_name(self.next_part));
         let final_path = self.dir.join(part_name(self.next_part));
+        // `.part-NNNNN.parquet.inprogress`: what `begin` cleans up after a run that died.
+        let tmp = wheelvib_fsio::temp_path(&final_path, "");
         let f = File::create(&tmp).map_err(|e| SinkError::io(SINK, "create", &tmp, e))?;
         let writer = FileWriter::new_with_parquet_schema(
             WritebackFile::new(f),

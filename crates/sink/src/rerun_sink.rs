@@ -163,16 +163,13 @@ impl RerunSink {
     /// Writes a `.rrd` file: first to a hidden temporary next to `path`, renamed to `path`
     /// when the sink finishes, so the `.rrd` is complete or absent.
     pub fn to_file(path: &Path, opts: RerunOptions) -> Result<Self, SinkError> {
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
+        let dir = wheelvib_fsio::folder_of(path);
         fs::create_dir_all(&dir).map_err(|e| SinkError::io(SINK, "create folder", &dir, e))?;
-        let name = path.file_name().map_or_else(
-            || "recording.rrd".into(),
-            |n| n.to_string_lossy().into_owned(),
-        );
-        let tmp = dir.join(format!(".{name}.inprogress"));
+        let named = match path.file_name() {
+            Some(_) => path.to_path_buf(),
+            None => dir.join("recording.rrd"),
+        };
+        let tmp = wheelvib_fsio::temp_path(&named, "");
         // Fails early, with the path, if the folder is not writable.
         let (link, state) =
             file::FileLink::create(&tmp).map_err(|e| SinkError::io(SINK, "create", &tmp, e))?;
@@ -1168,10 +1165,8 @@ impl Sink for RerunSink {
                     }
                     let f =
                         File::open(tmp).map_err(|e| fail(SinkError::io(SINK, "open", tmp, e)))?;
-                    f.sync_all()
-                        .map_err(|e| fail(SinkError::io(SINK, "fsync", tmp, e)))?;
-                    fs::rename(tmp, final_path)
-                        .map_err(|e| fail(SinkError::io(SINK, "rename", tmp, e)))?;
+                    wheelvib_fsio::commit(f, tmp, final_path)
+                        .map_err(|e| SinkError::io(SINK, e.op, e.path, e.source))?;
                     self.files.push(final_path.clone());
                 }
                 Target::Memory { storage } => {

@@ -396,6 +396,8 @@ fn rerun_replaces_parts_of_the_previous_run_or_refuses() {
     let mut b = ParquetSink::new(dir.path(), opts.clone());
     let mut mem = MemorySink::new();
     write_stream(&mut b, &mut mem, "t", "c", &[12], true);
+    // As above: the new parts land (and the old ones go) by the time `finish` returns.
+    b.finish().unwrap();
     assert_eq!(
         parquet_files(&ParquetSink::stream_dir(dir.path(), "response", &id)).len(),
         2
