@@ -9,8 +9,10 @@ use rerun::external::re_sdk_types::blueprint::archetypes::{
     ContainerBlueprint, ViewBlueprint, ViewportBlueprint,
 };
 use rerun::log::Chunk;
+use rerun::{Scalars, SeriesLines, SeriesPoints};
 use wheelvib_exposure::alarm::AlarmLevel;
 
+use super::stream::stride;
 use super::*;
 use crate::testutil::{alarm, chunk, exposure_rows, stream_info, window};
 
