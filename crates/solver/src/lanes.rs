@@ -18,7 +18,6 @@
 //! other state of each pair by swapping its halves), so the result is bit for bit that of
 //! the AVX2+FMA build. Real modes (`v' = d v + f`) have vectors of their own.
 
-#![allow(unsafe_code)]
 // The lane loops index several parallel arrays by the same lane or vector number.
 #![allow(clippy::needless_range_loop)]
 
@@ -142,6 +141,7 @@ impl LaneForm {
 ///
 /// # Safety
 /// The CPU must support AVX-512F.
+#[allow(unsafe_code)]
 #[target_feature(enable = "avx512f")]
 pub(crate) unsafe fn advance(
     lf: &LaneForm,
@@ -202,6 +202,7 @@ const MAX_VECS: usize = 4 + 3;
 pub(crate) const STAGE_LEN: usize = (BLK + 2 * V) * MAX_VECS * V;
 
 /// [`advance`] with `GP` pair vectors and `GR` real vectors, lengths checked.
+#[allow(unsafe_code)]
 #[target_feature(enable = "avx512f")]
 unsafe fn advance_g<const GP: usize, const GR: usize>(
     lf: &LaneForm,
@@ -299,6 +300,7 @@ unsafe fn advance_g<const GP: usize, const GR: usize>(
 ///
 /// # Safety
 /// The CPU must support AVX-512F.
+#[allow(unsafe_code)]
 #[inline]
 #[target_feature(enable = "avx512f")]
 pub(crate) unsafe fn unstage(
@@ -355,6 +357,7 @@ pub(crate) unsafe fn unstage(
 ///
 /// # Safety
 /// The CPU must support AVX-512F, and the 8 rows must be readable.
+#[allow(unsafe_code)]
 #[inline]
 #[target_feature(enable = "avx512f")]
 unsafe fn transpose8_at(base: *const f64, pitch: usize) -> [__m512d; 8] {
@@ -408,7 +411,7 @@ fn available(test: &str) -> bool {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+#[allow(clippy::unwrap_used, unsafe_code)]
 mod tests {
     use super::*;
 

@@ -216,7 +216,7 @@ pub struct WindowSummary {
     /// (Hz), estimated as Rice's r.m.s. frequency (the spectral r.m.s. frequency, equal to
     /// the mean zero-crossing rate of a Gaussian signal): exact for a pure sine, and for a
     /// mixture the square root of the power-weighted mean of f², not the spectral peak.
-    /// See [`crate::summary::dominant_freq_rms`].
+    /// See [`crate::summary::rms_freq_hz`].
     pub link_dominant_freq_hz: Vec<f64>,
     /// Peak |abdomen–pelvis strain| within the window.
     pub abdomen_pelvis_peak_strain: f64,

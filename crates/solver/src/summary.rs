@@ -1,10 +1,12 @@
-//! Per-window summaries and the cheap dominant-frequency estimate.
+//! Per-window summaries and the cheap frequency estimate behind the `windows` table's
+//! `<link>_dominant_freq_hz` columns: Rice's r.m.s. frequency ([`rms_freq_hz`]), not a
+//! spectral peak (the columns keep their public name).
 
 use crate::kernel::{Madd, Plain};
 use crate::{ResponseChunk, WindowSummary};
 
-/// Dominant frequency of a uniformly sampled signal, Hz, by the spectral r.m.s. frequency
-/// (Rice's zero-crossing rate):
+/// Rice's r.m.s. frequency of a uniformly sampled signal, Hz (the spectral r.m.s.
+/// frequency, which equals Rice's zero-crossing rate of a Gaussian signal):
 /// `f = asin(sqrt(ρ) / 2) / (π dt)` with `ρ = mean((x_k − x_{k−1})²) / var(x)`.
 ///
 /// For a pure sine of any amplitude, offset and phase over whole periods this is its
@@ -14,7 +16,7 @@ use crate::{ResponseChunk, WindowSummary};
 /// mean zero-crossing rate of a Gaussian signal and leans towards the components carrying
 /// the most velocity. One vectorised pass; no hysteresis or thresholds. Returns 0 for a
 /// constant signal or fewer than three samples.
-pub fn dominant_freq_rms(dt_s: f64, x: &[f64]) -> f64 {
+pub fn rms_freq_hz(dt_s: f64, x: &[f64]) -> f64 {
     let st = Stats::of(x);
     st.rms_freq_hz(dt_s)
 }
@@ -197,7 +199,7 @@ mod tests {
                         0.3 + 2.0 * (2.0 * std::f64::consts::PI * f * i as f64 * dt + 0.4).sin()
                     })
                     .collect();
-                let est = dominant_freq_rms(dt, &x);
+                let est = rms_freq_hz(dt, &x);
                 if n == 2000 {
                     // Whole periods (all but 1.3 Hz): exact up to one sample's share; a
                     // partial period (1.3 Hz: 2.6 periods) biases by a few per cent.
@@ -210,8 +212,8 @@ mod tests {
                 assert_eq!(st.peak, peak, "peak over lanes and remainder");
             }
         }
-        assert_eq!(dominant_freq_rms(dt, &[1.0; 2000]), 0.0);
-        assert_eq!(dominant_freq_rms(dt, &[1.0, 2.0]), 0.0);
+        assert_eq!(rms_freq_hz(dt, &[1.0; 2000]), 0.0);
+        assert_eq!(rms_freq_hz(dt, &[1.0, 2.0]), 0.0);
     }
 
     /// Peak and its first index against a plain scan: ties within and across lanes, the
@@ -252,7 +254,7 @@ mod tests {
             let st = Stats::of(x);
             assert_eq!((st.peak, st.peak_at), naive(x), "{x:?}");
         }
-        assert_eq!(dominant_freq_rms(1e-3, &[]), 0.0);
+        assert_eq!(rms_freq_hz(1e-3, &[]), 0.0);
     }
 
     #[test]

@@ -1,0 +1,439 @@
+//! The block kernel: one window of road samples through the modal (or dense) recurrence,
+//! block by block ([`BLK`] samples), into every response column, generic over how
+//! `a * b + c` is evaluated ([`Madd`]) and compiled once per instruction-set level
+//! ([`Isa`]). [`Solver::run_window`] picks the build for this CPU; it and the block itself
+//! are the only functions here that need `unsafe` (calling `target_feature` functions and
+//! the AVX-512 lane kernel).
+
+// The kernels index several parallel buffers by the same loop variable on purpose.
+#![allow(clippy::needless_range_loop)]
+
+use std::sync::OnceLock;
+
+#[cfg(target_arch = "x86_64")]
+use crate::kernel::Fused;
+use crate::kernel::{self, BLK, Madd, Plain};
+use crate::summary::summarize;
+use crate::{ResponseChunk, WindowSummary};
+
+use super::{End, Kernel, LINK_CHUNK, Solver};
+
+impl Solver {
+    /// Every block of one window, then its summary, in the build chosen for this CPU.
+    #[allow(unsafe_code)]
+    pub(super) fn run_window(
+        &mut self,
+        rf: &[f64],
+        rr: &[f64],
+        out: &mut ResponseChunk,
+    ) -> WindowSummary {
+        match self.isa {
+            // SAFETY (all three arms): `self.isa` is `Isa::detected()` or a level below it
+            // (`set_isa` only lowers it), and `Isa::detected()` returns a level only when
+            // `is_x86_feature_detected!` confirmed every target feature that level's
+            // function enables.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { self.window_avx512(rf, rr, out) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2Fma => unsafe { self.window_avx2_fma(rf, rr, out) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { self.window_avx2(rf, rr, out) },
+            _ => self.window_generic::<Plain, 4, 8>(rf, rr, out),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    fn window_avx512(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) -> WindowSummary {
+        self.window_generic::<Fused, 11, 16>(rf, rr, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn window_avx2_fma(
+        &mut self,
+        rf: &[f64],
+        rr: &[f64],
+        out: &mut ResponseChunk,
+    ) -> WindowSummary {
+        self.window_generic::<Fused, 4, 8>(rf, rr, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn window_avx2(&mut self, rf: &[f64], rr: &[f64], out: &mut ResponseChunk) -> WindowSummary {
+        self.window_generic::<Plain, 4, 8>(rf, rr, out)
+    }
+
+    /// Runs a lower instruction-set level than detected (for the tests comparing builds).
+    /// Returns false (and changes nothing) when `isa` is above the detected level.
+    #[cfg(test)]
+    pub(crate) fn set_isa(&mut self, isa: Isa) -> bool {
+        if isa <= Isa::detected() {
+            self.isa = isa;
+            true
+        } else {
+            false
+        }
+    }
+
+    #[inline(always)]
+    fn window_generic<M: Madd, const R: usize, const L: usize>(
+        &mut self,
+        rf: &[f64],
+        rr: &[f64],
+        out: &mut ResponseChunk,
+    ) -> WindowSummary {
+        let mut start = 0;
+        while start < rf.len() {
+            let end = (start + BLK).min(rf.len());
+            self.block_generic::<M, R, L>(&rf[start..end], &rr[start..end], out, start);
+            start = end;
+        }
+        summarize::<M>(out, self.window)
+    }
+
+    #[inline(always)]
+    #[allow(unsafe_code)]
+    fn block_generic<M: Madd, const R: usize, const L: usize>(
+        &mut self,
+        rf: &[f64],
+        rr: &[f64],
+        out: &mut ResponseChunk,
+        off: usize,
+    ) {
+        // Rows `off..off + len` of every column ([`Solver::process_into`] gave each the
+        // window's length).
+        let len = rf.len().min(rr.len()).min(BLK);
+        if len == 0 {
+            return;
+        }
+        let (rf, rr) = (&rf[..len], &rr[..len]);
+        let n = self.n;
+        let ns = 2 * n;
+        // First sample of the stream: the initial state, no step.
+        let first = !self.started;
+        if first {
+            let r0 = [rf[0], rr[0]];
+            self.state = self.initial_state(r0);
+            self.prev_road = r0;
+            self.started = true;
+        }
+        let s0 = usize::from(first);
+        let sc = &mut self.scratch;
+        let state = &mut self.state[..ns];
+        let forcing = &mut sc.forcing[..ns * BLK];
+        let zbuf = &mut sc.z[..ns * BLK];
+        let xbuf = &mut sc.x[..ns * BLK];
+        // Previous road samples and road rates.
+        let inv_dt = 1.0 / self.dt_s;
+        let (prev_f, prev_r) = (&mut sc.prev_f[..len], &mut sc.prev_r[..len]);
+        let (rate_f, rate_r) = (&mut sc.rate_f[..len], &mut sc.rate_r[..len]);
+        prev_f[0] = self.prev_road[0];
+        prev_r[0] = self.prev_road[1];
+        prev_f[1..].copy_from_slice(&rf[..len - 1]);
+        prev_r[1..].copy_from_slice(&rr[..len - 1]);
+        for s in 0..len {
+            rate_f[s] = (rf[s] - prev_f[s]) * inv_dt;
+            rate_r[s] = (rr[s] - prev_r[s]) * inv_dt;
+        }
+        if first {
+            rate_f[0] = 0.0;
+            rate_r[0] = 0.0;
+        }
+        // Modal kernel: the stream's first sample is its initial modal state.
+        if first && matches!(self.kernel, Kernel::Modal(_)) {
+            for k in 0..ns {
+                zbuf[k * BLK] = state[k];
+            }
+        }
+        // With AVX-512 the lane recurrence advances the modal state, computing its forcing
+        // as it goes; otherwise (or if it refuses the buffers) the forcing rows feed the
+        // scalar recurrences below.
+        #[cfg(target_arch = "x86_64")]
+        let laned = match &self.kernel {
+            // SAFETY: this arm runs only when `self.isa` is `Isa::Avx512`, which
+            // `Isa::detected()` returns only after `is_x86_feature_detected!("avx512f")`
+            // (and `set_isa` only lowers the level). `advance` checks every length.
+            Kernel::Modal(m) if self.isa == Isa::Avx512 => {
+                m.lanes.as_deref().is_some_and(|lf| unsafe {
+                    crate::lanes::advance(
+                        lf,
+                        state,
+                        [prev_f, prev_r, rf, rr],
+                        &mut sc.stage,
+                        s0,
+                        len,
+                    )
+                })
+            }
+            _ => false,
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let laned = false;
+        if !laned {
+            let input = match &self.kernel {
+                Kernel::Modal(m) => &m.input,
+                Kernel::Dense(d) => &d.input,
+            };
+            for (h, f) in input.iter().zip(forcing.chunks_exact_mut(BLK)) {
+                kernel::forcing::<M>(h, prev_f, prev_r, rf, rr, &mut f[..len]);
+            }
+        }
+        // Displacement and velocity rows of the physical state go straight to their columns.
+        let schema = &*self.schema;
+        let (disp_col, vel_col) = (&self.disp_col, &self.vel_col);
+        let mut sink = |i: usize, s: usize, v: &[f64]| {
+            let col = if i < n { disp_col[i] } else { vel_col[i - n] };
+            if let Some(c) = out.columns.get_mut(col) {
+                c[off + s..off + s + v.len()].copy_from_slice(v);
+            }
+        };
+        match &self.kernel {
+            Kernel::Modal(m) => {
+                // The lane recurrence has done the pairs and the real modes.
+                let np = if laned {
+                    0
+                } else {
+                    m.n_pairs.min(m.pair_blocks.len())
+                };
+                let nr = if laned { 0 } else { m.real_diag.len() };
+                let mut p = 0;
+                for g in kernel::group_sizes(np, kernel::MAX_PAIR_GROUP) {
+                    let (bl, st) = (&m.pair_blocks[p..], &mut state[2 * p..]);
+                    let (f, z) = (&forcing[2 * p * BLK..], &mut zbuf[2 * p * BLK..]);
+                    match g {
+                        1 => kernel::recur_pairs::<M, 1>(bl, st, f, z, s0, len),
+                        2 => kernel::recur_pairs::<M, 2>(bl, st, f, z, s0, len),
+                        3 => kernel::recur_pairs::<M, 3>(bl, st, f, z, s0, len),
+                        4 => kernel::recur_pairs::<M, 4>(bl, st, f, z, s0, len),
+                        5 => kernel::recur_pairs::<M, 5>(bl, st, f, z, s0, len),
+                        6 => kernel::recur_pairs::<M, 6>(bl, st, f, z, s0, len),
+                        7 => kernel::recur_pairs::<M, 7>(bl, st, f, z, s0, len),
+                        8 => kernel::recur_pairs::<M, 8>(bl, st, f, z, s0, len),
+                        9 => kernel::recur_pairs::<M, 9>(bl, st, f, z, s0, len),
+                        10 => kernel::recur_pairs::<M, 10>(bl, st, f, z, s0, len),
+                        11 => kernel::recur_pairs::<M, 11>(bl, st, f, z, s0, len),
+                        _ => kernel::recur_pairs::<M, 12>(bl, st, f, z, s0, len),
+                    }
+                    p += g;
+                }
+                let mut r = 0;
+                for g in kernel::group_sizes(nr, kernel::MAX_REAL_GROUP) {
+                    let k = 2 * np + r;
+                    let (d, st) = (&m.real_diag[r..], &mut state[k..]);
+                    let (f, z) = (&forcing[k * BLK..], &mut zbuf[k * BLK..]);
+                    match g {
+                        1 => kernel::recur_reals::<M, 1>(d, st, f, z, s0, len),
+                        2 => kernel::recur_reals::<M, 2>(d, st, f, z, s0, len),
+                        3 => kernel::recur_reals::<M, 3>(d, st, f, z, s0, len),
+                        4 => kernel::recur_reals::<M, 4>(d, st, f, z, s0, len),
+                        5 => kernel::recur_reals::<M, 5>(d, st, f, z, s0, len),
+                        6 => kernel::recur_reals::<M, 6>(d, st, f, z, s0, len),
+                        7 => kernel::recur_reals::<M, 7>(d, st, f, z, s0, len),
+                        _ => kernel::recur_reals::<M, 8>(d, st, f, z, s0, len),
+                    }
+                    r += g;
+                }
+                #[cfg(target_arch = "x86_64")]
+                if let (true, Some(lf)) = (laned, m.lanes.as_deref()) {
+                    // The modal rows 16 samples at a time from the lane recurrence's stage
+                    // (a small buffer that stays in the L1 cache), each chunk mapped at once.
+                    const ZT: usize = 16;
+                    // `ns` modal rows and the spare row `unstage` needs.
+                    let zt = &mut zbuf[..(ns + 1) * ZT];
+                    let mut s = 0;
+                    while s < len {
+                        let samples = ZT.min(len - s);
+                        // SAFETY: `laned` is true only when `self.isa` is `Isa::Avx512`
+                        // (see above), so AVX-512F is available; `unstage` checks lengths.
+                        let ok =
+                            unsafe { crate::lanes::unstage(lf, &sc.stage, s, samples, zt, ZT) };
+                        // `advance` accepted these lengths, and `zt` holds `ns + 1` rows
+                        // of `ZT`, so `unstage` cannot refuse; if it ever did, the rows
+                        // would be NaN (never missing).
+                        debug_assert!(ok, "unstage refused a block advance accepted");
+                        if !ok {
+                            zt.fill(f64::NAN);
+                        }
+                        let mut chunk_sink = |i: usize, at: usize, v: &[f64]| sink(i, s + at, v);
+                        kernel::output_map::<M, R, L, ZT>(&m.t, ns, zt, samples, &mut chunk_sink);
+                        s += samples;
+                    }
+                } else {
+                    kernel::output_map::<M, R, L, BLK>(&m.t, ns, zbuf, len, &mut sink);
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                kernel::output_map::<M, R, L, BLK>(&m.t, ns, zbuf, len, &mut sink);
+            }
+            Kernel::Dense(d) => {
+                if first {
+                    for k in 0..ns {
+                        xbuf[k * BLK] = state[k];
+                    }
+                }
+                let next = &mut sc.next[..ns];
+                let ad = &d.ad[..ns * ns];
+                for s in s0..len {
+                    for (i, nx) in next.iter_mut().enumerate() {
+                        let row = &ad[i * ns..(i + 1) * ns];
+                        let mut acc = 0.0;
+                        for (a, x) in row.iter().zip(state.iter()) {
+                            acc = M::madd(*a, *x, acc);
+                        }
+                        *nx = acc + forcing[i * BLK + s];
+                    }
+                    state.copy_from_slice(next);
+                    for k in 0..ns {
+                        xbuf[k * BLK + s] = state[k];
+                    }
+                }
+                for (i, row) in xbuf.chunks_exact(BLK).enumerate() {
+                    sink(i, 0, &row[..len]);
+                }
+            }
+        }
+        self.prev_road = [rf[len - 1], rr[len - 1]];
+
+        // Link relative displacements and forces, then accelerations and strain, from this
+        // block's rows of the displacement and velocity columns.
+        let nl = self.links.len();
+        let force = &mut sc.force[..nl * BLK];
+        let split = schema.col_link(0).min(out.columns.len());
+        let (mass_cols, rest) = out.columns.split_at_mut(split);
+        let tail =
+            |c: usize| -> &[f64] { mass_cols.get(c).map_or(&[][..], |v| &v[off..off + len]) };
+        let zeros = &sc.zeros[..len];
+        let ends = |e: End| -> (&[f64], &[f64]) {
+            match e {
+                End::Mass(i) => (tail(disp_col[i]), tail(vel_col[i])),
+                End::Road(0) => (rf, &rate_f[..]),
+                End::Road(_) => (rr, &rate_r[..]),
+                End::Base => (zeros, zeros),
+            }
+        };
+        for (j, (op, &at)) in self.links.iter().zip(&self.link_rel).enumerate() {
+            let Some(rel_col) = rest.get_mut(at) else {
+                continue;
+            };
+            let ((ya, va), (yb, vb)) = (ends(op.a), ends(op.b));
+            let (ya, va, yb, vb) = (&ya[..len], &va[..len], &yb[..len], &vb[..len]);
+            let (k, c) = (op.k, op.c);
+            for ((d, f), ((a, b), (va, vb))) in rel_col[off..off + len]
+                .iter_mut()
+                .zip(&mut force[j * BLK..j * BLK + len])
+                .zip(ya.iter().zip(yb).zip(va.iter().zip(vb)))
+            {
+                let r = a - b;
+                *d = r;
+                *f = M::madd(k, r, c * (va - vb));
+            }
+        }
+        if let Some(strain_col) = rest.get_mut(schema.col_strain() - split) {
+            match self.strain_pair {
+                Some((ab, pe)) => {
+                    let (ya, yp) = (ends(ab).0, ends(pe).0);
+                    let l_m = self.strain_len_m;
+                    for (e, (a, p)) in strain_col[off..off + len].iter_mut().zip(ya.iter().zip(yp))
+                    {
+                        *e = (a - p) / l_m;
+                    }
+                }
+                None => strain_col[off..off + len].fill(f64::NAN),
+            }
+        }
+        // Each mass's acceleration, `LINK_CHUNK` samples at a time in registers, then 8 at a
+        // time, then the rest one by one.
+        let force = &*force;
+        for (i, &im) in self.inv_mass.iter().enumerate() {
+            let terms = &self.mass_terms[self.mass_term_at[i]..self.mass_term_at[i + 1]];
+            if let Some(col) = mass_cols.get_mut(self.acc_col[i]) {
+                let col = &mut col[off..off + len];
+                let s = acc_chunks::<LINK_CHUNK>(force, terms, im, col, 0);
+                let s = acc_chunks::<8>(force, terms, im, col, s);
+                acc_chunks::<1>(force, terms, im, col, s);
+            }
+        }
+    }
+}
+
+/// One mass's acceleration for samples `s..` of a block, `W` at a time while they fit in
+/// `col` (the block's rows of the column), written to `col`; returns where it stopped. Per
+/// sample: the sum from 0 of the mass's link forces (`force`, `BLK` per link) in link
+/// order, subtracted where the mass is end a (`terms`), times `inv_mass`; the order does
+/// not depend on `W`.
+#[inline(always)]
+fn acc_chunks<const W: usize>(
+    force: &[f64],
+    terms: &[(usize, bool)],
+    inv_mass: f64,
+    col: &mut [f64],
+    mut s: usize,
+) -> usize {
+    while s + W <= col.len() {
+        let mut acc = [0.0f64; W];
+        for &(j, adds) in terms {
+            let Some(f) = force
+                .get(j * BLK + s..j * BLK + s + W)
+                .and_then(|f| <&[f64; W]>::try_from(f).ok())
+            else {
+                continue;
+            };
+            if adds {
+                for l in 0..W {
+                    acc[l] += f[l];
+                }
+            } else {
+                for l in 0..W {
+                    acc[l] -= f[l];
+                }
+            }
+        }
+        for (c, a) in col[s..s + W].iter_mut().zip(acc) {
+            *c = a * inv_mass;
+        }
+        s += W;
+    }
+    s
+}
+
+/// Instruction-set level of the block kernel, ordered from least to most capable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Isa {
+    /// Baseline code generation, separate multiply and add.
+    Portable,
+    /// AVX2 code generation, separate multiply and add (bit-identical to `Portable`).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    Avx2,
+    /// AVX2 with fused multiply-add.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    Avx2Fma,
+    /// AVX-512F with fused multiply-add (bit-identical to `Avx2Fma`).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    Avx512,
+}
+
+impl Isa {
+    /// The best level this CPU supports, detected once per process.
+    pub(crate) fn detected() -> Isa {
+        static LEVEL: OnceLock<Isa> = OnceLock::new();
+        *LEVEL.get_or_init(|| {
+            #[cfg(target_arch = "x86_64")]
+            {
+                let avx2 = std::is_x86_feature_detected!("avx2");
+                let fma = std::is_x86_feature_detected!("fma");
+                let avx512 = std::is_x86_feature_detected!("avx512f");
+                match (avx2, fma, avx512) {
+                    (true, true, true) => Isa::Avx512,
+                    (true, true, false) => Isa::Avx2Fma,
+                    (true, false, _) => Isa::Avx2,
+                    _ => Isa::Portable,
+                }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                Isa::Portable
+            }
+        })
+    }
+}
