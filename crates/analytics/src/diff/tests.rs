@@ -5,6 +5,7 @@ use std::path::Path;
 
 use polars::prelude::*;
 
+use super::rules::glob_match;
 use super::*;
 
 /// Writes one part of one stream with wheelvib-style metadata.
