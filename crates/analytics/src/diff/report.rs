@@ -473,6 +473,6 @@ impl StreamDiff {
     }
 }
 
-pub(super) fn opt_num(v: Option<f64>) -> String {
+fn opt_num(v: Option<f64>) -> String {
     v.map_or_else(|| "null".into(), |v| format!("{v:e}"))
 }

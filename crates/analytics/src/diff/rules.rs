@@ -88,13 +88,13 @@ impl ColumnRule {
         self.table.as_deref().is_none_or(|t| t == table) && glob_match(&self.column, column)
     }
 
-    pub(super) fn specificity(&self) -> u8 {
+    fn specificity(&self) -> u8 {
         u8::from(!self.column.contains('*')) * 2 + u8::from(self.table.is_some())
     }
 }
 
 /// `TABLE.COLUMN` → (Some(TABLE), COLUMN) when TABLE is one of [`TABLES`]; else (None, all).
-pub(super) fn split_table(name: &str) -> (Option<String>, String) {
+fn split_table(name: &str) -> (Option<String>, String) {
     match name.split_once('.') {
         Some((t, c)) if TABLES.contains(&t) => (Some(t.to_string()), c.to_string()),
         _ => (None, name.to_string()),

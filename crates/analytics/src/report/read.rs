@@ -11,12 +11,12 @@ use polars::prelude::*;
 
 use crate::{AnalyticsError, Date};
 
-pub(super) fn pl(table: &'static str) -> impl Fn(PolarsError) -> AnalyticsError {
+fn pl(table: &'static str) -> impl Fn(PolarsError) -> AnalyticsError {
     move |error| AnalyticsError::Polars { table, error }
 }
 
 /// True when `dir` holds at least one `*.parquet` file at any depth (hidden files skipped).
-pub(super) fn has_parquet(dir: &Path) -> Result<bool, AnalyticsError> {
+fn has_parquet(dir: &Path) -> Result<bool, AnalyticsError> {
     if !dir.is_dir() {
         return Ok(false);
     }
@@ -47,7 +47,7 @@ pub(super) fn has_parquet(dir: &Path) -> Result<bool, AnalyticsError> {
 }
 
 /// A lazy hive scan of one table, or `None` when the table has no files.
-pub(super) fn scan(dir: &Path, table: &'static str) -> Result<Option<LazyFrame>, AnalyticsError> {
+fn scan(dir: &Path, table: &'static str) -> Result<Option<LazyFrame>, AnalyticsError> {
     let root = dir.join(table);
     if !has_parquet(&root)? {
         return Ok(None);
@@ -71,11 +71,7 @@ pub(super) fn scan(dir: &Path, table: &'static str) -> Result<Option<LazyFrame>,
         .map_err(pl(table))
 }
 
-pub(super) fn strs(
-    df: &DataFrame,
-    name: &str,
-    table: &'static str,
-) -> Result<Vec<String>, AnalyticsError> {
+fn strs(df: &DataFrame, name: &str, table: &'static str) -> Result<Vec<String>, AnalyticsError> {
     let c = df
         .column(name)
         .map_err(pl(table))?
@@ -86,11 +82,7 @@ pub(super) fn strs(
         .collect())
 }
 
-pub(super) fn f64s(
-    df: &DataFrame,
-    name: &str,
-    table: &'static str,
-) -> Result<Vec<f64>, AnalyticsError> {
+fn f64s(df: &DataFrame, name: &str, table: &'static str) -> Result<Vec<f64>, AnalyticsError> {
     let s = df
         .column(name)
         .map_err(pl(table))?
@@ -282,7 +274,7 @@ pub(super) fn read_alarms(
 
 /// Finished parts (`*.parquet`, hidden files skipped) `depth` folder levels below `dir`,
 /// sorted (`depth` 2 from a table folder: `trial=*/chair=*/part-*`).
-pub(super) fn parts_below(dir: &Path, out: &mut Vec<PathBuf>, depth: usize) {
+fn parts_below(dir: &Path, out: &mut Vec<PathBuf>, depth: usize) {
     let Ok(rd) = std::fs::read_dir(dir) else {
         return;
     };
@@ -305,7 +297,7 @@ pub(super) fn parts_below(dir: &Path, out: &mut Vec<PathBuf>, depth: usize) {
 }
 
 /// One key-value metadata entry of a Parquet file.
-pub(super) fn kv_metadata(
+fn kv_metadata(
     file: &Path,
     key: &str,
     table: &'static str,

@@ -18,9 +18,9 @@ pub(super) struct CloseJob {
 }
 
 #[derive(Default)]
-pub(super) struct CloserState {
-    pub(super) pending: usize,
-    pub(super) done: Vec<Result<PathBuf, SinkError>>,
+struct CloserState {
+    pending: usize,
+    done: Vec<Result<PathBuf, SinkError>>,
 }
 
 /// Makes finished parts durable off the writing thread: fsync, rename into place, fsync
@@ -28,29 +28,29 @@ pub(super) struct CloserState {
 /// fsyncs, and the fsyncs of streams ending together overlap. A part is still only ever
 /// visible under its final name once complete on disk.
 pub(super) struct Closer {
-    pub(super) tx: Option<std::sync::mpsc::Sender<CloseJob>>,
-    pub(super) state: Arc<(Mutex<CloserState>, Condvar)>,
+    tx: Option<std::sync::mpsc::Sender<CloseJob>>,
+    state: Arc<(Mutex<CloserState>, Condvar)>,
     pub(super) threads: Vec<std::thread::JoinHandle<()>>,
 }
 
 /// Threads making parts durable (they mostly wait on the disk).
-pub(super) const CLOSER_THREADS: usize = 4;
+const CLOSER_THREADS: usize = 4;
 
 /// Folders in which parts are still being made durable by this process (any sink), with
 /// how many: a table must not clean up its folder (removing `.inprogress` files of "a run
 /// that died") while one of them is only waiting for its fsync and rename.
-pub(super) static CLOSING: std::sync::LazyLock<(Mutex<BTreeMap<PathBuf, usize>>, Condvar)> =
+static CLOSING: std::sync::LazyLock<(Mutex<BTreeMap<PathBuf, usize>>, Condvar)> =
     std::sync::LazyLock::new(|| (Mutex::new(BTreeMap::new()), Condvar::new()));
 
 /// Counts a part of `dir` handed to a closer thread.
-pub(super) fn closing_started(dir: &Path) {
+fn closing_started(dir: &Path) {
     if let Ok(mut m) = CLOSING.0.lock() {
         *m.entry(dir.to_path_buf()).or_default() += 1;
     }
 }
 
 /// Counts a part of `dir` made durable (or failed).
-pub(super) fn closing_done(dir: &Path) {
+fn closing_done(dir: &Path) {
     if let Ok(mut m) = CLOSING.0.lock()
         && let Some(n) = m.get_mut(dir)
     {
@@ -113,7 +113,7 @@ impl Closer {
         }
     }
 
-    pub(super) fn make_durable(job: CloseJob) -> Result<PathBuf, SinkError> {
+    fn make_durable(job: CloseJob) -> Result<PathBuf, SinkError> {
         // A part that cannot be made durable is removed: complete or absent.
         wheelvib_fsio::commit(job.file, &job.tmp, &job.final_path)
             .map_err(|e| SinkError::io(SINK, e.op, e.path, e.source))?;

@@ -78,7 +78,7 @@ impl ColBuf {
             c.push(v.to_string());
         }
     }
-    pub(super) fn into_array(self) -> Box<dyn Array> {
+    fn into_array(self) -> Box<dyn Array> {
         match self {
             Self::F64(v) => PrimitiveArray::from_vec(v).boxed(),
             Self::U64(v) => PrimitiveArray::from_vec(v).boxed(),
@@ -100,25 +100,25 @@ pub(super) struct Table {
     pub(super) dir: PathBuf,
     pub(super) columns: Vec<(String, Kind)>,
     pub(super) schema: ArrowSchema,
-    pub(super) parquet_fields: Vec<ParquetType>,
+    parquet_fields: Vec<ParquetType>,
     /// Per column: write options (statistics on or off) and encoding.
-    pub(super) col_opts: Vec<WriteOptions>,
-    pub(super) file_opts: WriteOptions,
+    col_opts: Vec<WriteOptions>,
+    file_opts: WriteOptions,
     pub(super) buf: Vec<ColBuf>,
     pub(super) buffered: usize,
     /// Rows to reserve in each fresh column buffer.
-    pub(super) prealloc: usize,
+    prealloc: usize,
     pub(super) row_group_rows: usize,
     pub(super) part_max_rows: usize,
-    pub(super) next_part: usize,
+    next_part: usize,
     pub(super) open: Option<OpenPart>,
-    pub(super) static_meta: Vec<(String, String)>,
+    static_meta: Vec<(String, String)>,
     /// Makes finished parts durable and renames them into place.
     pub(super) closer: Arc<Closer>,
     /// Parts a previous run left (indices), removed when this stream closes if not replaced.
-    pub(super) stale: Vec<PathBuf>,
+    stale: Vec<PathBuf>,
     /// Final paths of this run's parts handed to the closer so far.
-    pub(super) submitted: Vec<PathBuf>,
+    submitted: Vec<PathBuf>,
 }
 
 impl Drop for Table {
@@ -127,11 +127,11 @@ impl Drop for Table {
     }
 }
 
-pub(super) fn part_name(i: usize) -> String {
+fn part_name(i: usize) -> String {
     format!("part-{i:05}.parquet")
 }
 
-pub(super) fn pl_err(path: &Path) -> impl Fn(polars::error::PolarsError) -> SinkError + '_ {
+fn pl_err(path: &Path) -> impl Fn(polars::error::PolarsError) -> SinkError + '_ {
     move |e| SinkError::Parquet {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -267,7 +267,7 @@ impl Table {
         Ok(t)
     }
 
-    pub(super) fn open_part(&mut self) -> Result<(), SinkError> {
+    fn open_part(&mut self) -> Result<(), SinkError> {
         let final_path = self.dir.join(part_name(self.next_part));
         // `.part-NNNNN.parquet.inprogress`: what `begin` cleans up after a run that died.
         let tmp = wheelvib_fsio::temp_path(&final_path, "");
@@ -292,7 +292,7 @@ impl Table {
     }
 
     /// Rows the buffer may hold before it is written as a row group.
-    pub(super) fn capacity(&self) -> usize {
+    fn capacity(&self) -> usize {
         let in_part = self.open.as_ref().map_or(0, |p| p.rows);
         let room = if in_part >= self.part_max_rows {
             self.part_max_rows
@@ -334,7 +334,7 @@ impl Table {
 
     /// Writes the buffered rows as one row group, rolling to a new part first if the open
     /// one is full.
-    pub(super) fn flush_row_group(&mut self) -> Result<(), SinkError> {
+    fn flush_row_group(&mut self) -> Result<(), SinkError> {
         if self.buffered == 0 {
             return Ok(());
         }
@@ -397,7 +397,7 @@ impl Table {
 
     /// Ends the open part: footer with metadata, flush, fsync, rename into place. A part
     /// that cannot be ended is removed.
-    pub(super) fn close_part(&mut self, stream_end: &str) -> Result<(), SinkError> {
+    fn close_part(&mut self, stream_end: &str) -> Result<(), SinkError> {
         let Some(part) = self.open.take() else {
             return Ok(());
         };
@@ -407,7 +407,7 @@ impl Table {
         })
     }
 
-    pub(super) fn end_part(&mut self, part: OpenPart, stream_end: &str) -> Result<(), SinkError> {
+    fn end_part(&mut self, part: OpenPart, stream_end: &str) -> Result<(), SinkError> {
         let mut meta = self.static_meta.clone();
         meta.push(("wheelvib.part".into(), (self.next_part - 1).to_string()));
         meta.push(("wheelvib.rows".into(), part.rows.to_string()));

@@ -13,7 +13,7 @@ use std::io::{BufWriter, Write};
 /// the rename still guarantees the file. Elsewhere a no-op.
 #[cfg(target_os = "linux")]
 #[allow(unsafe_code)]
-pub(super) fn stream_out(f: &File, prev: u64, from: u64, to: u64) {
+fn stream_out(f: &File, prev: u64, from: u64, to: u64) {
     use std::os::fd::AsRawFd;
     let fd = f.as_raw_fd();
     let off = |x: u64| libc::off64_t::try_from(x).unwrap_or(libc::off64_t::MAX);
@@ -36,7 +36,7 @@ pub(super) fn stream_out(f: &File, prev: u64, from: u64, to: u64) {
 }
 
 #[cfg(not(target_os = "linux"))]
-pub(super) fn stream_out(_f: &File, _prev: u64, _from: u64, _to: u64) {}
+fn stream_out(_f: &File, _prev: u64, _from: u64, _to: u64) {}
 
 /// A buffered file that streams its data out every [`WRITEBACK_BYTES`] ([`stream_out`])
 /// instead of leaving it all to the fsync at the end of the part, which would stall the
@@ -45,12 +45,12 @@ pub(super) struct WritebackFile {
     pub(super) inner: BufWriter<File>,
     /// Bytes written so far, and where the last two writeback ranges started.
     pub(super) written: u64,
-    pub(super) range_start: u64,
-    pub(super) prev_start: u64,
+    range_start: u64,
+    prev_start: u64,
 }
 
 /// Bytes written between writeback starts.
-pub(super) const WRITEBACK_BYTES: u64 = 8 << 20;
+const WRITEBACK_BYTES: u64 = 8 << 20;
 
 impl WritebackFile {
     pub(super) fn new(f: File) -> Self {

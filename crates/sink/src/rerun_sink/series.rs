@@ -97,7 +97,7 @@ impl SeriesGroup {
 #[derive(Default)]
 pub(super) struct PeakPick {
     pub(super) block: Option<u64>,
-    pub(super) best: Option<(f64, f64)>,
+    best: Option<(f64, f64)>,
 }
 
 impl PeakPick {

@@ -16,16 +16,16 @@ use crate::StreamInfo;
 /// Everything one stream has logged or is about to.
 pub(super) struct StreamState {
     pub(super) paths: Paths,
-    pub(super) scalar_stride: u64,
-    pub(super) side_stride: u64,
-    pub(super) next_row: u64,
+    scalar_stride: u64,
+    side_stride: u64,
+    next_row: u64,
     pub(super) last_t_s: f64,
     /// The response-driven groups, built from the first chunk (series all NaN left out).
     pub(super) response: Vec<SeriesGroup>,
     pub(super) strain: SeriesGroup,
     pub(super) strain_col: usize,
     /// False when the strain is not solved (all NaN): not plotted.
-    pub(super) strain_ok: bool,
+    strain_ok: bool,
     pub(super) strain_pick: PeakPick,
     pub(super) peak_rel: SeriesGroup,
     pub(super) peak_strain: SeriesGroup,
@@ -36,16 +36,16 @@ pub(super) struct StreamState {
     pub(super) exposure: Vec<SeriesGroup>,
     pub(super) side: Option<side_view::SideView>,
     /// Decimated response rows gathered since the last send.
-    pub(super) pending_rows: usize,
+    pending_rows: usize,
     /// Decimated rows gathered before a send: [`SCALAR_BATCH_ROWS`] into a file, 1 (every
     /// window) to a live viewer, which should not trail by 20 s.
-    pub(super) batch_rows: usize,
+    batch_rows: usize,
 }
 
 /// Decimated rows per stream gathered before one `send_columns` per entity. Every chunk adds
 /// an entry to the `.rrd` footer's index, which Rerun keeps in memory until the file is
 /// closed, so few large chunks keep memory flat over hours of data.
-pub(super) const SCALAR_BATCH_ROWS: usize = 2_000;
+const SCALAR_BATCH_ROWS: usize = 2_000;
 
 pub(super) fn stride(dt_s: f64, hz: f64) -> u64 {
     if !(hz.is_finite() && hz > 0.0 && dt_s.is_finite() && dt_s > 0.0) {
@@ -56,17 +56,17 @@ pub(super) fn stride(dt_s: f64, hz: f64) -> u64 {
 }
 
 /// The response column of mass `i` for one quantity (`ResponseSchema::col_disp`, ...).
-pub(super) type ColumnOf = fn(&ResponseSchema, usize) -> usize;
+type ColumnOf = fn(&ResponseSchema, usize) -> usize;
 
 /// The measured channel of a column name (`measured_<mass>_acc_m_s2` → `<mass>`).
-pub(super) fn measured_mass(column: &str) -> Option<&str> {
+fn measured_mass(column: &str) -> Option<&str> {
     column
         .strip_prefix("measured_")
         .and_then(|r| r.strip_suffix("_acc_m_s2"))
 }
 
 /// Human names of masses and links on legends.
-pub(super) fn pretty(name: &str) -> String {
+fn pretty(name: &str) -> String {
     match name {
         "suspension" => "frame (suspension)".into(),
         other => other.replace('_', " "),
@@ -176,7 +176,7 @@ impl StreamState {
         self.levels[3].push(t_s, &[w, c]);
     }
 
-    pub(super) fn explicit_groups(&mut self) -> impl Iterator<Item = &mut SeriesGroup> {
+    fn explicit_groups(&mut self) -> impl Iterator<Item = &mut SeriesGroup> {
         [&mut self.strain, &mut self.peak_rel, &mut self.peak_strain]
             .into_iter()
             .chain(self.levels.iter_mut())
@@ -228,7 +228,7 @@ impl StreamState {
 
     /// The response groups of `schema`, leaving out series whose values in `first` are
     /// all NaN, and their static styles.
-    pub(super) fn build_response_groups(
+    fn build_response_groups(
         &mut self,
         first: &ResponseChunk,
         rec: &RecordingStream,
