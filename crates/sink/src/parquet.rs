@@ -42,6 +42,7 @@ use wheelvib_exposure::alarm::{Alarm, ExposureRow};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
+use crate::units::units_json;
 use crate::{Sink, SinkError, SinkReport, StreamInfo};
 
 mod closer;

@@ -19,8 +19,7 @@ use polars_parquet::write::{
 
 use super::closer::{CloseJob, Closer, wait_until_closed};
 use super::writeback::WritebackFile;
-use super::{ParquetCompression, ParquetOptions, SINK, codec};
-use crate::units::units_json;
+use super::{ParquetCompression, ParquetOptions, SINK, codec, units_json};
 use crate::{SinkError, StreamInfo};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
