@@ -1,0 +1,305 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use wheelvib_exposure::AlarmConfig;
+use wheelvib_wire::AccelChannel;
+
+use super::*;
+
+fn cfg(drive: DriveConfig, window_s: f64) -> StageConfig {
+    StageConfig {
+        window_s,
+        initial_state: InitialStateConfig::Equilibrium,
+        locations: vec!["seat".into(), "head".into(), "pelvis".into()],
+        alarm_locations: vec!["seat".into()],
+        alarms: AlarmConfig::default(),
+        drive,
+    }
+}
+
+/// A seat-pad and a pelvis channel with gravity and a bias, 1 kHz, `n` samples.
+fn channels(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+    let seat = t
+        .iter()
+        .map(|t| 9.81 + 0.03 + 0.8 * (11.0 * t).sin() + 0.3 * (57.0 * t).cos())
+        .collect();
+    let pelvis = t
+        .iter()
+        .map(|t| 9.79 + 0.6 * (11.0 * t - 0.2).sin())
+        .collect();
+    (t, seat, pelvis)
+}
+
+fn chunk(t: &[f64], seat: &[f64], pelvis: &[f64]) -> ExcitationChunk {
+    ExcitationChunk {
+        t_s: t.to_vec(),
+        road: Road::Acceleration {
+            channels: vec![
+                AccelChannel {
+                    mass: "seat".into(),
+                    acc_m_s2: seat.to_vec(),
+                },
+                AccelChannel {
+                    mass: "pelvis".into(),
+                    acc_m_s2: pelvis.to_vec(),
+                },
+            ],
+        },
+    }
+}
+
+fn run(cfg: StageConfig, chunk_len: usize, n: usize) -> Vec<Output> {
+    let (t, seat, pelvis) = channels(n);
+    let mut p = StreamProcessor::new(Arc::new(Model::paper()), cfg).unwrap();
+    let mut out = Vec::new();
+    let mut s = 0;
+    while s < n {
+        let e = (s + chunk_len).min(n);
+        out.extend(
+            p.push(&chunk(&t[s..e], &seat[s..e], &pelvis[s..e]))
+                .unwrap(),
+        );
+        s = e;
+    }
+    out.extend(p.finish().unwrap());
+    out
+}
+
+fn response_columns(outs: &[Output]) -> Vec<Vec<f64>> {
+    let mut cols: Vec<Vec<f64>> = Vec::new();
+    for o in outs {
+        if let Output::Response(c) = o {
+            cols.resize_with(c.columns.len(), Vec::new);
+            for (a, b) in cols.iter_mut().zip(&c.columns) {
+                a.extend_from_slice(b);
+            }
+        }
+    }
+    cols
+}
+
+fn bits(cols: &[Vec<f64>]) -> Vec<Vec<u64>> {
+    cols.iter()
+        .map(|c| c.iter().map(|v| v.to_bits()).collect())
+        .collect()
+}
+
+/// A stream held for its record mean (the live path) gives exactly what the known
+/// offsets of a file's validation pass give (`simulate`), however it is chunked; and the
+/// window length does not change the response.
+#[test]
+fn held_record_mean_equals_known_offsets_bit_for_bit() {
+    let n = 4321;
+    let (_, seat, pelvis) = channels(n);
+    let known = OffsetConfig::Known {
+        method: Box::new(OffsetConfig::RecordMean),
+        values: vec![
+            ("seat".into(), wheelvib_ingest::record_mean(&seat).unwrap()),
+            (
+                "pelvis".into(),
+                wheelvib_ingest::record_mean(&pelvis).unwrap(),
+            ),
+        ],
+    };
+    let mass = |offset| DriveConfig::Mass {
+        mass: "seat".into(),
+        offset,
+    };
+    let reference = run(cfg(mass(known), 1.0), 4321, n);
+    let held = run(cfg(mass(OffsetConfig::RecordMean), 1.0), 97, n);
+    // NaN (unsolved columns) never equals itself: compare the printed outputs.
+    assert_eq!(reference.len(), held.len());
+    for (a, b) in reference.iter().zip(&held) {
+        assert!(format!("{a:?}") == format!("{b:?}"), "held stream differs");
+    }
+    let other_windows = run(cfg(mass(OffsetConfig::RecordMean), 0.37), 500, n);
+    assert!(bits(&response_columns(&reference)) == bits(&response_columns(&other_windows)));
+    // The measured channel sits next to the model, offset removed, and the windows
+    // compare them.
+    let Some(Output::Response(c)) = reference.first() else {
+        panic!("no response first")
+    };
+    let k = c.schema.col_measured(0);
+    assert_eq!(c.schema.columns[k], "measured_pelvis_acc_m_s2");
+    let mean_p = wheelvib_ingest::record_mean(&pelvis).unwrap();
+    assert_eq!(c.columns[k][5], pelvis[5] - mean_p);
+    let w = reference
+        .iter()
+        .find_map(|o| match o {
+            Output::Window(w) => Some(w.clone()),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(w.measured.len(), 1);
+    assert!(w.measured[0].measured_rms_m_s2 > 0.1 && w.measured[0].rms_error.is_finite());
+    // Exposure: the seat row is the measured drive signal; the pelvis has both.
+    let Some(Output::Exposure(rows)) = reference.last() else {
+        panic!("no exposure last")
+    };
+    let src: Vec<(&str, &str)> = rows
+        .iter()
+        .map(|r| (r.location.as_str(), r.source.as_str()))
+        .collect();
+    assert_eq!(
+        src,
+        [
+            ("seat", "measured"),
+            ("head", "model"),
+            ("pelvis", "model"),
+            ("pelvis", "measured")
+        ]
+    );
+}
+
+/// A rest interval: the stream is held until its end, then flows; the offsets are the
+/// interval's means.
+#[test]
+fn rest_interval_releases_the_stream_at_its_end() {
+    let n = 3000;
+    let (t, seat, pelvis) = channels(n);
+    let rest = OffsetConfig::Rest {
+        from_s: 0.0,
+        to_s: 0.5,
+    };
+    let mut p = StreamProcessor::new(
+        Arc::new(Model::paper()),
+        cfg(
+            DriveConfig::Mass {
+                mass: "seat".into(),
+                offset: rest,
+            },
+            0.25,
+        ),
+    )
+    .unwrap();
+    assert!(
+        p.push(&chunk(&t[..400], &seat[..400], &pelvis[..400]))
+            .unwrap()
+            .is_empty()
+    );
+    assert!(p.holding());
+    let out = p
+        .push(&chunk(&t[400..800], &seat[400..800], &pelvis[400..800]))
+        .unwrap();
+    assert!(!p.holding());
+    assert!(out.iter().any(|o| matches!(o, Output::Response(_))));
+    let meta = p.input_metadata();
+    let offsets = meta
+        .iter()
+        .find(|(k, _)| k == "wheelvib.offsets_m_s2")
+        .map(|(_, v)| v.clone())
+        .unwrap();
+    let want = wheelvib_ingest::record_mean(&seat[..501]).unwrap();
+    assert!(offsets.contains(&format!("\"seat\":{want:?}")), "{offsets}");
+    assert!(meta.contains(&("wheelvib.offset_rest_s".into(), "0.0:0.5".into())));
+}
+
+#[test]
+fn wrong_inputs_are_refused_by_name() {
+    let model = Arc::new(Model::paper());
+    let seat = |offset| DriveConfig::Mass {
+        mass: "seat".into(),
+        offset,
+    };
+    // A drive mass that cannot carry the occupant.
+    let e = StreamProcessor::new(
+        model.clone(),
+        cfg(
+            DriveConfig::Mass {
+                mass: "front_tire".into(),
+                offset: OffsetConfig::RecordMean,
+            },
+            1.0,
+        ),
+    )
+    .err()
+    .unwrap();
+    assert!(e.to_string().contains("bypass"), "{e}");
+    // A location the pelvis-driven model does not solve.
+    let e = StreamProcessor::new(
+        model.clone(),
+        cfg(
+            DriveConfig::Mass {
+                mass: "pelvis".into(),
+                offset: OffsetConfig::RecordMean,
+            },
+            1.0,
+        ),
+    )
+    .err()
+    .unwrap();
+    assert!(matches!(e, PipelineError::UnsolvedLocation { .. }), "{e}");
+    // No drive channel; a road chunk into a driven stage; accelerations into a road
+    // stage; a channel of no mass.
+    let (t, s, pl) = channels(10);
+    let only_pelvis = ExcitationChunk {
+        t_s: t.clone(),
+        road: Road::Acceleration {
+            channels: vec![AccelChannel {
+                mass: "pelvis".into(),
+                acc_m_s2: pl.clone(),
+            }],
+        },
+    };
+    let mut p =
+        StreamProcessor::new(model.clone(), cfg(seat(OffsetConfig::RecordMean), 1.0)).unwrap();
+    let e = p.push(&only_pelvis).unwrap_err();
+    assert!(e.to_string().contains("seat_acc_m_s2"), "{e}");
+    let road = ExcitationChunk {
+        t_s: t.clone(),
+        road: Road::FrontRear {
+            front_m: s.clone(),
+            rear_m: s.clone(),
+        },
+    };
+    let mut p =
+        StreamProcessor::new(model.clone(), cfg(seat(OffsetConfig::RecordMean), 1.0)).unwrap();
+    assert!(matches!(
+        p.push(&road),
+        Err(PipelineError::RoadWithDrive { .. })
+    ));
+    let mut p = StreamProcessor::new(model.clone(), cfg(DriveConfig::Road, 1.0)).unwrap();
+    let e = p.push(&chunk(&t, &s, &pl)).unwrap_err();
+    assert!(e.to_string().contains("--drive"), "{e}");
+    let wheel = ExcitationChunk {
+        t_s: t,
+        road: Road::Acceleration {
+            channels: vec![
+                AccelChannel {
+                    mass: "seat".into(),
+                    acc_m_s2: s,
+                },
+                AccelChannel {
+                    mass: "wheel".into(),
+                    acc_m_s2: pl,
+                },
+            ],
+        },
+    };
+    let mut p = StreamProcessor::new(model, cfg(seat(OffsetConfig::RecordMean), 1.0)).unwrap();
+    let e = p.push(&wheel).unwrap_err();
+    assert!(e.to_string().contains("wheel_acc_m_s2"), "{e}");
+}
+
+/// Too slow for the Wk weighting: refused with the limit.
+#[test]
+fn a_rate_below_the_limit_is_refused() {
+    let t: Vec<f64> = (0..50).map(|i| i as f64 / 100.0).collect();
+    let v = vec![9.81; 50];
+    let mut p = StreamProcessor::new(
+        Arc::new(Model::paper()),
+        cfg(
+            DriveConfig::Mass {
+                mass: "seat".into(),
+                offset: OffsetConfig::Known {
+                    method: Box::new(OffsetConfig::RecordMean),
+                    values: vec![("seat".into(), 9.81), ("pelvis".into(), 9.81)],
+                },
+            },
+            1.0,
+        ),
+    )
+    .unwrap();
+    let e = p.push(&chunk(&t, &v, &v)).unwrap_err();
+    assert!(matches!(e, PipelineError::RateTooLow { min_fs_hz, .. } if min_fs_hz == 250.0));
+}
