@@ -1,0 +1,326 @@
+//! Which recordings a batch runs and what they are called: files, folders and glob patterns
+//! ([`expand_inputs`]), a manifest ([`read_manifest`]) or the file stems
+//! ([`name_from_stem`]), and each input's [`fingerprint`].
+
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use wheelvib_wire::StreamId;
+
+use crate::PipelineError;
+
+/// File extensions taken as recordings when a folder is given.
+pub const RECORDING_EXTENSIONS: [&str; 3] = ["csv", "parquet", "pq"];
+
+/// Metadata keys of every output file written by `simulate`.
+pub mod keys {
+    /// `blake3:<hex>` of the input file's bytes.
+    pub const INPUT_FINGERPRINT: &str = "wheelvib.input_fingerprint";
+    /// Size of the input file in bytes.
+    pub const INPUT_BYTES: &str = "wheelvib.input_bytes";
+    /// `blake3:<hex>` of [`RUN_SETTINGS`] and the model parameters.
+    pub const PARAMS_HASH: &str = "wheelvib.params_hash";
+    /// The settings hashed, as TOML (see [`super::RunSettings`]).
+    pub const RUN_SETTINGS: &str = "wheelvib.run_settings";
+    /// The recording's start time (from a manifest or `--start-utc`).
+    pub const START_UTC: &str = "wheelvib.start_utc";
+}
+
+/// The reason [`up_to_date`] gives for a recording with no outputs yet.
+pub const NEW: &str = "new";
+
+/// One recording to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// The file.
+    pub path: PathBuf,
+    /// Its stream.
+    pub id: StreamId,
+    /// When it started (RFC 3339 or `YYYY-MM-DD`), for `wheelvib exposure`'s days.
+    pub start_utc: Option<String>,
+}
+
+fn inputs_error(message: String) -> PipelineError {
+    PipelineError::Inputs(message)
+}
+
+fn is_recording(p: &Path) -> bool {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| RECORDING_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+}
+
+pub(super) fn hidden(p: &Path) -> bool {
+    p.file_name()
+        .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+}
+
+/// Every recording below a folder, sorted, hidden files and folders skipped.
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), PipelineError> {
+    let rd = std::fs::read_dir(dir).map_err(|source| wheelvib_ingest::IngestError::Io {
+        path: dir.into(),
+        source,
+    })?;
+    let mut entries: Vec<PathBuf> = rd.flatten().map(|e| e.path()).collect();
+    entries.sort();
+    for p in entries {
+        if hidden(&p) {
+            continue;
+        }
+        if p.is_dir() {
+            walk(&p, out)?;
+        } else if is_recording(&p) {
+            out.push(p);
+        }
+    }
+    Ok(())
+}
+
+/// The recordings the inputs name, in order, each once: a file as given; a folder: every
+/// `.csv`, `.parquet` and `.pq` file below it (sorted, hidden entries skipped); a pattern
+/// with `*`, `?` or `[` that is not an existing path: its matches (sorted). A folder or
+/// pattern with no recording, or a file that does not exist, is an error naming it.
+pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, PipelineError> {
+    let mut out: Vec<PathBuf> = Vec::new();
+    for input in inputs {
+        let before = out.len();
+        let text = input.to_string_lossy();
+        if input.is_dir() {
+            walk(input, &mut out)?;
+        } else if input.exists() {
+            out.push(input.clone());
+            continue;
+        } else if text.contains(['*', '?', '[']) {
+            let paths = glob::glob(&text).map_err(|e| {
+                inputs_error(format!("input pattern {text:?}: {} (at {})", e.msg, e.pos))
+            })?;
+            let mut found: Vec<PathBuf> = Vec::new();
+            for p in paths {
+                let p = p.map_err(|e| inputs_error(format!("input pattern {text:?}: {e}")))?;
+                if p.is_dir() {
+                    walk(&p, &mut found)?;
+                } else if is_recording(&p) && !hidden(&p) {
+                    found.push(p);
+                }
+            }
+            found.sort();
+            out.extend(found);
+        } else {
+            return Err(wheelvib_ingest::IngestError::Io {
+                path: input.clone(),
+                source: std::io::Error::from(std::io::ErrorKind::NotFound),
+            }
+            .into());
+        }
+        if out.len() == before {
+            return Err(inputs_error(format!(
+                "{}: no recording ({}) found",
+                input.display(),
+                RECORDING_EXTENSIONS.map(|e| format!(".{e}")).join(", ")
+            )));
+        }
+    }
+    // Each file once, at its first place.
+    let mut seen = std::collections::BTreeSet::new();
+    out.retain(|p| seen.insert(canonical(p)));
+    Ok(out)
+}
+
+fn canonical(p: &Path) -> PathBuf {
+    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+/// The stream of a recording named `<trial>_<chair>.<ext>`: the stem split at its last
+/// `_`, both parts made of `A-Z a-z 0-9 _ -`.
+pub fn name_from_stem(path: &Path) -> Result<StreamId, PipelineError> {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let bad = |why: String| {
+        inputs_error(format!(
+            "{}: cannot name its stream from the file name: {why}; name the files \
+             <trial>_<chair>.<ext> (e.g. 2026-03-01_am_c07.parquet) or list them in a \
+             --manifest CSV (file,trial,chair[,start_utc])",
+            path.display()
+        ))
+    };
+    let (trial, chair) = stem
+        .rsplit_once('_')
+        .ok_or_else(|| bad(format!("{stem:?} has no `_` between trial and chair")))?;
+    StreamId::new(trial, chair).map_err(|e| bad(e.to_string()))
+}
+
+/// One manifest row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ManifestRow {
+    /// The recording (relative paths are relative to the manifest's folder).
+    pub path: PathBuf,
+    /// Its stream.
+    pub id: StreamId,
+    /// Its start, if given.
+    pub start_utc: Option<String>,
+    /// 1-based data row.
+    pub row: u64,
+}
+
+/// Reads a manifest: a CSV with a header row naming `file`, `trial`, `chair` and optionally
+/// `start_utc` (in any order; other columns are refused). `check_start` vets every
+/// non-empty `start_utc` (the caller's date rules). Errors name the manifest, the row and
+/// the column.
+pub fn read_manifest(
+    path: &Path,
+    check_start: impl Fn(&str) -> Result<(), String>,
+) -> Result<Vec<ManifestRow>, PipelineError> {
+    let bad = |row: Option<u64>, column: &str, message: String| PipelineError::Manifest {
+        path: path.to_path_buf(),
+        row: row.map_or_else(
+            || "header".to_string(),
+            |r| format!("row {r} (line {})", r + 1),
+        ),
+        column: column.to_string(),
+        message,
+    };
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_path(path)
+        .map_err(|e| bad(None, "-", e.to_string()))?;
+    let header: Vec<String> = rdr
+        .headers()
+        .map_err(|e| bad(None, "-", e.to_string()))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    const COLUMNS: [&str; 4] = ["file", "trial", "chair", "start_utc"];
+    for h in &header {
+        if !COLUMNS.contains(&h.as_str()) {
+            return Err(bad(
+                None,
+                h,
+                format!("unknown column (the columns are {})", COLUMNS.join(", ")),
+            ));
+        }
+    }
+    let at = |name: &str| header.iter().position(|h| h == name);
+    let (Some(f), Some(t), Some(c)) = (at("file"), at("trial"), at("chair")) else {
+        let missing: Vec<&str> = COLUMNS[..3]
+            .iter()
+            .copied()
+            .filter(|n| at(n).is_none())
+            .collect();
+        return Err(bad(
+            None,
+            missing.first().copied().unwrap_or("-"),
+            format!("missing column(s) {}", missing.join(", ")),
+        ));
+    };
+    let s = at("start_utc");
+    let base = path.parent().unwrap_or_else(|| Path::new("."));
+    let mut rows = Vec::new();
+    for (i, rec) in rdr.records().enumerate() {
+        let row = i as u64 + 1;
+        let rec = rec.map_err(|e| bad(Some(row), "-", e.to_string()))?;
+        let get = |k: usize| rec.get(k).unwrap_or("").to_string();
+        let file = get(f);
+        if file.is_empty() {
+            return Err(bad(Some(row), "file", "empty".into()));
+        }
+        let id = StreamId::new(&get(t), &get(c)).map_err(|e| {
+            let column = if e.what == "trial" { "trial" } else { "chair" };
+            bad(Some(row), column, e.to_string())
+        })?;
+        let start_utc = match s.map(get) {
+            Some(v) if !v.is_empty() => {
+                check_start(&v).map_err(|m| bad(Some(row), "start_utc", m))?;
+                Some(v)
+            }
+            _ => None,
+        };
+        let p = PathBuf::from(&file);
+        let path = if p.is_relative() { base.join(p) } else { p };
+        rows.push(ManifestRow {
+            path,
+            id,
+            start_utc,
+            row,
+        });
+    }
+    if rows.is_empty() {
+        return Err(bad(None, "-", "no data rows".into()));
+    }
+    Ok(rows)
+}
+
+/// The recordings of a manifest, or of those of its rows whose files `selected` names
+/// (none selected: every row). A selected file the manifest does not list is an error.
+pub fn from_manifest(
+    rows: Vec<ManifestRow>,
+    manifest: &Path,
+    selected: Option<Vec<PathBuf>>,
+) -> Result<Vec<Recording>, PipelineError> {
+    let to_rec = |r: ManifestRow| Recording {
+        path: r.path,
+        id: r.id,
+        start_utc: r.start_utc,
+    };
+    let Some(selected) = selected else {
+        return Ok(rows.into_iter().map(to_rec).collect());
+    };
+    let mut by_path: BTreeMap<PathBuf, ManifestRow> = BTreeMap::new();
+    for r in rows {
+        by_path.entry(canonical(&r.path)).or_insert(r);
+    }
+    selected
+        .into_iter()
+        .map(|p| {
+            by_path.remove(&canonical(&p)).map(to_rec).ok_or_else(|| {
+                inputs_error(format!(
+                    "{} is not listed in the manifest {}",
+                    p.display(),
+                    manifest.display()
+                ))
+            })
+        })
+        .collect()
+}
+
+/// Refuses two recordings of one stream (they would write the same folders).
+pub fn check_unique(recordings: &[Recording]) -> Result<(), PipelineError> {
+    let mut seen: BTreeMap<&StreamId, &Path> = BTreeMap::new();
+    for r in recordings {
+        if let Some(first) = seen.insert(&r.id, &r.path) {
+            return Err(inputs_error(format!(
+                "{} and {} are both stream {} (trial {}, chair {}): each recording needs its own trial and chair",
+                first.display(),
+                r.path.display(),
+                r.id,
+                r.id.trial,
+                r.id.chair
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// A file's fingerprint: `blake3:<hex>` of its bytes, and its size.
+pub fn fingerprint(path: &Path) -> Result<(String, u64), PipelineError> {
+    let io = |source| wheelvib_ingest::IngestError::Io {
+        path: path.into(),
+        source,
+    };
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let mut hasher = blake3::Hasher::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut bytes = 0u64;
+    loop {
+        let n = f.read(&mut buf).map_err(io)?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+        bytes += n as u64;
+    }
+    Ok((format!("blake3:{}", hasher.finalize().to_hex()), bytes))
+}
