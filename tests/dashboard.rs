@@ -143,3 +143,139 @@ fn the_default_run_tells_the_story_on_an_activated_dashboard() {
     // Every alarm is in the dashboard's log.
     assert_eq!(rows(&data, "/demo/0/alarms"), alarms.height());
 }
+
+/// The Rerun CLI 0.36 (`pip install rerun-sdk==0.36.3`), when it is on PATH. Without it the
+/// caller is skipped, and says so; with `WHEELVIB_REQUIRE_PYTHON=1` (set by `.ci/run`, which
+/// installs it) its absence is a failure.
+fn rerun_cli() -> Option<std::path::PathBuf> {
+    let ok = std::process::Command::new("rerun")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success() && String::from_utf8_lossy(&o.stdout).contains(" 0.36."));
+    if ok {
+        return Some("rerun".into());
+    }
+    assert!(
+        std::env::var_os("WHEELVIB_REQUIRE_PYTHON").is_none_or(|v| v != "1"),
+        "WHEELVIB_REQUIRE_PYTHON=1 but the Rerun CLI 0.36 is not on PATH (pip install rerun-sdk==0.36.3)"
+    );
+    eprintln!("SKIPPED: the Rerun CLI 0.36 is not on PATH (pip install rerun-sdk==0.36.3)");
+    None
+}
+
+#[test]
+fn rerun_rrd_verify_accepts_the_default_runs_recording() {
+    let Some(rerun) = rerun_cli() else { return };
+    let dir = tmp();
+    let o = run(&["run"], dir.path());
+    assert!(o.status.success(), "wheelvib run failed: {}", stderr(&o));
+    let v = std::process::Command::new(rerun)
+        .args(["rrd", "verify"])
+        .arg(dir.path().join("out/wheelvib.rrd"))
+        .output()
+        .unwrap();
+    assert!(
+        v.status.success(),
+        "rerun rrd verify: {}{}",
+        String::from_utf8_lossy(&v.stdout),
+        String::from_utf8_lossy(&v.stderr)
+    );
+}
+
+/// Two runs into one live viewer (here the real Rerun CLI saving what it receives): each
+/// recording comes with its own blueprint and activates it, so the viewer shows the current
+/// stream's panels, not the previous run's.
+#[test]
+fn two_runs_into_one_viewer_each_activate_their_own_layout() {
+    use std::io::BufRead;
+    let Some(rerun) = rerun_cli() else { return };
+    let dir = tmp();
+    let port = free_port();
+    let saved = dir.path().join("viewer.rrd");
+    let mut viewer = std::process::Command::new(rerun)
+        .args(["--bind", "127.0.0.1", "--port", &port.to_string(), "--save"])
+        .arg(&saved)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .env("RERUN_TELEMETRY_ENABLED", "false")
+        .spawn()
+        .unwrap();
+    // Ready once it says it listens.
+    let mut lines = BufReader::new(viewer.stderr.take().unwrap()).lines();
+    let mut seen = Vec::new();
+    loop {
+        let line = lines
+            .next()
+            .unwrap_or_else(|| panic!("rerun exited before listening: {seen:#?}"))
+            .unwrap();
+        if line.contains("Listening for gRPC connections") {
+            break;
+        }
+        seen.push(line);
+    }
+    let drain = std::thread::spawn(move || lines.count());
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let default = std::fs::read_to_string(repo().join("pipelines/replay.toml")).unwrap();
+    let route = dataset("route_threshold_pavement_curb.csv");
+    for (trial, chair) in [("demo", "0"), ("second", "1")] {
+        let file = dir.path().join(format!("{trial}.toml"));
+        let text = default
+            .replace(
+                "\"../datasets/route_threshold_pavement_curb.csv\"",
+                &format!("{:?}", route.to_str().unwrap()),
+            )
+            .replace("trial = \"demo\"", &format!("trial = \"{trial}\""))
+            .replace("chair = \"0\"", &format!("chair = \"{chair}\""));
+        std::fs::write(&file, text).unwrap();
+        let o = run(
+            &["run", file.to_str().unwrap(), "--rerun-connect", &url],
+            dir.path(),
+        );
+        assert!(o.status.success(), "run {trial}/{chair}: {}", stderr(&o));
+    }
+    // SIGINT: the CLI finishes the file it saves.
+    std::process::Command::new("kill")
+        .args(["-INT", &viewer.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(wait_bounded(&mut viewer, PROCESS_LIMIT).is_some());
+    drain.join().unwrap();
+
+    let reader = BufReader::new(std::fs::File::open(&saved).unwrap());
+    let mut blueprints: BTreeMap<String, Vec<Chunk>> = BTreeMap::new();
+    let mut activations = Vec::new();
+    for msg in re_log_encoding::DecoderApp::decode_eager(reader).unwrap() {
+        match msg.unwrap() {
+            LogMsg::ArrowMsg(store, arrow) if store.kind() == StoreKind::Blueprint => {
+                blueprints
+                    .entry(format!("{store:?}"))
+                    .or_default()
+                    .push(Chunk::from_arrow_msg(&arrow).unwrap());
+            }
+            LogMsg::BlueprintActivationCommand(cmd) => {
+                assert!(cmd.make_active && cmd.make_default, "{cmd:?}");
+                activations.push(format!("{:?}", cmd.blueprint_id));
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(
+        activations.len(),
+        2,
+        "one activation per run: {activations:?}"
+    );
+    assert_ne!(activations[0], activations[1], "each run its own blueprint");
+    let tabs = |id: &str| {
+        strings(
+            &blueprints[id],
+            ContainerBlueprint::descriptor_display_name().component,
+        )
+    };
+    let (first, last) = (tabs(&activations[0]), tabs(&activations[1]));
+    assert!(first.contains(&"demo/0 overview".to_string()), "{first:?}");
+    assert!(last.contains(&"second/1 overview".to_string()), "{last:?}");
+    assert!(
+        !last.iter().any(|t| t.starts_with("demo/0")),
+        "the second run's layout shows only its stream: {last:?}"
+    );
+}
