@@ -569,7 +569,12 @@ fn pretty(name: &str) -> String {
 
 impl StreamState {
     fn new(info: &StreamInfo, opts: &RerunOptions, ordinal: usize, viewer: bool) -> Self {
-        let paths = Paths::new(&info.id.trial, &info.id.chair);
+        let drive = info
+            .metadata
+            .iter()
+            .find(|(k, _)| k == "wheelvib.drive")
+            .map(|(_, v)| v.as_str());
+        let paths = Paths::new(&info.id.trial, &info.id.chair).driven(drive);
         let a = &opts.alarms;
         let line = |rest: &str, names: Vec<String>, colors: Vec<Color>| {
             SeriesGroup::new(paths.at(rest), names, colors, Style::Line(1.5))

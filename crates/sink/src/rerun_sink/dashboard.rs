@@ -104,6 +104,9 @@ pub(crate) struct Paths {
     pub base: String,
     /// `<trial>/<chair>` for titles.
     pub label: String,
+    /// The drive mass of an acceleration-driven stream (`wheelvib.drive`), `None` for a
+    /// road-driven one.
+    pub drive: Option<String>,
 }
 
 impl Paths {
@@ -111,7 +114,14 @@ impl Paths {
         Self {
             base: format!("/{trial}/{chair}"),
             label: format!("{trial}/{chair}"),
+            drive: None,
         }
+    }
+
+    /// The same stream, driven at `drive` (a mass) unless it is `road`.
+    pub fn driven(mut self, drive: Option<&str>) -> Self {
+        self.drive = drive.filter(|d| *d != "road").map(str::to_string);
+        self
     }
     pub fn at(&self, rest: &str) -> String {
         format!("{}/{rest}", self.base)
@@ -174,7 +184,12 @@ fn overview(p: &Paths, l: &Labels<'_>) -> Node {
         vec![p.tree("body/acc_m_s2/occupant")],
     );
     let chair = ts(
-        "Chair: frame, front and rear tire · absolute acceleration (m/s²)".into(),
+        match &p.drive {
+            None => "Chair: frame, front and rear tire · absolute acceleration (m/s²)".into(),
+            Some(m) => format!(
+                "Chair: frame, front and rear tire · driven at the {m}: what lies below it is not solved"
+            ),
+        },
         Some(Corner2D::RightTop),
         vec![p.tree("body/acc_m_s2/chair")],
     );

@@ -474,6 +474,38 @@ fn measured_channels_share_their_prediction_plot_and_all_nan_series_are_left_out
 }
 
 #[test]
+fn a_driven_streams_chair_view_says_what_is_not_solved() {
+    let title = |drive: Option<&str>| {
+        let mut sink = RerunSink::memory(RerunOptions::default()).unwrap();
+        let mut info = measured_info();
+        if let Some(d) = drive {
+            info.metadata.push(("wheelvib.drive".into(), d.into()));
+        }
+        sink.begin_stream(&info).unwrap();
+        sink.end_stream(&info.id, true).unwrap();
+        sink.finish().unwrap();
+        let d = decode(sink.rrd_bytes().unwrap());
+        strings(
+            d.active_blueprint(),
+            ViewBlueprint::descriptor_display_name().component,
+        )
+        .into_iter()
+        .find(|v| v.starts_with("Chair:"))
+        .unwrap()
+    };
+    assert_eq!(
+        title(Some("seat")),
+        "Chair: frame, front and rear tire · driven at the seat: what lies below it is not solved"
+    );
+    for road in [None, Some("road")] {
+        assert_eq!(
+            title(road),
+            "Chair: frame, front and rear tire · absolute acceleration (m/s²)"
+        );
+    }
+}
+
+#[test]
 fn memory_recording_is_full_rate_when_decimation_is_off() {
     let opts = RerunOptions {
         decimate_to_hz: 0.0,
