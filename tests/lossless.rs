@@ -8,9 +8,8 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
+use std::process::Child;
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -21,50 +20,6 @@ use zenoh::Wait;
 const RECORDING_S: &str = "20";
 /// Rows per chunk at the replay's default `--chunk-s 0.1`.
 const CHUNK_ROWS: usize = 100;
-
-fn spawn(args: &[&str], cwd: &Path) -> (Child, mpsc::Receiver<String>) {
-    let mut cmd = bin();
-    cmd.args(args);
-    spawn_cmd(cmd, cwd)
-}
-
-/// Spawns any command with its stderr lines on a channel.
-fn spawn_cmd(mut cmd: std::process::Command, cwd: &Path) -> (Child, mpsc::Receiver<String>) {
-    let mut child = cmd
-        .current_dir(cwd)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn");
-    let err = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        // Read to the end even when nobody listens any more, so that the process never
-        // blocks on a full stderr pipe.
-        for line in BufReader::new(err).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    (child, rx)
-}
-
-/// Waits (bounded) for a stderr line containing `needle`.
-fn wait_line(rx: &mpsc::Receiver<String>, needle: &str) -> Vec<String> {
-    let mut seen = Vec::new();
-    loop {
-        match rx.recv_timeout(Duration::from_secs(300)) {
-            Ok(l) => {
-                let hit = l.contains(needle);
-                seen.push(l);
-                if hit {
-                    return seen;
-                }
-            }
-            Err(e) => panic!("no line with {needle:?} ({e}); saw: {seen:#?}"),
-        }
-    }
-}
 
 fn rest(rx: mpsc::Receiver<String>) -> String {
     rx.iter().collect::<Vec<_>>().join("\n")

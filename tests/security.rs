@@ -4,9 +4,8 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
+use std::process::Child;
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -72,45 +71,6 @@ impl Pki {
             "--tls-key".into(),
             self.key(cn),
         ]
-    }
-}
-
-/// Spawns a long-running wheelvib process and returns it with a channel of its stderr lines.
-fn spawn(args: &[String], cwd: &Path) -> (Child, mpsc::Receiver<String>) {
-    let mut child = bin()
-        .args(args)
-        .current_dir(cwd)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn");
-    let err = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        // Read to the end even when nobody listens any more, so that the process never
-        // blocks on a full stderr pipe.
-        for line in BufReader::new(err).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    (child, rx)
-}
-
-/// Waits (bounded) for a stderr line containing `needle`; returns every line seen.
-fn wait_line(rx: &mpsc::Receiver<String>, needle: &str) -> Vec<String> {
-    let mut seen = Vec::new();
-    loop {
-        match rx.recv_timeout(Duration::from_secs(300)) {
-            Ok(l) => {
-                let hit = l.contains(needle);
-                seen.push(l);
-                if hit {
-                    return seen;
-                }
-            }
-            Err(e) => panic!("no line with {needle:?} ({e}); saw: {seen:#?}"),
-        }
     }
 }
 

@@ -9,10 +9,10 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader, Read};
+use std::io::Read;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, Command, ExitStatus};
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -36,28 +36,6 @@ fn pipeline(dir: &Path, sinks: &str) -> PathBuf {
     p
 }
 
-/// Starts `wheelvib` with `args` in `dir`; its stderr lines arrive on the channel.
-fn spawn(args: &[&str], dir: &Path) -> (Child, mpsc::Receiver<String>) {
-    let mut child = bin()
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn");
-    let err = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(err).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    (child, rx)
-}
-
 /// Waits for `child` to exit, at most `limit` (then kills it and fails).
 fn exit_within(child: Child, limit: Duration, what: &str) -> ExitStatus {
     let pid = child.id();
@@ -78,23 +56,6 @@ fn exit_within(child: Child, limit: Duration, what: &str) -> ExitStatus {
 /// Every stderr line until the process closed it.
 fn lines(rx: mpsc::Receiver<String>) -> Vec<String> {
     rx.iter().collect()
-}
-
-/// Waits (bounded) for a stderr line containing `needle`; returns the lines seen.
-fn wait_line(rx: &mpsc::Receiver<String>, needle: &str) -> Vec<String> {
-    let mut seen = Vec::new();
-    loop {
-        match rx.recv_timeout(Duration::from_secs(120)) {
-            Ok(l) => {
-                let hit = l.contains(needle);
-                seen.push(l);
-                if hit {
-                    return seen;
-                }
-            }
-            Err(e) => panic!("no line with {needle:?} ({e}); saw: {seen:#?}"),
-        }
-    }
 }
 
 /// No hidden `.inprogress` file anywhere below `dir`.

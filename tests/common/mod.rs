@@ -2,9 +2,11 @@
 //! Parquet back with polars.
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
+use std::io::{BufRead, BufReader};
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::mpsc;
 
 use polars::prelude::*;
 
@@ -174,4 +176,49 @@ pub fn wait_bounded(
     let _ = done_tx.send(());
     let killed = watchdog.join().unwrap_or(false);
     (!killed).then_some(st)
+}
+
+/// Starts `wheelvib args` in `cwd`; its stderr lines arrive on the channel.
+pub fn spawn<S: AsRef<std::ffi::OsStr>>(args: &[S], cwd: &Path) -> (Child, mpsc::Receiver<String>) {
+    let mut cmd = bin();
+    cmd.args(args);
+    spawn_cmd(cmd, cwd)
+}
+
+/// Starts any command in `cwd` with its stderr lines on a channel. The lines are read to
+/// the end even when nobody listens any more, so the process never blocks on a full pipe.
+pub fn spawn_cmd(mut cmd: Command, cwd: &Path) -> (Child, mpsc::Receiver<String>) {
+    let mut child = cmd
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let err = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(err).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    (child, rx)
+}
+
+/// Waits for a stderr line containing `needle` (at most 300 s for each line); returns every
+/// line seen up to it.
+pub fn wait_line(rx: &mpsc::Receiver<String>, needle: &str) -> Vec<String> {
+    let mut seen = Vec::new();
+    loop {
+        match rx.recv_timeout(std::time::Duration::from_secs(300)) {
+            Ok(l) => {
+                let hit = l.contains(needle);
+                seen.push(l);
+                if hit {
+                    return seen;
+                }
+            }
+            Err(e) => panic!("no line with {needle:?} ({e}); saw: {seen:#?}"),
+        }
+    }
 }
