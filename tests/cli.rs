@@ -161,7 +161,11 @@ fn bad_parameter_files_exit_2_naming_the_key_or_value() {
         dir.path(),
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("extra"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("extra") && stderr(&o).contains("unknown.toml"),
+        "{}",
+        stderr(&o)
+    );
 
     let negative = write(
         dir.path(),
@@ -315,6 +319,31 @@ fn replay_and_run_refuse_bad_input_with_exit_2() {
     assert!(
         !dir.path().join("out").exists(),
         "a refused replay wrote output"
+    );
+    // A bad speed is a configuration error naming the key and the value, never `max`.
+    let good = write(
+        dir.path(),
+        "good.csv",
+        "t_s,front_m,rear_m\n0,0,0\n0.001,0,0\n0.002,0,0\n",
+    );
+    let pipe = write(
+        dir.path(),
+        "s.toml",
+        &format!(
+            "[source]\nkind = \"replay\"\nfile = \"{}\"\nspeed = \"fast\"\n[sinks]\nparquet_dir = \"out\"\n",
+            good.display()
+        ),
+    );
+    let o = run(&["run", pipe.to_str().unwrap()], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("source.speed") && stderr(&o).contains("\"fast\""),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        !dir.path().join("out").exists(),
+        "a refused run wrote output"
     );
 }
 

@@ -348,12 +348,7 @@ pub fn run_recording(
     if road.t_s.len() < 2 {
         return Err(bad("needs at least two samples".into()));
     }
-    if !(settings.window_s.is_finite() && settings.window_s > 0.0) {
-        return Err(bad(format!(
-            "window_s = {} must be positive",
-            settings.window_s
-        )));
-    }
+    wheelvib_solver::check_window_s(settings.window_s).map_err(|e| bad(e.to_string()))?;
     let driven;
     let model = match &road.drive {
         Some(d) => {
@@ -382,7 +377,7 @@ pub fn run_recording(
     let mut seat_m = meter("seat", seat)?;
     let mut susp_m = meter("suspension", susp)?;
     let mut pelvis_m = meter("pelvis", pelvis)?;
-    let rows = ((settings.window_s / dt_s).round() as usize).max(1);
+    let rows = wheelvib_solver::window_rows(settings.window_s, dt_s);
     let mut peak_strain: f64 = 0.0;
     let mut start = 0;
     while start < road.t_s.len() {

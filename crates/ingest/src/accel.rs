@@ -33,12 +33,13 @@ use wheelvib_wire::{
 use crate::IngestError;
 use crate::offset::MeanAccumulator;
 use crate::reader::{
-    Columns, DEFAULT_CHUNK_ROWS, GapInfo, IncreasingTime, Source, TimeRule, check_header,
+    Columns, DEFAULT_CHUNK_ROWS, GapInfo, IncreasingTime, READ_CHUNK_ROWS, Source, TimeRule,
+    check_header,
 };
 use crate::resample::{GAP_FACTOR, GridPlan, PeriodHistogram, Resampler};
 
-/// Source rows read per block.
-const BLOCK_ROWS: usize = 8192;
+/// Source rows read per block: a one-pass read's chunk size.
+const BLOCK_ROWS: usize = READ_CHUNK_ROWS;
 
 /// The lowest sampling rate the caller accepts, and why (both appear in the error).
 #[derive(Debug, Clone, PartialEq)]
@@ -496,7 +497,7 @@ pub fn validate_accel(path: &Path, opts: &AccelReadOptions) -> Result<AccelSumma
     let mut reader = open_accel(
         path,
         &AccelReadOptions {
-            chunk_rows: opts.chunk_rows.max(8192),
+            chunk_rows: opts.chunk_rows.max(READ_CHUNK_ROWS),
             ..opts.clone()
         },
     )?;

@@ -45,8 +45,8 @@ pub use live::{
 pub use offset::{MeanAccumulator, record_mean};
 pub use order::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
 pub use reader::{
-    GapInfo, Layout, ReadOptions, RecordingKind, RecordingMeta, RecordingReader, RecordingSummary,
-    detect, open, open_with, validate, validate_with,
+    GapInfo, Layout, READ_CHUNK_ROWS, ReadOptions, RecordingKind, RecordingMeta, RecordingReader,
+    RecordingSummary, detect, open, open_with, validate, validate_with,
 };
 pub use recovery::CacheOptions;
 pub use spool::{Prepared, Spool, SpoolChunks, SpoolSummary, SpooledChunk};

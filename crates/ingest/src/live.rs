@@ -756,7 +756,9 @@ fn handle_sample(
     events
 }
 
-/// Replay pace.
+/// Replay pace: `max` or `0` ([`Speed::Max`]), or a positive factor of real time. The one
+/// grammar of it, for `--speed` ([`FromStr`](std::str::FromStr)) and for pipeline files
+/// (serde, as a string: `"max"`, `"2.5"`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Speed {
     /// × this factor of real time (1 = real time), against a monotonic clock.
@@ -779,6 +781,30 @@ impl std::str::FromStr for Speed {
                 "invalid speed {s:?}: use a positive factor (1 = real time), 0 or `max`"
             )),
         }
+    }
+}
+
+impl std::fmt::Display for Speed {
+    /// `max`, or the factor: what [`FromStr`](std::str::FromStr) reads back.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Speed::Max => f.write_str("max"),
+            Speed::Realtime(x) => write!(f, "{x}"),
+        }
+    }
+}
+
+impl Serialize for Speed {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for Speed {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
     }
 }
 
@@ -1167,6 +1193,20 @@ mod tests {
         assert_eq!("2.5".parse::<Speed>(), Ok(Speed::Realtime(2.5)));
         assert!("-1".parse::<Speed>().is_err());
         assert!("fast".parse::<Speed>().is_err());
+        // What it prints, it reads back; serde goes through the same grammar.
+        for s in [
+            Speed::Max,
+            Speed::Realtime(2.5),
+            Speed::Realtime(1.0),
+            Speed::Realtime(1e-3),
+        ] {
+            assert_eq!(s.to_string().parse::<Speed>(), Ok(s));
+            let json = serde_json::to_string(&s).unwrap();
+            assert_eq!(serde_json::from_str::<Speed>(&json).unwrap(), s, "{json}");
+        }
+        assert_eq!(serde_json::to_string(&Speed::Max).unwrap(), "\"max\"");
+        let e = serde_json::from_str::<Speed>("\"fast\"").unwrap_err();
+        assert!(e.to_string().contains("invalid speed \"fast\""), "{e}");
     }
 
     #[test]

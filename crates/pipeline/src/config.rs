@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use wheelvib_exposure::AlarmConfig;
-use wheelvib_ingest::ZenohSettings;
+use wheelvib_ingest::{Speed, ZenohSettings};
 use wheelvib_sink::{Decimation, DecimationMode, ParquetCompression, ParquetOptions, TableSet};
 
 use crate::PipelineError;
@@ -73,9 +73,10 @@ pub struct SourceConfig {
     /// Replay: chair name (default `0`).
     #[serde(default)]
     pub chair: Option<String>,
-    /// Replay: `max` (as fast as the solver takes it, lossless) or a factor of real time.
-    #[serde(default = "default_speed")]
-    pub speed: String,
+    /// Replay: `max` or `0` (as fast as the solver takes it, lossless) or a factor of real
+    /// time, as a string (`"max"`, `"2.5"`). A bad value is refused when the file is read.
+    #[serde(default = "default_speed", deserialize_with = "de_speed")]
+    pub speed: Speed,
     /// Replay: rows per Zenoh sample.
     #[serde(default = "default_chunk_rows")]
     pub chunk_rows: usize,
@@ -135,8 +136,13 @@ impl SourceConfig {
     }
 }
 
-fn default_speed() -> String {
-    "max".into()
+fn default_speed() -> Speed {
+    Speed::Max
+}
+
+/// `speed` through [`Speed`]'s own parser, the key named in the error.
+fn de_speed<'de, D: Deserializer<'de>>(d: D) -> Result<Speed, D::Error> {
+    Speed::deserialize(d).map_err(|e| serde::de::Error::custom(format!("source.speed: {e}")))
 }
 fn default_chunk_rows() -> usize {
     1000
@@ -422,12 +428,8 @@ impl PipelineFile {
 
     fn check(&self) -> Result<(), String> {
         let bad = |message: String| message;
-        if !(self.solver.window_s.is_finite() && self.solver.window_s > 0.0) {
-            return Err(bad(format!(
-                "solver.window_s must be a positive number, got {}",
-                self.solver.window_s
-            )));
-        }
+        wheelvib_solver::check_window_s(self.solver.window_s)
+            .map_err(|e| bad(format!("solver.window_s: {e}")))?;
         if let Some(hz) = self.sinks.parquet_response_hz
             && !(hz.is_finite() && hz > 0.0)
         {
@@ -486,7 +488,6 @@ impl PipelineFile {
                         "source.file is required when source.kind = \"replay\"".into()
                     ));
                 }
-                parse_speed(&self.source.speed).map_err(bad)?;
                 if self.source.chunk_rows == 0 {
                     return Err(bad("source.chunk_rows must be at least 1".into()));
                 }
@@ -535,20 +536,6 @@ impl RouterFile {
             tls.resolve(path.parent().unwrap_or_else(|| Path::new(".")));
         }
         Ok(file)
-    }
-}
-
-/// Parses a replay speed: `max` or `0` = as fast as possible, else a positive factor.
-pub fn parse_speed(s: &str) -> Result<Option<f64>, String> {
-    if s.eq_ignore_ascii_case("max") {
-        return Ok(None);
-    }
-    match s.parse::<f64>() {
-        Ok(0.0) => Ok(None),
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(Some(v)),
-        _ => Err(format!(
-            "source.speed must be `max`, 0 or a positive factor of real time, got {s:?}"
-        )),
     }
 }
 
@@ -690,10 +677,32 @@ subjects = ["chair-c1"]
     }
 
     #[test]
-    fn speeds() {
-        assert_eq!(parse_speed("max"), Ok(None));
-        assert_eq!(parse_speed("0"), Ok(None));
-        assert_eq!(parse_speed("2.5"), Ok(Some(2.5)));
-        assert!(parse_speed("-1").is_err());
+    fn speeds_are_parsed_once_when_the_file_is_read() {
+        let with = |speed: &str, kind: &str| {
+            PipelineFile::from_toml_str(
+                &format!("[source]\nkind = \"{kind}\"\nfile = \"a.csv\"\n{speed}"),
+                "x.toml",
+            )
+        };
+        let speed = |s: &str| with(&format!("speed = \"{s}\"\n"), "replay").map(|p| p.source.speed);
+        assert_eq!(with("", "replay").unwrap().source.speed, Speed::Max);
+        assert_eq!(speed("max").unwrap(), Speed::Max);
+        assert_eq!(speed("MAX").unwrap(), Speed::Max);
+        assert_eq!(speed("0").unwrap(), Speed::Max);
+        assert_eq!(speed("2.5").unwrap(), Speed::Realtime(2.5));
+        assert_eq!(speed("1").unwrap(), Speed::Realtime(1.0));
+        for bad in ["-1", "fast", "", "inf", "NaN", "1e999"] {
+            let e = speed(bad).unwrap_err();
+            assert!(e.is_bad_input(), "{bad}: {e}");
+            let msg = e.to_string();
+            assert!(
+                msg.contains("source.speed") && msg.contains(&format!("{bad:?}")),
+                "{bad}: {msg}"
+            );
+        }
+        // Refused in any pipeline file, not only replays (there is one grammar for it).
+        assert!(with("speed = \"fast\"\n", "live").is_err());
+        // A number, not a string: refused as before, naming what was expected.
+        assert!(with("speed = 2\n", "replay").is_err());
     }
 }

@@ -61,6 +61,14 @@ pub enum PipelineError {
     /// Model parameters are invalid.
     #[error(transparent)]
     Model(#[from] wheelvib_model::ModelError),
+    /// A parameter file holds invalid parameters (or is not TOML).
+    #[error("parameter file {path}: {source}")]
+    Params {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        source: wheelvib_model::ModelError,
+    },
     /// A parameter file could not be read.
     #[error("cannot read parameter file {path}: {source}")]
     ParamsIo {
@@ -235,6 +243,7 @@ impl PipelineError {
             | PipelineError::Inputs(_)
             | PipelineError::Manifest { .. }
             | PipelineError::Model(_)
+            | PipelineError::Params { .. }
             | PipelineError::ParamsIo { .. }
             | PipelineError::Solver(_)
             | PipelineError::Exposure(_)
@@ -262,19 +271,28 @@ impl PipelineError {
     }
 }
 
-/// Loads model parameters (a TOML file, or the paper's values) and builds the model.
+/// Model parameters from a TOML file, or the paper's values without one: the one loader of
+/// parameter files, for every command that takes `--params` and for pipeline files'
+/// `[model] params`. Errors name the file (bad input: the CLI exits 2).
+pub fn load_params(
+    path: Option<&std::path::Path>,
+) -> Result<wheelvib_model::Params, PipelineError> {
+    let Some(path) = path else {
+        return Ok(wheelvib_model::Params::paper());
+    };
+    let text = std::fs::read_to_string(path).map_err(|source| PipelineError::ParamsIo {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    wheelvib_model::Params::from_toml_str(&text).map_err(|source| PipelineError::Params {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Loads model parameters ([`load_params`]) and builds the model.
 pub fn load_model(
     params: Option<&std::path::Path>,
 ) -> Result<wheelvib_model::Model, PipelineError> {
-    let p = match params {
-        None => wheelvib_model::Params::paper(),
-        Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|source| PipelineError::ParamsIo {
-                path: path.to_path_buf(),
-                source,
-            })?;
-            wheelvib_model::Params::from_toml_str(&text)?
-        }
-    };
-    Ok(p.build()?)
+    Ok(load_params(params)?.build()?)
 }

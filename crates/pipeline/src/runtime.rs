@@ -24,7 +24,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use tokio::sync::{Notify, mpsc};
 use wheelvib_exposure::{Alarm, AlarmConfig, AlarmLevel};
-use wheelvib_ingest::{IngestEvent, OrderConfig, RecordingKind, ReplayOptions, Speed};
+use wheelvib_ingest::{IngestEvent, OrderConfig, RecordingKind, ReplayOptions};
 use wheelvib_model::Model;
 use wheelvib_sink::{
     FanOut, OnError, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo, ZenohOptions,
@@ -32,7 +32,7 @@ use wheelvib_sink::{
 };
 use wheelvib_wire::StreamId;
 
-use crate::config::{OnErrorConfig, PipelineFile, SinksConfig, SourceKind, parse_speed};
+use crate::config::{OnErrorConfig, PipelineFile, SinksConfig, SourceKind};
 use crate::simulate::dispatch;
 use crate::stage::{DriveConfig, Output, StageConfig, StreamProcessor};
 use crate::{PipelineError, load_model};
@@ -371,12 +371,8 @@ pub async fn run(
     let replay_task = replay.map(|(prepared, id)| {
         let session = session.clone();
         let cancel = replay_cancel.clone();
-        let speed = match parse_speed(&p.source.speed) {
-            Ok(Some(x)) => Speed::Realtime(x),
-            _ => Speed::Max,
-        };
         let opts = ReplayOptions {
-            speed,
+            speed: p.source.speed,
             chunk_rows: p.source.chunk_rows,
             wait_for_subscriber: Some(std::time::Duration::from_secs(30)),
             wait_for_ack: None,
@@ -619,7 +615,7 @@ fn prepare_replay(
             let reader = wheelvib_ingest::open_with(
                 file,
                 wheelvib_ingest::ReadOptions {
-                    chunk_rows: 8192,
+                    chunk_rows: wheelvib_ingest::READ_CHUNK_ROWS,
                     allow_gaps: false,
                 },
             )?;

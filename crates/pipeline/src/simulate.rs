@@ -39,7 +39,7 @@ pub fn accel_read_options(
     input: InputOptions,
 ) -> AccelReadOptions {
     AccelReadOptions {
-        chunk_rows: 8192,
+        chunk_rows: wheelvib_ingest::READ_CHUNK_ROWS,
         masses: model.mass_names().to_vec(),
         drive: Some(mass.to_string()),
         resample_hz: input.resample_hz,

@@ -627,7 +627,7 @@ impl StreamProcessor {
             .iter()
             .map(|m| ExposureMeter::new(m, Weighting::Wk, fs_hz))
             .collect::<Result<Vec<_>, _>>()?;
-        let window_rows = ((self.cfg.window_s / dt_s).round() as usize).max(1);
+        let window_rows = wheelvib_solver::window_rows(self.cfg.window_s, dt_s);
         self.running = Some(Running {
             solver,
             tracker,

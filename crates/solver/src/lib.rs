@@ -30,11 +30,13 @@ pub mod modal;
 pub mod response;
 mod solver;
 pub mod summary;
+mod window;
 
 pub use delay::{DEFAULT_MAX_DELAY_S, RoadDelay};
 pub use discretize::Discretization;
 pub use response::{MeasuredWindow, ResponseChunk, ResponseSchema, WindowSummary};
 pub use solver::{InitialState, Solver, SolverMode};
+pub use window::{check_window_s, window_rows};
 
 use wheelvib_model::{Model, ModelError};
 
@@ -44,6 +46,12 @@ pub enum SolverError {
     /// The model could not be evaluated.
     #[error(transparent)]
     Model(#[from] ModelError),
+    /// Window length not positive and finite.
+    #[error("window length {window_s} s must be positive and finite")]
+    BadWindow {
+        /// Offending value.
+        window_s: f64,
+    },
     /// Sample period not positive and finite.
     #[error("sample period dt_s = {dt_s} must be positive and finite")]
     BadDt {

@@ -145,15 +145,9 @@ pub fn analytics_error(e: AnalyticsError) -> anyhow::Error {
     }
 }
 
-/// Model parameters from a TOML file, or the paper's values.
+/// Model parameters from a TOML file, or the paper's values ([`wheelvib_pipeline::load_params`]).
 pub fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
-    let Some(path) = path else {
-        return Ok(Params::paper());
-    };
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| crate::exit::bad_input(format!("cannot read {}: {e}", path.display())))?;
-    Params::from_toml_str(&text)
-        .map_err(|e| crate::exit::bad_input(format!("{}: {e}", path.display())))
+    wheelvib_pipeline::load_params(path).map_err(pipeline_error)
 }
 
 /// Writes `text` to stdout in one go; a closed pipe (`wheelvib ... | head`) is not an error.

@@ -240,12 +240,8 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
         }
         return emit(&out);
     }
-    if !(a.window_s.is_finite() && a.window_s > 0.0) {
-        return Err(crate::exit::bad_input(format!(
-            "--window-s must be a positive number, got {}",
-            a.window_s
-        )));
-    }
+    wheelvib_solver::check_window_s(a.window_s)
+        .map_err(|e| crate::exit::bad_input(format!("--window-s: {e}")))?;
     let base = load_params(a.params.as_deref())?;
     let presets: Vec<CushionPreset> = if a.presets.is_empty() {
         CushionPreset::bundled().map_err(anyhow::Error::new)?

@@ -243,7 +243,7 @@ fn prepare_road(args: &ReplayArgs, chunk_s: f64) -> anyhow::Result<(Source, usiz
     let reader = open_with(
         &args.input,
         ReadOptions {
-            chunk_rows: 8192,
+            chunk_rows: wheelvib_ingest::READ_CHUNK_ROWS,
             allow_gaps: false,
         },
     )

@@ -295,7 +295,7 @@ fn run_case(
     p.source.file = Some(case.recording.clone());
     p.source.trial = Some(case.trial.clone());
     p.source.chair = Some(case.chair.clone());
-    p.source.speed = "max".into();
+    p.source.speed = wheelvib_ingest::Speed::Max;
     // The process's own peer, talking only to itself: no TLS, no access control, no router.
     p.zenoh = wheelvib_ingest::ZenohSettings {
         mode: "peer".into(),

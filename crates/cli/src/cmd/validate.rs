@@ -411,7 +411,7 @@ fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
         }
     };
     let opts = AccelReadOptions {
-        chunk_rows: 8192,
+        chunk_rows: wheelvib_ingest::READ_CHUNK_ROWS,
         masses: base.mass.iter().map(|m| m.name.clone()).collect(),
         drive: Some(drive.to_string()),
         resample_hz: a.resample_hz,

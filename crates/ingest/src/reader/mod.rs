@@ -40,6 +40,10 @@ pub const UNIFORM_REL_TOL: f64 = 1e-6;
 pub const PARQUET_BLOCK_ROWS: usize = 65_536;
 /// Default rows per chunk.
 pub const DEFAULT_CHUNK_ROWS: usize = 1000;
+/// Rows per chunk when a whole recording is read in one pass (validation, the replay spool,
+/// `simulate` and `validate` of acceleration records): large enough that per-chunk costs
+/// vanish, small enough to stay in the cache.
+pub const READ_CHUNK_ROWS: usize = 8192;
 
 /// Which road columns a recording has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -164,7 +168,7 @@ pub fn validate(path: &Path) -> Result<RecordingSummary, IngestError> {
     validate_with(
         path,
         ReadOptions {
-            chunk_rows: 8192,
+            chunk_rows: READ_CHUNK_ROWS,
             ..ReadOptions::default()
         },
     )
