@@ -40,6 +40,7 @@
 
 mod error;
 mod fanout;
+mod guard;
 mod memory;
 pub mod parquet;
 pub mod rerun_sink;

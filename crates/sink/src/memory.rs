@@ -7,7 +7,10 @@ use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
+use crate::guard::Guard;
 use crate::{Sink, SinkError, SinkReport, StreamInfo};
+
+const GUARD: Guard = Guard("memory");
 
 /// Everything one stream delivered.
 #[derive(Debug, Clone, PartialEq)]
@@ -97,13 +100,8 @@ impl MemorySink {
         f: impl FnOnce(&mut RecordedStream) -> R,
     ) -> Result<R, SinkError> {
         let mut rec = self.lock();
-        match rec.streams.get_mut(id) {
-            Some(s) if s.ended.is_none() => Ok(f(s)),
-            _ => Err(SinkError::UnknownStream {
-                sink: "memory",
-                id: id.clone(),
-            }),
-        }
+        let s = GUARD.open(id, rec.streams.get_mut(id).filter(|s| s.ended.is_none()))?;
+        Ok(f(s))
     }
 }
 
@@ -113,12 +111,10 @@ impl Sink for MemorySink {
     }
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
         let mut rec = self.lock();
-        if rec.streams.get(&info.id).is_some_and(|s| s.ended.is_none()) {
-            return Err(SinkError::DuplicateStream {
-                sink: "memory",
-                id: info.id.clone(),
-            });
-        }
+        GUARD.begin(
+            &info.id,
+            rec.streams.get(&info.id).is_some_and(|s| s.ended.is_none()),
+        )?;
         rec.streams.insert(
             info.id.clone(),
             RecordedStream {

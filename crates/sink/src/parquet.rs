@@ -51,6 +51,7 @@ use wheelvib_exposure::alarm::{Alarm, ExposureRow};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
+use crate::guard::Guard;
 use crate::units::units_json;
 use crate::{Sink, SinkError, SinkReport, StreamInfo};
 
@@ -62,6 +63,7 @@ pub use select::{Decimation, DecimationMode, TableName, TableSet};
 pub use status::{PartInfo, stream_parts};
 
 const SINK: &str = "parquet";
+const GUARD: Guard = Guard(SINK);
 
 /// Table names, in the order they are written.
 pub const TABLES: [&str; 4] = ["response", "windows", "alarms", "exposure"];
@@ -183,24 +185,12 @@ impl ParquetSink {
     }
 
     fn stream(&mut self, id: &StreamId) -> Result<&mut StreamFiles, SinkError> {
-        if self.finished {
-            return Err(SinkError::Finished { sink: SINK });
-        }
-        self.streams
-            .get_mut(id)
-            .ok_or_else(|| SinkError::UnknownStream {
-                sink: SINK,
-                id: id.clone(),
-            })
+        GUARD.live(self.finished)?;
+        GUARD.open(id, self.streams.get_mut(id))
     }
 
     fn close_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
-        let Some(mut s) = self.streams.remove(id) else {
-            return Err(SinkError::UnknownStream {
-                sink: SINK,
-                id: id.clone(),
-            });
-        };
+        let mut s = GUARD.open(id, self.streams.remove(id))?;
         let mut first_err = None;
         if let Err(e) = s.flush_decimated() {
             first_err.get_or_insert(e);
@@ -242,15 +232,8 @@ impl Sink for ParquetSink {
     }
 
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
-        if self.finished {
-            return Err(SinkError::Finished { sink: SINK });
-        }
-        if self.streams.contains_key(&info.id) {
-            return Err(SinkError::DuplicateStream {
-                sink: SINK,
-                id: info.id.clone(),
-            });
-        }
+        GUARD.live(self.finished)?;
+        GUARD.begin(&info.id, self.streams.contains_key(&info.id))?;
         if self.closed.contains(&info.id) {
             // Its earlier parts must be in place before its folders are scanned again.
             self.collect_closed(true)?;
@@ -477,9 +460,7 @@ impl Sink for ParquetSink {
     }
 
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
-        if self.finished {
-            return Err(SinkError::Finished { sink: SINK });
-        }
+        GUARD.live(self.finished)?;
         self.close_stream(id, complete)
     }
 
@@ -489,15 +470,8 @@ impl Sink for ParquetSink {
     /// the previous run) are all of its parts in that table removed, so that no folder
     /// mixes two runs. An empty stream folder is removed.
     fn abort_stream(&mut self, id: &StreamId) -> Result<(), SinkError> {
-        if self.finished {
-            return Err(SinkError::Finished { sink: SINK });
-        }
-        let Some(mut s) = self.streams.remove(id) else {
-            return Err(SinkError::UnknownStream {
-                sink: SINK,
-                id: id.clone(),
-            });
-        };
+        GUARD.live(self.finished)?;
+        let mut s = GUARD.open(id, self.streams.remove(id))?;
         let mut first_err = None;
         let mut rolled = Vec::new();
         for t in s.tables_mut() {

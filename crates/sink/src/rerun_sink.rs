@@ -53,10 +53,12 @@ use wheelvib_exposure::alarm::{Alarm, AlarmLevel, ExposureRow, RunningExposure};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
+use crate::guard::Guard;
 use crate::{Sink, SinkError, SinkReport, StreamInfo};
 use dashboard::{Paths, critical_color, warning_color};
 
 const SINK: &str = "rerun";
+const GUARD: Guard = Guard(SINK);
 /// The timeline every temporal datum is logged on.
 pub const TIMELINE: &str = "t_s";
 /// The Rerun application id of every recording.
@@ -256,16 +258,8 @@ impl RerunSink {
         &mut self,
         id: &StreamId,
     ) -> Result<(&RecordingStream, &mut StreamState, &RerunOptions), SinkError> {
-        let Some(rec) = self.rec.as_ref() else {
-            return Err(SinkError::Finished { sink: SINK });
-        };
-        let s = self
-            .streams
-            .get_mut(id)
-            .ok_or_else(|| SinkError::UnknownStream {
-                sink: SINK,
-                id: id.clone(),
-            })?;
+        let rec = GUARD.handle(self.rec.as_ref())?;
+        let s = GUARD.open(id, self.streams.get_mut(id))?;
         Ok((rec, s, &self.opts))
     }
 
@@ -1019,20 +1013,11 @@ impl Sink for RerunSink {
     }
 
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
-        if self.rec.is_none() {
-            return Err(SinkError::Finished { sink: SINK });
-        }
+        GUARD.live(self.rec.is_none())?;
         self.viewer_connect()?;
         let target = self.target_name();
-        let Some(rec) = self.rec.as_ref() else {
-            return Err(SinkError::Finished { sink: SINK });
-        };
-        if self.streams.contains_key(&info.id) {
-            return Err(SinkError::DuplicateStream {
-                sink: SINK,
-                id: info.id.clone(),
-            });
-        }
+        let rec = GUARD.handle(self.rec.as_ref())?;
+        GUARD.begin(&info.id, self.streams.contains_key(&info.id))?;
         let viewer = matches!(self.target, Target::Viewer { .. });
         let state = StreamState::new(info, &self.opts, self.streams_begun, viewer);
         state

@@ -16,9 +16,11 @@ use zenoh::Wait;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 
+use crate::guard::Guard;
 use crate::{Sink, SinkError, SinkReport, StreamInfo};
 
 const SINK: &str = "zenoh";
+const GUARD: Guard = Guard(SINK);
 
 /// What the Zenoh sink publishes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -92,25 +94,12 @@ impl ZenohSink {
     }
 
     fn stream(&mut self, id: &StreamId) -> Result<&mut StreamPubs, SinkError> {
-        if self.finished {
-            return Err(SinkError::Finished { sink: SINK });
-        }
-        self.streams
-            .get_mut(id)
-            .ok_or_else(|| SinkError::UnknownStream {
-                sink: SINK,
-                id: id.clone(),
-            })
+        GUARD.live(self.finished)?;
+        GUARD.open(id, self.streams.get_mut(id))
     }
 
     fn close(&mut self, id: &StreamId) -> Result<(), SinkError> {
-        let s = self
-            .streams
-            .remove(id)
-            .ok_or_else(|| SinkError::UnknownStream {
-                sink: SINK,
-                id: id.clone(),
-            })?;
+        let s = GUARD.open(id, self.streams.remove(id))?;
         if let Some(p) = &s.response {
             p.put(end_of_stream_response(&s.schema))
                 .wait()
@@ -131,15 +120,8 @@ impl Sink for ZenohSink {
     }
 
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
-        if self.finished {
-            return Err(SinkError::Finished { sink: SINK });
-        }
-        if self.streams.contains_key(&info.id) {
-            return Err(SinkError::DuplicateStream {
-                sink: SINK,
-                id: info.id.clone(),
-            });
-        }
+        GUARD.live(self.finished)?;
+        GUARD.begin(&info.id, self.streams.contains_key(&info.id))?;
         let response_key = info.id.response_key();
         let alarm_key = info.id.alarm_key();
         let response = if self.opts.responses {
@@ -202,9 +184,7 @@ impl Sink for ZenohSink {
     }
 
     fn end_stream(&mut self, id: &StreamId, _complete: bool) -> Result<(), SinkError> {
-        if self.finished {
-            return Err(SinkError::Finished { sink: SINK });
-        }
+        GUARD.live(self.finished)?;
         self.close(id)
     }
 
