@@ -24,6 +24,10 @@ pub struct RoadDelay {
     t_hist: VecDeque<f64>,
     road_hist: VecDeque<f64>,
     first: Option<(f64, f64)>,
+    /// Where the last query landed in the history: the next one, a sample later, lands
+    /// next to it, so a short walk finds it instead of a binary search over the whole
+    /// history (the same index either way).
+    cursor: usize,
 }
 
 impl RoadDelay {
@@ -48,6 +52,7 @@ impl RoadDelay {
             t_hist: VecDeque::new(),
             road_hist: VecDeque::new(),
             first: None,
+            cursor: 0,
         })
     }
 
@@ -94,9 +99,10 @@ impl RoadDelay {
                 speed_m_s: sp[index],
             });
         }
+        let fixed_speed_m_s = self.fixed_speed_m_s;
         let speed_at = |i: usize| match speed_m_s {
             Some(sp) => sp[i],
-            None => self.fixed_speed_m_s.unwrap_or(f64::NAN),
+            None => fixed_speed_m_s.unwrap_or(f64::NAN),
         };
         for i in 0..t_s.len() {
             let delay = self.wheelbase_m / speed_at(i);
@@ -128,18 +134,20 @@ impl RoadDelay {
             while self.t_hist.len() > 2 && self.t_hist[1] < t - self.max_delay_s {
                 self.t_hist.pop_front();
                 self.road_hist.pop_front();
+                self.cursor = self.cursor.saturating_sub(1);
             }
         }
         Ok((road_m.to_vec(), rear))
     }
 
-    fn sample_at(&self, tq: f64) -> f64 {
+    fn sample_at(&mut self, tq: f64) -> f64 {
         let (t0, r0) = self.first.unwrap_or((f64::NEG_INFINITY, 0.0));
         if tq <= t0 {
             return r0;
         }
         // Index of the first stored sample with time >= tq.
-        let j = self.t_hist.partition_point(|&t| t < tq);
+        let j = self.first_at_or_after(tq);
+        self.cursor = j;
         if j == 0 {
             return self.road_hist[0];
         }
@@ -150,6 +158,24 @@ impl RoadDelay {
         let (ra, rb) = (self.road_hist[j - 1], self.road_hist[j]);
         let w = (tq - ta) / (tb - ta);
         ra + w * (rb - ra)
+    }
+
+    /// The first index of the (increasing) time history whose time is >= `tq`: a walk of
+    /// at most [`WALK`] steps from the cursor, else a binary search.
+    fn first_at_or_after(&self, tq: f64) -> usize {
+        const WALK: usize = 32;
+        let t = &self.t_hist;
+        let mut j = self.cursor.min(t.len());
+        for _ in 0..WALK {
+            if j > 0 && t[j - 1] >= tq {
+                j -= 1;
+            } else if j < t.len() && t[j] < tq {
+                j += 1;
+            } else {
+                return j;
+            }
+        }
+        t.partition_point(|&x| x < tq)
     }
 }
 
@@ -188,6 +214,46 @@ mod tests {
         let mut d2 = RoadDelay::new(wb, None).unwrap();
         let (_, rear2) = d2.push(&t, &road, Some(&vec![v; t.len()])).unwrap();
         assert_eq!(rear2, rear);
+    }
+
+    /// The cursor walk finds the same history index as a binary search, whatever the
+    /// speed does: the rear input is the same, bit for bit.
+    #[test]
+    fn cursor_walk_equals_binary_search() {
+        let n = 20_000;
+        let dt = 1e-3;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * dt).collect();
+        let road: Vec<f64> = t
+            .iter()
+            .map(|t| (7.0 * t).sin() + 0.3 * (31.0 * t).cos())
+            .collect();
+        // Speed jumping between slow and fast, so the delay moves by many samples at once.
+        let speed: Vec<f64> = (0..n)
+            .map(|i| {
+                if (i / 1500) % 2 == 0 {
+                    0.05
+                } else {
+                    2.0 + (i % 7) as f64
+                }
+            })
+            .collect();
+        let mut d = RoadDelay::new(0.45, None).unwrap();
+        let mut rear = Vec::new();
+        for ((tc, rc), sc) in t.chunks(333).zip(road.chunks(333)).zip(speed.chunks(333)) {
+            rear.extend(d.push(tc, rc, Some(sc)).unwrap().1);
+        }
+        // Independent: a binary search over the whole history for every sample.
+        for (i, &ti) in t.iter().enumerate() {
+            let tq = ti - 0.45 / speed[i];
+            let want = if tq <= t[0] {
+                road[0]
+            } else {
+                let j = t[..=i].partition_point(|&x| x < tq);
+                let w = (tq - t[j - 1]) / (t[j] - t[j - 1]);
+                road[j - 1] + w * (road[j] - road[j - 1])
+            };
+            assert_eq!(rear[i].to_bits(), want.to_bits(), "sample {i}");
+        }
     }
 
     #[test]

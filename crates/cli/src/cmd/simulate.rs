@@ -413,7 +413,7 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         }
     };
     let result = std::thread::scope(|scope| {
-        scope.spawn(|| {
+        let ticker = scope.spawn(|| {
             while !done_flag.load(Ordering::Relaxed) {
                 let secs = started.elapsed().as_secs_f64();
                 let samples = progress.samples.load(Ordering::Relaxed);
@@ -443,6 +443,8 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         });
         let r = run_batch(&recs, &settings, &cancel, &progress, &on_report);
         done_flag.store(true, Ordering::Relaxed);
+        // Wake the bar's thread now rather than at its next tick.
+        ticker.thread().unpark();
         r
     });
     bar.finish_and_clear();
