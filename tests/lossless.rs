@@ -21,24 +21,6 @@ const RECORDING_S: &str = "20";
 /// Rows per chunk at the replay's default `--chunk-s 0.1`.
 const CHUNK_ROWS: usize = 100;
 
-fn rest(rx: mpsc::Receiver<String>) -> String {
-    rx.iter().collect::<Vec<_>>().join("\n")
-}
-
-/// Waits (bounded) for the process to exit 0; panics with its whole stderr otherwise.
-fn wait_ok(mut child: Child, what: &str, log: mpsc::Receiver<String>) -> String {
-    let st = wait_bounded(&mut child, PROCESS_LIMIT);
-    let log = rest(log);
-    match st {
-        Some(st) => assert!(st.success(), "{what} exited with {st}; its stderr:\n{log}"),
-        None => panic!(
-            "{what} did not exit within {} s (killed); its stderr:\n{log}",
-            PROCESS_LIMIT.as_secs()
-        ),
-    }
-    log
-}
-
 fn synth(dir: &Path) -> PathBuf {
     let input = dir.join("chair.csv");
     let o = run(

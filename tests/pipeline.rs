@@ -37,10 +37,6 @@ fn write_pipeline(dir: &Path, name: &str, body: &str) -> PathBuf {
     p
 }
 
-fn rest(rx: mpsc::Receiver<String>) -> String {
-    rx.iter().collect::<Vec<_>>().join("\n")
-}
-
 fn wait_ok(mut child: Child, what: &str) {
     let st = child.wait().expect("wait");
     assert!(st.success(), "{what} exited with {st}");

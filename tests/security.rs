@@ -6,7 +6,6 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Child;
-use std::sync::mpsc;
 use std::time::Duration;
 
 use common::*;
@@ -72,25 +71,6 @@ impl Pki {
             self.key(cn),
         ]
     }
-}
-
-fn rest(rx: mpsc::Receiver<String>) -> String {
-    rx.iter().collect::<Vec<_>>().join("\n")
-}
-
-/// Waits (bounded) for the process to exit 0 and returns its stderr (the lines not yet
-/// read from `log`); panics with that stderr otherwise.
-fn wait_ok(mut child: Child, what: &str, log: mpsc::Receiver<String>) -> String {
-    let st = wait_bounded(&mut child, PROCESS_LIMIT);
-    let log = rest(log);
-    match st {
-        Some(st) => assert!(st.success(), "{what} exited with {st}; its stderr:\n{log}"),
-        None => panic!(
-            "{what} did not exit within {} s (killed); its stderr:\n{log}",
-            PROCESS_LIMIT.as_secs()
-        ),
-    }
-    log
 }
 
 fn kill(mut child: Child) {
