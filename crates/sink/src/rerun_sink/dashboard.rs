@@ -186,9 +186,7 @@ fn overview(p: &Paths, l: &Labels<'_>) -> Node {
     let chair = ts(
         match &p.drive {
             None => "Chair: frame, front and rear tire · absolute acceleration (m/s²)".into(),
-            Some(m) => format!(
-                "Chair: frame, front and rear tire · driven at the {m}: what lies below it is not solved"
-            ),
+            Some(m) => format!("Chair: not solved below the {m} (the drive)"),
         },
         Some(Corner2D::RightTop),
         vec![p.tree("body/acc_m_s2/chair")],

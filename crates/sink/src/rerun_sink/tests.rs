@@ -497,7 +497,7 @@ fn a_driven_streams_chair_view_says_what_is_not_solved() {
     };
     assert_eq!(
         title(Some("seat")),
-        "Chair: frame, front and rear tire · driven at the seat: what lies below it is not solved"
+        "Chair: not solved below the seat (the drive)"
     );
     for road in [None, Some("road")] {
         assert_eq!(
