@@ -376,7 +376,7 @@ fn four_processes_over_mutual_tls_equal_simulate_and_intruders_are_refused() {
         }
     }
     assert!(
-        solver_log.contains("done: 1 stream(s)") && !solver_log.contains("c2"),
+        solver_log.contains("done: 1 stream(s)") && !solver_log.contains("field/c2"),
         "{solver_log}"
     );
     // The router reports what it refused, with counts.
@@ -397,40 +397,24 @@ fn four_processes_over_mutual_tls_equal_simulate_and_intruders_are_refused() {
     );
 }
 
-/// A zenoh client session of the test process, with `cn`'s certificate.
-fn tls_client(ep: &str, pki: &Pki, cn: &str) -> zenoh::Session {
+/// A zenoh session of the test process with `cn`'s certificate (mutual TLS): `mode`,
+/// listening on `listen` and connecting to `connect` only (no scouting).
+fn tls_session(
+    mode: &str,
+    listen: &[&str],
+    connect: &[&str],
+    pki: &Pki,
+    cn: &str,
+) -> zenoh::Session {
+    let list = |eps: &[&str]| {
+        let quoted: Vec<String> = eps.iter().map(|e| format!("\"{e}\"")).collect();
+        format!("[{}]", quoted.join(","))
+    };
     let mut cfg = zenoh::Config::default();
     for (k, v) in [
-        ("mode", "\"client\"".to_string()),
-        ("connect/endpoints", format!("[\"{ep}\"]")),
-        ("scouting/multicast/enabled", "false".into()),
-        (
-            "transport/link/tls/root_ca_certificate",
-            format!("\"{}\"", pki.ca()),
-        ),
-        (
-            "transport/link/tls/connect_certificate",
-            format!("\"{}\"", pki.cert(cn)),
-        ),
-        (
-            "transport/link/tls/connect_private_key",
-            format!("\"{}\"", pki.key(cn)),
-        ),
-        ("transport/link/tls/enable_mtls", "true".into()),
-    ] {
-        cfg.insert_json5(k, &v).unwrap();
-    }
-    zenoh::open(cfg).wait().expect("mutual TLS session")
-}
-
-/// A zenoh peer session of the test process with `cn`'s certificate, connected to `ep`
-/// only (no listening, no scouting).
-fn tls_peer(ep: &str, pki: &Pki, cn: &str) -> zenoh::Session {
-    let mut cfg = zenoh::Config::default();
-    for (k, v) in [
-        ("mode", "\"peer\"".to_string()),
-        ("listen/endpoints", "[]".into()),
-        ("connect/endpoints", format!("[\"{ep}\"]")),
+        ("mode", format!("\"{mode}\"")),
+        ("listen/endpoints", list(listen)),
+        ("connect/endpoints", list(connect)),
         ("scouting/multicast/enabled", "false".into()),
         ("scouting/gossip/enabled", "false".into()),
         (
@@ -445,11 +429,102 @@ fn tls_peer(ep: &str, pki: &Pki, cn: &str) -> zenoh::Session {
             "transport/link/tls/connect_private_key",
             format!("\"{}\"", pki.key(cn)),
         ),
+        (
+            "transport/link/tls/listen_certificate",
+            format!("\"{}\"", pki.cert(cn)),
+        ),
+        (
+            "transport/link/tls/listen_private_key",
+            format!("\"{}\"", pki.key(cn)),
+        ),
         ("transport/link/tls/enable_mtls", "true".into()),
     ] {
         cfg.insert_json5(k, &v).unwrap();
     }
-    zenoh::open(cfg).wait().expect("peer session")
+    zenoh::open(cfg).wait().expect("mutual TLS session")
+}
+
+/// A zenoh client session of the test process, with `cn`'s certificate.
+fn tls_client(ep: &str, pki: &Pki, cn: &str) -> zenoh::Session {
+    tls_session("client", &[], &[ep], pki, cn)
+}
+
+/// A zenoh peer session of the test process with `cn`'s certificate, connected to `ep`
+/// only (no listening, no scouting).
+fn tls_peer(ep: &str, pki: &Pki, cn: &str) -> zenoh::Session {
+    tls_session("peer", &[], &[ep], pki, cn)
+}
+
+/// Blocks until `session` knows a subscriber for `key` (a matching listener: no sleeps).
+fn wait_for_subscriber(session: &zenoh::Session, key: &str) {
+    let probe = session.declare_publisher(key.to_string()).wait().unwrap();
+    let listener = probe.matching_listener().wait().unwrap();
+    while !probe.matching_status().wait().unwrap().matching() {
+        let status = listener
+            .recv_timeout(Duration::from_secs(60))
+            .unwrap()
+            .expect("no subscriber within 60 s");
+        if status.matching() {
+            break;
+        }
+    }
+}
+
+/// zenoh-link-tls 1.10.2 let a link's reader and writer use the one rustls connection at the
+/// same time: a write could then fail with "handshake not complete", and the link was closed
+/// and re-opened, losing what it carried (most often on a loaded machine; vendor/README.md).
+/// Heavy traffic both ways over one mutual-TLS link: every message arrives, in order.
+#[test]
+fn a_tls_link_carrying_heavy_traffic_both_ways_loses_nothing() {
+    const MESSAGES: u32 = 3000;
+    const BYTES: usize = 16 * 1024;
+    let dir = tmp();
+    let pki = Pki::new(dir.path(), "trial", &["a", "b"]);
+    let ep = format!("tls/127.0.0.1:{}", free_port());
+    let a = tls_session("peer", &[&ep], &[], &pki, "a");
+    let b = tls_session("client", &[], &[&ep], &pki, "b");
+    let from_b = a.declare_subscriber("stress/b").wait().unwrap();
+    let from_a = b.declare_subscriber("stress/a").wait().unwrap();
+    wait_for_subscriber(&a, "stress/a");
+    wait_for_subscriber(&b, "stress/b");
+    let send = |session: &zenoh::Session, key: &'static str| {
+        let publisher = session
+            .declare_publisher(key)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .unwrap();
+        for i in 0..MESSAGES {
+            let mut payload = vec![(i % 251) as u8; BYTES];
+            payload[..4].copy_from_slice(&i.to_le_bytes());
+            publisher.put(payload).wait().unwrap();
+        }
+    };
+    let receive = |sub: &zenoh::pubsub::Subscriber<
+        zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>,
+    >,
+                   what: &str| {
+        for i in 0..MESSAGES {
+            let sample = sub
+                .recv_timeout(Duration::from_secs(60))
+                .unwrap()
+                .unwrap_or_else(|| panic!("{what}: message {i} of {MESSAGES} did not arrive"));
+            let bytes = sample.payload().to_bytes();
+            let got = u32::from_le_bytes(bytes[..4].try_into().unwrap());
+            assert_eq!(
+                (got, bytes.len()),
+                (i, BYTES),
+                "{what}: messages lost or cut"
+            );
+        }
+    };
+    std::thread::scope(|s| {
+        s.spawn(|| send(&a, "stress/a"));
+        s.spawn(|| send(&b, "stress/b"));
+        s.spawn(|| receive(&from_a, "a to b"));
+        receive(&from_b, "b to a");
+    });
+    b.close().wait().unwrap();
+    a.close().wait().unwrap();
 }
 
 fn signal_term(child: &Child) {

@@ -197,8 +197,22 @@ pub fn spawn_cmd(mut cmd: Command, cwd: &Path) -> (Child, mpsc::Receiver<String>
         .expect("spawn");
     let err = child.stderr.take().unwrap();
     let (tx, rx) = mpsc::channel();
+    // WHEELVIB_TEST_LOGS=DIR keeps every child's stderr in DIR/<pid>.log (its command line
+    // first): with RUST_LOG set, zenoh's own log of each process of a failing test.
+    let mut copy = std::env::var_os("WHEELVIB_TEST_LOGS").map(|dir| {
+        use std::io::Write;
+        let path = Path::new(&dir).join(format!("{}.log", child.id()));
+        let mut f = std::fs::File::create(&path)
+            .unwrap_or_else(|e| panic!("WHEELVIB_TEST_LOGS: {}: {e}", path.display()));
+        let _ = writeln!(f, "{cmd:?}");
+        f
+    });
     std::thread::spawn(move || {
         for line in BufReader::new(err).lines().map_while(Result::ok) {
+            if let Some(f) = copy.as_mut() {
+                use std::io::Write;
+                let _ = writeln!(f, "{line}");
+            }
             let _ = tx.send(line);
         }
     });
