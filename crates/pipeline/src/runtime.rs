@@ -24,7 +24,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use tokio::sync::{Notify, mpsc};
 use wheelvib_exposure::{Alarm, AlarmConfig, AlarmLevel};
-use wheelvib_ingest::{IngestEvent, OrderConfig, RecordingKind, ReplayOptions};
+use wheelvib_ingest::{IngestEvent, OrderConfig, ReplayOptions};
 use wheelvib_model::Model;
 use wheelvib_sink::{
     FanOut, OnError, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo, ZenohOptions,

@@ -4,7 +4,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use wheelvib_ingest::{AccelReadOptions, MinRate, Ordered, RecordingKind, StreamOrder};
+use wheelvib_ingest::{AccelReadOptions, MinRate, Ordered, StreamOrder};
 use wheelvib_model::Model;
 use wheelvib_sink::{Sink, StreamInfo};
 use wheelvib_wire::StreamId;
@@ -223,32 +223,22 @@ pub fn simulate_stream(
     let kind = wheelvib_ingest::detect(input)?;
     let params_toml = model.params().to_toml_string()?;
     type Items = Box<dyn Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>>>;
-    let (items, total, dt_s): (Items, u64, f64) = match (&kind, &stage.drive) {
-        (RecordingKind::Road, DriveConfig::Road) if opts.validate_first => {
+    let (items, total, dt_s): (Items, u64, f64) = match stage.drive.for_recording(&kind)? {
+        None if opts.validate_first => {
             let summary = wheelvib_ingest::validate(input)?;
             check_layout(&summary, &model)?;
             let reader = wheelvib_ingest::open(input)?;
             let items = reader.map(|c| c.map(Ordered::Chunk));
             (Box::new(items), summary.rows, summary.dt_s)
         }
-        (RecordingKind::Road, DriveConfig::Road) => {
+        None => {
             let reader = wheelvib_ingest::open(input)?;
             let meta = reader.meta();
             check_road_layout(meta.layout, &model)?;
             let items = reader.map(|c| c.map(Ordered::Chunk));
             (Box::new(items), meta.rows.unwrap_or(0), meta.dt_s)
         }
-        (RecordingKind::Road, DriveConfig::Mass { mass, .. }) => {
-            return Err(PipelineError::RoadWithDrive {
-                drive: mass.clone(),
-            });
-        }
-        (RecordingKind::Acceleration { columns }, DriveConfig::Road) => {
-            return Err(PipelineError::AccelerationWithoutDrive {
-                columns: columns.clone(),
-            });
-        }
-        (RecordingKind::Acceleration { .. }, DriveConfig::Mass { mass, offset }) => {
+        Some((mass, offset)) => {
             // The drive mass must be able to drive the model before the file is read.
             model.driven_at(mass)?;
             let read = accel_read_options(&model, mass, offset, opts.input);

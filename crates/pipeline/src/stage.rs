@@ -21,6 +21,7 @@ use wheelvib_exposure::{
     Alarm, AlarmConfig, ExposureMeter, ExposureRow, ExposureSource, ExposureTracker,
     RunningExposure, Weighting,
 };
+use wheelvib_ingest::RecordingKind;
 use wheelvib_ingest::offset::MeanAccumulator;
 use wheelvib_model::Model;
 use wheelvib_solver::{
@@ -64,6 +65,35 @@ pub enum DriveConfig {
         /// How the constant part of each channel is removed.
         offset: OffsetConfig,
     },
+}
+
+impl DriveConfig {
+    /// What this drive makes of a recording of `kind`: `None` for a road recording under the
+    /// road drive, the drive mass and offset method for an acceleration recording under a
+    /// mass drive. The two mismatches are refused: a road recording with a drive mass
+    /// ([`PipelineError::RoadWithDrive`]), an acceleration recording without one
+    /// ([`PipelineError::AccelerationWithoutDrive`]).
+    pub fn for_recording(
+        &self,
+        kind: &RecordingKind,
+    ) -> Result<Option<(&String, &OffsetConfig)>, PipelineError> {
+        match (kind, self) {
+            (RecordingKind::Road, DriveConfig::Road) => Ok(None),
+            (RecordingKind::Road, DriveConfig::Mass { mass, .. }) => {
+                Err(PipelineError::RoadWithDrive {
+                    drive: mass.clone(),
+                })
+            }
+            (RecordingKind::Acceleration { columns }, DriveConfig::Road) => {
+                Err(PipelineError::AccelerationWithoutDrive {
+                    columns: columns.clone(),
+                })
+            }
+            (RecordingKind::Acceleration { .. }, DriveConfig::Mass { mass, offset }) => {
+                Ok(Some((mass, offset)))
+            }
+        }
+    }
 }
 
 /// How the constant part (gravity, sensor bias) of acceleration channels is removed.

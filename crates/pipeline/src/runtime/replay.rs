@@ -21,8 +21,8 @@ pub(super) fn prepare_replay(
     notes: &mut Vec<String>,
 ) -> Result<(ReplaySource, u64), PipelineError> {
     let kind = wheelvib_ingest::detect(file)?;
-    let (mass, offset) = match (&kind, &stage.drive) {
-        (RecordingKind::Road, DriveConfig::Road) => {
+    let (mass, offset) = match stage.drive.for_recording(&kind)? {
+        None => {
             // Read (so validate) and encode the file once into a temporary spool; if no
             // spool can be made, validate now and read the file again to publish.
             let reader = wheelvib_ingest::open_with(
@@ -42,19 +42,7 @@ pub(super) fn prepare_replay(
             crate::check_layout(&summary, model)?;
             return Ok((ReplaySource::Road(prepared), summary.rows));
         }
-        (RecordingKind::Road, DriveConfig::Mass { mass, .. }) => {
-            return Err(PipelineError::RoadWithDrive {
-                drive: mass.clone(),
-            });
-        }
-        (RecordingKind::Acceleration { columns }, DriveConfig::Road) => {
-            return Err(PipelineError::AccelerationWithoutDrive {
-                columns: columns.clone(),
-            });
-        }
-        (RecordingKind::Acceleration { .. }, DriveConfig::Mass { mass, offset }) => {
-            (mass.clone(), offset.clone())
-        }
+        Some((mass, offset)) => (mass.clone(), offset.clone()),
     };
     model.driven_at(&mass)?;
     let input = crate::InputOptions {

@@ -303,3 +303,34 @@ fn a_rate_below_the_limit_is_refused() {
     let e = p.push(&chunk(&t, &v, &v)).unwrap_err();
     assert!(matches!(e, PipelineError::RateTooLow { min_fs_hz, .. } if min_fs_hz == 250.0));
 }
+
+/// A recording's kind against the drive: road under road, acceleration under a mass, and
+/// the two mismatches refused with the error naming what is missing or extra.
+#[test]
+fn a_recording_kind_must_match_the_drive() {
+    let accel = RecordingKind::Acceleration {
+        columns: vec!["seat_acc_m_s2".into()],
+    };
+    let drive = DriveConfig::Mass {
+        mass: "seat".into(),
+        offset: OffsetConfig::RecordMean,
+    };
+    assert_eq!(
+        DriveConfig::Road
+            .for_recording(&RecordingKind::Road)
+            .unwrap(),
+        None
+    );
+    assert_eq!(
+        drive.for_recording(&accel).unwrap(),
+        Some((&"seat".to_string(), &OffsetConfig::RecordMean))
+    );
+    assert!(matches!(
+        drive.for_recording(&RecordingKind::Road),
+        Err(PipelineError::RoadWithDrive { drive }) if drive == "seat"
+    ));
+    assert!(matches!(
+        DriveConfig::Road.for_recording(&accel),
+        Err(PipelineError::AccelerationWithoutDrive { columns }) if columns == ["seat_acc_m_s2"]
+    ));
+}
