@@ -2,7 +2,7 @@
 //! Parquet back with polars.
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Write};
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -200,7 +200,6 @@ pub fn spawn_cmd(mut cmd: Command, cwd: &Path) -> (Child, mpsc::Receiver<String>
     // WHEELVIB_TEST_LOGS=DIR keeps every child's stderr in DIR/<pid>.log (its command line
     // first): with RUST_LOG set, zenoh's own log of each process of a failing test.
     let mut copy = std::env::var_os("WHEELVIB_TEST_LOGS").map(|dir| {
-        use std::io::Write;
         let path = Path::new(&dir).join(format!("{}.log", child.id()));
         let mut f = std::fs::File::create(&path)
             .unwrap_or_else(|e| panic!("WHEELVIB_TEST_LOGS: {}: {e}", path.display()));
@@ -210,7 +209,6 @@ pub fn spawn_cmd(mut cmd: Command, cwd: &Path) -> (Child, mpsc::Receiver<String>
     std::thread::spawn(move || {
         for line in BufReader::new(err).lines().map_while(Result::ok) {
             if let Some(f) = copy.as_mut() {
-                use std::io::Write;
                 let _ = writeln!(f, "{line}");
             }
             let _ = tx.send(line);
