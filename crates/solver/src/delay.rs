@@ -1,7 +1,5 @@
 //! One road profile plus speed → front and rear road inputs.
 
-use std::collections::VecDeque;
-
 use crate::SolverError;
 
 /// Default history kept for the rear delay, s.
@@ -21,13 +19,19 @@ pub struct RoadDelay {
     wheelbase_m: f64,
     fixed_speed_m_s: Option<f64>,
     max_delay_s: f64,
-    t_hist: VecDeque<f64>,
-    road_hist: VecDeque<f64>,
+    /// The stored history, oldest first, from index `head` on (the samples before `head`
+    /// are dropped and compacted away now and then): plain vectors, so that a query is a
+    /// slice lookup.
+    t_hist: Vec<f64>,
+    road_hist: Vec<f64>,
+    head: usize,
     first: Option<(f64, f64)>,
-    /// Where the last query landed in the history: the next one, a sample later, lands
-    /// next to it, so a short walk finds it instead of a binary search over the whole
-    /// history (the same index either way).
+    /// Where the last query landed in the history (an index relative to `head`): the next
+    /// one, a sample later, lands next to it, so a short walk finds it instead of a binary
+    /// search over the whole history (the same index either way).
     cursor: usize,
+    /// Per-sample delays of the block being converted (kept to reuse its allocation).
+    delay_s: Vec<f64>,
 }
 
 impl RoadDelay {
@@ -49,10 +53,12 @@ impl RoadDelay {
             wheelbase_m,
             fixed_speed_m_s,
             max_delay_s: DEFAULT_MAX_DELAY_S,
-            t_hist: VecDeque::new(),
-            road_hist: VecDeque::new(),
+            t_hist: Vec::new(),
+            road_hist: Vec::new(),
+            head: 0,
             first: None,
             cursor: 0,
+            delay_s: Vec::new(),
         })
     }
 
@@ -91,92 +97,109 @@ impl RoadDelay {
                 });
             }
         }
-        if let Some(sp) = speed_m_s
-            && let Some(index) = sp.iter().position(|v| !(v.is_finite() && *v > 0.0))
-        {
-            return Err(SolverError::BadSpeed {
+        self.delay_s.clear();
+        match (speed_m_s, self.fixed_speed_m_s) {
+            (Some(sp), _) => {
+                if let Some(index) = sp.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+                    return Err(SolverError::BadSpeed {
+                        index,
+                        speed_m_s: sp[index],
+                    });
+                }
+                let wheelbase_m = self.wheelbase_m;
+                self.delay_s.extend(sp.iter().map(|v| wheelbase_m / v));
+            }
+            (None, Some(v)) => self.delay_s.resize(t_s.len(), self.wheelbase_m / v),
+            (None, None) => return Err(SolverError::NoSpeed),
+        }
+        if let Some(index) = self.delay_s.iter().position(|&d| d > self.max_delay_s) {
+            return Err(SolverError::DelayTooLong {
                 index,
-                speed_m_s: sp[index],
+                delay_s: self.delay_s[index],
+                max_delay_s: self.max_delay_s,
             });
         }
-        let fixed_speed_m_s = self.fixed_speed_m_s;
-        let speed_at = |i: usize| match speed_m_s {
-            Some(sp) => sp[i],
-            None => fixed_speed_m_s.unwrap_or(f64::NAN),
-        };
-        for i in 0..t_s.len() {
-            let delay = self.wheelbase_m / speed_at(i);
-            if delay > self.max_delay_s {
-                return Err(SolverError::DelayTooLong {
-                    index: i,
-                    delay_s: delay,
-                    max_delay_s: self.max_delay_s,
-                });
-            }
-        }
-        let mut last = self.t_hist.back().copied().unwrap_or(f64::NEG_INFINITY);
+        let mut last = self.t_hist.last().copied().unwrap_or(f64::NEG_INFINITY);
         for (i, &t) in t_s.iter().enumerate() {
             if t <= last {
                 return Err(SolverError::TimeNotIncreasing { index: i, t_s: t });
             }
             last = t;
         }
+        let (Some(&t_first), Some(&road_first)) = (t_s.first(), road_m.first()) else {
+            return Ok((Vec::new(), Vec::new()));
+        };
+        let (t0, r0) = *self.first.get_or_insert((t_first, road_first));
+        self.t_hist.extend_from_slice(t_s);
+        self.road_hist.extend_from_slice(road_m);
+        // Sample i of this block may look into the stored history up to itself.
+        let t_live = &self.t_hist[self.head..];
+        let road_live = &self.road_hist[self.head..];
+        let before = t_live.len() - t_s.len();
+        let mut cursor = self.cursor;
         let mut rear = Vec::with_capacity(t_s.len());
-        for (i, (&t, &r)) in t_s.iter().zip(road_m).enumerate() {
-            if self.first.is_none() {
-                self.first = Some((t, r));
+        for (i, (&t_i, &delay_s)) in t_s.iter().zip(&self.delay_s).enumerate() {
+            let tq = t_i - delay_s;
+            if tq <= t0 {
+                rear.push(r0);
+                continue;
             }
-            self.t_hist.push_back(t);
-            self.road_hist.push_back(r);
-            let delay = self.wheelbase_m / speed_at(i);
-            rear.push(self.sample_at(t - delay));
-            // Drop history older than needed by any allowed delay.
-            while self.t_hist.len() > 2 && self.t_hist[1] < t - self.max_delay_s {
-                self.t_hist.pop_front();
-                self.road_hist.pop_front();
-                self.cursor = self.cursor.saturating_sub(1);
-            }
+            let t = &t_live[..before + i + 1];
+            // Index of the first stored sample with time >= tq (at least 1: the oldest
+            // stored sample is older than any allowed query, or is the first sample).
+            let j = first_at_or_after(t, cursor, tq);
+            cursor = j;
+            rear.push(if j == 0 {
+                road_live[0]
+            } else if j >= t.len() {
+                road_live[t.len() - 1]
+            } else {
+                let (ta, tb) = (t[j - 1], t[j]);
+                let (ra, rb) = (road_live[j - 1], road_live[j]);
+                let w = (tq - ta) / (tb - ta);
+                ra + w * (rb - ra)
+            });
         }
+        self.cursor = cursor;
+        self.prune(last);
         Ok((road_m.to_vec(), rear))
     }
 
-    fn sample_at(&mut self, tq: f64) -> f64 {
-        let (t0, r0) = self.first.unwrap_or((f64::NEG_INFINITY, 0.0));
-        if tq <= t0 {
-            return r0;
+    /// Drops the history no allowed delay from `t_now` on can reach (all but the last
+    /// sample older than `t_now − max_delay_s`), compacting the vectors once the dropped
+    /// part outgrows the live one.
+    fn prune(&mut self, t_now: f64) {
+        let cutoff = t_now - self.max_delay_s;
+        let live = &self.t_hist[self.head..];
+        // Keep sample k if the one after it is not older than the cutoff.
+        let drop = live
+            .get(1..)
+            .map_or(0, |after| after.partition_point(|&t| t < cutoff));
+        self.head += drop;
+        self.cursor = self.cursor.saturating_sub(drop);
+        if self.head > 4096 && self.head >= self.t_hist.len() - self.head {
+            self.t_hist.drain(..self.head);
+            self.road_hist.drain(..self.head);
+            self.head = 0;
         }
-        // Index of the first stored sample with time >= tq.
-        let j = self.first_at_or_after(tq);
-        self.cursor = j;
-        if j == 0 {
-            return self.road_hist[0];
-        }
-        if j >= self.t_hist.len() {
-            return self.road_hist[self.road_hist.len() - 1];
-        }
-        let (ta, tb) = (self.t_hist[j - 1], self.t_hist[j]);
-        let (ra, rb) = (self.road_hist[j - 1], self.road_hist[j]);
-        let w = (tq - ta) / (tb - ta);
-        ra + w * (rb - ra)
     }
+}
 
-    /// The first index of the (increasing) time history whose time is >= `tq`: a walk of
-    /// at most [`WALK`] steps from the cursor, else a binary search.
-    fn first_at_or_after(&self, tq: f64) -> usize {
-        const WALK: usize = 32;
-        let t = &self.t_hist;
-        let mut j = self.cursor.min(t.len());
-        for _ in 0..WALK {
-            if j > 0 && t[j - 1] >= tq {
-                j -= 1;
-            } else if j < t.len() && t[j] < tq {
-                j += 1;
-            } else {
-                return j;
-            }
+/// The first index of the (increasing) times `t` whose time is >= `tq`: a walk of at most
+/// [`WALK`] steps from `cursor`, else a binary search.
+fn first_at_or_after(t: &[f64], cursor: usize, tq: f64) -> usize {
+    const WALK: usize = 32;
+    let mut j = cursor.min(t.len());
+    for _ in 0..WALK {
+        if j > 0 && t[j - 1] >= tq {
+            j -= 1;
+        } else if j < t.len() && t[j] < tq {
+            j += 1;
+        } else {
+            return j;
         }
-        t.partition_point(|&x| x < tq)
     }
+    t.partition_point(|&x| x < tq)
 }
 
 #[cfg(test)]
@@ -245,6 +268,48 @@ mod tests {
         // Independent: a binary search over the whole history for every sample.
         for (i, &ti) in t.iter().enumerate() {
             let tq = ti - 0.45 / speed[i];
+            let want = if tq <= t[0] {
+                road[0]
+            } else {
+                let j = t[..=i].partition_point(|&x| x < tq);
+                let w = (tq - t[j - 1]) / (t[j] - t[j - 1]);
+                road[j - 1] + w * (road[j] - road[j - 1])
+            };
+            assert_eq!(rear[i].to_bits(), want.to_bits(), "sample {i}");
+        }
+    }
+
+    /// With a short history the old samples are dropped and the vectors compacted, block
+    /// after block: the rear input stays equal, bit for bit, to a search over the whole
+    /// history, and the memory kept stays bounded by about twice the history.
+    #[test]
+    fn dropping_old_history_changes_nothing() {
+        let n = 60_000;
+        let dt = 1e-3;
+        let (wb, max_delay_s) = (0.45, 0.5);
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * dt).collect();
+        let road: Vec<f64> = t
+            .iter()
+            .map(|t| (5.0 * t).sin() * (0.7 * t).cos())
+            .collect();
+        let speed: Vec<f64> = (0..n).map(|i| 0.95 + (i % 4000) as f64 * 2e-3).collect();
+        let mut d = RoadDelay::new(wb, None)
+            .unwrap()
+            .with_max_delay_s(max_delay_s);
+        let mut rear = Vec::new();
+        let mut most_kept = 0;
+        for ((tc, rc), sc) in t.chunks(777).zip(road.chunks(777)).zip(speed.chunks(777)) {
+            rear.extend(d.push(tc, rc, Some(sc)).unwrap().1);
+            assert!(d.t_hist.len() - d.head <= (max_delay_s / dt) as usize + 2);
+            most_kept = most_kept.max(d.t_hist.len());
+        }
+        assert!(d.head > 0, "history was never dropped");
+        assert!(
+            most_kept < 2 * 4096 + 2 * 777 + 1000,
+            "kept {most_kept} samples"
+        );
+        for (i, &ti) in t.iter().enumerate() {
+            let tq = ti - wb / speed[i];
             let want = if tq <= t[0] {
                 road[0]
             } else {
