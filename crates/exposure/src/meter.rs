@@ -95,6 +95,14 @@ impl ExposureMeter {
     pub fn push_one(&mut self, acc_m_s2: f64) -> f64 {
         debug_assert!(acc_m_s2.is_finite(), "non-finite acceleration {acc_m_s2}");
         let y = self.filter.step(acc_m_s2);
+        self.accumulate(y);
+        y
+    }
+
+    /// Adds one weighted sample `y` (the output of this meter's own filter, stepped by
+    /// the caller, as [`crate::weighting::process_many`] does for several meters at once).
+    #[inline]
+    pub(crate) fn accumulate(&mut self, y: f64) {
         let y2 = y * y;
         self.n += 1;
         self.sum2 += y2;
@@ -112,7 +120,11 @@ impl ExposureMeter {
         // Exponential running r.m.s.
         self.exp_ms = self.exp_alpha * self.exp_ms + (1.0 - self.exp_alpha) * y2;
         self.max_exp_ms = self.max_exp_ms.max(self.exp_ms);
-        y
+    }
+
+    /// The weighting filter, for callers that step several meters' filters together.
+    pub(crate) fn filter_mut(&mut self) -> &mut WeightingFilter {
+        &mut self.filter
     }
 
     /// Adds unweighted acceleration samples (m/s²), streaming.

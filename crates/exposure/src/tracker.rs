@@ -3,7 +3,7 @@
 use crate::alarm::{Alarm, AlarmLevel, ExposureRow};
 use crate::engine::{AlarmConfig, AlarmEngine, ExposureKind, Latch, exposure_alarm};
 use crate::meter::{ExposureMeter, window_len};
-use crate::weighting::Weighting;
+use crate::weighting::{Weighting, WeightingFilter, process_many};
 use crate::{A8_REFERENCE_S, ExposureError};
 
 /// VDV and A(8) latches of one location, on transformed values that need no root per
@@ -27,18 +27,38 @@ struct LocationLatches {
 pub struct ExposureTracker {
     cfg: AlarmConfig,
     meters: Vec<ExposureMeter>,
-    latches: Vec<LocationLatches>,
+    /// Per meter: its alarm latches, or `None` for a metrics-only location.
+    latches: Vec<Option<LocationLatches>>,
     strain: AlarmEngine,
     a8_min_samples: u64,
+    /// Per meter: the weighted samples of the block being pushed.
+    weighted: Vec<Vec<f64>>,
 }
 
 impl ExposureTracker {
-    /// Tracker with a Wk meter (vertical axis, k = 1) for each of `locations`.
+    /// Tracker with a Wk meter (vertical axis, k = 1) and exposure alarms for each of
+    /// `locations`.
     ///
     /// # Errors
     /// [`ExposureError::InvalidConfig`] for a bad `cfg`; sampling-rate errors as
     /// [`crate::WeightingFilter::new`].
     pub fn new(cfg: &AlarmConfig, fs_hz: f64, locations: &[&str]) -> Result<Self, ExposureError> {
+        Self::with_metric_locations(cfg, fs_hz, locations, &[])
+    }
+
+    /// Tracker with a Wk meter and exposure alarms for each of `alarm_locations`, then a
+    /// Wk meter without alarms for each of `metric_locations`: the meters (and the
+    /// accelerations [`ExposureTracker::push`] takes) are in that order. One tracker for
+    /// all of a stream's locations lets their filters run side by side.
+    ///
+    /// # Errors
+    /// As [`ExposureTracker::new`].
+    pub fn with_metric_locations(
+        cfg: &AlarmConfig,
+        fs_hz: f64,
+        alarm_locations: &[&str],
+        metric_locations: &[&str],
+    ) -> Result<Self, ExposureError> {
         let strain = AlarmEngine::new(*cfg)?;
         let dt_s = 1.0 / fs_hz;
         let h = cfg.hysteresis;
@@ -47,17 +67,22 @@ impl ExposureTracker {
         let a8_scale = A8_REFERENCE_S / cfg.daily_exposure_s;
         let a8_latch =
             |thr: f64| Latch::new(thr * thr * a8_scale, (h * thr) * (h * thr) * a8_scale);
-        let mut meters = Vec::with_capacity(locations.len());
-        let mut latches = Vec::with_capacity(locations.len());
-        for loc in locations {
+        let n = alarm_locations.len() + metric_locations.len();
+        let mut meters = Vec::with_capacity(n);
+        let mut latches = Vec::with_capacity(n);
+        for loc in alarm_locations {
             meters.push(ExposureMeter::new(loc, Weighting::Wk, fs_hz)?);
-            latches.push(LocationLatches {
+            latches.push(Some(LocationLatches {
                 vdv: [
                     vdv_latch(cfg.vdv_action_m_s1_75),
                     vdv_latch(cfg.vdv_limit_m_s1_75),
                 ],
                 a8: [a8_latch(cfg.a8_action_m_s2), a8_latch(cfg.a8_limit_m_s2)],
-            });
+            }));
+        }
+        for loc in metric_locations {
+            meters.push(ExposureMeter::new(loc, Weighting::Wk, fs_hz)?);
+            latches.push(None);
         }
         Ok(Self {
             cfg: *cfg,
@@ -65,6 +90,7 @@ impl ExposureTracker {
             latches,
             strain,
             a8_min_samples: window_len(fs_hz) as u64,
+            weighted: vec![Vec::new(); n],
         })
     }
 
@@ -104,6 +130,13 @@ impl ExposureTracker {
                 got: strain.len(),
             });
         }
+        // Every location's block is weighted first, the filters side by side.
+        let mut filters: Vec<&mut WeightingFilter> = self
+            .meters
+            .iter_mut()
+            .map(ExposureMeter::filter_mut)
+            .collect();
+        process_many(&mut filters, acc_by_location, &mut self.weighted);
         let mut out = Vec::new();
         let levels = [AlarmLevel::Warning, AlarmLevel::Critical];
         let vdv_thr = [self.cfg.vdv_action_m_s1_75, self.cfg.vdv_limit_m_s1_75];
@@ -113,13 +146,16 @@ impl ExposureTracker {
             if let Some(&s) = strain.get(i) {
                 self.strain.strain_one(t, s, &mut out);
             }
-            for ((meter, latch), acc) in self
+            for ((meter, latch), weighted) in self
                 .meters
                 .iter_mut()
                 .zip(&mut self.latches)
-                .zip(acc_by_location)
+                .zip(&self.weighted)
             {
-                meter.push_one(acc[i]);
+                let Some(latch) = latch else {
+                    continue;
+                };
+                meter.accumulate(weighted[i]);
                 // Projected A(8) is watched only once a full τ = 1 s window has been seen.
                 let aw2 = if meter.sample_count() >= self.a8_min_samples {
                     meter.aw2()
@@ -152,6 +188,18 @@ impl ExposureTracker {
                             self.cfg.daily_exposure_s,
                         ));
                     }
+                }
+            }
+        }
+        for ((meter, latch), weighted) in self
+            .meters
+            .iter_mut()
+            .zip(&self.latches)
+            .zip(&self.weighted)
+        {
+            if latch.is_none() {
+                for &y in weighted {
+                    meter.accumulate(y);
                 }
             }
         }
@@ -304,6 +352,45 @@ mod tests {
             );
             assert!((g.value - e.value).abs() < 1e-9 * e.value);
             assert!(g.value > g.threshold);
+        }
+    }
+
+    /// Alarms at the seat only, metrics at head and pelvis, fed in uneven blocks: the seat's
+    /// alarms are those of a tracker with alarms everywhere, no alarm names head or pelvis,
+    /// and every row equals a lone meter fed the whole record, bit for bit.
+    #[test]
+    fn metric_locations_have_meters_and_no_alarms() {
+        let rec = loud_record(4);
+        let (all_alarms, _) = run_chunked(&rec, &[rec.t.len()]);
+        let cfg = AlarmConfig::default();
+        let mut tr =
+            ExposureTracker::with_metric_locations(&cfg, FS_HZ, &LOCS[..1], &LOCS[1..]).unwrap();
+        let mut alarms = Vec::new();
+        let mut at = 0;
+        for c in [1, 4000, 333, rec.t.len() - 4334] {
+            let r = at..at + c;
+            let acc: Vec<&[f64]> = rec.acc.iter().map(|a| &a[r.clone()]).collect();
+            alarms.extend(tr.push(&rec.t[r.clone()], &acc, &rec.strain[r]).unwrap());
+            at += c;
+        }
+        let seat_or_strain = |a: &&Alarm| a.kind == "strain" || a.message.starts_with("seat:");
+        let want: Vec<&Alarm> = all_alarms.iter().filter(seat_or_strain).collect();
+        assert!(
+            want.iter().any(|a| a.kind != "strain"),
+            "no exposure alarm to compare"
+        );
+        assert_eq!(alarms.iter().collect::<Vec<_>>(), want);
+        let rows = tr.rows();
+        assert_eq!(rows.len(), 3);
+        for (k, row) in rows.iter().enumerate() {
+            let mut alone = ExposureMeter::new(LOCS[k], Weighting::Wk, FS_HZ).unwrap();
+            alone.push(&rec.acc[k]);
+            assert_eq!(
+                format!("{row:?}"),
+                format!("{:?}", alone.row()),
+                "{}",
+                LOCS[k]
+            );
         }
     }
 

@@ -72,11 +72,13 @@ use num_complex::Complex64 as Cx;
 use crate::ExposureError;
 
 mod design;
+mod lanes;
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests;
 
 use design::{AnalogSection, SectionKind, poly_mag2_u};
+pub(crate) use lanes::process_many;
 
 /// Highest sampling rate [`WeightingFilter::new`] accepts (Hz).
 pub const MAX_FS_HZ: f64 = 1_000_000.0;

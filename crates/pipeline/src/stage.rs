@@ -154,11 +154,11 @@ pub enum Output {
 
 struct Running {
     solver: Solver,
-    /// Strain alarms and the alarm locations' meters and exposure alarms.
+    /// Strain alarms, and a meter for every exposure location: the alarm locations
+    /// (with their exposure alarms), then the metrics-only ones.
     tracker: ExposureTracker,
+    /// Per tracker meter: the index of its mass in the response schema.
     tracker_idx: Vec<usize>,
-    /// Metrics-only locations (index of the mass in the response schema).
-    meters: Vec<(usize, ExposureMeter)>,
     /// One meter per measured channel.
     measured_meters: Vec<ExposureMeter>,
     window_rows: usize,
@@ -176,12 +176,7 @@ impl Running {
         cfg.locations
             .iter()
             .filter_map(|l| {
-                let meter = self
-                    .tracker
-                    .meters()
-                    .iter()
-                    .chain(self.meters.iter().map(|(_, m)| m))
-                    .find(|m| m.location() == l)?;
+                let meter = self.tracker.meters().iter().find(|m| m.location() == l)?;
                 Some(meter.running(t_s, daily_s))
             })
             .collect()
@@ -446,7 +441,6 @@ impl StreamProcessor {
             // Rows in the configured location order, then the measured channels.
             let drive = self.driven.as_ref().map(|d| d.drive.as_str());
             let mut rows = r.tracker.rows();
-            rows.extend(r.meters.iter().map(|(_, m)| m.row()));
             let order = |row: &ExposureRow| {
                 self.cfg
                     .locations
@@ -498,19 +492,27 @@ impl StreamProcessor {
             .iter()
             .map(String::as_str)
             .collect();
-        let tracker = ExposureTracker::new(&self.cfg.alarms, fs_hz, &alarm_locs)?;
-        let tracker_idx = self.cfg.alarm_locations.iter().filter_map(index).collect();
-        let mut meters = Vec::new();
-        for l in self
+        // Metrics-only locations: the others whose mass the response has.
+        let (metric_locs, metric_idx): (Vec<&str>, Vec<usize>) = self
             .cfg
             .locations
             .iter()
             .filter(|l| !self.cfg.alarm_locations.contains(l))
-        {
-            if let Some(i) = index(l) {
-                meters.push((i, ExposureMeter::new(l, Weighting::Wk, fs_hz)?));
-            }
-        }
+            .filter_map(|l| Some((l.as_str(), index(l)?)))
+            .unzip();
+        let tracker = ExposureTracker::with_metric_locations(
+            &self.cfg.alarms,
+            fs_hz,
+            &alarm_locs,
+            &metric_locs,
+        )?;
+        let tracker_idx = self
+            .cfg
+            .alarm_locations
+            .iter()
+            .filter_map(index)
+            .chain(metric_idx)
+            .collect();
         let measured_meters = schema
             .measured
             .iter()
@@ -521,7 +523,6 @@ impl StreamProcessor {
             solver,
             tracker,
             tracker_idx,
-            meters,
             measured_meters,
             window_rows,
             t0_s: self.t_s[0],
@@ -605,9 +606,6 @@ impl StreamProcessor {
                 &[]
             };
             let alarms = r.tracker.push(chunk.t_s(), &acc, strain)?;
-            for (i, m) in &mut r.meters {
-                m.push(chunk.acc_m_s2(*i));
-            }
             out.push(Output::Response(chunk));
             out.push(Output::Window(summary));
             out.extend(alarms.into_iter().map(Output::Alarm));

@@ -1,0 +1,267 @@
+//! Several weighting filters of one design stepped together, one filter per vector lane.
+//!
+//! A stream weights the vertical acceleration of several locations (seat, head, pelvis)
+//! with the same filter. One filter's cascade is bound by arithmetic throughput, not by its
+//! recurrence (the sections of consecutive samples overlap), so filtering four channels
+//! side by side in the lanes of a 256-bit vector costs about what one channel costs alone.
+//! Per lane the operations and their order are those of [`WeightingFilter::step`] (plain
+//! multiplies and adds, never fused), so every output equals the one-filter result bit
+//! for bit; the tests below check it.
+
+// The lane loops index the state arrays by section and lane.
+#![allow(clippy::needless_range_loop)]
+
+use super::WeightingFilter;
+
+/// Channels stepped together (four `f64` fill a 256-bit vector).
+const LANES: usize = 4;
+/// Sections of every filter (unused ones are identities).
+const SECTIONS: usize = 4;
+
+/// Filters `inputs[k]` with `filters[k]` into `outputs[k]` (cleared and refilled), every
+/// filter's state carrying over as with [`WeightingFilter::process`]. Consecutive filters
+/// with the same coefficients go through together, four at a time; the result is the same
+/// as filtering each input on its own, bit for bit.
+///
+/// # Panics
+/// If the three slices differ in length or the inputs in length among themselves (a
+/// caller's bug: the exposure tracker checks its inputs first).
+pub(crate) fn process_many(
+    filters: &mut [&mut WeightingFilter],
+    inputs: &[&[f64]],
+    outputs: &mut [Vec<f64>],
+) {
+    assert!(filters.len() == inputs.len() && inputs.len() == outputs.len());
+    let n = inputs.first().map_or(0, |x| x.len());
+    assert!(inputs.iter().all(|x| x.len() == n));
+    let mut staged: Vec<[f64; LANES]> = Vec::new();
+    let mut at = 0;
+    while at < filters.len() {
+        // The longest run (up to four) sharing the first filter's coefficients.
+        let mut end = at + 1;
+        while end < filters.len()
+            && end - at < LANES
+            && same_coefficients(filters[at], filters[end])
+        {
+            end += 1;
+        }
+        if end - at == 1 {
+            let out = &mut outputs[at];
+            out.clear();
+            out.resize(n, 0.0);
+            filters[at].process(inputs[at], out);
+        } else {
+            run_group(
+                &mut filters[at..end],
+                &inputs[at..end],
+                &mut outputs[at..end],
+                &mut staged,
+            );
+        }
+        at = end;
+    }
+}
+
+fn same_coefficients(a: &WeightingFilter, b: &WeightingFilter) -> bool {
+    a.sections
+        .iter()
+        .zip(&b.sections)
+        .all(|(x, y)| [x.b0, x.b1, x.b2, x.a1, x.a2] == [y.b0, y.b1, y.b2, y.a1, y.a2])
+}
+
+/// Coefficients (`b0 b1 b2 a1 a2` of each section, each repeated across the lanes) and
+/// the lanes' states.
+struct Group {
+    coef: [[[f64; LANES]; 5]; SECTIONS],
+    s1: [[f64; LANES]; SECTIONS],
+    s2: [[f64; LANES]; SECTIONS],
+}
+
+/// Gathers up to four channels sample by sample, filters them together and scatters the
+/// results; lanes beyond the group's size carry zeros.
+fn run_group(
+    filters: &mut [&mut WeightingFilter],
+    inputs: &[&[f64]],
+    outputs: &mut [Vec<f64>],
+    staged: &mut Vec<[f64; LANES]>,
+) {
+    let n = inputs[0].len();
+    let mut g = Group {
+        coef: [[[0.0; LANES]; 5]; SECTIONS],
+        s1: [[0.0; LANES]; SECTIONS],
+        s2: [[0.0; LANES]; SECTIONS],
+    };
+    for (k, s) in filters[0].sections.iter().enumerate() {
+        for (c, v) in g.coef[k].iter_mut().zip([s.b0, s.b1, s.b2, s.a1, s.a2]) {
+            *c = [v; LANES];
+        }
+    }
+    for (l, f) in filters.iter().enumerate() {
+        for (k, s) in f.sections.iter().enumerate() {
+            g.s1[k][l] = s.s1;
+            g.s2[k][l] = s.s2;
+        }
+    }
+    staged.clear();
+    staged.resize(n, [0.0; LANES]);
+    for (l, x) in inputs.iter().enumerate() {
+        for (v, &xi) in staged.iter_mut().zip(*x) {
+            v[l] = xi;
+        }
+    }
+    step_lanes(&mut g, staged);
+    for (l, out) in outputs.iter_mut().enumerate() {
+        out.clear();
+        out.extend(staged.iter().map(|v| v[l]));
+    }
+    for (l, f) in filters.iter_mut().enumerate() {
+        for (k, s) in f.sections.iter_mut().enumerate() {
+            s.s1 = g.s1[k][l];
+            s.s2 = g.s2[k][l];
+        }
+    }
+}
+
+/// Steps the group over `xs` in place, with the widest vectors the processor has.
+fn step_lanes(g: &mut Group, xs: &mut [[f64; LANES]]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2, the only feature `step_lanes_avx2` enables.
+        #[allow(unsafe_code)]
+        unsafe {
+            step_lanes_avx2(g, xs)
+        };
+        return;
+    }
+    step_lanes_portable(g, xs);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn step_lanes_avx2(g: &mut Group, xs: &mut [[f64; LANES]]) {
+    step_lanes_portable(g, xs);
+}
+
+/// One sample of every lane through the four sections, as [`super::Biquad::step`] does:
+/// `y = b0 x + s1`, `s1 = (b1 x − a1 y) + s2`, `s2 = b2 x − a2 y`.
+#[inline(always)]
+fn step_lanes_portable(g: &mut Group, xs: &mut [[f64; LANES]]) {
+    let coef = g.coef;
+    let (mut s1, mut s2) = (g.s1, g.s2);
+    for x in xs {
+        let mut v = *x;
+        for k in 0..SECTIONS {
+            let [b0, b1, b2, a1, a2] = coef[k];
+            for l in 0..LANES {
+                let y = b0[l] * v[l] + s1[k][l];
+                s1[k][l] = b1[l] * v[l] - a1[l] * y + s2[k][l];
+                s2[k][l] = b2[l] * v[l] - a2[l] * y;
+                v[l] = y;
+            }
+        }
+        *x = v;
+    }
+    g.s1 = s1;
+    g.s2 = s2;
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::{Design, Weighting};
+
+    fn signal(n: usize, seed: f64) -> Vec<f64> {
+        (0..n)
+            .map(|i| {
+                let t = i as f64 * 1e-3;
+                (seed * 7.0 * t).sin() * 3.0 + (seed * 53.0 * t).cos() + (i % 17) as f64 * 0.01
+            })
+            .collect()
+    }
+
+    /// Groups of one to six channels, mixed designs (so groups split), fed in uneven blocks:
+    /// every output and every final state equals its filter run alone, bit for bit.
+    #[test]
+    fn lanes_equal_one_filter_at_a_time() {
+        let n = 5000;
+        for channels in 1..=6 {
+            let designs: Vec<WeightingFilter> = (0..channels)
+                .map(|k| {
+                    let (w, d) = match k {
+                        3 => (Weighting::Wd, Design::Matched),
+                        5 => (Weighting::Wk, Design::Bilinear),
+                        _ => (Weighting::Wk, Design::Matched),
+                    };
+                    WeightingFilter::with_design(w, 1000.0, d).unwrap()
+                })
+                .collect();
+            let inputs: Vec<Vec<f64>> = (0..channels).map(|k| signal(n, 1.0 + k as f64)).collect();
+            let mut alone = designs.clone();
+            let want: Vec<Vec<f64>> = alone
+                .iter_mut()
+                .zip(&inputs)
+                .map(|(f, x)| {
+                    let mut y = vec![0.0; n];
+                    f.process(x, &mut y);
+                    y
+                })
+                .collect();
+            let mut together = designs.clone();
+            let mut got: Vec<Vec<f64>> = vec![Vec::new(); channels];
+            let mut at = 0;
+            for block in [1, 999, 7, 2500, 1493] {
+                let x: Vec<&[f64]> = inputs.iter().map(|x| &x[at..at + block]).collect();
+                let mut out = vec![Vec::new(); channels];
+                let mut fs: Vec<&mut WeightingFilter> = together.iter_mut().collect();
+                process_many(&mut fs, &x, &mut out);
+                for (g, o) in got.iter_mut().zip(out) {
+                    assert_eq!(o.len(), block);
+                    g.extend(o);
+                }
+                at += block;
+            }
+            assert_eq!(at, n);
+            for k in 0..channels {
+                let same = want[k]
+                    .iter()
+                    .zip(&got[k])
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "{channels} channels: channel {k} differs");
+                assert_eq!(together[k], alone[k], "{channels} channels: state {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_portable_lanes_equal_the_vector_build() {
+        let f = WeightingFilter::new(Weighting::Wk, 1000.0).unwrap();
+        let x = signal(3000, 2.0);
+        let run = |avx: bool| {
+            let mut g = Group {
+                coef: [[[0.0; LANES]; 5]; SECTIONS],
+                s1: [[0.0; LANES]; SECTIONS],
+                s2: [[0.0; LANES]; SECTIONS],
+            };
+            for (k, s) in f.sections.iter().enumerate() {
+                for (c, v) in g.coef[k].iter_mut().zip([s.b0, s.b1, s.b2, s.a1, s.a2]) {
+                    *c = [v; LANES];
+                }
+            }
+            let mut xs: Vec<[f64; LANES]> = x.iter().map(|&v| [v, -v, 0.5 * v, 2.0]).collect();
+            if avx {
+                step_lanes(&mut g, &mut xs);
+            } else {
+                step_lanes_portable(&mut g, &mut xs);
+            }
+            xs
+        };
+        let (a, b) = (run(true), run(false));
+        assert!(
+            a.iter()
+                .flatten()
+                .zip(b.iter().flatten())
+                .all(|(p, q)| p.to_bits() == q.to_bits())
+        );
+    }
+}
