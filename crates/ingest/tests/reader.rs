@@ -392,7 +392,8 @@ fn parquet_bad_inputs() {
 fn parquet_streams_across_blocks() {
     // More rows than one Parquet block: the block boundary must be invisible.
     let d = tempfile::tempdir().unwrap();
-    let n = reader::PARQUET_BLOCK_ROWS + 1234;
+    // t_s, front_m and rear_m: three columns.
+    let n = reader::parquet_block_rows(3) + 1234;
     let p = SynthParams {
         duration_s: Some((n - 1) as f64 / 1000.0),
         ..Default::default()

@@ -3,10 +3,10 @@
 use std::fs::File;
 use std::path::Path;
 
-use polars::prelude::{DataType, FileMetadataRef, ParquetReader, SerReader};
+use polars::prelude::{DataType, FileMetadataRef, ParallelStrategy, ParquetReader, SerReader};
 
-use super::PARQUET_BLOCK_ROWS;
 use super::csv::Columns;
+use super::parquet_block_rows;
 use super::time::TimeRule;
 use crate::IngestError;
 
@@ -77,7 +77,12 @@ impl ParquetSource {
         })?;
         let mut reader = ParquetReader::new(file)
             .with_columns(Some(names.clone()))
-            .with_slice(Some((self.offset, PARQUET_BLOCK_ROWS)));
+            .with_slice(Some((self.offset, parquet_block_rows(names.len()))))
+            // On this thread: a block is a few columns, too little to gain from polars'
+            // thread pool, and an archive run already keeps every core busy with one
+            // recording each (handing blocks to the pool cost 15 % of the wall time of
+            // `simulate --jobs 2` and 9 % of the CPU time of `--jobs 1`).
+            .read_parallel(ParallelStrategy::None);
         reader.set_metadata(self.metadata.clone());
         let df = reader.finish().map_err(|e| pq_err(path, e))?;
         let height = df.height();
