@@ -103,23 +103,41 @@ impl ExposureMeter {
     /// the caller, as [`crate::weighting::process_many`] does for several meters at once).
     #[inline]
     pub(crate) fn accumulate(&mut self, y: f64) {
-        let y2 = y * y;
-        self.n += 1;
-        self.sum2 += y2;
-        self.sum4 += y2 * y2;
-        self.peak = self.peak.max(y.abs());
-        // Linear running r.m.s.: exact sliding window, resummed once per wrap.
-        self.win_sum += y2 - self.window[self.win_pos];
-        self.window[self.win_pos] = y2;
-        self.win_pos += 1;
-        if self.win_pos == self.window.len() {
-            self.win_pos = 0;
-            self.win_sum = self.window.iter().sum();
+        self.accumulate_block(std::slice::from_ref(&y));
+    }
+
+    /// Adds weighted samples `ys` (as [`ExposureMeter::accumulate`] each in turn), with the
+    /// running sums in registers for the whole block.
+    #[inline]
+    pub(crate) fn accumulate_block(&mut self, ys: &[f64]) {
+        let (mut n, mut sum2, mut sum4, mut peak) = (self.n, self.sum2, self.sum4, self.peak);
+        let (mut win_pos, mut win_sum, mut max_win_sum) =
+            (self.win_pos, self.win_sum, self.max_win_sum);
+        let (mut exp_ms, mut max_exp_ms) = (self.exp_ms, self.max_exp_ms);
+        let alpha = self.exp_alpha;
+        let window = &mut self.window[..];
+        for &y in ys {
+            let y2 = y * y;
+            n += 1;
+            sum2 += y2;
+            sum4 += y2 * y2;
+            peak = peak.max(y.abs());
+            // Linear running r.m.s.: exact sliding window, resummed once per wrap.
+            win_sum += y2 - window[win_pos];
+            window[win_pos] = y2;
+            win_pos += 1;
+            if win_pos == window.len() {
+                win_pos = 0;
+                win_sum = window.iter().sum();
+            }
+            max_win_sum = max_win_sum.max(win_sum);
+            // Exponential running r.m.s.
+            exp_ms = alpha * exp_ms + (1.0 - alpha) * y2;
+            max_exp_ms = max_exp_ms.max(exp_ms);
         }
-        self.max_win_sum = self.max_win_sum.max(self.win_sum);
-        // Exponential running r.m.s.
-        self.exp_ms = self.exp_alpha * self.exp_ms + (1.0 - self.exp_alpha) * y2;
-        self.max_exp_ms = self.max_exp_ms.max(self.exp_ms);
+        (self.n, self.sum2, self.sum4, self.peak) = (n, sum2, sum4, peak);
+        (self.win_pos, self.win_sum, self.max_win_sum) = (win_pos, win_sum, max_win_sum);
+        (self.exp_ms, self.max_exp_ms) = (exp_ms, max_exp_ms);
     }
 
     /// The weighting filter, for callers that step several meters' filters together.

@@ -198,9 +198,7 @@ impl ExposureTracker {
             .zip(&self.weighted)
         {
             if latch.is_none() {
-                for &y in weighted {
-                    meter.accumulate(y);
-                }
+                meter.accumulate_block(weighted);
             }
         }
         Ok(out)
