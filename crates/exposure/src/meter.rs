@@ -37,6 +37,44 @@ impl Flags {
     }
 }
 
+/// The larger of a running maximum `m` and a new value `v`: `v` if `v > m`, else `m`.
+/// Unlike `f64::max` it needs no NaN handling (one compare-and-select per sample). The
+/// result is the same: the values here are never NaN (the inputs are checked finite) and
+/// never −0 (absolute values and sums of squares), and a NaN `v` would be skipped by both.
+#[inline(always)]
+fn larger(m: f64, v: f64) -> f64 {
+    if v > m { v } else { m }
+}
+
+/// A meter's running sums after some sample: what its VDV and a_w are computed from.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sums {
+    /// Samples in.
+    pub n: u64,
+    /// `Σ a_w²`.
+    pub sum2: f64,
+    /// `Σ a_w⁴`.
+    pub sum4: f64,
+}
+
+impl Sums {
+    /// `a_w²` (0 before any sample).
+    #[inline]
+    pub(crate) fn aw2(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            self.sum2 / self.n as f64
+        }
+    }
+
+    /// VDV `(Σ a_w⁴ dt)^¼` (m/s^1.75).
+    #[inline]
+    pub(crate) fn vdv_m_s1_75(&self, dt_s: f64) -> f64 {
+        (self.sum4 * dt_s).powf(0.25)
+    }
+}
+
 /// Streaming weighting and exposure metrics for one location.
 #[derive(Debug, Clone)]
 pub struct ExposureMeter {
@@ -110,18 +148,26 @@ impl ExposureMeter {
     /// running sums in registers for the whole block.
     #[inline]
     pub(crate) fn accumulate_block(&mut self, ys: &[f64]) {
+        self.accumulate_block_with(ys, |_, _| {});
+    }
+
+    /// [`ExposureMeter::accumulate_block`], calling `after(i, sums)` once sample `i` of `ys`
+    /// is in: what the exposure alarms watch, sample by sample, without the meter's state
+    /// leaving the registers.
+    #[inline(always)]
+    pub(crate) fn accumulate_block_with(&mut self, ys: &[f64], mut after: impl FnMut(usize, Sums)) {
         let (mut n, mut sum2, mut sum4, mut peak) = (self.n, self.sum2, self.sum4, self.peak);
         let (mut win_pos, mut win_sum, mut max_win_sum) =
             (self.win_pos, self.win_sum, self.max_win_sum);
         let (mut exp_ms, mut max_exp_ms) = (self.exp_ms, self.max_exp_ms);
         let alpha = self.exp_alpha;
         let window = &mut self.window[..];
-        for &y in ys {
+        for (i, &y) in ys.iter().enumerate() {
             let y2 = y * y;
             n += 1;
             sum2 += y2;
             sum4 += y2 * y2;
-            peak = peak.max(y.abs());
+            peak = larger(peak, y.abs());
             // Linear running r.m.s.: exact sliding window, resummed once per wrap.
             win_sum += y2 - window[win_pos];
             window[win_pos] = y2;
@@ -130,10 +176,11 @@ impl ExposureMeter {
                 win_pos = 0;
                 win_sum = window.iter().sum();
             }
-            max_win_sum = max_win_sum.max(win_sum);
+            max_win_sum = larger(max_win_sum, win_sum);
             // Exponential running r.m.s.
             exp_ms = alpha * exp_ms + (1.0 - alpha) * y2;
-            max_exp_ms = max_exp_ms.max(exp_ms);
+            max_exp_ms = larger(max_exp_ms, exp_ms);
+            after(i, Sums { n, sum2, sum4 });
         }
         (self.n, self.sum2, self.sum4, self.peak) = (n, sum2, sum4, peak);
         (self.win_pos, self.win_sum, self.max_win_sum) = (win_pos, win_sum, max_win_sum);
@@ -185,7 +232,7 @@ impl ExposureMeter {
     /// Vibration dose value `(∫ a_w⁴ dt)^¼` so far (m/s^1.75). It never decreases, so it is
     /// also the running VDV the alarms watch.
     pub fn vdv_m_s1_75(&self) -> f64 {
-        (self.sum4 * self.dt_s).powf(0.25)
+        self.sums().vdv_m_s1_75(self.dt_s)
     }
 
     /// Running VDV (same as [`ExposureMeter::vdv_m_s1_75`]).
@@ -251,20 +298,24 @@ impl ExposureMeter {
         self.sum4 * self.dt_s
     }
 
-    /// `Σ a_w⁴` (raw sum, for the tracker's root-free threshold tests).
-    #[inline]
-    pub(crate) fn sum4(&self) -> f64 {
-        self.sum4
-    }
-
     /// `a_w²` so far (0 before any sample).
     #[inline]
     pub(crate) fn aw2(&self) -> f64 {
-        if self.n == 0 {
-            0.0
-        } else {
-            self.sum2 / self.n as f64
+        self.sums().aw2()
+    }
+
+    /// The running sums.
+    fn sums(&self) -> Sums {
+        Sums {
+            n: self.n,
+            sum2: self.sum2,
+            sum4: self.sum4,
         }
+    }
+
+    /// Sample period (s).
+    pub(crate) fn dt_s(&self) -> f64 {
+        self.dt_s
     }
 
     /// The ISO 2631-1 indicators that r.m.s. alone is not enough.

@@ -137,71 +137,67 @@ impl ExposureTracker {
             .map(ExposureMeter::filter_mut)
             .collect();
         process_many(&mut filters, acc_by_location, &mut self.weighted);
-        let mut out = Vec::new();
         let levels = [AlarmLevel::Warning, AlarmLevel::Critical];
         let vdv_thr = [self.cfg.vdv_action_m_s1_75, self.cfg.vdv_limit_m_s1_75];
         let a8_thr = [self.cfg.a8_action_m_s2, self.cfg.a8_limit_m_s2];
-        for i in 0..n {
-            let t = t_s[i];
-            if let Some(&s) = strain.get(i) {
-                self.strain.strain_one(t, s, &mut out);
+        let daily_s = self.cfg.daily_exposure_s;
+        let a8_min_samples = self.a8_min_samples;
+        // Each alarm with its sample and its source (0 strain, 1 + k meter k), so that the
+        // sources can run one after the other and the alarms still come out in time order
+        // (within a sample: strain, then the locations in order).
+        let mut tagged: Vec<(usize, usize, Alarm)> = Vec::new();
+        let mut raised = Vec::new();
+        for (i, (&t, &s)) in t_s.iter().zip(strain).enumerate() {
+            self.strain.strain_one(t, s, &mut raised);
+            if !raised.is_empty() {
+                tagged.extend(raised.drain(..).map(|a| (i, 0, a)));
             }
-            for ((meter, latch), weighted) in self
-                .meters
-                .iter_mut()
-                .zip(&mut self.latches)
-                .zip(&self.weighted)
-            {
-                let Some(latch) = latch else {
-                    continue;
-                };
-                meter.accumulate(weighted[i]);
+        }
+        for (k, ((meter, latch), weighted)) in self
+            .meters
+            .iter_mut()
+            .zip(&mut self.latches)
+            .zip(&self.weighted)
+            .enumerate()
+        {
+            let Some(latch) = latch else {
+                meter.accumulate_block(weighted);
+                continue;
+            };
+            let dt_s = meter.dt_s();
+            let location = meter.location().to_string();
+            meter.accumulate_block_with(weighted, |i, sums| {
                 // Projected A(8) is watched only once a full τ = 1 s window has been seen.
-                let aw2 = if meter.sample_count() >= self.a8_min_samples {
-                    meter.aw2()
+                let aw2 = if sums.n >= a8_min_samples {
+                    sums.aw2()
                 } else {
                     0.0
                 };
-                let sum4 = meter.sum4();
-                for k in 0..2 {
-                    if latch.vdv[k].update(sum4) {
-                        out.push(exposure_alarm(
-                            t,
-                            ExposureKind::Vdv,
-                            levels[k],
-                            meter.vdv_m_s1_75(),
-                            vdv_thr[k],
-                            meter.location(),
-                            self.cfg.daily_exposure_s,
-                        ));
+                for j in 0..2 {
+                    if latch.vdv[j].update(sums.sum4) {
+                        let vdv = sums.vdv_m_s1_75(dt_s);
+                        let kind = ExposureKind::Vdv;
+                        let a = exposure_alarm(
+                            t_s[i], kind, levels[j], vdv, vdv_thr[j], &location, daily_s,
+                        );
+                        tagged.push((i, 1 + k, a));
                     }
                 }
-                for k in 0..2 {
-                    if latch.a8[k].update(aw2) {
-                        out.push(exposure_alarm(
-                            t,
-                            ExposureKind::A8,
-                            levels[k],
-                            meter.projected_a8_m_s2(self.cfg.daily_exposure_s),
-                            a8_thr[k],
-                            meter.location(),
-                            self.cfg.daily_exposure_s,
-                        ));
+                for j in 0..2 {
+                    if latch.a8[j].update(aw2) {
+                        let a8 = crate::a8_m_s2(sums.aw2().sqrt(), daily_s);
+                        let kind = ExposureKind::A8;
+                        let a = exposure_alarm(
+                            t_s[i], kind, levels[j], a8, a8_thr[j], &location, daily_s,
+                        );
+                        tagged.push((i, 1 + k, a));
                     }
                 }
-            }
+            });
         }
-        for ((meter, latch), weighted) in self
-            .meters
-            .iter_mut()
-            .zip(&self.latches)
-            .zip(&self.weighted)
-        {
-            if latch.is_none() {
-                meter.accumulate_block(weighted);
-            }
-        }
-        Ok(out)
+        // Stable: alarms of one sample and source keep the order they were raised in.
+        tagged.sort_by_key(|&(i, source, _)| (i, source));
+        Ok(tagged.into_iter().map(|(_, _, a)| a).collect())
     }
 
     /// One `exposure` row per location.
