@@ -50,6 +50,11 @@ pub struct BenchArgs {
     /// Seconds of 1 kHz recording per file in the archive measurement.
     #[arg(long, default_value_t = 300.0)]
     pub batch_s: f64,
+    /// Rounds of the archive measurement's `--jobs 1` and `--jobs 2` runs (alternating, so
+    /// that a busy spell of the machine hits both): the figures are the medians, with the
+    /// range.
+    #[arg(long, default_value_t = 3)]
+    pub batch_rounds: usize,
     /// With --tls-ca/--tls-cert/--tls-key, the pipeline measurement runs over mutual TLS
     /// (`tls/127.0.0.1`, the pipeline and every chair presenting that certificate) instead
     /// of plain TCP on loopback, to compare the two (docs/security.md).
@@ -61,6 +66,7 @@ pub struct BenchArgs {
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     if a.streams == 0
         || a.batch_files == 0
+        || a.batch_rounds == 0
         || a.batch_s.is_nan()
         || a.batch_s <= 0.0
         || a.stream_s.is_nan()
@@ -69,7 +75,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         || a.solver_s <= 0.0
     {
         return Err(crate::exit::bad_input(
-            "--streams, --stream-s, --solver-s, --batch-files and --batch-s must be positive",
+            "--streams, --stream-s, --solver-s, --batch-files, --batch-s and --batch-rounds must be positive",
         ));
     }
     let model = wheelvib_pipeline::load_model(None).map_err(pipeline_error)?;
@@ -126,7 +132,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let batch = if a.no_batch {
         None
     } else {
-        Some(batch_bench(a.batch_files, a.batch_s)?)
+        Some(batch_bench(a.batch_files, a.batch_s, a.batch_rounds)?)
     };
     if a.json {
         let out = json!({
@@ -143,13 +149,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 "streams": p.streams, "samples": p.samples, "seconds": p.seconds,
                 "sinks": ["parquet", "rerun (.rrd)"], "transport": p.transport,
             })),
-            "batch_samples_per_s": batch.as_ref().map(|b| b.jobs[b.jobs.len() - 1].1),
+            "batch_samples_per_s": batch.as_ref().map(|b| b.jobs[b.jobs.len() - 1].median()),
             "batch": batch.as_ref().map(|b| json!({
                 "files": b.files, "samples": b.samples, "input": "parquet (t_s, front_m, rear_m), 1 kHz",
                 "one_file_at_a_time_samples_per_s": b.one_at_a_time,
                 "one_file_at_a_time_tables": "response,windows,alarms,exposure",
                 "tables": "windows,exposure,alarms",
-                "jobs": b.jobs.iter().map(|(j, r)| json!({"jobs": j, "samples_per_s": r})).collect::<Vec<_>>(),
+                "rounds": b.rounds,
+                "jobs": b.jobs.iter().map(|r| json!({
+                    "jobs": r.jobs, "samples_per_s": r.median(), "rounds_samples_per_s": r.rates,
+                })).collect::<Vec<_>>(),
             })),
             "alarm_latency_ms": latency.as_ref().map(|l| json!({
                 "median": l.median_ms, "max": l.max_ms, "window_s": l.window_s, "trials": l.trials,
@@ -180,12 +189,15 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             b.samples / b.files as u64,
             b.one_at_a_time
         );
-        for (jobs, r) in &b.jobs {
+        for r in &b.jobs {
+            let (median, lo, hi) = (r.median(), r.min(), r.max());
             println!(
-                "  --tables windows,exposure,alarms --jobs {jobs}: {r:>10.0} samples/s ({:.2}x one at a time{})",
-                r / b.one_at_a_time,
-                if *jobs > 1 {
-                    format!(", {:.2}x --jobs 1", r / b.jobs[0].1)
+                "  --tables windows,exposure,alarms --jobs {}: {median:>10.0} samples/s (median of {} rounds, {lo:.0}-{hi:.0}; {:.2}x one at a time{})",
+                r.jobs,
+                r.rates.len(),
+                median / b.one_at_a_time,
+                if r.jobs > 1 {
+                    format!(", {:.2}x --jobs 1", median / b.jobs[0].median())
                 } else {
                     String::new()
                 }
@@ -330,16 +342,50 @@ struct BatchFigures {
     samples: u64,
     /// Each file on its own with the default outputs (every table, full-rate response).
     one_at_a_time: f64,
-    /// (jobs, samples/s) with `--tables windows,exposure,alarms`.
-    jobs: Vec<(usize, f64)>,
+    /// Rounds of the runs below.
+    rounds: usize,
+    /// `--jobs 1` and `--jobs 2` with `--tables windows,exposure,alarms`.
+    jobs: Vec<JobsRates>,
+}
+
+/// One `--jobs` setting's samples/s, a figure per round.
+struct JobsRates {
+    jobs: usize,
+    rates: Vec<f64>,
+}
+
+impl JobsRates {
+    fn sorted(&self) -> Vec<f64> {
+        let mut r = self.rates.clone();
+        r.sort_by(f64::total_cmp);
+        r
+    }
+
+    /// The median (of an even count, the mean of the middle two).
+    fn median(&self) -> f64 {
+        let r = self.sorted();
+        match r.len() {
+            0 => f64::NAN,
+            n if n % 2 == 1 => r[n / 2],
+            n => 0.5 * (r[n / 2 - 1] + r[n / 2]),
+        }
+    }
+
+    fn min(&self) -> f64 {
+        self.sorted().first().copied().unwrap_or(f64::NAN)
+    }
+
+    fn max(&self) -> f64 {
+        self.sorted().last().copied().unwrap_or(f64::NAN)
+    }
 }
 
 /// `simulate` over an archive of Parquet recordings, in this process through the same
 /// library calls as the command: each file alone with every table (what `simulate FILE`
 /// writes), then all of them with `--tables windows,exposure,alarms` at `--jobs 1` and
-/// `--jobs 2`. Every run is forced (nothing skipped); each writes to a fresh folder that
-/// is removed afterwards.
-fn batch_bench(files: usize, secs: f64) -> anyhow::Result<BatchFigures> {
+/// `--jobs 2`, `rounds` times in turn. Every run is forced (nothing skipped); each writes
+/// to a fresh folder that is removed afterwards.
+fn batch_bench(files: usize, secs: f64, rounds: usize) -> anyhow::Result<BatchFigures> {
     use std::sync::atomic::AtomicBool;
     use wheelvib_pipeline::batch::{BatchProgress, BatchSettings, Outcome, Recording, run_batch};
     let dir = tempfile::tempdir()?;
@@ -412,15 +458,24 @@ fn batch_bench(files: usize, secs: f64) -> anyhow::Result<BatchFigures> {
     p.sinks.parquet_tables = "windows,exposure,alarms"
         .parse()
         .map_err(anyhow::Error::msg)?;
-    let mut jobs = Vec::new();
-    for j in [1, 2] {
-        let (n, s) = case(&recs, &p, j, false)?;
-        jobs.push((j, n as f64 / s));
+    let mut jobs: Vec<JobsRates> = [1, 2]
+        .into_iter()
+        .map(|jobs| JobsRates {
+            jobs,
+            rates: Vec::new(),
+        })
+        .collect();
+    for _ in 0..rounds {
+        for r in &mut jobs {
+            let (n, s) = case(&recs, &p, r.jobs, false)?;
+            r.rates.push(n as f64 / s);
+        }
     }
     Ok(BatchFigures {
         files,
         samples,
         one_at_a_time,
+        rounds,
         jobs,
     })
 }
