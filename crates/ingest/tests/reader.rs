@@ -404,3 +404,28 @@ fn parquet_streams_across_blocks() {
     write_recording(&path, &orig).unwrap();
     assert_eq!(read_all(&path, 1000), orig);
 }
+
+#[test]
+fn parquet_with_small_row_groups_and_pages_is_read_exactly() {
+    // Another writer's layout: row groups and pages far smaller than a block, so that block
+    // ends fall inside row groups and inside pages; snappy instead of zstd.
+    use polars::prelude::{ParquetCompression, ParquetWriter, df};
+    let d = tempfile::tempdir().unwrap();
+    let n = reader::parquet_block_rows(3) + 50_001;
+    let t_s: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+    let front_m: Vec<f64> = t_s.iter().map(|t| 0.01 * (3.1 * t).sin()).collect();
+    let rear_m: Vec<f64> = t_s.iter().map(|t| 0.01 * (5.3 * t).cos()).collect();
+    let mut frame = df!("t_s" => &t_s, "front_m" => &front_m, "rear_m" => &rear_m).unwrap();
+    let path = d.path().join("small_pages.parquet");
+    ParquetWriter::new(std::fs::File::create(&path).unwrap())
+        .with_row_group_size(Some(7_001))
+        .with_data_page_size(Some(20_000))
+        .with_compression(ParquetCompression::Snappy)
+        .finish(&mut frame)
+        .unwrap();
+    let want = ExcitationChunk {
+        t_s,
+        road: Road::FrontRear { front_m, rear_m },
+    };
+    assert_eq!(read_all(&path, 1000), want);
+}

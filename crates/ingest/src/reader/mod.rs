@@ -47,9 +47,9 @@ pub const PARQUET_MIN_BLOCK_ROWS: usize = 65_536;
 ///
 /// polars decodes whole data pages (about 1 MiB each as polars writes them): a block that
 /// starts or ends inside a page decodes that page again for the next block. With 64 Ki-row
-/// blocks every page was decompressed about twice; with blocks of this size a recording of
-/// up to 11 minutes at 1 kHz is decoded once, and a longer one wastes at most a page per
-/// column per block (CPU time of an archive run −14 %).
+/// blocks most pages were decompressed twice; with blocks of this size a recording of up to
+/// 11 minutes at 1 kHz is decoded once, and a longer one wastes at most a page per column
+/// per block (docs/performance.md).
 pub fn parquet_block_rows(columns: usize) -> usize {
     (PARQUET_BLOCK_BYTES / (8 * columns.max(1))).max(PARQUET_MIN_BLOCK_ROWS)
 }

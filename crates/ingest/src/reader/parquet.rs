@@ -80,8 +80,7 @@ impl ParquetSource {
             .with_slice(Some((self.offset, parquet_block_rows(names.len()))))
             // On this thread: a block is a few columns, too little to gain from polars'
             // thread pool, and an archive run already keeps every core busy with one
-            // recording each (handing blocks to the pool cost 15 % of the wall time of
-            // `simulate --jobs 2` and 9 % of the CPU time of `--jobs 1`).
+            // recording each; the pool cost more than it gave (docs/performance.md).
             .read_parallel(ParallelStrategy::None);
         reader.set_metadata(self.metadata.clone());
         let df = reader.finish().map_err(|e| pq_err(path, e))?;
