@@ -239,6 +239,22 @@ mod tests {
         assert_eq!(rear2, rear);
     }
 
+    /// Independent: every rear sample against a binary search over the whole history up
+    /// to its own sample, bit for bit.
+    fn assert_search_result(t: &[f64], road: &[f64], speed: &[f64], wb: f64, rear: &[f64]) {
+        for (i, &ti) in t.iter().enumerate() {
+            let tq = ti - wb / speed[i];
+            let want = if tq <= t[0] {
+                road[0]
+            } else {
+                let j = t[..=i].partition_point(|&x| x < tq);
+                let w = (tq - t[j - 1]) / (t[j] - t[j - 1]);
+                road[j - 1] + w * (road[j] - road[j - 1])
+            };
+            assert_eq!(rear[i].to_bits(), want.to_bits(), "sample {i}");
+        }
+    }
+
     /// The cursor walk finds the same history index as a binary search, whatever the
     /// speed does: the rear input is the same, bit for bit.
     #[test]
@@ -265,18 +281,7 @@ mod tests {
         for ((tc, rc), sc) in t.chunks(333).zip(road.chunks(333)).zip(speed.chunks(333)) {
             rear.extend(d.push(tc, rc, Some(sc)).unwrap().1);
         }
-        // Independent: a binary search over the whole history for every sample.
-        for (i, &ti) in t.iter().enumerate() {
-            let tq = ti - 0.45 / speed[i];
-            let want = if tq <= t[0] {
-                road[0]
-            } else {
-                let j = t[..=i].partition_point(|&x| x < tq);
-                let w = (tq - t[j - 1]) / (t[j] - t[j - 1]);
-                road[j - 1] + w * (road[j] - road[j - 1])
-            };
-            assert_eq!(rear[i].to_bits(), want.to_bits(), "sample {i}");
-        }
+        assert_search_result(&t, &road, &speed, 0.45, &rear);
     }
 
     /// With a short history the old samples are dropped and the vectors compacted, block
@@ -308,17 +313,7 @@ mod tests {
             most_kept < 2 * 4096 + 2 * 777 + 1000,
             "kept {most_kept} samples"
         );
-        for (i, &ti) in t.iter().enumerate() {
-            let tq = ti - wb / speed[i];
-            let want = if tq <= t[0] {
-                road[0]
-            } else {
-                let j = t[..=i].partition_point(|&x| x < tq);
-                let w = (tq - t[j - 1]) / (t[j] - t[j - 1]);
-                road[j - 1] + w * (road[j] - road[j - 1])
-            };
-            assert_eq!(rear[i].to_bits(), want.to_bits(), "sample {i}");
-        }
+        assert_search_result(&t, &road, &speed, wb, &rear);
     }
 
     #[test]
