@@ -73,6 +73,12 @@ impl Sums {
     pub(crate) fn vdv_m_s1_75(&self, dt_s: f64) -> f64 {
         (self.sum4 * dt_s).powf(0.25)
     }
+
+    /// A(8) if the ride went on at this a_w for `daily_exposure_s` (m/s²).
+    #[inline]
+    pub(crate) fn projected_a8_m_s2(&self, daily_exposure_s: f64) -> f64 {
+        crate::a8_m_s2(self.aw2().sqrt(), daily_exposure_s)
+    }
 }
 
 /// Streaming weighting and exposure metrics for one location.
@@ -279,7 +285,7 @@ impl ExposureMeter {
     /// A(8) if the ride went on like this for `daily_exposure_s`:
     /// `a_w(so far) · √(daily_exposure_s / 8 h)` (m/s²). With the default 8 h it is a_w.
     pub fn projected_a8_m_s2(&self, daily_exposure_s: f64) -> f64 {
-        crate::a8_m_s2(self.aw_m_s2(), daily_exposure_s)
+        self.sums().projected_a8_m_s2(daily_exposure_s)
     }
 
     /// Motion sickness dose value `(∫ a_w² dt)^½` (m/s^1.5; meaningful with Wf, ISO 2631-1

@@ -185,7 +185,7 @@ impl ExposureTracker {
                 }
                 for j in 0..2 {
                     if latch.a8[j].update(aw2) {
-                        let a8 = crate::a8_m_s2(sums.aw2().sqrt(), daily_s);
+                        let a8 = sums.projected_a8_m_s2(daily_s);
                         let kind = ExposureKind::A8;
                         let a = exposure_alarm(
                             t_s[i], kind, levels[j], a8, a8_thr[j], &location, daily_s,

@@ -77,6 +77,23 @@ struct Group {
     s2: [[f64; LANES]; SECTIONS],
 }
 
+impl Group {
+    /// `f`'s coefficients in every lane, every state zero.
+    fn with_coefficients_of(f: &WeightingFilter) -> Self {
+        let mut g = Group {
+            coef: [[[0.0; LANES]; 5]; SECTIONS],
+            s1: [[0.0; LANES]; SECTIONS],
+            s2: [[0.0; LANES]; SECTIONS],
+        };
+        for (k, s) in f.sections.iter().enumerate() {
+            for (c, v) in g.coef[k].iter_mut().zip([s.b0, s.b1, s.b2, s.a1, s.a2]) {
+                *c = [v; LANES];
+            }
+        }
+        g
+    }
+}
+
 /// Gathers up to four channels sample by sample, filters them together and scatters the
 /// results; lanes beyond the group's size carry zeros.
 fn run_group(
@@ -86,16 +103,7 @@ fn run_group(
     staged: &mut Vec<[f64; LANES]>,
 ) {
     let n = inputs[0].len();
-    let mut g = Group {
-        coef: [[[0.0; LANES]; 5]; SECTIONS],
-        s1: [[0.0; LANES]; SECTIONS],
-        s2: [[0.0; LANES]; SECTIONS],
-    };
-    for (k, s) in filters[0].sections.iter().enumerate() {
-        for (c, v) in g.coef[k].iter_mut().zip([s.b0, s.b1, s.b2, s.a1, s.a2]) {
-            *c = [v; LANES];
-        }
-    }
+    let mut g = Group::with_coefficients_of(filters[0]);
     for (l, f) in filters.iter().enumerate() {
         for (k, s) in f.sections.iter().enumerate() {
             g.s1[k][l] = s.s1;
@@ -238,16 +246,7 @@ mod tests {
         let f = WeightingFilter::new(Weighting::Wk, 1000.0).unwrap();
         let x = signal(3000, 2.0);
         let run = |avx: bool| {
-            let mut g = Group {
-                coef: [[[0.0; LANES]; 5]; SECTIONS],
-                s1: [[0.0; LANES]; SECTIONS],
-                s2: [[0.0; LANES]; SECTIONS],
-            };
-            for (k, s) in f.sections.iter().enumerate() {
-                for (c, v) in g.coef[k].iter_mut().zip([s.b0, s.b1, s.b2, s.a1, s.a2]) {
-                    *c = [v; LANES];
-                }
-            }
+            let mut g = Group::with_coefficients_of(&f);
             let mut xs: Vec<[f64; LANES]> = x.iter().map(|&v| [v, -v, 0.5 * v, 2.0]).collect();
             if avx {
                 step_lanes(&mut g, &mut xs);
