@@ -91,19 +91,6 @@ fn chunk(t: &[f64], f: &[f64], r: &[f64]) -> Vec<u8> {
     .unwrap()
 }
 
-fn wait_matching(p: &zenoh::pubsub::Publisher<'_>) {
-    let listener = p.matching_listener().wait().unwrap();
-    if p.matching_status().wait().unwrap().matching() {
-        return;
-    }
-    while let Ok(s) = listener.recv() {
-        if s.matching() {
-            return;
-        }
-    }
-    panic!("no subscriber ever matched");
-}
-
 /// Starts `wheelvib run` on a live pipeline file with `body`, listening on `ep`, and waits
 /// until it has subscribed.
 fn start_live(dir: &Path, ep: &str, body: &str) -> (Child, mpsc::Receiver<String>) {
@@ -120,7 +107,7 @@ fn publisher(session: &zenoh::Session, key: String) -> zenoh::pubsub::Publisher<
         .congestion_control(zenoh::qos::CongestionControl::Block)
         .wait()
         .unwrap();
-    wait_matching(&p);
+    wait_matching(&p, None);
     p
 }
 

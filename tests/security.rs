@@ -458,16 +458,7 @@ fn tls_peer(ep: &str, pki: &Pki, cn: &str) -> zenoh::Session {
 /// Blocks until `session` knows a subscriber for `key` (a matching listener: no sleeps).
 fn wait_for_subscriber(session: &zenoh::Session, key: &str) {
     let probe = session.declare_publisher(key.to_string()).wait().unwrap();
-    let listener = probe.matching_listener().wait().unwrap();
-    while !probe.matching_status().wait().unwrap().matching() {
-        let status = listener
-            .recv_timeout(Duration::from_secs(60))
-            .unwrap()
-            .expect("no subscriber within 60 s");
-        if status.matching() {
-            break;
-        }
-    }
+    wait_matching(&probe, Some(Duration::from_secs(60)));
 }
 
 /// zenoh-link-tls 1.10.2 let a link's reader and writer use the one rustls connection at the

@@ -254,3 +254,29 @@ pub fn wait_ok(mut child: Child, what: &str, log: mpsc::Receiver<String>) -> Str
     }
     log
 }
+
+/// Blocks until `publisher` matches a subscriber (a matching listener: no sleeps). With
+/// `within`, each wait for a change of the matching status is bounded by it (a panic
+/// names the bound); without, it waits as long as the session lives.
+pub fn wait_matching(
+    publisher: &zenoh::pubsub::Publisher<'_>,
+    within: Option<std::time::Duration>,
+) {
+    use zenoh::Wait;
+    let listener = publisher.matching_listener().wait().unwrap();
+    if publisher.matching_status().wait().unwrap().matching() {
+        return;
+    }
+    loop {
+        let status = match within {
+            Some(d) => listener
+                .recv_timeout(d)
+                .unwrap()
+                .unwrap_or_else(|| panic!("no subscriber within {d:?}")),
+            None => listener.recv().expect("no subscriber ever matched"),
+        };
+        if status.matching() {
+            return;
+        }
+    }
+}
