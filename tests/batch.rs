@@ -61,9 +61,16 @@ fn recordings(archive: &Path) -> Vec<(PathBuf, &'static str, &'static str)> {
     ]
 }
 
+/// `simulate ARGS`; a batch names streams from `<trial>_<chair>` file names, as the
+/// archive here is named (unless a manifest names them).
 fn simulate(cwd: &Path, args: &[&str]) -> std::process::Output {
     let mut a = vec!["simulate"];
     a.extend_from_slice(args);
+    let one_file = args.first().is_some_and(|f| cwd.join(f).is_file())
+        && args.get(1).is_none_or(|a| a.starts_with("--"));
+    if !one_file && !args.iter().any(|x| *x == "--manifest" || *x == "--trial") {
+        a.extend_from_slice(&["--name-pattern", "{trial}_{chair}"]);
+    }
     run(&a, cwd)
 }
 
@@ -600,6 +607,8 @@ fn ctrl_c_leaves_only_complete_partitions() {
             "1",
             "--tables",
             "windows,alarms,exposure",
+            "--name-pattern",
+            "{trial}_{chair}",
         ])
         .current_dir(d.path())
         .stdin(Stdio::null())
@@ -657,5 +666,76 @@ fn ctrl_c_leaves_only_complete_partitions() {
     assert!(
         !files_below(&out.join("exposure/trial=t/chair=a")).is_empty(),
         "a finished first"
+    );
+}
+
+/// Without a manifest or a pattern a batch names each stream as a single file is named:
+/// the stem as the trial, chair 0; `--name-pattern` names both the same way too.
+#[test]
+fn batch_and_single_file_name_streams_by_one_rule() {
+    let d = tmp();
+    let a = d.path().join("in");
+    std::fs::create_dir_all(&a).unwrap();
+    synth(
+        d.path(),
+        &["sine", "--duration-s", "1"],
+        &a.join("kerb.csv"),
+    );
+    synth(
+        d.path(),
+        &["sine", "--duration-s", "1"],
+        &a.join("ride_c7.csv"),
+    );
+    let out = d.path().join("batch");
+    let o = run(
+        &[
+            "simulate",
+            a.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        d.path(),
+    );
+    ok(&o);
+    for (trial, chair) in [("kerb", "0"), ("ride_c7", "0")] {
+        assert!(
+            out.join(format!("exposure/trial={trial}/chair={chair}"))
+                .is_dir(),
+            "{trial}/{chair}: {}",
+            stdout(&o)
+        );
+    }
+    let single = d.path().join("single");
+    let o = run(
+        &[
+            "simulate",
+            a.join("ride_c7.csv").to_str().unwrap(),
+            "--out",
+            single.to_str().unwrap(),
+            "--name-pattern",
+            "{trial}_{chair}",
+        ],
+        d.path(),
+    );
+    ok(&o);
+    assert!(single.join("exposure/trial=ride/chair=c7").is_dir());
+    // A file the pattern does not match is refused, naming the file, the pattern and the
+    // way out.
+    let o = run(
+        &[
+            "simulate",
+            a.to_str().unwrap(),
+            "--out",
+            d.path().join("p").to_str().unwrap(),
+            "--name-pattern",
+            "{trial}_{chair}",
+        ],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("kerb.csv") && e.contains("{trial}_{chair}") && e.contains("--manifest"),
+        "{e}"
     );
 }

@@ -289,3 +289,184 @@ fn bad_recordings_exit_2_and_write_nothing() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--drive"), "{}", stderr(&o));
 }
+
+// ---- Loggers' own layouts: inspect, then simulate --map ---------------------------------
+
+fn column_f64(df: &polars::prelude::DataFrame, name: &str) -> Vec<f64> {
+    df.column(name)
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect()
+}
+
+/// Every layout a logger writes (wheelvib_ingest::layouts, from a known signal) goes in as
+/// it is: `inspect --write-map` guesses a map that runs as it is, and `simulate --map`
+/// gives the response of the same signal in the `t_s` + `seat_acc_m_s2` layout, to the
+/// file's printed precision; a tilted three-axis sensor read with `orientation = "gravity"`
+/// gives the untilted vertical record's response.
+#[test]
+fn every_logger_layout_goes_in_through_inspect_and_map() {
+    use wheelvib_ingest::layouts::{KnownSignal, Layout, write_layout, write_vertical_reference};
+    let d = tmp();
+    let sig = KnownSignal::new(500.0, 6000);
+    let reference = d.path().join("reference.csv");
+    write_vertical_reference(&reference, &sig).unwrap();
+    let ref_out = d.path().join("ref");
+    simulate(&reference, &ref_out, &[]);
+    let want = read_table(&ref_out, "response", "field", "c1", Some("t_s"));
+    for layout in Layout::ALL {
+        let name = layout.name();
+        let file = d.path().join(format!("{name}.{}", layout.extension()));
+        write_layout(&file, layout, &sig).unwrap();
+        let map = d.path().join(format!("{name}.toml"));
+        let mut args = vec![
+            "inspect",
+            file.to_str().unwrap(),
+            "--write-map",
+            map.to_str().unwrap(),
+        ];
+        if layout == Layout::HeadlessFixedRate {
+            args.extend_from_slice(&["--rate-hz", "500"]);
+        }
+        let o = run(&args, d.path());
+        assert!(o.status.success(), "{name}: inspect: {}", stderr(&o));
+        let out = d.path().join(format!("out_{name}"));
+        simulate(&file, &out, &["--map", map.to_str().unwrap()]);
+        let got = read_table(&out, "response", "field", "c1", Some("t_s"));
+        assert_eq!(got.height(), want.height(), "{name}");
+        let (decimals, unit) = layout.precision();
+        let mut input_err = 0.5 * 10f64.powi(-(decimals as i32)) * unit * 3f64.sqrt();
+        if layout.triaxial() && layout.has_gravity() {
+            // `orientation = "gravity"` takes gravity's direction from the record mean,
+            // which holds the horizontal signal's own mean m_h: an angle error of about
+            // |m_h| / g, so a vertical error of up to max|a_h| · |m_h| / g.
+            let n = sig.samples as f64;
+            let (mut mx, mut my, mut peak_h) = (0.0, 0.0, 0.0f64);
+            for i in 0..sig.samples {
+                let c = sig.chair_m_s2(i);
+                mx += c[0] / n;
+                my += c[1] / n;
+                peak_h = peak_h.max(c[0].hypot(c[1]));
+            }
+            input_err += peak_h * f64::hypot(mx, my) / 9.80665;
+        }
+        for col in ["head_acc_m_s2", "pelvis_acc_m_s2", "abdomen_pelvis_strain"] {
+            let (a, b) = (column_f64(&got, col), column_f64(&want, col));
+            let peak = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let worst = a
+                .iter()
+                .zip(&b)
+                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            // The response is linear in the input: the input's rounding, amplified at most
+            // by the model's peak gain (about 3 head/seat), bounds the difference.
+            assert!(
+                worst <= 20.0 * input_err * (peak / 1.0).max(1.0) + 1e-9,
+                "{name}: {col}: worst {worst:e} (input precision {input_err:e}, peak {peak})"
+            );
+        }
+        let o = run(
+            &[
+                "inspect",
+                file.to_str().unwrap(),
+                "--map",
+                map.to_str().unwrap(),
+                "--json",
+            ],
+            d.path(),
+        );
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert!(
+            (v["sampling"]["median_rate_hz"].as_f64().unwrap() - 500.0).abs() < 1e-6,
+            "{name}: {v}"
+        );
+        if layout.triaxial() && layout.has_gravity() {
+            let tilt = v["sensors"][0]["tilt_deg"].as_f64().unwrap();
+            let written = layout
+                .chair_from_sensor()
+                .angle_deg(&wheelvib_ingest::quality::Rotation::identity());
+            assert!(
+                (tilt - written).abs() < 0.1,
+                "{name}: tilt {tilt} vs {written}"
+            );
+        }
+    }
+}
+
+/// A bad map exits 2, names the map file, the key and the value, and writes nothing.
+#[test]
+fn bad_maps_exit_2_name_key_and_value_and_write_nothing() {
+    use wheelvib_ingest::layouts::{KnownSignal, Layout, write_layout};
+    let d = tmp();
+    let sig = KnownSignal::new(500.0, 500);
+    let file = d.path().join("e.csv");
+    write_layout(&file, Layout::EpochMs, &sig).unwrap();
+    let good = Layout::EpochMs.example_map();
+    let cases: [(String, &str, &str); 7] = [
+        (
+            good.replace("\"gFz\"]", "\"gFq\"]"),
+            "sensors.logger.columns",
+            "gFq",
+        ),
+        (
+            good.replace("unit = \"g\"", "unit = \"furlong\""),
+            "sensors.logger.unit",
+            "furlong",
+        ),
+        (
+            good.replace("mass = \"seat\"", "mass = \"elbow\""),
+            "sensors.logger.mass",
+            "elbow",
+        ),
+        (
+            good.replace("orientation = \"z\"", "orientation = \"sideways\""),
+            "sensors.logger.orientation",
+            "sideways",
+        ),
+        (
+            good.replace("\"gFy\", \"gFz\"", "\"gFy\", \"timestamp\""),
+            "sensors.logger.columns",
+            "timestamp",
+        ),
+        (
+            good.replace("epoch_ms", "fortnights"),
+            "time.unit",
+            "fortnights",
+        ),
+        (
+            good.replace(
+                "orientation = \"z\"",
+                "orientation = \"z\"\nforward = \"-z\"",
+            ),
+            "sensors.logger.forward",
+            "-z",
+        ),
+    ];
+    for (i, (text, key, value)) in cases.iter().enumerate() {
+        let map = d.path().join(format!("bad{i}.toml"));
+        std::fs::write(&map, text).unwrap();
+        let out = d.path().join(format!("out{i}"));
+        let o = run(
+            &[
+                "simulate",
+                file.to_str().unwrap(),
+                "--map",
+                map.to_str().unwrap(),
+                "--drive",
+                "seat",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            d.path(),
+        );
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "case {i}: {e}");
+        assert!(
+            e.contains(&format!("bad{i}.toml")) && e.contains(key) && e.contains(value),
+            "case {i} ({key} = {value}): {e}"
+        );
+        assert!(!out.exists(), "case {i}: wrote {}", out.display());
+    }
+}

@@ -38,6 +38,9 @@ enum Command {
     Exposure(cmd::exposure::ExposureArgs),
     /// Compare cushion parameter sets on the same recording(s) and rank them.
     Cushions(cmd::cushions::CushionsArgs),
+    /// What a recording is, without solving it: CSV dialect, column roles, sampling, gravity
+    /// and tilt, data-quality findings; writes the recording map that reads it.
+    Inspect(cmd::inspect::InspectArgs),
     /// Compare the model's acceleration ratio with a measured curve; optionally fit parameters.
     Validate(cmd::validate::ValidateArgs),
     /// Compare two output folders table by table, stream by stream, within tolerances.
@@ -84,6 +87,7 @@ fn main() -> std::process::ExitCode {
         Command::Paper(a) => cmd::paper::run(a),
         Command::Exposure(a) => cmd::exposure::run(a),
         Command::Cushions(a) => cmd::cushions::run(a),
+        Command::Inspect(a) => cmd::inspect::run(a),
         Command::Validate(a) => cmd::validate::run(a),
         Command::Diff(a) => cmd::diff::run(a),
         Command::ReplayTest(a) => cmd::replay_test::run(a),

@@ -24,6 +24,7 @@
 //! histogram of periods.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use wheelvib_wire::{
     AccelChannel, AccelUnit, ExcitationChunk, ROAD_COLUMNS, Road, STANDARD_GRAVITY_M_S2,
@@ -31,7 +32,10 @@ use wheelvib_wire::{
 };
 
 use crate::IngestError;
+use crate::map::{Orientation, RecordingMap, map_error};
 use crate::offset::MeanAccumulator;
+use crate::quality::{Finding, FindingKind, QualityOptions, QualityScan};
+use crate::reader::mapped::SensorFrame;
 use crate::reader::{
     Columns, DEFAULT_CHUNK_ROWS, GapInfo, IncreasingTime, READ_CHUNK_ROWS, Source, TimeRule,
     check_header,
@@ -65,6 +69,11 @@ pub struct AccelReadOptions {
     pub min_rate: Option<MinRate>,
     /// A rest interval `(start_s, end_s)` whose mean the summary reports per channel.
     pub rest_s: Option<(f64, f64)>,
+    /// A logger's file: read through this recording map.
+    pub map: Option<Arc<RecordingMap>>,
+    /// Run the data-quality scan ([`crate::quality`]) while reading (the summary's
+    /// findings); [`validate_accel`] turns it on.
+    pub quality: bool,
 }
 
 impl Default for AccelReadOptions {
@@ -76,6 +85,8 @@ impl Default for AccelReadOptions {
             resample_hz: None,
             min_rate: None,
             rest_s: None,
+            map: None,
+            quality: false,
         }
     }
 }
@@ -105,6 +116,12 @@ pub struct SourceTiming {
     /// Bin width of the period statistics (s): 1 ns unless very many distinct periods
     /// made it coarser.
     pub period_resolution_s: f64,
+    /// Rows dropped because they repeat the previous row's time (mapped files).
+    pub duplicate_times: u64,
+    /// The record's absolute start (ns since the Unix epoch), when its time says it.
+    pub start_unix_ns: Option<i64>,
+    /// The rotations of mapped three-axis sensors whose orientation comes from gravity.
+    pub frames: Vec<SensorFrame>,
 }
 
 /// How the grid was made from the source.
@@ -197,6 +214,13 @@ pub struct AccelSummary {
     pub gaps: Vec<GapInfo>,
     /// Columns present but not used (ignored, with a note).
     pub ignored_columns: Vec<String>,
+    /// Data-quality findings (with [`AccelReadOptions::quality`]).
+    pub findings: Vec<Finding>,
+    /// Share of source rows repeating the previous row on every column (with the scan).
+    pub repeated_share: f64,
+    /// Mean device-frame acceleration of each mapped three-axis sensor (m/s², over the
+    /// rest interval when given), by sensor name (with the scan).
+    pub sensor_means: Vec<(String, [f64; 3])>,
 }
 
 impl AccelSummary {
@@ -234,7 +258,8 @@ fn resolve(path: &Path, header: &[String], opts: &AccelReadOptions) -> Result<La
             }
             continue;
         };
-        if !opts.masses.is_empty() && !opts.masses.iter().any(|m| m == mass) {
+        let base = horizontal_base(mass).unwrap_or(mass);
+        if !opts.masses.is_empty() && !opts.masses.iter().any(|m| m == base) {
             return Err(IngestError::UnknownMass {
                 path: path.into(),
                 column: h.clone(),
@@ -286,6 +311,85 @@ fn resolve(path: &Path, header: &[String], opts: &AccelReadOptions) -> Result<La
         columns,
         ignored,
     })
+}
+
+/// The mass of a horizontal channel `<mass>_x` / `<mass>_y`.
+pub fn horizontal_base(channel: &str) -> Option<&str> {
+    channel
+        .strip_suffix("_x")
+        .or_else(|| channel.strip_suffix("_y"))
+}
+
+/// Opens the file's source: through the map when there is one.
+fn open_source(
+    path: &Path,
+    opts: &AccelReadOptions,
+    frames: &[SensorFrame],
+) -> Result<Source, IngestError> {
+    match &opts.map {
+        Some(map) => {
+            map.check_masses(&opts.masses)?;
+            Source::open_mapped(path, map, frames)
+        }
+        None => Source::open(path),
+    }
+}
+
+/// The rotation of each `gravity` sensor from the means a scan collected.
+fn gravity_frames(
+    map: &RecordingMap,
+    means: &[Option<([f64; 3], u64)>],
+    rest_s: Option<(f64, f64)>,
+) -> Result<Vec<SensorFrame>, IngestError> {
+    let mut frames = Vec::new();
+    for (s, m) in map.sensors.iter().zip(means) {
+        let (Orientation::Gravity { forward }, Some((mean, n))) = (&s.orientation, m) else {
+            continue;
+        };
+        let key = format!("sensors.{}.orientation", s.name);
+        if *n == 0 {
+            return Err(map_error(
+                &map.path,
+                key,
+                "gravity",
+                "no sample in the rest interval to take gravity from",
+            ));
+        }
+        let g = STANDARD_GRAVITY_M_S2;
+        let mag = mean.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(0.85 * g..=1.15 * g).contains(&mag) {
+            let over = match rest_s {
+                Some((a, b)) => format!("over the rest interval {a}–{b} s"),
+                None => "over the whole record".into(),
+            };
+            return Err(map_error(
+                &map.path,
+                key,
+                "gravity",
+                format!(
+                    "the mean acceleration {over} is {:.3} g, far from 1 g: the logger or app \
+                     probably removed gravity (or the unit is wrong), so the orientation cannot \
+                     come from gravity; declare the device axis that points up instead, e.g. \
+                     orientation = \"z\" or \"-z\"",
+                    mag / g
+                ),
+            ));
+        }
+        let r = crate::quality::gravity_rotation(*mean, *forward).map_err(|e| {
+            map_error(
+                &map.path,
+                format!("sensors.{}.forward", s.name),
+                "-",
+                e.to_string(),
+            )
+        })?;
+        frames.push(SensorFrame {
+            sensor: s.name.clone(),
+            chair_from_sensor: r,
+            gravity_m_s2: Some(*mean),
+        });
+    }
+    Ok(frames)
 }
 
 fn bad_option(name: &'static str, value: String, reason: &'static str) -> IngestError {
@@ -359,7 +463,12 @@ impl TimeRule for ScanTime {
 /// Checks the header as [`open_accel`] does, every time value and that time increases.
 pub fn scan_timing(path: &Path, opts: &AccelReadOptions) -> Result<SourceTiming, IngestError> {
     check_options(opts)?;
-    let mut source = Source::open(path)?;
+    let mut source = open_source(path, opts, &[])?;
+    if let Source::Mapped(m) = &mut source
+        && m.needs_gravity()
+    {
+        m.collect_means(opts.rest_s);
+    }
     let layout = resolve(path, source.header(), opts)?;
     let columns = Columns {
         t: layout.columns.t,
@@ -392,6 +501,14 @@ pub fn scan_timing(path: &Path, opts: &AccelReadOptions) -> Result<SourceTiming,
         }
         _ => {}
     }
+    let (duplicate_times, start_unix_ns, frames) = match (&source, &opts.map) {
+        (Source::Mapped(m), Some(map)) => (
+            m.duplicate_times(),
+            m.start_unix_ns(),
+            gravity_frames(map, &m.gravity_means(), opts.rest_s)?,
+        ),
+        _ => (0, None, Vec::new()),
+    };
     let median = time.hist.median_s().unwrap_or(f64::NAN);
     // A period under the histogram's resolution rounds to 0: never a zero median.
     let median = median.max(time.hist.resolution_s());
@@ -407,6 +524,9 @@ pub fn scan_timing(path: &Path, opts: &AccelReadOptions) -> Result<SourceTiming,
         max_period_s: hi,
         long_steps: time.hist.count() - regular,
         period_resolution_s: time.hist.resolution_s(),
+        duplicate_times,
+        start_unix_ns,
+        frames,
     })
 }
 
@@ -426,7 +546,7 @@ pub fn open_accel_timed(
     timing: &SourceTiming,
 ) -> Result<AccelReader, IngestError> {
     check_options(opts)?;
-    let source = Source::open(path)?;
+    let mut source = open_source(path, opts, &timing.frames)?;
     let layout = resolve(path, source.header(), opts)?;
     let period_s = opts
         .resample_hz
@@ -461,6 +581,23 @@ pub fn open_accel_timed(
     }
     let plan = GridPlan::new(timing.median_period_s, period_s);
     let n = layout.channels.len();
+    let quality = if opts.quality {
+        match (&mut source, &opts.map) {
+            (Source::Mapped(m), Some(map)) => {
+                if let Some(scan) = map_quality_scan(map, timing) {
+                    m.with_quality(scan);
+                }
+                None
+            }
+            _ => QualityScan::new(
+                timing.median_rate_hz,
+                layout.channels.iter().map(|c| c.mass.clone()).collect(),
+            )
+            .ok(),
+        }
+    } else {
+        None
+    };
     let scale = layout
         .channels
         .iter()
@@ -488,7 +625,33 @@ pub fn open_accel_timed(
         done: false,
         block_t: Vec::with_capacity(BLOCK_ROWS),
         block: vec![Vec::with_capacity(BLOCK_ROWS); n],
+        quality,
     })
+}
+
+/// The quality scan of a mapped file: every sensor column (device frame, m/s²), its
+/// three-axis sensors with their declared up axis.
+fn map_quality_scan(map: &RecordingMap, timing: &SourceTiming) -> Option<QualityScan> {
+    let mut names = Vec::new();
+    for s in &map.sensors {
+        for c in &s.columns {
+            names.push(format!("{}:{c}", s.name));
+        }
+    }
+    let mut scan = QualityScan::new(timing.median_rate_hz, names).ok()?;
+    let mut at = 0;
+    for s in &map.sensors {
+        if s.triaxial() {
+            let up = match &s.orientation {
+                Orientation::Axis { up, .. } => Some(*up),
+                _ => None,
+            };
+            scan.add_triaxial(&s.name, [at, at + 1, at + 2], 1.0, up)
+                .ok()?;
+        }
+        at += s.columns.len();
+    }
+    Some(scan)
 }
 
 /// Validates a whole acceleration recording (see the module docs) and summarises it.
@@ -498,6 +661,7 @@ pub fn validate_accel(path: &Path, opts: &AccelReadOptions) -> Result<AccelSumma
         path,
         &AccelReadOptions {
             chunk_rows: opts.chunk_rows.max(READ_CHUNK_ROWS),
+            quality: true,
             ..opts.clone()
         },
     )?;
@@ -538,6 +702,7 @@ pub struct AccelReader {
     done: bool,
     block_t: Vec<f64>,
     block: Vec<Vec<f64>>,
+    quality: Option<QualityScan>,
 }
 
 impl std::fmt::Debug for AccelReader {
@@ -623,7 +788,46 @@ impl AccelReader {
             gap_threshold_s: self.resampler.plan().gap_s,
             gaps: self.resampler.gaps().to_vec(),
             ignored_columns: self.layout.ignored.clone(),
+            findings: self.findings(),
+            repeated_share: self.scan().map_or(0.0, QualityScan::repeated_share),
+            sensor_means: match (&self.source, self.scan()) {
+                (Source::Mapped(m), Some(q)) => m
+                    .sensor_names()
+                    .iter()
+                    .filter_map(|n| Some((n.clone(), q.sensor_mean_m_s2(n)?)))
+                    .collect(),
+                _ => Vec::new(),
+            },
         }
+    }
+
+    fn scan(&self) -> Option<&QualityScan> {
+        match &self.source {
+            Source::Mapped(m) => m.quality(),
+            _ => self.quality.as_ref(),
+        }
+    }
+
+    /// The data-quality findings so far (none unless the scan runs).
+    pub fn findings(&self) -> Vec<Finding> {
+        let scan = self.scan();
+        let mut out = scan.map_or_else(Vec::new, |q| q.findings(&QualityOptions::default()));
+        if self.timing.duplicate_times > 0 {
+            let total = self.timing.rows + self.timing.duplicate_times;
+            let share = self.timing.duplicate_times as f64 / total as f64;
+            out.push(Finding {
+                kind: FindingKind::RepeatedSamples,
+                column: None,
+                value: share,
+                message: format!(
+                    "{} of {total} rows ({:.1} %) repeat the previous row's time and were \
+                     dropped: the logger re-sent them",
+                    self.timing.duplicate_times,
+                    100.0 * share
+                ),
+            });
+        }
+        out
     }
 
     /// Reads the next block of source rows into the resampler; false at the end.
@@ -646,6 +850,10 @@ impl AccelReader {
         for (i, &t) in self.block_t.iter().enumerate() {
             for ((x, col), s) in x.iter_mut().zip(&self.block).zip(&self.scale) {
                 *x = col[i] * s;
+            }
+            if let Some(q) = &mut self.quality {
+                // The row has one value per channel, as the scan was built.
+                let _ = q.push_row_at(t, &x);
             }
             self.resampler.push(first_row + i as u64, t, &x);
         }

@@ -10,6 +10,14 @@ fn at(row: &u64, line: &Option<u64>) -> String {
     }
 }
 
+/// `row <r> (line <l>)`, or `header` when there is no row.
+fn at_opt(row: &Option<u64>, line: &Option<u64>) -> String {
+    match row {
+        Some(r) => at(r, line),
+        None => "header".into(),
+    }
+}
+
 /// Why a recording could not be read, or a live stream could not be served.
 ///
 /// File errors name the file, the 1-based data row (and, for CSV, the 1-based line of the
@@ -143,6 +151,33 @@ pub enum IngestError {
         start_s: f64,
         /// Interval end (s).
         end_s: f64,
+    },
+    /// A recording map refused: the map file, the key, the value and why.
+    #[error("{}: {key} = {value}: {message}", map.display())]
+    Map {
+        /// The map file.
+        map: PathBuf,
+        /// The key (`time.unit`, `sensors.<name>.columns`, ...; `-` for a syntax error).
+        key: String,
+        /// The value as written.
+        value: String,
+        /// Why.
+        message: String,
+    },
+    /// A logger file the reader cannot take as it is written (dialect, time or encoding),
+    /// naming the file, the row and the column.
+    #[error("{}: {}{}: {message}", path.display(), at_opt(row, line), column.as_ref().map(|c| format!(", column `{c}`")).unwrap_or_default())]
+    Logger {
+        /// File.
+        path: PathBuf,
+        /// 1-based data row, if the problem is in one.
+        row: Option<u64>,
+        /// File line.
+        line: Option<u64>,
+        /// Column.
+        column: Option<String>,
+        /// What is wrong.
+        message: String,
     },
     /// An invalid reading option.
     #[error("invalid {name} {value}: {reason}")]

@@ -2,6 +2,10 @@
 //!
 //! - [`reader`]: streaming, validating CSV/Parquet readers of road recordings ([`open`],
 //!   [`validate`]); [`detect`] tells a road from an acceleration recording by its columns.
+//! - [`map`]: recording maps (`--map FILE`): a logger's own layout (dialect, time, sensors
+//!   in their own frame) read as an acceleration recording; [`logger`]: dialects, time
+//!   formats and column roles of loggers' files; [`quality`]: orientation from gravity and
+//!   the data-quality findings (aliasing, repeated rows, clipping, missing gravity).
 //! - [`accel`]: acceleration recordings (accelerometers at masses), resampled onto a
 //!   uniform grid by [`resample`] ([`open_accel`], [`validate_accel`]); [`offset`]: the one
 //!   definition of a channel's mean.
@@ -21,9 +25,14 @@
 
 pub mod accel;
 mod error;
+pub mod inspect;
+pub mod layouts;
 pub mod live;
+pub mod logger;
+pub mod map;
 pub mod offset;
 pub mod order;
+pub mod quality;
 pub mod reader;
 pub mod recovery;
 pub mod resample;
@@ -42,11 +51,12 @@ pub use live::{
     open_cached_publisher_session, open_session, replay, replay_chunks, replay_prepared,
     replay_spool, subscribe_excitation, zenoh_config,
 };
+pub use map::{MapSensor, MapTime, MapUnit, Orientation, RecordingMap};
 pub use offset::{MeanAccumulator, record_mean};
 pub use order::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
 pub use reader::{
     GapInfo, Layout, READ_CHUNK_ROWS, ReadOptions, RecordingKind, RecordingMeta, RecordingReader,
-    RecordingSummary, detect, open, open_with, validate, validate_with,
+    RecordingSummary, detect, detect_with, open, open_with, validate, validate_with,
 };
 pub use recovery::CacheOptions;
 pub use spool::{Prepared, Spool, SpoolChunks, SpoolSummary, SpooledChunk};

@@ -569,3 +569,301 @@ fn spool_carries_the_resampled_grid() {
     assert_eq!(st, gt);
     assert_eq!(sx, gx);
 }
+
+// ---- Loggers' layouts through recording maps -------------------------------------------
+
+mod layouts {
+    use super::*;
+    use std::sync::Arc;
+    use wheelvib_ingest::layouts::{KnownSignal, Layout, write_layout};
+    use wheelvib_ingest::quality::FindingKind;
+
+    fn map_opts(map: RecordingMap) -> AccelReadOptions {
+        AccelReadOptions {
+            map: Some(Arc::new(map)),
+            ..opts()
+        }
+    }
+
+    /// Each channel's name and values.
+    type Channels = Vec<(String, Vec<f64>)>;
+
+    /// Every sample of a mapped read: times and channels.
+    fn read_all_mapped(path: &Path, o: &AccelReadOptions) -> (AccelSummary, Vec<f64>, Channels) {
+        let s = validate_accel(path, o).unwrap();
+        let mut t = Vec::new();
+        let mut ch: Channels = Vec::new();
+        for c in open_accel_timed(path, o, &s.source).unwrap() {
+            let c = c.unwrap();
+            t.extend_from_slice(&c.t_s);
+            let Road::Acceleration { channels } = c.road else {
+                panic!("not acceleration")
+            };
+            if ch.is_empty() {
+                ch = channels
+                    .iter()
+                    .map(|c| (c.mass.clone(), Vec::new()))
+                    .collect();
+            }
+            for (dst, c) in ch.iter_mut().zip(channels) {
+                dst.1.extend_from_slice(&c.acc_m_s2);
+            }
+        }
+        (s, t, ch)
+    }
+
+    /// Each layout, written from a known signal, reads back through its documented map:
+    /// time within 1 µs, every component within the printed precision (times the unit,
+    /// through the rotation), the rotation within 0.1° of the one written.
+    #[test]
+    fn every_layout_reads_back_to_its_known_signal() {
+        let d = tempfile::tempdir().unwrap();
+        let sig = KnownSignal::new(500.0, 10_000);
+        for layout in Layout::ALL {
+            let path = d
+                .path()
+                .join(format!("{}.{}", layout.name(), layout.extension()));
+            write_layout(&path, layout, &sig).unwrap();
+            let map = RecordingMap::parse(Path::new("example.toml"), layout.example_map())
+                .unwrap_or_else(|e| panic!("{}: {e}", layout.name()));
+            let (s, t, ch) = read_all_mapped(&path, &map_opts(map));
+            let what = layout.name();
+            assert_eq!(t.len(), sig.samples, "{what}");
+            let t0 = t[0];
+            for (i, ti) in t.iter().enumerate() {
+                assert!((ti - t0 - sig.t_s(i)).abs() < 1e-6, "{what}: row {i}: {ti}");
+            }
+            let (decimals, unit) = layout.precision();
+            // Half a printed digit on each device axis, rotated (at most √3 of it), plus
+            // rounding of the rotation itself.
+            let tol = 0.5 * 10f64.powi(-(decimals as i32)) * unit * 3f64.sqrt() + 1e-9;
+            let names: Vec<&str> = ch.iter().map(|c| c.0.as_str()).collect();
+            let expect = if layout.triaxial() {
+                vec!["seat", "seat_x", "seat_y"]
+            } else {
+                vec!["seat"]
+            };
+            assert_eq!(names, expect, "{what}");
+            let g = if layout.has_gravity() {
+                0.0
+            } else {
+                STANDARD_GRAVITY_M_S2
+            };
+            let mut worst = 0.0f64;
+            for i in 0..sig.samples {
+                let chair = sig.chair_m_s2(i);
+                worst = worst.max((ch[0].1[i] - (chair[2] - g)).abs());
+                if layout.triaxial() {
+                    worst = worst.max((ch[1].1[i] - chair[0]).abs());
+                    worst = worst.max((ch[2].1[i] - chair[1]).abs());
+                }
+            }
+            // Gravity's direction comes from the record mean: its error adds
+            // |a_horizontal| · angle error, far below the printed precision here (the
+            // signal's sines fit whole periods into the record).
+            assert!(worst <= 2.0 * tol, "{what}: worst {worst:e} > {tol:e}");
+            for f in &s.source.frames {
+                let err = f.chair_from_sensor.angle_deg(&layout.chair_from_sensor());
+                assert!(err < 0.1, "{what}: rotation {err}° off");
+                assert!(err < 1e-3, "{what}: rotation {err}° off (exact means)");
+            }
+            let expect_missing = !layout.has_gravity();
+            assert_eq!(
+                s.findings
+                    .iter()
+                    .any(|f| f.kind == FindingKind::GravityMissing),
+                expect_missing,
+                "{what}: {:?}",
+                s.findings
+            );
+            assert!(
+                s.findings
+                    .iter()
+                    .all(|f| f.kind == FindingKind::GravityMissing),
+                "{what}: {:?}",
+                s.findings
+            );
+        }
+    }
+
+    /// Absolute times keep their start: epoch milliseconds and date-times.
+    #[test]
+    fn absolute_layouts_report_their_start() {
+        let d = tempfile::tempdir().unwrap();
+        let sig = KnownSignal::new(500.0, 1000);
+        for layout in [Layout::EpochMs, Layout::DateTimeLatin1, Layout::PhoneApp] {
+            let path = d.path().join(format!("{}.csv", layout.name()));
+            write_layout(&path, layout, &sig).unwrap();
+            let map = RecordingMap::parse(Path::new("m.toml"), layout.example_map()).unwrap();
+            let s = validate_accel(&path, &map_opts(map)).unwrap();
+            assert_eq!(
+                s.source.start_unix_ns,
+                Some(sig.start_unix_ns),
+                "{}",
+                layout.name()
+            );
+        }
+    }
+
+    /// A z-down sensor declared z-up is not silently read upside down: a `wrong_axis`
+    /// finding names the declared and the measured axis.
+    #[test]
+    fn a_wrongly_declared_axis_is_reported() {
+        let d = tempfile::tempdir().unwrap();
+        let mut text = String::from("t,ax,ay,az\n");
+        for i in 0..5000 {
+            let t = i as f64 / 500.0;
+            let z = -(STANDARD_GRAVITY_M_S2 + 0.5 * (2.0 * PI * 3.0 * t).sin());
+            text.push_str(&format!("{t},0.01,0.02,{z:.6}\n"));
+        }
+        let path = write(d.path(), "down.csv", &text);
+        let map = "[time]\ncolumn = \"t\"\nunit = \"s\"\n[sensors.s]\nmass = \"seat\"\n\
+                   columns = [\"ax\", \"ay\", \"az\"]\nunit = \"m/s2\"\norientation = \"z\"\n";
+        let map = RecordingMap::parse(Path::new("m.toml"), map).unwrap();
+        let s = validate_accel(&path, &map_opts(map)).unwrap();
+        let f = s
+            .findings
+            .iter()
+            .find(|f| f.kind == FindingKind::WrongAxis)
+            .unwrap_or_else(|| panic!("{:?}", s.findings));
+        assert!(f.value > 170.0, "{f:?}");
+        assert!(f.message.contains("-z"), "{}", f.message);
+    }
+
+    /// `orientation = "gravity"` on a record whose app removed gravity is refused, naming
+    /// the map, the key and what to do.
+    #[test]
+    fn gravity_orientation_without_gravity_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let sig = KnownSignal::new(500.0, 2000);
+        let path = d.path().join("lin.csv");
+        write_layout(&path, Layout::GravityRemoved, &sig).unwrap();
+        let text = Layout::GravityRemoved
+            .example_map()
+            .replace("orientation = \"z\"", "orientation = \"gravity\"");
+        let map = RecordingMap::parse(Path::new("lin.toml"), &text).unwrap();
+        let e = validate_accel(&path, &map_opts(map))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("lin.toml")
+                && e.contains("sensors.phone.orientation")
+                && e.contains("declare"),
+            "{e}"
+        );
+    }
+
+    /// A broadband signal sampled at 100 Hz without an anti-alias filter is flagged; the
+    /// same signal low-pass filtered first is not.
+    #[test]
+    fn aliasing_is_flagged_only_without_a_filter() {
+        let d = tempfile::tempdir().unwrap();
+        // Broadband 1 kHz record: xorshift white noise around 1 g.
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let n = 60_000;
+        let raw: Vec<f64> = (0..n)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                STANDARD_GRAVITY_M_S2 + ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+            })
+            .collect();
+        // Windowed-sinc low-pass at 40 Hz (Blackman, 401 taps), for the filtered copy.
+        let taps: Vec<f64> = (0..401)
+            .map(|k| {
+                let m = k as f64 - 200.0;
+                let fc = 40.0 / 1000.0;
+                let sinc = if m == 0.0 {
+                    2.0 * fc
+                } else {
+                    (2.0 * PI * fc * m).sin() / (PI * m)
+                };
+                let w = 0.42 - 0.5 * (2.0 * PI * k as f64 / 400.0).cos()
+                    + 0.08 * (4.0 * PI * k as f64 / 400.0).cos();
+                sinc * w
+            })
+            .collect();
+        let sum: f64 = taps.iter().sum();
+        let filtered: Vec<f64> = (0..n)
+            .map(|i| {
+                taps.iter()
+                    .enumerate()
+                    .map(|(k, h)| h / sum * raw[(i + k).saturating_sub(200).min(n - 1)])
+                    .sum()
+            })
+            .collect();
+        for (name, src, expect) in [("raw", &raw, true), ("filtered", &filtered, false)] {
+            let t: Vec<f64> = (0..n / 10).map(|i| i as f64 / 100.0).collect();
+            let v: Vec<f64> = (0..n / 10).map(|i| src[10 * i]).collect();
+            let path = d.path().join(format!("{name}.csv"));
+            write_columns(&path, &[("t_s", &t), ("seat_acc_m_s2", &v)]).unwrap();
+            let s = validate_accel(&path, &opts()).unwrap();
+            let fired = s
+                .findings
+                .iter()
+                .any(|f| f.kind == FindingKind::PossibleAliasing);
+            assert_eq!(fired, expect, "{name}: {:?}", s.findings);
+        }
+    }
+
+    /// The map is checked against the file: an unknown column names the map, the key, the
+    /// value and the file's columns; a time unit that makes time run backwards names the
+    /// time key.
+    #[test]
+    fn maps_are_checked_against_the_file() {
+        let d = tempfile::tempdir().unwrap();
+        let sig = KnownSignal::new(500.0, 200);
+        let path = d.path().join("e.csv");
+        write_layout(&path, Layout::EpochMs, &sig).unwrap();
+        let text = Layout::EpochMs.example_map().replace("\"gFz\"", "\"gFq\"");
+        let map = RecordingMap::parse(Path::new("m.toml"), &text).unwrap();
+        let e = validate_accel(&path, &map_opts(map))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("m.toml")
+                && e.contains("sensors.logger.columns")
+                && e.contains("gFq")
+                && e.contains("gFz"),
+            "{e}"
+        );
+        // Times that decrease as the unit reads them.
+        let mut text = String::from("t,az\n");
+        for (i, t) in [5.0, 6.0, 4.0, 7.0].iter().enumerate() {
+            text.push_str(&format!("{t},{}\n", 9.8 + i as f64 * 0.01));
+        }
+        let p = write(d.path(), "back.csv", &text);
+        let map = "[time]\ncolumn = \"t\"\nunit = \"ms\"\n[sensors.s]\nmass = \"seat\"\n\
+                   columns = [\"az\"]\nunit = \"m/s2\"\n";
+        let map = RecordingMap::parse(Path::new("b.toml"), map).unwrap();
+        let e = validate_accel(&p, &map_opts(map)).unwrap_err().to_string();
+        assert!(
+            e.contains("b.toml") && e.contains("time.unit") && e.contains("backwards"),
+            "{e}"
+        );
+    }
+}
+
+/// docs/inputs.md shows each layout's map as the tests use it: the text there is the map
+/// the reader is tested with, so the documentation cannot drift from the code.
+#[test]
+fn the_documented_maps_are_the_tested_ones() {
+    use wheelvib_ingest::layouts::Layout;
+    let doc =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/inputs.md"))
+            .unwrap();
+    for layout in [
+        Layout::FrameImu,
+        Layout::PhoneApp,
+        Layout::EpochMs,
+        Layout::HeadlessFixedRate,
+        Layout::GravityRemoved,
+    ] {
+        assert!(
+            doc.contains(&format!("```toml\n{}```", layout.example_map())),
+            "docs/inputs.md lacks the map of {}",
+            layout.name()
+        );
+    }
+}

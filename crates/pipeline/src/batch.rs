@@ -33,8 +33,8 @@ use crate::{InputOptions, PipelineError, SimulateSummary, StreamOptions, load_mo
 mod inputs;
 
 pub use inputs::{
-    ManifestRow, NEW, RECORDING_EXTENSIONS, Recording, check_unique, expand_inputs, fingerprint,
-    from_manifest, keys, name_from_stem, read_manifest,
+    ManifestRow, NEW, NamePattern, RECORDING_EXTENSIONS, Recording, check_unique, expand_inputs,
+    fingerprint, from_manifest, keys, name_from_stem, read_manifest,
 };
 
 /// Everything besides the input file and the model parameters that decides a recording's
@@ -51,6 +51,10 @@ pub struct RunSettings {
     pub rest_s: Option<[f64; 2]>,
     /// Acceleration input: the resampling rate.
     pub resample_hz: Option<f64>,
+    /// A logger's file: `blake3:<hex>` of the recording map's text (absent without a map,
+    /// so the settings of a run without one are what they were before maps existed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub map: Option<String>,
     /// The recording's start.
     pub start_utc: Option<String>,
     /// `[solver]`.
@@ -69,6 +73,7 @@ impl RunSettings {
             drive: p.source.drive.clone(),
             rest_s: p.source.rest_s,
             resample_hz: p.source.resample_hz,
+            map: None,
             start_utc: start_utc.map(str::to_string),
             solver: p.solver.clone(),
             exposure: p.exposure.clone(),
@@ -322,6 +327,7 @@ pub fn run_batch(
     let parquet = p.sinks.parquet_options();
     let input = InputOptions {
         resample_hz: p.source.resample_hz,
+        map: None,
     };
     // An .rrd (or a live viewer) is rebuilt by every run: nothing is skipped then.
     let skippable = !settings.force && p.sinks.rrd.is_none() && p.sinks.rerun_connect.is_none();
@@ -352,10 +358,18 @@ pub fn run_batch(
             seconds: started.elapsed().as_secs_f64(),
             cleared,
         };
+        let map_path = rec.map.as_deref().or(p.source.map.as_deref());
+        let map = match crate::load_map(map_path) {
+            Ok(m) => m,
+            Err(e) => return report(Outcome::Failed(e), None, Vec::new()),
+        };
         let stamp = (|| {
             let (fingerprint, size) = fingerprint(&rec.path)?;
-            let (run_settings, params_hash) =
-                RunSettings::of(p, rec.start_utc.as_deref()).text_and_hash(&params_toml)?;
+            let mut settings = RunSettings::of(p, rec.start_utc.as_deref());
+            if let Some(m) = map_path {
+                settings.map = Some(inputs::fingerprint(m)?.0);
+            }
+            let (run_settings, params_hash) = settings.text_and_hash(&params_toml)?;
             Ok::<_, PipelineError>(Stamp {
                 fingerprint,
                 bytes: size,
@@ -399,7 +413,10 @@ pub fn run_batch(
             Err(e) => return report(Outcome::Failed(e), reason, Vec::new()),
         }
         let opts = StreamOptions {
-            input,
+            input: InputOptions {
+                map,
+                ..input.clone()
+            },
             validate_first: settings.validate_first,
             metadata: stamp.metadata(),
             cancel: Some(cancel),

@@ -112,6 +112,10 @@ pub struct SourceConfig {
     /// the median sampling period.
     #[serde(default)]
     pub resample_hz: Option<f64>,
+    /// A logger's file (replay, simulate): read through this recording map (TOML; see
+    /// docs/inputs.md). Relative to the working directory.
+    #[serde(default)]
+    pub map: Option<PathBuf>,
 }
 
 fn default_drive() -> String {

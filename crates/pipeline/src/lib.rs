@@ -296,3 +296,14 @@ pub fn load_model(
 ) -> Result<wheelvib_model::Model, PipelineError> {
     Ok(load_params(params)?.build()?)
 }
+
+/// Reads and checks a recording map (`--map`, `[source] map`, a manifest's `map`), if one
+/// is named.
+pub fn load_map(
+    path: Option<&std::path::Path>,
+) -> Result<Option<std::sync::Arc<wheelvib_ingest::RecordingMap>>, PipelineError> {
+    Ok(path
+        .map(wheelvib_ingest::RecordingMap::load)
+        .transpose()?
+        .map(std::sync::Arc::new))
+}

@@ -4,6 +4,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use wheelvib_exposure::{Alarm, AlarmLevel};
 use wheelvib_ingest::{AccelReadOptions, MinRate, Ordered, StreamOrder};
 use wheelvib_model::Model;
 use wheelvib_sink::{Sink, StreamInfo};
@@ -13,10 +14,12 @@ use crate::PipelineError;
 use crate::stage::{DriveConfig, OffsetConfig, Output, StageConfig, StreamProcessor};
 
 /// How a recording is read, beyond what the stage needs.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct InputOptions {
     /// Acceleration recordings: resample onto this rate (Hz) instead of the median period.
     pub resample_hz: Option<f64>,
+    /// A logger's file: read through this recording map.
+    pub map: Option<Arc<wheelvib_ingest::RecordingMap>>,
 }
 
 /// The lowest sampling rate an acceleration-driven stream is solved at, and why.
@@ -44,6 +47,8 @@ pub fn accel_read_options(
         drive: Some(mass.to_string()),
         resample_hz: input.resample_hz,
         min_rate: Some(accel_min_rate()),
+        map: input.map,
+        quality: false,
         rest_s: match offset {
             OffsetConfig::Rest { from_s, to_s } => Some((*from_s, *to_s)),
             _ => None,
@@ -72,6 +77,74 @@ pub fn known_offsets(summary: &wheelvib_ingest::AccelSummary) -> OffsetConfig {
             })
             .collect(),
     }
+}
+
+/// The `input_quality` alarms (warning level) of a validated acceleration recording's
+/// data-quality findings, at its first grid time.
+pub fn input_quality_alarms(summary: &wheelvib_ingest::AccelSummary) -> Vec<Alarm> {
+    summary
+        .findings
+        .iter()
+        .map(|f| Alarm {
+            t_s: summary.t0_s,
+            kind: "input_quality".into(),
+            level: AlarmLevel::Warning,
+            value: f.value,
+            threshold: f.kind.threshold(),
+            message: format!("{}: {}", f.kind.as_str(), f.message),
+        })
+        .collect()
+}
+
+/// Output metadata of a validated acceleration recording: the map, the source rate, each
+/// sensor's rotation and tilt, and the data-quality findings (`kind: message`, one a line).
+pub fn input_quality_metadata(
+    summary: &wheelvib_ingest::AccelSummary,
+    map: Option<&wheelvib_ingest::RecordingMap>,
+) -> Vec<(String, String)> {
+    let mut out = vec![(
+        "wheelvib.source_rate_hz".to_string(),
+        format!("{}", summary.source.median_rate_hz),
+    )];
+    if let Some(m) = map {
+        out.push(("wheelvib.map".into(), m.path.display().to_string()));
+        out.push((
+            "wheelvib.map_toml".into(),
+            wheelvib_ingest::inspect::map_to_toml(m),
+        ));
+    }
+    for f in &summary.source.frames {
+        let r = &f.chair_from_sensor.m;
+        out.push((
+            format!("wheelvib.orientation.{}", f.sensor),
+            format!(
+                "chair_from_sensor [[{}, {}, {}], [{}, {}, {}], [{}, {}, {}]]",
+                r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2]
+            ),
+        ));
+        if let Some(g) = f.gravity_m_s2 {
+            let (_, tilt) = wheelvib_ingest::quality::nearest_up_axis(g);
+            out.push((format!("wheelvib.tilt_deg.{}", f.sensor), format!("{tilt}")));
+        }
+    }
+    if let Some(t) = summary.source.start_unix_ns {
+        out.push((
+            "wheelvib.source_start_utc".into(),
+            wheelvib_ingest::inspect::format_utc(t),
+        ));
+    }
+    if !summary.findings.is_empty() {
+        out.push((
+            "wheelvib.input_quality".into(),
+            summary
+                .findings
+                .iter()
+                .map(|f| format!("{}: {}", f.kind.as_str(), f.message))
+                .collect::<Vec<_>>()
+                .join("\n"),
+        ));
+    }
+    out
 }
 
 /// What a simulation did.
@@ -220,8 +293,9 @@ pub fn simulate_stream(
     sink: &mut dyn Sink,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<SimulateSummary, PipelineError> {
-    let kind = wheelvib_ingest::detect(input)?;
+    let kind = wheelvib_ingest::detect_with(input, opts.input.map.as_deref())?;
     let params_toml = model.params().to_toml_string()?;
+    let mut metadata = opts.metadata.clone();
     type Items = Box<dyn Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>>>;
     let (items, total, dt_s): (Items, u64, f64) = match stage.drive.for_recording(&kind)? {
         None if opts.validate_first => {
@@ -241,17 +315,25 @@ pub fn simulate_stream(
         Some((mass, offset)) => {
             // The drive mass must be able to drive the model before the file is read.
             model.driven_at(mass)?;
-            let read = accel_read_options(&model, mass, offset, opts.input);
+            let read = accel_read_options(&model, mass, offset, opts.input.clone());
             let summary = wheelvib_ingest::validate_accel(input, &read)?;
             let reader = wheelvib_ingest::open_accel_timed(input, &read, &summary.source)?;
             stage.drive = DriveConfig::Mass {
                 mass: mass.clone(),
                 offset: known_offsets(&summary),
             };
+            metadata.extend(input_quality_metadata(&summary, opts.input.map.as_deref()));
+            // Data-quality findings: `input_quality` warnings at the record's start, after
+            // the first chunk (which fixes the stream's channels).
+            let mut quality = input_quality_alarms(&summary);
             // Gaps become `input_gap` alarms exactly as the live path raises them.
             let mut order = StreamOrder::new(wheelvib_ingest::OrderConfig::default());
             let items = reader.flat_map(move |c| match c {
-                Ok(chunk) => order.push(chunk).into_iter().map(Ok).collect::<Vec<_>>(),
+                Ok(chunk) => {
+                    let mut v: Vec<_> = order.push(chunk).into_iter().map(Ok).collect();
+                    v.extend(quality.drain(..).map(|a| Ok(Ordered::Gap(a))));
+                    v
+                }
                 Err(e) => vec![Err(e)],
             });
             (Box::new(items), summary.rows, summary.dt_s)
@@ -279,11 +361,11 @@ pub fn simulate_stream(
                 Ordered::End => Vec::new(),
             };
             // Begun after the first chunk: it fixes an acceleration stream's channels.
-            run.begin(&proc, dt_s, &params_toml, input, &opts.metadata)?;
+            run.begin(&proc, dt_s, &params_toml, input, &metadata)?;
             run.emit(&mut proc, outs)?;
             progress(proc.samples(), total);
         }
-        run.begin(&proc, dt_s, &params_toml, input, &opts.metadata)?;
+        run.begin(&proc, dt_s, &params_toml, input, &metadata)?;
         let outs = proc.finish()?;
         run.emit(&mut proc, outs)?;
         run.sink.end_stream(id, true)?;

@@ -411,6 +411,7 @@ fn batch_bench(files: usize, secs: f64, rounds: usize) -> anyhow::Result<BatchFi
             path,
             id: StreamId::new("bench", &format!("c{k}"))?,
             start_utc: None,
+            map: None,
         });
     }
     let mut p =

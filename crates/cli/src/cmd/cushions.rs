@@ -62,6 +62,10 @@ pub struct CushionsArgs {
     /// Acceleration records: resample onto this rate (Hz) instead of the median period.
     #[arg(long)]
     pub resample_hz: Option<f64>,
+    /// A logger's file: read the recording through this recording map (TOML; docs/inputs.md,
+    /// `wheelvib inspect FILE --write-map MAP` writes one).
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<std::path::PathBuf>,
     /// Presets to compare: bundled names or preset .toml files, comma separated or repeated
     /// (default: every bundled preset).
     #[arg(long = "preset", value_delimiter = ',', value_name = "NAME|FILE")]
@@ -110,6 +114,7 @@ fn read_accel_recording(
     };
     let input = wheelvib_pipeline::InputOptions {
         resample_hz: a.resample_hz,
+        map: wheelvib_pipeline::load_map(a.map.as_deref()).map_err(pipeline_error)?,
     };
     let opts = wheelvib_pipeline::accel_read_options(&model, &a.drive, &offset, input);
     let summary =

@@ -22,6 +22,7 @@ pub mod common;
 pub mod cushions;
 pub mod diff;
 pub mod exposure;
+pub mod inspect;
 pub mod model;
 pub mod paper;
 pub mod record;

@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use wheelvib_ingest::live::DEFAULT_LISTEN;
 use wheelvib_ingest::{
     AccelReadOptions, AccelReader, AccelSummary, CacheOptions, IngestError, Prepared, ReadOptions,
-    RecordingKind, ReplayOptions, Speed, Spool, ZenohSettings, detect, open_accel_timed,
+    RecordingKind, ReplayOptions, Speed, Spool, ZenohSettings, detect_with, open_accel_timed,
     open_cached_publisher_session, open_session, open_with, replay_chunks, replay_prepared,
     replay_spool, scan_timing, validate_accel,
 };
@@ -65,6 +65,10 @@ pub struct ReplayArgs {
     /// Going down in rate applies a zero-phase anti-aliasing low-pass (docs/inputs.md).
     #[arg(long, value_name = "HZ")]
     pub resample_hz: Option<f64>,
+    /// A logger's file: read the recording through this recording map (TOML; docs/inputs.md,
+    /// `wheelvib inspect FILE --write-map MAP` writes one).
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<std::path::PathBuf>,
     /// Acceleration recordings: model parameters whose mass names the columns must use
     /// [default: the paper's model].
     #[arg(long, value_name = "FILE")]
@@ -125,7 +129,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     // Read (so validate) the whole file before publishing anything, encoding it once into a
     // temporary spool that the publishing pass then only copies to Zenoh.
     let read_start = std::time::Instant::now();
-    let (source, chunk_rows) = match detect(&args.input).map_err(bad_input)? {
+    let map = wheelvib_pipeline::load_map(args.map.as_deref())
+        .map_err(crate::cmd::common::pipeline_error)?;
+    let (source, chunk_rows) = match detect_with(&args.input, map.as_deref()).map_err(bad_input)? {
         RecordingKind::Road => {
             if args.resample_hz.is_some() {
                 return Err(bad_input(format!(
@@ -135,7 +141,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             }
             prepare_road(&args, chunk_s)?
         }
-        RecordingKind::Acceleration { .. } => prepare_accel(&args, chunk_s)?,
+        RecordingKind::Acceleration { .. } => prepare_accel(&args, chunk_s, map)?,
     };
     let read_s = read_start.elapsed().as_secs_f64();
     let (rows, span_s) = source.rows_and_span();
@@ -267,11 +273,16 @@ fn prepare_road(args: &ReplayArgs, chunk_s: f64) -> anyhow::Result<(Source, usiz
     Ok((Source::Road(prepared), chunk_rows))
 }
 
-fn prepare_accel(args: &ReplayArgs, chunk_s: f64) -> anyhow::Result<(Source, usize)> {
+fn prepare_accel(
+    args: &ReplayArgs,
+    chunk_s: f64,
+    map: Option<std::sync::Arc<wheelvib_ingest::RecordingMap>>,
+) -> anyhow::Result<(Source, usize)> {
     let params = load_params(args.params.as_deref())?;
     let mut opts = AccelReadOptions {
         masses: params.mass.iter().map(|m| m.name.clone()).collect(),
         resample_hz: args.resample_hz,
+        map,
         ..AccelReadOptions::default()
     };
     let timing = scan_timing(&args.input, &opts).map_err(bad_input)?;

@@ -11,8 +11,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use wheelvib_pipeline::PipelineError;
 use wheelvib_pipeline::batch::{
-    BatchProgress, BatchSettings, NEW, Outcome, Recording, RecordingReport, check_unique,
-    expand_inputs, from_manifest, name_from_stem, read_manifest, run_batch,
+    BatchProgress, BatchSettings, NEW, NamePattern, Outcome, Recording, RecordingReport,
+    check_unique, expand_inputs, from_manifest, name_from_stem, read_manifest, run_batch,
 };
 use wheelvib_pipeline::config::{InitialStateConfig, PipelineFile};
 use wheelvib_pipeline::runtime::default_trial;
@@ -31,8 +31,9 @@ is written.
 
 Many recordings (several inputs, folders, quoted glob patterns, or --manifest): each recording is read \
 once and runs on its own (--jobs at a time), with the same outputs as a simulate of it alone. Its trial \
-and chair come from the manifest (file,trial,chair[,start_utc]) or from the file name \
-<trial>_<chair>.<ext>. A recording whose outputs are complete and were made from the same input bytes \
+and chair come from the manifest (file,trial,chair[,start_utc][,map]); without one, the trial is the \
+file stem and the chair 0 (as for one file), or what --name-pattern matches in the stem \
+(e.g. '{trial}_{chair}'). A recording whose outputs are complete and were made from the same input bytes \
 with the same settings is skipped (--force runs it again). A bad recording is reported with its file, \
 row and column, the others go on, and the exit code is 2 at the end; a fault part-way through a file \
 leaves nothing of it written. Ctrl-C stops: recordings in progress are discarded (their earlier \
@@ -44,7 +45,9 @@ the masses it separates from the road (for `seat`: head ... pelvis) are solved r
 other channel is a measured channel, written next to its prediction (`measured_<mass>_acc_m_s2`) and \
 compared per window. Each channel's constant (gravity, sensor bias) is removed by subtracting its \
 record mean, or its mean over `--rest-s A:B`. Irregular timestamps are resampled onto a uniform grid \
-(the median period, or `--resample-hz`). See docs/inputs.md and docs/analytics.md (Reprocessing an \
+(the median period, or `--resample-hz`). A logger's own layout (its column names, time in ms, epoch or \
+time of day, `;` and decimal commas, triaxial sensors in their own frame) is read through a recording \
+map, `--map FILE` (`wheelvib inspect FILE --write-map MAP` writes one). See docs/inputs.md and docs/analytics.md (Reprocessing an \
 archive)."
 )]
 pub struct SimulateArgs {
@@ -70,6 +73,16 @@ pub struct SimulateArgs {
     /// (anti-aliased when it lowers the rate).
     #[arg(long)]
     pub resample_hz: Option<f64>,
+    /// Read the recordings through this recording map (TOML: time column and unit, CSV
+    /// dialect, sensors with mass, columns, unit, orientation; docs/inputs.md). A
+    /// manifest's `map` column overrides it per recording.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
+    /// Several inputs without a manifest: name each stream from its file stem with this
+    /// template of `{trial}`, `{chair}` and literal text, e.g. '{trial}_{chair}' (default:
+    /// the stem is the trial, the chair is 0).
+    #[arg(long, value_name = "TEMPLATE")]
+    pub name_pattern: Option<String>,
     /// Output folder for the Parquet tables.
     #[arg(long)]
     pub out: PathBuf,
@@ -170,8 +183,26 @@ fn pipeline(a: &SimulateArgs) -> anyhow::Result<PipelineFile> {
     p.exposure.alarm_locations = a.alarm_locations.clone();
     p.alarms = load_alarm_config(a.alarms.as_deref())?;
     p.source.drive = a.drive.clone();
+    if let (Some(m), "road") = (&a.map, a.drive.as_str()) {
+        // A map names the sensors' masses: one sensor drives the model at its mass.
+        let map = wheelvib_ingest::RecordingMap::load(m).map_err(crate::exit::bad_input)?;
+        match map.sensors.as_slice() {
+            [one] => p.source.drive = one.mass.clone(),
+            many => {
+                return Err(crate::exit::bad_input(format!(
+                    "--map {}: its sensors are on {}: say which drives the model with --drive MASS",
+                    m.display(),
+                    many.iter()
+                        .map(|s| s.mass.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )));
+            }
+        }
+    }
     p.source.rest_s = a.rest_s.map(|(from, to)| [from, to]);
     p.source.resample_hz = a.resample_hz;
+    p.source.map = a.map.clone();
     p.sinks.parquet_dir = Some(a.out.clone());
     p.sinks.rrd = a.rrd.clone();
     p.sinks.rerun_hz = a.rerun_hz;
@@ -204,10 +235,30 @@ fn single_file(a: &SimulateArgs) -> bool {
 
 /// The recordings the command line names.
 fn recordings(a: &SimulateArgs, single: bool) -> anyhow::Result<Vec<Recording>> {
+    let pattern = a
+        .name_pattern
+        .as_deref()
+        .map(NamePattern::parse)
+        .transpose()
+        .map_err(pipeline_error)?;
     if single {
         let path = a.inputs[0].clone();
-        let trial = a.trial.clone().unwrap_or_else(|| default_trial(&path));
-        let chair = a.chair.clone().unwrap_or_else(|| "0".into());
+        // The same rule as a batch: the pattern's names, or the stem and chair 0; --trial
+        // and --chair win.
+        let named = match &pattern {
+            Some(p) => Some(name_from_stem(&path, Some(p)).map_err(pipeline_error)?),
+            None => None,
+        };
+        let trial = a.trial.clone().unwrap_or_else(|| {
+            named
+                .as_ref()
+                .map_or_else(|| default_trial(&path), |n| n.trial.clone())
+        });
+        let chair = a.chair.clone().unwrap_or_else(|| {
+            named
+                .as_ref()
+                .map_or_else(|| "0".into(), |n| n.chair.clone())
+        });
         let id = StreamId::new(&trial, &chair).map_err(crate::exit::bad_input)?;
         if let Some(s) = &a.start_utc {
             check_start(s).map_err(|e| crate::exit::bad_input(format!("--start-utc: {e}")))?;
@@ -216,6 +267,7 @@ fn recordings(a: &SimulateArgs, single: bool) -> anyhow::Result<Vec<Recording>> 
             path,
             id,
             start_utc: a.start_utc.clone(),
+            map: None,
         }]);
     }
     for (flag, given) in [
@@ -226,7 +278,7 @@ fn recordings(a: &SimulateArgs, single: bool) -> anyhow::Result<Vec<Recording>> 
         if given {
             return Err(crate::exit::bad_input(format!(
                 "{flag} names one input file; for several, name the files <trial>_<chair>.<ext> \
-                 or give a --manifest CSV (file,trial,chair[,start_utc])"
+                 or give a --manifest CSV (file,trial,chair[,start_utc][,map])"
             )));
         }
     }
@@ -249,11 +301,12 @@ fn recordings(a: &SimulateArgs, single: bool) -> anyhow::Result<Vec<Recording>> 
             .map_err(pipeline_error)?
             .into_iter()
             .map(|path| {
-                let id = name_from_stem(&path)?;
+                let id = name_from_stem(&path, pattern.as_ref())?;
                 Ok(Recording {
                     path,
                     id,
                     start_utc: None,
+                    map: None,
                 })
             })
             .collect::<Result<Vec<_>, PipelineError>>()

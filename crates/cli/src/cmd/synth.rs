@@ -33,6 +33,29 @@ pub enum Kind {
     /// A short ride: door threshold at 2 m, rough pavement 4–12 m, curb drop at 14 m
     /// (`--amplitude-m`, default 0.15) (`road_m` + `speed_m_s`; `--seed` sets the roughness).
     Route,
+    /// A logger's own layout (`--layout`), written from a known seat signal (a vertical
+    /// multi-sine around 1 g, small horizontal sines, the layout's mount and tilt): the
+    /// fixtures of the recording-map tests; `--map-out` writes the map that reads it.
+    Logger,
+}
+
+/// A logger's layout (`synth logger --layout`).
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LayoutArg {
+    /// Frame IMU CSV, units in the header, time in s under an "in ms" header, tilted 12°.
+    FrameImu,
+    /// Phone app: `;`, decimal commas, trailing `;`, time of day, tilted 5°.
+    PhoneApp,
+    /// Logger with Unix epoch ms, values in g.
+    EpochMs,
+    /// Headerless fixed-rate text file, one vertical column (m/s²).
+    HeadlessFixedRate,
+    /// Gravity removed by the app ("linear acceleration").
+    GravityRemoved,
+    /// Latin-1, `#` metadata, a units row, date-times, mg.
+    DatetimeLatin1,
+    /// Per-sample millisecond deltas, vertical in g.
+    DeltaMs,
 }
 
 /// ISO 8608 road class.
@@ -114,6 +137,12 @@ pub struct SynthArgs {
     /// field: pelvis sensor bias (g) [default: -0.008].
     #[arg(long, allow_negative_numbers = true)]
     pub pelvis_bias_g: Option<f64>,
+    /// logger: the layout to write.
+    #[arg(long, value_enum, required_if_eq("kind", "logger"))]
+    pub layout: Option<LayoutArg>,
+    /// logger: also write the recording map that reads the file.
+    #[arg(long, value_name = "MAP.toml")]
+    pub map_out: Option<PathBuf>,
 }
 
 /// Runs `wheelvib synth`.
@@ -126,6 +155,9 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
     if args.kind == Kind::Field {
         return run_field(&args, class(args.class.unwrap_or(Class::C)));
     }
+    if args.kind == Kind::Logger {
+        return run_logger(&args);
+    }
     let kind = match args.kind {
         Kind::Sine => SynthKind::Sine,
         Kind::Sweep => SynthKind::Sweep {
@@ -135,7 +167,11 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
         Kind::Threshold => SynthKind::Threshold,
         Kind::Iso8608 => SynthKind::Iso8608(class(args.class.unwrap_or(Class::B))),
         Kind::Cracks => SynthKind::Cracks,
-        Kind::Field => return Err(bad_input("field is made by run_field")),
+        Kind::Field | Kind::Logger => {
+            return Err(bad_input(
+                "field and logger are made by their own functions",
+            ));
+        }
         Kind::Route => SynthKind::Route,
     };
     let params = SynthParams {
@@ -168,6 +204,66 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
         chunk.len(),
         p.duration_s.unwrap_or_default(),
         p.fs_hz.unwrap_or_default()
+    );
+    Ok(())
+}
+
+/// `wheelvib synth logger`.
+fn run_logger(args: &SynthArgs) -> anyhow::Result<()> {
+    use wheelvib_ingest::layouts::{KnownSignal, Layout, write_layout};
+    let layout = match args.layout {
+        Some(LayoutArg::FrameImu) => Layout::FrameImu,
+        Some(LayoutArg::PhoneApp) => Layout::PhoneApp,
+        Some(LayoutArg::EpochMs) => Layout::EpochMs,
+        Some(LayoutArg::HeadlessFixedRate) => Layout::HeadlessFixedRate,
+        Some(LayoutArg::GravityRemoved) => Layout::GravityRemoved,
+        Some(LayoutArg::DatetimeLatin1) => Layout::DateTimeLatin1,
+        Some(LayoutArg::DeltaMs) => Layout::DeltaMs,
+        None => return Err(bad_input("synth logger needs --layout")),
+    };
+    let fs_hz = args.fs_hz.unwrap_or(500.0);
+    let duration_s = args.duration_s.unwrap_or(20.0);
+    if !(fs_hz.is_finite() && fs_hz > 0.0 && duration_s.is_finite() && duration_s > 0.0) {
+        return Err(bad_input(format!(
+            "--fs-hz {fs_hz} and --duration-s {duration_s} must be positive"
+        )));
+    }
+    let ms = 1e3 / fs_hz;
+    if matches!(
+        layout,
+        Layout::PhoneApp | Layout::DateTimeLatin1 | Layout::EpochMs
+    ) && (ms - ms.round()).abs() > 1e-9
+    {
+        return Err(bad_input(format!(
+            "--fs-hz {fs_hz}: this layout prints milliseconds, so the period must be a whole \
+             number of them (e.g. 100, 200, 250, 500, 1000)"
+        )));
+    }
+    let signal = KnownSignal::new(fs_hz, (fs_hz * duration_s).round() as usize);
+    write_layout(&args.out, layout, &signal)?;
+    let mut map = layout.example_map().to_string();
+    if layout == Layout::HeadlessFixedRate {
+        map = map.replace("rate_hz = 500", &format!("rate_hz = {fs_hz}"));
+    }
+    if let Some(m) = &args.map_out {
+        wheelvib_fsio::write_atomic(m, ".map", |f| {
+            use std::io::Write;
+            f.write_all(map.as_bytes())
+        })
+        .map_err(|e| match e {
+            wheelvib_fsio::WriteError::Write(e) => anyhow::anyhow!("{}: {e}", m.display()),
+            wheelvib_fsio::WriteError::Commit(e) => anyhow::anyhow!("{e}"),
+        })?;
+    }
+    eprintln!(
+        "wrote {}: {} rows, {duration_s} s at {fs_hz} Hz in the {} layout, synthetic{}",
+        args.out.display(),
+        signal.samples,
+        layout.name(),
+        args.map_out
+            .as_ref()
+            .map(|m| format!("; its map: {}", m.display()))
+            .unwrap_or_default()
     );
     Ok(())
 }

@@ -93,6 +93,9 @@ pub struct ValidateArgs {
     /// With --drive: grid rate of the recording (Hz) [default: its median sampling rate].
     #[arg(long, value_name = "HZ", requires = "drive")]
     pub resample_hz: Option<f64>,
+    /// With --drive: read the recording through this recording map (TOML; docs/inputs.md).
+    #[arg(long, value_name = "FILE", requires = "drive")]
+    pub map: Option<PathBuf>,
     /// Parameters to fit, comma separated: <link>.k_n_m, <link>.c_n_s_m or <mass>.mass_kg.
     #[arg(long, value_delimiter = ',', value_name = "SPEC")]
     pub fit: Vec<String>,
@@ -415,6 +418,8 @@ fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
         masses: base.mass.iter().map(|m| m.name.clone()).collect(),
         drive: Some(drive.to_string()),
         resample_hz: a.resample_hz,
+        map: wheelvib_pipeline::load_map(a.map.as_deref())
+            .map_err(crate::cmd::common::pipeline_error)?,
         ..AccelReadOptions::default()
     };
     let progress = Progress::samples(0, "reading and resampling");

@@ -4,7 +4,7 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
 
-use super::number::{FieldError, parse_field};
+use super::number::{field_error, parse_field};
 use super::time::TimeRule;
 use crate::IngestError;
 
@@ -107,33 +107,8 @@ impl CsvSource {
             }
             let field = |i: usize, rec: &csv::ByteRecord| -> Result<f64, IngestError> {
                 let raw = rec.get(i).unwrap_or_default();
-                parse_field(raw).map_err(|e| {
-                    let column = self.header[i].clone();
-                    let value = String::from_utf8_lossy(raw).trim().to_string();
-                    let path = path.into();
-                    match e {
-                        FieldError::Missing => IngestError::MissingValue {
-                            path,
-                            row,
-                            line,
-                            column,
-                        },
-                        FieldError::NonNumeric => IngestError::NonNumeric {
-                            path,
-                            row,
-                            line,
-                            column,
-                            value,
-                        },
-                        FieldError::NonFinite => IngestError::NonFinite {
-                            path,
-                            row,
-                            line,
-                            column,
-                            value,
-                        },
-                    }
-                })
+                parse_field(raw)
+                    .map_err(|e| field_error(e, path, row, line, self.header[i].clone(), raw))
             };
             let tv = field(columns.t, &self.rec)?;
             for (col, &i) in data.iter_mut().zip(&columns.data) {

@@ -19,6 +19,7 @@
 //! recordings use the same sources through [`crate::accel`].
 
 mod csv;
+pub mod mapped;
 mod number;
 mod parquet;
 mod time;
@@ -29,6 +30,7 @@ use wheelvib_wire::{ExcitationChunk, ROAD_COLUMNS, Road, parse_acc_column};
 
 pub(crate) use self::csv::Columns;
 use self::csv::CsvSource;
+use self::mapped::MappedSource;
 use self::parquet::ParquetSource;
 use self::time::TimeChecker;
 pub(crate) use self::time::{IncreasingTime, TimeRule};
@@ -278,6 +280,22 @@ pub fn detect(path: &Path) -> Result<RecordingKind, IngestError> {
     })
 }
 
+/// [`detect`], for a file read through a recording map (`None`: [`detect`]): a mapped file
+/// is an acceleration recording whose columns are the map's canonical channels. Checks the
+/// map against the file's header (every column it names must be there).
+pub fn detect_with(
+    path: &Path,
+    map: Option<&crate::map::RecordingMap>,
+) -> Result<RecordingKind, IngestError> {
+    let Some(map) = map else {
+        return detect(path);
+    };
+    let source = Source::open_mapped(path, map, &[])?;
+    Ok(RecordingKind::Acceleration {
+        columns: source.header()[1..].to_vec(),
+    })
+}
+
 /// The checks every recording's header passes: no column twice, `t_s` present, not both
 /// road and acceleration columns.
 pub(crate) fn check_header(path: &Path, header: &[String]) -> Result<(), IngestError> {
@@ -357,6 +375,8 @@ pub(crate) enum Source {
     Csv(CsvSource),
     /// `.parquet`, `.pq`
     Parquet(ParquetSource),
+    /// A logger's text file read through a recording map.
+    Mapped(MappedSource),
 }
 
 impl Source {
@@ -374,18 +394,42 @@ impl Source {
         }
     }
 
+    /// Opens `path` through a recording map (any text file; a Parquet file is refused),
+    /// with the sensors' rotations from a scan.
+    pub fn open_mapped(
+        path: &Path,
+        map: &crate::map::RecordingMap,
+        frames: &[mapped::SensorFrame],
+    ) -> Result<Self, IngestError> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        if matches!(ext.as_deref(), Some("parquet" | "pq")) {
+            return Err(crate::map::map_error(
+                &map.path,
+                "-",
+                path.display().to_string(),
+                "a recording map reads text files (CSV and the like); a Parquet file is read \
+                 by its column names: t_s and <mass>_acc_m_s2 / <mass>_acc_g",
+            ));
+        }
+        Ok(Source::Mapped(MappedSource::open(path, map, frames)?))
+    }
+
     /// Column names.
     pub fn header(&self) -> &[String] {
         match self {
             Source::Csv(s) => &s.header,
             Source::Parquet(s) => &s.header,
+            Source::Mapped(s) => &s.header,
         }
     }
 
     /// Data rows, when the format records them (Parquet).
     pub fn rows(&self) -> Option<u64> {
         match self {
-            Source::Csv(_) => None,
+            Source::Csv(_) | Source::Mapped(_) => None,
             Source::Parquet(s) => Some(s.total_rows as u64),
         }
     }
@@ -403,6 +447,7 @@ impl Source {
         match self {
             Source::Csv(s) => s.read(path, columns, n, time, t, data),
             Source::Parquet(s) => s.read(path, columns, n, time, t, data),
+            Source::Mapped(s) => s.read(path, columns, n, time, t, data),
         }
     }
 }

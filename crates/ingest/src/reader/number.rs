@@ -1,15 +1,43 @@
 //! Decimal numbers of CSV fields, through `fast-float2`: correctly rounded, so exactly the
 //! bits `str::parse` gives, and the same strings accepted (both tested against `str::parse`).
 
-/// Why a field is not a usable number.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum FieldError {
-    /// Empty.
-    Missing,
-    /// Not a number.
-    NonNumeric,
-    /// NaN or infinity.
-    NonFinite,
+pub(crate) use crate::logger::FieldError;
+
+/// The [`IngestError`] of a field that is not a usable number: file, row, line, column and
+/// the value as written.
+pub(crate) fn field_error(
+    e: FieldError,
+    path: &std::path::Path,
+    row: u64,
+    line: Option<u64>,
+    column: String,
+    raw: &[u8],
+) -> crate::IngestError {
+    use crate::IngestError;
+    let path = path.into();
+    let value = || String::from_utf8_lossy(raw).trim().to_string();
+    match e {
+        FieldError::Missing => IngestError::MissingValue {
+            path,
+            row,
+            line,
+            column,
+        },
+        FieldError::NonNumeric => IngestError::NonNumeric {
+            path,
+            row,
+            line,
+            column,
+            value: value(),
+        },
+        FieldError::NonFinite => IngestError::NonFinite {
+            path,
+            row,
+            line,
+            column,
+            value: value(),
+        },
+    }
 }
 
 /// Parses one CSV field (surrounding ASCII blanks trimmed); only finite numbers pass.

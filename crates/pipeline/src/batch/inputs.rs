@@ -39,6 +39,8 @@ pub struct Recording {
     pub id: StreamId,
     /// When it started (RFC 3339 or `YYYY-MM-DD`), for `wheelvib exposure`'s days.
     pub start_utc: Option<String>,
+    /// Its recording map (a manifest's `map` column), if any; else the run's `--map`.
+    pub map: Option<PathBuf>,
 }
 
 fn inputs_error(message: String) -> PipelineError {
@@ -131,25 +133,128 @@ fn canonical(p: &Path) -> PathBuf {
     std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
 }
 
-/// The stream of a recording named `<trial>_<chair>.<ext>`: the stem split at its last
-/// `_`, both parts made of `A-Z a-z 0-9 _ -`.
-pub fn name_from_stem(path: &Path) -> Result<StreamId, PipelineError> {
+/// How a batch names each recording's stream from its file name (`--name-pattern`): a
+/// template of `{trial}`, `{chair}` and literal text matched against the file stem, e.g.
+/// `{trial}_{chair}` (`2026-03-01_am_c07.csv` → trial `2026-03-01_am`, chair `c07`: each
+/// placeholder takes as much as it can, left to right, so a trial may hold the separator).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NamePattern {
+    parts: Vec<Part>,
+    text: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Part {
+    Lit(String),
+    Trial,
+    Chair,
+}
+
+impl NamePattern {
+    /// Parses a template; it must hold `{trial}`, at most one `{chair}`, and literal text
+    /// between two placeholders.
+    pub fn parse(text: &str) -> Result<Self, PipelineError> {
+        let bad = |why: &str| inputs_error(format!("--name-pattern {text:?}: {why}"));
+        let mut parts = Vec::new();
+        let mut rest = text;
+        while !rest.is_empty() {
+            if let Some(r) = rest.strip_prefix("{trial}") {
+                parts.push(Part::Trial);
+                rest = r;
+            } else if let Some(r) = rest.strip_prefix("{chair}") {
+                parts.push(Part::Chair);
+                rest = r;
+            } else {
+                let end = rest[1..].find('{').map_or(rest.len(), |i| i + 1);
+                if rest.starts_with('{') {
+                    return Err(bad("the placeholders are {trial} and {chair}"));
+                }
+                parts.push(Part::Lit(rest[..end].to_string()));
+                rest = &rest[end..];
+            }
+        }
+        let count = |p: Part| parts.iter().filter(|x| **x == p).count();
+        if count(Part::Trial) != 1 || count(Part::Chair) > 1 {
+            return Err(bad("it needs {trial} once and {chair} at most once"));
+        }
+        if parts
+            .windows(2)
+            .any(|w| !matches!(w[0], Part::Lit(_)) && !matches!(w[1], Part::Lit(_)))
+        {
+            return Err(bad("put literal text between {trial} and {chair}"));
+        }
+        Ok(Self {
+            parts,
+            text: text.into(),
+        })
+    }
+
+    /// The template as given.
+    pub fn as_str(&self) -> &str {
+        &self.text
+    }
+
+    /// Matches a stem: `(trial, chair)` (chair `0` without `{chair}`).
+    fn matches(&self, stem: &str) -> Option<(String, String)> {
+        fn go(parts: &[Part], s: &str, out: &mut [Option<String>; 2]) -> bool {
+            let Some((first, rest)) = parts.split_first() else {
+                return s.is_empty();
+            };
+            match first {
+                Part::Lit(l) => s.strip_prefix(l.as_str()).is_some_and(|r| go(rest, r, out)),
+                p => {
+                    let k = usize::from(*p == Part::Chair);
+                    for end in (1..=s.len()).rev().filter(|e| s.is_char_boundary(*e)) {
+                        if go(rest, &s[end..], out) {
+                            out[k] = Some(s[..end].to_string());
+                            return true;
+                        }
+                    }
+                    false
+                }
+            }
+        }
+        let mut out = [None, None];
+        go(&self.parts, stem, &mut out).then(|| {
+            let [t, c] = out;
+            (t.unwrap_or_default(), c.unwrap_or_else(|| "0".into()))
+        })
+    }
+}
+
+/// The stream of a recording in a batch without a manifest: trial = the file stem (reduced
+/// to `A-Z a-z 0-9 _ -`, as for a single file) and chair `0`; with a `pattern`, what it
+/// matches in the stem.
+pub fn name_from_stem(
+    path: &Path,
+    pattern: Option<&NamePattern>,
+) -> Result<StreamId, PipelineError> {
+    let Some(pattern) = pattern else {
+        let trial = crate::runtime::default_trial(path);
+        return StreamId::new(&trial, "0").map_err(|e| {
+            inputs_error(format!(
+                "{}: cannot name its stream from the file name: {e}; list it in a --manifest \
+                 CSV (file,trial,chair[,start_utc][,map])",
+                path.display()
+            ))
+        });
+    };
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let bad = |why: String| {
         inputs_error(format!(
-            "{}: cannot name its stream from the file name: {why}; name the files \
-             <trial>_<chair>.<ext> (e.g. 2026-03-01_am_c07.parquet) or list them in a \
-             --manifest CSV (file,trial,chair[,start_utc])",
-            path.display()
+            "{}: cannot name its stream from the file name with --name-pattern {:?}: {why}; \
+             rename the file or list it in a --manifest CSV (file,trial,chair[,start_utc][,map])",
+            path.display(),
+            pattern.as_str()
         ))
     };
-    let (trial, chair) = stem
-        .rsplit_once('_')
-        .ok_or_else(|| bad(format!("{stem:?} has no `_` between trial and chair")))?;
-    StreamId::new(trial, chair).map_err(|e| bad(e.to_string()))
+    let (trial, chair) = pattern
+        .matches(&stem)
+        .ok_or_else(|| bad(format!("{stem:?} does not match it")))?;
+    StreamId::new(&trial, &chair).map_err(|e| bad(e.to_string()))
 }
 
 /// One manifest row.
@@ -161,12 +266,14 @@ pub struct ManifestRow {
     pub id: StreamId,
     /// Its start, if given.
     pub start_utc: Option<String>,
+    /// Its recording map, if given (relative paths are relative to the manifest's folder).
+    pub map: Option<PathBuf>,
     /// 1-based data row.
     pub row: u64,
 }
 
 /// Reads a manifest: a CSV with a header row naming `file`, `trial`, `chair` and optionally
-/// `start_utc` (in any order; other columns are refused). `check_start` vets every
+/// `start_utc` and `map` (in any order; other columns are refused). `check_start` vets every
 /// non-empty `start_utc` (the caller's date rules). Errors name the manifest, the row and
 /// the column.
 pub fn read_manifest(
@@ -193,7 +300,7 @@ pub fn read_manifest(
         .iter()
         .map(str::to_string)
         .collect();
-    const COLUMNS: [&str; 4] = ["file", "trial", "chair", "start_utc"];
+    const COLUMNS: [&str; 5] = ["file", "trial", "chair", "start_utc", "map"];
     for h in &header {
         if !COLUMNS.contains(&h.as_str()) {
             return Err(bad(
@@ -217,6 +324,7 @@ pub fn read_manifest(
         ));
     };
     let s = at("start_utc");
+    let m = at("map");
     let base = path.parent().unwrap_or_else(|| Path::new("."));
     let mut rows = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
@@ -238,12 +346,26 @@ pub fn read_manifest(
             }
             _ => None,
         };
-        let p = PathBuf::from(&file);
-        let path = if p.is_relative() { base.join(p) } else { p };
+        let rel = |p: PathBuf| if p.is_relative() { base.join(p) } else { p };
+        let path = rel(PathBuf::from(&file));
+        let map = m
+            .map(get)
+            .filter(|v| !v.is_empty())
+            .map(|v| rel(PathBuf::from(v)));
+        if let Some(mp) = &map
+            && !mp.is_file()
+        {
+            return Err(bad(
+                Some(row),
+                "map",
+                format!("{}: no such file", mp.display()),
+            ));
+        }
         rows.push(ManifestRow {
             path,
             id,
             start_utc,
+            map,
             row,
         });
     }
@@ -264,6 +386,7 @@ pub fn from_manifest(
         path: r.path,
         id: r.id,
         start_utc: r.start_utc,
+        map: r.map,
     };
     let Some(selected) = selected else {
         return Ok(rows.into_iter().map(to_rec).collect());

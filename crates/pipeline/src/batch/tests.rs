@@ -56,25 +56,50 @@ fn inputs_expand_folders_and_patterns_in_order_each_once() {
 
 #[test]
 fn stems_name_streams_or_say_why_not() {
-    let id = name_from_stem(Path::new("x/2026-03-01_am_c07.parquet")).unwrap();
+    // Without a pattern: the stem is the trial and the chair is 0, as for one file.
+    let id = name_from_stem(Path::new("x/2026-03-01_am_c07.parquet"), None).unwrap();
+    assert_eq!(
+        (id.trial.as_str(), id.chair.as_str()),
+        ("2026-03-01_am_c07", "0")
+    );
+    let id = name_from_stem(Path::new("x/a b.csv"), None).unwrap();
+    assert_eq!((id.trial.as_str(), id.chair.as_str()), ("a_b", "0"));
+    // With one: each placeholder takes as much as it can.
+    let pat = NamePattern::parse("{trial}_{chair}").unwrap();
+    let id = name_from_stem(Path::new("x/2026-03-01_am_c07.parquet"), Some(&pat)).unwrap();
     assert_eq!(
         (id.trial.as_str(), id.chair.as_str()),
         ("2026-03-01_am", "c07")
     );
-    let e = name_from_stem(Path::new("x/kerb.csv"))
+    let pat2 = NamePattern::parse("ride-{chair}-{trial}").unwrap();
+    let id = name_from_stem(Path::new("ride-c3-monday.csv"), Some(&pat2)).unwrap();
+    assert_eq!((id.trial.as_str(), id.chair.as_str()), ("monday", "c3"));
+    let e = name_from_stem(Path::new("x/kerb.csv"), Some(&pat))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("kerb.csv") && e.contains("--manifest"), "{e}");
-    let e = name_from_stem(Path::new("x/a b_c.csv"))
+    assert!(
+        e.contains("kerb.csv") && e.contains("--manifest") && e.contains("{trial}_{chair}"),
+        "{e}"
+    );
+    let e = name_from_stem(Path::new("x/a b_c.csv"), Some(&pat))
         .unwrap_err()
         .to_string();
     assert!(e.contains("a b"), "{e}");
+    for bad in [
+        "{chair}",
+        "{trial}{chair}",
+        "{trial}_{oops}",
+        "{trial}_{trial}",
+    ] {
+        assert!(NamePattern::parse(bad).is_err(), "{bad}");
+    }
     let recs: Vec<Recording> = ["a/t_1.csv", "b/t_1.csv"]
         .iter()
         .map(|p| Recording {
             path: p.into(),
-            id: name_from_stem(Path::new(p)).unwrap(),
+            id: name_from_stem(Path::new(p), None).unwrap(),
             start_utc: None,
+            map: None,
         })
         .collect();
     let e = check_unique(&recs).unwrap_err().to_string();

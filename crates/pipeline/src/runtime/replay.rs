@@ -4,6 +4,7 @@ use super::*;
 
 /// What a replay pipeline publishes: a road recording, or an acceleration recording read
 /// (validated, resampled) into a spool — or, when no spool can be made, read twice.
+#[allow(clippy::large_enum_variant)] // one per replay pipeline, never moved in bulk
 pub(super) enum ReplaySource {
     Road(wheelvib_ingest::Prepared),
     Accel(wheelvib_ingest::Spool<wheelvib_ingest::AccelSummary>),
@@ -20,7 +21,8 @@ pub(super) fn prepare_replay(
     p: &PipelineFile,
     notes: &mut Vec<String>,
 ) -> Result<(ReplaySource, u64), PipelineError> {
-    let kind = wheelvib_ingest::detect(file)?;
+    let map = crate::load_map(p.source.map.as_deref())?;
+    let kind = wheelvib_ingest::detect_with(file, map.as_deref())?;
     let (mass, offset) = match stage.drive.for_recording(&kind)? {
         None => {
             // Read (so validate) and encode the file once into a temporary spool; if no
@@ -47,6 +49,7 @@ pub(super) fn prepare_replay(
     model.driven_at(&mass)?;
     let input = crate::InputOptions {
         resample_hz: p.source.resample_hz,
+        map,
     };
     let mut opts = crate::accel_read_options(model, &mass, &offset, input);
     let timing = wheelvib_ingest::scan_timing(file, &opts)?;

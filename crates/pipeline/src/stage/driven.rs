@@ -30,7 +30,11 @@ impl StreamProcessor {
                     }
                 })?;
                 for n in &names {
-                    if self.model.mass_index(n).is_none() {
+                    // A three-axis sensor's horizontal channels `<mass>_x`, `<mass>_y`.
+                    let mass = wheelvib_ingest::accel::horizontal_base(n)
+                        .filter(|m| self.model.mass_index(m).is_some())
+                        .unwrap_or(n);
+                    if self.model.mass_index(mass).is_none() {
                         return Err(PipelineError::UnknownChannel {
                             column: format!("{n}_acc_m_s2"),
                             masses: self.model.mass_names().to_vec(),
