@@ -283,6 +283,7 @@ fn prepare_accel(
         masses: params.mass.iter().map(|m| m.name.clone()).collect(),
         resample_hz: args.resample_hz,
         map,
+        quality: true,
         ..AccelReadOptions::default()
     };
     let timing = scan_timing(&args.input, &opts).map_err(bad_input)?;
@@ -321,6 +322,14 @@ fn prepare_accel(
 fn accel_notes(args: &ReplayArgs, summary: &AccelSummary) {
     if let Some(note) = summary.ignored_note() {
         eprintln!("wheelvib: note: {}: {note}", args.input.display());
+    }
+    for f in &summary.findings {
+        eprintln!(
+            "wheelvib: warning: {}: input_quality: {}: {}",
+            args.input.display(),
+            f.kind.as_str(),
+            f.message
+        );
     }
     let channels: Vec<&str> = summary
         .channels

@@ -52,6 +52,9 @@ pub(super) fn prepare_replay(
         map,
     };
     let mut opts = crate::accel_read_options(model, &mass, &offset, input);
+    // The data-quality findings of the read pass, printed as notes (the live stream that
+    // carries the samples has no place for them; `simulate` raises them as alarms).
+    opts.quality = true;
     let timing = wheelvib_ingest::scan_timing(file, &opts)?;
     opts.chunk_rows = p.source.chunk_rows.max(2);
     let reader = wheelvib_ingest::open_accel_timed(file, &opts, &timing)?;
@@ -71,6 +74,9 @@ pub(super) fn prepare_replay(
             }
             Err(e) => return Err(e.into()),
         };
+    for f in &summary.findings {
+        notes.push(format!("input_quality: {}: {}", f.kind.as_str(), f.message));
+    }
     stage.drive = DriveConfig::Mass {
         mass,
         offset: crate::known_offsets(&summary),
