@@ -470,3 +470,90 @@ fn bad_maps_exit_2_name_key_and_value_and_write_nothing() {
         assert!(!out.exists(), "case {i}: wrote {}", out.display());
     }
 }
+
+/// An archive mixing layouts: a manifest's `map` column reads each recording through its
+/// own map (empty: none), `[source] map` in a pipeline file does the same for a replay, and
+/// each equals its single-file `simulate`.
+#[test]
+fn a_manifest_map_column_reads_each_recording_its_own_way() {
+    use wheelvib_ingest::layouts::{KnownSignal, Layout, write_layout, write_vertical_reference};
+    let d = tmp();
+    let sig = KnownSignal::new(500.0, 2000);
+    let phone = d.path().join("phone.csv");
+    write_layout(&phone, Layout::PhoneApp, &sig).unwrap();
+    std::fs::write(d.path().join("phone.toml"), Layout::PhoneApp.example_map()).unwrap();
+    let plain = d.path().join("plain.csv");
+    write_vertical_reference(&plain, &sig).unwrap();
+    std::fs::write(
+        d.path().join("manifest.csv"),
+        "file,trial,chair,map\nphone.csv,ride,c1,phone.toml\nplain.csv,ride,c2,\n",
+    )
+    .unwrap();
+    let out = d.path().join("batch");
+    let o = run(
+        &[
+            "simulate",
+            "--manifest",
+            d.path().join("manifest.csv").to_str().unwrap(),
+            "--drive",
+            "seat",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        d.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let single = d.path().join("single");
+    let o = run(
+        &[
+            "simulate",
+            phone.to_str().unwrap(),
+            "--map",
+            d.path().join("phone.toml").to_str().unwrap(),
+            "--trial",
+            "ride",
+            "--chair",
+            "c1",
+            "--out",
+            single.to_str().unwrap(),
+        ],
+        d.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    for table in ["response", "exposure"] {
+        assert_bit_identical(
+            &read_table(&out, table, "ride", "c1", None),
+            &read_table(&single, table, "ride", "c1", None),
+            table,
+        );
+    }
+    let plain_resp = read_table(&out, "response", "ride", "c2", None);
+    assert!(
+        plain_resp
+            .get_column_names()
+            .iter()
+            .all(|c| !c.as_str().contains("seat_x")),
+        "the plain file has no horizontal channels"
+    );
+    // The same file replayed by a pipeline with `[source] map`.
+    let p = pipeline(
+        d.path(),
+        &format!(
+            "exit_on_eos = true\n[source]\nkind = \"replay\"\nfile = \"{}\"\nmap = \"{}\"\n\
+             drive = \"seat\"\ntrial = \"ride\"\nchair = \"c1\"\nspeed = \"max\"\n[zenoh]\n\
+             mode = \"peer\"\nlisten = [\"{}\"]\nmulticast_scouting = false\n[sinks]\n\
+             parquet_dir = \"{}\"\n",
+            phone.display(),
+            d.path().join("phone.toml").display(),
+            endpoint(free_port()),
+            d.path().join("run").display()
+        ),
+    );
+    let o = run(&["run", p.to_str().unwrap()], d.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_bit_identical(
+        &read_table(&d.path().join("run"), "response", "ride", "c1", Some("t_s")),
+        &read_table(&single, "response", "ride", "c1", Some("t_s")),
+        "run with [source] map",
+    );
+}

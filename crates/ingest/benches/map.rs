@@ -49,9 +49,10 @@ fn bench(c: &mut Criterion) {
     }
     std::fs::write(&canonical, out).unwrap();
     let map_text = |orientation: &str| {
-        Layout::FrameImu
-            .example_map()
-            .replace("orientation = \"gravity\"", &format!("orientation = \"{orientation}\""))
+        Layout::FrameImu.example_map().replace(
+            "orientation = \"gravity\"",
+            &format!("orientation = \"{orientation}\""),
+        )
     };
     let opts = |map: Option<String>| AccelReadOptions {
         drive: Some("seat".into()),
