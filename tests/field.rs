@@ -469,6 +469,35 @@ fn bad_maps_exit_2_name_key_and_value_and_write_nothing() {
         );
         assert!(!out.exists(), "case {i}: wrote {}", out.display());
     }
+    // A time unit under which the time runs backwards (jittered deltas read as times).
+    let deltas = d.path().join("deltas.csv");
+    std::fs::write(&deltas, "dt_ms,az\n2.1,9.8\n1.9,9.81\n2.0,9.82\n2.0,9.83\n").unwrap();
+    let map = d.path().join("backwards.toml");
+    std::fs::write(
+        &map,
+        "[time]\ncolumn = \"dt_ms\"\nunit = \"ms\"\n[sensors.pad]\nmass = \"seat\"\n\
+         columns = [\"az\"]\nunit = \"m/s2\"\n",
+    )
+    .unwrap();
+    let out = d.path().join("out_backwards");
+    let o = run(
+        &[
+            "simulate",
+            deltas.to_str().unwrap(),
+            "--map",
+            map.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        d.path(),
+    );
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("backwards.toml") && e.contains("time.unit") && e.contains("ms"),
+        "{e}"
+    );
+    assert!(!out.exists());
 }
 
 /// An archive mixing layouts: a manifest's `map` column reads each recording through its
