@@ -42,7 +42,8 @@ pub use date::Date;
 pub use diff::{DiffError, DiffOptions, DiffReport, diff_outputs, diff_outputs_with_progress};
 pub use report::{DayRule, ExposureReport, ReportOptions, Thresholds, exposure_report};
 pub use validate::{
-    FitOptions, FitParam, FitResult, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit,
+    FitOptions, FitParam, FitResult, GoodnessOfFit, MeasuredCurve, ReferenceCurve, fit_parameters,
+    fit_parameters_to, goodness_of_fit,
 };
 
 /// Everything that can go wrong in the analytics.
@@ -142,6 +143,14 @@ pub enum AnalyticsError {
         /// What is wrong (names the row and column).
         reason: String,
     },
+    /// A reference curve name that is not built in.
+    #[error("unknown reference curve {name:?} (built in: {known})")]
+    UnknownReference {
+        /// The name asked for.
+        name: String,
+        /// The built-in names, comma separated.
+        known: String,
+    },
     /// A parameter-to-fit specification that cannot be used.
     #[error("fit parameter {spec:?}: {reason}")]
     BadFitParam {
@@ -176,6 +185,7 @@ impl AnalyticsError {
             | AnalyticsError::Exposure(_)
             | AnalyticsError::BadRoad { .. }
             | AnalyticsError::BadMeasured { .. }
+            | AnalyticsError::UnknownReference { .. }
             | AnalyticsError::BadFitParam { .. } => true,
         }
     }

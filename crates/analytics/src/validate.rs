@@ -30,7 +30,13 @@
 //! the ratio of the full model's responses, [`model_ratio`] with `den` = the drive mass).
 //! [`TransferEstimate::curve`] turns the coherent bins into a [`MeasuredCurve`] for
 //! [`goodness_of_fit`] and [`fit_parameters`].
+//!
+//! # Reference curves
+//! [`reference`] holds built-in curves of the seated human (ISO 5982:2001's seat-to-head
+//! transmissibility) with their range of validity; the model is compared with them driven at
+//! the seat ([`driven_ratio`]) and fitted with [`fit_parameters_to`].
 
+pub mod reference;
 pub mod spectral;
 
 use std::path::Path;
@@ -38,6 +44,7 @@ use std::path::Path;
 use serde::Serialize;
 use wheelvib_model::Params;
 
+pub use self::reference::{REFERENCES, ReferenceCurve, driven_ratio, reference};
 pub use self::spectral::{H1Welch, TransferEstimate, WelchSettings};
 use crate::AnalyticsError;
 
@@ -398,6 +405,23 @@ pub fn fit_parameters(
     fit: &[FitParam],
     opts: &FitOptions,
 ) -> Result<FitResult, AnalyticsError> {
+    fit_parameters_to(base, measured, fit, opts, &|p: &Params, f: &[f64]| {
+        model_ratio(p, f, num, den)
+    })
+}
+
+/// The model's curve at a set of frequencies, for [`fit_parameters_to`].
+pub type ModelCurve<'a> = dyn Fn(&Params, &[f64]) -> Result<Vec<f64>, AnalyticsError> + 'a;
+
+/// [`fit_parameters`] with any model curve: `curve(params, freqs)` is what is compared with
+/// `measured` (e.g. [`driven_ratio`] for a reference curve).
+pub fn fit_parameters_to(
+    base: &Params,
+    measured: &MeasuredCurve,
+    fit: &[FitParam],
+    opts: &FitOptions,
+    curve: &ModelCurve<'_>,
+) -> Result<FitResult, AnalyticsError> {
     if fit.is_empty() {
         return Err(AnalyticsError::BadFitParam {
             spec: String::new(),
@@ -408,10 +432,7 @@ pub fn fit_parameters(
         .iter()
         .map(|f| f.get(base).unwrap_or(f64::NAN).clamp(f.lower, f.upper))
         .collect();
-    let before = goodness_of_fit(
-        &measured.ratio,
-        &model_ratio(base, &measured.freq_hz, num, den)?,
-    )?;
+    let before = goodness_of_fit(&measured.ratio, &curve(base, &measured.freq_hz)?)?;
     let lo: Vec<f64> = fit.iter().map(|f| f.lower.ln()).collect();
     let hi: Vec<f64> = fit.iter().map(|f| f.upper.ln()).collect();
     let with = |u: &[f64]| {
@@ -422,7 +443,7 @@ pub fn fit_parameters(
         p
     };
     let objective = |u: &[f64]| -> f64 {
-        match model_ratio(&with(u), &measured.freq_hz, num, den) {
+        match curve(&with(u), &measured.freq_hz) {
             Ok(m) => measured
                 .ratio
                 .iter()
@@ -458,10 +479,7 @@ pub fn fit_parameters(
         }
     }
     let params = with(&best.0);
-    let after = goodness_of_fit(
-        &measured.ratio,
-        &model_ratio(&params, &measured.freq_hz, num, den)?,
-    )?;
+    let after = goodness_of_fit(&measured.ratio, &curve(&params, &measured.freq_hz)?)?;
     let values = fit
         .iter()
         .zip(&initial)

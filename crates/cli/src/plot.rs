@@ -57,6 +57,30 @@ pub fn line_chart(path: &Path, chart: &Chart<'_>) -> anyhow::Result<()> {
     line_charts(path, std::slice::from_ref(chart), 620)
 }
 
+/// A frequency band to shade behind the curves (e.g. a reference's range of validity).
+pub struct Band {
+    /// Legend label.
+    pub label: String,
+    /// Lower edge (x units).
+    pub lo: f64,
+    /// Upper edge (x units).
+    pub hi: f64,
+}
+
+/// [`line_chart`] with `band` shaded and outlined behind the curves.
+pub fn line_chart_with_band(path: &Path, chart: &Chart<'_>, band: &Band) -> anyhow::Result<()> {
+    REGISTER.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+    write_png(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (1000, 620)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+        draw(&root, chart, path, Some(band))?;
+        root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(())
+    })
+}
+
 /// Draws `charts` one above the other (1000 px wide, `height` px each) to a PNG at `path`,
 /// written to a temporary name and renamed.
 pub fn line_charts(path: &Path, charts: &[Chart<'_>], height: u32) -> anyhow::Result<()> {
@@ -68,7 +92,7 @@ pub fn line_charts(path: &Path, charts: &[Chart<'_>], height: u32) -> anyhow::Re
         let root = BitMapBackend::new(tmp, (1000, height * rows as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
         for (area, chart) in root.split_evenly((rows, 1)).iter().zip(charts) {
-            draw(area, chart, path)?;
+            draw(area, chart, path, None)?;
         }
         root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(())
@@ -92,6 +116,7 @@ fn draw(
     area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
     chart: &Chart<'_>,
     path: &Path,
+    band: Option<&Band>,
 ) -> anyhow::Result<()> {
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
@@ -134,6 +159,25 @@ fn draw(
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(b) = band {
+        let fill = RGBColor(120, 120, 120);
+        c.draw_series(std::iter::once(Rectangle::new(
+            [(b.lo.max(x0), y0), (b.hi.min(x1), y1)],
+            fill.mix(0.08).filled(),
+        )))
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+        .label(b.label.clone())
+        .legend(move |(x, y)| {
+            Rectangle::new([(x, y - 5), (x + 20, y + 5)], fill.mix(0.3).filled())
+        });
+        for edge in [b.lo, b.hi] {
+            c.draw_series(LineSeries::new(
+                vec![(edge, y0), (edge, y1)],
+                fill.stroke_width(1),
+            ))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
+    }
     for (i, s) in chart.series.iter().enumerate() {
         let color = COLORS[i % COLORS.len()];
         let pts: Vec<(f64, f64)> = s

@@ -58,6 +58,20 @@ pub fn grid(lo: f64, hi: f64, df: f64) -> anyhow::Result<Vec<f64>> {
     Ok((0..=n).map(|i| lo + i as f64 * df).collect())
 }
 
+/// The loaded parameters against ISO 5982's seat-to-head curve, as JSON.
+pub fn iso5982_json(p: &wheelvib_model::Params) -> anyhow::Result<serde_json::Value> {
+    let r = &wheelvib_analytics::validate::reference::ISO5982_SEAT_TO_HEAD;
+    let c = r.compare(p).map_err(crate::cmd::common::analytics_error)?;
+    Ok(json!({
+        "reference": r.name,
+        "f_min_hz": r.f_min_hz,
+        "f_max_hz": r.f_max_hz,
+        "reference_peak": c.reference_peak,
+        "model_peak": c.model_peak,
+        "fit_percent": c.goodness_of_fit.fit_percent,
+    }))
+}
+
 /// Runs `wheelvib model`.
 pub fn run(a: ModelArgs) -> anyhow::Result<()> {
     let model: Model =
@@ -75,7 +89,9 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
         for (i, name) in model.mass_names().iter().enumerate() {
             tr.insert(name.clone(), json!(fr.disp_transmissibility(i)));
         }
+        let iso = iso5982_json(model.params())?;
         let doc = json!({
+            "iso5982_seat_to_head": iso,
             "masses": model.mass_names(),
             "links": model.link_names(),
             "state_order": "x = [y_1..y_n, dy_1..dy_n] in mass order (m, m/s)",
@@ -137,6 +153,11 @@ pub fn run(a: ModelArgs) -> anyhow::Result<()> {
             }
             outln!(out);
         }
+        outln!(
+            out,
+            "\n{}",
+            crate::cmd::validate::summary_line(model.params())?
+        );
         outln!(out, "\n(--json for the full grid, --png FILE for a plot)");
     }
     crate::cmd::common::emit(&out)?;

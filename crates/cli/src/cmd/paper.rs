@@ -70,9 +70,21 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
     }
     let mut out = String::new();
     if a.json {
-        outln!(out, "{}", serde_json::to_string_pretty(&to_json(&r))?);
+        let mut doc = to_json(&r);
+        if let Some(o) = doc.as_object_mut() {
+            o.insert(
+                "iso5982_seat_to_head".into(),
+                crate::cmd::model::iso5982_json(model.params())?,
+            );
+        }
+        outln!(out, "{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print_report(&mut out, &r);
+        outln!(
+            out,
+            "\n6. The occupant against the seated human\n   {}",
+            crate::cmd::validate::summary_line(model.params())?
+        );
         if !a.no_png {
             outln!(out, "\nPlot: {}", a.png.display());
         }

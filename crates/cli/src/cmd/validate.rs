@@ -1,7 +1,12 @@
 //! `wheelvib validate MEASURED.csv`: the model's acceleration ratio against a measured curve,
 //! optionally fitting chosen parameters to it. `wheelvib validate REC --drive MASS --measured
 //! MASS`: the same from an acceleration recording, the curve estimated from the two time
-//! series (H1 with Welch averaging and coherence).
+//! series (H1 with Welch averaging and coherence). `wheelvib validate --reference NAME`: the
+//! model against a built-in reference curve of the seated human (ISO 5982), in `reference.rs`.
+
+mod reference;
+
+pub use reference::summary_line;
 
 use std::path::{Path, PathBuf};
 
@@ -54,12 +59,23 @@ window; segments never span a gap. Segment length: the longest power of two up t
 --f-min-hz to --f-max-hz (0.5-11 Hz) whose coherence |S_xy|^2 / (S_xx S_yy) is under --min-coherence \
 (0.8) are excluded and reported. The model's transmissibility is the ratio of its responses at the two \
 masses, exact when the drive mass separates the measured one from the road (seat: head to pelvis). \
-Example: wheelvib validate trial.csv --drive seat --measured pelvis --fit pelvis_seat.k_n_m,pelvis_seat.c_n_s_m --plot h1.png"
+Example: wheelvib validate trial.csv --drive seat --measured pelvis --fit pelvis_seat.k_n_m,pelvis_seat.c_n_s_m --plot h1.png\n\n\
+Against a reference curve (--reference, no input file): iso5982-seat-to-head is ISO 5982:2001 Annex C, the mean \
+seat-to-head transmissibility of seated adults (49-93 kg, erect, no backrest, 1-5 m/s^2 r.m.s.), valid 0.5-20 Hz. \
+The model is driven at the seat as with --drive seat (head to pelvis solved relative to the seat) and |a_head / a_seat| \
+is compared on a 0.1 Hz grid over the valid band, with the same goodness of fit; --fit accepts the links and masses \
+of that seat-driven occupant. Example: wheelvib validate --reference iso5982-seat-to-head \
+--fit pelvis_seat.k_n_m,back_torso.k_n_m,back_torso.c_n_s_m --plot iso.png"
 )]
 pub struct ValidateArgs {
     /// Measured curve (CSV with columns freq_hz,ratio), or with --drive an acceleration
-    /// recording (CSV or Parquet).
-    pub measured: PathBuf,
+    /// recording (CSV or Parquet); not with --reference.
+    #[arg(required_unless_present = "reference", conflicts_with = "reference")]
+    pub measured: Option<PathBuf>,
+    /// Compare with a built-in reference curve instead of a file: iso5982-seat-to-head
+    /// (ISO 5982:2001 Annex C, mean seat-to-head transmissibility, 0.5-20 Hz).
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["drive", "num", "den"])]
+    pub reference: Option<String>,
     /// Base model parameter file (TOML); default: the paper's values.
     #[arg(long)]
     pub params: Option<PathBuf>,
@@ -127,7 +143,7 @@ struct Output<'a> {
 }
 
 #[derive(Serialize)]
-struct FitOutput<'a> {
+pub(super) struct FitOutput<'a> {
     values: &'a [FittedValue],
     fitted_ratio: Vec<f64>,
     goodness_of_fit: GoodnessOfFit,
@@ -137,11 +153,15 @@ struct FitOutput<'a> {
 
 /// Runs `wheelvib validate`.
 pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
+    if let Some(name) = &a.reference {
+        return reference::run(&a, name);
+    }
+    let measured_path = input_path(&a)?;
     if a.drive.is_some() {
-        return run_recording(&a);
+        return run_recording(&a, measured_path);
     }
     let base = load_params(a.params.as_deref())?;
-    let measured = MeasuredCurve::read(&a.measured).map_err(analytics_error)?;
+    let measured = MeasuredCurve::read(measured_path).map_err(analytics_error)?;
     let model = model_ratio(&base, &measured.freq_hz, &a.num, &a.den).map_err(analytics_error)?;
     let gof = goodness_of_fit(&measured.ratio, &model).map_err(analytics_error)?;
 
@@ -173,7 +193,7 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
 
     if a.json {
         let out = Output {
-            measured: &a.measured,
+            measured: measured_path,
             num: &a.num,
             den: &a.den,
             freq_hz: &measured.freq_hz,
@@ -194,7 +214,7 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
     outln!(
         out,
         "{} vs model |a_{} / a_{}| at {} frequencies ({:.3}-{:.3} Hz)",
-        a.measured.display(),
+        measured_path.display(),
         a.num,
         a.den,
         gof.n,
@@ -205,8 +225,15 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
     emit(&out)
 }
 
+/// The input file (required unless --reference; clap enforces it, this is the fallback).
+fn input_path(a: &ValidateArgs) -> anyhow::Result<&Path> {
+    a.measured.as_deref().ok_or_else(|| {
+        crate::exit::bad_input("give a measured curve or recording, or --reference NAME")
+    })
+}
+
 /// The --fit parameters with their --bounds.
-fn fit_specs(a: &ValidateArgs, base: &Params) -> anyhow::Result<Vec<FitParam>> {
+pub(super) fn fit_specs(a: &ValidateArgs, base: &Params) -> anyhow::Result<Vec<FitParam>> {
     let mut specs = Vec::with_capacity(a.fit.len());
     for s in &a.fit {
         specs.push(FitParam::parse(s, base).map_err(analytics_error)?);
@@ -237,7 +264,7 @@ fn fit_specs(a: &ValidateArgs, base: &Params) -> anyhow::Result<Vec<FitParam>> {
 }
 
 /// `--write-params`: the fitted parameter set as a TOML file.
-fn write_fitted(a: &ValidateArgs, fit: Option<&FitResult>) -> anyhow::Result<()> {
+pub(super) fn write_fitted(a: &ValidateArgs, fit: Option<&FitResult>) -> anyhow::Result<()> {
     if let (Some(path), Some(f)) = (&a.write_params, fit) {
         let text = f.params.to_toml_string().map_err(anyhow::Error::new)?;
         std::fs::write(path, text)
@@ -248,7 +275,7 @@ fn write_fitted(a: &ValidateArgs, fit: Option<&FitResult>) -> anyhow::Result<()>
 }
 
 /// The goodness-of-fit lines, and the fitted values.
-fn fit_lines(out: &mut String, gof: &GoodnessOfFit, fit: Option<&FitResult>) {
+pub(super) fn fit_lines(out: &mut String, gof: &GoodnessOfFit, fit: Option<&FitResult>) {
     let line = |out: &mut String, what: &str, g: &GoodnessOfFit| {
         outln!(
             out,
@@ -398,7 +425,7 @@ struct RecordingInfo {
 }
 
 /// `wheelvib validate REC --drive MASS [--measured MASS]`.
-fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
+fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
     let Some(drive) = a.drive.as_deref() else {
         return Err(crate::exit::bad_input("--drive MASS is required here"));
     };
@@ -418,7 +445,7 @@ fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
         ..AccelReadOptions::default()
     };
     let progress = Progress::samples(0, "reading and resampling");
-    let summary = validate_accel(&a.measured, &opts).map_err(ingest)?;
+    let summary = validate_accel(measured_path, &opts).map_err(ingest)?;
     let channels: Vec<&str> = summary
         .channels
         .iter()
@@ -429,7 +456,7 @@ fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
         Some(m) => {
             return Err(crate::exit::bad_input(format!(
                 "{}: no column for the measured mass `{m}`: expected `{m}_acc_m_s2` or `{m}_acc_g` (channels: {})",
-                a.measured.display(),
+                measured_path.display(),
                 channels.join(", ")
             )));
         }
@@ -440,7 +467,7 @@ fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
                 _ => {
                     return Err(crate::exit::bad_input(format!(
                         "{}: choose the measured channel with --measured ({})",
-                        a.measured.display(),
+                        measured_path.display(),
                         if others.is_empty() {
                             "the recording has none besides the drive".to_string()
                         } else {
@@ -475,7 +502,7 @@ fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
         return Err(crate::exit::bad_input("channels changed between passes"));
     };
     progress.set_length(summary.rows);
-    let reader = open_accel_timed(&a.measured, &opts, &summary.source).map_err(ingest)?;
+    let reader = open_accel_timed(measured_path, &opts, &summary.source).map_err(ingest)?;
     let mut last_t = f64::NAN;
     let mut done = 0u64;
     for chunk in reader {
@@ -500,10 +527,10 @@ fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
     progress.finish();
     let est = h1
         .finish()
-        .map_err(|e| analytics_error(named(e, &a.measured)))?;
+        .map_err(|e| analytics_error(named(e, measured_path)))?;
     let curve = est
         .curve()
-        .map_err(|e| analytics_error(named(e, &a.measured)))?;
+        .map_err(|e| analytics_error(named(e, measured_path)))?;
     let model =
         model_ratio(&base, &curve.freq_hz, &measured_mass, drive).map_err(analytics_error)?;
     let gof = goodness_of_fit(&curve.ratio, &model).map_err(analytics_error)?;
@@ -554,7 +581,7 @@ fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
     if a.json {
         let out = RecordingOutput {
             curve: Output {
-                measured: &a.measured,
+                measured: measured_path,
                 num: &measured_mass,
                 den: drive,
                 freq_hz: &curve.freq_hz,
@@ -599,7 +626,7 @@ fn run_recording(a: &ValidateArgs) -> anyhow::Result<()> {
     outln!(
         out,
         "{}: H1 estimate of |a_{measured_mass} / a_{drive}| vs the model at {} of {} bins ({:.3}-{:.3} Hz)",
-        a.measured.display(),
+        measured_path.display(),
         curve.freq_hz.len(),
         est.freq_hz.len(),
         est.settings.f_min_hz,
