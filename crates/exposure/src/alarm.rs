@@ -81,6 +81,12 @@ pub struct ExposureRow {
     /// Modelled or measured acceleration.
     #[serde(default)]
     pub source: ExposureSource,
+    /// The upper band limit (Hz) the weighting was lowered to for a record sampled below
+    /// 2.5 × its f2 ([`crate::WeightingFilter::band_limited`]); `None` for the full
+    /// ISO 2631-1 band. A row with a band limit is not an ISO 8041-conforming figure.
+    /// Absent from JSON at full band (and read as `None` when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band_limit_hz: Option<f64>,
 }
 
 /// A location's exposure so far, taken at the end of a solver window: what the dashboard

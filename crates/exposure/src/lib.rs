@@ -64,8 +64,8 @@ pub use engine::{AlarmConfig, AlarmEngine};
 pub use meter::{ExposureMeter, Flags, window_len};
 pub use tracker::ExposureTracker;
 pub use weighting::{
-    Design, MAX_FS_HZ, ThirdOctaveBand, Weighting, WeightingFilter, WeightingParams,
-    third_octave_bands,
+    Design, MAX_FS_HZ, MIN_BAND_LIMIT_HZ, ThirdOctaveBand, Weighting, WeightingFilter,
+    WeightingParams, third_octave_bands,
 };
 
 /// A(8) reference duration T0 = 8 h (s).
@@ -92,6 +92,25 @@ pub enum ExposureError {
         fs_hz: f64,
         /// Lowest accepted rate (Hz).
         min_fs_hz: f64,
+    },
+    /// The sampling rate is too low even for a band-limited weighting: the band left would
+    /// end below [`MIN_BAND_LIMIT_HZ`].
+    #[error(
+        "sampling rate {fs_hz} Hz is below {min_fs_hz} Hz: weighting {weighting} could be \
+         evaluated only up to {band_hz} Hz (2.5 x below the rate), under the \
+         {min_band_limit_hz} Hz needed to cover the 4-8 Hz band where the weighting and the \
+         seated body's vertical resonances peak",
+        band_hz = fs_hz / 2.5
+    )]
+    BandLimitTooLow {
+        /// Weighting name.
+        weighting: &'static str,
+        /// Rate asked for (Hz).
+        fs_hz: f64,
+        /// Lowest accepted rate (Hz).
+        min_fs_hz: f64,
+        /// Lowest band limit accepted (Hz).
+        min_band_limit_hz: f64,
     },
     /// The sampling rate is above what the digital weightings are accurate at.
     #[error(

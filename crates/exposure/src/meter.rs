@@ -111,6 +111,17 @@ impl ExposureMeter {
         Ok(Self::with_filter(location, filter))
     }
 
+    /// Meter for `location` with `w` at `fs_hz` over the band the rate carries
+    /// ([`WeightingFilter::band_limited`]): the [`ExposureMeter::new`] meter at and above
+    /// [`Weighting::min_fs_hz`]; below it, rows carry the lowered band limit.
+    ///
+    /// # Errors
+    /// As [`WeightingFilter::band_limited`].
+    pub fn band_limited(location: &str, w: Weighting, fs_hz: f64) -> Result<Self, ExposureError> {
+        let filter = WeightingFilter::band_limited(w, fs_hz)?;
+        Ok(Self::with_filter(location, filter))
+    }
+
     /// Meter around an existing (e.g. differently designed) filter.
     pub fn with_filter(location: &str, filter: WeightingFilter) -> Self {
         let fs_hz = filter.fs_hz();
@@ -346,6 +357,7 @@ impl ExposureMeter {
             crest_factor: self.crest_factor(),
             a8_m_s2: self.a8_m_s2(),
             source: crate::alarm::ExposureSource::Model,
+            band_limit_hz: self.filter.band_limit_hz(),
         }
     }
 

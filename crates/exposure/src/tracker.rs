@@ -59,6 +59,41 @@ impl ExposureTracker {
         alarm_locations: &[&str],
         metric_locations: &[&str],
     ) -> Result<Self, ExposureError> {
+        Self::build(cfg, fs_hz, alarm_locations, metric_locations, false)
+    }
+
+    /// [`ExposureTracker::with_metric_locations`] with band-limited meters
+    /// ([`ExposureMeter::band_limited`]): the same tracker at and above
+    /// [`Weighting::min_fs_hz`]; below it (down to [`Weighting::min_band_limited_fs_hz`])
+    /// the weighting's band ends at `fs_hz / 2.5` and every row says so
+    /// (`band_limit_hz`).
+    ///
+    /// # Errors
+    /// [`ExposureError::InvalidConfig`] for a bad `cfg`; sampling-rate errors as
+    /// [`crate::WeightingFilter::band_limited`].
+    pub fn band_limited(
+        cfg: &AlarmConfig,
+        fs_hz: f64,
+        alarm_locations: &[&str],
+        metric_locations: &[&str],
+    ) -> Result<Self, ExposureError> {
+        Self::build(cfg, fs_hz, alarm_locations, metric_locations, true)
+    }
+
+    fn build(
+        cfg: &AlarmConfig,
+        fs_hz: f64,
+        alarm_locations: &[&str],
+        metric_locations: &[&str],
+        band_limited: bool,
+    ) -> Result<Self, ExposureError> {
+        let meter = |loc: &str| {
+            if band_limited {
+                ExposureMeter::band_limited(loc, Weighting::Wk, fs_hz)
+            } else {
+                ExposureMeter::new(loc, Weighting::Wk, fs_hz)
+            }
+        };
         let strain = AlarmEngine::new(*cfg)?;
         let dt_s = 1.0 / fs_hz;
         let h = cfg.hysteresis;
@@ -71,7 +106,7 @@ impl ExposureTracker {
         let mut meters = Vec::with_capacity(n);
         let mut latches = Vec::with_capacity(n);
         for loc in alarm_locations {
-            meters.push(ExposureMeter::new(loc, Weighting::Wk, fs_hz)?);
+            meters.push(meter(loc)?);
             latches.push(Some(LocationLatches {
                 vdv: [
                     vdv_latch(cfg.vdv_action_m_s1_75),
@@ -81,7 +116,7 @@ impl ExposureTracker {
             }));
         }
         for loc in metric_locations {
-            meters.push(ExposureMeter::new(loc, Weighting::Wk, fs_hz)?);
+            meters.push(meter(loc)?);
             latches.push(None);
         }
         Ok(Self {

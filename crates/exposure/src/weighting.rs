@@ -83,6 +83,11 @@ pub(crate) use lanes::process_many;
 /// Highest sampling rate [`WeightingFilter::new`] accepts (Hz).
 pub const MAX_FS_HZ: f64 = 1_000_000.0;
 
+/// Lowest band-limiting corner [`WeightingFilter::band_limited`] lowers f2 to (Hz): the top
+/// of the 4–8 Hz region where Wk weights most and where the seated body's principal
+/// vertical resonances lie. Below it the weighted value would miss the band it is about.
+pub const MIN_BAND_LIMIT_HZ: f64 = 8.0;
+
 /// One of the ISO 2631-1 / ISO 8041-1 frequency weightings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Weighting {
@@ -193,12 +198,34 @@ impl Weighting {
         2.5 * self.params().f2_hz
     }
 
+    /// Lowest sampling rate [`WeightingFilter::band_limited`] accepts:
+    /// 2.5 × min(f2, [`MIN_BAND_LIMIT_HZ`]), i.e. 20 Hz for Wk, Wd, Wc, We, Wb (band limit
+    /// 8 Hz) and [`Weighting::min_fs_hz`] for Wf, whose band is never lowered.
+    pub fn min_band_limited_fs_hz(self) -> f64 {
+        2.5 * self.params().f2_hz.min(MIN_BAND_LIMIT_HZ)
+    }
+
+    /// The band-limiting low-pass corner [`WeightingFilter::band_limited`] uses at `fs_hz`
+    /// when it is below the ISO value: `Some(fs_hz / 2.5)` for `fs_hz < 2.5 f2`, `None` at
+    /// and above [`Weighting::min_fs_hz`] (the full band, the ISO design unchanged).
+    pub fn band_limit_hz(self, fs_hz: f64) -> Option<f64> {
+        (fs_hz < self.min_fs_hz()).then_some(fs_hz / 2.5)
+    }
+
     /// The frequency range `(lo, hi)` (Hz) from where `|W|` first rises to `floor` to where
     /// it last falls below it (to about 1e-12 relative), found on the analog response
     /// between `10⁻⁶ f1` and `10⁶ f2` (`floor` below the weighting's peak).
     pub fn range_above_hz(self, floor: f64) -> (f64, f64) {
-        let p = self.params();
-        let sections = self.sections();
+        self.range_above_hz_with_f2(floor, self.params().f2_hz)
+    }
+
+    /// [`Weighting::range_above_hz`] of the weighting with its band limit at `f2_hz`.
+    pub(crate) fn range_above_hz_with_f2(self, floor: f64, f2_hz: f64) -> (f64, f64) {
+        let p = WeightingParams {
+            f2_hz,
+            ..self.params()
+        };
+        let sections = self.sections_with_f2(f2_hz);
         let floor2 = floor * floor / (p.gain * p.gain);
         let above = |f: f64| sections.iter().map(|s| s.mag2(f)).product::<f64>() >= floor2;
         // A scan in one-third-octave steps (the weightings are smooth), then bisection
@@ -227,8 +254,18 @@ impl Weighting {
     }
 
     /// The analog sections of this weighting (gain not included).
+    #[cfg(test)]
     fn sections(self) -> Vec<AnalogSection> {
-        let p = self.params();
+        self.sections_with_f2(self.params().f2_hz)
+    }
+
+    /// The analog sections with the band-limiting low-pass corner at `f2_hz` (the ISO value
+    /// or a lowered band limit, see [`WeightingFilter::band_limited`]).
+    fn sections_with_f2(self, f2_hz: f64) -> Vec<AnalogSection> {
+        let p = WeightingParams {
+            f2_hz,
+            ..self.params()
+        };
         let w1 = TAU * p.f1_hz;
         let w2 = TAU * p.f2_hz;
         let w4 = TAU * p.f4_hz;
@@ -272,9 +309,15 @@ impl Weighting {
 
     /// Exact analog response `W(j 2π f)` as `(re, im)`.
     pub fn analog_complex(self, f_hz: f64) -> (f64, f64) {
+        self.analog_complex_with_f2(f_hz, self.params().f2_hz)
+    }
+
+    /// Exact analog response of the weighting with its band-limiting low-pass corner at
+    /// `f2_hz` instead of the ISO value, as `(re, im)`.
+    fn analog_complex_with_f2(self, f_hz: f64, f2_hz: f64) -> (f64, f64) {
         let s = Cx::new(0.0, TAU * f_hz);
         let h = self
-            .sections()
+            .sections_with_f2(f2_hz)
             .iter()
             .fold(Cx::ONE, |acc, sec| acc * sec.eval(s))
             .scale(self.params().gain);
@@ -363,6 +406,20 @@ pub enum Design {
     Bilinear,
 }
 
+/// Refuses a rate that is not a positive finite number or is above [`MAX_FS_HZ`].
+fn check_rate(fs_hz: f64) -> Result<(), ExposureError> {
+    if !fs_hz.is_finite() || fs_hz <= 0.0 {
+        return Err(ExposureError::InvalidSampleRate(fs_hz));
+    }
+    if fs_hz > MAX_FS_HZ {
+        return Err(ExposureError::SampleRateTooHigh {
+            fs_hz,
+            max_fs_hz: MAX_FS_HZ,
+        });
+    }
+    Ok(())
+}
+
 /// One digital second-order section, transposed direct form II.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Biquad {
@@ -408,6 +465,8 @@ pub struct WeightingFilter {
     weighting: Weighting,
     fs_hz: f64,
     design: Design,
+    /// The lowered band-limiting corner (Hz) of a band-limited filter; `None` at full band.
+    band_limit_hz: Option<f64>,
     /// Up to four sections; unused ones are identities (`b0 = 1`).
     sections: [Biquad; 4],
     n_sections: usize,
@@ -429,9 +488,7 @@ impl WeightingFilter {
     /// # Errors
     /// As [`WeightingFilter::new`].
     pub fn with_design(w: Weighting, fs_hz: f64, design: Design) -> Result<Self, ExposureError> {
-        if !fs_hz.is_finite() || fs_hz <= 0.0 {
-            return Err(ExposureError::InvalidSampleRate(fs_hz));
-        }
+        check_rate(fs_hz)?;
         if fs_hz < w.min_fs_hz() {
             return Err(ExposureError::SampleRateTooLow {
                 weighting: w.as_str(),
@@ -439,15 +496,48 @@ impl WeightingFilter {
                 min_fs_hz: w.min_fs_hz(),
             });
         }
-        if fs_hz > MAX_FS_HZ {
-            return Err(ExposureError::SampleRateTooHigh {
+        Ok(Self::designed(w, fs_hz, design, None))
+    }
+
+    /// Filter for `w` at `fs_hz` over the band the rate carries (opt-in; see the module
+    /// docs, "Band-limited design"): at and above [`Weighting::min_fs_hz`] exactly the
+    /// filter of [`WeightingFilter::new`], bit for bit, with
+    /// [`WeightingFilter::band_limit_hz`] `None`; below it the same cascade with the
+    /// band-limiting low-pass corner lowered from f2 to `f2' = fs_hz / 2.5` (40 Hz at
+    /// 100 Hz, 80 Hz at 200 Hz), reported by [`WeightingFilter::band_limit_hz`].
+    ///
+    /// Such a filter does not conform to ISO 8041-1 (it weights only `f1…f2'`): a value
+    /// computed with it must be marked as such (the `exposure` table's `band_limit_hz`).
+    ///
+    /// # Errors
+    /// [`ExposureError::InvalidSampleRate`] for a non-finite or non-positive rate,
+    /// [`ExposureError::BandLimitTooLow`] below [`Weighting::min_band_limited_fs_hz`]
+    /// (20 Hz for all but Wf), [`ExposureError::SampleRateTooHigh`] above [`MAX_FS_HZ`].
+    pub fn band_limited(w: Weighting, fs_hz: f64) -> Result<Self, ExposureError> {
+        check_rate(fs_hz)?;
+        if fs_hz < w.min_band_limited_fs_hz() {
+            return Err(ExposureError::BandLimitTooLow {
+                weighting: w.as_str(),
                 fs_hz,
-                max_fs_hz: MAX_FS_HZ,
+                min_fs_hz: w.min_band_limited_fs_hz(),
+                min_band_limit_hz: w.min_band_limited_fs_hz() / 2.5,
             });
         }
-        let analog = w.sections();
+        Ok(Self::designed(
+            w,
+            fs_hz,
+            Design::Matched,
+            w.band_limit_hz(fs_hz),
+        ))
+    }
+
+    /// The cascade for `w` at an accepted `fs_hz`, its band-limiting corner at
+    /// `band_limit_hz` or, for `None`, at the ISO f2.
+    fn designed(w: Weighting, fs_hz: f64, design: Design, band_limit_hz: Option<f64>) -> Self {
+        let f2_hz = band_limit_hz.unwrap_or(w.params().f2_hz);
+        let analog = w.sections_with_f2(f2_hz);
         let mut designed: Vec<Biquad> = match design {
-            Design::Matched => design::matched_design(w, fs_hz),
+            Design::Matched => design::matched_design(w, f2_hz, fs_hz),
             Design::Bilinear => analog.iter().map(|s| s.bilinear(2.0 * fs_hz)).collect(),
             Design::PrewarpedBilinear => analog
                 .iter()
@@ -464,13 +554,28 @@ impl WeightingFilter {
         let identity = Biquad::from_coeffs([1.0, 0.0, 0.0], [0.0, 0.0]);
         let mut sections = [identity; 4];
         sections[..designed.len()].copy_from_slice(&designed);
-        Ok(Self {
+        Self {
             weighting: w,
             fs_hz,
             design,
+            band_limit_hz,
             sections,
             n_sections: designed.len(),
-        })
+        }
+    }
+
+    /// The lowered band-limiting corner f2' (Hz) of a [`WeightingFilter::band_limited`]
+    /// filter below [`Weighting::min_fs_hz`]; `None` for the full ISO band.
+    pub fn band_limit_hz(&self) -> Option<f64> {
+        self.band_limit_hz
+    }
+
+    /// The analog response this filter was designed to: the weighting's, with the band
+    /// limit lowered to [`WeightingFilter::band_limit_hz`] if there is one (magnitude).
+    pub fn target_magnitude(&self, f_hz: f64) -> f64 {
+        let f2_hz = self.band_limit_hz.unwrap_or(self.weighting.params().f2_hz);
+        let (re, im) = self.weighting.analog_complex_with_f2(f_hz, f2_hz);
+        re.hypot(im)
     }
 
     /// The weighting this filter implements.

@@ -100,6 +100,7 @@ pub fn exposure_rows() -> Vec<ExposureRow> {
             crest_factor: 4.2,
             a8_m_s2: 0.01,
             source: wheelvib_exposure::alarm::ExposureSource::Model,
+            band_limit_hz: None,
         })
         .collect()
 }

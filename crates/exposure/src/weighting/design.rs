@@ -141,14 +141,16 @@ const FIT_POINTS: usize = 64;
 /// error; the tests hold what eight reach).
 const FIT_ROUNDS: usize = 8;
 
-/// Matched poles and cascade-fitted numerators for `w` at `fs_hz` (gain not included).
-pub(super) fn matched_design(w: Weighting, fs_hz: f64) -> Vec<Biquad> {
+/// Matched poles and cascade-fitted numerators for `w` with its band-limiting low-pass
+/// corner at `f2_hz` (the ISO value, or a lowered band limit) at `fs_hz` (gain not
+/// included).
+pub(super) fn matched_design(w: Weighting, f2_hz: f64, fs_hz: f64) -> Vec<Biquad> {
     type Grid = [f64; FIT_POINTS];
     let dt_s = 1.0 / fs_hz;
     let gain2 = w.params().gain * w.params().gain;
-    let analog = w.sections();
+    let analog = w.sections_with_f2(f2_hz);
     let ns = analog.len();
-    let (f_lo_hz, f_top_hz) = w.range_above_hz(0.01);
+    let (f_lo_hz, f_top_hz) = w.range_above_hz_with_f2(0.01, f2_hz);
     let f_hi_hz = f_top_hz.min(0.25 * fs_hz);
     let ratio = (f_hi_hz / f_lo_hz).powf(1.0 / (FIT_POINTS - 1) as f64);
 

@@ -801,3 +801,186 @@ fn least_squares_is_exact_on_badly_scaled_columns() {
         "{c1} {c2}"
     );
 }
+
+// ---- Band-limited design (`WeightingFilter::band_limited`) ----
+
+/// Rates below 2.5 × f2 that the band-limited design is checked at (Hz): its floor, the
+/// logger rates 100 and 200 Hz, odd rates between and just under the full-band minimum.
+const LOW_RATES_HZ: [f64; 9] = [20.0, 25.0, 50.0, 64.0, 100.0, 128.0, 200.0, 240.0, 249.9];
+
+/// Worst `|dB error|` of the digital against its own target (the weighting with f2 lowered
+/// to the filter's band limit) where the target is above −40 dB and `f < fs/4`.
+fn worst_db_error_to_target(filter: &WeightingFilter) -> (f64, f64) {
+    let w = filter.weighting();
+    let f2 = filter.band_limit_hz().unwrap_or(w.params().f2_hz);
+    let (lo, hi) = w.range_above_hz_with_f2(0.01, f2);
+    let hi = hi.min(0.249_999 * filter.fs_hz());
+    log_grid(lo, hi, 600)
+        .into_iter()
+        .map(|f| {
+            let e = db(filter.digital_response(f) / filter.target_magnitude(f));
+            (
+                if e.is_finite() {
+                    e.abs()
+                } else {
+                    f64::INFINITY
+                },
+                f,
+            )
+        })
+        .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+}
+
+#[test]
+fn band_limited_is_the_iso_filter_bit_for_bit_at_full_band_rates() {
+    for w in Weighting::ALL {
+        for fs in rates_for(w) {
+            let full = WeightingFilter::new(w, fs).unwrap();
+            let limited = WeightingFilter::band_limited(w, fs).unwrap();
+            assert_eq!(limited.band_limit_hz(), None, "{w} fs {fs}");
+            assert_eq!(limited, full, "{w} fs {fs}");
+            // Also its output, sample for sample.
+            let x = crate::bench_signal(2000, fs);
+            let (mut a, mut b) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+            full.clone().process(&x, &mut a);
+            limited.clone().process(&x, &mut b);
+            assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()));
+        }
+    }
+}
+
+#[test]
+fn band_limit_is_rate_over_2_5_below_the_full_band_minimum() {
+    for fs in LOW_RATES_HZ {
+        for w in [
+            Weighting::Wk,
+            Weighting::Wd,
+            Weighting::Wc,
+            Weighting::We,
+            Weighting::Wb,
+        ] {
+            let f = WeightingFilter::band_limited(w, fs).unwrap();
+            assert_eq!(f.band_limit_hz(), Some(fs / 2.5), "{w} fs {fs}");
+            assert_eq!(w.band_limit_hz(fs), Some(fs / 2.5));
+            // And the plain constructor still refuses the rate.
+            assert!(matches!(
+                WeightingFilter::new(w, fs),
+                Err(ExposureError::SampleRateTooLow { .. })
+            ));
+        }
+    }
+    let f = WeightingFilter::band_limited(Weighting::Wk, 100.0).unwrap();
+    assert_eq!(f.band_limit_hz(), Some(40.0));
+    let f = WeightingFilter::band_limited(Weighting::Wk, 200.0).unwrap();
+    assert_eq!(f.band_limit_hz(), Some(80.0));
+}
+
+#[test]
+fn band_limited_design_is_within_a_hundredth_of_a_db_of_its_target() {
+    // The same requirement as at full band, against the analog weighting with f2 lowered
+    // to fs/2.5: within 0.1 dB where it is above −40 dB and f < fs/4. The design holds it
+    // ten times over.
+    let mut worst: f64 = 0.0;
+    for w in [
+        Weighting::Wk,
+        Weighting::Wd,
+        Weighting::Wc,
+        Weighting::We,
+        Weighting::Wb,
+    ] {
+        for fs in LOW_RATES_HZ {
+            let (err, at) =
+                worst_db_error_to_target(&WeightingFilter::band_limited(w, fs).unwrap());
+            assert!(err <= 0.01, "{w} fs {fs}: {err:.5} dB at {at:.4} Hz");
+            worst = worst.max(err);
+        }
+    }
+    // The figure docs/weightings.md states (Wc at 50 Hz, 0.0067 dB; Wk at most 0.0053 dB).
+    assert!(worst <= 0.007, "worst {worst:.5} dB");
+}
+
+#[test]
+fn band_limited_wk_follows_the_iso_weighting_up_to_0_39_of_its_band_limit() {
+    // Against the unmodified ISO Wk: the lowered second-order Butterworth corner takes
+    // 10 lg(1 + (f/f2')⁴) dB off (less the little the ISO f2 takes), under 0.1 dB up to
+    // 0.39 f2' (15.6 Hz at 100 Hz, 31 Hz at 200 Hz) and 3 dB at f2'.
+    for fs in [100.0, 200.0] {
+        let filt = WeightingFilter::band_limited(Weighting::Wk, fs).unwrap();
+        let f2 = fs / 2.5;
+        for f in log_grid(0.5, 0.39 * f2, 200) {
+            let e = db(filt.digital_response(f) / Weighting::Wk.analog_magnitude(f));
+            assert!(e.abs() <= 0.1, "fs {fs} at {f:.3} Hz: {e:+.4} dB");
+        }
+        // At f2' the band-limiting corner is 3 dB down (against the ISO Wk there, whose
+        // own corner is far above).
+        let at_f2 = db(filt.target_magnitude(f2) / Weighting::Wk.analog_magnitude(f2));
+        let iso_lp = -10.0 * (1.0 + (f2 / 100.0).powi(4)).log10();
+        assert!(
+            (at_f2 - (-10.0 * 2f64.log10() - iso_lp)).abs() < 1e-9,
+            "{at_f2}"
+        );
+    }
+}
+
+#[test]
+fn band_limited_sine_gain_through_process_matches_the_target() {
+    for fs in [20.0, 100.0, 200.0] {
+        for f in [0.5, 1.0, 2.0, 4.0, 0.2 * fs, 0.24 * fs] {
+            let mut filt = WeightingFilter::band_limited(Weighting::Wk, fs).unwrap();
+            let n_settle = (30.0 * slowest_time_constant_s(Weighting::Wk) * fs) as usize;
+            let n_meas = ((40.0 * fs / f).round() as usize).max(4000);
+            let x: Vec<f64> = (0..n_settle + n_meas)
+                .map(|i| (TAU * f * i as f64 / fs).sin())
+                .collect();
+            let mut y = vec![0.0; x.len()];
+            filt.process(&x, &mut y);
+            let rms = |v: &[f64]| (v.iter().map(|a| a * a).sum::<f64>() / v.len() as f64).sqrt();
+            let gain = rms(&y[n_settle..]) / rms(&x[n_settle..]);
+            let e = db(gain / filt.digital_response(f));
+            assert!(e.abs() < 0.01, "fs {fs} f {f}: {e:+.5} dB");
+        }
+    }
+}
+
+#[test]
+fn band_limited_refuses_below_its_floor_and_never_lowers_wf() {
+    for w in [
+        Weighting::Wk,
+        Weighting::Wd,
+        Weighting::Wc,
+        Weighting::We,
+        Weighting::Wb,
+    ] {
+        assert_eq!(w.min_band_limited_fs_hz(), 20.0);
+        for fs in [19.99, 10.0, 1.0] {
+            let e = WeightingFilter::band_limited(w, fs).unwrap_err();
+            assert!(
+                matches!(e, ExposureError::BandLimitTooLow { min_fs_hz, .. } if min_fs_hz == 20.0),
+                "{w} {fs}: {e}"
+            );
+            let msg = e.to_string();
+            assert!(
+                msg.contains(&format!("{fs} Hz")) && msg.contains("8 Hz"),
+                "{msg}"
+            );
+        }
+    }
+    // Wf's band (0.08–0.63 Hz) is carried by any rate from 1.575 Hz: never lowered.
+    assert_eq!(
+        Weighting::Wf.min_band_limited_fs_hz(),
+        Weighting::Wf.min_fs_hz()
+    );
+    assert!(WeightingFilter::band_limited(Weighting::Wf, 1.0).is_err());
+    assert_eq!(
+        WeightingFilter::band_limited(Weighting::Wf, 1.575).unwrap(),
+        WeightingFilter::new(Weighting::Wf, 1.575).unwrap()
+    );
+    assert!(matches!(
+        WeightingFilter::band_limited(Weighting::Wk, f64::NAN),
+        Err(ExposureError::InvalidSampleRate(_))
+    ));
+    assert!(matches!(
+        WeightingFilter::band_limited(Weighting::Wk, 2.0 * MAX_FS_HZ),
+        Err(ExposureError::SampleRateTooHigh { .. })
+    ));
+}
