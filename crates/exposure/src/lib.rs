@@ -32,6 +32,7 @@
 //! | tolerance of a weighting 0.631–63.1 Hz (Wf 0.126–0.398 Hz) | +12 % / −11 % | ISO 8041-1 Tables 4, 5 |
 //! | accuracy asked of the digital weightings | ±0.1 dB where the weighting is above −40 dB and f < fs/4 | project requirement; met within 0.01 dB ([`weighting`]) |
 //! | lowest sampling rate | 2.5 × f2 (250 Hz for Wk, 1.575 Hz for Wf) | project decision ([`weighting`]) |
+//! | band-limited weighting below 2.5 × f2 | f2 lowered to fs/2.5, down to 20 Hz (f2' ≥ 8 Hz, [`MIN_BAND_LIMIT_HZ`]); not ISO 8041-conforming, rows carry `band_limit_hz` | project decision ([`WeightingFilter::band_limited`]) |
 //! | highest sampling rate | 1 MHz ([`MAX_FS_HZ`]) | project decision ([`weighting`]) |
 //! | running r.m.s. time constant τ | 1 s | ISO 2631-1 §6.3.1 (eq. 1 linear, eq. 2 exponential) |
 //! | crest factor flag | > 9 | ISO 2631-1 §6.2.1 |

@@ -58,7 +58,19 @@
 //! # Sampling-rate limits
 //! [`WeightingFilter::new`] refuses `fs_hz < 2.5 · f2` (250 Hz for Wk, Wd, Wc, We, Wb;
 //! 1.575 Hz for Wf) with [`ExposureError::SampleRateTooLow`]: below that the upper band
-//! limit is not represented and the weighted value would be silently biased. It refuses
+//! limit is not represented and the weighted value would be silently biased.
+//!
+//! # Band-limited design (opt-in)
+//! [`WeightingFilter::band_limited`] accepts rates below `2.5 · f2` by designing the same
+//! cascade with the band-limiting low-pass corner lowered to `f2' = fs / 2.5` (40 Hz at
+//! 100 Hz, 80 Hz at 200 Hz), reported by [`WeightingFilter::band_limit_hz`]; at and above
+//! `2.5 · f2` it returns the [`WeightingFilter::new`] filter bit for bit. Its floor is
+//! `2.5 ×` [`MIN_BAND_LIMIT_HZ`] = 20 Hz ([`ExposureError::BandLimitTooLow`] below; Wf is
+//! never lowered). Against its own target ([`WeightingFilter::target_magnitude`]) it meets
+//! the requirement above within 0.007 dB (Wk 0.0053 dB) from 20 to 250 Hz; against the ISO
+//! weighting it differs by the lowered corner, `−10 lg[(1 + (f/f2')⁴)/(1 + (f/f2)⁴)]`,
+//! under 0.1 dB up to `0.39 f2'`. Values computed with it are not ISO 8041-conforming and
+//! the crate's rows say so ([`crate::ExposureRow::band_limit_hz`]). It refuses
 //! `fs_hz > MAX_FS_HZ` (1 MHz) with [`ExposureError::SampleRateTooHigh`]: the error of
 //! double-precision biquad coefficients grows as `fs²` (Wf, whose poles are lowest, is
 //! 0.002 dB off at 1 MHz and 0.03 dB at 10 MHz), and the tests stop at 1 MHz.

@@ -263,6 +263,9 @@ pub struct RecordingReport {
     /// Tables not written by this run that were removed because they described another
     /// input or other settings.
     pub cleared: Vec<TableName>,
+    /// What the sinks said the user should know about a finished run (e.g. that its
+    /// weighted metrics are band-limited, not ISO 8041-conforming).
+    pub notes: Vec<String>,
 }
 
 /// Live counters of a batch, for a progress bar.
@@ -351,6 +354,7 @@ pub fn run_batch(
             reason,
             seconds: started.elapsed().as_secs_f64(),
             cleared,
+            notes: Vec::new(),
         };
         let stamp = (|| {
             let (fingerprint, size) = fingerprint(&rec.path)?;
@@ -432,11 +436,15 @@ pub fn run_batch(
         progress
             .bytes_done
             .fetch_add(bytes.saturating_sub(bytes_seen), Ordering::Relaxed);
+        let mut notes = Vec::new();
         let outcome = match (result, finished) {
             (Err(PipelineError::Interrupted), _) => Outcome::Interrupted,
             (Err(e), finished) => Outcome::Failed(crate::simulate::sink_stopped(e, finished)),
             (Ok(_), Err(e)) => Outcome::Failed(e.into()),
-            (Ok(done), Ok(_)) => Outcome::Done(done),
+            (Ok(done), Ok(sinks)) => {
+                notes = crate::runtime::sink_notes(&sinks);
+                Outcome::Done(done)
+            }
         };
         let cleared = match &outcome {
             Outcome::Done(_) => match clear_stale(&out_dir, &rec.id, &parquet, &stamp) {
@@ -445,7 +453,10 @@ pub fn run_batch(
             },
             _ => Vec::new(),
         };
-        report(outcome, reason, cleared)
+        RecordingReport {
+            notes,
+            ..report(outcome, reason, cleared)
+        }
     };
 
     std::thread::scope(|scope| {
@@ -502,6 +513,7 @@ pub fn run_batch(
                 reason: None,
                 seconds: 0.0,
                 cleared: Vec::new(),
+                notes: Vec::new(),
             })
         })
         .collect())

@@ -192,10 +192,12 @@ pub enum PipelineError {
     },
     /// An acceleration stream sampled too slowly.
     #[error(
-        "sampling rate {fs_hz} Hz is too low: at least {min_fs_hz} Hz is needed, 2.5 x the 100 Hz \
-         band limit of the ISO 2631-1 Wk weighting applied to every location (and the model takes \
-         its input as linear between samples, so content near half the rate would be \
-         misrepresented too); resample the record (--resample-hz) if interpolating it is acceptable"
+        "sampling rate {fs_hz} Hz is too low: at least {min_fs_hz} Hz is needed. Below 250 Hz \
+         the Wk weighting applied to every location covers only 0.4 Hz to rate/2.5, and at \
+         {fs_hz} Hz that band would end at {band_hz} Hz, under the 8 Hz needed to take in the \
+         4-8 Hz band where Wk and the seated body's vertical resonances peak. Resampling \
+         cannot help: interpolation adds nothing above the record's own Nyquist frequency",
+        band_hz = fs_hz / 2.5
     )]
     RateTooLow {
         /// The stream's rate.

@@ -43,7 +43,7 @@ mod sinks;
 pub use replay::default_trial;
 use replay::*;
 use sinks::*;
-pub use sinks::{SinkList, build_sink_list, build_sinks, sink_outputs, sink_warnings};
+pub use sinks::{SinkList, build_sink_list, build_sinks, sink_notes, sink_outputs, sink_warnings};
 
 /// Live counters of a run, for progress bars and status lines.
 #[derive(Debug, Default)]

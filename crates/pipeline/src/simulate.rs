@@ -19,14 +19,15 @@ pub struct InputOptions {
     pub resample_hz: Option<f64>,
 }
 
-/// The lowest sampling rate an acceleration-driven stream is solved at, and why.
+/// The lowest sampling rate an acceleration-driven stream is solved at, and why. From it
+/// up to 250 Hz the exposure weighting is band-limited to 0.4 Hz – rate/2.5.
 pub fn accel_min_rate() -> MinRate {
     MinRate {
-        hz: wheelvib_exposure::Weighting::Wk.min_fs_hz(),
-        reason: "2.5 x the 100 Hz band limit of the ISO 2631-1 Wk weighting that every exposure \
-                 location gets (and the model takes its input as linear between samples, so \
-                 content near half the rate would be misrepresented too); --resample-hz 250 \
-                 interpolates a slower record, adding nothing above its own Nyquist frequency"
+        hz: wheelvib_exposure::Weighting::Wk.min_band_limited_fs_hz(),
+        reason: "below 250 Hz the Wk exposure weighting covers only 0.4 Hz to rate/2.5, and \
+                 below 20 Hz that band would end under 8 Hz, short of the 4-8 Hz band where \
+                 Wk and the seated body's vertical resonances peak; resampling cannot help \
+                 (interpolation adds nothing above the record's own Nyquist frequency)"
             .into(),
     }
 }

@@ -335,6 +335,27 @@ impl StreamProcessor {
         let Some(d) = &self.driven else {
             return vec![("wheelvib.drive".into(), "road".into())];
         };
+        let mut meta = Self::driven_metadata(d);
+        if let Some(band_hz) = self.band_limit_hz() {
+            meta.extend(band_limit_metadata(band_hz));
+        }
+        meta
+    }
+
+    /// The upper band limit (Hz) the exposure weighting of this stream is lowered to, for
+    /// an acceleration-driven stream sampled below 250 Hz (2.5 × Wk's f2) once its rate is
+    /// known (two samples); `None` at full band.
+    pub fn band_limit_hz(&self) -> Option<f64> {
+        self.driven.as_ref()?;
+        let dt_s = match &self.running {
+            Some(r) => r.dt_s,
+            None if self.t_s.len() >= 2 => self.t_s[1] - self.t_s[0],
+            None => return None,
+        };
+        Weighting::Wk.band_limit_hz(1.0 / dt_s)
+    }
+
+    fn driven_metadata(d: &Driven) -> Vec<(String, String)> {
         let mut meta = vec![
             ("wheelvib.drive".into(), d.drive.clone()),
             ("wheelvib.offset_method".into(), d.offset.method().into()),
@@ -475,7 +496,9 @@ impl StreamProcessor {
         let solver = match &self.driven {
             None => Solver::new(&self.model, dt_s, init)?,
             Some(d) => {
-                let min_hz = Weighting::Wk.min_fs_hz();
+                // Below 2.5 x f2 the exposure weighting is band-limited (see
+                // `band_limit_hz`); below this floor nothing meaningful is left.
+                let min_hz = Weighting::Wk.min_band_limited_fs_hz();
                 if fs_hz < min_hz {
                     return Err(PipelineError::RateTooLow {
                         fs_hz,
@@ -500,12 +523,18 @@ impl StreamProcessor {
             .filter(|l| !self.cfg.alarm_locations.contains(l))
             .filter_map(|l| Some((l.as_str(), index(l)?)))
             .unzip();
-        let tracker = ExposureTracker::with_metric_locations(
-            &self.cfg.alarms,
-            fs_hz,
-            &alarm_locs,
-            &metric_locs,
-        )?;
+        // An acceleration-driven stream is weighted over the band its rate carries (the
+        // full ISO band at and above 250 Hz, the same filters as a road-driven one).
+        let tracker = if self.driven.is_some() {
+            ExposureTracker::band_limited(&self.cfg.alarms, fs_hz, &alarm_locs, &metric_locs)?
+        } else {
+            ExposureTracker::with_metric_locations(
+                &self.cfg.alarms,
+                fs_hz,
+                &alarm_locs,
+                &metric_locs,
+            )?
+        };
         let tracker_idx = self
             .cfg
             .alarm_locations
@@ -516,7 +545,7 @@ impl StreamProcessor {
         let measured_meters = schema
             .measured
             .iter()
-            .map(|m| ExposureMeter::new(m, Weighting::Wk, fs_hz))
+            .map(|m| ExposureMeter::band_limited(m, Weighting::Wk, fs_hz))
             .collect::<Result<Vec<_>, _>>()?;
         let window_rows = wheelvib_solver::window_rows(self.cfg.window_s, dt_s);
         self.running = Some(Running {
@@ -621,6 +650,20 @@ impl StreamProcessor {
         }
         Ok(out)
     }
+}
+
+/// The output metadata of a band-limited stream: the band limit and its note.
+fn band_limit_metadata(band_limit_hz: f64) -> [(String, String); 2] {
+    [
+        (
+            wheelvib_sink::BAND_LIMIT_KEY.into(),
+            format!("{band_limit_hz:?}"),
+        ),
+        (
+            wheelvib_sink::BAND_LIMIT_NOTE_KEY.into(),
+            wheelvib_sink::band_limit_note(band_limit_hz),
+        ),
+    ]
 }
 
 #[cfg(test)]

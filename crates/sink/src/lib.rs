@@ -55,6 +55,26 @@ use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
 pub use error::{SinkError, error_chain};
+
+/// Stream metadata key of a run whose exposure weighting was band-limited (an
+/// acceleration record sampled below 250 Hz): the upper band limit in Hz (e.g. `40.0`).
+/// Absent at full band. The Parquet sink adds the `exposure` table's `band_limit_hz`
+/// column exactly when it is present.
+pub const BAND_LIMIT_KEY: &str = "wheelvib.band_limit_hz";
+
+/// Stream metadata key of the human note that goes with [`BAND_LIMIT_KEY`] (weighted
+/// metrics cover 0.4–f2' Hz only: not an ISO 8041-conforming figure).
+pub const BAND_LIMIT_NOTE_KEY: &str = "wheelvib.band_limit_note";
+
+/// The note of [`BAND_LIMIT_NOTE_KEY`] for a band limit of `band_limit_hz`.
+pub fn band_limit_note(band_limit_hz: f64) -> String {
+    format!(
+        "weighted metrics (a_w, MTVV, VDV, crest factor, A(8)) cover 0.4-{band_limit_hz} Hz \
+         only, the band a record sampled at {fs} Hz carries (the full ISO 2631-1 band \
+         0.4-100 Hz needs 250 Hz): not an ISO 8041-conforming figure",
+        fs = 2.5 * band_limit_hz
+    )
+}
 pub use fanout::{DroppedSink, FanOut, OnError};
 pub use memory::{MemorySink, Recorded, RecordedStream};
 pub use parquet::{

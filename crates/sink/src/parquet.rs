@@ -26,7 +26,10 @@
 //! codec) and, in the `response` table, `wheelvib.response_decimation` (`none`, `peak` or
 //! `sample`, with `wheelvib.response_hz`, `wheelvib.response_stride` and
 //! `wheelvib.response_dt_s` when decimated); then the stream's own keys
-//! ([`StreamInfo::metadata`]).
+//! ([`StreamInfo::metadata`]), among them, for a band-limited run, [`crate::BAND_LIMIT_KEY`]
+//! and [`crate::BAND_LIMIT_NOTE_KEY`]: then the `exposure` table has a `band_limit_hz`
+//! column (absent at full band, so that full-band outputs are unchanged) and the sink's
+//! report carries the note.
 //!
 //! [`ParquetOptions::tables`] picks the tables written (the others get no folder), and
 //! [`ParquetOptions::response_decimation`] writes the response table at a lower rate
@@ -144,6 +147,8 @@ pub struct ParquetSink {
     closer: Arc<Closer>,
     /// Streams already closed (their parts may still be on their way to the disk).
     closed: std::collections::BTreeSet<StreamId>,
+    /// Notes for the report: the streams whose weighted metrics are band-limited.
+    notes: Vec<String>,
 }
 
 impl ParquetSink {
@@ -164,6 +169,7 @@ impl ParquetSink {
             finished: false,
             closer: Arc::new(Closer::new()),
             closed: std::collections::BTreeSet::new(),
+            notes: Vec::new(),
         }
     }
 
@@ -271,7 +277,7 @@ impl Sink for ParquetSink {
             col_f64("threshold"),
             col_str("message"),
         ];
-        let exposure_cols = vec![
+        let mut exposure_cols = vec![
             col_str("location"),
             col_f64("duration_s"),
             col_f64("aw_m_s2"),
@@ -281,6 +287,25 @@ impl Sink for ParquetSink {
             col_f64("a8_m_s2"),
             col_str("source"),
         ];
+        // A band-limited run (an acceleration record below 250 Hz) says so on every
+        // exposure row; a full-band run's table is as it always was.
+        let band_limited = info
+            .metadata
+            .iter()
+            .any(|(k, _)| k == crate::BAND_LIMIT_KEY);
+        if band_limited {
+            exposure_cols.push(col_f64("band_limit_hz"));
+        }
+        if let Some((_, note)) = info
+            .metadata
+            .iter()
+            .find(|(k, _)| k == crate::BAND_LIMIT_NOTE_KEY)
+        {
+            let note = format!("{}/{}: {note}", info.id.trial, info.id.chair);
+            if !self.notes.contains(&note) {
+                self.notes.push(note);
+            }
+        }
         let response_cols = schema
             .columns
             .iter()
@@ -343,6 +368,7 @@ impl Sink for ParquetSink {
             n_links: schema.n_links(),
             n_measured: schema.measured.len(),
             n_columns,
+            band_limited,
         };
         self.streams.insert(info.id.clone(), files);
         self.streams_begun += 1;
@@ -437,7 +463,9 @@ impl Sink for ParquetSink {
     }
 
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
-        let Some(t) = self.stream(id)?.exposure.as_mut() else {
+        let s = self.stream(id)?;
+        let band_limited = s.band_limited;
+        let Some(t) = s.exposure.as_mut() else {
             return Ok(());
         };
         for r in rows {
@@ -450,6 +478,10 @@ impl Sink for ParquetSink {
                 b[5].push_f64(r.crest_factor);
                 b[6].push_f64(r.a8_m_s2);
                 b[7].push_str(r.source.as_str());
+                if band_limited {
+                    // Every row of a band-limited stream has its band limit.
+                    b[8].push_f64(r.band_limit_hz.unwrap_or(f64::NAN));
+                }
             })?;
         }
         Ok(())
@@ -522,6 +554,7 @@ impl Sink for ParquetSink {
             streams: self.streams_begun,
             response_rows: self.response_rows,
             files: self.files.clone(),
+            notes: self.notes.clone(),
             ..SinkReport::default()
         })
     }
@@ -560,6 +593,8 @@ struct StreamFiles {
     n_links: usize,
     n_measured: usize,
     n_columns: usize,
+    /// The exposure table has the `band_limit_hz` column.
+    band_limited: bool,
 }
 
 impl StreamFiles {

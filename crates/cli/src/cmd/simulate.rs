@@ -484,6 +484,10 @@ fn finish_single(
                         .map(|r| format!(", Rerun in {}", r.display()))
                         .unwrap_or_default()
                 );
+                // E.g. weighted metrics band-limited by a low sampling rate.
+                for n in &r.notes {
+                    eprintln!("note: {n}");
+                }
             }
             Ok(())
         }
@@ -625,6 +629,11 @@ fn summarize(
             rate(samples, secs),
             a.out.display()
         );
+        for r in reports {
+            for n in &r.notes {
+                eprintln!("note: {}: {n}", recs[r.index].path.display());
+            }
+        }
     }
     if failed > 0 {
         let mut all_bad_input = true;

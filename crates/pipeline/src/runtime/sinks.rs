@@ -201,6 +201,21 @@ pub fn sink_warnings(report: &wheelvib_sink::SinkReport) -> Vec<String> {
     out
 }
 
+/// The notes of a sink report and of the sinks behind it (a fan-out), each once.
+pub fn sink_notes(report: &wheelvib_sink::SinkReport) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for n in report
+        .notes
+        .iter()
+        .chain(report.children.iter().flat_map(|c| c.notes.iter()))
+    {
+        if !out.contains(n) {
+            out.push(n.clone());
+        }
+    }
+    out
+}
+
 /// One sink's thread: applies every message to its fan-out of one sink. A sink dropped
 /// under `on_error = "drop"` leaves the fan-out empty; the loop keeps draining its queue
 /// so the solver never blocks on it.

@@ -281,10 +281,11 @@ fn wrong_inputs_are_refused_by_name() {
     assert!(e.to_string().contains("wheel_acc_m_s2"), "{e}");
 }
 
-/// Too slow for the Wk weighting: refused with the limit.
+/// Too slow for even a band-limited Wk weighting (10 Hz: its band would end at 4 Hz):
+/// refused with the limit.
 #[test]
 fn a_rate_below_the_limit_is_refused() {
-    let t: Vec<f64> = (0..50).map(|i| i as f64 / 100.0).collect();
+    let t: Vec<f64> = (0..50).map(|i| i as f64 / 10.0).collect();
     let v = vec![9.81; 50];
     let mut p = StreamProcessor::new(
         Arc::new(Model::paper()),
@@ -301,7 +302,12 @@ fn a_rate_below_the_limit_is_refused() {
     )
     .unwrap();
     let e = p.push(&chunk(&t, &v, &v)).unwrap_err();
-    assert!(matches!(e, PipelineError::RateTooLow { min_fs_hz, .. } if min_fs_hz == 250.0));
+    assert!(matches!(e, PipelineError::RateTooLow { min_fs_hz, .. } if min_fs_hz == 20.0));
+    assert!(
+        e.to_string().contains("10 Hz") && e.to_string().contains("8 Hz"),
+        "{e}"
+    );
+    assert!(!e.to_string().contains("--resample-hz"), "{e}");
 }
 
 /// A recording's kind against the drive: road under road, acceleration under a mass, and

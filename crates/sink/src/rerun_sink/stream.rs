@@ -354,12 +354,29 @@ impl StreamState {
         opts: &RerunOptions,
     ) -> Result<(), rerun::RecordingStreamError> {
         let a = &opts.alarms;
+        // A band-limited run (an acceleration record below 250 Hz) says so (nothing at full
+        // band, so that document is as it always was).
+        let meta = |key: &str| {
+            info.metadata
+                .iter()
+                .find(|(k, _)| k == key)
+                .map(|(_, v)| v.as_str())
+        };
+        let band = match (
+            meta(crate::BAND_LIMIT_KEY),
+            meta(crate::BAND_LIMIT_NOTE_KEY),
+        ) {
+            (Some(hz), Some(note)) => {
+                format!("**Band-limited exposure** (band limit {hz} Hz): {note}.\n\n")
+            }
+            _ => String::new(),
+        };
         let doc = format!(
             "# {trial} / {chair}\n\nSource: `{src}`  \nSample interval: {dt} s  \nwheelvib {ver}\n\n\
              Alarm levels: strain warning {sw}, critical {sc}; VDV action {va}, limit {vl} m/s^1.75; \
              projected A(8) action {aa}, limit {al} m/s² (EU 2002/44/EC).  \n\
              Side view: motion relative to the road magnified ×{k}, compressed to at most \
-             ±{cap} m drawn; plots decimated to {hz} Hz (Parquet keeps every sample).\n\n## Model parameters\n\n```toml\n{toml}\n```\n",
+             ±{cap} m drawn; plots decimated to {hz} Hz (Parquet keeps every sample).\n\n{band}## Model parameters\n\n```toml\n{toml}\n```\n",
             trial = info.id.trial,
             chair = info.id.chair,
             src = info.source,
