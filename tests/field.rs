@@ -238,7 +238,8 @@ fn bad_recordings_exit_2_and_write_nothing() {
     };
     let slow = {
         let l: Vec<String> = std::iter::once(lines[0].clone())
-            .chain((0..300).map(|i| format!("{:.3},1.0,9.8", i as f64 * 0.01)))
+            // 10 Hz: below the 20 Hz floor (100 Hz records are solved, band-limited).
+            .chain((0..300).map(|i| format!("{:.3},1.0,9.8", i as f64 * 0.1)))
             .collect();
         write("slow.csv", &l)
     };
@@ -249,7 +250,7 @@ fn bad_recordings_exit_2_and_write_nothing() {
         (mixed, "road_m", vec![]),
         (nan, "row", vec![]),
         (backwards, "row", vec![]),
-        (slow, "250", vec![]),
+        (slow, "20.000000 Hz", vec![]),
         (good.clone(), "front_tire", vec!["--drive", "front_tire"]),
     ];
     for (input, needle, drive) in cases {

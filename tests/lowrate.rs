@@ -300,3 +300,38 @@ fn a_record_below_20_hz_is_refused_naming_rate_and_reason() {
     assert!(!err.contains("--resample-hz"), "{err}");
     assert!(!out.join("exposure").exists());
 }
+
+/// One results folder holding a full-band run (no `band_limit_hz` column) and a
+/// band-limited one (with it): `wheelvib exposure` reads both.
+#[test]
+fn exposure_analytics_read_full_band_and_band_limited_runs_together() {
+    let dir = tmp();
+    let [r1000, _, r100] = write_records(dir.path());
+    let out = dir.path().join("out");
+    for (rec, trial) in [(&r1000, "2026-03-01_hi"), (&r100, "2026-03-02_lo")] {
+        let o = run(
+            &[
+                "simulate",
+                rec.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--trial",
+                trial,
+                "--chair",
+                "c1",
+                "--drive",
+                "seat",
+            ],
+            dir.path(),
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let o = run(&["exposure", out.to_str().unwrap(), "--json"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let text = v.to_string();
+    assert!(
+        text.contains("2026-03-01") && text.contains("2026-03-02"),
+        "{text}"
+    );
+}

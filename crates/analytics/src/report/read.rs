@@ -56,6 +56,10 @@ fn scan(dir: &Path, table: &'static str) -> Result<Option<LazyFrame>, AnalyticsE
         Field::new("trial".into(), DataType::String),
         Field::new("chair".into(), DataType::String),
     ]));
+    // The `exposure` table of a band-limited run (an acceleration record below 250 Hz) has
+    // a `band_limit_hz` column that full-band runs do not write: its files are scanned with
+    // that table's whole schema, a column a file lacks read as null.
+    let exposure = table == "exposure";
     let args = ScanArgsParquet {
         hive_options: HiveOptions {
             enabled: Some(true),
@@ -63,12 +67,30 @@ fn scan(dir: &Path, table: &'static str) -> Result<Option<LazyFrame>, AnalyticsE
             schema: Some(hive_schema),
             try_parse_dates: false,
         },
+        schema: exposure.then(exposure_schema),
+        allow_missing_columns: exposure,
         ..ScanArgsParquet::default()
     };
     let glob = format!("{}/**/*.parquet", root.display());
     LazyFrame::scan_parquet(PlRefPath::new(glob.as_str()), args)
         .map(Some)
         .map_err(pl(table))
+}
+
+/// Every column an `exposure` part can hold (`band_limit_hz` only in band-limited runs).
+fn exposure_schema() -> SchemaRef {
+    let f64_col = |n: &str| Field::new(n.into(), DataType::Float64);
+    Arc::new(Schema::from_iter([
+        Field::new("location".into(), DataType::String),
+        f64_col("duration_s"),
+        f64_col("aw_m_s2"),
+        f64_col("mtvv_m_s2"),
+        f64_col("vdv_m_s1_75"),
+        f64_col("crest_factor"),
+        f64_col("a8_m_s2"),
+        Field::new("source".into(), DataType::String),
+        f64_col("band_limit_hz"),
+    ]))
 }
 
 fn strs(df: &DataFrame, name: &str, table: &'static str) -> Result<Vec<String>, AnalyticsError> {
