@@ -367,6 +367,29 @@ fn every_logger_layout_goes_in_through_inspect_and_map() {
                 "{name}: {col}: worst {worst:e} (input precision {input_err:e}, peak {peak})"
             );
         }
+        if layout.triaxial() {
+            // The horizontal channels' exposure rows are Wd-weighted (ISO 2631-1 x, y).
+            let exp = read_table(&out, "exposure", "field", "c1", None);
+            let locs: Vec<String> = exp
+                .column("location")
+                .unwrap()
+                .str()
+                .unwrap()
+                .iter()
+                .map(|x| x.unwrap_or_default().to_string())
+                .collect();
+            let row = locs.iter().position(|l| l == "seat_x").unwrap();
+            let aw = column_f64(&exp, "aw_m_s2")[row];
+            let x = column_f64(&got, "measured_seat_x_acc_m_s2");
+            let want_aw = wheelvib_exposure::aw_batch(
+                &wheelvib_exposure::weighted_batch(wheelvib_exposure::Weighting::Wd, 500.0, &x)
+                    .unwrap(),
+            );
+            assert!(
+                (aw - want_aw).abs() <= 1e-9 * want_aw,
+                "{name}: seat_x a_w {aw} vs Wd {want_aw}"
+            );
+        }
         let o = run(
             &[
                 "inspect",

@@ -545,7 +545,18 @@ impl StreamProcessor {
         let measured_meters = schema
             .measured
             .iter()
-            .map(|m| ExposureMeter::band_limited(m, Weighting::Wk, fs_hz))
+            .map(|m| {
+                // A three-axis sensor's horizontal channels get ISO 2631-1's Wd, the
+                // vertical ones Wk.
+                let horizontal = wheelvib_ingest::accel::horizontal_base(m)
+                    .is_some_and(|base| self.model.mass_index(base).is_some());
+                let w = if horizontal {
+                    Weighting::Wd
+                } else {
+                    Weighting::Wk
+                };
+                ExposureMeter::band_limited(m, w, fs_hz)
+            })
             .collect::<Result<Vec<_>, _>>()?;
         let window_rows = wheelvib_solver::window_rows(self.cfg.window_s, dt_s);
         self.running = Some(Running {
