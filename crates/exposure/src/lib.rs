@@ -7,6 +7,8 @@
 //! - [`ExposureMeter`]: a_w, running r.m.s., MTVV, VDV, crest factor, A(8), MSDV and the
 //!   ISO 2631-1 flags for one location; the `*_batch` functions are the batch definitions.
 //! - [`AlarmConfig`] / [`AlarmEngine`]: thresholds and once-per-crossing hysteresis alarms.
+//! - [`SpinalDoseMeter`]: the ISO 2631-5:2018 multiple-shock spinal dose Dz, Sd and risk
+//!   factor R (see [`shock`]).
 //! - [`ExposureTracker`]: one stream's meters and alarms, producing the `exposure` and
 //!   `alarms` tables (described in the repository's `docs/outputs.md`).
 //!
@@ -48,6 +50,10 @@
 //! | strain warning | 0.10 | project default |
 //! | alarm hysteresis | clear below 0.95 × threshold | project default ([`engine`]) |
 //! | projected A(8) | a_w so far × √(daily_exposure_s / 8 h), default 8 h; watched from the end of the first 1 s | project definition ([`AlarmConfig::daily_exposure_s`], [`ExposureTracker`]) |
+//! | ISO 2631-5 seat-to-spine zero/poles, K with H(0) = 1 (gives 1.06 at 2 Hz, 1.54 at 5 Hz) | see [`shock::SPINE_POLES`] | ISO 2631-5:2018 Formula 1 |
+//! | Dz factor; mz male / female | 1.07; 0.029 / 0.025 MPa/(m/s²) | ISO 2631-5:2018 Formulae 2, 4 |
+//! | strength line Su = 6.75 − s·age, s male / female; static stress c | 0.052 / 0.039 MPa/yr; 0.25 MPa | ISO 2631-5:2018 Annex C (slope and c chosen to reproduce the worked example R = 1.22, [`shock`]) |
+//! | spinal-dose sampling rates | 200 Hz – 100 kHz | project decision ([`shock`]) |
 //!
 //! # Not-a-number
 //! The metrics never see NaN silently: the ingest layer refuses non-finite input, and every
@@ -57,12 +63,16 @@
 pub mod alarm;
 pub mod engine;
 pub mod meter;
+pub mod shock;
 pub mod tracker;
 pub mod weighting;
 
 pub use alarm::{Alarm, AlarmLevel, ExposureRow, ExposureSource, RunningExposure};
 pub use engine::{AlarmConfig, AlarmEngine};
 pub use meter::{ExposureMeter, Flags, window_len};
+pub use shock::{
+    InjuryCurve, Occupant, SHOCK_MAX_FS_HZ, SHOCK_MIN_FS_HZ, Sex, SpinalDose, SpinalDoseMeter,
+};
 pub use tracker::ExposureTracker;
 pub use weighting::{
     Design, MAX_FS_HZ, MIN_BAND_LIMIT_HZ, ThirdOctaveBand, Weighting, WeightingFilter,
@@ -134,6 +144,30 @@ pub enum ExposureError {
         field: &'static str,
         /// What is wrong.
         reason: String,
+    },
+    /// The sampling rate is outside what the ISO 2631-5 spinal-dose chain accepts.
+    #[error(
+        "ISO 2631-5 spinal dose needs a sampling rate from {min_fs_hz} Hz to {max_fs_hz} Hz \
+         (its 80 Hz low-pass needs more than 160 Hz), got {fs_hz} Hz"
+    )]
+    ShockSampleRate {
+        /// Rate asked for (Hz).
+        fs_hz: f64,
+        /// Lowest accepted rate (Hz).
+        min_fs_hz: f64,
+        /// Highest accepted rate (Hz).
+        max_fs_hz: f64,
+    },
+    /// A setting of the ISO 2631-5 evaluation (occupant, exposure, injury curve) is out of
+    /// range.
+    #[error("ISO 2631-5 setting {field} = {value}: {reason}")]
+    InvalidShockSetting {
+        /// Field name.
+        field: &'static str,
+        /// Value given.
+        value: f64,
+        /// What is wrong.
+        reason: &'static str,
     },
     /// Input slices of different lengths.
     #[error("{what}: expected {expected} samples, got {got}")]

@@ -1,0 +1,430 @@
+use super::*;
+
+fn male_example() -> Occupant {
+    Occupant {
+        sex: Sex::Male,
+        age_start_years: 20.0,
+        years: 20,
+        days_per_year: 120.0,
+    }
+}
+
+/// Deterministic uniform noise in [-1, 1) (64-bit LCG, top bits).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+}
+
+/// 60 s at `fs_hz` of curb drops: half-sine pulses of 30–60 m/s², 50–100 ms, every 2 s,
+/// on a ±0.3 m/s² noise floor.
+fn curb_drops(fs_hz: f64, seconds: f64) -> Vec<f64> {
+    let n = (seconds * fs_hz) as usize;
+    let mut rng = Lcg(12345);
+    let mut x: Vec<f64> = (0..n).map(|_| 0.3 * rng.next()).collect();
+    let mut k = 0usize;
+    let mut t0_s = 1.0;
+    while t0_s + 0.1 < seconds - 1.0 {
+        let amp = 30.0 + 30.0 * ((k * 7) % 11) as f64 / 10.0;
+        let dur_s = 0.05 + 0.05 * ((k * 3) % 5) as f64 / 4.0;
+        let i0 = (t0_s * fs_hz) as usize;
+        let len = (dur_s * fs_hz) as usize;
+        for j in 0..=len {
+            x[i0 + j] += amp * (PI * j as f64 / len as f64).sin();
+        }
+        k += 1;
+        t0_s += 2.0;
+    }
+    x
+}
+
+#[test]
+fn annex_c_worked_example() {
+    // The example gives five spinal peaks of 40 m/s²; with td = tm, Dzd = Dz.
+    let dz = dz_from_peaks_m_s2(&[40.0; 5]);
+    assert!((dz - 55.97).abs() < 0.005, "Dz {dz}");
+    let dzd = dzd_m_s2(dz, 10.0, 10.0).unwrap();
+    assert_eq!(dzd, dz);
+    let sd = sd_mpa(dzd, Sex::Male);
+    assert!((sd - 1.62).abs() < 0.005, "Sd {sd}");
+    let r = r_factor(sd, &male_example()).unwrap();
+    assert!((r - 1.22).abs() < 0.005, "R {r}");
+    // The 2004 strength line (slope 0.066) does not reproduce it, with or without c.
+    let r_2004 = |c: f64| {
+        (1..=20)
+            .map(|i| (sd * 120f64.powf(1.0 / 6.0) / (6.75 - 0.066 * (20.0 + i as f64) - c)).powi(6))
+            .sum::<f64>()
+            .powf(1.0 / 6.0)
+    };
+    assert!((r_2004(0.25) - 1.22).abs() > 0.1 && (r_2004(0.0) - 1.22).abs() > 0.05);
+}
+
+#[test]
+fn dz_formula_scaling() {
+    // Dz of one peak is 1.07 × the peak; Dzd scales as (td/tm)^(1/6).
+    assert!((dz_from_peaks_m_s2(&[10.0]) - 10.7).abs() < 1e-12);
+    let d = dzd_m_s2(10.0, 64.0, 1.0).unwrap();
+    assert!((d - 20.0).abs() < 1e-12);
+    assert!((sd_mpa(10.0, Sex::Female) - 0.25).abs() < 1e-15);
+}
+
+#[test]
+fn weibull_curve_is_analytic() {
+    let c = InjuryCurve::new(1.5, 3.0).unwrap();
+    assert_eq!(c.probability(0.0), 0.0);
+    assert!((c.probability(1.5) - (1.0 - (-1.0f64).exp())).abs() < 1e-15);
+    let r = 1.22f64;
+    assert!((c.probability(r) - (1.0 - (-(r / 1.5).powi(3)).exp())).abs() < 1e-15);
+}
+
+#[test]
+fn analog_normalisation_matches_the_standard() {
+    assert!((spine_magnitude_analog(0.0) - 1.0).abs() < 1e-15);
+    let h2 = spine_magnitude_analog(2.0);
+    let h5 = spine_magnitude_analog(5.0);
+    assert!((h2 - 1.06).abs() < 0.005, "|H(2)| {h2}");
+    assert!((h5 - 1.54).abs() < 0.005, "|H(5)| {h5}");
+    let (re, im) = spine_response_analog(5.0);
+    assert!(((re * re + im * im).sqrt() - h5).abs() < 1e-14);
+}
+
+fn digital_mag(m: &SpinalDoseMeter, f_hz: f64) -> f64 {
+    let (re, im) = m.spine_response_digital(f_hz);
+    (re * re + im * im).sqrt()
+}
+
+#[test]
+fn digital_matches_the_standard_at_1khz() {
+    let m = SpinalDoseMeter::new(1000.0).unwrap();
+    for (f, want) in [(2.0, 1.06), (5.0, 1.54)] {
+        let d = digital_mag(&m, f);
+        assert!(
+            (d / spine_magnitude_analog(f) - 1.0).abs() < 1e-3,
+            "{f} Hz: {d}"
+        );
+        assert!((d / want - 1.0).abs() < 0.01, "{f} Hz: {d}");
+    }
+    assert!((digital_mag(&m, 0.0) - 1.0).abs() < 1e-12);
+}
+
+/// Worst errors over a log grid 0.5–`f_hi_hz`: (relative magnitude, |Δ|H|| / peak,
+/// |ΔH| / peak).
+fn errors(fs_hz: f64, f_hi_hz: f64) -> (f64, f64, f64) {
+    let m = SpinalDoseMeter::new(fs_hz).unwrap();
+    let peak = 1.6;
+    let n = 2000;
+    let (mut rel, mut abs, mut cx) = (0f64, 0f64, 0f64);
+    for i in 0..=n {
+        let f = 0.5 * (f_hi_hz / 0.5f64).powf(i as f64 / n as f64);
+        let a = spine_analog_cx(f);
+        let (re, im) = m.spine_response_digital(f);
+        let d = Cx::new(re, im);
+        rel = rel.max((d.norm() / a.norm() - 1.0).abs());
+        abs = abs.max((d.norm() - a.norm()).abs() / peak);
+        cx = cx.max((d - a).norm() / peak);
+    }
+    (rel, abs, cx)
+}
+
+#[test]
+fn digital_accuracy_against_analog() {
+    // 1 kHz: as documented in the module.
+    let (rel50, _, _) = errors(1000.0, 50.0);
+    assert!(rel50 < 0.0035, "rel to 50 Hz {rel50}");
+    let (_, abs80, cx80) = errors(1000.0, 80.0);
+    assert!(abs80 < 0.001, "abs to 80 Hz {abs80}");
+    assert!(cx80 < 0.01, "complex to 80 Hz {cx80}");
+    // 5 kHz: error falls as fs⁻².
+    let (rel40, _, _) = errors(5000.0, 40.0);
+    assert!(rel40 < 2e-4, "5 kHz rel to 40 Hz {rel40}");
+    let (rel80, _, _) = errors(5000.0, 80.0);
+    assert!(rel80 < 0.005, "5 kHz rel to 80 Hz {rel80}");
+    // 200 Hz: 1 % holds to 15 Hz.
+    let (rel15, _, _) = errors(200.0, 15.0);
+    assert!(rel15 < 0.01, "200 Hz rel to 15 Hz {rel15}");
+    // 100 kHz: the filter stays accurate at the top rate.
+    let (rel_top, _, _) = errors(100_000.0, 80.0);
+    assert!(rel_top < 1e-4, "100 kHz rel {rel_top}");
+}
+
+#[test]
+fn steady_sine_through_the_meter() {
+    // Amplitude-1 sine at 5 Hz: every steady peak of Az is |H(5 Hz)| (conditioning ≈ 1).
+    let fs = 1000.0;
+    let mut m = SpinalDoseMeter::new(fs).unwrap();
+    let x: Vec<f64> = (0..20_000)
+        .map(|i| (TAU * 5.0 * i as f64 / fs).sin())
+        .collect();
+    m.push(&x[..10_000]);
+    let mut settled = m.clone();
+    settled.sum6_m6_s12 = 0.0;
+    settled.max_peak_m_s2 = 0.0;
+    settled.peak_count = 0;
+    settled.push(&x[10_000..]);
+    let want = spine_magnitude_analog(5.0);
+    assert!((settled.max_peak_m_s2() / want - 1.0).abs() < 0.01);
+    let count = settled.peak_count();
+    assert!((49..=50).contains(&count), "{count}");
+    let dz_want = 1.07 * want * (count as f64).powf(1.0 / 6.0);
+    assert!((settled.dz_m_s2() / dz_want - 1.0).abs() < 0.01);
+    assert!(!m.applies());
+}
+
+#[test]
+fn chunking_is_bit_identical() {
+    let fs = 1000.0;
+    let x = curb_drops(fs, 20.0);
+    let mut whole = SpinalDoseMeter::new(fs).unwrap();
+    whole.push(&x);
+    for chunk in [1usize, 7, 333, 1000, 4096] {
+        let mut m = SpinalDoseMeter::new(fs).unwrap();
+        for c in x.chunks(chunk) {
+            m.push(c);
+        }
+        assert_eq!(
+            m.dz_m_s2().to_bits(),
+            whole.dz_m_s2().to_bits(),
+            "chunk {chunk}"
+        );
+        assert_eq!(m.peak_count(), whole.peak_count());
+        assert_eq!(m.max_peak_m_s2().to_bits(), whole.max_peak_m_s2().to_bits());
+        assert_eq!(m, whole);
+    }
+    // Irregular chunks.
+    let mut m = SpinalDoseMeter::new(fs).unwrap();
+    let mut rng = Lcg(7);
+    let mut i = 0;
+    while i < x.len() {
+        let len = (((rng.next() + 1.0) * 500.0) as usize).clamp(0, x.len() - i);
+        m.push(&x[i..i + len]);
+        i += len;
+    }
+    assert_eq!(m.dz_m_s2().to_bits(), whole.dz_m_s2().to_bits());
+}
+
+#[test]
+fn batch_peaks_match_streaming_peaks() {
+    let az = [0.0, 1.0, 3.0, 2.0, -1.0, -2.0, 0.5, 0.0, 4.0, 5.0];
+    // Half-cycles: [1, 3, 2] closes at -1; [0.5] closes at 0.0; [4, 5] stays open.
+    assert_eq!(positive_half_cycle_peaks(&az), vec![3.0, 0.5]);
+}
+
+/// In-place iterative radix-2 FFT; `inverse` uses e^{+j…} and divides by n.
+fn fft(x: &mut [Cx], inverse: bool) {
+    let n = x.len();
+    let mut j = 0;
+    for i in 1..n {
+        let mut bit = n >> 1;
+        while j & bit != 0 {
+            j ^= bit;
+            bit >>= 1;
+        }
+        j |= bit;
+        if i < j {
+            x.swap(i, j);
+        }
+    }
+    let sign = if inverse { 1.0 } else { -1.0 };
+    let mut len = 2;
+    while len <= n {
+        let w = Cx::from_polar(1.0, sign * TAU / len as f64);
+        for start in (0..n).step_by(len) {
+            let mut wk = Cx::ONE;
+            for k in 0..len / 2 {
+                let u = x[start + k];
+                let v = x[start + k + len / 2] * wk;
+                x[start + k] = u + v;
+                x[start + k + len / 2] = u - v;
+                wk *= w;
+            }
+        }
+        len <<= 1;
+    }
+    if inverse {
+        let s = 1.0 / n as f64;
+        x.iter_mut().for_each(|v| *v *= s);
+    }
+}
+
+#[test]
+fn fft_round_trip() {
+    let mut rng = Lcg(3);
+    let x: Vec<Cx> = (0..64).map(|_| Cx::new(rng.next(), rng.next())).collect();
+    let mut y = x.clone();
+    fft(&mut y, false);
+    // Against a plain DFT.
+    for (k, yk) in y.iter().enumerate() {
+        let d: Cx = x
+            .iter()
+            .enumerate()
+            .map(|(i, xi)| xi * Cx::from_polar(1.0, -TAU * (i * k) as f64 / 64.0))
+            .sum();
+        assert!((d - yk).norm() < 1e-12);
+    }
+    fft(&mut y, true);
+    for (a, b) in x.iter().zip(&y) {
+        assert!((a - b).norm() < 1e-14);
+    }
+}
+
+#[test]
+fn streaming_matches_fft_of_formula_1() {
+    let fs = 1000.0;
+    let x = curb_drops(fs, 60.0);
+    let mut m = SpinalDoseMeter::new(fs).unwrap();
+    m.push(&x);
+    assert!(m.applies());
+    assert!(m.max_seat_abs_m_s2() > 30.0);
+
+    // Batch: the same conditioning, then H(jω) of Formula 1 applied to the spectrum.
+    let mut cond = Conditioner::new(fs);
+    let n = 1 << 16; // 65.5 s: 5.5 s of zeros after the record against wrap-around
+    let mut spec: Vec<Cx> = (0..n)
+        .map(|i| Cx::from(if i < x.len() { cond.step(x[i]) } else { 0.0 }))
+        .collect();
+    fft(&mut spec, false);
+    for (k, v) in spec.iter_mut().enumerate() {
+        let kk = if k <= n / 2 {
+            k as f64
+        } else {
+            k as f64 - n as f64
+        };
+        *v *= spine_analog_cx(kk * fs / n as f64);
+    }
+    fft(&mut spec, true);
+    let az: Vec<f64> = spec[..x.len()].iter().map(|v| v.re).collect();
+    let peaks = positive_half_cycle_peaks(&az);
+    let dz_batch = dz_from_peaks_m_s2(&peaks);
+    let max_batch = peaks.iter().copied().fold(0.0, f64::max);
+    let rel = m.dz_m_s2() / dz_batch - 1.0;
+    assert!(
+        rel.abs() < 0.01,
+        "streaming {} batch {dz_batch}",
+        m.dz_m_s2()
+    );
+    // Reached: 5.5e-5; kept as a regression bound.
+    assert!(rel.abs() < 1e-3, "{rel}");
+    assert!((m.max_peak_m_s2() / max_batch - 1.0).abs() < 0.01);
+    assert!(dz_batch > 60.0, "{dz_batch}");
+    eprintln!(
+        "Dz streaming {} batch {} (rel {rel:.2e}), peaks {} / {}",
+        m.dz_m_s2(),
+        dz_batch,
+        m.peak_count(),
+        peaks.len()
+    );
+}
+
+#[test]
+fn report_combines_the_formulas() {
+    let fs = 1000.0;
+    let x = curb_drops(fs, 60.0);
+    let mut m = SpinalDoseMeter::new(fs).unwrap();
+    m.push(&x);
+    let occ = male_example();
+    let curve = InjuryCurve::new(1.5, 3.0).unwrap();
+    let d = m.report(&occ, 4.0 * 3600.0, Some(&curve)).unwrap();
+    assert_eq!(d.dz_m_s2, m.dz_m_s2());
+    let dzd = m.dz_m_s2() * (4.0 * 3600.0 / 60.0f64).powf(1.0 / 6.0);
+    assert!((d.dzd_m_s2 / dzd - 1.0).abs() < 1e-14);
+    assert!((d.sd_mpa - 0.029 * dzd).abs() < 1e-12);
+    assert_eq!(d.r_factor, r_factor(d.sd_mpa, &occ).unwrap());
+    assert_eq!(d.p_injury, Some(curve.probability(d.r_factor)));
+    assert!(d.applies);
+    assert_eq!(m.report(&occ, 3600.0, None).unwrap().p_injury, None);
+}
+
+fn shock_err(e: ExposureError) -> (&'static str, f64) {
+    match e {
+        ExposureError::InvalidShockSetting { field, value, .. } => (field, value),
+        other => panic!("unexpected {other:?}"),
+    }
+}
+
+#[test]
+fn bad_settings_name_field_and_value() {
+    for fs in [150.0, 199.9, 200_001.0] {
+        let e = SpinalDoseMeter::new(fs).unwrap_err();
+        assert!(matches!(e, ExposureError::ShockSampleRate { fs_hz, .. } if fs_hz == fs));
+        assert!(e.to_string().contains(&fs.to_string()), "{e}");
+    }
+    assert!(matches!(
+        SpinalDoseMeter::new(f64::NAN),
+        Err(ExposureError::InvalidSampleRate(_))
+    ));
+    assert!(SpinalDoseMeter::new(200.0).is_ok() && SpinalDoseMeter::new(100_000.0).is_ok());
+
+    let ok = male_example();
+    let cases = [
+        (
+            Occupant {
+                age_start_years: -1.0,
+                ..ok
+            },
+            "age_start_years",
+            -1.0,
+        ),
+        (Occupant { years: 0, ..ok }, "years", 0.0),
+        (
+            Occupant {
+                days_per_year: 0.0,
+                ..ok
+            },
+            "days_per_year",
+            0.0,
+        ),
+        (
+            Occupant {
+                days_per_year: 400.0,
+                ..ok
+            },
+            "days_per_year",
+            400.0,
+        ),
+        (
+            Occupant {
+                age_start_years: 100.0,
+                years: 30,
+                ..ok
+            },
+            "age_start_years + years",
+            130.0,
+        ),
+    ];
+    for (occ, field, value) in cases {
+        let e = occ.validate().unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains(field) && msg.contains(&value.to_string()),
+            "{msg}"
+        );
+        assert_eq!(shock_err(e), (field, value));
+        assert_eq!(shock_err(r_factor(1.0, &occ).unwrap_err()), (field, value));
+    }
+
+    let m = SpinalDoseMeter::new(1000.0).unwrap();
+    // No samples pushed: tm = 0.
+    assert_eq!(
+        shock_err(m.report(&ok, 3600.0, None).unwrap_err()),
+        ("measured_s", 0.0)
+    );
+    let mut m = m;
+    m.push(&[0.0; 10]);
+    assert_eq!(
+        shock_err(m.report(&ok, -5.0, None).unwrap_err()),
+        ("daily_exposure_s", -5.0)
+    );
+    assert_eq!(
+        shock_err(InjuryCurve::new(0.0, 1.0).unwrap_err()),
+        ("alpha", 0.0)
+    );
+    assert_eq!(
+        shock_err(InjuryCurve::new(1.0, -2.0).unwrap_err()),
+        ("beta", -2.0)
+    );
+}
