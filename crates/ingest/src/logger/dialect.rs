@@ -674,39 +674,50 @@ pub fn detect(head: &[u8], overrides: &DialectOverrides) -> Result<Detected, Dia
 /// One data record of a [`LoggerCsv`], borrowed until the next read.
 #[derive(Debug, Clone, Copy)]
 pub struct RecordRef<'a> {
-    record: &'a ByteRecord,
+    fields: Fields<'a>,
     line: u64,
+}
+
+/// Where a record's fields are: byte ranges of its line (a line without quotes, split in
+/// place), or an unquoted copy (a line with quoted fields).
+#[derive(Debug, Clone, Copy)]
+enum Fields<'a> {
+    Ranges(&'a [u8], &'a [(usize, usize)]),
+    Record(&'a ByteRecord),
 }
 
 impl<'a> RecordRef<'a> {
     /// Number of fields (without the empty field of a trailing delimiter).
     pub fn len(&self) -> usize {
-        self.record.len()
+        match self.fields {
+            Fields::Ranges(_, r) => r.len(),
+            Fields::Record(r) => r.len(),
+        }
     }
 
     /// Whether the record has no fields.
     pub fn is_empty(&self) -> bool {
-        self.record.is_empty()
+        self.len() == 0
     }
 
     /// Field `i` as raw bytes, if present.
+    #[inline]
     pub fn get(&self, i: usize) -> Option<&'a [u8]> {
-        self.record.get(i)
+        match self.fields {
+            Fields::Ranges(line, r) => r.get(i).map(|&(a, b)| &line[a..b]),
+            Fields::Record(r) => r.get(i),
+        }
     }
 
     /// The fields in order.
-    pub fn iter(&self) -> csv::ByteRecordIter<'a> {
-        self.record.iter()
+    pub fn iter(&self) -> impl Iterator<Item = &'a [u8]> + 'a {
+        let this = *self;
+        (0..self.len()).filter_map(move |i| this.get(i))
     }
 
     /// 1-based line of the record in the file (for error messages).
     pub fn line(&self) -> u64 {
         self.line
-    }
-
-    /// The underlying record.
-    pub fn record(&self) -> &'a ByteRecord {
-        self.record
     }
 }
 
@@ -728,6 +739,10 @@ pub struct LoggerCsv<R: Read> {
     /// Unquoted text of a quoted field.
     scratch: Vec<u8>,
     record: ByteRecord,
+    /// Field ranges of the current line, when it has no quotes.
+    ranges: Vec<(usize, usize)>,
+    /// Whether the current record is in `record` (its line had quotes).
+    quoted: bool,
     /// Raw lines consumed so far.
     lines_read: u64,
     /// 1-based file line where the current record starts.
@@ -766,6 +781,8 @@ impl<R: Read> LoggerCsv<R> {
             line_buf: Vec::new(),
             scratch: Vec::new(),
             record: ByteRecord::new(),
+            ranges: Vec::new(),
+            quoted: false,
             lines_read: 0,
             record_line: 0,
             pending: false,
@@ -786,7 +803,9 @@ impl<R: Read> LoggerCsv<R> {
                 this.units = Some(this.decoded_fields());
             }
         } else if this.next_raw()? {
-            this.header = (1..=this.record.len()).map(|i| format!("col{i}")).collect();
+            this.header = (1..=this.field_count())
+                .map(|i| format!("col{i}"))
+                .collect();
             this.pending = true;
         }
         Ok(this)
@@ -814,18 +833,37 @@ impl<R: Read> LoggerCsv<R> {
         } else if !self.next_raw()? {
             return Ok(None);
         }
+        let fields = if self.quoted {
+            Fields::Record(&self.record)
+        } else {
+            Fields::Ranges(&self.line_buf, &self.ranges)
+        };
         Ok(Some(RecordRef {
-            record: &self.record,
+            fields,
             line: self.record_line,
         }))
     }
 
     /// Fields of the current record, decoded and trimmed.
+    /// Fields of the current record.
+    fn field_count(&self) -> usize {
+        if self.quoted {
+            self.record.len()
+        } else {
+            self.ranges.len()
+        }
+    }
+
     fn decoded_fields(&self) -> Vec<String> {
-        self.record
-            .iter()
-            .map(|f| self.dialect.encoding.decode(f).trim().to_owned())
-            .collect()
+        let decode = |f: &[u8]| self.dialect.encoding.decode(f).trim().to_owned();
+        if self.quoted {
+            self.record.iter().map(decode).collect()
+        } else {
+            self.ranges
+                .iter()
+                .map(|&(a, b)| decode(&self.line_buf[a..b]))
+                .collect()
+        }
     }
 
     /// Reads the next record (skipping empty and comment lines) into `self.record`;
@@ -838,8 +876,9 @@ impl<R: Read> LoggerCsv<R> {
             }
             self.lines_read += 1;
             let start_line = self.lines_read;
+            let has_quote = memchr_quote(&self.line_buf);
             // A quoted field may continue on the next line.
-            while quote_open(&self.line_buf) {
+            while has_quote && quote_open(&self.line_buf) {
                 if self.input.read_until(b'\n', &mut self.line_buf)? == 0 {
                     break;
                 }
@@ -858,20 +897,69 @@ impl<R: Read> LoggerCsv<R> {
             {
                 continue;
             }
-            split_into(
-                line,
-                self.dialect.delimiter,
-                &mut self.record,
-                &mut self.scratch,
-            );
-            let n = self.record.len();
-            if self.dialect.trailing_delimiter && n > 1 && self.record.get(n - 1) == Some(b"") {
-                self.record.truncate(n - 1);
+            if has_quote {
+                split_into(
+                    line,
+                    self.dialect.delimiter,
+                    &mut self.record,
+                    &mut self.scratch,
+                );
+                let n = self.record.len();
+                if self.dialect.trailing_delimiter && n > 1 && self.record.get(n - 1) == Some(b"") {
+                    self.record.truncate(n - 1);
+                }
+                self.quoted = true;
+            } else {
+                split_ranges(line, self.dialect.delimiter, &mut self.ranges);
+                let n = self.ranges.len();
+                if self.dialect.trailing_delimiter
+                    && n > 1
+                    && self.ranges[n - 1].0 == self.ranges[n - 1].1
+                {
+                    self.ranges.truncate(n - 1);
+                }
+                self.quoted = false;
             }
             self.record_line = start_line;
             return Ok(true);
         }
     }
+}
+
+/// Whether a line holds a double quote at all (most logger lines do not: they are split in
+/// place, without copying their fields).
+fn memchr_quote(line: &[u8]) -> bool {
+    memchr::memchr(b'"', line).is_some()
+}
+
+/// Splits a line without quotes into byte ranges of its fields, with the rules of
+/// [`split_into`].
+fn split_ranges(line: &[u8], delimiter: u8, ranges: &mut Vec<(usize, usize)>) {
+    ranges.clear();
+    if delimiter == b' ' {
+        let mut i = 0;
+        while i < line.len() {
+            while line.get(i) == Some(&b' ') {
+                i += 1;
+            }
+            if i == line.len() {
+                break;
+            }
+            let end = line[i..]
+                .iter()
+                .position(|&b| b == b' ')
+                .map_or(line.len(), |p| i + p);
+            ranges.push((i, end));
+            i = end;
+        }
+        return;
+    }
+    let mut start = 0;
+    for i in memchr::memchr_iter(delimiter, line) {
+        ranges.push((start, i));
+        start = i + 1;
+    }
+    ranges.push((start, line.len()));
 }
 
 /// Whether a line ends inside a double-quoted field (an odd number of quotes).

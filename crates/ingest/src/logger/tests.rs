@@ -826,7 +826,7 @@ fn one_hour_1khz_deltas_constant_memory() {
         t_s = conv.push(rec.get(0).unwrap(), b'.').unwrap();
         sum_z += parse_number(rec.get(3).unwrap(), b'.').unwrap();
         n += 1;
-        let ptr = rec.record().as_slice().as_ptr();
+        let ptr = rec.get(0).unwrap().as_ptr();
         if n == 10 {
             buffer = Some(ptr);
         } else if n > 10 {
