@@ -631,8 +631,7 @@ fn guess_map(
                 toml_str(&z.name),
                 toml_str(&unit_of(z))
             );
-            let orientation =
-                gravity_orientation(path, head, [&x.name, &y.name, &z.name], &unit_of(z))?;
+            let orientation = gravity_orientation([x, y, z], &unit_of(z));
             let _ = writeln!(t, "{orientation}");
         }
         _ => {
@@ -679,62 +678,26 @@ fn guess_map(
     Ok(t)
 }
 
-/// `orientation = "gravity"` when the first rows' mean is near 1 g, else the axis nearest
-/// up with a note (gravity removed: the orientation cannot come from it).
-fn gravity_orientation(
-    path: &Path,
-    head: &MappedHeader,
-    names: [&String; 3],
-    unit: &str,
-) -> Result<String, IngestError> {
-    let idx: Vec<usize> = names
-        .iter()
-        .filter_map(|n| head.raw_header.iter().position(|h| h == *n))
-        .collect();
-    let file = std::fs::File::open(path).map_err(|source| IngestError::Io {
-        path: path.into(),
-        source,
-    })?;
-    let mut csv =
-        crate::logger::LoggerCsv::new(std::io::BufReader::new(file), &head.detected.dialect)
-            .map_err(|e| logger_err(path, e.to_string()))?;
+/// `orientation = "gravity"` when the first rows' mean (the columns' statistics, already
+/// read for their roles) is near 1 g, else the z axis with a note (gravity removed: the
+/// orientation cannot come from it).
+fn gravity_orientation(axes: [&ColumnReport; 3], unit: &str) -> String {
     let scale = crate::map::MapUnit::parse(unit).map_or(1.0, |u| u.to_m_s2());
-    let (mut sum, mut n) = ([0.0; 3], 0u64);
-    for _ in 0..SAMPLE_ROWS {
-        let Some(rec) = csv
-            .read_record()
-            .map_err(|e| logger_err(path, e.to_string()))?
-        else {
-            break;
-        };
-        let mut v = [0.0; 3];
-        let mut ok = true;
-        for (k, &i) in idx.iter().enumerate() {
-            match crate::logger::parse_number(
-                rec.get(i).unwrap_or_default(),
-                head.detected.dialect.decimal,
-            ) {
-                Ok(x) => v[k] = x * scale,
-                Err(_) => ok = false,
-            }
-        }
-        if ok {
-            for k in 0..3 {
-                sum[k] += v[k];
-            }
-            n += 1;
-        }
-    }
-    let mean = sum.map(|s| s / n.max(1) as f64);
-    let g = mean.iter().map(|x| x * x).sum::<f64>().sqrt() / wheelvib_wire::STANDARD_GRAVITY_M_S2;
-    Ok(if (0.85..=1.15).contains(&g) {
+    let g = axes
+        .iter()
+        .map(|c| c.mean.unwrap_or(0.0) * scale)
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt()
+        / wheelvib_wire::STANDARD_GRAVITY_M_S2;
+    if (0.85..=1.15).contains(&g) {
         "orientation = \"gravity\"  # the mean acceleration onto +z".into()
     } else {
         format!(
             "orientation = \"z\"  # ASSUMED: the first rows' mean is {g:.3} g, so gravity was \
              probably removed and cannot give the orientation: set the device axis that points up"
         )
-    })
+    }
 }
 
 /// A map as TOML (what `--write-map` writes for a given map: the same settings).
