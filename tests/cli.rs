@@ -521,3 +521,95 @@ fn weighting_command_compares_digital_and_analog_and_refuses_bad_input() {
     let o = run(&["weighting", "--help"], dir.path());
     assert!(o.status.success() && stdout(&o).contains("ISO 8041-1"));
 }
+
+/// Each bad `[exposure]` or `[occupant]` setting (`simulate --metrics`, and the same tables
+/// in a pipeline file for `run`): exit 2, the message names the key and the value, nothing
+/// is written.
+#[test]
+fn bad_metrics_settings_exit_2_naming_key_and_value() {
+    let dir = tmp();
+    let rec = dir.path().join("sine.csv");
+    let o = run(
+        &[
+            "synth",
+            "sine",
+            "--duration-s",
+            "2",
+            "--out",
+            rec.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cases = [
+        (
+            "[exposure]\nx = { weighting = \"wz\", k = 1.4 }\n",
+            &["exposure.x.weighting", "\"wz\""][..],
+        ),
+        (
+            "[exposure.at.seat]\ny = { weighting = \"wd\", k = 0 }\n",
+            &["exposure.at.seat.y.k", "= 0"][..],
+        ),
+        (
+            "[exposure]\nz = { weighting = \"wk\", k = -1.0 }\n",
+            &["exposure.z.k", "-1"][..],
+        ),
+        (
+            "[exposure.at.wheel]\nz = { weighting = \"wk\", k = 1 }\n",
+            &["exposure.at.wheel", "wheel"][..],
+        ),
+        (
+            "[occupant]\nsex = \"male\"\nage_years = -3\nyears = 20\n",
+            &["occupant.age_years", "-3"][..],
+        ),
+        (
+            "[occupant]\nsex = \"other\"\nage_years = 30\nyears = 5\n",
+            &["occupant.sex", "other"][..],
+        ),
+        (
+            "[occupant]\nsex = \"female\"\nage_years = 30\nyears = 0\n",
+            &["occupant.years", "0"][..],
+        ),
+        (
+            "[occupant]\nsex = \"female\"\nage_years = 30\nyears = 5\nweibull_alpha = 1.0\n",
+            &["weibull_alpha", "weibull_beta"][..],
+        ),
+        (
+            "[exposure]\nlocations = [\"seat\"]\n",
+            &["exposure.locations", "--locations"][..],
+        ),
+        ("[alarms]\nvdv_action_m_s1_75 = 1\n", &["[alarms]"][..]),
+    ];
+    for (i, (text, needles)) in cases.iter().enumerate() {
+        let m = write(dir.path(), &format!("m{i}.toml"), text);
+        let out = dir.path().join(format!("out{i}"));
+        let o = run(
+            &[
+                "simulate",
+                rec.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--metrics",
+                m.to_str().unwrap(),
+            ],
+            dir.path(),
+        );
+        assert_eq!(o.status.code(), Some(2), "{text}: {}", stderr(&o));
+        for n in *needles {
+            assert!(stderr(&o).contains(n), "{text}: no {n:?} in {}", stderr(&o));
+        }
+        assert!(!out.exists(), "{text}: wrote {}", out.display());
+    }
+    // The same tables in a pipeline file: `run` refuses it before starting.
+    let p = write(
+        dir.path(),
+        "bad.toml",
+        &format!(
+            "[source]\nkind = \"replay\"\nfile = \"{}\"\n[exposure]\nx = {{ weighting = \"wd\", k = 0.0 }}\n",
+            rec.display()
+        ),
+    );
+    let o = run(&["run", p.to_str().unwrap()], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("exposure.x.k"), "{}", stderr(&o));
+}

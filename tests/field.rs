@@ -368,27 +368,7 @@ fn every_logger_layout_goes_in_through_inspect_and_map() {
             );
         }
         if layout.triaxial() {
-            // The horizontal channels' exposure rows are Wd-weighted (ISO 2631-1 x, y).
-            let exp = read_table(&out, "exposure", "field", "c1", None);
-            let locs: Vec<String> = exp
-                .column("location")
-                .unwrap()
-                .str()
-                .unwrap()
-                .iter()
-                .map(|x| x.unwrap_or_default().to_string())
-                .collect();
-            let row = locs.iter().position(|l| l == "seat_x").unwrap();
-            let aw = column_f64(&exp, "aw_m_s2")[row];
-            let x = column_f64(&got, "measured_seat_x_acc_m_s2");
-            let want_aw = wheelvib_exposure::aw_batch(
-                &wheelvib_exposure::weighted_batch(wheelvib_exposure::Weighting::Wd, 500.0, &x)
-                    .unwrap(),
-            );
-            assert!(
-                (aw - want_aw).abs() <= 1e-9 * want_aw,
-                "{name}: seat_x a_w {aw} vs Wd {want_aw}"
-            );
+            check_triaxial_row(name, &out, &got);
         }
         let o = run(
             &[
@@ -417,6 +397,86 @@ fn every_logger_layout_goes_in_through_inspect_and_map() {
             );
         }
     }
+}
+
+/// A three-axis seat sensor's `exposure` row: its x and y are Wd-weighted (ISO 2631-1),
+/// checked against a whole-record Wd of the written channel, and the combined columns
+/// follow the ISO 2631-1 §6.5 / EU 2002/44/EC formulas from the per-axis ones.
+fn check_triaxial_row(name: &str, out: &Path, response: &polars::prelude::DataFrame) {
+    use wheelvib_exposure::{Weighting, aw_batch, weighted_batch};
+    let exp = read_table(out, "exposure", "field", "c1", None);
+    let strs = |c: &str| -> Vec<String> {
+        exp.column(c)
+            .unwrap()
+            .str()
+            .unwrap()
+            .iter()
+            .map(|x| x.unwrap_or_default().to_string())
+            .collect()
+    };
+    let (locs, sources) = (strs("location"), strs("source"));
+    assert!(
+        !locs.iter().any(|l| l.ends_with("_x") || l.ends_with("_y")),
+        "{name}: horizontal channels are columns, not rows: {locs:?}"
+    );
+    let row = (0..locs.len())
+        .find(|&i| locs[i] == "seat" && sources[i] == "measured")
+        .unwrap();
+    let opt = |c: &str| -> Option<f64> {
+        exp.column(c)
+            .unwrap()
+            .cast(&polars::prelude::DataType::Float64)
+            .unwrap()
+            .f64()
+            .unwrap()
+            .get(row)
+    };
+    let fs = 500.0;
+    for (axis, col) in [
+        ("x", "measured_seat_x_acc_m_s2"),
+        ("y", "measured_seat_y_acc_m_s2"),
+    ] {
+        let aw = opt(&format!("aw_{axis}_m_s2")).unwrap();
+        let want =
+            aw_batch(&weighted_batch(Weighting::Wd, fs, &column_f64(response, col)).unwrap());
+        assert!(
+            (aw - want).abs() <= 1e-9 * want,
+            "{name}: seat a_w{axis} {aw} vs Wd {want}"
+        );
+    }
+    let (ax, ay, az) = (
+        opt("aw_x_m_s2").unwrap(),
+        opt("aw_y_m_s2").unwrap(),
+        opt("aw_z_m_s2").unwrap(),
+    );
+    assert_eq!(Some(az), opt("aw_m_s2"), "{name}");
+    let av = ((1.4 * ax).powi(2) + (1.4 * ay).powi(2) + az * az).sqrt();
+    assert!(
+        (opt("av_m_s2").unwrap() - av).abs() <= 1e-12 * av,
+        "{name}: a_v"
+    );
+    let (vx, vy, vz) = (
+        opt("vdv_x_m_s1_75").unwrap(),
+        opt("vdv_y_m_s1_75").unwrap(),
+        opt("vdv_z_m_s1_75").unwrap(),
+    );
+    let vt = ((1.4 * vx).powi(4) + (1.4 * vy).powi(4) + vz.powi(4)).powf(0.25);
+    assert!(
+        (opt("vdv_total_m_s1_75").unwrap() - vt).abs() <= 1e-12 * vt,
+        "{name}: VDV total"
+    );
+    // The written signal is mostly vertical: the Directive's basis is z.
+    assert_eq!(strs("a8_basis_axis")[row], "z", "{name}");
+    let t = opt("duration_s").unwrap();
+    let a8 = az * (t / 28_800.0).sqrt();
+    assert!(
+        (opt("a8_m_s2").unwrap() - a8).abs() <= 1e-12 * a8,
+        "{name}: A(8)"
+    );
+    assert!(
+        opt("msdv_m_s1_5").unwrap() > 0.0,
+        "{name}: MSDV at the seat"
+    );
 }
 
 /// A bad map exits 2, names the map file, the key and the value, and writes nothing.
@@ -609,4 +669,85 @@ fn a_manifest_map_column_reads_each_recording_its_own_way() {
         &read_table(&single, "response", "ride", "c1", Some("t_s")),
         "run with [source] map",
     );
+}
+
+/// ISO 8041-1 transient test signals through the binary: saw-tooth bursts at 100 rad/s,
+/// 1 m/s² zero-to-peak, of 1 to 16 cycles, on z (Wk) and x (Wd) of a seat record. The
+/// `exposure` table's a_w, MTVV and VDV of each axis equal those of the burst weighted by
+/// the exact analog weighting (frequency domain, independent of the meters' filters)
+/// within the standard's tolerances: 10 % r.m.s. and MTVV, 12 % VDV. (This project has
+/// no copy of the printed Table 6/8 rows; the analog computation is what they tabulate.)
+#[test]
+fn iso_8041_sawtooth_bursts_match_the_analog_weightings() {
+    use wheelvib_exposure::reference::analog_weighted;
+    use wheelvib_exposure::{Weighting, aw_batch, mtvv_batch, vdv_batch};
+    let d = tmp();
+    let fs = 1000.0;
+    let omega = 100.0;
+    let period_s = std::f64::consts::TAU / omega;
+    for cycles in [1u32, 2, 4, 8, 16] {
+        // 1 s at rest, the burst, then 5 s for the weighting's response to die away.
+        let burst_n = (f64::from(cycles) * period_s * fs).round() as usize;
+        let lead = fs as usize;
+        let n = lead + burst_n + 5 * fs as usize;
+        let x: Vec<f64> = (0..n)
+            .map(|i| {
+                if i < lead || i >= lead + burst_n {
+                    return 0.0;
+                }
+                // Symmetric saw-tooth, from 0 up to 1, down to −1, back to 0 each period.
+                let phase = ((i - lead) as f64 / fs / period_s).fract();
+                let s = 2.0 * phase;
+                if s < 0.5 {
+                    2.0 * s
+                } else if s < 1.5 {
+                    2.0 - 2.0 * s
+                } else {
+                    2.0 * s - 4.0
+                }
+            })
+            .collect();
+        let rec = d.path().join(format!("burst{cycles}.csv"));
+        let mut text = String::from("t_s,seat_acc_m_s2,seat_x_acc_m_s2\n");
+        for (i, v) in x.iter().enumerate() {
+            text.push_str(&format!("{:.6},{v:e},{v:e}\n", i as f64 / fs));
+        }
+        std::fs::write(&rec, text).unwrap();
+        let out = d.path().join(format!("out{cycles}"));
+        simulate(&rec, &out, &[]);
+        let exp = read_table(&out, "exposure", "field", "c1", None);
+        let get = |c: &str| column_f64(&exp, c)[0];
+        for (w, axis) in [(Weighting::Wk, "z"), (Weighting::Wd, "x")] {
+            let aw = analog_weighted(w, fs, &x);
+            let want = [
+                ("aw", aw_batch(&aw), get(&format!("aw_{axis}_m_s2")), 0.10),
+                (
+                    "mtvv",
+                    mtvv_batch(&aw, fs),
+                    get(&format!("mtvv_{axis}_m_s2")),
+                    0.10,
+                ),
+                (
+                    "vdv",
+                    vdv_batch(&aw, fs),
+                    get(&format!("vdv_{axis}_m_s1_75")),
+                    0.12,
+                ),
+            ];
+            for (what, reference, got, tol) in want {
+                let rel = (got - reference).abs() / reference;
+                assert!(
+                    rel <= tol,
+                    "{cycles} cycle(s), {axis} ({w:?}): {what} {got} vs analog {reference} ({:.2} %)",
+                    100.0 * rel
+                );
+                // The meters are far better than the standard asks.
+                assert!(
+                    rel <= 0.01,
+                    "{cycles} cycle(s), {axis}: {what} {got} vs {reference}: {:.3} %",
+                    100.0 * rel
+                );
+            }
+        }
+    }
 }

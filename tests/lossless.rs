@@ -21,6 +21,17 @@ const RECORDING_S: &str = "20";
 /// Rows per chunk at the replay's default `--chunk-s 0.1`.
 const CHUNK_ROWS: usize = 100;
 
+/// The tests of this file run one at a time. Each is a set of real-time processes (a router,
+/// a solver node, publishers) whose timing is what is tested; side by side on a 2-core CI
+/// machine, in the unoptimised test profile, six of them starve each other's Zenoh
+/// sessions of CPU for seconds at a time, which is a different test (an overloaded host,
+/// see docs/live-streams.md, "Limits").
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn synth(dir: &Path) -> PathBuf {
     let input = dir.join("chair.csv");
     let o = run(
@@ -239,6 +250,7 @@ fn alarm_kinds(out: &Path, trial: &str, chair: &str) -> Vec<(String, f64, f64, S
 /// comes back. Every sample arrives, the run equals `simulate` bit for bit, no `input_gap`.
 #[test]
 fn a_router_restart_mid_stream_loses_nothing() {
+    let _serial = one_at_a_time();
     let dir = tmp();
     let input = synth(dir.path());
     // Killed 2 s into the stream, restarted 3 s later (chunks are 0.1 s).
@@ -285,6 +297,7 @@ fn a_router_restart_mid_stream_loses_nothing() {
 /// order, with the part before the gap equal to `simulate` bit for bit.
 #[test]
 fn an_outage_longer_than_the_cache_is_one_gap_with_its_span() {
+    let _serial = one_at_a_time();
     let dir = tmp();
     let input = synth(dir.path());
     // Down from 2 s to at least 6 s: a 1 s cache cannot cover it.
@@ -372,6 +385,7 @@ fn an_outage_longer_than_the_cache_is_one_gap_with_its_span() {
 /// publish) through the same outage: today's gap detection, one `input_gap`, no recovery.
 #[test]
 fn a_plain_publisher_through_a_router_restart_gets_a_gap() {
+    let _serial = one_at_a_time();
     let dir = tmp();
     let input = synth(dir.path());
     // No heartbeats without a cache: a second replay of the same key would be needed to
@@ -435,6 +449,7 @@ fn a_plain_publisher_through_a_router_restart_gets_a_gap() {
 /// (and is not mistaken for a recoverable hole).
 #[test]
 fn a_publisher_killed_mid_stream_still_ends_incomplete() {
+    let _serial = one_at_a_time();
     let dir = tmp();
     let input = synth(dir.path());
     let ep = endpoint(free_port());
@@ -530,6 +545,7 @@ fn peak_rss_kb(pid: u32) -> u64 {
 /// restarted when it has published 8 s.
 #[test]
 fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
+    let _serial = one_at_a_time();
     const CHAIRS: usize = 64;
     let dir = tmp();
     let ep = endpoint(free_port());
@@ -703,6 +719,7 @@ fn python_has(modules: &[&str]) -> bool {
 /// `.ci/run`, which installs them) makes that a failure.
 #[test]
 fn the_python_chair_publisher_survives_a_router_restart() {
+    let _serial = one_at_a_time();
     if !python_has(&["zenoh", "zenoh.ext", "pyarrow"]) {
         assert!(
             std::env::var_os("WHEELVIB_REQUIRE_PYTHON").is_none_or(|v| v != "1"),

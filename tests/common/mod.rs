@@ -143,7 +143,8 @@ pub fn assert_bit_identical(a: &DataFrame, b: &DataFrame, what: &str) {
                 assert!(same, "{what}: column {name} row {i}: {x:?} != {y:?}");
             }
         } else {
-            assert!(ca.equals(cb), "{what}: column {name} differs");
+            // Nulls compare equal (a seat-only column is null on the other rows).
+            assert!(ca.equals_missing(cb), "{what}: column {name} differs");
         }
     }
 }

@@ -63,17 +63,23 @@
 pub mod alarm;
 pub mod engine;
 pub mod meter;
+pub mod octave;
+pub mod reference;
 pub mod shock;
 pub mod tracker;
+pub mod triaxial;
 pub mod weighting;
 
-pub use alarm::{Alarm, AlarmLevel, ExposureRow, ExposureSource, RunningExposure};
+pub use alarm::{
+    Alarm, AlarmLevel, ExposureRow, ExposureSource, RunningExposure, SpectrumRow, SpinalRow,
+};
 pub use engine::{AlarmConfig, AlarmEngine};
 pub use meter::{ExposureMeter, Flags, window_len};
 pub use shock::{
     InjuryCurve, Occupant, SHOCK_MAX_FS_HZ, SHOCK_MIN_FS_HZ, Sex, SpinalDose, SpinalDoseMeter,
 };
 pub use tracker::ExposureTracker;
+pub use triaxial::{Axis, AxisFactors, AxisWeighting};
 pub use weighting::{
     Design, MAX_FS_HZ, MIN_BAND_LIMIT_HZ, ThirdOctaveBand, Weighting, WeightingFilter,
     WeightingParams, third_octave_bands,

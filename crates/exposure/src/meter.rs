@@ -347,7 +347,12 @@ impl ExposureMeter {
     }
 
     /// The `exposure` table row of this location.
+    ///
+    /// As a vertical-only location with `k = 1`: `av_m_s2` is a_w, `vdv_total_m_s1_75` the
+    /// VDV and the basis axis z; [`crate::triaxial::fold`] sets them for other factors and
+    /// axes.
     pub fn row(&self) -> ExposureRow {
+        let flags = self.flags();
         ExposureRow {
             location: self.location.clone(),
             duration_s: self.duration_s(),
@@ -358,6 +363,10 @@ impl ExposureMeter {
             a8_m_s2: self.a8_m_s2(),
             source: crate::alarm::ExposureSource::Model,
             band_limit_hz: self.filter.band_limit_hz(),
+            av_m_s2: self.aw_m_s2(),
+            vdv_total_m_s1_75: self.vdv_m_s1_75(),
+            vdv_required: flags.mtvv_ratio_gt_1_5 || flags.vdv_ratio_gt_1_75,
+            ..ExposureRow::default()
         }
     }
 

@@ -22,7 +22,7 @@
 //! 4. **Dose** (Formula 2): `Dz = 1.07 (Σ Az_i⁶)^{1/6}` (m/s²); Formula 3:
 //!    `Dzd = Dz (td / tm)^{1/6}`; Formula 4: `Sd = mz Dzd` (MPa), `mz` = 0.029 (male) /
 //!    0.025 (female) MPa per m/s².
-//! 5. **Risk** (Annex C, Formula C.1): `R = (Σ_{i=1..n} (Sd N^{1/6} / (Sui − c))⁶)^{1/6}`,
+//! 5. **Risk** (Annex C, Formula C.3): `R = (Σ_{i=1..n} (Sd N^{1/6} / (Sui − c))⁶)^{1/6}`,
 //!    with the strength line (Formula C.4) `Sui = 6.75 − s (b + i)` MPa, `s` = 0.052
 //!    (male) / 0.039 (female) MPa per year, and `c` = [`STATIC_STRESS_MPA`] = 0.25 MPa, the
 //!    static compressive stress of the seated posture. This pair (slope 0.052, c = 0.25)
@@ -91,7 +91,7 @@ pub const DZ_FACTOR: f64 = 1.07;
 /// Seat acceleration (m/s², magnitude) above which the method applies: 1 g.
 pub const APPLIES_ABOVE_M_S2: f64 = 9.81;
 
-/// Static compressive stress `c` of Formula C.1 (MPa).
+/// Static compressive stress `c` of Formula C.3 (MPa).
 pub const STATIC_STRESS_MPA: f64 = 0.25;
 
 /// Intercept of the ultimate-strength line, Formula C.4 (MPa at age 0).
@@ -229,7 +229,7 @@ pub struct SpinalDose {
     pub dzd_m_s2: f64,
     /// Daily compressive stress dose `Sd` (MPa, Formula 4).
     pub sd_mpa: f64,
-    /// Risk factor `R` (Formula C.1).
+    /// Risk factor `R` (Formula C.3).
     pub r_factor: f64,
     /// Probability of injury from the caller's [`InjuryCurve`]; `None` without one.
     pub p_injury: Option<f64>,
@@ -279,7 +279,7 @@ pub fn sd_mpa(dzd_m_s2: f64, sex: Sex) -> f64 {
     sex.mz_mpa_per_m_s2() * dzd_m_s2
 }
 
-/// Risk factor `R = (Σ_{i=1..n} (Sd N^{1/6} / (Sui − c))⁶)^{1/6}` (Formula C.1).
+/// Risk factor `R = (Σ_{i=1..n} (Sd N^{1/6} / (Sui − c))⁶)^{1/6}` (Formula C.3).
 ///
 /// # Errors
 /// As [`Occupant::validate`].
@@ -592,6 +592,31 @@ impl SpinalDoseMeter {
     pub fn spine_response_digital(&self, f_hz: f64) -> (f64, f64) {
         let h = self.spine.response(f_hz, self.fs_hz);
         (h.re, h.im)
+    }
+
+    /// The `exposure` table's ISO 2631-5 columns: `Dz` and `Dzd` always, `Sd` and `R` for
+    /// a valid `occupant`, `P` with a `curve` too. A daily exposure or duration that is not
+    /// positive leaves `Dzd` (and what follows from it) NaN; an invalid occupant leaves
+    /// `Sd` and `R` out (the pipeline checks the occupant when its settings are read).
+    pub fn row(
+        &self,
+        occupant: Option<&Occupant>,
+        curve: Option<&InjuryCurve>,
+        daily_exposure_s: f64,
+    ) -> crate::alarm::SpinalRow {
+        let dz = self.dz_m_s2();
+        let dzd = dzd_m_s2(dz, daily_exposure_s, self.measured_s()).unwrap_or(f64::NAN);
+        let occupant = occupant.filter(|o| o.validate().is_ok());
+        let sd = occupant.map(|o| sd_mpa(dzd, o.sex));
+        let r = occupant.zip(sd).and_then(|(o, sd)| r_factor(sd, o).ok());
+        crate::alarm::SpinalRow {
+            dz_m_s2: dz,
+            dzd_m_s2: dzd,
+            sd_mpa: sd,
+            r_factor: r,
+            p_injury: curve.zip(r).map(|(c, r)| c.probability(r)),
+            applies: self.applies(),
+        }
     }
 
     /// The dose, risk factor and (given a curve) probability of injury for `occupant`

@@ -87,11 +87,37 @@ impl ExposureTracker {
         metric_locations: &[&str],
         band_limited: bool,
     ) -> Result<Self, ExposureError> {
+        Self::with_weightings(
+            cfg,
+            fs_hz,
+            alarm_locations,
+            metric_locations,
+            band_limited,
+            &|_| Weighting::Wk,
+        )
+    }
+
+    /// The general constructor: [`ExposureTracker::with_metric_locations`] (or, with
+    /// `band_limited`, [`ExposureTracker::band_limited`]) with the weighting of each
+    /// location given by `weighting_of` instead of Wk everywhere. A location's samples may
+    /// come pre-multiplied by a factor `k` (the weightings are linear): its alarms then
+    /// watch `k a_w` and `k VDV`, as the EU Directive does for the horizontal axes.
+    ///
+    /// # Errors
+    /// As [`ExposureTracker::band_limited`].
+    pub fn with_weightings(
+        cfg: &AlarmConfig,
+        fs_hz: f64,
+        alarm_locations: &[&str],
+        metric_locations: &[&str],
+        band_limited: bool,
+        weighting_of: &dyn Fn(&str) -> Weighting,
+    ) -> Result<Self, ExposureError> {
         let meter = |loc: &str| {
             if band_limited {
-                ExposureMeter::band_limited(loc, Weighting::Wk, fs_hz)
+                ExposureMeter::band_limited(loc, weighting_of(loc), fs_hz)
             } else {
-                ExposureMeter::new(loc, Weighting::Wk, fs_hz)
+                ExposureMeter::new(loc, weighting_of(loc), fs_hz)
             }
         };
         let strain = AlarmEngine::new(*cfg)?;

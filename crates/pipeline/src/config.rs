@@ -32,6 +32,9 @@ pub struct PipelineFile {
     /// Exposure metrics.
     #[serde(default)]
     pub exposure: ExposureConfig,
+    /// `[occupant]`: ISO 2631-5 risk factor and probability (optional).
+    #[serde(default)]
+    pub occupant: Option<OccupantConfig>,
     /// Alarm thresholds.
     #[serde(default)]
     pub alarms: AlarmConfig,
@@ -220,6 +223,215 @@ pub struct ExposureConfig {
     /// apply at the seat).
     #[serde(default = "default_alarm_locations")]
     pub alarm_locations: Vec<String>,
+    /// Fore-aft axis at every location (default Wd, k = 1.4: seated, health).
+    #[serde(default = "default_axis_x")]
+    pub x: AxisSetting,
+    /// Lateral axis (default Wd, k = 1.4).
+    #[serde(default = "default_axis_x")]
+    pub y: AxisSetting,
+    /// Vertical axis (default Wk, k = 1).
+    #[serde(default = "default_axis_z")]
+    pub z: AxisSetting,
+    /// Per location (`[exposure.at.<mass>]`), axes that differ from the ones above.
+    #[serde(default)]
+    pub at: std::collections::BTreeMap<String, AxesAt>,
+    /// One-third-octave spectra of the seat and the measured channels (the `spectra`
+    /// table); `false` skips them.
+    #[serde(default = "default_true")]
+    pub spectra: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// One axis's frequency weighting and multiplying factor (`{ weighting = "wd", k = 1.4 }`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisSetting {
+    /// ISO 2631-1 weighting: `wk`, `wd`, `wc`, `we`, `wf` or `wb`.
+    pub weighting: String,
+    /// Multiplying factor k (> 0).
+    pub k: f64,
+}
+
+/// `[exposure.at.<mass>]`: the axes of one location that differ from `[exposure]`'s.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxesAt {
+    /// Fore-aft.
+    pub x: Option<AxisSetting>,
+    /// Lateral.
+    pub y: Option<AxisSetting>,
+    /// Vertical.
+    pub z: Option<AxisSetting>,
+}
+
+fn default_axis_x() -> AxisSetting {
+    AxisSetting {
+        weighting: "wd".into(),
+        k: 1.4,
+    }
+}
+
+fn default_axis_z() -> AxisSetting {
+    AxisSetting {
+        weighting: "wk".into(),
+        k: 1.0,
+    }
+}
+
+impl AxisSetting {
+    /// The weighting and factor, or what is wrong, naming `key`.
+    fn resolve(&self, key: &str) -> Result<wheelvib_exposure::AxisWeighting, String> {
+        let weighting = self
+            .weighting
+            .parse::<wheelvib_exposure::Weighting>()
+            .map_err(|_| {
+                format!(
+                    "{key}.weighting = {:?}: unknown weighting (wk, wd, wc, we, wf or wb)",
+                    self.weighting
+                )
+            })?;
+        if !(self.k.is_finite() && self.k > 0.0) {
+            return Err(format!(
+                "{key}.k = {}: a multiplying factor must be a positive number",
+                self.k
+            ));
+        }
+        Ok(wheelvib_exposure::AxisWeighting {
+            weighting,
+            k: self.k,
+        })
+    }
+}
+
+impl ExposureConfig {
+    /// The axes at every location, and per location where `[exposure.at]` says so.
+    ///
+    /// # Errors
+    /// The message names the key and the value: an unknown weighting, a k that is not
+    /// positive, a location that is no mass of the model.
+    pub fn axes(
+        &self,
+    ) -> Result<
+        (
+            wheelvib_exposure::AxisFactors,
+            Vec<(String, wheelvib_exposure::AxisFactors)>,
+        ),
+        String,
+    > {
+        let base = wheelvib_exposure::AxisFactors {
+            x: self.x.resolve("exposure.x")?,
+            y: self.y.resolve("exposure.y")?,
+            z: self.z.resolve("exposure.z")?,
+        };
+        let mut at = Vec::new();
+        for (loc, a) in &self.at {
+            if !wheelvib_model::MASS_NAMES.contains(&loc.as_str()) {
+                return Err(format!(
+                    "exposure.at.{loc}: unknown location {loc:?} (a mass name: {})",
+                    wheelvib_model::MASS_NAMES.join(", ")
+                ));
+            }
+            let one = |s: &Option<AxisSetting>, axis: &str, dflt| match s {
+                Some(s) => s.resolve(&format!("exposure.at.{loc}.{axis}")),
+                None => Ok(dflt),
+            };
+            at.push((
+                loc.clone(),
+                wheelvib_exposure::AxisFactors {
+                    x: one(&a.x, "x", base.x)?,
+                    y: one(&a.y, "y", base.y)?,
+                    z: one(&a.z, "z", base.z)?,
+                },
+            ));
+        }
+        Ok((base, at))
+    }
+}
+
+/// `[occupant]`: the exposed person of ISO 2631-5:2018 Annex C.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OccupantConfig {
+    /// `male` or `female`: sets mz (0.029 / 0.025 MPa per m/s²) and the strength line's
+    /// slope (0.052 / 0.039 MPa a year).
+    pub sex: String,
+    /// Age at the start of the exposure (years, >= 0).
+    pub age_years: f64,
+    /// Years of exposure (>= 1).
+    pub years: u32,
+    /// Exposure days a year (0 < N <= 366).
+    #[serde(default = "default_days_per_year")]
+    pub days_per_year: f64,
+    /// Scale α of the Weibull curve of the probability of injury (with `weibull_beta`);
+    /// without them `p_injury` is null.
+    pub weibull_alpha: Option<f64>,
+    /// Shape β of that curve.
+    pub weibull_beta: Option<f64>,
+}
+
+fn default_days_per_year() -> f64 {
+    240.0
+}
+
+impl OccupantConfig {
+    /// The occupant and the injury curve, or what is wrong, naming the key.
+    ///
+    /// # Errors
+    /// A message naming the `[occupant]` key and its value.
+    pub fn resolve(
+        &self,
+    ) -> Result<
+        (
+            wheelvib_exposure::shock::Occupant,
+            Option<wheelvib_exposure::shock::InjuryCurve>,
+        ),
+        String,
+    > {
+        use wheelvib_exposure::shock::{InjuryCurve, Occupant, Sex};
+        let sex = match self.sex.trim().to_ascii_lowercase().as_str() {
+            "male" | "m" => Sex::Male,
+            "female" | "f" => Sex::Female,
+            _ => {
+                return Err(format!(
+                    "occupant.sex = {:?}: must be \"male\" or \"female\"",
+                    self.sex
+                ));
+            }
+        };
+        if !(self.age_years.is_finite() && self.age_years >= 0.0) {
+            return Err(format!(
+                "occupant.age_years = {}: must be a number of years >= 0",
+                self.age_years
+            ));
+        }
+        if self.years == 0 {
+            return Err("occupant.years = 0: must be at least 1".into());
+        }
+        let o = Occupant {
+            sex,
+            age_start_years: self.age_years,
+            years: self.years,
+            days_per_year: self.days_per_year,
+        };
+        o.validate().map_err(|e| format!("occupant: {e}"))?;
+        let curve = match (self.weibull_alpha, self.weibull_beta) {
+            (None, None) => None,
+            (Some(a), Some(b)) => Some(
+                InjuryCurve::new(a, b)
+                    .map_err(|e| format!("occupant.weibull_alpha/weibull_beta = {a}/{b}: {e}"))?,
+            ),
+            _ => {
+                return Err(
+                    "occupant: weibull_alpha and weibull_beta go together (give both or neither)"
+                        .into(),
+                );
+            }
+        };
+        Ok((o, curve))
+    }
 }
 
 fn default_alarm_locations() -> Vec<String> {
@@ -235,6 +447,11 @@ impl Default for ExposureConfig {
         Self {
             locations: default_locations(),
             alarm_locations: default_alarm_locations(),
+            x: default_axis_x(),
+            y: default_axis_x(),
+            z: default_axis_z(),
+            at: Default::default(),
+            spectra: true,
         }
     }
 }
@@ -432,6 +649,10 @@ impl PipelineFile {
 
     fn check(&self) -> Result<(), String> {
         let bad = |message: String| message;
+        self.exposure.axes()?;
+        if let Some(o) = &self.occupant {
+            o.resolve()?;
+        }
         wheelvib_solver::check_window_s(self.solver.window_s)
             .map_err(|e| bad(format!("solver.window_s: {e}")))?;
         if let Some(hz) = self.sinks.parquet_response_hz

@@ -133,6 +133,24 @@ pub fn stage_config(p: &PipelineFile) -> StageConfig {
         alarm_locations: p.exposure.alarm_locations.clone(),
         alarms: p.alarms,
         drive: p.source.drive_config(),
+        metrics: metrics_config(p),
+    }
+}
+
+/// The axes and occupant of a pipeline (checked when the file was read; a setting that
+/// does not resolve falls back to the default here).
+fn metrics_config(p: &PipelineFile) -> crate::stage::MetricsConfig {
+    let (axes, axes_at) = p.exposure.axes().unwrap_or_default();
+    let (occupant, injury_curve) = match p.occupant.as_ref().map(|o| o.resolve()) {
+        Some(Ok((o, c))) => (Some(o), c),
+        _ => (None, None),
+    };
+    crate::stage::MetricsConfig {
+        axes,
+        axes_at,
+        occupant,
+        injury_curve,
+        spectra: p.exposure.spectra,
     }
 }
 

@@ -179,6 +179,7 @@ pub(crate) fn dispatch(
         Output::Alarm(a) => sink.alarm(id, a)?,
         Output::Exposure(rows) => sink.exposure(id, rows)?,
         Output::RunningExposure(rows) => sink.running_exposure(id, rows)?,
+        Output::Spectrum(rows) => sink.spectrum(id, rows)?,
     }
     Ok(())
 }
@@ -438,7 +439,7 @@ impl Run<'_> {
                 Output::Window(_) => self.done.windows += 1,
                 Output::Alarm(_) => self.done.alarms += 1,
                 Output::Response(c) => self.done.samples += c.len() as u64,
-                Output::Exposure(_) | Output::RunningExposure(_) => {}
+                Output::Exposure(_) | Output::RunningExposure(_) | Output::Spectrum(_) => {}
             }
             dispatch(&mut *self.sink, self.id, &o)?;
             if let Output::Response(c) = o {

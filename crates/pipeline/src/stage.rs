@@ -17,9 +17,12 @@
 
 use std::sync::Arc;
 
+use wheelvib_exposure::octave::ThirdOctaveBank;
+use wheelvib_exposure::shock::{InjuryCurve, Occupant, SpinalDoseMeter};
+use wheelvib_exposure::triaxial::{self, Axis, AxisFactors};
 use wheelvib_exposure::{
     Alarm, AlarmConfig, ExposureMeter, ExposureRow, ExposureSource, ExposureTracker,
-    RunningExposure, Weighting,
+    RunningExposure, SpectrumRow, Weighting,
 };
 use wheelvib_ingest::RecordingKind;
 use wheelvib_ingest::offset::MeanAccumulator;
@@ -50,7 +53,56 @@ pub struct StageConfig {
     pub alarms: AlarmConfig,
     /// What drives the model.
     pub drive: DriveConfig,
+    /// Axis weightings and factors, and the ISO 2631-5 occupant.
+    pub metrics: MetricsConfig,
 }
+
+/// What the exposure rows compute beyond the vertical ISO 2631-1 metrics
+/// (docs/analytics.md, "Exposure").
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricsConfig {
+    /// Weighting and `k` of each axis at every location (default: seated, health).
+    pub axes: AxisFactors,
+    /// Per location, overriding `axes`.
+    pub axes_at: Vec<(String, AxisFactors)>,
+    /// The ISO 2631-5 occupant (`[occupant]`): without one the seat's row has `Dz` and
+    /// `Dzd` only.
+    pub occupant: Option<Occupant>,
+    /// The Weibull curve of the probability of injury (`[occupant] weibull_alpha`,
+    /// `weibull_beta`): without one `p_injury` is null.
+    pub injury_curve: Option<InjuryCurve>,
+    /// Whether to compute one-third-octave spectra (`[exposure] spectra`).
+    pub spectra: bool,
+}
+
+impl Default for MetricsConfig {
+    fn default() -> Self {
+        Self {
+            axes: AxisFactors::default(),
+            axes_at: Vec::new(),
+            occupant: None,
+            injury_curve: None,
+            spectra: true,
+        }
+    }
+}
+
+/// The band range of the `spectra` table (Hz): ISO 2631-1's 0.5–80 Hz, as far as the
+/// rate allows.
+pub const SPECTRUM_BAND_HZ: (f64, f64) = (0.5, 80.0);
+
+impl MetricsConfig {
+    /// The axis settings at `location`.
+    pub fn axes_at(&self, location: &str) -> AxisFactors {
+        self.axes_at
+            .iter()
+            .find(|(l, _)| l == location)
+            .map_or(self.axes, |(_, f)| *f)
+    }
+}
+
+/// The mass whose acceleration SEAT divides the seat's by (the frame under the cushion).
+pub const SEAT_FRAME_MASS: &str = "suspension";
 
 /// What drives the model.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -150,6 +202,9 @@ pub enum Output {
     /// Each exposure location's running exposure at the end of a window (after the
     /// window's alarms), in the configured location order: the dashboard's exposure series.
     RunningExposure(Vec<RunningExposure>),
+    /// One-third-octave spectra: each window's (after its running exposure), then at
+    /// the end of the stream the whole record's (after the exposure rows).
+    Spectrum(Vec<wheelvib_exposure::SpectrumRow>),
 }
 
 struct Running {
@@ -157,10 +212,21 @@ struct Running {
     /// Strain alarms, and a meter for every exposure location: the alarm locations
     /// (with their exposure alarms), then the metrics-only ones.
     tracker: ExposureTracker,
-    /// Per tracker meter: the index of its mass in the response schema.
-    tracker_idx: Vec<usize>,
+    /// Per tracker meter: what feeds it.
+    feed: Vec<Feed>,
     /// One meter per measured channel.
     measured_meters: Vec<ExposureMeter>,
+    /// Wf meter of the seat's vertical acceleration (MSDV), and the seat's mass index.
+    msdv: Option<(ExposureMeter, usize)>,
+    /// ISO 2631-5 spinal dose of the seat's vertical acceleration, and its mass index.
+    spinal: Option<(SpinalDoseMeter, usize)>,
+    /// A Wk meter of the frame under the seat for SEAT when the model solves it and it is
+    /// no exposure location, and its mass index.
+    frame: Option<(ExposureMeter, usize)>,
+    /// One-third-octave banks of the seat and the measured channels.
+    spectra: Vec<SpectrumChannel>,
+    /// Windows solved so far.
+    windows_done: u64,
     window_rows: usize,
     /// First sample time and sample period: the solver's uniform time axis.
     t0_s: f64,
@@ -170,17 +236,145 @@ struct Running {
 }
 
 impl Running {
-    /// Every exposure location's running exposure, in the configured order.
-    fn running(&self, cfg: &StageConfig, t_s: f64) -> Vec<RunningExposure> {
+    /// Every exposure location's running exposure, in the configured order; each carries
+    /// the location's `exposure` row so far.
+    fn running(&self, cfg: &StageConfig, drive: Option<&str>, t_s: f64) -> Vec<RunningExposure> {
         let daily_s = cfg.alarms.daily_exposure_s;
+        let rows = self.rows(cfg, drive);
         cfg.locations
             .iter()
             .filter_map(|l| {
                 let meter = self.tracker.meters().iter().find(|m| m.location() == l)?;
-                Some(meter.running(t_s, daily_s))
+                let row = rows.iter().find(|r| r.location == *l)?.clone();
+                Some(RunningExposure {
+                    row,
+                    ..meter.running(t_s, daily_s)
+                })
             })
             .collect()
     }
+
+    /// The `exposure` table's rows so far: the configured locations in order, then the
+    /// measured channels (a three-axis sensor's folded into one row), completed.
+    fn rows(&self, cfg: &StageConfig, drive: Option<&str>) -> Vec<ExposureRow> {
+        let mut rows = self.tracker.rows();
+        let order = |row: &ExposureRow| {
+            cfg.locations
+                .iter()
+                .position(|l| *l == row.location)
+                .unwrap_or(usize::MAX)
+        };
+        rows.retain(|row| order(row) != usize::MAX);
+        rows.sort_by_key(order);
+        for row in &mut rows {
+            if Some(row.location.as_str()) == drive {
+                row.source = ExposureSource::Measured;
+            }
+        }
+        rows.extend(self.measured_meters.iter().map(|m| ExposureRow {
+            source: ExposureSource::Measured,
+            ..m.row()
+        }));
+        self.complete_rows(cfg, rows)
+    }
+
+    /// The rows' triaxial columns, and at the seat MSDV, SEAT and the ISO 2631-5 dose.
+    fn complete_rows(&self, cfg: &StageConfig, rows: Vec<ExposureRow>) -> Vec<ExposureRow> {
+        let r = self;
+        let metrics = &cfg.metrics;
+        // Fold per location so that each uses its own factors.
+        let mut locations: Vec<String> = Vec::new();
+        for row in &rows {
+            let base =
+                triaxial::horizontal_of(&row.location).map_or(row.location.as_str(), |(b, _)| b);
+            if !locations.iter().any(|l| l == base) {
+                locations.push(base.to_string());
+            }
+        }
+        let mut folded = Vec::with_capacity(rows.len());
+        for loc in &locations {
+            let group: Vec<ExposureRow> = rows
+                .iter()
+                .filter(|row| {
+                    triaxial::horizontal_of(&row.location).map_or(row.location.as_str(), |(b, _)| b)
+                        == loc
+                })
+                .cloned()
+                .collect();
+            folded.extend(triaxial::fold_rows(group, &metrics.axes_at(loc)));
+        }
+        // Keep the original order of the rows that remain.
+        let position = |row: &ExposureRow| {
+            rows.iter()
+                .position(|o| o.location == row.location && o.source == row.source)
+                .unwrap_or(usize::MAX)
+        };
+        folded.sort_by_key(position);
+        let mut rows = folded;
+        let daily_s = cfg.alarms.daily_exposure_s;
+        // The frame's a_w for SEAT: a measured frame channel first, else the model's.
+        let frame_aw = rows
+            .iter()
+            .find(|row| row.location == SEAT_FRAME_MASS && row.source == ExposureSource::Measured)
+            .or_else(|| rows.iter().find(|row| row.location == SEAT_FRAME_MASS))
+            .map(|row| row.aw_m_s2)
+            .or_else(|| r.frame.as_ref().map(|(m, _)| m.aw_m_s2()));
+        // The first seat row is the tracker's: the model's seat, or the drive channel.
+        if let Some(row) = rows.iter_mut().find(|row| row.location == "seat") {
+            if let Some((m, _)) = &r.msdv {
+                row.msdv_m_s1_5 = Some(m.msdv());
+            }
+            row.seat_pct = frame_aw
+                .filter(|f| *f > 0.0)
+                .map(|f| 100.0 * row.aw_m_s2 / f);
+            if let Some((m, _)) = &r.spinal {
+                row.spinal = Some(m.row(
+                    metrics.occupant.as_ref(),
+                    metrics.injury_curve.as_ref(),
+                    daily_s,
+                ));
+            }
+        }
+        rows
+    }
+}
+
+/// A one-third-octave bank and the channel it analyses.
+struct SpectrumChannel {
+    bank: ThirdOctaveBank,
+    location: String,
+    source: ExposureSource,
+    /// The response's mass (the seat) or a measured channel (factor 1).
+    feed: Feed,
+}
+
+impl SpectrumChannel {
+    fn rows(&self, rms: &[f64], window: Option<u64>, t: (f64, f64)) -> Vec<SpectrumRow> {
+        self.bank
+            .bands()
+            .iter()
+            .zip(rms)
+            .map(|(b, &rms_m_s2)| SpectrumRow {
+                location: self.location.clone(),
+                source: self.source,
+                window,
+                t_start_s: t.0,
+                t_end_s: t.1,
+                band_hz: b.nominal_hz,
+                centre_hz: b.centre_hz,
+                rms_m_s2,
+            })
+            .collect()
+    }
+}
+
+/// What feeds one of the tracker's meters.
+#[derive(Debug, Clone, Copy)]
+enum Feed {
+    /// The response's acceleration of the mass with this index.
+    Mass(usize),
+    /// Measured channel `k`, multiplied by the factor.
+    Measured(usize, f64),
 }
 
 /// An acceleration-driven stream's channels and offsets.
@@ -459,28 +653,17 @@ impl StreamProcessor {
         }
         out.extend(self.drain(true)?);
         if let Some(r) = &self.running {
-            // Rows in the configured location order, then the measured channels.
             let drive = self.driven.as_ref().map(|d| d.drive.as_str());
-            let mut rows = r.tracker.rows();
-            let order = |row: &ExposureRow| {
-                self.cfg
-                    .locations
-                    .iter()
-                    .position(|l| *l == row.location)
-                    .unwrap_or(usize::MAX)
-            };
-            rows.retain(|row| order(row) != usize::MAX);
-            rows.sort_by_key(order);
-            for row in &mut rows {
-                if Some(row.location.as_str()) == drive {
-                    row.source = ExposureSource::Measured;
-                }
+            out.push(Output::Exposure(r.rows(&self.cfg, drive)));
+            let t = (r.t0_s, self.last_t_s);
+            let spectrum: Vec<SpectrumRow> = r
+                .spectra
+                .iter()
+                .flat_map(|c| c.rows(&c.bank.record_rms(), None, t))
+                .collect();
+            if !spectrum.is_empty() {
+                out.push(Output::Spectrum(spectrum));
             }
-            rows.extend(r.measured_meters.iter().map(|m| ExposureRow {
-                source: ExposureSource::Measured,
-                ..m.row()
-            }));
-            out.push(Output::Exposure(rows));
         }
         Ok(out)
     }
@@ -508,13 +691,45 @@ impl StreamProcessor {
                 Solver::new(&d.model, dt_s, init)?.with_measured(schema.measured.clone())
             }
         };
-        let index = |l: &String| schema.mass_index(l);
-        let alarm_locs: Vec<&str> = self
+        let index = |l: &str| schema.mass_index(l);
+        let metrics = &self.cfg.metrics;
+        // Each channel's weighting and k: a three-axis sensor's horizontal channels
+        // `<mass>_x`, `<mass>_y` those of the axis at their mass, the others z's.
+        let axis_of = |channel: &str| -> (Weighting, f64) {
+            match triaxial::horizontal_of(channel) {
+                Some((base, axis)) if self.model.mass_index(base).is_some() => {
+                    let a = metrics.axes_at(base).axis(axis);
+                    (a.weighting, a.k)
+                }
+                _ => {
+                    let a = metrics.axes_at(channel).axis(Axis::Z);
+                    (a.weighting, a.k)
+                }
+            }
+        };
+        // The tracker's meters: the alarm locations, then the horizontal measured channels
+        // of alarm locations (their alarms watch k a_w, the Directive's basis), then the
+        // metrics-only locations.
+        let mut alarm_locs: Vec<&str> = self
             .cfg
             .alarm_locations
             .iter()
             .map(String::as_str)
             .collect();
+        let mut feed: Vec<Feed> = alarm_locs
+            .iter()
+            .filter_map(|l| index(l))
+            .map(Feed::Mass)
+            .collect();
+        for (k, m) in schema.measured.iter().enumerate() {
+            let alarmed = triaxial::horizontal_of(m)
+                .is_some_and(|(base, _)| self.cfg.alarm_locations.iter().any(|l| l == base));
+            if alarmed {
+                let factor = axis_of(m).1;
+                feed.push(Feed::Measured(k, factor));
+                alarm_locs.push(m.as_str());
+            }
+        }
         // Metrics-only locations: the others whose mass the response has.
         let (metric_locs, metric_idx): (Vec<&str>, Vec<usize>) = self
             .cfg
@@ -523,47 +738,75 @@ impl StreamProcessor {
             .filter(|l| !self.cfg.alarm_locations.contains(l))
             .filter_map(|l| Some((l.as_str(), index(l)?)))
             .unzip();
+        feed.extend(metric_idx.into_iter().map(Feed::Mass));
         // An acceleration-driven stream is weighted over the band its rate carries (the
         // full ISO band at and above 250 Hz, the same filters as a road-driven one).
-        let tracker = if self.driven.is_some() {
-            ExposureTracker::band_limited(&self.cfg.alarms, fs_hz, &alarm_locs, &metric_locs)?
-        } else {
-            ExposureTracker::with_metric_locations(
-                &self.cfg.alarms,
-                fs_hz,
-                &alarm_locs,
-                &metric_locs,
-            )?
-        };
-        let tracker_idx = self
-            .cfg
-            .alarm_locations
-            .iter()
-            .filter_map(index)
-            .chain(metric_idx)
-            .collect();
+        let tracker = ExposureTracker::with_weightings(
+            &self.cfg.alarms,
+            fs_hz,
+            &alarm_locs,
+            &metric_locs,
+            self.driven.is_some(),
+            &|loc| axis_of(loc).0,
+        )?;
         let measured_meters = schema
             .measured
             .iter()
-            .map(|m| {
-                // A three-axis sensor's horizontal channels get ISO 2631-1's Wd, the
-                // vertical ones Wk.
-                let horizontal = wheelvib_ingest::accel::horizontal_base(m)
-                    .is_some_and(|base| self.model.mass_index(base).is_some());
-                let w = if horizontal {
-                    Weighting::Wd
-                } else {
-                    Weighting::Wk
-                };
-                ExposureMeter::band_limited(m, w, fs_hz)
-            })
+            .map(|m| ExposureMeter::band_limited(m, axis_of(m).0, fs_hz))
             .collect::<Result<Vec<_>, _>>()?;
+        let solved = |mass: &str| index(mass).filter(|&i| schema.is_solved(schema.col_acc(i)));
+        let seat = solved("seat");
+        let msdv = seat
+            .map(|i| ExposureMeter::band_limited("seat", Weighting::Wf, fs_hz).map(|m| (m, i)))
+            .transpose()?;
+        // ISO 2631-5 needs 200 Hz and up: a slower record has no spinal dose.
+        let spinal = seat.and_then(|i| SpinalDoseMeter::new(fs_hz).ok().map(|m| (m, i)));
+        let frame = solved(SEAT_FRAME_MASS)
+            .filter(|_| !self.cfg.locations.iter().any(|l| l == SEAT_FRAME_MASS))
+            .map(|i| {
+                ExposureMeter::band_limited(SEAT_FRAME_MASS, axis_of(SEAT_FRAME_MASS).0, fs_hz)
+                    .map(|m| (m, i))
+            })
+            .transpose()?;
+        // Spectra of the seat (the model's, or the drive's) and of every measured channel;
+        // none where the rate carries no band of the range.
+        let mut spectra = Vec::new();
+        if metrics.spectra {
+            let (lo, hi) = SPECTRUM_BAND_HZ;
+            let drive = self.driven.as_ref().map(|d| d.drive.as_str());
+            let seat_source = if drive == Some("seat") {
+                ExposureSource::Measured
+            } else {
+                ExposureSource::Model
+            };
+            let channels =
+                seat.map(|i| ("seat".to_string(), seat_source, Feed::Mass(i)))
+                    .into_iter()
+                    .chain(schema.measured.iter().enumerate().map(|(k, m)| {
+                        (m.clone(), ExposureSource::Measured, Feed::Measured(k, 1.0))
+                    }));
+            for (location, source, feed) in channels {
+                if let Ok(bank) = ThirdOctaveBank::new(fs_hz, lo, hi) {
+                    spectra.push(SpectrumChannel {
+                        bank,
+                        location,
+                        source,
+                        feed,
+                    });
+                }
+            }
+        }
         let window_rows = wheelvib_solver::window_rows(self.cfg.window_s, dt_s);
         self.running = Some(Running {
             solver,
             tracker,
-            tracker_idx,
+            feed,
             measured_meters,
+            msdv,
+            spinal,
+            frame,
+            spectra,
+            windows_done: 0,
             window_rows,
             t0_s: self.t_s[0],
             dt_s,
@@ -639,18 +882,66 @@ impl StreamProcessor {
                     },
                 });
             }
-            let acc: Vec<&[f64]> = r.tracker_idx.iter().map(|&i| chunk.acc_m_s2(i)).collect();
+            // Scaled copies of the measured channels whose alarms the tracker watches.
+            let scaled: Vec<Vec<f64>> = r
+                .feed
+                .iter()
+                .filter_map(|f| match *f {
+                    Feed::Measured(k, factor) => Some(
+                        self.measured[k][start..end]
+                            .iter()
+                            .map(|a| factor * a)
+                            .collect(),
+                    ),
+                    Feed::Mass(_) => None,
+                })
+                .collect();
+            let mut scaled_iter = scaled.iter();
+            let acc: Vec<&[f64]> = r
+                .feed
+                .iter()
+                .filter_map(|f| match *f {
+                    Feed::Mass(i) => Some(chunk.acc_m_s2(i)),
+                    Feed::Measured(..) => scaled_iter.next().map(Vec::as_slice),
+                })
+                .collect();
+            if let Some((m, i)) = r.msdv.as_mut() {
+                m.push(chunk.acc_m_s2(*i));
+            }
+            if let Some((m, i)) = r.spinal.as_mut() {
+                m.push(chunk.acc_m_s2(*i));
+            }
+            if let Some((m, i)) = r.frame.as_mut() {
+                m.push(chunk.acc_m_s2(*i));
+            }
             let strain = if schema.is_solved(schema.col_strain()) {
                 chunk.strain()
             } else {
                 &[]
             };
             let alarms = r.tracker.push(chunk.t_s(), &acc, strain)?;
+            let mut spectrum = Vec::new();
+            let t_window = (true_t[0], true_t[true_t.len() - 1]);
+            for c in &mut r.spectra {
+                match c.feed {
+                    Feed::Mass(i) => c.bank.process(chunk.acc_m_s2(i)),
+                    Feed::Measured(k, _) => c.bank.process(&self.measured[k][start..end]),
+                }
+                let rms = c.bank.take_window();
+                spectrum.extend(c.rows(&rms, Some(r.windows_done), t_window));
+            }
+            r.windows_done += 1;
             out.push(Output::Response(chunk));
             out.push(Output::Window(summary));
             out.extend(alarms.into_iter().map(Output::Alarm));
             let t_end_s = true_t[true_t.len() - 1];
-            out.push(Output::RunningExposure(r.running(&self.cfg, t_end_s)));
+            let drive = self.driven.as_ref().map(|d| d.drive.as_str());
+            out.push(Output::RunningExposure(
+                r.running(&self.cfg, drive, t_end_s),
+            ));
+            if !spectrum.is_empty() {
+                out.push(Output::Spectrum(spectrum));
+            }
             start = end;
         }
         self.t_s.drain(..start);

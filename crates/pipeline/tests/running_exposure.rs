@@ -28,6 +28,7 @@ fn one_running_exposure_per_window_matching_the_batch_definitions() {
             ..AlarmConfig::default()
         },
         drive: wheelvib_pipeline::stage::DriveConfig::Road,
+        metrics: Default::default(),
     };
     let id = StreamId::new("t", "0").unwrap();
     let mut mem = MemorySink::new();

@@ -1,6 +1,6 @@
 //! One run feeding several sinks, each with its own failure policy.
 
-use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
+use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure, SpectrumRow};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -130,6 +130,9 @@ impl Sink for FanOut {
         rows: &[RunningExposure],
     ) -> Result<(), SinkError> {
         self.each("running_exposure", |s| s.running_exposure(id, rows))
+    }
+    fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
+        self.each("spectrum", |s| s.spectrum(id, rows))
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         self.each("end_stream", |s| s.end_stream(id, complete))

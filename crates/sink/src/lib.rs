@@ -50,7 +50,7 @@ pub mod zenoh_sink;
 
 use std::sync::Arc;
 
-use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
+use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure, SpectrumRow};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -155,6 +155,13 @@ pub trait Sink: Send {
         let _ = (id, rows);
         Ok(())
     }
+    /// One-third-octave spectrum rows: each window's (one call per window, after its
+    /// running exposure), then the whole record's (at the end, after the exposure rows).
+    /// Sinks without a use for them need not implement it.
+    fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
+        let _ = (id, rows);
+        Ok(())
+    }
     /// The stream ended; `complete` is false when it was cut short (what arrived is kept).
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError>;
     /// The stream is abandoned (its input turned out bad, or the run was interrupted, and it
@@ -192,6 +199,9 @@ impl<S: Sink + ?Sized> Sink for Box<S> {
         rows: &[RunningExposure],
     ) -> Result<(), SinkError> {
         (**self).running_exposure(id, rows)
+    }
+    fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
+        (**self).spectrum(id, rows)
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         (**self).end_stream(id, complete)

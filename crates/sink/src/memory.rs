@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure};
+use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure, SpectrumRow};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -27,6 +27,8 @@ pub struct RecordedStream {
     pub exposure: Vec<ExposureRow>,
     /// Running exposure snapshots (one call per window), in arrival order.
     pub running_exposure: Vec<Vec<RunningExposure>>,
+    /// Spectrum rows (windows, then the record), in arrival order.
+    pub spectra: Vec<SpectrumRow>,
     /// `Some(complete)` once the stream ended (`Some(false)` also when finished unended).
     pub ended: Option<bool>,
 }
@@ -124,6 +126,7 @@ impl Sink for MemorySink {
                 alarms: Vec::new(),
                 exposure: Vec::new(),
                 running_exposure: Vec::new(),
+                spectra: Vec::new(),
                 ended: None,
             },
         );
@@ -147,6 +150,9 @@ impl Sink for MemorySink {
         rows: &[RunningExposure],
     ) -> Result<(), SinkError> {
         self.with_stream(id, |s| s.running_exposure.push(rows.to_vec()))
+    }
+    fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
+        self.with_stream(id, |s| s.spectra.extend_from_slice(rows))
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         self.with_stream(id, |s| s.ended = Some(complete))

@@ -41,7 +41,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use polars_parquet::write::{CompressionOptions, ZstdLevel};
-use wheelvib_exposure::alarm::{Alarm, ExposureRow};
+use wheelvib_exposure::alarm::{Alarm, ExposureRow, SpectrumRow};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -59,13 +59,13 @@ use closer::Closer;
 use select::Decimator;
 pub use select::{Decimation, DecimationMode, TableName, TableSet};
 pub use status::{PartInfo, stream_parts};
-use table::{Kind, Table, col_f64, col_str, col_u64};
+use table::{Kind, Table, col_bool, col_f64, col_opt_f64, col_opt_u64, col_str, col_u64};
 
 const SINK: &str = "parquet";
 const GUARD: Guard = Guard(SINK);
 
 /// Table names, in the order they are written.
-pub const TABLES: [&str; 4] = ["response", "windows", "alarms", "exposure"];
+pub const TABLES: [&str; 5] = ["response", "windows", "alarms", "exposure", "spectra"];
 
 /// How the Parquet sink batches and rolls files.
 #[derive(Debug, Clone, PartialEq)]
@@ -286,6 +286,30 @@ impl Sink for ParquetSink {
             col_f64("crest_factor"),
             col_f64("a8_m_s2"),
             col_str("source"),
+            // Triaxial (docs/outputs.md): per axis, the vector sum, the total VDV, the
+            // Directive basis and the ISO 2631-1 §6.3.3 check.
+            col_opt_f64("aw_x_m_s2"),
+            col_opt_f64("aw_y_m_s2"),
+            col_f64("aw_z_m_s2"),
+            col_opt_f64("mtvv_x_m_s2"),
+            col_opt_f64("mtvv_y_m_s2"),
+            col_f64("mtvv_z_m_s2"),
+            col_opt_f64("vdv_x_m_s1_75"),
+            col_opt_f64("vdv_y_m_s1_75"),
+            col_f64("vdv_z_m_s1_75"),
+            col_f64("av_m_s2"),
+            col_f64("vdv_total_m_s1_75"),
+            col_str("a8_basis_axis"),
+            col_bool("vdv_required"),
+            // At the seat: motion sickness, SEAT and ISO 2631-5.
+            col_opt_f64("msdv_m_s1_5"),
+            col_opt_f64("seat_pct"),
+            col_opt_f64("dz_m_s2"),
+            col_opt_f64("dzd_m_s2"),
+            col_opt_f64("sd_mpa"),
+            col_opt_f64("r_factor"),
+            col_opt_f64("p_injury"),
+            col_bool("iso2631_5_applies"),
         ];
         // A band-limited run (an acceleration record below 250 Hz) says so on every
         // exposure row; a full-band run's table is as it always was.
@@ -364,6 +388,19 @@ impl Sink for ParquetSink {
             windows: mk(TableName::Windows, window_cols)?,
             alarms: mk(TableName::Alarms, alarm_cols)?,
             exposure: mk(TableName::Exposure, exposure_cols)?,
+            spectra: mk(
+                TableName::Spectra,
+                vec![
+                    col_str("location"),
+                    col_str("source"),
+                    col_opt_u64("window"),
+                    col_f64("t_start_s"),
+                    col_f64("t_end_s"),
+                    col_f64("band_hz"),
+                    col_f64("centre_hz"),
+                    col_f64("rms_m_s2"),
+                ],
+            )?,
             decimator: decimation.map(|(d, stride)| Decimator::new(stride, d.mode, n_columns)),
             n_links: schema.n_links(),
             n_measured: schema.measured.len(),
@@ -463,6 +500,7 @@ impl Sink for ParquetSink {
     }
 
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
+        const EXPOSURE_BAND_LIMIT_COL: usize = 29;
         let s = self.stream(id)?;
         let band_limited = s.band_limited;
         let Some(t) = s.exposure.as_mut() else {
@@ -478,10 +516,52 @@ impl Sink for ParquetSink {
                 b[5].push_f64(r.crest_factor);
                 b[6].push_f64(r.a8_m_s2);
                 b[7].push_str(r.source.as_str());
+                b[8].push_opt_f64(r.aw_x_m_s2);
+                b[9].push_opt_f64(r.aw_y_m_s2);
+                b[10].push_f64(r.aw_m_s2);
+                b[11].push_opt_f64(r.mtvv_x_m_s2);
+                b[12].push_opt_f64(r.mtvv_y_m_s2);
+                b[13].push_f64(r.mtvv_m_s2);
+                b[14].push_opt_f64(r.vdv_x_m_s1_75);
+                b[15].push_opt_f64(r.vdv_y_m_s1_75);
+                b[16].push_f64(r.vdv_m_s1_75);
+                b[17].push_f64(r.av_m_s2);
+                b[18].push_f64(r.vdv_total_m_s1_75);
+                b[19].push_str(r.a8_basis_axis.as_str());
+                b[20].push_bool(Some(r.vdv_required));
+                b[21].push_opt_f64(r.msdv_m_s1_5);
+                b[22].push_opt_f64(r.seat_pct);
+                let sp = r.spinal.as_ref();
+                b[23].push_opt_f64(sp.map(|s| s.dz_m_s2));
+                b[24].push_opt_f64(sp.map(|s| s.dzd_m_s2));
+                b[25].push_opt_f64(sp.and_then(|s| s.sd_mpa));
+                b[26].push_opt_f64(sp.and_then(|s| s.r_factor));
+                b[27].push_opt_f64(sp.and_then(|s| s.p_injury));
+                b[28].push_bool(sp.map(|s| s.applies));
                 if band_limited {
                     // Every row of a band-limited stream has its band limit.
-                    b[8].push_f64(r.band_limit_hz.unwrap_or(f64::NAN));
+                    b[EXPOSURE_BAND_LIMIT_COL].push_f64(r.band_limit_hz.unwrap_or(f64::NAN));
                 }
+            })?;
+        }
+        Ok(())
+    }
+
+    fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
+        let s = self.stream(id)?;
+        let Some(t) = s.spectra.as_mut() else {
+            return Ok(());
+        };
+        for r in rows {
+            t.push_row(|b| {
+                b[0].push_str(&r.location);
+                b[1].push_str(r.source.as_str());
+                b[2].push_opt_u64(r.window);
+                b[3].push_f64(r.t_start_s);
+                b[4].push_f64(r.t_end_s);
+                b[5].push_f64(r.band_hz);
+                b[6].push_f64(r.centre_hz);
+                b[7].push_f64(r.rms_m_s2);
             })?;
         }
         Ok(())
@@ -588,6 +668,7 @@ struct StreamFiles {
     windows: Option<Table>,
     alarms: Option<Table>,
     exposure: Option<Table>,
+    spectra: Option<Table>,
     /// Decimates the response rows, when the response table is written at a lower rate.
     decimator: Option<Decimator>,
     n_links: usize,
@@ -605,6 +686,7 @@ impl StreamFiles {
             self.windows.as_mut(),
             self.alarms.as_mut(),
             self.exposure.as_mut(),
+            self.spectra.as_mut(),
         ]
         .into_iter()
         .flatten()

@@ -13,7 +13,8 @@
 //! | `/<trial>/<chair>/strain` | `Scalars` | abdomen–pelvis strain (peak-preserving decimation) |
 //! | `/<trial>/<chair>/levels/{strain,vdv_m_s1_75,a8_m_s2,peak_strain}` | `Scalars` | the alarm levels as lines (from the pipeline's alarm settings) |
 //! | `/<trial>/<chair>/windows/peak_rel_m`, `/windows/peak_strain` | `Scalars` | per window, at its end time |
-//! | `/<trial>/<chair>/exposure/<quantity>` | `Scalars`, a series per location | one row per window: `running_rms_m_s2`, `vdv_m_s1_75`, `a8_projected_m_s2`, `aw_m_s2`, `mtvv_m_s2`, `crest_factor`, `a8_m_s2` |
+//! | `/<trial>/<chair>/exposure/<quantity>` | `Scalars`, a series per location | one row per window: `running_rms_m_s2`, `vdv_m_s1_75`, `a8_projected_m_s2`, `aw_m_s2`, `mtvv_m_s2`, `crest_factor`, `a8_m_s2` (on the Directive's basis), `av_m_s2` (vector sum), `dz_m_s2` (ISO 2631-5, seat only) |
+//! | `/<trial>/<chair>/spectra/{window,record}/<channel>` | `BarChart` | one-third-octave band r.m.s. (m/s²) of the seat and each measured channel: per window at its end, and the whole record's at the stream's end; x = log10(band centre / Hz) |
 //! | `/<trial>/<chair>/alarms` | `TextLog` | level `WARN` (warning) or `ERROR` (critical) |
 //! | `/<trial>/<chair>/side_view/{masses,links,road}` | `Boxes2D`, `LineStrips2D` | the animated side view (see [`side_view`]) |
 //! | `/<trial>/<chair>/side_view/{labels,leaders,legend,legend_labels}` | static | names of the masses and the colour scale |
@@ -47,7 +48,7 @@ use std::time::{Duration, Instant};
 
 use rerun::{RecordingStream, RecordingStreamBuilder, TextLogLevel};
 use wheelvib_exposure::AlarmConfig;
-use wheelvib_exposure::alarm::{Alarm, AlarmLevel, ExposureRow, RunningExposure};
+use wheelvib_exposure::alarm::{Alarm, AlarmLevel, ExposureRow, RunningExposure, SpectrumRow};
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -473,6 +474,42 @@ impl Sink for RerunSink {
         let target = self.target_name();
         let (rec, s, _) = self.parts(id)?;
         s.queue_exposure(rec, rows).map_err(rerr(&target))?;
+        self.viewer_check()
+    }
+
+    /// Each channel's spectrum as a bar chart, at `spectra/window/<channel>` at the
+    /// window's end (the viewer shows the window at the time cursor) and the whole record's
+    /// at `spectra/record/<channel>`. Bars sit at log10 of the band centre, a tenth of a
+    /// decade (one third of an octave) wide.
+    fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
+        let target = self.target_name();
+        let (rec, s, _) = self.parts(id)?;
+        let mut channels: Vec<(&str, Vec<&SpectrumRow>)> = Vec::new();
+        for r in rows {
+            let key = r.location.as_str();
+            match channels.iter_mut().find(|(l, _)| *l == key) {
+                Some((_, v)) => v.push(r),
+                None => channels.push((key, vec![r])),
+            }
+        }
+        for (location, bands) in channels {
+            let Some(first) = bands.first() else {
+                continue;
+            };
+            let scope = if first.window.is_some() {
+                "window"
+            } else {
+                "record"
+            };
+            let x: Vec<f64> = bands.iter().map(|b| b.centre_hz.log10()).collect();
+            let y: Vec<f64> = bands.iter().map(|b| b.rms_m_s2).collect();
+            let chart = rerun::BarChart::new(y)
+                .with_abscissa(x)
+                .with_widths(vec![0.08f32; bands.len()]);
+            rec.set_duration_secs(TIMELINE, first.t_end_s);
+            rec.log(s.paths.at(&format!("spectra/{scope}/{location}")), &chart)
+                .map_err(rerr(&target))?;
+        }
         self.viewer_check()
     }
 

@@ -101,6 +101,9 @@ pub fn exposure_rows() -> Vec<ExposureRow> {
             a8_m_s2: 0.01,
             source: wheelvib_exposure::alarm::ExposureSource::Model,
             band_limit_hz: None,
+            av_m_s2: 0.71 / 3.0,
+            vdv_total_m_s1_75: 2.3,
+            ..ExposureRow::default()
         })
         .collect()
 }

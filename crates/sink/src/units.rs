@@ -3,9 +3,12 @@
 /// The SI unit of a column, from its name's suffix; `"1"` for dimensionless quantities
 /// (strain, crest factor, window number) and `""` for text columns.
 pub fn unit_of(column: &str) -> &'static str {
-    const SUFFIXES: [(&str, &str); 10] = [
+    const SUFFIXES: [(&str, &str); 13] = [
         ("_rms_error", "1"),
         ("_m_s1_75", "m/s^1.75"),
+        ("_m_s1_5", "m/s^1.5"),
+        ("_pct", "%"),
+        ("_mpa", "MPa"),
         ("_m_s2", "m/s^2"),
         ("_m_s", "m/s"),
         ("_freq_hz", "Hz"),
@@ -17,8 +20,9 @@ pub fn unit_of(column: &str) -> &'static str {
     ];
     match column {
         "t_s" => return "s",
-        "kind" | "level" | "message" | "location" | "source" => return "",
-        "window" | "crest_factor" => return "1",
+        "kind" | "level" | "message" | "location" | "source" | "a8_basis_axis" | "vdv_required"
+        | "iso2631_5_applies" => return "",
+        "window" | "crest_factor" | "r_factor" | "p_injury" => return "1",
         _ => {}
     }
     for (suffix, unit) in SUFFIXES {
@@ -57,6 +61,11 @@ mod tests {
         assert_eq!(unit_of("abdomen_pelvis_peak_strain"), "1");
         assert_eq!(unit_of("duration_s"), "s");
         assert_eq!(unit_of("location"), "");
+        assert_eq!(unit_of("msdv_m_s1_5"), "m/s^1.5");
+        assert_eq!(unit_of("seat_pct"), "%");
+        assert_eq!(unit_of("sd_mpa"), "MPa");
+        assert_eq!(unit_of("p_injury"), "1");
+        assert_eq!(unit_of("a8_basis_axis"), "");
         let j: serde_json::Value =
             serde_json::from_str(&units_json(["t_s", "seat_acc_m_s2"])).unwrap();
         assert_eq!(j["seat_acc_m_s2"], "m/s^2");

@@ -152,8 +152,13 @@ fn a_folder_equals_itself_and_a_copy() {
     for other in [a.path(), b.path()] {
         let r = diff_outputs(a.path(), other, &opts()).unwrap();
         assert!(r.equal, "{}", r.headline());
-        assert_eq!(r.tables.len(), 4);
-        assert!(r.tables.iter().all(|t| t.streams.len() == 1));
+        // Five tables compared; the fixture writes every one but `spectra`.
+        assert_eq!(r.tables.len(), 5);
+        assert!(
+            r.tables
+                .iter()
+                .all(|t| t.streams.len() == usize::from(t.table != "spectra"))
+        );
         assert!(r.stream_notes.is_empty());
     }
 }

@@ -77,7 +77,10 @@ fn scan(dir: &Path, table: &'static str) -> Result<Option<LazyFrame>, AnalyticsE
         .map_err(pl(table))
 }
 
-/// Every column an `exposure` part can hold (`band_limit_hz` only in band-limited runs).
+/// Every column an `exposure` part can hold (`band_limit_hz` only in band-limited runs;
+/// parts written before the triaxial and seat columns existed lack those, read as null).
+/// A column the sink writes must be listed here: polars refuses a file with a column
+/// outside the given schema (test `tests/analytics.rs`).
 fn exposure_schema() -> SchemaRef {
     let f64_col = |n: &str| Field::new(n.into(), DataType::Float64);
     Arc::new(Schema::from_iter([
@@ -89,6 +92,27 @@ fn exposure_schema() -> SchemaRef {
         f64_col("crest_factor"),
         f64_col("a8_m_s2"),
         Field::new("source".into(), DataType::String),
+        f64_col("aw_x_m_s2"),
+        f64_col("aw_y_m_s2"),
+        f64_col("aw_z_m_s2"),
+        f64_col("mtvv_x_m_s2"),
+        f64_col("mtvv_y_m_s2"),
+        f64_col("mtvv_z_m_s2"),
+        f64_col("vdv_x_m_s1_75"),
+        f64_col("vdv_y_m_s1_75"),
+        f64_col("vdv_z_m_s1_75"),
+        f64_col("av_m_s2"),
+        f64_col("vdv_total_m_s1_75"),
+        Field::new("a8_basis_axis".into(), DataType::String),
+        Field::new("vdv_required".into(), DataType::Boolean),
+        f64_col("msdv_m_s1_5"),
+        f64_col("seat_pct"),
+        f64_col("dz_m_s2"),
+        f64_col("dzd_m_s2"),
+        f64_col("sd_mpa"),
+        f64_col("r_factor"),
+        f64_col("p_injury"),
+        Field::new("iso2631_5_applies".into(), DataType::Boolean),
         f64_col("band_limit_hz"),
     ]))
 }

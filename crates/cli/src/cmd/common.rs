@@ -69,6 +69,52 @@ pub fn load_alarm_config(path: Option<&Path>) -> anyhow::Result<wheelvib_exposur
         .map_err(|e| crate::exit::bad_input(format!("{}: {}", path.display(), e.message())))
 }
 
+/// Reads a metrics file (`simulate --metrics`) into `p`: the axis keys of `[exposure]` and
+/// `[occupant]`. Values are checked with the pipeline's settings (a bad one exits 2 naming
+/// its key); an unknown table or key, or `locations` (flags set those), exits 2 here.
+pub fn load_metrics(
+    path: &Path,
+    p: &mut wheelvib_pipeline::config::PipelineFile,
+) -> anyhow::Result<()> {
+    let bad = |m: String| crate::exit::bad_input(format!("--metrics {}: {m}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+    let table: toml::Table = toml::from_str(&text).map_err(|e| bad(e.message().to_string()))?;
+    for (key, value) in table {
+        match key.as_str() {
+            "exposure" => {
+                if let Some(k) = value.as_table().and_then(|t| {
+                    t.keys()
+                        .find(|k| *k == "locations" || *k == "alarm_locations")
+                }) {
+                    return Err(bad(format!(
+                        "exposure.{k}: set the locations with --locations and --alarm-locations"
+                    )));
+                }
+                let e: wheelvib_pipeline::config::ExposureConfig = value
+                    .try_into()
+                    .map_err(|e: toml::de::Error| bad(format!("[exposure]: {}", e.message())))?;
+                p.exposure.x = e.x;
+                p.exposure.y = e.y;
+                p.exposure.z = e.z;
+                p.exposure.at = e.at;
+                p.exposure.spectra = e.spectra;
+            }
+            "occupant" => {
+                p.occupant =
+                    Some(value.try_into().map_err(|e: toml::de::Error| {
+                        bad(format!("[occupant]: {}", e.message()))
+                    })?);
+            }
+            other => {
+                return Err(bad(format!(
+                    "unknown table [{other}] (a metrics file holds [exposure] and [occupant])"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Resolves on Ctrl-C or SIGTERM. From then on a second Ctrl-C or SIGTERM exits at once
 /// (status 130), leaving files being written as hidden `.inprogress` files, as a kill does.
 pub async fn shutdown_signal() {

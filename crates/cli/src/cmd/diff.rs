@@ -14,9 +14,9 @@ use crate::cmd::common::{Progress, emit};
 /// Arguments of `wheelvib diff`.
 #[derive(Args, Debug)]
 #[command(
-    after_help = "Compares the Parquet tables response, windows, alarms and exposure of two \
+    after_help = "Compares the Parquet tables response, windows, alarms, exposure and spectra of two \
 folders written by `wheelvib simulate --out`, `wheelvib run` or `wheelvib record`, stream by stream \
-(trial=<t>/chair=<c>). response and windows are compared row by row; alarms are matched by kind, level, \
+(trial=<t>/chair=<c>). response, windows and spectra are compared row by row; alarms are matched by kind, level, \
 location and time (within --time-tol-s); exposure rows by location. Reports streams, columns and rows \
 present on one side only, the columns out of tolerance with the largest difference and where it is, alarms \
 added, removed or changed, and exposure values with their relative change.\n\n\
@@ -65,7 +65,7 @@ pub struct DiffArgs {
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "response,windows,alarms,exposure"
+        default_value = "response,windows,alarms,exposure,spectra"
     )]
     pub tables: Vec<String>,
     /// Leave a column out (`*` wildcards, optional TABLE. prefix). Repeatable.

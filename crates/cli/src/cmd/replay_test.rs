@@ -26,7 +26,7 @@ use crate::exit::{Differs, bad_input};
     after_help = "SPEC.toml (paths relative to its folder; unknown keys are refused):\n\n\
   pipeline = \"pipeline.toml\"     # the pipeline file under test (model, solver, exposure, alarms)\n  \
   baseline = \"baseline\"          # one folder per case: baseline/<case>/<table>/trial=.../chair=...\n  \
-  tables = [\"response\", \"windows\", \"alarms\", \"exposure\"]   # optional\n  \
+  tables = [\"response\", \"windows\", \"alarms\", \"exposure\", \"spectra\"]   # optional\n  \
   ignore_columns = []            # optional, as diff --ignore-column\n  \
   allow_new_columns = false      # optional, as diff --allow-new-columns\n  \
   [tolerance]                    # optional; default exact\n  \

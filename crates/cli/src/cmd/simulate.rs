@@ -86,7 +86,7 @@ pub struct SimulateArgs {
     /// Output folder for the Parquet tables.
     #[arg(long)]
     pub out: PathBuf,
-    /// Parquet tables to write, comma-separated: response, windows, alarms, exposure (or `all`).
+    /// Parquet tables to write, comma-separated: response, windows, alarms, exposure, spectra (or `all`).
     /// `wheelvib exposure` needs `exposure`; `windows` adds peak strain and time above the
     /// values, `alarms` the alarm counts.
     #[arg(long, default_value = "all", value_name = "LIST", value_parser = parse_tables)]
@@ -143,6 +143,12 @@ pub struct SimulateArgs {
     /// Alarm thresholds (a TOML file with the keys of a pipeline file's `[alarms]` table).
     #[arg(long)]
     pub alarms: Option<PathBuf>,
+    /// Exposure metrics settings: a TOML file with a pipeline file's `[exposure]` axis keys
+    /// (`x`, `y`, `z`, `[exposure.at.<mass>]`, `spectra`) and `[occupant]` (ISO 2631-5),
+    /// e.g. `[occupant]\nsex = "male"\nage_years = 20\nyears = 20\ndays_per_year = 120`.
+    /// Locations come from --locations and --alarm-locations.
+    #[arg(long, value_name = "FILE")]
+    pub metrics: Option<PathBuf>,
     /// Masses that get ISO 2631-1 exposure metrics.
     #[arg(long, value_delimiter = ',', default_value = "seat,head,pelvis")]
     pub locations: Vec<String>,
@@ -182,6 +188,9 @@ fn pipeline(a: &SimulateArgs) -> anyhow::Result<PipelineFile> {
     p.exposure.locations = a.locations.clone();
     p.exposure.alarm_locations = a.alarm_locations.clone();
     p.alarms = load_alarm_config(a.alarms.as_deref())?;
+    if let Some(path) = &a.metrics {
+        crate::cmd::common::load_metrics(path, &mut p)?;
+    }
     p.source.drive = a.drive.clone();
     if let (Some(m), "road") = (&a.map, a.drive.as_str()) {
         // A map names the sensors' masses: one sensor drives the model at its mass.

@@ -214,63 +214,7 @@ fn batch_peaks_match_streaming_peaks() {
     assert_eq!(positive_half_cycle_peaks(&az), vec![3.0, 0.5]);
 }
 
-/// In-place iterative radix-2 FFT; `inverse` uses e^{+j…} and divides by n.
-fn fft(x: &mut [Cx], inverse: bool) {
-    let n = x.len();
-    let mut j = 0;
-    for i in 1..n {
-        let mut bit = n >> 1;
-        while j & bit != 0 {
-            j ^= bit;
-            bit >>= 1;
-        }
-        j |= bit;
-        if i < j {
-            x.swap(i, j);
-        }
-    }
-    let sign = if inverse { 1.0 } else { -1.0 };
-    let mut len = 2;
-    while len <= n {
-        let w = Cx::from_polar(1.0, sign * TAU / len as f64);
-        for start in (0..n).step_by(len) {
-            let mut wk = Cx::ONE;
-            for k in 0..len / 2 {
-                let u = x[start + k];
-                let v = x[start + k + len / 2] * wk;
-                x[start + k] = u + v;
-                x[start + k + len / 2] = u - v;
-                wk *= w;
-            }
-        }
-        len <<= 1;
-    }
-    if inverse {
-        let s = 1.0 / n as f64;
-        x.iter_mut().for_each(|v| *v *= s);
-    }
-}
-
-#[test]
-fn fft_round_trip() {
-    let mut rng = Lcg(3);
-    let x: Vec<Cx> = (0..64).map(|_| Cx::new(rng.next(), rng.next())).collect();
-    let mut y = x.clone();
-    fft(&mut y, false);
-    // Against a plain DFT.
-    for (k, yk) in y.iter().enumerate() {
-        let d: Cx = x
-            .iter()
-            .enumerate()
-            .map(|(i, xi)| xi * Cx::from_polar(1.0, -TAU * (i * k) as f64 / 64.0))
-            .sum();
-        assert!((d - yk).norm() < 1e-12);
-    }
-    fft(&mut y, true);
-    for (a, b) in x.iter().zip(&y) {
-        assert!((a - b).norm() < 1e-14);
-    }
-}
+use crate::reference::fft;
 
 #[test]
 fn streaming_matches_fft_of_formula_1() {

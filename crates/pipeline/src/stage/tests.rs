@@ -13,6 +13,7 @@ fn cfg(drive: DriveConfig, window_s: f64) -> StageConfig {
         alarm_locations: vec!["seat".into()],
         alarms: AlarmConfig::default(),
         drive,
+        metrics: Default::default(),
     }
 }
 
@@ -133,8 +134,13 @@ fn held_record_mean_equals_known_offsets_bit_for_bit() {
     assert_eq!(w.measured.len(), 1);
     assert!(w.measured[0].measured_rms_m_s2 > 0.1 && w.measured[0].rms_error.is_finite());
     // Exposure: the seat row is the measured drive signal; the pelvis has both.
-    let Some(Output::Exposure(rows)) = reference.last() else {
-        panic!("no exposure last")
+    // The exposure rows, then the whole record's spectra, end the stream.
+    let Some(Output::Spectrum(spectra)) = reference.last() else {
+        panic!("no record spectrum last")
+    };
+    assert!(spectra.iter().all(|r| r.window.is_none()));
+    let Some(Output::Exposure(rows)) = reference.iter().rev().nth(1) else {
+        panic!("no exposure before the record spectrum")
     };
     let src: Vec<(&str, &str)> = rows
         .iter()

@@ -6,7 +6,7 @@ use std::str::FromStr;
 
 use super::{ParquetCompression, TABLES};
 
-/// One of the four tables.
+/// One of the five tables.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum TableName {
     /// One row per sample (or per decimation bucket).
@@ -17,15 +17,18 @@ pub enum TableName {
     Alarms,
     /// One row per exposure location.
     Exposure,
+    /// One row per channel, one-third-octave band and window (and per record).
+    Spectra,
 }
 
 impl TableName {
     /// Every table, in the order they are written ([`TABLES`]).
-    pub const ALL: [TableName; 4] = [
+    pub const ALL: [TableName; 5] = [
         TableName::Response,
         TableName::Windows,
         TableName::Alarms,
         TableName::Exposure,
+        TableName::Spectra,
     ];
 
     /// The table's folder name.
@@ -52,17 +55,17 @@ impl FromStr for TableName {
 
 /// A set of tables (at least one for a sink to write anything).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct TableSet([bool; 4]);
+pub struct TableSet([bool; 5]);
 
 impl TableSet {
-    /// All four tables (the default).
+    /// All five tables (the default).
     pub const fn all() -> Self {
-        Self([true; 4])
+        Self([true; 5])
     }
 
     /// No table.
     pub const fn none() -> Self {
-        Self([false; 4])
+        Self([false; 5])
     }
 
     /// The set of the given tables.

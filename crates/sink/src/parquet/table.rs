@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use polars::error::PolarsError;
-use polars_arrow::array::{Array, PrimitiveArray, Utf8Array};
+use polars_arrow::array::{Array, BooleanArray, PrimitiveArray, Utf8Array};
 use polars_arrow::datatypes::{ArrowDataType, ArrowSchema, Field};
 use polars_parquet::parquet::error::ParquetError;
 use polars_parquet::write::{
@@ -29,6 +29,12 @@ pub(super) enum Kind {
     Str,
     /// Float64, every value null (a column the run does not solve).
     F64Null,
+    /// Float64, null where a row has no value.
+    OptF64,
+    /// Boolean, null where a row has no value.
+    Bool,
+    /// UInt64, null where a row has no value.
+    OptU64,
 }
 
 pub(super) fn col_f64(name: &str) -> (String, Kind) {
@@ -40,6 +46,15 @@ pub(super) fn col_u64(name: &str) -> (String, Kind) {
 pub(super) fn col_str(name: &str) -> (String, Kind) {
     (name.to_string(), Kind::Str)
 }
+pub(super) fn col_opt_f64(name: &str) -> (String, Kind) {
+    (name.to_string(), Kind::OptF64)
+}
+pub(super) fn col_opt_u64(name: &str) -> (String, Kind) {
+    (name.to_string(), Kind::OptU64)
+}
+pub(super) fn col_bool(name: &str) -> (String, Kind) {
+    (name.to_string(), Kind::Bool)
+}
 
 pub(super) enum ColBuf {
     F64(Vec<f64>),
@@ -47,6 +62,12 @@ pub(super) enum ColBuf {
     Str(Vec<String>),
     /// An all-null Float64 column: only its length.
     Null(usize),
+    /// A nullable Float64 column.
+    OptF64(Vec<Option<f64>>),
+    /// A Boolean column, null where a row has no value.
+    Bool(Vec<Option<bool>>),
+    /// A nullable UInt64 column.
+    OptU64(Vec<Option<u64>>),
 }
 
 impl ColBuf {
@@ -56,6 +77,27 @@ impl ColBuf {
             Kind::U64 => Self::U64(Vec::with_capacity(cap)),
             Kind::Str => Self::Str(Vec::with_capacity(cap)),
             Kind::F64Null => Self::Null(0),
+            Kind::OptF64 => Self::OptF64(Vec::with_capacity(cap)),
+            Kind::Bool => Self::Bool(Vec::with_capacity(cap)),
+            Kind::OptU64 => Self::OptU64(Vec::with_capacity(cap)),
+        }
+    }
+    pub(super) fn push_opt_f64(&mut self, v: Option<f64>) {
+        match self {
+            Self::OptF64(c) => c.push(v),
+            Self::F64(c) => c.push(v.unwrap_or(f64::NAN)),
+            Self::Null(n) => *n += 1,
+            _ => {}
+        }
+    }
+    pub(super) fn push_opt_u64(&mut self, v: Option<u64>) {
+        if let Self::OptU64(c) = self {
+            c.push(v);
+        }
+    }
+    pub(super) fn push_bool(&mut self, v: Option<bool>) {
+        if let Self::Bool(c) = self {
+            c.push(v);
         }
     }
     // The column kinds are fixed per table by `begin_stream`, so a mismatch is a bug in this
@@ -83,6 +125,9 @@ impl ColBuf {
             Self::U64(v) => PrimitiveArray::from_vec(v).boxed(),
             Self::Str(v) => Utf8Array::<i64>::from_slice(v).boxed(),
             Self::Null(n) => PrimitiveArray::<f64>::new_null(ArrowDataType::Float64, n).boxed(),
+            Self::OptF64(v) => PrimitiveArray::<f64>::from(v).boxed(),
+            Self::Bool(v) => BooleanArray::from(v).boxed(),
+            Self::OptU64(v) => PrimitiveArray::<u64>::from(v).boxed(),
         }
     }
 }
@@ -178,11 +223,16 @@ impl Table {
         }
         let schema = ArrowSchema::from_iter(columns.iter().map(|(n, k)| {
             let dt = match k {
-                Kind::F64 | Kind::F64Null => ArrowDataType::Float64,
-                Kind::U64 => ArrowDataType::UInt64,
+                Kind::F64 | Kind::F64Null | Kind::OptF64 => ArrowDataType::Float64,
+                Kind::U64 | Kind::OptU64 => ArrowDataType::UInt64,
                 Kind::Str => ArrowDataType::LargeUtf8,
+                Kind::Bool => ArrowDataType::Boolean,
             };
-            Field::new(n.as_str().into(), dt, *k == Kind::F64Null)
+            Field::new(
+                n.as_str().into(),
+                dt,
+                matches!(k, Kind::F64Null | Kind::OptF64 | Kind::Bool | Kind::OptU64),
+            )
         }));
         let parquet_fields = to_parquet_schema(&schema)
             .map_err(pl_err(&dir))?

@@ -305,7 +305,7 @@ fn many_streams_get_separate_files_and_incomplete_streams_are_kept_and_marked() 
     // t2/a never ends: finish closes it as incomplete.
     let report = sink.finish().unwrap();
     assert_eq!(report.streams, 3);
-    assert_eq!(report.files.len(), 12, "four tables x three streams");
+    assert_eq!(report.files.len(), 15, "five tables x three streams");
     for (t, c) in ids {
         let id = crate::testutil::sid(t, c);
         for table in TABLES {
@@ -367,7 +367,7 @@ fn a_crash_mid_write_leaves_nothing_that_looks_like_a_parquet_file() {
     again.end_stream(&info.id, true).unwrap();
     // Parts are made durable in the background; `finish` waits for them.
     again.finish().unwrap();
-    assert_eq!(parquet_files(dir.path()).len(), 4);
+    assert_eq!(parquet_files(dir.path()).len(), 5);
     assert!(
         all_files(dir.path())
             .iter()
@@ -519,14 +519,17 @@ fn selected_tables_only_and_the_selection_in_the_metadata() {
         assert!(!m.contains_key("wheelvib.response_decimation"));
     }
     assert_eq!(scan(dir.path(), "windows").height(), 3);
-    // The default: all four, response uncompressed, the others zstd level 1.
+    // The default: all five, response uncompressed, the others zstd level 1.
     let dir = tempfile::tempdir().unwrap();
     let mut sink = ParquetSink::new(dir.path(), ParquetOptions::default());
     write_stream(&mut sink, &mut MemorySink::new(), "t", "c", &[10], true);
     sink.finish().unwrap();
     for f in parquet_files(dir.path()) {
         let m = metadata(&f);
-        assert_eq!(m["wheelvib.tables"], "response,windows,alarms,exposure");
+        assert_eq!(
+            m["wheelvib.tables"],
+            "response,windows,alarms,exposure,spectra"
+        );
         let want = if m["wheelvib.table"] == "response" {
             assert_eq!(m["wheelvib.response_decimation"], "none");
             "none"

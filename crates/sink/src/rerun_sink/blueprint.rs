@@ -46,6 +46,8 @@ pub(crate) enum ViewKind {
     },
     /// A markdown document.
     TextDocument,
+    /// Bar charts (`BarChart` entities).
+    BarChart,
 }
 
 /// One view: its title, kind and the entities it shows.
@@ -216,6 +218,7 @@ fn log_node(
                 ViewKind::Spatial2D { .. } => "2D",
                 ViewKind::TextLog { .. } => "TextLog",
                 ViewKind::TextDocument => "TextDocument",
+                ViewKind::BarChart => "BarChart",
             };
             rec.log(
                 path.as_str(),
@@ -265,7 +268,7 @@ fn log_node(
                         ]),
                     )?;
                 }
-                ViewKind::TextDocument => {}
+                ViewKind::TextDocument | ViewKind::BarChart => {}
             }
             Ok((path, id))
         }

@@ -87,7 +87,7 @@ pub(crate) fn critical_color() -> Color {
 }
 
 /// Running-exposure quantities: entity name, series suffix, shown on the overview.
-pub(crate) const EXPOSURE: [&str; 7] = [
+pub(crate) const EXPOSURE: [&str; 9] = [
     "running_rms_m_s2",
     "vdv_m_s1_75",
     "a8_projected_m_s2",
@@ -95,6 +95,8 @@ pub(crate) const EXPOSURE: [&str; 7] = [
     "mtvv_m_s2",
     "crest_factor",
     "a8_m_s2",
+    "av_m_s2",
+    "dz_m_s2",
 ];
 
 /// Entity paths of one stream.
@@ -233,12 +235,24 @@ fn overview(p: &Paths, l: &Labels<'_>) -> Node {
             vec![strain, Node::vertical(&[2.0, 1.0], vec![alarms, model])],
         )
     };
+    let av = ts(
+        "Vector sum a_v so far, √Σ k²a_w², and A(8) of this record on the Directive's basis, \
+         max k·a_w (m/s²)"
+            .into(),
+        Some(Corner2D::LeftTop),
+        vec![p.at("exposure/av_m_s2"), p.at("exposure/a8_m_s2")],
+    );
+    let dz = ts(
+        "ISO 2631-5 spinal acceleration dose Dz so far (m/s²) · seat".into(),
+        Some(Corner2D::LeftTop),
+        vec![p.at("exposure/dz_m_s2")],
+    );
     Node::vertical(
         &[1.6, 1.0, 1.0],
         vec![
             top,
             Node::horizontal(&[], vec![occupant, chair, links]),
-            Node::horizontal(&[], vec![rms, vdv, a8]),
+            Node::horizontal(&[], vec![rms, vdv, a8, av, dz]),
         ],
     )
 }
@@ -302,8 +316,32 @@ fn specialist(p: &Paths) -> Node {
                     ),
                 ],
             ),
+            Node::horizontal(
+                &[],
+                vec![
+                    bars(
+                        "1/3-octave band r.m.s. of the window at the cursor (m/s²) · x = log10(f / Hz): 0 is 1 Hz, 1 is 10 Hz"
+                            .into(),
+                        vec![p.tree("spectra/window")],
+                    ),
+                    bars(
+                        "1/3-octave band r.m.s. of the whole record (m/s²) · x = log10(f / Hz)"
+                            .into(),
+                        vec![p.tree("spectra/record")],
+                    ),
+                ],
+            ),
         ],
     )
+}
+
+/// A bar-chart view.
+fn bars(name: String, contents: Vec<String>) -> Node {
+    Node::View(View {
+        name,
+        kind: ViewKind::BarChart,
+        contents,
+    })
 }
 
 /// The fleet tab (several streams): every chair's peak strain per window and every alarm.

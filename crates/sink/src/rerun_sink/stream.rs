@@ -519,7 +519,7 @@ impl StreamState {
             }
         }
         let values = |f: fn(&RunningExposure) -> f64| -> Vec<f64> { rows.iter().map(f).collect() };
-        let per_quantity: [Vec<f64>; 7] = [
+        let per_quantity: [Vec<f64>; 9] = [
             values(|r| r.running_rms_m_s2),
             values(|r| r.row.vdv_m_s1_75),
             values(|r| r.projected_a8_m_s2),
@@ -527,6 +527,8 @@ impl StreamState {
             values(|r| r.row.mtvv_m_s2),
             values(|r| r.row.crest_factor),
             values(|r| r.row.a8_m_s2),
+            values(|r| r.row.av_m_s2),
+            values(|r| r.row.spinal.map_or(f64::NAN, |s| s.dz_m_s2)),
         ];
         for (g, v) in self.exposure.iter_mut().zip(per_quantity) {
             g.push(t_s, &v);

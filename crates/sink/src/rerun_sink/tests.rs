@@ -139,13 +139,34 @@ fn feed(sink: &mut RerunSink, trial: &str, chair: &str) {
             .collect();
         rows[0].row.vdv_m_s1_75 = k as f64;
         sink.running_exposure(&info.id, &rows).unwrap();
+        sink.spectrum(&info.id, &spectrum_rows(Some(k as u64), w.t_end_s))
+            .unwrap();
     }
     sink.alarm(&info.id, &alarm(0.5, AlarmLevel::Warning))
         .unwrap();
     sink.alarm(&info.id, &alarm(1.5, AlarmLevel::Critical))
         .unwrap();
     sink.exposure(&info.id, &exposure_rows()).unwrap();
+    sink.spectrum(&info.id, &spectrum_rows(None, 1.999))
+        .unwrap();
     sink.end_stream(&info.id, true).unwrap();
+}
+
+/// The seat's spectrum over three bands, as the stage writes it.
+fn spectrum_rows(window: Option<u64>, t_end_s: f64) -> Vec<wheelvib_exposure::SpectrumRow> {
+    [(1.0, 0.2), (1.25, 0.3), (1.6, 0.1)]
+        .into_iter()
+        .map(|(f, rms_m_s2)| wheelvib_exposure::SpectrumRow {
+            location: "seat".into(),
+            source: wheelvib_exposure::ExposureSource::Model,
+            window,
+            t_start_s: 0.0,
+            t_end_s,
+            band_hz: f,
+            centre_hz: f,
+            rms_m_s2,
+        })
+        .collect()
 }
 
 fn file_recording(chairs: &[&str], opts: RerunOptions) -> (tempfile::TempDir, PathBuf) {
@@ -293,6 +314,10 @@ fn the_blueprint_names_every_view_of_every_chair_and_is_activated() {
         "Model and source",
         "Every mass · velocity (m/s)",
         "Every link · relative displacement (m)",
+        "Vector sum a_v so far",
+        "ISO 2631-5 spinal acceleration dose Dz so far (m/s²) · seat",
+        "1/3-octave band r.m.s. of the window at the cursor",
+        "1/3-octave band r.m.s. of the whole record",
     ];
     for title in overview {
         let n = views.iter().filter(|v| v.starts_with(title)).count();
