@@ -540,8 +540,8 @@ fn peak_rss_kb(pid: u32) -> u64 {
 /// 64 chairs publishing in real time through a router that is killed for about 3 s and
 /// restarted: every stream arrives complete with nothing lost, and the memory of the solver
 /// node, the router and the publishers stays bounded (measured; printed with
-/// `--nocapture`). The publishers are 64 cached replays in this process, one thread each,
-/// on one Zenoh session; the router is killed when chair 0 has published 5 s and
+/// `--nocapture`). The publishers are 64 cached replays in this process, one thread and
+/// one Zenoh client session each; the router is killed when chair 0 has published 5 s and
 /// restarted when it has published 8 s.
 #[test]
 fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
@@ -575,23 +575,30 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
         .map(|a| slice(&road, a, (a + CHUNK_ROWS).min(road.len())))
         .collect();
     let chunks = std::sync::Arc::new(chunks);
-    let publisher = zenoh::open({
-        let mut c = zenoh::Config::default();
-        c.insert_json5("mode", "\"peer\"").unwrap();
-        c.insert_json5("listen/endpoints", "[]").unwrap();
-        c.insert_json5("connect/endpoints", &format!("[\"{ep}\"]"))
-            .unwrap();
-        c.insert_json5("scouting/multicast/enabled", "false")
-            .unwrap();
-        c.insert_json5(
-            "transport/link/tx/queue/congestion_control/block/wait_before_close",
-            &wheelvib_ingest::live::CACHED_BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
-        )
-        .unwrap();
-        c
-    })
-    .wait()
-    .unwrap();
+    // One client session per chair, as each chair's own process would have. 64
+    // publishers sharing one peer session lost routes or chunks after the restart on a
+    // starved host (docs/live-streams.md, "Limits"); their own client sessions did not.
+    let open_publisher = {
+        let ep = ep.clone();
+        move || {
+            zenoh::open({
+                let mut c = zenoh::Config::default();
+                c.insert_json5("mode", "\"client\"").unwrap();
+                c.insert_json5("connect/endpoints", &format!("[\"{ep}\"]"))
+                    .unwrap();
+                c.insert_json5("scouting/multicast/enabled", "false")
+                    .unwrap();
+                c.insert_json5(
+                    "transport/link/tx/queue/congestion_control/block/wait_before_close",
+                    &wheelvib_ingest::live::CACHED_BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+                )
+                .unwrap();
+                c
+            })
+            .wait()
+            .unwrap()
+        }
+    };
     // Zenoh needs a multi-thread runtime; each chair's thread blocks on it.
     let rt = std::sync::Arc::new(
         tokio::runtime::Builder::new_multi_thread()
@@ -607,7 +614,7 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
     let threads: Vec<_> = (0..CHAIRS)
         .map(|k| {
             let (session, chunks, router, dir, ep, rt, started) = (
-                publisher.clone(),
+                open_publisher(),
                 chunks.clone(),
                 router.clone(),
                 dir.path().to_path_buf(),

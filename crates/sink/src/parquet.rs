@@ -501,6 +501,22 @@ impl Sink for ParquetSink {
 
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
         const EXPOSURE_BAND_LIMIT_COL: usize = 29;
+        // ISO 2631-1 §6.3.3 says so when the r.m.s. alone underestimates: so do we.
+        for r in rows
+            .iter()
+            .filter(|r| r.vdv_required && r.location == "seat")
+        {
+            let note = format!(
+                "{id} {} ({}): ISO 2631-1 §6.3.3: MTVV / a_w or VDV / (a_w T^¼) is above 1.5 \
+                 or 1.75 on some axis, so the basic r.m.s. method underestimates this \
+                 exposure: judge it by the VDV (`vdv_required` in the exposure table)",
+                r.location,
+                r.source.as_str()
+            );
+            if !self.notes.contains(&note) {
+                self.notes.push(note);
+            }
+        }
         let s = self.stream(id)?;
         let band_limited = s.band_limited;
         let Some(t) = s.exposure.as_mut() else {

@@ -346,3 +346,85 @@ fn a_recording_kind_must_match_the_drive() {
         Err(PipelineError::AccelerationWithoutDrive { columns }) if columns == ["seat_acc_m_s2"]
     ));
 }
+
+/// A three-axis seat sensor's horizontal channel raises the EU a8 alarm on `k·a_w` (the
+/// Directive's basis): with a threshold between `a_wx` and `1.4·a_wx` the seat_x alarm
+/// fires with the default k = 1.4 and not with k = 1; its row folds into the seat's.
+#[test]
+fn horizontal_channels_raise_the_directives_alarm_on_k_aw() {
+    let n = 6000;
+    let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+    let z: Vec<f64> = t.iter().map(|t| 9.81 + 0.05 * (TAU_2 * t).sin()).collect();
+    let x: Vec<f64> = t.iter().map(|t| 0.8 * (TAU_2 * 1.5 * t).sin()).collect();
+    let chunk = ExcitationChunk {
+        t_s: t.clone(),
+        road: Road::Acceleration {
+            channels: vec![
+                AccelChannel {
+                    mass: "seat".into(),
+                    acc_m_s2: z,
+                },
+                AccelChannel {
+                    mass: "seat_x".into(),
+                    acc_m_s2: x,
+                },
+            ],
+        },
+    };
+    let stage = |k_x: f64, a8_action: f64| {
+        let mut c = cfg(
+            DriveConfig::Mass {
+                mass: "seat".into(),
+                offset: OffsetConfig::RecordMean,
+            },
+            1.0,
+        );
+        c.metrics.axes.x.k = k_x;
+        c.alarms.daily_exposure_s = 8.0 * 3600.0;
+        c.alarms.a8_action_m_s2 = a8_action;
+        c.alarms.a8_limit_m_s2 = 1e4;
+        c.alarms.vdv_action_m_s1_75 = 1e3;
+        c.alarms.vdv_limit_m_s1_75 = 2e3;
+        let mut p = StreamProcessor::new(Arc::new(Model::paper()), c).unwrap();
+        let mut out = p.push(&chunk).unwrap();
+        out.extend(p.finish().unwrap());
+        out
+    };
+    let alarms = |out: &[Output]| -> Vec<String> {
+        out.iter()
+            .filter_map(|o| match o {
+                Output::Alarm(a) if a.kind == "a8" => Some(a.message.clone()),
+                _ => None,
+            })
+            .collect()
+    };
+    let rows = |out: &[Output]| -> Vec<ExposureRow> {
+        out.iter()
+            .find_map(|o| match o {
+                Output::Exposure(r) => Some(r.clone()),
+                _ => None,
+            })
+            .unwrap()
+    };
+    let probe = stage(1.4, 1e3);
+    let seat = rows(&probe)
+        .into_iter()
+        .find(|r| r.location == "seat")
+        .unwrap();
+    let aw_x = seat.aw_x_m_s2.unwrap();
+    assert!(aw_x > 0.1, "{seat:?}");
+    assert_eq!(seat.a8_basis_axis, Axis::X, "1.4 a_wx beats a_wz: {seat:?}");
+    let threshold = 1.2 * aw_x;
+    let with_k = alarms(&stage(1.4, threshold));
+    assert!(
+        with_k.iter().any(|m| m.starts_with("seat_x:")),
+        "k = 1.4: {with_k:?}"
+    );
+    let without = alarms(&stage(1.0, threshold));
+    assert!(
+        !without.iter().any(|m| m.starts_with("seat_x:")),
+        "k = 1: {without:?}"
+    );
+}
+
+const TAU_2: f64 = std::f64::consts::TAU * 2.0;

@@ -236,11 +236,9 @@ fn overview(p: &Paths, l: &Labels<'_>) -> Node {
         )
     };
     let av = ts(
-        "Vector sum a_v so far, √Σ k²a_w², and A(8) of this record on the Directive's basis, \
-         max k·a_w (m/s²)"
-            .into(),
+        "Vector sum a_v so far, √Σ k²·a_w² over the axes measured (m/s²)".into(),
         Some(Corner2D::LeftTop),
-        vec![p.at("exposure/av_m_s2"), p.at("exposure/a8_m_s2")],
+        vec![p.at("exposure/av_m_s2")],
     );
     let dz = ts(
         "ISO 2631-5 spinal acceleration dose Dz so far (m/s²) · seat".into(),
@@ -311,7 +309,7 @@ fn specialist(p: &Paths) -> Node {
                         vec![p.at("exposure/crest_factor")],
                     ),
                     v(
-                        "Partial daily exposure A(8) of this record (m/s²)",
+                        "Partial daily exposure A(8) of this record, on the Directive's basis max k·a_w (m/s²)",
                         vec![p.at("exposure/a8_m_s2")],
                     ),
                 ],
