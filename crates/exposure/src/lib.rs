@@ -74,7 +74,7 @@ pub use alarm::{
     Alarm, AlarmLevel, ExposureRow, ExposureSource, RunningExposure, SpectrumRow, SpinalRow,
 };
 pub use engine::{AlarmConfig, AlarmEngine};
-pub use meter::{ExposureMeter, Flags, window_len};
+pub use meter::{EnergyMeter, ExposureMeter, Flags, window_len};
 pub use shock::{
     InjuryCurve, Occupant, SHOCK_MAX_FS_HZ, SHOCK_MIN_FS_HZ, Sex, SpinalDose, SpinalDoseMeter,
 };

@@ -397,6 +397,58 @@ impl ExposureMeter {
     }
 }
 
+/// The weighted energy `Σ a_w²` of one channel and nothing else: what the MSDV (with Wf)
+/// and a record's a_w need, at the cost of the filter alone ([`ExposureMeter`] also keeps
+/// the running r.m.s., MTVV, VDV and peak). Samples are summed one by one in order, so any
+/// chunking gives the same bits.
+#[derive(Debug, Clone)]
+pub struct EnergyMeter {
+    filter: WeightingFilter,
+    n: u64,
+    sum2: f64,
+    buf: Vec<f64>,
+}
+
+impl EnergyMeter {
+    /// A meter with `w` at `fs_hz` over the band the rate carries (as
+    /// [`ExposureMeter::band_limited`]).
+    ///
+    /// # Errors
+    /// As [`WeightingFilter::band_limited`].
+    pub fn band_limited(w: Weighting, fs_hz: f64) -> Result<Self, ExposureError> {
+        Ok(Self {
+            filter: WeightingFilter::band_limited(w, fs_hz)?,
+            n: 0,
+            sum2: 0.0,
+            buf: Vec::new(),
+        })
+    }
+
+    /// Feeds unweighted acceleration (m/s²).
+    pub fn push(&mut self, acc_m_s2: &[f64]) {
+        self.buf.resize(acc_m_s2.len(), 0.0);
+        self.filter.process(acc_m_s2, &mut self.buf);
+        for v in &self.buf {
+            self.sum2 += v * v;
+        }
+        self.n += acc_m_s2.len() as u64;
+    }
+
+    /// `a_w = √(Σ a_w² / n)` (m/s²; 0 before any sample).
+    pub fn aw_m_s2(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            (self.sum2 / self.n as f64).sqrt()
+        }
+    }
+
+    /// `(∫ a_w² dt)^½` (m/s^1.5): the MSDV with Wf (ISO 2631-1 §9.2.2).
+    pub fn msdv_m_s1_5(&self) -> f64 {
+        (self.sum2 / self.filter.fs_hz()).sqrt()
+    }
+}
+
 /// Samples in the τ = 1 s linear running window: `round(τ fs)`, at least 1.
 pub fn window_len(fs_hz: f64) -> usize {
     ((RUNNING_RMS_TAU_S * fs_hz).round() as usize).max(1)
@@ -727,5 +779,33 @@ mod tests {
         let msdv = msdv_batch(&y[n..], fs_hz);
         let expect = Weighting::Wf.analog_magnitude(f_hz) / 2f64.sqrt() * (600f64).sqrt();
         assert!(rel(msdv, expect) < 5e-3, "{msdv} vs {expect}");
+    }
+
+    /// The energy meter's a_w and MSDV equal the batch definitions over the filter's output,
+    /// in any chunking, and its MSDV is the Wf one of a steady sine: `|Wf| A/√2 · √T`.
+    #[test]
+    fn energy_meter_matches_the_batch_definitions() {
+        let fs_hz = 200.0;
+        let f_hz = 0.2;
+        let n = (600.0 * fs_hz) as usize;
+        let x: Vec<f64> = (0..n)
+            .map(|i| (std::f64::consts::TAU * f_hz * i as f64 / fs_hz).sin())
+            .collect();
+        let mut whole = EnergyMeter::band_limited(Weighting::Wf, fs_hz).unwrap();
+        whole.push(&x);
+        let mut parts = EnergyMeter::band_limited(Weighting::Wf, fs_hz).unwrap();
+        for c in x.chunks(777) {
+            parts.push(c);
+        }
+        assert_eq!(whole.msdv_m_s1_5().to_bits(), parts.msdv_m_s1_5().to_bits());
+        let y = weighted_batch(Weighting::Wf, fs_hz, &x).unwrap();
+        assert!(rel(whole.msdv_m_s1_5(), msdv_batch(&y, fs_hz)) < 1e-12);
+        assert!(rel(whole.aw_m_s2(), aw_batch(&y)) < 1e-12);
+        let expect = Weighting::Wf.analog_magnitude(f_hz) / 2f64.sqrt() * 600f64.sqrt();
+        assert!(
+            rel(whole.msdv_m_s1_5(), expect) < 5e-3,
+            "{} vs {expect}",
+            whole.msdv_m_s1_5()
+        );
     }
 }

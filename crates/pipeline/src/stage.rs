@@ -21,7 +21,7 @@ use wheelvib_exposure::octave::ThirdOctaveBank;
 use wheelvib_exposure::shock::{InjuryCurve, Occupant, SpinalDoseMeter};
 use wheelvib_exposure::triaxial::{self, Axis, AxisFactors};
 use wheelvib_exposure::{
-    Alarm, AlarmConfig, ExposureMeter, ExposureRow, ExposureSource, ExposureTracker,
+    Alarm, AlarmConfig, EnergyMeter, ExposureMeter, ExposureRow, ExposureSource, ExposureTracker,
     RunningExposure, SpectrumRow, Weighting,
 };
 use wheelvib_ingest::RecordingKind;
@@ -217,12 +217,12 @@ struct Running {
     /// One meter per measured channel.
     measured_meters: Vec<ExposureMeter>,
     /// Wf meter of the seat's vertical acceleration (MSDV), and the seat's mass index.
-    msdv: Option<(ExposureMeter, usize)>,
+    msdv: Option<(EnergyMeter, usize)>,
     /// ISO 2631-5 spinal dose of the seat's vertical acceleration, and its mass index.
     spinal: Option<(SpinalDoseMeter, usize)>,
     /// A Wk meter of the frame under the seat for SEAT when the model solves it and it is
     /// no exposure location, and its mass index.
-    frame: Option<(ExposureMeter, usize)>,
+    frame: Option<(EnergyMeter, usize)>,
     /// One-third-octave banks of the seat and the measured channels.
     spectra: Vec<SpectrumChannel>,
     /// Windows solved so far.
@@ -322,7 +322,7 @@ impl Running {
         // The first seat row is the tracker's: the model's seat, or the drive channel.
         if let Some(row) = rows.iter_mut().find(|row| row.location == "seat") {
             if let Some((m, _)) = &r.msdv {
-                row.msdv_m_s1_5 = Some(m.msdv());
+                row.msdv_m_s1_5 = Some(m.msdv_m_s1_5());
             }
             row.seat_pct = frame_aw
                 .filter(|f| *f > 0.0)
@@ -757,16 +757,13 @@ impl StreamProcessor {
         let solved = |mass: &str| index(mass).filter(|&i| schema.is_solved(schema.col_acc(i)));
         let seat = solved("seat");
         let msdv = seat
-            .map(|i| ExposureMeter::band_limited("seat", Weighting::Wf, fs_hz).map(|m| (m, i)))
+            .map(|i| EnergyMeter::band_limited(Weighting::Wf, fs_hz).map(|m| (m, i)))
             .transpose()?;
         // ISO 2631-5 needs 200 Hz and up: a slower record has no spinal dose.
         let spinal = seat.and_then(|i| SpinalDoseMeter::new(fs_hz).ok().map(|m| (m, i)));
         let frame = solved(SEAT_FRAME_MASS)
             .filter(|_| !self.cfg.locations.iter().any(|l| l == SEAT_FRAME_MASS))
-            .map(|i| {
-                ExposureMeter::band_limited(SEAT_FRAME_MASS, axis_of(SEAT_FRAME_MASS).0, fs_hz)
-                    .map(|m| (m, i))
-            })
+            .map(|i| EnergyMeter::band_limited(axis_of(SEAT_FRAME_MASS).0, fs_hz).map(|m| (m, i)))
             .transpose()?;
         // Spectra of the seat (the model's, or the drive's) and of every measured channel;
         // none where the rate carries no band of the range.
