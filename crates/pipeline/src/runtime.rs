@@ -150,7 +150,15 @@ fn metrics_config(p: &PipelineFile) -> crate::stage::MetricsConfig {
         axes_at,
         occupant,
         injury_curve,
-        spectra: p.exposure.spectra,
+        // The bank runs only when a sink takes its rows: the Parquet `spectra` table or a
+        // Rerun recording (its bar charts).
+        spectra: p.exposure.spectra
+            && ((p.sinks.parquet_dir.is_some()
+                && p.sinks
+                    .parquet_tables
+                    .contains(wheelvib_sink::parquet::TableName::Spectra))
+                || p.sinks.rrd.is_some()
+                || p.sinks.rerun_connect.is_some()),
     }
 }
 
