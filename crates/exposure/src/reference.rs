@@ -72,14 +72,14 @@ pub fn analog_weighted(w: Weighting, fs_hz: f64, x: &[f64]) -> Vec<f64> {
     buf.into_iter().map(|v| v.re).collect()
 }
 
+/// A small deterministic generator for the crate's tests (uniform in [-1, 1)).
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
-mod tests {
-    use super::*;
-
-    struct Lcg(u64);
+pub(crate) mod test_rng {
+    /// Knuth's MMIX linear congruential generator.
+    pub(crate) struct Lcg(pub(crate) u64);
     impl Lcg {
-        fn next(&mut self) -> f64 {
+        /// The next value, uniform in [-1, 1).
+        pub(crate) fn next(&mut self) -> f64 {
             self.0 = self
                 .0
                 .wrapping_mul(6_364_136_223_846_793_005)
@@ -87,6 +87,14 @@ mod tests {
             (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
         }
     }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    use crate::reference::test_rng::Lcg;
 
     #[test]
     fn fft_round_trip() {

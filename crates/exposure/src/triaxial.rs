@@ -236,9 +236,13 @@ pub fn horizontal_of(location: &str) -> Option<(&str, Axis)> {
 
 /// Folds the rows of horizontal channels (`<mass>_x`, `<mass>_y`) into the row of their
 /// mass with the same source (a measured three-axis sensor's vertical row), and fills the
-/// triaxial columns of every row ([`fold`]). A horizontal row with no vertical row to go to
-/// is kept as it is, with its own metrics as a one-axis location. Order is kept.
-pub fn fold_rows(rows: Vec<ExposureRow>, factors: &AxisFactors) -> Vec<ExposureRow> {
+/// triaxial columns of every row ([`fold`]) with the factors `factors_at` gives for its
+/// location (the mass, for a horizontal channel). A horizontal row with no vertical row to
+/// go to is kept as it is, with its own metrics as a one-axis location. Order is kept.
+pub fn fold_rows(
+    rows: Vec<ExposureRow>,
+    factors_at: impl Fn(&str) -> AxisFactors,
+) -> Vec<ExposureRow> {
     let is_target = |rows: &[ExposureRow], r: &ExposureRow| {
         horizontal_of(&r.location).is_some_and(|(base, _)| {
             rows.iter()
@@ -255,14 +259,19 @@ pub fn fold_rows(rows: Vec<ExposureRow>, factors: &AxisFactors) -> Vec<ExposureR
         if is_target(&rows, r) {
             continue;
         }
-        if horizontal_of(&r.location).is_some() {
+        if let Some((base, _)) = horizontal_of(&r.location) {
             // A horizontal channel whose mass has no row: its own one-axis row.
-            out.push(fold(r.clone(), None, None, factors));
+            out.push(fold(r.clone(), None, None, &factors_at(base)));
             continue;
         }
         let x = find(&rows, &r.location, Axis::X, r.source);
         let y = find(&rows, &r.location, Axis::Y, r.source);
-        out.push(fold(r.clone(), x.as_ref(), y.as_ref(), factors));
+        out.push(fold(
+            r.clone(),
+            x.as_ref(),
+            y.as_ref(),
+            &factors_at(&r.location),
+        ));
     }
     out
 }
@@ -348,7 +357,7 @@ mod tests {
             row("seat_y", 0.28, 0.3, 2.0, m),
             row("frame_x", 0.2, 0.2, 1.0, m),
         ];
-        let out = fold_rows(rows, &AxisFactors::default());
+        let out = fold_rows(rows, |_| AxisFactors::default());
         let names: Vec<&str> = out.iter().map(|r| r.location.as_str()).collect();
         assert_eq!(names, ["seat", "head", "frame_x"]);
         let seat = &out[0];

@@ -282,35 +282,7 @@ impl Running {
     fn complete_rows(&self, cfg: &StageConfig, rows: Vec<ExposureRow>) -> Vec<ExposureRow> {
         let r = self;
         let metrics = &cfg.metrics;
-        // Fold per location so that each uses its own factors.
-        let mut locations: Vec<String> = Vec::new();
-        for row in &rows {
-            let base =
-                triaxial::horizontal_of(&row.location).map_or(row.location.as_str(), |(b, _)| b);
-            if !locations.iter().any(|l| l == base) {
-                locations.push(base.to_string());
-            }
-        }
-        let mut folded = Vec::with_capacity(rows.len());
-        for loc in &locations {
-            let group: Vec<ExposureRow> = rows
-                .iter()
-                .filter(|row| {
-                    triaxial::horizontal_of(&row.location).map_or(row.location.as_str(), |(b, _)| b)
-                        == loc
-                })
-                .cloned()
-                .collect();
-            folded.extend(triaxial::fold_rows(group, &metrics.axes_at(loc)));
-        }
-        // Keep the original order of the rows that remain.
-        let position = |row: &ExposureRow| {
-            rows.iter()
-                .position(|o| o.location == row.location && o.source == row.source)
-                .unwrap_or(usize::MAX)
-        };
-        folded.sort_by_key(position);
-        let mut rows = folded;
+        let mut rows = triaxial::fold_rows(rows, |loc| metrics.axes_at(loc));
         let daily_s = cfg.alarms.daily_exposure_s;
         // The frame's a_w for SEAT: a measured frame channel first, else the model's.
         let frame_aw = rows

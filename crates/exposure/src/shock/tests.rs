@@ -9,17 +9,7 @@ fn male_example() -> Occupant {
     }
 }
 
-/// Deterministic uniform noise in [-1, 1) (64-bit LCG, top bits).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-}
+use crate::reference::test_rng::Lcg;
 
 /// 60 s at `fs_hz` of curb drops: half-sine pulses of 30–60 m/s², 50–100 ms, every 2 s,
 /// on a ±0.3 m/s² noise floor.
