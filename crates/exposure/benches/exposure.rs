@@ -1,12 +1,13 @@
-//! Throughput of Wk and Wf weighting, of Wk plus all metrics and of the full tracker (per
-//! sample), and the cost of designing a filter.
+//! Throughput of Wk and Wf weighting, of the MSDV and ISO 2631-5 meters, of Wk plus all
+//! metrics and of the full tracker (per sample), and the cost of designing a filter.
 
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use wheelvib_exposure::{
-    AlarmConfig, ExposureMeter, ExposureTracker, Weighting, WeightingFilter, bench_signal,
+    AlarmConfig, EnergyMeter, ExposureMeter, ExposureTracker, Weighting, WeightingFilter,
+    bench_signal, shock::SpinalDoseMeter,
 };
 
 const FS_HZ: f64 = 1000.0;
@@ -39,6 +40,21 @@ fn benches(c: &mut Criterion) {
         b.iter(|| {
             m.push(black_box(&x));
             black_box(m.row())
+        })
+    });
+    g.bench_function("wf_energy_meter", |b| {
+        let mut m = EnergyMeter::band_limited(Weighting::Wf, FS_HZ).unwrap();
+        b.iter(|| {
+            m.push(black_box(&x));
+            black_box(m.msdv_m_s1_5())
+        })
+    });
+    g.bench_function("spinal_dose_meter", |b| {
+        let mut m = SpinalDoseMeter::new(FS_HZ).unwrap();
+        let bumps: Vec<f64> = x.iter().map(|a| 20.0 * a).collect();
+        b.iter(|| {
+            m.push(black_box(&bumps));
+            black_box(m.dz_m_s2())
         })
     });
     g.bench_function("tracker_3_locations_with_alarms", |b| {

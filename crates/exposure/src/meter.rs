@@ -426,12 +426,24 @@ impl EnergyMeter {
 
     /// Feeds unweighted acceleration (m/s²).
     pub fn push(&mut self, acc_m_s2: &[f64]) {
-        self.buf.resize(acc_m_s2.len(), 0.0);
-        self.filter.process(acc_m_s2, &mut self.buf);
-        for v in &self.buf {
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.resize(acc_m_s2.len(), 0.0);
+        self.filter.process(acc_m_s2, &mut buf);
+        self.accumulate_block(&buf);
+        self.buf = buf;
+    }
+
+    /// Adds a block the meter's own filter has weighted (the exposure tracker filters
+    /// its energy meters beside its locations' meters).
+    pub(crate) fn accumulate_block(&mut self, weighted: &[f64]) {
+        for v in weighted {
             self.sum2 += v * v;
         }
-        self.n += acc_m_s2.len() as u64;
+        self.n += weighted.len() as u64;
+    }
+
+    pub(crate) fn filter_mut(&mut self) -> &mut WeightingFilter {
+        &mut self.filter
     }
 
     /// `a_w = √(Σ a_w² / n)` (m/s²; 0 before any sample).

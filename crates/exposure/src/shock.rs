@@ -49,6 +49,16 @@
 //! high-pass representable: at 100 kHz its poles sit 9·10⁻⁷ from `z = 1`, still many
 //! digits above double-precision rounding.
 //!
+//! # Speed
+//! The nine sections of stages 1 and 2 step together as a skewed pipeline, one section
+//! per vector lane (`Cascade`): section `s` works on sample `t − s` while the others work
+//! on theirs, so a sample costs about one section's recurrence instead of nine in a row.
+//! The operations per section are those of the plain cascade, in the same order, so the
+//! outputs are the same bits (tested); the accessors carry the last eight samples still in
+//! the pipeline through it before they answer. 13 ns a sample at 1 kHz on an AVX2 host
+//! (`cargo bench -p wheelvib-exposure --bench exposure -- spinal`), 33 ns one section after
+//! the other.
+//!
 //! # Applicability
 //! ISO 2631-5 applies where the vibration contains shocks; the meter records whether some
 //! sample of the conditioned seat acceleration exceeds [`APPLIES_ABOVE_M_S2`] (9.81 m/s²,
@@ -331,6 +341,10 @@ fn spine_analog_cx(f_hz: f64) -> Cx {
         .fold(quad(w0, z0), |acc, &(w, z)| acc / quad(w, z))
 }
 
+/// Samples [`SpinalDoseMeter::push`] filters per pass (two buffers of this many on the
+/// stack).
+const PASS: usize = 256;
+
 /// One positive-half-cycle peak detector (streaming form of
 /// [`positive_half_cycle_peaks`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -390,7 +404,9 @@ impl Biquad {
         }
     }
 
-    #[inline(always)]
+    /// One sample through the section (the tests' plain cascade; the meter steps its
+    /// sections together in [`Cascade`]).
+    #[cfg(test)]
     fn step(&mut self, x: f64) -> f64 {
         let y = self.b[0] * x + self.s[0];
         self.s[0] = self.b[1] * x - self.a[0] * y + self.s[1];
@@ -431,7 +447,8 @@ impl Conditioner {
         }
     }
 
-    #[inline]
+    /// One sample through the three sections (the tests' batch reference).
+    #[cfg(test)]
     fn step(&mut self, x: f64) -> f64 {
         self.sections.iter_mut().fold(x, |v, s| s.step(v))
     }
@@ -460,16 +477,118 @@ impl SpineFilter {
         Self { sections }
     }
 
-    #[inline]
-    fn step(&mut self, x: f64) -> f64 {
-        self.sections.iter_mut().fold(x, |v, s| s.step(v))
-    }
-
     fn response(&self, f_hz: f64, fs_hz: f64) -> Cx {
         let zi = Cx::from_polar(1.0, -TAU * f_hz / fs_hz);
         self.sections
             .iter()
             .fold(Cx::ONE, |acc, s| acc * s.response(zi))
+    }
+}
+
+/// Vectors of the cascade: section `s` sits in vector `s % 3`, lane `s / 3`.
+const CASCADE_VECTORS: usize = 3;
+/// Lanes of a vector (four `f64` fill 256 bits); lane 3 is unused (zero coefficients).
+const CASCADE_LANES: usize = 4;
+
+/// The nine sections (three conditioning, six seat-to-spine) as a skewed pipeline: at
+/// each step section `s` takes sample `t − s`, the output section `s − 1` gave at the
+/// step before. All nine then step at once, side by side in vector lanes, instead of one
+/// after the other; each section still sees the samples in order and does the
+/// operations of [`Biquad::step`] in the same order (plain multiplies and adds, never
+/// fused), so every output equals the plain cascade's bit for bit. The price is a lag:
+/// a step gives the conditioned seat acceleration of sample `t − 2` and `Az` of sample
+/// `t − 8`.
+///
+/// Section `s` in vector `s % 3` and lane `s / 3` means that vectors 1 and 2 take
+/// vectors 0 and 1 lane for lane, and only vector 0 takes a shifted vector (vector 2's
+/// lanes moved up by one, the new sample in lane 0).
+#[derive(Debug, Clone, PartialEq)]
+struct Cascade {
+    /// `coef[v][c][l]`: coefficient `c` (`b0 b1 b2 a1 a2`) of section `3 l + v`.
+    coef: [[[f64; CASCADE_LANES]; 5]; CASCADE_VECTORS],
+    s1: [[f64; CASCADE_LANES]; CASCADE_VECTORS],
+    s2: [[f64; CASCADE_LANES]; CASCADE_VECTORS],
+    /// Every section's output at the last step.
+    y: [[f64; CASCADE_LANES]; CASCADE_VECTORS],
+}
+
+impl Cascade {
+    /// Steps from a sample entering to its `Az` leaving (the spine's last section, 8).
+    const LAG: usize = 8;
+    /// Steps from a sample entering to its conditioned value leaving (section 2).
+    const SEAT_LAG: usize = 2;
+
+    /// The conditioning's three sections, then the spine's six, at rest.
+    fn new(cond: &Conditioner, spine: &SpineFilter) -> Self {
+        let mut c = Self {
+            coef: [[[0.0; CASCADE_LANES]; 5]; CASCADE_VECTORS],
+            s1: [[0.0; CASCADE_LANES]; CASCADE_VECTORS],
+            s2: [[0.0; CASCADE_LANES]; CASCADE_VECTORS],
+            y: [[0.0; CASCADE_LANES]; CASCADE_VECTORS],
+        };
+        for (s, b) in cond.sections.iter().chain(&spine.sections).enumerate() {
+            let (v, l) = (s % CASCADE_VECTORS, s / CASCADE_VECTORS);
+            for (k, x) in [b.b[0], b.b[1], b.b[2], b.a[0], b.a[1]]
+                .into_iter()
+                .enumerate()
+            {
+                c.coef[v][k][l] = x;
+            }
+        }
+        c
+    }
+
+    /// One step: sample `x` enters; returns the conditioned seat acceleration of the
+    /// sample [`Cascade::SEAT_LAG`] steps back and `Az` of the one [`Cascade::LAG`] back.
+    #[inline(always)]
+    // The lane loop indexes the state arrays by vector and lane, as the filter lanes do.
+    #[allow(clippy::needless_range_loop)]
+    fn step(&mut self, x: f64) -> (f64, f64) {
+        let [y0, y1, y2] = self.y;
+        let inputs = [[x, y2[0], y2[1], y2[2]], y0, y1];
+        for v in 0..CASCADE_VECTORS {
+            let [b0, b1, b2, a1, a2] = self.coef[v];
+            let (s1, s2, y) = (&mut self.s1[v], &mut self.s2[v], &mut self.y[v]);
+            let i = inputs[v];
+            for l in 0..CASCADE_LANES {
+                let out = b0[l] * i[l] + s1[l];
+                s1[l] = b1[l] * i[l] - a1[l] * out + s2[l];
+                s2[l] = b2[l] * i[l] - a2[l] * out;
+                y[l] = out;
+            }
+        }
+        (self.y[2][0], self.y[2][2])
+    }
+
+    /// Steps over `x`, writing each step's two outputs ([`Cascade::step`]), with the
+    /// widest vectors the processor has. The three slices have one length.
+    fn run(&mut self, x: &[f64], seat: &mut [f64], az: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, the only feature `run_avx2` enables.
+            #[allow(unsafe_code)]
+            unsafe {
+                self.run_avx2(x, seat, az)
+            };
+            return;
+        }
+        self.run_portable(x, seat, az);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2(&mut self, x: &[f64], seat: &mut [f64], az: &mut [f64]) {
+        self.run_portable(x, seat, az);
+    }
+
+    #[inline(always)]
+    fn run_portable(&mut self, x: &[f64], seat: &mut [f64], az: &mut [f64]) {
+        // The state in locals for the block, back at the end.
+        let mut c = self.clone();
+        for ((&xi, s), a) in x.iter().zip(seat).zip(az) {
+            (*s, *a) = c.step(xi);
+        }
+        *self = c;
     }
 }
 
@@ -495,14 +614,38 @@ impl SpineFilter {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpinalDoseMeter {
     fs_hz: f64,
-    conditioner: Conditioner,
+    /// The seat-to-spine filter's design (for its response; the samples go through
+    /// `cascade`).
     spine: SpineFilter,
+    cascade: Cascade,
+    tally: Tally,
+    samples: u64,
+}
+
+/// What the peaks and the conditioned seat acceleration have given so far.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Tally {
     peaks: PeakDetector,
     sum6_m6_s12: f64,
     peak_count: u64,
     max_peak_m_s2: f64,
     max_seat_abs_m_s2: f64,
-    samples: u64,
+}
+
+impl Tally {
+    #[inline]
+    fn seat(&mut self, v: f64) {
+        self.max_seat_abs_m_s2 = self.max_seat_abs_m_s2.max(v.abs());
+    }
+
+    #[inline]
+    fn az(&mut self, a: f64) {
+        if let Some(p) = self.peaks.step(a) {
+            self.sum6_m6_s12 += p.powi(6);
+            self.peak_count += 1;
+            self.max_peak_m_s2 = self.max_peak_m_s2.max(p);
+        }
+    }
 }
 
 impl SpinalDoseMeter {
@@ -522,15 +665,12 @@ impl SpinalDoseMeter {
                 max_fs_hz: SHOCK_MAX_FS_HZ,
             });
         }
+        let spine = SpineFilter::new(fs_hz);
         Ok(Self {
             fs_hz,
-            conditioner: Conditioner::new(fs_hz),
-            spine: SpineFilter::new(fs_hz),
-            peaks: PeakDetector::default(),
-            sum6_m6_s12: 0.0,
-            peak_count: 0,
-            max_peak_m_s2: 0.0,
-            max_seat_abs_m_s2: 0.0,
+            cascade: Cascade::new(&Conditioner::new(fs_hz), &spine),
+            spine,
+            tally: Tally::default(),
             samples: 0,
         })
     }
@@ -542,44 +682,66 @@ impl SpinalDoseMeter {
 
     /// Feeds vertical seat acceleration (m/s²); any chunking gives the same results.
     pub fn push(&mut self, acc_m_s2: &[f64]) {
-        for &x in acc_m_s2 {
-            debug_assert!(x.is_finite(), "non-finite seat acceleration");
-            let seat = self.conditioner.step(x);
-            self.max_seat_abs_m_s2 = self.max_seat_abs_m_s2.max(seat.abs());
-            let az = self.spine.step(seat);
-            if let Some(p) = self.peaks.step(az) {
-                self.sum6_m6_s12 += p.powi(6);
-                self.peak_count += 1;
-                self.max_peak_m_s2 = self.max_peak_m_s2.max(p);
+        let mut seat = [0.0; PASS];
+        let mut az = [0.0; PASS];
+        for block in acc_m_s2.chunks(PASS) {
+            debug_assert!(
+                block.iter().all(|x| x.is_finite()),
+                "non-finite seat acceleration"
+            );
+            let n = block.len();
+            self.cascade.run(block, &mut seat[..n], &mut az[..n]);
+            // The first steps of a stream give the samples before it: exact zeros, which
+            // neither the maximum nor the peaks count.
+            for &v in &seat[..n] {
+                self.tally.seat(v);
+            }
+            for &a in &az[..n] {
+                self.tally.az(a);
             }
         }
         self.samples += acc_m_s2.len() as u64;
     }
 
+    /// The tally with the samples still inside the cascade (the last [`Cascade::LAG`]
+    /// ones) carried through it, the meter itself unchanged.
+    fn settled(&self) -> Tally {
+        let mut c = self.cascade.clone();
+        let mut t = self.tally;
+        for k in 0..Cascade::LAG {
+            let (seat, az) = c.step(0.0);
+            if k < Cascade::LAG - Cascade::SEAT_LAG {
+                t.seat(seat);
+            }
+            t.az(az);
+        }
+        t
+    }
+
     /// `Dz` (m/s², Formula 2) over the closed half-cycles so far.
     pub fn dz_m_s2(&self) -> f64 {
-        DZ_FACTOR * self.sum6_m6_s12.powf(1.0 / 6.0)
+        DZ_FACTOR * self.settled().sum6_m6_s12.powf(1.0 / 6.0)
     }
 
     /// Number of positive peaks of `Az` counted so far.
     pub fn peak_count(&self) -> u64 {
-        self.peak_count
+        self.settled().peak_count
     }
 
     /// Largest positive peak of `Az` so far (m/s²; 0 before the first).
     pub fn max_peak_m_s2(&self) -> f64 {
-        self.max_peak_m_s2
+        self.settled().max_peak_m_s2
     }
 
     /// Largest magnitude of the conditioned seat acceleration so far (m/s²).
     pub fn max_seat_abs_m_s2(&self) -> f64 {
-        self.max_seat_abs_m_s2
+        self.settled().max_seat_abs_m_s2
     }
 
     /// Whether the method applies: some conditioned seat acceleration above
     /// [`APPLIES_ABOVE_M_S2`] in magnitude.
     pub fn applies(&self) -> bool {
-        self.max_seat_abs_m_s2 > APPLIES_ABOVE_M_S2
+        self.max_seat_abs_m_s2() > APPLIES_ABOVE_M_S2
     }
 
     /// Measured duration `tm` = samples / fs (s).
@@ -604,7 +766,8 @@ impl SpinalDoseMeter {
         curve: Option<&InjuryCurve>,
         daily_exposure_s: f64,
     ) -> crate::alarm::SpinalRow {
-        let dz = self.dz_m_s2();
+        let t = self.settled();
+        let dz = DZ_FACTOR * t.sum6_m6_s12.powf(1.0 / 6.0);
         let dzd = dzd_m_s2(dz, daily_exposure_s, self.measured_s()).unwrap_or(f64::NAN);
         let occupant = occupant.filter(|o| o.validate().is_ok());
         let sd = occupant.map(|o| sd_mpa(dzd, o.sex));
@@ -615,7 +778,7 @@ impl SpinalDoseMeter {
             sd_mpa: sd,
             r_factor: r,
             p_injury: curve.zip(r).map(|(c, r)| c.probability(r)),
-            applies: self.applies(),
+            applies: t.max_seat_abs_m_s2 > APPLIES_ABOVE_M_S2,
         }
     }
 
@@ -630,7 +793,8 @@ impl SpinalDoseMeter {
         daily_exposure_s: f64,
         curve: Option<&InjuryCurve>,
     ) -> Result<SpinalDose, ExposureError> {
-        let dz = self.dz_m_s2();
+        let t = self.settled();
+        let dz = DZ_FACTOR * t.sum6_m6_s12.powf(1.0 / 6.0);
         let dzd = dzd_m_s2(dz, daily_exposure_s, self.measured_s())?;
         let sd = sd_mpa(dzd, occupant.sex);
         let r = r_factor(sd, occupant)?;
@@ -640,7 +804,7 @@ impl SpinalDoseMeter {
             sd_mpa: sd,
             r_factor: r,
             p_injury: curve.map(|c| c.probability(r)),
-            applies: self.applies(),
+            applies: t.max_seat_abs_m_s2 > APPLIES_ABOVE_M_S2,
         })
     }
 }

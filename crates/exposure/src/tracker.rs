@@ -2,7 +2,7 @@
 
 use crate::alarm::{Alarm, AlarmLevel, ExposureRow};
 use crate::engine::{AlarmConfig, AlarmEngine, ExposureKind, Latch, exposure_alarm};
-use crate::meter::{ExposureMeter, window_len};
+use crate::meter::{EnergyMeter, ExposureMeter, window_len};
 use crate::weighting::{Weighting, WeightingFilter, process_many};
 use crate::{A8_REFERENCE_S, ExposureError};
 
@@ -31,7 +31,9 @@ pub struct ExposureTracker {
     latches: Vec<Option<LocationLatches>>,
     strain: AlarmEngine,
     a8_min_samples: u64,
-    /// Per meter: the weighted samples of the block being pushed.
+    /// Energy meters (`Σ a_w²` only) whose filters run beside the meters'.
+    energy: Vec<EnergyMeter>,
+    /// Per meter, then per energy meter: the weighted samples of the block being pushed.
     weighted: Vec<Vec<f64>>,
 }
 
@@ -151,6 +153,7 @@ impl ExposureTracker {
             latches,
             strain,
             a8_min_samples: window_len(fs_hz) as u64,
+            energy: Vec::new(),
             weighted: vec![Vec::new(); n],
         })
     }
@@ -168,14 +171,37 @@ impl ExposureTracker {
         acc_by_location: &[&[f64]],
         strain: &[f64],
     ) -> Result<Vec<Alarm>, ExposureError> {
+        self.push_with_energy(t_s, acc_by_location, &[], strain)
+    }
+
+    /// [`ExposureTracker::push`] that also feeds the energy meters
+    /// ([`ExposureTracker::with_energy_meters`]): `energy_acc[k]` is energy meter `k`'s
+    /// unweighted acceleration, of the same length as `t_s`. All filters run side by side.
+    ///
+    /// # Errors
+    /// As [`ExposureTracker::push`], and [`ExposureError::LocationCount`] for a count of
+    /// energy inputs other than the energy meters'; nothing is consumed then.
+    pub fn push_with_energy(
+        &mut self,
+        t_s: &[f64],
+        acc_by_location: &[&[f64]],
+        energy_acc: &[&[f64]],
+        strain: &[f64],
+    ) -> Result<Vec<Alarm>, ExposureError> {
         if acc_by_location.len() != self.meters.len() {
             return Err(ExposureError::LocationCount {
                 expected: self.meters.len(),
                 got: acc_by_location.len(),
             });
         }
+        if energy_acc.len() != self.energy.len() {
+            return Err(ExposureError::LocationCount {
+                expected: self.energy.len(),
+                got: energy_acc.len(),
+            });
+        }
         let n = t_s.len();
-        for acc in acc_by_location {
+        for acc in acc_by_location.iter().chain(energy_acc) {
             if acc.len() != n {
                 return Err(ExposureError::LengthMismatch {
                     what: "acceleration",
@@ -196,8 +222,14 @@ impl ExposureTracker {
             .meters
             .iter_mut()
             .map(ExposureMeter::filter_mut)
+            .chain(self.energy.iter_mut().map(EnergyMeter::filter_mut))
             .collect();
-        process_many(&mut filters, acc_by_location, &mut self.weighted);
+        let inputs: Vec<&[f64]> = acc_by_location.iter().chain(energy_acc).copied().collect();
+        process_many(&mut filters, &inputs, &mut self.weighted);
+        let (weighted, energy_weighted) = self.weighted.split_at(self.meters.len());
+        for (m, w) in self.energy.iter_mut().zip(energy_weighted) {
+            m.accumulate_block(w);
+        }
         let levels = [AlarmLevel::Warning, AlarmLevel::Critical];
         let vdv_thr = [self.cfg.vdv_action_m_s1_75, self.cfg.vdv_limit_m_s1_75];
         let a8_thr = [self.cfg.a8_action_m_s2, self.cfg.a8_limit_m_s2];
@@ -218,7 +250,7 @@ impl ExposureTracker {
             .meters
             .iter_mut()
             .zip(&mut self.latches)
-            .zip(&self.weighted)
+            .zip(weighted)
             .enumerate()
         {
             let Some(latch) = latch else {
@@ -259,6 +291,22 @@ impl ExposureTracker {
         // Stable: alarms of one sample and source keep the order they were raised in.
         tagged.sort_by_key(|&(i, source, _)| (i, source));
         Ok(tagged.into_iter().map(|(_, _, a)| a).collect())
+    }
+
+    /// The tracker with `meters` as its energy meters, fed by
+    /// [`ExposureTracker::push_with_energy`] (their filters run in the same vector lanes as
+    /// the locations' meters, which is cheaper than pushing each on its own).
+    #[must_use]
+    pub fn with_energy_meters(mut self, meters: Vec<EnergyMeter>) -> Self {
+        self.weighted
+            .resize(self.meters.len() + meters.len(), Vec::new());
+        self.energy = meters;
+        self
+    }
+
+    /// The energy meters, in the order given to [`ExposureTracker::with_energy_meters`].
+    pub fn energy_meters(&self) -> &[EnergyMeter] {
+        &self.energy
     }
 
     /// One `exposure` row per location.
@@ -413,6 +461,55 @@ mod tests {
     /// Alarms at the seat only, metrics at head and pelvis, fed in uneven blocks: the seat's
     /// alarms are those of a tracker with alarms everywhere, no alarm names head or pelvis,
     /// and every row equals a lone meter fed the whole record, bit for bit.
+    /// Energy meters fed through the tracker (their filters in the same lanes as the
+    /// locations', Wf beside Wk) equal each meter pushed on its own, bit for bit, and the
+    /// locations' rows and alarms do not change; a wrong count of energy inputs is refused.
+    #[test]
+    fn energy_meters_in_the_lanes_equal_each_meter_alone() {
+        let rec = loud_record(5);
+        let (want_alarms, want_rows) = run_chunked(&rec, &[rec.t.len()]);
+        let cfg = AlarmConfig::default();
+        let energy = || {
+            vec![
+                EnergyMeter::band_limited(Weighting::Wf, FS_HZ).unwrap(),
+                EnergyMeter::band_limited(Weighting::Wk, FS_HZ).unwrap(),
+            ]
+        };
+        let mut tr = ExposureTracker::new(&cfg, FS_HZ, &LOCS)
+            .unwrap()
+            .with_energy_meters(energy());
+        let mut alarms = Vec::new();
+        let mut at = 0;
+        for c in [1, 2999, 17, rec.t.len() - 3017] {
+            let r = at..at + c;
+            let acc: Vec<&[f64]> = rec.acc.iter().map(|a| &a[r.clone()]).collect();
+            let e = [&rec.acc[0][r.clone()], &rec.acc[1][r.clone()]];
+            let strain = &rec.strain[r.clone()];
+            alarms.extend(tr.push_with_energy(&rec.t[r], &acc, &e, strain).unwrap());
+            at += c;
+        }
+        assert_eq!(alarms, want_alarms);
+        assert_eq!(format!("{:?}", tr.rows()), format!("{want_rows:?}"));
+        let mut alone = energy();
+        alone[0].push(&rec.acc[0]);
+        alone[1].push(&rec.acc[1]);
+        for (got, want) in tr.energy_meters().iter().zip(&alone) {
+            assert_eq!(got.msdv_m_s1_5().to_bits(), want.msdv_m_s1_5().to_bits());
+            assert_eq!(got.aw_m_s2().to_bits(), want.aw_m_s2().to_bits());
+        }
+        assert!(alone[0].msdv_m_s1_5() > 0.0 && alone[0].aw_m_s2() != alone[1].aw_m_s2());
+        let acc: Vec<&[f64]> = rec.acc.iter().map(|a| &a[..10]).collect();
+        let one = [&rec.acc[0][..10]];
+        let err = tr.push_with_energy(&rec.t[..10], &acc, &one, &rec.strain[..10]);
+        assert!(matches!(
+            err,
+            Err(ExposureError::LocationCount {
+                expected: 2,
+                got: 1
+            })
+        ));
+    }
+
     #[test]
     fn metric_locations_have_meters_and_no_alarms() {
         let rec = loud_record(4);

@@ -216,13 +216,15 @@ struct Running {
     feed: Vec<Feed>,
     /// One meter per measured channel.
     measured_meters: Vec<ExposureMeter>,
-    /// Wf meter of the seat's vertical acceleration (MSDV), and the seat's mass index.
-    msdv: Option<(EnergyMeter, usize)>,
+    /// Per energy meter of the tracker: the mass whose acceleration feeds it.
+    energy_feed: Vec<usize>,
+    /// The tracker's energy meter with Wf on the seat's vertical acceleration (MSDV).
+    msdv: Option<usize>,
     /// ISO 2631-5 spinal dose of the seat's vertical acceleration, and its mass index.
     spinal: Option<(SpinalDoseMeter, usize)>,
-    /// A Wk meter of the frame under the seat for SEAT when the model solves it and it is
-    /// no exposure location, and its mass index.
-    frame: Option<(EnergyMeter, usize)>,
+    /// The tracker's energy meter of the frame under the seat, for SEAT, when the model
+    /// solves it and it is no exposure location.
+    frame: Option<usize>,
     /// One-third-octave banks of the seat and the measured channels.
     spectra: Vec<SpectrumChannel>,
     /// Windows solved so far.
@@ -236,6 +238,11 @@ struct Running {
 }
 
 impl Running {
+    /// The tracker's energy meter `k`, if any.
+    fn energy(&self, k: Option<usize>) -> Option<&EnergyMeter> {
+        k.and_then(|k| self.tracker.energy_meters().get(k))
+    }
+
     /// Every exposure location's running exposure, in the configured order; each carries
     /// the location's `exposure` row so far.
     fn running(&self, cfg: &StageConfig, drive: Option<&str>, t_s: f64) -> Vec<RunningExposure> {
@@ -290,10 +297,10 @@ impl Running {
             .find(|row| row.location == SEAT_FRAME_MASS && row.source == ExposureSource::Measured)
             .or_else(|| rows.iter().find(|row| row.location == SEAT_FRAME_MASS))
             .map(|row| row.aw_m_s2)
-            .or_else(|| r.frame.as_ref().map(|(m, _)| m.aw_m_s2()));
+            .or_else(|| r.energy(r.frame).map(EnergyMeter::aw_m_s2));
         // The first seat row is the tracker's: the model's seat, or the drive channel.
         if let Some(row) = rows.iter_mut().find(|row| row.location == "seat") {
-            if let Some((m, _)) = &r.msdv {
+            if let Some(m) = r.energy(r.msdv) {
                 row.msdv_m_s1_5 = Some(m.msdv_m_s1_5());
             }
             row.seat_pct = frame_aw
@@ -728,15 +735,31 @@ impl StreamProcessor {
             .collect::<Result<Vec<_>, _>>()?;
         let solved = |mass: &str| index(mass).filter(|&i| schema.is_solved(schema.col_acc(i)));
         let seat = solved("seat");
-        let msdv = seat
-            .map(|i| EnergyMeter::band_limited(Weighting::Wf, fs_hz).map(|m| (m, i)))
-            .transpose()?;
+        // MSDV's Wf on the seat and SEAT's frame meter run in the tracker's filter lanes.
+        let mut energy = Vec::new();
+        let mut energy_feed = Vec::new();
+        let msdv = match seat {
+            Some(i) => {
+                energy.push(EnergyMeter::band_limited(Weighting::Wf, fs_hz)?);
+                energy_feed.push(i);
+                Some(energy.len() - 1)
+            }
+            None => None,
+        };
         // ISO 2631-5 needs 200 Hz and up: a slower record has no spinal dose.
         let spinal = seat.and_then(|i| SpinalDoseMeter::new(fs_hz).ok().map(|m| (m, i)));
-        let frame = solved(SEAT_FRAME_MASS)
-            .filter(|_| !self.cfg.locations.iter().any(|l| l == SEAT_FRAME_MASS))
-            .map(|i| EnergyMeter::band_limited(axis_of(SEAT_FRAME_MASS).0, fs_hz).map(|m| (m, i)))
-            .transpose()?;
+        let frame_mass = solved(SEAT_FRAME_MASS)
+            .filter(|_| !self.cfg.locations.iter().any(|l| l == SEAT_FRAME_MASS));
+        let frame = match frame_mass {
+            Some(i) => {
+                let w = axis_of(SEAT_FRAME_MASS).0;
+                energy.push(EnergyMeter::band_limited(w, fs_hz)?);
+                energy_feed.push(i);
+                Some(energy.len() - 1)
+            }
+            None => None,
+        };
+        let tracker = tracker.with_energy_meters(energy);
         // Spectra of the seat (the model's, or the drive's) and of every measured channel;
         // none where the rate carries no band of the range.
         let mut spectra = Vec::new();
@@ -771,6 +794,7 @@ impl StreamProcessor {
             tracker,
             feed,
             measured_meters,
+            energy_feed,
             msdv,
             spinal,
             frame,
@@ -874,21 +898,18 @@ impl StreamProcessor {
                     Feed::Measured(..) => scaled_iter.next().map(Vec::as_slice),
                 })
                 .collect();
-            if let Some((m, i)) = r.msdv.as_mut() {
-                m.push(chunk.acc_m_s2(*i));
-            }
             if let Some((m, i)) = r.spinal.as_mut() {
                 m.push(chunk.acc_m_s2(*i));
             }
-            if let Some((m, i)) = r.frame.as_mut() {
-                m.push(chunk.acc_m_s2(*i));
-            }
+            let energy: Vec<&[f64]> = r.energy_feed.iter().map(|&i| chunk.acc_m_s2(i)).collect();
             let strain = if schema.is_solved(schema.col_strain()) {
                 chunk.strain()
             } else {
                 &[]
             };
-            let alarms = r.tracker.push(chunk.t_s(), &acc, strain)?;
+            let alarms = r
+                .tracker
+                .push_with_energy(chunk.t_s(), &acc, &energy, strain)?;
             let mut spectrum = Vec::new();
             let t_window = (true_t[0], true_t[true_t.len() - 1]);
             for c in &mut r.spectra {

@@ -152,9 +152,9 @@ fn steady_sine_through_the_meter() {
         .collect();
     m.push(&x[..10_000]);
     let mut settled = m.clone();
-    settled.sum6_m6_s12 = 0.0;
-    settled.max_peak_m_s2 = 0.0;
-    settled.peak_count = 0;
+    settled.tally.sum6_m6_s12 = 0.0;
+    settled.tally.max_peak_m_s2 = 0.0;
+    settled.tally.peak_count = 0;
     settled.push(&x[10_000..]);
     let want = spine_magnitude_analog(5.0);
     assert!((settled.max_peak_m_s2() / want - 1.0).abs() < 0.01);
@@ -361,4 +361,58 @@ fn bad_settings_name_field_and_value() {
         shock_err(InjuryCurve::new(1.0, -2.0).unwrap_err()),
         ("beta", -2.0)
     );
+}
+
+/// The skewed cascade gives, for every sample, the bits the nine sections give one after
+/// the other (with its lags of 2 and 8 steps), whatever the blocks; and a meter asked in
+/// the middle of a stream (settling the samples still inside the cascade) is unchanged by
+/// being asked.
+#[test]
+fn the_skewed_cascade_equals_the_sections_in_turn() {
+    let fs = 1000.0;
+    let x = curb_drops(fs, 10.0);
+    let cond = Conditioner::new(fs);
+    let spine = SpineFilter::new(fs);
+    let (mut c, mut sp) = (cond.clone(), spine.clone());
+    let mut want_seat = Vec::new();
+    let mut want_az = Vec::new();
+    for &v in &x {
+        let seat = c.sections.iter_mut().fold(v, |v, b| b.step(v));
+        want_seat.push(seat);
+        want_az.push(sp.sections.iter_mut().fold(seat, |v, b| b.step(v)));
+    }
+    let mut cascade = Cascade::new(&cond, &spine);
+    let padded: Vec<f64> = x.iter().copied().chain([0.0; Cascade::LAG]).collect();
+    let (mut seat, mut az) = (vec![0.0; padded.len()], vec![0.0; padded.len()]);
+    let mut at = 0;
+    for block in [1, 7, 300, 2, padded.len() - 310] {
+        let r = at..at + block;
+        cascade.run(&padded[r.clone()], &mut seat[r.clone()], &mut az[r]);
+        at += block;
+    }
+    assert_eq!(at, padded.len());
+    assert!(seat[..Cascade::SEAT_LAG].iter().all(|&v| v == 0.0));
+    assert!(az[..Cascade::LAG].iter().all(|&v| v == 0.0));
+    let bits = |a: &[f64]| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let n = x.len();
+    assert_eq!(
+        bits(&seat[Cascade::SEAT_LAG..Cascade::SEAT_LAG + n]),
+        bits(&want_seat)
+    );
+    assert_eq!(bits(&az[Cascade::LAG..Cascade::LAG + n]), bits(&want_az));
+
+    let mut m = SpinalDoseMeter::new(fs).unwrap();
+    m.push(&x[..4321]);
+    let asked = m.clone();
+    let _ = (m.dz_m_s2(), m.peak_count(), m.applies());
+    assert_eq!(m, asked);
+    m.push(&x[4321..]);
+    let mut whole = SpinalDoseMeter::new(fs).unwrap();
+    whole.push(&x);
+    assert_eq!(m, whole);
+    // The plain cascade's peaks, closed half-cycles only, as the meter counts them.
+    let peaks = positive_half_cycle_peaks(&want_az);
+    assert!(peaks.len() > 5);
+    assert_eq!(m.peak_count(), peaks.len() as u64);
+    assert_eq!(m.dz_m_s2().to_bits(), dz_from_peaks_m_s2(&peaks).to_bits());
 }

@@ -1,7 +1,8 @@
-//! Several weighting filters of one design stepped together, one filter per vector lane.
+//! Several weighting filters stepped together, one filter per vector lane.
 //!
 //! A stream weights the vertical acceleration of several locations (seat, head, pelvis)
-//! with the same filter. One filter's cascade is bound by arithmetic throughput, not by its
+//! with Wk, and the seat with Wf for the MSDV. Each lane has its own coefficients, so any
+//! four filters go through together. One filter's cascade is bound by arithmetic throughput, not by its
 //! recurrence (the sections of consecutive samples overlap), so filtering four channels
 //! side by side in the lanes of a 256-bit vector costs about what one channel costs alone.
 //! Per lane the operations and their order are those of [`WeightingFilter::step`] (plain
@@ -19,9 +20,9 @@ const LANES: usize = 4;
 const SECTIONS: usize = 4;
 
 /// Filters `inputs[k]` with `filters[k]` into `outputs[k]` (cleared and refilled), every
-/// filter's state carrying over as with [`WeightingFilter::process`]. Consecutive filters
-/// with the same coefficients go through together, four at a time; the result is the same
-/// as filtering each input on its own, bit for bit.
+/// filter's state carrying over as with [`WeightingFilter::process`]. The filters go
+/// through four at a time in order (a last one left alone runs on its own); the result is
+/// the same as filtering each input on its own, bit for bit.
 ///
 /// # Panics
 /// If the three slices differ in length or the inputs in length among themselves (a
@@ -37,14 +38,7 @@ pub(crate) fn process_many(
     let mut staged: Vec<[f64; LANES]> = Vec::new();
     let mut at = 0;
     while at < filters.len() {
-        // The longest run (up to four) sharing the first filter's coefficients.
-        let mut end = at + 1;
-        while end < filters.len()
-            && end - at < LANES
-            && same_coefficients(filters[at], filters[end])
-        {
-            end += 1;
-        }
+        let end = (at + LANES).min(filters.len());
         if end - at == 1 {
             let out = &mut outputs[at];
             out.clear();
@@ -62,15 +56,8 @@ pub(crate) fn process_many(
     }
 }
 
-fn same_coefficients(a: &WeightingFilter, b: &WeightingFilter) -> bool {
-    a.sections
-        .iter()
-        .zip(&b.sections)
-        .all(|(x, y)| [x.b0, x.b1, x.b2, x.a1, x.a2] == [y.b0, y.b1, y.b2, y.a1, y.a2])
-}
-
-/// Coefficients (`b0 b1 b2 a1 a2` of each section, each repeated across the lanes) and
-/// the lanes' states.
+/// Coefficients (`b0 b1 b2 a1 a2` of each section, one filter per lane) and the lanes'
+/// states. A lane without a filter is an identity (`b0 = 1`) on zeros.
 struct Group {
     coef: [[[f64; LANES]; 5]; SECTIONS],
     s1: [[f64; LANES]; SECTIONS],
@@ -78,16 +65,26 @@ struct Group {
 }
 
 impl Group {
-    /// `f`'s coefficients in every lane, every state zero.
-    fn with_coefficients_of(f: &WeightingFilter) -> Self {
+    /// The filters' coefficients and states, one per lane (at most [`LANES`]).
+    fn of(filters: &[&mut WeightingFilter]) -> Self {
         let mut g = Group {
-            coef: [[[0.0; LANES]; 5]; SECTIONS],
+            coef: [[
+                [1.0; LANES],
+                [0.0; LANES],
+                [0.0; LANES],
+                [0.0; LANES],
+                [0.0; LANES],
+            ]; SECTIONS],
             s1: [[0.0; LANES]; SECTIONS],
             s2: [[0.0; LANES]; SECTIONS],
         };
-        for (k, s) in f.sections.iter().enumerate() {
-            for (c, v) in g.coef[k].iter_mut().zip([s.b0, s.b1, s.b2, s.a1, s.a2]) {
-                *c = [v; LANES];
+        for (l, f) in filters.iter().enumerate() {
+            for (k, s) in f.sections.iter().enumerate() {
+                for (c, v) in g.coef[k].iter_mut().zip([s.b0, s.b1, s.b2, s.a1, s.a2]) {
+                    c[l] = v;
+                }
+                g.s1[k][l] = s.s1;
+                g.s2[k][l] = s.s2;
             }
         }
         g
@@ -103,13 +100,7 @@ fn run_group(
     staged: &mut Vec<[f64; LANES]>,
 ) {
     let n = inputs[0].len();
-    let mut g = Group::with_coefficients_of(filters[0]);
-    for (l, f) in filters.iter().enumerate() {
-        for (k, s) in f.sections.iter().enumerate() {
-            g.s1[k][l] = s.s1;
-            g.s2[k][l] = s.s2;
-        }
-    }
+    let mut g = Group::of(filters);
     staged.clear();
     staged.resize(n, [0.0; LANES]);
     for (l, x) in inputs.iter().enumerate() {
@@ -188,8 +179,9 @@ mod tests {
             .collect()
     }
 
-    /// Groups of one to six channels, mixed designs (so groups split), fed in uneven blocks:
-    /// every output and every final state equals its filter run alone, bit for bit.
+    /// Groups of one to six channels, mixed weightings and designs in one group (Wf with
+    /// Wk, the three-section Wd), fed in uneven blocks: every output and every final
+    /// state equals its filter run alone, bit for bit.
     #[test]
     fn lanes_equal_one_filter_at_a_time() {
         let n = 5000;
@@ -197,6 +189,7 @@ mod tests {
             let designs: Vec<WeightingFilter> = (0..channels)
                 .map(|k| {
                     let (w, d) = match k {
+                        1 => (Weighting::Wf, Design::Matched),
                         3 => (Weighting::Wd, Design::Matched),
                         5 => (Weighting::Wk, Design::Bilinear),
                         _ => (Weighting::Wk, Design::Matched),
@@ -243,10 +236,15 @@ mod tests {
 
     #[test]
     fn the_portable_lanes_equal_the_vector_build() {
-        let f = WeightingFilter::new(Weighting::Wk, 1000.0).unwrap();
+        let filters: Vec<WeightingFilter> = [Weighting::Wk, Weighting::Wf, Weighting::Wd]
+            .into_iter()
+            .map(|w| WeightingFilter::new(w, 1000.0).unwrap())
+            .collect();
         let x = signal(3000, 2.0);
         let run = |avx: bool| {
-            let mut g = Group::with_coefficients_of(&f);
+            let mut fs = filters.clone();
+            let refs: Vec<&mut WeightingFilter> = fs.iter_mut().collect();
+            let mut g = Group::of(&refs);
             let mut xs: Vec<[f64; LANES]> = x.iter().map(|&v| [v, -v, 0.5 * v, 2.0]).collect();
             if avx {
                 step_lanes(&mut g, &mut xs);
