@@ -437,11 +437,18 @@ fn check_triaxial_row(name: &str, out: &Path, response: &polars::prelude::DataFr
         ("y", "measured_seat_y_acc_m_s2"),
     ] {
         let aw = opt(&format!("aw_{axis}_m_s2")).unwrap();
-        let want =
-            aw_batch(&weighted_batch(Weighting::Wd, fs, &column_f64(response, col)).unwrap());
+        let weighted = weighted_batch(Weighting::Wd, fs, &column_f64(response, col)).unwrap();
+        let want = aw_batch(&weighted);
         assert!(
             (aw - want).abs() <= 1e-9 * want,
             "{name}: seat a_w{axis} {aw} vs Wd {want}"
+        );
+        let peak = weighted.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let crest = opt(&format!("crest_factor_{axis}")).unwrap();
+        assert!(
+            (crest - peak / want).abs() <= 1e-9 * crest,
+            "{name}: seat crest factor {axis} {crest} vs {}",
+            peak / want
         );
     }
     let (ax, ay, az) = (
@@ -450,6 +457,7 @@ fn check_triaxial_row(name: &str, out: &Path, response: &polars::prelude::DataFr
         opt("aw_z_m_s2").unwrap(),
     );
     assert_eq!(Some(az), opt("aw_m_s2"), "{name}");
+    assert_eq!(opt("crest_factor_z"), opt("crest_factor"), "{name}");
     let av = ((1.4 * ax).powi(2) + (1.4 * ay).powi(2) + az * az).sqrt();
     assert!(
         (opt("av_m_s2").unwrap() - av).abs() <= 1e-12 * av,

@@ -110,6 +110,12 @@ pub struct ExposureRow {
     /// Lateral VDV (m/s^1.75).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vdv_y_m_s1_75: Option<f64>,
+    /// Fore-aft crest factor (peak |a_w| / a_w).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crest_factor_x: Option<f64>,
+    /// Lateral crest factor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crest_factor_y: Option<f64>,
     /// Vector sum `√(Σ k_j² a_wj²)` over the axes present (m/s², ISO 2631-1 eq. 10).
     #[serde(default)]
     pub av_m_s2: f64,

@@ -289,6 +289,30 @@ pub fn sd_mpa(dzd_m_s2: f64, sex: Sex) -> f64 {
     sex.mz_mpa_per_m_s2() * dzd_m_s2
 }
 
+/// Guidance levels of the daily compressive stress dose (MPa): below the first a low, above
+/// the second a high probability of an adverse health effect (the 2004 edition of
+/// ISO 2631-5, Annex C, for its `Sed`). The 2018 edition judges by `R` and `P` instead;
+/// the dashboard draws these two as reference lines on the running `Dz`.
+pub const SD_GUIDANCE_MPA: [f64; 2] = [0.5, 0.8];
+
+/// The `Dz` (m/s²) at which a record like the one measured so far (`measured_s`, exposed
+/// `daily_exposure_s` a day) reaches the daily dose `Sd = target_sd_mpa`: the inverse of
+/// Formulas 3 and 4, `Dz = Sd / (mz (td / tm)^{1/6})`. As `tm` grows the level rises: a
+/// longer record needs a larger dose for the same day. NaN for a duration or `mz` that is
+/// not positive and finite.
+pub fn dz_for_daily_sd_m_s2(
+    target_sd_mpa: f64,
+    mz_mpa_per_m_s2: f64,
+    daily_exposure_s: f64,
+    measured_s: f64,
+) -> f64 {
+    let ok = |v: f64| v.is_finite() && v > 0.0;
+    if !(ok(mz_mpa_per_m_s2) && ok(daily_exposure_s) && ok(measured_s)) {
+        return f64::NAN;
+    }
+    target_sd_mpa / (mz_mpa_per_m_s2 * (daily_exposure_s / measured_s).powf(1.0 / 6.0))
+}
+
 /// Risk factor `R = (Σ_{i=1..n} (Sd N^{1/6} / (Sui − c))⁶)^{1/6}` (Formula C.3).
 ///
 /// # Errors

@@ -209,6 +209,8 @@ pub fn fold(
     z.mtvv_y_m_s2 = y.map(|r| r.mtvv_m_s2);
     z.vdv_x_m_s1_75 = x.map(|r| r.vdv_m_s1_75);
     z.vdv_y_m_s1_75 = y.map(|r| r.vdv_m_s1_75);
+    z.crest_factor_x = x.map(|r| r.crest_factor);
+    z.crest_factor_y = y.map(|r| r.crest_factor);
     let aw = [z.aw_x_m_s2, z.aw_y_m_s2, Some(z.aw_m_s2)];
     let vdv = [z.vdv_x_m_s1_75, z.vdv_y_m_s1_75, Some(z.vdv_m_s1_75)];
     z.av_m_s2 = vector_sum_m_s2(k, aw);
@@ -289,7 +291,7 @@ mod tests {
             aw_m_s2: aw,
             mtvv_m_s2: mtvv,
             vdv_m_s1_75: vdv,
-            crest_factor: 3.0,
+            crest_factor: mtvv / aw,
             a8_m_s2: crate::a8_m_s2(aw, 3600.0),
             source,
             ..ExposureRow::default()
@@ -365,6 +367,8 @@ mod tests {
         assert_eq!(seat.aw_y_m_s2, Some(0.28));
         assert_eq!(seat.mtvv_x_m_s2, Some(0.6));
         assert_eq!(seat.vdv_y_m_s1_75, Some(2.0));
+        assert_eq!(seat.crest_factor_x, Some(0.6 / 0.35));
+        assert_eq!(seat.crest_factor_y, Some(0.3 / 0.28));
         assert!((seat.av_m_s2 - 0.778164f64.sqrt()).abs() < 1e-12);
         assert_eq!(seat.a8_basis_axis, Axis::Z);
         assert!((seat.a8_m_s2 - crate::a8_m_s2(0.62, 3600.0)).abs() < 1e-15);
@@ -373,6 +377,7 @@ mod tests {
         // The model row keeps null x and y and reads as before.
         let head = &out[1];
         assert_eq!(head.aw_x_m_s2, None);
+        assert_eq!(head.crest_factor_x, None);
         assert_eq!(head.av_m_s2, 0.3);
         assert_eq!(head.a8_m_s2, crate::a8_m_s2(0.3, 3600.0));
         assert!(!head.vdv_required);

@@ -297,6 +297,9 @@ impl Sink for ParquetSink {
             col_opt_f64("vdv_x_m_s1_75"),
             col_opt_f64("vdv_y_m_s1_75"),
             col_f64("vdv_z_m_s1_75"),
+            col_opt_f64("crest_factor_x"),
+            col_opt_f64("crest_factor_y"),
+            col_f64("crest_factor_z"),
             col_f64("av_m_s2"),
             col_f64("vdv_total_m_s1_75"),
             col_str("a8_basis_axis"),
@@ -500,7 +503,7 @@ impl Sink for ParquetSink {
     }
 
     fn exposure(&mut self, id: &StreamId, rows: &[ExposureRow]) -> Result<(), SinkError> {
-        const EXPOSURE_BAND_LIMIT_COL: usize = 29;
+        const EXPOSURE_BAND_LIMIT_COL: usize = 32;
         // ISO 2631-1 §6.3.3 says so when the r.m.s. alone underestimates: so do we.
         for r in rows
             .iter()
@@ -541,19 +544,22 @@ impl Sink for ParquetSink {
                 b[14].push_opt_f64(r.vdv_x_m_s1_75);
                 b[15].push_opt_f64(r.vdv_y_m_s1_75);
                 b[16].push_f64(r.vdv_m_s1_75);
-                b[17].push_f64(r.av_m_s2);
-                b[18].push_f64(r.vdv_total_m_s1_75);
-                b[19].push_str(r.a8_basis_axis.as_str());
-                b[20].push_bool(Some(r.vdv_required));
-                b[21].push_opt_f64(r.msdv_m_s1_5);
-                b[22].push_opt_f64(r.seat_pct);
+                b[17].push_opt_f64(r.crest_factor_x);
+                b[18].push_opt_f64(r.crest_factor_y);
+                b[19].push_f64(r.crest_factor);
+                b[20].push_f64(r.av_m_s2);
+                b[21].push_f64(r.vdv_total_m_s1_75);
+                b[22].push_str(r.a8_basis_axis.as_str());
+                b[23].push_bool(Some(r.vdv_required));
+                b[24].push_opt_f64(r.msdv_m_s1_5);
+                b[25].push_opt_f64(r.seat_pct);
                 let sp = r.spinal.as_ref();
-                b[23].push_opt_f64(sp.map(|s| s.dz_m_s2));
-                b[24].push_opt_f64(sp.map(|s| s.dzd_m_s2));
-                b[25].push_opt_f64(sp.and_then(|s| s.sd_mpa));
-                b[26].push_opt_f64(sp.and_then(|s| s.r_factor));
-                b[27].push_opt_f64(sp.and_then(|s| s.p_injury));
-                b[28].push_bool(sp.map(|s| s.applies));
+                b[26].push_opt_f64(sp.map(|s| s.dz_m_s2));
+                b[27].push_opt_f64(sp.map(|s| s.dzd_m_s2));
+                b[28].push_opt_f64(sp.and_then(|s| s.sd_mpa));
+                b[29].push_opt_f64(sp.and_then(|s| s.r_factor));
+                b[30].push_opt_f64(sp.and_then(|s| s.p_injury));
+                b[31].push_bool(sp.map(|s| s.applies));
                 if band_limited {
                     // Every row of a band-limited stream has its band limit.
                     b[EXPOSURE_BAND_LIMIT_COL].push_f64(r.band_limit_hz.unwrap_or(f64::NAN));

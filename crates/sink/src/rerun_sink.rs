@@ -12,6 +12,7 @@
 //! | `/<trial>/<chair>/links/rel_m/{body,chair}` | `Scalars` | one series per link (`<link>`: first-named mass minus second) |
 //! | `/<trial>/<chair>/strain` | `Scalars` | abdomen–pelvis strain (peak-preserving decimation) |
 //! | `/<trial>/<chair>/levels/{strain,vdv_m_s1_75,a8_m_s2,peak_strain}` | `Scalars` | the alarm levels as lines (from the pipeline's alarm settings) |
+//! | `/<trial>/<chair>/levels/dz_m_s2` | `Scalars` | the seat's `Dz` at which the day reaches the ISO 2631-5 `Sd` guidance values ([`wheelvib_exposure::shock::SD_GUIDANCE_MPA`]), per window |
 //! | `/<trial>/<chair>/windows/peak_rel_m`, `/windows/peak_strain` | `Scalars` | per window, at its end time |
 //! | `/<trial>/<chair>/exposure/<quantity>` | `Scalars`, a series per location | one row per window: `running_rms_m_s2`, `vdv_m_s1_75`, `a8_projected_m_s2`, `aw_m_s2`, `mtvv_m_s2`, `crest_factor`, `a8_m_s2` (on the Directive's basis), `av_m_s2` (vector sum), `dz_m_s2` (ISO 2631-5, seat only) |
 //! | `/<trial>/<chair>/spectra/{window,record}/<channel>` | `BarChart` | one-third-octave band r.m.s. (m/s²) of the seat and each measured channel: per window at its end, and the whole record's at the stream's end; x = log10(band centre / Hz) |
@@ -472,8 +473,8 @@ impl Sink for RerunSink {
         rows: &[RunningExposure],
     ) -> Result<(), SinkError> {
         let target = self.target_name();
-        let (rec, s, _) = self.parts(id)?;
-        s.queue_exposure(rec, rows).map_err(rerr(&target))?;
+        let (rec, s, opts) = self.parts(id)?;
+        s.queue_exposure(rec, opts, rows).map_err(rerr(&target))?;
         self.viewer_check()
     }
 

@@ -416,3 +416,21 @@ fn the_skewed_cascade_equals_the_sections_in_turn() {
     assert_eq!(m.peak_count(), peaks.len() as u64);
     assert_eq!(m.dz_m_s2().to_bits(), dz_from_peaks_m_s2(&peaks).to_bits());
 }
+
+/// The Dz level inverts Formulas 3 and 4: a record with that Dz reaches the target Sd a day.
+#[test]
+fn dz_level_reaches_the_target_daily_dose() {
+    for (sex, td, tm) in [(Sex::Male, 3600.0, 60.0), (Sex::Female, 28_800.0, 1234.5)] {
+        for sd in SD_GUIDANCE_MPA {
+            let dz = dz_for_daily_sd_m_s2(sd, sex.mz_mpa_per_m_s2(), td, tm);
+            let back = sd_mpa(dzd_m_s2(dz, td, tm).unwrap(), sex);
+            assert!((back / sd - 1.0).abs() < 1e-14, "{sex:?} {sd}: {back}");
+        }
+    }
+    // Male, 1 h a day, 1 min measured: 0.5 / (0.029 * 60^(1/6)) = 8.714 m/s².
+    let dz = dz_for_daily_sd_m_s2(0.5, 0.029, 3600.0, 60.0);
+    assert!((dz - 0.5 / (0.029 * 60f64.powf(1.0 / 6.0))).abs() < 1e-12);
+    assert!((dz - 8.714).abs() < 0.001, "{dz}");
+    assert!(dz_for_daily_sd_m_s2(0.5, 0.029, 3600.0, 0.0).is_nan());
+    assert!(dz_for_daily_sd_m_s2(0.5, 0.0, 3600.0, 10.0).is_nan());
+}

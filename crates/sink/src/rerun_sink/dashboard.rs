@@ -4,6 +4,7 @@
 use rerun::Color;
 use rerun::blueprint::components::Corner2D;
 use wheelvib_exposure::AlarmConfig;
+use wheelvib_exposure::shock::SD_GUIDANCE_MPA;
 
 use super::blueprint::{Node, View, ViewKind};
 use super::side_view;
@@ -241,9 +242,13 @@ fn overview(p: &Paths, l: &Labels<'_>) -> Node {
         vec![p.at("exposure/av_m_s2")],
     );
     let dz = ts(
-        "ISO 2631-5 spinal acceleration dose Dz so far (m/s²) · seat".into(),
+        format!(
+            "ISO 2631-5 spinal dose Dz so far (m/s²) · seat · lines: Dz at which {a8_h} h a day \
+             reaches Sd {} / {} MPa",
+            SD_GUIDANCE_MPA[0], SD_GUIDANCE_MPA[1]
+        ),
         Some(Corner2D::LeftTop),
-        vec![p.at("exposure/dz_m_s2")],
+        vec![p.at("exposure/dz_m_s2"), p.at("levels/dz_m_s2")],
     );
     Node::vertical(
         &[1.6, 1.0, 1.0],

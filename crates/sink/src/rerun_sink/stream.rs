@@ -3,9 +3,11 @@
 
 use rerun::{
     Boxes2D, Color, LineStrips2D, MediaType, Points2D, RecordingStream, TextDocument, TextLog,
-    TimeColumn,
+    TextLogLevel, TimeColumn,
 };
+use wheelvib_exposure::Axis;
 use wheelvib_exposure::alarm::RunningExposure;
+use wheelvib_exposure::shock::{SD_GUIDANCE_MPA, Sex, dz_for_daily_sd_m_s2};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema};
 
 use super::dashboard::{Paths, critical_color, warning_color};
@@ -31,6 +33,11 @@ pub(super) struct StreamState {
     pub(super) peak_strain: SeriesGroup,
     /// Level lines: ± strain, VDV, A(8), and the strain levels alone (for |strain| peaks).
     pub(super) levels: [SeriesGroup; 4],
+    /// Level lines of the running ISO 2631-5 `Dz` at the seat: the `Dz` at which the day
+    /// reaches each of [`SD_GUIDANCE_MPA`] (they move with the duration so far).
+    pub(super) dz_levels: SeriesGroup,
+    /// Per triaxial location: the Directive basis axis last reported.
+    pub(super) basis: Vec<(String, Axis)>,
     /// Exposure groups (one per quantity, a series per location), built from the first
     /// running-exposure call.
     pub(super) exposure: Vec<SeriesGroup>,
@@ -155,6 +162,12 @@ impl StreamState {
                     vec![warning_color(), critical_color()],
                 ),
             ],
+            dz_levels: level(
+                "levels/dz_m_s2",
+                SD_GUIDANCE_MPA.map(|sd| format!("Sd {sd} MPa a day")),
+                vec![warning_color(), critical_color()],
+            ),
+            basis: Vec::new(),
             exposure: Vec::new(),
             response: Vec::new(),
             side: opts
@@ -185,6 +198,7 @@ impl StreamState {
         [&mut self.strain, &mut self.peak_rel, &mut self.peak_strain]
             .into_iter()
             .chain(self.levels.iter_mut())
+            .chain(std::iter::once(&mut self.dz_levels))
             .chain(self.exposure.iter_mut())
     }
 
@@ -341,6 +355,7 @@ impl StreamState {
         for g in [&self.peak_rel, &self.peak_strain]
             .into_iter()
             .chain(self.levels.iter())
+            .chain(std::iter::once(&self.dz_levels))
         {
             g.log_style(rec)?;
         }
@@ -491,10 +506,13 @@ impl StreamState {
         Ok(self.pending_rows >= self.batch_rows)
     }
 
-    /// Queues one window of running exposure: a row per quantity, a series per location.
+    /// Queues one window of running exposure: a row per quantity, a series per location;
+    /// the seat's `Dz` level lines; and a line in the alarm log where a triaxial
+    /// location's Directive basis axis is first known or changes.
     pub(super) fn queue_exposure(
         &mut self,
         rec: &RecordingStream,
+        opts: &RerunOptions,
         rows: &[RunningExposure],
     ) -> Result<(), rerun::RecordingStreamError> {
         let Some(t_s) = rows.first().map(|r| r.t_s) else {
@@ -532,6 +550,52 @@ impl StreamState {
         ];
         for (g, v) in self.exposure.iter_mut().zip(per_quantity) {
             g.push(t_s, &v);
+        }
+        let seat = rows.iter().find(|r| r.row.location == "seat");
+        if let Some((r, sp)) = seat.and_then(|r| Some((r, r.row.spinal?))) {
+            // The occupant's mz where the row has Sd, else a male occupant's.
+            let mz = match sp.sd_mpa {
+                Some(sd) if sp.dzd_m_s2 > 0.0 && sd > 0.0 => sd / sp.dzd_m_s2,
+                _ => Sex::Male.mz_mpa_per_m_s2(),
+            };
+            let daily_s = opts.alarms.daily_exposure_s;
+            let levels =
+                SD_GUIDANCE_MPA.map(|sd| dz_for_daily_sd_m_s2(sd, mz, daily_s, r.row.duration_s));
+            if levels.iter().all(|v| v.is_finite()) {
+                self.dz_levels.push(t_s, &levels);
+            }
+        }
+        for r in rows {
+            let row = &r.row;
+            if row.aw_x_m_s2.is_none() && row.aw_y_m_s2.is_none() {
+                continue;
+            }
+            let axis = row.a8_basis_axis;
+            let known = self.basis.iter_mut().find(|(l, _)| *l == row.location);
+            let text = match known {
+                Some((_, last)) if *last == axis => continue,
+                Some((_, last)) => {
+                    let was = *last;
+                    *last = axis;
+                    format!(
+                        "{} · {t_s:.2} s · {}: the A(8) basis is now the {} axis (was {}): the highest k·a_w so far",
+                        self.paths.label,
+                        row.location,
+                        axis.as_str(),
+                        was.as_str()
+                    )
+                }
+                None => {
+                    self.basis.push((row.location.clone(), axis));
+                    format!(
+                        "{} · {t_s:.2} s · {}: the A(8) basis is the {} axis (the highest k·a_w so far)",
+                        self.paths.label,
+                        row.location,
+                        axis.as_str()
+                    )
+                }
+            };
+            self.log_text(rec, t_s, text, TextLogLevel::INFO)?;
         }
         Ok(())
     }

@@ -315,7 +315,7 @@ fn the_blueprint_names_every_view_of_every_chair_and_is_activated() {
         "Every mass · velocity (m/s)",
         "Every link · relative displacement (m)",
         "Vector sum a_v so far",
-        "ISO 2631-5 spinal acceleration dose Dz so far (m/s²) · seat",
+        "ISO 2631-5 spinal dose Dz so far (m/s²) · seat · lines: Dz at which 8 h a day reaches Sd 0.5 / 0.8 MPa",
         "1/3-octave band r.m.s. of the window at the cursor",
         "1/3-octave band r.m.s. of the whole record",
     ];
@@ -614,4 +614,77 @@ fn grouped_series_carry_every_mass_in_model_order() {
             }
         }
     }
+}
+
+/// The seat's Dz level lines are the Dz at which the day reaches Sd 0.5 and 0.8 MPa (the
+/// occupant's mz from the row's Sd / Dzd), moving with the duration; a triaxial location's
+/// Directive basis axis goes into the alarm log when first known and when it changes, and
+/// not while it stays.
+#[test]
+fn dz_levels_follow_the_duration_and_basis_changes_are_logged() {
+    use wheelvib_exposure::shock::{SD_GUIDANCE_MPA, dz_for_daily_sd_m_s2};
+    use wheelvib_exposure::{Axis, SpinalRow};
+    let opts = RerunOptions {
+        side_view: false,
+        ..RerunOptions::default()
+    };
+    let daily_s = opts.alarms.daily_exposure_s;
+    let mut sink = RerunSink::memory(opts).unwrap();
+    let info = stream_info("t", "0");
+    sink.begin_stream(&info).unwrap();
+    let female_mz = 0.025;
+    let mut want = Vec::new();
+    for (k, axis) in [Axis::Z, Axis::Z, Axis::X, Axis::X].into_iter().enumerate() {
+        let t_s = (k + 1) as f64;
+        let mut rows = exposure_rows();
+        rows[0].duration_s = t_s;
+        rows[0].aw_x_m_s2 = Some(0.3);
+        rows[0].a8_basis_axis = axis;
+        rows[0].spinal = Some(SpinalRow {
+            dz_m_s2: 5.0,
+            dzd_m_s2: 10.0,
+            sd_mpa: Some(10.0 * female_mz),
+            r_factor: Some(0.4),
+            p_injury: None,
+            applies: true,
+        });
+        want.push(SD_GUIDANCE_MPA.map(|sd| dz_for_daily_sd_m_s2(sd, female_mz, daily_s, t_s)));
+        let rows: Vec<RunningExposure> = rows
+            .into_iter()
+            .map(|row| RunningExposure {
+                t_s,
+                running_rms_m_s2: 0.1,
+                projected_a8_m_s2: 0.2,
+                row,
+            })
+            .collect();
+        sink.running_exposure(&info.id, &rows).unwrap();
+    }
+    sink.end_stream(&info.id, true).unwrap();
+    sink.finish().unwrap();
+    let d = decode(sink.rrd_bytes().unwrap());
+    let levels = scalar_rows(&d, "/t/0/levels/dz_m_s2");
+    assert_eq!(levels.len(), 4);
+    for ((t, got), w) in levels.iter().zip(&want) {
+        assert_eq!(got.as_slice(), w.as_slice(), "at {t} s");
+    }
+    assert!(want[3][0] > want[0][0], "the level rises with the duration");
+    assert!(want[0][1] > want[0][0]);
+    let alarms: Vec<Chunk> = d
+        .chunks
+        .iter()
+        .filter(|c| c.entity_path().to_string() == "/t/0/alarms")
+        .cloned()
+        .collect();
+    let texts = strings(&alarms, rerun::TextLog::descriptor_text().component);
+    let basis: Vec<&String> = texts.iter().filter(|t| t.contains("A(8) basis")).collect();
+    assert_eq!(basis.len(), 2, "{texts:?}");
+    assert!(
+        basis[0].contains("seat: the A(8) basis is the z axis"),
+        "{}",
+        basis[0]
+    );
+    assert!(basis[1].contains("now the x axis (was z)"), "{}", basis[1]);
+    // The head row is vertical only: no basis line.
+    assert!(!texts.iter().any(|t| t.contains("head: the A(8)")));
 }
