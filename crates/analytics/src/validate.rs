@@ -32,7 +32,7 @@
 //! [`goodness_of_fit`] and [`fit_parameters`].
 //!
 //! # Reference curves
-//! [`reference`] holds built-in curves of the seated human (ISO 5982:2001's seat-to-head
+//! [`reference`](mod@reference) holds built-in curves of the seated human (ISO 5982:2001's seat-to-head
 //! transmissibility) with their range of validity; the model is compared with them driven at
 //! the seat ([`driven_ratio`]) and fitted with [`fit_parameters_to`].
 

@@ -48,6 +48,47 @@ pub fn bad_input(e: impl fmt::Display) -> anyhow::Error {
     anyhow::Error::new(BadInput(e.to_string()))
 }
 
+/// A library error that knows whether the user's input or settings caused it (each library
+/// crate's `is_bad_input`).
+pub trait Classified: std::error::Error + Send + Sync + 'static {
+    /// True when the input or a setting is at fault: exit 2.
+    fn is_bad_input(&self) -> bool;
+}
+
+impl Classified for wheelvib_pipeline::PipelineError {
+    fn is_bad_input(&self) -> bool {
+        wheelvib_pipeline::PipelineError::is_bad_input(self)
+    }
+}
+
+impl Classified for wheelvib_ingest::IngestError {
+    fn is_bad_input(&self) -> bool {
+        wheelvib_ingest::IngestError::is_bad_input(self)
+    }
+}
+
+impl Classified for wheelvib_analytics::AnalyticsError {
+    fn is_bad_input(&self) -> bool {
+        wheelvib_analytics::AnalyticsError::is_bad_input(self)
+    }
+}
+
+impl Classified for wheelvib_analytics::diff::DiffError {
+    fn is_bad_input(&self) -> bool {
+        wheelvib_analytics::diff::DiffError::is_bad_input(self)
+    }
+}
+
+/// The one error classification of the CLI: the user's input or settings → exit 2
+/// ([`BadInput`], the message kept), anything else → exit 1.
+pub fn classify<E: Classified>(e: E) -> anyhow::Error {
+    if e.is_bad_input() {
+        bad_input(e)
+    } else {
+        anyhow::Error::new(e)
+    }
+}
+
 /// The error and its causes on one line, each cause once: a cause whose text is already on
 /// the line (an error type that repeats its source in its own message) is not repeated.
 pub fn one_line(e: &anyhow::Error) -> String {
@@ -91,6 +132,26 @@ pub fn report(result: anyhow::Result<()>) -> ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `classify` follows each library's `is_bad_input`: a missing file is the user's
+    /// (exit 2, message kept), a read failure of an existing one is not (exit 1).
+    #[test]
+    fn classify_follows_the_library() {
+        let io = |kind| wheelvib_ingest::IngestError::Io {
+            path: "rec.csv".into(),
+            source: std::io::Error::new(kind, "boom"),
+        };
+        let missing = classify(io(std::io::ErrorKind::NotFound));
+        assert!(missing.is::<BadInput>());
+        assert!(missing.to_string().contains("rec.csv"), "{missing}");
+        let failed = classify(io(std::io::ErrorKind::Other));
+        assert!(!failed.chain().any(|c| c.is::<BadInput>()));
+        assert!(failed.is::<wheelvib_ingest::IngestError>());
+        let wrapped = classify(wheelvib_pipeline::PipelineError::from(io(
+            std::io::ErrorKind::NotFound,
+        )));
+        assert!(wrapped.is::<BadInput>());
+    }
 
     /// Repeats its source in its own message, as some error types do.
     #[derive(Debug)]

@@ -1,5 +1,10 @@
 //! `wheelvib`: the command-line front end. Thin: parse flags, call the library crates,
-//! print results. Exit codes: 0 success, 2 bad usage or bad input, 1 other failures.
+//! print results. Exit codes: 0 success, 2 bad usage or bad input, 1 other failures, 130
+//! interrupted (`simulate`).
+
+// The flags' doc comments are their `--help` text, where `<mass>`, `<trial>` are meant
+// literally: not HTML for the API docs.
+#![allow(rustdoc::invalid_html_tags)]
 
 mod cmd;
 mod exit;

@@ -2,7 +2,7 @@
 //!
 //! # Backpressure (nothing is dropped)
 //! The subscriber's callbacks hand samples to a bounded queue of
-//! [`OrderConfig::fifo_capacity`] samples (blocking while it is full, as Zenoh's FIFO
+//! [`OrderConfig::fifo_capacity`](crate::order::OrderConfig::fifo_capacity) samples (blocking while it is full, as Zenoh's FIFO
 //! handler does); a thread drains it, decodes, orders and sends [`IngestEvent`]s into the
 //! caller's bounded `mpsc` channel with `blocking_send`. When the pipeline is slow, that
 //! send waits, the thread stops draining, the queue fills, Zenoh's receive thread blocks on

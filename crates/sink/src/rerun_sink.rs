@@ -17,10 +17,10 @@
 //! | `/<trial>/<chair>/exposure/<quantity>` | `Scalars`, a series per location | one row per window: `running_rms_m_s2`, `vdv_m_s1_75`, `a8_projected_m_s2`, `aw_m_s2`, `mtvv_m_s2`, `crest_factor`, `a8_m_s2` (on the Directive's basis), `av_m_s2` (vector sum), `dz_m_s2` (ISO 2631-5, seat only) |
 //! | `/<trial>/<chair>/spectra/{window,record}/<channel>` | `BarChart` | one-third-octave band r.m.s. (m/s²) of the seat and each measured channel: per window at its end, and the whole record's at the stream's end; x = log10(band centre / Hz) |
 //! | `/<trial>/<chair>/alarms` | `TextLog` | level `WARN` (warning) or `ERROR` (critical) |
-//! | `/<trial>/<chair>/side_view/{masses,links,road}` | `Boxes2D`, `LineStrips2D` | the animated side view (see [`side_view`]) |
+//! | `/<trial>/<chair>/side_view/{masses,links,road}` | `Boxes2D`, `LineStrips2D` | the animated side view (module `side_view`) |
 //! | `/<trial>/<chair>/side_view/{labels,leaders,legend,legend_labels}` | static | names of the masses and the colour scale |
 //!
-//! Every recording carries a blueprint (the default layout; see [`dashboard`]), activated
+//! Every recording carries a blueprint (the default layout; module `dashboard`), activated
 //! and made the default so the viewer shows this run's layout and not one it kept.
 //!
 //! Scalars are decimated to `decimate_to_hz` and the side view to `side_view_hz` (by keeping

@@ -304,7 +304,7 @@ pub struct DiffReport {
     pub equal: bool,
     /// The settings used.
     pub options: DiffOptions,
-    /// Per table, in the order of [`TABLES`] (only the tables compared).
+    /// Per table, in the order of [`TABLES`](crate::diff::TABLES) (only the tables compared).
     pub tables: Vec<TableDiff>,
     /// Per stream, when there is something to say.
     pub stream_notes: Vec<StreamNotes>,

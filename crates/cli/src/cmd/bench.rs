@@ -14,7 +14,7 @@ use wheelvib_pipeline::runtime::RunStats;
 use wheelvib_solver::SolverMode;
 use wheelvib_wire::StreamId;
 
-use crate::cmd::common::pipeline_error;
+use crate::cmd::common::classify;
 
 /// Arguments of `wheelvib bench`.
 #[derive(Args, Debug)]
@@ -78,7 +78,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             "--streams, --stream-s, --solver-s, --batch-files, --batch-s and --batch-rounds must be positive",
         ));
     }
-    let model = wheelvib_pipeline::load_model(None).map_err(pipeline_error)?;
+    let model = wheelvib_pipeline::load_model(None).map_err(classify)?;
     let modal_t = wheelvib_solver::throughput(&model, a.solver_s, SolverMode::Modal)?;
     let modal = modal_t.overall_samples_per_s;
     let dense =
@@ -249,8 +249,8 @@ fn pipeline_bench(
         "zenoh tcp loopback"
     };
     let endpoint = format!("{}/127.0.0.1:{port}", if over_tls { "tls" } else { "tcp" });
-    let mut p = PipelineFile::from_toml_str("[source]\nkind = \"live\"\n", "bench")
-        .map_err(pipeline_error)?;
+    let mut p =
+        PipelineFile::from_toml_str("[source]\nkind = \"live\"\n", "bench").map_err(classify)?;
     p.source = SourceConfig {
         kind: SourceKind::Live,
         ..p.source
@@ -262,9 +262,7 @@ fn pipeline_bench(
     p.sinks.parquet_dir = Some(dir.path().join("parquet"));
     p.sinks.rrd = Some(dir.path().join("bench.rrd"));
     let stats = Arc::new(RunStats::default());
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?;
+    let rt = crate::cmd::common::runtime()?;
     let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<()>();
     let run = rt.spawn(wheelvib_pipeline::runtime::run(
         p,
@@ -320,7 +318,7 @@ fn pipeline_bench(
         }
         anyhow::Ok((started, sessions))
     })?;
-    let summary = rt.block_on(run)?.map_err(pipeline_error)?;
+    let summary = rt.block_on(run)?.map_err(classify)?;
     let seconds = started.0.elapsed().as_secs_f64();
     let samples = stats.samples_solved.load(Ordering::Relaxed);
     anyhow::ensure!(
@@ -416,7 +414,7 @@ fn batch_bench(files: usize, secs: f64, rounds: usize) -> anyhow::Result<BatchFi
     }
     let mut p =
         PipelineFile::from_toml_str("[source]\nkind = \"replay\"\nfile = \"bench\"\n", "bench")
-            .map_err(pipeline_error)?;
+            .map_err(classify)?;
     let cancel = AtomicBool::new(false);
     let case = |recs: &[Recording], p: &PipelineFile, jobs: usize, single: bool| {
         let out = dir.path().join("out");
@@ -437,7 +435,7 @@ fn batch_bench(files: usize, secs: f64, rounds: usize) -> anyhow::Result<BatchFi
             &BatchProgress::default(),
             &|_, _| {},
         )
-        .map_err(pipeline_error)?;
+        .map_err(classify)?;
         let seconds = started.elapsed().as_secs_f64();
         let mut samples = 0;
         for r in reports {
@@ -503,13 +501,11 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
         "[source]\nkind = \"live\"\n[solver]\nwindow_s = 0.1\n[alarms]\nstrain_warning = 1e-4\nstrain_critical = 0.42\n",
         "latency",
     )
-    .map_err(pipeline_error)?;
+    .map_err(classify)?;
     p.zenoh.listen = vec![endpoint.clone()];
     p.sinks.parquet_dir = Some(dir.path().join("parquet"));
     p.sinks.zenoh_results = true;
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?;
+    let rt = crate::cmd::common::runtime()?;
     let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<()>();
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let stats = Arc::new(RunStats::default());
@@ -587,7 +583,7 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
         }
     }
     let _ = stop_tx.send(());
-    rt.block_on(run)?.map_err(pipeline_error)?;
+    rt.block_on(run)?.map_err(classify)?;
     samples_ms.sort_by(f64::total_cmp);
     let median_ms = samples_ms[samples_ms.len() / 2];
     let max_ms = samples_ms.last().copied().unwrap_or(f64::NAN);

@@ -1,11 +1,12 @@
 //! Helpers shared by the subcommands: progress bars, error classification, signals.
 
+use std::io::IsTerminal;
 use std::path::Path;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use wheelvib_analytics::AnalyticsError;
+
+pub use crate::exit::classify;
 use wheelvib_model::Params;
-use wheelvib_pipeline::PipelineError;
 
 /// A progress bar on stderr, hidden when stderr is not a terminal.
 pub struct Progress(ProgressBar);
@@ -13,17 +14,11 @@ pub struct Progress(ProgressBar);
 impl Progress {
     /// A bar counting samples up to `total` (a spinner when 0).
     pub fn samples(total: u64, what: &str) -> Self {
-        let bar = if total > 0 {
-            ProgressBar::new(total)
-        } else {
-            ProgressBar::new_spinner()
-        };
-        bar.set_draw_target(ProgressDrawTarget::stderr_with_hz(10));
-        if let Ok(style) = ProgressStyle::with_template(
+        let bar = progress_bar(
+            (total > 0).then_some(total),
             "{msg:>10} [{elapsed_precise}] {wide_bar} {human_pos}/{human_len} samples ({per_sec}, eta {eta})",
-        ) {
-            bar.set_style(style);
-        }
+            false,
+        );
         bar.set_message(what.to_string());
         Self(bar)
     }
@@ -49,13 +44,31 @@ impl Progress {
     }
 }
 
-/// Classifies a pipeline error: the user's input or settings → exit 2, else exit 1.
-pub fn pipeline_error(e: PipelineError) -> anyhow::Error {
-    if e.is_bad_input() {
-        crate::exit::bad_input(e)
+/// A progress bar on stderr (10 redraws a second), hidden when `quiet` or when stderr is
+/// not a terminal: `len` known, or a spinner. The one bar factory of the subcommands.
+pub fn progress_bar(len: Option<u64>, template: &str, quiet: bool) -> ProgressBar {
+    let bar = match len {
+        Some(n) => ProgressBar::new(n),
+        None => ProgressBar::new_spinner(),
+    };
+    let target = if quiet || !std::io::stderr().is_terminal() {
+        ProgressDrawTarget::hidden()
     } else {
-        anyhow::Error::new(e)
+        ProgressDrawTarget::stderr_with_hz(10)
+    };
+    bar.set_draw_target(target);
+    if let Ok(style) = ProgressStyle::with_template(template) {
+        bar.set_style(style);
     }
+    bar
+}
+
+/// The tokio runtime of a subcommand that runs the pipeline, Zenoh or both: multi-threaded,
+/// every driver (I/O, time) enabled.
+pub fn runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
 }
 
 /// Reads an `[alarms]`-style TOML file (or the defaults).
@@ -182,18 +195,9 @@ impl Signals {
     }
 }
 
-/// Classifies an analytics error: the user's input → exit 2, else exit 1.
-pub fn analytics_error(e: AnalyticsError) -> anyhow::Error {
-    if e.is_bad_input() {
-        crate::exit::bad_input(e)
-    } else {
-        anyhow::Error::new(e)
-    }
-}
-
 /// Model parameters from a TOML file, or the paper's values ([`wheelvib_pipeline::load_params`]).
 pub fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
-    wheelvib_pipeline::load_params(path).map_err(pipeline_error)
+    wheelvib_pipeline::load_params(path).map_err(classify)
 }
 
 /// Writes `text` to stdout in one go; a closed pipe (`wheelvib ... | head`) is not an error.

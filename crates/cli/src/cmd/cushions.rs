@@ -9,21 +9,9 @@ use wheelvib_model::Params;
 use wheelvib_solver::InitialState;
 use wheelvib_wire::Road;
 
-use crate::cmd::common::pipeline_error;
-use crate::cmd::common::{analytics_error, emit, load_params};
+use crate::cmd::common::{classify, emit, load_params};
 use crate::plot::{Chart, Series, line_chart};
 use wheelvib_pipeline::stage::OffsetConfig;
-
-/// Appends one formatted line to a `String` (formatting into a `String` cannot fail).
-macro_rules! outln {
-    ($out:expr) => {
-        $out.push('\n')
-    };
-    ($out:expr, $($arg:tt)*) => {{
-        $out.push_str(&format!($($arg)*));
-        $out.push('\n');
-    }};
-}
 
 /// Arguments of `wheelvib cushions`.
 #[derive(Args, Debug)]
@@ -107,18 +95,20 @@ fn read_accel_recording(
     params: &Params,
     a: &CushionsArgs,
 ) -> anyhow::Result<RoadInput> {
-    let model = params.build().map_err(|e| pipeline_error(e.into()))?;
+    let model = params
+        .build()
+        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
     let offset = match a.rest_s {
         Some((from_s, to_s)) => OffsetConfig::Rest { from_s, to_s },
         None => OffsetConfig::RecordMean,
     };
     let input = wheelvib_pipeline::InputOptions {
         resample_hz: a.resample_hz,
-        map: wheelvib_pipeline::load_map(a.map.as_deref()).map_err(pipeline_error)?,
+        map: wheelvib_pipeline::load_map(a.map.as_deref()).map_err(classify)?,
     };
     let opts = wheelvib_pipeline::accel_read_options(&model, &a.drive, &offset, input);
-    let summary =
-        wheelvib_ingest::validate_accel(path, &opts).map_err(|e| pipeline_error(e.into()))?;
+    let summary = wheelvib_ingest::validate_accel(path, &opts)
+        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
     let OffsetConfig::Known { values, .. } = wheelvib_pipeline::known_offsets(&summary) else {
         return Err(anyhow::anyhow!("offsets unknown after validation"));
     };
@@ -127,10 +117,10 @@ fn read_accel_recording(
         .find(|(m, _)| *m == a.drive)
         .map_or(0.0, |(_, v)| *v);
     let reader = wheelvib_ingest::open_accel_timed(path, &opts, &summary.source)
-        .map_err(|e| pipeline_error(e.into()))?;
+        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
     let (mut t_s, mut acc) = (Vec::new(), Vec::new());
     for chunk in reader {
-        let chunk = chunk.map_err(|e| pipeline_error(e.into()))?;
+        let chunk = chunk.map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
         if let Road::Acceleration { channels } = &chunk.road
             && let Some(c) = channels.iter().find(|c| c.mass == a.drive)
         {
@@ -153,7 +143,7 @@ fn read_accel_recording(
     let dt_s = summary.dt_s;
     let t0 = t_s.first().copied().unwrap_or(0.0);
     let axis = (0..t_s.len()).map(|k| t0 + k as f64 * dt_s).collect();
-    RoadInput::drive_acceleration(&name, axis, &a.drive, acc).map_err(analytics_error)
+    RoadInput::drive_acceleration(&name, axis, &a.drive, acc).map_err(classify)
 }
 
 /// Refuses a ranking whose metric the drive fixes (the same under every cushion) or does
@@ -168,7 +158,7 @@ fn check_rank_by(
     }
     let sub = model
         .driven_at(drive)
-        .map_err(|e| pipeline_error(e.into()))?;
+        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
     let solved = |m: &str| sub.mass_names().iter().any(|n| n == m);
     let ok = match rank_by {
         RankBy::SeatVdv | RankBy::SeatAw => solved("seat"),
@@ -189,7 +179,8 @@ fn check_rank_by(
 
 /// Reads a whole recording (validated first, as `simulate` does) into front/rear road inputs.
 fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
-    wheelvib_ingest::validate(path).map_err(|e| pipeline_error(e.into()))?;
+    wheelvib_ingest::validate(path)
+        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -198,8 +189,10 @@ fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
     let (mut a, mut b) = (Vec::new(), Vec::new());
     // None: no rows yet; Some(None): front/rear; Some(Some(has_speed)): road (+ speed).
     let mut layout: Option<Option<bool>> = None;
-    for chunk in wheelvib_ingest::open(path).map_err(|e| pipeline_error(e.into()))? {
-        let chunk = chunk.map_err(|e| pipeline_error(e.into()))?;
+    for chunk in wheelvib_ingest::open(path)
+        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?
+    {
+        let chunk = chunk.map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
         t_s.extend_from_slice(&chunk.t_s);
         match chunk.road {
             Road::FrontRear { front_m, rear_m } => {
@@ -226,7 +219,7 @@ fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
         Some(Some(true)) => RoadInput::road_speed(&name, t_s, &a, Some(&b), &params.geometry),
         Some(Some(false)) | None => RoadInput::road_speed(&name, t_s, &a, None, &params.geometry),
     };
-    r.map_err(analytics_error)
+    r.map_err(classify)
 }
 
 /// Runs `wheelvib cushions`.
@@ -255,7 +248,7 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
             .iter()
             .map(|p| CushionPreset::resolve(p))
             .collect::<Result<_, _>>()
-            .map_err(analytics_error)?
+            .map_err(classify)?
     };
     let mut names: Vec<&str> = presets.iter().map(|p| p.name.as_str()).collect();
     names.sort_unstable();
@@ -270,7 +263,9 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
             "--rest-s and --resample-hz apply to acceleration records: add --drive MASS",
         ));
     }
-    let base_model = base.build().map_err(|e| pipeline_error(e.into()))?;
+    let base_model = base
+        .build()
+        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
     check_rank_by(&base_model, &a.drive, a.rank_by)?;
     let roads = a
         .inputs
@@ -291,8 +286,7 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
             InitialState::StaticEquilibrium
         },
     };
-    let cmp =
-        compare_cushions(&base, &presets, &roads, &settings, a.rank_by).map_err(analytics_error)?;
+    let cmp = compare_cushions(&base, &presets, &roads, &settings, a.rank_by).map_err(classify)?;
     if let Some(path) = &a.plot {
         plot(&cmp, path)?;
         eprintln!("chart: {}", path.display());

@@ -5,11 +5,11 @@ use std::path::PathBuf;
 
 use clap::Args;
 use wheelvib_analytics::diff::{
-    ColumnDiff, ColumnPattern, ColumnRule, DiffError, DiffOptions, DiffReport, Presence,
-    StreamDiff, TableDiff, Tolerance, Tolerances, diff_outputs_with_progress,
+    ColumnDiff, ColumnPattern, ColumnRule, DiffOptions, DiffReport, Presence, StreamDiff,
+    TableDiff, Tolerance, Tolerances, diff_outputs_with_progress,
 };
 
-use crate::cmd::common::{Progress, emit};
+use crate::cmd::common::{Progress, classify, emit};
 
 /// Arguments of `wheelvib diff`.
 #[derive(Args, Debug)]
@@ -83,15 +83,6 @@ pub struct DiffArgs {
     pub all: bool,
 }
 
-/// Classifies a diff error: the user's input → exit 2, else exit 1.
-pub fn diff_error(e: DiffError) -> anyhow::Error {
-    if e.is_bad_input() {
-        crate::exit::bad_input(e)
-    } else {
-        anyhow::Error::new(e)
-    }
-}
-
 /// The comparison settings from the flags.
 pub fn options(a: &DiffArgs) -> anyhow::Result<DiffOptions> {
     let default = Tolerance::new(a.abs_tol, a.rel_tol)
@@ -101,13 +92,13 @@ pub fn options(a: &DiffArgs) -> anyhow::Result<DiffOptions> {
         .iter()
         .map(|s| ColumnRule::parse(s))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(diff_error)?;
+        .map_err(classify)?;
     let ignore_columns = a
         .ignore_columns
         .iter()
         .map(|s| ColumnPattern::parse(s))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(diff_error)?;
+        .map_err(classify)?;
     Ok(DiffOptions {
         tolerances: Tolerances { default, columns },
         time_tol_s: a.time_tol_s,
@@ -127,7 +118,7 @@ pub fn run(a: DiffArgs) -> anyhow::Result<()> {
         bar.set(done);
     });
     bar.finish();
-    let report = report.map_err(diff_error)?;
+    let report = report.map_err(classify)?;
     if a.json {
         emit(&(serde_json::to_string_pretty(&report)? + "\n"))?;
     } else {

@@ -4,22 +4,11 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use crate::cmd::common::{analytics_error, emit};
+use crate::cmd::common::{classify, emit};
 use wheelvib_analytics::report::{DayExposure, ExposureReport};
 use wheelvib_analytics::{Date, ReportOptions, exposure_report};
 
 use crate::plot::{Chart, HLine, Series, line_chart};
-
-/// Appends one formatted line to a `String` (formatting into a `String` cannot fail).
-macro_rules! outln {
-    ($out:expr) => {
-        $out.push('\n')
-    };
-    ($out:expr, $($arg:tt)*) => {{
-        $out.push_str(&format!($($arg)*));
-        $out.push('\n');
-    }};
-}
 
 /// Arguments of `wheelvib exposure`.
 #[derive(Args, Debug)]
@@ -78,7 +67,7 @@ pub fn run(a: ExposureArgs) -> anyhow::Result<()> {
         let (trial, date) = td.split_once('=').ok_or_else(|| {
             crate::exit::bad_input(format!("--trial-date {td:?}: expected TRIAL=YYYY-MM-DD"))
         })?;
-        let d = Date::parse(date, &format!("--trial-date {trial}")).map_err(analytics_error)?;
+        let d = Date::parse(date, &format!("--trial-date {trial}")).map_err(classify)?;
         opts.day_of.trial_dates.insert(trial.to_string(), d);
     }
     if !a.dir.is_dir() {
@@ -87,7 +76,7 @@ pub fn run(a: ExposureArgs) -> anyhow::Result<()> {
             a.dir.display()
         )));
     }
-    let report = exposure_report(&a.dir, &opts).map_err(analytics_error)?;
+    let report = exposure_report(&a.dir, &opts).map_err(classify)?;
     for t in &opts.day_of.trial_dates {
         if !report.trials.iter().any(|x| &x.trial == t.0) {
             eprintln!(

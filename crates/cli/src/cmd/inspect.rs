@@ -2,13 +2,12 @@
 //! column roles, sampling, gravity and tilt, data-quality findings), and the map that
 //! reads it.
 
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::Args;
 use wheelvib_ingest::inspect::{InspectOptions, Inspection, inspect};
 
-use crate::cmd::common::{emit, load_params, pipeline_error};
+use crate::cmd::common::{classify, emit, load_params};
 use crate::exit::bad_input;
 
 /// Arguments of `wheelvib inspect`.
@@ -60,7 +59,7 @@ pub fn run(a: InspectArgs) -> anyhow::Result<()> {
     }
     let params = load_params(a.params.as_deref())?;
     let masses: Vec<String> = params.mass.iter().map(|m| m.name.clone()).collect();
-    let map = wheelvib_pipeline::load_map(a.map.as_deref()).map_err(pipeline_error)?;
+    let map = wheelvib_pipeline::load_map(a.map.as_deref()).map_err(classify)?;
     if let Some(m) = &a.mount
         && !masses.contains(m)
     {
@@ -78,7 +77,8 @@ pub fn run(a: InspectArgs) -> anyhow::Result<()> {
     };
     let mut all = Vec::with_capacity(a.files.len());
     for f in &a.files {
-        let i = inspect(f, &opts).map_err(|e| pipeline_error(e.into()))?;
+        let i =
+            inspect(f, &opts).map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
         all.push(i);
     }
     if let (Some(out), Some(i)) = (&a.write_map, all.first()) {

@@ -1,12 +1,14 @@
 //! One module per subcommand.
 
-/// Appends a line to a `String` (writing to a `String` cannot fail).
+/// Appends one formatted line to a `String` (formatting into a `String` cannot fail). The
+/// one definition for every subcommand's report text.
 macro_rules! outln {
-    ($o:expr) => {
-        $o.push('\n')
+    ($out:expr) => {
+        $out.push('\n')
     };
-    ($o:expr, $($t:tt)*) => {{
-        let _ = writeln!($o, $($t)*);
+    ($out:expr, $($arg:tt)*) => {{
+        $out.push_str(&format!($($arg)*));
+        $out.push('\n');
     }};
 }
 

@@ -8,7 +8,7 @@ use clap::Args;
 use serde_json::json;
 use wheelvib_model::{Model, RoadWeights};
 
-use crate::cmd::common::pipeline_error;
+use crate::cmd::common::classify;
 use crate::plot::{Chart, Series, line_chart};
 
 /// Arguments of `wheelvib model`.
@@ -61,7 +61,7 @@ pub fn grid(lo: f64, hi: f64, df: f64) -> anyhow::Result<Vec<f64>> {
 /// The loaded parameters against ISO 5982's seat-to-head curve, as JSON.
 pub fn iso5982_json(p: &wheelvib_model::Params) -> anyhow::Result<serde_json::Value> {
     let r = &wheelvib_analytics::validate::reference::ISO5982_SEAT_TO_HEAD;
-    let c = r.compare(p).map_err(crate::cmd::common::analytics_error)?;
+    let c = r.compare(p).map_err(crate::cmd::common::classify)?;
     Ok(json!({
         "reference": r.name,
         "f_min_hz": r.f_min_hz,
@@ -74,8 +74,7 @@ pub fn iso5982_json(p: &wheelvib_model::Params) -> anyhow::Result<serde_json::Va
 
 /// Runs `wheelvib model`.
 pub fn run(a: ModelArgs) -> anyhow::Result<()> {
-    let model: Model =
-        wheelvib_pipeline::load_model(a.params.as_deref()).map_err(pipeline_error)?;
+    let model: Model = wheelvib_pipeline::load_model(a.params.as_deref()).map_err(classify)?;
     if a.print_params {
         return crate::cmd::common::emit(&model.params().to_toml_string()?);
     }

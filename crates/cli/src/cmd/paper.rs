@@ -2,13 +2,11 @@
 
 use std::path::PathBuf;
 
-use std::fmt::Write as _;
-
 use clap::Args;
 use serde_json::json;
 use wheelvib_solver::analysis::{self, PaperReport};
 
-use crate::cmd::common::pipeline_error;
+use crate::cmd::common::classify;
 use crate::plot::{Chart, HLine, Series, line_chart};
 
 /// Arguments of `wheelvib paper`.
@@ -37,7 +35,7 @@ pub struct PaperArgs {
 
 /// Runs `wheelvib paper`.
 pub fn run(a: PaperArgs) -> anyhow::Result<()> {
-    let model = wheelvib_pipeline::load_model(a.params.as_deref()).map_err(pipeline_error)?;
+    let model = wheelvib_pipeline::load_model(a.params.as_deref()).map_err(classify)?;
     let r = analysis::paper_report(&model)?;
     if !a.no_png {
         if let Some(dir) = a.png.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -9,7 +9,7 @@ use wheelvib_ingest::ZenohSettings;
 use wheelvib_pipeline::config::SinksConfig;
 use wheelvib_pipeline::runtime::RunStats;
 
-use crate::cmd::common::{TlsArgs, check_zenoh, pipeline_error, report_refusals, shutdown_signal};
+use crate::cmd::common::{TlsArgs, check_zenoh, classify, report_refusals, shutdown_signal};
 
 /// Arguments of `wheelvib record`.
 #[derive(Args, Debug)]
@@ -66,9 +66,7 @@ pub fn run(a: RecordArgs) -> anyhow::Result<()> {
         ..SinksConfig::default()
     };
     let stats = Arc::new(RunStats::default());
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?;
+    let rt = crate::cmd::common::runtime()?;
     let summary = rt
         .block_on(wheelvib_pipeline::record::record(
             &zenoh,
@@ -84,7 +82,7 @@ pub fn run(a: RecordArgs) -> anyhow::Result<()> {
                 );
             },
         ))
-        .map_err(pipeline_error);
+        .map_err(classify);
     report_refusals();
     let summary = summary?;
     for s in &summary.streams {

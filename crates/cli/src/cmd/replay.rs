@@ -1,11 +1,10 @@
 //! `wheelvib replay`: publish a recorded file over Zenoh as live excitation.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
+
 use wheelvib_ingest::live::DEFAULT_LISTEN;
 use wheelvib_ingest::{
     AccelReadOptions, AccelReader, AccelSummary, CacheOptions, IngestError, Prepared, ReadOptions,
@@ -15,7 +14,7 @@ use wheelvib_ingest::{
 };
 use wheelvib_wire::StreamId;
 
-use crate::cmd::common::{TlsArgs, check_zenoh, load_params};
+use crate::cmd::common::{TlsArgs, check_zenoh, classify, load_params, progress_bar};
 use crate::exit::bad_input;
 
 /// Arguments of `wheelvib replay`.
@@ -129,9 +128,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     // Read (so validate) the whole file before publishing anything, encoding it once into a
     // temporary spool that the publishing pass then only copies to Zenoh.
     let read_start = std::time::Instant::now();
-    let map = wheelvib_pipeline::load_map(args.map.as_deref())
-        .map_err(crate::cmd::common::pipeline_error)?;
-    let (source, chunk_rows) = match detect_with(&args.input, map.as_deref()).map_err(bad_input)? {
+    let map =
+        wheelvib_pipeline::load_map(args.map.as_deref()).map_err(crate::cmd::common::classify)?;
+    let (source, chunk_rows) = match detect_with(&args.input, map.as_deref()).map_err(classify)? {
         RecordingKind::Road => {
             if args.resample_hz.is_some() {
                 return Err(bad_input(format!(
@@ -160,23 +159,16 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let bar = progress_bar(
         Some(rows),
         "{spinner} {bar:40} {pos}/{len} samples {per_sec} eta {eta}",
+        false,
     );
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?;
+    let rt = crate::cmd::common::runtime()?;
     let stats = rt.block_on(async {
         let session = if opts.cache.is_some() {
             open_cached_publisher_session(&settings).await
         } else {
             open_session(&settings).await
         };
-        let session = session.map_err(|e| {
-            if e.is_bad_input() {
-                bad_input(e)
-            } else {
-                anyhow::Error::new(e)
-            }
-        })?;
+        let session = session.map_err(classify)?;
         let progress = |n| bar.set_position(n);
         let stats = match source {
             Source::Road(prepared) => {
@@ -253,15 +245,16 @@ fn prepare_road(args: &ReplayArgs, chunk_s: f64) -> anyhow::Result<(Source, usiz
             allow_gaps: false,
         },
     )
-    .map_err(bad_input)?;
+    .map_err(classify)?;
     let dt_s = reader.meta().dt_s;
     let chunk_rows = ((chunk_s / dt_s).round() as usize).clamp(2, 1 << 20);
     let read_bar = progress_bar(
         reader.meta().rows,
         "{spinner} reading and checking {pos} samples {per_sec}",
+        false,
     );
     let prepared =
-        Prepared::prepare(reader, chunk_rows, |n| read_bar.set_position(n)).map_err(bad_input)?;
+        Prepared::prepare(reader, chunk_rows, |n| read_bar.set_position(n)).map_err(classify)?;
     if let Some(e) = prepared.spool_error() {
         // Not the file's fault: it was validated first and is read again to publish.
         eprintln!("wheelvib: note: {e}; validating first, then reading the file again");
@@ -286,16 +279,17 @@ fn prepare_accel(
         quality: true,
         ..AccelReadOptions::default()
     };
-    let timing = scan_timing(&args.input, &opts).map_err(bad_input)?;
+    let timing = scan_timing(&args.input, &opts).map_err(classify)?;
     let dt_s = args
         .resample_hz
         .map_or(timing.median_period_s, |hz| 1.0 / hz);
     let chunk_rows = ((chunk_s / dt_s).round() as usize).clamp(2, 1 << 20);
     opts.chunk_rows = chunk_rows;
-    let reader = open_accel_timed(&args.input, &opts, &timing).map_err(bad_input)?;
+    let reader = open_accel_timed(&args.input, &opts, &timing).map_err(classify)?;
     let read_bar = progress_bar(
         None,
         "{spinner} reading, checking and resampling {pos} samples {per_sec}",
+        false,
     );
     let source = match Spool::build_accel(reader, chunk_rows, |n| read_bar.set_position(n)) {
         Ok(spool) => {
@@ -307,13 +301,12 @@ fn prepare_accel(
             read_bar.finish_and_clear();
             // Not the file's fault: validate first, then read the file again to publish.
             eprintln!("wheelvib: note: {e}; validating first, then reading the file again");
-            let summary = validate_accel(&args.input, &opts).map_err(bad_input)?;
-            let reader =
-                open_accel_timed(&args.input, &opts, &summary.source).map_err(bad_input)?;
+            let summary = validate_accel(&args.input, &opts).map_err(classify)?;
+            let reader = open_accel_timed(&args.input, &opts, &summary.source).map_err(classify)?;
             accel_notes(args, &summary);
             Source::AccelReread(Box::new(reader), summary)
         }
-        Err(e) => return Err(bad_input(e)),
+        Err(e) => return Err(classify(e)),
     };
     Ok((source, chunk_rows))
 }
@@ -353,19 +346,4 @@ fn accel_notes(args: &ReplayArgs, summary: &AccelSummary) {
             )
         }
     );
-}
-
-/// A progress bar on a terminal (hidden otherwise): `len` known or a spinner.
-fn progress_bar(len: Option<u64>, template: &str) -> ProgressBar {
-    if !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
-    }
-    let bar = match len {
-        Some(n) => ProgressBar::new(n),
-        None => ProgressBar::new_spinner(),
-    };
-    if let Ok(style) = ProgressStyle::with_template(template) {
-        bar.set_style(style);
-    }
-    bar
 }

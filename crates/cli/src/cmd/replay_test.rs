@@ -16,8 +16,8 @@ use wheelvib_analytics::diff::{
 use wheelvib_pipeline::config::{OnErrorConfig, PipelineFile, SourceKind};
 use wheelvib_pipeline::runtime::{RunStats, run as run_pipeline};
 
-use crate::cmd::common::{Progress, emit, pipeline_error, shutdown_signal};
-use crate::cmd::diff::{diff_error, render};
+use crate::cmd::common::{Progress, classify, emit, shutdown_signal};
+use crate::cmd::diff::render;
 use crate::exit::{Differs, bad_input};
 
 /// Arguments of `wheelvib replay-test`.
@@ -202,7 +202,7 @@ fn load_spec(path: &Path) -> anyhow::Result<Spec> {
         if !p.is_file() {
             return Err(bad(format!("pipeline file {} does not exist", p.display())));
         }
-        PipelineFile::load(p).map_err(pipeline_error)
+        PipelineFile::load(p).map_err(classify)
     };
     let main_pipeline = load_pipeline(&resolve(&file.pipeline))?;
     let mut cases: Vec<Case> = Vec::new();
@@ -333,7 +333,7 @@ fn run_case(
     };
     let summary = rt
         .block_on(run_pipeline(p, stats, shutdown, |_| {}))
-        .map_err(pipeline_error);
+        .map_err(classify);
     done.store(true, Ordering::Relaxed);
     let _ = rt.block_on(ticker);
     let summary = summary?;
@@ -473,9 +473,7 @@ pub fn run(a: ReplayTestArgs) -> anyhow::Result<()> {
             }
         }
     }
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?;
+    let rt = crate::cmd::common::runtime()?;
     let interrupted = Arc::new(AtomicBool::new(false));
     let width = cases.iter().map(|c| c.name.len()).max().unwrap_or(0);
     let mut results: Vec<CaseResult> = Vec::new();
@@ -489,7 +487,7 @@ pub fn run(a: ReplayTestArgs) -> anyhow::Result<()> {
             .and_then(|()| run_case(&rt, case, &out_dir, &interrupted))
             .and_then(|()| {
                 let compared = if base.is_dir() {
-                    Some(diff_outputs(&base, &out_dir, &spec.options).map_err(diff_error))
+                    Some(diff_outputs(&base, &out_dir, &spec.options).map_err(classify))
                 } else {
                     None
                 };

@@ -6,7 +6,7 @@ use clap::Args;
 use wheelvib_ingest::ZenohSettings;
 use wheelvib_pipeline::config::RouterFile;
 
-use crate::cmd::common::{TlsArgs, check_zenoh, pipeline_error, report_refusals, shutdown_signal};
+use crate::cmd::common::{TlsArgs, check_zenoh, classify, report_refusals, shutdown_signal};
 
 /// Arguments of `wheelvib router`.
 #[derive(Args, Debug)]
@@ -33,7 +33,7 @@ pub struct RouterArgs {
 /// Runs `wheelvib router` until Ctrl-C / SIGTERM.
 pub fn run(a: RouterArgs) -> anyhow::Result<()> {
     let mut settings = match &a.config {
-        Some(path) => RouterFile::load(path).map_err(pipeline_error)?.zenoh,
+        Some(path) => RouterFile::load(path).map_err(classify)?.zenoh,
         None => ZenohSettings {
             listen: Vec::new(),
             ..ZenohSettings::default()
@@ -50,9 +50,7 @@ pub fn run(a: RouterArgs) -> anyhow::Result<()> {
     }
     a.tls.apply(&mut settings);
     check_zenoh(&settings)?;
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?;
+    let rt = crate::cmd::common::runtime()?;
     let listen = settings.listen.join(", ");
     let acl = settings
         .access_control
@@ -69,7 +67,7 @@ pub fn run(a: RouterArgs) -> anyhow::Result<()> {
                 );
             },
         ))
-        .map_err(pipeline_error);
+        .map_err(classify);
     report_refusals();
     result
 }

@@ -10,7 +10,7 @@ use wheelvib_pipeline::config::{PipelineFile, SourceKind};
 use wheelvib_pipeline::runtime::{RunStats, run as run_pipeline};
 
 use crate::cmd::common::{
-    Progress, TlsArgs, check_zenoh, pipeline_error, report_refusals, shutdown_signal,
+    Progress, TlsArgs, check_zenoh, classify, report_refusals, shutdown_signal,
 };
 
 /// The bundled default pipeline, embedded so `wheelvib run` works from any folder.
@@ -64,15 +64,15 @@ pub struct RunArgs {
 
 fn load(a: &RunArgs) -> anyhow::Result<PipelineFile> {
     let mut p = match &a.pipeline {
-        Some(path) => PipelineFile::load(path).map_err(pipeline_error)?,
+        Some(path) => PipelineFile::load(path).map_err(classify)?,
         None => {
             let local = Path::new("pipelines/replay.toml");
             if local.exists() {
-                PipelineFile::load(local).map_err(pipeline_error)?
+                PipelineFile::load(local).map_err(classify)?
             } else {
                 let mut p =
                     PipelineFile::from_toml_str(DEFAULT_PIPELINE, "bundled pipelines/replay.toml")
-                        .map_err(pipeline_error)?;
+                        .map_err(classify)?;
                 p.resolve_inputs(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pipelines"));
                 p
             }
@@ -112,9 +112,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let p = load(&a)?;
     let outputs = describe_outputs(&p);
     let replay = p.source.kind == SourceKind::Replay;
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?;
+    let rt = crate::cmd::common::runtime()?;
     let stats = Arc::new(RunStats::default());
     let started = Instant::now();
     let ticker = {
@@ -163,7 +161,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         .block_on(run_pipeline(p, stats.clone(), shutdown_signal(), |keys| {
             eprintln!("ready: subscribed to {}", keys.join(", "));
         }))
-        .map_err(pipeline_error);
+        .map_err(classify);
     ticker.abort();
     report_refusals();
     let summary = summary?;

@@ -1,14 +1,13 @@
 //! `wheelvib simulate`: the solver and sinks on recorded files, without Zenoh — one file, or
 //! an archive of them on every core.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 use wheelvib_pipeline::PipelineError;
 use wheelvib_pipeline::batch::{
     BatchProgress, BatchSettings, NEW, NamePattern, Outcome, Recording, RecordingReport,
@@ -19,7 +18,7 @@ use wheelvib_pipeline::runtime::default_trial;
 use wheelvib_sink::{DecimationMode, ParquetCompression, TableSet};
 use wheelvib_wire::StreamId;
 
-use crate::cmd::common::{load_alarm_config, pipeline_error, shutdown_signal};
+use crate::cmd::common::{classify, load_alarm_config, shutdown_signal};
 
 /// Arguments of `wheelvib simulate`.
 #[derive(Args, Debug)]
@@ -177,7 +176,7 @@ fn pipeline(a: &SimulateArgs) -> anyhow::Result<PipelineFile> {
         "[source]\nkind = \"replay\"\nfile = \"simulate\"\n",
         "simulate",
     )
-    .map_err(pipeline_error)?;
+    .map_err(classify)?;
     p.model.params = a.params.clone();
     p.solver.window_s = a.window_s;
     p.solver.initial_state = if a.at_rest {
@@ -219,7 +218,7 @@ fn pipeline(a: &SimulateArgs) -> anyhow::Result<PipelineFile> {
     p.sinks.parquet_compression = a.compression;
     p.sinks.parquet_response_hz = a.response_hz;
     p.sinks.parquet_response_decimation = a.response_decimation;
-    p.check_settings().map_err(pipeline_error)?;
+    p.check_settings().map_err(classify)?;
     if p.source.drive == "road" && (a.rest_s.is_some() || a.resample_hz.is_some()) {
         return Err(crate::exit::bad_input(
             "--rest-s and --resample-hz apply to acceleration recordings: add --drive MASS",
@@ -249,13 +248,13 @@ fn recordings(a: &SimulateArgs, single: bool) -> anyhow::Result<Vec<Recording>> 
         .as_deref()
         .map(NamePattern::parse)
         .transpose()
-        .map_err(pipeline_error)?;
+        .map_err(classify)?;
     if single {
         let path = a.inputs[0].clone();
         // The same rule as a batch: the pattern's names, or the stem and chair 0; --trial
         // and --chair win.
         let named = match &pattern {
-            Some(p) => Some(name_from_stem(&path, Some(p)).map_err(pipeline_error)?),
+            Some(p) => Some(name_from_stem(&path, Some(p)).map_err(classify)?),
             None => None,
         };
         let trial = a.trial.clone().unwrap_or_else(|| {
@@ -298,16 +297,16 @@ fn recordings(a: &SimulateArgs, single: bool) -> anyhow::Result<Vec<Recording>> 
     }
     let recs = match &a.manifest {
         Some(m) => {
-            let rows = read_manifest(m, check_start).map_err(pipeline_error)?;
+            let rows = read_manifest(m, check_start).map_err(classify)?;
             let selected = if a.inputs.is_empty() {
                 None
             } else {
-                Some(expand_inputs(&a.inputs).map_err(pipeline_error)?)
+                Some(expand_inputs(&a.inputs).map_err(classify)?)
             };
-            from_manifest(rows, m, selected).map_err(pipeline_error)?
+            from_manifest(rows, m, selected).map_err(classify)?
         }
         None => expand_inputs(&a.inputs)
-            .map_err(pipeline_error)?
+            .map_err(classify)?
             .into_iter()
             .map(|path| {
                 let id = name_from_stem(&path, pattern.as_ref())?;
@@ -319,9 +318,9 @@ fn recordings(a: &SimulateArgs, single: bool) -> anyhow::Result<Vec<Recording>> 
                 })
             })
             .collect::<Result<Vec<_>, PipelineError>>()
-            .map_err(pipeline_error)?,
+            .map_err(classify)?,
     };
-    check_unique(&recs).map_err(pipeline_error)?;
+    check_unique(&recs).map_err(classify)?;
     if a.rrd.is_some() && recs.len() > 1 {
         return Err(crate::exit::bad_input(format!(
             "--rrd takes one recording ({} given): a dashboard of an archive would hold every sample of it",
@@ -363,19 +362,11 @@ fn watch_signals(cancel: Arc<AtomicBool>, quiet: bool) {
 }
 
 fn bar(total_bytes: u64, quiet: bool) -> ProgressBar {
-    let bar = ProgressBar::new(total_bytes.max(1));
-    let target = if quiet || !std::io::stderr().is_terminal() {
-        ProgressDrawTarget::hidden()
-    } else {
-        ProgressDrawTarget::stderr_with_hz(10)
-    };
-    bar.set_draw_target(target);
-    if let Ok(style) =
-        ProgressStyle::with_template("[{elapsed_precise}] {wide_bar} {msg}, eta {eta}")
-    {
-        bar.set_style(style);
-    }
-    bar
+    crate::cmd::common::progress_bar(
+        Some(total_bytes.max(1)),
+        "[{elapsed_precise}] {wide_bar} {msg}, eta {eta}",
+        quiet,
+    )
 }
 
 fn rate(samples: u64, secs: f64) -> String {
@@ -510,7 +501,7 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         r
     });
     bar.finish_and_clear();
-    let reports = result.map_err(pipeline_error)?;
+    let reports = result.map_err(classify)?;
     let secs = started.elapsed().as_secs_f64();
     if single {
         return finish_single(&a, &recs[0], reports);
@@ -564,7 +555,7 @@ fn finish_single(
             }
             Ok(())
         }
-        Outcome::Failed(e) => Err(pipeline_error(e)),
+        Outcome::Failed(e) => Err(classify(e)),
         Outcome::Interrupted | Outcome::NotStarted => {
             Err(anyhow::Error::new(crate::exit::Interrupted(format!(
                 "interrupted: nothing of {} was written",

@@ -23,19 +23,8 @@ use wheelvib_ingest::{
 use wheelvib_model::Params;
 use wheelvib_wire::Road;
 
-use crate::cmd::common::{Progress, analytics_error, emit, load_params};
+use crate::cmd::common::{Progress, classify, emit, load_params};
 use crate::plot::{Chart, HLine, Series, line_chart, line_charts};
-
-/// Appends one formatted line to a `String` (formatting into a `String` cannot fail).
-macro_rules! outln {
-    ($out:expr) => {
-        $out.push('\n')
-    };
-    ($out:expr, $($arg:tt)*) => {{
-        $out.push_str(&format!($($arg)*));
-        $out.push('\n');
-    }};
-}
 
 /// Arguments of `wheelvib validate`.
 #[derive(Args, Debug)]
@@ -164,9 +153,9 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
         return run_recording(&a, measured_path);
     }
     let base = load_params(a.params.as_deref())?;
-    let measured = MeasuredCurve::read(measured_path).map_err(analytics_error)?;
-    let model = model_ratio(&base, &measured.freq_hz, &a.num, &a.den).map_err(analytics_error)?;
-    let gof = goodness_of_fit(&measured.ratio, &model).map_err(analytics_error)?;
+    let measured = MeasuredCurve::read(measured_path).map_err(classify)?;
+    let model = model_ratio(&base, &measured.freq_hz, &a.num, &a.den).map_err(classify)?;
+    let gof = goodness_of_fit(&measured.ratio, &model).map_err(classify)?;
 
     let specs = fit_specs(&a, &base)?;
     let fit = if specs.is_empty() {
@@ -176,15 +165,12 @@ pub fn run(a: ValidateArgs) -> anyhow::Result<()> {
             max_evals: a.max_evals.max(10),
             ..FitOptions::default()
         };
-        Some(
-            fit_parameters(&base, &measured, &a.num, &a.den, &specs, &opts)
-                .map_err(analytics_error)?,
-        )
+        Some(fit_parameters(&base, &measured, &a.num, &a.den, &specs, &opts).map_err(classify)?)
     };
     let fitted_ratio = match &fit {
-        Some(f) => Some(
-            model_ratio(&f.params, &measured.freq_hz, &a.num, &a.den).map_err(analytics_error)?,
-        ),
+        Some(f) => {
+            Some(model_ratio(&f.params, &measured.freq_hz, &a.num, &a.den).map_err(classify)?)
+        }
         None => None,
     };
 
@@ -239,7 +225,7 @@ fn input_path(a: &ValidateArgs) -> anyhow::Result<&Path> {
 pub(super) fn fit_specs(a: &ValidateArgs, base: &Params) -> anyhow::Result<Vec<FitParam>> {
     let mut specs = Vec::with_capacity(a.fit.len());
     for s in &a.fit {
-        specs.push(FitParam::parse(s, base).map_err(analytics_error)?);
+        specs.push(FitParam::parse(s, base).map_err(classify)?);
     }
     for b in &a.bounds {
         let bad = || {
@@ -258,10 +244,7 @@ pub(super) fn fit_specs(a: &ValidateArgs, base: &Params) -> anyhow::Result<Vec<F
                 "--bounds {spec}: not among the --fit parameters"
             )));
         };
-        specs[i] = specs[i]
-            .clone()
-            .with_bounds(lo, hi)
-            .map_err(analytics_error)?;
+        specs[i] = specs[i].clone().with_bounds(lo, hi).map_err(classify)?;
     }
     Ok(specs)
 }
@@ -337,7 +320,7 @@ fn plot(
         .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
         .collect();
     let curve = |p: &Params| -> anyhow::Result<Vec<(f64, f64)>> {
-        let r = model_ratio(p, &grid, &a.num, &a.den).map_err(analytics_error)?;
+        let r = model_ratio(p, &grid, &a.num, &a.den).map_err(classify)?;
         Ok(grid.iter().copied().zip(r).collect())
     };
     let mut series = vec![
@@ -433,20 +416,13 @@ fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
         return Err(crate::exit::bad_input("--drive MASS is required here"));
     };
     let base = load_params(a.params.as_deref())?;
-    let ingest = |e: IngestError| {
-        if e.is_bad_input() {
-            crate::exit::bad_input(e)
-        } else {
-            anyhow::Error::new(e)
-        }
-    };
+    let ingest = classify::<IngestError>;
     let opts = AccelReadOptions {
         chunk_rows: wheelvib_ingest::READ_CHUNK_ROWS,
         masses: base.mass.iter().map(|m| m.name.clone()).collect(),
         drive: Some(drive.to_string()),
         resample_hz: a.resample_hz,
-        map: wheelvib_pipeline::load_map(a.map.as_deref())
-            .map_err(crate::cmd::common::pipeline_error)?,
+        map: wheelvib_pipeline::load_map(a.map.as_deref()).map_err(crate::cmd::common::classify)?,
         ..AccelReadOptions::default()
     };
     let progress = Progress::samples(0, "reading and resampling");
@@ -488,17 +464,17 @@ fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
             "--measured {measured_mass} is the drive mass; compare another channel"
         )));
     }
-    check_drive(&base, drive, &measured_mass).map_err(analytics_error)?;
+    check_drive(&base, drive, &measured_mass).map_err(classify)?;
     let fs_hz = 1.0 / summary.dt_s;
     let mut settings = match a.segment_s {
         Some(s) => WelchSettings::new(fs_hz, s),
         None => WelchSettings::auto(fs_hz, &stretches(&summary)),
     }
-    .map_err(analytics_error)?;
+    .map_err(classify)?;
     settings.f_min_hz = a.f_min_hz;
     settings.f_max_hz = a.f_max_hz;
     settings.min_coherence = a.min_coherence;
-    let mut h1 = H1Welch::new(settings).map_err(analytics_error)?;
+    let mut h1 = H1Welch::new(settings).map_err(classify)?;
 
     // The drive (x) and measured (y) channels, stretch by stretch.
     let xi = channels.iter().position(|c| *c == drive);
@@ -530,15 +506,10 @@ fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
         progress.set(done);
     }
     progress.finish();
-    let est = h1
-        .finish()
-        .map_err(|e| analytics_error(named(e, measured_path)))?;
-    let curve = est
-        .curve()
-        .map_err(|e| analytics_error(named(e, measured_path)))?;
-    let model =
-        model_ratio(&base, &curve.freq_hz, &measured_mass, drive).map_err(analytics_error)?;
-    let gof = goodness_of_fit(&curve.ratio, &model).map_err(analytics_error)?;
+    let est = h1.finish().map_err(|e| classify(named(e, measured_path)))?;
+    let curve = est.curve().map_err(|e| classify(named(e, measured_path)))?;
+    let model = model_ratio(&base, &curve.freq_hz, &measured_mass, drive).map_err(classify)?;
+    let gof = goodness_of_fit(&curve.ratio, &model).map_err(classify)?;
     let specs = fit_specs(a, &base)?;
     let fit = if specs.is_empty() {
         None
@@ -549,14 +520,13 @@ fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
         };
         Some(
             fit_parameters(&base, &curve, &measured_mass, drive, &specs, &opts)
-                .map_err(analytics_error)?,
+                .map_err(classify)?,
         )
     };
     let fitted_ratio = match &fit {
-        Some(f) => Some(
-            model_ratio(&f.params, &curve.freq_hz, &measured_mass, drive)
-                .map_err(analytics_error)?,
-        ),
+        Some(f) => {
+            Some(model_ratio(&f.params, &curve.freq_hz, &measured_mass, drive).map_err(classify)?)
+        }
         None => None,
     };
     let used = est.used();
@@ -738,7 +708,7 @@ fn plot_recording(
         .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
         .collect();
     let curve = |p: &Params| -> anyhow::Result<Vec<(f64, f64)>> {
-        let r = model_ratio(p, &grid, num, den).map_err(analytics_error)?;
+        let r = model_ratio(p, &grid, num, den).map_err(classify)?;
         Ok(grid.iter().copied().zip(r).collect())
     };
     let used = est.used();

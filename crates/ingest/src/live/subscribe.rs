@@ -125,7 +125,7 @@ pub const STOP_POLL: Duration = Duration::from_millis(50);
 /// sends ordered [`IngestEvent`]s to `tx`, each stream with its own [`StreamOrder`].
 ///
 /// With [`OrderConfig::recovery_window`] set (the default), chunks that a numbering
-/// publisher (zenoh-ext's `AdvancedPublisher`, as [`replay`] with [`ReplayOptions::cache`])
+/// publisher (zenoh-ext's `AdvancedPublisher`, as [`replay`](crate::live::replay) with [`ReplayOptions::cache`](crate::live::ReplayOptions::cache))
 /// sent while the route was down are recovered from its cache, in order, before the chunks
 /// behind them are released: a subscriber on the publishers' heartbeats
 /// (`<key_expr>/@adv/pub/**`) and queries to their caches, retried until the window runs

@@ -21,13 +21,13 @@ pub mod keys {
     pub const INPUT_BYTES: &str = "wheelvib.input_bytes";
     /// `blake3:<hex>` of [`RUN_SETTINGS`] and the model parameters.
     pub const PARAMS_HASH: &str = "wheelvib.params_hash";
-    /// The settings hashed, as TOML (see [`super::RunSettings`]).
+    /// The settings hashed, as TOML (see [`RunSettings`](crate::batch::RunSettings)).
     pub const RUN_SETTINGS: &str = "wheelvib.run_settings";
     /// The recording's start time (from a manifest or `--start-utc`).
     pub const START_UTC: &str = "wheelvib.start_utc";
 }
 
-/// The reason [`up_to_date`] gives for a recording with no outputs yet.
+/// The reason [`up_to_date`](crate::batch::up_to_date) gives for a recording with no outputs yet.
 pub const NEW: &str = "new";
 
 /// One recording to run.

@@ -2,7 +2,6 @@
 //! against a built-in reference curve of the seated human (ISO 5982), with the curve mode's
 //! goodness of fit, plot and bounded fit.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use serde::Serialize;
@@ -13,7 +12,7 @@ use wheelvib_analytics::{
 use wheelvib_model::Params;
 
 use super::{FitOutput, ValidateArgs, fit_lines, fit_specs, write_fitted};
-use crate::cmd::common::{analytics_error, emit, load_params};
+use crate::cmd::common::{classify, emit, load_params};
 use crate::plot::{Band, Chart, HLine, Series, line_chart_with_band};
 
 #[derive(Serialize)]
@@ -58,13 +57,11 @@ struct Output<'a> {
 
 /// Runs the reference mode.
 pub(super) fn run(a: &ValidateArgs, name: &str) -> anyhow::Result<()> {
-    let r = refs::reference(name).map_err(analytics_error)?;
+    let r = refs::reference(name).map_err(classify)?;
     let base = load_params(a.params.as_deref())?;
     let curve = r.curve();
-    let model = r
-        .model_curve(&base, &curve.freq_hz)
-        .map_err(analytics_error)?;
-    let gof = goodness_of_fit(&curve.ratio, &model).map_err(analytics_error)?;
+    let model = r.model_curve(&base, &curve.freq_hz).map_err(classify)?;
+    let gof = goodness_of_fit(&curve.ratio, &model).map_err(classify)?;
     check_specs(r, &base, &a.fit)?;
     let specs = fit_specs(a, &base)?;
     let fit = if specs.is_empty() {
@@ -78,14 +75,11 @@ pub(super) fn run(a: &ValidateArgs, name: &str) -> anyhow::Result<()> {
             fit_parameters_to(&base, &curve, &specs, &opts, &|p: &Params, f: &[f64]| {
                 r.model_curve(p, f)
             })
-            .map_err(analytics_error)?,
+            .map_err(classify)?,
         )
     };
     let fitted_ratio = match &fit {
-        Some(f) => Some(
-            r.model_curve(&f.params, &curve.freq_hz)
-                .map_err(analytics_error)?,
-        ),
+        Some(f) => Some(r.model_curve(&f.params, &curve.freq_hz).map_err(classify)?),
         None => None,
     };
     let peak_of =
@@ -187,7 +181,7 @@ fn check_specs(r: &ReferenceCurve, base: &Params, specs: &[String]) -> anyhow::R
     let driven = base
         .build()
         .and_then(|m| m.driven_at(r.drive))
-        .map_err(|e| analytics_error(e.into()))?;
+        .map_err(|e| classify(wheelvib_analytics::AnalyticsError::from(e)))?;
     for spec in specs {
         let (name, field) = spec.split_once('.').unwrap_or((spec.as_str(), ""));
         let (ok, kind, known) = if field == "mass_kg" {
@@ -228,7 +222,7 @@ fn plot(
         .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
         .collect();
     let curve = |p: &Params| -> anyhow::Result<Vec<(f64, f64)>> {
-        let v = r.model_curve(p, &grid).map_err(analytics_error)?;
+        let v = r.model_curve(p, &grid).map_err(classify)?;
         Ok(grid.iter().copied().zip(v).collect())
     };
     let band: Vec<f64> = grid
@@ -289,7 +283,7 @@ fn plot(
 /// The one-line comparison `wheelvib model` and `wheelvib paper` print.
 pub fn summary_line(p: &Params) -> anyhow::Result<String> {
     let r = &refs::ISO5982_SEAT_TO_HEAD;
-    let c = r.compare(p).map_err(analytics_error)?;
+    let c = r.compare(p).map_err(classify)?;
     Ok(format!(
         "ISO 5982 seat-to-head ({}-{} Hz): model peak {:.2} at {:.2} Hz (reference {:.2} at {:.2} Hz), goodness of fit {:.1} % (wheelvib validate --reference {})",
         r.f_min_hz,
