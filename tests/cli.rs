@@ -613,3 +613,60 @@ fn bad_metrics_settings_exit_2_naming_key_and_value() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("exposure.x.k"), "{}", stderr(&o));
 }
+
+/// ARCHITECTURE.md's crate table lists, for each crate, exactly the wheelvib crates and the
+/// third-party crates of its manifest's `[dependencies]`, and every workspace crate has a row.
+#[test]
+fn architecture_crate_table_matches_the_manifests() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let doc = std::fs::read_to_string(root.join("ARCHITECTURE.md")).unwrap();
+    let split = |cell: &str| -> std::collections::BTreeSet<String> {
+        cell.split(',')
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty() && s != "—")
+            .collect()
+    };
+    // Rows: | layer | `name` (`crates/dir`) | what | wheelvib crates | third-party |
+    let mut rows = std::collections::BTreeMap::new();
+    for line in doc.lines().filter(|l| l.contains("(`crates/")) {
+        let cells: Vec<&str> = line.trim_matches('|').split('|').collect();
+        assert_eq!(cells.len(), 5, "a crate row has five cells: {line}");
+        let dir = cells[1]
+            .split("(`crates/")
+            .nth(1)
+            .and_then(|s| s.split('`').next())
+            .unwrap()
+            .to_string();
+        rows.insert(dir, (split(cells[3]), split(cells[4])));
+    }
+    let manifest: toml::Table =
+        toml::from_str(&std::fs::read_to_string(root.join("Cargo.toml")).unwrap()).unwrap();
+    let members = manifest["workspace"]["members"].as_array().unwrap();
+    assert_eq!(rows.len(), members.len(), "one row per workspace member");
+    for m in members {
+        let dir = m.as_str().unwrap().trim_start_matches("crates/");
+        let crate_toml: toml::Table = toml::from_str(
+            &std::fs::read_to_string(root.join(m.as_str().unwrap()).join("Cargo.toml")).unwrap(),
+        )
+        .unwrap();
+        let deps = crate_toml
+            .get("dependencies")
+            .and_then(|d| d.as_table())
+            .map(|t| t.keys().cloned().collect::<Vec<_>>())
+            .unwrap_or_default();
+        let internal: std::collections::BTreeSet<String> = deps
+            .iter()
+            .filter_map(|d| d.strip_prefix("wheelvib-").map(str::to_string))
+            .collect();
+        let third: std::collections::BTreeSet<String> = deps
+            .iter()
+            .filter(|d| !d.starts_with("wheelvib-"))
+            .cloned()
+            .collect();
+        let (doc_internal, doc_third) = rows
+            .get(dir)
+            .unwrap_or_else(|| panic!("ARCHITECTURE.md has no row for crates/{dir}"));
+        assert_eq!(doc_internal, &internal, "crates/{dir}: wheelvib crates");
+        assert_eq!(doc_third, &third, "crates/{dir}: third-party crates");
+    }
+}
