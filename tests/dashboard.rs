@@ -192,14 +192,30 @@ fn two_runs_into_one_viewer_each_activate_their_own_layout() {
     let dir = tmp();
     let port = free_port();
     let saved = dir.path().join("viewer.rrd");
-    let mut viewer = std::process::Command::new(rerun)
+    let mut command = std::process::Command::new(rerun);
+    command
         .args(["--bind", "127.0.0.1", "--port", &port.to_string(), "--save"])
         .arg(&saved)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
-        .env("RERUN_TELEMETRY_ENABLED", "false")
-        .spawn()
-        .unwrap();
+        .env("RERUN_TELEMETRY_ENABLED", "false");
+    // The viewer is stopped with SIGINT below. A test started from a background shell (or
+    // under `nohup`, or by a CI runner that does so) inherits SIGINT as ignored, and so would
+    // the viewer: give it the default disposition whatever this process has.
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::CommandExt;
+        // SAFETY: between fork and exec the closure only calls signal(2), which is
+        // async-signal-safe, and touches no memory of the parent.
+        #[allow(unsafe_code)]
+        unsafe {
+            command.pre_exec(|| {
+                libc::signal(libc::SIGINT, libc::SIG_DFL);
+                Ok(())
+            });
+        }
+    }
+    let mut viewer = command.spawn().unwrap();
     // Ready once it says it listens.
     let mut lines = BufReader::new(viewer.stderr.take().unwrap()).lines();
     let mut seen = Vec::new();
