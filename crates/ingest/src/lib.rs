@@ -47,9 +47,9 @@ pub use accel::{
 };
 pub use error::IngestError;
 pub use live::{
-    IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, ZenohSettings,
-    open_cached_publisher_session, open_session, replay, replay_chunks, replay_prepared,
-    replay_spool, subscribe_excitation, zenoh_config,
+    IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, ZenohMode,
+    ZenohSettings, open_cached_publisher_session, open_session, replay, replay_chunks,
+    replay_prepared, replay_spool, subscribe_excitation, zenoh_config,
 };
 pub use map::{MapSensor, MapTime, MapUnit, Orientation, RecordingMap};
 pub use offset::{MeanAccumulator, record_mean};

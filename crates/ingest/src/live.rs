@@ -30,7 +30,7 @@ use crate::recovery::CacheOptions;
 #[serde(deny_unknown_fields, default)]
 pub struct ZenohSettings {
     /// `peer`, `client` or `router`.
-    pub mode: String,
+    pub mode: ZenohMode,
     /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447`.
     pub listen: Vec<String>,
     /// Endpoints to connect to.
@@ -46,13 +46,63 @@ pub struct ZenohSettings {
     pub access_control: Option<crate::security::AccessControl>,
 }
 
+/// A Zenoh session's role: `mode = "peer"`, `"client"` or `"router"` (anything else is
+/// refused when the settings are read).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum ZenohMode {
+    /// A peer: talks to the peers and routers it is given or finds (the default).
+    #[default]
+    Peer,
+    /// A client: talks through one router.
+    Client,
+    /// A router: joins peers and clients on several hosts.
+    Router,
+}
+
+impl std::str::FromStr for ZenohMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "peer" => Ok(ZenohMode::Peer),
+            "client" => Ok(ZenohMode::Client),
+            "router" => Ok(ZenohMode::Router),
+            other => Err(format!("{other:?} is not one of peer, client, router")),
+        }
+    }
+}
+
+impl TryFrom<String> for ZenohMode {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse().map_err(|e| format!("zenoh.mode: {e}"))
+    }
+}
+
+impl From<ZenohMode> for String {
+    fn from(m: ZenohMode) -> String {
+        m.as_str().to_string()
+    }
+}
+
+impl ZenohMode {
+    /// The mode as Zenoh's configuration names it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+            ZenohMode::Router => "router",
+        }
+    }
+}
+
 /// The default listen endpoint.
 pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
 
 impl Default for ZenohSettings {
     fn default() -> Self {
         Self {
-            mode: "peer".into(),
+            mode: ZenohMode::Peer,
             listen: vec![DEFAULT_LISTEN.into()],
             connect: Vec::new(),
             multicast_scouting: false,
@@ -71,12 +121,6 @@ impl Default for ZenohSettings {
 /// only travels over sessions that already exist, so peers with explicit endpoints on
 /// loopback find each other without multicast.
 pub fn zenoh_config(settings: &ZenohSettings) -> Result<zenoh::Config, IngestError> {
-    if !matches!(settings.mode.as_str(), "peer" | "client" | "router") {
-        return Err(IngestError::Config {
-            key: "mode".into(),
-            source: format!("{:?} is not one of peer, client, router", settings.mode).into(),
-        });
-    }
     crate::security::check(settings)?;
     let mut config = zenoh::Config::default();
     let json = |v: &dyn erased::Json| v.to_json();
@@ -88,7 +132,7 @@ pub fn zenoh_config(settings: &ZenohSettings) -> Result<zenoh::Config, IngestErr
                 source,
             })
     };
-    set(&mut config, "mode", json(&settings.mode))?;
+    set(&mut config, "mode", json(&settings.mode.as_str()))?;
     set(&mut config, "listen/endpoints", json(&settings.listen))?;
     set(&mut config, "connect/endpoints", json(&settings.connect))?;
     set(
@@ -587,7 +631,7 @@ mod tests {
     #[test]
     fn default_settings_build_a_config() {
         let s = ZenohSettings::default();
-        assert_eq!(s.mode, "peer");
+        assert_eq!(s.mode, ZenohMode::Peer);
         assert!(!s.multicast_scouting);
         let c = zenoh_config(&s).unwrap();
         // Back-pressure never closes the session.
@@ -595,14 +639,18 @@ mod tests {
             .get_json("transport/link/tx/queue/congestion_control/block/wait_before_close")
             .unwrap();
         assert_eq!(wait, BLOCK_WAIT_BEFORE_CLOSE_US.to_string());
-        let bad = ZenohSettings {
-            mode: "tower".into(),
-            ..s.clone()
-        };
-        assert!(matches!(
-            zenoh_config(&bad),
-            Err(IngestError::Config { .. })
-        ));
+        let bad = serde_json::from_str::<ZenohSettings>(r#"{"mode":"tower"}"#);
+        let err = bad.unwrap_err().to_string();
+        assert!(
+            err.contains("zenoh.mode: \"tower\" is not one of peer, client, router"),
+            "{err}"
+        );
+        let client = serde_json::from_str::<ZenohSettings>(r#"{"mode":"client"}"#).unwrap();
+        assert_eq!(client.mode, ZenohMode::Client);
+        assert_eq!(
+            serde_json::to_string(&ZenohMode::Router).unwrap(),
+            "\"router\""
+        );
         let bad = ZenohSettings {
             listen: vec!["nonsense".into()],
             ..s

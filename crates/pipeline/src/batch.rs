@@ -70,7 +70,7 @@ impl RunSettings {
     pub fn of(p: &PipelineFile, start_utc: Option<&str>) -> Self {
         Self {
             wheelvib_version: env!("CARGO_PKG_VERSION").to_string(),
-            drive: p.source.drive.clone(),
+            drive: p.source.drive.to_string(),
             rest_s: p.source.rest_s,
             resample_hz: p.source.resample_hz,
             map: None,

@@ -104,8 +104,8 @@ pub struct SourceConfig {
     /// name (`seat`, `suspension`, …) whose measured vertical acceleration
     /// (`<mass>_acc_m_s2` / `<mass>_acc_g`) drives the part of the model it separates from
     /// the road; every other acceleration column is a measured channel.
-    #[serde(default = "default_drive")]
-    pub drive: String,
+    #[serde(default)]
+    pub drive: Drive,
     /// Acceleration input: remove each channel's mean over this rest interval `[from, to]`
     /// (s, on the recording's time axis) instead of the record's mean. A live stream is held
     /// until `to`; with the record mean it is held until its end.
@@ -121,25 +121,61 @@ pub struct SourceConfig {
     pub map: Option<PathBuf>,
 }
 
-fn default_drive() -> String {
-    "road".into()
+/// What drives the model (`[source] drive`, `--drive`): `road`, or the name of a mass
+/// whose measured acceleration drives the part of the model it separates from the road.
+/// Written and read as that one string.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum Drive {
+    /// Road columns under the tyres: the full model.
+    #[default]
+    Road,
+    /// A mass's measured vertical acceleration.
+    Mass(String),
 }
 
-impl SourceConfig {
-    /// The drive as the stage takes it: the road, or a mass with its offset removal (the
-    /// record mean, or the rest interval's mean).
-    pub fn drive_config(&self) -> crate::stage::DriveConfig {
-        use crate::stage::{DriveConfig, OffsetConfig};
-        if self.drive == "road" {
-            return DriveConfig::Road;
+impl Drive {
+    /// The drive mass, `None` for the road.
+    pub fn mass(&self) -> Option<&str> {
+        match self {
+            Drive::Road => None,
+            Drive::Mass(m) => Some(m),
         }
-        DriveConfig::Mass {
-            mass: self.drive.clone(),
-            offset: match self.rest_s {
-                Some([from_s, to_s]) => OffsetConfig::Rest { from_s, to_s },
-                None => OffsetConfig::RecordMean,
-            },
+    }
+
+    /// True for the road drive.
+    pub fn is_road(&self) -> bool {
+        matches!(self, Drive::Road)
+    }
+}
+
+impl std::str::FromStr for Drive {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "road" => Ok(Drive::Road),
+            "" => Err("source.drive must be `road` or a mass name".into()),
+            m => Ok(Drive::Mass(m.to_string())),
         }
+    }
+}
+
+impl TryFrom<String> for Drive {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+impl From<Drive> for String {
+    fn from(d: Drive) -> String {
+        d.to_string()
+    }
+}
+
+impl std::fmt::Display for Drive {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.mass().unwrap_or("road"))
     }
 }
 
@@ -691,9 +727,6 @@ impl PipelineFile {
                 "source.resample_hz must be a positive number, got {hz}"
             )));
         }
-        if self.source.drive != "road" && self.source.drive.is_empty() {
-            return Err(bad("source.drive must be `road` or a mass name".into()));
-        }
         if !(self.source.recovery_window_s.is_finite() && self.source.recovery_window_s >= 0.0) {
             return Err(bad(format!(
                 "source.recovery_window_s must be a number of seconds >= 0 (0 = no recovery), got {}",
@@ -750,13 +783,15 @@ impl RouterFile {
         let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
         let mut file: RouterFile =
             toml::from_str(&text).map_err(|e| bad(e.message().to_string()))?;
-        if file.zenoh.mode != ZenohSettings::default().mode && file.zenoh.mode != "router" {
+        if file.zenoh.mode != ZenohSettings::default().mode
+            && file.zenoh.mode != wheelvib_ingest::ZenohMode::Router
+        {
             return Err(bad(format!(
                 "zenoh.mode must be \"router\" in a router file, got {:?}",
                 file.zenoh.mode
             )));
         }
-        file.zenoh.mode = "router".into();
+        file.zenoh.mode = wheelvib_ingest::ZenohMode::Router;
         if let Some(tls) = file.zenoh.tls.as_mut() {
             tls.resolve(path.parent().unwrap_or_else(|| Path::new(".")));
         }
@@ -772,6 +807,37 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../pipelines")
             .join(name)
+    }
+
+    /// `[source] drive` is one string: `road` (the default) or a mass; an empty one is
+    /// refused naming the key; it is written back as the same string (the archive's
+    /// settings hash depends on that).
+    #[test]
+    fn drive_is_road_or_a_mass_and_reads_as_written() {
+        #[derive(Debug, Deserialize, Serialize)]
+        struct S {
+            #[serde(default)]
+            drive: Drive,
+        }
+        let read = |t: &str| toml::from_str::<S>(t).map(|s| s.drive);
+        assert_eq!(read("").unwrap(), Drive::Road);
+        assert_eq!(read("drive = \"road\"").unwrap(), Drive::Road);
+        assert_eq!(
+            read("drive = \"seat\"").unwrap(),
+            Drive::Mass("seat".into())
+        );
+        let err = read("drive = \"\"").unwrap_err().to_string();
+        assert!(
+            err.contains("source.drive must be `road` or a mass name"),
+            "{err}"
+        );
+        let back = toml::to_string(&S {
+            drive: Drive::Mass("suspension".into()),
+        })
+        .unwrap();
+        assert_eq!(back.trim(), "drive = \"suspension\"");
+        assert_eq!(Drive::Mass("seat".into()).mass(), Some("seat"));
+        assert!(Drive::Road.is_road() && Drive::Road.mass().is_none());
     }
 
     #[test]
@@ -894,7 +960,7 @@ subjects = ["chair-c1"]
         )
         .unwrap();
         let r = RouterFile::load(&path).unwrap();
-        assert_eq!(r.zenoh.mode, "router");
+        assert_eq!(r.zenoh.mode, wheelvib_ingest::ZenohMode::Router);
         assert_eq!(
             r.zenoh.tls.unwrap().root_ca.unwrap(),
             dir.path().join("ca.pem")

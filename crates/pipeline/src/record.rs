@@ -225,7 +225,7 @@ pub async fn router(
     on_ready: impl FnOnce(),
 ) -> Result<(), PipelineError> {
     let cfg = ZenohSettings {
-        mode: "router".into(),
+        mode: wheelvib_ingest::ZenohMode::Router,
         listen,
         connect: vec![],
         multicast_scouting: false,
@@ -242,7 +242,7 @@ pub async fn router_with(
     on_ready: impl FnOnce(),
 ) -> Result<(), PipelineError> {
     let cfg = ZenohSettings {
-        mode: "router".into(),
+        mode: wheelvib_ingest::ZenohMode::Router,
         ..settings.clone()
     };
     let session = wheelvib_ingest::open_session(&cfg).await?;

@@ -132,7 +132,7 @@ pub fn stage_config(p: &PipelineFile) -> StageConfig {
         locations: p.exposure.locations.clone(),
         alarm_locations: p.exposure.alarm_locations.clone(),
         alarms: p.alarms,
-        drive: p.source.drive_config(),
+        drive: DriveConfig::of_source(&p.source),
         metrics: metrics_config(p),
     }
 }

@@ -120,6 +120,21 @@ pub enum DriveConfig {
 }
 
 impl DriveConfig {
+    /// The drive of a pipeline's `[source]`: the road, or a mass with its offset removal
+    /// (the record mean, or the rest interval's mean).
+    pub fn of_source(source: &crate::config::SourceConfig) -> Self {
+        match &source.drive {
+            crate::config::Drive::Road => DriveConfig::Road,
+            crate::config::Drive::Mass(mass) => DriveConfig::Mass {
+                mass: mass.clone(),
+                offset: match source.rest_s {
+                    Some([from_s, to_s]) => OffsetConfig::Rest { from_s, to_s },
+                    None => OffsetConfig::RecordMean,
+                },
+            },
+        }
+    }
+
     /// What this drive makes of a recording of `kind`: `None` for a road recording under the
     /// road drive, the drive mass and offset method for an acceleration recording under a
     /// mass drive. The two mismatches are refused: a road recording with a drive mass

@@ -275,7 +275,7 @@ fn pipeline_bench(
     let started = rt.block_on(async {
         ready_rx.await.context("pipeline did not start")?;
         let mut settings = wheelvib_ingest::ZenohSettings {
-            mode: "peer".into(),
+            mode: wheelvib_ingest::ZenohMode::Peer,
             listen: vec![],
             connect: vec![endpoint.clone()],
             multicast_scouting: false,
@@ -521,7 +521,7 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
     ));
     rt.block_on(ready_rx).context("pipeline did not start")?;
     let settings = wheelvib_ingest::ZenohSettings {
-        mode: "peer".into(),
+        mode: wheelvib_ingest::ZenohMode::Peer,
         listen: vec![],
         connect: vec![endpoint],
         multicast_scouting: false,

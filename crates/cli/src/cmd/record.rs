@@ -36,7 +36,7 @@ pub struct RecordArgs {
     pub listen: Vec<String>,
     /// Zenoh mode: peer or client.
     #[arg(long, default_value = "peer")]
-    pub mode: String,
+    pub mode: wheelvib_ingest::ZenohMode,
     /// Exit once every stream seen has ended.
     #[arg(long)]
     pub exit_on_eos: bool,
@@ -52,7 +52,7 @@ pub fn run(a: RecordArgs) -> anyhow::Result<()> {
         ));
     }
     let mut zenoh = ZenohSettings {
-        mode: a.mode.clone(),
+        mode: a.mode,
         listen: a.listen.clone(),
         connect: a.connect.clone(),
         multicast_scouting: false,

@@ -298,7 +298,7 @@ fn run_case(
     p.source.speed = wheelvib_ingest::Speed::Max;
     // The process's own peer, talking only to itself: no TLS, no access control, no router.
     p.zenoh = wheelvib_ingest::ZenohSettings {
-        mode: "peer".into(),
+        mode: wheelvib_ingest::ZenohMode::Peer,
         listen: vec!["tcp/127.0.0.1:0".into()],
         connect: Vec::new(),
         multicast_scouting: false,

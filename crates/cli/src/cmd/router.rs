@@ -39,7 +39,7 @@ pub fn run(a: RouterArgs) -> anyhow::Result<()> {
             ..ZenohSettings::default()
         },
     };
-    settings.mode = "router".into();
+    settings.mode = wheelvib_ingest::ZenohMode::Router;
     if !a.listen.is_empty() {
         settings.listen = a.listen.clone();
     }

@@ -38,7 +38,7 @@ pub struct RunArgs {
     pub connect: Vec<String>,
     /// Zenoh mode: peer, client or router.
     #[arg(long)]
-    pub mode: Option<String>,
+    pub mode: Option<wheelvib_ingest::ZenohMode>,
     /// Parquet output folder (overrides the file).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -85,7 +85,7 @@ fn load(a: &RunArgs) -> anyhow::Result<PipelineFile> {
         p.zenoh.connect = a.connect.clone();
     }
     if let Some(m) = &a.mode {
-        p.zenoh.mode = m.clone();
+        p.zenoh.mode = *m;
     }
     a.tls.apply(&mut p.zenoh);
     // Before anything is read, bound or created.

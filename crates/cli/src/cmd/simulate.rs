@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use wheelvib_pipeline::config::Drive;
 
 use clap::Args;
 use indicatif::ProgressBar;
@@ -190,12 +191,15 @@ fn pipeline(a: &SimulateArgs) -> anyhow::Result<PipelineFile> {
     if let Some(path) = &a.metrics {
         crate::cmd::common::load_metrics(path, &mut p)?;
     }
-    p.source.drive = a.drive.clone();
+    p.source.drive = a
+        .drive
+        .parse()
+        .map_err(|e| crate::exit::bad_input(format!("--drive {:?}: {e}", a.drive)))?;
     if let (Some(m), "road") = (&a.map, a.drive.as_str()) {
         // A map names the sensors' masses: one sensor drives the model at its mass.
         let map = wheelvib_ingest::RecordingMap::load(m).map_err(crate::exit::bad_input)?;
         match map.sensors.as_slice() {
-            [one] => p.source.drive = one.mass.clone(),
+            [one] => p.source.drive = Drive::Mass(one.mass.clone()),
             many => {
                 return Err(crate::exit::bad_input(format!(
                     "--map {}: its sensors are on {}: say which drives the model with --drive MASS",
@@ -219,7 +223,7 @@ fn pipeline(a: &SimulateArgs) -> anyhow::Result<PipelineFile> {
     p.sinks.parquet_response_hz = a.response_hz;
     p.sinks.parquet_response_decimation = a.response_decimation;
     p.check_settings().map_err(classify)?;
-    if p.source.drive == "road" && (a.rest_s.is_some() || a.resample_hz.is_some()) {
+    if p.source.drive.is_road() && (a.rest_s.is_some() || a.resample_hz.is_some()) {
         return Err(crate::exit::bad_input(
             "--rest-s and --resample-hz apply to acceleration recordings: add --drive MASS",
         ));
