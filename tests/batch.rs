@@ -637,6 +637,17 @@ fn ctrl_c_leaves_only_complete_partitions() {
         Some(if finished_all { 0 } else { 130 }),
         "{rest:#?}"
     );
+    // One message, simulate's own: what an interrupted `simulate` does (not the streaming
+    // commands' "flushing every output").
+    let said = |what: &str| rest.iter().filter(|l| l.contains(what)).count();
+    assert_eq!(said("flushing every output"), 0, "{rest:#?}");
+    if !finished_all {
+        assert_eq!(
+            said("wheelvib: interrupted: no new recording starts"),
+            1,
+            "{rest:#?}"
+        );
+    }
     for c in ["a", "b", "c"] {
         let present: Vec<bool> = ["windows", "alarms", "exposure"]
             .iter()

@@ -128,17 +128,28 @@ pub fn load_metrics(
     Ok(())
 }
 
-/// Resolves on Ctrl-C or SIGTERM. From then on a second Ctrl-C or SIGTERM exits at once
-/// (status 130), leaving files being written as hidden `.inprogress` files, as a kill does.
+/// What a streaming command (`run`, `record`) does on the first Ctrl-C or SIGTERM.
+pub const STOP_FLUSHING: &str =
+    "stopping: intake stopped, flushing every output (Ctrl-C again to exit at once)";
+
+/// Resolves on Ctrl-C or SIGTERM, saying [`STOP_FLUSHING`]. From then on a second Ctrl-C or
+/// SIGTERM exits at once (status 130), leaving files being written as hidden `.inprogress`
+/// files, as a kill does.
 pub async fn shutdown_signal() {
+    shutdown_signal_saying(Some(STOP_FLUSHING)).await;
+}
+
+/// [`shutdown_signal`] with the command's own message (`wheelvib: <message>` on stderr; none
+/// for `None`): each command says what it does when stopped, once.
+pub async fn shutdown_signal_saying(message: Option<&'static str>) {
     let (first_tx, first_rx) = tokio::sync::oneshot::channel::<()>();
     // One listener for the whole run, so a second signal cannot slip in between two.
     tokio::spawn(async move {
         let mut signals = Signals::new();
         signals.next().await;
-        eprintln!(
-            "wheelvib: stopping: intake stopped, flushing every output (Ctrl-C again to exit at once)"
-        );
+        if let Some(m) = message {
+            eprintln!("wheelvib: {m}");
+        }
         let _ = first_tx.send(());
         signals.next().await;
         eprintln!(

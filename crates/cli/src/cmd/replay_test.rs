@@ -16,7 +16,7 @@ use wheelvib_analytics::diff::{
 use wheelvib_pipeline::config::{OnErrorConfig, PipelineFile, SourceKind};
 use wheelvib_pipeline::runtime::{RunStats, run as run_pipeline};
 
-use crate::cmd::common::{Progress, classify, emit, shutdown_signal};
+use crate::cmd::common::{Progress, classify, emit, shutdown_signal_saying};
 use crate::cmd::diff::render;
 use crate::exit::{Differs, bad_input};
 
@@ -328,7 +328,11 @@ fn run_case(
     };
     let flag = interrupted.clone();
     let shutdown = async move {
-        shutdown_signal().await;
+        shutdown_signal_saying(Some(
+            "stopping: this case's outputs are flushed, the cases after it are not run \
+             (Ctrl-C again to exit at once)",
+        ))
+        .await;
         flag.store(true, Ordering::SeqCst);
     };
     let summary = rt

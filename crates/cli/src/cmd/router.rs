@@ -6,7 +6,7 @@ use clap::Args;
 use wheelvib_ingest::ZenohSettings;
 use wheelvib_pipeline::config::RouterFile;
 
-use crate::cmd::common::{TlsArgs, check_zenoh, classify, report_refusals, shutdown_signal};
+use crate::cmd::common::{TlsArgs, check_zenoh, classify, report_refusals, shutdown_signal_saying};
 
 /// Arguments of `wheelvib router`.
 #[derive(Args, Debug)]
@@ -59,7 +59,9 @@ pub fn run(a: RouterArgs) -> anyhow::Result<()> {
     let result = rt
         .block_on(wheelvib_pipeline::record::router_with(
             &settings,
-            shutdown_signal(),
+            shutdown_signal_saying(Some(
+                "stopping the router: its sessions close (Ctrl-C again to exit at once)",
+            )),
             || {
                 eprintln!(
                     "zenoh router listening on {listen}{}",

@@ -19,7 +19,7 @@ use wheelvib_pipeline::runtime::default_trial;
 use wheelvib_sink::{DecimationMode, ParquetCompression, TableSet};
 use wheelvib_wire::StreamId;
 
-use crate::cmd::common::{classify, load_alarm_config, shutdown_signal};
+use crate::cmd::common::{classify, load_alarm_config, shutdown_signal_saying};
 
 /// Arguments of `wheelvib simulate`.
 #[derive(Args, Debug)]
@@ -347,18 +347,15 @@ fn watch_signals(cancel: Arc<AtomicBool>, quiet: bool) {
                 return;
             };
             rt.block_on(async {
-                loop {
-                    shutdown_signal().await;
-                    if cancel.swap(true, Ordering::SeqCst) {
-                        std::process::exit(130);
-                    }
-                    if !quiet {
-                        eprintln!(
-                            "\ninterrupted: no new recording starts, those in progress are discarded \
-                             (their earlier outputs stay as they were); again to quit at once"
-                        );
-                    }
-                }
+                // Only the first signal reaches here: a second exits at once (130).
+                let message = (!quiet).then_some(
+                    "interrupted: no new recording starts, those in progress are discarded \
+                     (their earlier outputs stay as they were); Ctrl-C again to quit at once",
+                );
+                shutdown_signal_saying(message).await;
+                cancel.store(true, Ordering::SeqCst);
+                // Keep the listener (and its second-signal exit) alive until the process ends.
+                std::future::pending::<()>().await;
             });
         });
     // Without the watcher a signal ends the process the default way (hidden temporaries only).
