@@ -759,3 +759,34 @@ fn iso_8041_sawtooth_bursts_match_the_analog_weightings() {
         }
     }
 }
+
+/// A three-axis logger's file with a gap in it runs through `simulate --map`: the stream
+/// begins once its channels are known (not at the first item read, which a gap may be), so
+/// the response table has the sensor's measured x and y columns and every sample.
+#[test]
+fn a_triaxial_recording_with_a_gap_keeps_its_measured_channels() {
+    use wheelvib_ingest::layouts::{KnownSignal, Layout, write_layout};
+    let d = tmp();
+    let sig = KnownSignal::new(500.0, 2000);
+    let whole = d.path().join("whole.csv");
+    write_layout(&whole, Layout::FrameImu, &sig).unwrap();
+    // Drop 50 data rows (0.1 s) in the middle: a gap.
+    let text = std::fs::read_to_string(&whole).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let kept: Vec<&str> = lines[..1000]
+        .iter()
+        .chain(&lines[1050..])
+        .copied()
+        .collect();
+    let file = d.path().join("gap.csv");
+    std::fs::write(&file, kept.join("\n") + "\n").unwrap();
+    let map = d.path().join("imu.toml");
+    std::fs::write(&map, Layout::FrameImu.example_map()).unwrap();
+    let out = d.path().join("out");
+    simulate(&file, &out, &["--map", map.to_str().unwrap()]);
+    let response = read_table(&out, "response", "field", "c1", None);
+    for c in ["measured_seat_x_acc_m_s2", "measured_seat_y_acc_m_s2"] {
+        assert!(response.column(c).is_ok(), "{c} missing");
+    }
+    assert_eq!(response.height(), sig.samples - 50);
+}

@@ -362,8 +362,12 @@ pub fn simulate_stream(
                 Ordered::Gap(alarm) | Ordered::Recovered(alarm) => proc.alarm_in(alarm),
                 Ordered::End => Vec::new(),
             };
-            // Begun after the first chunk: it fixes an acceleration stream's channels.
-            run.begin(&proc, dt_s, &params_toml, input, &metadata)?;
+            // Begun with the first output, as the live runtime does: by then an
+            // acceleration stream's channels (and offsets) are fixed. A gap or quality
+            // alarm read before the first chunk is held by the stage, not output.
+            if !outs.is_empty() {
+                run.begin(&proc, dt_s, &params_toml, input, &metadata)?;
+            }
             run.emit(&mut proc, outs)?;
             progress(proc.samples(), total);
         }
