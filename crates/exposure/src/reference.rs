@@ -49,10 +49,20 @@ pub fn fft(x: &mut [Cx], inverse: bool) {
 
 /// `x` (sampled at `fs_hz`) weighted by the exact analog weighting `w` in the frequency
 /// domain: zero-padded to at least four times its length (a power of two) so that the
-/// weighting's ringing does not wrap round, each bin multiplied by `W(j 2π f)` (conjugated
-/// for negative frequencies), transformed back and cut to `x.len()`.
+/// weighting's ringing does not wrap round ([`apply_response`]).
 pub fn analog_weighted(w: Weighting, fs_hz: f64, x: &[f64]) -> Vec<f64> {
     let n = (4 * x.len()).max(1).next_power_of_two();
+    apply_response(x, fs_hz, n, |f| {
+        let (re, im) = w.analog_complex(f.abs());
+        Cx::new(re, if f < 0.0 { -im } else { im })
+    })
+}
+
+/// `x` (sampled at `fs_hz`) through the response `h(f_hz)` in the frequency domain:
+/// zero-padded to `n` samples (a power of two, at least `x.len()`), each bin multiplied by
+/// `h` at its signed frequency (negative above Nyquist: `h` must give the conjugate there
+/// for a real result), transformed back and cut to `x.len()`.
+pub fn apply_response(x: &[f64], fs_hz: f64, n: usize, h: impl Fn(f64) -> Cx) -> Vec<f64> {
     let mut buf: Vec<Cx> = x.iter().map(|&v| Cx::new(v, 0.0)).collect();
     buf.resize(n, Cx::new(0.0, 0.0));
     fft(&mut buf, false);
@@ -63,9 +73,7 @@ pub fn analog_weighted(w: Weighting, fs_hz: f64, x: &[f64]) -> Vec<f64> {
             k as f64 - n as f64
         } * fs_hz
             / n as f64;
-        let (re, im) = w.analog_complex(f.abs());
-        let h = Cx::new(re, if f < 0.0 { -im } else { im });
-        *v *= h;
+        *v *= h(f);
     }
     fft(&mut buf, true);
     buf.truncate(x.len());

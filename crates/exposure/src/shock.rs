@@ -662,6 +662,16 @@ impl Tally {
         self.max_seat_abs_m_s2 = self.max_seat_abs_m_s2.max(v.abs());
     }
 
+    /// `Dz` (m/s², Formula 2) over the peaks tallied.
+    fn dz_m_s2(&self) -> f64 {
+        DZ_FACTOR * self.sum6_m6_s12.powf(1.0 / 6.0)
+    }
+
+    /// Whether some conditioned seat acceleration exceeded [`APPLIES_ABOVE_M_S2`].
+    fn applies(&self) -> bool {
+        self.max_seat_abs_m_s2 > APPLIES_ABOVE_M_S2
+    }
+
     #[inline]
     fn az(&mut self, a: f64) {
         if let Some(p) = self.peaks.step(a) {
@@ -744,7 +754,7 @@ impl SpinalDoseMeter {
 
     /// `Dz` (m/s², Formula 2) over the closed half-cycles so far.
     pub fn dz_m_s2(&self) -> f64 {
-        DZ_FACTOR * self.settled().sum6_m6_s12.powf(1.0 / 6.0)
+        self.settled().dz_m_s2()
     }
 
     /// Number of positive peaks of `Az` counted so far.
@@ -765,7 +775,7 @@ impl SpinalDoseMeter {
     /// Whether the method applies: some conditioned seat acceleration above
     /// [`APPLIES_ABOVE_M_S2`] in magnitude.
     pub fn applies(&self) -> bool {
-        self.max_seat_abs_m_s2() > APPLIES_ABOVE_M_S2
+        self.settled().applies()
     }
 
     /// Measured duration `tm` = samples / fs (s).
@@ -791,7 +801,7 @@ impl SpinalDoseMeter {
         daily_exposure_s: f64,
     ) -> crate::alarm::SpinalRow {
         let t = self.settled();
-        let dz = DZ_FACTOR * t.sum6_m6_s12.powf(1.0 / 6.0);
+        let dz = t.dz_m_s2();
         let dzd = dzd_m_s2(dz, daily_exposure_s, self.measured_s()).unwrap_or(f64::NAN);
         let occupant = occupant.filter(|o| o.validate().is_ok());
         let sd = occupant.map(|o| sd_mpa(dzd, o.sex));
@@ -802,7 +812,7 @@ impl SpinalDoseMeter {
             sd_mpa: sd,
             r_factor: r,
             p_injury: curve.zip(r).map(|(c, r)| c.probability(r)),
-            applies: t.max_seat_abs_m_s2 > APPLIES_ABOVE_M_S2,
+            applies: t.applies(),
         }
     }
 
@@ -818,7 +828,7 @@ impl SpinalDoseMeter {
         curve: Option<&InjuryCurve>,
     ) -> Result<SpinalDose, ExposureError> {
         let t = self.settled();
-        let dz = DZ_FACTOR * t.sum6_m6_s12.powf(1.0 / 6.0);
+        let dz = t.dz_m_s2();
         let dzd = dzd_m_s2(dz, daily_exposure_s, self.measured_s())?;
         let sd = sd_mpa(dzd, occupant.sex);
         let r = r_factor(sd, occupant)?;
@@ -828,7 +838,7 @@ impl SpinalDoseMeter {
             sd_mpa: sd,
             r_factor: r,
             p_injury: curve.map(|c| c.probability(r)),
-            applies: t.max_seat_abs_m_s2 > APPLIES_ABOVE_M_S2,
+            applies: t.applies(),
         })
     }
 }

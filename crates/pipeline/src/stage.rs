@@ -750,31 +750,24 @@ impl StreamProcessor {
             .collect::<Result<Vec<_>, _>>()?;
         let solved = |mass: &str| index(mass).filter(|&i| schema.is_solved(schema.col_acc(i)));
         let seat = solved("seat");
-        // MSDV's Wf on the seat and SEAT's frame meter run in the tracker's filter lanes.
+        // MSDV's Wf on the seat and SEAT's frame meter run in the tracker's filter lanes:
+        // each is the index of its energy meter, fed by the mass beside it.
         let mut energy = Vec::new();
         let mut energy_feed = Vec::new();
-        let msdv = match seat {
-            Some(i) => {
-                energy.push(EnergyMeter::band_limited(Weighting::Wf, fs_hz)?);
-                energy_feed.push(i);
-                Some(energy.len() - 1)
-            }
-            None => None,
-        };
-        // ISO 2631-5 needs 200 Hz and up: a slower record has no spinal dose.
-        let spinal = seat.and_then(|i| SpinalDoseMeter::new(fs_hz).ok().map(|m| (m, i)));
-        let frame_mass = solved(SEAT_FRAME_MASS)
-            .filter(|_| !self.cfg.locations.iter().any(|l| l == SEAT_FRAME_MASS));
-        let frame = match frame_mass {
-            Some(i) => {
-                let w = axis_of(SEAT_FRAME_MASS).0;
+        let mut add_energy =
+            |w: Weighting, mass: Option<usize>| -> Result<Option<usize>, PipelineError> {
+                let Some(i) = mass else { return Ok(None) };
                 energy.push(EnergyMeter::band_limited(w, fs_hz)?);
                 energy_feed.push(i);
-                Some(energy.len() - 1)
-            }
-            None => None,
-        };
+                Ok(Some(energy.len() - 1))
+            };
+        let msdv = add_energy(Weighting::Wf, seat)?;
+        let frame_mass = solved(SEAT_FRAME_MASS)
+            .filter(|_| !self.cfg.locations.iter().any(|l| l == SEAT_FRAME_MASS));
+        let frame = add_energy(axis_of(SEAT_FRAME_MASS).0, frame_mass)?;
         let tracker = tracker.with_energy_meters(energy);
+        // ISO 2631-5 needs 200 Hz and up: a slower record has no spinal dose.
+        let spinal = seat.and_then(|i| SpinalDoseMeter::new(fs_hz).ok().map(|m| (m, i)));
         // Spectra of the seat (the model's, or the drive's) and of every measured channel;
         // none where the rate carries no band of the range.
         let mut spectra = Vec::new();

@@ -107,8 +107,7 @@ fn read_accel_recording(
         map: wheelvib_pipeline::load_map(a.map.as_deref()).map_err(classify)?,
     };
     let opts = wheelvib_pipeline::accel_read_options(&model, &a.drive, &offset, input);
-    let summary = wheelvib_ingest::validate_accel(path, &opts)
-        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
+    let summary = wheelvib_ingest::validate_accel(path, &opts).map_err(classify)?;
     let OffsetConfig::Known { values, .. } = wheelvib_pipeline::known_offsets(&summary) else {
         return Err(anyhow::anyhow!("offsets unknown after validation"));
     };
@@ -116,11 +115,11 @@ fn read_accel_recording(
         .iter()
         .find(|(m, _)| *m == a.drive)
         .map_or(0.0, |(_, v)| *v);
-    let reader = wheelvib_ingest::open_accel_timed(path, &opts, &summary.source)
-        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
+    let reader =
+        wheelvib_ingest::open_accel_timed(path, &opts, &summary.source).map_err(classify)?;
     let (mut t_s, mut acc) = (Vec::new(), Vec::new());
     for chunk in reader {
-        let chunk = chunk.map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
+        let chunk = chunk.map_err(classify)?;
         if let Road::Acceleration { channels } = &chunk.road
             && let Some(c) = channels.iter().find(|c| c.mass == a.drive)
         {
@@ -179,8 +178,7 @@ fn check_rank_by(
 
 /// Reads a whole recording (validated first, as `simulate` does) into front/rear road inputs.
 fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
-    wheelvib_ingest::validate(path)
-        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
+    wheelvib_ingest::validate(path).map_err(classify)?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -189,10 +187,8 @@ fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
     let (mut a, mut b) = (Vec::new(), Vec::new());
     // None: no rows yet; Some(None): front/rear; Some(Some(has_speed)): road (+ speed).
     let mut layout: Option<Option<bool>> = None;
-    for chunk in wheelvib_ingest::open(path)
-        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?
-    {
-        let chunk = chunk.map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
+    for chunk in wheelvib_ingest::open(path).map_err(classify)? {
+        let chunk = chunk.map_err(classify)?;
         t_s.extend_from_slice(&chunk.t_s);
         match chunk.road {
             Road::FrontRear { front_m, rear_m } => {

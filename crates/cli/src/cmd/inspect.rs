@@ -77,8 +77,7 @@ pub fn run(a: InspectArgs) -> anyhow::Result<()> {
     };
     let mut all = Vec::with_capacity(a.files.len());
     for f in &a.files {
-        let i =
-            inspect(f, &opts).map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
+        let i = inspect(f, &opts).map_err(classify)?;
         all.push(i);
     }
     if let (Some(out), Some(i)) = (&a.write_map, all.first()) {

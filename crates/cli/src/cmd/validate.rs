@@ -17,9 +17,7 @@ use wheelvib_analytics::validate::{H1Welch, TransferEstimate, WelchSettings, che
 use wheelvib_analytics::{
     FitOptions, FitParam, FitResult, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit,
 };
-use wheelvib_ingest::{
-    AccelReadOptions, AccelSummary, IngestError, open_accel_timed, validate_accel,
-};
+use wheelvib_ingest::{AccelReadOptions, AccelSummary, open_accel_timed, validate_accel};
 use wheelvib_model::Params;
 use wheelvib_wire::Road;
 
@@ -416,7 +414,6 @@ fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
         return Err(crate::exit::bad_input("--drive MASS is required here"));
     };
     let base = load_params(a.params.as_deref())?;
-    let ingest = classify::<IngestError>;
     let opts = AccelReadOptions {
         chunk_rows: wheelvib_ingest::READ_CHUNK_ROWS,
         masses: base.mass.iter().map(|m| m.name.clone()).collect(),
@@ -426,7 +423,7 @@ fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
         ..AccelReadOptions::default()
     };
     let progress = Progress::samples(0, "reading and resampling");
-    let summary = validate_accel(measured_path, &opts).map_err(ingest)?;
+    let summary = validate_accel(measured_path, &opts).map_err(classify)?;
     let channels: Vec<&str> = summary
         .channels
         .iter()
@@ -483,11 +480,11 @@ fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
         return Err(crate::exit::bad_input("channels changed between passes"));
     };
     progress.set_length(summary.rows);
-    let reader = open_accel_timed(measured_path, &opts, &summary.source).map_err(ingest)?;
+    let reader = open_accel_timed(measured_path, &opts, &summary.source).map_err(classify)?;
     let mut last_t = f64::NAN;
     let mut done = 0u64;
     for chunk in reader {
-        let chunk = chunk.map_err(ingest)?;
+        let chunk = chunk.map_err(classify)?;
         let Road::Acceleration { channels } = &chunk.road else {
             continue;
         };

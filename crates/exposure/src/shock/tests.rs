@@ -204,7 +204,7 @@ fn batch_peaks_match_streaming_peaks() {
     assert_eq!(positive_half_cycle_peaks(&az), vec![3.0, 0.5]);
 }
 
-use crate::reference::fft;
+use crate::reference::apply_response;
 
 #[test]
 fn streaming_matches_fft_of_formula_1() {
@@ -217,21 +217,9 @@ fn streaming_matches_fft_of_formula_1() {
 
     // Batch: the same conditioning, then H(jω) of Formula 1 applied to the spectrum.
     let mut cond = Conditioner::new(fs);
+    let seat: Vec<f64> = x.iter().map(|&v| cond.step(v)).collect();
     let n = 1 << 16; // 65.5 s: 5.5 s of zeros after the record against wrap-around
-    let mut spec: Vec<Cx> = (0..n)
-        .map(|i| Cx::from(if i < x.len() { cond.step(x[i]) } else { 0.0 }))
-        .collect();
-    fft(&mut spec, false);
-    for (k, v) in spec.iter_mut().enumerate() {
-        let kk = if k <= n / 2 {
-            k as f64
-        } else {
-            k as f64 - n as f64
-        };
-        *v *= spine_analog_cx(kk * fs / n as f64);
-    }
-    fft(&mut spec, true);
-    let az: Vec<f64> = spec[..x.len()].iter().map(|v| v.re).collect();
+    let az = apply_response(&seat, fs, n, spine_analog_cx);
     let peaks = positive_half_cycle_peaks(&az);
     let dz_batch = dz_from_peaks_m_s2(&peaks);
     let max_batch = peaks.iter().copied().fold(0.0, f64::max);

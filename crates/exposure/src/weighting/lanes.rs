@@ -2,9 +2,10 @@
 //!
 //! A stream weights the vertical acceleration of several locations (seat, head, pelvis)
 //! with Wk, and the seat with Wf for the MSDV. Each lane has its own coefficients, so any
-//! four filters go through together. One filter's cascade is bound by arithmetic throughput, not by its
-//! recurrence (the sections of consecutive samples overlap), so filtering four channels
-//! side by side in the lanes of a 256-bit vector costs about what one channel costs alone.
+//! four filters go through together. One filter's cascade is bound by arithmetic
+//! throughput, not by its recurrence (the sections of consecutive samples overlap), so
+//! filtering four channels side by side in the lanes of a 256-bit vector costs about what
+//! one channel costs alone.
 //! Per lane the operations and their order are those of [`WeightingFilter::step`] (plain
 //! multiplies and adds, never fused), so every output equals the one-filter result bit
 //! for bit; the tests below check it.
