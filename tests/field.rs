@@ -789,4 +789,24 @@ fn a_triaxial_recording_with_a_gap_keeps_its_measured_channels() {
         assert!(response.column(c).is_ok(), "{c} missing");
     }
     assert_eq!(response.height(), sig.samples - 50);
+    // The gap lies in the first chunk read: its alarm must still reach the table, once,
+    // at the first sample after the hole.
+    let alarms = read_table(&out, "alarms", "field", "c1", None);
+    let kinds = alarms.column("kind").unwrap().str().unwrap();
+    let gaps: Vec<usize> = (0..alarms.height())
+        .filter(|i| kinds.get(*i) == Some("input_gap"))
+        .collect();
+    assert_eq!(gaps.len(), 1, "input_gap alarms: {alarms}");
+    let t = alarms
+        .column("t_s")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .get(gaps[0])
+        .unwrap();
+    let after_s = (1000 - 1 + 50) as f64 / 500.0;
+    assert!(
+        (t - after_s).abs() < 1e-6,
+        "gap alarm at {t} s, expected {after_s} s"
+    );
 }

@@ -70,8 +70,15 @@ impl StreamProcessor {
         }
         let values: Vec<Vec<f64>> = channels.iter().map(|c| c.acc_m_s2.clone()).collect();
         if d.offsets.is_some() {
+            // Alarms held before the first chunk fixed known offsets precede it.
+            let mut out = if d.held.is_empty() {
+                Vec::new()
+            } else {
+                self.release()?
+            };
             self.accept_driven(&chunk.t_s, values);
-            return self.drain(false);
+            out.extend(self.drain(false)?);
+            return Ok(out);
         }
         // Offsets unknown: accumulate and hold.
         match d.offset {

@@ -85,6 +85,67 @@ fn bits(cols: &[Vec<f64>]) -> Vec<Vec<u64>> {
         .collect()
 }
 
+/// An alarm that reaches a driven stream before its first chunk (a gap inside the first
+/// chunk is announced before it) comes out once, before that chunk's windows, whatever
+/// the offset method: known offsets (a file's validation pass) used to keep it held for
+/// ever, so `simulate` lost the `input_gap` of a gap in a recording's first seconds.
+#[test]
+fn an_alarm_before_the_first_chunk_is_never_lost() {
+    let n = 2500;
+    let (t, seat, pelvis) = channels(n);
+    let known = OffsetConfig::Known {
+        method: Box::new(OffsetConfig::RecordMean),
+        values: vec![
+            ("seat".into(), wheelvib_ingest::record_mean(&seat).unwrap()),
+            (
+                "pelvis".into(),
+                wheelvib_ingest::record_mean(&pelvis).unwrap(),
+            ),
+        ],
+    };
+    let rest = OffsetConfig::Rest {
+        from_s: 0.0,
+        to_s: 0.5,
+    };
+    for offset in [known, OffsetConfig::RecordMean, rest] {
+        let what = format!("{offset:?}");
+        let drive = DriveConfig::Mass {
+            mass: "seat".into(),
+            offset,
+        };
+        let mut p = StreamProcessor::new(Arc::new(Model::paper()), cfg(drive, 1.0)).unwrap();
+        let gap = Alarm {
+            t_s: 0.2,
+            kind: "input_gap".into(),
+            level: wheelvib_exposure::alarm::AlarmLevel::Warning,
+            value: 0.1,
+            threshold: 0.0015,
+            message: "gap".into(),
+        };
+        let mut out = p.alarm_in(gap);
+        for s in (0..n).step_by(1000) {
+            let e = (s + 1000).min(n);
+            out.extend(
+                p.push(&chunk(&t[s..e], &seat[s..e], &pelvis[s..e]))
+                    .unwrap(),
+            );
+        }
+        out.extend(p.finish().unwrap());
+        let alarms: Vec<usize> = out
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| matches!(o, Output::Alarm(a) if a.kind == "input_gap"))
+            .map(|(i, _)| i)
+            .collect();
+        assert_eq!(alarms.len(), 1, "{what}: the gap alarm came out {alarms:?}");
+        let first_window = out.iter().position(|o| matches!(o, Output::Window(_)));
+        assert!(
+            first_window.is_some_and(|w| alarms[0] < w),
+            "{what}: the alarm must precede the windows"
+        );
+    }
+}
+
 /// A stream held for its record mean (the live path) gives exactly what the known
 /// offsets of a file's validation pass give (`simulate`), however it is chunked; and the
 /// window length does not change the response.
