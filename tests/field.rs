@@ -672,6 +672,13 @@ fn a_manifest_map_column_reads_each_recording_its_own_way() {
     );
     let o = run(&["run", p.to_str().unwrap()], d.path());
     assert!(o.status.success(), "{}", stderr(&o));
+    // The phone's GPS went over Zenoh with the excitation.
+    let replayed = read_table(&d.path().join("run"), "response", "ride", "c1", Some("t_s"));
+    let lat = replayed.column("lat_deg").unwrap();
+    assert!(
+        lat.null_count() > 0 && lat.null_count() < lat.len(),
+        "{lat:?}"
+    );
     assert_bit_identical(
         &read_table(&d.path().join("run"), "response", "ride", "c1", Some("t_s")),
         &read_table(&single, "response", "ride", "c1", Some("t_s")),
@@ -809,4 +816,72 @@ fn a_triaxial_recording_with_a_gap_keeps_its_measured_channels() {
         (t - after_s).abs() < 1e-6,
         "gap alarm at {t} s, expected {after_s} s"
     );
+}
+
+/// A phone app's GPS columns, named in the map's `[gps]`, reach the response table: each
+/// row holds the last fix at or before it (to the file's printed 7 decimals), null before
+/// the first fix (the app writes 0;0 then) and never a row without one (empty cells). A
+/// latitude out of range exits 2 naming the row and column, and writes nothing.
+#[test]
+fn gps_columns_are_carried_into_the_response() {
+    use wheelvib_ingest::layouts::{KnownSignal, Layout, write_layout};
+    let d = tmp();
+    let sig = KnownSignal::new(500.0, 3000);
+    let file = d.path().join("phone.csv");
+    write_layout(&file, Layout::PhoneApp, &sig).unwrap();
+    let map = d.path().join("phone.toml");
+    std::fs::write(&map, Layout::PhoneApp.example_map()).unwrap();
+    let out = d.path().join("out");
+    simulate(&file, &out, &["--map", map.to_str().unwrap()]);
+    let r = read_table(&out, "response", "field", "c1", Some("t_s"));
+    assert_eq!(r.height(), sig.samples);
+    let col = |name: &str| -> Vec<Option<f64>> {
+        r.column(name).unwrap().f64().unwrap().iter().collect()
+    };
+    let (lat, lon, speed) = (col("lat_deg"), col("lon_deg"), col("gps_speed_m_s"));
+    for i in 0..sig.samples {
+        match sig.gps_held(i) {
+            None => assert!(
+                lat[i].is_none() && lon[i].is_none() && speed[i].is_none(),
+                "row {i}"
+            ),
+            Some([la, lo, v]) => {
+                assert!((lat[i].unwrap() - la).abs() <= 0.51e-7, "lat row {i}");
+                assert!((lon[i].unwrap() - lo).abs() <= 0.51e-7, "lon row {i}");
+                assert!((speed[i].unwrap() - v).abs() <= 0.51e-2, "speed row {i}");
+            }
+        }
+    }
+    assert!(lat[sig.samples - 1].is_some(), "the walk has fixes");
+    // A latitude out of range: refused, naming where.
+    let text = std::fs::read_to_string(&file).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    // Line 1 is the header, so data row 1000 (0-based) is line 1002, a fix row.
+    let row = 1000;
+    assert!(sig.gps_fix(row).is_some());
+    let fields: Vec<&str> = lines[row + 1].split(';').collect();
+    let mut fields: Vec<String> = fields.iter().map(|s| s.to_string()).collect();
+    fields[4] = "95,5".into();
+    lines[row + 1] = fields.join(";");
+    let bad = d.path().join("bad.csv");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    let bad_out = d.path().join("bad_out");
+    let o = run(
+        &[
+            "simulate",
+            bad.to_str().unwrap(),
+            "--map",
+            map.to_str().unwrap(),
+            "--out",
+            bad_out.to_str().unwrap(),
+        ],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains(&format!("row {}", row + 1)) && e.contains("Latitude") && e.contains("95.5"),
+        "{e}"
+    );
+    assert!(!bad_out.exists(), "nothing written for a bad file");
 }

@@ -524,6 +524,7 @@ fn slice(c: &wheelvib_wire::ExcitationChunk, a: usize, b: usize) -> wheelvib_wir
     wheelvib_wire::ExcitationChunk {
         t_s: c.t_s[a..b].to_vec(),
         road: c.road.slice(a..b),
+        gps: c.gps.as_ref().map(|g| g.slice(a..b)),
     }
 }
 

@@ -82,6 +82,7 @@ fn load_front_rear(path: &Path) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 
 fn chunk(t: &[f64], f: &[f64], r: &[f64]) -> Vec<u8> {
     wheelvib_wire::encode_excitation(&wheelvib_wire::ExcitationChunk {
+        gps: None,
         t_s: t.to_vec(),
         road: wheelvib_wire::Road::FrontRear {
             front_m: f.to_vec(),

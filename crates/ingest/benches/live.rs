@@ -17,6 +17,7 @@ fn payloads(rows: usize, chunks: usize) -> Vec<Vec<u8>> {
             let front_m: Vec<f64> = t_s.iter().map(|t| 0.005 * (12.566 * t).sin()).collect();
             let rear_m = front_m.clone();
             encode_excitation(&ExcitationChunk {
+                gps: None,
                 t_s,
                 road: Road::FrontRear { front_m, rear_m },
             })

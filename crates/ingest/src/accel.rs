@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use wheelvib_wire::{
-    AccelChannel, AccelUnit, ExcitationChunk, ROAD_COLUMNS, Road, STANDARD_GRAVITY_M_S2,
+    AccelChannel, AccelUnit, ExcitationChunk, Gps, ROAD_COLUMNS, Road, STANDARD_GRAVITY_M_S2,
     parse_acc_column,
 };
 
@@ -598,6 +598,10 @@ pub fn open_accel_timed(
     } else {
         None
     };
+    let gps = match &source {
+        Source::Mapped(m) if m.has_gps() => Some(GpsHold::new(m.has_gps_speed())),
+        _ => None,
+    };
     let scale = layout
         .channels
         .iter()
@@ -626,6 +630,7 @@ pub fn open_accel_timed(
         block_t: Vec::with_capacity(BLOCK_ROWS),
         block: vec![Vec::with_capacity(BLOCK_ROWS); n],
         quality,
+        gps,
     })
 }
 
@@ -703,6 +708,59 @@ pub struct AccelReader {
     block_t: Vec<f64>,
     block: Vec<Vec<f64>>,
     quality: Option<QualityScan>,
+    gps: Option<GpsHold>,
+}
+
+/// A mapped recording's GPS fixes on their way onto the grid: each grid sample gets the
+/// last fix at or before its time (NaN before the first fix). Fixes wait here only until
+/// the grid passes them (a block of rows at most).
+#[derive(Debug)]
+struct GpsHold {
+    pending: std::collections::VecDeque<(f64, [f64; 3])>,
+    current: [f64; 3],
+    speed: bool,
+}
+
+impl GpsHold {
+    /// Grid and source times agree to this (s).
+    const TOLERANCE_S: f64 = 1e-9;
+
+    fn new(speed: bool) -> Self {
+        Self {
+            pending: Default::default(),
+            current: [f64::NAN; 3],
+            speed,
+        }
+    }
+
+    /// The positions at the grid times `t_s` (increasing, after any taken before).
+    fn take(&mut self, t_s: &[f64]) -> Gps {
+        let mut cols = [
+            Vec::with_capacity(t_s.len()),
+            Vec::with_capacity(t_s.len()),
+            Vec::with_capacity(if self.speed { t_s.len() } else { 0 }),
+        ];
+        for &t in t_s {
+            while let Some(&(tf, fix)) = self.pending.front() {
+                if tf > t + Self::TOLERANCE_S {
+                    break;
+                }
+                self.current = fix;
+                self.pending.pop_front();
+            }
+            cols[0].push(self.current[0]);
+            cols[1].push(self.current[1]);
+            if self.speed {
+                cols[2].push(self.current[2]);
+            }
+        }
+        let [lat_deg, lon_deg, speed] = cols;
+        Gps {
+            lat_deg,
+            lon_deg,
+            speed_m_s: self.speed.then_some(speed),
+        }
+    }
 }
 
 impl std::fmt::Debug for AccelReader {
@@ -843,6 +901,9 @@ impl AccelReader {
             &mut self.block_t,
             &mut self.block,
         )?;
+        if let (Source::Mapped(m), Some(g)) = (&mut self.source, &mut self.gps) {
+            g.pending.extend(m.drain_gps());
+        }
         if self.block_t.is_empty() {
             return Ok(false);
         }
@@ -887,9 +948,11 @@ impl AccelReader {
                 acc_m_s2,
             })
             .collect();
+        let gps = self.gps.as_mut().map(|g| g.take(&t_s));
         ExcitationChunk {
             t_s,
             road: Road::Acceleration { channels },
+            gps,
         }
     }
 }

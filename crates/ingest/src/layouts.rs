@@ -54,6 +54,35 @@ impl KnownSignal {
         let y = 0.08 * (TAU * 2.3 * t + 0.7).sin();
         [x, y, z]
     }
+
+    /// The GPS fix a phone app writes on sample `i`, if one arrives then: none for the
+    /// first second (the receiver has no fix yet), then one fix a second on a straight
+    /// walk north-east at 1.2 m/s from 47.3769° N, 8.5417° E. `[lat_deg, lon_deg,
+    /// speed_m_s]`.
+    pub fn gps_fix(&self, i: usize) -> Option<[f64; 3]> {
+        let per_fix = self.fs_hz.round() as usize;
+        if i < per_fix || !i.is_multiple_of(per_fix) {
+            return None;
+        }
+        Some(self.position(i))
+    }
+
+    /// The position at sample `i`'s time, on the walk of [`KnownSignal::gps_fix`].
+    fn position(&self, i: usize) -> [f64; 3] {
+        let t = self.t_s(i);
+        let speed_m_s = 1.2;
+        let north_m = speed_m_s * t * std::f64::consts::FRAC_1_SQRT_2;
+        let lat = 47.3769 + north_m / 111_195.0;
+        let lon = 8.5417 + north_m / (111_195.0 * 47.3769f64.to_radians().cos());
+        [lat, lon, speed_m_s]
+    }
+
+    /// The last fix at or before sample `i` (`None` before the first): what a response
+    /// row at that sample carries.
+    pub fn gps_held(&self, i: usize) -> Option<[f64; 3]> {
+        let per_fix = self.fs_hz.round() as usize;
+        (i >= per_fix).then(|| self.position(i - i % per_fix))
+    }
 }
 
 /// A logger's layout.
@@ -177,6 +206,11 @@ columns = [\"X Accel\", \"Y Accel\", \"Z Accel\"]
 unit = \"m/s2\"
 orientation = \"gravity\"
 forward = \"x\"
+
+[gps]
+lat = \"Latitude\"
+lon = \"Longitude\"
+speed = \"Speed (m/s)\"
 "
             }
             Layout::EpochMs => {
@@ -284,7 +318,7 @@ pub fn write_layout(path: &Path, layout: Layout, signal: &KnownSignal) -> Result
         Layout::FrameImu => Some(
             "Time since start in ms ,ACCELEROMETER X (m/s²),ACCELEROMETER Y (m/s²),ACCELEROMETER Z (m/s²)",
         ),
-        Layout::PhoneApp => Some("Time;X Accel;Y Accel;Z Accel;"),
+        Layout::PhoneApp => Some("Time;X Accel;Y Accel;Z Accel;Latitude;Longitude;Speed (m/s);"),
         Layout::EpochMs => Some("timestamp,gFx,gFy,gFz"),
         Layout::HeadlessFixedRate => None,
         Layout::GravityRemoved => Some(
@@ -323,9 +357,16 @@ pub fn write_layout(path: &Path, layout: Layout, signal: &KnownSignal) -> Result
             }
             Layout::PhoneApp => {
                 let (h, m, s, ms) = clock(ns);
+                // GPS: 0;0 before the first fix, as phone apps write it, then a fix
+                // on the rows where one arrives and empty cells between.
+                let gps = match signal.gps_fix(i) {
+                    Some([lat, lon, v]) => format!("{lat:.7};{lon:.7};{v:.2}").replace('.', ","),
+                    None if i < signal.fs_hz.round() as usize => "0;0;0".into(),
+                    None => ";;".into(),
+                };
                 let _ = write!(
                     line,
-                    "{h:02}:{m:02}:{s:02}:{ms:03};{};{};{};",
+                    "{h:02}:{m:02}:{s:02}:{ms:03};{};{};{};{gps};",
                     f(v[0]).replace('.', ","),
                     f(v[1]).replace('.', ","),
                     f(v[2]).replace('.', ",")

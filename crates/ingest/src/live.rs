@@ -330,7 +330,11 @@ fn end_marker(like: Option<&Road>) -> ExcitationChunk {
         },
         Road::empty_like,
     );
-    ExcitationChunk { t_s: vec![], road }
+    ExcitationChunk {
+        t_s: vec![],
+        road,
+        gps: None,
+    }
 }
 
 /// Waits until a subscriber matches the publisher, or the timeout passes.
@@ -689,6 +693,7 @@ mod tests {
         let stats = IngestStats::default();
         let mut orders = BTreeMap::new();
         let good = ExcitationChunk {
+            gps: None,
             t_s: vec![0.0, 0.001],
             road: Road::RoadSpeed {
                 road_m: vec![0.0; 2],

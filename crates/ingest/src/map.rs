@@ -345,6 +345,33 @@ impl RecordingMap {
             lon: g.lon,
             speed: g.speed,
         });
+        match (&gps.lat, &gps.lon, &gps.speed) {
+            (Some(_), None, _) => {
+                return Err(map_error(
+                    path,
+                    "gps.lon",
+                    "(none)",
+                    "gps.lat needs gps.lon",
+                ));
+            }
+            (None, Some(_), _) => {
+                return Err(map_error(
+                    path,
+                    "gps.lat",
+                    "(none)",
+                    "gps.lon needs gps.lat",
+                ));
+            }
+            (None, None, Some(speed)) => {
+                return Err(map_error(
+                    path,
+                    "gps.speed",
+                    speed,
+                    "a GPS speed needs gps.lat and gps.lon",
+                ));
+            }
+            _ => {}
+        }
         let map = Self {
             path: path.into(),
             time,
@@ -880,6 +907,16 @@ mod tests {
                 format!("[time]\nrate_hz = -3\n{SENSOR}"),
                 "time.rate_hz",
                 "-3",
+            ),
+            (
+                format!("[time]\nrate_hz = 100\n{SENSOR}[gps]\nlat = \"Lat\"\n"),
+                "gps.lon",
+                "gps.lat needs gps.lon",
+            ),
+            (
+                format!("[time]\nrate_hz = 100\n{SENSOR}[gps]\nspeed = \"v\"\n"),
+                "gps.speed",
+                "needs gps.lat and gps.lon",
             ),
         ];
         for (text, key, value) in cases {

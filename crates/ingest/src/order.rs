@@ -424,6 +424,7 @@ fn tail(chunk: ExcitationChunk, skip: usize) -> ExcitationChunk {
     ExcitationChunk {
         t_s: chunk.t_s[skip.min(n)..].to_vec(),
         road: chunk.road.slice(skip.min(n)..n),
+        gps: chunk.gps.as_ref().map(|g| g.slice(skip.min(n)..n)),
     }
 }
 
@@ -438,6 +439,7 @@ mod tests {
         let t_s: Vec<f64> = (start..start + n).map(|i| i as f64 * DT).collect();
         let road_m = t_s.iter().map(|t| t * 2.0).collect();
         ExcitationChunk {
+            gps: None,
             t_s,
             road: Road::RoadSpeed {
                 road_m,
@@ -448,6 +450,7 @@ mod tests {
 
     fn eos() -> ExcitationChunk {
         ExcitationChunk {
+            gps: None,
             t_s: vec![],
             road: Road::RoadSpeed {
                 road_m: vec![],

@@ -17,7 +17,7 @@
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 
-use wheelvib_wire::{AccelChannel, ExcitationChunk, Road, encode_excitation};
+use wheelvib_wire::{AccelChannel, ExcitationChunk, Gps, Road, encode_excitation};
 
 use crate::{AccelReader, AccelSummary, IngestError, RecordingReader, RecordingSummary};
 
@@ -55,6 +55,7 @@ struct Rechunk {
     rows: usize,
     t: Vec<f64>,
     road: Option<Road>,
+    gps: Option<Gps>,
 }
 
 impl Rechunk {
@@ -63,6 +64,7 @@ impl Rechunk {
             rows,
             t: Vec::with_capacity(rows),
             road: None,
+            gps: None,
         }
     }
 
@@ -79,6 +81,11 @@ impl Rechunk {
             let road = self.road.get_or_insert_with(|| chunk.road.empty_like());
             // One reader gives one layout, so this always matches.
             road.extend_from(&chunk.road, i..i + take);
+            if let Some(g) = &chunk.gps {
+                self.gps
+                    .get_or_insert_with(|| g.empty_like())
+                    .extend_from(g, i..i + take);
+            }
             i += take;
             if self.t.len() == self.rows {
                 emit(self.take())?;
@@ -100,7 +107,11 @@ impl Rechunk {
                 rear_m: Vec::new(),
             },
         };
-        ExcitationChunk { t_s, road }
+        let gps = self.gps.as_mut().map(|g| {
+            let empty = g.empty_like();
+            std::mem::replace(g, empty)
+        });
+        ExcitationChunk { t_s, road, gps }
     }
 }
 
@@ -158,6 +169,7 @@ impl Spool {
         let layout = reader.meta().layout;
         let (file, chunks, bytes) = write_spool(reader.by_ref(), chunk_rows, progress)?;
         let end_marker = encode_excitation(&ExcitationChunk {
+            gps: None,
             t_s: Vec::new(),
             road: layout.road(Vec::new(), Vec::new()),
         })?;
@@ -192,6 +204,7 @@ impl Spool<AccelSummary> {
         };
         let (file, chunks, bytes) = write_spool(reader.by_ref(), chunk_rows, progress)?;
         let end_marker = encode_excitation(&ExcitationChunk {
+            gps: None,
             t_s: Vec::new(),
             road: empty,
         })?;

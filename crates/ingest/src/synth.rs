@@ -343,7 +343,11 @@ pub fn synthesize(kind: SynthKind, params: &SynthParams) -> Result<ExcitationChu
             )
         }
     };
-    Ok(ExcitationChunk { t_s, road })
+    Ok(ExcitationChunk {
+        t_s,
+        road,
+        gps: None,
+    })
 }
 
 #[cfg(test)]

@@ -223,6 +223,7 @@ fn unknown_columns_are_noted_and_ignored() {
     assert_eq!(
         chunks,
         vec![ExcitationChunk {
+            gps: None,
             t_s: vec![0.0, 0.001],
             road: Road::RoadSpeed {
                 road_m: vec![0.5, 0.25],
@@ -274,7 +275,11 @@ fn read_all(p: &Path, chunk_rows: usize) -> ExcitationChunk {
             road_m: a,
         }
     };
-    ExcitationChunk { t_s, road }
+    ExcitationChunk {
+        t_s,
+        road,
+        gps: None,
+    }
 }
 
 #[test]
@@ -424,6 +429,7 @@ fn parquet_with_small_row_groups_and_pages_is_read_exactly() {
         .finish(&mut frame)
         .unwrap();
     let want = ExcitationChunk {
+        gps: None,
         t_s,
         road: Road::FrontRear { front_m, rear_m },
     };

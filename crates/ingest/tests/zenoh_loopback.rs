@@ -153,6 +153,7 @@ async fn malformed_payload_on_one_stream_does_not_disturb_another() {
     let chunk = |k: usize| {
         let t_s: Vec<f64> = (k * 10..k * 10 + 10).map(|i| i as f64 * 1e-3).collect();
         ExcitationChunk {
+            gps: None,
             road: Road::FrontRear {
                 front_m: t_s.clone(),
                 rear_m: t_s.clone(),
@@ -172,6 +173,7 @@ async fn malformed_payload_on_one_stream_does_not_disturb_another() {
     }
     pg.put(
         wheelvib_wire::encode_excitation(&ExcitationChunk {
+            gps: None,
             t_s: vec![],
             road: Road::FrontRear {
                 front_m: vec![],

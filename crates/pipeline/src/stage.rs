@@ -30,7 +30,7 @@ use wheelvib_model::Model;
 use wheelvib_solver::{
     InitialState, MeasuredWindow, ResponseChunk, ResponseSchema, RoadDelay, Solver, WindowSummary,
 };
-use wheelvib_wire::{ExcitationChunk, Road};
+use wheelvib_wire::{ExcitationChunk, Gps, Road};
 
 use crate::PipelineError;
 use crate::config::InitialStateConfig;
@@ -391,7 +391,7 @@ struct Driven {
 }
 
 enum Held {
-    Chunk(Vec<f64>, Vec<Vec<f64>>),
+    Chunk(Vec<f64>, Vec<Vec<f64>>, Option<Gps>),
     Alarm(Alarm),
 }
 
@@ -409,6 +409,10 @@ pub struct StreamProcessor {
     rear_m: Vec<f64>,
     /// Measured channels (offset removed), parallel to `t_s`.
     measured: Vec<Vec<f64>>,
+    /// The GPS columns the stream carries (fixed by its first chunk: none, or `lat_deg`,
+    /// `lon_deg` [, `gps_speed_m_s`]), and their values, parallel to `t_s`.
+    gps_names: Option<Vec<String>>,
+    gps: Vec<Vec<f64>>,
     samples: u64,
     last_t_s: f64,
     /// A response chunk handed back by the caller ([`StreamProcessor::recycle`]), whose
@@ -475,6 +479,8 @@ impl StreamProcessor {
             front_m: Vec::new(),
             rear_m: Vec::new(),
             measured: Vec::new(),
+            gps_names: None,
+            gps: Vec::new(),
             samples: 0,
             last_t_s: f64::NAN,
             spare: None,
@@ -500,9 +506,11 @@ impl StreamProcessor {
 
     /// The response schema of this stream. For an acceleration-driven stream its measured
     /// columns are known once the first chunk was pushed (before: none).
+    /// Its GPS columns are known once the first chunk was pushed, too.
     pub fn schema(&self) -> Arc<ResponseSchema> {
+        let gps = self.gps_names.clone().unwrap_or_default();
         match &self.driven {
-            None => Arc::new(Solver::schema_for(&self.model)),
+            None => Arc::new(Solver::schema_for(&self.model).with_gps(gps)),
             Some(d) => {
                 let measured = d
                     .channels
@@ -511,7 +519,11 @@ impl StreamProcessor {
                     .filter(|c| **c != d.drive)
                     .cloned()
                     .collect();
-                Arc::new(Solver::schema_for(&d.model).with_measured(measured))
+                Arc::new(
+                    Solver::schema_for(&d.model)
+                        .with_measured(measured)
+                        .with_gps(gps),
+                )
             }
         }
     }
@@ -607,7 +619,7 @@ impl StreamProcessor {
                 });
             }
         };
-        self.accept(&chunk.t_s, front, rear, Vec::new());
+        self.accept(&chunk.t_s, front, rear, Vec::new(), chunk.gps.as_ref());
         self.drain(false)
     }
 
@@ -623,7 +635,15 @@ impl StreamProcessor {
         }
     }
 
-    fn accept(&mut self, t_s: &[f64], front: Vec<f64>, rear: Vec<f64>, measured: Vec<Vec<f64>>) {
+    fn accept(
+        &mut self,
+        t_s: &[f64],
+        front: Vec<f64>,
+        rear: Vec<f64>,
+        measured: Vec<Vec<f64>>,
+        gps: Option<&Gps>,
+    ) {
+        self.accept_gps(t_s.len(), gps);
         self.t_s.extend_from_slice(t_s);
         self.front_m.extend(front);
         self.rear_m.extend(rear);
@@ -636,6 +656,27 @@ impl StreamProcessor {
         self.samples += t_s.len() as u64;
         if let Some(t) = t_s.last() {
             self.last_t_s = *t;
+        }
+    }
+
+    /// Buffers `n` samples' GPS: the stream's first chunk fixes its GPS columns; a later
+    /// chunk without GPS (or without the speed) gives NaN, GPS on a stream that began
+    /// without it is not carried.
+    fn accept_gps(&mut self, n: usize, gps: Option<&Gps>) {
+        let names = self.gps_names.get_or_insert_with(|| {
+            gps.map_or_else(Vec::new, |g| Gps::column_names(g.speed_m_s.is_some()))
+        });
+        self.gps.resize_with(names.len(), Vec::new);
+        for (k, buf) in self.gps.iter_mut().enumerate() {
+            let col = gps.and_then(|g| match k {
+                0 => Some(g.lat_deg.as_slice()),
+                1 => Some(g.lon_deg.as_slice()),
+                _ => g.speed_m_s.as_deref(),
+            });
+            match col {
+                Some(c) if c.len() == n => buf.extend_from_slice(c),
+                _ => buf.resize(buf.len() + n, f64::NAN),
+            }
         }
     }
 
@@ -684,7 +725,8 @@ impl StreamProcessor {
                 }
                 Solver::new(&d.model, dt_s, init)?.with_measured(schema.measured.clone())
             }
-        };
+        }
+        .with_gps(schema.gps.clone());
         let index = |l: &str| schema.mass_index(l);
         let metrics = &self.cfg.metrics;
         // Each channel's weighting and k: a three-axis sensor's horizontal channels
@@ -883,6 +925,9 @@ impl StreamProcessor {
                     },
                 });
             }
+            for (k, g) in self.gps.iter().enumerate() {
+                chunk.columns[schema.col_gps(k)].copy_from_slice(&g[start..end]);
+            }
             // Scaled copies of the measured channels whose alarms the tracker watches.
             let scaled: Vec<Vec<f64>> = r
                 .feed
@@ -945,7 +990,7 @@ impl StreamProcessor {
         self.t_s.drain(..start);
         self.front_m.drain(..start);
         self.rear_m.drain(..start);
-        for m in &mut self.measured {
+        for m in self.measured.iter_mut().chain(&mut self.gps) {
             m.drain(..start);
         }
         Ok(out)

@@ -333,11 +333,16 @@ impl Sink for ParquetSink {
                 self.notes.push(note);
             }
         }
+        // GPS columns are null where there is no fix.
+        let first_gps = schema.col_gps(0);
         let response_cols = schema
             .columns
             .iter()
             .enumerate()
-            .map(|(i, c)| solved_or_null(c.clone(), schema.is_solved(i)))
+            .map(|(i, c)| match i >= first_gps {
+                true => col_opt_f64(c),
+                false => solved_or_null(c.clone(), schema.is_solved(i)),
+            })
             .collect();
         let opts = &self.opts;
         let decimation = opts.response_decimation.map(|d| (d, d.stride(info.dt_s)));

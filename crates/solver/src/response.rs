@@ -3,7 +3,8 @@
 //! Column order is the public `response` table order of `docs/outputs.md`:
 //! `t_s`, `front_road_m`, `rear_road_m`, then per mass `<mass>_disp_m`, `<mass>_vel_m_s`,
 //! `<mass>_acc_m_s2`, then per link `<link>_rel_m`, then `abdomen_pelvis_strain`, then, for a
-//! run with measured acceleration channels, `measured_<mass>_acc_m_s2` per channel.
+//! run with measured acceleration channels, `measured_<mass>_acc_m_s2` per channel, then,
+//! for a recording with GPS, `lat_deg`, `lon_deg` [, `gps_speed_m_s`] (passed through).
 //!
 //! A run driven at a mass ([`ResponseSchema::driven`]) keeps the full model's layout, so
 //! tables of road- and acceleration-driven runs have the same columns; the columns it does
@@ -30,6 +31,9 @@ pub struct ResponseSchema {
     /// Masses with a measured acceleration channel, in the order of their
     /// `measured_<mass>_acc_m_s2` columns (after `abdomen_pelvis_strain`).
     pub measured: Vec<String>,
+    /// The GPS columns passed through from the input (after the measured ones): empty,
+    /// or `lat_deg`, `lon_deg` [, `gps_speed_m_s`]. NaN where there is no fix.
+    pub gps: Vec<String>,
 }
 
 impl ResponseSchema {
@@ -52,6 +56,7 @@ impl ResponseSchema {
             columns,
             drive: None,
             measured: Vec::new(),
+            gps: Vec::new(),
         }
     }
 
@@ -94,15 +99,42 @@ impl ResponseSchema {
     /// This layout with a `measured_<mass>_acc_m_s2` column per entry of `measured`
     /// (replacing any it had).
     pub fn with_measured(mut self, measured: Vec<String>) -> Self {
+        self.measured = measured;
+        self.rebuild_tail()
+    }
+
+    /// This layout with the GPS columns `gps` (see [`ResponseSchema::gps`]; replacing any
+    /// it had).
+    pub fn with_gps(mut self, gps: Vec<String>) -> Self {
+        self.gps = gps;
+        self.rebuild_tail()
+    }
+
+    /// The columns after `abdomen_pelvis_strain`: measured channels, then GPS.
+    fn rebuild_tail(mut self) -> Self {
         let base = self.col_strain() + 1;
         self.columns.truncate(base);
         self.solved.truncate(base);
-        for m in &measured {
+        for m in &self.measured {
             self.columns.push(format!("measured_{m}_acc_m_s2"));
             self.solved.push(true);
         }
-        self.measured = measured;
+        for g in &self.gps {
+            self.columns.push(g.clone());
+            self.solved.push(true);
+        }
         self
+    }
+
+    /// Index of GPS column `k` (of [`ResponseSchema::gps`]).
+    pub fn col_gps(&self, k: usize) -> usize {
+        self.col_measured(self.measured.len()) + k
+    }
+
+    /// The columns the solver does not compute: unsolved ones (NaN) and those the stage
+    /// fills in (measured channels, GPS).
+    pub fn passthrough_columns(&self) -> impl Iterator<Item = usize> + '_ {
+        (self.col_strain() + 1)..self.columns.len()
     }
     /// Number of masses.
     pub fn n_masses(&self) -> usize {

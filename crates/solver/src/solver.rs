@@ -391,12 +391,23 @@ impl Solver {
     /// Adds a `measured_<mass>_acc_m_s2` column per entry of `measured` to this solver's
     /// schema (after the strain). The solver sets them to NaN; whoever holds the measured
     /// signals writes them into the chunk after [`Solver::process_into`].
-    pub fn with_measured(mut self, measured: Vec<String>) -> Self {
+    pub fn with_measured(self, measured: Vec<String>) -> Self {
         let schema = (*self.schema).clone().with_measured(measured);
+        self.with_tail(schema)
+    }
+
+    /// This solver, its chunks with the GPS columns `gps` after the measured ones (NaN; the
+    /// pipeline stage fills them).
+    pub fn with_gps(self, gps: Vec<String>) -> Self {
+        let schema = (*self.schema).clone().with_gps(gps);
+        self.with_tail(schema)
+    }
+
+    fn with_tail(mut self, schema: ResponseSchema) -> Self {
         self.schema = Arc::new(schema);
         self.nan_cols = (0..self.schema.columns.len())
             .filter(|&c| !self.schema.is_solved(c))
-            .chain((0..self.schema.measured.len()).map(|k| self.schema.col_measured(k)))
+            .chain(self.schema.passthrough_columns())
             .collect();
         self
     }

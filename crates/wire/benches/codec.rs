@@ -14,6 +14,7 @@ fn chunk(rows: usize) -> ExcitationChunk {
         .collect();
     let speed = vec![1.0; rows];
     ExcitationChunk {
+        gps: None,
         t_s,
         road: Road::RoadSpeed {
             road_m,

@@ -94,6 +94,18 @@ pub enum WireError {
         /// The value.
         value: f64,
     },
+    /// A GPS column holds a value outside its range (NaN, no fix, is allowed).
+    #[error("GPS value {value} in column `{column}` at row {row} is outside {range}")]
+    GpsOutOfRange {
+        /// Column name.
+        column: String,
+        /// 0-based row in the batch.
+        row: usize,
+        /// The value.
+        value: f64,
+        /// The valid range.
+        range: &'static str,
+    },
     /// `t_s` is not strictly increasing inside the chunk.
     #[error("`t_s` not strictly increasing at row {row}: {t_s} after {prev_t_s}")]
     NonMonotonicTime {

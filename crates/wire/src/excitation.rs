@@ -3,13 +3,15 @@
 use crate::WireError;
 use crate::ipc::{self, Decoded, FloatCol};
 use crate::stream::{
-    AccelChannel, AccelUnit, ExcitationChunk, ROAD_COLUMNS, Road, parse_acc_column,
+    AccelChannel, AccelUnit, ExcitationChunk, GPS_LAT_COLUMN, GPS_LON_COLUMN, GPS_SPEED_COLUMN,
+    Gps, ROAD_COLUMNS, Road, parse_acc_column,
 };
 
 /// Encodes an excitation chunk as an Arrow IPC stream with one record batch of Float64
 /// columns: `t_s` then `front_m`, `rear_m` or `road_m` [, `speed_m_s`], or one
 /// `<mass>_acc_m_s2` per acceleration channel. A chunk with zero rows encodes the
-/// end-of-stream marker.
+/// end-of-stream marker. A chunk with GPS adds `lat_deg`, `lon_deg` [, `gps_speed_m_s`]
+/// (NaN: no fix).
 pub fn encode_excitation(chunk: &ExcitationChunk) -> Result<Vec<u8>, WireError> {
     if let Road::Acceleration { channels } = &chunk.road {
         if channels.is_empty() {
@@ -29,6 +31,10 @@ pub fn encode_excitation(chunk: &ExcitationChunk) -> Result<Vec<u8>, WireError> 
     let mut cols: Vec<(&str, &[f64])> = Vec::with_capacity(1 + data.len());
     cols.push(("t_s", chunk.t_s.as_slice()));
     cols.extend(data.iter().map(|(n, v)| (n.as_ref(), *v)));
+    if let Some(gps) = &chunk.gps {
+        let names = [GPS_LAT_COLUMN, GPS_LON_COLUMN, GPS_SPEED_COLUMN];
+        cols.extend(names.into_iter().zip(gps.columns()));
+    }
     ipc::encode_f64_columns(&cols)
 }
 
@@ -39,6 +45,10 @@ pub fn encode_excitation(chunk: &ExcitationChunk) -> Result<Vec<u8>, WireError> 
 /// multiplied by [`STANDARD_GRAVITY_M_S2`](crate::stream::STANDARD_GRAVITY_M_S2)), one
 /// channel each, in column order. Road and acceleration columns together are refused, as
 /// are two columns for one mass.
+///
+/// Optional GPS columns `lat_deg` and `lon_deg` (both or neither) [+ `gps_speed_m_s`] go
+/// into [`ExcitationChunk::gps`]; NaN there means no fix, a value out of range (|lat| > 90,
+/// |lon| > 180, a negative speed) is refused.
 ///
 /// Accepts Float64 or Float32 columns, ignores unknown columns, refuses nulls, NaN,
 /// infinity and a `t_s` that is not strictly increasing, payloads over
@@ -77,6 +87,53 @@ fn checked(name: &str, col: &FloatCol<'_>) -> Result<Vec<f64>, WireError> {
 }
 
 fn excitation_from_batch(batch: &Decoded) -> Result<ExcitationChunk, WireError> {
+    let mut chunk = road_from_batch(batch)?;
+    chunk.gps = gps(batch)?;
+    Ok(chunk)
+}
+
+/// The GPS columns of a payload, checked: NaN (no fix) is allowed, infinity and values out
+/// of range are not.
+fn gps(batch: &Decoded) -> Result<Option<Gps>, WireError> {
+    let column = |name: &str, limit: (f64, f64), range: &'static str| {
+        let Some(col) = batch.float_col(name)? else {
+            return Ok(None);
+        };
+        let values = col.to_vec();
+        if let Some((row, &value)) = values
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_nan() && !(limit.0..=limit.1).contains(*v))
+        {
+            return Err(WireError::GpsOutOfRange {
+                column: name.into(),
+                row,
+                value,
+                range,
+            });
+        }
+        Ok(Some(values))
+    };
+    let lat = column(GPS_LAT_COLUMN, (-90.0, 90.0), "[-90, 90] degrees")?;
+    let lon = column(GPS_LON_COLUMN, (-180.0, 180.0), "[-180, 180] degrees")?;
+    let speed = column(GPS_SPEED_COLUMN, (0.0, f64::MAX), "[0, ∞) m/s")?;
+    match (lat, lon) {
+        (Some(lat_deg), Some(lon_deg)) => Ok(Some(Gps {
+            lat_deg,
+            lon_deg,
+            speed_m_s: speed,
+        })),
+        (None, None) => Ok(None),
+        (Some(_), None) => Err(WireError::MissingColumn {
+            column: format!("{GPS_LON_COLUMN} (it goes with {GPS_LAT_COLUMN})"),
+        }),
+        (None, Some(_)) => Err(WireError::MissingColumn {
+            column: format!("{GPS_LAT_COLUMN} (it goes with {GPS_LON_COLUMN})"),
+        }),
+    }
+}
+
+fn road_from_batch(batch: &Decoded) -> Result<ExcitationChunk, WireError> {
     let t_s = required(batch, "t_s")?;
     if let Some(row) = t_s.windows(2).position(|w| w[1] <= w[0]) {
         return Err(WireError::NonMonotonicTime {
@@ -134,7 +191,11 @@ fn excitation_from_batch(batch: &Decoded) -> Result<ExcitationChunk, WireError> 
             });
         }
     };
-    Ok(ExcitationChunk { t_s, road })
+    Ok(ExcitationChunk {
+        t_s,
+        road,
+        gps: None,
+    })
 }
 
 /// The acceleration channels of a payload, in column order, converted to m/s².
@@ -163,6 +224,7 @@ fn acceleration(
         });
     }
     Ok(ExcitationChunk {
+        gps: None,
         t_s,
         road: Road::Acceleration { channels },
     })
@@ -206,6 +268,7 @@ mod tests {
                 },
             ] {
                 let chunk = ExcitationChunk {
+                    gps: None,
                     t_s: t_s.clone(),
                     road,
                 };
@@ -219,5 +282,57 @@ mod tests {
                 assert_eq!(a, chunk);
             }
         }
+    }
+
+    fn gps_chunk(lat_deg: Vec<f64>, speed: bool) -> ExcitationChunk {
+        let n = lat_deg.len();
+        ExcitationChunk {
+            t_s: (0..n).map(|i| i as f64 * 1e-2).collect(),
+            road: Road::Acceleration {
+                channels: vec![AccelChannel {
+                    mass: "seat".into(),
+                    acc_m_s2: vec![9.81; n],
+                }],
+            },
+            gps: Some(Gps {
+                lat_deg,
+                lon_deg: (0..n).map(|i| 8.5 + i as f64 * 1e-5).collect(),
+                speed_m_s: speed.then(|| vec![1.2; n]),
+            }),
+        }
+    }
+
+    /// GPS travels with the chunk, NaN (no fix) included; a latitude out of range, or a
+    /// latitude without its longitude, is refused naming the column.
+    #[test]
+    fn gps_columns_round_trip_and_are_checked() {
+        for speed in [false, true] {
+            let chunk = gps_chunk(vec![f64::NAN, 47.0, 47.1, f64::NAN], speed);
+            let back = decode_excitation(&encode_excitation(&chunk).unwrap()).unwrap();
+            let (a, b) = (chunk.gps.unwrap(), back.gps.unwrap());
+            assert_eq!(a.speed_m_s, b.speed_m_s);
+            for (x, y) in a
+                .lat_deg
+                .iter()
+                .zip(&b.lat_deg)
+                .chain(a.lon_deg.iter().zip(&b.lon_deg))
+            {
+                assert_eq!(x.to_bits(), y.to_bits());
+            }
+        }
+        let bad = encode_excitation(&gps_chunk(vec![47.0, 91.0], false)).unwrap();
+        let e = decode_excitation(&bad).unwrap_err();
+        assert!(
+            matches!(&e, WireError::GpsOutOfRange { column, row: 1, .. } if column == "lat_deg"),
+            "{e}"
+        );
+        let bytes = ipc::encode_f64_columns(&[
+            ("t_s", &[0.0, 0.01][..]),
+            ("seat_acc_m_s2", &[9.8, 9.8][..]),
+            ("lat_deg", &[47.0, 47.0][..]),
+        ])
+        .unwrap();
+        let e = decode_excitation(&bytes).unwrap_err();
+        assert!(e.to_string().contains("lon_deg"), "{e}");
     }
 }

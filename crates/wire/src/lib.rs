@@ -15,6 +15,7 @@
 //! let chunk = ExcitationChunk {
 //!     t_s: vec![0.0, 0.001],
 //!     road: Road::FrontRear { front_m: vec![0.0, 1e-3], rear_m: vec![0.0, 0.0] },
+//!     gps: None,
 //! };
 //! let bytes = encode_excitation(&chunk).unwrap();
 //! assert_eq!(decode_excitation(&bytes).unwrap(), chunk);
@@ -34,8 +35,9 @@ pub use error::WireError;
 pub use excitation::{decode_excitation, encode_excitation};
 pub use response::{decode_response, encode_response, end_of_stream_response};
 pub use stream::{
-    ACC_G_SUFFIX, ACC_M_S2_SUFFIX, AccelChannel, AccelUnit, ExcitationChunk, InvalidName,
-    ROAD_COLUMNS, Road, STANDARD_GRAVITY_M_S2, StreamId, parse_acc_column,
+    ACC_G_SUFFIX, ACC_M_S2_SUFFIX, AccelChannel, AccelUnit, ExcitationChunk, GPS_LAT_COLUMN,
+    GPS_LON_COLUMN, GPS_SPEED_COLUMN, Gps, InvalidName, ROAD_COLUMNS, Road, STANDARD_GRAVITY_M_S2,
+    StreamId, parse_acc_column,
 };
 
 /// Largest accepted Arrow payload (64 MiB).

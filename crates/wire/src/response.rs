@@ -8,6 +8,7 @@ use wheelvib_solver::response::{ResponseChunk, ResponseSchema};
 
 use crate::WireError;
 use crate::ipc;
+use crate::stream::{GPS_LAT_COLUMN, GPS_LON_COLUMN, GPS_SPEED_COLUMN};
 
 /// Encodes a response chunk: one Float64 column per schema column, in table order. A
 /// column the run does not solve ([`ResponseSchema::is_solved`], an acceleration-driven
@@ -78,11 +79,17 @@ fn schema_from_names(names: &[String], solved: &[bool]) -> Result<ResponseSchema
             None => break,
         }
     }
+    let gps: Vec<String> = names
+        .iter()
+        .skip(i + 1 + measured.len())
+        .take_while(|n| [GPS_LAT_COLUMN, GPS_LON_COLUMN, GPS_SPEED_COLUMN].contains(&n.as_str()))
+        .cloned()
+        .collect();
     let plain = ResponseSchema::new(masses.clone(), links.clone());
     let is = |c: usize| solved.get(c).copied().unwrap_or(true);
     let drive = (0..masses.len()).find(|&m| is(plain.col_acc(m)) && !is(plain.col_disp(m)));
     let schema = match drive {
-        None => plain.with_measured(measured),
+        None => plain.with_measured(measured).with_gps(gps),
         Some(d) => {
             let solved_masses: Vec<bool> =
                 (0..masses.len()).map(|m| is(plain.col_disp(m))).collect();
@@ -97,6 +104,7 @@ fn schema_from_names(names: &[String], solved: &[bool]) -> Result<ResponseSchema
                 strain,
                 measured,
             )
+            .with_gps(gps)
         }
     };
     let observed: Vec<bool> = (0..names.len()).map(is).collect();
@@ -123,7 +131,8 @@ fn schema_from_names(names: &[String], solved: &[bool]) -> Result<ResponseSchema
 
 /// Decodes a response payload, rebuilding the [`ResponseSchema`] from its column names
 /// (masses from `<mass>_disp_m`, links from `<link>_rel_m`, measured channels from
-/// `measured_<mass>_acc_m_s2`) and its all-null columns (unsolved: NaN in the chunk). Zero
+/// `measured_<mass>_acc_m_s2`, GPS from `lat_deg`, `lon_deg`, `gps_speed_m_s`) and its
+/// all-null columns (unsolved: NaN in the chunk). Zero
 /// rows is end of stream.
 pub fn decode_response(bytes: &[u8]) -> Result<ResponseChunk, WireError> {
     let mut decoded = ipc::decode_payload(bytes)?;

@@ -299,6 +299,78 @@ pub struct ExcitationChunk {
     pub t_s: Vec<f64>,
     /// Excitation columns, same length as `t_s`.
     pub road: Road,
+    /// The receiver's position per sample, when the recording has GPS.
+    pub gps: Option<Gps>,
+}
+
+/// Payload column of the latitude (degrees north, WGS 84).
+pub const GPS_LAT_COLUMN: &str = "lat_deg";
+/// Payload column of the longitude (degrees east, WGS 84).
+pub const GPS_LON_COLUMN: &str = "lon_deg";
+/// Payload column of the GPS ground speed (m/s).
+pub const GPS_SPEED_COLUMN: &str = "gps_speed_m_s";
+
+/// GPS positions carried with a chunk, one per sample: the last fix at or before the
+/// sample's time. NaN where there is no fix (before the first, or a row the logger marked
+/// as none).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gps {
+    /// Latitude (degrees north, WGS 84).
+    pub lat_deg: Vec<f64>,
+    /// Longitude (degrees east, WGS 84).
+    pub lon_deg: Vec<f64>,
+    /// Ground speed (m/s), when the recording has it.
+    pub speed_m_s: Option<Vec<f64>>,
+}
+
+impl Gps {
+    /// The column names this track writes, in order: latitude, longitude, then the speed
+    /// when there is one.
+    pub fn column_names(with_speed: bool) -> Vec<String> {
+        let mut v = vec![GPS_LAT_COLUMN.to_string(), GPS_LON_COLUMN.to_string()];
+        if with_speed {
+            v.push(GPS_SPEED_COLUMN.to_string());
+        }
+        v
+    }
+
+    /// The columns in [`Gps::column_names`] order.
+    pub fn columns(&self) -> Vec<&[f64]> {
+        let mut v = vec![self.lat_deg.as_slice(), self.lon_deg.as_slice()];
+        if let Some(s) = &self.speed_m_s {
+            v.push(s);
+        }
+        v
+    }
+
+    /// An empty track with the same columns.
+    pub fn empty_like(&self) -> Self {
+        Self {
+            lat_deg: Vec::new(),
+            lon_deg: Vec::new(),
+            speed_m_s: self.speed_m_s.as_ref().map(|_| Vec::new()),
+        }
+    }
+
+    /// Appends rows `range` of `other` (a track with the same columns).
+    pub fn extend_from(&mut self, other: &Self, range: std::ops::Range<usize>) {
+        self.lat_deg
+            .extend_from_slice(&other.lat_deg[range.clone()]);
+        self.lon_deg
+            .extend_from_slice(&other.lon_deg[range.clone()]);
+        if let (Some(a), Some(b)) = (&mut self.speed_m_s, &other.speed_m_s) {
+            a.extend_from_slice(&b[range]);
+        }
+    }
+
+    /// Rows `range` of the track.
+    pub fn slice(&self, range: std::ops::Range<usize>) -> Self {
+        Self {
+            lat_deg: self.lat_deg[range.clone()].to_vec(),
+            lon_deg: self.lon_deg[range.clone()].to_vec(),
+            speed_m_s: self.speed_m_s.as_ref().map(|s| s[range].to_vec()),
+        }
+    }
 }
 
 impl ExcitationChunk {

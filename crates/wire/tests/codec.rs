@@ -47,7 +47,11 @@ fn random_chunk(rng: &mut StdRng) -> ExcitationChunk {
             speed_m_s: Some(v(rng)),
         },
     };
-    ExcitationChunk { t_s, road }
+    ExcitationChunk {
+        t_s,
+        road,
+        gps: None,
+    }
 }
 
 fn schema() -> Arc<ResponseSchema> {
@@ -92,6 +96,7 @@ fn response_round_trip_randomised() {
 #[test]
 fn end_of_stream_is_zero_rows() {
     let c = ExcitationChunk {
+        gps: None,
         t_s: vec![],
         road: Road::FrontRear {
             front_m: vec![],
@@ -188,6 +193,7 @@ fn mixed_and_duplicate_acceleration_columns_are_refused() {
         "{e}"
     );
     let none = ExcitationChunk {
+        gps: None,
         t_s: t.clone(),
         road: Road::Acceleration { channels: vec![] },
     };
@@ -196,6 +202,7 @@ fn mixed_and_duplicate_acceleration_columns_are_refused() {
         Err(WireError::NoChannels)
     ));
     let twice = ExcitationChunk {
+        gps: None,
         t_s: t.clone(),
         road: Road::Acceleration {
             channels: vec![
@@ -220,6 +227,7 @@ fn mixed_and_duplicate_acceleration_columns_are_refused() {
 #[test]
 fn acceleration_end_of_stream() {
     let c = ExcitationChunk {
+        gps: None,
         t_s: vec![0.0, 0.001],
         road: Road::Acceleration {
             channels: vec![AccelChannel {
@@ -229,6 +237,7 @@ fn acceleration_end_of_stream() {
         },
     };
     let eos = ExcitationChunk {
+        gps: None,
         t_s: vec![],
         road: c.road.empty_like(),
     };

@@ -559,6 +559,7 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
             i0 += rows;
             let y = vec![level; rows];
             let bytes = wheelvib_wire::encode_excitation(&wheelvib_wire::ExcitationChunk {
+                gps: None,
                 t_s: t,
                 road: wheelvib_wire::Road::FrontRear {
                     front_m: y.clone(),

@@ -149,6 +149,11 @@ pub(crate) struct MappedSource {
     collect_means: bool,
     quality: Option<QualityScan>,
     sensor_names: Vec<String>,
+    /// The GPS columns (latitude, longitude, then the speed if mapped).
+    gps_cols: Vec<usize>,
+    /// The fixes read since the last [`MappedSource::drain_gps`]: time and
+    /// `[lat_deg, lon_deg, speed_m_s]` (speed NaN when not mapped).
+    gps_fixes: Vec<(f64, [f64; 3])>,
 }
 
 /// The canonical channel names of a map's sensors (without the unit suffix): per sensor
@@ -285,6 +290,8 @@ impl MappedSource {
             collect_means: false,
             quality: None,
             sensor_names: map.sensors.iter().map(|s| s.name.clone()).collect(),
+            gps_cols: resolved.gps,
+            gps_fixes: Vec::new(),
         })
     }
 
@@ -329,6 +336,23 @@ impl MappedSource {
                 })
             })
             .collect()
+    }
+
+    /// True when the map names GPS columns.
+    pub fn has_gps(&self) -> bool {
+        !self.gps_cols.is_empty()
+    }
+
+    /// True when the map names a GPS speed column.
+    pub fn has_gps_speed(&self) -> bool {
+        self.gps_cols.len() == 3
+    }
+
+    /// The GPS fixes read since the last call, in time order: `(t_s, [lat_deg, lon_deg,
+    /// speed_m_s])`. Rows without a fix (an empty cell, or exactly 0, 0 as phone apps write
+    /// before the first fix) are not fixes.
+    pub fn drain_gps(&mut self) -> std::vec::Drain<'_, (f64, [f64; 3])> {
+        self.gps_fixes.drain(..)
     }
 
     /// The sensors' names, in map order.
@@ -472,6 +496,22 @@ impl MappedSource {
                     let _ = q.push_row_at(t_s, &self.raw_buf);
                 }
             }
+            if want_values
+                && !self.gps_cols.is_empty()
+                && let Some(fix) = gps_fix(
+                    &GpsRow {
+                        cols: &self.gps_cols,
+                        decimal: self.decimal,
+                        header: &self.raw_header,
+                        path,
+                        row: self.raw_rows,
+                        line,
+                    },
+                    &rec,
+                )?
+            {
+                self.gps_fixes.push((t_s, fix));
+            }
             for (col, &i) in data.iter_mut().zip(&columns.data) {
                 col.push(self.row_buf[i - 1]);
             }
@@ -481,4 +521,60 @@ impl MappedSource {
         }
         Ok(())
     }
+}
+
+/// Where a row's GPS cells are, for [`gps_fix`].
+struct GpsRow<'a> {
+    cols: &'a [usize],
+    decimal: u8,
+    header: &'a [String],
+    path: &'a Path,
+    row: u64,
+    line: Option<u64>,
+}
+
+/// The row's GPS fix, checked: `None` for a row without one (an empty latitude or
+/// longitude cell, or exactly 0, 0).
+fn gps_fix(
+    at: &GpsRow<'_>,
+    rec: &crate::logger::RecordRef<'_>,
+) -> Result<Option<[f64; 3]>, IngestError> {
+    let name = |c: usize| at.header.get(c).cloned().unwrap_or_default();
+    let mut v = [f64::NAN; 3];
+    for (k, &c) in at.cols.iter().enumerate() {
+        let raw = rec.get(c).unwrap_or_default();
+        if raw.iter().all(u8::is_ascii_whitespace) {
+            if k < 2 {
+                return Ok(None);
+            }
+            continue;
+        }
+        v[k] = parse_number(raw, at.decimal)
+            .map_err(|e| super::number::field_error(e, at.path, at.row, at.line, name(c), raw))?;
+    }
+    if v[0] == 0.0 && v[1] == 0.0 {
+        return Ok(None);
+    }
+    let bad = |k: usize, message: String| IngestError::Logger {
+        path: at.path.into(),
+        row: Some(at.row),
+        line: at.line,
+        column: Some(name(at.cols[k])),
+        message,
+    };
+    for (k, limit, what) in [
+        (0, 90.0, "a latitude lies in [-90, 90] degrees"),
+        (1, 180.0, "a longitude lies in [-180, 180] degrees"),
+    ] {
+        if v[k].is_nan() || v[k].abs() > limit {
+            return Err(bad(k, format!("GPS value {}: {what}", v[k])));
+        }
+    }
+    if v[2] < 0.0 || v[2].is_infinite() {
+        return Err(bad(
+            2,
+            format!("GPS speed {} m/s: a speed is finite and not negative", v[2]),
+        ));
+    }
+    Ok(Some(v))
 }

@@ -533,6 +533,7 @@ impl RecordingReader {
         }
         let [a, b] = data;
         Ok(Some(ExcitationChunk {
+            gps: None,
             t_s: t,
             road: self.layout.road(a, b),
         }))

@@ -76,7 +76,7 @@ impl StreamProcessor {
             } else {
                 self.release()?
             };
-            self.accept_driven(&chunk.t_s, values);
+            self.accept_driven(&chunk.t_s, values, chunk.gps.as_ref());
             out.extend(self.drain(false)?);
             return Ok(out);
         }
@@ -103,7 +103,8 @@ impl StreamProcessor {
                 method: d.offset.method(),
             });
         }
-        d.held.push(Held::Chunk(chunk.t_s.clone(), values));
+        d.held
+            .push(Held::Chunk(chunk.t_s.clone(), values, chunk.gps.clone()));
         let rest_over = matches!(d.offset, OffsetConfig::Rest { to_s, .. }
             if chunk.t_s.last().is_some_and(|t| *t >= to_s));
         if rest_over {
@@ -132,8 +133,8 @@ impl StreamProcessor {
         let mut out = Vec::new();
         for h in held {
             match h {
-                Held::Chunk(t, values) => {
-                    self.accept_driven(&t, values);
+                Held::Chunk(t, values, gps) => {
+                    self.accept_driven(&t, values, gps.as_ref());
                     out.extend(self.drain(false)?);
                 }
                 Held::Alarm(a) => {
@@ -145,7 +146,12 @@ impl StreamProcessor {
         Ok(out)
     }
 
-    pub(super) fn accept_driven(&mut self, t_s: &[f64], mut values: Vec<Vec<f64>>) {
+    pub(super) fn accept_driven(
+        &mut self,
+        t_s: &[f64],
+        mut values: Vec<Vec<f64>>,
+        gps: Option<&Gps>,
+    ) {
         let Some(d) = self.driven.as_ref() else {
             return;
         };
@@ -159,6 +165,6 @@ impl StreamProcessor {
         }
         let drive = values.remove(d.drive_ch);
         let zeros = vec![0.0; t_s.len()];
-        self.accept(t_s, drive, zeros, values);
+        self.accept(t_s, drive, zeros, values, gps);
     }
 }

@@ -33,6 +33,7 @@ fn channels(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 
 fn chunk(t: &[f64], seat: &[f64], pelvis: &[f64]) -> ExcitationChunk {
     ExcitationChunk {
+        gps: None,
         t_s: t.to_vec(),
         road: Road::Acceleration {
             channels: vec![
@@ -300,6 +301,7 @@ fn wrong_inputs_are_refused_by_name() {
     // stage; a channel of no mass.
     let (t, s, pl) = channels(10);
     let only_pelvis = ExcitationChunk {
+        gps: None,
         t_s: t.clone(),
         road: Road::Acceleration {
             channels: vec![AccelChannel {
@@ -313,6 +315,7 @@ fn wrong_inputs_are_refused_by_name() {
     let e = p.push(&only_pelvis).unwrap_err();
     assert!(e.to_string().contains("seat_acc_m_s2"), "{e}");
     let road = ExcitationChunk {
+        gps: None,
         t_s: t.clone(),
         road: Road::FrontRear {
             front_m: s.clone(),
@@ -329,6 +332,7 @@ fn wrong_inputs_are_refused_by_name() {
     let e = p.push(&chunk(&t, &s, &pl)).unwrap_err();
     assert!(e.to_string().contains("--drive"), "{e}");
     let wheel = ExcitationChunk {
+        gps: None,
         t_s: t,
         road: Road::Acceleration {
             channels: vec![
@@ -418,6 +422,7 @@ fn horizontal_channels_raise_the_directives_alarm_on_k_aw() {
     let z: Vec<f64> = t.iter().map(|t| 9.81 + 0.05 * (TAU_2 * t).sin()).collect();
     let x: Vec<f64> = t.iter().map(|t| 0.8 * (TAU_2 * 1.5 * t).sin()).collect();
     let chunk = ExcitationChunk {
+        gps: None,
         t_s: t.clone(),
         road: Road::Acceleration {
             channels: vec![

@@ -360,6 +360,9 @@ impl Table {
                 match b {
                     ColBuf::F64(v) => v.extend_from_slice(&c[at..at + take]),
                     ColBuf::Null(len) => *len += take,
+                    ColBuf::OptF64(v) => {
+                        v.extend(c[at..at + take].iter().map(|x| (!x.is_nan()).then_some(*x)))
+                    }
                     _ => {}
                 }
             }
