@@ -133,7 +133,7 @@ impl Heartbeats {
                 .recv_timeout(Duration::from_secs(300))
                 .unwrap()
                 .expect("a heartbeat within 300 s");
-            if wheelvib_ingest::recovery::decode_heartbeat(s.payload()).is_some_and(|n| n >= sn) {
+            if wheelvib_net::recovery::decode_heartbeat(s.payload()).is_some_and(|n| n >= sn) {
                 return;
             }
         }
@@ -591,7 +591,7 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
                     .unwrap();
                 c.insert_json5(
                     "transport/link/tx/queue/congestion_control/block/wait_before_close",
-                    &wheelvib_ingest::live::CACHED_BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+                    &wheelvib_net::CACHED_BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
                 )
                 .unwrap();
                 c
@@ -630,7 +630,7 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
                     chunk_rows: CHUNK_ROWS,
                     wait_for_subscriber: Some(Duration::from_secs(600)),
                     wait_for_ack: Some(Duration::from_secs(600)),
-                    cache: Some(wheelvib_ingest::CacheOptions::default()),
+                    cache: Some(wheelvib_net::CacheOptions::default()),
                 };
                 let items = chunks.iter().enumerate().map(move |(i, c)| {
                     if i == 10 {

@@ -599,9 +599,9 @@ fn replay_of_an_acceleration_file_publishes_its_resampled_grid() {
         .build()
         .unwrap();
     let (got, stats) = rt.block_on(async {
-        let session = wheelvib_ingest::open_session(&wheelvib_ingest::ZenohSettings {
+        let session = wheelvib_net::open_session(&wheelvib_net::ZenohSettings {
             listen: vec![ep.clone()],
-            ..wheelvib_ingest::ZenohSettings::default()
+            ..wheelvib_net::ZenohSettings::default()
         })
         .await
         .unwrap();
@@ -610,7 +610,7 @@ fn replay_of_an_acceleration_file_publishes_its_resampled_grid() {
             &session,
             "wheelvib/*/*/excitation",
             tx,
-            wheelvib_ingest::OrderConfig::default(),
+            wheelvib_net::OrderConfig::default(),
         )
         .await
         .unwrap();

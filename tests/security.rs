@@ -817,7 +817,7 @@ fn a_router_with_the_documented_acl_still_recovers_a_stream_across_a_restart() {
             .recv_timeout(Duration::from_secs(300))
             .unwrap()
             .expect("a heartbeat within 300 s");
-        if wheelvib_ingest::recovery::decode_heartbeat(s.payload()).is_some_and(|n| n >= sn) {
+        if wheelvib_net::recovery::decode_heartbeat(s.payload()).is_some_and(|n| n >= sn) {
             return;
         }
     };

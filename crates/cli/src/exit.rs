@@ -67,6 +67,12 @@ impl Classified for wheelvib_ingest::IngestError {
     }
 }
 
+impl Classified for wheelvib_net::NetError {
+    fn is_bad_input(&self) -> bool {
+        wheelvib_net::NetError::is_bad_input(self)
+    }
+}
+
 impl Classified for wheelvib_analytics::AnalyticsError {
     fn is_bad_input(&self) -> bool {
         wheelvib_analytics::AnalyticsError::is_bad_input(self)

@@ -78,8 +78,52 @@ fn tune_malloc() {
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
 fn tune_malloc() {}
 
+/// The process's tracing subscriber, installed once here (libraries never install one or
+/// print): the libraries' warnings (target `wheelvib`, one `wheelvib: …` line each on
+/// stderr), the Zenoh layer's refusal log (TLS handshakes and access-control denials zenoh
+/// reports only through `tracing`, one line per kind, counted for the exit summary), and
+/// zenoh's own log on stderr when `RUST_LOG` is set.
+fn install_logging() {
+    use tracing_subscriber::Layer as _;
+    use tracing_subscriber::layer::SubscriberExt as _;
+    let refusals = wheelvib_net::security::refusal_layer(|line| eprintln!("wheelvib: {line}"));
+    let warnings = WarningLine.with_filter(tracing_subscriber::filter::filter_fn(|m| {
+        m.target() == "wheelvib" && *m.level() <= tracing::Level::WARN
+    }));
+    let env = std::env::var_os("RUST_LOG").is_some().then(|| {
+        tracing_subscriber::fmt::layer()
+            .with_writer(std::io::stderr)
+            .with_filter(tracing_subscriber::EnvFilter::from_default_env())
+    });
+    let subscriber = tracing_subscriber::registry()
+        .with(refusals)
+        .with(warnings)
+        .with(env);
+    let _ = tracing::subscriber::set_global_default(subscriber);
+}
+
+/// Prints a library's warning event as `wheelvib: <message>` on stderr.
+struct WarningLine;
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for WarningLine {
+    fn on_event(&self, event: &tracing::Event<'_>, _: tracing_subscriber::layer::Context<'_, S>) {
+        struct Message(String);
+        impl tracing::field::Visit for Message {
+            fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+                if field.name() == "message" {
+                    self.0 = format!("{value:?}");
+                }
+            }
+        }
+        let mut m = Message(String::new());
+        event.record(&mut m);
+        eprintln!("wheelvib: {}", m.0);
+    }
+}
+
 fn main() -> std::process::ExitCode {
     tune_malloc();
+    install_logging();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(a) => cmd::run::run(a),

@@ -7,7 +7,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use wheelvib_ingest::{OrderConfig, Ordered, StreamOrder};
+use wheelvib_net::{OrderConfig, Ordered, StreamOrder};
 use wheelvib_wire::{ExcitationChunk, Road, decode_excitation, encode_excitation};
 
 fn payloads(rows: usize, chunks: usize) -> Vec<Vec<u8>> {

@@ -335,36 +335,13 @@ pub enum IngestError {
         #[source]
         source: polars::error::PolarsError,
     },
-    /// Invalid Zenoh settings.
-    #[error("invalid Zenoh setting `{key}`: {source}")]
-    Config {
-        /// Setting.
-        key: String,
-        /// Cause.
-        #[source]
-        source: zenoh::Error,
-    },
-    /// A plaintext endpoint beyond loopback without `allow_plaintext`.
-    #[error(
-        "plaintext {list} endpoint `{endpoint}` is not a loopback address: anyone on that network could read and forge the data. To encrypt and authenticate it, {how}; to send it unencrypted anyway, pass --allow-plaintext (allow_plaintext = true in [zenoh])"
-    )]
-    Plaintext {
-        /// The endpoint as given.
-        endpoint: String,
-        /// `listen` or `connect`.
-        list: &'static str,
-        /// How to enable TLS.
-        how: &'static str,
-    },
-    /// Invalid TLS or access-control settings (a missing or unreadable certificate, ...).
-    #[error("`{key}`: {message}")]
-    Security {
-        /// Setting (e.g. `zenoh.tls.cert`).
-        key: String,
-        /// What is wrong, naming the file when there is one.
-        message: String,
-    },
+    /// The shared Zenoh layer: bad settings (TLS, plaintext, access control) or a session
+    /// that would not open.
+    #[cfg(feature = "live")]
+    #[error(transparent)]
+    Net(#[from] wheelvib_net::NetError),
     /// A Zenoh operation failed.
+    #[cfg(feature = "live")]
     #[error("Zenoh {what} failed: {source}")]
     Zenoh {
         /// The operation.
@@ -415,13 +392,17 @@ pub enum IngestError {
 impl IngestError {
     /// True when the error is the input's fault (bad file, bad setting), i.e. exit code 2.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(
-            self,
-            IngestError::Zenoh { .. }
-                | IngestError::NoSubscriber { .. }
-                | IngestError::NoAck { .. }
-                | IngestError::Wire(_)
-                | IngestError::Spool { .. }
-        ) && !matches!(self, IngestError::Io { source, .. } if source.kind() != std::io::ErrorKind::NotFound)
+        match self {
+            #[cfg(feature = "live")]
+            IngestError::Zenoh { .. } => false,
+            #[cfg(feature = "live")]
+            IngestError::Net(e) => e.is_bad_input(),
+            IngestError::NoSubscriber { .. }
+            | IngestError::NoAck { .. }
+            | IngestError::Wire(_)
+            | IngestError::Spool { .. } => false,
+            IngestError::Io { source, .. } => source.kind() == std::io::ErrorKind::NotFound,
+            _ => true,
+        }
     }
 }

@@ -9,12 +9,8 @@
 //! - [`accel`]: acceleration recordings (accelerometers at masses), resampled onto a
 //!   uniform grid by [`resample`] ([`open_accel`], [`validate_accel`]); [`offset`]: the one
 //!   definition of a channel's mean.
-//! - [`live`]: Zenoh settings, the live subscriber ([`subscribe_excitation`]) and
-//!   [`replay`].
-//! - [`security`]: TLS settings, the plaintext rule, access control, the refusal log.
-//! - [`order`]: per-stream ordering, duplicates and gaps ([`StreamOrder`]), pure.
-//! - [`recovery`]: lossless live streams across network faults: the publisher's bounded
-//!   cache ([`CacheOptions`]) and the subscriber's recovery of missed chunks.
+//! - [`live`]: the live excitation subscriber ([`subscribe_excitation`]) and [`replay`],
+//!   built on `wheelvib-net` (sessions, TLS, ordering and recovery).
 //! - [`spool`]: a recording validated and encoded once, for [`replay`] ([`Spool`]).
 //! - [`synth`]: synthetic road excitations (`wheelvib synth`), pure; [`writer`] writes them.
 //!
@@ -27,16 +23,14 @@ pub mod accel;
 mod error;
 pub mod inspect;
 pub mod layouts;
+#[cfg(feature = "live")]
 pub mod live;
 pub mod logger;
 pub mod map;
 pub mod offset;
-pub mod order;
 pub mod quality;
 pub mod reader;
-pub mod recovery;
 pub mod resample;
-pub mod security;
 pub mod spool;
 pub mod synth;
 pub mod writer;
@@ -46,19 +40,17 @@ pub use accel::{
     SourceTiming, open_accel, open_accel_timed, scan_timing, validate_accel,
 };
 pub use error::IngestError;
+#[cfg(feature = "live")]
 pub use live::{
-    IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, ZenohMode,
-    ZenohSettings, open_cached_publisher_session, open_session, replay, replay_chunks,
-    replay_prepared, replay_spool, subscribe_excitation, zenoh_config,
+    IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, replay,
+    replay_chunks, replay_prepared, replay_spool, subscribe_excitation,
 };
 pub use map::{MapSensor, MapTime, MapUnit, Orientation, RecordingMap};
 pub use offset::{MeanAccumulator, record_mean};
-pub use order::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
 pub use reader::{
     GapInfo, Layout, READ_CHUNK_ROWS, ReadOptions, RecordingKind, RecordingMeta, RecordingReader,
     RecordingSummary, detect, detect_with, open, open_with, validate, validate_with,
 };
-pub use recovery::CacheOptions;
 pub use spool::{Prepared, Spool, SpoolChunks, SpoolSummary, SpooledChunk};
 pub use writer::{write_columns, write_recording};
 

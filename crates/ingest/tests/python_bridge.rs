@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use wheelvib_ingest::*;
+use wheelvib_net::{OrderConfig, ZenohSettings, open_session};
 use wheelvib_wire::{ExcitationChunk, Road, decode_excitation};
 
 fn repo() -> PathBuf {

@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use wheelvib_exposure::AlarmConfig;
-use wheelvib_ingest::{Speed, ZenohSettings};
+use wheelvib_ingest::Speed;
+use wheelvib_net::ZenohSettings;
 use wheelvib_sink::{Decimation, DecimationMode, ParquetCompression, ParquetOptions, TableSet};
 
 use crate::PipelineError;
@@ -197,10 +198,10 @@ fn default_reorder() -> usize {
     16
 }
 fn default_recovery_window_s() -> f64 {
-    wheelvib_ingest::recovery::DEFAULT_RECOVERY_WINDOW.as_secs_f64()
+    wheelvib_net::recovery::DEFAULT_RECOVERY_WINDOW.as_secs_f64()
 }
 fn default_recovery_query_timeout_s() -> f64 {
-    wheelvib_ingest::recovery::DEFAULT_QUERY_TIMEOUT.as_secs_f64()
+    wheelvib_net::recovery::DEFAULT_QUERY_TIMEOUT.as_secs_f64()
 }
 
 /// `[model]`
@@ -784,14 +785,14 @@ impl RouterFile {
         let mut file: RouterFile =
             toml::from_str(&text).map_err(|e| bad(e.message().to_string()))?;
         if file.zenoh.mode != ZenohSettings::default().mode
-            && file.zenoh.mode != wheelvib_ingest::ZenohMode::Router
+            && file.zenoh.mode != wheelvib_net::ZenohMode::Router
         {
             return Err(bad(format!(
                 "zenoh.mode must be \"router\" in a router file, got {:?}",
                 file.zenoh.mode
             )));
         }
-        file.zenoh.mode = wheelvib_ingest::ZenohMode::Router;
+        file.zenoh.mode = wheelvib_net::ZenohMode::Router;
         if let Some(tls) = file.zenoh.tls.as_mut() {
             tls.resolve(path.parent().unwrap_or_else(|| Path::new(".")));
         }
@@ -960,7 +961,7 @@ subjects = ["chair-c1"]
         )
         .unwrap();
         let r = RouterFile::load(&path).unwrap();
-        assert_eq!(r.zenoh.mode, wheelvib_ingest::ZenohMode::Router);
+        assert_eq!(r.zenoh.mode, wheelvib_net::ZenohMode::Router);
         assert_eq!(
             r.zenoh.tls.unwrap().root_ca.unwrap(),
             dir.path().join("ca.pem")

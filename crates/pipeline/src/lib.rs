@@ -86,6 +86,9 @@ pub enum PipelineError {
     /// Reading or receiving input failed.
     #[error(transparent)]
     Ingest(#[from] wheelvib_ingest::IngestError),
+    /// The Zenoh layer: bad settings, or a session that would not open.
+    #[error(transparent)]
+    Net(#[from] wheelvib_net::NetError),
     /// A sink failed.
     #[error(transparent)]
     Sink(#[from] wheelvib_sink::SinkError),
@@ -263,6 +266,7 @@ impl PipelineError {
             | PipelineError::RateTooLow { .. }
             | PipelineError::NoSpeed => true,
             PipelineError::Ingest(e) => e.is_bad_input(),
+            PipelineError::Net(e) => e.is_bad_input(),
             PipelineError::Sink(_)
             | PipelineError::SinkStopped { .. }
             | PipelineError::ShutdownTimeout { .. }

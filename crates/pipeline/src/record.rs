@@ -10,7 +10,7 @@ use std::future::Future;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use wheelvib_ingest::ZenohSettings;
+use wheelvib_net::ZenohSettings;
 use wheelvib_sink::{Sink, StreamInfo};
 use wheelvib_wire::StreamId;
 use zenoh::handlers::FifoChannel;
@@ -35,7 +35,7 @@ pub async fn record(
     shutdown: impl Future<Output = ()> + Send,
     on_ready: impl FnOnce(),
 ) -> Result<RunSummary, PipelineError> {
-    let session = wheelvib_ingest::open_session(zenoh_cfg).await?;
+    let session = wheelvib_net::open_session(zenoh_cfg).await?;
     // The solver nodes raise the alarms; the dashboard draws the default levels.
     let mut fan = build_sinks(sinks, &wheelvib_exposure::AlarmConfig::default(), None)?;
     let z = |e: zenoh::Error| PipelineError::Zenoh(e.to_string());
@@ -216,38 +216,4 @@ pub async fn record(
         warnings,
         ingest: Vec::new(),
     })
-}
-
-/// `wheelvib router`: a Zenoh router joining nodes on several hosts, until `shutdown`.
-pub async fn router(
-    listen: Vec<String>,
-    shutdown: impl Future<Output = ()>,
-    on_ready: impl FnOnce(),
-) -> Result<(), PipelineError> {
-    let cfg = ZenohSettings {
-        mode: wheelvib_ingest::ZenohMode::Router,
-        listen,
-        connect: vec![],
-        multicast_scouting: false,
-        ..ZenohSettings::default()
-    };
-    router_with(&cfg, shutdown, on_ready).await
-}
-
-/// Like [`router`], with full session settings (TLS, access control); the mode is set to
-/// `router`.
-pub async fn router_with(
-    settings: &ZenohSettings,
-    shutdown: impl Future<Output = ()>,
-    on_ready: impl FnOnce(),
-) -> Result<(), PipelineError> {
-    let cfg = ZenohSettings {
-        mode: wheelvib_ingest::ZenohMode::Router,
-        ..settings.clone()
-    };
-    let session = wheelvib_ingest::open_session(&cfg).await?;
-    on_ready();
-    shutdown.await;
-    let _ = session.close().await;
-    Ok(())
 }

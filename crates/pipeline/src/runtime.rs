@@ -24,8 +24,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use tokio::sync::{Notify, mpsc};
 use wheelvib_exposure::{Alarm, AlarmConfig, AlarmLevel};
-use wheelvib_ingest::{IngestEvent, OrderConfig, ReplayOptions};
+use wheelvib_ingest::{IngestEvent, ReplayOptions};
 use wheelvib_model::Model;
+use wheelvib_net::OrderConfig;
 use wheelvib_sink::{
     FanOut, OnError, ParquetSink, RerunOptions, RerunSink, Sink, StreamInfo, ZenohOptions,
     ZenohSink,
@@ -121,7 +122,7 @@ pub struct RunSummary {
     pub warnings: Vec<String>,
     /// What the live subscription counted per stream: chunks received, duplicates dropped,
     /// chunks reordered or refused, gaps, end markers.
-    pub ingest: Vec<(StreamId, wheelvib_ingest::StreamCounters)>,
+    pub ingest: Vec<(StreamId, wheelvib_net::StreamCounters)>,
 }
 
 /// The stage settings of a pipeline (`run` and `simulate` alike).
@@ -196,7 +197,7 @@ pub async fn run(
     // Probe the model and stage settings once, so a bad location fails before any I/O.
     StreamProcessor::new(model.clone(), stage.clone())?;
 
-    let session = wheelvib_ingest::open_session(&p.zenoh).await?;
+    let session = wheelvib_net::open_session(&p.zenoh).await?;
     let sinks = build_sink_list(&p.sinks, &p.alarms, Some(&session))?;
     let exit_on_eos = p.exit_on_eos || replay.is_some();
     let expect_streams = p.expect_streams;
@@ -313,7 +314,7 @@ pub async fn run(
         }
     }
     // Stop intake, then let the solver and sink threads drain and flush.
-    let mut ingest: BTreeMap<StreamId, wheelvib_ingest::StreamCounters> = BTreeMap::new();
+    let mut ingest: BTreeMap<StreamId, wheelvib_net::StreamCounters> = BTreeMap::new();
     for s in &subs {
         ingest.extend(s.stats().per_stream());
     }

@@ -5,8 +5,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use wheelvib_exposure::{Alarm, AlarmLevel};
-use wheelvib_ingest::{AccelReadOptions, MinRate, Ordered, StreamOrder};
+use wheelvib_ingest::{AccelReadOptions, MinRate};
 use wheelvib_model::Model;
+use wheelvib_net::{Ordered, StreamOrder};
 use wheelvib_sink::{Sink, StreamInfo};
 use wheelvib_wire::StreamId;
 
@@ -329,7 +330,7 @@ pub fn simulate_stream(
             // the first chunk (which fixes the stream's channels).
             let mut quality = input_quality_alarms(&summary);
             // Gaps become `input_gap` alarms exactly as the live path raises them.
-            let mut order = StreamOrder::new(wheelvib_ingest::OrderConfig::default());
+            let mut order = StreamOrder::new(wheelvib_net::OrderConfig::default());
             let items = reader.flat_map(move |c| match c {
                 Ok(chunk) => {
                     let mut v: Vec<_> = order.push(chunk).into_iter().map(Ok).collect();

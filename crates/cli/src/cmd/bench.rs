@@ -274,18 +274,18 @@ fn pipeline_bench(
     ));
     let started = rt.block_on(async {
         ready_rx.await.context("pipeline did not start")?;
-        let mut settings = wheelvib_ingest::ZenohSettings {
-            mode: wheelvib_ingest::ZenohMode::Peer,
+        let mut settings = wheelvib_net::ZenohSettings {
+            mode: wheelvib_net::ZenohMode::Peer,
             listen: vec![],
             connect: vec![endpoint.clone()],
             multicast_scouting: false,
-            ..wheelvib_ingest::ZenohSettings::default()
+            ..wheelvib_net::ZenohSettings::default()
         };
         tls.apply(&mut settings);
         // One session per chair, as separate chairs would be.
         let mut sessions = Vec::new();
         for _ in 0..streams {
-            sessions.push(wheelvib_ingest::open_session(&settings).await?);
+            sessions.push(wheelvib_net::open_session(&settings).await?);
         }
         // The recording is read and parsed before the clock starts: the chairs are other
         // machines, so their file parsing is not this pipeline's work. Publishing (Arrow IPC
@@ -520,14 +520,14 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
         },
     ));
     rt.block_on(ready_rx).context("pipeline did not start")?;
-    let settings = wheelvib_ingest::ZenohSettings {
-        mode: wheelvib_ingest::ZenohMode::Peer,
+    let settings = wheelvib_net::ZenohSettings {
+        mode: wheelvib_net::ZenohMode::Peer,
         listen: vec![],
         connect: vec![endpoint],
         multicast_scouting: false,
-        ..wheelvib_ingest::ZenohSettings::default()
+        ..wheelvib_net::ZenohSettings::default()
     };
-    let session = rt.block_on(wheelvib_ingest::open_session(&settings))?;
+    let session = rt.block_on(wheelvib_net::open_session(&settings))?;
     let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
     let alarms = session
         .declare_subscriber("wheelvib/latency/0/alarm")

@@ -259,7 +259,7 @@ pub struct TlsArgs {
 
 impl TlsArgs {
     /// Applies the flags over a file's `[zenoh]` settings.
-    pub fn apply(&self, z: &mut wheelvib_ingest::ZenohSettings) {
+    pub fn apply(&self, z: &mut wheelvib_net::ZenohSettings) {
         if self.tls_ca.is_some() || self.tls_cert.is_some() || self.tls_key.is_some() {
             let tls = z.tls.get_or_insert_with(Default::default);
             if let Some(p) = &self.tls_ca {
@@ -278,13 +278,13 @@ impl TlsArgs {
 
 /// Checks the Zenoh settings (plaintext rule, certificates, access control) before anything
 /// is opened or bound: a refusal exits 2.
-pub fn check_zenoh(z: &wheelvib_ingest::ZenohSettings) -> anyhow::Result<()> {
-    wheelvib_ingest::security::check(z).map_err(crate::exit::bad_input)
+pub fn check_zenoh(z: &wheelvib_net::ZenohSettings) -> anyhow::Result<()> {
+    wheelvib_net::security::check(z).map_err(crate::exit::bad_input)
 }
 
 /// Prints what zenoh refused in this process (TLS handshakes, access control), if anything.
 pub fn report_refusals() {
-    let r = wheelvib_ingest::security::refusals();
+    let r = wheelvib_net::security::refusals();
     if let Some(summary) = r.summary() {
         eprintln!("security: {summary}");
         for (what, n) in &r.details {

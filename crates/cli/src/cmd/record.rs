@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
 use clap::Args;
-use wheelvib_ingest::ZenohSettings;
+use wheelvib_net::ZenohSettings;
 use wheelvib_pipeline::config::SinksConfig;
 use wheelvib_pipeline::runtime::RunStats;
 
@@ -36,7 +36,7 @@ pub struct RecordArgs {
     pub listen: Vec<String>,
     /// Zenoh mode: peer or client.
     #[arg(long, default_value = "peer")]
-    pub mode: wheelvib_ingest::ZenohMode,
+    pub mode: wheelvib_net::ZenohMode,
     /// Exit once every stream seen has ended.
     #[arg(long)]
     pub exit_on_eos: bool,

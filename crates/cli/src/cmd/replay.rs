@@ -5,12 +5,13 @@ use std::time::Duration;
 
 use clap::Args;
 
-use wheelvib_ingest::live::DEFAULT_LISTEN;
 use wheelvib_ingest::{
-    AccelReadOptions, AccelReader, AccelSummary, CacheOptions, IngestError, Prepared, ReadOptions,
-    RecordingKind, ReplayOptions, Speed, Spool, ZenohSettings, detect_with, open_accel_timed,
-    open_cached_publisher_session, open_session, open_with, replay_chunks, replay_prepared,
-    replay_spool, scan_timing, validate_accel,
+    AccelReadOptions, AccelReader, AccelSummary, IngestError, Prepared, ReadOptions, RecordingKind,
+    ReplayOptions, Speed, Spool, detect_with, open_accel_timed, open_with, replay_chunks,
+    replay_prepared, replay_spool, scan_timing, validate_accel,
+};
+use wheelvib_net::{
+    CacheOptions, DEFAULT_LISTEN, ZenohSettings, open_cached_publisher_session, open_session,
 };
 use wheelvib_wire::StreamId;
 
@@ -76,10 +77,10 @@ pub struct ReplayArgs {
     pub tls: TlsArgs,
     /// Seconds of recent data kept for subscribers to recover after a network fault
     /// (0 = no cache: a plain publisher).
-    #[arg(long, default_value_t = wheelvib_ingest::recovery::DEFAULT_CACHE_S)]
+    #[arg(long, default_value_t = wheelvib_net::recovery::DEFAULT_CACHE_S)]
     pub cache_s: f64,
     /// At most this many MiB of payload kept in that cache (whichever limit comes first).
-    #[arg(long, default_value_t = (wheelvib_ingest::recovery::DEFAULT_CACHE_BYTES >> 20) as f64)]
+    #[arg(long, default_value_t = (wheelvib_net::recovery::DEFAULT_CACHE_BYTES >> 20) as f64)]
     pub cache_mib: f64,
 }
 

@@ -297,12 +297,12 @@ fn run_case(
     p.source.chair = Some(case.chair.clone());
     p.source.speed = wheelvib_ingest::Speed::Max;
     // The process's own peer, talking only to itself: no TLS, no access control, no router.
-    p.zenoh = wheelvib_ingest::ZenohSettings {
-        mode: wheelvib_ingest::ZenohMode::Peer,
+    p.zenoh = wheelvib_net::ZenohSettings {
+        mode: wheelvib_net::ZenohMode::Peer,
         listen: vec!["tcp/127.0.0.1:0".into()],
         connect: Vec::new(),
         multicast_scouting: false,
-        ..wheelvib_ingest::ZenohSettings::default()
+        ..wheelvib_net::ZenohSettings::default()
     };
     p.sinks.parquet_dir = Some(out_dir.to_path_buf());
     p.sinks.rrd = None;

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use wheelvib_ingest::ZenohSettings;
+use wheelvib_net::ZenohSettings;
 use wheelvib_pipeline::config::RouterFile;
 
 use crate::cmd::common::{TlsArgs, check_zenoh, classify, report_refusals, shutdown_signal_saying};
@@ -39,7 +39,7 @@ pub fn run(a: RouterArgs) -> anyhow::Result<()> {
             ..ZenohSettings::default()
         },
     };
-    settings.mode = wheelvib_ingest::ZenohMode::Router;
+    settings.mode = wheelvib_net::ZenohMode::Router;
     if !a.listen.is_empty() {
         settings.listen = a.listen.clone();
     }
@@ -57,7 +57,7 @@ pub fn run(a: RouterArgs) -> anyhow::Result<()> {
         .as_ref()
         .is_some_and(|acl| acl.enabled);
     let result = rt
-        .block_on(wheelvib_pipeline::record::router_with(
+        .block_on(wheelvib_net::router::router_with(
             &settings,
             shutdown_signal_saying(Some(
                 "stopping the router: its sessions close (Ctrl-C again to exit at once)",

@@ -38,7 +38,7 @@ pub struct RunArgs {
     pub connect: Vec<String>,
     /// Zenoh mode: peer, client or router.
     #[arg(long)]
-    pub mode: Option<wheelvib_ingest::ZenohMode>,
+    pub mode: Option<wheelvib_net::ZenohMode>,
     /// Parquet output folder (overrides the file).
     #[arg(long)]
     pub out: Option<PathBuf>,

@@ -11,8 +11,8 @@ use wheelvib_wire::{ExcitationChunk, StreamId, decode_excitation};
 use zenoh::session::EntityGlobalId;
 
 use crate::IngestError;
-use crate::order::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
-use crate::recovery::Recovery;
+use wheelvib_net::recovery::Recovery;
+use wheelvib_net::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
 
 /// What the live subscriber hands the pipeline.
 #[derive(Debug, Clone, PartialEq)]
@@ -129,7 +129,7 @@ pub const STOP_POLL: Duration = Duration::from_millis(50);
 /// sent while the route was down are recovered from its cache, in order, before the chunks
 /// behind them are released: a subscriber on the publishers' heartbeats
 /// (`<key_expr>/@adv/pub/**`) and queries to their caches, retried until the window runs
-/// out ([`crate::recovery::Recovery`]). Chunks from plain publishers pass straight through.
+/// out ([`wheelvib_net::recovery::Recovery`]). Chunks from plain publishers pass straight through.
 /// With `None`, a plain subscriber.
 ///
 /// The samples are decoded and forwarded on a thread of their own (`wheelvib-ingest`), not
@@ -172,7 +172,7 @@ pub async fn subscribe_excitation(
                 .await
                 .map_err(zerr("heartbeat subscriber declaration"))?;
             let settings =
-                crate::recovery::RecoverySettings::new(window, cfg.recovery_query_timeout);
+                wheelvib_net::recovery::RecoverySettings::new(window, cfg.recovery_query_timeout);
             Some((heartbeats, settings))
         }
     };
@@ -266,7 +266,7 @@ pub(super) enum Item {
 }
 
 /// What the ingest thread carries out: a chunk to order, or a recovery step.
-type RecoveryStep = crate::recovery::Step<EntityGlobalId, zenoh::sample::Sample>;
+type RecoveryStep = wheelvib_net::recovery::Step<EntityGlobalId, zenoh::sample::Sample>;
 
 /// The recovery queries in flight. A query's replies go through the ingest queue like any
 /// sample; when the query ends (its callback is dropped, on whichever thread), it reports
@@ -407,7 +407,7 @@ impl Ingest {
             }
             _ => {
                 let src = source.map(|(s, _)| s);
-                vec![crate::recovery::Step::Release {
+                vec![wheelvib_net::recovery::Step::Release {
                     src: src.unwrap_or_default(),
                     sample,
                     arrival: Arrival::Live,
@@ -456,7 +456,7 @@ impl Ingest {
 
     /// Carries out one step; false when the receiver is gone (stop).
     pub(super) fn apply(&mut self, step: RecoveryStep) -> bool {
-        use crate::recovery::Step;
+        use wheelvib_net::recovery::Step;
         match step {
             Step::Release {
                 src,
@@ -528,7 +528,9 @@ impl Ingest {
                 }
                 match self.session.liveliness().declare_token(key).wait() {
                     Ok(token) => self.ended.push(token),
-                    Err(e) => eprintln!("wheelvib: cannot confirm an end of stream: {e}"),
+                    Err(e) => {
+                        tracing::warn!(target: "wheelvib", "cannot confirm an end of stream: {e}");
+                    }
                 }
             }
         }
@@ -538,9 +540,9 @@ impl Ingest {
 
 /// The publisher and sequence number a heartbeat announces.
 fn heartbeat_of(s: &zenoh::sample::Sample) -> Option<(EntityGlobalId, u32)> {
-    let (_, zid, eid) = crate::recovery::parse_adv_key(s.key_expr().as_str())?;
+    let (_, zid, eid) = wheelvib_net::recovery::parse_adv_key(s.key_expr().as_str())?;
     let zid: zenoh::config::ZenohId = zid.parse().ok()?;
-    let sn = crate::recovery::decode_heartbeat(s.payload())?;
+    let sn = wheelvib_net::recovery::decode_heartbeat(s.payload())?;
     Some((EntityGlobalId::new(zid, eid), sn))
 }
 
@@ -575,7 +577,7 @@ pub(super) fn handle_sample(
             order.count_malformed();
             let n = order.counters().malformed;
             if n == 1 || n.is_multiple_of(1000) {
-                eprintln!("wheelvib: malformed excitation payload #{n} on {key}: {e}");
+                tracing::warn!(target: "wheelvib", "malformed excitation payload #{n} on {key}: {e}");
             }
             malformed(e.to_string())
         }

@@ -8,22 +8,22 @@
 //!   session is opened (so before anything is bound).
 //! - [`AccessControl`] (`[zenoh.access_control]`): zenoh's own ACL, with the same keys as
 //!   zenoh's configuration (rules, subjects by certificate common name, policies).
-//! - [`install_refusal_log`]: zenoh refuses TLS handshakes and ACL-denied messages inside its
-//!   own threads and only says so through `tracing`; this module listens to exactly those
-//!   events, prints one line per new kind of refusal on stderr and counts them all
-//!   ([`refusals`]). Set `RUST_LOG` (e.g. `RUST_LOG=zenoh=debug`) to see zenoh's own log.
+//! - [`refusal_layer`]: zenoh refuses TLS handshakes and ACL-denied messages inside its
+//!   own threads and only says so through `tracing`; this layer listens to exactly those
+//!   events, reports one line per new kind of refusal and counts them all ([`refusals`]).
+//!   The program composes it into its tracing subscriber.
 
 use std::net::IpAddr;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::IngestError;
-use crate::live::ZenohSettings;
+use crate::NetError;
+use crate::session::ZenohSettings;
 
 mod refusals;
 
-pub use refusals::{RefusalCounts, install_refusal_log, refusals};
+pub use refusals::{RefusalCounts, refusal_layer, refusals};
 
 /// `[zenoh.tls]`: certificates for `tls/` endpoints (PEM files).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -199,8 +199,8 @@ pub struct AccessControl {
     pub policies: Vec<AclPolicy>,
 }
 
-fn bad(key: &str, why: impl Into<String>) -> IngestError {
-    IngestError::Security {
+fn bad(key: &str, why: impl Into<String>) -> NetError {
+    NetError::Security {
         key: key.into(),
         message: why.into(),
     }
@@ -209,7 +209,7 @@ fn bad(key: &str, why: impl Into<String>) -> IngestError {
 impl AccessControl {
     /// Checks ids, references and key expressions (zenoh's own check runs at session open,
     /// with less precise messages).
-    pub fn validate(&self) -> Result<(), IngestError> {
+    pub fn validate(&self) -> Result<(), NetError> {
         let key = "zenoh.access_control";
         for r in &self.rules {
             if r.key_exprs.is_empty() || r.messages.is_empty() {
@@ -309,7 +309,7 @@ certificates, see docs/security.md)";
 
 /// Checks the settings before a session is opened: the plaintext rule, certificates for
 /// `tls/` endpoints (files present and PEM), and the access-control section.
-pub fn check(settings: &ZenohSettings) -> Result<(), IngestError> {
+pub fn check(settings: &ZenohSettings) -> Result<(), NetError> {
     let lists = [("listen", &settings.listen), ("connect", &settings.connect)];
     let mut uses_tls = false;
     for (list, endpoints) in lists {
@@ -319,7 +319,7 @@ pub fn check(settings: &ZenohSettings) -> Result<(), IngestError> {
             };
             match proto {
                 "tcp" if !settings.allow_plaintext && !is_loopback_address(address) => {
-                    return Err(IngestError::Plaintext {
+                    return Err(NetError::Plaintext {
                         endpoint: ep.clone(),
                         list,
                         how: HOW_TO_TLS,
@@ -384,7 +384,7 @@ pub fn check(settings: &ZenohSettings) -> Result<(), IngestError> {
 }
 
 /// The file exists, is readable and holds a PEM block whose label ends with `label`.
-fn check_pem(path: &Path, key: &str, label: &str) -> Result<(), IngestError> {
+fn check_pem(path: &Path, key: &str, label: &str) -> Result<(), NetError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| bad(key, format!("cannot read {}: {e}", path.display())))?;
     let found = text.lines().any(|l| {
@@ -403,14 +403,11 @@ fn check_pem(path: &Path, key: &str, label: &str) -> Result<(), IngestError> {
 }
 
 /// Writes the TLS and access-control settings into a zenoh configuration.
-pub(crate) fn apply(
-    settings: &ZenohSettings,
-    config: &mut zenoh::Config,
-) -> Result<(), IngestError> {
+pub(crate) fn apply(settings: &ZenohSettings, config: &mut zenoh::Config) -> Result<(), NetError> {
     let mut set = |key: &str, value: String| {
         config
             .insert_json5(key, &value)
-            .map_err(|source| IngestError::Config {
+            .map_err(|source| NetError::Config {
                 key: key.into(),
                 source,
             })

@@ -46,7 +46,7 @@ fn plaintext_beyond_loopback_is_refused_unless_allowed() {
         ),
     ] {
         let e = check(&s).unwrap_err();
-        assert!(matches!(e, IngestError::Plaintext { .. }), "{e}");
+        assert!(matches!(e, NetError::Plaintext { .. }), "{e}");
         assert!(e.is_bad_input());
         let m = e.to_string();
         assert!(

@@ -30,6 +30,8 @@ use std::collections::VecDeque;
 use wheelvib_exposure::alarm::{Alarm, AlarmLevel};
 use wheelvib_wire::ExcitationChunk;
 
+pub use crate::recovery::Arrival;
+
 /// Ordering settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrderConfig {
@@ -40,7 +42,7 @@ pub struct OrderConfig {
     /// Sampling interval to assume until a chunk with two samples shows it (s).
     pub nominal_dt_s: Option<f64>,
     /// Samples the subscriber's FIFO holds before Zenoh's receive thread blocks
-    /// (backpressure; see [`crate::live`]).
+    /// (backpressure; see the live subscriber of `wheelvib-ingest`).
     pub fifo_capacity: usize,
     /// Recover chunks missed on the live path from the publisher's cache, keeping a hole
     /// open for at most this long while the subscriber waits idle for them (the chunks
@@ -93,15 +95,6 @@ pub struct StreamCounters {
     /// Samples missing across all gaps (estimated from the gaps' spans and the sampling
     /// interval).
     pub missing_samples: u64,
-}
-
-/// How a chunk reached the subscriber.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Arrival {
-    /// On the live path (or from a publisher that does not number its chunks).
-    Live,
-    /// From the publisher's cache, after it was missed on the live path.
-    Recovered,
 }
 
 /// A run of consecutive recovered chunks, reported once the live stream resumes.

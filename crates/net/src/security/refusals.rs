@@ -1,7 +1,8 @@
-//! The log of what zenoh refused ([`install_refusal_log`], [`refusals`]): zenoh refuses TLS
+//! The log of what zenoh refused ([`refusal_layer`], [`refusals`]): zenoh refuses TLS
 //! handshakes and ACL-denied messages inside its own threads and only says so through
-//! `tracing`; this listens to exactly those events, prints one line per new kind of refusal
-//! on stderr and counts them all.
+//! `tracing`; this layer listens to exactly those events, hands one line per new kind of
+//! refusal to the program's reporter and counts them all. The program composes the layer
+//! into its tracing subscriber once (the library never installs one).
 
 use std::cell::RefCell;
 use std::collections::BTreeMap;
@@ -104,9 +105,9 @@ fn record(kind: Kind, line: String, print: bool) {
     drop(st);
     if print && (n == 1 || n.is_multiple_of(1000)) {
         if n == 1 {
-            eprintln!("wheelvib: {line}");
+            say(&line);
         } else {
-            eprintln!("wheelvib: {line} ({n} times so far)");
+            say(&format!("{line} ({n} times so far)"));
         }
     }
 }
@@ -282,9 +283,9 @@ fn on_zenoh_event(target: &str, level: tracing::Level, msg: &str) {
     if target.starts_with(ACL_TARGET) {
         if level == tracing::Level::INFO {
             if let Some((zid, _)) = msg.split_once(" did not match any configured ACL subject") {
-                eprintln!(
-                    "wheelvib: peer {zid} matches no access-control subject (no certificate common name listed): everything it sends is refused"
-                );
+                say(&format!(
+                    "peer {zid} matches no access-control subject (no certificate common name listed): everything it sends is refused"
+                ));
             }
             return;
         }
@@ -331,26 +332,29 @@ fn on_zenoh_event(target: &str, level: tracing::Level, msg: &str) {
         let line = format!("cannot connect to {}", rest.replacen("! ", ": ", 1));
         if st.connect_lines.insert(line.clone()) {
             drop(st);
-            eprintln!("wheelvib: {line}");
+            say(&line);
         }
     }
 }
 
-/// Installs (once per process) the tracing subscriber that reads zenoh's refusals, plus
-/// zenoh's own log on stderr when `RUST_LOG` is set. Does nothing when the process already
-/// has a global tracing subscriber.
-pub fn install_refusal_log() {
-    static ONCE: OnceLock<()> = OnceLock::new();
-    ONCE.get_or_init(|| {
-        use tracing_subscriber::Layer as _;
-        use tracing_subscriber::layer::SubscriberExt as _;
-        let refusals = RefusalLayer.with_filter(tracing_subscriber::filter::filter_fn(wanted));
-        let env = std::env::var_os("RUST_LOG").is_some().then(|| {
-            tracing_subscriber::fmt::layer()
-                .with_writer(std::io::stderr)
-                .with_filter(tracing_subscriber::EnvFilter::from_default_env())
-        });
-        let subscriber = tracing_subscriber::registry().with(refusals).with(env);
-        let _ = tracing::subscriber::set_global_default(subscriber);
-    });
+/// Where the layer's lines go: the reporter of the first [`refusal_layer`] made.
+static REPORTER: OnceLock<fn(&str)> = OnceLock::new();
+
+fn say(line: &str) {
+    if let Some(report) = REPORTER.get() {
+        report(line);
+    }
+}
+
+/// The tracing layer that reads zenoh's refusals: compose it into the program's subscriber
+/// (`tracing_subscriber::registry().with(refusal_layer(report))`). Each new kind of refusal
+/// (and every 1000th repeat) is handed to `report` as one line; [`refusals`] counts them
+/// all. The first layer's reporter is the one used.
+pub fn refusal_layer<S>(report: fn(&str)) -> impl tracing_subscriber::Layer<S>
+where
+    S: tracing::Subscriber + for<'a> tracing_subscriber::registry::LookupSpan<'a>,
+{
+    use tracing_subscriber::Layer as _;
+    let _ = REPORTER.set(report);
+    RefusalLayer.with_filter(tracing_subscriber::filter::filter_fn(wanted))
 }

@@ -1,6 +1,6 @@
 //! Lossless live streams across network faults (a router restart, a Wi-Fi drop).
 //!
-//! **Publisher** ([`crate::replay`] with [`CacheOptions`]): zenoh-ext's `AdvancedPublisher`.
+//! **Publisher** (`wheelvib_ingest::replay` with [`CacheOptions`]): zenoh-ext's `AdvancedPublisher`.
 //! It numbers every chunk it puts (sample-miss detection), keeps the last chunks in a
 //! bounded cache (the smaller of [`CacheOptions::cache_s`] seconds of data and
 //! [`CacheOptions::max_bytes`] payload bytes) behind a queryable on
@@ -9,7 +9,7 @@
 //! liveliness token (publisher detection). None of this needs timestamps or anything else
 //! from the session. The Python `zenoh.ext.AdvancedPublisher` speaks the same protocol.
 //!
-//! **Subscriber** ([`crate::subscribe_excitation`] with [`crate::OrderConfig::recovery_window`]):
+//! **Subscriber** (`wheelvib_ingest::subscribe_excitation` with [`crate::OrderConfig::recovery_window`]):
 //! a plain subscriber on the excitation keys and one on the heartbeats, with the
 //! sequencing and recovery of [`Recovery`] (ours, not zenoh-ext's `AdvancedSubscriber`,
 //! which asks a publisher's cache once and declares everything that query did not bring
@@ -30,7 +30,14 @@ use std::collections::{BTreeMap, HashMap};
 use std::hash::Hash;
 use std::time::{Duration, Instant};
 
-use crate::order::Arrival;
+/// How a chunk reached the subscriber.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arrival {
+    /// On the live path (or from a publisher that does not number its chunks).
+    Live,
+    /// From the publisher's cache, after it was missed on the live path.
+    Recovered,
+}
 
 /// Default seconds of data a publisher keeps for recovery (5 minutes).
 pub const DEFAULT_CACHE_S: f64 = 300.0;

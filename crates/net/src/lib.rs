@@ -1,0 +1,33 @@
+//! The Zenoh layer every networked part of wheelvib shares (no file reading, no solving):
+//!
+//! - [`session`]: the `[zenoh]` settings ([`ZenohSettings`], [`ZenohMode`]), the Zenoh
+//!   configuration built from them ([`zenoh_config`]) and the sessions ([`open_session`],
+//!   [`open_cached_publisher_session`]). Nothing outside this crate opens a session.
+//! - [`security`]: TLS settings, the plaintext rule, access control, and the refusal log as
+//!   a tracing layer ([`security::refusal_layer`]) that the program composes once.
+//! - [`order`]: per-stream ordering, duplicates and gaps of timed chunks ([`StreamOrder`]),
+//!   pure.
+//! - [`recovery`]: lossless streams across network faults: the publisher's bounded cache
+//!   ([`CacheOptions`]) and the subscriber's sequencing and recovery of numbered chunks
+//!   ([`recovery::Recovery`], pure), with the wire details of zenoh-ext's protocol.
+//! - [`router`]: a Zenoh router (`wheelvib router`).
+//!
+//! `wheelvib-ingest` builds its live excitation subscriber and replay publisher on this
+//! crate; `wheelvib-sink` publishes results on a session opened here.
+
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
+mod error;
+pub mod order;
+pub mod recovery;
+pub mod router;
+pub mod security;
+pub mod session;
+
+pub use error::NetError;
+pub use order::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
+pub use recovery::CacheOptions;
+pub use session::{
+    BLOCK_WAIT_BEFORE_CLOSE_US, CACHED_BLOCK_WAIT_BEFORE_CLOSE_US, DEFAULT_LISTEN, ZenohMode,
+    ZenohSettings, open_cached_publisher_session, open_session, zenoh_config,
+};

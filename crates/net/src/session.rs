@@ -1,0 +1,229 @@
+//! Zenoh settings and sessions: the `[zenoh]` table ([`ZenohSettings`]), the configuration
+//! built from it ([`zenoh_config`]: endpoints, scouting, the congestion wait, TLS and access
+//! control after [`crate::security::check`]) and the sessions every Zenoh user of wheelvib
+//! opens ([`open_session`], [`open_cached_publisher_session`]).
+
+use serde::{Deserialize, Serialize};
+
+use crate::NetError;
+
+/// Zenoh session settings (the `[zenoh]` table of a pipeline file).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZenohSettings {
+    /// `peer`, `client` or `router`.
+    pub mode: ZenohMode,
+    /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447`.
+    pub listen: Vec<String>,
+    /// Endpoints to connect to.
+    pub connect: Vec<String>,
+    /// Multicast scouting (off by default; explicit endpoints are used instead).
+    pub multicast_scouting: bool,
+    /// Certificates for `tls/` endpoints (`[zenoh.tls]`, see [`crate::security`]).
+    pub tls: Option<crate::security::TlsSettings>,
+    /// Allow plaintext `tcp/` endpoints on addresses other than loopback (default false:
+    /// such an endpoint is refused).
+    pub allow_plaintext: bool,
+    /// Zenoh access control (`[zenoh.access_control]`, see [`crate::security`]).
+    pub access_control: Option<crate::security::AccessControl>,
+}
+
+/// A Zenoh session's role: `mode = "peer"`, `"client"` or `"router"` (anything else is
+/// refused when the settings are read).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum ZenohMode {
+    /// A peer: talks to the peers and routers it is given or finds (the default).
+    #[default]
+    Peer,
+    /// A client: talks through one router.
+    Client,
+    /// A router: joins peers and clients on several hosts.
+    Router,
+}
+
+impl std::str::FromStr for ZenohMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "peer" => Ok(ZenohMode::Peer),
+            "client" => Ok(ZenohMode::Client),
+            "router" => Ok(ZenohMode::Router),
+            other => Err(format!("{other:?} is not one of peer, client, router")),
+        }
+    }
+}
+
+impl TryFrom<String> for ZenohMode {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse().map_err(|e| format!("zenoh.mode: {e}"))
+    }
+}
+
+impl From<ZenohMode> for String {
+    fn from(m: ZenohMode) -> String {
+        m.as_str().to_string()
+    }
+}
+
+impl ZenohMode {
+    /// The mode as Zenoh's configuration names it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+            ZenohMode::Router => "router",
+        }
+    }
+}
+
+/// The default listen endpoint.
+pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
+
+impl Default for ZenohSettings {
+    fn default() -> Self {
+        Self {
+            mode: ZenohMode::Peer,
+            listen: vec![DEFAULT_LISTEN.into()],
+            connect: Vec::new(),
+            multicast_scouting: false,
+            tls: None,
+            allow_plaintext: false,
+            access_control: None,
+        }
+    }
+}
+
+/// Builds a Zenoh configuration from the settings.
+///
+/// Sets `mode`, `listen/endpoints`, `connect/endpoints` and
+/// `scouting/multicast/enabled`, and the TLS and access-control settings after
+/// [`crate::security::check`] (plaintext beyond loopback is refused here). Gossip scouting is left at Zenoh's default (on), which
+/// only travels over sessions that already exist, so peers with explicit endpoints on
+/// loopback find each other without multicast.
+pub fn zenoh_config(settings: &ZenohSettings) -> Result<zenoh::Config, NetError> {
+    crate::security::check(settings)?;
+    let mut config = zenoh::Config::default();
+    let json = |v: &dyn erased::Json| v.to_json();
+    let set = |config: &mut zenoh::Config, key: &str, value: String| {
+        config
+            .insert_json5(key, &value)
+            .map_err(|source| NetError::Config {
+                key: key.into(),
+                source,
+            })
+    };
+    set(&mut config, "mode", json(&settings.mode.as_str()))?;
+    set(&mut config, "listen/endpoints", json(&settings.listen))?;
+    set(&mut config, "connect/endpoints", json(&settings.connect))?;
+    set(
+        &mut config,
+        "scouting/multicast/enabled",
+        json(&settings.multicast_scouting),
+    )?;
+    // Blocking congestion control is our back-pressure: a publisher waits for as long as
+    // the pipeline needs. Zenoh's default closes the whole session after a put has waited
+    // 5 s, which under a sustained slow sink silently loses the rest of every stream on
+    // that link (docs/performance.md). 24 h instead (zenoh 1.10 panics
+    // on its own "forever", -1, adding it to an Instant); a peer that dies is still
+    // detected by the link lease.
+    set(
+        &mut config,
+        "transport/link/tx/queue/congestion_control/block/wait_before_close",
+        BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+    )?;
+    crate::security::apply(settings, &mut config)?;
+    Ok(config)
+}
+
+mod erased {
+    /// Serialises a value to JSON (used for json5 config values).
+    pub(super) trait Json {
+        fn to_json(&self) -> String;
+    }
+    impl<T: serde::Serialize> Json for T {
+        fn to_json(&self) -> String {
+            serde_json::to_string(self).unwrap_or_default()
+        }
+    }
+}
+
+/// How long a blocked put may wait for the subscriber before Zenoh closes the session (µs).
+pub const BLOCK_WAIT_BEFORE_CLOSE_US: u64 = 86_400_000_000;
+
+/// The same for a session that publishes with a recovery cache (µs): 30 s.
+///
+/// Such a publisher answers recovery queries on Zenoh's receive thread. If its link dies
+/// while a reply waits for room in the link's queue, that thread is stuck in the reply and
+/// never sees the link close, so the session neither fails nor reconnects until the wait
+/// ends (found with 64 chairs through a killed router: 24 h). After 30 s the link is closed
+/// and re-opened instead; what was queued on it is recovered from the cache.
+pub const CACHED_BLOCK_WAIT_BEFORE_CLOSE_US: u64 = 30_000_000;
+
+/// Opens a Zenoh session for a publisher with a recovery cache: [`open_session`] with
+/// [`CACHED_BLOCK_WAIT_BEFORE_CLOSE_US`].
+pub async fn open_cached_publisher_session(
+    settings: &ZenohSettings,
+) -> Result<zenoh::Session, NetError> {
+    let mut config = zenoh_config(settings)?;
+    config
+        .insert_json5(
+            "transport/link/tx/queue/congestion_control/block/wait_before_close",
+            &CACHED_BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+        )
+        .map_err(|source| NetError::Config {
+            key: "transport/link/tx/queue/congestion_control/block/wait_before_close".into(),
+            source,
+        })?;
+    zenoh::open(config).await.map_err(|source| NetError::Zenoh {
+        what: "session open",
+        source,
+    })
+}
+
+/// Opens a Zenoh session with the settings.
+pub async fn open_session(settings: &ZenohSettings) -> Result<zenoh::Session, NetError> {
+    let config = zenoh_config(settings)?;
+    zenoh::open(config).await.map_err(|source| NetError::Zenoh {
+        what: "session open",
+        source,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_settings_build_a_config() {
+        let s = ZenohSettings::default();
+        assert_eq!(s.mode, ZenohMode::Peer);
+        assert!(!s.multicast_scouting);
+        let c = zenoh_config(&s).unwrap();
+        // Back-pressure never closes the session.
+        let wait = c
+            .get_json("transport/link/tx/queue/congestion_control/block/wait_before_close")
+            .unwrap();
+        assert_eq!(wait, BLOCK_WAIT_BEFORE_CLOSE_US.to_string());
+        let bad = serde_json::from_str::<ZenohSettings>(r#"{"mode":"tower"}"#);
+        let err = bad.unwrap_err().to_string();
+        assert!(
+            err.contains("zenoh.mode: \"tower\" is not one of peer, client, router"),
+            "{err}"
+        );
+        let client = serde_json::from_str::<ZenohSettings>(r#"{"mode":"client"}"#).unwrap();
+        assert_eq!(client.mode, ZenohMode::Client);
+        assert_eq!(
+            serde_json::to_string(&ZenohMode::Router).unwrap(),
+            "\"router\""
+        );
+        let bad = ZenohSettings {
+            listen: vec!["nonsense".into()],
+            ..s
+        };
+        assert!(zenoh_config(&bad).is_err());
+        let toml_err = serde_json::from_str::<ZenohSettings>(r#"{"mode":"peer","typo":1}"#);
+        assert!(toml_err.is_err(), "unknown keys are refused");
+    }
+}
