@@ -10,6 +10,9 @@
 //! - [`recovery`]: lossless streams across network faults: the publisher's bounded cache
 //!   ([`CacheOptions`]) and the subscriber's sequencing and recovery of numbered chunks
 //!   ([`recovery::Recovery`], pure), with the wire details of zenoh-ext's protocol.
+//! - [`subscriber`]: the subscriber that hands on each publisher's samples in order and
+//!   recovers the missed ones from its cache, whatever the payload ([`subscriber::subscribe`]
+//!   with a [`subscriber::Receiver`]).
 //! - [`router`]: a Zenoh router (`wheelvib router`).
 //!
 //! `wheelvib-ingest` builds its live excitation subscriber and replay publisher on this
@@ -23,6 +26,7 @@ pub mod recovery;
 pub mod router;
 pub mod security;
 pub mod session;
+pub mod subscriber;
 
 pub use error::NetError;
 pub use order::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};

@@ -1,18 +1,19 @@
-//! The live excitation subscriber ([`subscribe_excitation`]): Zenoh samples through a
-//! bounded queue to a thread that decodes, orders and recovers them and hands the
-//! pipeline [`IngestEvent`]s (see the parent module on back-pressure).
+//! The live excitation subscriber ([`subscribe_excitation`]): `wheelvib-net`'s recovering
+//! subscriber hands it each publisher's samples in order; it decodes and orders them per
+//! stream and hands the pipeline [`IngestEvent`]s (see the parent module on back-pressure).
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, PoisonError};
-use std::time::{Duration, Instant};
 
 use wheelvib_exposure::alarm::Alarm;
+use wheelvib_net::recovery::RecoverySettings;
+use wheelvib_net::subscriber::{Flow, Receiver, SubscribeOptions, Subscription, subscribe};
+use wheelvib_net::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
 use wheelvib_wire::{ExcitationChunk, StreamId, decode_excitation};
-use zenoh::session::EntityGlobalId;
 
 use crate::IngestError;
-use wheelvib_net::recovery::Recovery;
-use wheelvib_net::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
+
+pub use wheelvib_net::subscriber::STOP_POLL;
 
 /// What the live subscriber hands the pipeline.
 #[derive(Debug, Clone, PartialEq)]
@@ -99,7 +100,7 @@ impl IngestStats {
 #[derive(Debug)]
 pub struct SubscriptionHandle {
     pub(super) stats: Arc<IngestStats>,
-    stop: Arc<std::sync::atomic::AtomicBool>,
+    _subscription: Subscription,
 }
 
 impl SubscriptionHandle {
@@ -112,395 +113,64 @@ impl SubscriptionHandle {
     pub fn stop(self) {}
 }
 
-impl Drop for SubscriptionHandle {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
-    }
-}
-
-/// How often the ingest thread looks at its stop flag while no sample arrives.
-pub const STOP_POLL: Duration = Duration::from_millis(50);
-
 /// Subscribes to excitation streams on `key_expr` (e.g. `wheelvib/*/*/excitation`) and
 /// sends ordered [`IngestEvent`]s to `tx`, each stream with its own [`StreamOrder`].
 ///
-/// With [`OrderConfig::recovery_window`] set (the default), chunks that a numbering
-/// publisher (zenoh-ext's `AdvancedPublisher`, as [`replay`](crate::live::replay) with [`ReplayOptions::cache`](crate::live::ReplayOptions::cache))
-/// sent while the route was down are recovered from its cache, in order, before the chunks
-/// behind them are released: a subscriber on the publishers' heartbeats
-/// (`<key_expr>/@adv/pub/**`) and queries to their caches, retried until the window runs
-/// out ([`wheelvib_net::recovery::Recovery`]). Chunks from plain publishers pass straight through.
-/// With `None`, a plain subscriber.
+/// The samples come through `wheelvib-net`'s recovering subscriber (on a thread of its
+/// own, `wheelvib-ingest`; [`wheelvib_net::subscriber`]): with
+/// [`OrderConfig::recovery_window`] set (the default), chunks that a numbering publisher
+/// (zenoh-ext's `AdvancedPublisher`, as [`replay`](crate::live::replay) with
+/// [`ReplayOptions::cache`](crate::live::ReplayOptions::cache)) sent while the route was down
+/// are recovered from its cache, in order, before the chunks behind them are released;
+/// chunks it could no longer give back become the stream's `input_gap`. Chunks from plain
+/// publishers pass straight through. With `None`, a plain subscriber.
 ///
-/// The samples are decoded and forwarded on a thread of their own (`wheelvib-ingest`), not
-/// on a tokio worker: Zenoh's receive threads block while its queue is full (that is the
-/// back-pressure), so forwarding must not depend on a runtime whose workers may themselves
-/// be blocked in blocking-congestion `put`s (an in-process publisher on the same runtime
-/// deadlocked that way).
-///
-/// A malformed payload is counted against its stream, logged to stderr once per 1000 and
-/// sent as [`IngestEvent::Malformed`]; it does not touch any other stream's state.
+/// A malformed payload is counted against its stream, logged (a `tracing` warning) once
+/// per 1000 and sent as [`IngestEvent::Malformed`]; it does not touch any other stream's
+/// state. Each stream's end is confirmed with the liveliness token
+/// `wheelvib/<trial>/<chair>/ended`, held while subscribed.
 pub async fn subscribe_excitation(
     session: &zenoh::Session,
     key_expr: &str,
     tx: tokio::sync::mpsc::Sender<IngestEvent>,
     cfg: OrderConfig,
 ) -> Result<SubscriptionHandle, IngestError> {
-    let zerr = |what: &'static str| move |source| IngestError::Zenoh { what, source };
-    // Zenoh's callbacks block on this queue while it is full: back-pressure, as with its
-    // FIFO handler.
-    let (item_tx, item_rx) = std::sync::mpsc::sync_channel::<Item>(cfg.fifo_capacity.max(1));
-    let sample_tx = item_tx.clone();
-    let subscriber = session
-        .declare_subscriber(key_expr.to_string())
-        .callback(move |s| {
-            let _ = sample_tx.send(Item::Sample(s));
-        })
-        .await
-        .map_err(zerr("subscriber declaration"))?;
-    let recovery = match cfg.recovery_window {
-        None => None,
-        Some(window) => {
-            let beat_tx = item_tx.clone();
-            let heartbeats = session
-                .declare_subscriber(format!("{key_expr}/@adv/pub/**"))
-                .callback(move |s| {
-                    if let Some((src, sn)) = heartbeat_of(&s) {
-                        let _ = beat_tx.send(Item::Heartbeat(src, sn));
-                    }
-                })
-                .await
-                .map_err(zerr("heartbeat subscriber declaration"))?;
-            let settings =
-                wheelvib_net::recovery::RecoverySettings::new(window, cfg.recovery_query_timeout);
-            Some((heartbeats, settings))
-        }
-    };
     let stats = Arc::new(IngestStats::default());
-    let task_stats = stats.clone();
-    let session = session.clone();
-    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let thread_stop = stop.clone();
-    let stopped = move || thread_stop.load(std::sync::atomic::Ordering::SeqCst);
-    std::thread::Builder::new()
-        .name("wheelvib-ingest".into())
-        .spawn(move || {
-            // Undeclared when this thread ends.
-            let _subscriber = subscriber;
-            let (_heartbeats, settings) = match recovery {
-                Some((h, s)) => (Some(h), Some(s)),
-                None => (None, None),
-            };
-            let mut ingest = Ingest {
-                session,
-                cfg,
-                stats: task_stats,
-                tx,
-                orders: BTreeMap::new(),
-                streams: HashMap::new(),
-                recovery: settings.map(Recovery::new),
-                queries: Queries::new(item_tx),
-                ended: Vec::new(),
-            };
-            let mut idle = Duration::ZERO;
-            let mut last_tick = Instant::now();
-            while !stopped() {
-                let waiting = Instant::now();
-                let item = item_rx.recv_timeout(STOP_POLL);
-                idle += waiting.elapsed();
-                let now = Instant::now();
-                let steps = match item {
-                    Ok(Item::Sample(sample)) => ingest.sample(sample, now),
-                    Ok(Item::Heartbeat(src, sn)) => ingest.heartbeat(src, sn, now),
-                    Ok(Item::Reply(attempt, sample)) => ingest.reply(attempt, sample, now),
-                    Ok(Item::Wake) => Vec::new(),
-                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
-                        if ingest.session.is_closed() {
-                            break;
-                        }
-                        Vec::new()
-                    }
-                    // Every callback dropped: the session closed.
-                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
-                };
-                let mut steps = steps;
-                steps.extend(ingest.finished_queries(now));
-                if now.duration_since(last_tick) >= TICK {
-                    last_tick = now;
-                    if let Some(r) = ingest.recovery.as_mut() {
-                        steps.extend(r.tick(now, std::mem::take(&mut idle)));
-                    }
-                } else if ingest.recovery.is_none() {
-                    idle = Duration::ZERO;
-                }
-                for step in steps {
-                    if stopped() || !ingest.apply(step) {
-                        return;
-                    }
-                }
-            }
-        })
-        .map_err(|e| IngestError::Zenoh {
-            what: "ingest thread",
-            source: e.to_string().into(),
-        })?;
-    Ok(SubscriptionHandle { stats, stop })
+    let receiver = Excitation {
+        session: session.clone(),
+        cfg,
+        stats: stats.clone(),
+        tx,
+        orders: BTreeMap::new(),
+        ended: Vec::new(),
+    };
+    let opts = SubscribeOptions {
+        fifo_capacity: cfg.fifo_capacity,
+        recovery: cfg
+            .recovery_window
+            .map(|window| RecoverySettings::new(window, cfg.recovery_query_timeout)),
+    };
+    let subscription = subscribe(session, key_expr, opts, "wheelvib-ingest", receiver).await?;
+    Ok(SubscriptionHandle {
+        stats,
+        _subscription: subscription,
+    })
 }
 
-/// How often the ingest thread counts its idle time against open holes and sends the
-/// recovery queries that are due again.
-const TICK: Duration = Duration::from_millis(100);
-
-/// What Zenoh's callbacks hand the ingest thread, in the order they happened. Moved by
-/// value through a bounded channel; a sample (240 bytes) is not worth a box per chunk.
-#[allow(clippy::large_enum_variant)]
-pub(super) enum Item {
-    /// A chunk on the live path.
-    Sample(zenoh::sample::Sample),
-    /// A numbering publisher announced the number of its last chunk.
-    Heartbeat(EntityGlobalId, u32),
-    /// A chunk from a publisher's cache, in reply to recovery query `attempt`.
-    Reply(u64, zenoh::sample::Sample),
-    /// A recovery query ended (see [`Queries`]).
-    Wake,
-}
-
-/// What the ingest thread carries out: a chunk to order, or a recovery step.
-type RecoveryStep = wheelvib_net::recovery::Step<EntityGlobalId, zenoh::sample::Sample>;
-
-/// The recovery queries in flight. A query's replies go through the ingest queue like any
-/// sample; when the query ends (its callback is dropped, on whichever thread), it reports
-/// how many replies it queued on an unbounded side channel and wakes the thread. The query
-/// is finished once the thread has handled that many, whatever order the two arrive in, so
-/// that the end never blocks on the (bounded) queue and never overtakes its replies.
-struct Queries {
-    item_tx: std::sync::mpsc::SyncSender<Item>,
-    done_tx: std::sync::mpsc::Sender<(u64, u64)>,
-    done_rx: std::sync::mpsc::Receiver<(u64, u64)>,
-    /// Replies handled, per query.
-    handled: HashMap<u64, u64>,
-    /// Queries that ended, with the replies they queued.
-    pub(super) ended: HashMap<u64, u64>,
-}
-
-impl Queries {
-    pub(super) fn new(item_tx: std::sync::mpsc::SyncSender<Item>) -> Self {
-        let (done_tx, done_rx) = std::sync::mpsc::channel();
-        Self {
-            item_tx,
-            done_tx,
-            done_rx,
-            handled: HashMap::new(),
-            ended: HashMap::new(),
-        }
-    }
-
-    /// Sends recovery query `attempt` for chunks `from..=to` of the publisher `src` of
-    /// `key`. Returns false if Zenoh refused to send it (it then counts as ended, with no
-    /// reply).
-    pub(super) fn send(
-        &mut self,
-        session: &zenoh::Session,
-        key: &str,
-        src: EntityGlobalId,
-        attempt: u64,
-        (from, to): (u32, u32),
-        timeout: Duration,
-    ) -> bool {
-        use zenoh::Wait;
-        let selector = format!(
-            "{key}/@adv/pub/{}/{}/**?_sn={from}..{to}",
-            src.zid(),
-            src.eid()
-        );
-        let queued = Arc::new(std::sync::atomic::AtomicU64::new(0));
-        let (item_tx, wake_tx, done_tx) = (
-            self.item_tx.clone(),
-            self.item_tx.clone(),
-            self.done_tx.clone(),
-        );
-        let counter = queued.clone();
-        self.handled.insert(attempt, 0);
-        let handler = zenoh::handlers::CallbackDrop {
-            callback: move |reply: zenoh::query::Reply| {
-                if let Ok(sample) = reply.into_result()
-                    && item_tx.send(Item::Reply(attempt, sample)).is_ok()
-                {
-                    counter.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                }
-            },
-            drop: move || {
-                let _ = done_tx.send((attempt, queued.load(std::sync::atomic::Ordering::SeqCst)));
-                let _ = wake_tx.try_send(Item::Wake);
-            },
-        };
-        session
-            .get(selector)
-            .with(handler)
-            .consolidation(zenoh::query::ConsolidationMode::None)
-            .accept_replies(zenoh::query::ReplyKeyExpr::Any)
-            .target(zenoh::query::QueryTarget::All)
-            .timeout(timeout)
-            .wait()
-            .is_ok()
-    }
-
-    /// Counts a reply handled.
-    fn handled(&mut self, attempt: u64) {
-        if let Some(n) = self.handled.get_mut(&attempt) {
-            *n += 1;
-        }
-    }
-
-    /// The queries that have ended and whose replies have all been handled.
-    fn finished(&mut self) -> Vec<u64> {
-        while let Ok((attempt, queued)) = self.done_rx.try_recv() {
-            self.ended.insert(attempt, queued);
-        }
-        let done: Vec<u64> = self
-            .ended
-            .iter()
-            .filter(|(a, queued)| self.handled.get(a).is_none_or(|h| h >= queued))
-            .map(|(a, _)| *a)
-            .collect();
-        for a in &done {
-            self.ended.remove(a);
-            self.handled.remove(a);
-        }
-        done
-    }
-}
-
-/// The state of the ingest thread.
-struct Ingest {
-    pub(super) session: zenoh::Session,
-    pub(super) cfg: OrderConfig,
-    pub(super) stats: Arc<IngestStats>,
-    pub(super) tx: tokio::sync::mpsc::Sender<IngestEvent>,
-    pub(super) orders: BTreeMap<StreamId, StreamOrder>,
-    /// The key and stream of each numbering publisher.
-    streams: HashMap<EntityGlobalId, (String, StreamId)>,
-    /// Sequencing and recovery of numbered chunks (`None`: a plain subscription).
-    pub(super) recovery: Option<Recovery<EntityGlobalId, zenoh::sample::Sample>>,
-    pub(super) queries: Queries,
+/// The excitation side of the subscriber: decodes and orders the samples it is handed and
+/// sends the events on.
+struct Excitation {
+    session: zenoh::Session,
+    cfg: OrderConfig,
+    stats: Arc<IngestStats>,
+    tx: tokio::sync::mpsc::Sender<IngestEvent>,
+    orders: BTreeMap<StreamId, StreamOrder>,
     /// End-of-stream confirmations (liveliness tokens), held while subscribed.
-    pub(super) ended: Vec<zenoh::liveliness::LivelinessToken>,
+    ended: Vec<zenoh::liveliness::LivelinessToken>,
 }
 
-impl Ingest {
-    pub(super) fn sample(
-        &mut self,
-        sample: zenoh::sample::Sample,
-        now: Instant,
-    ) -> Vec<RecoveryStep> {
-        let source = sample
-            .source_info()
-            .map(|si| (*si.source_id(), si.source_sn()));
-        match (source, self.recovery.as_mut()) {
-            (Some((src, sn)), Some(r)) => {
-                if let Some((id, _)) = StreamId::from_key(sample.key_expr().as_str()) {
-                    self.streams
-                        .entry(src)
-                        .or_insert_with(|| (sample.key_expr().as_str().to_string(), id));
-                }
-                r.live(src, sn, sample, now)
-            }
-            _ => {
-                let src = source.map(|(s, _)| s);
-                vec![wheelvib_net::recovery::Step::Release {
-                    src: src.unwrap_or_default(),
-                    sample,
-                    arrival: Arrival::Live,
-                }]
-            }
-        }
-    }
-
-    pub(super) fn heartbeat(
-        &mut self,
-        src: EntityGlobalId,
-        sn: u32,
-        now: Instant,
-    ) -> Vec<RecoveryStep> {
-        match self.recovery.as_mut() {
-            Some(r) => r.heartbeat(src, sn, now),
-            None => Vec::new(),
-        }
-    }
-
-    pub(super) fn reply(
-        &mut self,
-        attempt: u64,
-        sample: zenoh::sample::Sample,
-        now: Instant,
-    ) -> Vec<RecoveryStep> {
-        self.queries.handled(attempt);
-        let (Some(r), Some(sn)) = (
-            self.recovery.as_mut(),
-            sample.source_info().map(|si| si.source_sn()),
-        ) else {
-            return Vec::new();
-        };
-        r.reply(attempt, sn, sample, now)
-    }
-
-    fn finished_queries(&mut self, now: Instant) -> Vec<RecoveryStep> {
-        let mut out = Vec::new();
-        for attempt in self.queries.finished() {
-            if let Some(r) = self.recovery.as_mut() {
-                out.extend(r.query_done(attempt, now));
-            }
-        }
-        out
-    }
-
-    /// Carries out one step; false when the receiver is gone (stop).
-    pub(super) fn apply(&mut self, step: RecoveryStep) -> bool {
-        use wheelvib_net::recovery::Step;
-        match step {
-            Step::Release {
-                src,
-                sample,
-                arrival,
-            } => self.release(src, sample, arrival),
-            Step::Lost { src, chunks } => {
-                if let Some((_, id)) = self.streams.get(&src)
-                    && let Some(order) = self.orders.get_mut(id)
-                {
-                    order.note_lost(chunks);
-                    self.stats.update(id, order.counters());
-                }
-                true
-            }
-            Step::Query {
-                src,
-                attempt,
-                from,
-                to,
-            } => {
-                let timeout = self.cfg.recovery_query_timeout;
-                let sent = match self.streams.get(&src) {
-                    Some((key, _)) => {
-                        self.queries
-                            .send(&self.session, key, src, attempt, (from, to), timeout)
-                    }
-                    None => false,
-                };
-                if !sent {
-                    // Counts as a query that brought nothing back: tried again later.
-                    let _ = self.queries.done_tx.send((attempt, 0));
-                }
-                true
-            }
-        }
-    }
-
-    fn release(
-        &mut self,
-        src: EntityGlobalId,
-        sample: zenoh::sample::Sample,
-        arrival: Arrival,
-    ) -> bool {
+impl Receiver for Excitation {
+    fn release(&mut self, sample: &zenoh::sample::Sample, arrival: Arrival) -> Flow {
         use zenoh::Wait;
         let key = sample.key_expr().as_str().to_string();
         let events = handle_sample(
@@ -511,21 +181,17 @@ impl Ingest {
             &self.cfg,
             &self.stats,
         );
+        let mut flow = Flow::Continue;
         for e in events {
             let end = match &e {
                 IngestEvent::End { id } => Some(id.ended_key()),
                 _ => None,
             };
             if self.tx.blocking_send(e).is_err() {
-                return false; // receiver gone: stop
+                return Flow::Stop; // receiver gone: stop
             }
             if let Some(key) = end {
-                if sample.source_info().is_some() {
-                    self.streams.remove(&src);
-                    if let Some(r) = self.recovery.as_mut() {
-                        r.forget(&src);
-                    }
-                }
+                flow = Flow::Ended;
                 match self.session.liveliness().declare_token(key).wait() {
                     Ok(token) => self.ended.push(token),
                     Err(e) => {
@@ -534,16 +200,17 @@ impl Ingest {
                 }
             }
         }
-        true
+        flow
     }
-}
 
-/// The publisher and sequence number a heartbeat announces.
-fn heartbeat_of(s: &zenoh::sample::Sample) -> Option<(EntityGlobalId, u32)> {
-    let (_, zid, eid) = wheelvib_net::recovery::parse_adv_key(s.key_expr().as_str())?;
-    let zid: zenoh::config::ZenohId = zid.parse().ok()?;
-    let sn = wheelvib_net::recovery::decode_heartbeat(s.payload())?;
-    Some((EntityGlobalId::new(zid, eid), sn))
+    fn lost(&mut self, key: &str, chunks: u64) {
+        if let Some((id, _)) = StreamId::from_key(key)
+            && let Some(order) = self.orders.get_mut(&id)
+        {
+            order.note_lost(chunks);
+            self.stats.update(&id, order.counters());
+        }
+    }
 }
 
 /// Decodes and orders one sample (pure apart from the shared counters).
