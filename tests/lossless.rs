@@ -785,3 +785,233 @@ fn the_python_chair_publisher_survives_a_router_restart() {
         o.solver_log
     );
 }
+
+/// What a recorder outage run left.
+struct RecorderOutage {
+    recorder: Option<std::process::ExitStatus>,
+    recorder_log: String,
+    solved: PathBuf,
+    recorded: PathBuf,
+}
+
+/// The results path of the field report: a chair replays 20 s in real time straight to the
+/// solver node (a direct peer link), which publishes its results (`zenoh_results`) through
+/// a router to `wheelvib record`. The router, the recorder's only way in, is killed once
+/// the solver node has published response chunk `kill_at` (1 s windows) and restarted at
+/// `restart_at`, as the recorder's Wi-Fi dropping and coming back.
+fn run_recorder_outage(
+    dir: &Path,
+    input: &Path,
+    extra_sinks: &str,
+    kill_at: u32,
+    restart_at: u32,
+) -> RecorderOutage {
+    let ep = endpoint(free_port());
+    let solver_ep = endpoint(free_port());
+    let replay_ep = endpoint(free_port());
+    let (mut router, router_err) = start_router(dir, &ep);
+    let (recorder, recorder_err) = spawn(
+        &[
+            "record",
+            "--connect",
+            &ep,
+            "--mode",
+            "client",
+            "--out",
+            "recorded",
+            "--exit-on-eos",
+        ],
+        dir,
+    );
+    wait_line(&recorder_err, "ready");
+    let pipe = dir.join("solver.toml");
+    std::fs::write(
+        &pipe,
+        format!(
+            "exit_on_eos = true\n[source]\nkind = \"live\"\n[zenoh]\nmode = \"peer\"\n\
+             listen = [\"{solver_ep}\"]\nconnect = [\"{ep}\"]\n[sinks]\nparquet_dir = \"solved\"\n\
+             zenoh_results = true\n{extra_sinks}\n"
+        ),
+    )
+    .unwrap();
+    let (solver, solver_err) = spawn(&["run", pipe.to_str().unwrap()], dir);
+    wait_line(&solver_err, "ready");
+    let (replay, replay_err) = spawn(
+        &[
+            "replay",
+            input.to_str().unwrap(),
+            "--trial",
+            "field",
+            "--chair",
+            "c1",
+            "--connect",
+            &solver_ep,
+            "--listen",
+            &replay_ep,
+            "--speed",
+            "1",
+        ],
+        dir,
+    );
+    let beats = Heartbeats::new(&solver_ep, "wheelvib/field/c1/response");
+    beats.wait_for(kill_at);
+    router.kill().unwrap();
+    router.wait().unwrap();
+    drop(router_err);
+    beats.wait_for(restart_at);
+    let (mut router, _router_err) = start_router(dir, &ep);
+    wait_ok(replay, "replay", replay_err);
+    wait_ok(solver, "solver node", solver_err);
+    let mut recorder = recorder;
+    let status = wait_bounded(&mut recorder, PROCESS_LIMIT);
+    router.kill().unwrap();
+    router.wait().unwrap();
+    RecorderOutage {
+        recorder: status,
+        recorder_log: rest(recorder_err),
+        solved: dir.join("solved"),
+        recorded: dir.join("recorded"),
+    }
+}
+
+/// The recorder's link drops for about 4 s of a 20 s real-time stream and comes back: the
+/// recorder recovers the results it missed from the solver node's cache, its response
+/// table equals the solver node's bit for bit (all 20 001 rows), no `results_gap`, exit 0.
+#[test]
+fn a_recorder_behind_a_dropped_link_loses_no_results() {
+    let _serial = one_at_a_time();
+    let dir = tmp();
+    let input = synth(dir.path());
+    let o = run_recorder_outage(dir.path(), &input, "", 4, 8);
+    assert!(
+        o.recorder.is_some_and(|s| s.success()),
+        "recorder: {:?}\n{}",
+        o.recorder,
+        o.recorder_log
+    );
+    let solved = read_table(&o.solved, "response", "field", "c1", None);
+    let recorded = read_table(&o.recorded, "response", "field", "c1", None);
+    assert_eq!(solved.height(), 20_001);
+    assert_bit_identical(&solved, &recorded, "recorder after its link dropped");
+    let alarms = alarm_kinds(&o.recorded, "field", "c1");
+    assert!(
+        !alarms.iter().any(|a| a.0 == "results_gap"),
+        "{alarms:#?}\n{}",
+        o.recorder_log
+    );
+    assert!(
+        o.recorder_log
+            .contains("recovered from the solver node's cache"),
+        "{}",
+        o.recorder_log
+    );
+}
+
+/// The same drop with a solver node that keeps only 1 s of results: what its cache no
+/// longer held is a `results_gap` alarm in the recorder's table, spanning the missing
+/// rows, and the recorder exits 1 saying the recording is incomplete.
+#[test]
+fn results_lost_beyond_the_cache_are_a_results_gap_and_exit_1() {
+    let _serial = one_at_a_time();
+    let dir = tmp();
+    let input = synth(dir.path());
+    let o = run_recorder_outage(dir.path(), &input, "zenoh_results_cache_s = 1", 4, 9);
+    assert_eq!(
+        o.recorder.and_then(|s| s.code()),
+        Some(1),
+        "{}",
+        o.recorder_log
+    );
+    assert!(o.recorder_log.contains("incomplete"), "{}", o.recorder_log);
+    let recorded = read_table(&o.recorded, "response", "field", "c1", None);
+    let solved = read_table(&o.solved, "response", "field", "c1", None);
+    assert!(recorded.height() < solved.height());
+    let alarms = alarm_kinds(&o.recorded, "field", "c1");
+    let gaps: Vec<_> = alarms.iter().filter(|a| a.0 == "results_gap").collect();
+    assert_eq!(gaps.len(), 1, "{alarms:#?}\n{}", o.recorder_log);
+    // The gap spans exactly the rows the recorder does not have.
+    let missing_s = (solved.height() - recorded.height()) as f64 * 1e-3;
+    assert!(
+        (gaps[0].2 - (missing_s + 1e-3)).abs() < 1e-6,
+        "gap of {} s for {missing_s} s missing: {gaps:#?}",
+        gaps[0].2
+    );
+}
+
+/// A solver node killed mid-stream never sends its end-of-stream marker: `record
+/// --exit-on-eos` does not wait for ever. `--eos-timeout-s` after the stream's last chunk it
+/// closes the stream as `stream_incomplete`, keeps what arrived, and exits 1.
+#[test]
+fn a_lost_end_of_stream_closes_the_recording_as_incomplete() {
+    let _serial = one_at_a_time();
+    let dir = tmp();
+    let input = synth(dir.path());
+    let ep = endpoint(free_port());
+    let solver_ep = endpoint(free_port());
+    let (mut router, _router_err) = start_router(dir.path(), &ep);
+    let (mut recorder, recorder_err) = spawn(
+        &[
+            "record",
+            "--connect",
+            &ep,
+            "--mode",
+            "client",
+            "--out",
+            "recorded",
+            "--exit-on-eos",
+            "--eos-timeout-s",
+            "2",
+        ],
+        dir.path(),
+    );
+    wait_line(&recorder_err, "ready");
+    let pipe = dir.path().join("solver.toml");
+    std::fs::write(
+        &pipe,
+        format!(
+            "exit_on_eos = true\n[source]\nkind = \"live\"\n[zenoh]\nmode = \"peer\"\n\
+             listen = [\"{solver_ep}\"]\nconnect = [\"{ep}\"]\n[sinks]\nzenoh_results = true\n"
+        ),
+    )
+    .unwrap();
+    let (mut solver, solver_err) = spawn(&["run", pipe.to_str().unwrap()], dir.path());
+    wait_line(&solver_err, "ready");
+    let replay_ep = endpoint(free_port());
+    let (mut replay, _replay_err) = spawn(
+        &[
+            "replay",
+            input.to_str().unwrap(),
+            "--trial",
+            "field",
+            "--chair",
+            "c1",
+            "--connect",
+            &solver_ep,
+            "--listen",
+            &replay_ep,
+            "--speed",
+            "1",
+        ],
+        dir.path(),
+    );
+    let beats = Heartbeats::new(&solver_ep, "wheelvib/field/c1/response");
+    beats.wait_for(3);
+    solver.kill().unwrap();
+    solver.wait().unwrap();
+    let status = wait_bounded(&mut recorder, PROCESS_LIMIT);
+    let log = rest(recorder_err);
+    let _ = replay.kill();
+    let _ = replay.wait();
+    router.kill().unwrap();
+    router.wait().unwrap();
+    assert_eq!(status.and_then(|s| s.code()), Some(1), "{log}");
+    assert!(log.contains("no end-of-stream marker"), "{log}");
+    let recorded = dir.path().join("recorded");
+    let alarms = alarm_kinds(&recorded, "field", "c1");
+    assert!(
+        alarms.iter().any(|a| a.0 == "stream_incomplete"),
+        "{alarms:#?}\n{log}"
+    );
+    let rows = read_table(&recorded, "response", "field", "c1", None).height();
+    assert!(rows >= 4000, "what arrived is kept: {rows} rows");
+}

@@ -164,9 +164,21 @@ key_exprs = ["wheelvib/field/*/excitation/@adv/pub/**"]
 permission = "allow"
 
 [[zenoh.access_control.rules]]
+id = "solver-results-cache"
+messages = ["put", "declare_subscriber", "declare_queryable", "liveliness_token", "query"]
+key_exprs = ["wheelvib/field/*/response/@adv/pub/**", "wheelvib/field/*/alarm/@adv/pub/**"]
+permission = "allow"
+
+[[zenoh.access_control.rules]]
 id = "recorder-results"
-messages = ["put", "declare_subscriber"]
+messages = ["put", "declare_subscriber", "reply"]
 key_exprs = ["wheelvib/*/*/response", "wheelvib/*/*/alarm"]
+permission = "allow"
+
+[[zenoh.access_control.rules]]
+id = "recorder-recovery"
+messages = ["put", "declare_subscriber", "query"]
+key_exprs = ["wheelvib/*/*/response/@adv/pub/**", "wheelvib/*/*/alarm/@adv/pub/**"]
 permission = "allow"
 
 [[zenoh.access_control.subjects]]
@@ -194,11 +206,11 @@ rules = ["c2-excitation", "c2-cache", "c2-cache-queries", "c2-ack", "chairs-see-
 subjects = ["chair-c2"]
 
 [[zenoh.access_control.policies]]
-rules = ["solver-trial", "solver-recovery"]
+rules = ["solver-trial", "solver-recovery", "solver-results-cache"]
 subjects = ["solver"]
 
 [[zenoh.access_control.policies]]
-rules = ["recorder-results"]
+rules = ["recorder-results", "recorder-recovery"]
 subjects = ["recorder"]
 "#;
 
@@ -394,6 +406,17 @@ fn four_processes_over_mutual_tls_equal_simulate_and_intruders_are_refused() {
     assert!(
         router_log.contains("wheelvib/field/c2/excitation from certificate CN=chair-c1"),
         "{router_log}"
+    );
+    // The legitimate nodes' recovery on the results path (the solver node's cached
+    // publishers, the recorder's heartbeat subscription) is allowed by the rules.
+    let refused_legit = router_log.lines().find(|l| {
+        l.contains("access control refused")
+            && (l.contains("CN=solver") || l.contains("CN=recorder"))
+    });
+    assert!(
+        refused_legit.is_none(),
+        "{refused_legit:?}
+{router_log}"
     );
 }
 

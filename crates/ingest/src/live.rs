@@ -18,12 +18,11 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 use wheelvib_wire::{ExcitationChunk, Road, StreamId, encode_excitation};
-use zenoh::qos::CongestionControl;
-use zenoh_ext::AdvancedPublisherBuilderExt;
 
 use crate::IngestError;
 use crate::reader::RecordingReader;
 use wheelvib_net::CacheOptions;
+use wheelvib_net::publisher::Publisher;
 
 // The live subscriber.
 mod subscribe;
@@ -147,44 +146,6 @@ fn end_marker(like: Option<&Road>) -> ExcitationChunk {
     }
 }
 
-/// Waits until a subscriber matches the publisher, or the timeout passes.
-async fn wait_for_match(
-    publisher: &Publisher,
-    key: &str,
-    timeout: Duration,
-) -> Result<(), IngestError> {
-    let (listener, status) = match publisher {
-        Publisher::Plain(p) => (p.matching_listener().await, p.matching_status().await),
-        Publisher::Advanced(p, _) => (p.matching_listener().await, p.matching_status().await),
-    };
-    let listener = listener.map_err(|source| IngestError::Zenoh {
-        what: "matching listener",
-        source,
-    })?;
-    let status = status.map_err(|source| IngestError::Zenoh {
-        what: "matching status",
-        source,
-    })?;
-    if status.matching() {
-        return Ok(());
-    }
-    let wait = async {
-        while let Ok(s) = listener.recv_async().await {
-            if s.matching() {
-                return true;
-            }
-        }
-        false
-    };
-    match tokio::time::timeout(timeout, wait).await {
-        Ok(true) => Ok(()),
-        _ => Err(IngestError::NoSubscriber {
-            key: key.into(),
-            waited_s: timeout.as_secs_f64(),
-        }),
-    }
-}
-
 /// Publishes a recording on `id.excitation_key()`, paced by `opts.speed`, then the
 /// end-of-stream marker. The publisher is reliable with `CongestionControl::Block`, so at
 /// [`Speed::Max`] it goes exactly as fast as the subscribers take it and drops nothing.
@@ -303,51 +264,23 @@ async fn publish(
 ) -> Result<ReplayStats, IngestError> {
     let key = id.excitation_key();
     let mut chunks = chunks.peekable();
-    let publisher = match opts.cache {
-        None => Publisher::Plain(
-            session
-                .declare_publisher(key.clone())
-                .congestion_control(CongestionControl::Block)
-                .await
-                .map_err(|source| IngestError::Zenoh {
-                    what: "publisher declaration",
-                    source,
-                })?,
-        ),
-        Some(cache) => {
-            // The cache holds whole chunks: sized from the first one (all but the last
-            // have the same rows and layout).
-            let max_chunks = match chunks.peek() {
-                Some(Ok(c)) => {
-                    cache.max_chunks(c.span_s.unwrap_or(f64::NAN), c.payload.len() as u64)
-                }
-                _ => 1,
-            };
-            let publisher = session
-                .declare_publisher(key.clone())
-                .congestion_control(CongestionControl::Block)
-                .cache(
-                    zenoh_ext::CacheConfig::default()
-                        .max_samples(max_chunks)
-                        .replies_config(
-                            zenoh_ext::RepliesConfig::default()
-                                .congestion_control(CongestionControl::Block),
-                        ),
-                )
-                .sample_miss_detection(
-                    zenoh_ext::MissDetectionConfig::default().heartbeat(cache.heartbeat),
-                )
-                .publisher_detection()
-                .await
-                .map_err(|source| IngestError::Zenoh {
-                    what: "publisher declaration",
-                    source,
-                })?;
-            Publisher::Advanced(Box::new(publisher), max_chunks as u64)
-        }
-    };
-    if let Some(timeout) = opts.wait_for_subscriber {
-        wait_for_match(&publisher, &key, timeout).await?;
+    // The cache holds whole chunks: sized from the first one (all but the last have the
+    // same rows and layout).
+    let cache = opts.cache.map(|cache| {
+        let max_chunks = match chunks.peek() {
+            Some(Ok(c)) => cache.max_chunks(c.span_s.unwrap_or(f64::NAN), c.payload.len() as u64),
+            _ => 1,
+        };
+        (cache, max_chunks)
+    });
+    let publisher = Publisher::declare(session, &key, cache).await?;
+    if let Some(timeout) = opts.wait_for_subscriber
+        && !publisher.wait_for_match(timeout).await?
+    {
+        return Err(IngestError::NoSubscriber {
+            key,
+            waited_s: timeout.as_secs_f64(),
+        });
     }
     let start = Instant::now();
     let mut stats = ReplayStats {
@@ -355,10 +288,7 @@ async fn publish(
         chunks: 0,
         bytes: 0,
         elapsed_s: 0.0,
-        cache_chunks: match &publisher {
-            Publisher::Advanced(_, n) => *n,
-            Publisher::Plain(_) => 0,
-        },
+        cache_chunks: publisher.cache_samples(),
     };
     let mut t_first: Option<f64> = None;
     for chunk in chunks {
@@ -409,29 +339,6 @@ async fn publish(
     }
     stats.elapsed_s = start.elapsed().as_secs_f64();
     Ok(stats)
-}
-
-/// The replay's publisher: plain, or with a recovery cache.
-enum Publisher {
-    Plain(zenoh::pubsub::Publisher<'static>),
-    /// With the most chunks its cache holds.
-    Advanced(Box<zenoh_ext::AdvancedPublisher<'static>>, u64),
-}
-
-impl Publisher {
-    /// Puts one payload, blocking while the subscribers' queues are full (congestion
-    /// control `Block`).
-    fn put(&self, payload: Vec<u8>) -> Result<(), IngestError> {
-        use zenoh::Wait;
-        let r = match self {
-            Publisher::Plain(p) => p.put(payload).wait(),
-            Publisher::Advanced(p, _) => p.put(payload).wait(),
-        };
-        r.map_err(|source| IngestError::Zenoh {
-            what: "put",
-            source,
-        })
-    }
 }
 
 #[cfg(test)]

@@ -10,6 +10,8 @@
 //! - [`recovery`]: lossless streams across network faults: the publisher's bounded cache
 //!   ([`CacheOptions`]) and the subscriber's sequencing and recovery of numbered chunks
 //!   ([`recovery::Recovery`], pure), with the wire details of zenoh-ext's protocol.
+//! - [`publisher`]: the publisher of every stream, plain or with a recovery cache
+//!   ([`publisher::Publisher`]).
 //! - [`subscriber`]: the subscriber that hands on each publisher's samples in order and
 //!   recovers the missed ones from its cache, whatever the payload ([`subscriber::subscribe`]
 //!   with a [`subscriber::Receiver`]).
@@ -22,6 +24,7 @@
 
 mod error;
 pub mod order;
+pub mod publisher;
 pub mod recovery;
 pub mod router;
 pub mod security;

@@ -523,6 +523,15 @@ pub struct SinksConfig {
     /// Publish responses and alarms on Zenoh.
     #[serde(default)]
     pub zenoh_results: bool,
+    /// Zenoh results: seconds of data each publisher keeps for subscribers to recover
+    /// (as `wheelvib replay --cache-s`; 0 keeps only the last chunk: losses are still
+    /// detected, hardly anything recovered).
+    #[serde(default = "default_results_cache_s")]
+    pub zenoh_results_cache_s: f64,
+    /// Zenoh results: at most this many MiB of payloads kept per publisher (as `wheelvib
+    /// replay --cache-mib`).
+    #[serde(default = "default_results_cache_mib")]
+    pub zenoh_results_cache_mib: f64,
     /// Sink failure policy.
     #[serde(default)]
     pub on_error: OnErrorConfig,
@@ -549,6 +558,17 @@ pub struct SinksConfig {
 }
 
 impl SinksConfig {
+    /// The Zenoh results publishers' recovery cache. Always one: at 0 it keeps only the
+    /// last chunk, but the samples are still numbered, so a subscriber still knows what it
+    /// missed (nothing is silently missing).
+    pub fn results_cache(&self) -> Option<wheelvib_net::CacheOptions> {
+        Some(wheelvib_net::CacheOptions {
+            cache_s: self.zenoh_results_cache_s,
+            max_bytes: (self.zenoh_results_cache_mib * 1048576.0) as u64,
+            ..wheelvib_net::CacheOptions::default()
+        })
+    }
+
     /// The Parquet sink's options: the one place the `[sinks] parquet_*` keys (and the
     /// `simulate` flags that set them) become [`ParquetOptions`].
     pub fn parquet_options(&self) -> ParquetOptions {
@@ -604,6 +624,14 @@ fn default_rerun_timeout_s() -> f64 {
     5.0
 }
 
+fn default_results_cache_s() -> f64 {
+    wheelvib_net::recovery::DEFAULT_CACHE_S
+}
+
+fn default_results_cache_mib() -> f64 {
+    (wheelvib_net::recovery::DEFAULT_CACHE_BYTES >> 20) as f64
+}
+
 impl Default for SinksConfig {
     fn default() -> Self {
         Self {
@@ -612,6 +640,8 @@ impl Default for SinksConfig {
             rerun_connect: None,
             rerun_hz: default_decimate(),
             zenoh_results: false,
+            zenoh_results_cache_s: default_results_cache_s(),
+            zenoh_results_cache_mib: default_results_cache_mib(),
             on_error: OnErrorConfig::default(),
             parquet_tables: TableSet::all(),
             parquet_compression: None,
@@ -707,6 +737,19 @@ impl PipelineFile {
                 "sinks.rerun_timeout_s must be a positive number of seconds (at most a day), got {}",
                 self.sinks.rerun_timeout_s
             )));
+        }
+        for (key, v) in [
+            ("zenoh_results_cache_s", self.sinks.zenoh_results_cache_s),
+            (
+                "zenoh_results_cache_mib",
+                self.sinks.zenoh_results_cache_mib,
+            ),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(format!(
+                    "sinks.{key} must be a number of at least 0 (0: only the last chunk is kept), got {v}"
+                )));
+            }
         }
         if !(self.sinks.rerun_hz.is_finite() && self.sinks.rerun_hz > 0.0) {
             return Err(bad(format!(

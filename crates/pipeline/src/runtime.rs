@@ -78,7 +78,8 @@ pub struct StreamReport {
     pub input: InputFaults,
 }
 
-/// A stream's network faults, as its `input_recovered` and `input_gap` alarms tell them.
+/// A stream's network faults, as its `input_recovered`, `input_gap` and (a recorder's)
+/// `results_gap` alarms tell them.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct InputFaults {
     /// `input_recovered` notices: runs of chunks missed live and recovered from the
@@ -90,10 +91,14 @@ pub struct InputFaults {
     pub gaps: u64,
     /// Seconds of data lost.
     pub lost_s: f64,
+    /// A recorder's: response chunks recovered from a solver node's cache.
+    pub results_recovered: u64,
+    /// A recorder's `results_gap` alarms: results lost for good.
+    pub results_gaps: u64,
 }
 
 impl InputFaults {
-    /// Counts an alarm (only `input_recovered` and `input_gap` count).
+    /// Counts an alarm (only `input_recovered`, `input_gap` and `results_gap` count).
     pub fn count(&mut self, alarm: &Alarm) {
         match alarm.kind.as_str() {
             "input_recovered" => {
@@ -104,6 +109,7 @@ impl InputFaults {
                 self.gaps += 1;
                 self.lost_s += alarm.value;
             }
+            "results_gap" => self.results_gaps += 1,
             _ => {}
         }
     }

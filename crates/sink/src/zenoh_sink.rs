@@ -4,17 +4,20 @@
 //! on `wheelvib/<trial>/<chair>/response`, every alarm as a JSON object on
 //! `wheelvib/<trial>/<chair>/alarm`, and a zero-row response batch when the stream ends.
 //! Publishers use `CongestionControl::Block`: a slow subscriber slows the run rather than
-//! losing samples.
+//! losing samples. With [`ZenohOptions::cache`] (the default) both are `wheelvib-net`
+//! publishers with a recovery cache, as the excitation replay's: numbered samples, the last
+//! ones kept (the response cache sized from the first chunk, like the replay's), heartbeats,
+//! so that a subscriber that missed some (a recorder whose link dropped) recovers them in
+//! order (`wheelvib record`, or zenoh-ext's `AdvancedSubscriber`).
 
 use std::collections::BTreeMap;
 
 use wheelvib_exposure::alarm::{Alarm, ExposureRow};
+use wheelvib_net::CacheOptions;
+use wheelvib_net::publisher::Publisher;
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 use wheelvib_wire::{encode_alarm, encode_response, end_of_stream_response};
-use zenoh::Wait;
-use zenoh::pubsub::Publisher;
-use zenoh::qos::CongestionControl;
 
 use crate::guard::Guard;
 use crate::{Sink, SinkError, SinkReport, StreamInfo};
@@ -23,12 +26,15 @@ const SINK: &str = "zenoh";
 const GUARD: Guard = Guard(SINK);
 
 /// What the Zenoh sink publishes.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ZenohOptions {
     /// Publish response chunks (and the end-of-stream batch).
     pub responses: bool,
     /// Publish alarms.
     pub alarms: bool,
+    /// Keep the recent samples of each publisher for subscribers to recover (`None`: plain
+    /// publishers, what a subscriber misses is lost).
+    pub cache: Option<CacheOptions>,
 }
 
 impl Default for ZenohOptions {
@@ -36,14 +42,20 @@ impl Default for ZenohOptions {
         Self {
             responses: true,
             alarms: true,
+            cache: Some(CacheOptions::default()),
         }
     }
 }
 
+/// Bytes an alarm's JSON takes at most, for sizing the alarm publisher's cache.
+const ALARM_BYTES: u64 = 1024;
+
 struct StreamPubs {
     schema: std::sync::Arc<ResponseSchema>,
-    response: Option<Publisher<'static>>,
-    alarm: Option<Publisher<'static>>,
+    /// Declared with the first chunk (which sizes its cache), or at the end.
+    response: Option<Publisher>,
+    alarm: Option<Publisher>,
+    dt_s: f64,
     response_key: String,
     alarm_key: String,
 }
@@ -59,7 +71,7 @@ pub struct ZenohSink {
     finished: bool,
 }
 
-fn zerr(key: &str) -> impl Fn(zenoh::Error) -> SinkError + '_ {
+fn zerr(key: &str) -> impl Fn(wheelvib_net::NetError) -> SinkError + '_ {
     move |e| SinkError::Zenoh {
         key: key.to_string(),
         message: e.to_string(),
@@ -85,12 +97,10 @@ impl ZenohSink {
         self.samples
     }
 
-    fn declare(&self, key: &str) -> Result<Publisher<'static>, SinkError> {
-        self.session
-            .declare_publisher(key.to_string())
-            .congestion_control(CongestionControl::Block)
-            .wait()
-            .map_err(zerr(key))
+    /// Declares a publisher on `key` whose cache holds `max_samples` samples.
+    fn declare(&self, key: &str, max_samples: usize) -> Result<Publisher, SinkError> {
+        let cache = self.opts.cache.map(|c| (c, max_samples));
+        Publisher::declare_wait(&self.session, key, cache).map_err(zerr(key))
     }
 
     fn stream(&mut self, id: &StreamId) -> Result<&mut StreamPubs, SinkError> {
@@ -99,16 +109,20 @@ impl ZenohSink {
     }
 
     fn close(&mut self, id: &StreamId) -> Result<(), SinkError> {
-        let s = GUARD.open(id, self.streams.remove(id))?;
-        if let Some(p) = &s.response {
+        let mut s = GUARD.open(id, self.streams.remove(id))?;
+        if self.opts.responses {
+            let p = match s.response.take() {
+                Some(p) => p,
+                None => self.declare(&s.response_key, 1)?,
+            };
             p.put(end_of_stream_response(&s.schema))
-                .wait()
                 .map_err(zerr(&s.response_key))?;
             self.samples += 1;
+            s.response = Some(p);
         }
         for p in [s.response, s.alarm].into_iter().flatten() {
-            let key = p.key_expr().to_string();
-            p.undeclare().wait().map_err(zerr(&key))?;
+            let key = p.key();
+            p.undeclare().map_err(zerr(&key))?;
         }
         Ok(())
     }
@@ -124,13 +138,12 @@ impl Sink for ZenohSink {
         GUARD.begin(&info.id, self.streams.contains_key(&info.id))?;
         let response_key = info.id.response_key();
         let alarm_key = info.id.alarm_key();
-        let response = if self.opts.responses {
-            Some(self.declare(&response_key)?)
-        } else {
-            None
-        };
         let alarm = if self.opts.alarms {
-            Some(self.declare(&alarm_key)?)
+            let max = self
+                .opts
+                .cache
+                .map_or(1, |c| (c.max_bytes / ALARM_BYTES).max(1) as usize);
+            Some(self.declare(&alarm_key, max)?)
         } else {
             None
         };
@@ -138,8 +151,9 @@ impl Sink for ZenohSink {
             info.id.clone(),
             StreamPubs {
                 schema: info.schema.clone(),
-                response,
+                response: None,
                 alarm,
+                dt_s: info.dt_s,
                 response_key,
                 alarm_key,
             },
@@ -149,16 +163,31 @@ impl Sink for ZenohSink {
     }
 
     fn response(&mut self, id: &StreamId, chunk: &ResponseChunk) -> Result<(), SinkError> {
+        let responses = self.opts.responses;
+        let cache = self.opts.cache;
         let s = self.stream(id)?;
         // An empty chunk would read as end of stream on the wire: skip it.
-        let (Some(p), false) = (&s.response, chunk.is_empty()) else {
+        if !responses || chunk.is_empty() {
             return Ok(());
-        };
+        }
         let bytes = encode_response(chunk).map_err(|e| SinkError::Encode {
             key: s.response_key.clone(),
             message: e.to_string(),
         })?;
-        p.put(bytes).wait().map_err(zerr(&s.response_key))?;
+        if s.response.is_none() {
+            // The cache holds whole chunks: sized from the first one, as the replay's.
+            let span_s = chunk.len() as f64 * s.dt_s;
+            let max = cache.map_or(1, |c| c.max_chunks(span_s, bytes.len() as u64));
+            let key = s.response_key.clone();
+            let p = self.declare(&key, max)?;
+            let s = self.stream(id)?;
+            s.response = Some(p);
+        }
+        let s = self.stream(id)?;
+        let Some(p) = &s.response else {
+            return Ok(());
+        };
+        p.put(bytes).map_err(zerr(&s.response_key))?;
         self.samples += 1;
         self.response_rows += chunk.len() as u64;
         Ok(())
@@ -171,9 +200,7 @@ impl Sink for ZenohSink {
     fn alarm(&mut self, id: &StreamId, a: &Alarm) -> Result<(), SinkError> {
         let s = self.stream(id)?;
         if let Some(p) = &s.alarm {
-            p.put(encode_alarm(id, a))
-                .wait()
-                .map_err(zerr(&s.alarm_key))?;
+            p.put(encode_alarm(id, a)).map_err(zerr(&s.alarm_key))?;
             self.samples += 1;
         }
         Ok(())
@@ -213,6 +240,7 @@ mod tests {
 
     use wheelvib_exposure::alarm::AlarmLevel;
     use wheelvib_wire::{decode_alarm, decode_response};
+    use zenoh::Wait;
 
     use super::*;
     use crate::testutil::{alarm, chunk, stream_info};

@@ -16,7 +16,12 @@ use crate::cmd::common::{TlsArgs, check_zenoh, classify, report_refusals, shutdo
 #[command(
     after_help = "Subscribes to <PREFIX>/response (Arrow IPC) and <PREFIX>/alarm (JSON), as \
 published by `wheelvib run` with zenoh_results on, and writes the response and alarms tables \
-(and optionally a .rrd). The windows and exposure tables stay with the solver node."
+(and optionally a .rrd). The windows and exposure tables stay with the solver node.\n\n\
+Nothing is silently missing: what the recorder missed while its link was down is recovered \
+from the solver node's cache (zenoh_results_cache_s, default 300 s), in order, before the rest \
+is written. What the cache no longer held becomes a results_gap alarm in the alarms table; a \
+stream with such a gap, or without its end-of-stream marker, makes the recorder exit 1 \
+(unless --allow-gaps). See docs/live-streams.md."
 )]
 pub struct RecordArgs {
     /// Parquet output folder.
@@ -40,6 +45,18 @@ pub struct RecordArgs {
     /// Exit once every stream seen has ended.
     #[arg(long)]
     pub exit_on_eos: bool,
+    /// How long a hole may stay open while the recorder waits, idle, for a solver node's
+    /// cache to give the missed results back (s); 0 = no recovery (holes are gaps).
+    #[arg(long, default_value_t = wheelvib_net::recovery::DEFAULT_RECOVERY_WINDOW.as_secs_f64())]
+    pub recovery_window_s: f64,
+    /// Exit 0 even when results were lost (results_gap alarms) or a stream did not end.
+    #[arg(long)]
+    pub allow_gaps: bool,
+    /// Close a stream as incomplete (a stream_incomplete alarm) when its end-of-stream
+    /// marker has not come this long after its last chunk (s); default: the solver node's
+    /// default cache length, the longest the marker could still be recovered.
+    #[arg(long, default_value_t = wheelvib_net::recovery::DEFAULT_CACHE_S)]
+    pub eos_timeout_s: f64,
     #[command(flatten)]
     pub tls: TlsArgs,
 }
@@ -65,14 +82,36 @@ pub fn run(a: RecordArgs) -> anyhow::Result<()> {
         rrd: a.rrd.clone(),
         ..SinksConfig::default()
     };
+    if !(a.eos_timeout_s.is_finite() && a.eos_timeout_s > 0.0) {
+        return Err(crate::exit::bad_input(format!(
+            "--eos-timeout-s must be a positive number of seconds, got {}",
+            a.eos_timeout_s
+        )));
+    }
+    if !(a.recovery_window_s.is_finite() && a.recovery_window_s >= 0.0) {
+        return Err(crate::exit::bad_input(format!(
+            "--recovery-window-s must be a number of seconds of at least 0, got {}",
+            a.recovery_window_s
+        )));
+    }
+    let recovery = (a.recovery_window_s > 0.0).then(|| {
+        wheelvib_net::recovery::RecoverySettings::new(
+            std::time::Duration::from_secs_f64(a.recovery_window_s),
+            wheelvib_net::recovery::DEFAULT_QUERY_TIMEOUT,
+        )
+    });
     let stats = Arc::new(RunStats::default());
     let rt = crate::cmd::common::runtime()?;
     let summary = rt
         .block_on(wheelvib_pipeline::record::record(
             &zenoh,
-            &a.prefix,
+            &wheelvib_pipeline::record::RecordOptions {
+                prefix: a.prefix.clone(),
+                exit_on_eos: a.exit_on_eos,
+                recovery,
+                eos_timeout: std::time::Duration::from_secs_f64(a.eos_timeout_s),
+            },
             &sinks,
-            a.exit_on_eos,
             stats.clone(),
             shutdown_signal(),
             || {
@@ -99,6 +138,12 @@ pub fn run(a: RecordArgs) -> anyhow::Result<()> {
                 s.id, f.recovered_s, f.recoveries, f.lost_s, f.gaps
             );
         }
+        if f.results_recovered + f.results_gaps > 0 {
+            eprintln!(
+                "results {}: {} chunk(s) recovered from the solver node's cache, {} results_gap(s) (see the alarms table)",
+                s.id, f.results_recovered, f.results_gaps
+            );
+        }
     }
     for w in &summary.warnings {
         eprintln!("warning: {w}");
@@ -110,5 +155,18 @@ pub fn run(a: RecordArgs) -> anyhow::Result<()> {
         summary.alarms,
         summary.malformed
     );
+    let faulty: Vec<String> = summary
+        .streams
+        .iter()
+        .filter(|s| !s.complete || s.input.results_gaps > 0)
+        .map(|s| s.id.to_string())
+        .collect();
+    if !faulty.is_empty() && !a.allow_gaps {
+        return Err(anyhow::anyhow!(
+            "the recording of {} stream(s) is incomplete ({}): results were lost or a stream did not end; its tables say where (results_gap alarms, the incomplete mark). Pass --allow-gaps to exit 0 anyway",
+            faulty.len(),
+            faulty.join(", ")
+        ));
+    }
     Ok(())
 }

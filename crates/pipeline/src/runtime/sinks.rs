@@ -64,7 +64,13 @@ pub fn build_sink_list(
         let session = session
             .ok_or_else(|| PipelineError::Internal("zenoh results need a session".into()))?;
         fan.push((
-            Box::new(ZenohSink::new(session.clone(), ZenohOptions::default())),
+            Box::new(ZenohSink::new(
+                session.clone(),
+                ZenohOptions {
+                    cache: cfg.results_cache(),
+                    ..ZenohOptions::default()
+                },
+            )),
             policy,
         ));
     }
