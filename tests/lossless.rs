@@ -786,32 +786,30 @@ fn the_python_chair_publisher_survives_a_router_restart() {
     );
 }
 
-/// What a recorder outage run left.
-struct RecorderOutage {
-    recorder: Option<std::process::ExitStatus>,
-    recorder_log: String,
-    solved: PathBuf,
-    recorded: PathBuf,
+/// The results path of the field report, started: a router, `wheelvib record` behind it
+/// (the router is the recorder's only way in: its Wi-Fi), a solver node publishing its
+/// results (`zenoh_results`; 1 s windows) that listens for the chair and connects to the
+/// router, and a chair replaying 20 s in real time straight to the solver node.
+struct ResultsChain {
+    ep: String,
+    router: Child,
+    recorder: Child,
+    recorder_err: mpsc::Receiver<String>,
+    solver: Child,
+    solver_err: mpsc::Receiver<String>,
+    replay: Child,
+    replay_err: mpsc::Receiver<String>,
+    /// The solver node's response heartbeats, on a direct link to it.
+    beats: Heartbeats,
 }
 
-/// The results path of the field report: a chair replays 20 s in real time straight to the
-/// solver node (a direct peer link), which publishes its results (`zenoh_results`) through
-/// a router to `wheelvib record`. The router, the recorder's only way in, is killed once
-/// the solver node has published response chunk `kill_at` (1 s windows) and restarted at
-/// `restart_at`, as the recorder's Wi-Fi dropping and coming back.
-fn run_recorder_outage(
-    dir: &Path,
-    input: &Path,
-    extra_sinks: &str,
-    kill_at: u32,
-    restart_at: u32,
-) -> RecorderOutage {
-    let ep = endpoint(free_port());
-    let solver_ep = endpoint(free_port());
-    let replay_ep = endpoint(free_port());
-    let (mut router, router_err) = start_router(dir, &ep);
-    let (recorder, recorder_err) = spawn(
-        &[
+impl ResultsChain {
+    fn start(dir: &Path, input: &Path, extra_sinks: &str, recorder_args: &[&str]) -> Self {
+        let ep = endpoint(free_port());
+        let solver_ep = endpoint(free_port());
+        let replay_ep = endpoint(free_port());
+        let (router, _router_err) = start_router(dir, &ep);
+        let mut args = vec![
             "record",
             "--connect",
             &ep,
@@ -820,55 +818,108 @@ fn run_recorder_outage(
             "--out",
             "recorded",
             "--exit-on-eos",
-        ],
-        dir,
-    );
-    wait_line(&recorder_err, "ready");
-    let pipe = dir.join("solver.toml");
-    std::fs::write(
-        &pipe,
-        format!(
-            "exit_on_eos = true\n[source]\nkind = \"live\"\n[zenoh]\nmode = \"peer\"\n\
-             listen = [\"{solver_ep}\"]\nconnect = [\"{ep}\"]\n[sinks]\nparquet_dir = \"solved\"\n\
-             zenoh_results = true\n{extra_sinks}\n"
-        ),
-    )
-    .unwrap();
-    let (solver, solver_err) = spawn(&["run", pipe.to_str().unwrap()], dir);
-    wait_line(&solver_err, "ready");
-    let (replay, replay_err) = spawn(
-        &[
-            "replay",
-            input.to_str().unwrap(),
-            "--trial",
-            "field",
-            "--chair",
-            "c1",
-            "--connect",
-            &solver_ep,
-            "--listen",
-            &replay_ep,
-            "--speed",
-            "1",
-        ],
-        dir,
-    );
-    let beats = Heartbeats::new(&solver_ep, "wheelvib/field/c1/response");
+        ];
+        args.extend_from_slice(recorder_args);
+        let (recorder, recorder_err) = spawn(&args, dir);
+        wait_line(&recorder_err, "ready");
+        let pipe = dir.join("solver.toml");
+        std::fs::write(
+            &pipe,
+            format!(
+                "exit_on_eos = true\n[source]\nkind = \"live\"\n[zenoh]\nmode = \"peer\"\n\
+                 listen = [\"{solver_ep}\"]\nconnect = [\"{ep}\"]\n[sinks]\nparquet_dir = \"solved\"\n\
+                 zenoh_results = true\n{extra_sinks}\n"
+            ),
+        )
+        .unwrap();
+        let (solver, solver_err) = spawn(&["run", pipe.to_str().unwrap()], dir);
+        wait_line(&solver_err, "ready");
+        let (replay, replay_err) = spawn(
+            &[
+                "replay",
+                input.to_str().unwrap(),
+                "--trial",
+                "field",
+                "--chair",
+                "c1",
+                "--connect",
+                &solver_ep,
+                "--listen",
+                &replay_ep,
+                "--speed",
+                "1",
+            ],
+            dir,
+        );
+        let beats = Heartbeats::new(&solver_ep, "wheelvib/field/c1/response");
+        Self {
+            ep,
+            router,
+            recorder,
+            recorder_err,
+            solver,
+            solver_err,
+            replay,
+            replay_err,
+            beats,
+        }
+    }
+}
+
+/// The recorder's exit status (`None`: it did not exit in time) and its stderr, once it has
+/// ended; then the router is stopped.
+fn recorder_result(
+    mut recorder: Child,
+    recorder_err: mpsc::Receiver<String>,
+    mut router: Child,
+) -> (Option<std::process::ExitStatus>, String) {
+    let status = wait_bounded(&mut recorder, PROCESS_LIMIT);
+    let log = rest(recorder_err);
+    router.kill().unwrap();
+    router.wait().unwrap();
+    (status, log)
+}
+
+/// What a recorder outage run left.
+struct RecorderOutage {
+    recorder: Option<std::process::ExitStatus>,
+    recorder_log: String,
+    solved: PathBuf,
+    recorded: PathBuf,
+}
+
+/// [`ResultsChain`] with the router killed once the solver node has published response
+/// chunk `kill_at` and restarted at `restart_at`, as the recorder's Wi-Fi dropping and
+/// coming back.
+fn run_recorder_outage(
+    dir: &Path,
+    input: &Path,
+    extra_sinks: &str,
+    kill_at: u32,
+    restart_at: u32,
+) -> RecorderOutage {
+    let ResultsChain {
+        ep,
+        mut router,
+        recorder,
+        recorder_err,
+        solver,
+        solver_err,
+        replay,
+        replay_err,
+        beats,
+    } = ResultsChain::start(dir, input, extra_sinks, &[]);
     beats.wait_for(kill_at);
     router.kill().unwrap();
     router.wait().unwrap();
-    drop(router_err);
     beats.wait_for(restart_at);
-    let (mut router, _router_err) = start_router(dir, &ep);
+    let (router, _router_err) = start_router(dir, &ep);
     wait_ok(replay, "replay", replay_err);
     wait_ok(solver, "solver node", solver_err);
-    let mut recorder = recorder;
-    let status = wait_bounded(&mut recorder, PROCESS_LIMIT);
-    router.kill().unwrap();
-    router.wait().unwrap();
+    let (recorder, recorder_log) = recorder_result(recorder, recorder_err, router);
     RecorderOutage {
-        recorder: status,
-        recorder_log: rest(recorder_err),
+        recorder,
+        recorder_log,
         solved: dir.join("solved"),
         recorded: dir.join("recorded"),
     }
@@ -946,64 +997,13 @@ fn a_lost_end_of_stream_closes_the_recording_as_incomplete() {
     let _serial = one_at_a_time();
     let dir = tmp();
     let input = synth(dir.path());
-    let ep = endpoint(free_port());
-    let solver_ep = endpoint(free_port());
-    let (mut router, _router_err) = start_router(dir.path(), &ep);
-    let (mut recorder, recorder_err) = spawn(
-        &[
-            "record",
-            "--connect",
-            &ep,
-            "--mode",
-            "client",
-            "--out",
-            "recorded",
-            "--exit-on-eos",
-            "--eos-timeout-s",
-            "2",
-        ],
-        dir.path(),
-    );
-    wait_line(&recorder_err, "ready");
-    let pipe = dir.path().join("solver.toml");
-    std::fs::write(
-        &pipe,
-        format!(
-            "exit_on_eos = true\n[source]\nkind = \"live\"\n[zenoh]\nmode = \"peer\"\n\
-             listen = [\"{solver_ep}\"]\nconnect = [\"{ep}\"]\n[sinks]\nzenoh_results = true\n"
-        ),
-    )
-    .unwrap();
-    let (mut solver, solver_err) = spawn(&["run", pipe.to_str().unwrap()], dir.path());
-    wait_line(&solver_err, "ready");
-    let replay_ep = endpoint(free_port());
-    let (mut replay, _replay_err) = spawn(
-        &[
-            "replay",
-            input.to_str().unwrap(),
-            "--trial",
-            "field",
-            "--chair",
-            "c1",
-            "--connect",
-            &solver_ep,
-            "--listen",
-            &replay_ep,
-            "--speed",
-            "1",
-        ],
-        dir.path(),
-    );
-    let beats = Heartbeats::new(&solver_ep, "wheelvib/field/c1/response");
-    beats.wait_for(3);
-    solver.kill().unwrap();
-    solver.wait().unwrap();
-    let status = wait_bounded(&mut recorder, PROCESS_LIMIT);
-    let log = rest(recorder_err);
-    let _ = replay.kill();
-    let _ = replay.wait();
-    router.kill().unwrap();
-    router.wait().unwrap();
+    let mut chain = ResultsChain::start(dir.path(), &input, "", &["--eos-timeout-s", "2"]);
+    chain.beats.wait_for(3);
+    chain.solver.kill().unwrap();
+    chain.solver.wait().unwrap();
+    let _ = chain.replay.kill();
+    let _ = chain.replay.wait();
+    let (status, log) = recorder_result(chain.recorder, chain.recorder_err, chain.router);
     assert_eq!(status.and_then(|s| s.code()), Some(1), "{log}");
     assert!(log.contains("no end-of-stream marker"), "{log}");
     let recorded = dir.path().join("recorded");

@@ -50,6 +50,20 @@ fn chunk(t: &[f64], seat: &[f64], pelvis: &[f64]) -> ExcitationChunk {
     }
 }
 
+/// The offsets a file's validation pass gives the two channels: their record means.
+fn known_record_mean(seat: &[f64], pelvis: &[f64]) -> OffsetConfig {
+    OffsetConfig::Known {
+        method: Box::new(OffsetConfig::RecordMean),
+        values: vec![
+            ("seat".into(), wheelvib_ingest::record_mean(seat).unwrap()),
+            (
+                "pelvis".into(),
+                wheelvib_ingest::record_mean(pelvis).unwrap(),
+            ),
+        ],
+    }
+}
+
 fn run(cfg: StageConfig, chunk_len: usize, n: usize) -> Vec<Output> {
     let (t, seat, pelvis) = channels(n);
     let mut p = StreamProcessor::new(Arc::new(Model::paper()), cfg).unwrap();
@@ -94,16 +108,7 @@ fn bits(cols: &[Vec<f64>]) -> Vec<Vec<u64>> {
 fn an_alarm_before_the_first_chunk_is_never_lost() {
     let n = 2500;
     let (t, seat, pelvis) = channels(n);
-    let known = OffsetConfig::Known {
-        method: Box::new(OffsetConfig::RecordMean),
-        values: vec![
-            ("seat".into(), wheelvib_ingest::record_mean(&seat).unwrap()),
-            (
-                "pelvis".into(),
-                wheelvib_ingest::record_mean(&pelvis).unwrap(),
-            ),
-        ],
-    };
+    let known = known_record_mean(&seat, &pelvis);
     let rest = OffsetConfig::Rest {
         from_s: 0.0,
         to_s: 0.5,
@@ -154,16 +159,7 @@ fn an_alarm_before_the_first_chunk_is_never_lost() {
 fn held_record_mean_equals_known_offsets_bit_for_bit() {
     let n = 4321;
     let (_, seat, pelvis) = channels(n);
-    let known = OffsetConfig::Known {
-        method: Box::new(OffsetConfig::RecordMean),
-        values: vec![
-            ("seat".into(), wheelvib_ingest::record_mean(&seat).unwrap()),
-            (
-                "pelvis".into(),
-                wheelvib_ingest::record_mean(&pelvis).unwrap(),
-            ),
-        ],
-    };
+    let known = known_record_mean(&seat, &pelvis);
     let mass = |offset| DriveConfig::Mass {
         mass: "seat".into(),
         offset,
