@@ -804,23 +804,38 @@ struct ResultsChain {
 }
 
 impl ResultsChain {
+    /// With `wheelvib record --out recorded --exit-on-eos` (and `recorder_args`).
     fn start(dir: &Path, input: &Path, extra_sinks: &str, recorder_args: &[&str]) -> Self {
+        Self::start_with(dir, input, extra_sinks, |ep| {
+            let mut cmd = bin();
+            cmd.args([
+                "record",
+                "--connect",
+                ep,
+                "--mode",
+                "client",
+                "--out",
+                "recorded",
+                "--exit-on-eos",
+            ]);
+            cmd.args(recorder_args);
+            cmd
+        })
+    }
+
+    /// With any recorder: `recorder(router endpoint)` makes the command, which prints a
+    /// line with `ready` once subscribed.
+    fn start_with(
+        dir: &Path,
+        input: &Path,
+        extra_sinks: &str,
+        recorder: impl FnOnce(&str) -> std::process::Command,
+    ) -> Self {
         let ep = endpoint(free_port());
         let solver_ep = endpoint(free_port());
         let replay_ep = endpoint(free_port());
         let (router, _router_err) = start_router(dir, &ep);
-        let mut args = vec![
-            "record",
-            "--connect",
-            &ep,
-            "--mode",
-            "client",
-            "--out",
-            "recorded",
-            "--exit-on-eos",
-        ];
-        args.extend_from_slice(recorder_args);
-        let (recorder, recorder_err) = spawn(&args, dir);
+        let (recorder, recorder_err) = spawn_cmd(recorder(&ep), dir);
         wait_line(&recorder_err, "ready");
         let pipe = dir.join("solver.toml");
         std::fs::write(
@@ -898,6 +913,21 @@ fn run_recorder_outage(
     kill_at: u32,
     restart_at: u32,
 ) -> RecorderOutage {
+    run_recorder_outage_with(
+        ResultsChain::start(dir, input, extra_sinks, &[]),
+        dir,
+        kill_at,
+        restart_at,
+    )
+}
+
+/// [`run_recorder_outage`] on a chain already started (any recorder).
+fn run_recorder_outage_with(
+    chain: ResultsChain,
+    dir: &Path,
+    kill_at: u32,
+    restart_at: u32,
+) -> RecorderOutage {
     let ResultsChain {
         ep,
         mut router,
@@ -908,7 +938,7 @@ fn run_recorder_outage(
         replay,
         replay_err,
         beats,
-    } = ResultsChain::start(dir, input, extra_sinks, &[]);
+    } = chain;
     beats.wait_for(kill_at);
     router.kill().unwrap();
     router.wait().unwrap();
@@ -1014,4 +1044,52 @@ fn a_lost_end_of_stream_closes_the_recording_as_incomplete() {
     );
     let rows = read_table(&recorded, "response", "field", "c1", None).height();
     assert!(rows >= 4000, "what arrived is kept: {rows} rows");
+}
+
+/// The documented Python results subscriber (`docs/python/results_subscriber.py`:
+/// zenoh.ext's `AdvancedSubscriber` with recovery, and pyarrow) behind the same dropped
+/// link as `wheelvib record`: it recovers the missed results from the solver node's cache
+/// and its file holds the solver node's 20 001 rows, value for value. Skipped like the
+/// chair publisher's test without the Python packages (a failure with
+/// `WHEELVIB_REQUIRE_PYTHON=1`).
+#[test]
+fn the_python_results_subscriber_recovers_a_dropped_link() {
+    let _serial = one_at_a_time();
+    if !python_has(&["zenoh", "zenoh.ext", "pyarrow"]) {
+        assert!(
+            std::env::var_os("WHEELVIB_REQUIRE_PYTHON").is_none_or(|v| v != "1"),
+            "WHEELVIB_REQUIRE_PYTHON=1 but python3 cannot import zenoh.ext and pyarrow"
+        );
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED the_python_results_subscriber_recovers_a_dropped_link: python3 cannot \
+             import zenoh.ext and pyarrow (WHEELVIB_REQUIRE_PYTHON=1 makes this a failure)"
+        );
+        return;
+    }
+    let dir = tmp();
+    let input = synth(dir.path());
+    let script = repo().join("docs/python/results_subscriber.py");
+    let chain = ResultsChain::start_with(dir.path(), &input, "", |ep| {
+        let mut cmd = std::process::Command::new("python3");
+        cmd.arg(&script)
+            .args(["--connect", ep, "--out", "py", "--exit-on-eos"]);
+        cmd
+    });
+    let o = run_recorder_outage_with(chain, dir.path(), 4, 8);
+    assert!(
+        o.recorder.is_some_and(|s| s.success()),
+        "Python subscriber: {:?}\n{}",
+        o.recorder,
+        o.recorder_log
+    );
+    let solved = read_table(&o.solved, "response", "field", "c1", None);
+    let file = std::fs::File::open(dir.path().join("py/field_c1.parquet")).unwrap();
+    use polars::prelude::SerReader as _;
+    let got = polars::prelude::ParquetReader::new(file).finish().unwrap();
+    assert_eq!(got.height(), 20_001, "{}", o.recorder_log);
+    for col in ["t_s", "head_acc_m_s2", "abdomen_pelvis_strain"] {
+        assert_eq!(f64s(&got, col), f64s(&solved, col), "{col}");
+    }
 }
