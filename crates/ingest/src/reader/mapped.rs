@@ -534,7 +534,9 @@ struct GpsRow<'a> {
 }
 
 /// The row's GPS fix, checked: `None` for a row without one (an empty latitude or
-/// longitude cell, or exactly 0, 0).
+/// longitude cell, or exactly 0, 0). Kept out of line: inlined into the row loop it slowed
+/// every mapped read, GPS or not, by 10-20 % (`cargo bench -p wheelvib-ingest --bench map`).
+#[inline(never)]
 fn gps_fix(
     at: &GpsRow<'_>,
     rec: &crate::logger::RecordRef<'_>,
