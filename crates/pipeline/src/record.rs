@@ -77,17 +77,16 @@ struct Timing {
     last_t_s: Option<f64>,
     /// Sample period (s).
     dt_s: f64,
-    /// Chunks and samples written, for the size of a lost chunk.
+    /// Chunks written (with the stream's samples written, the size of a lost chunk).
     chunks: u64,
-    samples: u64,
     /// Response chunks lost before the next one.
     lost_chunks: u64,
 }
 
 impl Timing {
     /// The `results_gap` alarm for the chunks lost before the chunk starting at `next_t_s`
-    /// (`None`: before the end of the stream).
-    fn gap(&mut self, next_t_s: Option<f64>) -> Option<Alarm> {
+    /// (`None`: before the end of the stream), `samples` having been written so far.
+    fn gap(&mut self, next_t_s: Option<f64>, samples: u64) -> Option<Alarm> {
         if self.lost_chunks == 0 {
             return None;
         }
@@ -104,13 +103,13 @@ impl Timing {
                 )
             }
             (None, Some(b)) => (
-                self.rows_per_chunk() * chunks,
+                samples.checked_div(self.chunks).unwrap_or(0) * chunks,
                 format!("before t = {b} s"),
                 b,
                 f64::NAN,
             ),
             (Some(a), None) => (
-                self.rows_per_chunk() * chunks,
+                samples.checked_div(self.chunks).unwrap_or(0) * chunks,
                 format!("after t = {a} s, before the end of the stream"),
                 a,
                 f64::NAN,
@@ -129,10 +128,6 @@ impl Timing {
                  recovery window)"
             ),
         })
-    }
-
-    fn rows_per_chunk(&self) -> u64 {
-        self.samples.checked_div(self.chunks).unwrap_or(0)
     }
 }
 
@@ -207,7 +202,7 @@ pub async fn record(
                                 continue;
                             }
                             let t = timing.entry(id.clone()).or_default();
-                            if let Some(alarm) = t.gap(None) {
+                            if let Some(alarm) = t.gap(None, rep.samples) {
                                 rep.input.count(&alarm);
                                 fan.alarm(id, &alarm)?;
                             }
@@ -327,7 +322,7 @@ pub async fn record(
                                         }
                                         let t = timing.entry(id.clone()).or_default();
                                         let next_t_s = chunk.t_s().first().copied();
-                                        if let Some(alarm) = t.gap(next_t_s) {
+                                        if let Some(alarm) = t.gap(next_t_s, rep.samples) {
                                             rep.input.count(&alarm);
                                             fan.alarm(&id, &alarm)?;
                                         }
@@ -347,7 +342,6 @@ pub async fn record(
                                             }
                                             t.last_t_s = ts.last().copied();
                                             t.chunks += 1;
-                                            t.samples += chunk.len() as u64;
                                             rep.samples += chunk.len() as u64;
                                             worker_stats
                                                 .samples_solved
