@@ -32,7 +32,7 @@ view FILE="out/wheelvib.rrd":
 
 # Regenerate the bundled datasets (same recipes as the `wheelvib synth` commands in datasets/README.md)
 datasets:
-    cargo run -p wheelvib-ingest --example make_datasets -- datasets
+    cargo run -p wheelvib-synth --example make_datasets -- datasets
 
 # The paper's analyses with this model (tables + out/paper_fig2_acceleration_ratio.png)
 paper:

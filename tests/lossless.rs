@@ -563,9 +563,9 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
         dir.path(),
     );
     wait_line(&solver_err, "ready");
-    let road = wheelvib_ingest::synth::synthesize(
-        wheelvib_ingest::synth::SynthKind::Sine,
-        &wheelvib_ingest::synth::SynthParams {
+    let road = wheelvib_synth::synthesize(
+        wheelvib_synth::SynthKind::Sine,
+        &wheelvib_synth::SynthParams {
             duration_s: Some(20.0),
             ..Default::default()
         },

@@ -11,8 +11,8 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use wheelvib_ingest::resample::{GridPlan, Resampler};
-use wheelvib_ingest::synth::{RoadClass, SynthKind, SynthParams, synthesize};
 use wheelvib_ingest::{AccelReadOptions, validate, validate_accel, write_columns, write_recording};
+use wheelvib_synth::{RoadClass, SynthKind, SynthParams, synthesize};
 
 fn jittered(n: usize, fs: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mut s = 7u64;

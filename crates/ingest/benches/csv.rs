@@ -3,8 +3,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use wheelvib_ingest::synth::{RoadClass, SynthKind, SynthParams, synthesize};
 use wheelvib_ingest::{validate, write_recording};
+use wheelvib_synth::{RoadClass, SynthKind, SynthParams, synthesize};
 
 fn bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();

@@ -379,14 +379,6 @@ pub enum IngestError {
         #[source]
         source: std::io::Error,
     },
-    /// An invalid synthesis parameter.
-    #[error("invalid synthesis parameter `{name}`: {reason}")]
-    SynthParam {
-        /// Parameter.
-        name: &'static str,
-        /// Why.
-        reason: String,
-    },
 }
 
 impl IngestError {

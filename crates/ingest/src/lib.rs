@@ -12,7 +12,9 @@
 //! - [`live`]: the live excitation subscriber ([`subscribe_excitation`]) and [`replay`],
 //!   built on `wheelvib-net` (sessions, TLS, ordering and recovery).
 //! - [`spool`]: a recording validated and encoded once, for [`replay`] ([`Spool`]).
-//! - [`synth`]: synthetic road excitations (`wheelvib synth`), pure; [`writer`] writes them.
+//! - [`writer`]: writes recordings (the synthetic ones of `wheelvib-synth`, fixtures).
+//! - [`layouts`]: loggers' own layouts written from a known signal (the recording-map
+//!   fixtures, `wheelvib synth logger`): the inverse of the dialect readers.
 //!
 //! Commands that write output call [`validate`] on a file before anything else, so a bad
 //! file is refused (exit 2) before any output exists; then they [`open`] it again to read.
@@ -32,7 +34,6 @@ pub mod quality;
 pub mod reader;
 pub mod resample;
 pub mod spool;
-pub mod synth;
 pub mod writer;
 
 pub use accel::{

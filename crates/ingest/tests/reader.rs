@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use wheelvib_ingest::synth::{RoadClass, SynthKind, SynthParams, synthesize};
 use wheelvib_ingest::*;
+use wheelvib_synth::{RoadClass, SynthKind, SynthParams, synthesize};
 use wheelvib_wire::{ExcitationChunk, Road};
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {

@@ -5,9 +5,9 @@
 
 use std::time::Duration;
 
-use wheelvib_ingest::synth::{SynthKind, SynthParams, synthesize};
 use wheelvib_ingest::*;
 use wheelvib_net::{OrderConfig, ZenohSettings, open_session};
+use wheelvib_synth::{SynthKind, SynthParams, synthesize};
 use wheelvib_wire::{ExcitationChunk, Road, StreamId};
 
 fn free_port() -> u16 {

@@ -4,9 +4,9 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use wheelvib_ingest::synth::field::{FieldParams, synthesize_field};
-use wheelvib_ingest::synth::{RoadClass, SynthKind, SynthParams, synthesize};
 use wheelvib_ingest::{IngestError, write_columns, write_recording};
+use wheelvib_synth::field::{FieldParams, synthesize_field};
+use wheelvib_synth::{RoadClass, SynthKind, SynthParams, synthesize};
 
 use crate::cmd::common::load_params;
 use crate::exit::bad_input;

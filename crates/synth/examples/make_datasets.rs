@@ -1,15 +1,15 @@
 //! Writes the bundled `datasets/` with the recipes of
-//! [`wheelvib_ingest::synth::bundled_datasets`] (the same as the `wheelvib synth` commands
+//! [`wheelvib_synth::bundled_datasets`] (the same as the `wheelvib synth` commands
 //! listed in `datasets/README.md`). Usage:
-//! `cargo run -p wheelvib-ingest --example make_datasets -- datasets`
+//! `cargo run -p wheelvib-synth --example make_datasets -- datasets`
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::PathBuf;
 
-use wheelvib_ingest::synth::field::{FieldParams, synthesize_field};
-use wheelvib_ingest::synth::{bundled_datasets, bundled_field_datasets, synthesize};
 use wheelvib_ingest::{write_columns, write_recording};
+use wheelvib_synth::field::{FieldParams, synthesize_field};
+use wheelvib_synth::{bundled_datasets, bundled_field_datasets, synthesize};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "datasets".into()));

@@ -27,7 +27,7 @@ use wheelvib_solver::{InitialState, RoadDelay, Solver};
 use wheelvib_wire::STANDARD_GRAVITY_M_S2;
 
 use super::RoadClass;
-use crate::IngestError;
+use crate::SynthError;
 
 /// The model is solved at this many times the record's rate.
 pub const FINE_FACTOR: usize = 4;
@@ -88,7 +88,7 @@ pub struct FieldRecord {
 }
 
 impl FieldRecord {
-    /// Columns in file order, `t_s` first (for [`crate::write_columns`]).
+    /// Columns in file order, `t_s` first (for [`wheelvib_ingest::write_columns`]).
     pub fn named(&self) -> Vec<(&str, &[f64])> {
         std::iter::once(("t_s", self.t_s.as_slice()))
             .chain(self.columns.iter().map(|(n, v)| (n.as_str(), v.as_slice())))
@@ -96,8 +96,8 @@ impl FieldRecord {
     }
 }
 
-fn bad(name: &'static str, reason: String) -> IngestError {
-    IngestError::SynthParam { name, reason }
+fn bad(name: &'static str, reason: String) -> SynthError {
+    SynthError::Param { name, reason }
 }
 
 /// Spatial band of the field recipe's road (cycles/m): ISO 8608's band ends at 2.83
@@ -142,7 +142,7 @@ fn field_road(class: RoadClass, speed_m_s: f64, fs_hz: f64, rows: usize, seed: u
 }
 
 /// Makes the record (deterministic for given parameters).
-pub fn synthesize_field(p: &FieldParams) -> Result<FieldRecord, IngestError> {
+pub fn synthesize_field(p: &FieldParams) -> Result<FieldRecord, SynthError> {
     let positive = |name: &'static str, v: f64| {
         if v.is_finite() && v > 0.0 {
             Ok(v)

@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use wheelvib_ingest::synth::{bundled_datasets, synthesize};
 use wheelvib_ingest::{validate, write_recording};
+use wheelvib_synth::{bundled_datasets, synthesize};
 
 #[test]
 fn bundled_datasets_are_valid_small_and_reproducible() {
@@ -41,9 +41,9 @@ fn bundled_datasets_are_valid_small_and_reproducible() {
 /// README with its command.
 #[test]
 fn bundled_field_datasets_are_valid_small_and_reproducible() {
-    use wheelvib_ingest::synth::bundled_field_datasets;
-    use wheelvib_ingest::synth::field::{FieldParams, synthesize_field};
     use wheelvib_ingest::{AccelReadOptions, Resampling, validate_accel, write_columns};
+    use wheelvib_synth::bundled_field_datasets;
+    use wheelvib_synth::field::{FieldParams, synthesize_field};
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets");
     let tmp = tempfile::tempdir().unwrap();
     let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();

@@ -23,14 +23,15 @@
 //!   bias, noise and jittered time stamps.
 
 pub mod field;
-
 use std::f64::consts::PI;
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use wheelvib_wire::{ExcitationChunk, Road};
 
-use crate::IngestError;
+mod error;
+
+pub use error::SynthError;
 
 /// ISO 8608 road class.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -202,10 +203,10 @@ impl SynthParams {
     }
 }
 
-fn positive(name: &'static str, v: Option<f64>) -> Result<f64, IngestError> {
+fn positive(name: &'static str, v: Option<f64>) -> Result<f64, SynthError> {
     match v {
         Some(x) if x.is_finite() && x > 0.0 => Ok(x),
-        other => Err(IngestError::SynthParam {
+        other => Err(SynthError::Param {
             name,
             reason: format!("must be a positive number, got {other:?}"),
         }),
@@ -233,14 +234,14 @@ fn bump(u: f64) -> f64 {
 }
 
 /// Synthesises a recording. Deterministic for a given kind, parameters and seed.
-pub fn synthesize(kind: SynthKind, params: &SynthParams) -> Result<ExcitationChunk, IngestError> {
+pub fn synthesize(kind: SynthKind, params: &SynthParams) -> Result<ExcitationChunk, SynthError> {
     let p = params.resolved(kind);
     let duration_s = positive("duration_s", p.duration_s)?;
     let fs_hz = positive("fs_hz", p.fs_hz)?;
     let v = positive("speed_m_s", p.speed_m_s)?;
     let n = (duration_s * fs_hz).round() as usize + 1;
     if n > 100_000_000 {
-        return Err(IngestError::SynthParam {
+        return Err(SynthError::Param {
             name: "duration_s",
             reason: "more than 1e8 samples".into(),
         });
@@ -294,7 +295,7 @@ pub fn synthesize(kind: SynthKind, params: &SynthParams) -> Result<ExcitationChu
             let w = positive("feature_width_m", p.feature_width_m)?;
             let spacing = positive("crack_spacing_m", p.crack_spacing_m)?;
             if w >= spacing {
-                return Err(IngestError::SynthParam {
+                return Err(SynthError::Param {
                     name: "feature_width_m",
                     reason: "must be smaller than the crack spacing".into(),
                 });
@@ -436,7 +437,7 @@ mod tests {
         };
         assert!(matches!(
             synthesize(SynthKind::Sine, &p),
-            Err(IngestError::SynthParam { name: "fs_hz", .. })
+            Err(SynthError::Param { name: "fs_hz", .. })
         ));
     }
 }
