@@ -1,4 +1,4 @@
-//! Analytics over wheelvib results: long-term exposure, cushion comparison, model validation.
+//! Analytics over wheelvib results: long-term exposure, model validation, output comparison.
 //!
 //! - [`report`]: [`exposure_report`] reads the hive-partitioned Parquet tables that
 //!   `wheelvib simulate` / `wheelvib run` write (`DIR/<table>/trial=<t>/chair=<c>/*.parquet`)
@@ -6,10 +6,6 @@
 //!   table is never read) and builds, per chair per day, the combined A(8), the total VDV,
 //!   time above the EU action and limit values, alarm counts and peak strain, plus a
 //!   least-squares trend across days.
-//! - [`cushion`]: bundled cushion presets (`params/cushions/*.toml`) and user files, each a
-//!   set of overrides of the `pelvis_seat` / `seat_suspension` links; [`compare_cushions`] runs
-//!   the same recordings through every preset (solver + ISO 2631-1 Wk meters, as the pipeline
-//!   stage does) and ranks them.
 //! - [`diff`]: [`diff_outputs`] compares two output folders table by table and stream by
 //!   stream, within tolerances, for replay tests (`wheelvib diff`, `wheelvib replay-test`).
 //! - [`validate`]: goodness-of-fit of the model's acceleration ratio against a measured
@@ -27,7 +23,6 @@
 
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
-pub mod cushion;
 pub mod date;
 pub mod diff;
 pub mod report;
@@ -35,9 +30,6 @@ pub mod validate;
 
 use std::path::PathBuf;
 
-pub use cushion::{
-    CushionComparison, CushionPreset, RankBy, RoadInput, StageSettings, compare_cushions,
-};
 pub use date::Date;
 pub use diff::{DiffError, DiffOptions, DiffReport, diff_outputs, diff_outputs_with_progress};
 pub use report::{DayRule, ExposureReport, ReportOptions, Thresholds, exposure_report};
@@ -102,22 +94,6 @@ pub enum AnalyticsError {
         /// The offending text.
         value: String,
     },
-    /// A cushion preset or parameter file could not be parsed.
-    #[error("cushion preset {origin}: {message}")]
-    Preset {
-        /// File or bundled preset name.
-        origin: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// A preset name that is neither bundled nor a file.
-    #[error("unknown cushion preset {name:?} (bundled: {known}; or give a path to a .toml file)")]
-    UnknownPreset {
-        /// The name asked for.
-        name: String,
-        /// Bundled names, comma separated.
-        known: String,
-    },
     /// The model parameters are invalid.
     #[error(transparent)]
     Model(#[from] wheelvib_model::ModelError),
@@ -127,14 +103,6 @@ pub enum AnalyticsError {
     /// The exposure meters could not be set up (e.g. sampling rate too low for Wk).
     #[error(transparent)]
     Exposure(#[from] wheelvib_exposure::ExposureError),
-    /// A road input that cannot be simulated.
-    #[error("recording {name}: {reason}")]
-    BadRoad {
-        /// Recording name.
-        name: String,
-        /// What is wrong.
-        reason: String,
-    },
     /// A measured curve that cannot be used.
     #[error("measured curve {origin}: {reason}")]
     BadMeasured {
@@ -178,12 +146,9 @@ impl AnalyticsError {
             | AnalyticsError::ExposureNotWritten { .. }
             | AnalyticsError::NoLocation { .. }
             | AnalyticsError::BadDate { .. }
-            | AnalyticsError::Preset { .. }
-            | AnalyticsError::UnknownPreset { .. }
             | AnalyticsError::Model(_)
             | AnalyticsError::Solver(_)
             | AnalyticsError::Exposure(_)
-            | AnalyticsError::BadRoad { .. }
             | AnalyticsError::BadMeasured { .. }
             | AnalyticsError::UnknownReference { .. }
             | AnalyticsError::BadFitParam { .. } => true,

@@ -45,7 +45,7 @@ use serde::Serialize;
 use wheelvib_model::Params;
 
 pub use self::reference::{REFERENCES, ReferenceCurve, driven_ratio, reference};
-pub use self::spectral::{H1Welch, TransferEstimate, WelchSettings};
+pub use self::spectral::{H1Welch, RecordingGrid, RecordingH1, TransferEstimate, WelchSettings};
 use crate::AnalyticsError;
 
 /// Checks that the motion of `measured` follows from that of `drive` alone: `drive` is a mass

@@ -17,6 +17,7 @@
 
 pub mod batch;
 pub mod config;
+pub mod cushion;
 pub mod record;
 pub mod runtime;
 mod simulate;
@@ -58,6 +59,38 @@ pub enum PipelineError {
     /// A setting given without a pipeline file (command-line flags) has a bad value.
     #[error("invalid setting: {0}")]
     Settings(String),
+    /// A cushion preset or parameter file could not be parsed.
+    #[error("cushion preset {origin}: {message}")]
+    CushionPreset {
+        /// File or bundled preset name.
+        origin: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A preset name that is neither bundled nor a file.
+    #[error("unknown cushion preset {name:?} (bundled: {known}; or give a path to a .toml file)")]
+    UnknownCushionPreset {
+        /// The name asked for.
+        name: String,
+        /// Bundled names, comma separated.
+        known: String,
+    },
+    /// A cushion preset file could not be read.
+    #[error("cannot read {path}: {error}")]
+    CushionIo {
+        /// The file.
+        path: PathBuf,
+        /// Why (in the message, not a `source()`, so a one-line report does not repeat it).
+        error: std::io::Error,
+    },
+    /// A recording that cannot be compared (`cushions`).
+    #[error("recording {name}: {reason}")]
+    BadRecording {
+        /// Recording name.
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
     /// Model parameters are invalid.
     #[error(transparent)]
     Model(#[from] wheelvib_model::ModelError),
@@ -247,6 +280,9 @@ impl PipelineError {
             | PipelineError::Settings(_)
             | PipelineError::Inputs(_)
             | PipelineError::Manifest { .. }
+            | PipelineError::CushionPreset { .. }
+            | PipelineError::UnknownCushionPreset { .. }
+            | PipelineError::BadRecording { .. }
             | PipelineError::Model(_)
             | PipelineError::Params { .. }
             | PipelineError::ParamsIo { .. }
@@ -265,6 +301,13 @@ impl PipelineError {
             | PipelineError::EmptyRest { .. }
             | PipelineError::RateTooLow { .. }
             | PipelineError::NoSpeed => true,
+            // A preset file the user named that is missing, unreadable or not text.
+            PipelineError::CushionIo { error, .. } => matches!(
+                error.kind(),
+                std::io::ErrorKind::NotFound
+                    | std::io::ErrorKind::PermissionDenied
+                    | std::io::ErrorKind::InvalidData
+            ),
             PipelineError::Ingest(e) => e.is_bad_input(),
             PipelineError::Net(e) => e.is_bad_input(),
             PipelineError::Sink(_)

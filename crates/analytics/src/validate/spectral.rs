@@ -407,9 +407,143 @@ impl TransferEstimate {
     }
 }
 
+/// A recording's uniform grid and the gaps across which its reader restarted it (the
+/// reader's own gap list: `wheelvib_ingest::AccelSummary::gaps`, so there is one gap rule).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingGrid {
+    /// Grid interval (s).
+    pub dt_s: f64,
+    /// First grid time (s).
+    pub t0_s: f64,
+    /// Last grid time (s).
+    pub t_end_s: f64,
+    /// Each gap as (last grid time before it, first grid time after it), in order (s).
+    pub gaps_s: Vec<(f64, f64)>,
+}
+
+impl RecordingGrid {
+    /// Lengths (grid samples) of the stretches between gaps, for [`WelchSettings::auto`].
+    pub fn stretches(&self) -> Vec<usize> {
+        let mut edges = vec![self.t0_s];
+        for (before, after) in &self.gaps_s {
+            edges.push(*before);
+            edges.push(*after);
+        }
+        edges.push(self.t_end_s);
+        edges
+            .chunks(2)
+            .map(|w| ((w[1] - w[0]) / self.dt_s).round().max(0.0) as usize + 1)
+            .collect()
+    }
+}
+
+/// [`H1Welch`] over a whole recording read chunk by chunk: no segment spans one of the
+/// grid's gaps (the estimator restarts at the first sample after each).
+#[derive(Debug, Clone)]
+pub struct RecordingH1 {
+    h1: H1Welch,
+    /// Midpoints of the gaps, in order: a sample past one starts a new stretch.
+    restarts_s: Vec<f64>,
+    next: usize,
+}
+
+impl RecordingH1 {
+    /// An estimator with `settings` over `grid`.
+    pub fn new(settings: WelchSettings, grid: &RecordingGrid) -> Result<Self, AnalyticsError> {
+        Ok(Self {
+            h1: H1Welch::new(settings)?,
+            restarts_s: grid.gaps_s.iter().map(|(b, a)| 0.5 * (b + a)).collect(),
+            next: 0,
+        })
+    }
+
+    /// Appends grid samples in time order (`x` the drive, `y` the measured signal, the same
+    /// length as `t_s`).
+    pub fn push(&mut self, t_s: &[f64], x: &[f64], y: &[f64]) {
+        let mut start = 0;
+        while let Some(&restart) = self.restarts_s.get(self.next) {
+            let Some(i) = t_s[start..].iter().position(|t| *t > restart) else {
+                break;
+            };
+            let i = start + i;
+            self.h1.push(&x[start..i], &y[start..i]);
+            self.h1.restart();
+            self.next += 1;
+            start = i;
+        }
+        self.h1.push(&x[start..], &y[start..]);
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &WelchSettings {
+        self.h1.settings()
+    }
+
+    /// The estimate ([`H1Welch::finish`]).
+    pub fn finish(&self) -> Result<TransferEstimate, AnalyticsError> {
+        self.h1.finish()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A recording read in chunks of any size gives the estimate of its stretches fed one
+    /// by one with a restart between them.
+    #[test]
+    fn a_recording_restarts_at_each_gap_whatever_the_chunks() {
+        let fs = 100.0;
+        let dt = 1.0 / fs;
+        // Three stretches of 3000, 2000 and 2500 samples, gaps of 0.5 s and 2 s.
+        let lens = [3000usize, 2000, 2500];
+        let mut t = Vec::new();
+        let mut t0 = 0.0;
+        let mut gaps = Vec::new();
+        for (k, n) in lens.iter().enumerate() {
+            if k > 0 {
+                let before = *t.last().unwrap();
+                t0 = before + if k == 1 { 0.5 } else { 2.0 };
+                gaps.push((before, t0));
+            }
+            t.extend((0..*n).map(|i| t0 + i as f64 * dt));
+        }
+        let x: Vec<f64> = (0..t.len())
+            .map(|i| (i as f64 * 0.31).sin() + (i as f64 * 0.05).cos())
+            .collect();
+        let y: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(i, v)| 1.5 * v + 0.1 * (i as f64 * 0.7).sin())
+            .collect();
+        let grid = RecordingGrid {
+            dt_s: dt,
+            t0_s: t[0],
+            t_end_s: *t.last().unwrap(),
+            gaps_s: gaps,
+        };
+        assert_eq!(grid.stretches(), lens.to_vec());
+        let settings = WelchSettings::new(fs, 2.56).unwrap();
+        let mut expect = H1Welch::new(settings).unwrap();
+        let mut at = 0;
+        for n in lens {
+            expect.push(&x[at..at + n], &y[at..at + n]);
+            expect.restart();
+            at += n;
+        }
+        let expect = expect.finish().unwrap();
+        for chunk in [7usize, 1000, 2999, 3001, 8192] {
+            let mut h1 = RecordingH1::new(settings, &grid).unwrap();
+            for ((t, x), y) in t.chunks(chunk).zip(x.chunks(chunk)).zip(y.chunks(chunk)) {
+                h1.push(t, x, y);
+            }
+            assert_eq!(h1.finish().unwrap(), expect, "chunks of {chunk}");
+        }
+        // Without the restarts segments would span the gaps: more of them.
+        let mut joined = H1Welch::new(settings).unwrap();
+        joined.push(&x, &y);
+        assert!(joined.segments() > expect.segments);
+    }
 
     #[test]
     fn fft_equals_the_dft() {

@@ -3,11 +3,10 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use wheelvib_analytics::cushion::CushionComparison;
-use wheelvib_analytics::{CushionPreset, RankBy, RoadInput, StageSettings, compare_cushions};
-use wheelvib_model::Params;
-use wheelvib_solver::InitialState;
-use wheelvib_wire::Road;
+use wheelvib_pipeline::config::InitialStateConfig;
+use wheelvib_pipeline::cushion::{
+    CushionComparison, CushionPreset, RankBy, RoadInput, StageSettings, compare_cushions,
+};
 
 use crate::cmd::common::{classify, emit, load_params};
 use crate::plot::{Chart, Series, line_chart};
@@ -88,63 +87,6 @@ fn parse_rank_by(s: &str) -> Result<RankBy, String> {
     })
 }
 
-/// Reads a whole accelerometer record (validated first, as `simulate --drive` does): the
-/// drive channel with its constant removed (the record mean or the rest interval's mean).
-fn read_accel_recording(
-    path: &Path,
-    params: &Params,
-    a: &CushionsArgs,
-) -> anyhow::Result<RoadInput> {
-    let model = params
-        .build()
-        .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
-    let offset = match a.rest_s {
-        Some((from_s, to_s)) => OffsetConfig::Rest { from_s, to_s },
-        None => OffsetConfig::RecordMean,
-    };
-    let input = wheelvib_pipeline::InputOptions {
-        resample_hz: a.resample_hz,
-        map: wheelvib_pipeline::load_map(a.map.as_deref()).map_err(classify)?,
-    };
-    let opts = wheelvib_pipeline::accel_read_options(&model, &a.drive, &offset, input);
-    let summary = wheelvib_ingest::validate_accel(path, &opts).map_err(classify)?;
-    let OffsetConfig::Known { values, .. } = wheelvib_pipeline::known_offsets(&summary) else {
-        return Err(anyhow::anyhow!("offsets unknown after validation"));
-    };
-    let offset = values
-        .iter()
-        .find(|(m, _)| *m == a.drive)
-        .map_or(0.0, |(_, v)| *v);
-    let reader =
-        wheelvib_ingest::open_accel_timed(path, &opts, &summary.source).map_err(classify)?;
-    let (mut t_s, mut acc) = (Vec::new(), Vec::new());
-    for chunk in reader {
-        let chunk = chunk.map_err(classify)?;
-        if let Road::Acceleration { channels } = &chunk.road
-            && let Some(c) = channels.iter().find(|c| c.mass == a.drive)
-        {
-            t_s.extend_from_slice(&chunk.t_s);
-            acc.extend(c.acc_m_s2.iter().map(|v| v - offset));
-        }
-    }
-    if !summary.gaps.is_empty() {
-        eprintln!(
-            "note: {}: {} gap(s) in the record; the solver continues across each from its last state",
-            path.display(),
-            summary.gaps.len()
-        );
-    }
-    let name = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| path.display().to_string());
-    // Across gaps the solver runs on a uniform axis, as the pipeline does.
-    let dt_s = summary.dt_s;
-    let t0 = t_s.first().copied().unwrap_or(0.0);
-    let axis = (0..t_s.len()).map(|k| t0 + k as f64 * dt_s).collect();
-    RoadInput::drive_acceleration(&name, axis, &a.drive, acc).map_err(classify)
-}
-
 /// Refuses a ranking whose metric the drive fixes (the same under every cushion) or does
 /// not solve.
 fn check_rank_by(
@@ -174,48 +116,6 @@ fn check_rank_by(
             rank_by.as_str()
         )))
     }
-}
-
-/// Reads a whole recording (validated first, as `simulate` does) into front/rear road inputs.
-fn read_recording(path: &Path, params: &Params) -> anyhow::Result<RoadInput> {
-    wheelvib_ingest::validate(path).map_err(classify)?;
-    let name = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| path.display().to_string());
-    let mut t_s = Vec::new();
-    let (mut a, mut b) = (Vec::new(), Vec::new());
-    // None: no rows yet; Some(None): front/rear; Some(Some(has_speed)): road (+ speed).
-    let mut layout: Option<Option<bool>> = None;
-    for chunk in wheelvib_ingest::open(path).map_err(classify)? {
-        let chunk = chunk.map_err(classify)?;
-        t_s.extend_from_slice(&chunk.t_s);
-        match chunk.road {
-            Road::FrontRear { front_m, rear_m } => {
-                layout = Some(None);
-                a.extend(front_m);
-                b.extend(rear_m);
-            }
-            Road::RoadSpeed { road_m, speed_m_s } => {
-                layout = Some(Some(speed_m_s.is_some()));
-                a.extend(road_m);
-                b.extend(speed_m_s.unwrap_or_default());
-            }
-            // The road reader refuses acceleration recordings before this point.
-            Road::Acceleration { .. } => {
-                return Err(crate::exit::bad_input(format!(
-                    "{}: an acceleration recording, not a road",
-                    path.display()
-                )));
-            }
-        }
-    }
-    let r = match layout {
-        Some(None) => RoadInput::front_rear(&name, t_s, a, b),
-        Some(Some(true)) => RoadInput::road_speed(&name, t_s, &a, Some(&b), &params.geometry),
-        Some(Some(false)) | None => RoadInput::road_speed(&name, t_s, &a, None, &params.geometry),
-    };
-    r.map_err(classify)
 }
 
 /// Runs `wheelvib cushions`.
@@ -263,23 +163,42 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
         .build()
         .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
     check_rank_by(&base_model, &a.drive, a.rank_by)?;
-    let roads = a
-        .inputs
-        .iter()
-        .map(|p| {
-            if a.drive == "road" {
-                read_recording(p, &base)
-            } else {
-                read_accel_recording(p, &base, &a)
-            }
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let offset = match a.rest_s {
+        Some((from_s, to_s)) => OffsetConfig::Rest { from_s, to_s },
+        None => OffsetConfig::RecordMean,
+    };
+    let map = if a.drive == "road" {
+        None
+    } else {
+        wheelvib_pipeline::load_map(a.map.as_deref()).map_err(classify)?
+    };
+    let mut roads = Vec::with_capacity(a.inputs.len());
+    for path in &a.inputs {
+        if a.drive == "road" {
+            roads.push(RoadInput::load_road(path, &base).map_err(classify)?);
+            continue;
+        }
+        let input = wheelvib_pipeline::InputOptions {
+            resample_hz: a.resample_hz,
+            map: map.clone(),
+        };
+        let (road, gaps) =
+            RoadInput::load_acceleration(path, &base_model, &a.drive, &offset, input)
+                .map_err(classify)?;
+        if gaps > 0 {
+            eprintln!(
+                "note: {}: {gaps} gap(s) in the record; the solver continues across each from its last state",
+                path.display()
+            );
+        }
+        roads.push(road);
+    }
     let settings = StageSettings {
         window_s: a.window_s,
         initial_state: if a.at_rest {
-            InitialState::AtRest
+            InitialStateConfig::Rest
         } else {
-            InitialState::StaticEquilibrium
+            InitialStateConfig::Equilibrium
         },
     };
     let cmp = compare_cushions(&base, &presets, &roads, &settings, a.rank_by).map_err(classify)?;

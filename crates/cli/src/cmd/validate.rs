@@ -13,11 +13,13 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde::Serialize;
 use wheelvib_analytics::validate::{FittedValue, model_ratio};
-use wheelvib_analytics::validate::{H1Welch, TransferEstimate, WelchSettings, check_drive};
+use wheelvib_analytics::validate::{
+    RecordingGrid, RecordingH1, TransferEstimate, WelchSettings, check_drive,
+};
 use wheelvib_analytics::{
     FitOptions, FitParam, FitResult, GoodnessOfFit, MeasuredCurve, fit_parameters, goodness_of_fit,
 };
-use wheelvib_ingest::{AccelReadOptions, AccelSummary, open_accel_timed, validate_accel};
+use wheelvib_ingest::{AccelReadOptions, open_accel_timed, validate_accel};
 use wheelvib_model::Params;
 use wheelvib_wire::Road;
 
@@ -463,15 +465,25 @@ fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
     }
     check_drive(&base, drive, &measured_mass).map_err(classify)?;
     let fs_hz = 1.0 / summary.dt_s;
+    let grid = RecordingGrid {
+        dt_s: summary.dt_s,
+        t0_s: summary.t0_s,
+        t_end_s: summary.t_end_s,
+        gaps_s: summary
+            .gaps
+            .iter()
+            .map(|g| (g.t_before_s, g.t_after_s))
+            .collect(),
+    };
     let mut settings = match a.segment_s {
         Some(s) => WelchSettings::new(fs_hz, s),
-        None => WelchSettings::auto(fs_hz, &stretches(&summary)),
+        None => WelchSettings::auto(fs_hz, &grid.stretches()),
     }
     .map_err(classify)?;
     settings.f_min_hz = a.f_min_hz;
     settings.f_max_hz = a.f_max_hz;
     settings.min_coherence = a.min_coherence;
-    let mut h1 = H1Welch::new(settings).map_err(classify)?;
+    let mut h1 = RecordingH1::new(settings, &grid).map_err(classify)?;
 
     // The drive (x) and measured (y) channels, stretch by stretch.
     let xi = channels.iter().position(|c| *c == drive);
@@ -481,24 +493,13 @@ fn run_recording(a: &ValidateArgs, measured_path: &Path) -> anyhow::Result<()> {
     };
     progress.set_length(summary.rows);
     let reader = open_accel_timed(measured_path, &opts, &summary.source).map_err(classify)?;
-    let mut last_t = f64::NAN;
     let mut done = 0u64;
     for chunk in reader {
         let chunk = chunk.map_err(classify)?;
         let Road::Acceleration { channels } = &chunk.road else {
             continue;
         };
-        let (x, y) = (&channels[xi].acc_m_s2, &channels[yi].acc_m_s2);
-        let mut start = 0;
-        for (i, t) in chunk.t_s.iter().enumerate() {
-            if t - last_t > 1.5 * summary.dt_s {
-                h1.push(&x[start..i], &y[start..i]);
-                h1.restart();
-                start = i;
-            }
-            last_t = *t;
-        }
-        h1.push(&x[start..], &y[start..]);
+        h1.push(&chunk.t_s, &channels[xi].acc_m_s2, &channels[yi].acc_m_s2);
         done += chunk.t_s.len() as u64;
         progress.set(done);
     }
@@ -656,20 +657,6 @@ fn named(e: wheelvib_analytics::AnalyticsError, path: &Path) -> wheelvib_analyti
         }
         other => other,
     }
-}
-
-/// Lengths (grid samples) of the recording's stretches between gaps.
-fn stretches(s: &AccelSummary) -> Vec<usize> {
-    let mut edges = vec![s.t0_s];
-    for g in &s.gaps {
-        edges.push(g.t_before_s);
-        edges.push(g.t_after_s);
-    }
-    edges.push(s.t_end_s);
-    edges
-        .chunks(2)
-        .map(|w| ((w[1] - w[0]) / s.dt_s).round().max(0.0) as usize + 1)
-        .collect()
 }
 
 /// Frequencies as runs: `0.49-0.73, 9.5 Hz`.

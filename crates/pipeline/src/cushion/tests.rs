@@ -1,4 +1,6 @@
 use super::*;
+use wheelvib_exposure::Weighting;
+use wheelvib_solver::InitialState;
 
 fn road(seconds: f64, fs_hz: f64) -> RoadInput {
     let n = (seconds * fs_hz) as usize;
@@ -35,7 +37,7 @@ fn bundled_presets_parse_and_paper_foam_is_the_default() {
     assert_eq!(paper.apply(&Params::paper()).unwrap(), Params::paper());
     assert!(matches!(
         CushionPreset::resolve("nope"),
-        Err(AnalyticsError::UnknownPreset { .. })
+        Err(PipelineError::UnknownCushionPreset { .. })
     ));
     let e = CushionPreset::from_toml_str(
         "name='x'\ndescription=''\nsource=''\nbogus=1\n[pelvis_seat]\nk_n_m=1\nc_n_s_m=1\n",

@@ -18,10 +18,11 @@
 //! ```
 //!
 //! # Metrics (per preset and recording)
-//! Each recording runs through what the pipeline stage runs: the exact solver in windows of
-//! `window_s` from static equilibrium on the first road sample (the `simulate` default), and
-//! ISO 2631-1 Wk meters (k = 1) on the absolute vertical acceleration of `seat` and
-//! `suspension`, sample by sample.
+//! Each recording runs through the pipeline's own stage ([`StreamProcessor`], what
+//! `simulate` runs): the exact solver in windows of `window_s` from static equilibrium on
+//! the first road sample (the `simulate` default), and the `exposure` table's ISO 2631-1
+//! Wk meters (k = 1) on the absolute vertical acceleration of `seat`, `suspension` and
+//! `pelvis`, so every metric equals `simulate`'s for the same recording.
 //! - `peak_strain`: max |abdomen–pelvis strain| (the `windows` table's
 //!   `abdomen_pelvis_peak_strain`, maximised).
 //! - `seat_aw_m_s2`, `seat_vdv_m_s1_75`, `seat_a8_m_s2`: the `exposure` row of `seat`.
@@ -50,12 +51,19 @@
 
 use std::path::Path;
 
-use serde::{Deserialize, Serialize};
-use wheelvib_exposure::{ExposureMeter, Weighting};
-use wheelvib_model::{Geometry, Model, Params};
-use wheelvib_solver::{InitialState, RoadDelay, Solver};
+use std::sync::Arc;
 
-use crate::AnalyticsError;
+use serde::{Deserialize, Serialize};
+use wheelvib_exposure::{AlarmConfig, ExposureRow, ExposureSource};
+use wheelvib_model::{Geometry, Model, Params};
+use wheelvib_solver::{RoadDelay, Solver};
+use wheelvib_wire::{AccelChannel, ExcitationChunk, Road};
+
+use crate::PipelineError;
+use crate::config::InitialStateConfig;
+use crate::stage::{
+    DriveConfig, MetricsConfig, OffsetConfig, Output, StageConfig, StreamProcessor,
+};
 
 /// Stiffness and damping of one link.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -117,12 +125,12 @@ const BUNDLED: [(&str, &str); 6] = [
 
 impl CushionPreset {
     /// Parses a preset; `origin` names it in errors.
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, AnalyticsError> {
-        let p: Self = toml::from_str(text).map_err(|e| AnalyticsError::Preset {
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, PipelineError> {
+        let p: Self = toml::from_str(text).map_err(|e| PipelineError::CushionPreset {
             origin: origin.into(),
             message: e.message().to_string(),
         })?;
-        let bad = |message: String| AnalyticsError::Preset {
+        let bad = |message: String| PipelineError::CushionPreset {
             origin: origin.into(),
             message,
         };
@@ -163,7 +171,7 @@ impl CushionPreset {
     }
 
     /// Every bundled preset, in [`CushionPreset::bundled_names`] order.
-    pub fn bundled() -> Result<Vec<Self>, AnalyticsError> {
+    pub fn bundled() -> Result<Vec<Self>, PipelineError> {
         BUNDLED
             .iter()
             .map(|(n, t)| Self::from_toml_str(t, &format!("bundled {n}")))
@@ -172,10 +180,10 @@ impl CushionPreset {
 
     /// A bundled preset by name, or a preset file when `name_or_path` ends in `.toml` or
     /// names an existing file.
-    pub fn resolve(name_or_path: &str) -> Result<Self, AnalyticsError> {
+    pub fn resolve(name_or_path: &str) -> Result<Self, PipelineError> {
         let path = Path::new(name_or_path);
         if name_or_path.ends_with(".toml") || path.is_file() {
-            let text = std::fs::read_to_string(path).map_err(|error| AnalyticsError::Io {
+            let text = std::fs::read_to_string(path).map_err(|error| PipelineError::CushionIo {
                 path: path.to_path_buf(),
                 error,
             })?;
@@ -183,7 +191,7 @@ impl CushionPreset {
         }
         match BUNDLED.iter().find(|(n, _)| *n == name_or_path) {
             Some((n, t)) => Self::from_toml_str(t, &format!("bundled {n}")),
-            None => Err(AnalyticsError::UnknownPreset {
+            None => Err(PipelineError::UnknownCushionPreset {
                 name: name_or_path.to_string(),
                 known: Self::bundled_names().join(", "),
             }),
@@ -191,7 +199,7 @@ impl CushionPreset {
     }
 
     /// `base` with this cushion's links and seat mass.
-    pub fn apply(&self, base: &Params) -> Result<Params, AnalyticsError> {
+    pub fn apply(&self, base: &Params) -> Result<Params, PipelineError> {
         let mut p = base.with_link(
             "pelvis_seat",
             self.pelvis_seat.k_n_m,
@@ -231,9 +239,9 @@ impl RoadInput {
         t_s: Vec<f64>,
         front_m: Vec<f64>,
         rear_m: Vec<f64>,
-    ) -> Result<Self, AnalyticsError> {
+    ) -> Result<Self, PipelineError> {
         if t_s.len() != front_m.len() || t_s.len() != rear_m.len() {
-            return Err(AnalyticsError::BadRoad {
+            return Err(PipelineError::BadRecording {
                 name: name.into(),
                 reason: format!(
                     "column lengths differ: t_s {}, front {}, rear {}",
@@ -244,7 +252,7 @@ impl RoadInput {
             });
         }
         if t_s.len() < 2 {
-            return Err(AnalyticsError::BadRoad {
+            return Err(PipelineError::BadRecording {
                 name: name.into(),
                 reason: "needs at least two samples".into(),
             });
@@ -265,7 +273,7 @@ impl RoadInput {
         t_s: Vec<f64>,
         drive: &str,
         acc_m_s2: Vec<f64>,
-    ) -> Result<Self, AnalyticsError> {
+    ) -> Result<Self, PipelineError> {
         let zeros = vec![0.0; acc_m_s2.len()];
         let mut r = Self::front_rear(name, t_s, acc_m_s2, zeros)?;
         r.drive = Some(drive.to_string());
@@ -281,7 +289,7 @@ impl RoadInput {
         road_m: &[f64],
         speed_m_s: Option<&[f64]>,
         geometry: &Geometry,
-    ) -> Result<Self, AnalyticsError> {
+    ) -> Result<Self, PipelineError> {
         let mut delay = RoadDelay::new(geometry.wheelbase_m, geometry.speed_m_s)?;
         let (front, rear) = delay.push(&t_s, road_m, speed_m_s)?;
         Self::front_rear(name, t_s, front, rear)
@@ -294,14 +302,14 @@ pub struct StageSettings {
     /// Solver window (s); does not change any metric, only how the work is split.
     pub window_s: f64,
     /// Initial state (default: static equilibrium on the first road sample).
-    pub initial_state: InitialState,
+    pub initial_state: InitialStateConfig,
 }
 
 impl Default for StageSettings {
     fn default() -> Self {
         Self {
             window_s: 1.0,
-            initial_state: InitialState::StaticEquilibrium,
+            initial_state: InitialStateConfig::Equilibrium,
         }
     }
 }
@@ -335,13 +343,15 @@ fn ratio(a: f64, b: f64) -> f64 {
     if b > 0.0 { a / b } else { f64::NAN }
 }
 
-/// Runs one recording through `model` (solver windows + Wk meters) and returns its metrics.
+/// Runs one recording through `model` in the pipeline's own stage ([`StreamProcessor`], as
+/// `simulate` does: solver windows, ISO 2631-1 meters) and returns its metrics: the seat,
+/// suspension and pelvis rows of the `exposure` table and the largest window peak strain.
 pub fn run_recording(
     model: &Model,
     road: &RoadInput,
     settings: &StageSettings,
-) -> Result<RecordingMetrics, AnalyticsError> {
-    let bad = |reason: String| AnalyticsError::BadRoad {
+) -> Result<RecordingMetrics, PipelineError> {
+    let bad = |reason: String| PipelineError::BadRecording {
         name: road.name.clone(),
         reason,
     };
@@ -349,74 +359,110 @@ pub fn run_recording(
         return Err(bad("needs at least two samples".into()));
     }
     wheelvib_solver::check_window_s(settings.window_s).map_err(|e| bad(e.to_string()))?;
+    // The locations this input has (a seat-driven record does not solve the suspension: its
+    // metrics and the SEAT ratio are NaN; the seat's are those of the measured signal).
     let driven;
-    let model = match &road.drive {
+    let solved_model = match &road.drive {
         Some(d) => {
             driven = model.driven_at(d)?;
             &driven
         }
         None => model,
     };
-    let schema = Solver::schema_for(model);
-    // A location's acceleration column, when this input solves it (a seat-driven record
-    // does not solve the suspension: its SEAT ratio is NaN).
-    let idx = |name: &str| {
+    let schema = Solver::schema_for(solved_model);
+    let mut locations = Vec::new();
+    for name in ["seat", "suspension", "pelvis"] {
         let i = schema
             .mass_index(name)
             .ok_or_else(|| wheelvib_model::ModelError::UnknownMassName { name: name.into() })?;
-        Ok::<_, wheelvib_model::ModelError>(schema.is_solved(schema.col_acc(i)).then_some(i))
+        if schema.is_solved(schema.col_acc(i)) {
+            locations.push(name.to_string());
+        }
+    }
+    let drive = match &road.drive {
+        None => DriveConfig::Road,
+        // The loader has removed the channel's constant already.
+        Some(mass) => DriveConfig::Mass {
+            mass: mass.clone(),
+            offset: OffsetConfig::Known {
+                method: Box::new(OffsetConfig::RecordMean),
+                values: vec![(mass.clone(), 0.0)],
+            },
+        },
     };
-    let (seat, susp, pelvis) = (idx("seat")?, idx("suspension")?, idx("pelvis")?);
-    let dt_s = road.t_s[1] - road.t_s[0];
-    let fs_hz = 1.0 / dt_s;
-    let mut solver = Solver::new(model, dt_s, settings.initial_state.clone())?;
-    let meter = |name: &str, at: Option<usize>| {
-        at.map(|_| ExposureMeter::new(name, Weighting::Wk, fs_hz))
-            .transpose()
+    let cfg = StageConfig {
+        window_s: settings.window_s,
+        initial_state: settings.initial_state,
+        locations,
+        alarm_locations: Vec::new(),
+        alarms: AlarmConfig::default(),
+        drive,
+        metrics: MetricsConfig {
+            spectra: false,
+            ..MetricsConfig::default()
+        },
     };
-    let mut seat_m = meter("seat", seat)?;
-    let mut susp_m = meter("suspension", susp)?;
-    let mut pelvis_m = meter("pelvis", pelvis)?;
-    let rows = wheelvib_solver::window_rows(settings.window_s, dt_s);
+    let mut stage = StreamProcessor::new(Arc::new(model.clone()), cfg)?;
     let mut peak_strain: f64 = 0.0;
-    let mut start = 0;
-    while start < road.t_s.len() {
-        let end = (start + rows).min(road.t_s.len());
-        let (chunk, summary) = solver.process(
-            &road.t_s[start..end],
-            &road.front_m[start..end],
-            &road.rear_m[start..end],
-        )?;
-        for (m, at) in [
-            (&mut seat_m, seat),
-            (&mut susp_m, susp),
-            (&mut pelvis_m, pelvis),
-        ] {
-            if let (Some(m), Some(i)) = (m.as_mut(), at) {
-                m.push(chunk.acc_m_s2(i));
+    let mut rows: Vec<ExposureRow> = Vec::new();
+    let mut take = |outs: Vec<Output>| {
+        for o in outs {
+            match o {
+                Output::Window(w) => peak_strain = peak_strain.max(w.abdomen_pelvis_peak_strain),
+                Output::Exposure(r) => rows.extend(r),
+                _ => {}
             }
         }
-        peak_strain = peak_strain.max(summary.abdomen_pelvis_peak_strain);
-        start = end;
+    };
+    for start in (0..road.t_s.len()).step_by(wheelvib_ingest::READ_CHUNK_ROWS) {
+        let end = (start + wheelvib_ingest::READ_CHUNK_ROWS).min(road.t_s.len());
+        let t_s = road.t_s[start..end].to_vec();
+        let chunk = match &road.drive {
+            None => ExcitationChunk {
+                t_s,
+                road: Road::FrontRear {
+                    front_m: road.front_m[start..end].to_vec(),
+                    rear_m: road.rear_m[start..end].to_vec(),
+                },
+                gps: None,
+            },
+            Some(mass) => ExcitationChunk {
+                t_s,
+                road: Road::Acceleration {
+                    channels: vec![AccelChannel {
+                        mass: mass.clone(),
+                        acc_m_s2: road.front_m[start..end].to_vec(),
+                    }],
+                },
+                gps: None,
+            },
+        };
+        take(stage.push(&chunk)?);
     }
-    let duration_s = road.t_s.len() as f64 * dt_s;
-    let get =
-        |m: &Option<ExposureMeter>, f: fn(&ExposureMeter) -> f64| m.as_ref().map_or(f64::NAN, f);
-    let seat_aw = get(&seat_m, ExposureMeter::aw_m_s2);
-    let susp_aw = get(&susp_m, ExposureMeter::aw_m_s2);
+    take(stage.finish()?);
+    // A location's row: the model's, or (the drive mass) the measured signal's.
+    let row = |name: &str| {
+        let at = |source| {
+            rows.iter()
+                .find(|r: &&ExposureRow| r.location == name && r.source == source)
+        };
+        at(ExposureSource::Model).or_else(|| at(ExposureSource::Measured))
+    };
+    let get = |name: &str, f: fn(&ExposureRow) -> f64| row(name).map_or(f64::NAN, f);
+    let seat_aw = get("seat", |r| r.aw_m_s2);
+    let susp_aw = get("suspension", |r| r.aw_m_s2);
+    let dt_s = road.t_s[1] - road.t_s[0];
     Ok(RecordingMetrics {
         recording: road.name.clone(),
-        duration_s: seat_m
-            .as_ref()
-            .map_or(duration_s, ExposureMeter::duration_s),
+        duration_s: row("seat").map_or(road.t_s.len() as f64 * dt_s, |r| r.duration_s),
         peak_strain,
         seat_aw_m_s2: seat_aw,
-        seat_vdv_m_s1_75: get(&seat_m, ExposureMeter::vdv_m_s1_75),
-        seat_a8_m_s2: get(&seat_m, ExposureMeter::a8_m_s2),
+        seat_vdv_m_s1_75: get("seat", |r| r.vdv_m_s1_75),
+        seat_a8_m_s2: get("seat", |r| r.a8_m_s2),
         suspension_aw_m_s2: susp_aw,
         seat_ratio: ratio(seat_aw, susp_aw),
-        pelvis_aw_m_s2: get(&pelvis_m, ExposureMeter::aw_m_s2),
-        pelvis_vdv_m_s1_75: get(&pelvis_m, ExposureMeter::vdv_m_s1_75),
+        pelvis_aw_m_s2: get("pelvis", |r| r.aw_m_s2),
+        pelvis_vdv_m_s1_75: get("pelvis", |r| r.vdv_m_s1_75),
     })
 }
 
@@ -446,7 +492,7 @@ pub fn ratio_curve(
     f_lo_hz: f64,
     f_hi_hz: f64,
     n: usize,
-) -> Result<RatioCurve, AnalyticsError> {
+) -> Result<RatioCurve, PipelineError> {
     let n = n.max(3);
     let step = (f_hi_hz - f_lo_hz) / (n - 1) as f64;
     let freq_hz: Vec<f64> = (0..n).map(|i| f_lo_hz + step * i as f64).collect();
@@ -461,9 +507,8 @@ pub fn ratio_curve(
         freq_hz[imax.saturating_sub(1)],
         freq_hz[(imax + 1).min(n - 1)],
     );
-    let f = |x: f64| -> Result<f64, AnalyticsError> {
-        Ok(model.acceleration_ratio(&[x], num, den)?[0])
-    };
+    let f =
+        |x: f64| -> Result<f64, PipelineError> { Ok(model.acceleration_ratio(&[x], num, den)?[0]) };
     let g = (5f64.sqrt() - 1.0) / 2.0;
     let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
     let (mut fc, mut fd) = (f(c)?, f(d)?);
@@ -657,7 +702,7 @@ pub fn compare_cushions(
     roads: &[RoadInput],
     settings: &StageSettings,
     rank_by: RankBy,
-) -> Result<CushionComparison, AnalyticsError> {
+) -> Result<CushionComparison, PipelineError> {
     let mut results = Vec::with_capacity(presets.len());
     for preset in presets {
         let model = preset.apply(base)?.build()?;
@@ -698,6 +743,8 @@ pub fn compare_cushions(
         results,
     })
 }
+
+mod load;
 
 #[cfg(test)]
 mod tests;
