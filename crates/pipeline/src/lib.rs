@@ -19,6 +19,7 @@ pub mod batch;
 pub mod config;
 pub mod cushion;
 pub mod record;
+pub mod replay;
 pub mod runtime;
 mod simulate;
 pub mod stage;

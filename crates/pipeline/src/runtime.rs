@@ -265,21 +265,7 @@ pub async fn run(
         let handle = tokio::runtime::Handle::current();
         tokio::task::spawn_blocking(move || {
             handle.block_on(async {
-                let replay = async {
-                    match prepared {
-                        ReplaySource::Road(prepared) => {
-                            wheelvib_ingest::replay_prepared(&session, &id, prepared, opts, |_| {})
-                                .await
-                        }
-                        ReplaySource::Accel(spool) => {
-                            wheelvib_ingest::replay_spool(&session, &id, spool, opts, |_| {}).await
-                        }
-                        ReplaySource::AccelReread(reader) => {
-                            wheelvib_ingest::replay_chunks(&session, &id, *reader, opts, |_| {})
-                                .await
-                        }
-                    }
-                };
+                let replay = prepared.publish(&session, &id, opts, |_| {});
                 tokio::select! {
                     r = replay => Some(r),
                     () = cancel.notified() => None,

@@ -5,13 +5,12 @@ use std::time::Duration;
 
 use clap::Args;
 
-use wheelvib_ingest::{
-    AccelReadOptions, AccelReader, AccelSummary, IngestError, Prepared, ReadOptions, RecordingKind,
-    ReplayOptions, Speed, Spool, detect_with, open_accel_timed, open_with, replay_chunks,
-    replay_prepared, replay_spool, scan_timing, validate_accel,
-};
+use wheelvib_ingest::{AccelSummary, RecordingKind, ReplayOptions, Speed, detect_with};
 use wheelvib_net::{
     CacheOptions, DEFAULT_LISTEN, ZenohSettings, open_cached_publisher_session, open_session,
+};
+use wheelvib_pipeline::replay::{
+    ChunkSize, ReplayInput, ReplaySummary, prepare_replay, replay_accel_options,
 };
 use wheelvib_wire::StreamId;
 
@@ -130,7 +129,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     // temporary spool that the publishing pass then only copies to Zenoh.
     let read_start = std::time::Instant::now();
     let map = wheelvib_pipeline::load_map(args.map.as_deref()).map_err(classify)?;
-    let (source, chunk_rows) = match detect_with(&args.input, map.as_deref()).map_err(classify)? {
+    let (input, template) = match detect_with(&args.input, map.as_deref()).map_err(classify)? {
         RecordingKind::Road => {
             if args.resample_hz.is_some() {
                 return Err(bad_input(format!(
@@ -138,12 +137,39 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                     args.input.display()
                 )));
             }
-            prepare_road(&args, chunk_s)?
+            (
+                ReplayInput::Road,
+                "{spinner} reading and checking {pos} samples {per_sec}",
+            )
         }
-        RecordingKind::Acceleration { .. } => prepare_accel(&args, chunk_s, map)?,
+        RecordingKind::Acceleration { .. } => {
+            let params = load_params(args.params.as_deref())?;
+            let masses = params.mass.iter().map(|m| m.name.clone()).collect();
+            (
+                ReplayInput::Accel(replay_accel_options(masses, args.resample_hz, map)),
+                "{spinner} reading, checking and resampling {pos} samples {per_sec}",
+            )
+        }
     };
+    let read_bar = progress_bar(None, template, false);
+    let prepared = prepare_replay(&args.input, input, ChunkSize::Seconds(chunk_s), |n, _| {
+        read_bar.set_position(n)
+    });
+    read_bar.finish_and_clear();
+    let prepared = prepared.map_err(classify)?;
+    if let Some(e) = &prepared.reread_because {
+        // Not the file's fault: it is validated first and read again to publish.
+        eprintln!("wheelvib: note: {e}; validating first, then reading the file again");
+    }
+    if let Some(note) = prepared.summary.ignored_note() {
+        eprintln!("wheelvib: note: {}: {note}", args.input.display());
+    }
+    if let ReplaySummary::Accel(summary) = &prepared.summary {
+        accel_notes(&args, summary);
+    }
     let read_s = read_start.elapsed().as_secs_f64();
-    let (rows, span_s) = source.rows_and_span();
+    let (rows, span_s) = prepared.summary.rows_and_span();
+    let chunk_rows = prepared.chunk_rows;
     let opts = ReplayOptions {
         speed: args.speed,
         chunk_rows,
@@ -169,16 +195,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             open_session(&settings).await
         };
         let session = session.map_err(classify)?;
-        let progress = |n| bar.set_position(n);
-        let stats = match source {
-            Source::Road(prepared) => {
-                replay_prepared(&session, &id, prepared, opts, progress).await
-            }
-            Source::Accel(spool) => replay_spool(&session, &id, spool, opts, progress).await,
-            Source::AccelReread(reader, _) => {
-                replay_chunks(&session, &id, *reader, opts, progress).await
-            }
-        };
+        let stats = prepared
+            .source
+            .publish(&session, &id, opts, |n| bar.set_position(n))
+            .await;
         // Closing drains Zenoh's transmission queue: the end-of-stream marker goes out.
         let _ = session.close().await;
         stats.map_err(anyhow::Error::new)
@@ -210,112 +230,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A recording read, checked and ready to publish.
-enum Source {
-    /// A road recording (spooled, or validated and read again).
-    Road(Prepared),
-    /// An acceleration recording's resampled grid, spooled.
-    Accel(Spool<AccelSummary>),
-    /// An acceleration recording validated, read again to publish (no spool could be made).
-    AccelReread(Box<AccelReader>, AccelSummary),
-}
-
-impl Source {
-    /// Samples that will be published and the time they span (s).
-    fn rows_and_span(&self) -> (u64, f64) {
-        match self {
-            Source::Road(p) => {
-                let s = p.summary();
-                (s.rows, s.t_end_s - s.t0_s)
-            }
-            Source::Accel(spool) => {
-                let s = spool.summary();
-                (s.rows, s.t_end_s - s.t0_s)
-            }
-            Source::AccelReread(_, s) => (s.rows, s.t_end_s - s.t0_s),
-        }
-    }
-}
-
-fn prepare_road(args: &ReplayArgs, chunk_s: f64) -> anyhow::Result<(Source, usize)> {
-    let reader = open_with(
-        &args.input,
-        ReadOptions {
-            chunk_rows: wheelvib_ingest::READ_CHUNK_ROWS,
-            allow_gaps: false,
-        },
-    )
-    .map_err(classify)?;
-    let dt_s = reader.meta().dt_s;
-    let chunk_rows = ((chunk_s / dt_s).round() as usize).clamp(2, 1 << 20);
-    let read_bar = progress_bar(
-        reader.meta().rows,
-        "{spinner} reading and checking {pos} samples {per_sec}",
-        false,
-    );
-    let prepared =
-        Prepared::prepare(reader, chunk_rows, |n| read_bar.set_position(n)).map_err(classify)?;
-    if let Some(e) = prepared.spool_error() {
-        // Not the file's fault: it was validated first and is read again to publish.
-        eprintln!("wheelvib: note: {e}; validating first, then reading the file again");
-    }
-    read_bar.finish_and_clear();
-    if let Some(note) = prepared.summary().ignored_note() {
-        eprintln!("wheelvib: note: {}: {note}", args.input.display());
-    }
-    Ok((Source::Road(prepared), chunk_rows))
-}
-
-fn prepare_accel(
-    args: &ReplayArgs,
-    chunk_s: f64,
-    map: Option<std::sync::Arc<wheelvib_ingest::RecordingMap>>,
-) -> anyhow::Result<(Source, usize)> {
-    let params = load_params(args.params.as_deref())?;
-    let mut opts = AccelReadOptions {
-        masses: params.mass.iter().map(|m| m.name.clone()).collect(),
-        resample_hz: args.resample_hz,
-        map,
-        quality: true,
-        ..AccelReadOptions::default()
-    };
-    let timing = scan_timing(&args.input, &opts).map_err(classify)?;
-    let dt_s = args
-        .resample_hz
-        .map_or(timing.median_period_s, |hz| 1.0 / hz);
-    let chunk_rows = ((chunk_s / dt_s).round() as usize).clamp(2, 1 << 20);
-    opts.chunk_rows = chunk_rows;
-    let reader = open_accel_timed(&args.input, &opts, &timing).map_err(classify)?;
-    let read_bar = progress_bar(
-        None,
-        "{spinner} reading, checking and resampling {pos} samples {per_sec}",
-        false,
-    );
-    let source = match Spool::build_accel(reader, chunk_rows, |n| read_bar.set_position(n)) {
-        Ok(spool) => {
-            read_bar.finish_and_clear();
-            accel_notes(args, spool.summary());
-            Source::Accel(spool)
-        }
-        Err(e @ IngestError::Spool { .. }) => {
-            read_bar.finish_and_clear();
-            // Not the file's fault: validate first, then read the file again to publish.
-            eprintln!("wheelvib: note: {e}; validating first, then reading the file again");
-            let summary = validate_accel(&args.input, &opts).map_err(classify)?;
-            let reader = open_accel_timed(&args.input, &opts, &summary.source).map_err(classify)?;
-            accel_notes(args, &summary);
-            Source::AccelReread(Box::new(reader), summary)
-        }
-        Err(e) => return Err(classify(e)),
-    };
-    Ok((source, chunk_rows))
-}
-
 /// What replay says about an acceleration recording before publishing it.
 fn accel_notes(args: &ReplayArgs, summary: &AccelSummary) {
-    if let Some(note) = summary.ignored_note() {
-        eprintln!("wheelvib: note: {}: {note}", args.input.display());
-    }
     for f in &summary.findings {
         eprintln!(
             "wheelvib: warning: {}: input_quality: {}: {}",

@@ -1,19 +1,12 @@
 //! A replay pipeline's recording, read and checked before anything is written.
 
 use super::*;
+use crate::replay::{ChunkSize, ReplayInput, ReplaySource, ReplaySummary};
 
-/// What a replay pipeline publishes: a road recording, or an acceleration recording read
-/// (validated, resampled) into a spool — or, when no spool can be made, read twice.
-#[allow(clippy::large_enum_variant)] // one per replay pipeline, never moved in bulk
-pub(super) enum ReplaySource {
-    Road(wheelvib_ingest::Prepared),
-    Accel(wheelvib_ingest::Spool<wheelvib_ingest::AccelSummary>),
-    AccelReread(Box<wheelvib_ingest::AccelReader>),
-}
-
-/// Reads and checks a replay pipeline's file before anything is written. For an
-/// acceleration recording the stage takes the offsets of the read pass (the same values
-/// `simulate` uses, so the stream need not be held).
+/// Reads and checks a replay pipeline's file before anything is written
+/// ([`crate::replay::prepare_replay`]). For an acceleration recording the stage takes the
+/// offsets of the read pass (the same values `simulate` uses, so the stream need not be
+/// held).
 pub(super) fn prepare_replay(
     file: &Path,
     model: &Model,
@@ -23,65 +16,45 @@ pub(super) fn prepare_replay(
 ) -> Result<(ReplaySource, u64), PipelineError> {
     let map = crate::load_map(p.source.map.as_deref())?;
     let kind = wheelvib_ingest::detect_with(file, map.as_deref())?;
-    let (mass, offset) = match stage.drive.for_recording(&kind)? {
-        None => {
-            // Read (so validate) and encode the file once into a temporary spool; if no
-            // spool can be made, validate now and read the file again to publish.
-            let reader = wheelvib_ingest::open_with(
-                file,
-                wheelvib_ingest::ReadOptions {
-                    chunk_rows: wheelvib_ingest::READ_CHUNK_ROWS,
-                    allow_gaps: false,
-                },
-            )?;
-            let prepared = wheelvib_ingest::Prepared::prepare(reader, p.source.chunk_rows, |_| {})?;
-            if let Some(e) = prepared.spool_error() {
-                notes.push(format!(
-                    "{e}; validated first, then read the file again to replay it"
-                ));
-            }
-            let summary = prepared.summary().clone();
-            crate::check_layout(&summary, model)?;
-            return Ok((ReplaySource::Road(prepared), summary.rows));
+    let chunk = ChunkSize::Rows(p.source.chunk_rows);
+    let input = match stage.drive.for_recording(&kind)? {
+        None => ReplayInput::Road,
+        Some((mass, offset)) => {
+            model.driven_at(mass)?;
+            let input = crate::InputOptions {
+                resample_hz: p.source.resample_hz,
+                map,
+            };
+            let mut opts = crate::accel_read_options(model, mass, offset, input);
+            // The data-quality findings of the read pass, printed as notes (the live stream
+            // that carries the samples has no place for them; `simulate` raises them as
+            // alarms).
+            opts.quality = true;
+            ReplayInput::Accel(opts)
         }
-        Some((mass, offset)) => (mass.clone(), offset.clone()),
     };
-    model.driven_at(&mass)?;
-    let input = crate::InputOptions {
-        resample_hz: p.source.resample_hz,
-        map,
-    };
-    let mut opts = crate::accel_read_options(model, &mass, &offset, input);
-    // The data-quality findings of the read pass, printed as notes (the live stream that
-    // carries the samples has no place for them; `simulate` raises them as alarms).
-    opts.quality = true;
-    let timing = wheelvib_ingest::scan_timing(file, &opts)?;
-    opts.chunk_rows = p.source.chunk_rows.max(2);
-    let reader = wheelvib_ingest::open_accel_timed(file, &opts, &timing)?;
-    let (source, summary) =
-        match wheelvib_ingest::Spool::build_accel(reader, p.source.chunk_rows, |_| {}) {
-            Ok(spool) => {
-                let summary = spool.summary().clone();
-                (ReplaySource::Accel(spool), summary)
-            }
-            Err(e @ wheelvib_ingest::IngestError::Spool { .. }) => {
-                notes.push(format!(
-                    "{e}; validated first, then read the file again to replay it"
-                ));
-                let summary = wheelvib_ingest::validate_accel(file, &opts)?;
-                let reader = wheelvib_ingest::open_accel_timed(file, &opts, &summary.source)?;
-                (ReplaySource::AccelReread(Box::new(reader)), summary)
-            }
-            Err(e) => return Err(e.into()),
-        };
-    for f in &summary.findings {
-        notes.push(format!("input_quality: {}: {}", f.kind.as_str(), f.message));
+    let prepared = crate::replay::prepare_replay(file, input, chunk, |_, _| {})?;
+    if let Some(e) = &prepared.reread_because {
+        notes.push(format!(
+            "{e}; validated first, then read the file again to replay it"
+        ));
     }
-    stage.drive = DriveConfig::Mass {
-        mass,
-        offset: crate::known_offsets(&summary),
-    };
-    Ok((source, summary.rows))
+    match &prepared.summary {
+        ReplaySummary::Road(summary) => crate::check_layout(summary, model)?,
+        ReplaySummary::Accel(summary) => {
+            for f in &summary.findings {
+                notes.push(format!("input_quality: {}: {}", f.kind.as_str(), f.message));
+            }
+            if let DriveConfig::Mass { mass, .. } = &stage.drive {
+                stage.drive = DriveConfig::Mass {
+                    mass: mass.clone(),
+                    offset: crate::known_offsets(summary),
+                };
+            }
+        }
+    }
+    let (rows, _) = prepared.summary.rows_and_span();
+    Ok((prepared.source, rows))
 }
 
 /// Trial name for a file: its stem, reduced to `[A-Za-z0-9_-]`.
