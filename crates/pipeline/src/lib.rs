@@ -20,6 +20,7 @@ pub mod config;
 pub mod cushion;
 pub mod record;
 pub mod replay;
+pub mod replay_test;
 pub mod runtime;
 mod simulate;
 pub mod stage;
@@ -60,6 +61,9 @@ pub enum PipelineError {
     /// A setting given without a pipeline file (command-line flags) has a bad value.
     #[error("invalid setting: {0}")]
     Settings(String),
+    /// A replay-test spec is unreadable or has a bad value (the message names the spec).
+    #[error("{0}")]
+    ReplaySpec(String),
     /// A cushion preset or parameter file could not be parsed.
     #[error("cushion preset {origin}: {message}")]
     CushionPreset {
@@ -281,6 +285,7 @@ impl PipelineError {
             | PipelineError::Settings(_)
             | PipelineError::Inputs(_)
             | PipelineError::Manifest { .. }
+            | PipelineError::ReplaySpec(_)
             | PipelineError::CushionPreset { .. }
             | PipelineError::UnknownCushionPreset { .. }
             | PipelineError::BadRecording { .. }

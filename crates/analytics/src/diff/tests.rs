@@ -1,5 +1,5 @@
 //! Unit tests of the comparison on small hand-made outputs (the real pipeline's outputs are
-//! compared in `tests/replay_tests.rs`).
+//! compared in `tests/it/replay_tests.rs`).
 
 use std::path::Path;
 

@@ -80,7 +80,7 @@ fn scan(dir: &Path, table: &'static str) -> Result<Option<LazyFrame>, AnalyticsE
 /// Every column an `exposure` part can hold (`band_limit_hz` only in band-limited runs;
 /// parts written before the triaxial and seat columns existed lack those, read as null).
 /// A column the sink writes must be listed here: polars refuses a file with a column
-/// outside the given schema (test `tests/analytics.rs`).
+/// outside the given schema (test `tests/it/analytics.rs`).
 fn exposure_schema() -> SchemaRef {
     let f64_col = |n: &str| Field::new(n.into(), DataType::Float64);
     Arc::new(Schema::from_iter([

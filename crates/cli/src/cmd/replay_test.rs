@@ -9,11 +9,10 @@ use std::time::Duration;
 
 use anyhow::anyhow;
 use clap::Args;
-use serde::{Deserialize, Serialize};
-use wheelvib_analytics::diff::{
-    ColumnPattern, ColumnRule, DiffOptions, DiffReport, TABLES, Tolerance, Tolerances, diff_outputs,
-};
-use wheelvib_pipeline::config::{OnErrorConfig, PipelineFile, SourceKind};
+use serde::Serialize;
+use wheelvib_analytics::diff::{DiffReport, TABLES, diff_outputs};
+use wheelvib_pipeline::config::{OnErrorConfig, SourceKind};
+use wheelvib_pipeline::replay_test::{Case, Spec};
 use wheelvib_pipeline::runtime::{RunStats, run as run_pipeline};
 
 use crate::cmd::common::{Progress, classify, emit, shutdown_signal_saying};
@@ -63,188 +62,6 @@ pub struct ReplayTestArgs {
     /// Print one JSON object (every case with its diff report) instead of lines.
     #[arg(long)]
     pub json: bool,
-}
-
-/// A spec file as written.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SpecFile {
-    pipeline: PathBuf,
-    baseline: PathBuf,
-    #[serde(default)]
-    tolerance: SpecTolerance,
-    #[serde(default)]
-    tables: Option<Vec<String>>,
-    #[serde(default)]
-    ignore_columns: Vec<String>,
-    #[serde(default)]
-    allow_new_columns: bool,
-    #[serde(rename = "case", default)]
-    cases: Vec<SpecCase>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SpecTolerance {
-    #[serde(default)]
-    abs: f64,
-    #[serde(default)]
-    rel: f64,
-    #[serde(default)]
-    time_s: f64,
-    #[serde(default)]
-    columns: Vec<String>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SpecCase {
-    name: String,
-    recording: PathBuf,
-    #[serde(default)]
-    trial: Option<String>,
-    #[serde(default)]
-    chair: Option<String>,
-    #[serde(default)]
-    pipeline: Option<PathBuf>,
-}
-
-/// A case ready to run.
-struct Case {
-    name: String,
-    recording: PathBuf,
-    trial: String,
-    chair: String,
-    pipeline: PipelineFile,
-}
-
-/// A validated spec.
-struct Spec {
-    baseline: PathBuf,
-    options: DiffOptions,
-    cases: Vec<Case>,
-}
-
-fn valid_name(s: &str) -> bool {
-    !s.is_empty()
-        && s.len() <= 64
-        && s.chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-}
-
-fn load_spec(path: &Path) -> anyhow::Result<Spec> {
-    let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| bad_input(format!("cannot read replay-test spec {origin}: {e}")))?;
-    let file: SpecFile = toml::from_str(&text).map_err(|e| {
-        let line = e
-            .span()
-            .map(|s| {
-                format!(
-                    " line {}",
-                    text[..s.start.min(text.len())].lines().count().max(1)
-                )
-            })
-            .unwrap_or_default();
-        bad_input(format!("{origin}{line}: {}", e.message()))
-    })?;
-    let bad = |m: String| bad_input(format!("{origin}: {m}"));
-    let base = path.parent().unwrap_or_else(|| Path::new("."));
-    let resolve = |p: &Path| {
-        if p.is_relative() {
-            base.join(p)
-        } else {
-            p.to_path_buf()
-        }
-    };
-    if file.cases.is_empty() {
-        return Err(bad("no [[case]]: list at least one recording".into()));
-    }
-    let default = Tolerance::new(file.tolerance.abs, file.tolerance.rel)
-        .map_err(|e| bad(format!("[tolerance]: {e}")))?;
-    if !(file.tolerance.time_s.is_finite() && file.tolerance.time_s >= 0.0) {
-        return Err(bad(format!(
-            "tolerance.time_s must be a finite number >= 0, got {}",
-            file.tolerance.time_s
-        )));
-    }
-    let columns = file
-        .tolerance
-        .columns
-        .iter()
-        .map(|s| ColumnRule::parse(s))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| bad(format!("tolerance.columns: {e}")))?;
-    let ignore_columns = file
-        .ignore_columns
-        .iter()
-        .map(|s| ColumnPattern::parse(s))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| bad(format!("ignore_columns: {e}")))?;
-    let tables = file
-        .tables
-        .unwrap_or_else(|| TABLES.iter().map(|t| t.to_string()).collect());
-    if let Some(t) = tables.iter().find(|t| !TABLES.contains(&t.as_str())) {
-        return Err(bad(format!(
-            "tables: {t:?} is not a table (tables: {})",
-            TABLES.join(", ")
-        )));
-    }
-    let options = DiffOptions {
-        tolerances: Tolerances { default, columns },
-        time_tol_s: file.tolerance.time_s,
-        tables,
-        ignore_columns,
-        allow_new_columns: file.allow_new_columns,
-        ..DiffOptions::default()
-    };
-    let load_pipeline = |p: &Path| -> anyhow::Result<PipelineFile> {
-        if !p.is_file() {
-            return Err(bad(format!("pipeline file {} does not exist", p.display())));
-        }
-        PipelineFile::load(p).map_err(classify)
-    };
-    let main_pipeline = load_pipeline(&resolve(&file.pipeline))?;
-    let mut cases: Vec<Case> = Vec::new();
-    for c in file.cases {
-        if !valid_name(&c.name) {
-            return Err(bad(format!(
-                "case name {:?} must be 1-64 characters of [A-Za-z0-9_-] (it names the baseline folder)",
-                c.name
-            )));
-        }
-        if cases.iter().any(|x| x.name == c.name) {
-            return Err(bad(format!("two cases are named {:?}", c.name)));
-        }
-        let recording = resolve(&c.recording);
-        if !recording.is_file() {
-            return Err(bad(format!(
-                "case {}: recording {} does not exist",
-                c.name,
-                recording.display()
-            )));
-        }
-        let trial = c.trial.unwrap_or_else(|| c.name.clone());
-        let chair = c.chair.unwrap_or_else(|| "0".into());
-        wheelvib_wire::StreamId::new(&trial, &chair)
-            .map_err(|e| bad(format!("case {}: {e}", c.name)))?;
-        let pipeline = match &c.pipeline {
-            Some(p) => load_pipeline(&resolve(p))?,
-            None => main_pipeline.clone(),
-        };
-        cases.push(Case {
-            name: c.name,
-            recording,
-            trial,
-            chair,
-            pipeline,
-        });
-    }
-    Ok(Spec {
-        baseline: resolve(&file.baseline),
-        options,
-        cases,
-    })
 }
 
 /// The outcome of one case.
@@ -399,7 +216,7 @@ fn error_result(name: &str, e: &anyhow::Error) -> CaseResult {
 
 /// Runs `wheelvib replay-test`.
 pub fn run(a: ReplayTestArgs) -> anyhow::Result<()> {
-    let spec = load_spec(&a.spec)?;
+    let spec = Spec::load(&a.spec).map_err(classify)?;
     for name in &a.cases {
         if !spec.cases.iter().any(|c| &c.name == name) {
             let known: Vec<&str> = spec.cases.iter().map(|c| c.name.as_str()).collect();

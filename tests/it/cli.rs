@@ -1,10 +1,7 @@
 //! The command line as users meet it: help, exit codes, messages, and that bad input
 //! writes nothing.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 #[test]
 fn every_command_has_help() {
@@ -85,13 +82,8 @@ fn bad_recordings_exit_2_name_the_problem_and_write_nothing() {
     for (name, text, needles) in cases {
         let input = write(dir.path(), name, text);
         let out = dir.path().join(format!("out_{name}"));
-        let o = run(
-            &[
-                "simulate",
-                input.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ],
+        let o = simulate(
+            &[input.to_str().unwrap(), "--out", out.to_str().unwrap()],
             dir.path(),
         );
         let err = stderr(&o);
@@ -119,13 +111,8 @@ fn bad_recordings_exit_2_name_the_problem_and_write_nothing() {
 fn a_missing_input_file_is_bad_input() {
     let dir = tmp();
     let out = dir.path().join("out");
-    let o = run(
-        &[
-            "simulate",
-            "no_such_file.csv",
-            "--out",
-            out.to_str().unwrap(),
-        ],
+    let o = simulate(
+        &["no_such_file.csv", "--out", out.to_str().unwrap()],
         dir.path(),
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -583,9 +570,8 @@ fn bad_metrics_settings_exit_2_naming_key_and_value() {
     for (i, (text, needles)) in cases.iter().enumerate() {
         let m = write(dir.path(), &format!("m{i}.toml"), text);
         let out = dir.path().join(format!("out{i}"));
-        let o = run(
+        let o = simulate(
             &[
-                "simulate",
                 rec.to_str().unwrap(),
                 "--out",
                 out.to_str().unwrap(),

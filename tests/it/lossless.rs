@@ -4,16 +4,13 @@
 //! router is killed (SIGKILL) and restarted at known points of the stream: the test watches
 //! the replay's heartbeats (the number of its last chunk) over a direct link to the replay
 //! that does not go through the router, and acts when a given chunk has been published.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Child;
 use std::sync::mpsc;
 use std::time::Duration;
 
-use common::*;
+use crate::common::*;
 use zenoh::Wait;
 
 /// Seconds of data in the replayed recording (as in the field report: 20 s at 1 kHz).
@@ -21,7 +18,7 @@ const RECORDING_S: &str = "20";
 /// Rows per chunk at the replay's default `--chunk-s 0.1`.
 const CHUNK_ROWS: usize = 100;
 
-/// The tests of this file run one at a time. Each is a set of real-time processes (a router,
+/// The tests of this module run one at a time. Each is a set of real-time processes (a router,
 /// a solver node, publishers) whose timing is what is tested; side by side on a 2-core CI
 /// machine, in the unoptimised test profile, six of them starve each other's Zenoh
 /// sessions of CPU for seconds at a time, which is a different test (an overloaded host,
@@ -47,23 +44,6 @@ fn synth(dir: &Path) -> PathBuf {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     input
-}
-
-fn simulate(input: &Path, out: &Path, trial: &str, chair: &str) {
-    let o = run(
-        &[
-            "simulate",
-            input.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--trial",
-            trial,
-            "--chair",
-            chair,
-        ],
-        out.parent().unwrap(),
-    );
-    assert!(o.status.success(), "simulate failed: {}", stderr(&o));
 }
 
 fn start_router(dir: &Path, ep: &str) -> (Child, mpsc::Receiver<String>) {
@@ -256,7 +236,7 @@ fn a_router_restart_mid_stream_loses_nothing() {
     // Killed 2 s into the stream, restarted 3 s later (chunks are 0.1 s).
     let o = run_outage(dir.path(), &input, ("field", "c1"), &[], 20, 50);
     let sim = dir.path().join("sim");
-    simulate(&input, &sim, "field", "c1");
+    simulate_stream(&input, &sim, "field", "c1", &[]);
     let expect = read_table(&sim, "response", "field", "c1", None);
     let got = read_table(&o.solved, "response", "field", "c1", None);
     assert_bit_identical(&expect, &got, "solver node after a router restart");
@@ -362,7 +342,7 @@ fn an_outage_longer_than_the_cache_is_one_gap_with_its_span() {
     );
     // Before the gap the solver saw exactly the recording.
     let sim = dir.path().join("sim");
-    simulate(&input, &sim, "field", "c2");
+    simulate_stream(&input, &sim, "field", "c2", &[]);
     let expect = read_table(&sim, "response", "field", "c2", None);
     assert_bit_identical(
         &expect.slice(0, first_missing),
@@ -763,7 +743,7 @@ fn the_python_chair_publisher_survives_a_router_restart() {
     });
     assert!(o.replay_log.contains("end confirmed"), "{}", o.replay_log);
     let sim = dir.path().join("sim");
-    simulate(&input, &sim, "py", "c1");
+    simulate_stream(&input, &sim, "py", "c1", &[]);
     let expect = read_table(&sim, "response", "py", "c1", None);
     let got = read_table(&o.solved, "response", "py", "c1", None);
     assert_bit_identical(

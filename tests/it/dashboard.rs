@@ -1,14 +1,11 @@
 //! The default run's dashboard: the bundled route raises the alarms the product is about,
 //! and the `.rrd` it writes carries an activated layout naming every view of the chair, with
 //! the running exposure as one row per window.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::collections::BTreeMap;
 use std::io::BufReader;
 
-use common::*;
+use crate::common::*;
 use rerun::external::re_log_types::{LogMsg, StoreKind};
 use rerun::external::re_sdk_types::blueprint::archetypes::{ContainerBlueprint, ViewBlueprint};
 use rerun::log::Chunk;

@@ -2,14 +2,11 @@
 //! gravity, a measured pelvis channel, jittered timestamps) driving the model at the seat;
 //! `run` (replayed in-process, and published by `wheelvib replay` to a live pipeline)
 //! against `simulate` bit for bit; bad recordings refused with exit 2 and nothing written.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use common::*;
+use crate::common::*;
 
 /// A synthetic seat-pad record: `t_s` jittered around 1 kHz, `seat_acc_g` (gravity and a
 /// small bias in), `pelvis_acc_m_s2` (gravity in), `n` rows.
@@ -28,24 +25,6 @@ fn write_record(path: &Path, n: usize) {
         writeln!(s, "{t:.6},{seat_g:.9},{pelvis:.9}").unwrap();
     }
     std::fs::write(path, s).unwrap();
-}
-
-fn simulate(input: &Path, out: &Path, extra: &[&str]) {
-    let mut args = vec![
-        "simulate",
-        input.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--trial",
-        "field",
-        "--chair",
-        "c1",
-        "--drive",
-        "seat",
-    ];
-    args.extend_from_slice(extra);
-    let o = run(&args, out.parent().unwrap());
-    assert!(o.status.success(), "simulate failed: {}", stderr(&o));
 }
 
 fn pipeline(dir: &Path, body: &str) -> PathBuf {
@@ -70,7 +49,7 @@ fn seat_driven_simulate_writes_the_occupant_and_the_measured_channel() {
     let rec = dir.path().join("rec.csv");
     write_record(&rec, 4000);
     let out = dir.path().join("sim");
-    simulate(&rec, &out, &[]);
+    simulate_stream(&rec, &out, "field", "c1", &["--drive", "seat"]);
     let r = read_table(&out, "response", "field", "c1", None);
     assert_eq!(r.height(), 4000);
     for null in [
@@ -123,7 +102,13 @@ fn run_and_live_equal_simulate_bit_for_bit() {
     let rec = dir.path().join("rec.csv");
     write_record(&rec, 3500);
     let sim = dir.path().join("sim");
-    simulate(&rec, &sim, &["--window-s", "0.5"]);
+    simulate_stream(
+        &rec,
+        &sim,
+        "field",
+        "c1",
+        &["--drive", "seat", "--window-s", "0.5"],
+    );
     let p = pipeline(
         dir.path(),
         &format!(
@@ -260,14 +245,9 @@ fn bad_recordings_exit_2_and_write_nothing() {
         } else {
             drive
         };
-        let mut args = vec![
-            "simulate",
-            input.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
+        let mut args = vec![input.to_str().unwrap(), "--out", out.to_str().unwrap()];
         args.extend(drive);
-        let o = run(&args, dir.path());
+        let o = simulate(&args, dir.path());
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{}: {err}", input.display());
         assert!(err.contains(needle), "{}: {err}", input.display());
@@ -283,10 +263,7 @@ fn bad_recordings_exit_2_and_write_nothing() {
         );
     }
     // An acceleration record without --drive says how to drive it.
-    let o = run(
-        &["simulate", good.to_str().unwrap(), "--out", "x"],
-        dir.path(),
-    );
+    let o = simulate(&[good.to_str().unwrap(), "--out", "x"], dir.path());
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--drive"), "{}", stderr(&o));
 }
@@ -315,7 +292,7 @@ fn every_logger_layout_goes_in_through_inspect_and_map() {
     let reference = d.path().join("reference.csv");
     write_vertical_reference(&reference, &sig).unwrap();
     let ref_out = d.path().join("ref");
-    simulate(&reference, &ref_out, &[]);
+    simulate_stream(&reference, &ref_out, "field", "c1", &["--drive", "seat"]);
     let want = read_table(&ref_out, "response", "field", "c1", Some("t_s"));
     for layout in Layout::ALL {
         let name = layout.name();
@@ -334,7 +311,13 @@ fn every_logger_layout_goes_in_through_inspect_and_map() {
         let o = run(&args, d.path());
         assert!(o.status.success(), "{name}: inspect: {}", stderr(&o));
         let out = d.path().join(format!("out_{name}"));
-        simulate(&file, &out, &["--map", map.to_str().unwrap()]);
+        simulate_stream(
+            &file,
+            &out,
+            "field",
+            "c1",
+            &["--drive", "seat", "--map", map.to_str().unwrap()],
+        );
         let got = read_table(&out, "response", "field", "c1", Some("t_s"));
         assert_eq!(got.height(), want.height(), "{name}");
         let (decimals, unit) = layout.precision();
@@ -540,9 +523,8 @@ fn bad_maps_exit_2_name_key_and_value_and_write_nothing() {
         let map = d.path().join(format!("bad{i}.toml"));
         std::fs::write(&map, text).unwrap();
         let out = d.path().join(format!("out{i}"));
-        let o = run(
+        let o = simulate(
             &[
-                "simulate",
                 file.to_str().unwrap(),
                 "--map",
                 map.to_str().unwrap(),
@@ -572,9 +554,8 @@ fn bad_maps_exit_2_name_key_and_value_and_write_nothing() {
     )
     .unwrap();
     let out = d.path().join("out_backwards");
-    let o = run(
+    let o = simulate(
         &[
-            "simulate",
             deltas.to_str().unwrap(),
             "--map",
             map.to_str().unwrap(),
@@ -611,9 +592,8 @@ fn a_manifest_map_column_reads_each_recording_its_own_way() {
     )
     .unwrap();
     let out = d.path().join("batch");
-    let o = run(
+    simulate_ok(
         &[
-            "simulate",
             "--manifest",
             d.path().join("manifest.csv").to_str().unwrap(),
             "--drive",
@@ -623,11 +603,9 @@ fn a_manifest_map_column_reads_each_recording_its_own_way() {
         ],
         d.path(),
     );
-    assert!(o.status.success(), "{}", stderr(&o));
     let single = d.path().join("single");
-    let o = run(
+    simulate_ok(
         &[
-            "simulate",
             phone.to_str().unwrap(),
             "--map",
             d.path().join("phone.toml").to_str().unwrap(),
@@ -640,7 +618,6 @@ fn a_manifest_map_column_reads_each_recording_its_own_way() {
         ],
         d.path(),
     );
-    assert!(o.status.success(), "{}", stderr(&o));
     for table in ["response", "exposure"] {
         assert_bit_identical(
             &read_table(&out, table, "ride", "c1", None),
@@ -729,7 +706,7 @@ fn iso_8041_sawtooth_bursts_match_the_analog_weightings() {
         }
         std::fs::write(&rec, text).unwrap();
         let out = d.path().join(format!("out{cycles}"));
-        simulate(&rec, &out, &[]);
+        simulate_stream(&rec, &out, "field", "c1", &["--drive", "seat"]);
         let exp = read_table(&out, "exposure", "field", "c1", None);
         let get = |c: &str| column_f64(&exp, c)[0];
         for (w, axis) in [(Weighting::Wk, "z"), (Weighting::Wd, "x")] {
@@ -790,7 +767,13 @@ fn a_triaxial_recording_with_a_gap_keeps_its_measured_channels() {
     let map = d.path().join("imu.toml");
     std::fs::write(&map, Layout::FrameImu.example_map()).unwrap();
     let out = d.path().join("out");
-    simulate(&file, &out, &["--map", map.to_str().unwrap()]);
+    simulate_stream(
+        &file,
+        &out,
+        "field",
+        "c1",
+        &["--drive", "seat", "--map", map.to_str().unwrap()],
+    );
     let response = read_table(&out, "response", "field", "c1", None);
     for c in ["measured_seat_x_acc_m_s2", "measured_seat_y_acc_m_s2"] {
         assert!(response.column(c).is_ok(), "{c} missing");
@@ -832,7 +815,13 @@ fn gps_columns_are_carried_into_the_response() {
     let map = d.path().join("phone.toml");
     std::fs::write(&map, Layout::PhoneApp.example_map()).unwrap();
     let out = d.path().join("out");
-    simulate(&file, &out, &["--map", map.to_str().unwrap()]);
+    simulate_stream(
+        &file,
+        &out,
+        "field",
+        "c1",
+        &["--drive", "seat", "--map", map.to_str().unwrap()],
+    );
     let r = read_table(&out, "response", "field", "c1", Some("t_s"));
     assert_eq!(r.height(), sig.samples);
     let col = |name: &str| -> Vec<Option<f64>> {
@@ -866,9 +855,8 @@ fn gps_columns_are_carried_into_the_response() {
     let bad = d.path().join("bad.csv");
     std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
     let bad_out = d.path().join("bad_out");
-    let o = run(
+    let o = simulate(
         &[
-            "simulate",
             bad.to_str().unwrap(),
             "--map",
             map.to_str().unwrap(),

@@ -1,10 +1,7 @@
 //! `wheelvib validate --reference`: the model against ISO 5982's seated human, through the
 //! binary; the calibrated occupant `params/occupant_iso5982.toml` wherever `--params` works.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 fn floats(v: &serde_json::Value) -> Vec<f64> {
     v.as_array()
@@ -200,11 +197,7 @@ fn the_calibrated_occupant_runs_in_simulate_and_cushions() {
     let occ = occupant();
     let input = dataset("door_threshold_2cm.csv");
     let input = input.to_str().unwrap();
-    let o = run(
-        &["simulate", input, "--params", &occ, "--out", "out"],
-        dir.path(),
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    simulate_ok(&[input, "--params", &occ, "--out", "out"], dir.path());
     let rows = read_table(
         &dir.path().join("out"),
         "exposure",

@@ -1,6 +1,5 @@
-//! Helpers for the integration tests: run the real binary, free loopback ports, read
-//! Parquet back with polars.
-#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
+//! Helpers for the integration tests: run the real binary (`simulate` among its commands),
+//! free loopback ports, read Parquet back with polars.
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpListener;
@@ -24,6 +23,50 @@ pub fn run(args: &[&str], cwd: &Path) -> Output {
         .current_dir(cwd)
         .output()
         .expect("spawn wheelvib")
+}
+
+/// Runs `wheelvib simulate ARGS` in `cwd` to completion.
+pub fn simulate(args: &[&str], cwd: &Path) -> Output {
+    let mut all = vec!["simulate"];
+    all.extend_from_slice(args);
+    run(&all, cwd)
+}
+
+/// Runs `wheelvib simulate ARGS` in `cwd` and asserts it succeeded (showing its stdout and
+/// stderr otherwise).
+pub fn simulate_ok(args: &[&str], cwd: &Path) -> Output {
+    let o = simulate(args, cwd);
+    assert!(
+        o.status.success(),
+        "simulate {args:?} failed ({}):\n{}\n{}",
+        o.status,
+        stdout(&o),
+        stderr(&o)
+    );
+    o
+}
+
+/// Simulates one recording as the stream `trial`/`chair` into the folder `out`:
+/// `wheelvib simulate INPUT --out OUT --trial TRIAL --chair CHAIR EXTRA...` in the folder
+/// holding `out`, asserting it succeeded.
+pub fn simulate_stream(
+    input: &Path,
+    out: &Path,
+    trial: &str,
+    chair: &str,
+    extra: &[&str],
+) -> Output {
+    let mut args = vec![
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--trial",
+        trial,
+        "--chair",
+        chair,
+    ];
+    args.extend_from_slice(extra);
+    simulate_ok(&args, out.parent().unwrap())
 }
 
 /// Runs `wheelvib`, asserts it succeeded (showing its stderr otherwise) and parses its

@@ -1,33 +1,14 @@
 //! `wheelvib diff` and `wheelvib replay-test` as users run them: outputs of the real
 //! `simulate` / pipeline compared, the reports checked against the tables read back
 //! independently with polars.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::*;
+use crate::common::*;
 use polars::prelude::*;
 use serde_json::Value;
 
 const DATASET: &str = "sine_2hz_5mm.csv";
-
-fn simulate(input: &Path, out: &Path, chair: &str, extra: &[&str]) {
-    let mut args = vec![
-        "simulate",
-        input.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--trial",
-        "demo",
-        "--chair",
-        chair,
-    ];
-    args.extend_from_slice(extra);
-    let o = run(&args, out.parent().unwrap());
-    assert!(o.status.success(), "simulate failed: {}", stderr(&o));
-}
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
@@ -98,8 +79,8 @@ fn col_f64(df: &DataFrame, name: &str) -> Vec<f64> {
 fn a_folder_equals_itself_and_a_rerun_exit_0() {
     let dir = tmp();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-    simulate(&dataset(DATASET), &a, "0", &[]);
-    simulate(&dataset(DATASET), &b, "0", &[]);
+    simulate_stream(&dataset(DATASET), &a, "demo", "0", &[]);
+    simulate_stream(&dataset(DATASET), &b, "demo", "0", &[]);
     for other in [&a, &b] {
         let o = run(
             &["diff", a.to_str().unwrap(), other.to_str().unwrap()],
@@ -124,10 +105,11 @@ fn one_percent_stiffer_link_is_different_exit_1_naming_the_columns_and_the_large
     let dir = tmp();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     let params = params_with_k(dir.path(), "pelvis_seat", 1.01);
-    simulate(&dataset(DATASET), &a, "0", &[]);
-    simulate(
+    simulate_stream(&dataset(DATASET), &a, "demo", "0", &[]);
+    simulate_stream(
         &dataset(DATASET),
         &b,
+        "demo",
         "0",
         &["--params", params.to_str().unwrap()],
     );
@@ -258,8 +240,14 @@ fn alarms_added_by_a_lower_alarm_level_are_listed() {
         "strain_warning = 0.005\nstrain_critical = 0.42\n",
     );
     let input = dataset("door_threshold_2cm.csv");
-    simulate(&input, &a, "0", &[]);
-    simulate(&input, &b, "0", &["--alarms", lower.to_str().unwrap()]);
+    simulate_stream(&input, &a, "demo", "0", &[]);
+    simulate_stream(
+        &input,
+        &b,
+        "demo",
+        "0",
+        &["--alarms", lower.to_str().unwrap()],
+    );
     let (code, r) = diff_json(&a, &b, &[]);
     assert_eq!(code, 1);
     for t in ["response", "windows", "exposure"] {
@@ -326,9 +314,9 @@ fn alarms_added_by_a_lower_alarm_level_are_listed() {
 fn a_missing_stream_is_reported() {
     let dir = tmp();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-    simulate(&dataset(DATASET), &a, "0", &[]);
-    simulate(&dataset(DATASET), &a, "1", &[]);
-    simulate(&dataset(DATASET), &b, "0", &[]);
+    simulate_stream(&dataset(DATASET), &a, "demo", "0", &[]);
+    simulate_stream(&dataset(DATASET), &a, "demo", "1", &[]);
+    simulate_stream(&dataset(DATASET), &b, "demo", "0", &[]);
     let (code, r) = diff_json(&a, &b, &[]);
     assert_eq!(code, 1);
     for t in ["response", "windows", "alarms", "exposure"] {
@@ -367,8 +355,8 @@ fn rows_missing_from_a_shorter_recording_are_counted_with_their_span() {
     let text = std::fs::read_to_string(dataset(DATASET)).unwrap();
     let half: String = text.lines().take(5002).map(|l| format!("{l}\n")).collect();
     let short = write(dir.path(), "short.csv", &half);
-    simulate(&dataset(DATASET), &a, "0", &[]);
-    simulate(&short, &b, "0", &[]);
+    simulate_stream(&dataset(DATASET), &a, "demo", "0", &[]);
+    simulate_stream(&short, &b, "demo", "0", &[]);
     let (code, r) = diff_json(&a, &b, &["--tables", "response"]);
     assert_eq!(code, 1);
     let s = stream(&r, "response");
@@ -388,7 +376,7 @@ fn rows_missing_from_a_shorter_recording_are_counted_with_their_span() {
 fn bad_inputs_exit_2_naming_the_folder_or_table() {
     let dir = tmp();
     let good = dir.path().join("good");
-    simulate(&dataset(DATASET), &good, "0", &[]);
+    simulate_stream(&dataset(DATASET), &good, "demo", "0", &[]);
     let g = good.to_str().unwrap();
     let expect_2 = |args: &[&str], needles: &[&str]| {
         let o = run(args, dir.path());

@@ -3,15 +3,12 @@
 //! rates. The low-rate responses follow the 1 kHz one in the band each rate carries; their
 //! exposure rows carry the lowered band limit (the 1 kHz run's table is as before, with no
 //! such column); a 10 Hz record is refused with exit 2, naming the rate and the reason.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use common::*;
+use crate::common::*;
 
 const FS_HI_HZ: f64 = 1000.0;
 /// The record's length (s): every tone has a whole number of periods in it, so the record
@@ -115,24 +112,6 @@ fn write_records(dir: &Path) -> [std::path::PathBuf; 3] {
     [out[0].clone(), out[1].clone(), out[2].clone()]
 }
 
-fn simulate(input: &Path, out: &Path) -> std::process::Output {
-    run(
-        &[
-            "simulate",
-            input.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--trial",
-            "lowrate",
-            "--chair",
-            "c1",
-            "--drive",
-            "seat",
-        ],
-        out.parent().unwrap(),
-    )
-}
-
 fn column(df: &polars::prelude::DataFrame, name: &str) -> Vec<f64> {
     df.column(name)
         .unwrap()
@@ -189,8 +168,7 @@ fn low_rate_records_are_solved_and_their_exposure_is_marked_band_limited() {
         .collect();
     let mut notes = Vec::new();
     for (rec, out) in [&r1000, &r200, &r100].into_iter().zip(&outs) {
-        let o = simulate(rec, out);
-        assert!(o.status.success(), "{}: {}", rec.display(), stderr(&o));
+        let o = simulate_stream(rec, out, "lowrate", "c1", &["--drive", "seat"]);
         notes.push(stderr(&o));
     }
     // The run summaries: a note for the low rates only.
@@ -289,7 +267,20 @@ fn a_record_below_20_hz_is_refused_naming_rate_and_reason() {
     let rec = dir.path().join("rec_10hz.csv");
     write_csv(&rec, &t, &a);
     let out = dir.path().join("out");
-    let o = simulate(&rec, &out);
+    let o = simulate(
+        &[
+            rec.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--trial",
+            "lowrate",
+            "--chair",
+            "c1",
+            "--drive",
+            "seat",
+        ],
+        dir.path(),
+    );
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
@@ -309,9 +300,8 @@ fn exposure_analytics_read_full_band_and_band_limited_runs_together() {
     let [r1000, _, r100] = write_records(dir.path());
     let out = dir.path().join("out");
     for (rec, trial) in [(&r1000, "2026-03-01_hi"), (&r100, "2026-03-02_lo")] {
-        let o = run(
+        simulate_ok(
             &[
-                "simulate",
                 rec.to_str().unwrap(),
                 "--out",
                 out.to_str().unwrap(),
@@ -324,7 +314,6 @@ fn exposure_analytics_read_full_band_and_band_limited_runs_together() {
             ],
             dir.path(),
         );
-        assert!(o.status.success(), "{}", stderr(&o));
     }
     let o = run(&["exposure", out.to_str().unwrap(), "--json"], dir.path());
     assert!(o.status.success(), "{}", stderr(&o));

@@ -1,14 +1,11 @@
 //! Mutual TLS, the plaintext rule and access control, with real processes on loopback.
 //! Certificates are made inside the tests (rcgen); nothing is checked in.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Child;
 use std::time::Duration;
 
-use common::*;
+use crate::common::*;
 use rcgen::{
     BasicConstraints, CertificateParams, CertifiedIssuer, DnType, ExtendedKeyUsagePurpose, IsCa,
     KeyPair, KeyUsagePurpose,
@@ -214,23 +211,6 @@ rules = ["recorder-results", "recorder-recovery"]
 subjects = ["recorder"]
 "#;
 
-fn simulate(input: &Path, out: &Path, trial: &str, chair: &str) {
-    let o = run(
-        &[
-            "simulate",
-            input.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--trial",
-            trial,
-            "--chair",
-            chair,
-        ],
-        out.parent().unwrap(),
-    );
-    assert!(o.status.success(), "simulate failed: {}", stderr(&o));
-}
-
 fn replay_args(input: &Path, chair: &str, connect: &str, tls: Vec<String>) -> Vec<String> {
     let mut a = strs(&[
         "replay",
@@ -365,7 +345,7 @@ fn four_processes_over_mutual_tls_equal_simulate_and_intruders_are_refused() {
     eprintln!("router's log:\n{router_log}");
 
     let sim = d.join("sim");
-    simulate(&input, &sim, "field", "c1");
+    simulate_stream(&input, &sim, "field", "c1", &[]);
     let expect = read_table(&sim, "response", "field", "c1", None);
     assert_bit_identical(
         &expect,
@@ -584,7 +564,7 @@ fn a_pipeline_with_access_control_refuses_and_reports() {
     assert!(log.contains("done: 1 stream(s)"), "{log}");
     assert!(log.contains("security: refused"), "{log}");
     let sim = d.join("sim");
-    simulate(&input, &sim, "field", "c1");
+    simulate_stream(&input, &sim, "field", "c1", &[]);
     assert_bit_identical(
         &read_table(&sim, "response", "field", "c1", None),
         &read_table(&d.join("live"), "response", "field", "c1", None),
@@ -858,7 +838,7 @@ fn a_router_with_the_documented_acl_still_recovers_a_stream_across_a_restart() {
     let router_log = wait_ok(router, "restarted router", router_err);
 
     let sim = d.join("sim");
-    simulate(&input, &sim, "field", "c1");
+    simulate_stream(&input, &sim, "field", "c1", &[]);
     assert_bit_identical(
         &read_table(&sim, "response", "field", "c1", None),
         &read_table(&d.join("solved"), "response", "field", "c1", None),

@@ -5,9 +5,6 @@
 //!
 //! The "viewers" are plain TCP listeners on loopback (Rerun's gRPC client connects to any),
 //! so the tests need no Rerun viewer installed.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::io::Read;
 use std::net::TcpListener;
@@ -16,7 +13,7 @@ use std::process::{Child, Command, ExitStatus};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use common::*;
+use crate::common::*;
 
 /// The default pipeline with absolute input paths and `extra` lines added to `[sinks]`.
 fn pipeline(dir: &Path, sinks: &str) -> PathBuf {

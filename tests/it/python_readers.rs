@@ -2,14 +2,11 @@
 //! with hive partitioning. Without those packages the check is skipped and says so on the
 //! terminal, unless `WHEELVIB_REQUIRE_PYTHON=1` (which `.ci/run` sets after installing them)
 //! makes their absence a failure.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::io::Write as _;
 use std::process::Command;
 
-use common::*;
+use crate::common::*;
 
 fn python_has(modules: &[&str]) -> bool {
     let code = modules
@@ -46,9 +43,8 @@ fn pyarrow_and_polars_read_the_tables_unchanged() {
     }
     let dir = tmp();
     let out = dir.path().join("out");
-    let o = run(
+    simulate_ok(
         &[
-            "simulate",
             dataset("sine_2hz_5mm.csv").to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
@@ -57,7 +53,6 @@ fn pyarrow_and_polars_read_the_tables_unchanged() {
         ],
         dir.path(),
     );
-    assert!(o.status.success(), "{}", stderr(&o));
     let rust = read_table(&out, "response", "t1", "0", None);
     let strain: Vec<f64> = rust
         .column("abdomen_pelvis_strain")

@@ -1,10 +1,7 @@
 //! Long-term analytics through the real binary, checked against direct computations from
 //! the Parquet rows that `simulate` wrote.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 
 fn col(df: &polars::prelude::DataFrame, name: &str) -> Vec<f64> {
@@ -46,9 +43,8 @@ fn daily_exposure_equals_a_direct_computation_from_the_tables() {
         ("iso8608_class_c.csv", "2026-03-01_pm"),
         ("door_threshold_2cm.csv", "2026-03-02_am"),
     ] {
-        let o = run(
+        simulate_ok(
             &[
-                "simulate",
                 dataset(file).to_str().unwrap(),
                 "--out",
                 out.to_str().unwrap(),
@@ -57,7 +53,6 @@ fn daily_exposure_equals_a_direct_computation_from_the_tables() {
             ],
             dir.path(),
         );
-        assert!(o.status.success(), "{}", stderr(&o));
     }
     let png = dir.path().join("daily.png");
     let v = run_json(
@@ -133,16 +128,10 @@ fn cushion_metrics_equal_simulate_and_ranking_is_reproducible() {
     let dir = tmp();
     let input = dataset("door_threshold_2cm.csv");
     let out = dir.path().join("out");
-    let o = run(
-        &[
-            "simulate",
-            input.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
+    simulate_ok(
+        &[input.to_str().unwrap(), "--out", out.to_str().unwrap()],
         dir.path(),
     );
-    assert!(o.status.success(), "{}", stderr(&o));
     let cushions = |extra: &[&str]| -> Value {
         let mut args = vec!["cushions", input.to_str().unwrap(), "--json"];
         args.extend_from_slice(extra);

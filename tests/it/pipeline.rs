@@ -1,35 +1,16 @@
 //! Replay-based tests of the whole pipeline: recorded datasets over Zenoh (loopback,
 //! multicast scouting off, free ports) through the real binary into the real sinks,
 //! compared with `simulate` of the same file, bit for bit.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use common::*;
+use crate::common::*;
 use zenoh::Wait;
 
 const DATASET: &str = "sine_2hz_5mm.csv";
-
-fn simulate(input: &Path, out: &Path, trial: &str, chair: &str, extra: &[&str]) {
-    let mut args = vec![
-        "simulate",
-        input.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--trial",
-        trial,
-        "--chair",
-        chair,
-    ];
-    args.extend_from_slice(extra);
-    let o = run(&args, out.parent().unwrap());
-    assert!(o.status.success(), "simulate failed: {}", stderr(&o));
-}
 
 fn write_pipeline(dir: &Path, name: &str, body: &str) -> PathBuf {
     let p = dir.join(name);
@@ -117,7 +98,7 @@ fn replayed_run_equals_simulate_bit_for_bit_whatever_the_window() {
     let dir = tmp();
     let input = dataset(DATASET);
     let sim = dir.path().join("sim");
-    simulate(&input, &sim, "demo", "0", &[]);
+    simulate_stream(&input, &sim, "demo", "0", &[]);
     let pipe = write_pipeline(
         dir.path(),
         "p.toml",
@@ -227,7 +208,7 @@ fn two_live_streams_at_once() {
     assert!(!log.contains("INCOMPLETE"), "{log}");
     for (file, trial, chair) in [(&input, "a", "1"), (&input2, "b", "2")] {
         let sim = dir.path().join(format!("sim_{trial}"));
-        simulate(file, &sim, trial, chair, &[]);
+        simulate_stream(file, &sim, trial, chair, &[]);
         let a = read_table(&sim, "response", trial, chair, None);
         let b = read_table(&dir.path().join("live"), "response", trial, chair, None);
         assert_bit_identical(&a, &b, &format!("stream {trial}/{chair}"));
@@ -312,7 +293,7 @@ fn malformed_payload_cut_stream_and_ctrl_c() {
     assert!(log.contains("1 malformed"), "{log}");
 
     let sim = dir.path().join("sim");
-    simulate(
+    simulate_stream(
         &input,
         &sim,
         "sim",
@@ -446,7 +427,7 @@ fn router_solver_node_and_recorder_as_separate_processes() {
     signal(&router, "-TERM");
     wait_ok(router, "router");
     let sim = dir.path().join("sim");
-    simulate(&input, &sim, "field", "c1", &[]);
+    simulate_stream(&input, &sim, "field", "c1", &[]);
     let expect = read_table(&sim, "response", "field", "c1", None);
     assert_bit_identical(
         &expect,

@@ -1,16 +1,13 @@
 //! `wheelvib simulate` over an archive: many recordings, every core, only the tables asked
 //! for, resumable, a bad file kept to itself. Everything is compared with single-file
 //! `simulate` runs of the same recordings, bit for bit.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-mod common;
 
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 
-use common::*;
+use crate::common::*;
 
 const TABLES: [&str; 4] = ["response", "windows", "alarms", "exposure"];
 
@@ -61,17 +58,12 @@ fn recordings(archive: &Path) -> Vec<(PathBuf, &'static str, &'static str)> {
     ]
 }
 
-/// `simulate ARGS`; a batch names streams from `<trial>_<chair>` file names, as the
-/// archive here is named (unless a manifest names them).
-fn simulate(cwd: &Path, args: &[&str]) -> std::process::Output {
-    let mut a = vec!["simulate"];
-    a.extend_from_slice(args);
-    let one_file = args.first().is_some_and(|f| cwd.join(f).is_file())
-        && args.get(1).is_none_or(|a| a.starts_with("--"));
-    if !one_file && !args.iter().any(|x| *x == "--manifest" || *x == "--trial") {
-        a.extend_from_slice(&["--name-pattern", "{trial}_{chair}"]);
-    }
-    run(&a, cwd)
+/// `simulate ARGS` over recordings of the archive, naming their streams from the
+/// `<trial>_<chair>` file names the archive here has.
+fn simulate_archive(args: &[&str], cwd: &Path) -> std::process::Output {
+    let mut a = args.to_vec();
+    a.extend_from_slice(&["--name-pattern", "{trial}_{chair}"]);
+    simulate(&a, cwd)
 }
 
 fn ok(o: &std::process::Output) {
@@ -135,8 +127,7 @@ fn batch_equals_single_file_simulate_bit_for_bit_whatever_the_jobs() {
     let arch = archive(d.path());
     let single = d.path().join("single");
     for (file, trial, chair) in recordings(&arch) {
-        ok(&simulate(
-            d.path(),
+        simulate_ok(
             &[
                 file.to_str().unwrap(),
                 "--out",
@@ -146,12 +137,12 @@ fn batch_equals_single_file_simulate_bit_for_bit_whatever_the_jobs() {
                 "--chair",
                 chair,
             ],
-        ));
+            d.path(),
+        );
     }
     for jobs in ["1", "3"] {
         let out = d.path().join(format!("batch{jobs}"));
-        let o = simulate(
-            d.path(),
+        let o = simulate_archive(
             &[
                 arch.to_str().unwrap(),
                 "--out",
@@ -159,6 +150,7 @@ fn batch_equals_single_file_simulate_bit_for_bit_whatever_the_jobs() {
                 "--jobs",
                 jobs,
             ],
+            d.path(),
         );
         ok(&o);
         let st = statuses(&o);
@@ -171,8 +163,7 @@ fn batch_equals_single_file_simulate_bit_for_bit_whatever_the_jobs() {
     // Only some tables: the same rows, and no folder for the others.
     let out = d.path().join("some");
     let pattern = format!("{}/**/*_c2.*", arch.display());
-    ok(&simulate(
-        d.path(),
+    ok(&simulate_archive(
         &[
             &pattern,
             "--out",
@@ -182,6 +173,7 @@ fn batch_equals_single_file_simulate_bit_for_bit_whatever_the_jobs() {
             "--compression",
             "lz4",
         ],
+        d.path(),
     ));
     assert!(!out.join("response").exists());
     for (trial, chair) in [("day1", "c2"), ("day2", "c2")] {
@@ -211,7 +203,7 @@ fn skipping_re_runs_exactly_the_affected_recordings() {
     let run_with = |extra: &[&str]| {
         let mut a = base.to_vec();
         a.extend_from_slice(extra);
-        let o = simulate(d.path(), &a);
+        let o = simulate_archive(&a, d.path());
         ok(&o);
         statuses(&o)
     };
@@ -277,8 +269,7 @@ fn skipping_re_runs_exactly_the_affected_recordings() {
     // Moving the archive keeps it current: the fingerprint is the content.
     let moved = d.path().join("moved");
     std::fs::rename(&arch, &moved).unwrap();
-    let o = simulate(
-        d.path(),
+    let o = simulate_archive(
         &[
             moved.to_str().unwrap(),
             "--out",
@@ -290,6 +281,7 @@ fn skipping_re_runs_exactly_the_affected_recordings() {
             "--compression",
             "lz4",
         ],
+        d.path(),
     );
     ok(&o);
     all(&statuses(&o), "up to date");
@@ -311,7 +303,7 @@ fn tables_left_out_are_kept_when_current_and_removed_when_stale() {
     let go = |extra: &[&str]| {
         let a = args(extra);
         let a: Vec<&str> = a.iter().map(String::as_str).collect();
-        ok(&simulate(d.path(), &a));
+        simulate_ok(&a, d.path());
     };
     go(&["--trial", "t", "--chair", "c"]);
     go(&[
@@ -362,8 +354,7 @@ fn a_corrupt_file_among_good_ones_is_reported_and_the_others_complete() {
     let good = std::fs::read(arch.join("day1_c2.parquet")).unwrap();
     std::fs::write(arch.join("day3_cut.parquet"), &good[..good.len() / 2]).unwrap();
     let out = d.path().join("out");
-    let o = simulate(
-        d.path(),
+    let o = simulate_archive(
         &[
             arch.to_str().unwrap(),
             "--out",
@@ -371,6 +362,7 @@ fn a_corrupt_file_among_good_ones_is_reported_and_the_others_complete() {
             "--jobs",
             "2",
         ],
+        d.path(),
     );
     assert_eq!(o.status.code(), Some(2), "{}\n{}", stdout(&o), stderr(&o));
     let err = stderr(&o);
@@ -395,8 +387,7 @@ fn a_corrupt_file_among_good_ones_is_reported_and_the_others_complete() {
     assert_eq!(st["day3/cut"], "FAILED");
     let single = d.path().join("single");
     for (file, trial, chair) in recordings(&arch) {
-        ok(&simulate(
-            d.path(),
+        simulate_ok(
             &[
                 file.to_str().unwrap(),
                 "--out",
@@ -406,7 +397,8 @@ fn a_corrupt_file_among_good_ones_is_reported_and_the_others_complete() {
                 "--chair",
                 chair,
             ],
-        ));
+            d.path(),
+        );
         same_tables(&single, &out, trial, chair, &TABLES);
     }
     for t in TABLES {
@@ -417,8 +409,7 @@ fn a_corrupt_file_among_good_ones_is_reported_and_the_others_complete() {
     }
     // --fail-fast: one job, the bad file first: nothing after it starts.
     let out2 = d.path().join("out2");
-    let o = simulate(
-        d.path(),
+    let o = simulate_archive(
         &[
             arch.join("day1_bad.csv").to_str().unwrap(),
             arch.join("day1_c1.csv").to_str().unwrap(),
@@ -428,6 +419,7 @@ fn a_corrupt_file_among_good_ones_is_reported_and_the_others_complete() {
             "1",
             "--fail-fast",
         ],
+        d.path(),
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(statuses(&o)["day1/c1"], "not started");
@@ -450,8 +442,7 @@ fn a_manifest_names_streams_and_their_days_for_the_exposure_report() {
     )
     .unwrap();
     let out = d.path().join("out");
-    let o = simulate(
-        d.path(),
+    let o = simulate_ok(
         &[
             "--manifest",
             m.to_str().unwrap(),
@@ -460,8 +451,8 @@ fn a_manifest_names_streams_and_their_days_for_the_exposure_report() {
             "--tables",
             "exposure",
         ],
+        d.path(),
     );
-    ok(&o);
     assert_eq!(statuses(&o).len(), 3);
     let r = run_json(&["exposure", out.to_str().unwrap(), "--json"], d.path());
     let days: Vec<(String, String)> = r["days"]
@@ -492,7 +483,6 @@ fn a_manifest_names_streams_and_their_days_for_the_exposure_report() {
     assert_eq!(missing, ["windows", "alarms"]);
     // Inputs with a manifest select its rows; an unlisted file and a bad row are refused.
     let o = simulate(
-        d.path(),
         &[
             arch.join("day2/day2_c2.csv").to_str().unwrap(),
             "--manifest",
@@ -500,6 +490,7 @@ fn a_manifest_names_streams_and_their_days_for_the_exposure_report() {
             "--out",
             out.to_str().unwrap(),
         ],
+        d.path(),
     );
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("not listed"), "{}", stderr(&o));
@@ -509,13 +500,13 @@ fn a_manifest_names_streams_and_their_days_for_the_exposure_report() {
     )
     .unwrap();
     let o = simulate(
-        d.path(),
         &[
             "--manifest",
             m.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
         ],
+        d.path(),
     );
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
@@ -525,8 +516,7 @@ fn a_manifest_names_streams_and_their_days_for_the_exposure_report() {
     );
     // Without exposure the report says what it needs.
     let only = d.path().join("only_windows");
-    ok(&simulate(
-        d.path(),
+    simulate_ok(
         &[
             arch.join("day1_c1.csv").to_str().unwrap(),
             "--out",
@@ -534,7 +524,8 @@ fn a_manifest_names_streams_and_their_days_for_the_exposure_report() {
             "--tables",
             "windows",
         ],
-    ));
+        d.path(),
+    );
     let o = run(&["exposure", only.to_str().unwrap()], d.path());
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--tables"), "{}", stderr(&o));
@@ -552,7 +543,7 @@ fn decimated_response_keeps_every_peak() {
     for (out, extra) in [(&full, vec![]), (&dec, vec!["--response-hz", "100"])] {
         let mut a = vec![input.to_str().unwrap(), "--out", out.to_str().unwrap()];
         a.extend(extra);
-        ok(&simulate(d.path(), &a));
+        simulate_ok(&a, d.path());
     }
     let f = read_table(&full, "response", "bump", "0", Some("t_s"));
     let g = read_table(&dec, "response", "bump", "0", Some("t_s"));
@@ -698,16 +689,10 @@ fn batch_and_single_file_name_streams_by_one_rule() {
         &a.join("ride_c7.csv"),
     );
     let out = d.path().join("batch");
-    let o = run(
-        &[
-            "simulate",
-            a.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
+    let o = simulate_ok(
+        &[a.to_str().unwrap(), "--out", out.to_str().unwrap()],
         d.path(),
     );
-    ok(&o);
     for (trial, chair) in [("kerb", "0"), ("ride_c7", "0")] {
         assert!(
             out.join(format!("exposure/trial={trial}/chair={chair}"))
@@ -717,9 +702,8 @@ fn batch_and_single_file_name_streams_by_one_rule() {
         );
     }
     let single = d.path().join("single");
-    let o = run(
+    simulate_ok(
         &[
-            "simulate",
             a.join("ride_c7.csv").to_str().unwrap(),
             "--out",
             single.to_str().unwrap(),
@@ -728,13 +712,11 @@ fn batch_and_single_file_name_streams_by_one_rule() {
         ],
         d.path(),
     );
-    ok(&o);
     assert!(single.join("exposure/trial=ride/chair=c7").is_dir());
     // A file the pattern does not match is refused, naming the file, the pattern and the
     // way out.
-    let o = run(
+    let o = simulate(
         &[
-            "simulate",
             a.to_str().unwrap(),
             "--out",
             d.path().join("p").to_str().unwrap(),
