@@ -7,7 +7,7 @@
 //! decoded, and a data row costs no allocation once the record buffers have grown to
 //! the widest row.
 
-use std::io::{BufRead, BufReader, Read};
+use std::io::Read;
 
 use csv::ByteRecord;
 use thiserror::Error;
@@ -730,11 +730,14 @@ impl<'a> RecordRef<'a> {
 /// double-quoted (`""` is a quote inside a quoted field, and a quoted field may span
 /// lines); lines end with `\n` or `\r\n`.
 pub struct LoggerCsv<R: Read> {
-    input: BufReader<R>,
+    input: Lines<R>,
     dialect: Dialect,
     header: Vec<String>,
     units: Option<Vec<String>>,
-    /// The raw line(s) of the current record.
+    /// The current record's line: in place in `input`'s buffer, or (a quoted field that
+    /// spans lines) copied into `line_buf`.
+    line: LineAt,
+    /// The raw lines of a record whose quoted field spans lines.
     line_buf: Vec<u8>,
     /// Unquoted text of a quoted field.
     scratch: Vec<u8>,
@@ -769,15 +772,14 @@ impl<R: Read> LoggerCsv<R> {
     /// Without a header the columns are named `col1`, `col2`, … after the first data
     /// record. A file without any record gives an empty header.
     pub fn new(reader: R, dialect: &Dialect) -> Result<Self, DialectError> {
-        let mut input = BufReader::with_capacity(HEAD_BYTES, reader);
-        if input.fill_buf()?.starts_with(UTF8_BOM) {
-            input.consume(UTF8_BOM.len());
-        }
+        let mut input = Lines::new(reader);
+        input.skip_prefix(UTF8_BOM)?;
         let mut this = Self {
             input,
             dialect: dialect.clone(),
             header: Vec::new(),
             units: None,
+            line: LineAt::Copied,
             line_buf: Vec::new(),
             scratch: Vec::new(),
             record: ByteRecord::new(),
@@ -788,8 +790,7 @@ impl<R: Read> LoggerCsv<R> {
             pending: false,
         };
         for _ in 0..dialect.skip_lines {
-            this.line_buf.clear();
-            if this.input.read_until(b'\n', &mut this.line_buf)? == 0 {
+            if this.input.next_line()?.is_none() {
                 break;
             }
             this.lines_read += 1;
@@ -836,7 +837,7 @@ impl<R: Read> LoggerCsv<R> {
         let fields = if self.quoted {
             Fields::Record(&self.record)
         } else {
-            Fields::Ranges(&self.line_buf, &self.ranges)
+            Fields::Ranges(self.current_line(), &self.ranges)
         };
         Ok(Some(RecordRef {
             fields,
@@ -859,10 +860,19 @@ impl<R: Read> LoggerCsv<R> {
         if self.quoted {
             self.record.iter().map(decode).collect()
         } else {
+            let line = self.current_line();
             self.ranges
                 .iter()
-                .map(|&(a, b)| decode(&self.line_buf[a..b]))
+                .map(|&(a, b)| decode(&line[a..b]))
                 .collect()
+        }
+    }
+
+    /// The current record's line (its terminator included).
+    fn current_line(&self) -> &[u8] {
+        match self.line {
+            LineAt::Buffer(a, b) => &self.input.buf[a..b],
+            LineAt::Copied => &self.line_buf,
         }
     }
 
@@ -870,23 +880,13 @@ impl<R: Read> LoggerCsv<R> {
     /// `false` at the end of the file.
     fn next_raw(&mut self) -> Result<bool, DialectError> {
         loop {
-            self.line_buf.clear();
-            if self.input.read_until(b'\n', &mut self.line_buf)? == 0 {
+            let Some((a, b)) = self.input.next_line()? else {
                 return Ok(false);
-            }
+            };
             self.lines_read += 1;
             let start_line = self.lines_read;
-            let has_quote = memchr_quote(&self.line_buf);
-            // A quoted field may continue on the next line.
-            while has_quote && quote_open(&self.line_buf) {
-                if self.input.read_until(b'\n', &mut self.line_buf)? == 0 {
-                    break;
-                }
-                self.lines_read += 1;
-            }
-            let mut line = self.line_buf.as_slice();
-            line = line.strip_suffix(b"\n").unwrap_or(line);
-            line = line.strip_suffix(b"\r").unwrap_or(line);
+            let mut at = LineAt::Buffer(a, b);
+            let mut line = strip_terminator(&self.input.buf[a..b]);
             if line.trim_ascii().is_empty() {
                 continue;
             }
@@ -897,20 +897,9 @@ impl<R: Read> LoggerCsv<R> {
             {
                 continue;
             }
-            if has_quote {
-                split_into(
-                    line,
-                    self.dialect.delimiter,
-                    &mut self.record,
-                    &mut self.scratch,
-                );
-                let n = self.record.len();
-                if self.dialect.trailing_delimiter && n > 1 && self.record.get(n - 1) == Some(b"") {
-                    self.record.truncate(n - 1);
-                }
-                self.quoted = true;
-            } else {
-                split_ranges(line, self.dialect.delimiter, &mut self.ranges);
+            // Lines without quotes (nearly all) are split in place, in one pass that also
+            // finds any quote.
+            if split_ranges(line, self.dialect.delimiter, &mut self.ranges) {
                 let n = self.ranges.len();
                 if self.dialect.trailing_delimiter
                     && n > 1
@@ -918,25 +907,154 @@ impl<R: Read> LoggerCsv<R> {
                 {
                     self.ranges.truncate(n - 1);
                 }
+                self.line = at;
                 self.quoted = false;
+                self.record_line = start_line;
+                return Ok(true);
             }
+            // A quoted field may continue on the next line: the lines are copied.
+            if quote_open(line) {
+                self.line_buf.clear();
+                self.line_buf.extend_from_slice(&self.input.buf[a..b]);
+                while quote_open(&self.line_buf) {
+                    let Some((c, d)) = self.input.next_line()? else {
+                        break;
+                    };
+                    self.line_buf.extend_from_slice(&self.input.buf[c..d]);
+                    self.lines_read += 1;
+                }
+                at = LineAt::Copied;
+                line = strip_terminator(&self.line_buf);
+            }
+            split_into(
+                line,
+                self.dialect.delimiter,
+                &mut self.record,
+                &mut self.scratch,
+            );
+            let n = self.record.len();
+            if self.dialect.trailing_delimiter && n > 1 && self.record.get(n - 1) == Some(b"") {
+                self.record.truncate(n - 1);
+            }
+            self.line = at;
+            self.quoted = true;
             self.record_line = start_line;
             return Ok(true);
         }
     }
 }
 
-/// Whether a line holds a double quote at all (most logger lines do not: they are split in
-/// place, without copying their fields).
-fn memchr_quote(line: &[u8]) -> bool {
-    memchr::memchr(b'"', line).is_some()
+/// Where the current record's line is.
+#[derive(Debug, Clone, Copy)]
+enum LineAt {
+    /// `Lines::buf[a..b]`.
+    Buffer(usize, usize),
+    /// `LoggerCsv::line_buf`.
+    Copied,
 }
 
-/// Splits a line without quotes into byte ranges of its fields, with the rules of
-/// [`split_into`].
-fn split_ranges(line: &[u8], delimiter: u8, ranges: &mut Vec<(usize, usize)>) {
+/// A line without its `\n` or `\r\n`.
+fn strip_terminator(line: &[u8]) -> &[u8] {
+    let line = line.strip_suffix(b"\n").unwrap_or(line);
+    line.strip_suffix(b"\r").unwrap_or(line)
+}
+
+/// Lines of a reader, found in place in one buffer (no copy per line): a line stays valid
+/// until the next call.
+struct Lines<R> {
+    reader: R,
+    buf: Vec<u8>,
+    /// Unread bytes are `buf[start..end]`.
+    start: usize,
+    end: usize,
+    eof: bool,
+}
+
+/// Bytes read from the file at a time.
+const READ_BYTES: usize = 256 * 1024;
+
+impl<R: Read> Lines<R> {
+    fn new(reader: R) -> Self {
+        Self {
+            reader,
+            buf: vec![0; READ_BYTES],
+            start: 0,
+            end: 0,
+            eof: false,
+        }
+    }
+
+    /// Skips `prefix` if the input starts with it.
+    fn skip_prefix(&mut self, prefix: &[u8]) -> std::io::Result<()> {
+        while self.end - self.start < prefix.len() && !self.eof {
+            self.fill()?;
+        }
+        if self.buf[self.start..self.end].starts_with(prefix) {
+            self.start += prefix.len();
+        }
+        Ok(())
+    }
+
+    /// Reads more input after what is unread (moved to the front; the buffer grows when a
+    /// line does not fit).
+    fn fill(&mut self) -> std::io::Result<()> {
+        if self.start > 0 {
+            self.buf.copy_within(self.start..self.end, 0);
+            self.end -= self.start;
+            self.start = 0;
+        }
+        if self.end == self.buf.len() {
+            self.buf.resize(2 * self.buf.len(), 0);
+        }
+        loop {
+            match self.reader.read(&mut self.buf[self.end..]) {
+                Ok(0) => {
+                    self.eof = true;
+                    return Ok(());
+                }
+                Ok(n) => {
+                    self.end += n;
+                    return Ok(());
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// The next line as `buf[a..b]` (with its `\n`, if it has one), `None` at the end.
+    fn next_line(&mut self) -> std::io::Result<Option<(usize, usize)>> {
+        let mut searched = 0;
+        loop {
+            let unread = &self.buf[self.start + searched..self.end];
+            if let Some(p) = memchr::memchr(b'\n', unread) {
+                let a = self.start;
+                let b = self.start + searched + p + 1;
+                self.start = b;
+                return Ok(Some((a, b)));
+            }
+            if self.eof {
+                if self.start == self.end {
+                    return Ok(None);
+                }
+                let a = self.start;
+                self.start = self.end;
+                return Ok(Some((a, self.end)));
+            }
+            searched = self.end - self.start;
+            self.fill()?;
+        }
+    }
+}
+
+/// Splits a line into byte ranges of its fields, with the rules of [`split_into`]; `false`
+/// (ranges incomplete) when the line holds a double quote, which `split_into` must read.
+fn split_ranges(line: &[u8], delimiter: u8, ranges: &mut Vec<(usize, usize)>) -> bool {
     ranges.clear();
     if delimiter == b' ' {
+        if memchr::memchr(b'"', line).is_some() {
+            return false;
+        }
         let mut i = 0;
         while i < line.len() {
             while line.get(i) == Some(&b' ') {
@@ -952,14 +1070,18 @@ fn split_ranges(line: &[u8], delimiter: u8, ranges: &mut Vec<(usize, usize)>) {
             ranges.push((i, end));
             i = end;
         }
-        return;
+        return true;
     }
     let mut start = 0;
-    for i in memchr::memchr_iter(delimiter, line) {
+    for i in memchr::memchr2_iter(delimiter, b'"', line) {
+        if line[i] == b'"' {
+            return false;
+        }
         ranges.push((start, i));
         start = i + 1;
     }
     ranges.push((start, line.len()));
+    true
 }
 
 /// Whether a line ends inside a double-quoted field (an odd number of quotes).
@@ -1207,6 +1329,76 @@ mod tests {
             seen,
             [(4, 2, Some(b"2".to_vec())), (7, 2, Some(b"4".to_vec()))]
         );
+    }
+
+    /// A reader that hands out at most `step` bytes per call.
+    struct Trickle<'a> {
+        data: &'a [u8],
+        step: usize,
+    }
+
+    impl Read for Trickle<'_> {
+        fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+            let n = self.step.min(out.len()).min(self.data.len());
+            out[..n].copy_from_slice(&self.data[..n]);
+            self.data = &self.data[n..];
+            Ok(n)
+        }
+    }
+
+    /// Records and their lines are the same whatever the reads' sizes: lines cut by the
+    /// buffer's end, a quoted field spanning lines across it, comments, CRLF, a line longer
+    /// than the buffer, a BOM, and a last line without its newline.
+    #[test]
+    fn records_do_not_depend_on_how_the_input_is_read() {
+        let mut text = Vec::from(UTF8_BOM);
+        text.extend_from_slice(b"t,a,b\r\n");
+        let mut expect = Vec::new();
+        let mut line = 1u64;
+        for i in 0..40_000u64 {
+            line += 1;
+            match i % 997 {
+                0 => {
+                    text.extend_from_slice(format!("{i},\"x\ny\",{i}\n").as_bytes());
+                    expect.push((line, vec![i.to_string(), "x\ny".into(), i.to_string()]));
+                    line += 1;
+                }
+                1 => text.extend_from_slice(b"# note\r\n"),
+                2 if i == 2 => {
+                    let long = "9".repeat(3 * READ_BYTES);
+                    text.extend_from_slice(format!("{i},{long},\"q\"\"\"\n").as_bytes());
+                    expect.push((line, vec![i.to_string(), long, "q\"".into()]));
+                }
+                _ => {
+                    text.extend_from_slice(format!("{i},{}.5,-{i}\r\n", i * 3).as_bytes());
+                    expect.push((
+                        line,
+                        vec![i.to_string(), format!("{}.5", i * 3), format!("-{i}")],
+                    ));
+                }
+            }
+        }
+        line += 1;
+        text.extend_from_slice(b"7,8,9");
+        expect.push((line, vec!["7".into(), "8".into(), "9".into()]));
+        let dialect = Dialect {
+            comment: Some(b'#'),
+            ..Dialect::default()
+        };
+        for step in [1usize, 7, 4096, READ_BYTES + 13, usize::MAX] {
+            let mut csv = LoggerCsv::new(Trickle { data: &text, step }, &dialect).unwrap();
+            assert_eq!(csv.header(), ["t", "a", "b"], "reads of {step}");
+            let mut seen = Vec::new();
+            while let Some(r) = csv.read_record().unwrap() {
+                let fields = r
+                    .iter()
+                    .map(|f| String::from_utf8(f.to_vec()).unwrap())
+                    .collect();
+                seen.push((r.line(), fields));
+            }
+            assert_eq!(seen.len(), expect.len(), "reads of {step}");
+            assert!(seen == expect, "reads of {step}");
+        }
     }
 
     #[test]
