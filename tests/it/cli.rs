@@ -656,3 +656,86 @@ fn architecture_crate_table_matches_the_manifests() {
         assert_eq!(doc_third, &third, "crates/{dir}: third-party crates");
     }
 }
+
+/// The top-level modules of a crate's sources and which others each names in its code
+/// (`crate::<module>`, outside comments and the `#[cfg(test)] mod tests` block).
+fn module_imports(src: &std::path::Path) -> std::collections::BTreeMap<String, Vec<String>> {
+    fn files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                files(&p, out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    let mut all = Vec::new();
+    files(src, &mut all);
+    let mut edges: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+    for path in all {
+        let rel = path.strip_prefix(src).unwrap();
+        let top = rel
+            .components()
+            .next()
+            .unwrap()
+            .as_os_str()
+            .to_string_lossy()
+            .trim_end_matches(".rs")
+            .to_string();
+        if top == "lib" || top == "main" || rel.ends_with("tests.rs") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let code = text.split("#[cfg(test)]\nmod tests {").next().unwrap();
+        for line in code.lines().filter(|l| !l.trim_start().starts_with("//")) {
+            for part in line.split("crate::").skip(1) {
+                let name: String = part
+                    .chars()
+                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                    .collect();
+                let list = edges.entry(top.clone()).or_default();
+                if !name.is_empty() && name != top && !list.contains(&name) {
+                    list.push(name);
+                }
+            }
+        }
+    }
+    edges
+}
+
+/// No two modules of a crate import each other, directly or through others.
+#[test]
+fn no_import_cycle_between_modules_of_a_crate() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut checked = 0;
+    for e in std::fs::read_dir(root.join("crates")).unwrap() {
+        let src = e.unwrap().path().join("src");
+        if !src.is_dir() {
+            continue;
+        }
+        let edges = module_imports(&src);
+        // Depth-first search for a path back to the start.
+        for start in edges.keys() {
+            let mut stack = vec![(start.clone(), vec![start.clone()])];
+            let mut seen = std::collections::BTreeSet::new();
+            while let Some((m, path)) = stack.pop() {
+                for next in edges.get(&m).into_iter().flatten() {
+                    assert!(
+                        next != start,
+                        "{}: modules import each other: {} -> {next}",
+                        src.display(),
+                        path.join(" -> ")
+                    );
+                    if seen.insert(next.clone()) {
+                        let mut p = path.clone();
+                        p.push(next.clone());
+                        stack.push((next.clone(), p));
+                    }
+                }
+            }
+        }
+        checked += edges.len();
+    }
+    assert!(checked > 50, "only {checked} modules found");
+}

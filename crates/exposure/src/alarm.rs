@@ -124,7 +124,7 @@ pub struct ExposureRow {
     pub vdv_total_m_s1_75: f64,
     /// The axis of the highest `k_j a_wj`: the basis of `a8_m_s2`.
     #[serde(default)]
-    pub a8_basis_axis: crate::triaxial::Axis,
+    pub a8_basis_axis: crate::axis::Axis,
     /// ISO 2631-1 §6.3.3: on some axis `MTVV / a_w > 1.5` or `VDV / (a_w T^¼) > 1.75`, so
     /// the basic r.m.s. method underestimates and the VDV must be used.
     #[serde(default)]

@@ -61,6 +61,7 @@
 //! builds.
 
 pub mod alarm;
+pub mod axis;
 pub mod engine;
 pub mod meter;
 pub mod octave;

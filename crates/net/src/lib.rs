@@ -29,6 +29,7 @@ pub mod recovery;
 pub mod router;
 pub mod security;
 pub mod session;
+pub mod settings;
 pub mod subscriber;
 
 pub use error::NetError;

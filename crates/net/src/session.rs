@@ -3,97 +3,9 @@
 //! control after [`crate::security::check`]) and the sessions every Zenoh user of wheelvib
 //! opens ([`open_session`], [`open_cached_publisher_session`]).
 
-use serde::{Deserialize, Serialize};
-
 use crate::NetError;
 
-/// Zenoh session settings (the `[zenoh]` table of a pipeline file).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ZenohSettings {
-    /// `peer`, `client` or `router`.
-    pub mode: ZenohMode,
-    /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447`.
-    pub listen: Vec<String>,
-    /// Endpoints to connect to.
-    pub connect: Vec<String>,
-    /// Multicast scouting (off by default; explicit endpoints are used instead).
-    pub multicast_scouting: bool,
-    /// Certificates for `tls/` endpoints (`[zenoh.tls]`, see [`crate::security`]).
-    pub tls: Option<crate::security::TlsSettings>,
-    /// Allow plaintext `tcp/` endpoints on addresses other than loopback (default false:
-    /// such an endpoint is refused).
-    pub allow_plaintext: bool,
-    /// Zenoh access control (`[zenoh.access_control]`, see [`crate::security`]).
-    pub access_control: Option<crate::security::AccessControl>,
-}
-
-/// A Zenoh session's role: `mode = "peer"`, `"client"` or `"router"` (anything else is
-/// refused when the settings are read).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(try_from = "String", into = "String")]
-pub enum ZenohMode {
-    /// A peer: talks to the peers and routers it is given or finds (the default).
-    #[default]
-    Peer,
-    /// A client: talks through one router.
-    Client,
-    /// A router: joins peers and clients on several hosts.
-    Router,
-}
-
-impl std::str::FromStr for ZenohMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "peer" => Ok(ZenohMode::Peer),
-            "client" => Ok(ZenohMode::Client),
-            "router" => Ok(ZenohMode::Router),
-            other => Err(format!("{other:?} is not one of peer, client, router")),
-        }
-    }
-}
-
-impl TryFrom<String> for ZenohMode {
-    type Error = String;
-    fn try_from(s: String) -> Result<Self, String> {
-        s.parse().map_err(|e| format!("zenoh.mode: {e}"))
-    }
-}
-
-impl From<ZenohMode> for String {
-    fn from(m: ZenohMode) -> String {
-        m.as_str().to_string()
-    }
-}
-
-impl ZenohMode {
-    /// The mode as Zenoh's configuration names it.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ZenohMode::Peer => "peer",
-            ZenohMode::Client => "client",
-            ZenohMode::Router => "router",
-        }
-    }
-}
-
-/// The default listen endpoint.
-pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
-
-impl Default for ZenohSettings {
-    fn default() -> Self {
-        Self {
-            mode: ZenohMode::Peer,
-            listen: vec![DEFAULT_LISTEN.into()],
-            connect: Vec::new(),
-            multicast_scouting: false,
-            tls: None,
-            allow_plaintext: false,
-            access_control: None,
-        }
-    }
-}
+pub use crate::settings::{DEFAULT_LISTEN, ZenohMode, ZenohSettings};
 
 /// Builds a Zenoh configuration from the settings.
 ///
