@@ -88,7 +88,7 @@ pub struct FieldRecord {
 }
 
 impl FieldRecord {
-    /// Columns in file order, `t_s` first (for [`wheelvib_ingest::write_columns`]).
+    /// Columns in file order, `t_s` first (for `wheelvib_ingest::write_columns`).
     pub fn named(&self) -> Vec<(&str, &[f64])> {
         std::iter::once(("t_s", self.t_s.as_slice()))
             .chain(self.columns.iter().map(|(n, v)| (n.as_str(), v.as_slice())))
