@@ -119,13 +119,13 @@ pub struct PreparedReplay {
     pub reread_because: Option<String>,
 }
 
-/// Reads and checks `file` for replay (module docs); `progress(samples, total)` is called as
-/// it is read (`total` when the reader knows it).
+/// Reads and checks `file` for replay (module docs); `progress(samples)` is called as it is
+/// read.
 pub fn prepare_replay(
     file: &Path,
     input: ReplayInput,
     chunk: ChunkSize,
-    mut progress: impl FnMut(u64, Option<u64>),
+    mut progress: impl FnMut(u64),
 ) -> Result<PreparedReplay, PipelineError> {
     match input {
         ReplayInput::Road => {
@@ -137,8 +137,7 @@ pub fn prepare_replay(
                 },
             )?;
             let chunk_rows = chunk.rows(reader.meta().dt_s);
-            let total = reader.meta().rows;
-            let prepared = Prepared::prepare(reader, chunk_rows, |n| progress(n, total))?;
+            let prepared = Prepared::prepare(reader, chunk_rows, &mut progress)?;
             let reread_because = prepared.spool_error().map(|e| e.to_string());
             let summary = ReplaySummary::Road(prepared.summary().clone());
             Ok(PreparedReplay {
@@ -157,7 +156,7 @@ pub fn prepare_replay(
             // The reader's chunks hold at least two samples (one sampling interval).
             opts.chunk_rows = chunk_rows.max(2);
             let reader = wheelvib_ingest::open_accel_timed(file, &opts, &timing)?;
-            match Spool::build_accel(reader, chunk_rows, |n| progress(n, None)) {
+            match Spool::build_accel(reader, chunk_rows, &mut progress) {
                 Ok(spool) => Ok(PreparedReplay {
                     summary: ReplaySummary::Accel(spool.summary().clone()),
                     source: ReplaySource::Accel(spool),

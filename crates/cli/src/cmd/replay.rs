@@ -152,7 +152,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         }
     };
     let read_bar = progress_bar(None, template, false);
-    let prepared = prepare_replay(&args.input, input, ChunkSize::Seconds(chunk_s), |n, _| {
+    let prepared = prepare_replay(&args.input, input, ChunkSize::Seconds(chunk_s), |n| {
         read_bar.set_position(n)
     });
     read_bar.finish_and_clear();

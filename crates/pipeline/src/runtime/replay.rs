@@ -33,7 +33,7 @@ pub(super) fn prepare_replay(
             ReplayInput::Accel(opts)
         }
     };
-    let prepared = crate::replay::prepare_replay(file, input, chunk, |_, _| {})?;
+    let prepared = crate::replay::prepare_replay(file, input, chunk, |_| {})?;
     if let Some(e) = &prepared.reread_because {
         notes.push(format!(
             "{e}; validated first, then read the file again to replay it"
