@@ -558,15 +558,15 @@ pub struct SinksConfig {
 }
 
 impl SinksConfig {
-    /// The Zenoh results publishers' recovery cache. Always one: at 0 it keeps only the
-    /// last chunk, but the samples are still numbered, so a subscriber still knows what it
-    /// missed (nothing is silently missing).
-    pub fn results_cache(&self) -> Option<wheelvib_net::CacheOptions> {
-        Some(wheelvib_net::CacheOptions {
+    /// The Zenoh results publishers' recovery cache. There is always one: at 0 it keeps
+    /// only the last chunk, but the samples are still numbered, so a subscriber still knows
+    /// what it missed (nothing is silently missing).
+    pub fn results_cache(&self) -> wheelvib_net::CacheOptions {
+        wheelvib_net::CacheOptions {
             cache_s: self.zenoh_results_cache_s,
             max_bytes: (self.zenoh_results_cache_mib * 1048576.0) as u64,
             ..wheelvib_net::CacheOptions::default()
-        })
+        }
     }
 
     /// The Parquet sink's options: the one place the `[sinks] parquet_*` keys (and the

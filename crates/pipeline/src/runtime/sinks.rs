@@ -67,7 +67,7 @@ pub fn build_sink_list(
             Box::new(ZenohSink::new(
                 session.clone(),
                 ZenohOptions {
-                    cache: cfg.results_cache(),
+                    cache: Some(cfg.results_cache()),
                     ..ZenohOptions::default()
                 },
             )),
