@@ -247,7 +247,9 @@ pub async fn record(
                                 ));
                                 continue;
                             }
-                            last_heard.insert(id, now);
+                            // When it arrived, not when the wait for it began (up to
+                            // EOS_POLL earlier), so a stream gets its whole timeout.
+                            last_heard.insert(id, std::time::Instant::now());
                         }
                         match msg {
                             Msg::Lost(id, kind, chunks) => {
