@@ -753,6 +753,85 @@ mod layouts {
         );
     }
 
+    /// A `gravity` sensor read through validation: the rotation validation reports is the
+    /// time scan's, bit for bit, so the read that follows gives the same samples as
+    /// `open_accel` (scan, then read); the channel means it reports are the means of those
+    /// rotated samples (the offsets' one definition). Also over a rest interval.
+    #[test]
+    fn gravity_rotation_and_means_agree_between_validation_and_reads() {
+        let d = tempfile::tempdir().unwrap();
+        let sig = KnownSignal::new(500.0, 6000);
+        let mut checked = 0;
+        for layout in Layout::ALL {
+            if !layout.example_map().contains("orientation = \"gravity\"") {
+                continue;
+            }
+            let path = d
+                .path()
+                .join(format!("{}.{}", layout.name(), layout.extension()));
+            write_layout(&path, layout, &sig).unwrap();
+            let map = RecordingMap::parse(Path::new("m.toml"), layout.example_map()).unwrap();
+            for rest_s in [None, Some((1.0, 4.0))] {
+                let what = format!("{} rest {rest_s:?}", layout.name());
+                let mut o = map_opts(map.clone());
+                o.rest_s = rest_s.map(|(a, b)| {
+                    let t0 = scan_timing(&path, &o).unwrap().first_t_s;
+                    (t0 + a, t0 + b)
+                });
+                let scanned = scan_timing(&path, &o).unwrap();
+                assert!(!scanned.frames.is_empty(), "{what}");
+                let (s, t, ch) = read_all_mapped(&path, &o);
+                assert_eq!(s.source.frames, scanned.frames, "{what}");
+                // The same samples as a read after the scan.
+                let mut t2 = Vec::new();
+                let mut ch2: Vec<Vec<f64>> = vec![Vec::new(); ch.len()];
+                for c in open_accel(&path, &o).unwrap() {
+                    let c = c.unwrap();
+                    t2.extend_from_slice(&c.t_s);
+                    let Road::Acceleration { channels } = c.road else {
+                        panic!()
+                    };
+                    for (dst, c) in ch2.iter_mut().zip(channels) {
+                        dst.extend_from_slice(&c.acc_m_s2);
+                    }
+                }
+                assert_eq!(t, t2, "{what}");
+                for ((name, a), b) in ch.iter().zip(&ch2) {
+                    assert!(
+                        a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                        "{what}: {name}"
+                    );
+                }
+                // The reported means are those of the rotated samples.
+                for (c, (name, v)) in s.channels.iter().zip(&ch) {
+                    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+                    assert!(
+                        (c.mean_m_s2 - mean(v)).abs() < 1e-9,
+                        "{what}: {name}: {} vs {}",
+                        c.mean_m_s2,
+                        mean(v)
+                    );
+                    match rest_s {
+                        None => assert_eq!(c.rest_mean_m_s2, None, "{what}"),
+                        Some(_) => {
+                            let (a, b) = o.rest_s.unwrap();
+                            let rest: Vec<f64> = t
+                                .iter()
+                                .zip(v)
+                                .filter(|(t, _)| **t >= a && **t <= b)
+                                .map(|(_, x)| *x)
+                                .collect();
+                            let got = c.rest_mean_m_s2.unwrap();
+                            assert!((got - mean(&rest)).abs() < 1e-9, "{what}: {name}: {got}");
+                        }
+                    }
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked >= 4, "only {checked} gravity cases");
+    }
+
     /// A broadband signal sampled at 100 Hz without an anti-alias filter is flagged; the
     /// same signal low-pass filtered first is not.
     #[test]

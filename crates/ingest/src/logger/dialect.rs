@@ -219,6 +219,9 @@ pub fn parse_number(field: &[u8], decimal: u8) -> Result<f64, FieldError> {
     if field.is_empty() {
         return Err(FieldError::Missing);
     }
+    if let Some(v) = plain_decimal(field, decimal) {
+        return Ok(v);
+    }
     let value: f64 = if decimal == b',' {
         const MAX: usize = 64;
         if field.len() > MAX || field.contains(&b'.') {
@@ -237,6 +240,63 @@ pub fn parse_number(field: &[u8], decimal: u8) -> Result<f64, FieldError> {
     } else {
         Err(FieldError::NonFinite)
     }
+}
+
+/// Powers of ten that are exact in an `f64` (10^0 to 10^22).
+const EXACT_POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// The value of a plain decimal field, `[+-]digits[<mark>digits]` with `mark` the decimal
+/// mark, when it is exactly what `str::parse` gives by the shortest route; `None` sends the
+/// field to the general parser. The route is Clinger's fast path: with at most 19 digits
+/// whose integer `m` is at most 2^53 and at most 22 of them after the mark, `m` and `10^k`
+/// are exact doubles and one correctly rounded division gives the correctly rounded value
+/// of `m / 10^k`, the bits of `str::parse` (tested against it). Loggers' fields nearly all
+/// take it, for less than the general parser costs.
+#[inline]
+pub(crate) fn plain_decimal(field: &[u8], mark: u8) -> Option<f64> {
+    let (negative, body) = match field.split_first()? {
+        (b'-', rest) => (true, rest),
+        (b'+', rest) => (false, rest),
+        _ => (false, field),
+    };
+    // 19 digits and a mark at most: the integer cannot overflow.
+    if body.len() > 20 || (body.len() == 20 && !body.contains(&mark)) {
+        return None;
+    }
+    let mut m: u64 = 0;
+    let mut i = 0;
+    while let Some(&c) = body.get(i) {
+        let d = c.wrapping_sub(b'0');
+        if d >= 10 {
+            break;
+        }
+        m = m * 10 + u64::from(d);
+        i += 1;
+    }
+    let int_digits = i;
+    if let Some(&c) = body.get(i) {
+        if c != mark {
+            return None;
+        }
+        i += 1;
+        while let Some(&c) = body.get(i) {
+            let d = c.wrapping_sub(b'0');
+            if d >= 10 {
+                return None;
+            }
+            m = m * 10 + u64::from(d);
+            i += 1;
+        }
+    }
+    let frac = body.len() - int_digits - usize::from(body.len() > int_digits);
+    if int_digits + frac == 0 || m > (1u64 << 53) {
+        return None;
+    }
+    let v = m as f64 / *EXACT_POW10.get(frac)?;
+    Some(if negative { -v } else { v })
 }
 
 /// Whether a text field is a number with either decimal mark (infinite and NaN count).

@@ -838,3 +838,72 @@ fn one_hour_1khz_deltas_constant_memory() {
     assert!((t_s - 3600.0).abs() < 1e-6, "t_s {t_s}");
     assert!((sum_z / n as f64 - 9.83).abs() < 1e-3);
 }
+
+/// `parse_number` gives `str::parse`'s bits, with either decimal mark, whether a field
+/// takes the plain-decimal fast path or the general parser: printed values of every size
+/// and precision, and the edge cases of the fast path (a mark at either end, a sign, 15–20
+/// digits, 22–23 decimals, leading zeros).
+#[test]
+fn numbers_parse_to_the_bits_of_str_parse_with_either_mark() {
+    let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    let mut fields: Vec<String> = [
+        "0",
+        "-0",
+        "+0",
+        "1.",
+        ".5",
+        "-.5",
+        "+1.25",
+        "00012.500",
+        "9007199254740992",
+        "9007199254740993",
+        "0.9007199254740993",
+        "1234567890123456789",
+        "12345678901234567890",
+        "0.1234567890123456789",
+        "0.0000000000000000000001",
+        "0.00000000000000000000001",
+        "123456789012345.6",
+        "1.7976931348623157",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for _ in 0..20_000 {
+        let mag = 10f64.powi((next() % 24) as i32 - 12);
+        let v = (next() as f64 / u64::MAX as f64 - 0.5) * mag;
+        let digits = (next() % 18) as usize;
+        fields.push(format!("{v:.digits$}"));
+        fields.push(format!("{v}"));
+    }
+    let mut fast = 0;
+    for f in &fields {
+        let want: f64 = f.parse().unwrap_or_else(|e| panic!("{f:?}: {e}"));
+        for (mark, text) in [(b'.', f.clone()), (b',', f.replace('.', ","))] {
+            let got =
+                parse_number(text.as_bytes(), mark).unwrap_or_else(|e| panic!("{text:?}: {e:?}"));
+            assert_eq!(
+                got.to_bits(),
+                want.to_bits(),
+                "{text:?}: {got:e} vs {want:e}"
+            );
+            fast += usize::from(super::dialect::plain_decimal(text.as_bytes(), mark).is_some());
+        }
+    }
+    // Both parsers are compared: the fixed-decimal fields take the fast path, the shortest
+    // representations of 16–17 digits the general one.
+    let total = 2 * fields.len();
+    assert!(
+        fast > total / 4 && fast < total - total / 4,
+        "{fast} fast of {total}"
+    );
+    for bad in [".", "-", "+", "1.2.3", "1,2", "--1", "1-", " "] {
+        assert!(parse_number(bad.as_bytes(), b'.').is_err(), "{bad:?}");
+    }
+}

@@ -392,7 +392,11 @@ impl MappedSource {
         data: &mut [Vec<f64>],
     ) -> Result<(), IngestError> {
         let start = t.len();
-        let want_values = !columns.data.is_empty() || self.collect_means || self.quality.is_some();
+        // A time scan that also takes the gravity means reads nothing else: it parses only
+        // the three axes of the `gravity` sensors.
+        let means_only = self.collect_means && columns.data.is_empty() && self.quality.is_none();
+        let want_values = !means_only
+            && (!columns.data.is_empty() || self.collect_means || self.quality.is_some());
         while t.len() - start < n {
             let rec = match self.csv.read_record() {
                 Ok(Some(r)) => r,
@@ -462,6 +466,21 @@ impl MappedSource {
                         self.prev_t_s
                     ),
                 ));
+            }
+            if means_only && self.rest_s.is_none_or(|(a, b)| t_s >= a && t_s <= b) {
+                for s in self
+                    .sensors
+                    .iter_mut()
+                    .filter(|s| s.gravity && s.raw.len() == 3)
+                {
+                    for (sum, &c) in s.sums.iter_mut().zip(&s.raw) {
+                        let raw = rec.get(c).unwrap_or_default();
+                        let v = parse_number(raw, self.decimal)
+                            .map_err(|e| field_err(e, c, raw))?
+                            * s.scale;
+                        sum.push(v);
+                    }
+                }
             }
             if want_values {
                 self.raw_buf.clear();

@@ -47,6 +47,9 @@ pub(super) fn parse_field(bytes: &[u8]) -> Result<f64, FieldError> {
     if bytes.is_empty() {
         return Err(FieldError::Missing);
     }
+    if let Some(v) = crate::logger::dialect::plain_decimal(bytes, b'.') {
+        return Ok(v);
+    }
     let v: f64 = fast_float2::parse(bytes).map_err(|_| FieldError::NonNumeric)?;
     if v.is_finite() {
         Ok(v)
