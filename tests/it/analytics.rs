@@ -194,6 +194,71 @@ fn cushion_metrics_equal_simulate_and_ranking_is_reproducible() {
     );
 }
 
+/// `cushions` ranks by SEAT by default (ISO 10326-1, lowest first) and, when the pelvis VDV
+/// would put another preset first, says which on standard error; where SEAT is not known
+/// (`--drive seat`) it ranks by pelvis VDV and says so; `--rank-by seat` there exits 2.
+#[test]
+fn cushions_rank_by_seat_and_say_when_the_body_would_differ() {
+    let dir = tmp();
+    let input = dataset("door_threshold_2cm.csv");
+    let input = input.to_str().unwrap();
+    let o = run(&["cushions", input, "--json"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["rank_by"], "seat");
+    let results = v["results"].as_array().unwrap();
+    let seat: Vec<f64> = results
+        .iter()
+        .map(|r| r["combined"]["seat_ratio"].as_f64().unwrap())
+        .collect();
+    assert!(seat.windows(2).all(|w| w[0] <= w[1]), "{seat:?}");
+    let body_best = results
+        .iter()
+        .min_by(|a, b| {
+            let k = |r: &Value| r["combined"]["pelvis_vdv_m_s1_75"].as_f64().unwrap();
+            k(a).total_cmp(&k(b))
+        })
+        .unwrap()["preset"]["name"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let first = results[0]["preset"]["name"].as_str().unwrap();
+    let err = stderr(&o);
+    if body_best == first {
+        assert!(!err.contains("by pelvis VDV"), "{err}");
+    } else {
+        assert!(
+            err.contains(&format!("{body_best} comes first"))
+                && err.contains("--rank-by pelvis_vdv"),
+            "{err}"
+        );
+    }
+    // A seat pad record: SEAT is not known, so the pelvis VDV ranks, with a note.
+    let pad = dataset("field_seat_pad_class_c.csv");
+    let pad = pad.to_str().unwrap();
+    let o = run(
+        &[
+            "cushions",
+            pad,
+            "--drive",
+            "seat",
+            "--preset",
+            "paper_foam,soft_foam",
+            "--json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["rank_by"], "pelvis_vdv");
+    assert!(stderr(&o).contains("SEAT is not known"), "{}", stderr(&o));
+    let o = run(
+        &["cushions", pad, "--drive", "seat", "--rank-by", "seat"],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
 #[test]
 fn validate_recovers_a_known_cushion_stiffness() {
     let dir = tmp();

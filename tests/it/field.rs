@@ -663,84 +663,175 @@ fn a_manifest_map_column_reads_each_recording_its_own_way() {
     );
 }
 
-/// ISO 8041-1 transient test signals through the binary: saw-tooth bursts at 100 rad/s,
-/// 1 m/s² zero-to-peak, of 1 to 16 cycles, on z (Wk) and x (Wd) of a seat record. The
-/// `exposure` table's a_w, MTVV and VDV of each axis equal those of the burst weighted by
-/// the exact analog weighting (frequency domain, independent of the meters' filters)
-/// within the standard's tolerances: 10 % r.m.s. and MTVV, 12 % VDV. (This project has
-/// no copy of the printed Table 6/8 rows; the analog computation is what they tabulate.)
+/// ISO 8041-1:2017 5.9 through the binary: the saw-tooth signal burst of Table 6
+/// (whole-body: 100 rad/s, 1 m/s² zero-to-peak, a rising ramp and a vertical fall from an
+/// upward zero crossing; bursts of 1–16 cycles starting at 1 s and every 10 s, six in the
+/// 60 s record; the continuous row from t = 0) on z and x of a seat record. The `exposure`
+/// table's a_w, MTVV and VDV must be Table 8's printed Wk row on z and Wd row on x within
+/// the printed tolerances: 10 % r.m.s. and MTVV (the linear 1 s column), 12 % VDV. They are
+/// also checked within 1 % against the burst weighted by the exact analog weighting from
+/// rest (frequency domain, zero-padded), which is how the table was computed.
 #[test]
-fn iso_8041_sawtooth_bursts_match_the_analog_weightings() {
+fn iso_8041_sawtooth_bursts_match_the_printed_table_8() {
     use wheelvib_exposure::reference::analog_weighted;
     use wheelvib_exposure::{Weighting, aw_batch, mtvv_batch, vdv_batch};
+    // Table 8 (whole-body): r.m.s. (m/s²), VDV (m/s^1.75), MTVV linear (m/s²); `None` is
+    // the continuous row.
+    type Row = (Option<u32>, [f64; 3]);
+    const WK: [Row; 6] = [
+        (Some(1), [0.0299, 0.323, 0.0944]),
+        (Some(2), [0.0411, 0.38, 0.13]),
+        (Some(4), [0.0577, 0.455, 0.182]),
+        (Some(8), [0.0814, 0.543, 0.257]),
+        (Some(16), [0.115, 0.648, 0.363]),
+        (None, [0.362, 1.15, 0.364]),
+    ];
+    const WD: [Row; 6] = [
+        (Some(1), [0.00669, 0.0779, 0.0212]),
+        (Some(2), [0.00906, 0.0852, 0.0286]),
+        (Some(4), [0.0116, 0.0923, 0.0366]),
+        (Some(8), [0.0148, 0.101, 0.0469]),
+        (Some(16), [0.0197, 0.115, 0.0611]),
+        (None, [0.059, 0.197, 0.0611]),
+    ];
     let d = tmp();
-    let fs = 1000.0;
-    let omega = 100.0;
-    let period_s = std::f64::consts::TAU / omega;
-    for cycles in [1u32, 2, 4, 8, 16] {
-        // 1 s at rest, the burst, then 5 s for the weighting's response to die away.
-        let burst_n = (f64::from(cycles) * period_s * fs).round() as usize;
-        let lead = fs as usize;
-        let n = lead + burst_n + 5 * fs as usize;
+    let fs = 2000.0;
+    let f_hz = 100.0 / std::f64::consts::TAU;
+    let n = (60.0 * fs) as usize;
+    // Figure 3's saw-tooth after `u` cycles: 0 at u = 0, up to +1, down to −1 at the half
+    // cycle, back up to 0.
+    let ramp = |u: f64| 2.0 * (u + 0.5).rem_euclid(1.0) - 1.0;
+    for (i, (cycles, _)) in WK.iter().enumerate() {
         let x: Vec<f64> = (0..n)
-            .map(|i| {
-                if i < lead || i >= lead + burst_n {
-                    return 0.0;
-                }
-                // Symmetric saw-tooth, from 0 up to 1, down to −1, back to 0 each period.
-                let phase = ((i - lead) as f64 / fs / period_s).fract();
-                let s = 2.0 * phase;
-                if s < 0.5 {
-                    2.0 * s
-                } else if s < 1.5 {
-                    2.0 - 2.0 * s
-                } else {
-                    2.0 * s - 4.0
+            .map(|k| {
+                let t = k as f64 / fs;
+                match cycles {
+                    None => ramp(f_hz * t),
+                    Some(c) => (0..6)
+                        .map(|b| 1.0 + 10.0 * f64::from(b))
+                        .find(|s| t >= *s && f_hz * (t - s) < f64::from(*c))
+                        .map_or(0.0, |s| ramp(f_hz * (t - s))),
                 }
             })
             .collect();
-        let rec = d.path().join(format!("burst{cycles}.csv"));
+        let what = cycles.map_or("continuous".to_string(), |c| format!("{c} cycle(s)"));
+        let rec = d.path().join(format!("burst{i}.csv"));
         let mut text = String::from("t_s,seat_acc_m_s2,seat_x_acc_m_s2\n");
-        for (i, v) in x.iter().enumerate() {
-            text.push_str(&format!("{:.6},{v:e},{v:e}\n", i as f64 / fs));
+        for (k, v) in x.iter().enumerate() {
+            text.push_str(&format!("{:.6},{v:e},{v:e}\n", k as f64 / fs));
         }
         std::fs::write(&rec, text).unwrap();
-        let out = d.path().join(format!("out{cycles}"));
+        let out = d.path().join(format!("out{i}"));
         simulate_stream(&rec, &out, "field", "c1", &["--drive", "seat"]);
         let exp = read_table(&out, "exposure", "field", "c1", None);
         let get = |c: &str| column_f64(&exp, c)[0];
-        for (w, axis) in [(Weighting::Wk, "z"), (Weighting::Wd, "x")] {
+        for (w, axis, printed) in [(Weighting::Wk, "z", WK[i].1), (Weighting::Wd, "x", WD[i].1)] {
             let aw = analog_weighted(w, fs, &x);
-            let want = [
-                ("aw", aw_batch(&aw), get(&format!("aw_{axis}_m_s2")), 0.10),
+            let checks = [
                 (
-                    "mtvv",
-                    mtvv_batch(&aw, fs),
-                    get(&format!("mtvv_{axis}_m_s2")),
+                    "a_w",
+                    printed[0],
+                    aw_batch(&aw),
+                    get(&format!("aw_{axis}_m_s2")),
                     0.10,
                 ),
                 (
-                    "vdv",
+                    "VDV",
+                    printed[1],
                     vdv_batch(&aw, fs),
                     get(&format!("vdv_{axis}_m_s1_75")),
                     0.12,
                 ),
+                (
+                    "MTVV",
+                    printed[2],
+                    mtvv_batch(&aw, fs),
+                    get(&format!("mtvv_{axis}_m_s2")),
+                    0.10,
+                ),
             ];
-            for (what, reference, got, tol) in want {
-                let rel = (got - reference).abs() / reference;
+            for (q, printed, analog, got, tol) in checks {
+                let rel = (got - printed).abs() / printed;
                 assert!(
                     rel <= tol,
-                    "{cycles} cycle(s), {axis} ({w:?}): {what} {got} vs analog {reference} ({:.2} %)",
+                    "{what}, {axis} ({w:?}): {q} {got} vs printed {printed} ({:.2} %)",
                     100.0 * rel
                 );
-                // The meters are far better than the standard asks.
+                let rel = (got - analog).abs() / analog;
                 assert!(
                     rel <= 0.01,
-                    "{cycles} cycle(s), {axis}: {what} {got} vs {reference}: {:.3} %",
+                    "{what}, {axis} ({w:?}): {q} {got} vs analog {analog} ({:.3} %)",
                     100.0 * rel
                 );
             }
         }
+    }
+}
+
+/// ISO 8041-1:2017 5.9, low-frequency whole-body: the saw-tooth burst of Table 6 at
+/// 2.5 rad/s (bursts starting at 40 s and every 400 s, six in the 2400 s record; the
+/// continuous row from t = 0) as a seat record. The `exposure` table's `msdv_m_s1_5` must be
+/// Table 9's printed Wf MSDV within its 10 %, and within 1 % of the burst weighted by the
+/// exact analog Wf from rest.
+#[test]
+fn iso_8041_low_frequency_bursts_match_the_printed_msdv() {
+    use wheelvib_exposure::Weighting;
+    use wheelvib_exposure::reference::analog_weighted;
+    // Table 9, Wf: MSDV (m/s^1.5); `None` is the continuous row.
+    const WF_MSDV: [(Option<u32>, f64); 3] = [(Some(1), 0.9651), (Some(16), 2.797), (None, 8.622)];
+    let d = tmp();
+    let fs = 200.0;
+    let f_hz = 2.5 / std::f64::consts::TAU;
+    let n = (2400.0 * fs) as usize;
+    let ramp = |u: f64| 2.0 * (u + 0.5).rem_euclid(1.0) - 1.0;
+    for (i, (cycles, printed)) in WF_MSDV.into_iter().enumerate() {
+        let x: Vec<f64> = (0..n)
+            .map(|k| {
+                let t = k as f64 / fs;
+                match cycles {
+                    None => ramp(f_hz * t),
+                    Some(c) => (0..6)
+                        .map(|b| 40.0 + 400.0 * f64::from(b))
+                        .find(|s| t >= *s && f_hz * (t - s) < f64::from(c))
+                        .map_or(0.0, |s| ramp(f_hz * (t - s))),
+                }
+            })
+            .collect();
+        let what = cycles.map_or("continuous".to_string(), |c| format!("{c} cycle(s)"));
+        let rec = d.path().join(format!("lf{i}.csv"));
+        let mut text = String::from("t_s,seat_acc_m_s2\n");
+        for (k, v) in x.iter().enumerate() {
+            text.push_str(&format!("{:.6},{v:e}\n", k as f64 / fs));
+        }
+        std::fs::write(&rec, text).unwrap();
+        let out = d.path().join(format!("lf_out{i}"));
+        simulate_stream(&rec, &out, "field", "c1", &["--drive", "seat"]);
+        let exp = read_table(&out, "exposure", "field", "c1", None);
+        let locations = exp.column("location").unwrap().str().unwrap().clone();
+        let row = (0..exp.height())
+            .find(|r| locations.get(*r) == Some("seat"))
+            .expect("a seat row");
+        let got = exp
+            .column("msdv_m_s1_5")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .get(row)
+            .expect("the seat row's MSDV");
+        let rel = (got - printed).abs() / printed;
+        assert!(
+            rel <= 0.10,
+            "{what}: MSDV {got} vs printed {printed} ({:.2} %)",
+            100.0 * rel
+        );
+        let wf = analog_weighted(Weighting::Wf, fs, &x);
+        let analog = (wf.iter().map(|a| a * a).sum::<f64>() / fs).sqrt();
+        let rel = (got - analog).abs() / analog;
+        assert!(
+            rel <= 0.01,
+            "{what}: MSDV {got} vs analog {analog} ({:.3} %)",
+            100.0 * rel
+        );
     }
 }
 

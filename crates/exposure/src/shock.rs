@@ -28,10 +28,11 @@
 //!    static compressive stress of the seated posture. This pair (slope 0.052, c = 0.25)
 //!    is the one that reproduces the Annex C worked example (R = 1.22); the 2004 line
 //!    (slope 0.066) gives 1.36 with c = 0.25 and 1.28 with c = 0.
-//! 6. **Probability of injury**: a Weibull curve `P = 1 − exp(−(R/α)^β)`
-//!    ([`InjuryCurve`]). The α, β of the standard's Table C.1 are not built in (the crate
-//!    has no verified copy of them), so the caller supplies them and
-//!    [`SpinalDose::p_injury`] is `None` without them.
+//! 6. **Probability of injury** (Formula C.5): a Weibull curve `P = 1 − exp(−(R/α)^β)`
+//!    ([`InjuryCurve`]) with Table C.1's α, β by sex ([`InjuryCurve::table_c1`]: male
+//!    1.613, 2.799; female 0.959, 3.709), or a caller's own. The built-in pair reproduces
+//!    the worked example's P = 0.37 at R = 1.22, and Table C.2's R at 10 %, 50 % and 90 %
+//!    (male 0.72, 1.42, 2.17; female 0.52, 0.87, 1.20) to 0.01 (tests).
 //!
 //! # Accuracy of the digital seat-to-spine filter (tests)
 //! At 1 kHz the magnitude of the digital cascade is within 0.32 % of the analog `|H|`
@@ -219,6 +220,21 @@ impl InjuryCurve {
             return Err(bad("beta", beta, "must be a positive finite number"));
         }
         Ok(Self { alpha, beta })
+    }
+
+    /// The curve of ISO 2631-5:2018 Table C.1 for `sex`: α 1.613, β 2.799 (male) and
+    /// α 0.959, β 3.709 (female).
+    pub fn table_c1(sex: Sex) -> Self {
+        match sex {
+            Sex::Male => Self {
+                alpha: 1.613,
+                beta: 2.799,
+            },
+            Sex::Female => Self {
+                alpha: 0.959,
+                beta: 3.709,
+            },
+        }
     }
 
     /// Probability of injury at risk factor `r` (0 for `r ≤ 0`).

@@ -403,7 +403,7 @@ pub struct OccupantConfig {
     #[serde(default = "default_days_per_year")]
     pub days_per_year: f64,
     /// Scale α of the Weibull curve of the probability of injury (with `weibull_beta`);
-    /// without them `p_injury` is null.
+    /// without them the curve is Table C.1's for the occupant's sex.
     pub weibull_alpha: Option<f64>,
     /// Shape β of that curve.
     pub weibull_beta: Option<f64>,
@@ -423,7 +423,7 @@ impl OccupantConfig {
     ) -> Result<
         (
             wheelvib_exposure::shock::Occupant,
-            Option<wheelvib_exposure::shock::InjuryCurve>,
+            wheelvib_exposure::shock::InjuryCurve,
         ),
         String,
     > {
@@ -455,11 +455,9 @@ impl OccupantConfig {
         };
         o.validate().map_err(|e| format!("occupant: {e}"))?;
         let curve = match (self.weibull_alpha, self.weibull_beta) {
-            (None, None) => None,
-            (Some(a), Some(b)) => Some(
-                InjuryCurve::new(a, b)
-                    .map_err(|e| format!("occupant.weibull_alpha/weibull_beta = {a}/{b}: {e}"))?,
-            ),
+            (None, None) => InjuryCurve::table_c1(sex),
+            (Some(a), Some(b)) => InjuryCurve::new(a, b)
+                .map_err(|e| format!("occupant.weibull_alpha/weibull_beta = {a}/{b}: {e}"))?,
             _ => {
                 return Err(
                     "occupant: weibull_alpha and weibull_beta go together (give both or neither)"

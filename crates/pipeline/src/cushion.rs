@@ -41,13 +41,14 @@
 //!   reaches the body through the cushion (the seat mass is the cushion itself).
 //!
 //! # Ranking
-//! By default by combined **pelvis** VDV (lowest first), ties by peak strain, then by name;
-//! other criteria (seat VDV, seat a_w, SEAT, peak strain) with [`RankBy`]. The order depends
-//! only on the inputs. Why the pelvis and not the seat: in this lumped model the `seat` mass
-//! is the cushion itself, and a very stiff `pelvis_seat` link (no cushion) ties it to the
-//! 27.7 kg pelvis, which then calms the seat mass — ranking by seat VDV would call "no cushion"
-//! the best cushion (a SEAT of about 0.5), although everything above the seat shakes more. The
-//! pelvis VDV is what the occupant's body receives whatever the cushion.
+//! By default by **SEAT** (ISO 10326-1, lowest first), ties by peak strain, then by name;
+//! other criteria (pelvis VDV, seat VDV, seat a_w, peak strain) with [`RankBy`]. The order
+//! depends only on the inputs. Read SEAT with the model in mind: the `seat` mass is the
+//! cushion itself, and a very stiff `pelvis_seat` link (no cushion) ties it to the 27.7 kg
+//! pelvis, which then calms the seat mass, so "no cushion" comes out with a SEAT of about 0.5
+//! although everything above the seat shakes more. The pelvis VDV ([`RankBy::PelvisVdv`]) is
+//! what the occupant's body receives whatever the cushion; `wheelvib cushions` says when it
+//! would rank another preset first.
 
 use std::path::Path;
 
@@ -600,10 +601,10 @@ pub enum RankBy {
     SeatVdv,
     /// Combined seat a_w.
     SeatAw,
-    /// SEAT (seat a_w / suspension a_w).
-    Seat,
-    /// Combined pelvis VDV (the default): the dose that reaches the body through the cushion.
+    /// SEAT (seat a_w / suspension a_w, ISO 10326-1): the default.
     #[default]
+    Seat,
+    /// Combined pelvis VDV: the dose that reaches the body through the cushion.
     PelvisVdv,
     /// Peak |abdomen–pelvis strain| (ties by seat VDV).
     PeakStrain,

@@ -149,7 +149,7 @@ pub fn stage_config(p: &PipelineFile) -> StageConfig {
 fn metrics_config(p: &PipelineFile) -> crate::stage::MetricsConfig {
     let (axes, axes_at) = p.exposure.axes().unwrap_or_default();
     let (occupant, injury_curve) = match p.occupant.as_ref().map(|o| o.resolve()) {
-        Some(Ok((o, c))) => (Some(o), c),
+        Some(Ok((o, c))) => (Some(o), Some(c)),
         _ => (None, None),
     };
     crate::stage::MetricsConfig {

@@ -68,8 +68,9 @@ pub struct MetricsConfig {
     /// The ISO 2631-5 occupant (`[occupant]`): without one the seat's row has `Dz` and
     /// `Dzd` only.
     pub occupant: Option<Occupant>,
-    /// The Weibull curve of the probability of injury (`[occupant] weibull_alpha`,
-    /// `weibull_beta`): without one `p_injury` is null.
+    /// The Weibull curve of the probability of injury: `[occupant] weibull_alpha`,
+    /// `weibull_beta`, or Table C.1's for the occupant's sex (what a pipeline file's
+    /// `[occupant]` gives without them). Without a curve `p_injury` is null.
     pub injury_curve: Option<InjuryCurve>,
     /// Whether to compute one-third-octave spectra (`[exposure] spectra`).
     pub spectra: bool,

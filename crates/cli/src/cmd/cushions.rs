@@ -21,10 +21,11 @@ mass) of the base parameters. Every recording runs through the same solver and I
 a_w, seat VDV, seat A(8), SEAT = a_w(seat) / a_w(suspension) (ISO 10326-1 style, both Wk-weighted), and from \
 the model the peak of the pelvis/seat acceleration ratio over 0.5-20 Hz and its frequency. Over several \
 recordings VDV combines as (sum VDV^4)^(1/4) and a_w as the duration-weighted r.m.s.\n\n\
-Ranking (--rank-by): pelvis_vdv (default: combined pelvis VDV, what reaches the body through the cushion; \
-the model's seat mass is the cushion itself, so a stiff cushion calms it while the body shakes more), seat_vdv, \
-seat_aw, seat (SEAT) or peak_strain; lowest first, ties by peak strain (by seat VDV for \
-peak_strain), then by name.\n\n\
+Ranking (--rank-by): seat (default: SEAT, ISO 10326-1), pelvis_vdv (combined pelvis VDV, what reaches the \
+body through the cushion), seat_vdv, seat_aw or peak_strain; lowest first, ties by peak strain (by seat VDV for \
+peak_strain), then by name. The model's seat mass is the cushion itself, so a stiff cushion calms it while the \
+body shakes more: ranked by SEAT, no_cushion can come first, and a note then names the preset the pelvis VDV \
+ranks first. Where SEAT is not known (--drive seat or above) the default is pelvis_vdv, with a note.\n\n\
 Bundled presets (params/cushions/*.toml; all but paper_foam are stated assumptions scaled from the paper's \
 foam, not measurements): paper_foam, soft_foam, firm_foam, viscoelastic_foam, air_cell, no_cushion. \
 See docs/analytics.md.\n\n\
@@ -75,9 +76,10 @@ pub struct CushionsArgs {
     /// List the bundled presets with their sources and exit.
     #[arg(long)]
     pub list: bool,
-    /// Ranking criterion: seat_vdv, seat_aw, seat, pelvis_vdv or peak_strain (lowest first).
-    #[arg(long, default_value = "pelvis_vdv", value_parser = parse_rank_by)]
-    pub rank_by: RankBy,
+    /// Ranking criterion: seat (SEAT, the default where it is known), pelvis_vdv (the
+    /// default where it is not), seat_vdv, seat_aw or peak_strain; lowest first.
+    #[arg(long, value_parser = parse_rank_by)]
+    pub rank_by: Option<RankBy>,
 }
 
 fn parse_rank_by(s: &str) -> Result<RankBy, String> {
@@ -87,35 +89,76 @@ fn parse_rank_by(s: &str) -> Result<RankBy, String> {
     })
 }
 
-/// Refuses a ranking whose metric the drive fixes (the same under every cushion) or does
-/// not solve.
-fn check_rank_by(
+/// Whether `rank_by` varies with the cushion under `drive`: false when the drive fixes
+/// its metric (the same under every cushion) or does not solve it.
+fn rank_by_known(
     model: &wheelvib_model::Model,
     drive: &str,
     rank_by: RankBy,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<bool> {
     if drive == "road" {
-        return Ok(());
+        return Ok(true);
     }
     let sub = model
         .driven_at(drive)
         .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
     let solved = |m: &str| sub.mass_names().iter().any(|n| n == m);
-    let ok = match rank_by {
+    Ok(match rank_by {
         RankBy::SeatVdv | RankBy::SeatAw => solved("seat"),
         RankBy::Seat => solved("seat") && (solved("suspension") || drive == "suspension"),
         RankBy::PelvisVdv => solved("pelvis"),
         RankBy::PeakStrain => sub.strain_ends().is_some(),
-    };
-    if ok {
-        Ok(())
-    } else {
-        Err(crate::exit::bad_input(format!(
+    })
+}
+
+/// The ranking: the one asked for, refused when the drive fixes or does not solve its
+/// metric; else SEAT where it is known and the pelvis VDV where it is not (with a note).
+fn choose_rank_by(
+    model: &wheelvib_model::Model,
+    drive: &str,
+    asked: Option<RankBy>,
+) -> anyhow::Result<RankBy> {
+    match asked {
+        Some(r) if rank_by_known(model, drive, r)? => Ok(r),
+        Some(r) => Err(crate::exit::bad_input(format!(
             "--rank-by {}: with --drive {drive} that metric is the measured signal (the same for every \
              cushion) or is not solved; rank by one of the masses above {drive} (pelvis_vdv, peak_strain)",
-            rank_by.as_str()
-        )))
+            r.as_str()
+        ))),
+        None if rank_by_known(model, drive, RankBy::Seat)? => Ok(RankBy::Seat),
+        None => {
+            eprintln!(
+                "note: with --drive {drive} SEAT is not known (it needs the seat and the frame \
+                 below it solved): ranked by pelvis VDV instead"
+            );
+            Ok(RankBy::PelvisVdv)
+        }
     }
+}
+
+/// A note when SEAT's best preset is not the one the pelvis VDV ranks first.
+fn seat_note(c: &CushionComparison) -> Option<String> {
+    if c.rank_by != RankBy::Seat {
+        return None;
+    }
+    let first = c.results.first()?;
+    let by_body = c.results.iter().min_by(|a, b| {
+        a.combined
+            .pelvis_vdv_m_s1_75
+            .total_cmp(&b.combined.pelvis_vdv_m_s1_75)
+            .then(a.preset.name.cmp(&b.preset.name))
+    })?;
+    (by_body.preset.name != first.preset.name).then(|| {
+        format!(
+            "note: ranked by SEAT, the model's seat mass (the cushion itself) over the frame; by \
+             pelvis VDV, what reaches the body, {} comes first ({:.4} against {:.4} m/s^1.75 for {}): \
+             --rank-by pelvis_vdv",
+            by_body.preset.name,
+            by_body.combined.pelvis_vdv_m_s1_75,
+            first.combined.pelvis_vdv_m_s1_75,
+            first.preset.name
+        )
+    })
 }
 
 /// Runs `wheelvib cushions`.
@@ -162,7 +205,7 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
     let base_model = base
         .build()
         .map_err(|e| classify(wheelvib_pipeline::PipelineError::from(e)))?;
-    check_rank_by(&base_model, &a.drive, a.rank_by)?;
+    let rank_by = choose_rank_by(&base_model, &a.drive, a.rank_by)?;
     let offset = match a.rest_s {
         Some((from_s, to_s)) => OffsetConfig::Rest { from_s, to_s },
         None => OffsetConfig::RecordMean,
@@ -201,7 +244,10 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
             InitialStateConfig::Equilibrium
         },
     };
-    let cmp = compare_cushions(&base, &presets, &roads, &settings, a.rank_by).map_err(classify)?;
+    let cmp = compare_cushions(&base, &presets, &roads, &settings, rank_by).map_err(classify)?;
+    if let Some(note) = seat_note(&cmp) {
+        eprintln!("{note}");
+    }
     if let Some(path) = &a.plot {
         plot(&cmp, path)?;
         eprintln!("chart: {}", path.display());

@@ -52,6 +52,31 @@ fn annex_c_worked_example() {
             .powf(1.0 / 6.0)
     };
     assert!((r_2004(0.25) - 1.22).abs() > 0.1 && (r_2004(0.0) - 1.22).abs() > 0.05);
+    // Formula C.5 with Table C.1's male curve: P = 0.37.
+    let p = InjuryCurve::table_c1(Sex::Male).probability(r);
+    assert!((p - 0.37).abs() < 0.005, "P {p}");
+}
+
+/// Table C.1's curves give Table C.2's risk factors at 10 %, 50 % and 90 % probability
+/// of injury, for both sexes, to the table's two decimals (a check independent of the
+/// worked example, which is male only).
+#[test]
+fn table_c1_curves_reproduce_table_c2() {
+    for (sex, r_at) in [
+        (Sex::Male, [0.72, 1.42, 2.17]),
+        (Sex::Female, [0.52, 0.87, 1.20]),
+    ] {
+        let c = InjuryCurve::table_c1(sex);
+        for (p_want, r) in [0.10f64, 0.50, 0.90].into_iter().zip(r_at) {
+            // The R the curve gives for p_want, against the printed one.
+            let r_got = c.alpha * (-(1.0 - p_want).ln()).powf(1.0 / c.beta);
+            assert!(
+                (r_got - r).abs() <= 0.005 + 1e-12,
+                "{sex:?}: R at P = {p_want}: {r_got} vs printed {r}"
+            );
+            assert!((c.probability(r_got) - p_want).abs() < 1e-12);
+        }
+    }
 }
 
 #[test]

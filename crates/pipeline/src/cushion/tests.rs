@@ -105,7 +105,7 @@ fn metrics_equal_a_by_hand_stage_run() {
 }
 
 #[test]
-fn ranking_is_reproducible_and_ordered_by_pelvis_vdv() {
+fn ranking_is_reproducible_and_ordered_by_seat_then_by_any_criterion() {
     let roads = [road(2.0, 400.0)];
     let presets = CushionPreset::bundled().unwrap();
     let a = compare_cushions(
@@ -113,7 +113,7 @@ fn ranking_is_reproducible_and_ordered_by_pelvis_vdv() {
         &presets,
         &roads,
         &StageSettings::default(),
-        RankBy::default(),
+        RankBy::PelvisVdv,
     )
     .unwrap();
     let mut reversed = presets.clone();
@@ -123,7 +123,7 @@ fn ranking_is_reproducible_and_ordered_by_pelvis_vdv() {
         &reversed,
         &roads,
         &StageSettings::default(),
-        RankBy::default(),
+        RankBy::PelvisVdv,
     )
     .unwrap();
     let names = |c: &CushionComparison| {
@@ -155,6 +155,19 @@ fn ranking_is_reproducible_and_ordered_by_pelvis_vdv() {
     .unwrap();
     for w in by_strain.results.windows(2) {
         assert!(w[0].combined.peak_strain <= w[1].combined.peak_strain);
+    }
+    // The default is SEAT (ISO 10326-1), lowest first.
+    assert_eq!(RankBy::default(), RankBy::Seat);
+    let by_seat = compare_cushions(
+        &Params::paper(),
+        &presets,
+        &roads,
+        &StageSettings::default(),
+        RankBy::default(),
+    )
+    .unwrap();
+    for w in by_seat.results.windows(2) {
+        assert!(w[0].combined.seat_ratio <= w[1].combined.seat_ratio);
     }
     assert_eq!(RankBy::parse("pelvis_vdv"), Some(RankBy::PelvisVdv));
     assert_eq!(RankBy::parse("x"), None);
