@@ -670,7 +670,8 @@ fn a_manifest_map_column_reads_each_recording_its_own_way() {
 /// table's a_w, MTVV and VDV must be Table 8's printed Wk row on z and Wd row on x within
 /// the printed tolerances: 10 % r.m.s. and MTVV (the linear 1 s column), 12 % VDV. They are
 /// also checked within 1 % against the burst weighted by the exact analog weighting from
-/// rest (frequency domain, zero-padded), which is how the table was computed.
+/// rest (frequency domain, zero-padded), which is how the table was computed. The printed
+/// cells are from a public transcription of ISO 8041-1:2017 Tables 8 and 9 (docs/weightings.md).
 #[test]
 fn iso_8041_sawtooth_bursts_match_the_printed_table_8() {
     use wheelvib_exposure::reference::analog_weighted;
