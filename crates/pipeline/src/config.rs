@@ -673,6 +673,50 @@ impl PipelineFile {
         Ok(file)
     }
 
+    /// Applies a metrics file's text (`simulate --metrics`, the Python package's
+    /// `metrics=`): the axis keys of `[exposure]` and `[occupant]`. An unknown table or key,
+    /// or `exposure.locations` (set otherwise: `locations_hint` says how), is refused with a
+    /// message naming it; the values are checked later with the other settings
+    /// ([`PipelineFile::check_settings`]).
+    ///
+    /// # Errors
+    /// A message naming the table or key.
+    pub fn apply_metrics_toml(&mut self, text: &str, locations_hint: &str) -> Result<(), String> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| e.message().to_string())?;
+        for (key, value) in table {
+            match key.as_str() {
+                "exposure" => {
+                    if let Some(k) = value.as_table().and_then(|t| {
+                        t.keys()
+                            .find(|k| *k == "locations" || *k == "alarm_locations")
+                    }) {
+                        return Err(format!("exposure.{k}: {locations_hint}"));
+                    }
+                    let e: ExposureConfig = value
+                        .try_into()
+                        .map_err(|e: toml::de::Error| format!("[exposure]: {}", e.message()))?;
+                    self.exposure.x = e.x;
+                    self.exposure.y = e.y;
+                    self.exposure.z = e.z;
+                    self.exposure.at = e.at;
+                    self.exposure.spectra = e.spectra;
+                }
+                "occupant" => {
+                    self.occupant =
+                        Some(value.try_into().map_err(|e: toml::de::Error| {
+                            format!("[occupant]: {}", e.message())
+                        })?);
+                }
+                other => {
+                    return Err(format!(
+                        "unknown table [{other}] (a metrics file holds [exposure] and [occupant])"
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Makes relative input paths relative to `base`.
     pub fn resolve_inputs(&mut self, base: &Path) {
         let fix = |p: &mut PathBuf| {

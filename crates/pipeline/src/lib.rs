@@ -26,8 +26,9 @@ mod simulate;
 pub mod stage;
 
 pub use simulate::{
-    InputOptions, SimulateSummary, StreamOptions, accel_min_rate, accel_read_options, check_layout,
-    known_offsets, simulate, simulate_stream,
+    InputOptions, MEMORY_TIME_TOLERANCE, MemoryRecording, SimulateSummary, StreamOptions,
+    accel_min_rate, accel_read_options, check_layout, known_offsets, simulate, simulate_memory,
+    simulate_stream,
 };
 
 use std::path::PathBuf;
@@ -88,7 +89,7 @@ pub enum PipelineError {
         /// Why (in the message, not a `source()`, so a one-line report does not repeat it).
         error: std::io::Error,
     },
-    /// A recording that cannot be compared (`cushions`).
+    /// A recording that cannot be compared (`cushions`) or solved from memory (arrays).
     #[error("recording {name}: {reason}")]
     BadRecording {
         /// Recording name.

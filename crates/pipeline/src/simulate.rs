@@ -297,7 +297,6 @@ pub fn simulate_stream(
     mut progress: impl FnMut(u64, u64),
 ) -> Result<SimulateSummary, PipelineError> {
     let kind = wheelvib_ingest::detect_with(input, opts.input.map.as_deref())?;
-    let params_toml = model.params().to_toml_string()?;
     let mut metadata = opts.metadata.clone();
     type Items = Box<dyn Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>>>;
     let (items, total, dt_s): (Items, u64, f64) = match stage.drive.for_recording(&kind)? {
@@ -342,6 +341,39 @@ pub fn simulate_stream(
             (Box::new(items), summary.rows, summary.dt_s)
         }
     };
+    solve_items(
+        items,
+        total,
+        dt_s,
+        &input.display().to_string(),
+        &metadata,
+        model,
+        stage,
+        opts.cancel,
+        sink,
+        id,
+        &mut progress,
+    )
+}
+
+/// The stream of `items` through the stage into `sink` as stream `id`: begun at the first
+/// output, ended when the items end; aborted on a failure once begun (see
+/// [`simulate_stream`]). `source` names the input in the output metadata.
+#[allow(clippy::too_many_arguments)]
+fn solve_items(
+    items: impl Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>>,
+    total: u64,
+    dt_s: f64,
+    source: &str,
+    metadata: &[(String, String)],
+    model: Arc<Model>,
+    stage: StageConfig,
+    cancel: Option<&AtomicBool>,
+    sink: &mut dyn Sink,
+    id: &StreamId,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<SimulateSummary, PipelineError> {
+    let params_toml = model.params().to_toml_string()?;
     let mut proc = StreamProcessor::new(model, stage)?;
     let mut run = Run {
         sink,
@@ -355,7 +387,7 @@ pub fn simulate_stream(
     };
     let result = (|| -> Result<(), PipelineError> {
         for item in items {
-            if opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 return Err(PipelineError::Interrupted);
             }
             let outs = match item? {
@@ -367,12 +399,12 @@ pub fn simulate_stream(
             // acceleration stream's channels (and offsets) are fixed. A gap or quality
             // alarm read before the first chunk is held by the stage, not output.
             if !outs.is_empty() {
-                run.begin(&proc, dt_s, &params_toml, input, &metadata)?;
+                run.begin(&proc, dt_s, &params_toml, source, metadata)?;
             }
             run.emit(&mut proc, outs)?;
             progress(proc.samples(), total);
         }
-        run.begin(&proc, dt_s, &params_toml, input, &metadata)?;
+        run.begin(&proc, dt_s, &params_toml, source, metadata)?;
         let outs = proc.finish()?;
         run.emit(&mut proc, outs)?;
         run.sink.end_stream(id, true)?;
@@ -391,6 +423,241 @@ pub fn simulate_stream(
             Err(e)
         }
     }
+}
+
+/// A recording held in memory (a notebook's arrays): sample times and the excitation, as a
+/// file reader would hand them over.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MemoryRecording {
+    /// Sample times (s): strictly increasing and uniform (within 1e-6 of a period).
+    pub t_s: Vec<f64>,
+    /// Road heights, or the accelerations measured at masses (m/s², as recorded).
+    pub road: wheelvib_wire::Road,
+    /// What the output metadata names as the source (`wheelvib.source`).
+    pub source: String,
+}
+
+/// How far a sample time may stray from the uniform grid of a [`MemoryRecording`], as a
+/// share of the period.
+pub const MEMORY_TIME_TOLERANCE: f64 = 1e-6;
+
+impl MemoryRecording {
+    /// The columns by name, in the order the file readers use.
+    fn columns(&self) -> Vec<(String, &[f64])> {
+        use wheelvib_wire::Road;
+        match &self.road {
+            Road::FrontRear { front_m, rear_m } => vec![
+                ("front_m".into(), front_m.as_slice()),
+                ("rear_m".into(), rear_m.as_slice()),
+            ],
+            Road::RoadSpeed { road_m, speed_m_s } => {
+                let mut v = vec![("road_m".to_string(), road_m.as_slice())];
+                if let Some(s) = speed_m_s {
+                    v.push(("speed_m_s".into(), s.as_slice()));
+                }
+                v
+            }
+            Road::Acceleration { channels } => channels
+                .iter()
+                .map(|c| (format!("{}_acc_m_s2", c.mass), c.acc_m_s2.as_slice()))
+                .collect(),
+        }
+    }
+
+    /// The sampling period, after checking the times and the columns: lengths, finite
+    /// values, strictly increasing and uniform times. The error names the column and row
+    /// (rows counted from 1, as in a file without its header).
+    pub fn check(&self) -> Result<f64, PipelineError> {
+        let bad = |message: String| PipelineError::BadRecording {
+            name: self.source.clone(),
+            reason: message,
+        };
+        let n = self.t_s.len();
+        if n < 2 {
+            return Err(bad(format!(
+                "t_s has {n} sample(s): a recording needs at least 2"
+            )));
+        }
+        for (name, col) in self.columns() {
+            if col.len() != n {
+                return Err(bad(format!(
+                    "{name} has {} values, t_s has {n}: every column needs one per time",
+                    col.len()
+                )));
+            }
+            if let Some(i) = col.iter().position(|v| !v.is_finite()) {
+                return Err(bad(format!(
+                    "{name}: row {}: {} is not a finite number",
+                    i + 1,
+                    col[i]
+                )));
+            }
+        }
+        if let Some(i) = self.t_s.iter().position(|v| !v.is_finite()) {
+            return Err(bad(format!(
+                "t_s: row {}: {} is not a finite time",
+                i + 1,
+                self.t_s[i]
+            )));
+        }
+        let t0 = self.t_s[0];
+        let dt_s = (self.t_s[n - 1] - t0) / (n - 1) as f64;
+        if dt_s <= 0.0 {
+            return Err(bad("t_s must increase".into()));
+        }
+        for (i, w) in self.t_s.windows(2).enumerate() {
+            if w[1] <= w[0] {
+                return Err(bad(format!(
+                    "t_s: row {}: {} s does not follow {} s (times must increase)",
+                    i + 2,
+                    w[1],
+                    w[0]
+                )));
+            }
+        }
+        for (i, &t) in self.t_s.iter().enumerate() {
+            let off = (t - (t0 + i as f64 * dt_s)).abs() / dt_s;
+            if off > MEMORY_TIME_TOLERANCE {
+                return Err(bad(format!(
+                    "t_s: row {}: {t} s is {off:.2e} of a period off the uniform grid of \
+                     {dt_s} s from {t0} s (at most {MEMORY_TIME_TOLERANCE:e}): resample the \
+                     recording first, or simulate its file, which resamples",
+                    i + 1
+                )));
+            }
+        }
+        Ok(dt_s)
+    }
+}
+
+/// Solves a [`MemoryRecording`] into `sink` as stream `id`, ending the stream but leaving the
+/// sink open, exactly as [`simulate_stream`] solves a file holding the same samples: in
+/// chunks of the readers' size, with an acceleration recording's offsets computed as the
+/// file readers compute them (the record mean, or the rest interval's mean, in time order).
+/// Nothing reaches the sink for a recording that does not check ([`MemoryRecording::check`]).
+pub fn simulate_memory(
+    rec: &MemoryRecording,
+    id: &StreamId,
+    model: Arc<Model>,
+    mut stage: StageConfig,
+    cancel: Option<&AtomicBool>,
+    sink: &mut dyn Sink,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<SimulateSummary, PipelineError> {
+    use wheelvib_wire::{ExcitationChunk, Road};
+    let dt_s = rec.check()?;
+    match (&rec.road, &stage.drive) {
+        (Road::Acceleration { .. }, DriveConfig::Road) => {
+            return Err(PipelineError::BadRecording {
+                name: rec.source.clone(),
+                reason: "accelerations drive the model at a mass: name it (drive=\"seat\", …)"
+                    .into(),
+            });
+        }
+        (Road::Acceleration { channels }, DriveConfig::Mass { mass, offset }) => {
+            model.driven_at(mass)?;
+            let (method, range) = match offset {
+                OffsetConfig::Known { .. } => (None, None),
+                OffsetConfig::RecordMean => (Some(OffsetConfig::RecordMean), None),
+                OffsetConfig::Rest { from_s, to_s } => {
+                    let lo = rec.t_s.partition_point(|t| *t < *from_s);
+                    let hi = rec.t_s.partition_point(|t| *t <= *to_s);
+                    if hi <= lo {
+                        return Err(PipelineError::BadRecording {
+                            name: rec.source.clone(),
+                            reason: format!(
+                                "the rest interval {from_s}–{to_s} s holds no sample (the record \
+                                 runs {} to {} s)",
+                                rec.t_s[0],
+                                rec.t_s[rec.t_s.len() - 1]
+                            ),
+                        });
+                    }
+                    (Some(offset.clone()), Some(lo..hi))
+                }
+            };
+            if let Some(method) = method {
+                let values = channels
+                    .iter()
+                    .map(|c| {
+                        let v = &c.acc_m_s2[range.clone().unwrap_or(0..c.acc_m_s2.len())];
+                        let mean = wheelvib_ingest::offset::record_mean(v).unwrap_or(0.0);
+                        (c.mass.clone(), mean)
+                    })
+                    .collect();
+                stage.drive = DriveConfig::Mass {
+                    mass: mass.clone(),
+                    offset: OffsetConfig::Known {
+                        method: Box::new(method),
+                        values,
+                    },
+                };
+            }
+        }
+        (_, DriveConfig::Mass { mass, .. }) => {
+            return Err(PipelineError::BadRecording {
+                name: rec.source.clone(),
+                reason: format!(
+                    "a road drives the model at the tyres: drop drive=\"{mass}\", or pass the \
+                     accelerations measured at {mass}"
+                ),
+            });
+        }
+        _ => {
+            if matches!(
+                &rec.road,
+                Road::RoadSpeed {
+                    speed_m_s: None,
+                    ..
+                }
+            ) {
+                check_road_layout(wheelvib_ingest::Layout::RoadSpeed { speed: false }, &model)?;
+            }
+        }
+    }
+    let n = rec.t_s.len();
+    let rows = wheelvib_ingest::READ_CHUNK_ROWS;
+    let take = |v: &[f64], a: usize, b: usize| v[a..b].to_vec();
+    let chunks = (0..n.div_ceil(rows)).map(move |k| {
+        let (a, b) = (k * rows, ((k + 1) * rows).min(n));
+        let road = match &rec.road {
+            Road::FrontRear { front_m, rear_m } => Road::FrontRear {
+                front_m: take(front_m, a, b),
+                rear_m: take(rear_m, a, b),
+            },
+            Road::RoadSpeed { road_m, speed_m_s } => Road::RoadSpeed {
+                road_m: take(road_m, a, b),
+                speed_m_s: speed_m_s.as_ref().map(|s| take(s, a, b)),
+            },
+            Road::Acceleration { channels } => Road::Acceleration {
+                channels: channels
+                    .iter()
+                    .map(|c| wheelvib_wire::AccelChannel {
+                        mass: c.mass.clone(),
+                        acc_m_s2: take(&c.acc_m_s2, a, b),
+                    })
+                    .collect(),
+            },
+        };
+        Ok(Ordered::Chunk(ExcitationChunk {
+            t_s: take(&rec.t_s, a, b),
+            road,
+            gps: None,
+        }))
+    });
+    solve_items(
+        chunks,
+        n as u64,
+        dt_s,
+        &rec.source,
+        &[],
+        model,
+        stage,
+        cancel,
+        sink,
+        id,
+        &mut progress,
+    )
 }
 
 /// [`check_layout`] from the layout alone (known once a reader is open).
@@ -418,7 +685,7 @@ impl Run<'_> {
         proc: &StreamProcessor,
         dt_s: f64,
         params_toml: &str,
-        input: &Path,
+        source: &str,
         extra: &[(String, String)],
     ) -> Result<(), PipelineError> {
         if !self.begun {
@@ -428,7 +695,7 @@ impl Run<'_> {
                 proc,
                 dt_s,
                 params_toml,
-                input,
+                source,
                 extra,
             )?;
             self.begun = true;
@@ -461,7 +728,7 @@ fn begin(
     proc: &StreamProcessor,
     dt_s: f64,
     params_toml: &str,
-    input: &Path,
+    source: &str,
     extra: &[(String, String)],
 ) -> Result<(), PipelineError> {
     let mut metadata = proc.input_metadata();
@@ -471,8 +738,184 @@ fn begin(
         schema: proc.schema(),
         dt_s,
         params_toml: params_toml.to_string(),
-        source: input.display().to_string(),
+        source: source.to_string(),
         metadata,
     })?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+    use crate::config::InitialStateConfig;
+    use wheelvib_exposure::AlarmConfig;
+    use wheelvib_sink::MemorySink;
+    use wheelvib_wire::{AccelChannel, Road};
+
+    fn stage(drive: DriveConfig) -> StageConfig {
+        StageConfig {
+            window_s: 0.5,
+            initial_state: InitialStateConfig::Equilibrium,
+            locations: vec!["seat".into(), "pelvis".into()],
+            alarm_locations: vec!["seat".into()],
+            alarms: AlarmConfig::default(),
+            drive,
+            metrics: Default::default(),
+        }
+    }
+
+    fn run_memory(rec: &MemoryRecording, drive: DriveConfig) -> wheelvib_sink::RecordedStream {
+        let mut sink = MemorySink::new();
+        let id = StreamId::new("t", "c").unwrap();
+        simulate_memory(
+            rec,
+            &id,
+            Arc::new(Model::paper()),
+            stage(drive),
+            None,
+            &mut sink,
+            |_, _| {},
+        )
+        .unwrap();
+        sink.recorded().streams.remove(&id).unwrap()
+    }
+
+    fn run_file(path: &Path, drive: DriveConfig) -> wheelvib_sink::RecordedStream {
+        let mut sink = MemorySink::new();
+        let id = StreamId::new("t", "c").unwrap();
+        simulate_stream(
+            path,
+            &id,
+            Arc::new(Model::paper()),
+            stage(drive),
+            &StreamOptions::default(),
+            &mut sink,
+            |_, _| {},
+        )
+        .unwrap();
+        sink.recorded().streams.remove(&id).unwrap()
+    }
+
+    /// The same samples solve to the same bits from memory as from a file (road and
+    /// accelerations, whose offsets are the record mean), with the source named.
+    #[test]
+    fn memory_recordings_solve_as_their_files_do() {
+        let d = tempfile::tempdir().unwrap();
+        let n = 3001;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 / 1000.0).collect();
+        let front: Vec<f64> = t.iter().map(|t| 0.005 * (12.0 * t).sin()).collect();
+        let rear: Vec<f64> = t.iter().map(|t| 0.004 * (9.0 * t).cos()).collect();
+        let mut csv = String::from("t_s,front_m,rear_m\n");
+        for i in 0..n {
+            csv += &format!("{:?},{:?},{:?}\n", t[i], front[i], rear[i]);
+        }
+        let path = d.path().join("road.csv");
+        std::fs::write(&path, csv).unwrap();
+        let rec = MemoryRecording {
+            t_s: t.clone(),
+            road: Road::FrontRear {
+                front_m: front,
+                rear_m: rear,
+            },
+            source: "arrays".into(),
+        };
+        let (a, b) = (
+            run_memory(&rec, DriveConfig::Road),
+            run_file(&path, DriveConfig::Road),
+        );
+        assert_eq!(a.info.source, "arrays");
+        assert_eq!((a.chunks.len(), a.response_rows()), (b.chunks.len(), n));
+        for name in ["pelvis_acc_m_s2", "abdomen_pelvis_strain"] {
+            assert_eq!(a.column(name), b.column(name), "{name}");
+        }
+        assert_eq!(a.windows, b.windows);
+        assert_eq!(a.exposure, b.exposure);
+        // Accelerations at the seat, with gravity and a bias: the record mean is removed.
+        let seat: Vec<f64> = t
+            .iter()
+            .map(|t| 9.81 + 0.02 + 0.7 * (13.0 * t).sin())
+            .collect();
+        let mut csv = String::from("t_s,seat_acc_m_s2\n");
+        for i in 0..n {
+            csv += &format!("{:?},{:?}\n", t[i], seat[i]);
+        }
+        let path = d.path().join("seat.csv");
+        std::fs::write(&path, csv).unwrap();
+        let drive = DriveConfig::Mass {
+            mass: "seat".into(),
+            offset: OffsetConfig::RecordMean,
+        };
+        let rec = MemoryRecording {
+            t_s: t,
+            road: Road::Acceleration {
+                channels: vec![AccelChannel {
+                    mass: "seat".into(),
+                    acc_m_s2: seat,
+                }],
+            },
+            source: "arrays".into(),
+        };
+        let (a, b) = (run_memory(&rec, drive.clone()), run_file(&path, drive));
+        assert_eq!(a.column("pelvis_acc_m_s2"), b.column("pelvis_acc_m_s2"));
+        assert_eq!(a.exposure, b.exposure);
+    }
+
+    /// Bad arrays are refused naming the column and row, before anything is written.
+    #[test]
+    fn bad_memory_recordings_name_the_column_and_row() {
+        let good: Vec<f64> = (0..100).map(|i| i as f64 / 1000.0).collect();
+        let road = |t: Vec<f64>, v: Vec<f64>| MemoryRecording {
+            t_s: t,
+            road: Road::FrontRear {
+                front_m: v.clone(),
+                rear_m: vec![0.0; v.len()],
+            },
+            source: "arrays".into(),
+        };
+        let mut v = vec![0.0; 100];
+        v[41] = f64::NAN;
+        let cases = [
+            (road(good.clone(), v), "front_m: row 42"),
+            (road(good.clone(), vec![0.0; 99]), "front_m has 99 values"),
+            (road(vec![0.0], vec![0.0]), "at least 2"),
+            (
+                {
+                    let mut t = good.clone();
+                    t[10] = t[9];
+                    road(t, vec![0.0; 100])
+                },
+                "t_s: row 11",
+            ),
+            (
+                {
+                    let mut t = good.clone();
+                    t[50] += 2e-5;
+                    road(t, vec![0.0; 100])
+                },
+                "off the uniform grid",
+            ),
+        ];
+        for (rec, want) in cases {
+            let mut sink = MemorySink::new();
+            let id = StreamId::new("t", "c").unwrap();
+            let e = simulate_memory(
+                &rec,
+                &id,
+                Arc::new(Model::paper()),
+                stage(DriveConfig::Road),
+                None,
+                &mut sink,
+                |_, _| {},
+            )
+            .unwrap_err()
+            .to_string();
+            assert!(e.contains(want), "{e} (wanted {want})");
+            assert!(
+                sink.recorded().streams.is_empty(),
+                "{want}: nothing written"
+            );
+        }
+    }
 }

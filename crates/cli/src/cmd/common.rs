@@ -91,41 +91,11 @@ pub fn load_metrics(
 ) -> anyhow::Result<()> {
     let bad = |m: String| crate::exit::bad_input(format!("--metrics {}: {m}", path.display()));
     let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
-    let table: toml::Table = toml::from_str(&text).map_err(|e| bad(e.message().to_string()))?;
-    for (key, value) in table {
-        match key.as_str() {
-            "exposure" => {
-                if let Some(k) = value.as_table().and_then(|t| {
-                    t.keys()
-                        .find(|k| *k == "locations" || *k == "alarm_locations")
-                }) {
-                    return Err(bad(format!(
-                        "exposure.{k}: set the locations with --locations and --alarm-locations"
-                    )));
-                }
-                let e: wheelvib_pipeline::config::ExposureConfig = value
-                    .try_into()
-                    .map_err(|e: toml::de::Error| bad(format!("[exposure]: {}", e.message())))?;
-                p.exposure.x = e.x;
-                p.exposure.y = e.y;
-                p.exposure.z = e.z;
-                p.exposure.at = e.at;
-                p.exposure.spectra = e.spectra;
-            }
-            "occupant" => {
-                p.occupant =
-                    Some(value.try_into().map_err(|e: toml::de::Error| {
-                        bad(format!("[occupant]: {}", e.message()))
-                    })?);
-            }
-            other => {
-                return Err(bad(format!(
-                    "unknown table [{other}] (a metrics file holds [exposure] and [occupant])"
-                )));
-            }
-        }
-    }
-    Ok(())
+    p.apply_metrics_toml(
+        &text,
+        "set the locations with --locations and --alarm-locations",
+    )
+    .map_err(bad)
 }
 
 /// What a streaming command (`run`, `record`) does on the first Ctrl-C or SIGTERM.
