@@ -26,9 +26,9 @@ mod simulate;
 pub mod stage;
 
 pub use simulate::{
-    InputOptions, MEMORY_TIME_TOLERANCE, MemoryRecording, SimulateSummary, StreamOptions,
-    accel_min_rate, accel_read_options, check_layout, known_offsets, simulate, simulate_memory,
-    simulate_stream,
+    InputOptions, MEMORY_TIME_TOLERANCE, MemoryRecording, MemoryRoad, SimulateSummary,
+    StreamOptions, accel_min_rate, accel_read_options, check_layout, known_offsets, simulate,
+    simulate_memory, simulate_stream, sink_stopped,
 };
 
 use std::path::PathBuf;

@@ -84,11 +84,15 @@ pub fn known_offsets(summary: &wheelvib_ingest::AccelSummary) -> OffsetConfig {
 /// The `input_quality` alarms (warning level) of a validated acceleration recording's
 /// data-quality findings, at its first grid time.
 pub fn input_quality_alarms(summary: &wheelvib_ingest::AccelSummary) -> Vec<Alarm> {
-    summary
-        .findings
+    quality_alarms(&summary.findings, summary.t0_s)
+}
+
+/// The `input_quality` alarms of data-quality findings, at time `t0_s`.
+fn quality_alarms(findings: &[wheelvib_ingest::quality::Finding], t0_s: f64) -> Vec<Alarm> {
+    findings
         .iter()
         .map(|f| Alarm {
-            t_s: summary.t0_s,
+            t_s: t0_s,
             kind: "input_quality".into(),
             level: AlarmLevel::Warning,
             value: f.value,
@@ -425,68 +429,97 @@ fn solve_items(
     }
 }
 
-/// A recording held in memory (a notebook's arrays): sample times and the excitation, as a
-/// file reader would hand them over.
+/// A recording held in memory (a notebook's arrays), borrowed: sample times and the
+/// excitation, as a file reader would hand them over. Only one reader-sized chunk at a time
+/// is copied while it is solved.
 #[derive(Debug, Clone, PartialEq)]
-pub struct MemoryRecording {
-    /// Sample times (s): strictly increasing and uniform (within 1e-6 of a period).
-    pub t_s: Vec<f64>,
-    /// Road heights, or the accelerations measured at masses (m/s², as recorded).
-    pub road: wheelvib_wire::Road,
+pub struct MemoryRecording<'a> {
+    /// Sample times (s): strictly increasing; a road's uniform (within
+    /// [`MEMORY_TIME_TOLERANCE`] of a period), accelerations' as a logger stamped them.
+    pub t_s: &'a [f64],
+    /// Road heights, or the accelerations measured at masses.
+    pub road: MemoryRoad<'a>,
     /// What the output metadata names as the source (`wheelvib.source`).
     pub source: String,
 }
 
-/// How far a sample time may stray from the uniform grid of a [`MemoryRecording`], as a
-/// share of the period.
+/// The excitation columns of a [`MemoryRecording`] (the layouts of docs/inputs.md).
+#[derive(Debug, Clone, PartialEq)]
+pub enum MemoryRoad<'a> {
+    /// `front_m`, `rear_m`: road heights under the front and the rear tyres (m).
+    FrontRear {
+        /// Under the front tyres (m).
+        front_m: &'a [f64],
+        /// Under the rear tyres (m).
+        rear_m: &'a [f64],
+    },
+    /// `road_m` (+ `speed_m_s`): one profile, the rear sees it a wheelbase later.
+    RoadSpeed {
+        /// The profile (m).
+        road_m: &'a [f64],
+        /// The speed (m/s), when recorded; else the model's.
+        speed_m_s: Option<&'a [f64]>,
+    },
+    /// `<mass>_acc_m_s2`: vertical accelerations measured at masses (m/s², as recorded:
+    /// gravity and bias included).
+    Acceleration {
+        /// `(mass, acc_m_s2)` per channel.
+        channels: Vec<(String, &'a [f64])>,
+    },
+}
+
+/// How far a road's sample time may stray from the uniform grid of a [`MemoryRecording`],
+/// as a share of the period (accelerations may be irregular: they are resampled).
 pub const MEMORY_TIME_TOLERANCE: f64 = 1e-6;
 
-impl MemoryRecording {
+impl MemoryRecording<'_> {
     /// The columns by name, in the order the file readers use.
     fn columns(&self) -> Vec<(String, &[f64])> {
-        use wheelvib_wire::Road;
         match &self.road {
-            Road::FrontRear { front_m, rear_m } => vec![
-                ("front_m".into(), front_m.as_slice()),
-                ("rear_m".into(), rear_m.as_slice()),
-            ],
-            Road::RoadSpeed { road_m, speed_m_s } => {
-                let mut v = vec![("road_m".to_string(), road_m.as_slice())];
+            MemoryRoad::FrontRear { front_m, rear_m } => {
+                vec![("front_m".into(), *front_m), ("rear_m".into(), *rear_m)]
+            }
+            MemoryRoad::RoadSpeed { road_m, speed_m_s } => {
+                let mut v = vec![("road_m".to_string(), *road_m)];
                 if let Some(s) = speed_m_s {
-                    v.push(("speed_m_s".into(), s.as_slice()));
+                    v.push(("speed_m_s".into(), *s));
                 }
                 v
             }
-            Road::Acceleration { channels } => channels
+            MemoryRoad::Acceleration { channels } => channels
                 .iter()
-                .map(|c| (format!("{}_acc_m_s2", c.mass), c.acc_m_s2.as_slice()))
+                .map(|(mass, v)| (format!("{mass}_acc_m_s2"), *v))
                 .collect(),
         }
     }
 
+    fn bad(&self, reason: String) -> PipelineError {
+        PipelineError::BadRecording {
+            name: self.source.clone(),
+            reason,
+        }
+    }
+
     /// The sampling period, after checking the times and the columns: lengths, finite
-    /// values, strictly increasing and uniform times. The error names the column and row
+    /// values, strictly increasing times, and for a road uniform ones. Accelerations take
+    /// the file reader's period: the median step. The error names the column and row
     /// (rows counted from 1, as in a file without its header).
     pub fn check(&self) -> Result<f64, PipelineError> {
-        let bad = |message: String| PipelineError::BadRecording {
-            name: self.source.clone(),
-            reason: message,
-        };
         let n = self.t_s.len();
         if n < 2 {
-            return Err(bad(format!(
+            return Err(self.bad(format!(
                 "t_s has {n} sample(s): a recording needs at least 2"
             )));
         }
         for (name, col) in self.columns() {
             if col.len() != n {
-                return Err(bad(format!(
+                return Err(self.bad(format!(
                     "{name} has {} values, t_s has {n}: every column needs one per time",
                     col.len()
                 )));
             }
             if let Some(i) = col.iter().position(|v| !v.is_finite()) {
-                return Err(bad(format!(
+                return Err(self.bad(format!(
                     "{name}: row {}: {} is not a finite number",
                     i + 1,
                     col[i]
@@ -494,20 +527,15 @@ impl MemoryRecording {
             }
         }
         if let Some(i) = self.t_s.iter().position(|v| !v.is_finite()) {
-            return Err(bad(format!(
+            return Err(self.bad(format!(
                 "t_s: row {}: {} is not a finite time",
                 i + 1,
                 self.t_s[i]
             )));
         }
-        let t0 = self.t_s[0];
-        let dt_s = (self.t_s[n - 1] - t0) / (n - 1) as f64;
-        if dt_s <= 0.0 {
-            return Err(bad("t_s must increase".into()));
-        }
         for (i, w) in self.t_s.windows(2).enumerate() {
             if w[1] <= w[0] {
-                return Err(bad(format!(
+                return Err(self.bad(format!(
                     "t_s: row {}: {} s does not follow {} s (times must increase)",
                     i + 2,
                     w[1],
@@ -515,28 +543,90 @@ impl MemoryRecording {
                 )));
             }
         }
+        if let MemoryRoad::Acceleration { .. } = self.road {
+            return Ok(self.median_period_s());
+        }
+        let t0 = self.t_s[0];
+        let dt_s = (self.t_s[n - 1] - t0) / (n - 1) as f64;
         for (i, &t) in self.t_s.iter().enumerate() {
             let off = (t - (t0 + i as f64 * dt_s)).abs() / dt_s;
             if off > MEMORY_TIME_TOLERANCE {
-                return Err(bad(format!(
+                return Err(self.bad(format!(
                     "t_s: row {}: {t} s is {off:.2e} of a period off the uniform grid of \
-                     {dt_s} s from {t0} s (at most {MEMORY_TIME_TOLERANCE:e}): resample the \
-                     recording first, or simulate its file, which resamples",
+                     {dt_s} s from {t0} s (at most {MEMORY_TIME_TOLERANCE:e}): a road must be \
+                     uniformly sampled",
                     i + 1
                 )));
             }
         }
         Ok(dt_s)
     }
+
+    /// The median time step, as the file reader's scan finds it.
+    fn median_period_s(&self) -> f64 {
+        let mut hist = wheelvib_ingest::resample::PeriodHistogram::new();
+        for w in self.t_s.windows(2) {
+            hist.push(w[1] - w[0]);
+        }
+        hist.median_s().unwrap_or(f64::NAN).max(hist.resolution_s())
+    }
+}
+
+/// An acceleration recording on the file reader's grid (`t0 + k·h`, `h` the median step;
+/// uniform samples keep their values, bit for bit), in chunks of the reader's size.
+struct GridChunks<'a> {
+    t_s: &'a [f64],
+    channels: &'a [(String, &'a [f64])],
+    grid: wheelvib_ingest::resample::Resampler,
+    row: usize,
+    x: Vec<f64>,
+    done: bool,
+}
+
+impl<'a> GridChunks<'a> {
+    fn new(t_s: &'a [f64], channels: &'a [(String, &'a [f64])], period_s: f64) -> Self {
+        use wheelvib_ingest::resample::{GridPlan, Resampler};
+        Self {
+            t_s,
+            channels,
+            grid: Resampler::new(GridPlan::new(period_s, period_s), channels.len()),
+            row: 0,
+            x: vec![0.0; channels.len()],
+            done: false,
+        }
+    }
+}
+
+impl Iterator for GridChunks<'_> {
+    type Item = (Vec<f64>, Vec<Vec<f64>>);
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let rows = wheelvib_ingest::READ_CHUNK_ROWS;
+        while !self.done && self.grid.ready() < rows {
+            let Some(&t) = self.t_s.get(self.row) else {
+                self.grid.finish();
+                self.done = true;
+                break;
+            };
+            for (xi, (_, v)) in self.x.iter_mut().zip(self.channels) {
+                *xi = v[self.row];
+            }
+            self.row += 1;
+            self.grid.push(self.row as u64, t, &self.x);
+        }
+        (self.grid.ready() > 0).then(|| self.grid.take(rows))
+    }
 }
 
 /// Solves a [`MemoryRecording`] into `sink` as stream `id`, ending the stream but leaving the
-/// sink open, exactly as [`simulate_stream`] solves a file holding the same samples: in
-/// chunks of the readers' size, with an acceleration recording's offsets computed as the
-/// file readers compute them (the record mean, or the rest interval's mean, in time order).
-/// Nothing reaches the sink for a recording that does not check ([`MemoryRecording::check`]).
+/// sink open, exactly as [`simulate_stream`] solves a file holding the same samples. A
+/// road goes in chunks of the readers' size. Accelerations go as the acceleration reader
+/// takes them: onto its grid (resampled when irregular; a gap raises `input_gap`), with
+/// the data-quality findings of its scan as `input_quality` alarms, and offsets computed on
+/// the grid as the reader computes them (the record mean, or the rest interval's mean).
+/// Nothing reaches the sink for a recording that does not check.
 pub fn simulate_memory(
-    rec: &MemoryRecording,
+    rec: &MemoryRecording<'_>,
     id: &StreamId,
     model: Arc<Model>,
     mut stage: StageConfig,
@@ -546,111 +636,180 @@ pub fn simulate_memory(
 ) -> Result<SimulateSummary, PipelineError> {
     use wheelvib_wire::{ExcitationChunk, Road};
     let dt_s = rec.check()?;
-    match (&rec.road, &stage.drive) {
-        (Road::Acceleration { .. }, DriveConfig::Road) => {
-            return Err(PipelineError::BadRecording {
-                name: rec.source.clone(),
-                reason: "accelerations drive the model at a mass: name it (drive=\"seat\", …)"
-                    .into(),
-            });
+    let n = rec.t_s.len();
+    let rows = wheelvib_ingest::READ_CHUNK_ROWS;
+    let take = |v: &[f64], a: usize, b: usize| v[a..b].to_vec();
+    type Items<'a> = Box<dyn Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>> + 'a>;
+    let mut metadata = Vec::new();
+    let items: Items<'_> = match (&rec.road, &stage.drive) {
+        (MemoryRoad::Acceleration { .. }, DriveConfig::Road) => {
+            return Err(rec.bad(
+                "accelerations drive the model at a mass: name it (drive=\"seat\", …)".into(),
+            ));
         }
-        (Road::Acceleration { channels }, DriveConfig::Mass { mass, offset }) => {
+        (MemoryRoad::Acceleration { channels }, DriveConfig::Mass { mass, offset }) => {
             model.driven_at(mass)?;
-            let (method, range) = match offset {
-                OffsetConfig::Known { .. } => (None, None),
-                OffsetConfig::RecordMean => (Some(OffsetConfig::RecordMean), None),
-                OffsetConfig::Rest { from_s, to_s } => {
-                    let lo = rec.t_s.partition_point(|t| *t < *from_s);
-                    let hi = rec.t_s.partition_point(|t| *t <= *to_s);
-                    if hi <= lo {
-                        return Err(PipelineError::BadRecording {
-                            name: rec.source.clone(),
-                            reason: format!(
-                                "the rest interval {from_s}–{to_s} s holds no sample (the record \
-                                 runs {} to {} s)",
-                                rec.t_s[0],
-                                rec.t_s[rec.t_s.len() - 1]
-                            ),
-                        });
+            let min = accel_min_rate();
+            if 1.0 / dt_s < min.hz {
+                return Err(rec.bad(format!(
+                    "sampled at {} Hz (median step), under the minimum {} Hz: {}",
+                    1.0 / dt_s,
+                    min.hz,
+                    min.reason
+                )));
+            }
+            // The reader's validation pass: the quality scan on the samples as given, the
+            // offsets on the grid.
+            let names = channels.iter().map(|(m, _)| m.clone()).collect();
+            let mut scan = wheelvib_ingest::quality::QualityScan::new(1.0 / dt_s, names).ok();
+            if let Some(q) = &mut scan {
+                let mut x = vec![0.0; channels.len()];
+                for (i, &t) in rec.t_s.iter().enumerate() {
+                    for (xi, (_, v)) in x.iter_mut().zip(channels) {
+                        *xi = v[i];
                     }
-                    (Some(offset.clone()), Some(lo..hi))
+                    let _ = q.push_row_at(t, &x);
                 }
+            }
+            let findings = scan.map_or_else(Vec::new, |q| {
+                q.findings(&wheelvib_ingest::quality::QualityOptions::default())
+            });
+            let rest = match offset {
+                OffsetConfig::Rest { from_s, to_s } => Some((*from_s, *to_s)),
+                _ => None,
             };
-            if let Some(method) = method {
+            let mut means = vec![wheelvib_ingest::offset::MeanAccumulator::new(); channels.len()];
+            let mut rest_means = means.clone();
+            let mut t0_s = f64::NAN;
+            for (t, values) in GridChunks::new(rec.t_s, channels, dt_s) {
+                if t0_s.is_nan() {
+                    t0_s = t.first().copied().unwrap_or(f64::NAN);
+                }
+                for (m, v) in means.iter_mut().zip(&values) {
+                    m.push_slice(v);
+                }
+                if let Some((a, b)) = rest {
+                    let lo = t.partition_point(|t| *t < a);
+                    let hi = t.partition_point(|t| *t <= b);
+                    for (m, v) in rest_means.iter_mut().zip(&values) {
+                        m.push_slice(&v[lo..hi.max(lo)]);
+                    }
+                }
+            }
+            if let Some((a, b)) = rest {
+                let (first, last) = (rec.t_s[0], rec.t_s[n - 1]);
+                let tol = 0.5 * dt_s;
+                if a < first - tol || b > last + tol || rest_means[0].count() == 0 {
+                    return Err(rec.bad(format!(
+                        "the rest interval {a}–{b} s is not inside the record ({first} to {last} s) \
+                         or holds no sample"
+                    )));
+                }
+            }
+            if !matches!(offset, OffsetConfig::Known { .. }) {
                 let values = channels
                     .iter()
-                    .map(|c| {
-                        let v = &c.acc_m_s2[range.clone().unwrap_or(0..c.acc_m_s2.len())];
-                        let mean = wheelvib_ingest::offset::record_mean(v).unwrap_or(0.0);
-                        (c.mass.clone(), mean)
+                    .zip(means.iter().zip(&rest_means))
+                    .map(|((mass, _), (m, r))| {
+                        let v = match rest {
+                            Some(_) => r.mean().or(m.mean()),
+                            None => m.mean(),
+                        };
+                        (mass.clone(), v.unwrap_or(f64::NAN))
                     })
                     .collect();
                 stage.drive = DriveConfig::Mass {
                     mass: mass.clone(),
                     offset: OffsetConfig::Known {
-                        method: Box::new(method),
+                        method: Box::new(offset.clone()),
                         values,
                     },
                 };
             }
+            metadata.push((
+                "wheelvib.source_rate_hz".to_string(),
+                format!("{}", 1.0 / dt_s),
+            ));
+            if !findings.is_empty() {
+                metadata.push((
+                    "wheelvib.input_quality".into(),
+                    findings
+                        .iter()
+                        .map(|f| format!("{}: {}", f.kind.as_str(), f.message))
+                        .collect::<Vec<_>>()
+                        .join("\n"),
+                ));
+            }
+            // Gaps become `input_gap` alarms and the findings `input_quality` ones, after
+            // the first chunk, exactly as a file's.
+            let mut quality = quality_alarms(&findings, t0_s);
+            let mut order = StreamOrder::new(wheelvib_net::OrderConfig::default());
+            Box::new(
+                GridChunks::new(rec.t_s, channels, dt_s).flat_map(move |(t_s, values)| {
+                    let channels = channels
+                        .iter()
+                        .zip(values)
+                        .map(|((mass, _), acc_m_s2)| wheelvib_wire::AccelChannel {
+                            mass: mass.clone(),
+                            acc_m_s2,
+                        })
+                        .collect();
+                    let chunk = ExcitationChunk {
+                        t_s,
+                        road: Road::Acceleration { channels },
+                        gps: None,
+                    };
+                    let mut v: Vec<_> = order.push(chunk).into_iter().map(Ok).collect();
+                    v.extend(quality.drain(..).map(|a| Ok(Ordered::Gap(a))));
+                    v
+                }),
+            )
         }
         (_, DriveConfig::Mass { mass, .. }) => {
-            return Err(PipelineError::BadRecording {
-                name: rec.source.clone(),
-                reason: format!(
-                    "a road drives the model at the tyres: drop drive=\"{mass}\", or pass the \
-                     accelerations measured at {mass}"
-                ),
-            });
+            return Err(rec.bad(format!(
+                "a road drives the model at the tyres: drop drive=\"{mass}\", or pass the \
+                 accelerations measured at {mass}"
+            )));
         }
-        _ => {
+        (road, DriveConfig::Road) => {
             if matches!(
-                &rec.road,
-                Road::RoadSpeed {
+                road,
+                MemoryRoad::RoadSpeed {
                     speed_m_s: None,
                     ..
                 }
             ) {
                 check_road_layout(wheelvib_ingest::Layout::RoadSpeed { speed: false }, &model)?;
             }
+            Box::new((0..n.div_ceil(rows)).map(move |k| {
+                let (a, b) = (k * rows, ((k + 1) * rows).min(n));
+                let road = match road {
+                    MemoryRoad::FrontRear { front_m, rear_m } => Road::FrontRear {
+                        front_m: take(front_m, a, b),
+                        rear_m: take(rear_m, a, b),
+                    },
+                    MemoryRoad::RoadSpeed { road_m, speed_m_s } => Road::RoadSpeed {
+                        road_m: take(road_m, a, b),
+                        speed_m_s: speed_m_s.map(|s| take(s, a, b)),
+                    },
+                    MemoryRoad::Acceleration { .. } => Road::Acceleration {
+                        channels: Vec::new(),
+                    },
+                };
+                Ok(Ordered::Chunk(ExcitationChunk {
+                    t_s: take(rec.t_s, a, b),
+                    road,
+                    gps: None,
+                }))
+            }))
         }
-    }
-    let n = rec.t_s.len();
-    let rows = wheelvib_ingest::READ_CHUNK_ROWS;
-    let take = |v: &[f64], a: usize, b: usize| v[a..b].to_vec();
-    let chunks = (0..n.div_ceil(rows)).map(move |k| {
-        let (a, b) = (k * rows, ((k + 1) * rows).min(n));
-        let road = match &rec.road {
-            Road::FrontRear { front_m, rear_m } => Road::FrontRear {
-                front_m: take(front_m, a, b),
-                rear_m: take(rear_m, a, b),
-            },
-            Road::RoadSpeed { road_m, speed_m_s } => Road::RoadSpeed {
-                road_m: take(road_m, a, b),
-                speed_m_s: speed_m_s.as_ref().map(|s| take(s, a, b)),
-            },
-            Road::Acceleration { channels } => Road::Acceleration {
-                channels: channels
-                    .iter()
-                    .map(|c| wheelvib_wire::AccelChannel {
-                        mass: c.mass.clone(),
-                        acc_m_s2: take(&c.acc_m_s2, a, b),
-                    })
-                    .collect(),
-            },
-        };
-        Ok(Ordered::Chunk(ExcitationChunk {
-            t_s: take(&rec.t_s, a, b),
-            road,
-            gps: None,
-        }))
-    });
+    };
     solve_items(
-        chunks,
+        items,
         n as u64,
         dt_s,
         &rec.source,
-        &[],
+        &metadata,
         model,
         stage,
         cancel,
@@ -752,8 +911,6 @@ mod tests {
     use crate::config::InitialStateConfig;
     use wheelvib_exposure::AlarmConfig;
     use wheelvib_sink::MemorySink;
-    use wheelvib_wire::{AccelChannel, Road};
-
     fn stage(drive: DriveConfig) -> StageConfig {
         StageConfig {
             window_s: 0.5,
@@ -814,10 +971,10 @@ mod tests {
         let path = d.path().join("road.csv");
         std::fs::write(&path, csv).unwrap();
         let rec = MemoryRecording {
-            t_s: t.clone(),
-            road: Road::FrontRear {
-                front_m: front,
-                rear_m: rear,
+            t_s: &t,
+            road: MemoryRoad::FrontRear {
+                front_m: &front,
+                rear_m: &rear,
             },
             source: "arrays".into(),
         };
@@ -848,17 +1005,16 @@ mod tests {
             offset: OffsetConfig::RecordMean,
         };
         let rec = MemoryRecording {
-            t_s: t,
-            road: Road::Acceleration {
-                channels: vec![AccelChannel {
-                    mass: "seat".into(),
-                    acc_m_s2: seat,
-                }],
+            t_s: &t,
+            road: MemoryRoad::Acceleration {
+                channels: vec![("seat".into(), &seat)],
             },
             source: "arrays".into(),
         };
         let (a, b) = (run_memory(&rec, drive.clone()), run_file(&path, drive));
-        assert_eq!(a.column("pelvis_acc_m_s2"), b.column("pelvis_acc_m_s2"));
+        for name in ["t_s", "pelvis_acc_m_s2", "seat_acc_m_s2"] {
+            assert_eq!(a.column(name), b.column(name), "{name}");
+        }
         assert_eq!(a.exposure, b.exposure);
     }
 
@@ -866,38 +1022,31 @@ mod tests {
     #[test]
     fn bad_memory_recordings_name_the_column_and_row() {
         let good: Vec<f64> = (0..100).map(|i| i as f64 / 1000.0).collect();
-        let road = |t: Vec<f64>, v: Vec<f64>| MemoryRecording {
-            t_s: t,
-            road: Road::FrontRear {
-                front_m: v.clone(),
-                rear_m: vec![0.0; v.len()],
-            },
-            source: "arrays".into(),
-        };
-        let mut v = vec![0.0; 100];
-        v[41] = f64::NAN;
-        let cases = [
-            (road(good.clone(), v), "front_m: row 42"),
-            (road(good.clone(), vec![0.0; 99]), "front_m has 99 values"),
-            (road(vec![0.0], vec![0.0]), "at least 2"),
-            (
-                {
-                    let mut t = good.clone();
-                    t[10] = t[9];
-                    road(t, vec![0.0; 100])
-                },
-                "t_s: row 11",
-            ),
-            (
-                {
-                    let mut t = good.clone();
-                    t[50] += 2e-5;
-                    road(t, vec![0.0; 100])
-                },
-                "off the uniform grid",
-            ),
+        let zeros = vec![0.0; 100];
+        let mut nan = zeros.clone();
+        nan[41] = f64::NAN;
+        let mut repeated = good.clone();
+        repeated[10] = repeated[9];
+        let mut jittered = good.clone();
+        jittered[50] += 2e-5;
+        let one = [0.0];
+        let cases: [(&[f64], &[f64], &str); 5] = [
+            (&good, &nan, "front_m: row 42"),
+            (&good, &zeros[..99], "front_m has 99 values"),
+            (&one, &one, "at least 2"),
+            (&repeated, &zeros, "t_s: row 11"),
+            (&jittered, &zeros, "off the uniform grid"),
         ];
-        for (rec, want) in cases {
+        for (t, v, want) in cases {
+            let rear = vec![0.0; v.len()];
+            let rec = MemoryRecording {
+                t_s: t,
+                road: MemoryRoad::FrontRear {
+                    front_m: v,
+                    rear_m: &rear,
+                },
+                source: "arrays".into(),
+            };
             let mut sink = MemorySink::new();
             let id = StreamId::new("t", "c").unwrap();
             let e = simulate_memory(
