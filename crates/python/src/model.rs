@@ -48,6 +48,48 @@ impl PyModel {
         })
     }
 
+    /// A copy with link `name`'s stiffness (N/m) and damping (N s/m) replaced (either may
+    /// be left as it is).
+    #[pyo3(signature = (name, k_n_m = None, c_n_s_m = None))]
+    fn with_link(&self, name: &str, k_n_m: Option<f64>, c_n_s_m: Option<f64>) -> PyResult<Self> {
+        let p = self.model.params();
+        let link = p.link.iter().find(|l| l.name == name).ok_or_else(|| {
+            error::bad(format!(
+                "link {name:?}: not a link of the model ({})",
+                self.model.link_names().join(", ")
+            ))
+        })?;
+        let params = p
+            .with_link(
+                name,
+                k_n_m.unwrap_or(link.k_n_m),
+                c_n_s_m.unwrap_or(link.c_n_s_m),
+            )
+            .map_err(|e| error::bad(error::chain(&e)))?;
+        let model = params.build().map_err(|e| error::bad(error::chain(&e)))?;
+        Ok(Self {
+            model: Arc::new(model),
+        })
+    }
+
+    /// A copy on a cushion preset: a bundled name (`wheelvib.Model.cushions()`) or a
+    /// preset `.toml` file, as `wheelvib cushions --preset` takes it.
+    fn with_cushion(&self, preset: &str) -> PyResult<Self> {
+        let preset =
+            wheelvib_pipeline::cushion::CushionPreset::resolve(preset).map_err(error::pipeline)?;
+        let params = preset.apply(self.model.params()).map_err(error::pipeline)?;
+        let model = params.build().map_err(|e| error::bad(error::chain(&e)))?;
+        Ok(Self {
+            model: Arc::new(model),
+        })
+    }
+
+    /// The bundled cushion presets' names.
+    #[staticmethod]
+    fn cushions() -> Vec<&'static str> {
+        wheelvib_pipeline::cushion::CushionPreset::bundled_names()
+    }
+
     /// The masses, in the model's order (`head`, …, `seat`, …).
     #[getter]
     fn masses(&self) -> Vec<String> {

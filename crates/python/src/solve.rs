@@ -58,13 +58,14 @@ fn road<'a>(columns: &'a [(String, &'a [f64])]) -> PyResult<MemoryRoad<'a>> {
 /// `wheelvib simulate` writes), as `wheelvib simulate` would solve a file with the same
 /// samples. Returns the counts (`samples`, `windows`, `alarms`).
 #[pyfunction]
-#[pyo3(signature = (t_s, columns, trial, chair, **settings))]
+#[pyo3(signature = (t_s, columns, trial, chair, model = None, **settings))]
 pub fn simulate_arrays<'py>(
     py: Python<'py>,
     t_s: PyReadonlyArray1<'py, f64>,
     columns: Vec<(String, PyReadonlyArray1<'py, f64>)>,
     trial: &str,
     chair: &str,
+    model: Option<PyRef<'py, PyModel>>,
     settings: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let empty = PyDict::new(py);
@@ -75,7 +76,11 @@ pub fn simulate_arrays<'py>(
         ));
     }
     let id = StreamId::new(trial, chair).map_err(|e| error::bad(error::chain(&e)))?;
-    let model = PyModel::load(p.model.params.clone())?;
+    let model = match model {
+        Some(m) if p.model.params.is_none() => m.model.clone(),
+        Some(_) => return Err(error::bad("give model= or params=, not both")),
+        None => PyModel::load(p.model.params.clone())?,
+    };
     let stage = wheelvib_pipeline::runtime::stage_config(&p);
     let t = t_s.as_slice()?;
     let slices: Vec<(String, &[f64])> = columns

@@ -134,6 +134,7 @@ def simulate(
     speed_m_s: Any = None,
     accelerations: Mapping[str, Any] | None = None,
     drive: str | None = None,
+    model: Model | None = None,
     params: str | os.PathLike | None = None,
     window_s: float = 1.0,
     at_rest: bool = False,
@@ -157,7 +158,9 @@ def simulate(
     Accelerations drive the model at ``drive`` (a mass, e.g. ``"seat"``); their offsets
     (gravity, bias) are the record mean, or the mean over ``rest_s=(start, end)``.
 
-    The settings are those of ``wheelvib simulate``: ``params`` (a parameter file),
+    The model is ``model`` (a :class:`Model`, e.g. ``Model().with_cushion("soft_foam")``)
+    or the parameter file ``params``; the paper's by default. The other settings are those of
+    ``wheelvib simulate``:
     ``window_s``, ``at_rest``, ``locations``, ``alarm_locations``, ``alarms`` (an alarm
     file), ``metrics`` (a metrics file: ``[exposure]`` axes, ``[occupant]``), ``tables``.
 
@@ -177,6 +180,7 @@ def simulate(
             cols,
             trial,
             chair,
+            model,
             out_dir=tmp,
             drive=drive,
             params=None if params is None else os.fspath(params),
