@@ -663,6 +663,34 @@ fn a_manifest_map_column_reads_each_recording_its_own_way() {
     );
 }
 
+/// ISO 8041-1:2017 Table 6's saw-tooth signal burst, sampled at `fs` for `duration_s`: six
+/// bursts of `cycles` cycles at `omega_rad_s`, the first at `first_s`, one every `repeat_s`;
+/// `None` is the continuous row (from t = 0). Figure 3's saw-tooth after `u` cycles: 0 at
+/// u = 0, up to +1, down to −1 at the half cycle, back up to 0.
+fn sawtooth_burst(
+    fs: f64,
+    omega_rad_s: f64,
+    first_s: f64,
+    repeat_s: f64,
+    duration_s: f64,
+    cycles: Option<u32>,
+) -> Vec<f64> {
+    let f_hz = omega_rad_s / std::f64::consts::TAU;
+    let ramp = |u: f64| 2.0 * (u + 0.5).rem_euclid(1.0) - 1.0;
+    (0..(duration_s * fs) as usize)
+        .map(|k| {
+            let t = k as f64 / fs;
+            match cycles {
+                None => ramp(f_hz * t),
+                Some(c) => (0..6)
+                    .map(|b| first_s + repeat_s * f64::from(b))
+                    .find(|s| t >= *s && f_hz * (t - s) < f64::from(c))
+                    .map_or(0.0, |s| ramp(f_hz * (t - s))),
+            }
+        })
+        .collect()
+}
+
 /// ISO 8041-1:2017 5.9 through the binary: the saw-tooth signal burst of Table 6
 /// (whole-body: 100 rad/s, 1 m/s² zero-to-peak, a rising ramp and a vertical fall from an
 /// upward zero crossing; bursts of 1–16 cycles starting at 1 s and every 10 s, six in the
@@ -697,24 +725,8 @@ fn iso_8041_sawtooth_bursts_match_the_printed_table_8() {
     ];
     let d = tmp();
     let fs = 2000.0;
-    let f_hz = 100.0 / std::f64::consts::TAU;
-    let n = (60.0 * fs) as usize;
-    // Figure 3's saw-tooth after `u` cycles: 0 at u = 0, up to +1, down to −1 at the half
-    // cycle, back up to 0.
-    let ramp = |u: f64| 2.0 * (u + 0.5).rem_euclid(1.0) - 1.0;
     for (i, (cycles, _)) in WK.iter().enumerate() {
-        let x: Vec<f64> = (0..n)
-            .map(|k| {
-                let t = k as f64 / fs;
-                match cycles {
-                    None => ramp(f_hz * t),
-                    Some(c) => (0..6)
-                        .map(|b| 1.0 + 10.0 * f64::from(b))
-                        .find(|s| t >= *s && f_hz * (t - s) < f64::from(*c))
-                        .map_or(0.0, |s| ramp(f_hz * (t - s))),
-                }
-            })
-            .collect();
+        let x = sawtooth_burst(fs, 100.0, 1.0, 10.0, 60.0, *cycles);
         let what = cycles.map_or("continuous".to_string(), |c| format!("{c} cycle(s)"));
         let rec = d.path().join(format!("burst{i}.csv"));
         let mut text = String::from("t_s,seat_acc_m_s2,seat_x_acc_m_s2\n");
@@ -782,22 +794,8 @@ fn iso_8041_low_frequency_bursts_match_the_printed_msdv() {
     const WF_MSDV: [(Option<u32>, f64); 3] = [(Some(1), 0.9651), (Some(16), 2.797), (None, 8.622)];
     let d = tmp();
     let fs = 200.0;
-    let f_hz = 2.5 / std::f64::consts::TAU;
-    let n = (2400.0 * fs) as usize;
-    let ramp = |u: f64| 2.0 * (u + 0.5).rem_euclid(1.0) - 1.0;
     for (i, (cycles, printed)) in WF_MSDV.into_iter().enumerate() {
-        let x: Vec<f64> = (0..n)
-            .map(|k| {
-                let t = k as f64 / fs;
-                match cycles {
-                    None => ramp(f_hz * t),
-                    Some(c) => (0..6)
-                        .map(|b| 40.0 + 400.0 * f64::from(b))
-                        .find(|s| t >= *s && f_hz * (t - s) < f64::from(c))
-                        .map_or(0.0, |s| ramp(f_hz * (t - s))),
-                }
-            })
-            .collect();
+        let x = sawtooth_burst(fs, 2.5, 40.0, 400.0, 2400.0, cycles);
         let what = cycles.map_or("continuous".to_string(), |c| format!("{c} cycle(s)"));
         let rec = d.path().join(format!("lf{i}.csv"));
         let mut text = String::from("t_s,seat_acc_m_s2\n");

@@ -254,6 +254,20 @@ pub enum Outcome {
     NotStarted,
 }
 
+impl Outcome {
+    /// The word `wheelvib simulate`'s table prints for it (`done`, `up to date`, `FAILED`,
+    /// `interrupted`, `not started`).
+    pub fn status_word(&self) -> &'static str {
+        match self {
+            Outcome::Done(_) => "done",
+            Outcome::UpToDate => "up to date",
+            Outcome::Failed(_) => "FAILED",
+            Outcome::Interrupted => "interrupted",
+            Outcome::NotStarted => "not started",
+        }
+    }
+}
+
 /// One recording's result.
 #[derive(Debug)]
 pub struct RecordingReport {

@@ -42,24 +42,13 @@ fn recording_dict<'py>(py: Python<'py>, r: &Recording) -> PyResult<Bound<'py, Py
     Ok(d)
 }
 
-/// The word `wheelvib simulate`'s table prints for an outcome.
-fn status(o: &Outcome) -> &'static str {
-    match o {
-        Outcome::Done(_) => "done",
-        Outcome::UpToDate => "up to date",
-        Outcome::Failed(_) => "FAILED",
-        Outcome::Interrupted => "interrupted",
-        Outcome::NotStarted => "not started",
-    }
-}
-
 fn report_dict<'py>(
     py: Python<'py>,
     rec: &Recording,
     r: &RecordingReport,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = recording_dict(py, rec)?;
-    d.set_item("status", status(&r.outcome))?;
+    d.set_item("status", r.outcome.status_word())?;
     let (samples, windows, alarms) = match &r.outcome {
         Outcome::Done(s) => (Some(s.samples), Some(s.windows), Some(s.alarms)),
         _ => (None, None, None),

@@ -381,16 +381,6 @@ fn rate(samples: u64, secs: f64) -> String {
     }
 }
 
-fn status_word(o: &Outcome) -> &'static str {
-    match o {
-        Outcome::Done(_) => "done",
-        Outcome::UpToDate => "up to date",
-        Outcome::Failed(_) => "FAILED",
-        Outcome::Interrupted => "interrupted",
-        Outcome::NotStarted => "not started",
-    }
-}
-
 /// One line about a finished recording.
 fn line(rec: &Recording, r: &RecordingReport) -> String {
     let what = match &r.outcome {
@@ -412,7 +402,7 @@ fn line(rec: &Recording, r: &RecordingReport) -> String {
     };
     format!(
         "{} {} ({}){}{}",
-        status_word(&r.outcome),
+        r.outcome.status_word(),
         rec.path.display(),
         rec.id,
         if what.is_empty() { "" } else { ": " },
@@ -594,7 +584,7 @@ fn table(recs: &[Recording], reports: &[RecordingReport]) -> String {
                 );
             }
             [
-                status_word(&r.outcome).to_string(),
+                r.outcome.status_word().to_string(),
                 rec.id.trial.clone(),
                 rec.id.chair.clone(),
                 samples,
