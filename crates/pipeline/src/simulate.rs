@@ -520,7 +520,7 @@ impl MemoryRecording<'_> {
             }
             if let Some(i) = col.iter().position(|v| !v.is_finite()) {
                 return Err(self.bad(format!(
-                    "{name}: row {}: {} is not a finite number",
+                    "{name}: row {} (index {i}): {} is not a finite number",
                     i + 1,
                     col[i]
                 )));
@@ -528,7 +528,7 @@ impl MemoryRecording<'_> {
         }
         if let Some(i) = self.t_s.iter().position(|v| !v.is_finite()) {
             return Err(self.bad(format!(
-                "t_s: row {}: {} is not a finite time",
+                "t_s: row {} (index {i}): {} is not a finite time",
                 i + 1,
                 self.t_s[i]
             )));
@@ -536,8 +536,9 @@ impl MemoryRecording<'_> {
         for (i, w) in self.t_s.windows(2).enumerate() {
             if w[1] <= w[0] {
                 return Err(self.bad(format!(
-                    "t_s: row {}: {} s does not follow {} s (times must increase)",
+                    "t_s: row {} (index {}): {} s does not follow {} s (times must increase)",
                     i + 2,
+                    i + 1,
                     w[1],
                     w[0]
                 )));
@@ -552,9 +553,9 @@ impl MemoryRecording<'_> {
             let off = (t - (t0 + i as f64 * dt_s)).abs() / dt_s;
             if off > MEMORY_TIME_TOLERANCE {
                 return Err(self.bad(format!(
-                    "t_s: row {}: {t} s is {off:.2e} of a period off the uniform grid of \
-                     {dt_s} s from {t0} s (at most {MEMORY_TIME_TOLERANCE:e}): a road must be \
-                     uniformly sampled",
+                    "t_s: row {} (index {i}): {t} s is {off:.2e} of a period off the uniform \
+                     grid of {dt_s} s from {t0} s (at most {MEMORY_TIME_TOLERANCE:e}): a road \
+                     must be uniformly sampled",
                     i + 1
                 )));
             }
@@ -1031,10 +1032,10 @@ mod tests {
         jittered[50] += 2e-5;
         let one = [0.0];
         let cases: [(&[f64], &[f64], &str); 5] = [
-            (&good, &nan, "front_m: row 42"),
+            (&good, &nan, "front_m: row 42 (index 41)"),
             (&good, &zeros[..99], "front_m has 99 values"),
             (&one, &one, "at least 2"),
-            (&repeated, &zeros, "t_s: row 11"),
+            (&repeated, &zeros, "t_s: row 11 (index 10)"),
             (&jittered, &zeros, "off the uniform grid"),
         ];
         for (t, v, want) in cases {

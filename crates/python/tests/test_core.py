@@ -194,7 +194,7 @@ def test_the_meter_and_the_weighting_agree_with_the_exposure_table():
         (lambda: wheelvib.Weighting("wz", 1000.0), "not one of"),
         (lambda: wheelvib.Weighting("wk", -5.0), "rate"),
         (lambda: wheelvib.simulate(t_s=[0.0, 0.001, 0.002], front_m=[0, float("nan"), 0],
-                                   rear_m=[0, 0, 0]), "front_m: row 2"),
+                                   rear_m=[0, 0, 0]), r"front_m: row 2 \(index 1\)"),
         (lambda: wheelvib.simulate(t_s=[0.0, 0.001, 0.0025], front_m=[0, 0, 0], rear_m=[0, 0, 0]),
          "uniform grid"),
         (lambda: wheelvib.simulate(seat_record(), drive="seat", window_s=-1.0), "window"),
@@ -203,11 +203,15 @@ def test_the_meter_and_the_weighting_agree_with_the_exposure_table():
         (lambda: wheelvib.simulate(seat_record(), drive="seat", tables=["respons"]), "respons"),
         (lambda: wheelvib.simulate({"t_s": [0.0, 1.0], "bogus": [1.0, 2.0]}), "bogus"),
         (lambda: wheelvib.Model("no/such/params.toml"), "no/such/params.toml"),
+        (lambda: wheelvib.simulate(t_s=[0.0, 0.002, 0.001], front_m=[0, 0, 0], rear_m=[0, 0, 0]),
+         r"t_s: row 3 \(index 2\).*does not follow"),
+        (lambda: wheelvib.simulate(t_s=[0.0, 0.001, 0.002], front_m=[0, 0], rear_m=[0, 0, 0]),
+         "front_m has 2 values, t_s has 3"),
         (lambda: wheelvib.Solver(windw_s=1.0), "windw_s"),
     ],
 )
 def test_bad_input_raises_value_error_naming_it(call, message):
-    with pytest.raises(ValueError, match=message.replace("/", ".")):
+    with pytest.raises(ValueError, match=message):
         call()
 
 
