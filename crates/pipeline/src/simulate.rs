@@ -139,18 +139,42 @@ pub fn input_quality_metadata(
             wheelvib_ingest::inspect::format_utc(t),
         ));
     }
-    if !summary.findings.is_empty() {
-        out.push((
-            "wheelvib.input_quality".into(),
-            summary
-                .findings
+    out.extend(quality_metadata(&summary.findings));
+    out
+}
+
+/// The `wheelvib.input_quality` metadata of data-quality findings (`kind: message`, one a
+/// line), when there are any.
+fn quality_metadata(findings: &[wheelvib_ingest::quality::Finding]) -> Option<(String, String)> {
+    (!findings.is_empty()).then(|| {
+        (
+            "wheelvib.input_quality".to_string(),
+            findings
                 .iter()
                 .map(|f| format!("{}: {}", f.kind.as_str(), f.message))
                 .collect::<Vec<_>>()
                 .join("\n"),
-        ));
-    }
-    out
+        )
+    })
+}
+
+/// An acceleration stream's chunks as the stage takes them: gaps between chunks become
+/// `input_gap` alarms exactly as the live path raises them, and the data-quality alarms
+/// follow the first chunk (which fixes the stream's channels).
+fn ordered_with_quality<'a>(
+    chunks: impl Iterator<Item = Result<wheelvib_wire::ExcitationChunk, wheelvib_ingest::IngestError>>
+    + 'a,
+    mut quality: Vec<Alarm>,
+) -> impl Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>> + 'a {
+    let mut order = StreamOrder::new(wheelvib_net::OrderConfig::default());
+    chunks.flat_map(move |c| match c {
+        Ok(chunk) => {
+            let mut v: Vec<_> = order.push(chunk).into_iter().map(Ok).collect();
+            v.extend(quality.drain(..).map(|a| Ok(Ordered::Gap(a))));
+            v
+        }
+        Err(e) => vec![Err(e)],
+    })
 }
 
 /// What a simulation did.
@@ -329,19 +353,8 @@ pub fn simulate_stream(
                 offset: known_offsets(&summary),
             };
             metadata.extend(input_quality_metadata(&summary, opts.input.map.as_deref()));
-            // Data-quality findings: `input_quality` warnings at the record's start, after
-            // the first chunk (which fixes the stream's channels).
-            let mut quality = input_quality_alarms(&summary);
-            // Gaps become `input_gap` alarms exactly as the live path raises them.
-            let mut order = StreamOrder::new(wheelvib_net::OrderConfig::default());
-            let items = reader.flat_map(move |c| match c {
-                Ok(chunk) => {
-                    let mut v: Vec<_> = order.push(chunk).into_iter().map(Ok).collect();
-                    v.extend(quality.drain(..).map(|a| Ok(Ordered::Gap(a))));
-                    v
-                }
-                Err(e) => vec![Err(e)],
-            });
+            // Data-quality findings: `input_quality` warnings at the record's start.
+            let items = ordered_with_quality(reader, input_quality_alarms(&summary));
             (Box::new(items), summary.rows, summary.dt_s)
         }
     };
@@ -468,6 +481,33 @@ pub enum MemoryRoad<'a> {
     },
 }
 
+impl MemoryRoad<'_> {
+    /// Rows `a..b` as an excitation chunk's columns (copied).
+    pub fn slice(&self, a: usize, b: usize) -> wheelvib_wire::Road {
+        use wheelvib_wire::Road;
+        let take = |v: &[f64]| v[a..b].to_vec();
+        match self {
+            MemoryRoad::FrontRear { front_m, rear_m } => Road::FrontRear {
+                front_m: take(front_m),
+                rear_m: take(rear_m),
+            },
+            MemoryRoad::RoadSpeed { road_m, speed_m_s } => Road::RoadSpeed {
+                road_m: take(road_m),
+                speed_m_s: speed_m_s.map(take),
+            },
+            MemoryRoad::Acceleration { channels } => Road::Acceleration {
+                channels: channels
+                    .iter()
+                    .map(|(mass, v)| wheelvib_wire::AccelChannel {
+                        mass: mass.clone(),
+                        acc_m_s2: take(v),
+                    })
+                    .collect(),
+            },
+        }
+    }
+}
+
 /// How far a road's sample time may stray from the uniform grid of a [`MemoryRecording`],
 /// as a share of the period (accelerations may be irregular: they are resampled).
 pub const MEMORY_TIME_TOLERANCE: f64 = 1e-6;
@@ -573,6 +613,13 @@ impl MemoryRecording<'_> {
     }
 }
 
+/// Row `i` of `channels` into `x` (one value per channel).
+fn row_into(channels: &[(String, &[f64])], i: usize, x: &mut [f64]) {
+    for (xi, (_, v)) in x.iter_mut().zip(channels) {
+        *xi = v[i];
+    }
+}
+
 /// An acceleration recording on the file reader's grid (`t0 + k·h`, `h` the median step;
 /// uniform samples keep their values, bit for bit), in chunks of the reader's size.
 struct GridChunks<'a> {
@@ -609,9 +656,7 @@ impl Iterator for GridChunks<'_> {
                 self.done = true;
                 break;
             };
-            for (xi, (_, v)) in self.x.iter_mut().zip(self.channels) {
-                *xi = v[self.row];
-            }
+            row_into(self.channels, self.row, &mut self.x);
             self.row += 1;
             self.grid.push(self.row as u64, t, &self.x);
         }
@@ -639,7 +684,6 @@ pub fn simulate_memory(
     let dt_s = rec.check()?;
     let n = rec.t_s.len();
     let rows = wheelvib_ingest::READ_CHUNK_ROWS;
-    let take = |v: &[f64], a: usize, b: usize| v[a..b].to_vec();
     type Items<'a> = Box<dyn Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>> + 'a>;
     let mut metadata = Vec::new();
     let items: Items<'_> = match (&rec.road, &stage.drive) {
@@ -666,9 +710,7 @@ pub fn simulate_memory(
             if let Some(q) = &mut scan {
                 let mut x = vec![0.0; channels.len()];
                 for (i, &t) in rec.t_s.iter().enumerate() {
-                    for (xi, (_, v)) in x.iter_mut().zip(channels) {
-                        *xi = v[i];
-                    }
+                    row_into(channels, i, &mut x);
                     let _ = q.push_row_at(t, &x);
                 }
             }
@@ -731,40 +773,26 @@ pub fn simulate_memory(
                 "wheelvib.source_rate_hz".to_string(),
                 format!("{}", 1.0 / dt_s),
             ));
-            if !findings.is_empty() {
-                metadata.push((
-                    "wheelvib.input_quality".into(),
-                    findings
-                        .iter()
-                        .map(|f| format!("{}: {}", f.kind.as_str(), f.message))
-                        .collect::<Vec<_>>()
-                        .join("\n"),
-                ));
-            }
-            // Gaps become `input_gap` alarms and the findings `input_quality` ones, after
-            // the first chunk, exactly as a file's.
-            let mut quality = quality_alarms(&findings, t0_s);
-            let mut order = StreamOrder::new(wheelvib_net::OrderConfig::default());
-            Box::new(
-                GridChunks::new(rec.t_s, channels, dt_s).flat_map(move |(t_s, values)| {
-                    let channels = channels
-                        .iter()
-                        .zip(values)
-                        .map(|((mass, _), acc_m_s2)| wheelvib_wire::AccelChannel {
-                            mass: mass.clone(),
-                            acc_m_s2,
-                        })
-                        .collect();
-                    let chunk = ExcitationChunk {
-                        t_s,
-                        road: Road::Acceleration { channels },
-                        gps: None,
-                    };
-                    let mut v: Vec<_> = order.push(chunk).into_iter().map(Ok).collect();
-                    v.extend(quality.drain(..).map(|a| Ok(Ordered::Gap(a))));
-                    v
-                }),
-            )
+            metadata.extend(quality_metadata(&findings));
+            let chunks = GridChunks::new(rec.t_s, channels, dt_s).map(move |(t_s, values)| {
+                let channels = channels
+                    .iter()
+                    .zip(values)
+                    .map(|((mass, _), acc_m_s2)| wheelvib_wire::AccelChannel {
+                        mass: mass.clone(),
+                        acc_m_s2,
+                    })
+                    .collect();
+                Ok(ExcitationChunk {
+                    t_s,
+                    road: Road::Acceleration { channels },
+                    gps: None,
+                })
+            });
+            Box::new(ordered_with_quality(
+                chunks,
+                quality_alarms(&findings, t0_s),
+            ))
         }
         (_, DriveConfig::Mass { mass, .. }) => {
             return Err(rec.bad(format!(
@@ -784,22 +812,9 @@ pub fn simulate_memory(
             }
             Box::new((0..n.div_ceil(rows)).map(move |k| {
                 let (a, b) = (k * rows, ((k + 1) * rows).min(n));
-                let road = match road {
-                    MemoryRoad::FrontRear { front_m, rear_m } => Road::FrontRear {
-                        front_m: take(front_m, a, b),
-                        rear_m: take(rear_m, a, b),
-                    },
-                    MemoryRoad::RoadSpeed { road_m, speed_m_s } => Road::RoadSpeed {
-                        road_m: take(road_m, a, b),
-                        speed_m_s: speed_m_s.map(|s| take(s, a, b)),
-                    },
-                    MemoryRoad::Acceleration { .. } => Road::Acceleration {
-                        channels: Vec::new(),
-                    },
-                };
                 Ok(Ordered::Chunk(ExcitationChunk {
-                    t_s: take(rec.t_s, a, b),
-                    road,
+                    t_s: rec.t_s[a..b].to_vec(),
+                    road: road.slice(a, b),
                     gps: None,
                 }))
             }))

@@ -20,6 +20,14 @@ pub struct PyModel {
 }
 
 impl PyModel {
+    /// The model of `params`, built and checked.
+    fn from_params(params: Params) -> PyResult<Self> {
+        let model = params.build().map_err(|e| error::bad(error::chain(&e)))?;
+        Ok(Self {
+            model: Arc::new(model),
+        })
+    }
+
     /// The model of an optional parameter file.
     pub(crate) fn load(params: Option<PathBuf>) -> PyResult<Arc<Model>> {
         wheelvib_pipeline::load_model(params.as_deref())
@@ -42,10 +50,7 @@ impl PyModel {
     #[staticmethod]
     fn from_toml(text: &str) -> PyResult<Self> {
         let params = Params::from_toml_str(text).map_err(|e| error::bad(error::chain(&e)))?;
-        let model = params.build().map_err(|e| error::bad(error::chain(&e)))?;
-        Ok(Self {
-            model: Arc::new(model),
-        })
+        Self::from_params(params)
     }
 
     /// A copy with link `name`'s stiffness (N/m) and damping (N s/m) replaced (either may
@@ -66,10 +71,7 @@ impl PyModel {
                 c_n_s_m.unwrap_or(link.c_n_s_m),
             )
             .map_err(|e| error::bad(error::chain(&e)))?;
-        let model = params.build().map_err(|e| error::bad(error::chain(&e)))?;
-        Ok(Self {
-            model: Arc::new(model),
-        })
+        Self::from_params(params)
     }
 
     /// A copy on a cushion preset: a bundled name (`wheelvib.Model.cushions()`) or a
@@ -78,10 +80,7 @@ impl PyModel {
         let preset =
             wheelvib_pipeline::cushion::CushionPreset::resolve(preset).map_err(error::pipeline)?;
         let params = preset.apply(self.model.params()).map_err(error::pipeline)?;
-        let model = params.build().map_err(|e| error::bad(error::chain(&e)))?;
-        Ok(Self {
-            model: Arc::new(model),
-        })
+        Self::from_params(params)
     }
 
     /// The bundled cushion presets' names.

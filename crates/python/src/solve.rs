@@ -10,7 +10,7 @@ use wheelvib_model::Model;
 use wheelvib_pipeline::stage::{DriveConfig, OffsetConfig, Output, StreamProcessor};
 use wheelvib_pipeline::{MemoryRecording, MemoryRoad, PipelineError};
 use wheelvib_sink::{FanOut, Sink};
-use wheelvib_wire::{AccelChannel, ExcitationChunk, Road, StreamId};
+use wheelvib_wire::{ExcitationChunk, StreamId};
 
 use crate::error;
 use crate::model::PyModel;
@@ -260,25 +260,7 @@ impl PySolver {
                 )));
             }
         }
-        let road = match road(&slices)? {
-            MemoryRoad::FrontRear { front_m, rear_m } => Road::FrontRear {
-                front_m: front_m.to_vec(),
-                rear_m: rear_m.to_vec(),
-            },
-            MemoryRoad::RoadSpeed { road_m, speed_m_s } => Road::RoadSpeed {
-                road_m: road_m.to_vec(),
-                speed_m_s: speed_m_s.map(<[f64]>::to_vec),
-            },
-            MemoryRoad::Acceleration { channels } => Road::Acceleration {
-                channels: channels
-                    .into_iter()
-                    .map(|(mass, v)| AccelChannel {
-                        mass,
-                        acc_m_s2: v.to_vec(),
-                    })
-                    .collect(),
-            },
-        };
+        let road = road(&slices)?.slice(0, t.len());
         let chunk = ExcitationChunk {
             t_s: t.to_vec(),
             road,

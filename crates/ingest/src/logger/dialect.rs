@@ -277,21 +277,20 @@ pub(crate) fn plain_decimal(field: &[u8], mark: u8) -> Option<f64> {
         i += 1;
     }
     let int_digits = i;
+    let mut frac = 0;
     if let Some(&c) = body.get(i) {
         if c != mark {
             return None;
         }
-        i += 1;
-        while let Some(&c) = body.get(i) {
+        for &c in &body[i + 1..] {
             let d = c.wrapping_sub(b'0');
             if d >= 10 {
                 return None;
             }
             m = m * 10 + u64::from(d);
-            i += 1;
+            frac += 1;
         }
     }
-    let frac = body.len() - int_digits - usize::from(body.len() > int_digits);
     if int_digits + frac == 0 || m > (1u64 << 53) {
         return None;
     }

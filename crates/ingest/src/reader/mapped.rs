@@ -295,7 +295,9 @@ impl MappedSource {
         })
     }
 
-    /// Accumulate the device-frame means of three-axis sensors (over `rest_s` if given).
+    /// Makes the reads a time scan that also accumulates the device-frame means of the
+    /// `gravity` sensors (over `rest_s` if given): they parse those sensors' axes and
+    /// nothing else, whatever columns are asked for (the scan asks for none).
     pub fn collect_means(&mut self, rest_s: Option<(f64, f64)>) {
         self.collect_means = true;
         self.rest_s = rest_s;
@@ -322,8 +324,9 @@ impl MappedSource {
         self.conv.start_unix_ns()
     }
 
-    /// The device-frame means of the three-axis sensors whose orientation is `gravity`
-    /// (m/s²), with the samples they hold, in map order (`None` for other sensors).
+    /// The device-frame means of the three-axis sensors (m/s²), with the samples they hold,
+    /// in map order (`None` for other sensors); only the `gravity` ones are accumulated
+    /// ([`MappedSource::collect_means`]).
     pub fn gravity_means(&self) -> Vec<Option<([f64; 3], u64)>> {
         self.sensors
             .iter()
@@ -392,11 +395,10 @@ impl MappedSource {
         data: &mut [Vec<f64>],
     ) -> Result<(), IngestError> {
         let start = t.len();
-        // A time scan that also takes the gravity means reads nothing else: it parses only
-        // the three axes of the `gravity` sensors.
-        let means_only = self.collect_means && columns.data.is_empty() && self.quality.is_none();
-        let want_values = !means_only
-            && (!columns.data.is_empty() || self.collect_means || self.quality.is_some());
+        // A time scan that takes the gravity means reads nothing else: it parses only the
+        // three axes of the `gravity` sensors ([`MappedSource::collect_means`]).
+        let means_only = self.collect_means;
+        let want_values = !means_only && (!columns.data.is_empty() || self.quality.is_some());
         while t.len() - start < n {
             let rec = match self.csv.read_record() {
                 Ok(Some(r)) => r,
@@ -492,14 +494,6 @@ impl MappedSource {
                             * s.scale;
                     }
                     self.raw_buf.extend_from_slice(&v[..s.raw.len()]);
-                    if self.collect_means
-                        && s.raw.len() == 3
-                        && self.rest_s.is_none_or(|(a, b)| t_s >= a && t_s <= b)
-                    {
-                        for (sum, x) in s.sums.iter_mut().zip(v) {
-                            sum.push(x);
-                        }
-                    }
                     let chair = match (&s.rotation, s.raw.len()) {
                         (Some(r), 3) => r.apply(v),
                         _ => [0.0, 0.0, v[0]],

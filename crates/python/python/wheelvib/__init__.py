@@ -181,17 +181,21 @@ def simulate(
             trial,
             chair,
             model,
-            out_dir=tmp,
-            drive=drive,
-            params=None if params is None else os.fspath(params),
-            window_s=window_s,
-            at_rest=at_rest,
-            locations=list(locations),
-            alarm_locations=list(alarm_locations),
-            alarms=None if alarms is None else os.fspath(alarms),
-            metrics=None if metrics is None else os.fspath(metrics),
-            rest_s=rest_s,
-            tables=None if tables is None else list(tables),
+            **_settings(
+                {
+                    "drive": drive,
+                    "params": params,
+                    "window_s": window_s,
+                    "at_rest": at_rest,
+                    "locations": locations,
+                    "alarm_locations": alarm_locations,
+                    "alarms": alarms,
+                    "metrics": metrics,
+                    "rest_s": rest_s,
+                    "tables": tables,
+                },
+                out_dir=tmp,
+            ),
         )
         return read_tables(tmp, trial, chair)
 
@@ -216,8 +220,7 @@ class Solver:
         self._solver = _Solver(
             model,
             None if offsets is None else [(str(k), float(v)) for k, v in offsets.items()],
-            params=None if params is None else os.fspath(params),
-            **settings,
+            **_settings({"params": params, **settings}),
         )
 
     @property
@@ -288,7 +291,9 @@ def _report(rows: list[dict[str, Any]]) -> pl.DataFrame:
     return pl.DataFrame(clean, schema=_REPORT_SCHEMA)
 
 
-def _settings(out_dir: str | os.PathLike, settings: Mapping[str, Any]) -> dict[str, Any]:
+def _settings(settings: Mapping[str, Any], out_dir: str | os.PathLike | None = None) -> dict[str, Any]:
+    """Keyword settings as the compiled module takes them: paths as strings, sequences as
+    lists, and ``out_dir`` when given."""
     s = dict(settings)
     for key in ("params", "alarms", "metrics", "map"):
         if s.get(key) is not None:
@@ -299,8 +304,22 @@ def _settings(out_dir: str | os.PathLike, settings: Mapping[str, Any]) -> dict[s
         s["alarm_locations"] = list(s["alarm_locations"])
     if s.get("tables") is not None:
         s["tables"] = list(s["tables"])
-    s["out_dir"] = os.fspath(out_dir)
+    if out_dir is not None:
+        s["out_dir"] = os.fspath(out_dir)
     return s
+
+
+def _one(rec: Mapping[str, Any], settings: Mapping[str, Any]) -> dict[str, Any]:
+    """One recording of an archive (a manifest row) with settings from :func:`_settings`:
+    its report. What a Dask task runs."""
+    return _wheelvib.simulate_recording(
+        os.fspath(rec["file"]),
+        rec["trial"],
+        rec["chair"],
+        rec.get("start_utc"),
+        None if rec.get("map") is None else os.fspath(rec["map"]),
+        **settings,
+    )
 
 
 def _recordings(manifest: Any) -> list[dict[str, Any]]:
@@ -341,12 +360,6 @@ def simulate_files(
     ``FAILED``, counts, seconds, ``error``). With failures it raises :class:`ArchiveError`
     (carrying the report) unless ``raise_on_failure=False``.
     """
-    s = _settings(out_dir, settings)
-    rows = [
-        _wheelvib.simulate_recording(
-            os.fspath(r["file"]), r["trial"], r["chair"], r.get("start_utc"),
-            None if r.get("map") is None else os.fspath(r["map"]), **s,
-        )
-        for r in _recordings(manifest)
-    ]
+    s = _settings(settings, out_dir)
+    rows = [_one(r, s) for r in _recordings(manifest)]
     return _summarize(_report(rows), raise_on_failure)

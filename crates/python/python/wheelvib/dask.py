@@ -18,25 +18,9 @@ from typing import Any
 
 import polars as pl
 
-from . import _recordings, _report, _settings, _summarize, _wheelvib
+from . import _one, _recordings, _report, _settings, _summarize, _wheelvib
 
 __all__ = ["simulate_archive"]
-
-
-def _one(rec: dict[str, Any], settings: dict[str, Any]) -> dict[str, Any]:
-    """One recording, on a worker (the report as plain values for the scheduler)."""
-    report = _wheelvib.simulate_recording(
-        os.fspath(rec["file"]),
-        rec["trial"],
-        rec["chair"],
-        rec.get("start_utc"),
-        None if rec.get("map") is None else os.fspath(rec["map"]),
-        **settings,
-    )
-    for key in ("file", "map"):
-        if report.get(key) is not None:
-            report[key] = os.fspath(report[key])
-    return report
 
 
 def simulate_archive(
@@ -61,7 +45,7 @@ def simulate_archive(
     the other recordings' outputs are complete either way.
     """
     recs = _recordings(manifest)
-    s = _settings(out_dir, settings)
+    s = _settings(settings, out_dir)
     # The shared settings are checked here, once: a bad model, drive or table name fails
     # before any task is sent.
     _wheelvib.check_settings(**s)
