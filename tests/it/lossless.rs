@@ -1073,3 +1073,462 @@ fn the_python_results_subscriber_recovers_a_dropped_link() {
         assert_eq!(f64s(&got, col), f64s(&solved, col), "{col}");
     }
 }
+
+/// One link of the chaos tests (a chair's Wi-Fi, the solver node's uplink, the recorder's):
+/// a TCP forwarder on loopback that relays every connection to `target` until it is cut.
+/// While cut, it closes what it relays and refuses new connections, as a dropped link does.
+struct Link {
+    port: u16,
+    /// Cut or not, and the sockets of the connections it relays.
+    state: std::sync::Arc<std::sync::Mutex<(bool, Vec<std::net::TcpStream>)>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl Link {
+    fn to(target: u16) -> Self {
+        use std::net::{Shutdown, TcpListener, TcpStream};
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let state = std::sync::Arc::new(std::sync::Mutex::new((false, Vec::new())));
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (st, stopped) = (state.clone(), stop.clone());
+        std::thread::spawn(move || {
+            for conn in listener.incoming() {
+                if stopped.load(std::sync::atomic::Ordering::SeqCst) {
+                    return;
+                }
+                let Ok(down) = conn else { continue };
+                let mut s = st.lock().unwrap();
+                let up = if s.0 {
+                    None
+                } else {
+                    TcpStream::connect(("127.0.0.1", target)).ok()
+                };
+                let Some(up) = up else {
+                    let _ = down.shutdown(Shutdown::Both);
+                    continue;
+                };
+                let _ = (down.set_nodelay(true), up.set_nodelay(true));
+                s.1.push(down.try_clone().unwrap());
+                s.1.push(up.try_clone().unwrap());
+                drop(s);
+                for (mut from, mut to) in [
+                    (down.try_clone().unwrap(), up.try_clone().unwrap()),
+                    (up, down),
+                ] {
+                    std::thread::spawn(move || {
+                        let _ = std::io::copy(&mut from, &mut to);
+                        let _ = from.shutdown(Shutdown::Both);
+                        let _ = to.shutdown(Shutdown::Both);
+                    });
+                }
+            }
+        });
+        Self { port, state, stop }
+    }
+
+    fn endpoint(&self) -> String {
+        endpoint(self.port)
+    }
+
+    fn cut(&self) {
+        let mut s = self.state.lock().unwrap();
+        s.0 = true;
+        for sock in s.1.drain(..) {
+            let _ = sock.shutdown(std::net::Shutdown::Both);
+        }
+    }
+
+    fn restore(&self) {
+        self.state.lock().unwrap().0 = false;
+    }
+}
+
+impl Drop for Link {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        self.cut();
+        // Wakes the accept loop, which then sees `stop`.
+        let _ = std::net::TcpStream::connect(("127.0.0.1", self.port));
+    }
+}
+
+/// A small deterministic generator for the chaos schedules (xorshift64*).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+    /// Uniform in `[lo, hi)`.
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// What a chaos event does.
+#[derive(Debug, Clone, Copy)]
+enum Fault {
+    /// Cut link `i` (`0..chairs`: the chairs', then the solver node's, then the recorder's).
+    Link(usize),
+    /// Kill the router (SIGKILL) and start it again on the same port.
+    RouterRestart,
+}
+
+/// A drop from `at_s` for `for_s` seconds after the chaos starts.
+#[derive(Debug, Clone, Copy)]
+struct Cut {
+    at_s: f64,
+    for_s: f64,
+    fault: Fault,
+}
+
+/// A random schedule of drops of 0.2–5 s on random links over `span_s` seconds, one to
+/// three under way at a time, with one router restart somewhere in the middle third.
+fn chaos_schedule(seed: u64, links: usize, span_s: f64) -> Vec<Cut> {
+    let mut rng = Rng(seed | 1);
+    let mut out = Vec::new();
+    let mut t = 0.0;
+    loop {
+        t += rng.uniform(0.5, 4.0);
+        if t + 0.2 > span_s {
+            break;
+        }
+        let n = 1 + (rng.next() % 3) as usize;
+        for _ in 0..n {
+            let link = (rng.next() % links as u64) as usize;
+            out.push(Cut {
+                at_s: t,
+                for_s: rng.uniform(0.2, 5.0).min(span_s - t),
+                fault: Fault::Link(link),
+            });
+        }
+    }
+    let at_s = rng.uniform(span_s / 3.0, 2.0 * span_s / 3.0);
+    out.push(Cut {
+        at_s,
+        for_s: rng.uniform(0.2, 5.0),
+        fault: Fault::RouterRestart,
+    });
+    out.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+    out
+}
+
+/// The deployment of the chaos tests, every link through its own [`Link`]: a router, a
+/// solver node (`run`, publishing its results with a cache), a recorder (`record
+/// --exit-on-eos`) and one real-time `replay` per recording.
+struct Deployment {
+    router_ep: String,
+    router: Child,
+    links: Vec<Link>,
+    recorder: Child,
+    recorder_err: mpsc::Receiver<String>,
+    solver: Child,
+    solver_err: mpsc::Receiver<String>,
+    replays: Vec<(Child, mpsc::Receiver<String>)>,
+}
+
+impl Deployment {
+    /// Starts everything and returns once every stream's first results have passed the
+    /// router (so the recorder and the solver node heard each stream from its start).
+    fn start(dir: &Path, inputs: &[PathBuf], extra_sinks: &str) -> Self {
+        let router_port = free_port();
+        let router_ep = endpoint(router_port);
+        let (router, _router_err) = start_router(dir, &router_ep);
+        // Links 0..n: the chairs'; n: the solver node's; n + 1: the recorder's.
+        let links: Vec<Link> = (0..inputs.len() + 2)
+            .map(|_| Link::to(router_port))
+            .collect();
+        let n = inputs.len();
+        let (recorder, recorder_err) = spawn(
+            &[
+                "record",
+                "--connect",
+                &links[n + 1].endpoint(),
+                "--mode",
+                "client",
+                "--out",
+                "recorded",
+                "--exit-on-eos",
+            ],
+            dir,
+        );
+        wait_line(&recorder_err, "ready");
+        let pipe = dir.join("solver.toml");
+        std::fs::write(
+            &pipe,
+            format!(
+                "exit_on_eos = true\nexpect_streams = {n}\n[source]\nkind = \"live\"\n[zenoh]\n\
+                 mode = \"client\"\nlisten = []\n[sinks]\nparquet_dir = \"solved\"\n\
+                 zenoh_results = true\n{extra_sinks}\n"
+            ),
+        )
+        .unwrap();
+        let (solver, solver_err) = spawn(
+            &[
+                "run",
+                pipe.to_str().unwrap(),
+                "--connect",
+                &links[n].endpoint(),
+            ],
+            dir,
+        );
+        wait_line(&solver_err, "ready");
+        // The test's own watch on the router (not through any link).
+        let watch = client(&router_ep);
+        let responses = watch
+            .declare_subscriber("wheelvib/chaos/*/response")
+            .wait()
+            .unwrap();
+        let replays = inputs
+            .iter()
+            .enumerate()
+            .map(|(i, input)| {
+                spawn(
+                    &[
+                        "replay",
+                        input.to_str().unwrap(),
+                        "--trial",
+                        "chaos",
+                        "--chair",
+                        &format!("c{i}"),
+                        "--connect",
+                        &links[i].endpoint(),
+                        "--speed",
+                        "1",
+                    ],
+                    dir,
+                )
+            })
+            .collect();
+        let mut seen = std::collections::BTreeSet::new();
+        while seen.len() < n {
+            let s = responses
+                .recv_timeout(Duration::from_secs(300))
+                .unwrap()
+                .expect("every stream's first results within 300 s");
+            seen.insert(s.key_expr().as_str().to_string());
+        }
+        Self {
+            router_ep,
+            router,
+            links,
+            recorder,
+            recorder_err,
+            solver,
+            solver_err,
+            replays,
+        }
+    }
+
+    /// Carries out `schedule` in real time from now. Waiting for the next event is the
+    /// stimulus's own clock, not a synchronisation: what is asserted does not depend on it.
+    fn inflict(&mut self, dir: &Path, schedule: &[Cut]) {
+        let start = std::time::Instant::now();
+        // (when, what): cuts and restores in time order.
+        let mut events: Vec<(f64, bool, Fault)> = schedule
+            .iter()
+            .flat_map(|d| [(d.at_s, true, d.fault), (d.at_s + d.for_s, false, d.fault)])
+            .collect();
+        events.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // A link cut by overlapping drops is restored when the last of them ends.
+        let mut cuts = vec![0usize; self.links.len()];
+        for (at_s, begin, fault) in events {
+            let due = start + Duration::from_secs_f64(at_s);
+            if let Some(wait) = due.checked_duration_since(std::time::Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            match (fault, begin) {
+                (Fault::Link(i), true) => {
+                    cuts[i] += 1;
+                    self.links[i].cut();
+                }
+                (Fault::Link(i), false) => {
+                    cuts[i] -= 1;
+                    if cuts[i] == 0 {
+                        self.links[i].restore();
+                    }
+                }
+                (Fault::RouterRestart, true) => {
+                    self.router.kill().unwrap();
+                    self.router.wait().unwrap();
+                }
+                (Fault::RouterRestart, false) => {
+                    let (router, _err) = start_router(dir, &self.router_ep);
+                    self.router = router;
+                }
+            }
+        }
+    }
+
+    /// Waits for every process to end; returns the recorder's exit status and stderr and
+    /// the solver node's stderr.
+    fn finish(self) -> (Option<std::process::ExitStatus>, String, String) {
+        for (i, (child, err)) in self.replays.into_iter().enumerate() {
+            wait_ok(child, &format!("replay c{i}"), err);
+        }
+        let solver_log = wait_ok(self.solver, "solver node", self.solver_err);
+        let (status, log) = recorder_result(self.recorder, self.recorder_err, self.router);
+        drop(self.links);
+        (status, log, solver_log)
+    }
+}
+
+/// `chairs` random ISO 8608 roads of `duration_s` seconds (each its own seed).
+fn chaos_inputs(dir: &Path, chairs: usize, duration_s: &str) -> Vec<PathBuf> {
+    (0..chairs)
+        .map(|i| {
+            let input = dir.join(format!("c{i}.csv"));
+            let o = run(
+                &[
+                    "synth",
+                    "iso8608",
+                    "--class",
+                    "B",
+                    "--seed",
+                    &(100 + i).to_string(),
+                    "--duration-s",
+                    duration_s,
+                    "--out",
+                    input.to_str().unwrap(),
+                ],
+                dir,
+            );
+            assert!(o.status.success(), "{}", stderr(&o));
+            input
+        })
+        .collect()
+}
+
+/// The acceptance test of lossless live results: 8 chairs replaying in real time, a router,
+/// a solver node publishing its results and a recorder, every link through its own
+/// forwarder. For 2 minutes, random drops of 0.2–5 s hit random links (up to three at a
+/// time), and the router is killed and restarted once. At the end, the recorder's response
+/// table of every chair equals `simulate` of its recording bit for bit, and neither the
+/// recorder nor the solver node reports a gap. The schedule is fixed by its seed
+/// (`WHEELVIB_CHAOS_SEED` picks another); what is asserted does not depend on timing.
+#[test]
+fn chaos_on_every_link_loses_nothing_end_to_end() {
+    let _serial = one_at_a_time();
+    let dir = tmp();
+    let chairs = 8;
+    let inputs = chaos_inputs(dir.path(), chairs, "126");
+    let seed = std::env::var("WHEELVIB_CHAOS_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(27);
+    let schedule = chaos_schedule(seed, chairs + 2, 118.0);
+    assert!(schedule.len() >= 40, "a busy schedule: {schedule:#?}");
+    let mut d = Deployment::start(dir.path(), &inputs, "");
+    d.inflict(dir.path(), &schedule);
+    let (status, log, solver_log) = d.finish();
+    let context = format!(
+        "seed {seed}, schedule {schedule:#?}\nrecorder:\n{log}\nsolver node:\n{solver_log}"
+    );
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "recorder: {status:?}\n{context}"
+    );
+    for (i, input) in inputs.iter().enumerate() {
+        let chair = format!("c{i}");
+        let sim = dir.path().join(format!("sim{i}"));
+        simulate_stream(input, &sim, "chaos", &chair, &[]);
+        let expected = read_table(&sim, "response", "chaos", &chair, None);
+        let recorded = read_table(
+            &dir.path().join("recorded"),
+            "response",
+            "chaos",
+            &chair,
+            None,
+        );
+        let solved = read_table(
+            &dir.path().join("solved"),
+            "response",
+            "chaos",
+            &chair,
+            None,
+        );
+        assert_eq!(expected.height(), 126_001);
+        assert_bit_identical(
+            &expected,
+            &solved,
+            &format!("solver node, {chair}; {context}"),
+        );
+        assert_bit_identical(
+            &expected,
+            &recorded,
+            &format!("recorder, {chair}; {context}"),
+        );
+        for (what, out) in [("recorder", "recorded"), ("solver node", "solved")] {
+            let gaps: Vec<_> = alarm_kinds(&dir.path().join(out), "chaos", &chair)
+                .into_iter()
+                .filter(|a| a.0.ends_with("_gap") || a.0 == "stream_incomplete")
+                .collect();
+            assert!(gaps.is_empty(), "{what}, {chair}: {gaps:#?}\n{context}");
+        }
+    }
+    assert!(
+        log.contains("recovered from the solver node's cache"),
+        "{context}"
+    );
+}
+
+/// The same deployment with a solver node keeping only 1 s of results, and one drop of
+/// the recorder's link longer than that: every stream gets exactly one `results_gap`, whose
+/// span is the rows the recorder lacks, the recorder exits 1, and the solver node's own
+/// tables are whole.
+#[test]
+fn chaos_one_drop_beyond_the_results_cache_is_one_gap_per_stream() {
+    let _serial = one_at_a_time();
+    let dir = tmp();
+    let chairs = 8;
+    let inputs = chaos_inputs(dir.path(), chairs, "20");
+    let mut d = Deployment::start(dir.path(), &inputs, "zenoh_results_cache_s = 1");
+    let schedule = [Cut {
+        at_s: 4.0,
+        for_s: 5.0,
+        fault: Fault::Link(chairs + 1),
+    }];
+    d.inflict(dir.path(), &schedule);
+    let (status, log, solver_log) = d.finish();
+    let context = format!("recorder:\n{log}\nsolver node:\n{solver_log}");
+    assert_eq!(status.and_then(|s| s.code()), Some(1), "{context}");
+    for i in 0..chairs {
+        let chair = format!("c{i}");
+        let recorded = read_table(
+            &dir.path().join("recorded"),
+            "response",
+            "chaos",
+            &chair,
+            None,
+        );
+        let solved = read_table(
+            &dir.path().join("solved"),
+            "response",
+            "chaos",
+            &chair,
+            None,
+        );
+        assert_eq!(solved.height(), 20_001, "{context}");
+        let gaps: Vec<_> = alarm_kinds(&dir.path().join("recorded"), "chaos", &chair)
+            .into_iter()
+            .filter(|a| a.0 == "results_gap")
+            .collect();
+        assert_eq!(gaps.len(), 1, "{chair}: {gaps:#?}\n{context}");
+        let missing = solved.height() - recorded.height();
+        assert!(
+            missing > 1000,
+            "{chair}: a 5 s drop loses more than 1 s: {missing}"
+        );
+        // The gap's span (from the last row before it to the first after) is the missing
+        // rows plus one period.
+        let span_s = gaps[0].2;
+        assert!(
+            ((span_s / 1e-3).round() as usize).abs_diff(missing + 1) == 0,
+            "{chair}: gap of {span_s} s for {missing} missing rows\n{context}"
+        );
+    }
+}

@@ -55,6 +55,9 @@ pub const DEFAULT_RECOVERY_WINDOW: Duration = Duration::from_secs(30);
 pub const DEFAULT_QUERY_TIMEOUT: Duration = Duration::from_secs(60);
 /// After a recovery query that brought nothing back, the next is sent this much later.
 pub const RETRY_AFTER: Duration = Duration::from_secs(1);
+/// A publisher counts as reachable while it was heard (a chunk, a heartbeat, a reply)
+/// this recently ([`RecoverySettings::reachable_for`]): three of its default heartbeats.
+pub const DEFAULT_REACHABLE_FOR: Duration = Duration::from_secs(3);
 
 /// A publisher's recovery cache.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,18 +103,31 @@ impl CacheOptions {
 /// How the subscriber recovers missed chunks ([`Recovery`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RecoverySettings {
-    /// How long a hole may stay open while the subscriber waits for the publisher's cache,
-    /// counting only the time the subscriber spends waiting for input: time spent
-    /// processing other data (a busy or back-pressured node) does not count, and every chunk
-    /// that closes part of the hole starts it again. When it runs out, what is still missing
-    /// is declared lost.
+    /// How long a hole may stay open while its publisher is reachable and answering and
+    /// the subscriber waits, idle, for the missing chunks. Only time that meets all of these
+    /// counts (the give-up rule, [`Recovery::tick`]):
+    /// - the subscriber was idle, waiting for input (not busy with other data, not
+    ///   back-pressured);
+    /// - no recovery query of the hole is in flight (its answer may still be queued behind
+    ///   a busy node's backlog);
+    /// - the last query did not fail (time out, or could not be sent);
+    /// - the publisher was heard within [`RecoverySettings::reachable_for`].
+    ///
+    /// Every chunk that closes part of the hole starts it again. When it runs out, what is
+    /// still missing is declared lost. A starved or cut-off subscriber therefore keeps
+    /// asking for as long as it takes; loss is declared at once only on evidence (the cache
+    /// answers from a later number on: it no longer holds the rest).
     pub window: Duration,
     /// How long one recovery query waits for the publisher's answer (zenoh's query
     /// timeout). A query that ends without the missing chunks is sent again.
     pub query_timeout: Duration,
     /// After a query that brought nothing back (no route to the publisher yet, the link
-    /// closed, a timeout), the next one is sent this much later.
+    /// closed, a timeout), or answered without any progress, the next one is sent this
+    /// much later.
     pub retry_after: Duration,
+    /// A publisher heard (a live chunk, a heartbeat, a reply) within this long is
+    /// reachable; only then does a hole's waiting count against the window.
+    pub reachable_for: Duration,
 }
 
 impl RecoverySettings {
@@ -121,6 +137,7 @@ impl RecoverySettings {
             window,
             query_timeout,
             retry_after: RETRY_AFTER,
+            reachable_for: DEFAULT_REACHABLE_FOR,
         }
     }
 }
@@ -153,7 +170,9 @@ pub enum Step<K, S> {
     /// Ask `src`'s cache for its chunks `from..=to` (`<key>/@adv/pub/<zid>/<eid>/**`,
     /// parameters `_sn=from..to`); hand the replies to [`Recovery::reply`] with `attempt`,
     /// then call [`Recovery::query_done`] once the query has ended and every reply was
-    /// handed over.
+    /// handed over. The range runs one past the hole, to the first chunk held behind it
+    /// when there is one: a publisher that still holds that chunk always answers with at
+    /// least one reply, and a first reply later than `from` proves the rest gone.
     Query {
         /// Publisher.
         src: K,
@@ -198,6 +217,8 @@ struct Source<S> {
     last_heartbeat: Option<u32>,
     /// The open hole, if any.
     hole: Option<Hole>,
+    /// When the publisher was last heard (a live chunk, a heartbeat, a reply).
+    last_heard: Instant,
 }
 
 #[derive(Debug)]
@@ -208,6 +229,9 @@ struct Hole {
     attempt: Option<u64>,
     /// No query before this.
     retry_at: Option<Instant>,
+    /// The last query failed (timed out, or could not be sent): the publisher is not
+    /// answering, and waiting does not count.
+    failed: bool,
 }
 
 #[derive(Debug)]
@@ -218,14 +242,25 @@ struct Attempt<K> {
     first_reply: Option<u32>,
 }
 
+/// How a recovery query ended ([`Recovery::query_done`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QueryEnd {
+    /// It ended without an error (with or without replies).
+    Ended,
+    /// It timed out, ended with an error reply, or could not be sent: the publisher did
+    /// not answer, and the time until the next query does not count against the window.
+    Failed,
+}
+
 impl<S> Source<S> {
-    fn new(next: u32) -> Self {
+    fn new(next: u32, now: Instant) -> Self {
         Self {
             next,
             held: BTreeMap::new(),
             sent: None,
             last_heartbeat: None,
             hole: None,
+            last_heard: now,
         }
     }
 
@@ -256,7 +291,10 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
 
     /// Chunk `sn` of `src` arrived on the live path.
     pub fn live(&mut self, src: K, sn: u32, sample: S, now: Instant) -> Vec<Step<K, S>> {
-        self.sources.entry(src).or_insert_with(|| Source::new(sn));
+        self.sources
+            .entry(src)
+            .or_insert_with(|| Source::new(sn, now))
+            .last_heard = now;
         let mut out = Vec::new();
         self.arrive(src, sn, sample, Arrival::Live, now, &mut out);
         out
@@ -271,6 +309,9 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
         };
         a.first_reply = Some(a.first_reply.map_or(sn, |f| f.min(sn)));
         let src = a.src;
+        if let Some(s) = self.sources.get_mut(&src) {
+            s.last_heard = now;
+        }
         self.arrive(src, sn, sample, Arrival::Recovered, now, &mut out);
         out
     }
@@ -289,6 +330,7 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
         };
         let repeated = s.last_heartbeat == Some(sn);
         s.last_heartbeat = Some(sn);
+        s.last_heard = now;
         let sent = if repeated {
             Some(sn)
         } else {
@@ -301,9 +343,9 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
         out
     }
 
-    /// Query `attempt` has ended, and every reply it brought was passed to
-    /// [`Recovery::reply`].
-    pub fn query_done(&mut self, attempt: u64, now: Instant) -> Vec<Step<K, S>> {
+    /// Query `attempt` has ended (`end` says how), and every reply it brought was passed
+    /// to [`Recovery::reply`].
+    pub fn query_done(&mut self, attempt: u64, end: QueryEnd, now: Instant) -> Vec<Step<K, S>> {
         let mut out = Vec::new();
         let Some(a) = self.attempts.remove(&attempt) else {
             return out;
@@ -319,21 +361,24 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
         {
             skip_to(a.src, s, first, &mut out);
         }
+        let progress = s.next != a.from;
         if let Some(h) = s.hole.as_mut()
             && h.attempt == Some(attempt)
         {
             h.attempt = None;
-            h.retry_at = a
-                .first_reply
-                .is_none()
-                .then(|| now + self.settings.retry_after);
+            // A query that brought chunks was answered, even if it then timed out.
+            h.failed = end == QueryEnd::Failed && !progress;
+            // Asked again at once after progress (a partial answer); otherwise after
+            // `retry_after`, so that an answer without progress is not asked for in a loop.
+            h.retry_at = (!progress).then(|| now + self.settings.retry_after);
         }
         self.settle(a.src, now, &mut out);
         out
     }
 
     /// The subscriber waited `idle` for input since the last call: counts it against every
-    /// open hole, declares lost what a hole whose window ran out still misses, and sends
+    /// open hole whose publisher is reachable and answering ([`RecoverySettings::window`]
+    /// says when), declares lost what a hole whose window ran out still misses, and sends
     /// the queries that are due again.
     pub fn tick(&mut self, now: Instant, idle: Duration) -> Vec<Step<K, S>> {
         let mut out = Vec::new();
@@ -351,12 +396,33 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
             let (Some(h), Some(end)) = (s.hole.as_mut(), end) else {
                 continue;
             };
-            h.waited += idle;
+            let reachable =
+                now.saturating_duration_since(s.last_heard) <= self.settings.reachable_for;
+            if reachable && h.attempt.is_none() && !h.failed {
+                h.waited += idle;
+            }
             if h.waited >= self.settings.window {
                 s.hole = None;
                 skip_to(src, s, end.saturating_add(1), &mut out);
             }
             self.settle(src, now, &mut out);
+        }
+        out
+    }
+
+    /// The subscription is closing: every open hole is declared lost as it stands and the
+    /// chunks held behind it are released in order, so that what arrived is handed on
+    /// (a shutdown keeps what was received). Queries in flight are forgotten.
+    pub fn flush(&mut self) -> Vec<Step<K, S>> {
+        let mut out = Vec::new();
+        self.attempts.clear();
+        for (&src, s) in self.sources.iter_mut() {
+            s.hole = None;
+            let last_held = s.held.keys().next_back().copied();
+            let sent = s.sent.filter(|&sent| sent >= s.next);
+            if let Some(end) = last_held.max(sent) {
+                skip_to(src, s, end.wrapping_add(1), &mut out);
+            }
         }
         out
     }
@@ -423,6 +489,7 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
             waited: Duration::ZERO,
             attempt: None,
             retry_at: None,
+            failed: false,
         });
         if s.next != before {
             hole.waited = Duration::ZERO; // progress
@@ -440,11 +507,17 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
                     first_reply: None,
                 },
             );
+            // One past the hole when a chunk is held there (see [`Step::Query`]).
+            let to = if s.held.contains_key(&end.wrapping_add(1)) {
+                end.wrapping_add(1)
+            } else {
+                end
+            };
             out.push(Step::Query {
                 src,
                 attempt,
                 from: s.next,
-                to: end,
+                to,
             });
         }
     }
@@ -567,14 +640,14 @@ mod tests {
         let t = Instant::now();
         r.live(1, 0, 0, t);
         // 1..=3 lost on the live path; 4 and 5 arrive and are held.
-        assert_eq!(show(&r.live(1, 4, 4, t)), ["Q0:1-3"]);
+        assert_eq!(show(&r.live(1, 4, 4, t)), ["Q0:1-4"], "one past the hole");
         assert!(r.live(1, 5, 5, t).is_empty(), "one query at a time");
         assert_eq!(r.open_holes(), 1);
         assert_eq!(show(&r.reply(0, 1, 1, t)), ["1R"]);
         assert_eq!(show(&r.reply(0, 2, 2, t)), ["2R"]);
         assert_eq!(show(&r.reply(0, 3, 3, t)), ["3R", "4", "5"]);
         assert_eq!(r.open_holes(), 0);
-        assert!(r.query_done(0, t).is_empty());
+        assert!(r.query_done(0, QueryEnd::Ended, t).is_empty());
         assert_eq!(show(&r.live(1, 6, 6, t)), ["6"]);
     }
 
@@ -583,9 +656,9 @@ mod tests {
         let mut r = rec();
         let t = Instant::now();
         r.live(1, 0, 0, t);
-        assert_eq!(show(&r.live(1, 3, 3, t)), ["Q0:1-2"]);
-        // No route to the publisher yet (or the link closed, or a timeout): nothing back.
-        assert!(r.query_done(0, t).is_empty());
+        assert_eq!(show(&r.live(1, 3, 3, t)), ["Q0:1-3"]);
+        // No route to the publisher yet (or the link closed): nothing back.
+        assert!(r.query_done(0, QueryEnd::Ended, t).is_empty());
         // Not at once: after `retry_after`.
         assert!(
             r.tick(t + Duration::from_millis(500), Duration::ZERO)
@@ -593,15 +666,20 @@ mod tests {
         );
         assert_eq!(
             show(&r.tick(t + Duration::from_secs(1), Duration::ZERO)),
-            ["Q1:1-2"]
+            ["Q1:1-3"]
         );
-        // A second failure, then an answer: nothing lost.
-        assert!(r.query_done(1, t + Duration::from_secs(2)).is_empty());
+        // A timeout, then an answer: nothing lost.
+        assert!(
+            r.query_done(1, QueryEnd::Failed, t + Duration::from_secs(2))
+                .is_empty()
+        );
         let t3 = t + Duration::from_secs(3);
-        assert_eq!(show(&r.tick(t3, Duration::ZERO)), ["Q2:1-2"]);
+        assert_eq!(show(&r.tick(t3, Duration::ZERO)), ["Q2:1-3"]);
         assert_eq!(show(&r.reply(2, 1, 1, t3)), ["1R"]);
         assert_eq!(show(&r.reply(2, 2, 2, t3)), ["2R", "3"]);
-        assert!(r.query_done(2, t3).is_empty());
+        // The held chunk comes back too, as a duplicate.
+        assert!(r.reply(2, 3, 3, t3).is_empty());
+        assert!(r.query_done(2, QueryEnd::Ended, t3).is_empty());
         // A reply to a query that has ended is dropped.
         assert!(r.reply(0, 9, 9, t3).is_empty());
     }
@@ -611,11 +689,11 @@ mod tests {
         let mut r = rec();
         let t = Instant::now();
         r.live(1, 0, 0, t);
-        assert_eq!(show(&r.live(1, 5, 5, t)), ["Q0:1-4"]);
-        // The query timed out after two replies.
+        assert_eq!(show(&r.live(1, 5, 5, t)), ["Q0:1-5"]);
+        // The query timed out after two replies: still an answer, asked again at once.
         r.reply(0, 1, 1, t);
         r.reply(0, 2, 2, t);
-        assert_eq!(show(&r.query_done(0, t)), ["Q1:3-4"]);
+        assert_eq!(show(&r.query_done(0, QueryEnd::Failed, t)), ["Q1:3-5"]);
         r.reply(1, 3, 3, t);
         assert_eq!(show(&r.reply(1, 4, 4, t)), ["4R", "5"]);
     }
@@ -634,21 +712,111 @@ mod tests {
     }
 
     #[test]
-    fn the_window_runs_out_on_idle_time_and_progress_restarts_it() {
+    fn a_starved_subscriber_keeps_asking_while_its_answer_is_on_the_way() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        r.live(1, 3, 3, t);
+        // The publisher's heartbeats keep coming, but the answer to the query queues
+        // behind a backlog for ten minutes, the subscriber idle meanwhile: not counted.
+        for k in 1..=600 {
+            let now = t + Duration::from_secs(k);
+            r.heartbeat(1, 3, now);
+            assert!(r.tick(now, Duration::from_secs(1)).is_empty());
+        }
+        // The query times out: retried, and the time until then does not count either.
+        let t1 = t + Duration::from_secs(600);
+        assert!(r.query_done(0, QueryEnd::Failed, t1).is_empty());
+        assert!(r.tick(t1, Duration::from_secs(100)).is_empty());
+        let t2 = t1 + Duration::from_secs(1);
+        assert_eq!(show(&r.tick(t2, Duration::ZERO)), ["Q1:1-3"]);
+        assert_eq!(show(&r.reply(1, 1, 1, t2)), ["1R"]);
+        assert_eq!(show(&r.reply(1, 2, 2, t2)), ["2R", "3"]);
+        assert_eq!(r.open_holes(), 0);
+    }
+
+    #[test]
+    fn an_unreachable_publisher_is_waited_for_and_a_reachable_one_gives_up() {
         let mut r = rec();
         let t = Instant::now();
         r.live(1, 0, 0, t);
         r.live(1, 4, 4, t);
-        r.tick(t, Duration::from_secs(20));
-        // A recovered chunk is progress: the window starts again.
-        assert_eq!(show(&r.reply(0, 1, 1, t)), ["1R"]);
-        assert!(r.tick(t, Duration::from_secs(20)).is_empty());
-        // 30 s idle without progress: 2 and 3 are lost, 4 goes on.
-        assert_eq!(show(&r.tick(t, Duration::from_secs(10))), ["L2", "4"]);
+        // Queries end with nothing (no route): waiting counts only while it is heard.
+        assert!(r.query_done(0, QueryEnd::Ended, t).is_empty());
+        let t1 = t + Duration::from_secs(2);
+        // Heard 2 s ago: 20 s count; the retry is due.
+        assert_eq!(show(&r.tick(t1, Duration::from_secs(20))), ["Q1:1-4"]);
+        assert!(r.query_done(1, QueryEnd::Ended, t1).is_empty());
+        // Silent for an hour: nothing counts, nothing is lost.
+        let mut attempt = 1;
+        for k in 1..=3600 {
+            let now = t1 + Duration::from_secs(k);
+            for step in r.tick(now, Duration::from_secs(1)) {
+                match step {
+                    Step::Query { attempt: a, .. } => {
+                        attempt = a;
+                        assert!(r.query_done(a, QueryEnd::Ended, now).is_empty());
+                    }
+                    other => panic!("nothing but queries while unreachable: {other:?}"),
+                }
+            }
+        }
+        assert_eq!(r.open_holes(), 1);
+        assert!(attempt > 1000, "asked again every second: {attempt}");
+        // Heard again (a heartbeat), still answering with nothing: 10 more seconds of
+        // waiting fill the 30 s window, and 1..=3 are lost.
+        let back = t1 + Duration::from_secs(3601);
+        for step in r.heartbeat(1, 4, back) {
+            if let Step::Query { attempt: a, .. } = step {
+                assert!(r.query_done(a, QueryEnd::Ended, back).is_empty());
+            }
+        }
+        let steps = r.tick(back, Duration::from_secs(10));
+        assert_eq!(show(&steps), ["L3", "4"]);
         assert_eq!(r.open_holes(), 0);
-        // Their late replies are dropped as duplicates.
-        assert!(r.reply(0, 2, 2, t).is_empty());
-        assert!(r.query_done(0, t).is_empty());
+    }
+
+    #[test]
+    fn the_window_runs_out_on_answered_idle_time_and_progress_restarts_it() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        r.live(1, 4, 4, t);
+        assert!(r.query_done(0, QueryEnd::Ended, t).is_empty());
+        let t1 = t + Duration::from_millis(500);
+        assert!(r.tick(t1, Duration::from_secs(20)).is_empty());
+        let t2 = t + Duration::from_secs(1);
+        assert_eq!(show(&r.tick(t2, Duration::ZERO)), ["Q1:1-4"]);
+        // A recovered chunk is progress: the window starts again, asked again at once.
+        assert_eq!(show(&r.reply(1, 1, 1, t2)), ["1R"]);
+        assert_eq!(show(&r.query_done(1, QueryEnd::Ended, t2)), ["Q2:2-4"]);
+        assert!(r.query_done(2, QueryEnd::Ended, t2).is_empty());
+        assert!(r.tick(t2, Duration::from_secs(20)).is_empty());
+        // 30 s answered idle time without progress: 2 and 3 are lost, 4 goes on.
+        assert_eq!(
+            show(&r.tick(t2 + Duration::from_millis(100), Duration::from_secs(10))),
+            ["L2", "4"]
+        );
+        assert_eq!(r.open_holes(), 0);
+        // Late replies are dropped as duplicates.
+        assert!(r.reply(2, 2, 2, t2).is_empty());
+    }
+
+    #[test]
+    fn flush_hands_on_what_is_held_and_reports_the_holes() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        r.live(1, 3, 3, t);
+        r.live(1, 4, 4, t);
+        r.live(2, 0, 100, t);
+        r.heartbeat(2, 3, t);
+        let mut steps = show(&r.flush());
+        steps.sort();
+        // Publisher 1: 1..=2 lost, 3 and 4 released; publisher 2: 1..=2 lost (announced).
+        assert_eq!(steps, ["3", "4", "L2", "L2"]);
+        assert_eq!(r.open_holes(), 0);
+        assert!(r.flush().is_empty());
     }
 
     #[test]
@@ -656,13 +824,13 @@ mod tests {
         let mut r = rec();
         let t = Instant::now();
         r.live(1, 0, 0, t);
-        assert_eq!(show(&r.live(1, 10, 10, t)), ["Q0:1-9"]);
+        assert_eq!(show(&r.live(1, 10, 10, t)), ["Q0:1-10"]);
         // The cache holds 6.. only.
         for sn in 6..10 {
             assert!(r.reply(0, sn, sn, t).is_empty());
         }
         assert_eq!(
-            show(&r.query_done(0, t)),
+            show(&r.query_done(0, QueryEnd::Ended, t)),
             ["L5", "6R", "7R", "8R", "9R", "10"]
         );
         assert_eq!(r.open_holes(), 0);
@@ -680,7 +848,7 @@ mod tests {
         r.reply(0, 3, 3, t);
         r.reply(0, 4, 4, t);
         assert_eq!(show(&r.reply(0, 5, 5, t)), ["5R"]);
-        assert!(r.query_done(0, t).is_empty());
+        assert!(r.query_done(0, QueryEnd::Ended, t).is_empty());
         assert_eq!(r.open_holes(), 0);
         assert_eq!(show(&r.live(1, 6, 6, t)), ["6"]);
         // A repeated heartbeat makes its own number certain.

@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 use zenoh::session::EntityGlobalId;
 
 use crate::NetError;
-use crate::recovery::{Arrival, Recovery, RecoverySettings, Step};
+use crate::recovery::{Arrival, QueryEnd, Recovery, RecoverySettings, Step};
 
 /// What a [`Receiver`] says after a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,8 +57,10 @@ pub struct SubscribeOptions {
     pub recovery: Option<RecoverySettings>,
 }
 
-/// A running subscription. Dropping it stops it: nothing is handed on after that (samples
-/// still queued are discarded) and the subscribers are undeclared within [`STOP_POLL`].
+/// A running subscription. Dropping it stops it within [`STOP_POLL`]: the samples held
+/// behind an open hole are handed on in order, after the hole is reported lost
+/// ([`Receiver::lost`]), so a shutdown keeps what arrived; samples still queued are
+/// discarded, nothing else is handed on, and the subscribers are undeclared.
 #[derive(Debug)]
 pub struct Subscription {
     stop: Arc<AtomicBool>,
@@ -131,7 +133,7 @@ pub async fn subscribe<R: Receiver>(
             let _subscribers = (subscriber, heartbeats);
             let mut idle = Duration::ZERO;
             let mut last_tick = Instant::now();
-            while !stopped() {
+            'run: while !stopped() {
                 let waiting = Instant::now();
                 let item = item_rx.recv_timeout(STOP_POLL);
                 idle += waiting.elapsed();
@@ -160,7 +162,18 @@ pub async fn subscribe<R: Receiver>(
                     idle = Duration::ZERO;
                 }
                 for step in steps {
-                    if stopped() || !state.apply(step) {
+                    if !state.apply(step) {
+                        return; // the receiver's consumer is gone
+                    }
+                    if stopped() {
+                        break 'run;
+                    }
+                }
+            }
+            // Stopped, or the session closed: what is held behind a hole goes on in order.
+            if let Some(r) = state.recovery.as_mut() {
+                for step in r.flush() {
+                    if !state.apply(step) {
                         return;
                     }
                 }
@@ -204,12 +217,12 @@ fn heartbeat_of(s: &zenoh::sample::Sample) -> Option<(EntityGlobalId, u32)> {
 /// that the end never blocks on the (bounded) queue and never overtakes its replies.
 struct Queries {
     item_tx: std::sync::mpsc::SyncSender<Item>,
-    done_tx: std::sync::mpsc::Sender<(u64, u64)>,
-    done_rx: std::sync::mpsc::Receiver<(u64, u64)>,
+    done_tx: std::sync::mpsc::Sender<(u64, u64, QueryEnd)>,
+    done_rx: std::sync::mpsc::Receiver<(u64, u64, QueryEnd)>,
     /// Replies handled, per query.
     handled: HashMap<u64, u64>,
-    /// Queries that ended, with the replies they queued.
-    ended: HashMap<u64, u64>,
+    /// Queries that ended, with the replies they queued and how they ended.
+    ended: HashMap<u64, (u64, QueryEnd)>,
 }
 
 impl Queries {
@@ -243,23 +256,31 @@ impl Queries {
             src.eid()
         );
         let queued = Arc::new(AtomicU64::new(0));
+        let failed = Arc::new(AtomicBool::new(false));
         let (item_tx, wake_tx, done_tx) = (
             self.item_tx.clone(),
             self.item_tx.clone(),
             self.done_tx.clone(),
         );
-        let counter = queued.clone();
+        let (counter, failure) = (queued.clone(), failed.clone());
         self.handled.insert(attempt, 0);
         let handler = zenoh::handlers::CallbackDrop {
-            callback: move |reply: zenoh::query::Reply| {
-                if let Ok(sample) = reply.into_result()
-                    && item_tx.send(Item::Reply(attempt, sample)).is_ok()
-                {
-                    counter.fetch_add(1, Ordering::SeqCst);
+            callback: move |reply: zenoh::query::Reply| match reply.into_result() {
+                Ok(sample) => {
+                    if item_tx.send(Item::Reply(attempt, sample)).is_ok() {
+                        counter.fetch_add(1, Ordering::SeqCst);
+                    }
                 }
+                // Zenoh's timeout arrives as an error reply ("Timeout").
+                Err(_) => failure.store(true, Ordering::SeqCst),
             },
             drop: move || {
-                let _ = done_tx.send((attempt, queued.load(Ordering::SeqCst)));
+                let end = if failed.load(Ordering::SeqCst) {
+                    QueryEnd::Failed
+                } else {
+                    QueryEnd::Ended
+                };
+                let _ = done_tx.send((attempt, queued.load(Ordering::SeqCst), end));
                 let _ = wake_tx.try_send(Item::Wake);
             },
         };
@@ -281,18 +302,19 @@ impl Queries {
         }
     }
 
-    /// The queries that have ended and whose replies have all been handled.
-    fn finished(&mut self) -> Vec<u64> {
-        while let Ok((attempt, queued)) = self.done_rx.try_recv() {
-            self.ended.insert(attempt, queued);
+    /// The queries that have ended and whose replies have all been handled, with how they
+    /// ended.
+    fn finished(&mut self) -> Vec<(u64, QueryEnd)> {
+        while let Ok((attempt, queued, end)) = self.done_rx.try_recv() {
+            self.ended.insert(attempt, (queued, end));
         }
-        let done: Vec<u64> = self
+        let done: Vec<(u64, QueryEnd)> = self
             .ended
             .iter()
-            .filter(|(a, queued)| self.handled.get(a).is_none_or(|h| h >= queued))
-            .map(|(a, _)| *a)
+            .filter(|(a, (queued, _))| self.handled.get(a).is_none_or(|h| h >= queued))
+            .map(|(a, (_, end))| (*a, *end))
             .collect();
-        for a in &done {
+        for (a, _) in &done {
             self.ended.remove(a);
             self.handled.remove(a);
         }
@@ -357,9 +379,9 @@ impl<R: Receiver> State<R> {
 
     fn finished_queries(&mut self, now: Instant) -> Vec<RecoveryStep> {
         let mut out = Vec::new();
-        for attempt in self.queries.finished() {
+        for (attempt, end) in self.queries.finished() {
             if let Some(r) = self.recovery.as_mut() {
-                out.extend(r.query_done(attempt, now));
+                out.extend(r.query_done(attempt, end, now));
             }
         }
         out
@@ -409,8 +431,8 @@ impl<R: Receiver> State<R> {
                     None => false,
                 };
                 if !sent {
-                    // Counts as a query that brought nothing back: tried again later.
-                    let _ = self.queries.done_tx.send((attempt, 0));
+                    // A failed query: tried again later, and not an answer.
+                    let _ = self.queries.done_tx.send((attempt, 0, QueryEnd::Failed));
                 }
                 true
             }

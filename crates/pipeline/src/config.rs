@@ -92,9 +92,10 @@ pub struct SourceConfig {
     pub reorder_chunks: usize,
     /// Live: recover chunks missed while the route was down from the publisher's cache
     /// (publishers with a cache, e.g. `wheelvib replay`), keeping a hole open for at most
-    /// this long (s) while the node waits idle for them (time spent working through other
-    /// data does not count); the chunks behind a hole are held meanwhile. 0 = no recovery
-    /// (holes are gaps).
+    /// this long (s) of waiting while the publisher is reachable and answering (time spent
+    /// working through other data, waiting on a query's answer or cut off from the
+    /// publisher does not count; docs/live-streams.md, the give-up rule); the chunks behind
+    /// a hole are held meanwhile. 0 = no recovery (holes are gaps).
     #[serde(default = "default_recovery_window_s")]
     pub recovery_window_s: f64,
     /// Live: how long one recovery query waits for the publisher's answer (s); a query

@@ -55,6 +55,12 @@ pub struct BenchArgs {
     /// range.
     #[arg(long, default_value_t = 3)]
     pub batch_rounds: usize,
+    /// The pipeline measurement also publishes its results over Zenoh (`[sinks]
+    /// zenoh_results = true`: every stream's response chunks and alarms through a publisher
+    /// with a recovery cache, at the default cache settings), to measure what the
+    /// lossless results path costs.
+    #[arg(long)]
+    pub zenoh_results: bool,
     /// With --tls-ca/--tls-cert/--tls-key, the pipeline measurement runs over mutual TLS
     /// (`tls/127.0.0.1`, the pipeline and every chair presenting that certificate) instead
     /// of plain TCP on loopback, to compare the two (docs/security.md).
@@ -122,7 +128,12 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let pipeline = if a.no_pipeline {
         None
     } else {
-        Some(pipeline_bench(a.streams, a.stream_s, &a.tls)?)
+        Some(pipeline_bench(
+            a.streams,
+            a.stream_s,
+            a.zenoh_results,
+            &a.tls,
+        )?)
     };
     let latency = if a.no_pipeline {
         None
@@ -147,7 +158,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             "pipeline_samples_per_s": pipeline.as_ref().map(|p| p.samples_per_s),
             "pipeline": pipeline.as_ref().map(|p| json!({
                 "streams": p.streams, "samples": p.samples, "seconds": p.seconds,
-                "sinks": ["parquet", "rerun (.rrd)"], "transport": p.transport,
+                "sinks": p.sinks, "transport": p.transport,
             })),
             "batch_samples_per_s": batch.as_ref().map(|b| b.jobs[b.jobs.len() - 1].median()),
             "batch": batch.as_ref().map(|b| json!({
@@ -168,8 +179,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else if let Some(p) = &pipeline {
         println!(
-            "pipeline ({} in, solver, exposure, Parquet + Rerun out; {} streams x {} samples): {:>10.0} samples/s ({:.2} s)",
+            "pipeline ({} in, solver, exposure, {} out; {} streams x {} samples): {:>10.0} samples/s ({:.2} s)",
             p.transport,
+            p.sinks.join(" + "),
             p.streams,
             p.samples / p.streams as u64,
             p.samples_per_s,
@@ -218,11 +230,14 @@ struct PipelineFigures {
     seconds: f64,
     samples_per_s: f64,
     transport: &'static str,
+    /// The sinks, as the figures name them.
+    sinks: Vec<&'static str>,
 }
 
 fn pipeline_bench(
     streams: usize,
     stream_s: f64,
+    zenoh_results: bool,
     tls: &crate::cmd::common::TlsArgs,
 ) -> anyhow::Result<PipelineFigures> {
     let dir = tempfile::tempdir()?;
@@ -261,6 +276,7 @@ fn pipeline_bench(
     p.expect_streams = Some(streams);
     p.sinks.parquet_dir = Some(dir.path().join("parquet"));
     p.sinks.rrd = Some(dir.path().join("bench.rrd"));
+    p.sinks.zenoh_results = zenoh_results;
     let stats = Arc::new(RunStats::default());
     let rt = crate::cmd::common::runtime()?;
     let (ready_tx, ready_rx) = tokio::sync::oneshot::channel::<()>();
@@ -332,6 +348,11 @@ fn pipeline_bench(
         seconds,
         samples_per_s: samples as f64 / seconds,
         transport,
+        sinks: if zenoh_results {
+            vec!["parquet", "rerun (.rrd)", "zenoh results (cached)"]
+        } else {
+            vec!["parquet", "rerun (.rrd)"]
+        },
     })
 }
 

@@ -46,7 +46,9 @@ pub struct RecordArgs {
     #[arg(long)]
     pub exit_on_eos: bool,
     /// How long a hole may stay open while the recorder waits, idle, for a solver node's
-    /// cache to give the missed results back (s); 0 = no recovery (holes are gaps).
+    /// cache to give the missed results back (s), counting only time in which that node is
+    /// reachable and answering (a starved or cut-off recorder keeps asking; what the cache
+    /// no longer holds is lost at once); 0 = no recovery (holes are gaps).
     #[arg(long, default_value_t = wheelvib_net::recovery::DEFAULT_RECOVERY_WINDOW.as_secs_f64())]
     pub recovery_window_s: f64,
     /// Exit 0 even when results were lost (results_gap alarms) or a stream did not end.
