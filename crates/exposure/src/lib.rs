@@ -11,6 +11,10 @@
 //!   factor R (see [`shock`]).
 //! - [`ExposureTracker`]: one stream's meters and alarms, producing the `exposure` and
 //!   `alarms` tables (described in the repository's `docs/outputs.md`).
+//! - [`SegmentMeters`]: the metrics per segment of a record (surface, obstacle, rest), the
+//!   filters run over the whole record and the integration restarted per segment;
+//!   [`AutoSegmenter`]: `rest` / `shock` / `ride` segments found automatically, streaming
+//!   (see [`segment`] and [`segment::detect`] for every definition).
 //!
 //! ```
 //! use wheelvib_exposure::{ExposureMeter, Weighting};
@@ -54,6 +58,7 @@
 //! | Dz factor; mz male / female | 1.07; 0.029 / 0.025 MPa/(m/s²) | ISO 2631-5:2018 Formulae 2, 4 |
 //! | strength line Su = 6.75 − s·age, s male / female; static stress c | 0.052 / 0.039 MPa/yr; 0.25 MPa | ISO 2631-5:2018 Annex C (slope and c chosen to reproduce the worked example R = 1.22, [`shock`]) |
 //! | spinal-dose sampling rates | 200 Hz – 100 kHz | project decision ([`shock`]) |
+//! | automatic segments: rest below 0.1 m/s² (1 s r.m.s.) for 5 s; shock above 5 m/s², padded 0.5 s | see [`SegmentSettings`] | project defaults ([`segment::detect`]) |
 //!
 //! # Not-a-number
 //! The metrics never see NaN silently: the ingest layer refuses non-finite input, and every
@@ -66,6 +71,7 @@ pub mod engine;
 pub mod meter;
 pub mod octave;
 pub mod reference;
+pub mod segment;
 pub mod shock;
 pub mod tracker;
 pub mod triaxial;
@@ -76,6 +82,10 @@ pub use alarm::{
 };
 pub use engine::{AlarmConfig, AlarmEngine};
 pub use meter::{EnergyMeter, ExposureMeter, Flags, window_len};
+pub use segment::{
+    AutoLabel, AutoSegmenter, Segment, SegmentDetector, SegmentError, SegmentMeters, SegmentRow,
+    SegmentSettings,
+};
 pub use shock::{
     InjuryCurve, Occupant, SHOCK_MAX_FS_HZ, SHOCK_MIN_FS_HZ, Sex, SpinalDose, SpinalDoseMeter,
 };
