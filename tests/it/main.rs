@@ -16,5 +16,6 @@ mod pipeline;
 mod python_readers;
 mod reference;
 mod replay_tests;
+mod review;
 mod security;
 mod sink_faults;

@@ -8,6 +8,9 @@
 //!   least-squares trend across days.
 //! - [`diff`]: [`diff_outputs`] compares two output folders table by table and stream by
 //!   stream, within tolerances, for replay tests (`wheelvib diff`, `wheelvib replay-test`).
+//! - [`segments`]: the `segments` table read back and aggregated by label or tag
+//!   (`wheelvib exposure --by`); [`review`]: a results folder gathered into the HTML trial
+//!   review of `wheelvib-html` (`wheelvib report`); [`tables`]: eager per-stream reads.
 //! - [`validate`]: goodness-of-fit of the model's acceleration ratio against a measured
 //!   curve, and a bounded derivative-free fit of chosen parameters to it.
 //!
@@ -26,6 +29,9 @@
 pub mod date;
 pub mod diff;
 pub mod report;
+pub mod review;
+pub mod segments;
+pub mod tables;
 pub mod validate;
 
 use std::path::PathBuf;
@@ -119,6 +125,17 @@ pub enum AnalyticsError {
         /// The built-in names, comma separated.
         known: String,
     },
+    /// `--by` names neither `label` nor a tag of the segments table.
+    #[error("--by {by:?}: no such column in the segments table (group by one of: {known})")]
+    UnknownGroup {
+        /// The column asked for.
+        by: String,
+        /// `label` and the tags present, comma separated.
+        known: String,
+    },
+    /// The review could not be rendered (a value the page cannot show).
+    #[error(transparent)]
+    Html(#[from] wheelvib_html::HtmlError),
     /// A parameter-to-fit specification that cannot be used.
     #[error("fit parameter {spec:?}: {reason}")]
     BadFitParam {
@@ -151,7 +168,9 @@ impl AnalyticsError {
             | AnalyticsError::Exposure(_)
             | AnalyticsError::BadMeasured { .. }
             | AnalyticsError::UnknownReference { .. }
-            | AnalyticsError::BadFitParam { .. } => true,
+            | AnalyticsError::BadFitParam { .. }
+            | AnalyticsError::UnknownGroup { .. } => true,
+            AnalyticsError::Html(e) => e.is_bad_input(),
         }
     }
 }

@@ -41,6 +41,8 @@ enum Command {
     Paper(cmd::paper::PaperArgs),
     /// Long-term exposure analytics over Parquet outputs: daily A(8), VDV, alarms, trends.
     Exposure(cmd::exposure::ExposureArgs),
+    /// The trial review as one self-contained HTML page (metrics, segments, alarms, plots).
+    Report(cmd::report::ReportArgs),
     /// Compare cushion parameter sets on the same recording(s) and rank them.
     Cushions(cmd::cushions::CushionsArgs),
     /// What a recording is, without solving it: CSV dialect, column roles, sampling, gravity
@@ -135,6 +137,7 @@ fn main() -> std::process::ExitCode {
         Command::Model(a) => cmd::model::run(a),
         Command::Paper(a) => cmd::paper::run(a),
         Command::Exposure(a) => cmd::exposure::run(a),
+        Command::Report(a) => cmd::report::run(a),
         Command::Cushions(a) => cmd::cushions::run(a),
         Command::Inspect(a) => cmd::inspect::run(a),
         Command::Validate(a) => cmd::validate::run(a),

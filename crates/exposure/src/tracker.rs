@@ -293,6 +293,18 @@ impl ExposureTracker {
         Ok(tagged.into_iter().map(|(_, _, a)| a).collect())
     }
 
+    /// The weighted samples of the last block pushed, one slice per meter (in the order of
+    /// [`ExposureTracker::meters`]): what each meter accumulated, from filters that run
+    /// over the whole stream. Per-segment metrics ([`crate::segment::SegmentMeters`]) take
+    /// them from here, so a segment's figures come from the same weighted signal.
+    pub fn last_weighted(&self) -> Vec<&[f64]> {
+        self.weighted
+            .iter()
+            .take(self.meters.len())
+            .map(Vec::as_slice)
+            .collect()
+    }
+
     /// The tracker with `meters` as its energy meters, fed by
     /// [`ExposureTracker::push_with_energy`] (their filters run in the same vector lanes as
     /// the locations' meters, which is cheaper than pushing each on its own).

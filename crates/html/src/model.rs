@@ -69,9 +69,10 @@ pub struct Iso5982Fit {
     pub rms_error_pct: f64,
     /// Largest absolute error of the transmissibility (dimensionless ratio).
     pub max_abs_error: f64,
-    /// True when the model's curve stays within the reference's tolerance band over the
-    /// whole band compared.
-    pub within_band: bool,
+    /// Whether the model's curve stays within the reference's tolerance band over the
+    /// whole band compared, for a reference that has one (`None`: not known; the row is
+    /// left out).
+    pub within_band: Option<bool>,
 }
 
 /// One recording (one trial and chair) of the review.
@@ -157,7 +158,8 @@ pub struct AlarmRow {
     pub level: String,
     /// The location it is about (may be empty).
     pub location: String,
-    /// The value that crossed the threshold, in the kind's unit (strain, m/s^1.75, m/s²).
+    /// The value that crossed the threshold, in the kind's unit (strain, m/s^1.75, m/s²);
+    /// NaN for an alarm without one (a gap), shown as a dash.
     pub value: f64,
     /// The alarm's message.
     pub message: String,

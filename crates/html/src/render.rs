@@ -162,7 +162,6 @@ fn check(review: &Review) -> Result<(), HtmlError> {
         for (j, a) in r.alarms.iter().enumerate() {
             let place = || at("alarms", j);
             check_finite(place, "t_s", a.t_s)?;
-            check_finite(place, "value", a.value)?;
         }
         for (j, w) in r.windows.iter().enumerate() {
             let place = || at("windows", j);
@@ -429,16 +428,18 @@ fn parameters(out: &mut String, review: &Review) {
                 ("R²", sig(f.r_squared, 3)),
                 ("r.m.s. error", format!("{} %", sig(f.rms_error_pct, 3))),
                 ("largest absolute error", sig(f.max_abs_error, 3)),
+            ];
+            let band = f.within_band.map(|w| {
                 (
                     "within the reference's band",
-                    if f.within_band { "yes" } else { "no" }.to_owned(),
-                ),
-            ];
-            for (k, v) in rows {
+                    if w { "yes" } else { "no" }.to_owned(),
+                )
+            });
+            for (k, v) in rows.into_iter().chain(band) {
                 out.push_str("<tr><th>");
                 out.push_str(k);
                 out.push_str("</th>");
-                let class = if k.starts_with("within") && !f.within_band {
+                let class = if k.starts_with("within") && f.within_band == Some(false) {
                     "warn"
                 } else {
                     ""
@@ -717,7 +718,11 @@ fn alarm_list(out: &mut String, alarms: &[AlarmRow]) -> fmt::Result {
         cell(out, &a.kind);
         cell(out, &a.level);
         cell(out, &a.location);
-        num(out, &sig(a.value, 3), "");
+        if a.value.is_finite() {
+            num(out, &sig(a.value, 3), "");
+        } else {
+            num(out, "—", "");
+        }
         cell(out, &a.message);
         out.push_str("</tr>");
     }

@@ -179,6 +179,19 @@ pub enum IngestError {
         /// What is wrong.
         message: String,
     },
+    /// An events file (`--events`) that cannot be taken as written, naming the file, the
+    /// row and the column.
+    #[error("{}: {}{}: {message}", path.display(), row.map_or_else(|| "header".to_string(), |r| format!("row {r}")), column.as_ref().map(|c| format!(", column `{c}`")).unwrap_or_default())]
+    Events {
+        /// The events file.
+        path: PathBuf,
+        /// 1-based data row, if the problem is in one.
+        row: Option<u64>,
+        /// Column.
+        column: Option<String>,
+        /// What is wrong.
+        message: String,
+    },
     /// An invalid reading option.
     #[error("invalid {name} {value}: {reason}")]
     BadReadOption {

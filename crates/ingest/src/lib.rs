@@ -11,6 +11,7 @@
 //!   definition of a channel's mean.
 //! - [`live`]: the live excitation subscriber ([`subscribe_excitation`]) and [`replay`],
 //!   built on `wheelvib-net` (sessions, TLS, ordering and recovery).
+//! - [`events`]: events files (`--events`), labelled spans of a recording as segments.
 //! - [`spool`]: a recording validated and encoded once, for [`replay`] ([`Spool`]).
 //! - [`writer`]: writes recordings (the synthetic ones of `wheelvib-synth`, fixtures).
 //! - [`layouts`]: loggers' own layouts written from a known signal (the recording-map
@@ -23,6 +24,7 @@
 
 pub mod accel;
 mod error;
+pub mod events;
 pub mod inspect;
 pub mod layouts;
 #[cfg(feature = "live")]
@@ -41,6 +43,7 @@ pub use accel::{
     SourceTiming, open_accel, open_accel_timed, scan_timing, validate_accel,
 };
 pub use error::IngestError;
+pub use events::{EventClock, EventsFile, RecordSpan, ResolvedEvents, read_events};
 #[cfg(feature = "live")]
 pub use live::{
     IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, replay,

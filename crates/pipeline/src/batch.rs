@@ -55,6 +55,12 @@ pub struct RunSettings {
     /// so the settings of a run without one are what they were before maps existed).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub map: Option<String>,
+    /// An events file: `blake3:<hex>` of its bytes (absent without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub events: Option<String>,
+    /// `[segments]` (absent when no automatic segment is asked for).
+    #[serde(skip_serializing_if = "crate::config::SegmentsSection::is_off")]
+    pub segments: crate::config::SegmentsSection,
     /// The recording's start.
     pub start_utc: Option<String>,
     /// `[solver]`.
@@ -74,6 +80,8 @@ impl RunSettings {
             rest_s: p.source.rest_s,
             resample_hz: p.source.resample_hz,
             map: None,
+            events: None,
+            segments: p.segments.clone(),
             start_utc: start_utc.map(str::to_string),
             solver: p.solver.clone(),
             exposure: p.exposure.clone(),
@@ -147,22 +155,28 @@ fn expected_selection(opts: &ParquetOptions, table: TableName) -> Vec<(&'static 
 }
 
 /// Why a recording must run (or `None`: its outputs are complete and current):
-/// [`NEW`] when none of its selected tables has a part yet.
+/// [`NEW`] when none of its selected tables has a part yet. `segments`: the run gives the
+/// recording segments (without, its `segments` table is not expected).
 pub fn up_to_date(
     out_dir: &Path,
     id: &StreamId,
     opts: &ParquetOptions,
     stamp: &Stamp,
+    segments: bool,
 ) -> Result<Option<String>, PipelineError> {
-    let any = opts
-        .tables
-        .iter()
+    // The `segments` table exists only for a stream with segments.
+    let tables = || {
+        opts.tables
+            .iter()
+            .filter(move |t| segments || *t != TableName::Segments)
+    };
+    let any = tables()
         .map(|t| stream_parts(out_dir, t.as_str(), id).map(|p| !p.is_empty()))
         .collect::<Result<Vec<bool>, _>>()?;
     if !any.contains(&true) {
         return Ok(Some(NEW.into()));
     }
-    for table in opts.tables.iter() {
+    for table in tables() {
         let parts = stream_parts(out_dir, table.as_str(), id)?;
         let Some(last) = parts.last() else {
             return Ok(Some(format!("no {table} table")));
@@ -345,6 +359,7 @@ pub fn run_batch(
     let input = InputOptions {
         resample_hz: p.source.resample_hz,
         map: None,
+        events: None,
     };
     // An .rrd (or a live viewer) is rebuilt by every run: nothing is skipped then.
     let skippable = !settings.force && p.sinks.rrd.is_none() && p.sinks.rerun_connect.is_none();
@@ -381,11 +396,19 @@ pub fn run_batch(
             Ok(m) => m,
             Err(e) => return report(Outcome::Failed(e), None, Vec::new()),
         };
+        let events_path = rec.events.as_deref().or(p.source.events.as_deref());
+        let events = match events_path.map(wheelvib_ingest::read_events).transpose() {
+            Ok(e) => e.map(Arc::new),
+            Err(e) => return report(Outcome::Failed(e.into()), None, Vec::new()),
+        };
         let stamp = (|| {
             let (fingerprint, size) = fingerprint(&rec.path)?;
             let mut settings = RunSettings::of(p, rec.start_utc.as_deref());
             if let Some(m) = map_path {
                 settings.map = Some(inputs::fingerprint(m)?.0);
+            }
+            if let Some(e) = events_path {
+                settings.events = Some(inputs::fingerprint(e)?.0);
             }
             let (run_settings, params_hash) = settings.text_and_hash(&params_toml)?;
             Ok::<_, PipelineError>(Stamp {
@@ -401,7 +424,8 @@ pub fn run_batch(
             Err(e) => return report(Outcome::Failed(e), None, Vec::new()),
         };
         let reason = if skippable {
-            match up_to_date(&out_dir, &rec.id, &parquet, &stamp) {
+            let segments = events_path.is_some() || !p.segments.detect.is_empty();
+            match up_to_date(&out_dir, &rec.id, &parquet, &stamp, segments) {
                 Ok(None) => {
                     progress.bytes_done.fetch_add(bytes, Ordering::Relaxed);
                     return report(Outcome::UpToDate, None, Vec::new());
@@ -433,6 +457,7 @@ pub fn run_batch(
         let opts = StreamOptions {
             input: InputOptions {
                 map,
+                events,
                 ..input.clone()
             },
             validate_first: settings.validate_first,
@@ -473,7 +498,8 @@ pub fn run_batch(
             (Err(e), finished) => Outcome::Failed(crate::simulate::sink_stopped(e, finished)),
             (Ok(_), Err(e)) => Outcome::Failed(e.into()),
             (Ok(done), Ok(sinks)) => {
-                notes = crate::runtime::sink_notes(&sinks);
+                notes = done.notes.clone();
+                notes.extend(crate::runtime::sink_notes(&sinks));
                 Outcome::Done(done)
             }
         };

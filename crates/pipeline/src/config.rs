@@ -39,6 +39,9 @@ pub struct PipelineFile {
     /// Alarm thresholds.
     #[serde(default)]
     pub alarms: AlarmConfig,
+    /// `[segments]`: automatic rest/shock/ride segments and their thresholds.
+    #[serde(default)]
+    pub segments: SegmentsSection,
     /// Outputs.
     #[serde(default)]
     pub sinks: SinksConfig,
@@ -121,6 +124,118 @@ pub struct SourceConfig {
     /// docs/inputs.md). Relative to the working directory.
     #[serde(default)]
     pub map: Option<PathBuf>,
+    /// An events file (CSV `start_s,end_s,label` or `start_utc,end_utc,label`, other
+    /// columns tags; docs/inputs.md, "Events"): each event is a segment of the recording,
+    /// with rows in the `segments` table. Relative to the pipeline file.
+    #[serde(default)]
+    pub events: Option<PathBuf>,
+}
+
+/// `[segments]`: automatic segmentation of each stream into rests, shocks and rides
+/// (docs/outputs.md, "segments"). Off unless `detect` names a label.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentsSection {
+    /// The automatic segments written: any of `rest`, `shock`, `ride` (the detector tiles
+    /// the record with all three; rows of the others are not written). Empty: none.
+    #[serde(default)]
+    pub detect: Vec<String>,
+    /// A rest: the 1 s running r.m.s. of the weighted seat acceleration stays below this
+    /// (m/s²) ...
+    #[serde(default = "default_rest_rms_m_s2")]
+    pub rest_rms_m_s2: f64,
+    /// ... for at least this long (s).
+    #[serde(default = "default_rest_min_s")]
+    pub rest_min_s: f64,
+    /// A shock: the weighted seat acceleration's magnitude exceeds this (m/s²) ...
+    #[serde(default = "default_shock_peak_m_s2")]
+    pub shock_peak_m_s2: f64,
+    /// ... and its segment reaches this far either side (s).
+    #[serde(default = "default_shock_pad_s")]
+    pub shock_pad_s: f64,
+}
+
+fn default_rest_rms_m_s2() -> f64 {
+    wheelvib_exposure::segment::SegmentSettings::default().rest_rms_m_s2
+}
+fn default_rest_min_s() -> f64 {
+    wheelvib_exposure::segment::SegmentSettings::default().rest_min_s
+}
+fn default_shock_peak_m_s2() -> f64 {
+    wheelvib_exposure::segment::SegmentSettings::default().shock_peak_m_s2
+}
+fn default_shock_pad_s() -> f64 {
+    wheelvib_exposure::segment::SegmentSettings::default().shock_pad_s
+}
+
+impl Default for SegmentsSection {
+    fn default() -> Self {
+        Self {
+            detect: Vec::new(),
+            rest_rms_m_s2: default_rest_rms_m_s2(),
+            rest_min_s: default_rest_min_s(),
+            shock_peak_m_s2: default_shock_peak_m_s2(),
+            shock_pad_s: default_shock_pad_s(),
+        }
+    }
+}
+
+impl SegmentsSection {
+    /// True when no automatic segment is asked for and every threshold is the default
+    /// (the run settings then leave the section out).
+    pub fn is_off(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The detector's thresholds.
+    pub fn settings(&self) -> wheelvib_exposure::segment::SegmentSettings {
+        wheelvib_exposure::segment::SegmentSettings {
+            rest_rms_m_s2: self.rest_rms_m_s2,
+            rest_min_s: self.rest_min_s,
+            shock_peak_m_s2: self.shock_peak_m_s2,
+            shock_pad_s: self.shock_pad_s,
+        }
+    }
+
+    /// The labels of `detect`, or why one is not a label.
+    pub fn labels(&self) -> Result<Vec<wheelvib_exposure::segment::AutoLabel>, String> {
+        use wheelvib_exposure::segment::AutoLabel;
+        let mut out = Vec::new();
+        for d in &self.detect {
+            let label = match d.trim() {
+                "rest" => AutoLabel::Rest,
+                "shock" => AutoLabel::Shock,
+                "ride" => AutoLabel::Ride,
+                other => {
+                    return Err(format!(
+                        "segments.detect: unknown segment kind {other:?} (the kinds are rest, shock, ride)"
+                    ));
+                }
+            };
+            if !out.contains(&label) {
+                out.push(label);
+            }
+        }
+        Ok(out)
+    }
+
+    /// The automatic segmentation asked for (checked by [`PipelineFile::check_settings`]).
+    pub fn auto(
+        &self,
+    ) -> Option<(
+        wheelvib_exposure::segment::SegmentSettings,
+        Vec<wheelvib_exposure::segment::AutoLabel>,
+    )> {
+        let labels = self.labels().ok()?;
+        (!labels.is_empty()).then(|| (self.settings(), labels))
+    }
+
+    fn check(&self) -> Result<(), String> {
+        self.labels()?;
+        self.settings()
+            .check()
+            .map_err(|e| format!("segments: {e}"))
+    }
 }
 
 /// What drives the model (`[source] drive`, `--drive`): `road`, or the name of a mass
@@ -702,6 +817,15 @@ impl PipelineFile {
                     self.exposure.at = e.at;
                     self.exposure.spectra = e.spectra;
                 }
+                "segments" => {
+                    let detect = std::mem::take(&mut self.segments.detect);
+                    self.segments = value
+                        .try_into()
+                        .map_err(|e: toml::de::Error| format!("[segments]: {}", e.message()))?;
+                    if self.segments.detect.is_empty() {
+                        self.segments.detect = detect;
+                    }
+                }
                 "occupant" => {
                     self.occupant =
                         Some(value.try_into().map_err(|e: toml::de::Error| {
@@ -710,7 +834,7 @@ impl PipelineFile {
                 }
                 other => {
                     return Err(format!(
-                        "unknown table [{other}] (a metrics file holds [exposure] and [occupant])"
+                        "unknown table [{other}] (a metrics file holds [exposure], [occupant] and [segments])"
                     ));
                 }
             }
@@ -729,6 +853,9 @@ impl PipelineFile {
             fix(p);
         }
         if let Some(p) = self.model.params.as_mut() {
+            fix(p);
+        }
+        if let Some(p) = self.source.events.as_mut() {
             fix(p);
         }
         if let Some(tls) = self.zenoh.tls.as_mut() {
@@ -760,6 +887,7 @@ impl PipelineFile {
     fn check(&self) -> Result<(), String> {
         let bad = |message: String| message;
         self.exposure.axes()?;
+        self.segments.check()?;
         if let Some(o) = &self.occupant {
             o.resolve()?;
         }

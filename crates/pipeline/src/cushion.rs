@@ -402,6 +402,7 @@ pub fn run_recording(
             spectra: false,
             ..MetricsConfig::default()
         },
+        segments: Default::default(),
     };
     let mut stage = StreamProcessor::new(Arc::new(model.clone()), cfg)?;
     let mut peak_strain: f64 = 0.0;

@@ -122,6 +122,9 @@ pub enum PipelineError {
     /// Exposure metrics could not be set up.
     #[error(transparent)]
     Exposure(#[from] wheelvib_exposure::ExposureError),
+    /// Segments (events, automatic segmentation) could not be set up.
+    #[error(transparent)]
+    Segment(#[from] wheelvib_exposure::segment::SegmentError),
     /// Reading or receiving input failed.
     #[error(transparent)]
     Ingest(#[from] wheelvib_ingest::IngestError),
@@ -317,6 +320,7 @@ impl PipelineError {
             ),
             PipelineError::Ingest(e) => e.is_bad_input(),
             PipelineError::Net(e) => e.is_bad_input(),
+            PipelineError::Segment(e) => e.is_bad_input(),
             PipelineError::Sink(_)
             | PipelineError::SinkStopped { .. }
             | PipelineError::ShutdownTimeout { .. }

@@ -141,6 +141,10 @@ pub fn stage_config(p: &PipelineFile) -> StageConfig {
         alarms: p.alarms,
         drive: DriveConfig::of_source(&p.source),
         metrics: metrics_config(p),
+        segments: crate::stage::SegmentsConfig {
+            events: Vec::new(),
+            auto: p.segments.auto(),
+        },
     }
 }
 
@@ -198,7 +202,17 @@ pub async fn run(
             stats.expected_samples.store(rows, Ordering::Relaxed);
             Some((source, id))
         }
-        SourceKind::Live => None,
+        SourceKind::Live => {
+            // Live: the events apply to every stream, from its first sample; an event past a
+            // stream's end is cut when it ends.
+            if let Some(path) = &p.source.events {
+                let events = wheelvib_ingest::read_events(path)?;
+                stage.segments.events = events
+                    .resolve(wheelvib_ingest::RecordSpan::default())?
+                    .segments;
+            }
+            None
+        }
     };
     // Probe the model and stage settings once, so a bad location fails before any I/O.
     StreamProcessor::new(model.clone(), stage.clone())?;

@@ -21,6 +21,10 @@ pub struct InputOptions {
     pub resample_hz: Option<f64>,
     /// A logger's file: read through this recording map.
     pub map: Option<Arc<wheelvib_ingest::RecordingMap>>,
+    /// An events file (`--events`): its events become segments of the recording (resolved
+    /// against it before anything is written: cut at its ends with a note, refused when
+    /// wholly outside), rows of the `segments` table.
+    pub events: Option<Arc<wheelvib_ingest::EventsFile>>,
 }
 
 /// The lowest sampling rate an acceleration-driven stream is solved at, and why. From it
@@ -186,6 +190,8 @@ pub struct SimulateSummary {
     pub windows: u64,
     /// Alarms raised.
     pub alarms: u64,
+    /// What the run wants the user to know (events cut at the recording's ends).
+    pub notes: Vec<String>,
 }
 
 /// Refuses a recording the model cannot be driven by (before any output exists).
@@ -209,6 +215,7 @@ pub(crate) fn dispatch(
         Output::Exposure(rows) => sink.exposure(id, rows)?,
         Output::RunningExposure(rows) => sink.running_exposure(id, rows)?,
         Output::Spectrum(rows) => sink.spectrum(id, rows)?,
+        Output::Segments(rows) => sink.segments(id, rows)?,
     }
     Ok(())
 }
@@ -327,6 +334,7 @@ pub fn simulate_stream(
     let kind = wheelvib_ingest::detect_with(input, opts.input.map.as_deref())?;
     let mut metadata = opts.metadata.clone();
     type Items = Box<dyn Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>>>;
+    let mut start_unix_ns = None;
     let (items, total, dt_s): (Items, u64, f64) = match stage.drive.for_recording(&kind)? {
         None if opts.validate_first => {
             let summary = wheelvib_ingest::validate(input)?;
@@ -353,12 +361,26 @@ pub fn simulate_stream(
                 offset: known_offsets(&summary),
             };
             metadata.extend(input_quality_metadata(&summary, opts.input.map.as_deref()));
+            start_unix_ns = summary.source.start_unix_ns;
             // Data-quality findings: `input_quality` warnings at the record's start.
             let items = ordered_with_quality(reader, input_quality_alarms(&summary));
             (Box::new(items), summary.rows, summary.dt_s)
         }
     };
-    solve_items(
+    // Events become segments of this recording, before anything is written.
+    let mut notes = Vec::new();
+    if let Some(events) = &opts.input.events {
+        let known = opts.validate_first || total > 0;
+        let span = wheelvib_ingest::RecordSpan {
+            duration_s: known.then_some(total as f64 * dt_s),
+            start_unix_ns,
+        };
+        let resolved = events.resolve(span)?;
+        notes = resolved.notes;
+        stage.segments.events = resolved.segments;
+        metadata.push(("wheelvib.events".into(), events.path.display().to_string()));
+    }
+    let mut done = solve_items(
         items,
         total,
         dt_s,
@@ -370,7 +392,9 @@ pub fn simulate_stream(
         sink,
         id,
         &mut progress,
-    )
+    )?;
+    done.notes = notes;
+    Ok(done)
 }
 
 /// The stream of `items` through the stage into `sink` as stream `id`: begun at the first
@@ -400,6 +424,7 @@ fn solve_items(
             samples: 0,
             windows: 0,
             alarms: 0,
+            notes: Vec::new(),
         },
     };
     let result = (|| -> Result<(), PipelineError> {
@@ -886,7 +911,10 @@ impl Run<'_> {
                 Output::Window(_) => self.done.windows += 1,
                 Output::Alarm(_) => self.done.alarms += 1,
                 Output::Response(c) => self.done.samples += c.len() as u64,
-                Output::Exposure(_) | Output::RunningExposure(_) | Output::Spectrum(_) => {}
+                Output::Exposure(_)
+                | Output::RunningExposure(_)
+                | Output::Spectrum(_)
+                | Output::Segments(_) => {}
             }
             dispatch(&mut *self.sink, self.id, &o)?;
             if let Output::Response(c) = o {
@@ -936,6 +964,7 @@ mod tests {
             alarms: AlarmConfig::default(),
             drive,
             metrics: Default::default(),
+            segments: Default::default(),
         }
     }
 

@@ -18,6 +18,9 @@
 use std::sync::Arc;
 
 use wheelvib_exposure::octave::ThirdOctaveBank;
+use wheelvib_exposure::segment::{
+    AutoLabel, AutoSegmenter, Segment, SegmentMeters, SegmentRow, SegmentSettings,
+};
 use wheelvib_exposure::shock::{InjuryCurve, Occupant, SpinalDoseMeter};
 use wheelvib_exposure::triaxial::{self, Axis, AxisFactors};
 use wheelvib_exposure::{
@@ -55,6 +58,29 @@ pub struct StageConfig {
     pub drive: DriveConfig,
     /// Axis weightings and factors, and the ISO 2631-5 occupant.
     pub metrics: MetricsConfig,
+    /// Segments of the record (events, automatic rest/shock/ride): the `segments` table.
+    pub segments: SegmentsConfig,
+}
+
+/// What the `segments` table holds (docs/outputs.md, "segments"): per segment and
+/// exposure location, the exposure metrics of the samples in it, from the weighting filters
+/// that run over the whole record (only the integration restarts at a segment's start).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SegmentsConfig {
+    /// Labelled spans, seconds from the stream's first sample (an events file, resolved
+    /// against the recording).
+    pub events: Vec<Segment>,
+    /// Automatic segmentation and its thresholds, and the labels written (`rest`, `shock`,
+    /// `ride`: the detector tiles the record with all three; rows of labels not listed are
+    /// not written).
+    pub auto: Option<(SegmentSettings, Vec<AutoLabel>)>,
+}
+
+impl SegmentsConfig {
+    /// True when no segment is asked for.
+    pub fn is_empty(&self) -> bool {
+        self.events.is_empty() && self.auto.is_none()
+    }
 }
 
 /// What the exposure rows compute beyond the vertical ISO 2631-1 metrics
@@ -221,6 +247,9 @@ pub enum Output {
     /// One-third-octave spectra: each window's (after its running exposure), then at
     /// the end of the stream the whole record's (after the exposure rows).
     Spectrum(Vec<wheelvib_exposure::SpectrumRow>),
+    /// Rows of the `segments` table: each segment's rows once the stream has passed its
+    /// end (events in the order of their start, automatic ones as they are decided).
+    Segments(Vec<SegmentRow>),
 }
 
 struct Running {
@@ -251,6 +280,60 @@ struct Running {
     dt_s: f64,
     /// Samples solved so far.
     solved: u64,
+    /// The `segments` table's meters, if any segment is asked for.
+    segments: Option<Segments>,
+}
+
+/// A stream's segment meters: the events' and the automatic segmentation's, fed the
+/// weighted samples of the tracker's vertical meters.
+struct Segments {
+    /// The tracker meters (indices) whose weighted samples feed the segments.
+    meters: Vec<usize>,
+    events: Option<SegmentMeters>,
+    auto: Option<(AutoSegmenter, Vec<AutoLabel>)>,
+}
+
+impl Segments {
+    fn push(
+        &mut self,
+        first: u64,
+        weighted: &[&[f64]],
+        strain: &[f64],
+    ) -> Result<Vec<SegmentRow>, PipelineError> {
+        let w: Vec<&[f64]> = self.meters.iter().map(|&k| weighted[k]).collect();
+        let mut rows = Vec::new();
+        if let Some(m) = self.events.as_mut() {
+            m.push(first, &w)?;
+            if !strain.is_empty() {
+                m.push_peak(first, strain)?;
+            }
+            rows.extend(m.drain_finished());
+        }
+        if let Some((a, labels)) = self.auto.as_mut() {
+            a.push(first, &w)?;
+            if !strain.is_empty() {
+                a.push_peak(first, strain)?;
+            }
+            rows.extend(keep_labels(a.drain_finished(), labels));
+        }
+        Ok(rows)
+    }
+
+    fn finish(self) -> Vec<SegmentRow> {
+        let mut rows = Vec::new();
+        if let Some(m) = self.events {
+            rows.extend(m.finish());
+        }
+        if let Some((a, labels)) = self.auto {
+            rows.extend(keep_labels(a.finish(), &labels));
+        }
+        rows
+    }
+}
+
+fn keep_labels(rows: Vec<SegmentRow>, labels: &[AutoLabel]) -> impl Iterator<Item = SegmentRow> {
+    rows.into_iter()
+        .filter(move |r| labels.iter().any(|l| l.as_str() == r.label))
 }
 
 impl Running {
@@ -533,12 +616,25 @@ impl StreamProcessor {
     /// drive (`road` or the mass) and, for a driven stream, how the offsets were removed
     /// and their values once known.
     pub fn input_metadata(&self) -> Vec<(String, String)> {
-        let Some(d) = &self.driven else {
-            return vec![("wheelvib.drive".into(), "road".into())];
+        let mut meta = match &self.driven {
+            None => vec![("wheelvib.drive".into(), "road".into())],
+            Some(d) => {
+                let mut meta = Self::driven_metadata(d);
+                if let Some(band_hz) = self.band_limit_hz() {
+                    meta.extend(band_limit_metadata(band_hz));
+                }
+                meta
+            }
         };
-        let mut meta = Self::driven_metadata(d);
-        if let Some(band_hz) = self.band_limit_hz() {
-            meta.extend(band_limit_metadata(band_hz));
+        if !self.cfg.segments.is_empty() {
+            // The tag names of the events, in order of first appearance.
+            let mut tags: Vec<&str> = Vec::new();
+            for (name, _) in self.cfg.segments.events.iter().flat_map(|e| &e.tags) {
+                if !tags.contains(&name.as_str()) {
+                    tags.push(name);
+                }
+            }
+            meta.push((wheelvib_sink::SEGMENTS_KEY.into(), tags.join(",")));
         }
         meta
     }
@@ -688,6 +784,14 @@ impl StreamProcessor {
             out.extend(self.release()?);
         }
         out.extend(self.drain(true)?);
+        if let Some(r) = self.running.as_mut()
+            && let Some(seg) = r.segments.take()
+        {
+            let rows = seg.finish();
+            if !rows.is_empty() {
+                out.push(Output::Segments(rows));
+            }
+        }
         if let Some(r) = &self.running {
             let drive = self.driven.as_ref().map(|d| d.drive.as_str());
             out.push(Output::Exposure(r.rows(&self.cfg, drive)));
@@ -839,6 +943,48 @@ impl StreamProcessor {
                 }
             }
         }
+        let segments = if self.cfg.segments.is_empty() {
+            None
+        } else {
+            // The vertical meters (a mass's own acceleration), in the tracker's order.
+            let (meters, names): (Vec<usize>, Vec<&str>) = feed
+                .iter()
+                .zip(tracker.meters())
+                .enumerate()
+                .filter(|(_, (f, _))| matches!(f, Feed::Mass(_)))
+                .map(|(k, (_, m))| (k, m.location()))
+                .unzip();
+            let strain = schema.is_solved(schema.col_strain());
+            let events = if self.cfg.segments.events.is_empty() {
+                None
+            } else {
+                let m = SegmentMeters::new(self.cfg.segments.events.clone(), fs_hz, &names)?;
+                Some(if strain { m.with_peak_channel() } else { m })
+            };
+            let auto = match &self.cfg.segments.auto {
+                None => None,
+                Some((settings, labels)) => {
+                    // Detected on the seat where it is an exposure location, else on the
+                    // first location.
+                    let detect = names
+                        .iter()
+                        .find(|n| **n == "seat")
+                        .or(names.first())
+                        .copied()
+                        .unwrap_or("seat");
+                    let a = AutoSegmenter::new(settings, fs_hz, &names, detect)?;
+                    Some((
+                        if strain { a.with_peak_channel() } else { a },
+                        labels.clone(),
+                    ))
+                }
+            };
+            Some(Segments {
+                meters,
+                events,
+                auto,
+            })
+        };
         let window_rows = wheelvib_solver::window_rows(self.cfg.window_s, dt_s);
         self.running = Some(Running {
             solver,
@@ -855,6 +1001,7 @@ impl StreamProcessor {
             t0_s: self.t_s[0],
             dt_s,
             solved: 0,
+            segments,
         });
         Ok(())
     }
@@ -964,6 +1111,13 @@ impl StreamProcessor {
             let alarms = r
                 .tracker
                 .push_with_energy(chunk.t_s(), &acc, &energy, strain)?;
+            let segment_rows = match r.segments.as_mut() {
+                Some(seg) => {
+                    let first = r.solved - true_t.len() as u64;
+                    seg.push(first, &r.tracker.last_weighted(), strain)?
+                }
+                None => Vec::new(),
+            };
             let mut spectrum = Vec::new();
             let t_window = (true_t[0], true_t[true_t.len() - 1]);
             for c in &mut r.spectra {
@@ -985,6 +1139,9 @@ impl StreamProcessor {
             ));
             if !spectrum.is_empty() {
                 out.push(Output::Spectrum(spectrum));
+            }
+            if !segment_rows.is_empty() {
+                out.push(Output::Segments(segment_rows));
             }
             start = end;
         }

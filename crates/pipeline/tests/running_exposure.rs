@@ -29,6 +29,7 @@ fn one_running_exposure_per_window_matching_the_batch_definitions() {
         },
         drive: wheelvib_pipeline::stage::DriveConfig::Road,
         metrics: Default::default(),
+        segments: Default::default(),
     };
     let id = StreamId::new("t", "0").unwrap();
     let mut mem = MemorySink::new();

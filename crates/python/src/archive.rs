@@ -100,6 +100,7 @@ pub fn simulate_recording<'py>(
         id: StreamId::new(trial, chair).map_err(|e| error::bad(error::chain(&e)))?,
         start_utc,
         map,
+        events: None,
     };
     let batch = BatchSettings {
         pipeline: p,

@@ -172,7 +172,7 @@ impl PySolver {
                         exposure.append(json.call_method1("loads", (text,))?)?;
                     }
                 }
-                Output::RunningExposure(_) | Output::Spectrum(_) => {}
+                Output::RunningExposure(_) | Output::Spectrum(_) | Output::Segments(_) => {}
             }
         }
         let cols = PyDict::new(py);

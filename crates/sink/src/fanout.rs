@@ -1,6 +1,7 @@
 //! One run feeding several sinks, each with its own failure policy.
 
 use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure, SpectrumRow};
+use wheelvib_exposure::segment::SegmentRow;
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -133,6 +134,9 @@ impl Sink for FanOut {
     }
     fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
         self.each("spectrum", |s| s.spectrum(id, rows))
+    }
+    fn segments(&mut self, id: &StreamId, rows: &[SegmentRow]) -> Result<(), SinkError> {
+        self.each("segments", |s| s.segments(id, rows))
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         self.each("end_stream", |s| s.end_stream(id, complete))

@@ -51,6 +51,7 @@ pub mod zenoh_sink;
 use std::sync::Arc;
 
 use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure, SpectrumRow};
+use wheelvib_exposure::segment::SegmentRow;
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -61,6 +62,11 @@ pub use error::{SinkError, error_chain};
 /// Absent at full band. The Parquet sink adds the `exposure` table's `band_limit_hz`
 /// column exactly when it is present.
 pub const BAND_LIMIT_KEY: &str = "wheelvib.band_limit_hz";
+
+/// Stream metadata key of a stream that has segments (events, automatic segmentation):
+/// the names of its tag columns, comma-separated (empty without tags). The Parquet sink
+/// writes the `segments` table exactly for the streams that carry it.
+pub const SEGMENTS_KEY: &str = "wheelvib.segment_tags";
 
 /// Stream metadata key of the human note that goes with [`BAND_LIMIT_KEY`] (weighted
 /// metrics cover 0.4–f2' Hz only: not an ISO 8041-conforming figure).
@@ -162,6 +168,12 @@ pub trait Sink: Send {
         let _ = (id, rows);
         Ok(())
     }
+    /// Rows of the `segments` table: each segment's rows (one per exposure location) once
+    /// the stream has passed its end. Sinks without a use for them need not implement it.
+    fn segments(&mut self, id: &StreamId, rows: &[SegmentRow]) -> Result<(), SinkError> {
+        let _ = (id, rows);
+        Ok(())
+    }
     /// The stream ended; `complete` is false when it was cut short (what arrived is kept).
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError>;
     /// The stream is abandoned (its input turned out bad, or the run was interrupted, and it
@@ -202,6 +214,9 @@ impl<S: Sink + ?Sized> Sink for Box<S> {
     }
     fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
         (**self).spectrum(id, rows)
+    }
+    fn segments(&mut self, id: &StreamId, rows: &[SegmentRow]) -> Result<(), SinkError> {
+        (**self).segments(id, rows)
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         (**self).end_stream(id, complete)

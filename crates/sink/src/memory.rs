@@ -4,6 +4,7 @@ use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use wheelvib_exposure::alarm::{Alarm, ExposureRow, RunningExposure, SpectrumRow};
+use wheelvib_exposure::segment::SegmentRow;
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -29,6 +30,8 @@ pub struct RecordedStream {
     pub running_exposure: Vec<Vec<RunningExposure>>,
     /// Spectrum rows (windows, then the record), in arrival order.
     pub spectra: Vec<SpectrumRow>,
+    /// Segment rows, in arrival order.
+    pub segments: Vec<SegmentRow>,
     /// `Some(complete)` once the stream ended (`Some(false)` also when finished unended).
     pub ended: Option<bool>,
 }
@@ -127,6 +130,7 @@ impl Sink for MemorySink {
                 exposure: Vec::new(),
                 running_exposure: Vec::new(),
                 spectra: Vec::new(),
+                segments: Vec::new(),
                 ended: None,
             },
         );
@@ -153,6 +157,9 @@ impl Sink for MemorySink {
     }
     fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
         self.with_stream(id, |s| s.spectra.extend_from_slice(rows))
+    }
+    fn segments(&mut self, id: &StreamId, rows: &[SegmentRow]) -> Result<(), SinkError> {
+        self.with_stream(id, |s| s.segments.extend_from_slice(rows))
     }
     fn end_stream(&mut self, id: &StreamId, complete: bool) -> Result<(), SinkError> {
         self.with_stream(id, |s| s.ended = Some(complete))

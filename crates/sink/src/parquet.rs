@@ -42,6 +42,7 @@ use std::sync::Arc;
 
 use polars_parquet::write::{CompressionOptions, ZstdLevel};
 use wheelvib_exposure::alarm::{Alarm, ExposureRow, SpectrumRow};
+use wheelvib_exposure::segment::SegmentRow;
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -65,7 +66,9 @@ const SINK: &str = "parquet";
 const GUARD: Guard = Guard(SINK);
 
 /// Table names, in the order they are written.
-pub const TABLES: [&str; 5] = ["response", "windows", "alarms", "exposure", "spectra"];
+pub const TABLES: [&str; 6] = [
+    "response", "windows", "alarms", "exposure", "spectra", "segments",
+];
 
 /// How the Parquet sink batches and rolls files.
 #[derive(Debug, Clone, PartialEq)]
@@ -409,6 +412,10 @@ impl Sink for ParquetSink {
                     col_f64("rms_m_s2"),
                 ],
             )?,
+            segments: match segment_tags(info) {
+                None => None,
+                Some(tags) => mk(TableName::Segments, segment_cols(&tags))?,
+            },
             decimator: decimation.map(|(d, stride)| Decimator::new(stride, d.mode, n_columns)),
             n_links: schema.n_links(),
             n_measured: schema.measured.len(),
@@ -574,6 +581,44 @@ impl Sink for ParquetSink {
         Ok(())
     }
 
+    fn segments(&mut self, id: &StreamId, rows: &[SegmentRow]) -> Result<(), SinkError> {
+        let s = self.stream(id)?;
+        let Some(t) = s.segments.as_mut() else {
+            return Ok(());
+        };
+        let tags: Vec<String> = t.columns[SEGMENT_COLS.len()..]
+            .iter()
+            .map(|(name, _)| name.clone())
+            .collect();
+        for r in rows {
+            t.push_row(|b| {
+                b[0].push_str(&r.label);
+                b[1].push_f64(r.start_s);
+                b[2].push_f64(r.end_s);
+                b[3].push_f64(r.duration_s);
+                b[4].push_str(&r.location);
+                b[5].push_u64(r.sample_count);
+                b[6].push_f64(r.aw_m_s2);
+                b[7].push_f64(r.mtvv_m_s2);
+                b[8].push_f64(r.vdv_m_s1_75);
+                b[9].push_f64(r.crest_factor);
+                b[10].push_f64(r.peak_m_s2);
+                b[11].push_f64(r.energy_m2_s3);
+                b[12].push_opt_f64(r.peak_strain);
+                b[13].push_bool(Some(r.cut_at_end));
+                for (k, name) in tags.iter().enumerate() {
+                    let v = r
+                        .tags
+                        .iter()
+                        .find(|(n, _)| n == name)
+                        .map_or("", |(_, v)| v.as_str());
+                    b[SEGMENT_COLS.len() + k].push_str(v);
+                }
+            })?;
+        }
+        Ok(())
+    }
+
     fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
         let s = self.stream(id)?;
         let Some(t) = s.spectra.as_mut() else {
@@ -690,12 +735,62 @@ impl Drop for ParquetSink {
     }
 }
 
+/// The fixed columns of the `segments` table, before its tag columns.
+const SEGMENT_COLS: [&str; 14] = [
+    "label",
+    "start_s",
+    "end_s",
+    "duration_s",
+    "location",
+    "sample_count",
+    "aw_m_s2",
+    "mtvv_m_s2",
+    "vdv_m_s1_75",
+    "crest_factor",
+    "peak_m_s2",
+    "energy_m2_s3",
+    "peak_strain",
+    "cut_at_end",
+];
+
+/// The columns of the `segments` table with the stream's tag columns (text) after the
+/// fixed ones.
+fn segment_cols(tags: &[String]) -> Vec<(String, Kind)> {
+    let mut cols: Vec<(String, Kind)> = SEGMENT_COLS
+        .iter()
+        .map(|&c| match c {
+            "label" | "location" => col_str(c),
+            "sample_count" => col_u64(c),
+            "peak_strain" => col_opt_f64(c),
+            "cut_at_end" => col_bool(c),
+            _ => col_f64(c),
+        })
+        .collect();
+    cols.extend(tags.iter().map(|t| col_str(t)));
+    cols
+}
+
+/// The tag columns of a stream that has segments ([`crate::SEGMENTS_KEY`] in its
+/// metadata: the tag names, comma-separated), or `None` for a stream without.
+fn segment_tags(info: &StreamInfo) -> Option<Vec<String>> {
+    info.metadata
+        .iter()
+        .find(|(k, _)| k == crate::SEGMENTS_KEY)
+        .map(|(_, v)| {
+            v.split(',')
+                .filter(|t| !t.is_empty())
+                .map(str::to_string)
+                .collect()
+        })
+}
+
 struct StreamFiles {
     response: Option<Table>,
     windows: Option<Table>,
     alarms: Option<Table>,
     exposure: Option<Table>,
     spectra: Option<Table>,
+    segments: Option<Table>,
     /// Decimates the response rows, when the response table is written at a lower rate.
     decimator: Option<Decimator>,
     n_links: usize,
@@ -714,6 +809,7 @@ impl StreamFiles {
             self.alarms.as_mut(),
             self.exposure.as_mut(),
             self.spectra.as_mut(),
+            self.segments.as_mut(),
         ]
         .into_iter()
         .flatten()

@@ -34,6 +34,7 @@
 
 mod blueprint;
 mod dashboard;
+mod field;
 mod file;
 mod series;
 mod side_view;
@@ -50,6 +51,7 @@ use std::time::{Duration, Instant};
 use rerun::{RecordingStream, RecordingStreamBuilder, TextLogLevel};
 use wheelvib_exposure::AlarmConfig;
 use wheelvib_exposure::alarm::{Alarm, AlarmLevel, ExposureRow, RunningExposure, SpectrumRow};
+use wheelvib_exposure::segment::SegmentRow;
 use wheelvib_solver::response::{ResponseChunk, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 
@@ -440,6 +442,7 @@ impl Sink for RerunSink {
 
     fn window(&mut self, id: &StreamId, w: &WindowSummary) -> Result<(), SinkError> {
         let (_, s, opts) = self.parts(id)?;
+        s.field.window(w);
         s.peak_rel.push(w.t_end_s, &w.link_peak_rel_m);
         s.peak_strain
             .push(w.t_end_s, &[w.abdomen_pelvis_peak_strain]);
@@ -455,6 +458,7 @@ impl Sink for RerunSink {
             AlarmLevel::Warning => TextLogLevel::WARN,
             AlarmLevel::Critical => TextLogLevel::ERROR,
         };
+        s.field.alarm();
         // Stream and time lead the line: the log's entity and time columns are narrow.
         let text = format!("{} · {:.2} s · {}", s.paths.label, a.t_s, a.message);
         s.log_text(rec, a.t_s, text, level).map_err(rerr(&target))?;
@@ -475,6 +479,22 @@ impl Sink for RerunSink {
         let target = self.target_name();
         let (rec, s, opts) = self.parts(id)?;
         s.queue_exposure(rec, opts, rows).map_err(rerr(&target))?;
+        if let Some(seat) = rows
+            .iter()
+            .find(|r| r.row.location == "seat")
+            .or(rows.first())
+        {
+            s.field.running(seat.t_s, seat.running_rms_m_s2);
+        }
+        self.viewer_check()
+    }
+
+    /// Segments as bands on the time axis and per-label bars (module `field`).
+    fn segments(&mut self, id: &StreamId, rows: &[SegmentRow]) -> Result<(), SinkError> {
+        let target = self.target_name();
+        let (rec, s, _) = self.parts(id)?;
+        let paths = s.paths.clone();
+        s.field.segments(rec, &paths, rows).map_err(rerr(&target))?;
         self.viewer_check()
     }
 
@@ -522,6 +542,8 @@ impl Sink for RerunSink {
         }
         self.send_pending(id)?;
         let (rec, s, _) = self.parts(id)?;
+        let paths = s.paths.clone();
+        s.field.send(rec, &paths, true).map_err(rerr(&target))?;
         if !complete {
             s.log_text(
                 rec,

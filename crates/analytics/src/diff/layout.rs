@@ -9,7 +9,9 @@ use polars::prelude::*;
 use super::{DiffError, StreamKey, Tolerance};
 
 /// The tables of a wheelvib output, in report order.
-pub const TABLES: [&str; 5] = ["response", "windows", "alarms", "exposure", "spectra"];
+pub const TABLES: [&str; 6] = [
+    "response", "windows", "alarms", "exposure", "spectra", "segments",
+];
 
 /// What a column holds, as far as comparing goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -152,12 +152,13 @@ fn a_folder_equals_itself_and_a_copy() {
     for other in [a.path(), b.path()] {
         let r = diff_outputs(a.path(), other, &opts()).unwrap();
         assert!(r.equal, "{}", r.headline());
-        // Five tables compared; the fixture writes every one but `spectra`.
-        assert_eq!(r.tables.len(), 5);
+        // Six tables compared; the fixture writes every one but `spectra` and `segments`.
+        assert_eq!(r.tables.len(), 6);
         assert!(
             r.tables
                 .iter()
-                .all(|t| t.streams.len() == usize::from(t.table != "spectra"))
+                .all(|t| t.streams.len()
+                    == usize::from(t.table != "spectra" && t.table != "segments"))
         );
         assert!(r.stream_notes.is_empty());
     }

@@ -431,6 +431,7 @@ fn batch_bench(files: usize, secs: f64, rounds: usize) -> anyhow::Result<BatchFi
             id: StreamId::new("bench", &format!("c{k}"))?,
             start_utc: None,
             map: None,
+            events: None,
         });
     }
     let mut p =

@@ -224,6 +224,7 @@ pub fn run(a: CushionsArgs) -> anyhow::Result<()> {
         let input = wheelvib_pipeline::InputOptions {
             resample_hz: a.resample_hz,
             map: map.clone(),
+            events: None,
         };
         let (road, gaps) =
             RoadInput::load_acceleration(path, &base_model, &a.drive, &offset, input)

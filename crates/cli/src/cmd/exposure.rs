@@ -53,10 +53,24 @@ pub struct ExposureArgs {
     /// extension) per chair, with the EU action and limit lines.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+    /// Instead of the daily report, aggregate the `segments` table over every recording and
+    /// day by this column: `label`, or a tag of the events files (`surface`, `speed`, ...).
+    /// Per group and location: segments, recordings, total duration, a_w = sqrt(sum a_w^2 T /
+    /// sum T), VDV = (sum VDV^4)^(1/4), the highest MTVV, crest factor and peak strain
+    /// (--location picks one location; --json and --csv as for the report).
+    #[arg(long, value_name = "COLUMN")]
+    pub by: Option<String>,
+    /// Write every segment with GPS positions as a GeoJSON LineString (RFC 7946: longitude
+    /// first) with its metrics as properties, for QGIS or geojson.io.
+    #[arg(long, value_name = "FILE")]
+    pub geojson: Option<PathBuf>,
 }
 
 /// Runs `wheelvib exposure`.
 pub fn run(a: ExposureArgs) -> anyhow::Result<()> {
+    if a.by.is_some() || a.geojson.is_some() {
+        return segments(&a);
+    }
     let mut opts = ReportOptions {
         location: a.location.clone(),
         ..ReportOptions::default()
@@ -316,4 +330,80 @@ fn plot(r: &ExposureReport, path: &Path) -> anyhow::Result<()> {
     )?;
     eprintln!("charts: {} and {}", path.display(), vdv_path.display());
     Ok(())
+}
+
+/// `--by COLUMN` and `--geojson FILE`: the segments table across recordings.
+fn segments(a: &ExposureArgs) -> anyhow::Result<()> {
+    use wheelvib_analytics::segments::{aggregate, groups_csv, read_segments};
+    if !a.dir.is_dir() {
+        return Err(crate::exit::bad_input(format!(
+            "{} is not a folder",
+            a.dir.display()
+        )));
+    }
+    if let Some(path) = &a.geojson {
+        let opts = wheelvib_analytics::review::ReviewOptions::default();
+        let review = wheelvib_analytics::review::build_review(&a.dir, &opts).map_err(classify)?;
+        let features: Vec<wheelvib_html::RouteSegment> = review
+            .recordings
+            .iter()
+            .flat_map(|r| r.route_segments(&a.location))
+            .filter(|s| !s.lat_lon_deg.is_empty())
+            .collect();
+        let text = wheelvib_html::segments_geojson(&features)
+            .map_err(wheelvib_analytics::AnalyticsError::from)
+            .map_err(classify)?;
+        crate::cmd::report::write_text(path, ".geojson", &text)?;
+        eprintln!(
+            "wrote {}: {} segment(s) with positions at {}",
+            path.display(),
+            features.len(),
+            a.location
+        );
+        if a.by.is_none() {
+            return Ok(());
+        }
+    }
+    let Some(by) = &a.by else { return Ok(()) };
+    let rows = read_segments(&a.dir, |_, _| true).map_err(classify)?;
+    let groups = aggregate(&rows, by, Some(&a.location)).map_err(classify)?;
+    if groups.is_empty() {
+        return Err(crate::exit::bad_input(format!(
+            "no segment rows at location {:?} in {}",
+            a.location,
+            a.dir.display()
+        )));
+    }
+    if a.json {
+        return emit(&(serde_json::to_string_pretty(&groups)? + "\n"));
+    }
+    if a.csv {
+        return emit(&groups_csv(by, &groups));
+    }
+    let mut t = format!(
+        "{:<24} {:>8} {:>10} {:>11} {:>9} {:>13} {:>9} {:>11}\n",
+        by,
+        "segments",
+        "recordings",
+        "duration_s",
+        "aw_m_s2",
+        "vdv_m_s1_75",
+        "mtvv_max",
+        "peak_strain"
+    );
+    for g in &groups {
+        t.push_str(&format!(
+            "{:<24} {:>8} {:>10} {:>11.1} {:>9.3} {:>13.3} {:>9.3} {:>11}\n",
+            g.group,
+            g.segments,
+            g.recordings,
+            g.duration_s,
+            g.aw_m_s2,
+            g.vdv_m_s1_75,
+            g.mtvv_max_m_s2,
+            g.peak_strain
+                .map_or_else(|| "-".to_string(), |s| format!("{s:.4}"))
+        ));
+    }
+    emit(&t)
 }

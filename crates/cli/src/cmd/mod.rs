@@ -30,6 +30,7 @@ pub mod paper;
 pub mod record;
 pub mod replay;
 pub mod replay_test;
+pub mod report;
 pub mod router;
 pub mod run;
 pub mod simulate;

@@ -45,6 +45,12 @@ pub struct RunArgs {
     /// Rerun .rrd output file (overrides the file).
     #[arg(long)]
     pub rrd: Option<PathBuf>,
+    /// An events file (CSV `start_s,end_s,label` or `start_utc,end_utc,label`, other
+    /// columns tags): its events become segments with rows in the `segments` table
+    /// (overrides `[source] events`). A replay pipeline resolves them against its file; a
+    /// live one applies them to every stream from its first sample (docs/inputs.md).
+    #[arg(long, value_name = "FILE")]
+    pub events: Option<PathBuf>,
     /// Stream to a running Rerun viewer (e.g. rerun+http://127.0.0.1:9876/proxy).
     #[arg(long)]
     pub rerun_connect: Option<String>,
@@ -95,6 +101,9 @@ fn load(a: &RunArgs) -> anyhow::Result<PipelineFile> {
     }
     if let Some(r) = &a.rrd {
         p.sinks.rrd = Some(r.clone());
+    }
+    if let Some(e) = &a.events {
+        p.source.events = Some(e.clone());
     }
     if let Some(u) = &a.rerun_connect {
         p.sinks.rerun_connect = Some(u.clone());

@@ -78,6 +78,21 @@ pub struct SimulateArgs {
     /// manifest's `map` column overrides it per recording.
     #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
+    /// An events file (CSV): `start_s,end_s,label` (seconds from the recording's first
+    /// sample, whatever its time column holds) or `start_utc,end_utc,label` (RFC 3339 UTC,
+    /// for a recording with absolute time); other columns are tags (`surface`, `speed`).
+    /// Each event becomes a segment with rows in the `segments` table (its a_w, MTVV, VDV,
+    /// crest factor and peak strain per exposure location). Events past the recording's
+    /// ends are cut with a note; one wholly outside it, or a bad row, exits 2 naming the
+    /// row. A manifest's `events` column overrides it per recording (docs/inputs.md).
+    #[arg(long, value_name = "FILE")]
+    pub events: Option<PathBuf>,
+    /// Automatic segments written to the `segments` table, comma-separated: `rest` (the
+    /// chair still: a low running r.m.s. of the weighted seat acceleration for a while),
+    /// `shock` (a peak above a level, with its surroundings), `ride` (what lies between).
+    /// The thresholds are the `[segments]` keys of a --metrics file (docs/outputs.md).
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    pub segments: Vec<String>,
     /// Several inputs without a manifest: name each stream from its file stem with this
     /// template of `{trial}`, `{chair}` and literal text, e.g. '{trial}_{chair}' (default:
     /// the stem is the trial, the chair is 0).
@@ -215,6 +230,10 @@ fn pipeline(a: &SimulateArgs) -> anyhow::Result<PipelineFile> {
     p.source.rest_s = a.rest_s.map(|(from, to)| [from, to]);
     p.source.resample_hz = a.resample_hz;
     p.source.map = a.map.clone();
+    p.source.events = a.events.clone();
+    if !a.segments.is_empty() {
+        p.segments.detect = a.segments.clone();
+    }
     p.sinks.parquet_dir = Some(a.out.clone());
     p.sinks.rrd = a.rrd.clone();
     p.sinks.rerun_hz = a.rerun_hz;
@@ -280,6 +299,7 @@ fn recordings(a: &SimulateArgs, single: bool) -> anyhow::Result<Vec<Recording>> 
             id,
             start_utc: a.start_utc.clone(),
             map: None,
+            events: None,
         }]);
     }
     for (flag, given) in [
@@ -319,6 +339,7 @@ fn recordings(a: &SimulateArgs, single: bool) -> anyhow::Result<Vec<Recording>> 
                     id,
                     start_utc: None,
                     map: None,
+                    events: None,
                 })
             })
             .collect::<Result<Vec<_>, PipelineError>>()

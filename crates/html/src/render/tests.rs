@@ -120,7 +120,7 @@ fn the_sections_and_plots_are_there() {
         r_squared: 0.95,
         rms_error_pct: 7.0,
         max_abs_error: 0.1,
-        within_band: false,
+        within_band: Some(false),
     });
     let html = render_html(&v).unwrap();
     for needle in [

@@ -162,7 +162,7 @@ pub fn review(n: usize, duration_s: f64) -> Review {
                 r_squared: 0.964,
                 rms_error_pct: 6.3,
                 max_abs_error: 0.12,
-                within_band: true,
+                within_band: Some(true),
             }),
         },
         strain_levels: StrainLevels::default(),

@@ -41,6 +41,8 @@ pub struct Recording {
     pub start_utc: Option<String>,
     /// Its recording map (a manifest's `map` column), if any; else the run's `--map`.
     pub map: Option<PathBuf>,
+    /// Its events file (a manifest's `events` column), if any; else the run's `--events`.
+    pub events: Option<PathBuf>,
 }
 
 fn inputs_error(message: String) -> PipelineError {
@@ -268,12 +270,14 @@ pub struct ManifestRow {
     pub start_utc: Option<String>,
     /// Its recording map, if given (relative paths are relative to the manifest's folder).
     pub map: Option<PathBuf>,
+    /// Its events file, if given (relative paths are relative to the manifest's folder).
+    pub events: Option<PathBuf>,
     /// 1-based data row.
     pub row: u64,
 }
 
 /// Reads a manifest: a CSV with a header row naming `file`, `trial`, `chair` and optionally
-/// `start_utc` and `map` (in any order; other columns are refused). `check_start` vets every
+/// `start_utc`, `map` and `events` (in any order; other columns are refused). `check_start` vets every
 /// non-empty `start_utc` (the caller's date rules). Errors name the manifest, the row and
 /// the column.
 pub fn read_manifest(
@@ -300,7 +304,7 @@ pub fn read_manifest(
         .iter()
         .map(str::to_string)
         .collect();
-    const COLUMNS: [&str; 5] = ["file", "trial", "chair", "start_utc", "map"];
+    const COLUMNS: [&str; 6] = ["file", "trial", "chair", "start_utc", "map", "events"];
     for h in &header {
         if !COLUMNS.contains(&h.as_str()) {
             return Err(bad(
@@ -325,6 +329,7 @@ pub fn read_manifest(
     };
     let s = at("start_utc");
     let m = at("map");
+    let ev = at("events");
     let base = path.parent().unwrap_or_else(|| Path::new("."));
     let mut rows = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
@@ -352,20 +357,27 @@ pub fn read_manifest(
             .map(get)
             .filter(|v| !v.is_empty())
             .map(|v| rel(PathBuf::from(v)));
-        if let Some(mp) = &map
-            && !mp.is_file()
-        {
-            return Err(bad(
-                Some(row),
-                "map",
-                format!("{}: no such file", mp.display()),
-            ));
+        let events = ev
+            .map(get)
+            .filter(|v| !v.is_empty())
+            .map(|v| rel(PathBuf::from(v)));
+        for (column, file) in [("map", &map), ("events", &events)] {
+            if let Some(mp) = file
+                && !mp.is_file()
+            {
+                return Err(bad(
+                    Some(row),
+                    column,
+                    format!("{}: no such file", mp.display()),
+                ));
+            }
         }
         rows.push(ManifestRow {
             path,
             id,
             start_utc,
             map,
+            events,
             row,
         });
     }
@@ -387,6 +399,7 @@ pub fn from_manifest(
         id: r.id,
         start_utc: r.start_utc,
         map: r.map,
+        events: r.events,
     };
     let Some(selected) = selected else {
         return Ok(rows.into_iter().map(to_rec).collect());

@@ -100,6 +100,7 @@ fn stems_name_streams_or_say_why_not() {
             id: name_from_stem(Path::new(p), None).unwrap(),
             start_utc: None,
             map: None,
+            events: None,
         })
         .collect();
     let e = check_unique(&recs).unwrap_err().to_string();

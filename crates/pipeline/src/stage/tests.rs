@@ -14,6 +14,7 @@ fn cfg(drive: DriveConfig, window_s: f64) -> StageConfig {
         alarms: AlarmConfig::default(),
         drive,
         metrics: Default::default(),
+        segments: Default::default(),
     }
 }
 

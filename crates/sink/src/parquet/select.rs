@@ -6,7 +6,7 @@ use std::str::FromStr;
 
 use super::{ParquetCompression, TABLES};
 
-/// One of the five tables.
+/// One of the six tables.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum TableName {
     /// One row per sample (or per decimation bucket).
@@ -19,16 +19,20 @@ pub enum TableName {
     Exposure,
     /// One row per channel, one-third-octave band and window (and per record).
     Spectra,
+    /// One row per segment (events, automatic rest/shock/ride) and exposure location;
+    /// written for the streams that have segments.
+    Segments,
 }
 
 impl TableName {
     /// Every table, in the order they are written ([`TABLES`]).
-    pub const ALL: [TableName; 5] = [
+    pub const ALL: [TableName; 6] = [
         TableName::Response,
         TableName::Windows,
         TableName::Alarms,
         TableName::Exposure,
         TableName::Spectra,
+        TableName::Segments,
     ];
 
     /// The table's folder name.
@@ -55,17 +59,17 @@ impl FromStr for TableName {
 
 /// A set of tables (at least one for a sink to write anything).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct TableSet([bool; 5]);
+pub struct TableSet([bool; 6]);
 
 impl TableSet {
-    /// All five tables (the default).
+    /// All six tables (the default).
     pub const fn all() -> Self {
-        Self([true; 5])
+        Self([true; 6])
     }
 
     /// No table.
     pub const fn none() -> Self {
-        Self([false; 5])
+        Self([false; 6])
     }
 
     /// The set of the given tables.

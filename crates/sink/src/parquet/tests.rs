@@ -308,7 +308,9 @@ fn many_streams_get_separate_files_and_incomplete_streams_are_kept_and_marked() 
     assert_eq!(report.files.len(), 15, "five tables x three streams");
     for (t, c) in ids {
         let id = crate::testutil::sid(t, c);
-        for table in TABLES {
+        // No stream here has segments: no `segments` table.
+        assert!(!ParquetSink::stream_dir(dir.path(), "segments", &id).exists());
+        for table in TABLES.into_iter().filter(|t| *t != "segments") {
             let files = parquet_files(&ParquetSink::stream_dir(dir.path(), table, &id));
             assert_eq!(files.len(), 1, "{table} {id}");
             let m = metadata(&files[0]);
@@ -519,7 +521,7 @@ fn selected_tables_only_and_the_selection_in_the_metadata() {
         assert!(!m.contains_key("wheelvib.response_decimation"));
     }
     assert_eq!(scan(dir.path(), "windows").height(), 3);
-    // The default: all five, response uncompressed, the others zstd level 1.
+    // The default: all six, response uncompressed, the others zstd level 1.
     let dir = tempfile::tempdir().unwrap();
     let mut sink = ParquetSink::new(dir.path(), ParquetOptions::default());
     write_stream(&mut sink, &mut MemorySink::new(), "t", "c", &[10], true);
@@ -528,7 +530,7 @@ fn selected_tables_only_and_the_selection_in_the_metadata() {
         let m = metadata(&f);
         assert_eq!(
             m["wheelvib.tables"],
-            "response,windows,alarms,exposure,spectra"
+            "response,windows,alarms,exposure,spectra,segments"
         );
         let want = if m["wheelvib.table"] == "response" {
             assert_eq!(m["wheelvib.response_decimation"], "none");

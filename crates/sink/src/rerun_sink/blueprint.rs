@@ -15,8 +15,8 @@ use rerun::blueprint::components::{
 use rerun::blueprint::datatypes::{self, TextLogColumnKind};
 use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg, RecordingId};
 use rerun::external::re_sdk_types::blueprint::archetypes::{
-    ContainerBlueprint, PanelBlueprint, PlotLegend, ScalarAxis, TextLogColumns, TimePanelBlueprint,
-    ViewBlueprint, ViewContents, ViewportBlueprint, VisualBounds2D,
+    ContainerBlueprint, PanelBlueprint, PlotLegend, ScalarAxis, TextLogColumns, TimeAxis,
+    TimePanelBlueprint, ViewBlueprint, ViewContents, ViewportBlueprint, VisualBounds2D,
 };
 use rerun::external::re_sdk_types::components::{Name, Visible};
 use rerun::external::re_sdk_types::datatypes::{Bool, Float32, Range2D, Uuid};
@@ -48,6 +48,8 @@ pub(crate) enum ViewKind {
     TextDocument,
     /// Bar charts (`BarChart` entities).
     BarChart,
+    /// A map (`GeoPoints`, `GeoLineStrings`; tiles need network, the data does not).
+    Map,
 }
 
 /// One view: its title, kind and the entities it shows.
@@ -219,6 +221,7 @@ fn log_node(
                 ViewKind::TextLog { .. } => "TextLog",
                 ViewKind::TextDocument => "TextDocument",
                 ViewKind::BarChart => "BarChart",
+                ViewKind::Map => "Map",
             };
             rec.log(
                 path.as_str(),
@@ -236,6 +239,14 @@ fn log_node(
                         None => PlotLegend::new().with_visible(Visible(Bool(false))),
                     };
                     rec.log(format!("{path}/PlotLegend"), &l)?;
+                    // The whole record on the x axis, whenever its data was logged (the
+                    // segments' bands arrive once each segment has ended).
+                    rec.log(
+                        format!("{path}/TimeAxis"),
+                        &TimeAxis::new().with_view_range(rerun::blueprint::components::TimeRange(
+                            rerun::external::re_types_core::datatypes::TimeRange::EVERYTHING,
+                        )),
+                    )?;
                     if let Some(r) = y_range {
                         rec.log(
                             format!("{path}/ScalarAxis"),
@@ -268,7 +279,7 @@ fn log_node(
                         ]),
                     )?;
                 }
-                ViewKind::TextDocument | ViewKind::BarChart => {}
+                ViewKind::TextDocument | ViewKind::BarChart | ViewKind::Map => {}
             }
             Ok((path, id))
         }

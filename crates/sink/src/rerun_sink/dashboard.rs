@@ -110,6 +110,12 @@ pub(crate) struct Paths {
     /// The drive mass of an acceleration-driven stream (`wheelvib.drive`), `None` for a
     /// road-driven one.
     pub drive: Option<String>,
+    /// The stream carries GPS (a map view of its route).
+    pub gps: bool,
+    /// The stream has measured channels or a drive (the per-window comparison view).
+    pub measured: bool,
+    /// The stream has segments (their bands and per-label bars).
+    pub segments: bool,
 }
 
 impl Paths {
@@ -118,6 +124,9 @@ impl Paths {
             base: format!("/{trial}/{chair}"),
             label: format!("{trial}/{chair}"),
             drive: None,
+            gps: false,
+            measured: false,
+            segments: false,
         }
     }
 
@@ -186,14 +195,23 @@ fn overview(p: &Paths, l: &Labels<'_>) -> Node {
         Some(Corner2D::RightTop),
         vec![p.tree("body/acc_m_s2/occupant")],
     );
-    let chair = ts(
-        match &p.drive {
-            None => "Chair: frame, front and rear tire · absolute acceleration (m/s²)".into(),
-            Some(m) => format!("Chair: not solved below the {m} (the drive)"),
-        },
-        Some(Corner2D::RightTop),
-        vec![p.tree("body/acc_m_s2/chair")],
-    );
+    // A driven run solves nothing below its drive: its place shows the drive and the
+    // measured channels per window, beside the model's.
+    let chair = match &p.drive {
+        None => ts(
+            "Chair: frame, front and rear tire · absolute acceleration (m/s²)".into(),
+            Some(Corner2D::RightTop),
+            vec![p.tree("body/acc_m_s2/chair")],
+        ),
+        Some(m) => ts(
+            format!(
+                "Per window: r.m.s. (thin) and peak |a| of the {m} (the drive) and each measured \
+                 channel beside the model's (m/s²)"
+            ),
+            Some(Corner2D::RightTop),
+            vec![p.tree("windows/rms_m_s2"), p.tree("windows/peak_m_s2")],
+        ),
+    };
     let links = ts(
         "Body links · relative displacement, upper minus lower mass (m)".into(),
         Some(Corner2D::RightTop),
@@ -250,14 +268,42 @@ fn overview(p: &Paths, l: &Labels<'_>) -> Node {
         Some(Corner2D::LeftTop),
         vec![p.at("exposure/dz_m_s2"), p.at("levels/dz_m_s2")],
     );
-    Node::vertical(
-        &[1.6, 1.0, 1.0],
-        vec![
-            top,
-            Node::horizontal(&[], vec![occupant, chair, links]),
-            Node::horizontal(&[], vec![rms, vdv, a8, av, dz]),
-        ],
-    )
+    let mut rows = vec![
+        top,
+        Node::horizontal(&[], vec![occupant, chair, links]),
+        Node::horizontal(&[], vec![rms, vdv, a8, av, dz]),
+    ];
+    let mut shares = vec![1.6, 1.0, 1.0];
+    if p.segments || p.gps {
+        let mut field = Vec::new();
+        if p.segments {
+            field.push(ts(
+                "Segments on the time axis · one band per label (seat)".into(),
+                Some(Corner2D::LeftTop),
+                vec![p.tree("segments/spans")],
+            ));
+            field.push(bars(
+                "a_w per segment label, seat (m/s²) · segments combined by energy".into(),
+                vec![p.tree("segments/aw_m_s2")],
+            ));
+            field.push(bars(
+                "VDV per segment label, seat (m/s^1.75) · (Σ VDV⁴)^¼".into(),
+                vec![p.tree("segments/vdv_m_s1_75")],
+            ));
+        }
+        if p.gps {
+            field.push(Node::View(View {
+                name:
+                    "Route · coloured by the seat's running r.m.s. (blue low, red high), alarms red"
+                        .into(),
+                kind: ViewKind::Map,
+                contents: vec![p.tree("route")],
+            }));
+        }
+        rows.push(Node::horizontal(&[], field));
+        shares.push(1.2);
+    }
+    Node::vertical(&shares, rows)
 }
 
 /// The specialist tab: every mass and link, velocities, window peaks, every metric.

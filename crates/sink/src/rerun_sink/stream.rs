@@ -11,6 +11,7 @@ use wheelvib_exposure::shock::{SD_GUIDANCE_MPA, Sex, dz_for_daily_sd_m_s2};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema};
 
 use super::dashboard::{Paths, critical_color, warning_color};
+use super::field::FieldState;
 use super::series::{PeakPick, SeriesGroup, Style};
 use super::{RerunOptions, TIMELINE, dashboard, side_view};
 use crate::StreamInfo;
@@ -47,6 +48,8 @@ pub(super) struct StreamState {
     /// Decimated rows gathered before a send: [`SCALAR_BATCH_ROWS`] into a file, 1 (every
     /// window) to a live viewer, which should not trail by 20 s.
     batch_rows: usize,
+    /// Measured channels per window, segments, the GPS route.
+    pub(super) field: FieldState,
 }
 
 /// Decimated rows per stream gathered before one `send_columns` per entity. Every chunk adds
@@ -92,7 +95,11 @@ impl StreamState {
             .iter()
             .find(|(k, _)| k == "wheelvib.drive")
             .map(|(_, v)| v.as_str());
-        let paths = Paths::new(&info.id.trial, &info.id.chair).driven(drive);
+        let mut paths = Paths::new(&info.id.trial, &info.id.chair).driven(drive);
+        paths.gps = info.schema.gps.len() >= 2;
+        paths.measured = !info.schema.measured.is_empty() || paths.drive.is_some();
+        paths.segments = info.metadata.iter().any(|(k, _)| k == crate::SEGMENTS_KEY);
+        let field = FieldState::new(&info.schema, &paths);
         let a = &opts.alarms;
         let line = |rest: &str, names: Vec<String>, colors: Vec<Color>| {
             SeriesGroup::new(paths.at(rest), names, colors, Style::Line(1.5))
@@ -180,6 +187,7 @@ impl StreamState {
             pending_rows: 0,
             batch_rows: if viewer { 1 } else { SCALAR_BATCH_ROWS },
             paths,
+            field,
         }
     }
 
@@ -200,6 +208,7 @@ impl StreamState {
             .chain(self.levels.iter_mut())
             .chain(std::iter::once(&mut self.dz_levels))
             .chain(self.exposure.iter_mut())
+            .chain(self.field.groups())
     }
 
     pub(super) fn send_pending(
@@ -213,6 +222,7 @@ impl StreamState {
             g.send(rec)?;
         }
         self.pending_rows = 0;
+        self.field.send(rec, &self.paths, false)?;
         let base = self.paths.base.clone();
         if let Some(side) = self.side.as_mut() {
             let f = std::mem::take(&mut side.pending);
@@ -347,6 +357,7 @@ impl StreamState {
         for g in &groups {
             g.log_style(rec)?;
         }
+        self.field.log_styles(rec)?;
         self.response = groups;
         self.strain_ok = has_data(self.strain_col);
         if self.strain_ok {
@@ -476,6 +487,7 @@ impl StreamState {
             self.build_response_groups(chunk, rec)?;
             self.queue_levels(opts, t_all[0]);
         }
+        self.field.chunk(chunk);
         self.last_t_s = t_all[n - 1];
         let pick = |stride: u64| -> Vec<usize> {
             let off = (stride - first % stride) % stride;

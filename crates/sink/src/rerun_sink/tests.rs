@@ -501,7 +501,7 @@ fn measured_channels_share_their_prediction_plot_and_all_nan_series_are_left_out
 }
 
 #[test]
-fn a_driven_streams_chair_view_says_what_is_not_solved() {
+fn a_driven_streams_chair_view_shows_the_drive_and_measured_channels_per_window() {
     let title = |drive: Option<&str>| {
         let mut sink = RerunSink::memory(RerunOptions::default()).unwrap();
         let mut info = measured_info();
@@ -517,12 +517,14 @@ fn a_driven_streams_chair_view_says_what_is_not_solved() {
             ViewBlueprint::descriptor_display_name().component,
         )
         .into_iter()
-        .find(|v| v.starts_with("Chair:"))
+        .find(|v| v.starts_with("Chair:") || v.starts_with("Per window:"))
         .unwrap()
     };
-    assert_eq!(
-        title(Some("seat")),
-        "Chair: not solved below the seat (the drive)"
+    assert!(
+        title(Some("seat"))
+            .starts_with("Per window: r.m.s. (thin) and peak |a| of the seat (the drive)"),
+        "{}",
+        title(Some("seat"))
     );
     for road in [None, Some("road")] {
         assert_eq!(
@@ -530,6 +532,106 @@ fn a_driven_streams_chair_view_says_what_is_not_solved() {
             "Chair: frame, front and rear tire · absolute acceleration (m/s²)"
         );
     }
+}
+
+/// A seat-driven stream with a measured pelvis, GPS and segments: the per-window
+/// comparison, the segment bands and bars, and the route on a map view.
+#[test]
+fn segments_measured_channels_and_a_route_get_their_views() {
+    let schema = (*crate::testutil::schema())
+        .clone()
+        .with_measured(vec!["pelvis".into()])
+        .with_gps(vec!["lat_deg".into(), "lon_deg".into()]);
+    let schema = Arc::new(schema);
+    let mut info = stream_info("t", "0");
+    info.schema = schema.clone();
+    info.metadata.push(("wheelvib.drive".into(), "seat".into()));
+    info.metadata
+        .push((crate::SEGMENTS_KEY.into(), "surface".into()));
+    let mut sink = RerunSink::memory(RerunOptions::default()).unwrap();
+    sink.begin_stream(&info).unwrap();
+    let (lat, lon) = (schema.col_gps(0), schema.col_gps(1));
+    for k in 0..3u64 {
+        let mut c = chunk(&schema, k as usize * 1000, 1000, k);
+        c.columns[lat] = vec![47.0 + 1e-4 * k as f64; 1000];
+        c.columns[lon] = vec![8.5 + 1e-4 * k as f64; 1000];
+        sink.response(&info.id, &c).unwrap();
+        let mut w = window(k);
+        w.t_end_s = (k as f64 + 1.0) - 0.001;
+        w.measured = vec![wheelvib_solver::response::MeasuredWindow {
+            measured_rms_m_s2: 0.3,
+            model_rms_m_s2: 0.32,
+            rms_error: 0.1,
+        }];
+        sink.window(&info.id, &w).unwrap();
+        let rows: Vec<RunningExposure> = exposure_rows()
+            .into_iter()
+            .map(|row| RunningExposure {
+                t_s: w.t_end_s,
+                running_rms_m_s2: 0.1 * (k + 1) as f64,
+                projected_a8_m_s2: 0.2,
+                row,
+            })
+            .collect();
+        sink.running_exposure(&info.id, &rows).unwrap();
+    }
+    sink.alarm(&info.id, &alarm(1.5, AlarmLevel::Warning))
+        .unwrap();
+    let seg = |label: &str, a: f64, b: f64| wheelvib_exposure::segment::SegmentRow {
+        label: label.into(),
+        start_s: a,
+        end_s: b,
+        duration_s: b - a,
+        location: "seat".into(),
+        tags: vec![("surface".into(), "grass".into())],
+        sample_count: ((b - a) * 1000.0) as u64,
+        aw_m_s2: 0.5,
+        mtvv_m_s2: 0.8,
+        vdv_m_s1_75: 1.0,
+        crest_factor: 3.0,
+        peak_m_s2: 1.5,
+        energy_m2_s3: 0.25 * (b - a),
+        peak_strain: Some(0.01),
+        cut_at_end: false,
+    };
+    sink.segments(&info.id, &[seg("ride", 0.0, 1.5), seg("rest", 1.5, 3.0)])
+        .unwrap();
+    sink.end_stream(&info.id, true).unwrap();
+    sink.finish().unwrap();
+    let d = decode(sink.rrd_bytes().unwrap());
+    for e in [
+        "/t/0/windows/rms_m_s2/pelvis",
+        "/t/0/windows/peak_m_s2/pelvis",
+        "/t/0/windows/rms_m_s2/seat",
+        "/t/0/segments/spans/ride/1",
+        "/t/0/segments/spans/rest/1",
+        "/t/0/segments/aw_m_s2/rest",
+        "/t/0/segments/vdv_m_s1_75/ride",
+        "/t/0/route/position",
+        "/t/0/route/path",
+        "/t/0/route/alarms",
+    ] {
+        assert!(
+            d.entities.contains_key(e),
+            "{e} missing: {:?}",
+            d.entities.keys().collect::<Vec<_>>()
+        );
+    }
+    let bp = d.active_blueprint();
+    let views = strings(bp, ViewBlueprint::descriptor_display_name().component);
+    assert!(
+        views
+            .iter()
+            .any(|v| v.starts_with("Segments on the time axis")),
+        "{views:?}"
+    );
+    assert!(
+        views.iter().any(|v| v.starts_with("a_w per segment label")),
+        "{views:?}"
+    );
+    assert!(views.iter().any(|v| v.starts_with("Route")), "{views:?}");
+    let classes = strings(bp, ViewBlueprint::descriptor_class_identifier().component);
+    assert!(classes.iter().any(|c| c == "Map"), "{classes:?}");
 }
 
 #[test]
