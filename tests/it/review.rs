@@ -113,6 +113,25 @@ fn events_tile_a_recording_and_their_energies_add_up() {
         );
         assert!((whole.5 - duration_s).abs() < 1e-9);
     }
+    // Independently: one Wk filter over the whole record's seat acceleration (the response
+    // table), its weighted samples sliced per segment (start_s <= i/fs < end_s).
+    let response = read_table(&out, "response", trial, "0", None);
+    let acc = f64s(&response, "seat_acc_m_s2");
+    let fs_hz = 1000.0;
+    let mut meter =
+        wheelvib_exposure::ExposureMeter::new("seat", wheelvib_exposure::Weighting::Wk, fs_hz)
+            .unwrap();
+    let weighted: Vec<f64> = acc.iter().map(|&a| meter.push_one(a)).collect();
+    for (label, start_s, end_s, _, aw, _) in segment_rows(&out, trial, "seat") {
+        let a = ((start_s * fs_hz).round() as usize).min(weighted.len());
+        let b = ((end_s * fs_hz).round() as usize).min(weighted.len());
+        let y = &weighted[a..b];
+        let want = (y.iter().map(|v| v * v).sum::<f64>() / y.len() as f64).sqrt();
+        assert!(
+            (aw - want).abs() <= 1e-9 * want,
+            "{label}: a_w {aw} against {want} from the whole record's filter"
+        );
+    }
     let df = read_table(&out, "segments", trial, "0", None);
     let surface = strs(&df, "surface");
     let label = strs(&df, "label");
@@ -497,4 +516,67 @@ fn the_report_of_twenty_recordings_renders_in_chromium() {
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!d.join("none.html").exists());
+}
+
+/// A canonical CSV with `lat_deg`/`lon_deg` columns (`synth field --gps`) carries its
+/// positions into the response table and the GeoJSON, and its model outputs are those of
+/// the same record without the GPS columns, bit for bit.
+#[test]
+fn gps_columns_of_a_canonical_file_reach_the_outputs() {
+    let dir = tmp();
+    let d = dir.path();
+    for (file, extra) in [("plain.csv", None), ("gps.csv", Some("--gps"))] {
+        let mut args = vec!["synth", "field", "--duration-s", "12", "--out", file];
+        args.extend(extra);
+        let o = run(&args, d);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    for (file, out) in [("plain.csv", "plain"), ("gps.csv", "gps")] {
+        simulate_ok(
+            &[
+                file,
+                "--drive",
+                "seat",
+                "--out",
+                out,
+                "--trial",
+                "t",
+                "--segments",
+                "ride",
+            ],
+            d,
+        );
+    }
+    let plain = read_table(&d.join("plain"), "response", "t", "0", None);
+    let gps = read_table(&d.join("gps"), "response", "t", "0", None);
+    for col in [
+        "t_s",
+        "seat_acc_m_s2",
+        "pelvis_acc_m_s2",
+        "measured_pelvis_acc_m_s2",
+        "abdomen_pelvis_strain",
+    ] {
+        let (a, b) = (f64s(&plain, col), f64s(&gps, col));
+        assert!(
+            a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()) && a.len() == b.len(),
+            "{col} differs with GPS columns"
+        );
+    }
+    let lat = f64s(&gps, "lat_deg");
+    assert!(
+        lat.iter().all(|v| (52.5..52.6).contains(v)),
+        "positions on every row"
+    );
+    let o = run(&["exposure", "gps", "--geojson", "route.geojson"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let g: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("route.geojson")).unwrap()).unwrap();
+    let coords = g["features"][0]["geometry"]["coordinates"]
+        .as_array()
+        .unwrap();
+    assert!(coords.len() >= 10, "{coords:?}");
+    assert!(
+        (13.37..13.39).contains(&coords[0][0].as_f64().unwrap()),
+        "longitude first"
+    );
 }

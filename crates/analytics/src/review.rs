@@ -13,9 +13,11 @@
 //!   model does not solve it), and, for a recording with a measured channel beside the
 //!   model, the first such channel's measured and model r.m.s. (`<mass>_measured_rms_m_s2`,
 //!   `<mass>_model_rms_m_s2`);
-//! - **route**: the GPS fixes of the `response` table (`lat_deg`, `lon_deg`), one per window
-//!   (the last fix at or before its end), coloured by the window's r.m.s. of the measured
-//!   channel, or of the model's where nothing is measured; none without GPS columns.
+//! - **route**: from the GPS fixes of the `response` table (`lat_deg`, `lon_deg`; rows
+//!   without a fix, or at exactly 0, 0, are not positions), one position per window,
+//!   interpolated at its end between the fixes around it, coloured by the window's r.m.s.
+//!   of the measured channel, or of the model's where nothing is measured; none without GPS
+//!   columns.
 //!
 //! The settings are those of the first recording's run (`wheelvib.run_settings`), the
 //! parameter set is named by its hash, and its ISO 5982 fit is computed from the
@@ -148,24 +150,29 @@ pub fn build_review(dir: &Path, opts: &ReviewOptions) -> Result<Review, Analytic
         .and_then(|t| wheelvib_model::Params::from_toml_str(&t).ok())
         .and_then(|p| iso5982(&p));
     Ok(Review {
-        title: opts.title.clone().unwrap_or_else(|| {
-            dir.file_name().map_or_else(
-                || dir.display().to_string(),
-                |n| n.to_string_lossy().into_owned(),
-            )
-        }),
+        title: opts.title.clone().unwrap_or_else(|| default_title(dir)),
         software_version: opts.software_version.clone(),
         settings,
         parameter_set: ParameterSet {
             name: match hash.strip_prefix("blake3:") {
                 Some(h) => format!("parameters {}", &h[..h.len().min(12)]),
-                None => "parameters (unknown)".into(),
+                None => "the run's parameters (in the outputs' wheelvib.params_toml)".into(),
             },
             iso5982_fit,
         },
         strain_levels: StrainLevels::default(),
         recordings,
     })
+}
+
+/// The folder's name, or its parent's when it is the `parquet` folder of a run.
+fn default_title(dir: &Path) -> String {
+    let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+    match name(dir) {
+        Some(n) if n == "parquet" => dir.parent().and_then(name).unwrap_or(n),
+        Some(n) => n,
+        None => dir.display().to_string(),
+    }
 }
 
 fn metric_rows(df: &DataFrame) -> Vec<MetricRow> {
@@ -303,31 +310,45 @@ fn route_points(
     else {
         return Ok(Vec::new());
     };
-    let mut out = Vec::new();
-    let mut k = 0;
-    let mut last: Option<(f64, f64, f64)> = None;
-    for w in windows {
-        while k < t.len() && t[k] <= w.t_end_s {
-            let fix = lat[k].is_finite()
-                && lon[k].is_finite()
-                && !(lat[k] == 0.0 && lon[k] == 0.0)
-                && lat[k].abs() <= 90.0
-                && lon[k].abs() <= 180.0;
-            if fix {
-                last = Some((t[k], lat[k], lon[k]));
-            }
-            k += 1;
+    // The fixes, each at the time it first appears (the response table holds a fix until
+    // the next one).
+    let mut fixes: Vec<(f64, f64, f64)> = Vec::new();
+    for k in 0..t.len() {
+        let fix = lat[k].is_finite()
+            && lon[k].is_finite()
+            && !(lat[k] == 0.0 && lon[k] == 0.0)
+            && lat[k].abs() <= 90.0
+            && lon[k].abs() <= 180.0;
+        if fix && fixes.last().is_none_or(|f| (f.1, f.2) != (lat[k], lon[k])) {
+            fixes.push((t[k], lat[k], lon[k]));
         }
-        if let Some((t_s, lat_deg, lon_deg)) = last {
-            out.push(RoutePoint {
+    }
+    Ok(windows
+        .iter()
+        .filter_map(|w| {
+            let (t_s, lat_deg, lon_deg) = position_at(&fixes, w.t_end_s)?;
+            Some(RoutePoint {
                 t_s,
                 lat_deg,
                 lon_deg,
                 aw_m_s2: w.measured_rms_m_s2.unwrap_or(w.predicted_rms_m_s2),
-            });
+            })
+        })
+        .collect())
+}
+
+/// The position at `t_s`, interpolated linearly between the fixes around it (held after
+/// the last; none before the first).
+fn position_at(fixes: &[(f64, f64, f64)], t_s: f64) -> Option<(f64, f64, f64)> {
+    let k = fixes.partition_point(|f| f.0 <= t_s);
+    let a = fixes.get(k.checked_sub(1)?)?;
+    Some(match fixes.get(k) {
+        Some(b) if b.0 > a.0 => {
+            let u = (t_s - a.0) / (b.0 - a.0);
+            (t_s, a.1 + u * (b.1 - a.1), a.2 + u * (b.2 - a.2))
         }
-    }
-    Ok(out)
+        _ => (t_s, a.1, a.2),
+    })
 }
 
 /// The first part of a stream's table, if any.
@@ -433,6 +454,16 @@ mod tests {
                 ("alarms.strain_warning".into(), "0.1".into())
             ]
         );
+    }
+
+    #[test]
+    fn positions_are_interpolated_between_fixes() {
+        let fixes = [(1.0, 47.0, 8.0), (3.0, 47.2, 8.4)];
+        assert_eq!(position_at(&fixes, 0.5), None);
+        let (t, lat, lon) = position_at(&fixes, 2.5).unwrap();
+        assert_eq!(t, 2.5);
+        assert!((lat - 47.15).abs() < 1e-12 && (lon - 8.3).abs() < 1e-12);
+        assert_eq!(position_at(&fixes, 9.0), Some((9.0, 47.2, 8.4)));
     }
 
     #[test]

@@ -239,6 +239,7 @@ struct RawCsv {
     encoding: Option<String>,
     header: Option<bool>,
     names: Option<Vec<String>>,
+    trailing_delimiter: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -297,6 +298,78 @@ fn one_byte(path: &Path, key: &str, v: &str) -> Result<u8, IngestError> {
 }
 
 impl RecordingMap {
+    /// The map through which a canonical acceleration CSV (`t_s`, `<mass>_acc_m_s2` /
+    /// `<mass>_acc_g` columns) with GPS columns `lat_deg`, `lon_deg` (and optionally
+    /// `gps_speed_m_s`) is read, so that its positions reach the outputs as a logger's
+    /// `[gps]` do: each vertical channel a one-column sensor on its mass, time in seconds.
+    /// `None` for a file without both GPS columns (or not CSV): it is read as it always was.
+    ///
+    /// # Errors
+    /// [`IngestError::Io`] when the file cannot be read; [`IngestError::Logger`] for a
+    /// three-axis channel (`<mass>_x`, `<mass>_y`) beside GPS columns, which needs a map of
+    /// its own.
+    pub fn for_gps_columns(path: &Path) -> Result<Option<Self>, IngestError> {
+        use std::io::BufRead;
+        if !path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
+        {
+            return Ok(None);
+        }
+        let io = |source| IngestError::Io {
+            path: path.into(),
+            source,
+        };
+        let mut first = String::new();
+        std::io::BufReader::new(std::fs::File::open(path).map_err(io)?)
+            .read_line(&mut first)
+            .map_err(io)?;
+        let header: Vec<String> = first
+            .trim_start_matches('\u{feff}')
+            .trim_end()
+            .split(',')
+            .map(|h| h.trim().to_string())
+            .collect();
+        let has = |c: &str| header.iter().any(|h| h == c);
+        if !(has("lat_deg") && has("lon_deg") && has("t_s")) {
+            return Ok(None);
+        }
+        let mut text = String::from(
+            "[time]\ncolumn = \"t_s\"\nunit = \"s\"\n[csv]\ndelimiter = \",\"\ndecimal = \".\"\n\
+             header = true\nskip_lines = 0\nunits_row = false\ntrailing_delimiter = false\n",
+        );
+        for h in &header {
+            let Some((mass, unit)) = wheelvib_wire::stream::parse_acc_column(h) else {
+                continue;
+            };
+            if mass.ends_with("_x") || mass.ends_with("_y") {
+                return Err(IngestError::Logger {
+                    path: path.into(),
+                    row: None,
+                    line: None,
+                    column: Some(h.clone()),
+                    message: "a file with GPS columns (lat_deg, lon_deg) is read through a \
+                              recording map built from its vertical channels; a three-axis \
+                              sensor's channels need a map of your own (--map, \
+                              docs/inputs.md)"
+                        .into(),
+                });
+            }
+            let unit = match unit {
+                wheelvib_wire::AccelUnit::MetrePerSecond2 => "m/s2",
+                wheelvib_wire::AccelUnit::StandardGravity => "g",
+            };
+            text.push_str(&format!(
+                "[sensors.{mass}]\nmass = \"{mass}\"\ncolumns = [\"{h}\"]\nunit = \"{unit}\"\n"
+            ));
+        }
+        text.push_str("[gps]\nlat = \"lat_deg\"\nlon = \"lon_deg\"\n");
+        if has("gps_speed_m_s") {
+            text.push_str("speed = \"gps_speed_m_s\"\n");
+        }
+        Self::parse(path, &text).map(Some)
+    }
+
     /// Reads and checks a map file.
     pub fn load(path: &Path) -> Result<Self, IngestError> {
         let text = std::fs::read_to_string(path).map_err(|source| IngestError::Io {
@@ -542,7 +615,7 @@ impl RecordingMap {
                 header,
                 units_row: c.units_row,
                 encoding,
-                trailing_delimiter: None,
+                trailing_delimiter: c.trailing_delimiter,
             },
             c.names.clone(),
         ))

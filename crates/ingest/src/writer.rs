@@ -70,8 +70,12 @@ fn write_csv(file: &mut File, cols: &[(&str, &[f64])]) -> std::io::Result<()> {
             if j > 0 {
                 w.write_all(b",")?;
             }
-            // `{:?}` is the shortest representation that round-trips (exponent when tiny).
-            write!(w, "{:?}", v.get(i).copied().unwrap_or(f64::NAN))?;
+            // `{:?}` is the shortest representation that round-trips (exponent when tiny);
+            // NaN is no value: an empty cell (a GPS column between fixes).
+            match v.get(i).copied() {
+                Some(x) if !x.is_nan() => write!(w, "{x:?}")?,
+                _ => {}
+            }
         }
         w.write_all(b"\n")?;
     }

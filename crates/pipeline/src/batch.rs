@@ -392,7 +392,7 @@ pub fn run_batch(
             notes: Vec::new(),
         };
         let map_path = rec.map.as_deref().or(p.source.map.as_deref());
-        let map = match crate::load_map(map_path) {
+        let map = match crate::map_for(map_path, &rec.path) {
             Ok(m) => m,
             Err(e) => return report(Outcome::Failed(e), None, Vec::new()),
         };

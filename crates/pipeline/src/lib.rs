@@ -367,3 +367,18 @@ pub fn load_map(
         .transpose()?
         .map(std::sync::Arc::new))
 }
+
+/// The map `recording` is read through: the one at `path` when given, else, for a
+/// canonical CSV with `lat_deg`/`lon_deg` columns, the map that carries its positions
+/// ([`wheelvib_ingest::RecordingMap::for_gps_columns`]), else none.
+pub fn map_for(
+    path: Option<&std::path::Path>,
+    recording: &std::path::Path,
+) -> Result<Option<std::sync::Arc<wheelvib_ingest::RecordingMap>>, PipelineError> {
+    match load_map(path)? {
+        Some(m) => Ok(Some(m)),
+        None => {
+            Ok(wheelvib_ingest::RecordingMap::for_gps_columns(recording)?.map(std::sync::Arc::new))
+        }
+    }
+}

@@ -16,7 +16,14 @@
 //!    sensor at rest reads +1 g) plus a constant `bias_g` per channel plus white Gaussian
 //!    noise of `noise_g` r.m.s., written to `resolution_g`.
 //!
-//! Columns: `t_s`, `seat_acc_g`, `pelvis_acc_g`.
+//! 5. With `gps`: a synthetic GPS track, `lat_deg` and `lon_deg`, of a receiver giving one
+//!    fix a second (on the first row of each second; the rows between have no value, an
+//!    empty cell, as loggers write it): the chair's path at
+//!    `speed_m_s` along an arc of radius [`GPS_ARC_RADIUS_M`] from [`GPS_START_DEG`]
+//!    (a park in Berlin), heading east and turning north, on a spherical Earth of radius
+//!    6 371 km, written to 1e-7 degrees.
+//!
+//! Columns: `t_s`, `seat_acc_g`, `pelvis_acc_g` (then `lat_deg`, `lon_deg` with `gps`).
 
 use std::f64::consts::PI;
 
@@ -58,6 +65,34 @@ pub struct FieldParams {
     pub resolution_g: f64,
     /// The model that makes the record (the "subject").
     pub params: Params,
+    /// Add the synthetic GPS track (`lat_deg`, `lon_deg`; step 5 of the recipe).
+    pub gps: bool,
+}
+
+/// Where the synthetic GPS track starts, (latitude, longitude) in degrees.
+pub const GPS_START_DEG: (f64, f64) = (52.516_3, 13.377_7);
+/// Radius of the synthetic track's arc (m).
+pub const GPS_ARC_RADIUS_M: f64 = 40.0;
+
+/// `x` rounded to a multiple of `1 / per_unit`.
+fn quantise(x: f64, per_unit: f64) -> f64 {
+    (x * per_unit).round() / per_unit
+}
+
+/// The synthetic track's fix at time `t_s`: the position `speed · floor(t)` metres along
+/// the arc (one fix a second), to 1e-7 degrees.
+fn gps_fix(t_s: f64, speed_m_s: f64) -> (f64, f64) {
+    const EARTH_M: f64 = 6_371_000.0;
+    let s = speed_m_s * t_s.floor().max(0.0);
+    let a = s / GPS_ARC_RADIUS_M;
+    let (east, north) = (
+        GPS_ARC_RADIUS_M * a.sin(),
+        GPS_ARC_RADIUS_M * (1.0 - a.cos()),
+    );
+    let (lat0, lon0) = GPS_START_DEG;
+    let lat = lat0 + (north / EARTH_M).to_degrees();
+    let lon = lon0 + (east / (EARTH_M * lat0.to_radians().cos())).to_degrees();
+    (quantise(lat, 1e7), quantise(lon, 1e7))
 }
 
 impl Default for FieldParams {
@@ -74,6 +109,7 @@ impl Default for FieldParams {
             pelvis_bias_g: -0.008,
             resolution_g: 1e-5,
             params: Params::paper(),
+            gps: false,
         }
     }
 }
@@ -215,7 +251,6 @@ pub fn synthesize_field(p: &FieldParams) -> Result<FieldRecord, SynthError> {
     };
     let mut jitter = StdRng::seed_from_u64(p.seed ^ 0x7177_E55E);
     // x rounded to a multiple of 1 / per_unit, as the nearest double to that decimal.
-    let quantise = |x: f64, per_unit: f64| (x * per_unit).round() / per_unit;
     let per_g = (1.0 / p.resolution_g).round().max(1.0);
     let mut t_s = Vec::with_capacity(rows);
     let mut seat_g = Vec::with_capacity(rows);
@@ -237,13 +272,25 @@ pub fn synthesize_field(p: &FieldParams) -> Result<FieldRecord, SynthError> {
         seat_g.push(reading(at(&seat), p.seat_bias_g, p.noise_g * gauss()));
         pelvis_g.push(reading(at(&pelvis), p.pelvis_bias_g, p.noise_g * gauss()));
     }
-    Ok(FieldRecord {
-        t_s,
-        columns: vec![
-            ("seat_acc_g".into(), seat_g),
-            ("pelvis_acc_g".into(), pelvis_g),
-        ],
-    })
+    let mut columns = vec![
+        ("seat_acc_g".into(), seat_g),
+        ("pelvis_acc_g".into(), pelvis_g),
+    ];
+    if p.gps {
+        // A fix on the first row of each second, no value (an empty cell) on the others.
+        let (mut lat, mut lon) = (vec![f64::NAN; t_s.len()], vec![f64::NAN; t_s.len()]);
+        let mut last_second = None;
+        for (k, &t) in t_s.iter().enumerate() {
+            let second = t.floor() as i64;
+            if last_second != Some(second) {
+                last_second = Some(second);
+                (lat[k], lon[k]) = gps_fix(t, p.speed_m_s);
+            }
+        }
+        columns.push(("lat_deg".into(), lat));
+        columns.push(("lon_deg".into(), lon));
+    }
+    Ok(FieldRecord { t_s, columns })
 }
 
 #[cfg(test)]
@@ -282,5 +329,39 @@ mod tests {
             })
             .is_err()
         );
+    }
+
+    #[test]
+    fn the_gps_track_moves_at_the_travel_speed_once_a_second() {
+        let p = FieldParams {
+            duration_s: 10.0,
+            gps: true,
+            ..FieldParams::default()
+        };
+        let r = synthesize_field(&p).unwrap();
+        let names: Vec<&str> = r.columns.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["seat_acc_g", "pelvis_acc_g", "lat_deg", "lon_deg"]);
+        let (lat, lon) = (&r.columns[2].1, &r.columns[3].1);
+        assert_eq!((lat[0], lon[0]), GPS_START_DEG);
+        // One fix a second, on the first row of the second, 1 m apart along the arc.
+        let fixes: Vec<usize> = (0..lat.len()).filter(|&k| !lat[k].is_nan()).collect();
+        assert_eq!(fixes.len(), 11, "seconds 0 to 10");
+        assert!(fixes.iter().all(|&k| !lon[k].is_nan()));
+        for w in fixes.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            assert_eq!(r.t_s[b].floor(), r.t_s[a].floor() + 1.0);
+            assert!(
+                r.t_s[b - 1].floor() < r.t_s[b].floor(),
+                "the first row of its second"
+            );
+            let dn = (lat[b] - lat[a]).to_radians() * 6_371_000.0;
+            let de =
+                (lon[b] - lon[a]).to_radians() * 6_371_000.0 * GPS_START_DEG.0.to_radians().cos();
+            let d = (dn * dn + de * de).sqrt();
+            assert!((d - 1.0).abs() < 0.01, "{d} m");
+        }
+        // The first columns are those of the record without GPS.
+        let plain = synthesize_field(&FieldParams { gps: false, ..p }).unwrap();
+        assert_eq!(plain.columns[..], r.columns[..2]);
     }
 }

@@ -539,10 +539,21 @@ pub struct BundledField {
 
 /// The recipes of the bundled field-style datasets (synthetic).
 pub fn bundled_field_datasets() -> Vec<BundledField> {
-    vec![BundledField {
-        file: "field_seat_pad_class_c.csv",
-        subject: "field_subject.toml",
-        recipe: field::FieldParams::default(),
-        command: "wheelvib synth field --params datasets/field_subject.toml --out datasets/field_seat_pad_class_c.csv",
-    }]
+    vec![
+        BundledField {
+            file: "field_seat_pad_class_c.csv",
+            subject: "field_subject.toml",
+            recipe: field::FieldParams::default(),
+            command: "wheelvib synth field --params datasets/field_subject.toml --out datasets/field_seat_pad_class_c.csv",
+        },
+        BundledField {
+            file: "field_seat_pad_class_c_gps.csv",
+            subject: "field_subject.toml",
+            recipe: field::FieldParams {
+                gps: true,
+                ..field::FieldParams::default()
+            },
+            command: "wheelvib synth field --gps --params datasets/field_subject.toml --out datasets/field_seat_pad_class_c_gps.csv",
+        },
+    ]
 }

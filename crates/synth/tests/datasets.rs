@@ -89,6 +89,10 @@ fn bundled_field_datasets_are_valid_small_and_reproducible() {
             &AccelReadOptions {
                 masses: paper.mass.iter().map(|m| m.name.clone()).collect(),
                 drive: Some("seat".into()),
+                // A file with GPS columns is read through the map they imply.
+                map: wheelvib_ingest::RecordingMap::for_gps_columns(&path)
+                    .unwrap()
+                    .map(std::sync::Arc::new),
                 ..AccelReadOptions::default()
             },
         )

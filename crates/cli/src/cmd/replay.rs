@@ -128,7 +128,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     // Read (so validate) the whole file before publishing anything, encoding it once into a
     // temporary spool that the publishing pass then only copies to Zenoh.
     let read_start = std::time::Instant::now();
-    let map = wheelvib_pipeline::load_map(args.map.as_deref()).map_err(classify)?;
+    let map = wheelvib_pipeline::map_for(args.map.as_deref(), &args.input).map_err(classify)?;
     let (input, template) = match detect_with(&args.input, map.as_deref()).map_err(classify)? {
         RecordingKind::Road => {
             if args.resample_hz.is_some() {

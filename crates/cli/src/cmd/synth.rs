@@ -137,6 +137,11 @@ pub struct SynthArgs {
     /// field: pelvis sensor bias (g) [default: -0.008].
     #[arg(long, allow_negative_numbers = true)]
     pub pelvis_bias_g: Option<f64>,
+    /// field: add a synthetic GPS track (`lat_deg`, `lon_deg`: one fix a second along an
+    /// arc at the travel speed, held on the rows between); such a file's positions reach
+    /// the outputs, the dashboard's map and `exposure --geojson`.
+    #[arg(long)]
+    pub gps: bool,
     /// logger: the layout to write.
     #[arg(long, value_enum, required_if_eq("kind", "logger"))]
     pub layout: Option<LayoutArg>,
@@ -284,6 +289,7 @@ fn run_field(args: &SynthArgs, class: RoadClass) -> anyhow::Result<()> {
         pelvis_bias_g: args.pelvis_bias_g.unwrap_or(d.pelvis_bias_g),
         resolution_g: d.resolution_g,
         params: load_params(args.params.as_deref())?,
+        gps: args.gps,
     };
     let record = synthesize_field(&p).map_err(bad_input)?;
     write_columns(&args.out, &record.named()).map_err(|e| match e {
@@ -291,9 +297,10 @@ fn run_field(args: &SynthArgs, class: RoadClass) -> anyhow::Result<()> {
         other => anyhow::Error::new(other),
     })?;
     eprintln!(
-        "wrote {}: {} rows (t_s, seat_acc_g, pelvis_acc_g), {} s at {} Hz nominal, ISO 8608 class {:?} at {} m/s, synthetic",
+        "wrote {}: {} rows (t_s, seat_acc_g, pelvis_acc_g{}), {} s at {} Hz nominal, ISO 8608 class {:?} at {} m/s, synthetic",
         args.out.display(),
         record.t_s.len(),
+        if p.gps { ", lat_deg, lon_deg" } else { "" },
         p.duration_s,
         p.fs_hz,
         p.class,

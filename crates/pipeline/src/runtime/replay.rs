@@ -14,7 +14,7 @@ pub(super) fn prepare_replay(
     p: &PipelineFile,
     notes: &mut Vec<String>,
 ) -> Result<(ReplaySource, u64), PipelineError> {
-    let map = crate::load_map(p.source.map.as_deref())?;
+    let map = crate::map_for(p.source.map.as_deref(), file)?;
     let kind = wheelvib_ingest::detect_with(file, map.as_deref())?;
     let chunk = ChunkSize::Rows(p.source.chunk_rows);
     let input = match stage.drive.for_recording(&kind)? {
