@@ -1377,6 +1377,15 @@ impl Deployment {
     }
 }
 
+/// A chair's response table at the recorder and at the solver node.
+fn chaos_tables(
+    dir: &Path,
+    chair: &str,
+) -> (polars::prelude::DataFrame, polars::prelude::DataFrame) {
+    let table = |out: &str| read_table(&dir.join(out), "response", "chaos", chair, None);
+    (table("recorded"), table("solved"))
+}
+
 /// `chairs` random ISO 8608 roads of `duration_s` seconds (each its own seed).
 fn chaos_inputs(dir: &Path, chairs: usize, duration_s: &str) -> Vec<PathBuf> {
     (0..chairs)
@@ -1437,20 +1446,7 @@ fn chaos_on_every_link_loses_nothing_end_to_end() {
         let sim = dir.path().join(format!("sim{i}"));
         simulate_stream(input, &sim, "chaos", &chair, &[]);
         let expected = read_table(&sim, "response", "chaos", &chair, None);
-        let recorded = read_table(
-            &dir.path().join("recorded"),
-            "response",
-            "chaos",
-            &chair,
-            None,
-        );
-        let solved = read_table(
-            &dir.path().join("solved"),
-            "response",
-            "chaos",
-            &chair,
-            None,
-        );
+        let (recorded, solved) = chaos_tables(dir.path(), &chair);
         assert_eq!(expected.height(), 126_001);
         assert_bit_identical(
             &expected,
@@ -1498,20 +1494,7 @@ fn chaos_one_drop_beyond_the_results_cache_is_one_gap_per_stream() {
     assert_eq!(status.and_then(|s| s.code()), Some(1), "{context}");
     for i in 0..chairs {
         let chair = format!("c{i}");
-        let recorded = read_table(
-            &dir.path().join("recorded"),
-            "response",
-            "chaos",
-            &chair,
-            None,
-        );
-        let solved = read_table(
-            &dir.path().join("solved"),
-            "response",
-            "chaos",
-            &chair,
-            None,
-        );
+        let (recorded, solved) = chaos_tables(dir.path(), &chair);
         assert_eq!(solved.height(), 20_001, "{context}");
         let gaps: Vec<_> = alarm_kinds(&dir.path().join("recorded"), "chaos", &chair)
             .into_iter()

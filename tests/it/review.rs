@@ -31,6 +31,24 @@ fn strs(df: &polars::prelude::DataFrame, col: &str) -> Vec<String> {
         .collect()
 }
 
+/// A phone app's record with GPS (`phone.csv`) and its map (`phone.toml`) in `d`.
+fn phone_app_fixture(d: &Path, duration_s: &str) {
+    let args = [
+        "synth",
+        "logger",
+        "--layout",
+        "phone-app",
+        "--duration-s",
+        duration_s,
+        "--out",
+        "phone.csv",
+        "--map-out",
+        "phone.toml",
+    ];
+    let o = run(&args, d);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
 /// The rows of one location of a stream's `segments` table: (label, start, end, energy,
 /// a_w, duration).
 fn segment_rows(out: &Path, trial: &str, location: &str) -> Vec<(String, f64, f64, f64, f64, f64)> {
@@ -317,22 +335,7 @@ fn exposure_by_a_tag_aggregates_over_recordings() {
 fn segments_with_gps_become_geojson_line_strings() {
     let dir = tmp();
     let d = dir.path();
-    let o = run(
-        &[
-            "synth",
-            "logger",
-            "--layout",
-            "phone-app",
-            "--duration-s",
-            "60",
-            "--out",
-            "phone.csv",
-            "--map-out",
-            "phone.toml",
-        ],
-        d,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    phone_app_fixture(d, "60");
     simulate_ok(
         &[
             "phone.csv",
@@ -398,22 +401,7 @@ fn segments_with_gps_become_geojson_line_strings() {
 fn gps_out_of_range_exits_2_naming_the_row() {
     let dir = tmp();
     let d = dir.path();
-    let o = run(
-        &[
-            "synth",
-            "logger",
-            "--layout",
-            "phone-app",
-            "--duration-s",
-            "10",
-            "--out",
-            "phone.csv",
-            "--map-out",
-            "phone.toml",
-        ],
-        d,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    phone_app_fixture(d, "10");
     let text = std::fs::read_to_string(d.join("phone.csv")).unwrap();
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
     // Data row 2000: a latitude of 91°.

@@ -356,26 +356,13 @@ fn first_part(table_dir: &Path, trial: &str, chair: &str) -> Option<PathBuf> {
     stream_parts(table_dir, trial, chair).into_iter().next()
 }
 
-/// The parts of a stream's table, in name order (hidden in-progress files skipped).
+/// The parts of a stream's table, in name order.
 fn stream_parts(table_dir: &Path, trial: &str, chair: &str) -> Vec<PathBuf> {
-    let dir = table_dir
-        .join(format!("trial={trial}"))
-        .join(format!("chair={chair}"));
-    let Ok(rd) = std::fs::read_dir(dir) else {
-        return Vec::new();
-    };
-    let mut parts: Vec<PathBuf> = rd
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| {
-            p.extension().is_some_and(|x| x == "parquet")
-                && !p
-                    .file_name()
-                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
-        })
-        .collect();
-    parts.sort();
-    parts
+    crate::tables::parts_in(
+        &table_dir
+            .join(format!("trial={trial}"))
+            .join(format!("chair={chair}")),
+    )
 }
 
 fn kv(file: &Path, key: &str) -> Result<Option<String>, AnalyticsError> {

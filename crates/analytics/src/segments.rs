@@ -53,23 +53,8 @@ pub struct SegmentRecord {
     pub tags: Vec<(String, String)>,
 }
 
-/// The columns of the table that are not tags.
-const FIXED: [&str; 14] = [
-    "label",
-    "start_s",
-    "end_s",
-    "duration_s",
-    "location",
-    "sample_count",
-    "aw_m_s2",
-    "mtvv_m_s2",
-    "vdv_m_s1_75",
-    "crest_factor",
-    "peak_m_s2",
-    "energy_m2_s3",
-    "peak_strain",
-    "cut_at_end",
-];
+// The columns of the table that are not tags.
+use wheelvib_exposure::segment::SEGMENT_COLUMNS as FIXED;
 
 /// Every row of `dir`'s `segments` table (streams in (trial, chair) order, rows in table
 /// order), for the streams `keep` picks.

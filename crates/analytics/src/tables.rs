@@ -64,18 +64,7 @@ pub fn read_streams(
             if !keep(&trial, &chair) {
                 continue;
             }
-            let mut parts: Vec<PathBuf> = std::fs::read_dir(&cdir)
-                .map_err(io(&cdir))?
-                .flatten()
-                .map(|e| e.path())
-                .filter(|p| {
-                    p.extension().is_some_and(|x| x == "parquet")
-                        && !p
-                            .file_name()
-                            .is_some_and(|n| n.to_string_lossy().starts_with('.'))
-                })
-                .collect();
-            parts.sort();
+            let parts = parts_in(&cdir);
             let mut frame: Option<DataFrame> = None;
             for p in &parts {
                 let f = File::open(p).map_err(io(p))?;
@@ -98,6 +87,26 @@ pub fn read_streams(
         }
     }
     Ok(out)
+}
+
+/// The Parquet parts of one folder, in name order (hidden in-progress files skipped; none
+/// when it cannot be read).
+pub fn parts_in(dir: &Path) -> Vec<PathBuf> {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut parts: Vec<PathBuf> = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "parquet")
+                && !p
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+        })
+        .collect();
+    parts.sort();
+    parts
 }
 
 /// A numeric column as `f64`s (null as NaN), or `None` when the frame lacks it.

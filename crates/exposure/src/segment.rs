@@ -251,6 +251,26 @@ fn border_sample(t_s: f64, fs_hz: f64) -> u64 {
     if k > 0.0 { k as u64 } else { 0 }
 }
 
+/// The columns of the `segments` table before its tag columns, in order: the fields of
+/// [`SegmentRow`] but its tags (the sink writes them, the analytics read them back, an
+/// events file may not name a tag after one).
+pub const SEGMENT_COLUMNS: [&str; 14] = [
+    "label",
+    "start_s",
+    "end_s",
+    "duration_s",
+    "location",
+    "sample_count",
+    "aw_m_s2",
+    "mtvv_m_s2",
+    "vdv_m_s1_75",
+    "crest_factor",
+    "peak_m_s2",
+    "energy_m2_s3",
+    "peak_strain",
+    "cut_at_end",
+];
+
 /// One segment's exposure at one location (a row of a per-segment table).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct SegmentRow {

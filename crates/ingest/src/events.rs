@@ -18,31 +18,13 @@
 use std::path::{Path, PathBuf};
 
 use wheelvib_exposure::Segment;
+use wheelvib_exposure::segment::SEGMENT_COLUMNS;
 
 use crate::IngestError;
 
-/// The columns of a segment row that a tag may not be named after.
-const RESERVED: &[&str] = &[
-    "trial",
-    "chair",
-    "label",
-    "start_s",
-    "end_s",
-    "start_utc",
-    "end_utc",
-    "duration_s",
-    "location",
-    "sample_count",
-    "aw_m_s2",
-    "mtvv_m_s2",
-    "vdv_m_s1_75",
-    "crest_factor",
-    "peak_m_s2",
-    "energy_m2_s3",
-    "peak_strain",
-    "cut_at_end",
-    "source",
-];
+/// Besides the segments table's own columns ([`SEGMENT_COLUMNS`]), the names a tag may not
+/// take: the stream's partition columns and the events file's time columns.
+const RESERVED: [&str; 4] = ["trial", "chair", "start_utc", "end_utc"];
 
 /// How an events file gives its times.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -289,7 +271,7 @@ pub fn parse_events(path: &Path, bytes: &[u8]) -> Result<EventsFile, IngestError
         if h.is_empty() {
             return Err(err(None, None, format!("column {} has no name", i + 1)));
         }
-        if RESERVED.contains(&h.as_str()) {
+        if RESERVED.contains(&h.as_str()) || SEGMENT_COLUMNS.contains(&h.as_str()) {
             return Err(err(
                 None,
                 Some(h),

@@ -735,23 +735,8 @@ impl Drop for ParquetSink {
     }
 }
 
-/// The fixed columns of the `segments` table, before its tag columns.
-const SEGMENT_COLS: [&str; 14] = [
-    "label",
-    "start_s",
-    "end_s",
-    "duration_s",
-    "location",
-    "sample_count",
-    "aw_m_s2",
-    "mtvv_m_s2",
-    "vdv_m_s1_75",
-    "crest_factor",
-    "peak_m_s2",
-    "energy_m2_s3",
-    "peak_strain",
-    "cut_at_end",
-];
+// The fixed columns of the `segments` table, before its tag columns.
+use wheelvib_exposure::segment::SEGMENT_COLUMNS as SEGMENT_COLS;
 
 /// The columns of the `segments` table with the stream's tag columns (text) after the
 /// fixed ones.
