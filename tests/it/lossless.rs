@@ -1299,6 +1299,11 @@ impl Deployment {
                         &links[i].endpoint(),
                         "--speed",
                         "1",
+                        // The chair keeps its cache until the solver node confirms the
+                        // end: on a loaded machine the recovery after the last drops can
+                        // take longer than the default 30 s.
+                        "--wait-s",
+                        "600",
                     ],
                     dir,
                 )
@@ -1388,34 +1393,64 @@ fn chaos_tables(
 
 /// `chairs` random ISO 8608 roads of `duration_s` seconds (each its own seed).
 fn chaos_inputs(dir: &Path, chairs: usize, duration_s: &str) -> Vec<PathBuf> {
-    (0..chairs)
-        .map(|i| {
-            let input = dir.join(format!("c{i}.csv"));
-            let o = run(
-                &[
-                    "synth",
-                    "iso8608",
-                    "--class",
-                    "B",
-                    "--seed",
-                    &(100 + i).to_string(),
-                    "--duration-s",
-                    duration_s,
-                    "--out",
-                    input.to_str().unwrap(),
-                ],
-                dir,
-            );
-            assert!(o.status.success(), "{}", stderr(&o));
-            input
-        })
-        .collect()
+    // Written side by side (each `synth` is one process on its own).
+    std::thread::scope(|scope| {
+        let jobs: Vec<_> = (0..chairs)
+            .map(|i| {
+                scope.spawn(move || {
+                    let input = dir.join(format!("c{i}.csv"));
+                    let seed = (100 + i).to_string();
+                    let o = run(
+                        &[
+                            "synth",
+                            "iso8608",
+                            "--class",
+                            "B",
+                            "--seed",
+                            &seed,
+                            "--duration-s",
+                            duration_s,
+                            "--out",
+                            input.to_str().unwrap(),
+                        ],
+                        dir,
+                    );
+                    assert!(o.status.success(), "{}", stderr(&o));
+                    input
+                })
+            })
+            .collect();
+        jobs.into_iter().map(|j| j.join().unwrap()).collect()
+    })
+}
+
+/// `simulate` of every chaos input as stream `chaos/c<i>`, into `dir/sim` (one archive run
+/// on both cores).
+fn chaos_simulate(dir: &Path, inputs: &[PathBuf]) -> PathBuf {
+    let mut manifest = String::from("file,trial,chair\n");
+    for (i, input) in inputs.iter().enumerate() {
+        manifest.push_str(&format!("{},chaos,c{i}\n", input.display()));
+    }
+    std::fs::write(dir.join("chaos.csv"), manifest).unwrap();
+    simulate_ok(
+        &[
+            "--manifest",
+            "chaos.csv",
+            "--out",
+            "sim",
+            "--jobs",
+            "2",
+            "-q",
+        ],
+        dir,
+    );
+    dir.join("sim")
 }
 
 /// The acceptance test of lossless live results: 8 chairs replaying in real time, a router,
 /// a solver node publishing its results and a recorder, every link through its own
-/// forwarder. For 2 minutes, random drops of 0.2–5 s hit random links (up to three at a
-/// time), and the router is killed and restarted once. At the end, the recorder's response
+/// forwarder. For 2 minutes (118 s of 122 s recordings), random drops of 0.2–5 s hit random
+/// links (up to three at a time), and the router is killed and restarted once. At the end, the recorder's response
 /// table of every chair equals `simulate` of its recording bit for bit, and neither the
 /// recorder nor the solver node reports a gap. The schedule is fixed by its seed
 /// (`WHEELVIB_CHAOS_SEED` picks another); what is asserted does not depend on timing.
@@ -1424,7 +1459,7 @@ fn chaos_on_every_link_loses_nothing_end_to_end() {
     let _serial = one_at_a_time();
     let dir = tmp();
     let chairs = 8;
-    let inputs = chaos_inputs(dir.path(), chairs, "126");
+    let inputs = chaos_inputs(dir.path(), chairs, "122");
     let seed = std::env::var("WHEELVIB_CHAOS_SEED")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -1441,13 +1476,12 @@ fn chaos_on_every_link_loses_nothing_end_to_end() {
         status.is_some_and(|s| s.success()),
         "recorder: {status:?}\n{context}"
     );
-    for (i, input) in inputs.iter().enumerate() {
+    let sim = chaos_simulate(dir.path(), &inputs);
+    for i in 0..chairs {
         let chair = format!("c{i}");
-        let sim = dir.path().join(format!("sim{i}"));
-        simulate_stream(input, &sim, "chaos", &chair, &[]);
         let expected = read_table(&sim, "response", "chaos", &chair, None);
         let (recorded, solved) = chaos_tables(dir.path(), &chair);
-        assert_eq!(expected.height(), 126_001);
+        assert_eq!(expected.height(), 122_001);
         assert_bit_identical(
             &expected,
             &solved,

@@ -394,6 +394,45 @@ fn segments_with_gps_become_geojson_line_strings() {
     assert!(o.status.success(), "{}", stderr(&o));
     let html = std::fs::read_to_string(d.join("r.html")).unwrap();
     assert!(!html.contains("no GPS route"), "the route is drawn");
+    // --segment-m 20: the 72 m walk in pieces of 20 m that tile the record.
+    simulate_ok(
+        &[
+            "phone.csv",
+            "--map",
+            "phone.toml",
+            "--out",
+            "dist",
+            "--segment-m",
+            "20",
+        ],
+        d,
+    );
+    let df = read_table(&d.join("dist"), "segments", "phone", "0", None);
+    let (loc, label) = (strs(&df, "location"), strs(&df, "label"));
+    let (from, to) = (strs(&df, "from_m"), strs(&df, "to_m"));
+    let (start, end, energy) = (
+        f64s(&df, "start_s"),
+        f64s(&df, "end_s"),
+        f64s(&df, "energy_m2_s3"),
+    );
+    let seat: Vec<usize> = (0..df.height()).filter(|&i| loc[i] == "seat").collect();
+    assert_eq!(seat.len(), 4, "{df}");
+    assert!(seat.iter().all(|&i| label[i] == "distance"));
+    let spans: Vec<(&str, &str)> = seat
+        .iter()
+        .map(|&i| (from[i].as_str(), to[i].as_str()))
+        .collect();
+    assert_eq!(
+        spans,
+        [("0", "20"), ("20", "40"), ("40", "60"), ("60", "80")]
+    );
+    assert_eq!(start[seat[0]], 0.0);
+    for w in seat.windows(2) {
+        assert_eq!(end[w[0]], start[w[1]]);
+    }
+    let (aw, duration_s) = exposure_of(&d.join("dist"), "phone", "seat");
+    let sum: f64 = seat.iter().map(|&i| energy[i]).sum();
+    assert!((sum - aw * aw * duration_s).abs() <= 1e-12 * sum, "{sum}");
 }
 
 /// GPS values off the globe exit 2 naming the row.

@@ -567,6 +567,18 @@ impl SegmentMeters {
         self
     }
 
+    /// The meters taking their first block at sample `first_index` instead of 0, for
+    /// segments that all start there or later (a segment opened while the record streams,
+    /// as a distance segment is): the samples before it are nobody's.
+    #[must_use]
+    pub fn starting_at(mut self, first_index: u64) -> Self {
+        self.n = first_index;
+        if self.n_peak.is_some() {
+            self.n_peak = Some(first_index);
+        }
+        self
+    }
+
     /// The segments in segment order (by first sample, ties as given).
     pub fn segments(&self) -> impl Iterator<Item = &Segment> {
         self.plans.iter().map(|p| &p.seg)

@@ -23,8 +23,9 @@ use wheelvib_exposure::segment::SEGMENT_COLUMNS;
 use crate::IngestError;
 
 /// Besides the segments table's own columns ([`SEGMENT_COLUMNS`]), the names a tag may not
-/// take: the stream's partition columns and the events file's time columns.
-const RESERVED: [&str; 4] = ["trial", "chair", "start_utc", "end_utc"];
+/// take: the stream's partition columns, the events file's time columns and the distance
+/// segments' tags.
+const RESERVED: [&str; 6] = ["trial", "chair", "start_utc", "end_utc", "from_m", "to_m"];
 
 /// How an events file gives its times.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -153,6 +153,11 @@ pub struct SegmentsSection {
     /// ... and its segment reaches this far either side (s).
     #[serde(default = "default_shock_pad_s")]
     pub shock_pad_s: f64,
+    /// Distance segments: cut the record each time the chair has travelled this far (m)
+    /// along its GPS fixes (label `distance`, tags `from_m`, `to_m`); streams without GPS
+    /// get none.
+    #[serde(default)]
+    pub segment_m: Option<f64>,
 }
 
 fn default_rest_rms_m_s2() -> f64 {
@@ -176,6 +181,7 @@ impl Default for SegmentsSection {
             rest_min_s: default_rest_min_s(),
             shock_peak_m_s2: default_shock_peak_m_s2(),
             shock_pad_s: default_shock_pad_s(),
+            segment_m: None,
         }
     }
 }
@@ -232,6 +238,13 @@ impl SegmentsSection {
 
     fn check(&self) -> Result<(), String> {
         self.labels()?;
+        if let Some(m) = self.segment_m
+            && !(m.is_finite() && m > 0.0)
+        {
+            return Err(format!(
+                "segments.segment_m must be a positive number of metres, got {m}"
+            ));
+        }
         self.settings()
             .check()
             .map_err(|e| format!("segments: {e}"))

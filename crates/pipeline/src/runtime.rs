@@ -144,6 +144,7 @@ pub fn stage_config(p: &PipelineFile) -> StageConfig {
         segments: crate::stage::SegmentsConfig {
             events: Vec::new(),
             auto: p.segments.auto(),
+            segment_m: p.segments.segment_m,
         },
     }
 }

@@ -38,6 +38,7 @@ use wheelvib_wire::{ExcitationChunk, Gps, Road};
 use crate::PipelineError;
 use crate::config::InitialStateConfig;
 
+mod distance;
 mod driven;
 
 /// Settings of a stage, shared by every stream of a run.
@@ -74,12 +75,15 @@ pub struct SegmentsConfig {
     /// `ride`: the detector tiles the record with all three; rows of labels not listed are
     /// not written).
     pub auto: Option<(SegmentSettings, Vec<AutoLabel>)>,
+    /// Distance segments: cut the record each time the chair has travelled this far (m)
+    /// along its GPS fixes (module `distance`); nothing for a stream without GPS.
+    pub segment_m: Option<f64>,
 }
 
 impl SegmentsConfig {
     /// True when no segment is asked for.
     pub fn is_empty(&self) -> bool {
-        self.events.is_empty() && self.auto.is_none()
+        self.events.is_empty() && self.auto.is_none() && self.segment_m.is_none()
     }
 }
 
@@ -291,6 +295,7 @@ struct Segments {
     meters: Vec<usize>,
     events: Option<SegmentMeters>,
     auto: Option<(AutoSegmenter, Vec<AutoLabel>)>,
+    distance: Option<distance::Distance>,
 }
 
 impl Segments {
@@ -299,9 +304,13 @@ impl Segments {
         first: u64,
         weighted: &[&[f64]],
         strain: &[f64],
+        gps: Option<(&[f64], &[f64])>,
     ) -> Result<Vec<SegmentRow>, PipelineError> {
         let w: Vec<&[f64]> = self.meters.iter().map(|&k| weighted[k]).collect();
         let mut rows = Vec::new();
+        if let (Some(d), Some((lat, lon))) = (self.distance.as_mut(), gps) {
+            rows.extend(d.push(first, &w, strain, lat, lon)?);
+        }
         if let Some(m) = self.events.as_mut() {
             m.push(first, &w)?;
             if !strain.is_empty() {
@@ -326,6 +335,9 @@ impl Segments {
         }
         if let Some((a, labels)) = self.auto {
             rows.extend(keep_labels(a.finish(), &labels));
+        }
+        if let Some(d) = self.distance {
+            rows.extend(d.finish());
         }
         rows
     }
@@ -632,6 +644,13 @@ impl StreamProcessor {
             for (name, _) in self.cfg.segments.events.iter().flat_map(|e| &e.tags) {
                 if !tags.contains(&name.as_str()) {
                     tags.push(name);
+                }
+            }
+            if self.cfg.segments.segment_m.is_some() {
+                for t in distance::TAGS {
+                    if !tags.contains(&t) {
+                        tags.push(t);
+                    }
                 }
             }
             meta.push((wheelvib_sink::SEGMENTS_KEY.into(), tags.join(",")));
@@ -979,10 +998,18 @@ impl StreamProcessor {
                     ))
                 }
             };
+            // Distance segments need positions: a stream without GPS has none.
+            let distance = match self.cfg.segments.segment_m {
+                Some(step_m) if schema.gps.len() >= 2 => {
+                    Some(distance::Distance::new(step_m, fs_hz, &names, strain)?)
+                }
+                _ => None,
+            };
             Some(Segments {
                 meters,
                 events,
                 auto,
+                distance,
             })
         };
         let window_rows = wheelvib_solver::window_rows(self.cfg.window_s, dt_s);
@@ -1114,7 +1141,11 @@ impl StreamProcessor {
             let segment_rows = match r.segments.as_mut() {
                 Some(seg) => {
                     let first = r.solved - true_t.len() as u64;
-                    seg.push(first, &r.tracker.last_weighted(), strain)?
+                    let gps = match self.gps.as_slice() {
+                        [lat, lon, ..] => Some((&lat[start..end], &lon[start..end])),
+                        _ => None,
+                    };
+                    seg.push(first, &r.tracker.last_weighted(), strain, gps)?
                 }
                 None => Vec::new(),
             };

@@ -93,6 +93,12 @@ pub struct SimulateArgs {
     /// The thresholds are the `[segments]` keys of a --metrics file (docs/outputs.md).
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub segments: Vec<String>,
+    /// Distance segments: cut each recording with GPS (a map's `[gps]`, or `lat_deg` /
+    /// `lon_deg` columns) every M metres travelled along its fixes, a `distance` segment
+    /// each (tags `from_m`, `to_m`), for mapping a route piece by piece
+    /// (`exposure --geojson`).
+    #[arg(long, value_name = "M")]
+    pub segment_m: Option<f64>,
     /// Several inputs without a manifest: name each stream from its file stem with this
     /// template of `{trial}`, `{chair}` and literal text, e.g. '{trial}_{chair}' (default:
     /// the stem is the trial, the chair is 0).
@@ -233,6 +239,9 @@ fn pipeline(a: &SimulateArgs) -> anyhow::Result<PipelineFile> {
     p.source.events = a.events.clone();
     if !a.segments.is_empty() {
         p.segments.detect = a.segments.clone();
+    }
+    if a.segment_m.is_some() {
+        p.segments.segment_m = a.segment_m;
     }
     p.sinks.parquet_dir = Some(a.out.clone());
     p.sinks.rrd = a.rrd.clone();
