@@ -160,7 +160,8 @@ pub struct SegmentGroup {
 }
 
 /// The segments grouped by the value of `by` and by location (see the module docs), at
-/// the locations `location` picks (`None`: every location), groups in name order.
+/// the locations `location` picks (`None`: every location), groups whose value is a number
+/// (a distance segment's `from_m`) in numeric order first, then the others by name.
 ///
 /// # Errors
 /// [`AnalyticsError::UnknownGroup`] when `by` is neither `label` nor a tag of any row.
@@ -212,7 +213,7 @@ pub fn aggregate(
             a.strain = Some(a.strain.map_or(s, |x| x.max(s)));
         }
     }
-    Ok(groups
+    let mut out: Vec<SegmentGroup> = groups
         .into_iter()
         .map(|((group, location), a)| SegmentGroup {
             group,
@@ -230,7 +231,19 @@ pub fn aggregate(
             crest_factor_max: a.crest,
             peak_strain: a.strain,
         })
-        .collect())
+        .collect();
+    // Numbers (distance segments' `from_m`) in numeric order, then the others by name.
+    out.sort_by(|a, b| {
+        let num = |g: &SegmentGroup| g.group.parse::<f64>().ok().filter(|v| v.is_finite());
+        match (num(a), num(b)) {
+            (Some(x), Some(y)) => x.total_cmp(&y),
+            (Some(_), None) => std::cmp::Ordering::Less,
+            (None, Some(_)) => std::cmp::Ordering::Greater,
+            (None, None) => a.group.cmp(&b.group),
+        }
+        .then_with(|| a.location.cmp(&b.location))
+    });
+    Ok(out)
 }
 
 /// The groups as CSV (a header, then one line per group).
@@ -307,6 +320,14 @@ mod tests {
         let e = aggregate(&rows, "speed", None).unwrap_err();
         assert!(e.is_bad_input());
         assert!(e.to_string().contains("label, surface"), "{e}");
+        // Numbers sort as numbers.
+        let mut far = rec("d", "", 1.0, 0.1, 0.1);
+        far.tags = vec![("from_m".into(), "100".into())];
+        let mut near = rec("e", "", 1.0, 0.1, 0.1);
+        near.tags = vec![("from_m".into(), "20".into())];
+        let g2 = aggregate(&[far, near], "from_m", None).unwrap();
+        assert_eq!(g2[0].group, "20");
+        assert_eq!(g2[1].group, "100");
         let csv = groups_csv("surface", &g);
         assert!(csv.starts_with("surface,location,"));
         assert_eq!(csv.lines().count(), 3);
