@@ -24,7 +24,7 @@ use serde::ser::{SerializeMap, Serializer};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{RecordingReview, SegmentRow};
-use crate::{HtmlError, check_finite, check_position};
+use crate::{HtmlError, check_finite, check_position, check_span};
 
 /// One labelled segment of a route with its metrics: one GeoJSON `Feature`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -183,14 +183,7 @@ fn check_segment(i: usize, s: &RouteSegment) -> Result<(), HtmlError> {
     ] {
         check_finite(place, field, v)?;
     }
-    if s.end_s < s.start_s {
-        return Err(HtmlError::BadValue {
-            place: place(),
-            field: "end_s",
-            value: s.end_s,
-            reason: "is before start_s",
-        });
-    }
+    check_span(place, s.start_s, s.end_s)?;
     for (j, &(lat, lon)) in s.lat_lon_deg.iter().enumerate() {
         check_position(place, j, lat, lon)?;
     }

@@ -181,6 +181,23 @@ pub(crate) fn check_position(
     }
 }
 
+/// Checks that a span does not end before it starts.
+pub(crate) fn check_span(
+    place: impl FnOnce() -> String,
+    start_s: f64,
+    end_s: f64,
+) -> Result<(), HtmlError> {
+    if end_s < start_s {
+        return Err(HtmlError::BadValue {
+            place: place(),
+            field: "end_s",
+            value: end_s,
+            reason: "is before start_s",
+        });
+    }
+    Ok(())
+}
+
 /// Checks that `value` is finite.
 pub(crate) fn check_finite(
     place: impl FnOnce() -> String,

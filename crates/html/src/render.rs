@@ -5,7 +5,7 @@ use std::fmt::{self, Write};
 use crate::model::{AlarmRow, MetricRow, RecordingReview, Review, SegmentRow, StrainLevels};
 use crate::plots::{self, LabelBar, MAX_BAR_LABELS};
 use crate::text::{esc_into, hms, opt3, secs, sig};
-use crate::{HtmlError, check_finite, check_position};
+use crate::{HtmlError, check_finite, check_position, check_span};
 
 /// Most alarms listed per recording; the rest are counted in a "… N more" line (the
 /// counts by kind and level cover them all).
@@ -150,14 +150,7 @@ fn check(review: &Review) -> Result<(), HtmlError> {
             ] {
                 check_finite(place, field, v)?;
             }
-            if s.end_s < s.start_s {
-                return Err(HtmlError::BadValue {
-                    place: place(),
-                    field: "end_s",
-                    value: s.end_s,
-                    reason: "is before start_s",
-                });
-            }
+            check_span(place, s.start_s, s.end_s)?;
         }
         for (j, a) in r.alarms.iter().enumerate() {
             let place = || at("alarms", j);

@@ -543,7 +543,9 @@ impl Sink for RerunSink {
         self.send_pending(id)?;
         let (rec, s, _) = self.parts(id)?;
         let paths = s.paths.clone();
-        s.field.send(rec, &paths, true).map_err(rerr(&target))?;
+        s.field
+            .send(rec, &paths, true, false)
+            .map_err(rerr(&target))?;
         if !complete {
             s.log_text(
                 rec,

@@ -8,7 +8,7 @@
 //! | `segments/spans/<label>/<n>` | `Scalars` | the label's n-th segment as a band: the label's number (1, 2, … in order of first appearance) from its start to its end, in the label's colour |
 //! | `segments/aw_m_s2/<label>`, `segments/vdv_m_s1_75/<label>` | `BarChart` | per label, the seat's segments combined: a_w = √(Σ a_w² T / Σ T), VDV = (Σ VDV⁴)^¼, at the end of the latest segment |
 //! | `route/position` | `GeoPoints` | where the chair is, per window |
-//! | `route/path` | `GeoLineStrings` (static) | the route so far, a piece per window coloured by the seat's running r.m.s. (blue low, red high) |
+//! | `route/path` | `GeoLineStrings` (static) | the route, a piece per window coloured by the seat's running r.m.s. (blue low, red high): at the stream's end, and every 60 windows to a live viewer |
 //! | `route/alarms` | `GeoPoints` (static) | where alarms were raised, red |
 
 use std::collections::BTreeMap;
@@ -39,7 +39,8 @@ struct LabelSums {
     count: usize,
 }
 
-/// Route pieces are sent again (static, replacing) after this many new windows.
+/// For a live viewer, route pieces are sent again (static, replacing) after this many new
+/// windows; a file gets the route once, at the end (each resend would stay in the file).
 const ROUTE_EVERY: usize = 60;
 
 /// The field-record part of a stream's state (see the module docs).
@@ -226,13 +227,14 @@ impl FieldState {
         }
     }
 
-    /// Sends the queued positions, and the route when it grew by [`ROUTE_EVERY`] windows
-    /// (or at the end, `all`).
+    /// Sends the queued positions, and the route at the end (`all`) or, to a live viewer
+    /// (`live`), when it grew by [`ROUTE_EVERY`] windows.
     pub(super) fn send(
         &mut self,
         rec: &RecordingStream,
         paths: &Paths,
         all: bool,
+        live: bool,
     ) -> Result<(), rerun::RecordingStreamError> {
         if !self.pending_positions.is_empty() {
             let p = std::mem::take(&mut self.pending_positions);
@@ -246,7 +248,7 @@ impl FieldState {
                     .columns_of_unit_batches()?,
             )?;
         }
-        let grew = self.route.len() >= self.route_sent + ROUTE_EVERY;
+        let grew = live && self.route.len() >= self.route_sent + ROUTE_EVERY;
         if self.route.len() >= 2 && (grew || (all && self.route.len() > self.route_sent)) {
             self.route_sent = self.route.len();
             let (lo, hi) = self

@@ -222,7 +222,8 @@ impl StreamState {
             g.send(rec)?;
         }
         self.pending_rows = 0;
-        self.field.send(rec, &self.paths, false)?;
+        self.field
+            .send(rec, &self.paths, false, self.batch_rows == 1)?;
         let base = self.paths.base.clone();
         if let Some(side) = self.side.as_mut() {
             let f = std::mem::take(&mut side.pending);
