@@ -157,6 +157,50 @@ fn events_tile_a_recording_and_their_energies_add_up() {
     assert_eq!(surface[k], "rough");
     let k = label.iter().position(|l| l == "whole").unwrap();
     assert_eq!(surface[k], "");
+    // ISO 2631-5 per segment, on the seat rows only: the whole-record event has the
+    // exposure row's Dz to the bit, the tiling events' doses add up (Σ Dz⁶ = Dz⁶), and each
+    // row's Dzd scales its Dz by its own duration.
+    let (dz, dzd, dur) = (
+        f64s(&df, "dz_m_s2"),
+        f64s(&df, "dzd_m_s2"),
+        f64s(&df, "duration_s"),
+    );
+    let loc = strs(&df, "location");
+    let ex = read_table(&out, "exposure", trial, "0", None);
+    let ex_loc = strs(&ex, "location");
+    let i = ex_loc.iter().position(|l| l == "seat").unwrap();
+    let (ex_dz, ex_dzd) = (f64s(&ex, "dz_m_s2")[i], f64s(&ex, "dzd_m_s2")[i]);
+    let daily_s = 8.0 * 3600.0;
+    let seat: Vec<usize> = (0..df.height()).filter(|&i| loc[i] == "seat").collect();
+    assert!((0..df.height()).all(|i| (loc[i] == "seat") != dz[i].is_nan()));
+    let whole = seat
+        .iter()
+        .find(|&&i| label[i] == "whole")
+        .copied()
+        .unwrap();
+    assert_eq!(dz[whole].to_bits(), ex_dz.to_bits(), "whole-record Dz");
+    assert!((dzd[whole] - ex_dzd).abs() <= 1e-12 * ex_dzd);
+    let tiled: f64 = seat
+        .iter()
+        .filter(|&&i| ["approach", "pavement", "curb"].contains(&label[i].as_str()))
+        .map(|&i| dz[i].powi(6))
+        .sum();
+    assert!(
+        (tiled - ex_dz.powi(6)).abs() <= 1e-12 * ex_dz.powi(6),
+        "Σ Dz⁶ {tiled} against {}",
+        ex_dz.powi(6)
+    );
+    for &i in &seat {
+        let want = dz[i] * (daily_s / dur[i]).powf(1.0 / 6.0);
+        assert!((dzd[i] - want).abs() <= 1e-12 * want, "{}: Dzd", label[i]);
+    }
+    // The curb (a 20 cm drop at 12 s) carries most of the dose.
+    let curb = seat.iter().find(|&&i| label[i] == "curb").copied().unwrap();
+    assert!(
+        dz[curb].powi(6) > 0.5 * ex_dz.powi(6),
+        "curb Dz {}",
+        dz[curb]
+    );
 }
 
 /// `--segments rest,shock,ride` on a field record: the automatic segments tile it, and

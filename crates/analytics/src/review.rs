@@ -111,6 +111,7 @@ pub fn build_review(dir: &Path, opts: &ReviewOptions) -> Result<Review, Analytic
                 vdv_m_s1_75: s.vdv_m_s1_75,
                 crest_factor: s.crest_factor,
                 peak_strain: s.peak_strain,
+                dz_m_s2: s.dz_m_s2,
                 tags: s
                     .tags
                     .iter()

@@ -7,6 +7,8 @@
 //!   same combination as ISO 2631-1 §6.4 uses for exposures of different durations;
 //! - `VDV = (Σ VDV_i⁴)^¼` (ISO 2631-1 §6.3.2, doses of several periods);
 //! - the highest MTVV, crest factor and peak strain of any of its segments;
+//! - the ISO 2631-5 dose `Dz = (Σ Dz_i⁶)^{1/6}` where its segments have one (the seat):
+//!   Formula 2 over the peaks of all of them, as `Dz` is 1.07 (Σ Az⁶)^{1/6};
 //! - the segments and recordings (trial, chair) counted.
 //!
 //! Segments whose `by` column is empty (an event without that tag, an automatic segment
@@ -49,6 +51,9 @@ pub struct SegmentRecord {
     pub energy_m2_s3: f64,
     /// Peak abdomen–pelvis strain, where the model solves it.
     pub peak_strain: Option<f64>,
+    /// ISO 2631-5 `Dz` of the segment (m/s²), on the seat rows of a record at 200 Hz or
+    /// more.
+    pub dz_m_s2: Option<f64>,
     /// The tags, `(name, value)`, in column order.
     pub tags: Vec<(String, String)>,
 }
@@ -88,6 +93,8 @@ pub fn read_segments(
             num("energy_m2_s3"),
         );
         let strain = opt_f64s(df, "peak_strain").unwrap_or_else(|| vec![None; n]);
+        // (Older tables have no dose column.)
+        let dz = opt_f64s(df, "dz_m_s2").unwrap_or_else(|| vec![None; n]);
         let tag_names: Vec<String> = df
             .get_column_names()
             .into_iter()
@@ -110,6 +117,7 @@ pub fn read_segments(
                 crest_factor: cf[i],
                 energy_m2_s3: energy[i],
                 peak_strain: strain[i],
+                dz_m_s2: dz[i],
                 tags: tag_names
                     .iter()
                     .zip(&tag_values)
@@ -157,6 +165,8 @@ pub struct SegmentGroup {
     pub crest_factor_max: f64,
     /// The highest peak strain of its segments, where known.
     pub peak_strain: Option<f64>,
+    /// `(Σ Dz⁶)^{1/6}` over its segments with a dose (m/s²); `None` if none has one.
+    pub dz_m_s2: Option<f64>,
 }
 
 /// The segments grouped by the value of `by` and by location (see the module docs), at
@@ -191,6 +201,7 @@ pub fn aggregate(
         mtvv: f64,
         crest: f64,
         strain: Option<f64>,
+        dz6: Option<f64>,
     }
     let mut groups: BTreeMap<(String, String), Acc> = BTreeMap::new();
     for r in rows
@@ -212,6 +223,9 @@ pub fn aggregate(
         if let Some(s) = r.peak_strain {
             a.strain = Some(a.strain.map_or(s, |x| x.max(s)));
         }
+        if let Some(d) = r.dz_m_s2.filter(|d| d.is_finite()) {
+            a.dz6 = Some(a.dz6.unwrap_or(0.0) + d.powi(6));
+        }
     }
     let mut out: Vec<SegmentGroup> = groups
         .into_iter()
@@ -230,6 +244,7 @@ pub fn aggregate(
             mtvv_max_m_s2: a.mtvv,
             crest_factor_max: a.crest,
             peak_strain: a.strain,
+            dz_m_s2: a.dz6.map(|s| s.powf(1.0 / 6.0)),
         })
         .collect();
     // Numbers (distance segments' `from_m`) in numeric order, then the others by name.
@@ -249,7 +264,7 @@ pub fn aggregate(
 /// The groups as CSV (a header, then one line per group).
 pub fn groups_csv(by: &str, groups: &[SegmentGroup]) -> String {
     let mut s = format!(
-        "{by},location,segments,recordings,duration_s,aw_m_s2,vdv_m_s1_75,mtvv_max_m_s2,crest_factor_max,peak_strain\n"
+        "{by},location,segments,recordings,duration_s,aw_m_s2,vdv_m_s1_75,mtvv_max_m_s2,crest_factor_max,peak_strain,dz_m_s2\n"
     );
     for g in groups {
         let quoted = if g.group.contains([',', '"', '\n']) {
@@ -258,7 +273,7 @@ pub fn groups_csv(by: &str, groups: &[SegmentGroup]) -> String {
             g.group.clone()
         };
         s.push_str(&format!(
-            "{quoted},{},{},{},{},{},{},{},{},{}\n",
+            "{quoted},{},{},{},{},{},{},{},{},{},{}\n",
             g.location,
             g.segments,
             g.recordings,
@@ -267,7 +282,8 @@ pub fn groups_csv(by: &str, groups: &[SegmentGroup]) -> String {
             g.vdv_m_s1_75,
             g.mtvv_max_m_s2,
             g.crest_factor_max,
-            g.peak_strain.map_or(String::new(), |v| v.to_string())
+            g.peak_strain.map_or(String::new(), |v| v.to_string()),
+            g.dz_m_s2.map_or(String::new(), |v| v.to_string())
         ));
     }
     s
@@ -292,6 +308,7 @@ mod tests {
             crest_factor: 3.0,
             energy_m2_s3: aw * aw * t,
             peak_strain: Some(aw / 10.0),
+            dz_m_s2: Some(10.0 * aw),
             tags: vec![("surface".into(), surface.into())],
         }
     }
@@ -315,6 +332,9 @@ mod tests {
         assert!((grass.vdv_m_s1_75 - (16.0f64 + 81.0).powf(0.25)).abs() < 1e-12);
         assert_eq!(grass.mtvv_max_m_s2, 2.0);
         assert_eq!(grass.peak_strain, Some(0.1));
+        // Dz of 10 and 5: (10⁶ + 5⁶)^(1/6).
+        let dz = (1e6f64 + 15_625.0).powf(1.0 / 6.0);
+        assert!((grass.dz_m_s2.unwrap() - dz).abs() < 1e-12 * dz);
         let by_label = aggregate(&rows, "label", None).unwrap();
         assert_eq!(by_label.len(), 3);
         let e = aggregate(&rows, "speed", None).unwrap_err();

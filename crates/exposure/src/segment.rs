@@ -55,6 +55,8 @@ use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
 
+use crate::alarm::SpinalRow;
+use crate::shock::{APPLIES_ABOVE_M_S2, DZ_FACTOR, ShockTrace};
 use crate::window_len;
 
 pub mod detect;
@@ -146,6 +148,17 @@ pub enum SegmentError {
     /// `push_peak` without [`SegmentMeters::with_peak_channel`].
     #[error("peak values pushed, but the meters were built without a peak channel")]
     NoPeakChannel,
+    /// `push_shock` without [`SegmentMeters::with_shock_channel`].
+    #[error("a shock trace pushed, but the meters were built without a shock channel")]
+    NoShockChannel,
+    /// The shock trace's two channels differ in length.
+    #[error("shock trace with {peaks} peak values and {seat} seat values")]
+    ShockLengths {
+        /// Peak values given.
+        peaks: usize,
+        /// Seat values given.
+        seat: usize,
+    },
 }
 
 impl SegmentError {
@@ -162,7 +175,9 @@ impl SegmentError {
             | SegmentError::LengthMismatch { .. }
             | SegmentError::OutOfOrder { .. }
             | SegmentError::PeakAhead { .. }
-            | SegmentError::NoPeakChannel => false,
+            | SegmentError::NoPeakChannel
+            | SegmentError::NoShockChannel
+            | SegmentError::ShockLengths { .. } => false,
         }
     }
 }
@@ -254,7 +269,7 @@ fn border_sample(t_s: f64, fs_hz: f64) -> u64 {
 /// The columns of the `segments` table before its tag columns, in order: the fields of
 /// [`SegmentRow`] but its tags (the sink writes them, the analytics read them back, an
 /// events file may not name a tag after one).
-pub const SEGMENT_COLUMNS: [&str; 14] = [
+pub const SEGMENT_COLUMNS: [&str; 20] = [
     "label",
     "start_s",
     "end_s",
@@ -269,6 +284,12 @@ pub const SEGMENT_COLUMNS: [&str; 14] = [
     "energy_m2_s3",
     "peak_strain",
     "cut_at_end",
+    "dz_m_s2",
+    "dzd_m_s2",
+    "sd_mpa",
+    "r_factor",
+    "p_injury",
+    "iso2631_5_applies",
 ];
 
 /// One segment's exposure at one location (a row of a per-segment table).
@@ -309,6 +330,87 @@ pub struct SegmentRow {
     /// The segment reached past the record's last sample and was cut at its end.
     #[serde(default)]
     pub cut_at_end: bool,
+    /// ISO 2631-5 over the segment, on the shock channel's location
+    /// ([`SegmentMeters::with_shock_channel`]): `Dz` of the peaks inside it and `applies`
+    /// from its conditioned seat values; `Dzd` (NaN here) and what follows from it are for
+    /// the caller to fill with [`crate::shock::spinal_row`] over `duration_s`. `None` on
+    /// other locations or without a shock channel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spinal: Option<SpinalRow>,
+}
+
+/// One segment's sums of the shock channel: `Σ Az⁶` of the peaks inside it (in sample
+/// order, from 0, as [`crate::shock::SpinalDoseMeter`] sums the record's) and the largest
+/// conditioned seat magnitude.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct ShockAcc {
+    sum6: f64,
+    max_seat: f64,
+}
+
+impl ShockAcc {
+    #[inline]
+    pub(crate) fn push(&mut self, peaks: &[f64], seat_abs: &[f64]) {
+        for &p in peaks {
+            if p > 0.0 {
+                self.sum6 += p.powi(6);
+            }
+        }
+        for &v in seat_abs {
+            self.max_seat = larger(self.max_seat, v);
+        }
+    }
+
+    pub(crate) fn row(&self) -> SpinalRow {
+        SpinalRow {
+            dz_m_s2: DZ_FACTOR * self.sum6.powf(1.0 / 6.0),
+            dzd_m_s2: f64::NAN,
+            applies: self.max_seat > APPLIES_ABOVE_M_S2,
+            ..SpinalRow::default()
+        }
+    }
+}
+
+/// The shock channel of a set of meters: its location and the trace samples pushed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ShockChannel {
+    pub(crate) location: usize,
+    pub(crate) n: u64,
+}
+
+impl ShockChannel {
+    /// The channel on `location` of `locations`.
+    pub(crate) fn on(locations: &[String], location: &str) -> Result<Self, SegmentError> {
+        let k = locations
+            .iter()
+            .position(|l| l == location)
+            .ok_or_else(|| SegmentError::UnknownLocation {
+                location: location.to_string(),
+                known: locations.join(", "),
+            })?;
+        Ok(Self { location: k, n: 0 })
+    }
+
+    /// Checks a trace against the samples pushed so far (`weighted` of them); returns its
+    /// end.
+    pub(crate) fn check(&self, trace: &ShockTrace, weighted: u64) -> Result<u64, SegmentError> {
+        let (peaks, seat) = (trace.peak_m_s2.len(), trace.seat_abs_m_s2.len());
+        if peaks != seat {
+            return Err(SegmentError::ShockLengths { peaks, seat });
+        }
+        if trace.first != self.n {
+            return Err(SegmentError::OutOfOrder {
+                what: "shock",
+                expected: self.n,
+                got: trace.first,
+            });
+        }
+        let end = trace.first + peaks as u64;
+        if end > weighted {
+            return Err(SegmentError::PeakAhead { end, weighted });
+        }
+        Ok(end)
+    }
 }
 
 /// The larger of `m` and `v` (as the meter's running maxima: values are never NaN).
@@ -402,20 +504,22 @@ pub(crate) fn fold_peak(peak: Option<f64>, values: &[f64]) -> Option<f64> {
     })
 }
 
-/// The rows of one segment, one per location.
+/// The rows of one segment, one per location: `end` is its end (s) and whether the record
+/// cut it there.
 pub(crate) fn segment_rows(
     seg: &Segment,
-    end_s: f64,
-    cut_at_end: bool,
+    (end_s, cut_at_end): (f64, bool),
     locations: &[String],
     accs: &[Acc],
     peak: Option<f64>,
+    shock: Option<(usize, &ShockAcc)>,
     dt_s: f64,
 ) -> Vec<SegmentRow> {
     locations
         .iter()
         .zip(accs)
-        .map(|(loc, acc)| SegmentRow {
+        .enumerate()
+        .map(|(k, (loc, acc))| SegmentRow {
             label: seg.label.clone(),
             start_s: seg.start_s,
             end_s,
@@ -423,6 +527,7 @@ pub(crate) fn segment_rows(
             tags: seg.tags.clone(),
             peak_strain: peak,
             cut_at_end,
+            spinal: shock.filter(|(at, _)| *at == k).map(|(_, s)| s.row()),
             ..acc.row(dt_s)
         })
         .collect()
@@ -477,6 +582,7 @@ struct Active {
     /// Per location.
     accs: Vec<Acc>,
     peak: Option<f64>,
+    shock: ShockAcc,
 }
 
 /// Per-segment exposure of every location of a record, fed block by block with the
@@ -514,6 +620,8 @@ pub struct SegmentMeters {
     n: u64,
     /// Peak-channel values pushed, with a peak channel.
     n_peak: Option<u64>,
+    /// With a shock channel: its location and the trace samples pushed.
+    shock: Option<ShockChannel>,
 }
 
 impl SegmentMeters {
@@ -556,6 +664,7 @@ impl SegmentMeters {
             emitted: 0,
             n: 0,
             n_peak: None,
+            shock: None,
         })
     }
 
@@ -576,7 +685,69 @@ impl SegmentMeters {
         if self.n_peak.is_some() {
             self.n_peak = Some(first_index);
         }
+        if let Some(c) = self.shock.as_mut() {
+            c.n = first_index;
+        }
         self
+    }
+
+    /// The meters with a shock channel on `location` (the seat's vertical acceleration),
+    /// fed by [`SegmentMeters::push_shock`] with the trace of a
+    /// [`crate::shock::SpinalDoseMeter`] over the whole record: that location's rows then
+    /// carry the segment's ISO 2631-5 dose ([`SegmentRow::spinal`]), and a segment is
+    /// finished only once the trace has passed its end. Call before
+    /// [`SegmentMeters::starting_at`].
+    ///
+    /// # Errors
+    /// [`SegmentError::UnknownLocation`].
+    pub fn with_shock_channel(mut self, location: &str) -> Result<Self, SegmentError> {
+        self.shock = Some(ShockChannel::on(&self.locations, location)?);
+        Ok(self)
+    }
+
+    /// Feeds the shock channel: the next piece of the dose meter's trace
+    /// ([`crate::shock::SpinalDoseMeter::take_trace`]); it may lag the weighted samples but
+    /// not run ahead of them. A peak counts in the segments holding the sample where it
+    /// lies.
+    ///
+    /// # Errors
+    /// [`SegmentError::NoShockChannel`], [`SegmentError::ShockLengths`],
+    /// [`SegmentError::OutOfOrder`] or [`SegmentError::PeakAhead`]; nothing is consumed
+    /// then.
+    pub fn push_shock(&mut self, trace: &ShockTrace) -> Result<(), SegmentError> {
+        let Some(ch) = self.shock else {
+            return Err(SegmentError::NoShockChannel);
+        };
+        let b = ch.check(trace, self.n)?;
+        let a = trace.first;
+        for act in &mut self.active {
+            let p = &self.plans[act.plan];
+            let (lo, hi) = (p.first.max(a), p.end.min(b));
+            if lo < hi {
+                let r = (lo - a) as usize..(hi - a) as usize;
+                act.shock
+                    .push(&trace.peak_m_s2[r.clone()], &trace.seat_abs_m_s2[r]);
+            }
+        }
+        self.shock = Some(ShockChannel { n: b, ..ch });
+        self.retire(false);
+        Ok(())
+    }
+
+    /// Ends every segment not yet finished at sample `end` (at the latest; never before
+    /// the samples already pushed), without cutting it: a segment whose end is decided
+    /// while the record streams (a distance segment) then finishes once its lagging
+    /// channels (peak, shock) have reached `end`, with its `end_s` at `end / fs` when that
+    /// is earlier than the one given.
+    pub fn end_at(&mut self, end: u64) {
+        let end = end.max(self.n);
+        for (p, done) in self.plans.iter_mut().zip(&self.done).skip(self.emitted) {
+            if done.is_none() && p.end > end {
+                p.end = end.max(p.first);
+                p.seg.end_s = p.seg.start_s.max(end as f64 / self.fs_hz);
+            }
+        }
+        self.retire(false);
     }
 
     /// The segments in segment order (by first sample, ties as given).
@@ -622,6 +793,7 @@ impl SegmentMeters {
                 plan: self.next,
                 accs: vec![Acc::new(self.n_win); self.locations.len()],
                 peak: None,
+                shock: ShockAcc::default(),
             });
             self.next += 1;
         }
@@ -682,6 +854,7 @@ impl SegmentMeters {
     /// record's end).
     fn retire(&mut self, at_end: bool) {
         let fed = self.n_peak.map_or(self.n, |p| p.min(self.n));
+        let fed = self.shock.map_or(fed, |c| c.n.min(fed));
         let mut k = 0;
         while k < self.active.len() {
             let p = &self.plans[self.active[k].plan];
@@ -699,11 +872,11 @@ impl SegmentMeters {
             };
             self.done[act.plan] = Some(segment_rows(
                 &p.seg,
-                end_s,
-                cut,
+                (end_s, cut),
                 &self.locations,
                 &act.accs,
                 act.peak,
+                self.shock.map(|c| (c.location, &act.shock)),
                 self.dt_s,
             ));
         }
@@ -734,6 +907,7 @@ impl SegmentMeters {
                 plan: self.next,
                 accs: vec![Acc::new(self.n_win); self.locations.len()],
                 peak: None,
+                shock: ShockAcc::default(),
             });
             self.next += 1;
         }

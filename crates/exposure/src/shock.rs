@@ -305,6 +305,32 @@ pub fn sd_mpa(dzd_m_s2: f64, sex: Sex) -> f64 {
     sex.mz_mpa_per_m_s2() * dzd_m_s2
 }
 
+/// The `exposure` table's ISO 2631-5 columns of a dose `Dz` measured over `measured_s`
+/// ([`SpinalDoseMeter::row`]; a segment's, over its duration): `Dzd` NaN for a duration
+/// or daily exposure that is not positive, `Sd` and `R` for a valid `occupant`, `P` with a
+/// `curve` too.
+pub fn spinal_row(
+    dz_m_s2: f64,
+    applies: bool,
+    measured_s: f64,
+    occupant: Option<&Occupant>,
+    curve: Option<&InjuryCurve>,
+    daily_exposure_s: f64,
+) -> crate::alarm::SpinalRow {
+    let dzd = dzd_m_s2(dz_m_s2, daily_exposure_s, measured_s).unwrap_or(f64::NAN);
+    let occupant = occupant.filter(|o| o.validate().is_ok());
+    let sd = occupant.map(|o| sd_mpa(dzd, o.sex));
+    let r = occupant.zip(sd).and_then(|(o, sd)| r_factor(sd, o).ok());
+    crate::alarm::SpinalRow {
+        dz_m_s2,
+        dzd_m_s2: dzd,
+        sd_mpa: sd,
+        r_factor: r,
+        p_injury: curve.zip(r).map(|(c, r)| c.probability(r)),
+        applies,
+    }
+}
+
 /// Guidance levels of the daily compressive stress dose (MPa): below the first a low, above
 /// the second a high probability of an adverse health effect (the 2004 edition of
 /// ISO 2631-5, Annex C, for its `Sed`). The 2018 edition judges by `R` and `P` instead;
@@ -660,6 +686,90 @@ pub struct SpinalDoseMeter {
     cascade: Cascade,
     tally: Tally,
     samples: u64,
+    /// With [`SpinalDoseMeter::with_trace`]: each sample's peak and conditioned seat value.
+    trace: Option<Box<Trace>>,
+}
+
+/// What a traced meter ([`SpinalDoseMeter::with_trace`]) hands out per record sample,
+/// for per-segment doses: the peaks of `Az` placed at the sample where each half-cycle's
+/// maximum lies, and the magnitude of the conditioned seat acceleration.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ShockTrace {
+    /// Record sample of `peak_m_s2[0]` and `seat_abs_m_s2[0]` (from 0).
+    pub first: u64,
+    /// Per sample: the positive `Az` peak whose half-cycle has its maximum there (its first
+    /// occurrence), else 0. Summing `p⁶` over every sample gives the meter's `Σ Az_i⁶`, in
+    /// the same order.
+    pub peak_m_s2: Vec<f64>,
+    /// Per sample: |conditioned seat acceleration| (the `applies` test).
+    pub seat_abs_m_s2: Vec<f64>,
+}
+
+/// The trace being built: values from record sample `first` on, final up to
+/// [`Trace::complete`].
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Trace {
+    first: u64,
+    peak: Vec<f64>,
+    seat: Vec<f64>,
+    /// Cascade steps taken (the record sample of step `k`'s `Az` is `k − LAG`).
+    steps: u64,
+    /// The open positive half-cycle: its first sample, and where its maximum lies.
+    open: Option<(u64, u64, f64)>,
+}
+
+impl Trace {
+    /// One cascade step's outputs: `seat` of sample `steps − SEAT_LAG`, `az` of sample
+    /// `steps − LAG` (none before the record's first sample).
+    #[inline]
+    fn step(&mut self, seat: f64, az: f64) {
+        let k = self.steps;
+        self.steps += 1;
+        if k >= Cascade::SEAT_LAG as u64 {
+            self.seat.push(seat.abs());
+        }
+        if k < Cascade::LAG as u64 {
+            return;
+        }
+        let j = k - Cascade::LAG as u64;
+        self.peak.push(0.0);
+        // As `PeakDetector::step`, with where the maximum lies.
+        if az > 0.0 {
+            match &mut self.open {
+                Some((_, at, max)) => {
+                    if az > *max {
+                        (*at, *max) = (j, az);
+                    }
+                }
+                None => self.open = Some((j, j, az)),
+            }
+        } else if let Some((_, at, max)) = self.open.take()
+            && let Some(p) = self.peak.get_mut((at - self.first) as usize)
+        {
+            *p = max;
+        }
+    }
+
+    /// Samples before this one are final: their `Az` is out, and no open half-cycle holds
+    /// them.
+    fn complete(&self) -> u64 {
+        let az_out = self.steps.saturating_sub(Cascade::LAG as u64);
+        self.open.map_or(az_out, |(start, _, _)| start.min(az_out))
+    }
+
+    /// Hands out the samples before `end`.
+    fn take(&mut self, end: u64) -> ShockTrace {
+        let n = (end.saturating_sub(self.first) as usize)
+            .min(self.peak.len())
+            .min(self.seat.len());
+        let out = ShockTrace {
+            first: self.first,
+            peak_m_s2: self.peak.drain(..n).collect(),
+            seat_abs_m_s2: self.seat.drain(..n).collect(),
+        };
+        self.first += n as u64;
+        out
+    }
 }
 
 /// What the peaks and the conditioned seat acceleration have given so far.
@@ -722,7 +832,47 @@ impl SpinalDoseMeter {
             spine,
             tally: Tally::default(),
             samples: 0,
+            trace: None,
         })
+    }
+
+    /// The meter also tracing each sample's peak and conditioned seat value
+    /// ([`SpinalDoseMeter::take_trace`]), for per-segment doses. The dose is unchanged.
+    #[must_use]
+    pub fn with_trace(mut self) -> Self {
+        self.trace = Some(Box::default());
+        self
+    }
+
+    /// With a trace: the samples whose values are final since the last call (empty
+    /// otherwise). A sample is final once its `Az` has left the filters and no positive
+    /// half-cycle still open covers it, so the trace lags the samples pushed by the filter
+    /// delay (8 samples) and the open half-cycle. Concatenated, the traces cover the record
+    /// from sample 0 without gap or overlap.
+    pub fn take_trace(&mut self) -> ShockTrace {
+        match self.trace.as_deref_mut() {
+            Some(t) => {
+                let end = t.complete();
+                t.take(end)
+            }
+            None => ShockTrace::default(),
+        }
+    }
+
+    /// With a trace: the rest of it, up to the last sample pushed, as the dose counts the
+    /// record's end ([`SpinalDoseMeter::dz_m_s2`]: the filters' last outputs in, a
+    /// half-cycle still open at the end no peak). The meter's dose is unchanged.
+    pub fn finish_trace(&mut self) -> ShockTrace {
+        let Some(t) = self.trace.as_deref_mut() else {
+            return ShockTrace::default();
+        };
+        let mut c = self.cascade.clone();
+        for _ in 0..Cascade::LAG {
+            let (seat, az) = c.step(0.0);
+            t.step(seat, az);
+        }
+        t.open = None;
+        t.take(self.samples)
     }
 
     /// Sampling rate (Hz).
@@ -748,6 +898,11 @@ impl SpinalDoseMeter {
             }
             for &a in &az[..n] {
                 self.tally.az(a);
+            }
+            if let Some(t) = self.trace.as_deref_mut() {
+                for (&v, &a) in seat[..n].iter().zip(&az[..n]) {
+                    t.step(v, a);
+                }
             }
         }
         self.samples += acc_m_s2.len() as u64;
@@ -817,19 +972,14 @@ impl SpinalDoseMeter {
         daily_exposure_s: f64,
     ) -> crate::alarm::SpinalRow {
         let t = self.settled();
-        let dz = t.dz_m_s2();
-        let dzd = dzd_m_s2(dz, daily_exposure_s, self.measured_s()).unwrap_or(f64::NAN);
-        let occupant = occupant.filter(|o| o.validate().is_ok());
-        let sd = occupant.map(|o| sd_mpa(dzd, o.sex));
-        let r = occupant.zip(sd).and_then(|(o, sd)| r_factor(sd, o).ok());
-        crate::alarm::SpinalRow {
-            dz_m_s2: dz,
-            dzd_m_s2: dzd,
-            sd_mpa: sd,
-            r_factor: r,
-            p_injury: curve.zip(r).map(|(c, r)| c.probability(r)),
-            applies: t.applies(),
-        }
+        spinal_row(
+            t.dz_m_s2(),
+            t.applies(),
+            self.measured_s(),
+            occupant,
+            curve,
+            daily_exposure_s,
+        )
     }
 
     /// The dose, risk factor and (given a curve) probability of injury for `occupant`

@@ -136,6 +136,10 @@ pub struct SegmentRow {
     pub crest_factor: f64,
     /// Largest abdomen–pelvis strain in the segment, where known.
     pub peak_strain: Option<f64>,
+    /// ISO 2631-5 acceleration dose `Dz` of the segment (m/s²), where known (the seat of a
+    /// record sampled at 200 Hz or more).
+    #[serde(default)]
+    pub dz_m_s2: Option<f64>,
     /// The user's tags of the segment as `(key, value)`, in their order.
     pub tags: Vec<(String, String)>,
 }

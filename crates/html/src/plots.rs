@@ -772,6 +772,7 @@ mod tests {
             vdv_m_s1_75: vdv,
             crest_factor: 3.0,
             peak_strain: None,
+            dz_m_s2: None,
             tags: vec![],
         }
     }

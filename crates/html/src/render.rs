@@ -147,6 +147,7 @@ fn check(review: &Review) -> Result<(), HtmlError> {
                 ("vdv_m_s1_75", s.vdv_m_s1_75),
                 ("crest_factor", s.crest_factor),
                 ("peak_strain", s.peak_strain.unwrap_or(0.0)),
+                ("dz_m_s2", s.dz_m_s2.unwrap_or(0.0)),
             ] {
                 check_finite(place, field, v)?;
             }
@@ -629,7 +630,7 @@ fn segment_table(out: &mut String, segments: &[SegmentRow], levels: StrainLevels
     }
     write!(
         out,
-        "<table><thead><tr><th>label</th><th class=\"n\">start (s)</th><th class=\"n\">end (s)</th><th>location</th><th class=\"n\">a<sub>w</sub> (m/s²)</th><th class=\"n\">MTVV (m/s²)</th><th class=\"n\">VDV ({VDV_UNIT})</th><th class=\"n\">crest factor</th><th class=\"n\">peak strain</th><th>tags</th></tr></thead><tbody>"
+        "<table><thead><tr><th>label</th><th class=\"n\">start (s)</th><th class=\"n\">end (s)</th><th>location</th><th class=\"n\">a<sub>w</sub> (m/s²)</th><th class=\"n\">MTVV (m/s²)</th><th class=\"n\">VDV ({VDV_UNIT})</th><th class=\"n\">crest factor</th><th class=\"n\">peak strain</th><th class=\"n\" title=\"ISO 2631-5 acceleration dose\">D<sub>z</sub> (m/s²)</th><th>tags</th></tr></thead><tbody>"
     )?;
     for s in segments.iter().take(MAX_SEGMENT_ROWS) {
         out.push_str("<tr>");
@@ -651,6 +652,7 @@ fn segment_table(out: &mut String, segments: &[SegmentRow], levels: StrainLevels
             s.peak_strain
                 .map_or("", |v| flag(v, levels.warning, levels.critical)),
         );
+        num(out, &opt3(s.dz_m_s2), "");
         out.push_str("<td>");
         for (k, v) in &s.tags {
             out.push_str("<span class=\"tag\">");

@@ -21,7 +21,7 @@ use wheelvib_exposure::octave::ThirdOctaveBank;
 use wheelvib_exposure::segment::{
     AutoLabel, AutoSegmenter, Segment, SegmentMeters, SegmentRow, SegmentSettings,
 };
-use wheelvib_exposure::shock::{InjuryCurve, Occupant, SpinalDoseMeter};
+use wheelvib_exposure::shock::{InjuryCurve, Occupant, ShockTrace, SpinalDoseMeter, spinal_row};
 use wheelvib_exposure::triaxial::{self, Axis, AxisFactors};
 use wheelvib_exposure::{
     Alarm, AlarmConfig, EnergyMeter, ExposureMeter, ExposureRow, ExposureSource, ExposureTracker,
@@ -296,6 +296,9 @@ struct Segments {
     events: Option<SegmentMeters>,
     auto: Option<(AutoSegmenter, Vec<AutoLabel>)>,
     distance: Option<distance::Distance>,
+    /// With a shock channel (the seat's ISO 2631-5 dose): what completes a segment's dose
+    /// row, as the exposure row's (occupant, injury curve, daily exposure).
+    dose: Option<(Option<Occupant>, Option<InjuryCurve>, f64)>,
 }
 
 impl Segments {
@@ -305,6 +308,7 @@ impl Segments {
         weighted: &[&[f64]],
         strain: &[f64],
         gps: Option<(&[f64], &[f64])>,
+        shock: Option<&ShockTrace>,
     ) -> Result<Vec<SegmentRow>, PipelineError> {
         let w: Vec<&[f64]> = self.meters.iter().map(|&k| weighted[k]).collect();
         let mut rows = Vec::new();
@@ -316,30 +320,80 @@ impl Segments {
             if !strain.is_empty() {
                 m.push_peak(first, strain)?;
             }
-            rows.extend(m.drain_finished());
         }
-        if let Some((a, labels)) = self.auto.as_mut() {
+        if let Some((a, _)) = self.auto.as_mut() {
             a.push(first, &w)?;
             if !strain.is_empty() {
                 a.push_peak(first, strain)?;
             }
+        }
+        if let Some(t) = shock {
+            rows.extend(self.push_shock(t)?);
+        }
+        if let Some(m) = self.events.as_mut() {
+            rows.extend(m.drain_finished());
+        }
+        if let Some((a, labels)) = self.auto.as_mut() {
             rows.extend(keep_labels(a.drain_finished(), labels));
         }
+        self.complete(&mut rows);
         Ok(rows)
     }
 
-    fn finish(self) -> Vec<SegmentRow> {
-        let mut rows = Vec::new();
-        if let Some(m) = self.events {
+    /// Feeds a piece of the seat's shock trace to every segmentation that has the channel;
+    /// returns the distance segments it finishes.
+    fn push_shock(&mut self, t: &ShockTrace) -> Result<Vec<SegmentRow>, PipelineError> {
+        if self.dose.is_none() {
+            return Ok(Vec::new());
+        }
+        if let Some(m) = self.events.as_mut() {
+            m.push_shock(t)?;
+        }
+        if let Some((a, _)) = self.auto.as_mut() {
+            a.push_shock(t)?;
+        }
+        match self.distance.as_mut() {
+            Some(d) => d.push_shock(t),
+            None => Ok(Vec::new()),
+        }
+    }
+
+    /// Completes the rows' ISO 2631-5 columns over each segment's duration.
+    fn complete(&self, rows: &mut [SegmentRow]) {
+        let Some((occupant, curve, daily_s)) = &self.dose else {
+            return;
+        };
+        for row in rows {
+            if let Some(sp) = row.spinal.as_mut() {
+                *sp = spinal_row(
+                    sp.dz_m_s2,
+                    sp.applies,
+                    row.duration_s,
+                    occupant.as_ref(),
+                    curve.as_ref(),
+                    *daily_s,
+                );
+            }
+        }
+    }
+
+    /// Ends the record, with the rest of the shock trace (if any).
+    fn finish(mut self, shock: Option<ShockTrace>) -> Result<Vec<SegmentRow>, PipelineError> {
+        let mut rows = match &shock {
+            Some(t) => self.push_shock(t)?,
+            None => Vec::new(),
+        };
+        if let Some(m) = self.events.take() {
             rows.extend(m.finish());
         }
-        if let Some((a, labels)) = self.auto {
+        if let Some((a, labels)) = self.auto.take() {
             rows.extend(keep_labels(a.finish(), &labels));
         }
-        if let Some(d) = self.distance {
+        if let Some(d) = self.distance.take() {
             rows.extend(d.finish());
         }
-        rows
+        self.complete(&mut rows);
+        Ok(rows)
     }
 }
 
@@ -806,7 +860,8 @@ impl StreamProcessor {
         if let Some(r) = self.running.as_mut()
             && let Some(seg) = r.segments.take()
         {
-            let rows = seg.finish();
+            let tail = r.spinal.as_mut().map(|(m, _)| m.finish_trace());
+            let rows = seg.finish(tail)?;
             if !rows.is_empty() {
                 out.push(Output::Segments(rows));
             }
@@ -933,7 +988,12 @@ impl StreamProcessor {
         let frame = add_energy(axis_of(SEAT_FRAME_MASS).0, frame_mass)?;
         let tracker = tracker.with_energy_meters(energy);
         // ISO 2631-5 needs 200 Hz and up: a slower record has no spinal dose.
+        // With segments, its trace gives each segment's dose.
         let spinal = seat.and_then(|i| SpinalDoseMeter::new(fs_hz).ok().map(|m| (m, i)));
+        let spinal = spinal.map(|(m, i)| match self.cfg.segments.is_empty() {
+            true => (m, i),
+            false => (m.with_trace(), i),
+        });
         // Spectra of the seat (the model's, or the drive's) and of every measured channel;
         // none where the rate carries no band of the range.
         let mut spectra = Vec::new();
@@ -974,11 +1034,17 @@ impl StreamProcessor {
                 .map(|(k, (_, m))| (k, m.location()))
                 .unzip();
             let strain = schema.is_solved(schema.col_strain());
+            // The seat's ISO 2631-5 dose per segment, where the record has one.
+            let shock = (spinal.is_some() && names.contains(&"seat")).then_some("seat");
             let events = if self.cfg.segments.events.is_empty() {
                 None
             } else {
                 let m = SegmentMeters::new(self.cfg.segments.events.clone(), fs_hz, &names)?;
-                Some(if strain { m.with_peak_channel() } else { m })
+                let m = if strain { m.with_peak_channel() } else { m };
+                Some(match shock {
+                    Some(loc) => m.with_shock_channel(loc)?,
+                    None => m,
+                })
             };
             let auto = match &self.cfg.segments.auto {
                 None => None,
@@ -992,24 +1058,34 @@ impl StreamProcessor {
                         .copied()
                         .unwrap_or("seat");
                     let a = AutoSegmenter::new(settings, fs_hz, &names, detect)?;
-                    Some((
-                        if strain { a.with_peak_channel() } else { a },
-                        labels.clone(),
-                    ))
+                    let a = if strain { a.with_peak_channel() } else { a };
+                    let a = match shock {
+                        Some(loc) => a.with_shock_channel(loc)?,
+                        None => a,
+                    };
+                    Some((a, labels.clone()))
                 }
             };
             // Distance segments need positions: a stream without GPS has none.
             let distance = match self.cfg.segments.segment_m {
-                Some(step_m) if schema.gps.len() >= 2 => {
-                    Some(distance::Distance::new(step_m, fs_hz, &names, strain)?)
-                }
+                Some(step_m) if schema.gps.len() >= 2 => Some(distance::Distance::new(
+                    step_m, fs_hz, &names, strain, shock,
+                )?),
                 _ => None,
             };
+            let dose = shock.map(|_| {
+                (
+                    metrics.occupant,
+                    metrics.injury_curve,
+                    self.cfg.alarms.daily_exposure_s,
+                )
+            });
             Some(Segments {
                 meters,
                 events,
                 auto,
                 distance,
+                dose,
             })
         };
         let window_rows = wheelvib_solver::window_rows(self.cfg.window_s, dt_s);
@@ -1126,9 +1202,14 @@ impl StreamProcessor {
                     Feed::Measured(..) => scaled_iter.next().map(Vec::as_slice),
                 })
                 .collect();
-            if let Some((m, i)) = r.spinal.as_mut() {
-                m.push(chunk.acc_m_s2(*i));
-            }
+            let shock = match r.spinal.as_mut() {
+                Some((m, i)) => {
+                    m.push(chunk.acc_m_s2(*i));
+                    // The trace feeds the segments' doses (empty without segments).
+                    Some(m.take_trace())
+                }
+                None => None,
+            };
             let energy: Vec<&[f64]> = r.energy_feed.iter().map(|&i| chunk.acc_m_s2(i)).collect();
             let strain = if schema.is_solved(schema.col_strain()) {
                 chunk.strain()
@@ -1145,7 +1226,13 @@ impl StreamProcessor {
                         [lat, lon, ..] => Some((&lat[start..end], &lon[start..end])),
                         _ => None,
                     };
-                    seg.push(first, &r.tracker.last_weighted(), strain, gps)?
+                    seg.push(
+                        first,
+                        &r.tracker.last_weighted(),
+                        strain,
+                        gps,
+                        shock.as_ref(),
+                    )?
                 }
                 None => Vec::new(),
             };

@@ -606,6 +606,13 @@ impl Sink for ParquetSink {
                 b[11].push_f64(r.energy_m2_s3);
                 b[12].push_opt_f64(r.peak_strain);
                 b[13].push_bool(Some(r.cut_at_end));
+                let sp = r.spinal.as_ref();
+                b[14].push_opt_f64(sp.map(|s| s.dz_m_s2));
+                b[15].push_opt_f64(sp.map(|s| s.dzd_m_s2));
+                b[16].push_opt_f64(sp.and_then(|s| s.sd_mpa));
+                b[17].push_opt_f64(sp.and_then(|s| s.r_factor));
+                b[18].push_opt_f64(sp.and_then(|s| s.p_injury));
+                b[19].push_bool(sp.map(|s| s.applies));
                 for (k, name) in tags.iter().enumerate() {
                     let v = r
                         .tags
@@ -746,8 +753,10 @@ fn segment_cols(tags: &[String]) -> Vec<(String, Kind)> {
         .map(|&c| match c {
             "label" | "location" => col_str(c),
             "sample_count" => col_u64(c),
-            "peak_strain" => col_opt_f64(c),
-            "cut_at_end" => col_bool(c),
+            "peak_strain" | "dz_m_s2" | "dzd_m_s2" | "sd_mpa" | "r_factor" | "p_injury" => {
+                col_opt_f64(c)
+            }
+            "cut_at_end" | "iso2631_5_applies" => col_bool(c),
             _ => col_f64(c),
         })
         .collect();

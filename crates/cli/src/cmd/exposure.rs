@@ -381,7 +381,7 @@ fn segments(a: &ExposureArgs) -> anyhow::Result<()> {
         return emit(&groups_csv(by, &groups));
     }
     let mut t = format!(
-        "{:<24} {:>8} {:>10} {:>11} {:>9} {:>13} {:>9} {:>11}\n",
+        "{:<24} {:>8} {:>10} {:>11} {:>9} {:>13} {:>9} {:>11} {:>9}\n",
         by,
         "segments",
         "recordings",
@@ -389,11 +389,12 @@ fn segments(a: &ExposureArgs) -> anyhow::Result<()> {
         "aw_m_s2",
         "vdv_m_s1_75",
         "mtvv_max",
-        "peak_strain"
+        "peak_strain",
+        "dz_m_s2"
     );
     for g in &groups {
         t.push_str(&format!(
-            "{:<24} {:>8} {:>10} {:>11.1} {:>9.3} {:>13.3} {:>9.3} {:>11}\n",
+            "{:<24} {:>8} {:>10} {:>11.1} {:>9.3} {:>13.3} {:>9.3} {:>11} {:>9}\n",
             g.group,
             g.segments,
             g.recordings,
@@ -402,7 +403,9 @@ fn segments(a: &ExposureArgs) -> anyhow::Result<()> {
             g.vdv_m_s1_75,
             g.mtvv_max_m_s2,
             g.peak_strain
-                .map_or_else(|| "-".to_string(), |s| format!("{s:.4}"))
+                .map_or_else(|| "-".to_string(), |s| format!("{s:.4}")),
+            g.dz_m_s2
+                .map_or_else(|| "-".to_string(), |s| format!("{s:.2}"))
         ));
     }
     emit(&t)

@@ -53,8 +53,10 @@ use std::collections::VecDeque;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    Acc, Segment, SegmentError, SegmentRow, check_block, check_fs, fold_peak, segment_rows,
+    Acc, Segment, SegmentError, SegmentRow, ShockAcc, ShockChannel, check_block, check_fs,
+    fold_peak, segment_rows,
 };
+use crate::shock::ShockTrace;
 use crate::window_len;
 
 #[cfg(test)]
@@ -487,6 +489,7 @@ struct OpenSegment {
     end: u64,
     accs: Vec<Acc>,
     peak: Option<f64>,
+    shock: ShockAcc,
 }
 
 /// Automatic segmentation and per-segment metrics together, streaming: the detector runs
@@ -510,6 +513,8 @@ pub struct AutoSegmenter {
     buf: Vec<VecDeque<f64>>,
     /// With a peak channel: its values `[fed, n_peak)` and `n_peak`.
     peak: Option<(VecDeque<f64>, u64)>,
+    /// With a shock channel: the channel, and its peak and seat values `[fed, n)`.
+    shock: Option<(ShockChannel, VecDeque<f64>, VecDeque<f64>)>,
     open: Option<OpenSegment>,
     rows: Vec<SegmentRow>,
 }
@@ -549,6 +554,7 @@ impl AutoSegmenter {
             fed: 0,
             buf: vec![VecDeque::new(); locations.len()],
             peak: None,
+            shock: None,
             open: None,
             rows: Vec::new(),
         })
@@ -560,6 +566,34 @@ impl AutoSegmenter {
     pub fn with_peak_channel(mut self) -> Self {
         self.peak = Some((VecDeque::new(), 0));
         self
+    }
+
+    /// The segmenter with a shock channel on `location`, fed by
+    /// [`AutoSegmenter::push_shock`] (as [`super::SegmentMeters::with_shock_channel`]).
+    ///
+    /// # Errors
+    /// [`SegmentError::UnknownLocation`].
+    pub fn with_shock_channel(mut self, location: &str) -> Result<Self, SegmentError> {
+        let ch = ShockChannel::on(&self.locations, location)?;
+        self.shock = Some((ch, VecDeque::new(), VecDeque::new()));
+        Ok(self)
+    }
+
+    /// Feeds the shock channel (as [`super::SegmentMeters::push_shock`]).
+    ///
+    /// # Errors
+    /// [`SegmentError::NoShockChannel`], [`SegmentError::ShockLengths`],
+    /// [`SegmentError::OutOfOrder`] or [`SegmentError::PeakAhead`]; nothing is consumed
+    /// then.
+    pub fn push_shock(&mut self, trace: &ShockTrace) -> Result<(), SegmentError> {
+        let Some((ch, peaks, seat)) = &mut self.shock else {
+            return Err(SegmentError::NoShockChannel);
+        };
+        ch.n = ch.check(trace, self.n)?;
+        peaks.extend(&trace.peak_m_s2);
+        seat.extend(&trace.seat_abs_m_s2);
+        self.feed(false);
+        Ok(())
     }
 
     /// Location names, in order.
@@ -646,6 +680,11 @@ impl AutoSegmenter {
         {
             limit = limit.min(*n_peak);
         }
+        if let Some((ch, _, _)) = &self.shock
+            && !at_end
+        {
+            limit = limit.min(ch.n);
+        }
         while self.fed < limit {
             let Some((label, len)) = self.core.out.front() else {
                 break;
@@ -665,6 +704,7 @@ impl AutoSegmenter {
                 end: self.fed,
                 accs: vec![Acc::new(self.n_win); self.locations.len()],
                 peak: None,
+                shock: ShockAcc::default(),
             });
         }
         let Some(open) = &mut self.open else {
@@ -685,6 +725,17 @@ impl AutoSegmenter {
             open.peak = fold_peak(fold_peak(open.peak, &front[..k]), &back[..m - k]);
             buf.drain(..m);
         }
+        if let Some((_, peaks, seat)) = &mut self.shock {
+            let m = len_us.min(peaks.len()).min(seat.len());
+            let (pf, pb) = peaks.as_slices();
+            let (sf, sb) = seat.as_slices();
+            // The two queues hold the same samples, though not split alike.
+            let p: Vec<f64> = pf.iter().chain(pb).take(m).copied().collect();
+            let v: Vec<f64> = sf.iter().chain(sb).take(m).copied().collect();
+            open.shock.push(&p, &v);
+            peaks.drain(..m);
+            seat.drain(..m);
+        }
         open.end += len;
         self.fed += len;
     }
@@ -698,11 +749,13 @@ impl AutoSegmenter {
             );
             self.rows.extend(segment_rows(
                 &seg,
-                seg.end_s,
-                false,
+                (seg.end_s, false),
                 &self.locations,
                 &open.accs,
                 open.peak,
+                self.shock
+                    .as_ref()
+                    .map(|(ch, _, _)| (ch.location, &open.shock)),
                 self.dt_s,
             ));
         }

@@ -488,3 +488,193 @@ fn segments_and_rows_read_from_and_write_to_toml() {
         assert_eq!(toml::from_str::<SegmentRow>(&text).unwrap(), row, "{text}");
     }
 }
+
+/// Curb drops every 2 s on a noise floor (m/s²), for the shock channel.
+fn shock_record(rng: &mut StdRng, n: usize, fs_hz: f64) -> Vec<f64> {
+    (0..n)
+        .map(|i| {
+            let t = i as f64 / fs_hz;
+            let ph = t % 2.0 - 1.0;
+            let pulse = if (0.0..0.06).contains(&ph) {
+                40.0 * (std::f64::consts::PI * ph / 0.06).sin()
+            } else {
+                0.0
+            };
+            0.3 * rng.random_range(-1.0..1.0) + pulse
+        })
+        .collect()
+}
+
+/// Feeds `x` to a traced dose meter and the segment meters in `chunk`-sample blocks, the
+/// trace lagging as it does in the pipeline; returns the rows and the meter.
+fn shock_rows(
+    segments: Vec<Segment>,
+    fs_hz: f64,
+    x: &[f64],
+    chunk: usize,
+) -> (Vec<SegmentRow>, crate::shock::SpinalDoseMeter) {
+    let (y, _) = weigh("seat", Weighting::Wk, fs_hz, x);
+    let mut dose = crate::shock::SpinalDoseMeter::new(fs_hz)
+        .unwrap()
+        .with_trace();
+    let mut m = SegmentMeters::new(segments, fs_hz, &["seat"])
+        .unwrap()
+        .with_shock_channel("seat")
+        .unwrap();
+    let mut rows = Vec::new();
+    let mut at = 0;
+    for (c, yc) in x.chunks(chunk).zip(y.chunks(chunk)) {
+        m.push(at, &[yc]).unwrap();
+        dose.push(c);
+        m.push_shock(&dose.take_trace()).unwrap();
+        rows.extend(m.drain_finished());
+        at += c.len() as u64;
+    }
+    m.push_shock(&dose.finish_trace()).unwrap();
+    rows.extend(m.finish());
+    (rows, dose)
+}
+
+/// ISO 2631-5 per segment: a whole-record segment has the record's `Dz` and `applies` to
+/// the bit; segments tiling the record add up (`Σ Dz⁶ = Dz⁶` of the record, to rounding),
+/// however the samples are chunked; a quiet segment has no peak above the noise and does
+/// not apply; a segment ends only once the trace has passed its end.
+#[test]
+fn shock_channel_doses_add_up_and_match_the_record() {
+    let fs = 1000.0;
+    let mut rng = StdRng::seed_from_u64(5);
+    let x = shock_record(&mut rng, 12_000, fs);
+    let tiles = vec![
+        Segment::new("a", 0.0, 1.003),
+        Segment::new("b", 1.003, 1.04), // splits the first pulse
+        Segment::new("c", 1.04, 6.5),
+        Segment::new("d", 6.5, 12.0),
+    ];
+    let mut whole_row = None;
+    for chunk in [1usize, 37, 1000, 12_000] {
+        let mut segs = tiles.clone();
+        segs.push(Segment::new("all", 0.0, 12.0));
+        segs.push(Segment::new("quiet", 1.5, 2.9));
+        let (rows, dose) = shock_rows(segs, fs, &x, chunk);
+        let sp = |label: &str| {
+            rows.iter()
+                .find(|r| r.label == label)
+                .and_then(|r| r.spinal)
+                .unwrap()
+        };
+        let all = sp("all");
+        assert_eq!(
+            all.dz_m_s2.to_bits(),
+            dose.dz_m_s2().to_bits(),
+            "chunk {chunk}"
+        );
+        assert_eq!(all.applies, dose.applies());
+        assert!(all.applies && all.dz_m_s2 > 40.0, "{all:?}");
+        let sum6: f64 = ["a", "b", "c", "d"]
+            .iter()
+            .map(|l| sp(l).dz_m_s2.powi(6))
+            .sum();
+        assert!(rel(sum6, all.dz_m_s2.powi(6)) < 1e-12, "chunk {chunk}");
+        let q = sp("quiet");
+        assert!(!q.applies && q.dz_m_s2 < 5.0, "{q:?}");
+        assert!(
+            q.dzd_m_s2.is_nan() && q.sd_mpa.is_none(),
+            "the caller fills Dzd"
+        );
+        // Rows do not depend on the chunking.
+        match &whole_row {
+            None => whole_row = Some(rows.clone()),
+            // (Debug text: the unfilled `Dzd` is NaN.)
+            Some(w) => assert_eq!(format!("{rows:?}"), format!("{w:?}"), "chunk {chunk}"),
+        }
+    }
+}
+
+#[test]
+fn shock_channel_streaming_rules() {
+    let fs = 1000.0;
+    let seg = || vec![Segment::new("s", 0.0, 0.1)];
+    let mut m = SegmentMeters::new(seg(), fs, &["seat", "head"]).unwrap();
+    let t = ShockTrace {
+        first: 0,
+        peak_m_s2: vec![0.0; 10],
+        seat_abs_m_s2: vec![0.0; 10],
+    };
+    assert_eq!(m.push_shock(&t), Err(SegmentError::NoShockChannel));
+    assert!(matches!(
+        SegmentMeters::new(seg(), fs, &["seat"])
+            .unwrap()
+            .with_shock_channel("pelvis"),
+        Err(SegmentError::UnknownLocation { .. })
+    ));
+    let mut m = m.with_shock_channel("seat").unwrap();
+    // Ahead of the weighted samples.
+    assert_eq!(
+        m.push_shock(&t),
+        Err(SegmentError::PeakAhead {
+            end: 10,
+            weighted: 0
+        })
+    );
+    let y = vec![1.0; 200];
+    m.push(0, &[&y, &y]).unwrap();
+    // The segment is past, but waits for its shock values.
+    assert!(m.drain_finished().is_empty());
+    let bad = ShockTrace {
+        seat_abs_m_s2: vec![0.0; 9],
+        ..t.clone()
+    };
+    assert_eq!(
+        m.push_shock(&bad),
+        Err(SegmentError::ShockLengths { peaks: 10, seat: 9 })
+    );
+    m.push_shock(&t).unwrap();
+    assert_eq!(
+        m.push_shock(&t),
+        Err(SegmentError::OutOfOrder {
+            what: "shock",
+            expected: 10,
+            got: 0
+        })
+    );
+    let rest = ShockTrace {
+        first: 10,
+        peak_m_s2: vec![2.0; 100],
+        seat_abs_m_s2: vec![10.0; 100],
+    };
+    m.push_shock(&rest).unwrap();
+    let rows = m.drain_finished();
+    assert_eq!(rows.len(), 2);
+    // 90 peaks of 2 inside the segment (samples 10..100), the seat row only.
+    let sp = rows[0].spinal.unwrap();
+    assert!(rel(sp.dz_m_s2, DZ_FACTOR * (90.0 * 64.0f64).powf(1.0 / 6.0)) < 1e-15);
+    assert!(sp.applies);
+    assert_eq!(rows[1].spinal, None);
+}
+
+/// `end_at` ends an open segment where the caller decides, without cutting it, and it
+/// finishes once its lagging shock values are in.
+#[test]
+fn end_at_finishes_when_the_trace_catches_up() {
+    let fs = 100.0;
+    let mut m = SegmentMeters::new(vec![Segment::new("d", 0.0, 1e12)], fs, &["seat"])
+        .unwrap()
+        .with_shock_channel("seat")
+        .unwrap();
+    let y = vec![1.0; 30];
+    m.push(0, &[&y]).unwrap();
+    m.end_at(30);
+    // Samples after the end are nobody's.
+    m.push(30, &[&y[..20]]).unwrap();
+    assert!(m.drain_finished().is_empty(), "shock values still missing");
+    let t = ShockTrace {
+        first: 0,
+        peak_m_s2: vec![0.0; 50],
+        seat_abs_m_s2: vec![0.0; 50],
+    };
+    m.push_shock(&t).unwrap();
+    let rows = m.drain_finished();
+    assert_eq!(rows.len(), 1);
+    assert_eq!((rows[0].sample_count, rows[0].end_s), (30, 0.3));
+    assert!(!rows[0].cut_at_end);
+}

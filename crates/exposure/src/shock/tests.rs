@@ -447,3 +447,69 @@ fn dz_level_reaches_the_target_daily_dose() {
     assert!(dz_for_daily_sd_m_s2(0.5, 0.029, 3600.0, 0.0).is_nan());
     assert!(dz_for_daily_sd_m_s2(0.5, 0.0, 3600.0, 10.0).is_nan());
 }
+
+/// The trace, in any chunking, covers every sample once and carries the meter's dose: its
+/// peaks' `Σ p⁶` in sample order is the meter's sum to the bit, their count the meter's,
+/// and its seat values decide `applies` as the meter does. A peak sits where the conditioned
+/// `Az` half-cycle has its maximum (an independent batch check on `Az` itself: a pulse at
+/// second 1 puts its largest peak within the pulse, 8 filter samples late at most).
+#[test]
+fn the_trace_carries_the_dose_sample_by_sample() {
+    let fs = 1000.0;
+    let x = curb_drops(fs, 20.0);
+    let mut whole = SpinalDoseMeter::new(fs).unwrap();
+    whole.push(&x);
+    for chunk in [1usize, 7, 333, 1000, 4096] {
+        let mut m = SpinalDoseMeter::new(fs).unwrap().with_trace();
+        let mut traces = Vec::new();
+        for c in x.chunks(chunk) {
+            m.push(c);
+            traces.push(m.take_trace());
+        }
+        traces.push(m.finish_trace());
+        let mut next = 0u64;
+        let (mut peaks, mut seat): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
+        for t in &traces {
+            assert_eq!(t.first, next, "chunk {chunk}: traces follow each other");
+            assert_eq!(t.peak_m_s2.len(), t.seat_abs_m_s2.len());
+            next += t.peak_m_s2.len() as u64;
+            peaks.extend(&t.peak_m_s2);
+            seat.extend(&t.seat_abs_m_s2);
+        }
+        assert_eq!(next, x.len() as u64, "chunk {chunk}: the whole record");
+        let sum6: f64 = peaks
+            .iter()
+            .filter(|p| **p > 0.0)
+            .fold(0.0, |s, p| s + p.powi(6));
+        assert_eq!(
+            (DZ_FACTOR * sum6.powf(1.0 / 6.0)).to_bits(),
+            whole.dz_m_s2().to_bits(),
+            "chunk {chunk}"
+        );
+        let count = peaks.iter().filter(|p| **p > 0.0).count() as u64;
+        assert_eq!(count, whole.peak_count(), "chunk {chunk}");
+        let seat_max = seat.iter().fold(0.0f64, |m, v| m.max(*v));
+        assert_eq!(seat_max.to_bits(), whole.max_seat_abs_m_s2().to_bits());
+        assert_eq!(
+            m.dz_m_s2().to_bits(),
+            whole.dz_m_s2().to_bits(),
+            "dose unchanged"
+        );
+        // The first pulse (1.0 s to 1.05–1.1 s): its largest peak lies inside it.
+        let (at, _) = peaks[..1300]
+            .iter()
+            .enumerate()
+            .fold(
+                (0, 0.0),
+                |(ai, am), (i, p)| if *p > am { (i, *p) } else { (ai, am) },
+            );
+        assert!(
+            (1000..1110).contains(&at),
+            "largest early peak at sample {at}"
+        );
+    }
+    // Without a trace, nothing is traced.
+    let mut m = SpinalDoseMeter::new(fs).unwrap();
+    m.push(&x[..100]);
+    assert_eq!(m.take_trace(), ShockTrace::default());
+}

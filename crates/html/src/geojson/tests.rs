@@ -274,6 +274,7 @@ fn a_recording_gives_its_segments_with_the_fixes_inside_them() {
         vdv_m_s1_75: 2.0,
         crest_factor: 3.0,
         peak_strain: None,
+        dz_m_s2: None,
         tags: vec![],
     };
     let rec = RecordingReview {

@@ -21,6 +21,7 @@ fn seg(label: &str, location: &str, tags: Vec<(String, String)>) -> SegmentRow {
         vdv_m_s1_75: 2.5,
         crest_factor: 4.0,
         peak_strain: Some(0.03),
+        dz_m_s2: Some(12.5),
         tags,
     }
 }

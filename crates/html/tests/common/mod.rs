@@ -91,6 +91,7 @@ pub fn recording(index: usize, duration_s: f64, measured: bool) -> RecordingRevi
                 vdv_m_s1_75: aw * (end_s - start_s).powf(0.25) * (1.1 + 0.5 * rng.next()),
                 crest_factor: 3.0 + 4.0 * rng.next(),
                 peak_strain: (location == "seat").then(|| 0.02 + 0.1 * rng.next()),
+                dz_m_s2: (location == "seat").then(|| 5.0 + 30.0 * rng.next()),
                 tags: vec![
                     ("surface".to_owned(), label.to_owned()),
                     ("weather".to_owned(), "dry".to_owned()),

@@ -12,6 +12,7 @@
 //! the filters over the whole record, the integration restarted at each border.
 
 use wheelvib_exposure::segment::{Segment, SegmentMeters, SegmentRow};
+use wheelvib_exposure::shock::ShockTrace;
 
 use crate::PipelineError;
 
@@ -37,9 +38,17 @@ pub(super) struct Distance {
     fs_hz: f64,
     locations: Vec<String>,
     strain: bool,
-    /// The segment in progress and its number (it spans `k·step .. (k+1)·step`).
+    /// The location of the shock channel (ISO 2631-5 on the seat), if any.
+    shock: Option<String>,
+    /// The segment in progress, its first sample and its number (it spans
+    /// `k·step .. (k+1)·step`).
     current: SegmentMeters,
+    current_first: u64,
     index: u64,
+    /// Ended segments waiting for their shock trace: meters, first and end sample.
+    closing: Vec<(SegmentMeters, u64, u64)>,
+    /// Shock-trace samples pushed.
+    shock_n: u64,
     travelled_m: f64,
     last_fix: Option<(f64, f64)>,
 }
@@ -50,14 +59,20 @@ impl Distance {
         fs_hz: f64,
         locations: &[&str],
         strain: bool,
+        shock: Option<&str>,
     ) -> Result<Self, PipelineError> {
         let locations: Vec<String> = locations.iter().map(|l| l.to_string()).collect();
-        let current = Self::open(step_m, fs_hz, &locations, strain, 0, 0)?;
+        let shock = shock.map(str::to_string);
+        let current = Self::open(step_m, fs_hz, &locations, strain, shock.as_deref(), 0, 0)?;
         Ok(Self {
             step_m,
             fs_hz,
             locations,
             strain,
+            shock,
+            current_first: 0,
+            closing: Vec::new(),
+            shock_n: 0,
             current,
             index: 0,
             travelled_m: 0.0,
@@ -70,6 +85,7 @@ impl Distance {
         fs_hz: f64,
         locations: &[String],
         strain: bool,
+        shock: Option<&str>,
         index: u64,
         start: u64,
     ) -> Result<SegmentMeters, PipelineError> {
@@ -80,14 +96,18 @@ impl Distance {
         let names: Vec<&str> = locations.iter().map(String::as_str).collect();
         let m = SegmentMeters::new(vec![seg], fs_hz, &names)?;
         let m = if strain { m.with_peak_channel() } else { m };
+        let m = match shock {
+            Some(loc) => m.with_shock_channel(loc)?,
+            None => m,
+        };
         Ok(m.starting_at(start))
     }
 
-    /// The rows of the segment in progress, ended after the samples pushed so far.
+    /// The rows of the last segment, ended with the record.
     fn close(meters: SegmentMeters) -> Vec<SegmentRow> {
         let mut rows = meters.finish();
         for r in &mut rows {
-            // Its end is a border, not the record's end.
+            // Open-ended by design: the record's end is its end, not a cut.
             r.cut_at_end = false;
         }
         rows
@@ -124,20 +144,70 @@ impl Distance {
             }
             // The segment in progress ends before sample `i`; the next starts there.
             self.feed(first + from as u64, weighted, strain, from, i)?;
+            let border = first + i as u64;
             let next = Self::open(
                 self.step_m,
                 self.fs_hz,
                 &self.locations,
                 self.strain,
+                self.shock.as_deref(),
                 reached,
-                first + i as u64,
+                border,
             )?;
-            rows.extend(Self::close(std::mem::replace(&mut self.current, next)));
+            let mut ended = std::mem::replace(&mut self.current, next);
+            ended.end_at(border);
+            self.closing.push((ended, self.current_first, border));
+            self.current_first = border;
             self.index = reached;
             from = i;
         }
         self.feed(first + from as u64, weighted, strain, from, n)?;
+        rows.extend(self.retire());
         Ok(rows)
+    }
+
+    /// Feeds the shock trace (lagging the weighted samples): each segment gets its part.
+    pub(super) fn push_shock(
+        &mut self,
+        trace: &ShockTrace,
+    ) -> Result<Vec<SegmentRow>, PipelineError> {
+        let (a, b) = (trace.first, trace.first + trace.peak_m_s2.len() as u64);
+        let parts = self
+            .closing
+            .iter_mut()
+            .map(|(m, lo, hi)| (m, *lo, *hi))
+            .chain(std::iter::once((
+                &mut self.current,
+                self.current_first,
+                u64::MAX,
+            )));
+        for (m, lo, hi) in parts {
+            let (lo, hi) = (lo.max(a), hi.min(b));
+            if lo < hi {
+                let r = (lo - a) as usize..(hi - a) as usize;
+                m.push_shock(&ShockTrace {
+                    first: lo,
+                    peak_m_s2: trace.peak_m_s2[r.clone()].to_vec(),
+                    seat_abs_m_s2: trace.seat_abs_m_s2[r].to_vec(),
+                })?;
+            }
+        }
+        self.shock_n = b;
+        Ok(self.retire())
+    }
+
+    /// The rows of the ended segments whose shock trace is in (all of them without a
+    /// shock channel), in order.
+    fn retire(&mut self) -> Vec<SegmentRow> {
+        let mut rows = Vec::new();
+        while let Some((_, _, end)) = self.closing.first() {
+            if self.shock.is_some() && self.shock_n < *end {
+                break;
+            }
+            let (m, _, _) = self.closing.remove(0);
+            rows.extend(m.finish());
+        }
+        rows
     }
 
     fn feed(
@@ -159,9 +229,16 @@ impl Distance {
         Ok(())
     }
 
-    /// The last segment, ending with the record.
+    /// The ended segments and the last one, ending with the record (push the whole shock
+    /// trace first).
     pub(super) fn finish(self) -> Vec<SegmentRow> {
-        Self::close(self.current)
+        let mut rows: Vec<SegmentRow> = self
+            .closing
+            .into_iter()
+            .flat_map(|(m, _, _)| m.finish())
+            .collect();
+        rows.extend(Self::close(self.current));
+        rows
     }
 }
 
@@ -180,7 +257,7 @@ mod tests {
     fn segments_end_where_the_distance_reaches_each_step_and_tile_the_record() {
         let fs_hz = 100.0;
         let n = 1000; // 10 s
-        let mut d = Distance::new(5.0, fs_hz, &["seat"], false).unwrap();
+        let mut d = Distance::new(5.0, fs_hz, &["seat"], false, None).unwrap();
         // 1 m/s north, a fix every second (held between), none before 0.5 s.
         let deg_per_m = 1.0 / 111_190.0; // a little over 1 m a second
         let lat: Vec<f64> = (0..n)

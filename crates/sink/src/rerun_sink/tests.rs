@@ -593,6 +593,7 @@ fn segments_measured_channels_and_a_route_get_their_views() {
         energy_m2_s3: 0.25 * (b - a),
         peak_strain: Some(0.01),
         cut_at_end: false,
+        spinal: None,
     };
     sink.segments(&info.id, &[seg("ride", 0.0, 1.5), seg("rest", 1.5, 3.0)])
         .unwrap();

@@ -513,3 +513,81 @@ fn settings_defaults_serde_and_checks() {
         })
     ));
 }
+
+/// With a shock channel, the automatic segments tile the record, so their doses add up:
+/// `Σ Dz⁶` over the seat rows is the record's `Dz⁶`, and each segment's dose equals the
+/// event meters' over the same borders, to the bit.
+#[test]
+fn automatic_segments_carry_the_shock_dose() {
+    let fs_hz = 1000.0;
+    let mut rng = StdRng::seed_from_u64(3);
+    // Quiet, curb drops, quiet, riding: rests, shocks and rides.
+    let n = 40_000;
+    let raw: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = i as f64 / fs_hz;
+            let ph = t % 2.0 - 1.0;
+            let drop = if (10.0..20.0).contains(&t) && (0.0..0.05).contains(&ph) {
+                35.0 * (std::f64::consts::PI * ph / 0.05).sin()
+            } else {
+                0.0
+            };
+            let ride = if t >= 28.0 { 1.0 } else { 0.01 };
+            ride * rng.random_range(-1.0..1.0) + drop
+        })
+        .collect();
+    let (y, _) = weigh("seat", Weighting::Wk, fs_hz, &raw);
+    let mut dose = crate::shock::SpinalDoseMeter::new(fs_hz)
+        .unwrap()
+        .with_trace();
+    let mut auto = AutoSegmenter::new(&SegmentSettings::default(), fs_hz, &["seat"], "seat")
+        .unwrap()
+        .with_shock_channel("seat")
+        .unwrap();
+    let mut rows = Vec::new();
+    for (k, c) in raw.chunks(777).enumerate() {
+        let at = k * 777;
+        auto.push(at as u64, &[&y[at..at + c.len()]]).unwrap();
+        dose.push(c);
+        auto.push_shock(&dose.take_trace()).unwrap();
+        rows.extend(auto.drain_finished());
+    }
+    auto.push_shock(&dose.finish_trace()).unwrap();
+    rows.extend(auto.finish());
+    let labels: Vec<&str> = rows.iter().map(|r| r.label.as_str()).collect();
+    assert!(
+        labels.contains(&"shock") && labels.contains(&"rest"),
+        "{labels:?}"
+    );
+    let sum6: f64 = rows.iter().map(|r| r.spinal.unwrap().dz_m_s2.powi(6)).sum();
+    assert!(rel(sum6, dose.dz_m_s2().powi(6)) < 1e-12);
+    assert!(
+        rows.iter()
+            .any(|r| r.label == "shock" && r.spinal.unwrap().applies)
+    );
+    // The same borders as events: the same doses.
+    let segs: Vec<Segment> = rows
+        .iter()
+        .map(|r| Segment::new(r.label.clone(), r.start_s, r.end_s))
+        .collect();
+    let mut dose2 = crate::shock::SpinalDoseMeter::new(fs_hz)
+        .unwrap()
+        .with_trace();
+    let mut ev = SegmentMeters::new(segs, fs_hz, &["seat"])
+        .unwrap()
+        .with_shock_channel("seat")
+        .unwrap();
+    ev.push(0, &[&y]).unwrap();
+    dose2.push(&raw);
+    ev.push_shock(&dose2.take_trace()).unwrap();
+    ev.push_shock(&dose2.finish_trace()).unwrap();
+    for (a, b) in rows.iter().zip(ev.finish()) {
+        assert_eq!(
+            a.spinal.unwrap().dz_m_s2.to_bits(),
+            b.spinal.unwrap().dz_m_s2.to_bits(),
+            "{} at {}",
+            a.label,
+            a.start_s
+        );
+    }
+}
