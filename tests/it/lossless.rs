@@ -611,6 +611,7 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
                     wait_for_subscriber: Some(Duration::from_secs(600)),
                     wait_for_ack: Some(Duration::from_secs(600)),
                     cache: Some(wheelvib_net::CacheOptions::default()),
+                    events: Vec::new(),
                 };
                 let items = chunks.iter().enumerate().map(move |(i, c)| {
                     if i == 10 {

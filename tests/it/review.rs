@@ -651,3 +651,83 @@ fn gps_columns_of_a_canonical_file_reach_the_outputs() {
         "longitude first"
     );
 }
+
+/// `wheelvib replay --events`: the events ride with the stream to a live node, whose
+/// `segments` table (and every other) then equals `simulate --events`, bit for bit; a bad
+/// events file exits 2 naming its row before anything is published.
+#[test]
+fn replay_events_reach_the_live_node() {
+    let dir = tmp();
+    let d = dir.path();
+    std::fs::write(
+        d.join("ev.csv"),
+        "start_s,end_s,label,surface\n0,2.5,approach,asphalt\n2.5,12,pavement,rough\n\
+         12,20.001,curb,asphalt\n1.5,3.5,door threshold,threshold\n",
+    )
+    .unwrap();
+    let rec = dataset("route_threshold_pavement_curb.csv");
+    let sim = d.join("sim");
+    let o = simulate_stream(&rec, &sim, "route", "c1", &["--events", "ev.csv"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ep = endpoint(free_port());
+    std::fs::write(
+        d.join("live.toml"),
+        format!(
+            "exit_on_eos = true\n[source]\nkind = \"live\"\n[zenoh]\nlisten = [\"{ep}\"]\n\
+             [sinks]\nparquet_dir = \"live\"\n"
+        ),
+    )
+    .unwrap();
+    let mut node = bin()
+        .args(["run", "live.toml"])
+        .current_dir(d)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let replay = |events: &str| {
+        run(
+            &[
+                "replay",
+                rec.to_str().unwrap(),
+                "--trial",
+                "route",
+                "--chair",
+                "c1",
+                "--speed",
+                "max",
+                "--connect",
+                &ep,
+                "--events",
+                events,
+            ],
+            d,
+        )
+    };
+    // A bad row: refused before anything is sent (the node still waits for its stream).
+    std::fs::write(d.join("bad.csv"), "start_s,end_s,label\n0,2,a\n3,x,b\n").unwrap();
+    let o = replay("bad.csv");
+    let err = stderr(&o);
+    let refused = o.status.code() == Some(2)
+        && err.contains("bad.csv")
+        && err.contains("row 2")
+        && err.contains("end_s");
+    if !refused {
+        let _ = node.kill();
+    }
+    assert!(refused, "{err}");
+    let o = replay("ev.csv");
+    if !o.status.success() {
+        let _ = node.kill();
+    }
+    assert!(o.status.success(), "replay failed: {}", stderr(&o));
+    let st = node.wait().unwrap();
+    assert!(st.success(), "live node failed");
+    let live = d.join("live");
+    for table in ["segments", "exposure", "windows", "response"] {
+        let x = read_table(&sim, table, "route", "c1", None);
+        let y = read_table(&live, table, "route", "c1", None);
+        assert_bit_identical(&x, &y, table);
+    }
+    let seg = read_table(&live, "segments", "route", "c1", None);
+    assert_eq!(seg.height(), 4 * 3, "4 events at 3 locations");
+}

@@ -84,7 +84,7 @@ impl<'de> Deserialize<'de> for Speed {
 }
 
 /// Replay settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ReplayOptions {
     /// Pace.
     pub speed: Speed,
@@ -101,6 +101,10 @@ pub struct ReplayOptions {
     /// `AdvancedPublisher`: numbered chunks, a bounded cache, heartbeats, a liveliness
     /// token; [`wheelvib_net::recovery`]). `None`: a plain publisher, as before.
     pub cache: Option<CacheOptions>,
+    /// The stream's events (segments of the recording, seconds from its first sample),
+    /// sent on its first chunk ([`wheelvib_wire::EVENTS_METADATA_KEY`]) for the node that
+    /// solves it. Empty: none.
+    pub events: Vec<wheelvib_exposure::segment::Segment>,
 }
 
 impl Default for ReplayOptions {
@@ -111,6 +115,7 @@ impl Default for ReplayOptions {
             wait_for_subscriber: None,
             wait_for_ack: None,
             cache: None,
+            events: Vec::new(),
         }
     }
 }
@@ -291,8 +296,21 @@ async fn publish(
         cache_chunks: publisher.cache_samples(),
     };
     let mut t_first: Option<f64> = None;
+    // The events ride on the first chunk.
+    let mut events = if opts.events.is_empty() {
+        None
+    } else {
+        // (Segments always serialise: text, numbers and pairs of text.)
+        serde_json::to_string(&opts.events).ok()
+    };
     for chunk in chunks {
-        let chunk = chunk?;
+        let mut chunk = chunk?;
+        if let Some(json) = events.take() {
+            chunk.payload = wheelvib_wire::with_metadata(
+                &chunk.payload,
+                &[(wheelvib_wire::EVENTS_METADATA_KEY, json.as_str())],
+            )?;
+        }
         if let (Speed::Realtime(factor), Some(t0)) = (opts.speed, chunk.t0_s) {
             let first = *t_first.get_or_insert(t0);
             let due = Duration::from_secs_f64(((t0 - first) / factor).max(0.0));
@@ -370,6 +388,62 @@ mod tests {
         assert_eq!(serde_json::to_string(&Speed::Max).unwrap(), "\"max\"");
         let e = serde_json::from_str::<Speed>("\"fast\"").unwrap_err();
         assert!(e.to_string().contains("invalid speed \"fast\""), "{e}");
+    }
+
+    /// Events on a chunk's schema (as the wire format documents them, from Python or from
+    /// `replay --events`) come out just before it; a list that does not parse, or a bad
+    /// segment, makes the payload malformed.
+    #[test]
+    fn events_on_a_chunk_come_before_it() {
+        let cfg = OrderConfig::default();
+        let stats = IngestStats::default();
+        let mut orders = BTreeMap::new();
+        let chunk = ExcitationChunk {
+            gps: None,
+            t_s: vec![0.0, 0.001],
+            road: Road::RoadSpeed {
+                road_m: vec![0.0; 2],
+                speed_m_s: None,
+            },
+        };
+        let plain = encode_excitation(&chunk).unwrap();
+        let with = |json: &str| {
+            wheelvib_wire::with_metadata(&plain, &[(wheelvib_wire::EVENTS_METADATA_KEY, json)])
+                .unwrap()
+        };
+        let doc = r#"[{"label": "curb", "start_s": 12.0, "end_s": 20.001, "tags": [["surface", "asphalt"]]}, {"label": "rest", "start_s": 0, "end_s": 1}]"#;
+        let mut handle = |key: &str, bytes: &[u8]| {
+            handle_sample(key, bytes, Arrival::Live, &mut orders, &cfg, &stats)
+        };
+        let ev = handle("wheelvib/t/a/excitation", &with(doc));
+        let [
+            IngestEvent::Events { id, events },
+            IngestEvent::Chunk { .. },
+        ] = &ev[..]
+        else {
+            panic!("{ev:?}");
+        };
+        assert_eq!(id.to_string(), "t/a");
+        assert_eq!(
+            events,
+            &vec![
+                wheelvib_exposure::segment::Segment::new("curb", 12.0, 20.001)
+                    .with_tag("surface", "asphalt"),
+                wheelvib_exposure::segment::Segment::new("rest", 0.0, 1.0),
+            ]
+        );
+        for bad in [
+            "not json",
+            r#"[{"label": "x", "start_s": 2, "end_s": 1}]"#,
+            r#"[{"label": "", "start_s": 0, "end_s": 1}]"#,
+            r#"[{"label": "x", "start_s": 0, "end_s": 1, "colour": "red"}]"#,
+        ] {
+            let ev = handle("wheelvib/t/b/excitation", &with(bad));
+            assert!(
+                matches!(&ev[..], [IngestEvent::Malformed { error, .. }] if error.contains("wheelvib.events")),
+                "{bad}: {ev:?}"
+            );
+        }
     }
 
     #[test]

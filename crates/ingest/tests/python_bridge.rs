@@ -192,3 +192,47 @@ async fn bridge_publishes_over_zenoh_and_is_confirmed() {
         .unwrap();
     assert_eq!((c.gaps, c.malformed, c.ends), (0, 0, 1));
 }
+
+/// A stream's events written from Python as the wire format documents them (schema
+/// metadata `wheelvib.events` on the first chunk) are read back as written.
+#[test]
+fn events_metadata_written_by_pyarrow_decodes() {
+    if !python_has(&["pyarrow"], "events_metadata_written_by_pyarrow_decodes") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("chunk.arrow");
+    let code = format!(
+        r#"
+import json, pyarrow as pa
+b = pa.record_batch([pa.array([0.0, 0.001]), pa.array([0.0, 0.0])], names=["t_s", "road_m"])
+events = [{{"label": "curb", "start_s": 12.0, "end_s": 20.001, "tags": [["surface", "asphalt"]]}}]
+b = b.replace_schema_metadata({{"wheelvib.events": json.dumps(events)}})
+sink = pa.BufferOutputStream()
+with pa.ipc.new_stream(sink, b.schema) as w:
+    w.write_batch(b)
+open(r"{}", "wb").write(sink.getvalue().to_pybytes())
+"#,
+        out.display()
+    );
+    let o = std::process::Command::new("python3")
+        .args(["-c", &code])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&out).unwrap();
+    let (chunk, meta) = wheelvib_wire::decode_excitation_with_metadata(&bytes).unwrap();
+    assert_eq!(chunk.t_s, vec![0.0, 0.001]);
+    let (_, json) = meta
+        .iter()
+        .find(|(k, _)| k == wheelvib_wire::EVENTS_METADATA_KEY)
+        .unwrap();
+    let events: Vec<wheelvib_exposure::segment::Segment> = serde_json::from_str(json).unwrap();
+    assert_eq!(
+        events,
+        vec![
+            wheelvib_exposure::segment::Segment::new("curb", 12.0, 20.001)
+                .with_tag("surface", "asphalt")
+        ]
+    );
+}

@@ -74,6 +74,7 @@ async fn replay_max_delivers_every_sample_in_order() {
         wait_for_subscriber: Some(Duration::from_secs(10)),
         wait_for_ack: None,
         cache: None,
+        events: Vec::new(),
     };
     let publisher = tokio::spawn(async move {
         let mut last = 0;
@@ -259,6 +260,7 @@ async fn replay_max_large_chunks_delivers_everything() {
         wait_for_subscriber: Some(Duration::from_secs(10)),
         wait_for_ack: None,
         cache: None,
+        events: Vec::new(),
     };
     let publisher = tokio::spawn(async move {
         replay(&pub_session, &id, reader, opts, |_| {})

@@ -61,6 +61,27 @@ pub enum ReplaySummary {
     Accel(AccelSummary),
 }
 
+/// The events of `path` resolved against a prepared recording (its duration, and its
+/// absolute start for `start_utc` events), for a replay that sends them with the stream.
+///
+/// # Errors
+/// The events file's errors (a bad row named, an event wholly outside the recording).
+pub fn resolve_events(
+    summary: &ReplaySummary,
+    path: &std::path::Path,
+) -> Result<wheelvib_ingest::ResolvedEvents, PipelineError> {
+    let events = wheelvib_ingest::read_events(path)?;
+    let (rows, _) = summary.rows_and_span();
+    let (dt_s, start_unix_ns) = match summary {
+        ReplaySummary::Road(s) => (s.dt_s, None),
+        ReplaySummary::Accel(s) => (s.dt_s, s.source.start_unix_ns),
+    };
+    Ok(events.resolve(wheelvib_ingest::RecordSpan {
+        duration_s: Some(rows as f64 * dt_s),
+        start_unix_ns,
+    })?)
+}
+
 impl ReplaySummary {
     /// Samples that will be published and the time they span (s).
     pub fn rows_and_span(&self) -> (u64, f64) {

@@ -273,6 +273,8 @@ pub async fn run(
             wait_for_ack: None,
             // In-process: no network between publisher and subscriber, nothing to recover.
             cache: None,
+            // The stage has the file's events already.
+            events: Vec::new(),
         };
         // On a blocking thread: Zenoh delivers to this process's own subscriber inside
         // `put`, and that delivery blocks while the subscriber's queue is full
@@ -544,6 +546,9 @@ fn solve_loop(
     exit: ExitWhen,
 ) -> Result<Vec<StreamReport>, PipelineError> {
     let mut streams: BTreeMap<StreamId, StreamSlot> = BTreeMap::new();
+    // Events sent with a stream's first chunk (`replay --events`), until it starts.
+    let mut stream_events: BTreeMap<StreamId, Vec<wheelvib_exposure::segment::Segment>> =
+        BTreeMap::new();
     let params_toml = model.params().to_toml_string()?;
     let send = |m: SinkMsg| tx.send(m);
     let result = (|| -> Result<(), PipelineError> {
@@ -554,7 +559,15 @@ fn solve_loop(
                         .samples_in
                         .fetch_add(chunk.len() as u64, Ordering::Relaxed);
                     if !streams.contains_key(&id) {
-                        let proc = StreamProcessor::new(model.clone(), stage.clone())?;
+                        let proc = match stream_events.remove(&id) {
+                            // The stream's own events replace the pipeline's.
+                            Some(events) => {
+                                let mut st = stage.clone();
+                                st.segments.events = events;
+                                StreamProcessor::new(model.clone(), st)?
+                            }
+                            None => StreamProcessor::new(model.clone(), stage.clone())?,
+                        };
                         let dt_s = if chunk.t_s.len() >= 2 {
                             chunk.t_s[1] - chunk.t_s[0]
                         } else {
@@ -584,6 +597,13 @@ fn solve_loop(
                         slot.input.count(&alarm);
                         let outs = slot.proc.alarm_in(alarm);
                         slot.emit(&id, outs, &params_toml, &stats, &send)?;
+                    }
+                }
+                IngestEvent::Events { id, events } => {
+                    // Only before the stream starts (a recovered first chunk brings them
+                    // again).
+                    if !streams.contains_key(&id) {
+                        stream_events.insert(id, events);
                     }
                 }
                 IngestEvent::Malformed { .. } => {

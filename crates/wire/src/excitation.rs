@@ -13,6 +13,22 @@ use crate::stream::{
 /// end-of-stream marker. A chunk with GPS adds `lat_deg`, `lon_deg` [, `gps_speed_m_s`]
 /// (NaN: no fix).
 pub fn encode_excitation(chunk: &ExcitationChunk) -> Result<Vec<u8>, WireError> {
+    encode_excitation_with_metadata(chunk, &[])
+}
+
+/// Schema metadata key of a stream's events ([`encode_excitation_with_metadata`]): a
+/// replayed recording's events (JSON, a list of segments `{label, start_s, end_s, tags}`,
+/// seconds from the stream's first sample) ride on its first chunk, so that the node
+/// solving it gets them before its first sample, in order, and again if the chunk is
+/// recovered.
+pub const EVENTS_METADATA_KEY: &str = "wheelvib.events";
+
+/// [`encode_excitation`] with `metadata` as the Arrow schema's custom metadata (text
+/// key–value pairs; readers that do not know a key ignore it).
+pub fn encode_excitation_with_metadata(
+    chunk: &ExcitationChunk,
+    metadata: &[(&str, &str)],
+) -> Result<Vec<u8>, WireError> {
     if let Road::Acceleration { channels } = &chunk.road {
         if channels.is_empty() {
             return Err(WireError::NoChannels);
@@ -35,7 +51,33 @@ pub fn encode_excitation(chunk: &ExcitationChunk) -> Result<Vec<u8>, WireError> 
         let names = [GPS_LAT_COLUMN, GPS_LON_COLUMN, GPS_SPEED_COLUMN];
         cols.extend(names.into_iter().zip(gps.columns()));
     }
-    ipc::encode_f64_columns(&cols)
+    let rows = chunk.t_s.len();
+    let cols: Vec<(&str, Option<&[f64]>)> = cols.iter().map(|(n, v)| (*n, Some(*v))).collect();
+    ipc::encode_columns_with_metadata(&cols, rows, metadata)
+}
+
+/// [`decode_excitation`], with the payload's schema metadata (empty when it has none).
+///
+/// # Errors
+/// As [`decode_excitation`].
+pub fn decode_excitation_with_metadata(
+    bytes: &[u8],
+) -> Result<(ExcitationChunk, Vec<(String, String)>), WireError> {
+    let decoded = ipc::decode_payload(bytes)?;
+    Ok((excitation_from_batch(&decoded)?, decoded.metadata()))
+}
+
+/// The payload `bytes` (an excitation chunk) encoded again with `metadata` added to its
+/// schema: a replay's first chunk, taken from its spool, gets the stream's events.
+///
+/// # Errors
+/// As [`decode_excitation`] and [`encode_excitation`].
+pub fn with_metadata(bytes: &[u8], metadata: &[(&str, &str)]) -> Result<Vec<u8>, WireError> {
+    let (chunk, mut old) = decode_excitation_with_metadata(bytes)?;
+    old.retain(|(k, _)| !metadata.iter().any(|(m, _)| m == k));
+    let mut all: Vec<(&str, &str)> = old.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+    all.extend_from_slice(metadata);
+    encode_excitation_with_metadata(&chunk, &all)
 }
 
 /// Decodes and validates an excitation payload.
@@ -334,5 +376,42 @@ mod tests {
         .unwrap();
         let e = decode_excitation(&bytes).unwrap_err();
         assert!(e.to_string().contains("lon_deg"), "{e}");
+    }
+
+    /// Schema metadata rides with a chunk: written, read back on the fast path, added to an
+    /// encoded payload without touching its values, and absent from a plain payload (which
+    /// encodes as before).
+    #[test]
+    fn metadata_rides_with_a_chunk() {
+        let chunk = ExcitationChunk {
+            t_s: vec![0.0, 0.001, 0.002],
+            road: Road::FrontRear {
+                front_m: vec![0.0, 1e-3, 2e-3],
+                rear_m: vec![0.0, 0.5e-3, 1e-3],
+            },
+            gps: None,
+        };
+        let plain = encode_excitation(&chunk).unwrap();
+        assert_eq!(
+            plain,
+            encode_excitation_with_metadata(&chunk, &[]).unwrap(),
+            "no metadata, the same bytes"
+        );
+        let (c, m) = decode_excitation_with_metadata(&plain).unwrap();
+        assert_eq!((c, m), (chunk.clone(), vec![]));
+        let events = r#"[{"label":"kerb","start_s":0.001,"end_s":0.002}]"#;
+        let with = with_metadata(&plain, &[(EVENTS_METADATA_KEY, events)]).unwrap();
+        let (c, m) = decode_excitation_with_metadata(&with).unwrap();
+        assert_eq!(c, chunk);
+        assert_eq!(
+            m,
+            vec![(EVENTS_METADATA_KEY.to_string(), events.to_string())]
+        );
+        // A reader that knows nothing of it decodes the same chunk.
+        assert_eq!(decode_excitation(&with).unwrap(), chunk);
+        // Added again, a key replaces its old value.
+        let again = with_metadata(&with, &[(EVENTS_METADATA_KEY, "[]")]).unwrap();
+        let (_, m) = decode_excitation_with_metadata(&again).unwrap();
+        assert_eq!(m, vec![(EVENTS_METADATA_KEY.to_string(), "[]".to_string())]);
     }
 }

@@ -21,6 +21,7 @@ use crate::{MAX_PAYLOAD_BYTES, MAX_ROWS, WireError};
 const CONTINUATION: [u8; 4] = [0xff; 4];
 
 /// Writes named Float64 columns as an Arrow IPC stream with one record batch.
+#[cfg(test)]
 pub(crate) fn encode_f64_columns(cols: &[(&str, &[f64])]) -> Result<Vec<u8>, WireError> {
     let cols: Vec<(&str, Option<&[f64]>)> = cols.iter().map(|(n, v)| (*n, Some(*v))).collect();
     let rows = cols.first().and_then(|c| c.1).map_or(0, <[f64]>::len);
@@ -32,6 +33,16 @@ pub(crate) fn encode_f64_columns(cols: &[(&str, &[f64])]) -> Result<Vec<u8>, Wir
 pub(crate) fn encode_nullable_f64_columns(
     cols: &[(&str, Option<&[f64]>)],
     rows: usize,
+) -> Result<Vec<u8>, WireError> {
+    encode_columns_with_metadata(cols, rows, &[])
+}
+
+/// Like [`encode_nullable_f64_columns`], with `metadata` as the schema's custom metadata
+/// (key–value text pairs that every Arrow reader keeps and may ignore).
+pub(crate) fn encode_columns_with_metadata(
+    cols: &[(&str, Option<&[f64]>)],
+    rows: usize,
+    metadata: &[(&str, &str)],
 ) -> Result<Vec<u8>, WireError> {
     let expected = rows;
     let mut fields = Vec::with_capacity(cols.len());
@@ -55,7 +66,17 @@ pub(crate) fn encode_nullable_f64_columns(
             }
         }
     }
-    let schema = Arc::new(Schema::new(fields));
+    let schema = Schema::new(fields);
+    let schema = Arc::new(if metadata.is_empty() {
+        schema
+    } else {
+        schema.with_metadata(
+            metadata
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
+        )
+    });
     let batch = RecordBatch::try_new(schema.clone(), arrays)?;
     let bytes_estimate = 512 + cols.len() * (expected * 8 + 64);
     let mut writer = StreamWriter::try_new(Vec::with_capacity(bytes_estimate), &schema)?;
@@ -92,6 +113,8 @@ struct Plan {
     null_counts: Vec<i64>,
     node_lengths: Vec<i64>,
     buffers: Vec<(usize, usize)>,
+    /// The schema's custom metadata, in order.
+    metadata: Vec<(String, String)>,
 }
 
 /// Walks the stream's messages and checks what Arrow's decoder takes on trust.
@@ -137,6 +160,17 @@ fn precheck(bytes: &[u8]) -> Result<Plan, WireError> {
                     .ok_or_else(|| framing("schema message without a schema"))?;
                 kinds = schema_kinds(&schema)?;
                 plan.f64_names = f64_names(&schema);
+                plan.metadata = schema
+                    .custom_metadata()
+                    .map(|kv| {
+                        kv.iter()
+                            .map(|e| {
+                                let text = |v: Option<&str>| v.unwrap_or_default().to_string();
+                                (text(e.key()), text(e.value()))
+                            })
+                            .collect()
+                    })
+                    .unwrap_or_default();
                 saw_schema = true;
             }
             arrow_ipc::MessageHeader::RecordBatch => {
@@ -249,6 +283,8 @@ fn f64_names(schema: &arrow_ipc::Schema<'_>) -> Vec<Option<String>> {
 #[derive(Debug)]
 pub(crate) struct F64Cols {
     pub cols: Vec<(String, Vec<f64>)>,
+    /// The schema's custom metadata.
+    pub metadata: Vec<(String, String)>,
 }
 
 impl F64Cols {
@@ -271,6 +307,23 @@ pub(crate) enum Decoded {
 }
 
 impl Decoded {
+    /// The schema's custom metadata (key–value pairs; empty when there is none).
+    pub(crate) fn metadata(&self) -> Vec<(String, String)> {
+        match self {
+            Decoded::Fast(c) => c.metadata.clone(),
+            Decoded::Batch(b) => {
+                let mut m: Vec<(String, String)> = b
+                    .schema()
+                    .metadata()
+                    .iter()
+                    .map(|(k, v)| (k.clone(), v.clone()))
+                    .collect();
+                m.sort();
+                m
+            }
+        }
+    }
+
     /// Column names in payload order.
     pub(crate) fn names(&self) -> Vec<String> {
         match self {
@@ -351,7 +404,10 @@ fn read_f64_columns(bytes: &[u8], plan: &Plan) -> Option<F64Cols> {
             .collect();
         cols.push((name.clone(), values));
     }
-    Some(F64Cols { cols })
+    Some(F64Cols {
+        cols,
+        metadata: plan.metadata.clone(),
+    })
 }
 
 /// Column types the decoder accepts (others are refused before Arrow sees them).

@@ -32,7 +32,10 @@ pub mod stream;
 
 pub use alarm::{decode_alarm, encode_alarm};
 pub use error::WireError;
-pub use excitation::{decode_excitation, encode_excitation};
+pub use excitation::{
+    EVENTS_METADATA_KEY, decode_excitation, decode_excitation_with_metadata, encode_excitation,
+    encode_excitation_with_metadata, with_metadata,
+};
 pub use response::{decode_response, encode_response, end_of_stream_response};
 pub use stream::{
     ACC_G_SUFFIX, ACC_M_S2_SUFFIX, AccelChannel, AccelUnit, ExcitationChunk, GPS_LAT_COLUMN,

@@ -323,6 +323,7 @@ fn pipeline_bench(
                     wait_for_subscriber: Some(Duration::from_secs(30)),
                     wait_for_ack: None,
                     cache: None,
+                    events: Vec::new(),
                 };
                 let items = chunks.iter().cloned().map(Ok);
                 wheelvib_ingest::replay_chunks(&session, &id, items, opts, |_| {}).await?;

@@ -81,6 +81,13 @@ pub struct ReplayArgs {
     /// At most this many MiB of payload kept in that cache (whichever limit comes first).
     #[arg(long, default_value_t = (wheelvib_net::recovery::DEFAULT_CACHE_BYTES >> 20) as f64)]
     pub cache_mib: f64,
+    /// An events file (CSV `start_s,end_s,label` or `start_utc,end_utc,label`, other
+    /// columns tags; docs/inputs.md): checked against the recording before anything is
+    /// published, then sent with the stream's first chunk, so that the node solving it
+    /// (`wheelvib run`) writes their rows to its `segments` table. They replace that
+    /// node's own `[source] events` for this stream.
+    #[arg(long, value_name = "FILE")]
+    pub events: Option<PathBuf>,
 }
 
 /// Runs `wheelvib replay`.
@@ -167,6 +174,19 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     if let ReplaySummary::Accel(summary) = &prepared.summary {
         accel_notes(&args, summary);
     }
+    // Events are resolved against the recording now: a bad one exits 2 before anything is
+    // sent.
+    let events = match &args.events {
+        Some(path) => {
+            let resolved = wheelvib_pipeline::replay::resolve_events(&prepared.summary, path)
+                .map_err(classify)?;
+            for n in &resolved.notes {
+                eprintln!("wheelvib: note: {n}");
+            }
+            resolved.segments
+        }
+        None => Vec::new(),
+    };
     let read_s = read_start.elapsed().as_secs_f64();
     let (rows, span_s) = prepared.summary.rows_and_span();
     let chunk_rows = prepared.chunk_rows;
@@ -180,6 +200,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             max_bytes: (args.cache_mib * 1024.0 * 1024.0) as u64,
             ..CacheOptions::default()
         }),
+        events,
     };
 
     let bar = progress_bar(

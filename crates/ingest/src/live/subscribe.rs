@@ -9,7 +9,9 @@ use wheelvib_exposure::alarm::Alarm;
 use wheelvib_net::recovery::RecoverySettings;
 use wheelvib_net::subscriber::{Flow, Receiver, SubscribeOptions, Subscription, subscribe};
 use wheelvib_net::{Arrival, OrderConfig, Ordered, StreamCounters, StreamOrder};
-use wheelvib_wire::{ExcitationChunk, StreamId, decode_excitation};
+use wheelvib_wire::{
+    EVENTS_METADATA_KEY, ExcitationChunk, StreamId, decode_excitation_with_metadata,
+};
 
 use crate::IngestError;
 
@@ -44,6 +46,15 @@ pub enum IngestEvent {
         id: StreamId,
         /// The `input_recovered` notice (level warning: the link failed for a while).
         alarm: Alarm,
+    },
+    /// A stream's events, sent with its first chunk by `wheelvib replay --events` (segments
+    /// of the recording, seconds from its first sample, each checked); they come before that
+    /// chunk.
+    Events {
+        /// Stream.
+        id: StreamId,
+        /// The events.
+        events: Vec<wheelvib_exposure::segment::Segment>,
     },
     /// A payload (or key) could not be decoded; counted and skipped.
     Malformed {
@@ -239,7 +250,28 @@ pub(super) fn handle_sample(
     let order = orders
         .entry(id.clone())
         .or_insert_with(|| StreamOrder::new(*cfg));
-    let events = match decode_excitation(payload) {
+    // A stream's events, on its first chunk: bad ones make the chunk malformed (it is
+    // recovered, or the stream has a gap, as for any bad payload).
+    let decoded = decode_excitation_with_metadata(payload).and_then(|(chunk, meta)| {
+        let events = match meta.iter().find(|(k, _)| k == EVENTS_METADATA_KEY) {
+            None => None,
+            Some((_, json)) => Some(stream_events(json).map_err(|e| {
+                wheelvib_wire::WireError::Framing(format!("{EVENTS_METADATA_KEY}: {e}"))
+            })?),
+        };
+        Ok((chunk, events))
+    });
+    let mut lead = Vec::new();
+    let decoded = decoded.map(|(chunk, events)| {
+        if let Some(events) = events {
+            lead.push(IngestEvent::Events {
+                id: id.clone(),
+                events,
+            });
+        }
+        chunk
+    });
+    let events = match decoded {
         Err(e) => {
             order.count_malformed();
             let n = order.counters().malformed;
@@ -269,5 +301,22 @@ pub(super) fn handle_sample(
             .collect(),
     };
     stats.update(&id, order.counters());
-    events
+    lead.extend(events);
+    lead
+}
+
+/// The events of a stream's metadata: a JSON list of segments, each checked.
+fn stream_events(json: &str) -> Result<Vec<wheelvib_exposure::segment::Segment>, String> {
+    let events: Vec<wheelvib_exposure::segment::Segment> =
+        serde_json::from_str(json).map_err(|e| e.to_string())?;
+    for e in &events {
+        if e.label.trim().is_empty() {
+            return Err(format!(
+                "an event from {} s to {} s has no label",
+                e.start_s, e.end_s
+            ));
+        }
+        e.check().map_err(|e| e.to_string())?;
+    }
+    Ok(events)
 }

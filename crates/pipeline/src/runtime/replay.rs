@@ -57,15 +57,7 @@ pub(super) fn prepare_replay(
     let (rows, _) = prepared.summary.rows_and_span();
     // The pipeline's events become segments of this recording.
     if let Some(path) = &p.source.events {
-        let events = wheelvib_ingest::read_events(path)?;
-        let (dt_s, start_unix_ns) = match &prepared.summary {
-            ReplaySummary::Road(s) => (s.dt_s, None),
-            ReplaySummary::Accel(s) => (s.dt_s, s.source.start_unix_ns),
-        };
-        let resolved = events.resolve(wheelvib_ingest::RecordSpan {
-            duration_s: Some(rows as f64 * dt_s),
-            start_unix_ns,
-        })?;
+        let resolved = crate::replay::resolve_events(&prepared.summary, path)?;
         notes.extend(resolved.notes);
         stage.segments.events = resolved.segments;
     }
