@@ -335,10 +335,13 @@ pub fn simulate_stream(
     let mut metadata = opts.metadata.clone();
     type Items = Box<dyn Iterator<Item = Result<Ordered, wheelvib_ingest::IngestError>>>;
     let mut start_unix_ns = None;
+    // Columns the reader does not use, for a note.
+    let mut ignored: Vec<String> = Vec::new();
     let (items, total, dt_s): (Items, u64, f64) = match stage.drive.for_recording(&kind)? {
         None if opts.validate_first => {
             let summary = wheelvib_ingest::validate(input)?;
             check_layout(&summary, &model)?;
+            ignored.clone_from(&summary.ignored_columns);
             let reader = wheelvib_ingest::open(input)?;
             let items = reader.map(|c| c.map(Ordered::Chunk));
             (Box::new(items), summary.rows, summary.dt_s)
@@ -347,6 +350,7 @@ pub fn simulate_stream(
             let reader = wheelvib_ingest::open(input)?;
             let meta = reader.meta();
             check_road_layout(meta.layout, &model)?;
+            ignored.clone_from(&meta.ignored_columns);
             let items = reader.map(|c| c.map(Ordered::Chunk));
             (Box::new(items), meta.rows.unwrap_or(0), meta.dt_s)
         }
@@ -355,6 +359,7 @@ pub fn simulate_stream(
             model.driven_at(mass)?;
             let read = accel_read_options(&model, mass, offset, opts.input.clone());
             let summary = wheelvib_ingest::validate_accel(input, &read)?;
+            ignored.clone_from(&summary.ignored_columns);
             let reader = wheelvib_ingest::open_accel_timed(input, &read, &summary.source)?;
             stage.drive = DriveConfig::Mass {
                 mass: mass.clone(),
@@ -369,6 +374,21 @@ pub fn simulate_stream(
     };
     // Events become segments of this recording, before anything is written.
     let mut notes = Vec::new();
+    if !ignored.is_empty() {
+        let gps = ["lat_deg", "lon_deg"]
+            .iter()
+            .all(|c| ignored.iter().any(|i| i == c));
+        notes.push(if gps {
+            format!(
+                "ignoring column(s) {}: GPS columns are read from CSV files (or a recording \
+                 map's [gps]), not from Parquet, so this run has no route and no distance \
+                 segments; write the recording as CSV to get them",
+                ignored.join(", ")
+            )
+        } else {
+            format!("ignoring unknown column(s): {}", ignored.join(", "))
+        });
+    }
     if let Some(events) = &opts.input.events {
         let known = opts.validate_first || total > 0;
         let span = wheelvib_ingest::RecordSpan {

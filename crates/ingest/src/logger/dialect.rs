@@ -423,12 +423,22 @@ struct Fit {
 }
 
 /// The consistent block for one delimiter: the most common field count (ties: more
-/// fields) and the first sample line from which at least 95 % of lines have it.
+/// fields) and the first sample line from which at least 95 % of lines have it. Lines are
+/// counted twice, without the empty field a trailing delimiter leaves (a logger that ends
+/// every line with the delimiter) and with it (a table whose last columns are often empty,
+/// as GPS columns are between fixes); the count with fewer junk lines before the block
+/// wins, the first on a tie.
 fn fit(sample: &[&str], delimiter: u8) -> Option<Fit> {
-    let counts: Vec<usize> = sample
-        .iter()
-        .map(|l| fields_of(l, delimiter).len())
-        .collect();
+    let trimmed = fit_counts(sample, delimiter, |l| fields_of(l, delimiter).len());
+    let raw = fit_counts(sample, delimiter, |l| split_fields(l, delimiter).len());
+    match (trimmed, raw) {
+        (Some(t), Some(r)) if r.start < t.start => Some(r),
+        (t, r) => t.or(r),
+    }
+}
+
+fn fit_counts(sample: &[&str], delimiter: u8, count: impl Fn(&str) -> usize) -> Option<Fit> {
+    let counts: Vec<usize> = sample.iter().map(|l| count(l)).collect();
     let mut best: Option<(usize, usize)> = None; // (count, occurrences)
     for &c in &counts {
         let n = counts.iter().filter(|&&x| x == c).count();
@@ -667,7 +677,15 @@ pub fn detect(head: &[u8], overrides: &DialectOverrides) -> Result<Detected, Dia
     let trailing_delimiter = match overrides.trailing_delimiter {
         Some(t) => t,
         None => {
+            // A header that names a column where the data lines end empty: that column is
+            // empty, not a trailing delimiter.
+            let header_names_last = header
+                && !ends_with_delimiter(block[0], delimiter)
+                && data_lines.first().is_some_and(|l| {
+                    split_fields(block[0], delimiter).len() == split_fields(l, delimiter).len()
+                });
             let t = !data_lines.is_empty()
+                && !header_names_last
                 && data_lines.iter().all(|l| ends_with_delimiter(l, delimiter));
             if t {
                 reasons.push(format!(
@@ -1345,6 +1363,47 @@ mod tests {
         assert!(det.dialect.units_row);
         let det = detect(b"t;ax\n0;1\n", &DialectOverrides::default()).unwrap();
         assert!(!det.dialect.units_row);
+    }
+
+    /// A table whose last columns are mostly empty (GPS between fixes): the empty fields
+    /// are columns, not a trailing delimiter, and the header is not junk; a logger that ends
+    /// every line (header too) with the delimiter still has one.
+    #[test]
+    fn empty_last_columns_are_not_a_trailing_delimiter() {
+        let mut text = String::from("t_s;ax;lat_deg;lon_deg\n");
+        for i in 0..200 {
+            if i % 50 == 0 {
+                text.push_str(&format!("{i};0,5;47,1;8,2\n"));
+            } else {
+                text.push_str(&format!("{i};0,5;;\n"));
+            }
+        }
+        let det = detect(text.as_bytes(), &DialectOverrides::default()).unwrap();
+        let d = &det.dialect;
+        assert_eq!(
+            (
+                d.delimiter,
+                d.decimal,
+                d.header,
+                d.skip_lines,
+                d.trailing_delimiter
+            ),
+            (b';', b',', true, 0, false),
+            "{:#?}",
+            det.reasons
+        );
+        let mut csv = LoggerCsv::new(text.as_bytes(), d).unwrap();
+        assert_eq!(csv.header(), ["t_s", "ax", "lat_deg", "lon_deg"]);
+        let r = csv.read_record().unwrap().unwrap();
+        assert_eq!(r.len(), 4);
+        let r = csv.read_record().unwrap().unwrap();
+        assert_eq!((r.len(), r.get(2)), (4, Some(&b""[..])));
+        // Every line, the header too, ends with the delimiter: a trailing delimiter.
+        let det = detect(b"t;ax;\n0;1;\n1;2;\n2;3;\n", &DialectOverrides::default()).unwrap();
+        assert!(det.dialect.trailing_delimiter);
+        // The data lines alone do: a trailing delimiter too.
+        let det = detect(b"t;ax\n0;1;\n1;2;\n2;3;\n", &DialectOverrides::default()).unwrap();
+        assert!(det.dialect.trailing_delimiter, "{:#?}", det.reasons);
     }
 
     #[test]
