@@ -731,3 +731,80 @@ fn replay_events_reach_the_live_node() {
     let seg = read_table(&live, "segments", "route", "c1", None);
     assert_eq!(seg.height(), 4 * 3, "4 events at 3 locations");
 }
+
+/// A Parquet field recording's `lat_deg`/`lon_deg` columns are read as a CSV's: the same
+/// record written both ways gives the same tables bit for bit, distance segments included;
+/// a latitude out of range exits 2 naming the row.
+#[test]
+fn parquet_gps_columns_are_read_as_csv_ones() {
+    let dir = tmp();
+    let d = dir.path();
+    for out in ["f.csv", "f.parquet"] {
+        let o = run(
+            &[
+                "synth",
+                "field",
+                "--gps",
+                "--duration-s",
+                "40",
+                "--out",
+                out,
+            ],
+            d,
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    for (input, out) in [("f.csv", "csv"), ("f.parquet", "pq")] {
+        let o = simulate_stream(
+            &d.join(input),
+            &d.join(out),
+            "walk",
+            "c1",
+            &["--drive", "seat", "--segment-m", "10"],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(!stderr(&o).contains("lat_deg"), "{}", stderr(&o));
+    }
+    for table in ["response", "segments", "exposure", "windows"] {
+        let x = read_table(&d.join("csv"), table, "walk", "c1", None);
+        let y = read_table(&d.join("pq"), table, "walk", "c1", None);
+        assert_bit_identical(&x, &y, table);
+    }
+    let seg = read_table(&d.join("pq"), "segments", "walk", "c1", None);
+    assert!(strs(&seg, "label").iter().any(|l| l == "distance"));
+    // A latitude of 95° on the first fix from row 1234 on.
+    use polars::prelude::*;
+    let mut df = ParquetReader::new(std::fs::File::open(d.join("f.parquet")).unwrap())
+        .finish()
+        .unwrap();
+    let lat: Vec<Option<f64>> = df
+        .column("lat_deg")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .iter()
+        .collect();
+    let at = (1233..lat.len())
+        .find(|&i| lat[i].is_some_and(|v| v.is_finite()))
+        .unwrap();
+    let lat: Vec<Option<f64>> = lat
+        .into_iter()
+        .enumerate()
+        .map(|(i, v)| if i == at { Some(95.0) } else { v })
+        .collect();
+    df.with_column(Column::new("lat_deg".into(), lat)).unwrap();
+    let mut f = std::fs::File::create(d.join("bad.parquet")).unwrap();
+    ParquetWriter::new(&mut f).finish(&mut df).unwrap();
+    let o = run(
+        &["simulate", "bad.parquet", "--drive", "seat", "--out", "bad"],
+        d,
+    );
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("bad.parquet")
+            && err.contains(&format!("row {}", at + 1))
+            && err.contains("lat_deg"),
+        "{err}"
+    );
+}

@@ -547,7 +547,7 @@ pub fn open_accel_timed(
 ) -> Result<AccelReader, IngestError> {
     check_options(opts)?;
     let mut source = open_source(path, opts, &timing.frames)?;
-    let layout = resolve(path, source.header(), opts)?;
+    let mut layout = resolve(path, source.header(), opts)?;
     let period_s = opts
         .resample_hz
         .map_or(timing.median_period_s, |hz| 1.0 / hz);
@@ -598,8 +598,20 @@ pub fn open_accel_timed(
     } else {
         None
     };
-    let gps = match &source {
+    let gps = match &mut source {
         Source::Mapped(m) if m.has_gps() => Some(GpsHold::new(m.has_gps_speed())),
+        // A Parquet file's `lat_deg`/`lon_deg` columns (no longer ignored).
+        Source::Parquet(p) => p.enable_gps().then(|| {
+            layout.ignored.retain(|c| {
+                ![
+                    wheelvib_wire::GPS_LAT_COLUMN,
+                    wheelvib_wire::GPS_LON_COLUMN,
+                    wheelvib_wire::GPS_SPEED_COLUMN,
+                ]
+                .contains(&c.as_str())
+            });
+            GpsHold::new(p.has_gps_speed())
+        }),
         _ => None,
     };
     let scale = layout
@@ -901,8 +913,10 @@ impl AccelReader {
             &mut self.block_t,
             &mut self.block,
         )?;
-        if let (Source::Mapped(m), Some(g)) = (&mut self.source, &mut self.gps) {
-            g.pending.extend(m.drain_gps());
+        match (&mut self.source, &mut self.gps) {
+            (Source::Mapped(m), Some(g)) => g.pending.extend(m.drain_gps()),
+            (Source::Parquet(p), Some(g)) => g.pending.extend(p.drain_gps()),
+            _ => {}
         }
         if self.block_t.is_empty() {
             return Ok(false);

@@ -380,9 +380,9 @@ pub fn simulate_stream(
             .all(|c| ignored.iter().any(|i| i == c));
         notes.push(if gps {
             format!(
-                "ignoring column(s) {}: GPS columns are read from CSV files (or a recording \
-                 map's [gps]), not from Parquet, so this run has no route and no distance \
-                 segments; write the recording as CSV to get them",
+                "ignoring column(s) {}: GPS columns go with acceleration recordings (field \
+                 records, CSV or Parquet), not with a road profile, so this run has no route \
+                 and no distance segments",
                 ignored.join(", ")
             )
         } else {

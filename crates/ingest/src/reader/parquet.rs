@@ -22,6 +22,14 @@ pub(crate) struct ParquetSource {
     /// Current block: `t_s` then the data columns, and the read position.
     block: Vec<Vec<f64>>,
     block_pos: usize,
+    /// File row (from 0) of the block's first row.
+    block_start: usize,
+    /// With [`ParquetSource::enable_gps`]: the GPS columns (`lat_deg`, `lon_deg` [,
+    /// `gps_speed_m_s`]), their values in the current block (NaN for a null: no fix), and
+    /// the fixes read since the last [`ParquetSource::drain_gps`].
+    gps_cols: Vec<String>,
+    gps_block: Vec<Vec<f64>>,
+    gps_fixes: Vec<(f64, [f64; 3])>,
 }
 
 fn pq_err(path: &Path, source: polars::error::PolarsError) -> IngestError {
@@ -63,14 +71,80 @@ impl ParquetSource {
             offset: 0,
             block: Vec::new(),
             block_pos: 0,
+            block_start: 0,
+            gps_cols: Vec::new(),
+            gps_block: Vec::new(),
+            gps_fixes: Vec::new(),
         })
     }
 
+    /// Reads the file's GPS columns too, when it has `lat_deg` and `lon_deg` (and
+    /// `gps_speed_m_s`, if there); returns whether it has. Rows with a null or NaN
+    /// latitude or longitude, or exactly 0, 0, are not fixes.
+    pub(crate) fn enable_gps(&mut self) -> bool {
+        use wheelvib_wire::{GPS_LAT_COLUMN, GPS_LON_COLUMN, GPS_SPEED_COLUMN};
+        let has = |c: &str| self.header.iter().any(|h| h == c);
+        if !(has(GPS_LAT_COLUMN) && has(GPS_LON_COLUMN)) {
+            return false;
+        }
+        self.gps_cols = vec![GPS_LAT_COLUMN.into(), GPS_LON_COLUMN.into()];
+        if has(GPS_SPEED_COLUMN) {
+            self.gps_cols.push(GPS_SPEED_COLUMN.into());
+        }
+        true
+    }
+
+    /// True when the GPS columns are read and include a speed.
+    pub(crate) fn has_gps_speed(&self) -> bool {
+        self.gps_cols.len() == 3
+    }
+
+    /// The GPS fixes read since the last call, in time order: `(t_s, [lat_deg, lon_deg,
+    /// speed_m_s])` (speed NaN without a speed column).
+    pub(crate) fn drain_gps(&mut self) -> std::vec::Drain<'_, (f64, [f64; 3])> {
+        self.gps_fixes.drain(..)
+    }
+
+    /// The fix of block row `i`, checked (`None`: no fix).
+    fn gps_fix(&self, path: &Path, i: usize) -> Result<Option<[f64; 3]>, IngestError> {
+        let mut v = [f64::NAN; 3];
+        for (k, col) in self.gps_block.iter().enumerate() {
+            v[k] = col.get(i).copied().unwrap_or(f64::NAN);
+        }
+        if v[0].is_nan() || v[1].is_nan() || (v[0] == 0.0 && v[1] == 0.0) {
+            return Ok(None);
+        }
+        let bad = |k: usize, message: String| IngestError::Logger {
+            path: path.into(),
+            row: Some((self.block_start + i) as u64 + 1),
+            line: None,
+            column: self.gps_cols.get(k).cloned(),
+            message,
+        };
+        for (k, limit, what) in [
+            (0, 90.0, "a latitude lies in [-90, 90] degrees"),
+            (1, 180.0, "a longitude lies in [-180, 180] degrees"),
+        ] {
+            if v[k].abs() > limit {
+                return Err(bad(k, format!("GPS value {}: {what}", v[k])));
+            }
+        }
+        if v[2] < 0.0 || v[2].is_infinite() {
+            return Err(bad(
+                2,
+                format!("GPS speed {} m/s: a speed is finite and not negative", v[2]),
+            ));
+        }
+        Ok(Some(v))
+    }
+
     fn load_block(&mut self, path: &Path, columns: &Columns) -> Result<(), IngestError> {
-        let names: Vec<String> = std::iter::once(columns.t)
+        let data_names: Vec<String> = std::iter::once(columns.t)
             .chain(columns.data.iter().copied())
             .map(|i| self.header.get(i).cloned().unwrap_or_default())
             .collect();
+        let mut names = data_names.clone();
+        names.extend(self.gps_cols.iter().cloned());
         let file = File::open(path).map_err(|source| IngestError::Io {
             path: path.into(),
             source,
@@ -85,8 +159,29 @@ impl ParquetSource {
         reader.set_metadata(self.metadata.clone());
         let df = reader.finish().map_err(|e| pq_err(path, e))?;
         let height = df.height();
-        let mut block = Vec::with_capacity(names.len());
-        for name in &names {
+        let mut gps_block = Vec::with_capacity(self.gps_cols.len());
+        for name in &self.gps_cols {
+            // Nulls and NaN are rows without a fix.
+            let col = df.column(name).map_err(|e| pq_err(path, e))?;
+            let series = col.as_materialized_series();
+            let dtype = series.dtype().clone();
+            if !dtype.is_primitive_numeric() {
+                return Err(IngestError::NonNumeric {
+                    path: path.into(),
+                    row: self.offset as u64 + 1,
+                    line: None,
+                    column: name.clone(),
+                    value: format!("column of type {dtype}"),
+                });
+            }
+            let cast = series
+                .cast(&DataType::Float64)
+                .map_err(|e| pq_err(path, e))?;
+            let ca = cast.f64().map_err(|e| pq_err(path, e))?;
+            gps_block.push(ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect());
+        }
+        let mut block = Vec::with_capacity(data_names.len());
+        for name in &data_names {
             let col = df.column(name).map_err(|e| pq_err(path, e))?;
             let series = col.as_materialized_series();
             let dtype = series.dtype().clone();
@@ -130,8 +225,10 @@ impl ParquetSource {
             }
             block.push(values);
         }
+        self.block_start = self.offset;
         self.offset += height;
         self.block = block;
+        self.gps_block = gps_block;
         self.block_pos = 0;
         Ok(())
     }
@@ -163,6 +260,13 @@ impl ParquetSource {
             let range = self.block_pos..self.block_pos + take;
             for &tv in &self.block[0][range.clone()] {
                 time.check(path, time.rows() + 1, None, tv)?;
+            }
+            if !self.gps_cols.is_empty() {
+                for i in range.clone() {
+                    if let Some(fix) = self.gps_fix(path, i)? {
+                        self.gps_fixes.push((self.block[0][i], fix));
+                    }
+                }
             }
             t.extend_from_slice(&self.block[0][range.clone()]);
             for (col, block) in data.iter_mut().zip(&self.block[1..]) {
