@@ -162,61 +162,82 @@ pub(crate) fn group_sizes(count: usize, max: usize) -> impl Iterator<Item = usiz
     (0..groups).map(move |g| count / groups + usize::from(g < count % groups))
 }
 
-/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block (row `k` of `z` at `k * Z`), summed over
-/// k in fixed order (from 0.0, k = 0, 1, ...) for every sample, so the result does not
-/// depend on where a sample falls in a block. `R` rows and `L` samples at a time keep their accumulators in registers and
-/// share each load of z; the tail uses narrower chunks with the same operation order.
+/// Where the output map's rows go: the current block's (or tile's) samples of each
+/// physical state's column.
+pub(crate) trait RowSink {
+    /// The destinations of physical states `rows` (distinct), each at least as long as the
+    /// samples mapped; `None` skips the group (a sink that does not hold one of them).
+    fn rows<const R: usize>(&mut self, rows: [usize; R]) -> Option<[&mut [f64]; R]>;
+}
+
+/// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block (row `k` of `z` at `k * Z`) and the
+/// physical states `i` of `rows` (all `ns` of them, or those a consumer reads), summed
+/// over k in fixed order (from 0.0, k = 0, 1, ...) for every sample, so the result does
+/// not depend on where a sample falls in a block, nor on which other rows are mapped. `R`
+/// rows and `L` samples at a time keep their accumulators in registers and share each
+/// load of z; the tail uses narrower chunks and fewer rows with the same operation order.
 ///
-/// Results go to `sink(i, s, values)` (row `i`, samples from `s` of the block), straight
-/// from the accumulators.
+/// Results go from the accumulators straight to the slices `sink` gives for each group of
+/// rows (sample `s` of the block at index `s`).
 #[inline(always)]
 pub(crate) fn output_map<M: Madd, const R: usize, const L: usize, const Z: usize>(
     t: &[f64],
     ns: usize,
+    rows: &[usize],
     z: &[f64],
     len: usize,
-    sink: &mut impl FnMut(usize, usize, &[f64]),
+    sink: &mut impl RowSink,
 ) {
-    let mut i = 0;
-    while i + R <= ns {
-        output_rows::<M, R, L, Z>(t, ns, i, z, len, sink);
-        i += R;
+    let mut groups = rows.chunks_exact(R);
+    for g in &mut groups {
+        output_rows::<M, R, L, Z>(t, ns, g, z, len, sink);
     }
-    if R > 4 && i + 4 <= ns {
-        output_rows::<M, 4, L, Z>(t, ns, i, z, len, sink);
-        i += 4;
+    let mut rest = groups.remainder();
+    if R > 4 && rest.len() >= 4 {
+        output_rows::<M, 4, L, Z>(t, ns, &rest[..4], z, len, sink);
+        rest = &rest[4..];
     }
-    if i + 2 <= ns {
-        output_rows::<M, 2, L, Z>(t, ns, i, z, len, sink);
-        i += 2;
+    if R > 2 && rest.len() >= 2 {
+        output_rows::<M, 2, L, Z>(t, ns, &rest[..2], z, len, sink);
+        rest = &rest[2..];
     }
-    if i < ns {
-        output_rows::<M, 1, L, Z>(t, ns, i, z, len, sink);
+    for i in rest {
+        output_rows::<M, 1, L, Z>(t, ns, std::slice::from_ref(i), z, len, sink);
     }
 }
 
+/// The `R` rows `rows` (exactly `R`, else nothing happens).
 #[inline(always)]
 fn output_rows<M: Madd, const R: usize, const L: usize, const Z: usize>(
     t: &[f64],
     ns: usize,
-    i0: usize,
+    rows: &[usize],
     z: &[f64],
     len: usize,
-    sink: &mut impl FnMut(usize, usize, &[f64]),
+    sink: &mut impl RowSink,
 ) {
-    if t.len() < (i0 + R) * ns || z.len() < ns * Z {
+    let Ok(idx) = <[usize; R]>::try_from(rows) else {
+        return;
+    };
+    if z.len() < ns * Z || idx.iter().any(|&i| t.len() < (i + 1) * ns) {
         return;
     }
     let len = len.min(Z);
-    let rows: [&[f64]; R] = std::array::from_fn(|r| &t[(i0 + r) * ns..(i0 + r + 1) * ns]);
-    let mut s = chunks::<M, R, L, Z>(&rows, z, i0, 0, len, sink);
+    let Some(mut dst) = sink.rows(idx) else {
+        return;
+    };
+    if dst.iter().any(|d| d.len() < len) {
+        return;
+    }
+    let trows: [&[f64]; R] = idx.map(|i| &t[i * ns..(i + 1) * ns]);
+    let mut s = chunks::<M, R, L, Z>(&trows, z, 0, len, &mut dst);
     if L > 8 {
-        s = chunks::<M, R, 8, Z>(&rows, z, i0, s, len, sink);
+        s = chunks::<M, R, 8, Z>(&trows, z, s, len, &mut dst);
     }
     if L > 4 {
-        s = chunks::<M, R, 4, Z>(&rows, z, i0, s, len, sink);
+        s = chunks::<M, R, 4, Z>(&trows, z, s, len, &mut dst);
     }
-    chunks::<M, R, 1, Z>(&rows, z, i0, s, len, sink);
+    chunks::<M, R, 1, Z>(&trows, z, s, len, &mut dst);
 }
 
 /// Chunks of `L` samples from `s` while they fit before `len`; returns where it stopped.
@@ -224,10 +245,9 @@ fn output_rows<M: Madd, const R: usize, const L: usize, const Z: usize>(
 fn chunks<M: Madd, const R: usize, const L: usize, const Z: usize>(
     rows: &[&[f64]; R],
     z: &[f64],
-    i0: usize,
     mut s: usize,
     len: usize,
-    sink: &mut impl FnMut(usize, usize, &[f64]),
+    dst: &mut [&mut [f64]; R],
 ) -> usize {
     let ns = rows.first().map_or(0, |r| r.len());
     while s + L <= len {
@@ -241,8 +261,10 @@ fn chunks<M: Madd, const R: usize, const L: usize, const Z: usize>(
                 }
             }
         }
-        for (r, a) in acc.iter().enumerate() {
-            sink(i0 + r, s, a);
+        for (d, a) in dst.iter_mut().zip(&acc) {
+            if let Some(d) = d.get_mut(s..s + L) {
+                d.copy_from_slice(a);
+            }
         }
         s += L;
     }

@@ -72,7 +72,10 @@ struct ModalKernel {
     t_inv: Vec<f64>,
     /// The update by lane for the AVX-512 recurrence (`None`: too many modes).
     #[cfg(target_arch = "x86_64")]
-    lanes: Option<Box<crate::lanes::LaneForm>>,
+    lanes8: Option<Box<crate::lanes::avx512::LaneForm>>,
+    /// The update by lane for the AVX2+FMA recurrence (`None`: too many modes).
+    #[cfg(target_arch = "x86_64")]
+    lanes4: Option<Box<crate::lanes::avx2::LaneForm>>,
 }
 
 #[derive(Clone, Debug)]
@@ -104,7 +107,7 @@ struct Scratch {
     next: Vec<f64>,
     /// `BLK` zeros: the displacement and velocity of a driven model's base.
     zeros: Vec<f64>,
-    /// The AVX-512 recurrence's lane vectors of one block.
+    /// The lane recurrence's vectors of one block (either build's).
     #[cfg(target_arch = "x86_64")]
     stage: Vec<f64>,
 }
@@ -124,7 +127,7 @@ impl Scratch {
             next: vec![0.0; ns],
             zeros: vec![0.0; BLK],
             #[cfg(target_arch = "x86_64")]
-            stage: vec![0.0; crate::lanes::STAGE_LEN],
+            stage: vec![0.0; crate::lanes::avx512::STAGE_LEN.max(crate::lanes::avx2::STAGE_LEN)],
         }
     }
 }
@@ -140,9 +143,10 @@ impl Scratch {
 /// (x86-64) it uses fused multiply-adds (one rounding per term); otherwise separate
 /// multiplies and adds. The two differ in the last bits (tested to stay below 1e-12 of a
 /// column's scale); each is deterministic and independent of window splitting.
-/// With AVX-512F the modal recurrence runs with the modes side by side in vector lanes
-/// (module `lanes`) and computes its forcing on the fly; its operations per mode are those
-/// of the AVX2+FMA build, so the two agree bit for bit.
+/// With AVX-512F, and with AVX2 and FMA, the modal recurrence runs with the modes side by
+/// side in vector lanes (eight or four; module `lanes`) and computes its forcing on the
+/// fly; its operations per mode are those of the scalar fused recurrence, so the AVX-512,
+/// the AVX2+FMA and the scalar fused builds agree bit for bit.
 ///
 /// Sample semantics: the very first sample of the stream is the initial state itself; each
 /// further sample advances the state by one exact first-order-hold step
@@ -198,6 +202,12 @@ pub struct Solver {
     scratch: Scratch,
     /// Which build of the block kernel runs ([`Isa::detected`], once per process).
     isa: Isa,
+    /// Physical states the output map computes (rows of T, or of the dense state), in
+    /// order: all of them unless [`Solver::set_columns`] asked for fewer.
+    map_rows: Vec<usize>,
+    /// Whether the modal recurrence may run with the modes across vector lanes (AVX-512 or
+    /// AVX2+FMA builds); off only in tests, to compare with the scalar recurrences.
+    lane_kernel: bool,
 }
 
 /// The response layout of `model`: its own, or for a driven model the full model's with the
@@ -294,7 +304,14 @@ impl Solver {
                 Ok(f) => (
                     Kernel::Modal(ModalKernel {
                         #[cfg(target_arch = "x86_64")]
-                        lanes: crate::lanes::LaneForm::new(
+                        lanes8: crate::lanes::avx512::LaneForm::new(
+                            &f.pair_blocks[..f.n_pairs.min(f.pair_blocks.len())],
+                            &f.real_diag,
+                            &f.input,
+                        )
+                        .map(Box::new),
+                        #[cfg(target_arch = "x86_64")]
+                        lanes4: crate::lanes::avx2::LaneForm::new(
                             &f.pair_blocks[..f.n_pairs.min(f.pair_blocks.len())],
                             &f.real_diag,
                             &f.input,
@@ -380,6 +397,8 @@ impl Solver {
             window: 0,
             state: vec![0.0; ns],
             isa: Isa::detected(),
+            lane_kernel: true,
+            map_rows: (0..ns).collect(),
         };
         s.map_columns(model);
         if let InitialState::Explicit(x0) = &s.init {

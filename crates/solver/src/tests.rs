@@ -345,6 +345,112 @@ fn simd_paths_agree() {
     }
 }
 
+/// Window lengths around the block length (64) and the 16-sample tile, odd ones among
+/// them, the state carried from window to window.
+const ODD_WINDOWS: [usize; 6] = [1, 63, 64, 65, 1000, 1001];
+
+/// Every column and summary of `lens`-long windows over the whole input, and the final
+/// physical state.
+fn run_all(
+    solver: &mut Solver,
+    t: &[f64],
+    f: &[f64],
+    r: &[f64],
+    lens: &[usize],
+) -> (Vec<Vec<f64>>, Vec<WindowSummary>, Vec<f64>) {
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); solver.schema().columns.len()];
+    let mut sums = Vec::new();
+    let (mut start, mut li) = (0, 0);
+    while start < t.len() {
+        let end = (start + lens[li % lens.len()]).min(t.len());
+        let (chunk, sum) = solver
+            .process(&t[start..end], &f[start..end], &r[start..end])
+            .unwrap();
+        for (c, v) in cols.iter_mut().zip(chunk.columns) {
+            c.extend(v);
+        }
+        sums.push(sum);
+        start = end;
+        li += 1;
+    }
+    (cols, sums, solver.state())
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// The road-driven and the seat-driven paper model with their inputs (front, rear): two
+/// rough roads, or a seat acceleration around 1 g and zeros.
+fn both_models(t: &[f64]) -> Vec<(&'static str, Model, Vec<f64>, Vec<f64>)> {
+    let full = Model::paper();
+    let seat = full.driven_at("seat").unwrap();
+    let acc: Vec<f64> = rough_road(t, 9)
+        .iter()
+        .map(|v| 9.80665 + 400.0 * v)
+        .collect();
+    vec![
+        ("road-driven", full, rough_road(t, 31), rough_road(t, 32)),
+        ("seat-driven", seat, acc, vec![0.0; t.len()]),
+    ]
+}
+
+/// The initial states compared: static equilibrium, at rest, and an explicit state.
+fn three_initial_states(n: usize) -> [InitialState; 3] {
+    let x0: Vec<f64> = (0..2 * n)
+        .map(|i| 1e-3 * ((i as f64) * 0.7).sin())
+        .collect();
+    [
+        InitialState::StaticEquilibrium,
+        InitialState::AtRest,
+        InitialState::Explicit(x0),
+    ]
+}
+
+/// The lane recurrences (AVX2+FMA, and AVX-512 where the CPU has it) against the scalar
+/// fused recurrence of the same build, bit for bit: every column, every window summary and
+/// the final state, on the road-driven and the seat-driven model, from each initial state,
+/// in windows of odd lengths. The lane forms must exist for both models (else the lane run
+/// would be the scalar one and the comparison empty).
+#[test]
+fn lane_kernels_equal_the_scalar_fused_path() {
+    let t = times(2 * ODD_WINDOWS.iter().sum::<usize>() + 37, DT);
+    for (name, model, f, r) in both_models(&t) {
+        for init in three_initial_states(model.n()) {
+            for isa in [Isa::Avx2Fma, Isa::Avx512] {
+                if !cpu_runs(isa) {
+                    report_skipped("lane_kernels_equal_the_scalar_fused_path", isa);
+                    continue;
+                }
+                let run = |lanes: bool| {
+                    let mut s =
+                        Solver::with_mode(&model, DT, init.clone(), SolverMode::Modal).unwrap();
+                    assert!(s.set_isa(isa));
+                    assert_eq!(s.lane_forms(), (true, true), "{name}: lane forms");
+                    s.set_lane_kernel(lanes);
+                    run_all(&mut s, &t, &f, &r, &ODD_WINDOWS)
+                };
+                let (lane_cols, lane_sums, lane_state) = run(true);
+                let (cols, sums, state) = run(false);
+                let schema = Solver::schema_for(&model);
+                for (c, (a, b)) in lane_cols.iter().zip(&cols).enumerate() {
+                    assert!(
+                        bits(a) == bits(b),
+                        "{name} {init:?} {isa:?}: column {} differs",
+                        schema.columns[c]
+                    );
+                }
+                assert_eq!(
+                    format!("{lane_sums:?}"),
+                    format!("{sums:?}"),
+                    "{name} {init:?} {isa:?}: summaries"
+                );
+                assert_eq!(bits(&lane_state), bits(&state), "{name} {init:?} {isa:?}");
+            }
+        }
+    }
+}
+
 #[test]
 fn modal_matches_dense() {
     let m = Model::paper();

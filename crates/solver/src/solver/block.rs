@@ -12,11 +12,29 @@ use std::sync::OnceLock;
 
 #[cfg(target_arch = "x86_64")]
 use crate::kernel::Fused;
-use crate::kernel::{self, BLK, Madd, Plain};
+use crate::kernel::{self, BLK, Madd, Plain, RowSink};
 use crate::summary::summarize;
 use crate::{ResponseChunk, WindowSummary};
 
 use super::{End, Kernel, LINK_CHUNK, Solver};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::{avx2, avx512};
+
+/// Which lane kernel advanced a block's modal state (`Off`: the scalar recurrences).
+#[derive(Clone, Copy)]
+enum Lanes<'a> {
+    Off,
+    /// AVX-512F, eight lanes.
+    #[cfg(target_arch = "x86_64")]
+    Eight(&'a avx512::LaneForm),
+    /// AVX2 with FMA, four lanes.
+    #[cfg(target_arch = "x86_64")]
+    Four(&'a avx2::LaneForm),
+    /// Never built: holds the lifetime where there are no lane kernels.
+    #[cfg(not(target_arch = "x86_64"))]
+    #[allow(dead_code)]
+    Unused(std::marker::PhantomData<&'a ()>),
+}
 
 impl Solver {
     /// Every block of one window, then its summary, in the build chosen for this CPU.
@@ -74,6 +92,23 @@ impl Solver {
             true
         } else {
             false
+        }
+    }
+
+    /// Turns the lane recurrences off (or back on), so that tests can compare them with
+    /// the scalar recurrences of the same build.
+    #[cfg(test)]
+    pub(crate) fn set_lane_kernel(&mut self, on: bool) {
+        self.lane_kernel = on;
+    }
+
+    /// Whether the modal kernel has its lane forms (eight lanes, four lanes).
+    #[cfg(test)]
+    pub(crate) fn lane_forms(&self) -> (bool, bool) {
+        match &self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Modal(m) => (m.lanes8.is_some(), m.lanes4.is_some()),
+            _ => (false, false),
         }
     }
 
@@ -147,30 +182,62 @@ impl Solver {
                 zbuf[k * BLK] = state[k];
             }
         }
-        // With AVX-512 the lane recurrence advances the modal state, computing its forcing
-        // as it goes; otherwise (or if it refuses the buffers) the forcing rows feed the
-        // scalar recurrences below.
+        // With AVX-512, or AVX2 and FMA, the lane recurrence advances the modal state,
+        // computing its forcing as it goes; otherwise (or if it refuses the buffers) the
+        // forcing rows feed the scalar recurrences below.
         #[cfg(target_arch = "x86_64")]
-        let laned = match &self.kernel {
-            // SAFETY: this arm runs only when `self.isa` is `Isa::Avx512`, which
-            // `Isa::detected()` returns only after `is_x86_feature_detected!("avx512f")`
-            // (and `set_isa` only lowers the level). `advance` checks every length.
-            Kernel::Modal(m) if self.isa == Isa::Avx512 => {
-                m.lanes.as_deref().is_some_and(|lf| unsafe {
-                    crate::lanes::advance(
-                        lf,
-                        state,
-                        [prev_f, prev_r, rf, rr],
-                        &mut sc.stage,
-                        s0,
-                        len,
-                    )
-                })
+        let lanes = match &self.kernel {
+            Kernel::Modal(m) if self.lane_kernel && self.isa == Isa::Avx512 => {
+                match m.lanes8.as_deref() {
+                    // SAFETY: this arm runs only when `self.isa` is `Isa::Avx512`, which
+                    // `Isa::detected()` returns only after
+                    // `is_x86_feature_detected!("avx512f")` (and `set_isa` and the
+                    // process ceiling only lower the level). `advance` checks every length.
+                    Some(lf)
+                        if unsafe {
+                            avx512::advance(
+                                lf,
+                                state,
+                                [prev_f, prev_r, rf, rr],
+                                &mut sc.stage,
+                                s0,
+                                len,
+                            )
+                        } =>
+                    {
+                        Lanes::Eight(lf)
+                    }
+                    _ => Lanes::Off,
+                }
             }
-            _ => false,
+            Kernel::Modal(m) if self.lane_kernel && self.isa == Isa::Avx2Fma => {
+                match m.lanes4.as_deref() {
+                    // SAFETY: this arm runs only when `self.isa` is `Isa::Avx2Fma`, which
+                    // `Isa::detected()` returns only after `is_x86_feature_detected!` for
+                    // "avx2" and "fma" (and the level is only ever lowered from there).
+                    // `advance` checks every length.
+                    Some(lf)
+                        if unsafe {
+                            avx2::advance(
+                                lf,
+                                state,
+                                [prev_f, prev_r, rf, rr],
+                                &mut sc.stage,
+                                s0,
+                                len,
+                            )
+                        } =>
+                    {
+                        Lanes::Four(lf)
+                    }
+                    _ => Lanes::Off,
+                }
+            }
+            _ => Lanes::Off,
         };
         #[cfg(not(target_arch = "x86_64"))]
-        let laned = false;
+        let lanes = Lanes::Off;
+        let laned = !matches!(lanes, Lanes::Off);
         if !laned {
             let input = match &self.kernel {
                 Kernel::Modal(m) => &m.input,
@@ -183,11 +250,13 @@ impl Solver {
         // Displacement and velocity rows of the physical state go straight to their columns.
         let schema = &*self.schema;
         let (disp_col, vel_col) = (&self.disp_col, &self.vel_col);
-        let mut sink = |i: usize, s: usize, v: &[f64]| {
-            let col = if i < n { disp_col[i] } else { vel_col[i - n] };
-            if let Some(c) = out.columns.get_mut(col) {
-                c[off + s..off + s + v.len()].copy_from_slice(v);
-            }
+        let map_rows = &self.map_rows[..];
+        let mut sink = StateColumns {
+            columns: &mut out.columns,
+            disp_col,
+            vel_col,
+            at: off,
+            len,
         };
         match &self.kernel {
             Kernel::Modal(m) => {
@@ -235,8 +304,7 @@ impl Solver {
                     }
                     r += g;
                 }
-                #[cfg(target_arch = "x86_64")]
-                if let (true, Some(lf)) = (laned, m.lanes.as_deref()) {
+                if laned {
                     // The modal rows 16 samples at a time from the lane recurrence's stage
                     // (a small buffer that stays in the L1 cache), each chunk mapped at once.
                     const ZT: usize = 16;
@@ -245,10 +313,25 @@ impl Solver {
                     let mut s = 0;
                     while s < len {
                         let samples = ZT.min(len - s);
-                        // SAFETY: `laned` is true only when `self.isa` is `Isa::Avx512`
-                        // (see above), so AVX-512F is available; `unstage` checks lengths.
-                        let ok =
-                            unsafe { crate::lanes::unstage(lf, &sc.stage, s, samples, zt, ZT) };
+                        let ok = match lanes {
+                            // SAFETY: `Lanes::Eight` comes only from the arm above that runs
+                            // when `self.isa` is `Isa::Avx512` (AVX-512F available);
+                            // `unstage` checks lengths.
+                            #[cfg(target_arch = "x86_64")]
+                            Lanes::Eight(lf) => unsafe {
+                                avx512::unstage(lf, &sc.stage, s, samples, zt, ZT)
+                            },
+                            // SAFETY: `Lanes::Four` comes only from the arm above that runs
+                            // when `self.isa` is `Isa::Avx2Fma` (AVX2 available); `unstage`
+                            // checks lengths.
+                            #[cfg(target_arch = "x86_64")]
+                            Lanes::Four(lf) => unsafe {
+                                avx2::unstage(lf, &sc.stage, s, samples, zt, ZT)
+                            },
+                            Lanes::Off => false,
+                            #[cfg(not(target_arch = "x86_64"))]
+                            Lanes::Unused(_) => false,
+                        };
                         // `advance` accepted these lengths, and `zt` holds `ns + 1` rows
                         // of `ZT`, so `unstage` cannot refuse; if it ever did, the rows
                         // would be NaN (never missing).
@@ -256,15 +339,16 @@ impl Solver {
                         if !ok {
                             zt.fill(f64::NAN);
                         }
-                        let mut chunk_sink = |i: usize, at: usize, v: &[f64]| sink(i, s + at, v);
-                        kernel::output_map::<M, R, L, ZT>(&m.t, ns, zt, samples, &mut chunk_sink);
+                        sink.at = off + s;
+                        sink.len = samples;
+                        kernel::output_map::<M, R, L, ZT>(
+                            &m.t, ns, map_rows, zt, samples, &mut sink,
+                        );
                         s += samples;
                     }
                 } else {
-                    kernel::output_map::<M, R, L, BLK>(&m.t, ns, zbuf, len, &mut sink);
+                    kernel::output_map::<M, R, L, BLK>(&m.t, ns, map_rows, zbuf, len, &mut sink);
                 }
-                #[cfg(not(target_arch = "x86_64"))]
-                kernel::output_map::<M, R, L, BLK>(&m.t, ns, zbuf, len, &mut sink);
             }
             Kernel::Dense(d) => {
                 if first {
@@ -288,8 +372,12 @@ impl Solver {
                         xbuf[k * BLK + s] = state[k];
                     }
                 }
-                for (i, row) in xbuf.chunks_exact(BLK).enumerate() {
-                    sink(i, 0, &row[..len]);
+                for &i in map_rows {
+                    if let (Some(row), Some([dst])) =
+                        (xbuf.get(i * BLK..i * BLK + len), sink.rows([i]))
+                    {
+                        dst.copy_from_slice(row);
+                    }
                 }
             }
         }
@@ -354,6 +442,37 @@ impl Solver {
                 acc_chunks::<1>(force, terms, im, col, s);
             }
         }
+    }
+}
+
+/// The columns of the physical state (displacements, then velocities) as the output map's
+/// destination: rows `at..at + len` of each.
+struct StateColumns<'a> {
+    columns: &'a mut [Vec<f64>],
+    disp_col: &'a [usize],
+    vel_col: &'a [usize],
+    at: usize,
+    len: usize,
+}
+
+impl RowSink for StateColumns<'_> {
+    #[inline(always)]
+    fn rows<const R: usize>(&mut self, rows: [usize; R]) -> Option<[&mut [f64]; R]> {
+        let n = self.disp_col.len();
+        let mut cols = [0; R];
+        for (c, &i) in cols.iter_mut().zip(&rows) {
+            *c = *if i < n {
+                self.disp_col.get(i)
+            } else {
+                self.vel_col.get(i - n)
+            }?;
+        }
+        let range = self.at..self.at + self.len;
+        let picked = self.columns.get_disjoint_mut(cols).ok()?;
+        if picked.iter().any(|c| c.len() < range.end) {
+            return None;
+        }
+        Some(picked.map(|c| &mut c[range.clone()]))
     }
 }
 
