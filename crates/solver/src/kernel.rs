@@ -170,46 +170,105 @@ pub(crate) trait RowSink {
     fn rows<const R: usize>(&mut self, rows: [usize; R]) -> Option<[&mut [f64]; R]>;
 }
 
+/// Sizes of the output map's row groups for `count` rows, at most `r` rows a group: `r`
+/// while they last, then 4, 2 and 1 (the register tiles [`output_map`] has).
+pub(crate) fn map_groups(count: usize, r: usize) -> impl Iterator<Item = usize> {
+    let r = r.max(1);
+    let full = count / r;
+    let mut rest = count % r;
+    let four = usize::from(r > 4 && rest >= 4);
+    rest -= 4 * four;
+    let two = usize::from(r > 2 && rest >= 2);
+    rest -= 2 * two;
+    std::iter::repeat_n(r, full)
+        .chain(std::iter::repeat_n(4, four))
+        .chain(std::iter::repeat_n(2, two))
+        .chain(std::iter::repeat_n(1, rest))
+}
+
+/// The output map's rows and coefficients, packed by row group for tiles of at most `r`
+/// rows: the physical states to compute (`rows`, in order) and, per group of
+/// [`map_groups`], its `ns × size` coefficients with row `j`'s coefficient of modal state
+/// `k` at `k * size + j`, so that the tile reads one contiguous run per modal state.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct MapPlan {
+    /// The tile height the groups were made for (0: no plan yet).
+    pub(crate) r: usize,
+    ns: usize,
+    rows: Vec<usize>,
+    coef: Vec<f64>,
+}
+
+impl MapPlan {
+    /// The plan of `rows` of `t` (row-major, `ns` columns) for tiles of `r` rows.
+    pub(crate) fn new(t: &[f64], ns: usize, rows: &[usize], r: usize) -> Self {
+        let mut coef = Vec::with_capacity(rows.len() * ns);
+        let mut at = 0;
+        for size in map_groups(rows.len(), r) {
+            let group = &rows[at..at + size];
+            for k in 0..ns {
+                for &i in group {
+                    coef.push(t.get(i * ns + k).copied().unwrap_or(f64::NAN));
+                }
+            }
+            at += size;
+        }
+        Self {
+            r,
+            ns,
+            rows: rows.to_vec(),
+            coef,
+        }
+    }
+}
+
 /// `x[i][s] = Σ_k t[i][k] z[k][s]` for one block (row `k` of `z` at `k * Z`) and the
-/// physical states `i` of `rows` (all `ns` of them, or those a consumer reads), summed
+/// physical states `i` of `plan` (all `ns` of them, or those a consumer reads), summed
 /// over k in fixed order (from 0.0, k = 0, 1, ...) for every sample, so the result does
 /// not depend on where a sample falls in a block, nor on which other rows are mapped. `R`
 /// rows and `L` samples at a time keep their accumulators in registers and share each
 /// load of z; the tail uses narrower chunks and fewer rows with the same operation order.
+/// `plan` must have been made for `R` (else nothing is mapped).
 ///
 /// Results go from the accumulators straight to the slices `sink` gives for each group of
 /// rows (sample `s` of the block at index `s`).
 #[inline(always)]
 pub(crate) fn output_map<M: Madd, const R: usize, const L: usize, const Z: usize>(
-    t: &[f64],
-    ns: usize,
-    rows: &[usize],
+    plan: &MapPlan,
     z: &[f64],
     len: usize,
     sink: &mut impl RowSink,
 ) {
-    let mut groups = rows.chunks_exact(R);
-    for g in &mut groups {
-        output_rows::<M, R, L, Z>(t, ns, g, z, len, sink);
+    if plan.r != R {
+        return;
     }
-    let mut rest = groups.remainder();
-    if R > 4 && rest.len() >= 4 {
-        output_rows::<M, 4, L, Z>(t, ns, &rest[..4], z, len, sink);
-        rest = &rest[4..];
-    }
-    if R > 2 && rest.len() >= 2 {
-        output_rows::<M, 2, L, Z>(t, ns, &rest[..2], z, len, sink);
-        rest = &rest[2..];
-    }
-    for i in rest {
-        output_rows::<M, 1, L, Z>(t, ns, std::slice::from_ref(i), z, len, sink);
+    let ns = plan.ns;
+    let (mut at, mut c) = (0, 0);
+    for size in map_groups(plan.rows.len(), R) {
+        let (Some(rows), Some(coef)) = (
+            plan.rows.get(at..at + size),
+            plan.coef.get(c..c + size * ns),
+        ) else {
+            return;
+        };
+        if size == R {
+            output_rows::<M, R, L, Z>(coef, ns, rows, z, len, sink);
+        } else if size == 4 {
+            output_rows::<M, 4, L, Z>(coef, ns, rows, z, len, sink);
+        } else if size == 2 {
+            output_rows::<M, 2, L, Z>(coef, ns, rows, z, len, sink);
+        } else {
+            output_rows::<M, 1, L, Z>(coef, ns, rows, z, len, sink);
+        }
+        at += size;
+        c += size * ns;
     }
 }
 
-/// The `R` rows `rows` (exactly `R`, else nothing happens).
+/// The `R` rows `rows` (exactly `R`, else nothing happens) with their packed coefficients.
 #[inline(always)]
 fn output_rows<M: Madd, const R: usize, const L: usize, const Z: usize>(
-    t: &[f64],
+    coef: &[f64],
     ns: usize,
     rows: &[usize],
     z: &[f64],
@@ -219,9 +278,9 @@ fn output_rows<M: Madd, const R: usize, const L: usize, const Z: usize>(
     let Ok(idx) = <[usize; R]>::try_from(rows) else {
         return;
     };
-    if z.len() < ns * Z || idx.iter().any(|&i| t.len() < (i + 1) * ns) {
+    let (Some(z), Some(coef)) = (z.get(..ns * Z), coef.get(..ns * R)) else {
         return;
-    }
+    };
     let len = len.min(Z);
     let Some(mut dst) = sink.rows(idx) else {
         return;
@@ -229,33 +288,38 @@ fn output_rows<M: Madd, const R: usize, const L: usize, const Z: usize>(
     if dst.iter().any(|d| d.len() < len) {
         return;
     }
-    let trows: [&[f64]; R] = idx.map(|i| &t[i * ns..(i + 1) * ns]);
-    let mut s = chunks::<M, R, L, Z>(&trows, z, 0, len, &mut dst);
+    let mut s = chunks::<M, R, L, Z>(coef, z, 0, len, &mut dst);
     if L > 8 {
-        s = chunks::<M, R, 8, Z>(&trows, z, s, len, &mut dst);
+        s = chunks::<M, R, 8, Z>(coef, z, s, len, &mut dst);
     }
     if L > 4 {
-        s = chunks::<M, R, 4, Z>(&trows, z, s, len, &mut dst);
+        s = chunks::<M, R, 4, Z>(coef, z, s, len, &mut dst);
     }
-    chunks::<M, R, 1, Z>(&trows, z, s, len, &mut dst);
+    chunks::<M, R, 1, Z>(coef, z, s, len, &mut dst);
 }
 
-/// Chunks of `L` samples from `s` while they fit before `len`; returns where it stopped.
+/// Chunks of `L` samples from `s` while they fit before `len` (≤ `Z`); returns where it
+/// stopped. `coef` holds `R` coefficients per modal state, `z` a row of `Z` per state.
 #[inline(always)]
 fn chunks<M: Madd, const R: usize, const L: usize, const Z: usize>(
-    rows: &[&[f64]; R],
+    coef: &[f64],
     z: &[f64],
     mut s: usize,
     len: usize,
     dst: &mut [&mut [f64]; R],
 ) -> usize {
-    let ns = rows.first().map_or(0, |r| r.len());
+    let len = len.min(Z);
     while s + L <= len {
         let mut acc = [[0.0f64; L]; R];
-        for k in 0..ns {
-            let zk = &z[k * Z + s..k * Z + s + L];
+        for (zk, ck) in z.chunks_exact(Z).zip(coef.chunks_exact(R)) {
+            let (Ok(zk), Ok(ck)) = (
+                <&[f64; L]>::try_from(&zk[s..s + L]),
+                <&[f64; R]>::try_from(ck),
+            ) else {
+                continue;
+            };
             for r in 0..R {
-                let c = rows[r][k];
+                let c = ck[r];
                 for l in 0..L {
                     acc[r][l] = M::madd(c, zk[l], acc[r][l]);
                 }
@@ -290,5 +354,23 @@ mod tests {
             }
         }
         assert_eq!(group_sizes(11, 6).collect::<Vec<_>>(), vec![6, 5]);
+    }
+
+    #[test]
+    fn map_groups_cover_with_the_tiles() {
+        for count in 0..40 {
+            for r in [1, 2, 4, 6, 11] {
+                let g: Vec<usize> = map_groups(count, r).collect();
+                assert_eq!(g.iter().sum::<usize>(), count, "{count} {r}");
+                assert!(g.iter().all(|&x| x == r || x == 4 || x == 2 || x == 1));
+            }
+        }
+        assert_eq!(map_groups(22, 6).collect::<Vec<_>>(), vec![6, 6, 6, 4]);
+        assert_eq!(map_groups(21, 6).collect::<Vec<_>>(), vec![6, 6, 6, 2, 1]);
+        assert_eq!(map_groups(22, 11).collect::<Vec<_>>(), vec![11, 11]);
+        assert_eq!(
+            map_groups(22, 4).collect::<Vec<_>>(),
+            vec![4, 4, 4, 4, 4, 2]
+        );
     }
 }

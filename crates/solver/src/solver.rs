@@ -205,6 +205,9 @@ pub struct Solver {
     /// Physical states the output map computes (rows of T, or of the dense state), in
     /// order: all of them unless [`Solver::set_columns`] asked for fewer.
     map_rows: Vec<usize>,
+    /// The output map's coefficients for `map_rows`, packed for the running build's tiles
+    /// (made by the first window, again when the build or the rows change).
+    map: crate::kernel::MapPlan,
     /// Whether the modal recurrence may run with the modes across vector lanes (AVX-512 or
     /// AVX2+FMA builds); off only in tests, to compare with the scalar recurrences.
     lane_kernel: bool,
@@ -399,6 +402,7 @@ impl Solver {
             isa: Isa::detected(),
             lane_kernel: true,
             map_rows: (0..ns).collect(),
+            map: crate::kernel::MapPlan::default(),
         };
         s.map_columns(model);
         if let InitialState::Explicit(x0) = &s.init {

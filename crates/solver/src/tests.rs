@@ -957,3 +957,74 @@ fn throughput_helper_runs() {
     let t = crate::throughput(&seat, 2.0, SolverMode::Modal).unwrap();
     assert!(t.best_samples_per_s >= t.median_samples_per_s && t.median_samples_per_s > 0.0);
 }
+
+/// FNV-1a over the bits of every column and every summary value of `lens`-long windows.
+fn fingerprint(solver: &mut Solver, t: &[f64], f: &[f64], r: &[f64], lens: &[usize]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |x: f64| {
+        for b in x.to_bits().to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    let (mut start, mut li) = (0, 0);
+    while start < t.len() {
+        let end = (start + lens[li % lens.len()]).min(t.len());
+        let (chunk, sum) = solver
+            .process(&t[start..end], &f[start..end], &r[start..end])
+            .unwrap();
+        for c in &chunk.columns {
+            c.iter().for_each(|&x| eat(x));
+        }
+        let s = &sum;
+        for v in [
+            &s.link_peak_rel_m,
+            &s.link_peak_t_s,
+            &s.link_dominant_freq_hz,
+        ] {
+            v.iter().for_each(|&x| eat(x));
+        }
+        eat(s.abdomen_pelvis_peak_strain);
+        start = end;
+        li += 1;
+    }
+    h
+}
+
+/// Every column and summary bit for bit as the builds gave them before the AVX2 lane kernel
+/// and the packed output map (fingerprints recorded from that version of the solver, fused
+/// and separate multiply-add): the road-driven and the seat-driven model from static
+/// equilibrium and from rest, in windows of odd lengths.
+#[test]
+fn output_is_bit_identical_to_the_recorded_builds() {
+    let t = times(2 * ODD_WINDOWS.iter().sum::<usize>() + 37, DT);
+    let mut got = Vec::new();
+    for (name, model, f, r) in both_models(&t) {
+        for init in [InitialState::StaticEquilibrium, InitialState::AtRest] {
+            for isa in [Isa::Portable, Isa::Avx2Fma] {
+                if !cpu_runs(isa) {
+                    report_skipped("output_is_bit_identical_to_the_recorded_builds", isa);
+                    continue;
+                }
+                let mut s = Solver::with_mode(&model, DT, init.clone(), SolverMode::Modal).unwrap();
+                assert!(s.set_isa(isa));
+                let h = fingerprint(&mut s, &t, &f, &r, &ODD_WINDOWS);
+                got.push(format!("{name} {init:?} {isa:?} {h:#018x}"));
+            }
+        }
+    }
+    // Recorded with the solver of commit c71755a (scalar recurrences; AVX2+FMA here).
+    let want = [
+        "road-driven StaticEquilibrium Portable 0x8bbc2abc0c5eb134",
+        "road-driven StaticEquilibrium Avx2Fma 0xafff1fa15278a663",
+        "road-driven AtRest Portable 0x52cecb01fdc027c1",
+        "road-driven AtRest Avx2Fma 0x0afab313460378ed",
+        "seat-driven StaticEquilibrium Portable 0xe578cf250713ca86",
+        "seat-driven StaticEquilibrium Avx2Fma 0x6db84474d05bcc62",
+        "seat-driven AtRest Portable 0x123afaa7467606ad",
+        "seat-driven AtRest Avx2Fma 0x7bb2a7b3bc6fe1e4",
+    ];
+    for g in &got {
+        assert!(want.contains(&g.as_str()), "{g} (recorded: {want:#?})");
+    }
+}

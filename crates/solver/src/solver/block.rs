@@ -74,7 +74,9 @@ impl Solver {
         rr: &[f64],
         out: &mut ResponseChunk,
     ) -> WindowSummary {
-        self.window_generic::<Fused, 4, 8>(rf, rr, out)
+        // Tiles of 6 rows × 8 samples: 12 accumulators, enough to cover the latency of the
+        // two FMA pipes, plus two z vectors and a coefficient in the 16 registers.
+        self.window_generic::<Fused, 6, 8>(rf, rr, out)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -119,6 +121,10 @@ impl Solver {
         rr: &[f64],
         out: &mut ResponseChunk,
     ) -> WindowSummary {
+        // The output map's coefficients packed for this build's tiles of `R` rows.
+        if let (true, Kernel::Modal(m)) = (self.map.r != R, &self.kernel) {
+            self.map = kernel::MapPlan::new(&m.t, 2 * self.n, &self.map_rows, R);
+        }
         let mut start = 0;
         while start < rf.len() {
             let end = (start + BLK).min(rf.len());
@@ -251,6 +257,7 @@ impl Solver {
         let schema = &*self.schema;
         let (disp_col, vel_col) = (&self.disp_col, &self.vel_col);
         let map_rows = &self.map_rows[..];
+        let plan = &self.map;
         let mut sink = StateColumns {
             columns: &mut out.columns,
             disp_col,
@@ -341,13 +348,11 @@ impl Solver {
                         }
                         sink.at = off + s;
                         sink.len = samples;
-                        kernel::output_map::<M, R, L, ZT>(
-                            &m.t, ns, map_rows, zt, samples, &mut sink,
-                        );
+                        kernel::output_map::<M, R, L, ZT>(plan, zt, samples, &mut sink);
                         s += samples;
                     }
                 } else {
-                    kernel::output_map::<M, R, L, BLK>(&m.t, ns, map_rows, zbuf, len, &mut sink);
+                    kernel::output_map::<M, R, L, BLK>(plan, zbuf, len, &mut sink);
                 }
             }
             Kernel::Dense(d) => {
