@@ -1,12 +1,14 @@
 //! Solver throughput: samples per second of `process_into` (every response column and the
 //! window summary), 1 s windows at 1 kHz, one core: road-driven modal and dense, and the
-//! model driven at the seat (a seat-pad acceleration record).
+//! model driven at the seat (a seat-pad acceleration record); road-driven modal computing
+//! only what `--tables windows,exposure,alarms` reads (link columns, strain, the
+//! accelerations of head, torso, abdomen, pelvis and seat: [`Solver::set_columns`]).
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use wheelvib_model::Model;
-use wheelvib_solver::{InitialState, ResponseChunk, Solver, SolverMode};
+use wheelvib_solver::{ColumnSet, InitialState, ResponseChunk, Solver, SolverMode};
 
 fn bench_process(c: &mut Criterion) {
     let full = Model::paper();
@@ -18,15 +20,29 @@ fn bench_process(c: &mut Criterion) {
     let win = 1000;
     let mut group = c.benchmark_group("solver_process_1s_window_1kHz");
     group.throughput(Throughput::Elements(win as u64));
-    for (name, model, mode) in [
-        ("modal", &full, SolverMode::Modal),
-        ("dense", &full, SolverMode::Dense),
-        ("seat_driven_modal", &seat, SolverMode::Modal),
+    for (name, model, mode, subset) in [
+        ("modal", &full, SolverMode::Modal, false),
+        ("dense", &full, SolverMode::Dense, false),
+        ("seat_driven_modal", &seat, SolverMode::Modal, false),
+        (
+            "modal_windows_exposure_alarms_columns",
+            &full,
+            SolverMode::Modal,
+            true,
+        ),
     ] {
         let mut solver = match Solver::with_mode(model, dt_s, InitialState::AtRest, mode) {
             Ok(s) => s,
             Err(e) => panic!("solver: {e}"),
         };
+        if subset {
+            let schema = solver.schema();
+            let mut cols = ColumnSet::none(&schema);
+            for m in ["head", "torso", "abdomen", "pelvis", "seat"] {
+                assert!(cols.insert_name(&schema, &format!("{m}_acc_m_s2")), "{m}");
+            }
+            solver.set_columns(&cols);
+        }
         let mut out = ResponseChunk::with_capacity(solver.schema(), win);
         let mut t0 = 0.0;
         let mut t = vec![0.0; win];

@@ -21,6 +21,7 @@
 //! ```
 
 pub mod analysis;
+mod columns;
 mod delay;
 mod discretize;
 mod kernel;
@@ -32,6 +33,7 @@ mod solver;
 pub mod summary;
 mod window;
 
+pub use columns::ColumnSet;
 pub use delay::{DEFAULT_MAX_DELAY_S, RoadDelay};
 pub use discretize::Discretization;
 pub use response::{MeasuredWindow, ResponseChunk, ResponseSchema, WindowSummary};

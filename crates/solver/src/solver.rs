@@ -10,7 +10,7 @@ use wheelvib_model::{LinkEnd, Model};
 
 use crate::kernel::BLK;
 use crate::modal::{ModalError, ModalForm};
-use crate::{Discretization, ResponseChunk, ResponseSchema, SolverError, WindowSummary};
+use crate::{ColumnSet, Discretization, ResponseChunk, ResponseSchema, SolverError, WindowSummary};
 
 mod block;
 
@@ -202,6 +202,15 @@ pub struct Solver {
     scratch: Scratch,
     /// Which build of the block kernel runs ([`Isa::detected`], once per process).
     isa: Isa,
+    /// Per mass of the model: whether its velocity, and its acceleration, are computed
+    /// ([`Solver::set_columns`]; all by default). Displacements, link columns and the
+    /// strain always are.
+    vel_on: Vec<bool>,
+    acc_on: Vec<bool>,
+    /// Per link: whether its force is computed (an acceleration at one of its ends is).
+    force_on: Vec<bool>,
+    /// Solved columns left uncomputed, set to NaN every window.
+    off_cols: Vec<usize>,
     /// Physical states the output map computes (rows of T, or of the dense state), in
     /// order: all of them unless [`Solver::set_columns`] asked for fewer.
     map_rows: Vec<usize>,
@@ -402,8 +411,13 @@ impl Solver {
             isa: Isa::detected(),
             lane_kernel: true,
             map_rows: (0..ns).collect(),
+            vel_on: vec![true; n],
+            acc_on: vec![true; n],
+            force_on: Vec::new(),
+            off_cols: Vec::new(),
             map: crate::kernel::MapPlan::default(),
         };
+        s.force_on = vec![true; s.links.len()];
         s.map_columns(model);
         if let InitialState::Explicit(x0) = &s.init {
             s.state = s.to_internal(x0);
@@ -453,6 +467,89 @@ impl Solver {
         self.drive_acc_col = model.drive().map(|info| schema.col_acc(info.full_index));
         self.nan_cols = (0..schema.columns.len())
             .filter(|&c| !schema.is_solved(c))
+            .collect();
+    }
+
+    /// Computes only the columns in `wanted` and what they depend on, plus what the window
+    /// summary needs; every other solved column holds NaN. The default is every column.
+    ///
+    /// Dependencies: a mass's acceleration needs the forces of the links acting on it, so
+    /// the displacement and velocity of both ends of each; a link's relative displacement
+    /// needs its ends' displacements, the strain the abdomen's and the pelvis's. The
+    /// [`WindowSummary`] needs every link's relative displacement and the strain, so those,
+    /// and every displacement, are always computed. What is skipped: the output map's
+    /// velocity rows, the link forces and the accelerations nobody needs. Columns the
+    /// solver copies (`t_s`, the road, a driven model's drive acceleration) are always
+    /// written; unsolved and passthrough columns (measured channels, GPS) are not its
+    /// business. A computed column is bit for bit what the full computation gives.
+    pub fn set_columns(&mut self, wanted: &ColumnSet) {
+        let n = self.n;
+        self.acc_on = (0..n).map(|i| wanted.contains(self.acc_col[i])).collect();
+        self.force_on = vec![false; self.links.len()];
+        for i in (0..n).filter(|&i| self.acc_on[i]) {
+            for &(j, _) in &self.mass_terms[self.mass_term_at[i]..self.mass_term_at[i + 1]] {
+                self.force_on[j] = true;
+            }
+        }
+        self.vel_on = (0..n).map(|i| wanted.contains(self.vel_col[i])).collect();
+        for (op, _) in self.links.iter().zip(&self.force_on).filter(|(_, on)| **on) {
+            for e in [op.a, op.b] {
+                if let End::Mass(m) = e {
+                    self.vel_on[m] = true;
+                }
+            }
+        }
+        self.map_rows = (0..n)
+            .chain((0..n).filter(|&i| self.vel_on[i]).map(|i| n + i))
+            .collect();
+        // The output map's packed coefficients follow the rows.
+        self.map = crate::kernel::MapPlan::default();
+        self.update_off_cols();
+    }
+
+    /// The columns this solver writes with values: the closure of what
+    /// [`Solver::set_columns`] asked for, plus the columns it always writes (`t_s`, the
+    /// solved road columns, every displacement, link and strain column, a driven model's
+    /// drive acceleration). Unsolved and passthrough columns are never in it.
+    pub fn computed_columns(&self) -> ColumnSet {
+        let schema = &*self.schema;
+        let mut set = ColumnSet::none(schema);
+        for c in [
+            ResponseSchema::COL_T,
+            ResponseSchema::COL_FRONT,
+            ResponseSchema::COL_REAR,
+            schema.col_strain(),
+        ] {
+            if schema.is_solved(c) {
+                set.insert(c);
+            }
+        }
+        for i in 0..self.n {
+            set.insert(self.disp_col[i]);
+            if self.vel_on[i] {
+                set.insert(self.vel_col[i]);
+            }
+            if self.acc_on[i] {
+                set.insert(self.acc_col[i]);
+            }
+        }
+        let first_link = schema.col_link(0);
+        for &j in &self.link_rel {
+            set.insert(first_link + j);
+        }
+        if let Some(c) = self.drive_acc_col {
+            set.insert(c);
+        }
+        set
+    }
+
+    /// The solved columns [`Solver::set_columns`] left out (NaN every window).
+    fn update_off_cols(&mut self) {
+        let on = self.computed_columns();
+        let schema = &*self.schema;
+        self.off_cols = (0..schema.columns.len())
+            .filter(|&c| schema.is_solved(c) && !on.contains(c))
+            .filter(|&c| c <= schema.col_strain())
             .collect();
     }
 
@@ -622,7 +719,7 @@ impl Solver {
         if let Some(col) = self.drive_acc_col {
             out.columns[col].copy_from_slice(front_m);
         }
-        for &col in &self.nan_cols {
+        for &col in self.nan_cols.iter().chain(&self.off_cols) {
             out.columns[col].fill(f64::NAN);
         }
         let summary = self.run_window(front_m, rear_m, out);

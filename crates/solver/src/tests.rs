@@ -1028,3 +1028,140 @@ fn output_is_bit_identical_to_the_recorded_builds() {
         assert!(want.contains(&g.as_str()), "{g} (recorded: {want:#?})");
     }
 }
+
+/// Column subsets ([`Solver::set_columns`]): for random subsets and a few fixed ones, every
+/// computed column is bit for bit the full run's, every other solved column is NaN, and
+/// the summaries are the full run's, in every build this CPU runs, modal and dense, on the
+/// road-driven and the seat-driven model, across windows of odd lengths. The closure holds
+/// what was asked for and what accelerations need, and leaves something out when little
+/// is asked for (so the comparison is not of two full runs).
+#[test]
+fn column_subsets_equal_the_full_run() {
+    let t = times(ODD_WINDOWS.iter().sum::<usize>() + 100, DT);
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut coin = move |p: f64| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) < p
+    };
+    for (name, model, f, r) in both_models(&t) {
+        let schema = Solver::schema_for(&model);
+        let strain = schema.col_strain();
+        let solved: Vec<usize> = (0..=strain).filter(|&c| schema.is_solved(c)).collect();
+        let mut subsets = vec![ColumnSet::none(&schema), ColumnSet::all(&schema)];
+        // What `--tables windows,exposure,alarms` reads.
+        let mut typical = ColumnSet::none(&schema);
+        for m in ["head", "torso", "abdomen", "pelvis", "seat"] {
+            typical.insert_name(&schema, &format!("{m}_acc_m_s2"));
+        }
+        subsets.push(typical);
+        let mut one_vel = ColumnSet::none(&schema);
+        one_vel.insert_name(&schema, "head_vel_m_s");
+        subsets.push(one_vel);
+        for p in [0.1, 0.3, 0.6] {
+            let mut s = ColumnSet::none(&schema);
+            for &c in &solved {
+                if coin(p) {
+                    s.insert(c);
+                }
+            }
+            subsets.push(s);
+        }
+        for mode in [SolverMode::Modal, SolverMode::Dense] {
+            for isa in [Isa::Portable, Isa::Avx2, Isa::Avx2Fma, Isa::Avx512] {
+                if !cpu_runs(isa) {
+                    report_skipped("column_subsets_equal_the_full_run", isa);
+                    continue;
+                }
+                let solver = || {
+                    let mut s =
+                        Solver::with_mode(&model, DT, InitialState::StaticEquilibrium, mode)
+                            .unwrap();
+                    assert!(s.set_isa(isa));
+                    s
+                };
+                let mut full = solver();
+                assert_eq!(full.computed_columns().iter().collect::<Vec<_>>(), solved);
+                let (want, want_sums, _) = run_all(&mut full, &t, &f, &r, &ODD_WINDOWS);
+                for (k, wanted) in subsets.iter().enumerate() {
+                    let what = format!("{name} {mode:?} {isa:?} subset {k}");
+                    let mut s = solver();
+                    s.set_columns(wanted);
+                    let on = s.computed_columns();
+                    for c in wanted.iter().filter(|c| solved.contains(c)) {
+                        assert!(on.contains(c), "{what}: {} asked for", schema.columns[c]);
+                    }
+                    // An acceleration's links need the velocities of their ends.
+                    let full_of = |i: usize| model.drive().map_or(i, |d| d.mass_to_full[i]);
+                    for i in 0..model.n() {
+                        let acc = schema.col_acc(full_of(i));
+                        if on.contains(acc) {
+                            for l in model.links() {
+                                let ends = [l.a, l.b];
+                                if ends.contains(&wheelvib_model::LinkEnd::Mass(i)) {
+                                    for e in ends {
+                                        if let wheelvib_model::LinkEnd::Mass(m) = e {
+                                            assert!(
+                                                on.contains(schema.col_vel(full_of(m))),
+                                                "{what}"
+                                            );
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    if k == 0 {
+                        // Nothing asked for: no velocity and no acceleration.
+                        for i in 0..model.n() {
+                            let j = full_of(i);
+                            assert!(!on.contains(schema.col_vel(j)), "{what}");
+                            assert!(!on.contains(schema.col_acc(j)), "{what}");
+                        }
+                    }
+                    let (got, sums, _) = run_all(&mut s, &t, &f, &r, &ODD_WINDOWS);
+                    for &c in &solved {
+                        if on.contains(c) {
+                            assert!(
+                                bits(&got[c]) == bits(&want[c]),
+                                "{what}: {} differs",
+                                schema.columns[c]
+                            );
+                        } else {
+                            assert!(
+                                got[c].iter().all(|x| x.is_nan()),
+                                "{what}: {} not NaN",
+                                schema.columns[c]
+                            );
+                        }
+                    }
+                    assert_eq!(format!("{sums:?}"), format!("{want_sums:?}"), "{what}");
+                }
+            }
+        }
+    }
+}
+
+/// Back to every column after a subset, mid-stream: the rest of the stream is the full
+/// run's, bit for bit.
+#[test]
+fn all_columns_again_after_a_subset() {
+    let m = Model::paper();
+    let t = times(3_000, DT);
+    let f = rough_road(&t, 41);
+    let r = rough_road(&t, 42);
+    let mut full = Solver::new(&m, DT, InitialState::StaticEquilibrium).unwrap();
+    let mut s = full.clone();
+    let schema = s.schema();
+    s.set_columns(&ColumnSet::none(&schema));
+    let (_, _) = full.process(&t[..1000], &f[..1000], &r[..1000]).unwrap();
+    let (_, _) = s.process(&t[..1000], &f[..1000], &r[..1000]).unwrap();
+    s.set_columns(&ColumnSet::all(&schema));
+    let (a, sa) = full.process(&t[1000..], &f[1000..], &r[1000..]).unwrap();
+    let (b, sb) = s.process(&t[1000..], &f[1000..], &r[1000..]).unwrap();
+    for c in 0..a.columns.len() {
+        assert!(bits(&a.columns[c]) == bits(&b.columns[c]), "column {c}");
+    }
+    assert_eq!(format!("{sa:?}"), format!("{sb:?}"));
+}

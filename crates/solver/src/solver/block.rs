@@ -410,6 +410,16 @@ impl Solver {
                 continue;
             };
             let ((ya, va), (yb, vb)) = (ends(op.a), ends(op.b));
+            if !self.force_on.get(j).copied().unwrap_or(true) {
+                // No acceleration needs this link's force: its relative displacement only.
+                for (d, (a, b)) in rel_col[off..off + len]
+                    .iter_mut()
+                    .zip(ya[..len].iter().zip(&yb[..len]))
+                {
+                    *d = a - b;
+                }
+                continue;
+            }
             let (ya, va, yb, vb) = (&ya[..len], &va[..len], &yb[..len], &vb[..len]);
             let (k, c) = (op.k, op.c);
             for ((d, f), ((a, b), (va, vb))) in rel_col[off..off + len]
@@ -439,6 +449,9 @@ impl Solver {
         // time, then the rest one by one.
         let force = &*force;
         for (i, &im) in self.inv_mass.iter().enumerate() {
+            if !self.acc_on.get(i).copied().unwrap_or(true) {
+                continue;
+            }
             let terms = &self.mass_terms[self.mass_term_at[i]..self.mass_term_at[i + 1]];
             if let Some(col) = mass_cols.get_mut(self.acc_col[i]) {
                 let col = &mut col[off..off + len];
