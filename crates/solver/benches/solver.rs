@@ -2,12 +2,14 @@
 //! window summary), 1 s windows at 1 kHz, one core: road-driven modal and dense, and the
 //! model driven at the seat (a seat-pad acceleration record); road-driven modal computing
 //! only what `--tables windows,exposure,alarms` reads (link columns, strain, the
-//! accelerations of head, torso, abdomen, pelvis and seat: [`Solver::set_columns`]).
+//! accelerations of head, torso, abdomen, pelvis and seat: [`Solver::set_columns`]); and
+//! the dense reference ([`DenseReference`], the C baseline's loop).
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use wheelvib_model::Model;
+use wheelvib_solver::reference::DenseReference;
 use wheelvib_solver::{ColumnSet, InitialState, ResponseChunk, Solver, SolverMode};
 
 fn bench_process(c: &mut Criterion) {
@@ -70,5 +72,14 @@ fn bench_process(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_process);
+/// The dense reference (the C baseline's loop in Rust), 1000 samples per iteration.
+fn bench_reference(c: &mut Criterion) {
+    let mut group = c.benchmark_group("dense_reference_22x22");
+    group.throughput(Throughput::Elements(1000));
+    let mut r = DenseReference::new();
+    group.bench_function(r.simd_level(), |b| b.iter(|| black_box(r.run(1000))));
+    group.finish();
+}
+
+criterion_group!(benches, bench_process, bench_reference);
 criterion_main!(benches);

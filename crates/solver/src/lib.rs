@@ -28,7 +28,9 @@ mod kernel;
 #[cfg(target_arch = "x86_64")]
 mod lanes;
 pub mod modal;
+pub mod reference;
 pub mod response;
+mod simd;
 mod solver;
 pub mod summary;
 mod window;
@@ -37,6 +39,7 @@ pub use columns::ColumnSet;
 pub use delay::{DEFAULT_MAX_DELAY_S, RoadDelay};
 pub use discretize::Discretization;
 pub use response::{MeasuredWindow, ResponseChunk, ResponseSchema, WindowSummary};
+pub use simd::{SimdLevelError, force_simd_level, simd_level};
 pub use solver::{InitialState, Solver, SolverMode};
 pub use window::{check_window_s, window_rows};
 

@@ -200,8 +200,10 @@ pub struct Solver {
     /// Modal state (modal kernel) or physical state (dense kernel).
     state: Vec<f64>,
     scratch: Scratch,
-    /// Which build of the block kernel runs ([`Isa::detected`], once per process).
+    /// Which build of the block kernel runs: `isa_cap` ([`Isa::detected`], once per
+    /// process, or lower in tests) under the process's ceiling, set each window.
     isa: Isa,
+    isa_cap: Isa,
     /// Per mass of the model: whether its velocity, and its acceleration, are computed
     /// ([`Solver::set_columns`]; all by default). Displacements, link columns and the
     /// strain always are.
@@ -408,7 +410,8 @@ impl Solver {
             last_t_s: f64::NAN,
             window: 0,
             state: vec![0.0; ns],
-            isa: Isa::detected(),
+            isa: Isa::running(),
+            isa_cap: Isa::detected(),
             lane_kernel: true,
             map_rows: (0..ns).collect(),
             vel_on: vec![true; n],

@@ -45,11 +45,13 @@ impl Solver {
         rr: &[f64],
         out: &mut ResponseChunk,
     ) -> WindowSummary {
+        // The process's ceiling ([`crate::force_simd_level`]) applies from this window on.
+        self.isa = self.isa_cap.min(Isa::ceiling());
         match self.isa {
             // SAFETY (all three arms): `self.isa` is `Isa::detected()` or a level below it
-            // (`set_isa` only lowers it), and `Isa::detected()` returns a level only when
-            // `is_x86_feature_detected!` confirmed every target feature that level's
-            // function enables.
+            // (`set_isa` and the ceiling only lower it), and `Isa::detected()` returns a
+            // level only when `is_x86_feature_detected!` confirmed every target feature
+            // that level's function enables.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { self.window_avx512(rf, rr, out) },
             #[cfg(target_arch = "x86_64")]
@@ -91,6 +93,7 @@ impl Solver {
     pub(crate) fn set_isa(&mut self, isa: Isa) -> bool {
         if isa <= Isa::detected() {
             self.isa = isa;
+            self.isa_cap = isa;
             true
         } else {
             false
