@@ -17,10 +17,11 @@ const RING: usize = 1000;
 /// inputs the same road `0.005 sin(0.0125663706 s)` repeating every 1000 samples, and
 /// every state written to a 1000-sample output ring buffer.
 ///
-/// The loop is compiled for AVX2 with FMA when the CPU has them (as `gcc -O3
-/// -march=native` compiles the C program, which contracts `a * b + c` into fused
-/// multiply-adds), else for the baseline target with separate multiply and add. It only
-/// updates the state (no links, accelerations or strain): a generous baseline.
+/// The loop is compiled for AVX2 with FMA when the CPU has them, as `gcc -O3
+/// -march=native` compiles the C program (gcc 12 contracts the input terms into fused
+/// multiply-adds and vectorises the products of the matrix row, adding them in order),
+/// else for the baseline target with separate multiply and add. It only updates the
+/// state (no links, accelerations or strain): a generous baseline.
 ///
 /// ```
 /// use wheelvib_solver::reference::DenseReference;
@@ -160,14 +161,70 @@ impl DenseReference {
         self.out.get(123).copied().unwrap_or(f64::NAN)
     }
 
+    /// The C loop as gcc 12 compiles it with `-O3 -march=native`: the state in registers
+    /// for the sample, each row's products of `Ad` and the state four at a time in vectors,
+    /// added to the (fused) input terms one by one in order. Bit for bit what
+    /// [`DenseReference::run_generic`] gives with fused input terms.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
+    #[allow(unsafe_code)]
     fn run_fma(&mut self, samples: u64) {
-        self.run_generic::<crate::kernel::Fused>(samples);
+        use std::arch::x86_64::{
+            __m128d, __m256d, _mm_cvtsd_f64, _mm_loadu_pd, _mm_mul_pd, _mm_unpackhi_pd,
+            _mm256_castpd256_pd128, _mm256_extractf128_pd, _mm256_loadu_pd, _mm256_mul_pd,
+        };
+        // The 22 states: five vectors of four, then two.
+        const QUADS: usize = STATES / 4;
+        let add2 = |acc: f64, p: __m128d| {
+            let acc = acc + _mm_cvtsd_f64(p);
+            acc + _mm_cvtsd_f64(_mm_unpackhi_pd(p, p))
+        };
+        let (ad, g0, g1) = (&self.ad, &self.g0, &self.g1);
+        let road = &self.road[..RING];
+        let out = &mut self.out[..STATES * RING];
+        let mut x = self.x;
+        let mut nx = [0.0; STATES];
+        let mut u0 = self.u0;
+        let end = self.s + samples;
+        let mut s = self.s;
+        while s < end {
+            let at = (s % RING as u64) as usize;
+            let u1 = road[at];
+            // SAFETY: `4q + 4 ≤ 20` and `20 + 2 = 22` elements of the 22-element state.
+            let xq: [__m256d; QUADS] =
+                std::array::from_fn(|q| unsafe { _mm256_loadu_pd(x.as_ptr().add(4 * q)) });
+            // SAFETY: as above.
+            let xt = unsafe { _mm_loadu_pd(x.as_ptr().add(4 * QUADS)) };
+            for i in 0..STATES {
+                let acc = g0[i][1].mul_add(u0, g0[i][0] * u0);
+                let acc = g1[i][0].mul_add(u1, acc);
+                let mut acc = g1[i][1].mul_add(u1, acc);
+                let row = &ad[i];
+                for (q, xv) in xq.iter().enumerate() {
+                    // SAFETY: elements `4q..4q + 4` of the 22-element row.
+                    let p = _mm256_mul_pd(unsafe { _mm256_loadu_pd(row.as_ptr().add(4 * q)) }, *xv);
+                    acc = add2(acc, _mm256_castpd256_pd128(p));
+                    acc = add2(acc, _mm256_extractf128_pd::<1>(p));
+                }
+                // SAFETY: elements 20 and 21 of the row.
+                let p = _mm_mul_pd(unsafe { _mm_loadu_pd(row.as_ptr().add(4 * QUADS)) }, xt);
+                nx[i] = add2(acc, p);
+            }
+            x = nx;
+            out[at * STATES..(at + 1) * STATES].copy_from_slice(&nx);
+            u0 = u1;
+            s += 1;
+        }
+        self.x = x;
+        self.u0 = u0;
+        self.s = s;
     }
 
-    /// The C loop: per sample and state, the input terms left to right, then the row of
-    /// `Ad` times the state, each term one multiply-add (fused or not, as `M`).
+    /// The C loop (the portable build; with `crate::kernel::Fused` the reference for
+    /// [`DenseReference::run_fma`]): per sample and state, the input terms left to right (multiply-adds,
+    /// fused or not as `M`: gcc contracts them), then the row of `Ad` times the state added
+    /// term by term, each product rounded on its own (gcc vectorises those products and
+    /// keeps the additions in order, so it does not fuse them).
     #[inline(always)]
     fn run_generic<M: Madd>(&mut self, samples: u64) {
         let (ad, g0, g1) = (&self.ad, &self.g0, &self.g1);
@@ -186,7 +243,7 @@ impl DenseReference {
                 let acc = M::madd(g1[i][0], u1, acc);
                 let mut acc = M::madd(g1[i][1], u1, acc);
                 for j in 0..STATES {
-                    acc = M::madd(ad[i][j], x[j], acc);
+                    acc = Plain::madd(ad[i][j], x[j], acc);
                 }
                 nx[i] = acc;
             }
@@ -229,5 +286,22 @@ mod tests {
         assert_eq!(a.state(), b.state());
         assert!(a.state().iter().all(|x| x.is_finite() && x.abs() < 1.0));
         assert!(["avx2", "portable"].contains(&a.simd_level()));
+    }
+
+    /// The vector loop equals the scalar one with fused input terms, bit for bit.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    fn vector_loop_equals_the_scalar_loop() {
+        let mut v = DenseReference::new();
+        if !v.fused {
+            return;
+        }
+        let mut r = v.clone();
+        // SAFETY: `fused` is true only when AVX2 and FMA were detected.
+        unsafe { v.run_fma(5_000) };
+        r.run_generic::<crate::kernel::Fused>(5_000);
+        assert_eq!(v.state(), r.state());
+        assert!(v.out == r.out);
     }
 }
