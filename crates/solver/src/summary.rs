@@ -34,6 +34,9 @@ struct Stats {
     sum_diff2: f64,
 }
 
+/// Interleaved lanes of the window statistics.
+const LANES: usize = 16;
+
 impl Stats {
     fn of(x: &[f64]) -> Self {
         Self::of_with::<Plain>(x)
@@ -43,67 +46,117 @@ impl Stats {
     /// lanes combined pairwise, then the remainder in order. Each lane keeps the first
     /// index of its own peak (strictly greater replaces), so the first occurrence overall is
     /// the smallest such index among the lanes that reach the overall peak.
+    ///
+    /// Three passes over `x` (peak; mean and mean square; squared differences), each with
+    /// few enough accumulators to stay in the 16 vector registers of AVX2: every lane's
+    /// operations and their order are those of one pass doing all three.
     #[inline(always)]
     fn of_with<M: Madd>(x: &[f64]) -> Self {
-        const L: usize = 16;
-        let x0 = x.first().copied().unwrap_or(0.0);
-        let mut peak = [0.0f64; L];
-        let mut at = [0.0f64; L];
-        let mut sd = [0.0f64; L];
-        let mut sd2 = [0.0f64; L];
-        let mut sdf = [0.0f64; L];
+        let (peak, peak_at) = Self::peak_of(x);
+        let (sum_d, sum_d2) = Self::sums_d::<M>(x);
+        Stats {
+            peak,
+            peak_at,
+            n: x.len(),
+            sum_d,
+            sum_d2,
+            sum_diff2: Self::sum_diff2::<M>(x),
+        }
+    }
+
+    /// Lanes over `k = 1..=body` (whole chunks of `L`), and `body`.
+    #[inline(always)]
+    fn body(x: &[f64]) -> (&[f64], &[f64], usize) {
         let diffs = x.len().saturating_sub(1);
-        let body = diffs / L * L;
-        // Lanes over k = 1..=body; differences x[k] - x[k-1].
-        let cur_all = x.get(1..1 + body).unwrap_or(&[]);
-        // Each lane's sample index as a double (exact below 2^53), stepped by L per chunk:
-        // cheaper than converting an integer index every chunk.
-        let mut idx: [f64; L] = std::array::from_fn(|l| (1 + l) as f64);
-        for (cur, prev) in cur_all.chunks_exact(L).zip(x[..body].chunks_exact(L)) {
+        let body = diffs / LANES * LANES;
+        let cur = x.get(1..1 + body).unwrap_or(&[]);
+        let prev = x.get(..body).unwrap_or(&[]);
+        (cur, prev, body)
+    }
+
+    /// Peak |x| and the first index where it occurs.
+    #[inline(always)]
+    fn peak_of(x: &[f64]) -> (f64, usize) {
+        const L: usize = LANES;
+        let (cur_all, _, body) = Self::body(x);
+        let mut peak = [0.0f64; L];
+        // The chunk of each lane's peak as a double (exact below 2^53): lane `l` of chunk
+        // `c` is sample `1 + l + L c`.
+        let mut at = [0.0f64; L];
+        let mut chunk = 0.0f64;
+        for cur in cur_all.chunks_exact(L) {
             for l in 0..L {
-                let d = cur[l] - x0;
-                let df = cur[l] - prev[l];
                 let a = cur[l].abs();
                 let up = a > peak[l];
-                at[l] = if up { idx[l] } else { at[l] };
-                idx[l] += L as f64;
+                at[l] = if up { chunk } else { at[l] };
                 peak[l] = if up { a } else { peak[l] };
+            }
+            chunk += 1.0;
+        }
+        let x0 = x.first().copied().unwrap_or(0.0);
+        let (mut best, mut best_at) = (x0.abs(), 0);
+        // `x0` wins ties (index 0); a NaN `x0` never compares greater, like the lanes.
+        if best.is_nan() {
+            best = 0.0;
+        }
+        for l in 0..L {
+            let at_l = 1 + l + L * at[l] as usize;
+            if peak[l] > best || (peak[l] == best && peak[l] > 0.0 && at_l < best_at) {
+                best = peak[l];
+                best_at = at_l;
+            }
+        }
+        for (k, v) in x.iter().enumerate().skip(1 + body) {
+            if v.abs() > best {
+                best = v.abs();
+                best_at = k;
+            }
+        }
+        (best, best_at)
+    }
+
+    /// `Σ (x_k − x_0)` and `Σ (x_k − x_0)²` over `k ≥ 1`.
+    #[inline(always)]
+    fn sums_d<M: Madd>(x: &[f64]) -> (f64, f64) {
+        const L: usize = LANES;
+        let (cur_all, _, body) = Self::body(x);
+        let x0 = x.first().copied().unwrap_or(0.0);
+        let mut sd = [0.0f64; L];
+        let mut sd2 = [0.0f64; L];
+        for cur in cur_all.chunks_exact(L) {
+            for l in 0..L {
+                let d = cur[l] - x0;
                 sd[l] += d;
                 sd2[l] = M::madd(d, d, sd2[l]);
+            }
+        }
+        let (mut sum_d, mut sum_d2) = (tree_sum(&sd), tree_sum(&sd2));
+        for v in x.iter().skip(1 + body) {
+            let d = v - x0;
+            sum_d += d;
+            sum_d2 = M::madd(d, d, sum_d2);
+        }
+        (sum_d, sum_d2)
+    }
+
+    /// `Σ (x_k − x_{k−1})²` over `k ≥ 1`.
+    #[inline(always)]
+    fn sum_diff2<M: Madd>(x: &[f64]) -> f64 {
+        const L: usize = LANES;
+        let (cur_all, prev_all, body) = Self::body(x);
+        let mut sdf = [0.0f64; L];
+        for (cur, prev) in cur_all.chunks_exact(L).zip(prev_all.chunks_exact(L)) {
+            for l in 0..L {
+                let df = cur[l] - prev[l];
                 sdf[l] = M::madd(df, df, sdf[l]);
             }
         }
-        let mut st = Stats {
-            peak: x0.abs(),
-            peak_at: 0,
-            n: x.len(),
-            sum_d: tree_sum(&sd),
-            sum_d2: tree_sum(&sd2),
-            sum_diff2: tree_sum(&sdf),
-        };
-        // `x0` wins ties (index 0); a NaN `x0` never compares greater, like the lanes.
-        if st.peak.is_nan() {
-            st.peak = 0.0;
+        let mut sum = tree_sum(&sdf);
+        for w in x.windows(2).skip(body) {
+            let df = w[1] - w[0];
+            sum = M::madd(df, df, sum);
         }
-        for l in 0..L {
-            let at_l = at[l] as usize;
-            if peak[l] > st.peak || (peak[l] == st.peak && peak[l] > 0.0 && at_l < st.peak_at) {
-                st.peak = peak[l];
-                st.peak_at = at_l;
-            }
-        }
-        for k in 1 + body..x.len() {
-            let d = x[k] - x0;
-            let df = x[k] - x[k - 1];
-            if x[k].abs() > st.peak {
-                st.peak = x[k].abs();
-                st.peak_at = k;
-            }
-            st.sum_d += d;
-            st.sum_d2 = M::madd(d, d, st.sum_d2);
-            st.sum_diff2 = M::madd(df, df, st.sum_diff2);
-        }
-        st
+        sum
     }
 
     fn rms_freq_hz(&self, dt_s: f64) -> f64 {
@@ -170,7 +223,7 @@ pub(crate) fn summarize<M: Madd>(chunk: &ResponseChunk, window: u64) -> WindowSu
     let abdomen_pelvis_peak_strain = if strain.first().is_some_and(|v| v.is_nan()) {
         f64::NAN
     } else {
-        Stats::of_with::<M>(strain).peak
+        Stats::peak_of(strain).0
     };
     WindowSummary {
         window,
