@@ -5,6 +5,12 @@
 //! - [`Solver`]: windows of road samples in, every response column out
 //!   ([`ResponseChunk`], [`WindowSummary`]); state carried across windows; modal
 //!   (block-diagonal) form for speed with a dense reference mode.
+//!   [`Solver::set_columns`] ([`ColumnSet`]) limits the work to the columns a consumer
+//!   reads and what they depend on.
+//! - [`simd_level`] / [`force_simd_level`]: the kernel build this process runs, and a
+//!   lower one for benches comparing kernels.
+//! - [`reference::DenseReference`]: the C dense baseline of the speed target in Rust, for
+//!   timing in the same process.
 //! - [`RoadDelay`]: one road profile plus speed → front and rear inputs.
 //! - [`analysis`]: the paper's analyses reproduced with this model.
 //!

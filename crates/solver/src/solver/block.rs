@@ -1,9 +1,33 @@
 //! The block kernel: one window of road samples through the modal (or dense) recurrence,
-//! block by block ([`BLK`] samples), into every response column, generic over how
+//! block by block ([`BLK`] samples), into the response columns, generic over how
 //! `a * b + c` is evaluated ([`Madd`]) and compiled once per instruction-set level
-//! ([`Isa`]). [`Solver::run_window`] picks the build for this CPU; it and the block itself
-//! are the only functions here that need `unsafe` (calling `target_feature` functions and
-//! the AVX-512 lane kernel).
+//! ([`Isa`]). [`Solver::run_window`] picks the build for this CPU (under the process's
+//! ceiling, [`crate::force_simd_level`]); it and the block itself are the only functions
+//! here that need `unsafe` (calling `target_feature` functions and the lane kernels).
+//!
+//! Per block of the modal kernel:
+//! 1. The recurrence. With AVX-512F, or AVX2 and FMA, the lane kernels (module `lanes`:
+//!    eight or four modes side by side per vector) advance every mode with the forcing
+//!    computed on the fly from the four road values and the state in registers, leaving
+//!    each sample's vectors in a staging buffer. Otherwise (the portable and AVX2-only
+//!    builds, or when `set_lane_kernel(false)` in tests) forcing rows feed the scalar
+//!    recurrences of [`kernel`]. Either way each mode sees the operations of the scalar
+//!    kernel in the same order, so the AVX-512, AVX2+FMA and scalar fused results agree
+//!    bit for bit.
+//! 2. The output map (modal → physical displacement and velocity), from the lane kernel's
+//!    stage through register transposes into a 16-sample L1 tile, or from the scalar
+//!    recurrences' rows; the coefficients of `T` packed per group of rows
+//!    ([`kernel::MapPlan`]) and tiles of `R` rows × `L` samples per build (AVX2+FMA: 6 × 8,
+//!    twelve accumulators to cover the latency of both FMA pipes within 16 registers;
+//!    AVX-512: 11 × 16; portable and AVX2: 4 × 8), accumulators stored straight into the
+//!    columns. Only the rows [`Solver::set_columns`] needs are mapped (every displacement,
+//!    the velocities that are read or feed a wanted acceleration).
+//! 3. Link relative displacements (always: the window summary needs them), link forces
+//!    and accelerations (only where wanted), the strain.
+//!
+//! The output is the same bit for bit whatever the block, tile or row subset: every
+//! sample's and row's operations and their order are fixed (pinned by fingerprints of the
+//! builds before the lane kernel for AVX2 and the packed map, `tests.rs`).
 
 // The kernels index several parallel buffers by the same loop variable on purpose.
 #![allow(clippy::needless_range_loop)]
