@@ -5,6 +5,12 @@
 //! - [`Solver`]: windows of road samples in, every response column out
 //!   ([`ResponseChunk`], [`WindowSummary`]); state carried across windows; modal
 //!   (block-diagonal) form for speed with a dense reference mode.
+//!   [`Solver::set_columns`] ([`ColumnSet`]) limits the work to the columns a consumer
+//!   reads and what they depend on.
+//! - [`simd_level`] / [`force_simd_level`]: the kernel build this process runs, and a
+//!   lower one for benches comparing kernels.
+//! - [`reference::DenseReference`]: the C dense baseline of the speed target in Rust, for
+//!   timing in the same process.
 //! - [`RoadDelay`]: one road profile plus speed → front and rear inputs.
 //! - [`analysis`]: the paper's analyses reproduced with this model.
 //!
@@ -21,20 +27,25 @@
 //! ```
 
 pub mod analysis;
+mod columns;
 mod delay;
 mod discretize;
 mod kernel;
 #[cfg(target_arch = "x86_64")]
 mod lanes;
 pub mod modal;
+pub mod reference;
 pub mod response;
+mod simd;
 mod solver;
 pub mod summary;
 mod window;
 
+pub use columns::ColumnSet;
 pub use delay::{DEFAULT_MAX_DELAY_S, RoadDelay};
 pub use discretize::Discretization;
 pub use response::{MeasuredWindow, ResponseChunk, ResponseSchema, WindowSummary};
+pub use simd::{SimdLevelError, force_simd_level, simd_level};
 pub use solver::{InitialState, Solver, SolverMode};
 pub use window::{check_window_s, window_rows};
 

@@ -345,6 +345,112 @@ fn simd_paths_agree() {
     }
 }
 
+/// Window lengths around the block length (64) and the 16-sample tile, odd ones among
+/// them, the state carried from window to window.
+const ODD_WINDOWS: [usize; 6] = [1, 63, 64, 65, 1000, 1001];
+
+/// Every column and summary of `lens`-long windows over the whole input, and the final
+/// physical state.
+fn run_all(
+    solver: &mut Solver,
+    t: &[f64],
+    f: &[f64],
+    r: &[f64],
+    lens: &[usize],
+) -> (Vec<Vec<f64>>, Vec<WindowSummary>, Vec<f64>) {
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); solver.schema().columns.len()];
+    let mut sums = Vec::new();
+    let (mut start, mut li) = (0, 0);
+    while start < t.len() {
+        let end = (start + lens[li % lens.len()]).min(t.len());
+        let (chunk, sum) = solver
+            .process(&t[start..end], &f[start..end], &r[start..end])
+            .unwrap();
+        for (c, v) in cols.iter_mut().zip(chunk.columns) {
+            c.extend(v);
+        }
+        sums.push(sum);
+        start = end;
+        li += 1;
+    }
+    (cols, sums, solver.state())
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// The road-driven and the seat-driven paper model with their inputs (front, rear): two
+/// rough roads, or a seat acceleration around 1 g and zeros.
+fn both_models(t: &[f64]) -> Vec<(&'static str, Model, Vec<f64>, Vec<f64>)> {
+    let full = Model::paper();
+    let seat = full.driven_at("seat").unwrap();
+    let acc: Vec<f64> = rough_road(t, 9)
+        .iter()
+        .map(|v| 9.80665 + 400.0 * v)
+        .collect();
+    vec![
+        ("road-driven", full, rough_road(t, 31), rough_road(t, 32)),
+        ("seat-driven", seat, acc, vec![0.0; t.len()]),
+    ]
+}
+
+/// The initial states compared: static equilibrium, at rest, and an explicit state.
+fn three_initial_states(n: usize) -> [InitialState; 3] {
+    let x0: Vec<f64> = (0..2 * n)
+        .map(|i| 1e-3 * ((i as f64) * 0.7).sin())
+        .collect();
+    [
+        InitialState::StaticEquilibrium,
+        InitialState::AtRest,
+        InitialState::Explicit(x0),
+    ]
+}
+
+/// The lane recurrences (AVX2+FMA, and AVX-512 where the CPU has it) against the scalar
+/// fused recurrence of the same build, bit for bit: every column, every window summary and
+/// the final state, on the road-driven and the seat-driven model, from each initial state,
+/// in windows of odd lengths. The lane forms must exist for both models (else the lane run
+/// would be the scalar one and the comparison empty).
+#[test]
+fn lane_kernels_equal_the_scalar_fused_path() {
+    let t = times(2 * ODD_WINDOWS.iter().sum::<usize>() + 37, DT);
+    for (name, model, f, r) in both_models(&t) {
+        for init in three_initial_states(model.n()) {
+            for isa in [Isa::Avx2Fma, Isa::Avx512] {
+                if !cpu_runs(isa) {
+                    report_skipped("lane_kernels_equal_the_scalar_fused_path", isa);
+                    continue;
+                }
+                let run = |lanes: bool| {
+                    let mut s =
+                        Solver::with_mode(&model, DT, init.clone(), SolverMode::Modal).unwrap();
+                    assert!(s.set_isa(isa));
+                    assert_eq!(s.lane_forms(), (true, true), "{name}: lane forms");
+                    s.set_lane_kernel(lanes);
+                    run_all(&mut s, &t, &f, &r, &ODD_WINDOWS)
+                };
+                let (lane_cols, lane_sums, lane_state) = run(true);
+                let (cols, sums, state) = run(false);
+                let schema = Solver::schema_for(&model);
+                for (c, (a, b)) in lane_cols.iter().zip(&cols).enumerate() {
+                    assert!(
+                        bits(a) == bits(b),
+                        "{name} {init:?} {isa:?}: column {} differs",
+                        schema.columns[c]
+                    );
+                }
+                assert_eq!(
+                    format!("{lane_sums:?}"),
+                    format!("{sums:?}"),
+                    "{name} {init:?} {isa:?}: summaries"
+                );
+                assert_eq!(bits(&lane_state), bits(&state), "{name} {init:?} {isa:?}");
+            }
+        }
+    }
+}
+
 #[test]
 fn modal_matches_dense() {
     let m = Model::paper();
@@ -850,4 +956,212 @@ fn throughput_helper_runs() {
     let seat = Model::paper().driven_at("seat").unwrap();
     let t = crate::throughput(&seat, 2.0, SolverMode::Modal).unwrap();
     assert!(t.best_samples_per_s >= t.median_samples_per_s && t.median_samples_per_s > 0.0);
+}
+
+/// FNV-1a over the bits of every column and every summary value of `lens`-long windows.
+fn fingerprint(solver: &mut Solver, t: &[f64], f: &[f64], r: &[f64], lens: &[usize]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |x: f64| {
+        for b in x.to_bits().to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    let (mut start, mut li) = (0, 0);
+    while start < t.len() {
+        let end = (start + lens[li % lens.len()]).min(t.len());
+        let (chunk, sum) = solver
+            .process(&t[start..end], &f[start..end], &r[start..end])
+            .unwrap();
+        for c in &chunk.columns {
+            c.iter().for_each(|&x| eat(x));
+        }
+        let s = &sum;
+        for v in [
+            &s.link_peak_rel_m,
+            &s.link_peak_t_s,
+            &s.link_dominant_freq_hz,
+        ] {
+            v.iter().for_each(|&x| eat(x));
+        }
+        eat(s.abdomen_pelvis_peak_strain);
+        start = end;
+        li += 1;
+    }
+    h
+}
+
+/// Every column and summary bit for bit as the builds gave them before the AVX2 lane kernel
+/// and the packed output map (fingerprints recorded from that version of the solver, fused
+/// and separate multiply-add): the road-driven and the seat-driven model from static
+/// equilibrium and from rest, in windows of odd lengths.
+#[test]
+fn output_is_bit_identical_to_the_recorded_builds() {
+    let t = times(2 * ODD_WINDOWS.iter().sum::<usize>() + 37, DT);
+    let mut got = Vec::new();
+    for (name, model, f, r) in both_models(&t) {
+        for init in [InitialState::StaticEquilibrium, InitialState::AtRest] {
+            for isa in [Isa::Portable, Isa::Avx2Fma] {
+                if !cpu_runs(isa) {
+                    report_skipped("output_is_bit_identical_to_the_recorded_builds", isa);
+                    continue;
+                }
+                let mut s = Solver::with_mode(&model, DT, init.clone(), SolverMode::Modal).unwrap();
+                assert!(s.set_isa(isa));
+                let h = fingerprint(&mut s, &t, &f, &r, &ODD_WINDOWS);
+                got.push(format!("{name} {init:?} {isa:?} {h:#018x}"));
+            }
+        }
+    }
+    // Recorded with the solver of commit c71755a (scalar recurrences; AVX2+FMA here).
+    let want = [
+        "road-driven StaticEquilibrium Portable 0x8bbc2abc0c5eb134",
+        "road-driven StaticEquilibrium Avx2Fma 0xafff1fa15278a663",
+        "road-driven AtRest Portable 0x52cecb01fdc027c1",
+        "road-driven AtRest Avx2Fma 0x0afab313460378ed",
+        "seat-driven StaticEquilibrium Portable 0xe578cf250713ca86",
+        "seat-driven StaticEquilibrium Avx2Fma 0x6db84474d05bcc62",
+        "seat-driven AtRest Portable 0x123afaa7467606ad",
+        "seat-driven AtRest Avx2Fma 0x7bb2a7b3bc6fe1e4",
+    ];
+    for g in &got {
+        assert!(want.contains(&g.as_str()), "{g} (recorded: {want:#?})");
+    }
+}
+
+/// Column subsets ([`Solver::set_columns`]): for random subsets and a few fixed ones, every
+/// computed column is bit for bit the full run's, every other solved column is NaN, and
+/// the summaries are the full run's, in every build this CPU runs, modal and dense, on the
+/// road-driven and the seat-driven model, across windows of odd lengths. The closure holds
+/// what was asked for and what accelerations need, and leaves something out when little
+/// is asked for (so the comparison is not of two full runs).
+#[test]
+fn column_subsets_equal_the_full_run() {
+    let t = times(ODD_WINDOWS.iter().sum::<usize>() + 100, DT);
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut coin = move |p: f64| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) < p
+    };
+    for (name, model, f, r) in both_models(&t) {
+        let schema = Solver::schema_for(&model);
+        let strain = schema.col_strain();
+        let solved: Vec<usize> = (0..=strain).filter(|&c| schema.is_solved(c)).collect();
+        let mut subsets = vec![ColumnSet::none(&schema), ColumnSet::all(&schema)];
+        // What `--tables windows,exposure,alarms` reads.
+        let mut typical = ColumnSet::none(&schema);
+        for m in ["head", "torso", "abdomen", "pelvis", "seat"] {
+            typical.insert_name(&schema, &format!("{m}_acc_m_s2"));
+        }
+        subsets.push(typical);
+        let mut one_vel = ColumnSet::none(&schema);
+        one_vel.insert_name(&schema, "head_vel_m_s");
+        subsets.push(one_vel);
+        for p in [0.1, 0.3, 0.6] {
+            let mut s = ColumnSet::none(&schema);
+            for &c in &solved {
+                if coin(p) {
+                    s.insert(c);
+                }
+            }
+            subsets.push(s);
+        }
+        for mode in [SolverMode::Modal, SolverMode::Dense] {
+            for isa in [Isa::Portable, Isa::Avx2, Isa::Avx2Fma, Isa::Avx512] {
+                if !cpu_runs(isa) {
+                    report_skipped("column_subsets_equal_the_full_run", isa);
+                    continue;
+                }
+                let solver = || {
+                    let mut s =
+                        Solver::with_mode(&model, DT, InitialState::StaticEquilibrium, mode)
+                            .unwrap();
+                    assert!(s.set_isa(isa));
+                    s
+                };
+                let mut full = solver();
+                assert_eq!(full.computed_columns().iter().collect::<Vec<_>>(), solved);
+                let (want, want_sums, _) = run_all(&mut full, &t, &f, &r, &ODD_WINDOWS);
+                for (k, wanted) in subsets.iter().enumerate() {
+                    let what = format!("{name} {mode:?} {isa:?} subset {k}");
+                    let mut s = solver();
+                    s.set_columns(wanted);
+                    let on = s.computed_columns();
+                    for c in wanted.iter().filter(|c| solved.contains(c)) {
+                        assert!(on.contains(c), "{what}: {} asked for", schema.columns[c]);
+                    }
+                    // An acceleration's links need the velocities of their ends.
+                    let full_of = |i: usize| model.drive().map_or(i, |d| d.mass_to_full[i]);
+                    for i in 0..model.n() {
+                        let acc = schema.col_acc(full_of(i));
+                        if on.contains(acc) {
+                            for l in model.links() {
+                                let ends = [l.a, l.b];
+                                if ends.contains(&wheelvib_model::LinkEnd::Mass(i)) {
+                                    for e in ends {
+                                        if let wheelvib_model::LinkEnd::Mass(m) = e {
+                                            assert!(
+                                                on.contains(schema.col_vel(full_of(m))),
+                                                "{what}"
+                                            );
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    if k == 0 {
+                        // Nothing asked for: no velocity and no acceleration.
+                        for i in 0..model.n() {
+                            let j = full_of(i);
+                            assert!(!on.contains(schema.col_vel(j)), "{what}");
+                            assert!(!on.contains(schema.col_acc(j)), "{what}");
+                        }
+                    }
+                    let (got, sums, _) = run_all(&mut s, &t, &f, &r, &ODD_WINDOWS);
+                    for &c in &solved {
+                        if on.contains(c) {
+                            assert!(
+                                bits(&got[c]) == bits(&want[c]),
+                                "{what}: {} differs",
+                                schema.columns[c]
+                            );
+                        } else {
+                            assert!(
+                                got[c].iter().all(|x| x.is_nan()),
+                                "{what}: {} not NaN",
+                                schema.columns[c]
+                            );
+                        }
+                    }
+                    assert_eq!(format!("{sums:?}"), format!("{want_sums:?}"), "{what}");
+                }
+            }
+        }
+    }
+}
+
+/// Back to every column after a subset, mid-stream: the rest of the stream is the full
+/// run's, bit for bit.
+#[test]
+fn all_columns_again_after_a_subset() {
+    let m = Model::paper();
+    let t = times(3_000, DT);
+    let f = rough_road(&t, 41);
+    let r = rough_road(&t, 42);
+    let mut full = Solver::new(&m, DT, InitialState::StaticEquilibrium).unwrap();
+    let mut s = full.clone();
+    let schema = s.schema();
+    s.set_columns(&ColumnSet::none(&schema));
+    let (_, _) = full.process(&t[..1000], &f[..1000], &r[..1000]).unwrap();
+    let (_, _) = s.process(&t[..1000], &f[..1000], &r[..1000]).unwrap();
+    s.set_columns(&ColumnSet::all(&schema));
+    let (a, sa) = full.process(&t[1000..], &f[1000..], &r[1000..]).unwrap();
+    let (b, sb) = s.process(&t[1000..], &f[1000..], &r[1000..]).unwrap();
+    for c in 0..a.columns.len() {
+        assert!(bits(&a.columns[c]) == bits(&b.columns[c]), "column {c}");
+    }
+    assert_eq!(format!("{sa:?}"), format!("{sb:?}"));
 }

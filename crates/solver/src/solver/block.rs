@@ -1,9 +1,33 @@
 //! The block kernel: one window of road samples through the modal (or dense) recurrence,
-//! block by block ([`BLK`] samples), into every response column, generic over how
+//! block by block ([`BLK`] samples), into the response columns, generic over how
 //! `a * b + c` is evaluated ([`Madd`]) and compiled once per instruction-set level
-//! ([`Isa`]). [`Solver::run_window`] picks the build for this CPU; it and the block itself
-//! are the only functions here that need `unsafe` (calling `target_feature` functions and
-//! the AVX-512 lane kernel).
+//! ([`Isa`]). [`Solver::run_window`] picks the build for this CPU (under the process's
+//! ceiling, [`crate::force_simd_level`]); it and the block itself are the only functions
+//! here that need `unsafe` (calling `target_feature` functions and the lane kernels).
+//!
+//! Per block of the modal kernel:
+//! 1. The recurrence. With AVX-512F, or AVX2 and FMA, the lane kernels (module `lanes`:
+//!    eight or four modes side by side per vector) advance every mode with the forcing
+//!    computed on the fly from the four road values and the state in registers, leaving
+//!    each sample's vectors in a staging buffer. Otherwise (the portable and AVX2-only
+//!    builds, or when `set_lane_kernel(false)` in tests) forcing rows feed the scalar
+//!    recurrences of [`kernel`]. Either way each mode sees the operations of the scalar
+//!    kernel in the same order, so the AVX-512, AVX2+FMA and scalar fused results agree
+//!    bit for bit.
+//! 2. The output map (modal → physical displacement and velocity), from the lane kernel's
+//!    stage through register transposes into a 16-sample L1 tile, or from the scalar
+//!    recurrences' rows; the coefficients of `T` packed per group of rows
+//!    ([`kernel::MapPlan`]) and tiles of `R` rows × `L` samples per build (AVX2+FMA: 6 × 8,
+//!    twelve accumulators to cover the latency of both FMA pipes within 16 registers;
+//!    AVX-512: 11 × 16; portable and AVX2: 4 × 8), accumulators stored straight into the
+//!    columns. Only the rows [`Solver::set_columns`] needs are mapped (every displacement,
+//!    the velocities that are read or feed a wanted acceleration).
+//! 3. Link relative displacements (always: the window summary needs them), link forces
+//!    and accelerations (only where wanted), the strain.
+//!
+//! The output is the same bit for bit whatever the block, tile or row subset: every
+//! sample's and row's operations and their order are fixed (pinned by fingerprints of the
+//! builds before the lane kernel for AVX2 and the packed map, `tests.rs`).
 
 // The kernels index several parallel buffers by the same loop variable on purpose.
 #![allow(clippy::needless_range_loop)]
@@ -12,11 +36,29 @@ use std::sync::OnceLock;
 
 #[cfg(target_arch = "x86_64")]
 use crate::kernel::Fused;
-use crate::kernel::{self, BLK, Madd, Plain};
+use crate::kernel::{self, BLK, Madd, Plain, RowSink};
 use crate::summary::summarize;
 use crate::{ResponseChunk, WindowSummary};
 
 use super::{End, Kernel, LINK_CHUNK, Solver};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::{avx2, avx512};
+
+/// Which lane kernel advanced a block's modal state (`Off`: the scalar recurrences).
+#[derive(Clone, Copy)]
+enum Lanes<'a> {
+    Off,
+    /// AVX-512F, eight lanes.
+    #[cfg(target_arch = "x86_64")]
+    Eight(&'a avx512::LaneForm),
+    /// AVX2 with FMA, four lanes.
+    #[cfg(target_arch = "x86_64")]
+    Four(&'a avx2::LaneForm),
+    /// Never built: holds the lifetime where there are no lane kernels.
+    #[cfg(not(target_arch = "x86_64"))]
+    #[allow(dead_code)]
+    Unused(std::marker::PhantomData<&'a ()>),
+}
 
 impl Solver {
     /// Every block of one window, then its summary, in the build chosen for this CPU.
@@ -27,11 +69,13 @@ impl Solver {
         rr: &[f64],
         out: &mut ResponseChunk,
     ) -> WindowSummary {
+        // The process's ceiling ([`crate::force_simd_level`]) applies from this window on.
+        self.isa = self.isa_cap.min(Isa::ceiling());
         match self.isa {
             // SAFETY (all three arms): `self.isa` is `Isa::detected()` or a level below it
-            // (`set_isa` only lowers it), and `Isa::detected()` returns a level only when
-            // `is_x86_feature_detected!` confirmed every target feature that level's
-            // function enables.
+            // (`set_isa` and the ceiling only lower it), and `Isa::detected()` returns a
+            // level only when `is_x86_feature_detected!` confirmed every target feature
+            // that level's function enables.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { self.window_avx512(rf, rr, out) },
             #[cfg(target_arch = "x86_64")]
@@ -56,7 +100,9 @@ impl Solver {
         rr: &[f64],
         out: &mut ResponseChunk,
     ) -> WindowSummary {
-        self.window_generic::<Fused, 4, 8>(rf, rr, out)
+        // Tiles of 6 rows × 8 samples: 12 accumulators, enough to cover the latency of the
+        // two FMA pipes, plus two z vectors and a coefficient in the 16 registers.
+        self.window_generic::<Fused, 6, 8>(rf, rr, out)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -71,9 +117,27 @@ impl Solver {
     pub(crate) fn set_isa(&mut self, isa: Isa) -> bool {
         if isa <= Isa::detected() {
             self.isa = isa;
+            self.isa_cap = isa;
             true
         } else {
             false
+        }
+    }
+
+    /// Turns the lane recurrences off (or back on), so that tests can compare them with
+    /// the scalar recurrences of the same build.
+    #[cfg(test)]
+    pub(crate) fn set_lane_kernel(&mut self, on: bool) {
+        self.lane_kernel = on;
+    }
+
+    /// Whether the modal kernel has its lane forms (eight lanes, four lanes).
+    #[cfg(test)]
+    pub(crate) fn lane_forms(&self) -> (bool, bool) {
+        match &self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Modal(m) => (m.lanes8.is_some(), m.lanes4.is_some()),
+            _ => (false, false),
         }
     }
 
@@ -84,6 +148,10 @@ impl Solver {
         rr: &[f64],
         out: &mut ResponseChunk,
     ) -> WindowSummary {
+        // The output map's coefficients packed for this build's tiles of `R` rows.
+        if let (true, Kernel::Modal(m)) = (self.map.r != R, &self.kernel) {
+            self.map = kernel::MapPlan::new(&m.t, 2 * self.n, &self.map_rows, R);
+        }
         let mut start = 0;
         while start < rf.len() {
             let end = (start + BLK).min(rf.len());
@@ -147,30 +215,62 @@ impl Solver {
                 zbuf[k * BLK] = state[k];
             }
         }
-        // With AVX-512 the lane recurrence advances the modal state, computing its forcing
-        // as it goes; otherwise (or if it refuses the buffers) the forcing rows feed the
-        // scalar recurrences below.
+        // With AVX-512, or AVX2 and FMA, the lane recurrence advances the modal state,
+        // computing its forcing as it goes; otherwise (or if it refuses the buffers) the
+        // forcing rows feed the scalar recurrences below.
         #[cfg(target_arch = "x86_64")]
-        let laned = match &self.kernel {
-            // SAFETY: this arm runs only when `self.isa` is `Isa::Avx512`, which
-            // `Isa::detected()` returns only after `is_x86_feature_detected!("avx512f")`
-            // (and `set_isa` only lowers the level). `advance` checks every length.
-            Kernel::Modal(m) if self.isa == Isa::Avx512 => {
-                m.lanes.as_deref().is_some_and(|lf| unsafe {
-                    crate::lanes::advance(
-                        lf,
-                        state,
-                        [prev_f, prev_r, rf, rr],
-                        &mut sc.stage,
-                        s0,
-                        len,
-                    )
-                })
+        let lanes = match &self.kernel {
+            Kernel::Modal(m) if self.lane_kernel && self.isa == Isa::Avx512 => {
+                match m.lanes8.as_deref() {
+                    // SAFETY: this arm runs only when `self.isa` is `Isa::Avx512`, which
+                    // `Isa::detected()` returns only after
+                    // `is_x86_feature_detected!("avx512f")` (and `set_isa` and the
+                    // process ceiling only lower the level). `advance` checks every length.
+                    Some(lf)
+                        if unsafe {
+                            avx512::advance(
+                                lf,
+                                state,
+                                [prev_f, prev_r, rf, rr],
+                                &mut sc.stage,
+                                s0,
+                                len,
+                            )
+                        } =>
+                    {
+                        Lanes::Eight(lf)
+                    }
+                    _ => Lanes::Off,
+                }
             }
-            _ => false,
+            Kernel::Modal(m) if self.lane_kernel && self.isa == Isa::Avx2Fma => {
+                match m.lanes4.as_deref() {
+                    // SAFETY: this arm runs only when `self.isa` is `Isa::Avx2Fma`, which
+                    // `Isa::detected()` returns only after `is_x86_feature_detected!` for
+                    // "avx2" and "fma" (and the level is only ever lowered from there).
+                    // `advance` checks every length.
+                    Some(lf)
+                        if unsafe {
+                            avx2::advance(
+                                lf,
+                                state,
+                                [prev_f, prev_r, rf, rr],
+                                &mut sc.stage,
+                                s0,
+                                len,
+                            )
+                        } =>
+                    {
+                        Lanes::Four(lf)
+                    }
+                    _ => Lanes::Off,
+                }
+            }
+            _ => Lanes::Off,
         };
         #[cfg(not(target_arch = "x86_64"))]
-        let laned = false;
+        let lanes = Lanes::Off;
+        let laned = !matches!(lanes, Lanes::Off);
         if !laned {
             let input = match &self.kernel {
                 Kernel::Modal(m) => &m.input,
@@ -183,11 +283,14 @@ impl Solver {
         // Displacement and velocity rows of the physical state go straight to their columns.
         let schema = &*self.schema;
         let (disp_col, vel_col) = (&self.disp_col, &self.vel_col);
-        let mut sink = |i: usize, s: usize, v: &[f64]| {
-            let col = if i < n { disp_col[i] } else { vel_col[i - n] };
-            if let Some(c) = out.columns.get_mut(col) {
-                c[off + s..off + s + v.len()].copy_from_slice(v);
-            }
+        let map_rows = &self.map_rows[..];
+        let plan = &self.map;
+        let mut sink = StateColumns {
+            columns: &mut out.columns,
+            disp_col,
+            vel_col,
+            at: off,
+            len,
         };
         match &self.kernel {
             Kernel::Modal(m) => {
@@ -235,8 +338,7 @@ impl Solver {
                     }
                     r += g;
                 }
-                #[cfg(target_arch = "x86_64")]
-                if let (true, Some(lf)) = (laned, m.lanes.as_deref()) {
+                if laned {
                     // The modal rows 16 samples at a time from the lane recurrence's stage
                     // (a small buffer that stays in the L1 cache), each chunk mapped at once.
                     const ZT: usize = 16;
@@ -245,10 +347,25 @@ impl Solver {
                     let mut s = 0;
                     while s < len {
                         let samples = ZT.min(len - s);
-                        // SAFETY: `laned` is true only when `self.isa` is `Isa::Avx512`
-                        // (see above), so AVX-512F is available; `unstage` checks lengths.
-                        let ok =
-                            unsafe { crate::lanes::unstage(lf, &sc.stage, s, samples, zt, ZT) };
+                        let ok = match lanes {
+                            // SAFETY: `Lanes::Eight` comes only from the arm above that runs
+                            // when `self.isa` is `Isa::Avx512` (AVX-512F available);
+                            // `unstage` checks lengths.
+                            #[cfg(target_arch = "x86_64")]
+                            Lanes::Eight(lf) => unsafe {
+                                avx512::unstage(lf, &sc.stage, s, samples, zt, ZT)
+                            },
+                            // SAFETY: `Lanes::Four` comes only from the arm above that runs
+                            // when `self.isa` is `Isa::Avx2Fma` (AVX2 available); `unstage`
+                            // checks lengths.
+                            #[cfg(target_arch = "x86_64")]
+                            Lanes::Four(lf) => unsafe {
+                                avx2::unstage(lf, &sc.stage, s, samples, zt, ZT)
+                            },
+                            Lanes::Off => false,
+                            #[cfg(not(target_arch = "x86_64"))]
+                            Lanes::Unused(_) => false,
+                        };
                         // `advance` accepted these lengths, and `zt` holds `ns + 1` rows
                         // of `ZT`, so `unstage` cannot refuse; if it ever did, the rows
                         // would be NaN (never missing).
@@ -256,15 +373,14 @@ impl Solver {
                         if !ok {
                             zt.fill(f64::NAN);
                         }
-                        let mut chunk_sink = |i: usize, at: usize, v: &[f64]| sink(i, s + at, v);
-                        kernel::output_map::<M, R, L, ZT>(&m.t, ns, zt, samples, &mut chunk_sink);
+                        sink.at = off + s;
+                        sink.len = samples;
+                        kernel::output_map::<M, R, L, ZT>(plan, zt, samples, &mut sink);
                         s += samples;
                     }
                 } else {
-                    kernel::output_map::<M, R, L, BLK>(&m.t, ns, zbuf, len, &mut sink);
+                    kernel::output_map::<M, R, L, BLK>(plan, zbuf, len, &mut sink);
                 }
-                #[cfg(not(target_arch = "x86_64"))]
-                kernel::output_map::<M, R, L, BLK>(&m.t, ns, zbuf, len, &mut sink);
             }
             Kernel::Dense(d) => {
                 if first {
@@ -288,8 +404,12 @@ impl Solver {
                         xbuf[k * BLK + s] = state[k];
                     }
                 }
-                for (i, row) in xbuf.chunks_exact(BLK).enumerate() {
-                    sink(i, 0, &row[..len]);
+                for &i in map_rows {
+                    if let (Some(row), Some([dst])) =
+                        (xbuf.get(i * BLK..i * BLK + len), sink.rows([i]))
+                    {
+                        dst.copy_from_slice(row);
+                    }
                 }
             }
         }
@@ -317,6 +437,16 @@ impl Solver {
                 continue;
             };
             let ((ya, va), (yb, vb)) = (ends(op.a), ends(op.b));
+            if !self.force_on.get(j).copied().unwrap_or(true) {
+                // No acceleration needs this link's force: its relative displacement only.
+                for (d, (a, b)) in rel_col[off..off + len]
+                    .iter_mut()
+                    .zip(ya[..len].iter().zip(&yb[..len]))
+                {
+                    *d = a - b;
+                }
+                continue;
+            }
             let (ya, va, yb, vb) = (&ya[..len], &va[..len], &yb[..len], &vb[..len]);
             let (k, c) = (op.k, op.c);
             for ((d, f), ((a, b), (va, vb))) in rel_col[off..off + len]
@@ -346,6 +476,9 @@ impl Solver {
         // time, then the rest one by one.
         let force = &*force;
         for (i, &im) in self.inv_mass.iter().enumerate() {
+            if !self.acc_on.get(i).copied().unwrap_or(true) {
+                continue;
+            }
             let terms = &self.mass_terms[self.mass_term_at[i]..self.mass_term_at[i + 1]];
             if let Some(col) = mass_cols.get_mut(self.acc_col[i]) {
                 let col = &mut col[off..off + len];
@@ -354,6 +487,37 @@ impl Solver {
                 acc_chunks::<1>(force, terms, im, col, s);
             }
         }
+    }
+}
+
+/// The columns of the physical state (displacements, then velocities) as the output map's
+/// destination: rows `at..at + len` of each.
+struct StateColumns<'a> {
+    columns: &'a mut [Vec<f64>],
+    disp_col: &'a [usize],
+    vel_col: &'a [usize],
+    at: usize,
+    len: usize,
+}
+
+impl RowSink for StateColumns<'_> {
+    #[inline(always)]
+    fn rows<const R: usize>(&mut self, rows: [usize; R]) -> Option<[&mut [f64]; R]> {
+        let n = self.disp_col.len();
+        let mut cols = [0; R];
+        for (c, &i) in cols.iter_mut().zip(&rows) {
+            *c = *if i < n {
+                self.disp_col.get(i)
+            } else {
+                self.vel_col.get(i - n)
+            }?;
+        }
+        let range = self.at..self.at + self.len;
+        let picked = self.columns.get_disjoint_mut(cols).ok()?;
+        if picked.iter().any(|c| c.len() < range.end) {
+            return None;
+        }
+        Some(picked.map(|c| &mut c[range.clone()]))
     }
 }
 
