@@ -436,6 +436,11 @@ fn solve_items(
 ) -> Result<SimulateSummary, PipelineError> {
     let params_toml = model.params().to_toml_string()?;
     let mut proc = StreamProcessor::new(model, stage)?;
+    // No sink reads the response (e.g. `--tables windows,exposure,alarms`): the solver
+    // computes only what the stage reads.
+    if !sink.reads_response() {
+        proc.stage_columns_only();
+    }
     let mut run = Run {
         sink,
         id,

@@ -31,7 +31,8 @@ use wheelvib_ingest::RecordingKind;
 use wheelvib_ingest::offset::MeanAccumulator;
 use wheelvib_model::Model;
 use wheelvib_solver::{
-    InitialState, MeasuredWindow, ResponseChunk, ResponseSchema, RoadDelay, Solver, WindowSummary,
+    ColumnSet, InitialState, MeasuredWindow, ResponseChunk, ResponseSchema, RoadDelay, Solver,
+    WindowSummary,
 };
 use wheelvib_wire::{ExcitationChunk, Gps, Road};
 
@@ -568,6 +569,9 @@ pub struct StreamProcessor {
     /// A response chunk handed back by the caller ([`StreamProcessor::recycle`]), whose
     /// buffers the next window reuses.
     spare: Option<ResponseChunk>,
+    /// Compute only the response columns the stage itself reads
+    /// ([`StreamProcessor::stage_columns_only`]).
+    stage_columns_only: bool,
 }
 
 impl StreamProcessor {
@@ -634,6 +638,7 @@ impl StreamProcessor {
             samples: 0,
             last_t_s: f64::NAN,
             spare: None,
+            stage_columns_only: false,
         })
     }
 
@@ -848,6 +853,17 @@ impl StreamProcessor {
                 _ => buf.resize(buf.len() + n, f64::NAN),
             }
         }
+    }
+
+    /// The solver computes only the response columns this stage reads itself (the
+    /// accelerations of the exposure locations, of the energy meters, of the ISO 2631-5 and
+    /// spectrum channels and of the measured masses), plus what the window summaries need
+    /// (every displacement and link displacement, the strain): for a run whose sinks read
+    /// no response chunk (a `--tables` list without `response`, [`wheelvib_sink::Sink::reads_response`]).
+    /// Every other solved column of the `Output::Response` chunks is then NaN; every other
+    /// output is bit for bit the same. Call before the first sample.
+    pub fn stage_columns_only(&mut self) {
+        self.stage_columns_only = true;
     }
 
     /// Ends the stream: processes the last partial window and emits exposure rows.
@@ -1088,6 +1104,28 @@ impl StreamProcessor {
                 dose,
             })
         };
+        let mut solver = solver;
+        if self.stage_columns_only {
+            let sch = solver.schema();
+            let mut set = ColumnSet::none(&sch);
+            let masses = feed
+                .iter()
+                .filter_map(|f| match *f {
+                    Feed::Mass(i) => Some(i),
+                    Feed::Measured(..) => None,
+                })
+                .chain(energy_feed.iter().copied())
+                .chain(spinal.as_ref().map(|(_, i)| *i))
+                .chain(spectra.iter().filter_map(|c| match c.feed {
+                    Feed::Mass(i) => Some(i),
+                    Feed::Measured(..) => None,
+                }))
+                .chain(sch.measured.iter().filter_map(|m| sch.mass_index(m)));
+            for i in masses {
+                set.insert(sch.col_acc(i));
+            }
+            solver.set_columns(&set);
+        }
         let window_rows = wheelvib_solver::window_rows(self.cfg.window_s, dt_s);
         self.running = Some(Running {
             solver,

@@ -110,6 +110,9 @@ impl Sink for FanOut {
     fn name(&self) -> &str {
         "fanout"
     }
+    fn reads_response(&self) -> bool {
+        self.sinks.iter().any(|e| e.sink.reads_response())
+    }
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
         self.each("begin_stream", |s| s.begin_stream(info))
     }

@@ -141,6 +141,13 @@ pub struct SinkReport {
 pub trait Sink: Send {
     /// Short name for reports and errors.
     fn name(&self) -> &str;
+    /// Whether the sink reads the response chunks' columns ([`Sink::response`]: the
+    /// `response` table, the dashboard's time series, published results). When no sink of
+    /// a run does, the solver skips the columns only a sink would read (the stage's own
+    /// outputs are unchanged). Default: true.
+    fn reads_response(&self) -> bool {
+        true
+    }
     /// A new stream starts. Sinks create folders/files here so that a run fails early.
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError>;
     /// Consecutive response rows of a stream.
@@ -189,6 +196,9 @@ pub trait Sink: Send {
 impl<S: Sink + ?Sized> Sink for Box<S> {
     fn name(&self) -> &str {
         (**self).name()
+    }
+    fn reads_response(&self) -> bool {
+        (**self).reads_response()
     }
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
         (**self).begin_stream(info)

@@ -235,6 +235,9 @@ impl Sink for ParquetSink {
     fn name(&self) -> &str {
         SINK
     }
+    fn reads_response(&self) -> bool {
+        self.opts.tables.contains(TableName::Response)
+    }
 
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
         GUARD.live(self.finished)?;

@@ -66,6 +66,59 @@ pub struct BenchArgs {
     /// of plain TCP on loopback, to compare the two (docs/security.md).
     #[command(flatten)]
     pub tls: crate::cmd::common::TlsArgs,
+    /// Run the solver kernel of this instruction-set level instead of the best this CPU
+    /// has: `avx512`, `avx2` or `portable` (only levels the CPU runs), to compare kernels
+    /// on one host. Every figure of the run uses it.
+    #[arg(long, value_name = "LEVEL")]
+    pub kernel: Option<String>,
+    /// Rounds of 1 M samples of the dense C-style reference (timed each on its own; the
+    /// figures are the median and the fastest round).
+    #[arg(long, default_value_t = 10)]
+    pub reference_rounds: usize,
+}
+
+/// The host the figures come from: the CPU's model name (Linux `/proc/cpuinfo`) and the
+/// instruction-set features the solver chooses between.
+fn host() -> (String, Vec<(&'static str, bool)>) {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    #[cfg(target_arch = "x86_64")]
+    let features = vec![
+        ("avx512f", std::is_x86_feature_detected!("avx512f")),
+        ("avx2", std::is_x86_feature_detected!("avx2")),
+        ("fma", std::is_x86_feature_detected!("fma")),
+    ];
+    #[cfg(not(target_arch = "x86_64"))]
+    let features = Vec::new();
+    (model, features)
+}
+
+/// The dense C-style reference (`wheelvib_solver::reference::DenseReference`, the update of
+/// `crates/solver/benches/c_baseline/dense.c`), `rounds` rounds of 1 M samples, each timed:
+/// (median, fastest) in samples/s.
+fn reference_rates(rounds: usize) -> (f64, f64, &'static str) {
+    const PER: u64 = 1_000_000;
+    let mut r = wheelvib_solver::reference::DenseReference::new();
+    // One round to warm up (caches, frequency).
+    std::hint::black_box(r.run(PER));
+    let mut rates: Vec<f64> = (0..rounds)
+        .map(|_| {
+            let t = Instant::now();
+            std::hint::black_box(r.run(PER));
+            PER as f64 / t.elapsed().as_secs_f64()
+        })
+        .collect();
+    rates.sort_by(f64::total_cmp);
+    let median = rates[rates.len() / 2];
+    let best = rates[rates.len() - 1];
+    (median, best, r.simd_level())
 }
 
 /// Runs `wheelvib bench`.
@@ -79,14 +132,23 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         || a.stream_s <= 0.0
         || a.solver_s.is_nan()
         || a.solver_s <= 0.0
+        || a.reference_rounds == 0
     {
         return Err(crate::exit::bad_input(
-            "--streams, --stream-s, --solver-s, --batch-files, --batch-s and --batch-rounds must be positive",
+            "--streams, --stream-s, --solver-s, --batch-files, --batch-s, --batch-rounds and --reference-rounds must be positive",
         ));
     }
+    if let Some(k) = &a.kernel {
+        wheelvib_solver::force_simd_level(k)
+            .map_err(|e| crate::exit::bad_input(format!("--kernel {k}: {e}")))?;
+    }
+    let (cpu, features) = host();
+    let kernel = wheelvib_solver::simd_level();
     let model = wheelvib_pipeline::load_model(None).map_err(classify)?;
     let modal_t = wheelvib_solver::throughput(&model, a.solver_s, SolverMode::Modal)?;
     let modal = modal_t.overall_samples_per_s;
+    // The reference right after the solver, so that both see the same spell of the machine.
+    let (ref_median, ref_best, ref_build) = reference_rates(a.reference_rounds);
     let dense =
         wheelvib_solver::throughput_samples_per_s(&model, a.solver_s.min(5.0), SolverMode::Dense)?;
     // The seat-driven sub-model (a seat-pad accelerometer record drives the occupant).
@@ -95,6 +157,19 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let exposure_ns =
         wheelvib_exposure::bench_ns_per_sample((a.solver_s * 1000.0) as usize, 1000.0)?;
     if !a.json {
+        let flags: Vec<String> = features
+            .iter()
+            .map(|(f, on)| format!("{f} {}", if *on { "yes" } else { "no" }))
+            .collect();
+        println!(
+            "host: {cpu} ({}); solver kernel: {kernel}{}",
+            flags.join(", "),
+            if a.kernel.is_some() {
+                " (forced by --kernel)"
+            } else {
+                ""
+            }
+        );
         println!(
             "solver (modal, one core, all response columns + window summaries): {:>12.0} samples/s ({:.1} ns/sample)",
             modal,
@@ -115,9 +190,18 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             seat_t.best_samples_per_s
         );
         println!(
-            "solver (dense 22x22 reference):                                     {:>12.0} samples/s ({:.1} ns/sample)",
+            "solver in dense mode (22x22 state update + every column):           {:>12.0} samples/s ({:.1} ns/sample)",
             dense,
             1e9 / dense
+        );
+        println!(
+            "dense C-style reference (22x22 state update only, as c_baseline/dense.c; {ref_build} loop): median of {} rounds {ref_median:.0} samples/s, fastest {ref_best:.0}",
+            a.reference_rounds
+        );
+        println!(
+            "  solver / reference: {:.2}x (per-window median / median round), {:.2}x (fastest / fastest)",
+            modal_t.median_samples_per_s / ref_median,
+            modal_t.best_samples_per_s / ref_best
         );
         println!(
             "exposure (Wk weighting + every metric, one location):                {:>12.0} samples/s ({exposure_ns:.1} ns/sample)",
@@ -147,6 +231,17 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     };
     if a.json {
         let out = json!({
+            "host": json!({
+                "cpu": cpu,
+                "features": features.iter().map(|(f, on)| (f.to_string(), json!(on))).collect::<serde_json::Map<_, _>>(),
+            }),
+            "solver_kernel": kernel,
+            "solver_kernel_forced": a.kernel.is_some(),
+            "reference_samples_per_s": ref_median,
+            "reference_best_samples_per_s": ref_best,
+            "reference_build": ref_build,
+            "solver_to_reference_median": modal_t.median_samples_per_s / ref_median,
+            "solver_to_reference_best": modal_t.best_samples_per_s / ref_best,
             "solver_samples_per_s": modal,
             "solver_window_median_samples_per_s": modal_t.median_samples_per_s,
             "solver_window_best_samples_per_s": modal_t.best_samples_per_s,

@@ -491,3 +491,81 @@ fn horizontal_channels_raise_the_directives_alarm_on_k_aw() {
 }
 
 const TAU_2: f64 = std::f64::consts::TAU * 2.0;
+
+/// Road-driven and seat-driven streams with the solver computing only what the stage reads:
+/// every output but the response chunks is the full computation's, bit for bit (Debug
+/// text), and the response keeps every column the stage reads; the others are NaN.
+#[test]
+fn stage_columns_only_changes_nothing_but_the_unread_columns() {
+    let n = 3_500;
+    let road = |columns_only: bool| {
+        let mut c = cfg(DriveConfig::Road, 0.5);
+        c.segments.auto = Some((
+            Default::default(),
+            vec![AutoLabel::Rest, AutoLabel::Shock, AutoLabel::Ride],
+        ));
+        let mut p = StreamProcessor::new(Arc::new(Model::paper()), c).unwrap();
+        if columns_only {
+            p.stage_columns_only();
+        }
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+        let y: Vec<f64> = t.iter().map(|t| 0.01 * (7.0 * t).sin()).collect();
+        let mut out = p
+            .push(&ExcitationChunk {
+                gps: None,
+                t_s: t,
+                road: Road::FrontRear {
+                    front_m: y.clone(),
+                    rear_m: y,
+                },
+            })
+            .unwrap();
+        out.extend(p.finish().unwrap());
+        out
+    };
+    let seat = |columns_only: bool| {
+        let (t, seat, pelvis) = channels(n);
+        let drive = DriveConfig::Mass {
+            mass: "seat".into(),
+            offset: known_record_mean(&seat, &pelvis),
+        };
+        let mut c = cfg(drive, 0.5);
+        c.locations = vec!["pelvis".into(), "head".into()];
+        c.alarm_locations = vec!["pelvis".into()];
+        let mut p = StreamProcessor::new(Arc::new(Model::paper()), c).unwrap();
+        if columns_only {
+            p.stage_columns_only();
+        }
+        let mut out = p.push(&chunk(&t, &seat, &pelvis)).unwrap();
+        out.extend(p.finish().unwrap());
+        out
+    };
+    for (what, full, only) in [
+        ("road", road(false), road(true)),
+        ("seat-driven", seat(false), seat(true)),
+    ] {
+        assert_eq!(full.len(), only.len(), "{what}");
+        let mut nan_columns = 0;
+        for (a, b) in full.iter().zip(&only) {
+            match (a, b) {
+                (Output::Response(a), Output::Response(b)) => {
+                    for (c, name) in a.schema.columns.iter().enumerate() {
+                        let (x, y) = (a.column(c), b.column(c));
+                        let same = x.iter().zip(y).all(|(u, v)| u.to_bits() == v.to_bits());
+                        let nan = y.iter().all(|v| v.is_nan());
+                        assert!(same || nan, "{what}: column {name} differs");
+                        if !same {
+                            nan_columns += 1;
+                        }
+                    }
+                    for loc in ["pelvis", "head"] {
+                        let i = a.schema.mass_index(loc).unwrap();
+                        assert_eq!(a.acc_m_s2(i), b.acc_m_s2(i), "{what}: {loc} acceleration");
+                    }
+                }
+                _ => assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}"),
+            }
+        }
+        assert!(nan_columns > 0, "{what}: some column was skipped");
+    }
+}
