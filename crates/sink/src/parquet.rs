@@ -568,13 +568,7 @@ impl Sink for ParquetSink {
                 b[23].push_bool(Some(r.vdv_required));
                 b[24].push_opt_f64(r.msdv_m_s1_5);
                 b[25].push_opt_f64(r.seat_pct);
-                let sp = r.spinal.as_ref();
-                b[26].push_opt_f64(sp.map(|s| s.dz_m_s2));
-                b[27].push_opt_f64(sp.map(|s| s.dzd_m_s2));
-                b[28].push_opt_f64(sp.and_then(|s| s.sd_mpa));
-                b[29].push_opt_f64(sp.and_then(|s| s.r_factor));
-                b[30].push_opt_f64(sp.and_then(|s| s.p_injury));
-                b[31].push_bool(sp.map(|s| s.applies));
+                push_spinal(&mut b[26..32], r.spinal.as_ref());
                 if band_limited {
                     // Every row of a band-limited stream has its band limit.
                     b[EXPOSURE_BAND_LIMIT_COL].push_f64(r.band_limit_hz.unwrap_or(f64::NAN));
@@ -609,13 +603,7 @@ impl Sink for ParquetSink {
                 b[11].push_f64(r.energy_m2_s3);
                 b[12].push_opt_f64(r.peak_strain);
                 b[13].push_bool(Some(r.cut_at_end));
-                let sp = r.spinal.as_ref();
-                b[14].push_opt_f64(sp.map(|s| s.dz_m_s2));
-                b[15].push_opt_f64(sp.map(|s| s.dzd_m_s2));
-                b[16].push_opt_f64(sp.and_then(|s| s.sd_mpa));
-                b[17].push_opt_f64(sp.and_then(|s| s.r_factor));
-                b[18].push_opt_f64(sp.and_then(|s| s.p_injury));
-                b[19].push_bool(sp.map(|s| s.applies));
+                push_spinal(&mut b[14..20], r.spinal.as_ref());
                 for (k, name) in tags.iter().enumerate() {
                     let v = r
                         .tags
@@ -743,6 +731,17 @@ impl Drop for ParquetSink {
             self.abort();
         }
     }
+}
+
+/// The six ISO 2631-5 columns (`dz_m_s2` … `iso2631_5_applies`) of an `exposure` or
+/// `segments` row, null where the row has no dose.
+fn push_spinal(b: &mut [table::ColBuf], sp: Option<&wheelvib_exposure::SpinalRow>) {
+    b[0].push_opt_f64(sp.map(|s| s.dz_m_s2));
+    b[1].push_opt_f64(sp.map(|s| s.dzd_m_s2));
+    b[2].push_opt_f64(sp.and_then(|s| s.sd_mpa));
+    b[3].push_opt_f64(sp.and_then(|s| s.r_factor));
+    b[4].push_opt_f64(sp.and_then(|s| s.p_injury));
+    b[5].push_bool(sp.map(|s| s.applies));
 }
 
 // The fixed columns of the `segments` table, before its tag columns.

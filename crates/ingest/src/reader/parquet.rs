@@ -39,6 +39,29 @@ fn pq_err(path: &Path, source: polars::error::PolarsError) -> IngestError {
     }
 }
 
+/// Column `name` of a block read from file row `offset` on, as Float64 (a column of any
+/// other than a numeric type is refused, naming the block's first row).
+fn float_column(
+    df: &polars::prelude::DataFrame,
+    name: &str,
+    path: &Path,
+    offset: usize,
+) -> Result<polars::prelude::Series, IngestError> {
+    let col = df.column(name).map_err(|e| pq_err(path, e))?;
+    let series = col.as_materialized_series();
+    let dtype = series.dtype().clone();
+    if !dtype.is_primitive_numeric() {
+        return Err(IngestError::NonNumeric {
+            path: path.into(),
+            row: offset as u64 + 1,
+            line: None,
+            column: name.to_string(),
+            value: format!("column of type {dtype}"),
+        });
+    }
+    series.cast(&DataType::Float64).map_err(|e| pq_err(path, e))
+}
+
 impl ParquetSource {
     /// Opens the file and reads its schema and footer.
     pub(super) fn open(path: &Path) -> Result<Self, IngestError> {
@@ -162,41 +185,13 @@ impl ParquetSource {
         let mut gps_block = Vec::with_capacity(self.gps_cols.len());
         for name in &self.gps_cols {
             // Nulls and NaN are rows without a fix.
-            let col = df.column(name).map_err(|e| pq_err(path, e))?;
-            let series = col.as_materialized_series();
-            let dtype = series.dtype().clone();
-            if !dtype.is_primitive_numeric() {
-                return Err(IngestError::NonNumeric {
-                    path: path.into(),
-                    row: self.offset as u64 + 1,
-                    line: None,
-                    column: name.clone(),
-                    value: format!("column of type {dtype}"),
-                });
-            }
-            let cast = series
-                .cast(&DataType::Float64)
-                .map_err(|e| pq_err(path, e))?;
+            let cast = float_column(&df, name, path, self.offset)?;
             let ca = cast.f64().map_err(|e| pq_err(path, e))?;
             gps_block.push(ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect());
         }
         let mut block = Vec::with_capacity(data_names.len());
         for name in &data_names {
-            let col = df.column(name).map_err(|e| pq_err(path, e))?;
-            let series = col.as_materialized_series();
-            let dtype = series.dtype().clone();
-            if !dtype.is_primitive_numeric() {
-                return Err(IngestError::NonNumeric {
-                    path: path.into(),
-                    row: self.offset as u64 + 1,
-                    line: None,
-                    column: name.clone(),
-                    value: format!("column of type {dtype}"),
-                });
-            }
-            let cast = series
-                .cast(&DataType::Float64)
-                .map_err(|e| pq_err(path, e))?;
+            let cast = float_column(&df, name, path, self.offset)?;
             let ca = cast.f64().map_err(|e| pq_err(path, e))?;
             if ca.null_count() > 0 {
                 let i = (0..ca.len()).find(|&i| ca.get(i).is_none()).unwrap_or(0);
