@@ -149,6 +149,45 @@ rrd = "run.rrd"
     }
 }
 
+/// A replayed run whose only sink is Parquet without the `response` table (so the solver
+/// computes only what the stage reads) writes the tables `simulate` writes with every
+/// column computed, bit for bit.
+#[test]
+fn a_run_without_the_response_table_equals_simulate() {
+    let dir = tmp();
+    let input = dataset(DATASET);
+    let sim = dir.path().join("sim");
+    simulate_stream(&input, &sim, "demo", "0", &[]);
+    let pipe = write_pipeline(
+        dir.path(),
+        "p.toml",
+        &format!(
+            r#"exit_on_eos = true
+[source]
+kind = "replay"
+file = "{}"
+trial = "demo"
+chair = "0"
+[zenoh]
+listen = ["tcp/127.0.0.1:0"]
+[sinks]
+parquet_dir = "run"
+parquet_tables = ["windows", "exposure", "alarms", "spectra"]
+"#,
+            input.display()
+        ),
+    );
+    let o = run(&["run", pipe.to_str().unwrap()], dir.path());
+    assert!(o.status.success(), "run failed: {}", stderr(&o));
+    let run_dir = dir.path().join("run");
+    assert!(!run_dir.join("response").exists());
+    for table in ["windows", "alarms", "exposure", "spectra"] {
+        let a = read_table(&sim, table, "demo", "0", None);
+        let b = read_table(&run_dir, table, "demo", "0", None);
+        assert_bit_identical(&a, &b, table);
+    }
+}
+
 #[test]
 fn the_default_run_needs_no_server_and_writes_parquet_and_rrd() {
     let dir = tmp();

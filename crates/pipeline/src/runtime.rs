@@ -245,6 +245,7 @@ pub async fn run(
     on_ready(&key_exprs);
 
     let stop = Arc::new(Notify::new());
+    let stage_columns_only = !sinks.iter().any(|(s, _)| s.reads_response());
     let (sink_tx, sink_threads) = spawn_sinks(sinks, &stop)?;
     let solver_thread = {
         let (stats, stop, model) = (stats.clone(), stop.clone(), model.clone());
@@ -254,6 +255,7 @@ pub async fn run(
                 let exit = ExitWhen {
                     all_seen_ended: exit_on_eos,
                     streams: expect_streams,
+                    stage_columns_only,
                 };
                 solve_loop(ev_rx, sink_tx, model, stage, stats, stop, exit)
             })
@@ -479,6 +481,9 @@ struct ExitWhen {
     all_seen_ended: bool,
     /// This many streams have ended (overrides `all_seen_ended`).
     streams: Option<usize>,
+    /// No sink reads the response chunks: each stream's solver computes only what the
+    /// stage reads ([`StreamProcessor::stage_columns_only`]).
+    stage_columns_only: bool,
 }
 
 struct StreamSlot {
@@ -568,6 +573,10 @@ fn solve_loop(
                             }
                             None => StreamProcessor::new(model.clone(), stage.clone())?,
                         };
+                        let mut proc = proc;
+                        if exit.stage_columns_only {
+                            proc.stage_columns_only();
+                        }
                         let dt_s = if chunk.t_s.len() >= 2 {
                             chunk.t_s[1] - chunk.t_s[0]
                         } else {
