@@ -252,7 +252,7 @@ pub async fn run(
         std::thread::Builder::new()
             .name("wheelvib-solver".into())
             .spawn(move || {
-                let exit = ExitWhen {
+                let exit = LoopSettings {
                     all_seen_ended: exit_on_eos,
                     streams: expect_streams,
                     stage_columns_only,
@@ -474,9 +474,9 @@ pub async fn run(
     })
 }
 
-/// When the solver loop asks the run to stop.
+/// How the solver loop runs: when it asks the run to stop, and what each stream computes.
 #[derive(Debug, Clone, Copy)]
-struct ExitWhen {
+struct LoopSettings {
     /// Every stream seen so far has ended.
     all_seen_ended: bool,
     /// This many streams have ended (overrides `all_seen_ended`).
@@ -548,7 +548,7 @@ fn solve_loop(
     stage: StageConfig,
     stats: Arc<RunStats>,
     stop: Arc<Notify>,
-    exit: ExitWhen,
+    exit: LoopSettings,
 ) -> Result<Vec<StreamReport>, PipelineError> {
     let mut streams: BTreeMap<StreamId, StreamSlot> = BTreeMap::new();
     // Events sent with a stream's first chunk (`replay --events`), until it starts.
@@ -564,16 +564,12 @@ fn solve_loop(
                         .samples_in
                         .fetch_add(chunk.len() as u64, Ordering::Relaxed);
                     if !streams.contains_key(&id) {
-                        let proc = match stream_events.remove(&id) {
-                            // The stream's own events replace the pipeline's.
-                            Some(events) => {
-                                let mut st = stage.clone();
-                                st.segments.events = events;
-                                StreamProcessor::new(model.clone(), st)?
-                            }
-                            None => StreamProcessor::new(model.clone(), stage.clone())?,
-                        };
-                        let mut proc = proc;
+                        // The stream's own events replace the pipeline's.
+                        let mut st = stage.clone();
+                        if let Some(events) = stream_events.remove(&id) {
+                            st.segments.events = events;
+                        }
+                        let mut proc = StreamProcessor::new(model.clone(), st)?;
                         if exit.stage_columns_only {
                             proc.stage_columns_only();
                         }

@@ -1005,11 +1005,9 @@ impl StreamProcessor {
         let tracker = tracker.with_energy_meters(energy);
         // ISO 2631-5 needs 200 Hz and up: a slower record has no spinal dose.
         // With segments, its trace gives each segment's dose.
+        let traced = !self.cfg.segments.is_empty();
         let spinal = seat.and_then(|i| SpinalDoseMeter::new(fs_hz).ok().map(|m| (m, i)));
-        let spinal = spinal.map(|(m, i)| match self.cfg.segments.is_empty() {
-            true => (m, i),
-            false => (m.with_trace(), i),
-        });
+        let spinal = spinal.map(|(m, i)| (if traced { m.with_trace() } else { m }, i));
         // Spectra of the seat (the model's, or the drive's) and of every measured channel;
         // none where the rate carries no band of the range.
         let mut spectra = Vec::new();

@@ -570,26 +570,33 @@ fn gps_fix(
     if v[0] == 0.0 && v[1] == 0.0 {
         return Ok(None);
     }
-    let bad = |k: usize, message: String| IngestError::Logger {
+    check_fix(&v).map_err(|(k, message)| IngestError::Logger {
         path: at.path.into(),
         row: Some(at.row),
         line: at.line,
         column: Some(name(at.cols[k])),
         message,
-    };
+    })?;
+    Ok(Some(v))
+}
+
+/// Checks a fix `[lat_deg, lon_deg, speed_m_s]` (speed NaN when there is none): on a bad
+/// value, its index and what is wrong. Every reader of GPS columns (a map's `[gps]`, a
+/// Parquet file's `lat_deg`/`lon_deg`) refuses the same values with the same words.
+pub(super) fn check_fix(v: &[f64; 3]) -> Result<(), (usize, String)> {
     for (k, limit, what) in [
         (0, 90.0, "a latitude lies in [-90, 90] degrees"),
         (1, 180.0, "a longitude lies in [-180, 180] degrees"),
     ] {
         if v[k].is_nan() || v[k].abs() > limit {
-            return Err(bad(k, format!("GPS value {}: {what}", v[k])));
+            return Err((k, format!("GPS value {}: {what}", v[k])));
         }
     }
     if v[2] < 0.0 || v[2].is_infinite() {
-        return Err(bad(
+        return Err((
             2,
             format!("GPS speed {} m/s: a speed is finite and not negative", v[2]),
         ));
     }
-    Ok(Some(v))
+    Ok(())
 }

@@ -137,27 +137,13 @@ impl ParquetSource {
         if v[0].is_nan() || v[1].is_nan() || (v[0] == 0.0 && v[1] == 0.0) {
             return Ok(None);
         }
-        let bad = |k: usize, message: String| IngestError::Logger {
+        super::mapped::check_fix(&v).map_err(|(k, message)| IngestError::Logger {
             path: path.into(),
             row: Some((self.block_start + i) as u64 + 1),
             line: None,
             column: self.gps_cols.get(k).cloned(),
             message,
-        };
-        for (k, limit, what) in [
-            (0, 90.0, "a latitude lies in [-90, 90] degrees"),
-            (1, 180.0, "a longitude lies in [-180, 180] degrees"),
-        ] {
-            if v[k].abs() > limit {
-                return Err(bad(k, format!("GPS value {}: {what}", v[k])));
-            }
-        }
-        if v[2] < 0.0 || v[2].is_infinite() {
-            return Err(bad(
-                2,
-                format!("GPS speed {} m/s: a speed is finite and not negative", v[2]),
-            ));
-        }
+        })?;
         Ok(Some(v))
     }
 
