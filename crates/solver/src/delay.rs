@@ -32,6 +32,17 @@ pub struct RoadDelay {
     cursor: usize,
     /// Per-sample delays of the block being converted (kept to reuse its allocation).
     delay_s: Vec<f64>,
+    /// Per-sample interpolation terms of the block being converted (likewise).
+    terms: Terms,
+}
+
+/// The rear input of sample `i` is `base[i] + (num[i] / den[i]) · rise[i]`.
+#[derive(Clone, Debug, Default)]
+struct Terms {
+    num: Vec<f64>,
+    den: Vec<f64>,
+    base: Vec<f64>,
+    rise: Vec<f64>,
 }
 
 impl RoadDelay {
@@ -59,6 +70,7 @@ impl RoadDelay {
             first: None,
             cursor: 0,
             delay_s: Vec::new(),
+            terms: Terms::default(),
         })
     }
 
@@ -88,8 +100,12 @@ impl RoadDelay {
         if speed_m_s.is_none() && self.fixed_speed_m_s.is_none() {
             return Err(SolverError::NoSpeed);
         }
+        // Each check is one pass the compiler vectorizes (no early exit); only a failed
+        // one looks for the offending sample.
         for (column, v) in [("t_s", t_s), ("road_m", road_m)] {
-            if let Some(index) = v.iter().position(|x| !x.is_finite()) {
+            if !all_finite(v)
+                && let Some(index) = v.iter().position(|x| !x.is_finite())
+            {
                 return Err(SolverError::NonFinite {
                     column,
                     index,
@@ -100,7 +116,10 @@ impl RoadDelay {
         self.delay_s.clear();
         match (speed_m_s, self.fixed_speed_m_s) {
             (Some(sp), _) => {
-                if let Some(index) = sp.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+                let bad = |v: &f64| !(v.is_finite() && *v > 0.0);
+                if sp.iter().fold(false, |any, v| any | bad(v))
+                    && let Some(index) = sp.iter().position(bad)
+                {
                     return Err(SolverError::BadSpeed {
                         index,
                         speed_m_s: sp[index],
@@ -112,23 +131,36 @@ impl RoadDelay {
             (None, Some(v)) => self.delay_s.resize(t_s.len(), self.wheelbase_m / v),
             (None, None) => return Err(SolverError::NoSpeed),
         }
-        if let Some(index) = self.delay_s.iter().position(|&d| d > self.max_delay_s) {
+        let max_delay_s = self.max_delay_s;
+        if self
+            .delay_s
+            .iter()
+            .fold(false, |any, &d| any | (d > max_delay_s))
+            && let Some(index) = self.delay_s.iter().position(|&d| d > max_delay_s)
+        {
             return Err(SolverError::DelayTooLong {
                 index,
                 delay_s: self.delay_s[index],
-                max_delay_s: self.max_delay_s,
+                max_delay_s,
             });
         }
         let mut last = self.t_hist.last().copied().unwrap_or(f64::NEG_INFINITY);
-        for (i, &t) in t_s.iter().enumerate() {
-            if t <= last {
-                return Err(SolverError::TimeNotIncreasing { index: i, t_s: t });
+        let increasing = t_s.first().is_none_or(|&t| t > last)
+            && t_s.windows(2).fold(true, |ok, w| ok & (w[1] > w[0]));
+        if !increasing {
+            for (i, &t) in t_s.iter().enumerate() {
+                if t <= last {
+                    return Err(SolverError::TimeNotIncreasing { index: i, t_s: t });
+                }
+                last = t;
             }
-            last = t;
         }
-        let (Some(&t_first), Some(&road_first)) = (t_s.first(), road_m.first()) else {
+        let (Some(&t_first), Some(&road_first), Some(&t_last)) =
+            (t_s.first(), road_m.first(), t_s.last())
+        else {
             return Ok((Vec::new(), Vec::new()));
         };
+        last = t_last;
         let (t0, r0) = *self.first.get_or_insert((t_first, road_first));
         self.t_hist.extend_from_slice(t_s);
         self.road_hist.extend_from_slice(road_m);
@@ -137,29 +169,45 @@ impl RoadDelay {
         let road_live = &self.road_hist[self.head..];
         let before = t_live.len() - t_s.len();
         let mut cursor = self.cursor;
-        let mut rear = Vec::with_capacity(t_s.len());
+        // First the search, sample by sample, gathering each sample's interpolation terms;
+        // then the arithmetic in one pass the compiler vectorizes (its divisions are most
+        // of the cost). A sample that takes a stored value as it is gets the terms
+        // `0 / 1 · (−0)`, which add exactly nothing to it.
+        let n = t_s.len();
+        let terms = &mut self.terms;
+        terms.num.clear();
+        terms.den.clear();
+        terms.base.clear();
+        terms.rise.clear();
         for (i, (&t_i, &delay_s)) in t_s.iter().zip(&self.delay_s).enumerate() {
             let tq = t_i - delay_s;
-            if tq <= t0 {
-                rear.push(r0);
-                continue;
-            }
-            let t = &t_live[..before + i + 1];
-            // Index of the first stored sample with time >= tq (at least 1: the oldest
-            // stored sample is older than any allowed query, or is the first sample).
-            let j = first_at_or_after(t, cursor, tq);
-            cursor = j;
-            rear.push(if j == 0 {
-                road_live[0]
-            } else if j >= t.len() {
-                road_live[t.len() - 1]
+            let (num, den, base, rise) = if tq <= t0 {
+                (0.0, 1.0, r0, -0.0)
             } else {
-                let (ta, tb) = (t[j - 1], t[j]);
-                let (ra, rb) = (road_live[j - 1], road_live[j]);
-                let w = (tq - ta) / (tb - ta);
-                ra + w * (rb - ra)
-            });
+                let t = &t_live[..before + i + 1];
+                // Index of the first stored sample with time >= tq (at least 1: the oldest
+                // stored sample is older than any allowed query, or is the first sample).
+                let j = first_at_or_after(t, cursor, tq);
+                cursor = j;
+                match (j.checked_sub(1), t.get(j), road_live.get(j)) {
+                    (Some(a), Some(&tb), Some(&rb)) => {
+                        let (ta, ra) = (t[a], road_live[a]);
+                        (tq - ta, tb - ta, ra, rb - ra)
+                    }
+                    (None, ..) => (0.0, 1.0, road_live[0], -0.0),
+                    _ => (0.0, 1.0, road_live[t.len() - 1], -0.0),
+                }
+            };
+            terms.num.push(num);
+            terms.den.push(den);
+            terms.base.push(base);
+            terms.rise.push(rise);
         }
+        let rear: Vec<f64> = (terms.num.iter().zip(&terms.den))
+            .zip(terms.base.iter().zip(&terms.rise))
+            .take(n)
+            .map(|((&num, &den), (&base, &rise))| base + (num / den) * rise)
+            .collect();
         self.cursor = cursor;
         self.prune(last);
         Ok((road_m.to_vec(), rear))
@@ -185,11 +233,27 @@ impl RoadDelay {
     }
 }
 
+/// Whether every value is finite, in one pass without an early exit (vectorized).
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().fold(true, |ok, x| ok & x.is_finite())
+}
+
 /// The first index of the (increasing) times `t` whose time is >= `tq`: a walk of at most
 /// [`WALK`] steps from `cursor`, else a binary search.
+#[inline(always)]
 fn first_at_or_after(t: &[f64], cursor: usize, tq: f64) -> usize {
     const WALK: usize = 32;
     let mut j = cursor.min(t.len());
+    // The usual case, a sample later than the last query: the answer is the cursor or the
+    // sample after it.
+    if let (Some(&a), Some(&b)) = (j.checked_sub(1).and_then(|i| t.get(i)), t.get(j)) {
+        if a < tq && b >= tq {
+            return j;
+        }
+        if b < tq && t.get(j + 1).is_some_and(|&c| c >= tq) {
+            return j + 1;
+        }
+    }
     for _ in 0..WALK {
         if j > 0 && t[j - 1] >= tq {
             j -= 1;
@@ -282,6 +346,43 @@ mod tests {
             rear.extend(d.push(tc, rc, Some(sc)).unwrap().1);
         }
         assert_search_result(&t, &road, &speed, 0.45, &rear);
+    }
+
+    /// A fixed delay of whole samples puts queries on stored times (or a rounding error
+    /// away from them), and signed zeros in the road are kept as they are: before the
+    /// first sample and where a query lands on a stored sample, the rear input is that
+    /// sample's value bit for bit (a −0 stays −0), by both the speed column and the fixed
+    /// speed, in uneven blocks.
+    #[test]
+    fn queries_on_stored_times_keep_the_stored_bits() {
+        let n = 5_000;
+        let dt = 1e-3;
+        let (wb, v) = (0.45, 1.2); // 0.375 s: 375 samples
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * dt).collect();
+        let road: Vec<f64> = (0..n)
+            .map(|i| match i % 5 {
+                0 => -0.0,
+                1 => 0.0,
+                _ => (i as f64 * 0.01).sin(),
+            })
+            .collect();
+        let speed = vec![v; n];
+        for with_column in [true, false] {
+            let mut d = RoadDelay::new(wb, (!with_column).then_some(v)).unwrap();
+            let mut rear = Vec::new();
+            let mut at = 0;
+            for block in [1, 2, 374, 375, 376, 999, 1, 3000].iter().cycle() {
+                let end = (at + block).min(n);
+                let sp = with_column.then(|| &speed[at..end]);
+                rear.extend(d.push(&t[at..end], &road[at..end], sp).unwrap().1);
+                at = end;
+                if at == n {
+                    break;
+                }
+            }
+            assert_eq!(rear[0].to_bits(), (-0.0f64).to_bits());
+            assert_search_result(&t, &road, &speed, wb, &rear);
+        }
     }
 
     /// With a short history the old samples are dropped and the vectors compacted, block
