@@ -505,31 +505,9 @@ impl Sink for RerunSink {
     fn spectrum(&mut self, id: &StreamId, rows: &[SpectrumRow]) -> Result<(), SinkError> {
         let target = self.target_name();
         let (rec, s, _) = self.parts(id)?;
-        let mut channels: Vec<(&str, Vec<&SpectrumRow>)> = Vec::new();
-        for r in rows {
-            let key = r.location.as_str();
-            match channels.iter_mut().find(|(l, _)| *l == key) {
-                Some((_, v)) => v.push(r),
-                None => channels.push((key, vec![r])),
-            }
-        }
-        for (location, bands) in channels {
-            let Some(first) = bands.first() else {
-                continue;
-            };
-            let scope = if first.window.is_some() {
-                "window"
-            } else {
-                "record"
-            };
-            let x: Vec<f64> = bands.iter().map(|b| b.centre_hz.log10()).collect();
-            let y: Vec<f64> = bands.iter().map(|b| b.rms_m_s2).collect();
-            let chart = rerun::BarChart::new(y)
-                .with_abscissa(x)
-                .with_widths(vec![0.08f32; bands.len()]);
-            rec.set_duration_secs(TIMELINE, first.t_end_s);
-            rec.log(s.paths.at(&format!("spectra/{scope}/{location}")), &chart)
-                .map_err(rerr(&target))?;
+        s.queue_spectrum(rows);
+        if s.sends_every_window() {
+            s.send_spectra(rec).map_err(rerr(&target))?;
         }
         self.viewer_check()
     }

@@ -2,7 +2,7 @@
 //! window summary), 1 s windows at 1 kHz, one core: road-driven modal and dense, and the
 //! model driven at the seat (a seat-pad acceleration record); road-driven modal computing
 //! only what `--tables windows,exposure,alarms` reads (link columns, strain, the
-//! accelerations of head, torso, abdomen, pelvis and seat: [`Solver::set_columns`]); and
+//! accelerations of head, torso, abdomen, pelvis and seat: [`Solver::set_columns`]);
 //! the rear road input of a road profile with a speed column ([`RoadDelay`]); and the dense
 //! reference ([`DenseReference`], the C baseline's loop).
 

@@ -334,6 +334,8 @@ impl FieldState {
             };
             let x = vec![sums.index as f64];
             let color = dashboard::palette(sums.index);
+            // The label's bars as of the segment's end.
+            rec.set_duration_secs(TIMELINE, r.end_s);
             rec.log(
                 paths.at(&format!("segments/aw_m_s2/{}", r.label)),
                 &BarChart::new(vec![aw])

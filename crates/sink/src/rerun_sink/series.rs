@@ -2,7 +2,7 @@
 //! kept per decimation bucket ([`PeakPick`]).
 
 use rerun::components::MarkerShape;
-use rerun::{Color, RecordingStream, Scalars, SeriesLines, SeriesPoints, TimeColumn};
+use rerun::{BarChart, Color, RecordingStream, Scalars, SeriesLines, SeriesPoints, TimeColumn};
 
 use super::TIMELINE;
 
@@ -89,6 +89,62 @@ impl SeriesGroup {
             [time],
             Scalars::new(self.values.drain(..)).columns(std::iter::repeat_n(width, rows))?,
         )
+    }
+}
+
+/// One bar-chart entity (a spectrum) whose charts are gathered and sent together: one
+/// chunk per batch instead of one logged chart, each through Rerun's batcher, per window.
+pub(super) struct BarSeries {
+    pub(super) path: String,
+    t_s: Vec<f64>,
+    values: Vec<Vec<f64>>,
+    abscissa: Vec<Vec<f64>>,
+}
+
+impl BarSeries {
+    pub(super) fn new(path: String) -> Self {
+        Self {
+            path,
+            t_s: Vec::new(),
+            values: Vec::new(),
+            abscissa: Vec::new(),
+        }
+    }
+    /// Queues the chart of bars `values` at `abscissa`, at `t_s`.
+    pub(super) fn push(&mut self, t_s: f64, abscissa: Vec<f64>, values: Vec<f64>) {
+        self.t_s.push(t_s);
+        self.abscissa.push(abscissa);
+        self.values.push(values);
+    }
+    /// Sends the queued charts: values and abscissa per time, and the bars' widths (as
+    /// many as the chart has bars).
+    pub(super) fn send(
+        &mut self,
+        rec: &RecordingStream,
+        width: f32,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        if self.t_s.is_empty() {
+            return Ok(());
+        }
+        let bars: Vec<usize> = self.values.iter().map(Vec::len).collect();
+        let time = || TimeColumn::new_duration_secs(TIMELINE, self.t_s.iter().copied());
+        rec.send_columns(
+            self.path.as_str(),
+            [time()],
+            BarChart::update_fields()
+                .with_many_values(self.values.drain(..))
+                .with_many_abscissa(self.abscissa.drain(..))
+                .columns_of_unit_batches()?,
+        )?;
+        rec.send_columns(
+            self.path.as_str(),
+            [time()],
+            BarChart::update_fields()
+                .with_widths(std::iter::repeat_n(width, bars.iter().sum()))
+                .columns(bars)?,
+        )?;
+        self.t_s.clear();
+        Ok(())
     }
 }
 

@@ -6,13 +6,13 @@ use rerun::{
     TextLogLevel, TimeColumn,
 };
 use wheelvib_exposure::Axis;
-use wheelvib_exposure::alarm::RunningExposure;
+use wheelvib_exposure::alarm::{RunningExposure, SpectrumRow};
 use wheelvib_exposure::shock::{SD_GUIDANCE_MPA, Sex, dz_for_daily_sd_m_s2};
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema};
 
 use super::dashboard::{Paths, critical_color, warning_color};
 use super::field::FieldState;
-use super::series::{PeakPick, SeriesGroup, Style};
+use super::series::{BarSeries, PeakPick, SeriesGroup, Style};
 use super::{RerunOptions, TIMELINE, dashboard, side_view};
 use crate::StreamInfo;
 
@@ -42,6 +42,8 @@ pub(super) struct StreamState {
     /// Exposure groups (one per quantity, a series per location), built from the first
     /// running-exposure call.
     pub(super) exposure: Vec<SeriesGroup>,
+    /// Spectra (`spectra/{window,record}/<channel>`), gathered like the series.
+    pub(super) spectra: Vec<BarSeries>,
     pub(super) side: Option<side_view::SideView>,
     /// Decimated response rows gathered since the last send.
     pending_rows: usize,
@@ -176,6 +178,7 @@ impl StreamState {
             ),
             basis: Vec::new(),
             exposure: Vec::new(),
+            spectra: Vec::new(),
             response: Vec::new(),
             side: opts
                 .side_view
@@ -221,6 +224,7 @@ impl StreamState {
         for g in self.explicit_groups() {
             g.send(rec)?;
         }
+        self.send_spectra(rec)?;
         self.pending_rows = 0;
         self.field
             .send(rec, &self.paths, false, self.batch_rows == 1)?;
@@ -254,6 +258,61 @@ impl StreamState {
             }
         }
         Ok(())
+    }
+
+    /// Width of a spectrum's bars (x is log10 of the band centre: a third of an octave
+    /// is 0.1).
+    const BAR_WIDTH: f32 = 0.08;
+
+    /// Queues a spectrum: a bar chart per channel, at the end of the window (or of the
+    /// record) it covers; sent with the next batch.
+    pub(super) fn queue_spectrum(&mut self, rows: &[SpectrumRow]) {
+        let mut channels: Vec<(&str, Vec<&SpectrumRow>)> = Vec::new();
+        for r in rows {
+            let key = r.location.as_str();
+            match channels.iter_mut().find(|(l, _)| *l == key) {
+                Some((_, v)) => v.push(r),
+                None => channels.push((key, vec![r])),
+            }
+        }
+        for (location, bands) in channels {
+            let Some(first) = bands.first() else {
+                continue;
+            };
+            let scope = if first.window.is_some() {
+                "window"
+            } else {
+                "record"
+            };
+            let path = self.paths.at(&format!("spectra/{scope}/{location}"));
+            let x: Vec<f64> = bands.iter().map(|b| b.centre_hz.log10()).collect();
+            let y: Vec<f64> = bands.iter().map(|b| b.rms_m_s2).collect();
+            let series = match self.spectra.iter().position(|b| b.path == path) {
+                Some(k) => &mut self.spectra[k],
+                None => {
+                    self.spectra.push(BarSeries::new(path));
+                    let last = self.spectra.len() - 1;
+                    &mut self.spectra[last]
+                }
+            };
+            series.push(first.t_end_s, x, y);
+        }
+    }
+
+    /// Sends the queued spectra.
+    pub(super) fn send_spectra(
+        &mut self,
+        rec: &RecordingStream,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        for b in &mut self.spectra {
+            b.send(rec, Self::BAR_WIDTH)?;
+        }
+        Ok(())
+    }
+
+    /// Whether each batch is sent at once (a live viewer).
+    pub(super) fn sends_every_window(&self) -> bool {
+        self.batch_rows == 1
     }
 
     /// The response groups of `schema`, leaving out series whose values in `first` are

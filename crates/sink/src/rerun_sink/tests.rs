@@ -791,3 +791,78 @@ fn dz_levels_follow_the_duration_and_basis_changes_are_logged() {
     // The head row is vertical only: no basis line.
     assert!(!texts.iter().any(|t| t.contains("head: the A(8)")));
 }
+
+/// The f64 bars of every time row of `component` at `path`, with their times (s).
+fn bar_rows(
+    d: &Decoded,
+    path: &str,
+    component: rerun::ComponentIdentifier,
+) -> Vec<(f64, Vec<f64>)> {
+    use rerun::external::re_sdk_types::datatypes::TensorBuffer;
+    let mut rows = Vec::new();
+    for c in d
+        .chunks
+        .iter()
+        .filter(|c| c.entity_path().to_string() == path && !c.is_static())
+    {
+        if c.components().get_array(component).is_none() {
+            continue;
+        }
+        let times = c.timelines()[&TIMELINE.into()].times_raw().to_vec();
+        for (tensors, t_ns) in c
+            .iter_component::<rerun::components::TensorData>(component)
+            .zip(times)
+        {
+            for t in tensors.iter() {
+                let TensorBuffer::F64(v) = &t.0.buffer else {
+                    panic!("{path}: not f64 bars");
+                };
+                rows.push((t_ns as f64 * 1e-9, v.to_vec()));
+            }
+        }
+    }
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    rows
+}
+
+/// Each window's spectrum is a bar chart at the window's end, and the record's one at the
+/// record's end: band r.m.s. as bars at log10(centre), a width per bar; sent in batches, as
+/// the series are, and every chart arrives whole.
+#[test]
+fn spectra_are_bar_charts_at_their_windows_ends() {
+    let (_dir, path) = file_recording(&["c1"], RerunOptions::default());
+    let d = decode(BufReader::new(File::open(&path).unwrap()));
+    let values = rerun::BarChart::descriptor_values().component;
+    let abscissa = rerun::BarChart::descriptor_abscissa().component;
+    let widths = rerun::BarChart::descriptor_widths().component;
+    let bars = [0.2, 0.3, 0.1];
+    let x: Vec<f64> = [1.0f64, 1.25, 1.6].iter().map(|f| f.log10()).collect();
+    let window = "/trialA/c1/spectra/window/seat";
+    let got = bar_rows(&d, window, values);
+    let ends = [0.332, 0.999, 1.999];
+    assert_eq!(got.len(), 3, "{got:?}");
+    for ((t, v), end) in got.iter().zip(ends) {
+        assert!((t - end).abs() < 1e-9, "{t} vs {end}");
+        assert_eq!(v, &bars);
+    }
+    for (_, a) in bar_rows(&d, window, abscissa) {
+        assert_eq!(a, x);
+    }
+    let record = bar_rows(&d, "/trialA/c1/spectra/record/seat", values);
+    assert_eq!(record.len(), 1);
+    assert!((record[0].0 - 1.999).abs() < 1e-9);
+    assert_eq!(record[0].1, bars);
+    // Three widths on every time row of the window's chart.
+    let mut width_rows = 0;
+    for c in d
+        .chunks
+        .iter()
+        .filter(|c| c.entity_path().to_string() == window)
+    {
+        for w in c.iter_slices::<f32>(widths) {
+            assert_eq!(w.len(), 3);
+            width_rows += 1;
+        }
+    }
+    assert_eq!(width_rows, 3);
+}
