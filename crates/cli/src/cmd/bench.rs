@@ -72,7 +72,9 @@ pub struct BenchArgs {
     #[arg(long, value_name = "LEVEL")]
     pub kernel: Option<String>,
     /// Rounds of 1 M samples of the dense C-style reference (timed each on its own; the
-    /// figures are the median and the fastest round).
+    /// figures are the median and the fastest round); as many pairs of a 50 s solver run
+    /// and a 250 000-sample reference round follow, for the paired solver / reference
+    /// ratio (its median and range).
     #[arg(long, default_value_t = 10)]
     pub reference_rounds: usize,
 }
@@ -121,6 +123,31 @@ fn reference_rates(rounds: usize) -> (f64, f64, &'static str) {
     (median, best, r.simd_level())
 }
 
+/// The solver against the reference in `rounds` pairs, each a solver run (its per-window
+/// median over [`PAIR_WINDOWS`] 1 s windows) right before a reference round of
+/// [`PAIR_REFERENCE_SAMPLES`]: both halves of a pair see the same spell of a shared
+/// machine, so the pair's ratio holds where a busy neighbour moves both rates. The ratios,
+/// sorted.
+fn paired_ratios(
+    model: &wheelvib_model::Model,
+    rounds: usize,
+) -> Result<Vec<f64>, wheelvib_solver::SolverError> {
+    const PAIR_WINDOWS: f64 = 50.0;
+    const PAIR_REFERENCE_SAMPLES: u64 = 250_000;
+    let mut r = wheelvib_solver::reference::DenseReference::new();
+    std::hint::black_box(r.run(PAIR_REFERENCE_SAMPLES));
+    let mut ratios = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        let solver = wheelvib_solver::throughput(model, PAIR_WINDOWS, SolverMode::Modal)?;
+        let t = Instant::now();
+        std::hint::black_box(r.run(PAIR_REFERENCE_SAMPLES));
+        let reference = PAIR_REFERENCE_SAMPLES as f64 / t.elapsed().as_secs_f64().max(1e-12);
+        ratios.push(solver.median_samples_per_s / reference);
+    }
+    ratios.sort_by(f64::total_cmp);
+    Ok(ratios)
+}
+
 /// Runs `wheelvib bench`.
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     if a.streams == 0
@@ -149,6 +176,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let modal = modal_t.overall_samples_per_s;
     // The reference right after the solver, so that both see the same spell of the machine.
     let (ref_median, ref_best, ref_build) = reference_rates(a.reference_rounds);
+    let paired = paired_ratios(&model, a.reference_rounds)?;
+    let paired_median = paired[paired.len() / 2];
     let dense =
         wheelvib_solver::throughput_samples_per_s(&model, a.solver_s.min(5.0), SolverMode::Dense)?;
     // The seat-driven sub-model (a seat-pad accelerometer record drives the occupant).
@@ -204,6 +233,12 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             modal_t.best_samples_per_s / ref_best
         );
         println!(
+            "  solver / reference in {} pairs (a solver run, then a reference round): median {paired_median:.2}x, range {:.2}-{:.2}x",
+            paired.len(),
+            paired[0],
+            paired[paired.len() - 1]
+        );
+        println!(
             "exposure (Wk weighting + every metric, one location):                {:>12.0} samples/s ({exposure_ns:.1} ns/sample)",
             1e9 / exposure_ns
         );
@@ -242,6 +277,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             "reference_build": ref_build,
             "solver_to_reference_median": modal_t.median_samples_per_s / ref_median,
             "solver_to_reference_best": modal_t.best_samples_per_s / ref_best,
+            "solver_to_reference_paired_median": paired_median,
+            "solver_to_reference_paired": paired,
             "solver_samples_per_s": modal,
             "solver_window_median_samples_per_s": modal_t.median_samples_per_s,
             "solver_window_best_samples_per_s": modal_t.best_samples_per_s,
@@ -712,4 +749,20 @@ fn alarm_latency(trials: usize) -> anyhow::Result<Latency> {
         median_ms,
         max_ms,
     })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    /// One ratio per pair, sorted, each a finite positive rate ratio.
+    #[test]
+    fn paired_ratios_are_one_per_pair_and_sorted() {
+        let model = wheelvib_pipeline::load_model(None).unwrap();
+        let r = paired_ratios(&model, 3).unwrap();
+        assert_eq!(r.len(), 3);
+        assert!(r.iter().all(|x| x.is_finite() && *x > 0.0), "{r:?}");
+        assert!(r.windows(2).all(|w| w[0] <= w[1]), "{r:?}");
+    }
 }
