@@ -2,7 +2,7 @@
 
 use crate::alarm::{Alarm, AlarmLevel, ExposureRow};
 use crate::engine::{AlarmConfig, AlarmEngine, ExposureKind, Latch, exposure_alarm};
-use crate::meter::{EnergyMeter, ExposureMeter, window_len};
+use crate::meter::{EnergyMeter, ExposureMeter, Sums, window_len};
 use crate::weighting::{Weighting, WeightingFilter, process_many};
 use crate::{A8_REFERENCE_S, ExposureError};
 
@@ -35,6 +35,30 @@ pub struct ExposureTracker {
     energy: Vec<EnergyMeter>,
     /// Per meter, then per energy meter: the weighted samples of the block being pushed.
     weighted: Vec<Vec<f64>>,
+}
+
+/// The VDV or A(8) alarm a latch has just raised, with the value from `sums` (its root
+/// taken here). Out of line and cold: the per-sample loop only compares sums with the
+/// latches' transformed thresholds, and the roots stay out of it (inlined, the compiler
+/// computed a root every sample).
+#[cold]
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn raised_alarm(
+    t_s: f64,
+    kind: ExposureKind,
+    level: AlarmLevel,
+    sums: Sums,
+    dt_s: f64,
+    threshold: f64,
+    location: &str,
+    daily_s: f64,
+) -> Alarm {
+    let value = match kind {
+        ExposureKind::Vdv => sums.vdv_m_s1_75(dt_s),
+        ExposureKind::A8 => sums.projected_a8_m_s2(daily_s),
+    };
+    exposure_alarm(t_s, kind, level, value, threshold, location, daily_s)
 }
 
 impl ExposureTracker {
@@ -268,20 +292,30 @@ impl ExposureTracker {
                 };
                 for j in 0..2 {
                     if latch.vdv[j].update(sums.sum4) {
-                        let vdv = sums.vdv_m_s1_75(dt_s);
-                        let kind = ExposureKind::Vdv;
-                        let a = exposure_alarm(
-                            t_s[i], kind, levels[j], vdv, vdv_thr[j], &location, daily_s,
+                        let a = raised_alarm(
+                            t_s[i],
+                            ExposureKind::Vdv,
+                            levels[j],
+                            sums,
+                            dt_s,
+                            vdv_thr[j],
+                            &location,
+                            daily_s,
                         );
                         tagged.push((i, 1 + k, a));
                     }
                 }
                 for j in 0..2 {
                     if latch.a8[j].update(aw2) {
-                        let a8 = sums.projected_a8_m_s2(daily_s);
-                        let kind = ExposureKind::A8;
-                        let a = exposure_alarm(
-                            t_s[i], kind, levels[j], a8, a8_thr[j], &location, daily_s,
+                        let a = raised_alarm(
+                            t_s[i],
+                            ExposureKind::A8,
+                            levels[j],
+                            sums,
+                            dt_s,
+                            a8_thr[j],
+                            &location,
+                            daily_s,
                         );
                         tagged.push((i, 1 + k, a));
                     }
