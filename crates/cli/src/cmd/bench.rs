@@ -123,6 +123,11 @@ fn reference_rates(rounds: usize) -> (f64, f64, &'static str) {
     (median, best, r.simd_level())
 }
 
+/// 1 s windows of the solver run in a pair ([`paired_ratios`]).
+const PAIR_WINDOWS: f64 = 50.0;
+/// Samples of the reference round in a pair.
+const PAIR_REFERENCE_SAMPLES: u64 = 250_000;
+
 /// The solver against the reference in `rounds` pairs, each a solver run (its per-window
 /// median over [`PAIR_WINDOWS`] 1 s windows) right before a reference round of
 /// [`PAIR_REFERENCE_SAMPLES`]: both halves of a pair see the same spell of a shared
@@ -132,8 +137,6 @@ fn paired_ratios(
     model: &wheelvib_model::Model,
     rounds: usize,
 ) -> Result<Vec<f64>, wheelvib_solver::SolverError> {
-    const PAIR_WINDOWS: f64 = 50.0;
-    const PAIR_REFERENCE_SAMPLES: u64 = 250_000;
     let mut r = wheelvib_solver::reference::DenseReference::new();
     std::hint::black_box(r.run(PAIR_REFERENCE_SAMPLES));
     let mut ratios = Vec::with_capacity(rounds);
