@@ -1,8 +1,14 @@
 //! Plotted series: groups of scalar series logged together ([`SeriesGroup`]) and the peak
 //! kept per decimation bucket ([`PeakPick`]).
 
+use std::sync::Arc;
+
 use rerun::components::MarkerShape;
-use rerun::{BarChart, Color, RecordingStream, Scalars, SeriesLines, SeriesPoints, TimeColumn};
+use rerun::external::arrow::array::Float64Array;
+use rerun::{
+    BarChart, Color, RecordingStream, Scalars, SerializedComponentBatch, SeriesLines, SeriesPoints,
+    TimeColumn,
+};
 
 use super::TIMELINE;
 
@@ -84,10 +90,15 @@ impl SeriesGroup {
         let time = TimeColumn::new_duration_secs(TIMELINE, self.t_s.drain(..));
         let width = self.names.len();
         let rows = self.values.len() / width.max(1);
+        // The values as they are, one Float64 array (the `Scalar` component's type), cut
+        // into rows of `width`: what `Scalars::new(values).columns(..)` sends, without
+        // serializing the values one by one.
+        let values = Float64Array::from(std::mem::take(&mut self.values));
+        let batch = SerializedComponentBatch::new(Arc::new(values), Scalars::descriptor_scalars());
         rec.send_columns(
             self.path.as_str(),
             [time],
-            Scalars::new(self.values.drain(..)).columns(std::iter::repeat_n(width, rows))?,
+            [batch.partitioned(std::iter::repeat_n(width, rows))?],
         )
     }
 }
