@@ -103,9 +103,7 @@ impl RoadDelay {
         // Each check is one pass the compiler vectorizes (no early exit); only a failed
         // one looks for the offending sample.
         for (column, v) in [("t_s", t_s), ("road_m", road_m)] {
-            if !all_finite(v)
-                && let Some(index) = v.iter().position(|x| !x.is_finite())
-            {
+            if let Some(index) = first_where(v, |x| !x.is_finite()) {
                 return Err(SolverError::NonFinite {
                     column,
                     index,
@@ -116,10 +114,7 @@ impl RoadDelay {
         self.delay_s.clear();
         match (speed_m_s, self.fixed_speed_m_s) {
             (Some(sp), _) => {
-                let bad = |v: &f64| !(v.is_finite() && *v > 0.0);
-                if sp.iter().fold(false, |any, v| any | bad(v))
-                    && let Some(index) = sp.iter().position(bad)
-                {
+                if let Some(index) = first_where(sp, |v| !(v.is_finite() && v > 0.0)) {
                     return Err(SolverError::BadSpeed {
                         index,
                         speed_m_s: sp[index],
@@ -132,12 +127,7 @@ impl RoadDelay {
             (None, None) => return Err(SolverError::NoSpeed),
         }
         let max_delay_s = self.max_delay_s;
-        if self
-            .delay_s
-            .iter()
-            .fold(false, |any, &d| any | (d > max_delay_s))
-            && let Some(index) = self.delay_s.iter().position(|&d| d > max_delay_s)
-        {
+        if let Some(index) = first_where(&self.delay_s, |d| d > max_delay_s) {
             return Err(SolverError::DelayTooLong {
                 index,
                 delay_s: self.delay_s[index],
@@ -173,7 +163,6 @@ impl RoadDelay {
         // then the arithmetic in one pass the compiler vectorizes (its divisions are most
         // of the cost). A sample that takes a stored value as it is gets the terms
         // `0 / 1 · (−0)`, which add exactly nothing to it.
-        let n = t_s.len();
         let terms = &mut self.terms;
         terms.num.clear();
         terms.den.clear();
@@ -205,7 +194,6 @@ impl RoadDelay {
         }
         let rear: Vec<f64> = (terms.num.iter().zip(&terms.den))
             .zip(terms.base.iter().zip(&terms.rise))
-            .take(n)
             .map(|((&num, &den), (&base, &rise))| base + (num / den) * rise)
             .collect();
         self.cursor = cursor;
@@ -233,9 +221,14 @@ impl RoadDelay {
     }
 }
 
-/// Whether every value is finite, in one pass without an early exit (vectorized).
-fn all_finite(v: &[f64]) -> bool {
-    v.iter().fold(true, |ok, x| ok & x.is_finite())
+/// The first index whose value is `bad`: first whether any is, in one pass without an
+/// early exit (vectorized), and only then where.
+fn first_where(v: &[f64], bad: impl Fn(f64) -> bool) -> Option<usize> {
+    if v.iter().fold(false, |any, &x| any | bad(x)) {
+        v.iter().position(|&x| bad(x))
+    } else {
+        None
+    }
 }
 
 /// The first index of the (increasing) times `t` whose time is >= `tq`: a walk of at most

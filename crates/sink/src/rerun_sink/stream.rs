@@ -227,7 +227,7 @@ impl StreamState {
         self.send_spectra(rec)?;
         self.pending_rows = 0;
         self.field
-            .send(rec, &self.paths, false, self.batch_rows == 1)?;
+            .send(rec, &self.paths, false, self.sends_every_window())?;
         let base = self.paths.base.clone();
         if let Some(side) = self.side.as_mut() {
             let f = std::mem::take(&mut side.pending);
