@@ -313,21 +313,7 @@ fn driven_window_splitting_is_bit_identical() {
                 Solver::with_mode(&model, dt, InitialState::StaticEquilibrium, mode).unwrap();
             assert!(s.set_isa(isa));
             let zeros = vec![0.0; t.len()];
-            let mut cols: Vec<Vec<f64>> = vec![Vec::new(); s.schema().columns.len()];
-            let mut sums = Vec::new();
-            let (mut start, mut li) = (0, 0);
-            while start < t.len() {
-                let end = (start + lens[li % lens.len()]).min(t.len());
-                let (chunk, sum) = s
-                    .process(&t[start..end], &acc[start..end], &zeros[start..end])
-                    .unwrap();
-                for (c, v) in cols.iter_mut().zip(chunk.columns) {
-                    c.extend(v);
-                }
-                sums.push(sum);
-                start = end;
-                li += 1;
-            }
+            let (cols, sums, _) = crate::tests::run_all(&mut s, &t, &acc, &zeros, lens);
             (cols, sums)
         };
         let (one, sums) = run(&[t.len()]);

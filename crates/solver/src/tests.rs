@@ -29,6 +29,7 @@ fn rough_road(t: &[f64], seed: u64) -> Vec<f64> {
         .collect()
 }
 
+/// Every column of `lens`-long windows over the whole input ([`run_all`]'s columns).
 fn run_windows(
     solver: &mut Solver,
     t: &[f64],
@@ -36,20 +37,7 @@ fn run_windows(
     r: &[f64],
     lens: &[usize],
 ) -> Vec<Vec<f64>> {
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); solver.schema().columns.len()];
-    let (mut start, mut li) = (0, 0);
-    while start < t.len() {
-        let end = (start + lens[li % lens.len()]).min(t.len());
-        let (chunk, _) = solver
-            .process(&t[start..end], &f[start..end], &r[start..end])
-            .unwrap();
-        for (c, v) in cols.iter_mut().zip(chunk.columns) {
-            c.extend(v);
-        }
-        start = end;
-        li += 1;
-    }
-    cols
+    run_all(solver, t, f, r, lens).0
 }
 
 /// The builds this CPU runs (modal and dense) and the portable one (what CPUs without
@@ -351,7 +339,7 @@ const ODD_WINDOWS: [usize; 6] = [1, 63, 64, 65, 1000, 1001];
 
 /// Every column and summary of `lens`-long windows over the whole input, and the final
 /// physical state.
-fn run_all(
+pub(crate) fn run_all(
     solver: &mut Solver,
     t: &[f64],
     f: &[f64],
