@@ -1,5 +1,6 @@
 //! Throughput of Wk and Wf weighting, of the MSDV and ISO 2631-5 meters, of Wk plus all
-//! metrics and of the full tracker (per sample), and the cost of designing a filter.
+//! metrics and of the full tracker (per sample; also with the two energy meters a road-driven
+//! stream adds), and the cost of designing a filter.
 
 #![allow(missing_docs, clippy::unwrap_used)]
 
@@ -62,6 +63,25 @@ fn benches(c: &mut Criterion) {
         let mut tr = ExposureTracker::new(&cfg, FS_HZ, &["seat", "head", "pelvis"]).unwrap();
         b.iter(|| {
             let alarms = tr.push(&t, &[&x, &x, &x], &strain).unwrap();
+            black_box(alarms.len())
+        })
+    });
+    // What a road-driven stream runs by default: three locations (the seat alarmed) and
+    // two energy meters (MSDV's Wf on the seat, SEAT's frame meter): five filters in the
+    // weighting lanes.
+    g.bench_function("tracker_3_locations_2_energy_meters", |b| {
+        let cfg = AlarmConfig::default();
+        let energy = vec![
+            EnergyMeter::band_limited(Weighting::Wf, FS_HZ).unwrap(),
+            EnergyMeter::band_limited(Weighting::Wk, FS_HZ).unwrap(),
+        ];
+        let mut tr = ExposureTracker::band_limited(&cfg, FS_HZ, &["seat"], &["head", "pelvis"])
+            .unwrap()
+            .with_energy_meters(energy);
+        b.iter(|| {
+            let alarms = tr
+                .push_with_energy(&t, &[&x, &x, &x], &[&x, &x], &strain)
+                .unwrap();
             black_box(alarms.len())
         })
     });

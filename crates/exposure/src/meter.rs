@@ -209,6 +209,73 @@ impl ExposureMeter {
         &mut self.filter
     }
 
+    /// [`ExposureMeter::accumulate_block`] for `K` meters side by side: `ys[k]` into
+    /// `meters[k]`. Each meter's running sums are a chain of dependent adds and
+    /// multiplies; stepped together, the meters' chains overlap instead of running one
+    /// after the other. Every meter does the operations of
+    /// [`ExposureMeter::accumulate_block`] in the same order, so its sums are the same bit
+    /// for bit. The meters must have seen the same number of samples at the same rate
+    /// (one stream's meters: the sliding windows then wrap together); otherwise, or with
+    /// blocks of different lengths, they accumulate one after the other.
+    // The lanes index the meters' states and blocks by meter and sample.
+    #[allow(clippy::needless_range_loop)]
+    pub(crate) fn accumulate_blocks<const K: usize>(
+        meters: &mut [&mut ExposureMeter; K],
+        ys: [&[f64]; K],
+    ) {
+        let len = ys[0].len();
+        let first = &meters[0];
+        let together = ys.iter().all(|y| y.len() == len)
+            && meters.iter().all(|m| {
+                m.n == first.n && m.win_pos == first.win_pos && m.window.len() == first.window.len()
+            });
+        if !together {
+            for (m, y) in meters.iter_mut().zip(ys) {
+                m.accumulate_block(y);
+            }
+            return;
+        }
+        let field =
+            |f: fn(&ExposureMeter) -> f64| std::array::from_fn::<f64, K, _>(|k| f(meters[k]));
+        let (mut sum2, mut sum4, mut peak) =
+            (field(|m| m.sum2), field(|m| m.sum4), field(|m| m.peak));
+        let (mut win_sum, mut max_win_sum) = (field(|m| m.win_sum), field(|m| m.max_win_sum));
+        let (mut exp_ms, mut max_exp_ms) = (field(|m| m.exp_ms), field(|m| m.max_exp_ms));
+        let alpha = field(|m| m.exp_alpha);
+        let (mut n, mut win_pos, win_len) = (first.n, first.win_pos, first.window.len());
+        let windows = meters.each_mut().map(|m| &mut m.window[..]);
+        for i in 0..len {
+            n += 1;
+            let mut y2 = [0.0; K];
+            for k in 0..K {
+                let y = ys[k][i];
+                y2[k] = y * y;
+                sum2[k] += y2[k];
+                sum4[k] += y2[k] * y2[k];
+                peak[k] = larger(peak[k], y.abs());
+                win_sum[k] += y2[k] - windows[k][win_pos];
+                windows[k][win_pos] = y2[k];
+            }
+            win_pos += 1;
+            if win_pos == win_len {
+                win_pos = 0;
+                for k in 0..K {
+                    win_sum[k] = windows[k].iter().sum();
+                }
+            }
+            for k in 0..K {
+                max_win_sum[k] = larger(max_win_sum[k], win_sum[k]);
+                exp_ms[k] = alpha[k] * exp_ms[k] + (1.0 - alpha[k]) * y2[k];
+                max_exp_ms[k] = larger(max_exp_ms[k], exp_ms[k]);
+            }
+        }
+        for (k, m) in meters.iter_mut().enumerate() {
+            (m.n, m.sum2, m.sum4, m.peak) = (n, sum2[k], sum4[k], peak[k]);
+            (m.win_pos, m.win_sum, m.max_win_sum) = (win_pos, win_sum[k], max_win_sum[k]);
+            (m.exp_ms, m.max_exp_ms) = (exp_ms[k], max_exp_ms[k]);
+        }
+    }
+
     /// Adds unweighted acceleration samples (m/s²), streaming.
     pub fn push(&mut self, acc_m_s2: &[f64]) {
         for &x in acc_m_s2 {
@@ -819,5 +886,72 @@ mod tests {
             "{} vs {expect}",
             whole.msdv_m_s1_5()
         );
+    }
+
+    /// One to four meters side by side, fed in uneven blocks that make the sliding windows
+    /// wrap inside a block: each meter's sums, window and metrics equal the meter's alone,
+    /// bit for bit; meters that have seen different counts still come out right (one
+    /// after the other).
+    #[test]
+    fn meters_side_by_side_equal_each_meter_alone() {
+        fn check<const K: usize>(skew: bool) {
+            let n = 4321;
+            let fs_hz = 1000.0;
+            let ys: Vec<Vec<f64>> = (0..K)
+                .map(|k| {
+                    (0..n)
+                        .map(|i| ((i * (k + 3)) as f64 * 0.013).sin() * (1.0 + k as f64) + 0.1)
+                        .collect()
+                })
+                .collect();
+            let fresh = || ExposureMeter::new("seat", Weighting::Wk, fs_hz).unwrap();
+            let mut alone: [ExposureMeter; K] = std::array::from_fn(|_| fresh());
+            let mut together: [ExposureMeter; K] = std::array::from_fn(|_| fresh());
+            if skew {
+                alone[0].accumulate_block(&[0.5, -0.25]);
+                together[0].accumulate_block(&[0.5, -0.25]);
+            }
+            for (m, y) in alone.iter_mut().zip(&ys) {
+                m.accumulate_block(y);
+            }
+            let mut at = 0;
+            for block in [1, 998, 7, 1500, 1815] {
+                let part: [&[f64]; K] = std::array::from_fn(|k| &ys[k][at..at + block]);
+                let mut group = together.each_mut();
+                ExposureMeter::accumulate_blocks(&mut group, part);
+                at += block;
+            }
+            assert_eq!(at, n);
+            let bits = |m: &ExposureMeter| {
+                let sums = [
+                    m.sum2,
+                    m.sum4,
+                    m.peak,
+                    m.win_sum,
+                    m.max_win_sum,
+                    m.exp_ms,
+                    m.max_exp_ms,
+                ];
+                let window = m.window.iter().copied();
+                (
+                    m.n,
+                    m.win_pos,
+                    sums.into_iter()
+                        .chain(window)
+                        .map(f64::to_bits)
+                        .collect::<Vec<_>>(),
+                )
+            };
+            for (a, b) in alone.iter().zip(&together) {
+                assert_eq!(bits(a), bits(b), "{K} meters, skew {skew}");
+                assert_eq!(format!("{:?}", a.row()), format!("{:?}", b.row()));
+            }
+        }
+        for skew in [false, true] {
+            check::<1>(skew);
+            check::<2>(skew);
+            check::<3>(skew);
+            check::<4>(skew);
+        }
     }
 }

@@ -61,6 +61,22 @@ fn raised_alarm(
     exposure_alarm(t_s, kind, level, value, threshold, location, daily_s)
 }
 
+/// Metrics-only meters accumulated side by side in [`ExposureTracker::push_with_energy`].
+const METER_LANES: usize = 4;
+
+/// [`ExposureMeter::accumulate_blocks`] of `meters` (exactly `K` of them; otherwise one
+/// after the other) with their weighted blocks.
+fn side_by_side<const K: usize>(meters: &mut [&mut ExposureMeter], ys: &[&[f64]]) {
+    if let Ok(group) = <&mut [&mut ExposureMeter; K]>::try_from(&mut *meters) {
+        let ys: [&[f64]; K] = std::array::from_fn(|k| ys[k]);
+        ExposureMeter::accumulate_blocks(group, ys);
+        return;
+    }
+    for (m, y) in meters.iter_mut().zip(ys) {
+        m.accumulate_block(y);
+    }
+}
+
 impl ExposureTracker {
     /// Tracker with a Wk meter (vertical axis, k = 1) and exposure alarms for each of
     /// `locations`.
@@ -270,6 +286,10 @@ impl ExposureTracker {
                 tagged.extend(raised.drain(..).map(|a| (i, 0, a)));
             }
         }
+        // The meters with alarms one by one, their latches checked after every sample; the
+        // metrics-only meters side by side, up to four at a time (their running sums then
+        // overlap instead of running one after the other).
+        let (mut plain, mut plain_weighted) = (Vec::new(), Vec::new());
         for (k, ((meter, latch), weighted)) in self
             .meters
             .iter_mut()
@@ -278,7 +298,8 @@ impl ExposureTracker {
             .enumerate()
         {
             let Some(latch) = latch else {
-                meter.accumulate_block(weighted);
+                plain.push(meter);
+                plain_weighted.push(weighted.as_slice());
                 continue;
             };
             let dt_s = meter.dt_s();
@@ -321,6 +342,17 @@ impl ExposureTracker {
                     }
                 }
             });
+        }
+        for (meters, ys) in plain
+            .chunks_mut(METER_LANES)
+            .zip(plain_weighted.chunks(METER_LANES))
+        {
+            match meters.len() {
+                1 => side_by_side::<1>(meters, ys),
+                2 => side_by_side::<2>(meters, ys),
+                3 => side_by_side::<3>(meters, ys),
+                _ => side_by_side::<METER_LANES>(meters, ys),
+            }
         }
         // Stable: alarms of one sample and source keep the order they were raised in.
         tagged.sort_by_key(|&(i, source, _)| (i, source));

@@ -2,28 +2,31 @@
 //!
 //! A stream weights the vertical acceleration of several locations (seat, head, pelvis)
 //! with Wk, and the seat with Wf for the MSDV. Each lane has its own coefficients, so any
-//! four filters go through together. One filter's cascade is bound by arithmetic
-//! throughput, not by its recurrence (the sections of consecutive samples overlap), so
-//! filtering four channels side by side in the lanes of a 256-bit vector costs about what
-//! one channel costs alone.
+//! four (or eight) filters go through together. One filter's cascade is bound by the
+//! latency of its recurrence, not by arithmetic throughput, so filtering four channels side
+//! by side in the lanes of a 256-bit vector costs about what one channel costs alone, and
+//! eight in two 256-bit vectors (one 512-bit vector with AVX-512) little more than four.
 //! Per lane the operations and their order are those of [`WeightingFilter::step`] (plain
 //! multiplies and adds, never fused), so every output equals the one-filter result bit
-//! for bit; the tests below check it.
+//! for bit, whatever the group's width; the tests below check it.
 
 // The lane loops index the state arrays by section and lane.
 #![allow(clippy::needless_range_loop)]
 
 use super::WeightingFilter;
 
-/// Channels stepped together (four `f64` fill a 256-bit vector).
+/// Channels of a narrow group (four `f64` fill a 256-bit vector).
 const LANES: usize = 4;
+/// Channels of a wide group (two 256-bit vectors, or one 512-bit vector).
+const WIDE_LANES: usize = 8;
 /// Sections of every filter (unused ones are identities).
 const SECTIONS: usize = 4;
 
 /// Filters `inputs[k]` with `filters[k]` into `outputs[k]` (cleared and refilled), every
 /// filter's state carrying over as with [`WeightingFilter::process`]. The filters go
-/// through four at a time in order (a last one left alone runs on its own); the result is
-/// the same as filtering each input on its own, bit for bit.
+/// through in order in groups: eight at a time while more than four are left, then the
+/// rest together (a last one left alone runs on its own); the result is the same as
+/// filtering each input on its own, bit for bit.
 ///
 /// # Panics
 /// If the three slices differ in length or the inputs in length among themselves (a
@@ -36,48 +39,44 @@ pub(crate) fn process_many(
     assert!(filters.len() == inputs.len() && inputs.len() == outputs.len());
     let n = inputs.first().map_or(0, |x| x.len());
     assert!(inputs.iter().all(|x| x.len() == n));
-    let mut staged: Vec<[f64; LANES]> = Vec::new();
     let mut at = 0;
     while at < filters.len() {
-        let end = (at + LANES).min(filters.len());
-        if end - at == 1 {
-            let out = &mut outputs[at];
-            out.clear();
-            out.resize(n, 0.0);
-            filters[at].process(inputs[at], out);
-        } else {
-            run_group(
-                &mut filters[at..end],
-                &inputs[at..end],
-                &mut outputs[at..end],
-                &mut staged,
-            );
+        let left = filters.len() - at;
+        let end = at + left.min(WIDE_LANES);
+        let (fs, xs, ys) = (
+            &mut filters[at..end],
+            &inputs[at..end],
+            &mut outputs[at..end],
+        );
+        match left {
+            1 => {
+                let out = &mut ys[0];
+                out.clear();
+                out.resize(n, 0.0);
+                fs[0].process(xs[0], out);
+            }
+            2..=LANES => run_group::<LANES>(fs, xs, ys),
+            _ => run_group::<WIDE_LANES>(fs, xs, ys),
         }
         at = end;
     }
 }
 
 /// Coefficients (`b0 b1 b2 a1 a2` of each section, one filter per lane) and the lanes'
-/// states. A lane without a filter is an identity (`b0 = 1`) on zeros.
-struct Group {
-    coef: [[[f64; LANES]; 5]; SECTIONS],
-    s1: [[f64; LANES]; SECTIONS],
-    s2: [[f64; LANES]; SECTIONS],
+/// states, `W` lanes. A lane without a filter is an identity (`b0 = 1`) on zeros.
+struct Group<const W: usize> {
+    coef: [[[f64; W]; 5]; SECTIONS],
+    s1: [[f64; W]; SECTIONS],
+    s2: [[f64; W]; SECTIONS],
 }
 
-impl Group {
-    /// The filters' coefficients and states, one per lane (at most [`LANES`]).
+impl<const W: usize> Group<W> {
+    /// The filters' coefficients and states, one per lane (at most `W`).
     fn of(filters: &[&mut WeightingFilter]) -> Self {
         let mut g = Group {
-            coef: [[
-                [1.0; LANES],
-                [0.0; LANES],
-                [0.0; LANES],
-                [0.0; LANES],
-                [0.0; LANES],
-            ]; SECTIONS],
-            s1: [[0.0; LANES]; SECTIONS],
-            s2: [[0.0; LANES]; SECTIONS],
+            coef: [[[1.0; W], [0.0; W], [0.0; W], [0.0; W], [0.0; W]]; SECTIONS],
+            s1: [[0.0; W]; SECTIONS],
+            s2: [[0.0; W]; SECTIONS],
         };
         for (l, f) in filters.iter().enumerate() {
             for (k, s) in f.sections.iter().enumerate() {
@@ -92,27 +91,40 @@ impl Group {
     }
 }
 
-/// Gathers up to four channels sample by sample, filters them together and scatters the
-/// results; lanes beyond the group's size carry zeros.
-fn run_group(
+/// Samples staged at a time: a wide group's stage (`STAGE × 8 × 8` bytes, 128 KiB) stays
+/// in the processor's L2 cache, and a long block costs no more memory than a short one.
+const STAGE: usize = 2048;
+
+/// Gathers up to `W` channels sample by sample, [`STAGE`] samples at a time, filters them
+/// together and scatters the results; lanes beyond the group's size carry zeros.
+fn run_group<const W: usize>(
     filters: &mut [&mut WeightingFilter],
     inputs: &[&[f64]],
     outputs: &mut [Vec<f64>],
-    staged: &mut Vec<[f64; LANES]>,
-) {
+) where
+    Group<W>: Stepped<W>,
+{
     let n = inputs[0].len();
-    let mut g = Group::of(filters);
-    staged.clear();
-    staged.resize(n, [0.0; LANES]);
-    for (l, x) in inputs.iter().enumerate() {
-        for (v, &xi) in staged.iter_mut().zip(*x) {
-            v[l] = xi;
-        }
-    }
-    step_lanes(&mut g, staged);
-    for (l, out) in outputs.iter_mut().enumerate() {
+    let mut g = Group::<W>::of(filters);
+    for out in outputs.iter_mut() {
         out.clear();
-        out.extend(staged.iter().map(|v| v[l]));
+        out.reserve(n);
+    }
+    let mut staged: Vec<[f64; W]> = vec![[0.0; W]; n.min(STAGE)];
+    let mut at = 0;
+    while at < n {
+        let stage = &mut staged[..(n - at).min(STAGE)];
+        let end = at + stage.len();
+        for (l, x) in inputs.iter().enumerate() {
+            for (v, &xi) in stage.iter_mut().zip(&x[at..end]) {
+                v[l] = xi;
+            }
+        }
+        g.step(stage);
+        for (l, out) in outputs.iter_mut().enumerate() {
+            out.extend(stage.iter().map(|v| v[l]));
+        }
+        at = end;
     }
     for (l, f) in filters.iter_mut().enumerate() {
         for (k, s) in f.sections.iter_mut().enumerate() {
@@ -122,37 +134,74 @@ fn run_group(
     }
 }
 
-/// Steps the group over `xs` in place, with the widest vectors the processor has.
-fn step_lanes(g: &mut Group, xs: &mut [[f64; LANES]]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has AVX2, the only feature `step_lanes_avx2` enables.
-        #[allow(unsafe_code)]
-        unsafe {
-            step_lanes_avx2(g, xs)
-        };
-        return;
+/// A group stepped over its samples in place with the widest vectors the processor has
+/// (the operations per lane are the same on every build).
+trait Stepped<const W: usize> {
+    fn step(&mut self, xs: &mut [[f64; W]]);
+}
+
+impl Stepped<LANES> for Group<LANES> {
+    fn step(&mut self, xs: &mut [[f64; LANES]]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, the only feature `step_avx2` enables.
+            #[allow(unsafe_code)]
+            unsafe {
+                step_avx2(self, xs)
+            };
+            return;
+        }
+        step_portable(self, xs);
     }
-    step_lanes_portable(g, xs);
+}
+
+impl Stepped<WIDE_LANES> for Group<WIDE_LANES> {
+    fn step(&mut self, xs: &mut [[f64; WIDE_LANES]]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has AVX-512F, the only feature `step_avx512` enables.
+            #[allow(unsafe_code)]
+            unsafe {
+                step_avx512(self, xs)
+            };
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above, for AVX2.
+            #[allow(unsafe_code)]
+            unsafe {
+                step_avx2(self, xs)
+            };
+            return;
+        }
+        step_portable(self, xs);
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn step_lanes_avx2(g: &mut Group, xs: &mut [[f64; LANES]]) {
-    step_lanes_portable(g, xs);
+fn step_avx2<const W: usize>(g: &mut Group<W>, xs: &mut [[f64; W]]) {
+    step_portable(g, xs);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn step_avx512<const W: usize>(g: &mut Group<W>, xs: &mut [[f64; W]]) {
+    step_portable(g, xs);
 }
 
 /// One sample of every lane through the four sections, as [`super::Biquad::step`] does:
 /// `y = b0 x + s1`, `s1 = (b1 x − a1 y) + s2`, `s2 = b2 x − a2 y`.
 #[inline(always)]
-fn step_lanes_portable(g: &mut Group, xs: &mut [[f64; LANES]]) {
+fn step_portable<const W: usize>(g: &mut Group<W>, xs: &mut [[f64; W]]) {
     let coef = g.coef;
     let (mut s1, mut s2) = (g.s1, g.s2);
     for x in xs {
         let mut v = *x;
         for k in 0..SECTIONS {
             let [b0, b1, b2, a1, a2] = coef[k];
-            for l in 0..LANES {
+            for l in 0..W {
                 let y = b0[l] * v[l] + s1[k][l];
                 s1[k][l] = b1[l] * v[l] - a1[l] * y + s2[k][l];
                 s2[k][l] = b2[l] * v[l] - a2[l] * y;
@@ -180,19 +229,21 @@ mod tests {
             .collect()
     }
 
-    /// Groups of one to six channels, mixed weightings and designs in one group (Wf with
-    /// Wk, the three-section Wd), fed in uneven blocks: every output and every final
-    /// state equals its filter run alone, bit for bit.
+    /// One to thirteen channels (narrow groups, wide ones, a wide group then a narrow one or
+    /// a last filter alone), mixed weightings and designs in one group (Wf with Wk, the
+    /// three-section Wd), fed in uneven blocks: every output and every final state equals
+    /// its filter run alone, bit for bit.
     #[test]
     fn lanes_equal_one_filter_at_a_time() {
-        let n = 5000;
-        for channels in 1..=6 {
+        let n = 8000;
+        for channels in 1..=13 {
             let designs: Vec<WeightingFilter> = (0..channels)
                 .map(|k| {
-                    let (w, d) = match k {
+                    let (w, d) = match k % 7 {
                         1 => (Weighting::Wf, Design::Matched),
                         3 => (Weighting::Wd, Design::Matched),
                         5 => (Weighting::Wk, Design::Bilinear),
+                        6 => (Weighting::Wf, Design::Bilinear),
                         _ => (Weighting::Wk, Design::Matched),
                     };
                     WeightingFilter::with_design(w, 1000.0, d).unwrap()
@@ -212,7 +263,7 @@ mod tests {
             let mut together = designs.clone();
             let mut got: Vec<Vec<f64>> = vec![Vec::new(); channels];
             let mut at = 0;
-            for block in [1, 999, 7, 2500, 1493] {
+            for block in [1, 999, 7, 4500, 2493] {
                 let x: Vec<&[f64]> = inputs.iter().map(|x| &x[at..at + block]).collect();
                 let mut out = vec![Vec::new(); channels];
                 let mut fs: Vec<&mut WeightingFilter> = together.iter_mut().collect();
@@ -235,31 +286,48 @@ mod tests {
         }
     }
 
+    /// Each width's vector builds (AVX2; AVX-512 for eight lanes, where the processor has
+    /// them) equal the portable loop bit for bit.
     #[test]
-    fn the_portable_lanes_equal_the_vector_build() {
+    fn the_portable_lanes_equal_the_vector_builds() {
         let filters: Vec<WeightingFilter> = [Weighting::Wk, Weighting::Wf, Weighting::Wd]
             .into_iter()
+            .cycle()
+            .take(WIDE_LANES)
             .map(|w| WeightingFilter::new(w, 1000.0).unwrap())
             .collect();
         let x = signal(3000, 2.0);
-        let run = |avx: bool| {
-            let mut fs = filters.clone();
+        fn run<const W: usize>(fs: &[WeightingFilter], x: &[f64], vector: bool) -> Vec<u64>
+        where
+            Group<W>: Stepped<W>,
+        {
+            let mut fs = fs[..W].to_vec();
             let refs: Vec<&mut WeightingFilter> = fs.iter_mut().collect();
-            let mut g = Group::of(&refs);
-            let mut xs: Vec<[f64; LANES]> = x.iter().map(|&v| [v, -v, 0.5 * v, 2.0]).collect();
-            if avx {
-                step_lanes(&mut g, &mut xs);
+            let mut g = Group::<W>::of(&refs);
+            let mut xs: Vec<[f64; W]> = x
+                .iter()
+                .map(|&v| std::array::from_fn(|l| v * (l as f64 - 1.5)))
+                .collect();
+            if vector {
+                g.step(&mut xs);
             } else {
-                step_lanes_portable(&mut g, &mut xs);
+                step_portable(&mut g, &mut xs);
             }
-            xs
-        };
-        let (a, b) = (run(true), run(false));
-        assert!(
-            a.iter()
+            let state = g.s1.iter().chain(&g.s2).flatten().copied();
+            xs.iter()
                 .flatten()
-                .zip(b.iter().flatten())
-                .all(|(p, q)| p.to_bits() == q.to_bits())
+                .copied()
+                .chain(state)
+                .map(f64::to_bits)
+                .collect()
+        }
+        assert_eq!(
+            run::<LANES>(&filters, &x, true),
+            run::<LANES>(&filters, &x, false)
+        );
+        assert_eq!(
+            run::<WIDE_LANES>(&filters, &x, true),
+            run::<WIDE_LANES>(&filters, &x, false)
         );
     }
 }
