@@ -194,6 +194,20 @@ pub fn inspect(path: &Path, opts: &InspectOptions) -> Result<Inspection, IngestE
             columns,
         )
     } else {
+        let road = crate::reader::road_columns(path);
+        if !road.is_empty() {
+            return Err(IngestError::Logger {
+                path: path.into(),
+                row: None,
+                line: None,
+                column: None,
+                message: format!(
+                    "a road profile ({}), not an accelerometer record: `wheelvib simulate` \
+                     reads it as it is; `inspect` reads accelerometer records",
+                    road.join(", ")
+                ),
+            });
+        }
         if is_parquet(path) {
             return Err(IngestError::Logger {
                 path: path.into(),
@@ -841,6 +855,25 @@ pub fn refuse_overwrite(path: &Path) -> Result<(), IngestError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A road profile (CSV or Parquet) is named as one, with the command that reads it,
+    /// instead of failing on a guessed map (a CSV's `speed_m_s` taken for a GPS speed).
+    #[test]
+    fn a_road_profile_is_named_as_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let csv = dir.path().join("road.csv");
+        std::fs::write(&csv, "t_s,road_m,speed_m_s\n0,0,1\n0.001,0.001,1\n").unwrap();
+        let pq = dir.path().join("road.parquet");
+        let (t, y, v) = ([0.0, 0.001], [0.0, 0.001], [1.0, 1.0]);
+        crate::write_columns(&pq, &[("t_s", &t), ("front_m", &y), ("rear_m", &v)]).unwrap();
+        for (path, cols) in [(&csv, "road_m"), (&pq, "front_m, rear_m")] {
+            let e = inspect(path, &InspectOptions::default())
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&format!("a road profile ({cols})")), "{e}");
+            assert!(e.contains("wheelvib simulate"), "{e}");
+        }
+    }
 
     #[test]
     fn utc_formats() {

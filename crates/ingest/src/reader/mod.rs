@@ -280,6 +280,24 @@ pub fn detect(path: &Path) -> Result<RecordingKind, IngestError> {
     })
 }
 
+/// The road columns (`front_m`, `rear_m`, `road_m`) of a recording whose header passes
+/// [`detect`]'s checks; empty for any other file (a logger's own layout, an unreadable
+/// file: the caller's own reading reports those).
+pub(crate) fn road_columns(path: &Path) -> Vec<String> {
+    let Ok(source) = Source::open(path) else {
+        return Vec::new();
+    };
+    if check_header(path, source.header()).is_err() {
+        return Vec::new();
+    }
+    source
+        .header()
+        .iter()
+        .filter(|h| ROAD_COLUMNS[..3].contains(&h.as_str()))
+        .cloned()
+        .collect()
+}
+
 /// [`detect`], for a file read through a recording map (`None`: [`detect`]): a mapped file
 /// is an acceleration recording whose columns are the map's canonical channels. Checks the
 /// map against the file's header (every column it names must be there).
