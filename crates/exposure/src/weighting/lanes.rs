@@ -101,9 +101,7 @@ fn run_group<const W: usize>(
     filters: &mut [&mut WeightingFilter],
     inputs: &[&[f64]],
     outputs: &mut [Vec<f64>],
-) where
-    Group<W>: Stepped<W>,
-{
+) {
     let n = inputs[0].len();
     let mut g = Group::<W>::of(filters);
     for out in outputs.iter_mut() {
@@ -120,7 +118,7 @@ fn run_group<const W: usize>(
                 v[l] = xi;
             }
         }
-        g.step(stage);
+        step_lanes(&mut g, stage);
         for (l, out) in outputs.iter_mut().enumerate() {
             out.extend(stage.iter().map(|v| v[l]));
         }
@@ -134,49 +132,30 @@ fn run_group<const W: usize>(
     }
 }
 
-/// A group stepped over its samples in place with the widest vectors the processor has
-/// (the operations per lane are the same on every build).
-trait Stepped<const W: usize> {
-    fn step(&mut self, xs: &mut [[f64; W]]);
-}
-
-impl Stepped<LANES> for Group<LANES> {
-    fn step(&mut self, xs: &mut [[f64; LANES]]) {
-        #[cfg(target_arch = "x86_64")]
+/// Steps the group over `xs` in place with the widest vectors the processor has: AVX-512
+/// for a wide group where the processor has it, else AVX2, else the portable loop (the
+/// operations per lane are the same on every build).
+fn step_lanes<const W: usize>(g: &mut Group<W>, xs: &mut [[f64; W]]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if W > LANES && std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has AVX-512F, the only feature `step_avx512` enables.
+            #[allow(unsafe_code)]
+            unsafe {
+                step_avx512(g, xs)
+            };
+            return;
+        }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor has AVX2, the only feature `step_avx2` enables.
             #[allow(unsafe_code)]
             unsafe {
-                step_avx2(self, xs)
+                step_avx2(g, xs)
             };
             return;
         }
-        step_portable(self, xs);
     }
-}
-
-impl Stepped<WIDE_LANES> for Group<WIDE_LANES> {
-    fn step(&mut self, xs: &mut [[f64; WIDE_LANES]]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor has AVX-512F, the only feature `step_avx512` enables.
-            #[allow(unsafe_code)]
-            unsafe {
-                step_avx512(self, xs)
-            };
-            return;
-        }
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above, for AVX2.
-            #[allow(unsafe_code)]
-            unsafe {
-                step_avx2(self, xs)
-            };
-            return;
-        }
-        step_portable(self, xs);
-    }
+    step_portable(g, xs);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -297,10 +276,7 @@ mod tests {
             .map(|w| WeightingFilter::new(w, 1000.0).unwrap())
             .collect();
         let x = signal(3000, 2.0);
-        fn run<const W: usize>(fs: &[WeightingFilter], x: &[f64], vector: bool) -> Vec<u64>
-        where
-            Group<W>: Stepped<W>,
-        {
+        fn run<const W: usize>(fs: &[WeightingFilter], x: &[f64], vector: bool) -> Vec<u64> {
             let mut fs = fs[..W].to_vec();
             let refs: Vec<&mut WeightingFilter> = fs.iter_mut().collect();
             let mut g = Group::<W>::of(&refs);
@@ -309,7 +285,7 @@ mod tests {
                 .map(|&v| std::array::from_fn(|l| v * (l as f64 - 1.5)))
                 .collect();
             if vector {
-                g.step(&mut xs);
+                step_lanes(&mut g, &mut xs);
             } else {
                 step_portable(&mut g, &mut xs);
             }
