@@ -51,6 +51,7 @@ use crate::units::units_json;
 use crate::{Sink, SinkError, SinkReport, StreamInfo};
 
 mod closer;
+mod pages;
 mod select;
 mod status;
 mod table;

@@ -12,12 +12,13 @@ use polars_arrow::array::{Array, BooleanArray, PrimitiveArray, Utf8Array};
 use polars_arrow::datatypes::{ArrowDataType, ArrowSchema, Field};
 use polars_parquet::parquet::error::ParquetError;
 use polars_parquet::write::{
-    Compressor, DynIter, DynStreamingIterator, Encoding, FallibleStreamingIterator, FileWriter,
-    KeyValue, ParquetType, StatisticsOptions, Version, WriteOptions, array_to_columns,
+    DynIter, DynStreamingIterator, Encoding, FallibleStreamingIterator, FileWriter, KeyValue,
+    ParquetType, StatisticsOptions, Version, WriteOptions, array_to_columns,
     schema_to_metadata_key, to_parquet_schema,
 };
 
 use super::closer::{CloseJob, Closer, wait_until_closed};
+use super::pages::PageCompressor;
 use super::writeback::WritebackFile;
 use super::{ParquetCompression, ParquetOptions, SINK, codec, units_json};
 use crate::{SinkError, StreamInfo};
@@ -427,7 +428,7 @@ impl Table {
                 let pages = DynIter::new(
                     pages.map(|p| p.map_err(|e| ParquetError::OutOfSpec(e.to_string()))),
                 );
-                let compressed = Compressor::new(pages, compression, Vec::new())
+                let compressed = PageCompressor::new(pages, compression)
                     .map_err(|e| PolarsError::ComputeError(e.to_string().into()));
                 Ok(DynStreamingIterator::new(compressed))
             }));
