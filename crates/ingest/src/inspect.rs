@@ -180,8 +180,14 @@ impl From<&Finding> for FindingReport {
 /// Reads `path` without solving it (see the module docs).
 pub fn inspect(path: &Path, opts: &InspectOptions) -> Result<Inspection, IngestError> {
     let mut notes = Vec::new();
-    let canonical =
-        opts.map.is_none() && matches!(crate::detect(path), Ok(RecordingKind::Acceleration { .. }));
+    // The header read once: whether it is the canonical acceleration layout, and its road
+    // columns (a road profile is not inspect's to read).
+    let detected = opts
+        .map
+        .is_none()
+        .then(|| crate::reader::detect_with_road(path).ok())
+        .flatten();
+    let canonical = matches!(detected, Some((RecordingKind::Acceleration { .. }, _)));
     let (map, map_given, dialect, columns) = if canonical {
         (None, false, None, Vec::new())
     } else if let Some(map) = &opts.map {
@@ -194,8 +200,9 @@ pub fn inspect(path: &Path, opts: &InspectOptions) -> Result<Inspection, IngestE
             columns,
         )
     } else {
-        let road = crate::reader::road_columns(path);
-        if !road.is_empty() {
+        if let Some((_, road)) = &detected
+            && !road.is_empty()
+        {
             return Err(IngestError::Logger {
                 path: path.into(),
                 row: None,

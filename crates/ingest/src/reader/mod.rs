@@ -265,37 +265,34 @@ pub enum RecordingKind {
 /// `t_s`, with a column twice, or with both road and acceleration columns; a header with
 /// neither is [`RecordingKind::Road`] (whose reader then names the missing columns).
 pub fn detect(path: &Path) -> Result<RecordingKind, IngestError> {
+    detect_with_road(path).map(|(kind, _)| kind)
+}
+
+/// [`detect`], with the header's road columns (`front_m`, `rear_m`, `road_m`, in file
+/// order; empty for an acceleration recording or a header with neither).
+pub(crate) fn detect_with_road(path: &Path) -> Result<(RecordingKind, Vec<String>), IngestError> {
     let source = Source::open(path)?;
     check_header(path, source.header())?;
-    let columns: Vec<String> = source
-        .header()
-        .iter()
-        .filter(|h| parse_acc_column(h).is_some())
-        .cloned()
-        .collect();
+    let pick = |keep: fn(&str) -> bool| -> Vec<String> {
+        source
+            .header()
+            .iter()
+            .filter(|h| keep(h))
+            .cloned()
+            .collect()
+    };
+    let columns = pick(|h| parse_acc_column(h).is_some());
+    let road = pick(is_road_column);
     Ok(if columns.is_empty() {
-        RecordingKind::Road
+        (RecordingKind::Road, road)
     } else {
-        RecordingKind::Acceleration { columns }
+        (RecordingKind::Acceleration { columns }, road)
     })
 }
 
-/// The road columns (`front_m`, `rear_m`, `road_m`) of a recording whose header passes
-/// [`detect`]'s checks; empty for any other file (a logger's own layout, an unreadable
-/// file: the caller's own reading reports those).
-pub(crate) fn road_columns(path: &Path) -> Vec<String> {
-    let Ok(source) = Source::open(path) else {
-        return Vec::new();
-    };
-    if check_header(path, source.header()).is_err() {
-        return Vec::new();
-    }
-    source
-        .header()
-        .iter()
-        .filter(|h| ROAD_COLUMNS[..3].contains(&h.as_str()))
-        .cloned()
-        .collect()
+/// A road height column: `front_m`, `rear_m` or `road_m`.
+fn is_road_column(h: &str) -> bool {
+    ROAD_COLUMNS[..3].contains(&h)
 }
 
 /// [`detect`], for a file read through a recording map (`None`: [`detect`]): a mapped file
@@ -333,9 +330,7 @@ pub(crate) fn check_header(path: &Path, header: &[String]) -> Result<(), IngestE
         });
     }
     let acc = header.iter().find(|h| parse_acc_column(h).is_some());
-    let road = header
-        .iter()
-        .find(|h| ROAD_COLUMNS[..3].contains(&h.as_str()));
+    let road = header.iter().find(|h| is_road_column(h));
     if let (Some(acc), Some(road)) = (acc, road) {
         return Err(IngestError::MixedColumns {
             path: path.into(),
