@@ -84,6 +84,9 @@ def main() -> int:
 
         tables: dict = {}
         ended: set = set()
+        # Each written stream's confirmation to the solver node, which keeps the stream's
+        # caches until it sees one (docs/wire-format.md, "Results end confirmation").
+        confirmations = []
         lost: dict = {}
         streams_of: dict = {}
         while True:
@@ -113,10 +116,15 @@ def main() -> int:
                 pq.write_table(whole, tmp)
                 os.replace(tmp, path)
                 print(f"stream {stream[0]}/{stream[1]}: {whole.num_rows} rows in {path}", file=sys.stderr)
+                confirmations.append(
+                    session.liveliness().declare_token(f"wheelvib/{stream[0]}/{stream[1]}/recorded")
+                )
                 continue
             tables.setdefault(stream, []).append(table)
         misses.undeclare()
         sub.undeclare()
+        for token in confirmations:
+            token.undeclare()
     for name, n in lost.items():
         print(f"incomplete: {name} lost {n} result chunk(s)", file=sys.stderr)
     return 1 if lost else 0

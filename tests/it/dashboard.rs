@@ -195,7 +195,10 @@ fn two_runs_into_one_viewer_each_activate_their_own_layout() {
         .arg(&saved)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
-        .env("RERUN_TELEMETRY_ENABLED", "false");
+        .env("RERUN_TELEMETRY_ENABLED", "false")
+        // Its "Listening" line, awaited below, is an info log: a RUST_LOG set for wheelvib's
+        // own debugging (docs: WHEELVIB_TEST_LOGS) would filter it out.
+        .env_remove("RUST_LOG");
     // The viewer is stopped with SIGINT below. A test started from a background shell (or
     // under `nohup`, or by a CI runner that does so) inherits SIGINT as ignored, and so would
     // the viewer: give it the default disposition whatever this process has.

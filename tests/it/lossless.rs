@@ -571,7 +571,7 @@ fn memory_stays_bounded_with_64_chairs_through_a_restarted_router() {
                     .unwrap();
                 c.insert_json5(
                     "transport/link/tx/queue/congestion_control/block/wait_before_close",
-                    &wheelvib_net::CACHED_BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+                    &wheelvib_net::BOUNDED_BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
                 )
                 .unwrap();
                 c
@@ -1372,9 +1372,38 @@ impl Deployment {
 
     /// Waits for every process to end; returns the recorder's exit status and stderr and
     /// the solver node's stderr.
-    fn finish(self) -> (Option<std::process::ExitStatus>, String, String) {
-        for (i, (child, err)) in self.replays.into_iter().enumerate() {
-            wait_ok(child, &format!("replay c{i}"), err);
+    ///
+    /// A replay that fails (no confirmation of its end, say) fails the test once every
+    /// replay has ended, with the stderr of each failed one and of the solver node and the
+    /// recorder (stopped with SIGTERM, so that they print what they hold).
+    fn finish(mut self) -> (Option<std::process::ExitStatus>, String, String) {
+        let mut failed = Vec::new();
+        for (i, (mut child, err)) in std::mem::take(&mut self.replays).into_iter().enumerate() {
+            let status = wait_bounded(&mut child, PROCESS_LIMIT);
+            if !status.is_some_and(|s| s.success()) {
+                failed.push(format!(
+                    "replay c{i} ended with {status:?}; its stderr:\n{}",
+                    rest(err)
+                ));
+            }
+        }
+        if !failed.is_empty() {
+            let mut report = failed.join("\n");
+            for (what, mut child, err) in [
+                ("solver node", self.solver, self.solver_err),
+                ("recorder", self.recorder, self.recorder_err),
+            ] {
+                let _ = std::process::Command::new("kill")
+                    .args(["-TERM", &child.id().to_string()])
+                    .status();
+                let status = wait_bounded(&mut child, PROCESS_LIMIT);
+                report.push_str(&format!(
+                    "\n{what} (sent SIGTERM) ended with {status:?}; its stderr:\n{}",
+                    rest(err)
+                ));
+            }
+            let _ = self.router.kill();
+            panic!("{report}");
         }
         let solver_log = wait_ok(self.solver, "solver node", self.solver_err);
         let (status, log) = recorder_result(self.recorder, self.recorder_err, self.router);
@@ -1549,4 +1578,240 @@ fn chaos_one_drop_beyond_the_results_cache_is_one_gap_per_stream() {
             "{chair}: gap of {span_s} s for {missing} missing rows\n{context}"
         );
     }
+}
+
+/// A subscriber that stops reading (a hung process, a laptop asleep: its link stays open)
+/// must not stall the router for anyone else. A publisher pushes 64 KiB samples with
+/// blocking congestion control to a recorder, which is then frozen (SIGSTOP): the router's
+/// queue to it fills and the router's receive thread for the publisher waits for room. The
+/// router must drop the frozen recorder once its lease runs out, and go on forwarding: a
+/// probe between two other sessions gets through, and the publisher's samples flow again.
+/// zenoh-transport 1.10.2 deadlocked here for the blocked push's whole `wait_before_close`
+/// (24 h on the router then): closing the link drained its queue under the locks that push
+/// held (vendor/README.md).
+#[test]
+fn a_frozen_subscriber_does_not_stall_the_router() {
+    let _serial = one_at_a_time();
+    let dir = tmp();
+    let router_ep = endpoint(free_port());
+    let (mut router, _router_err) = start_router(dir.path(), &router_ep);
+    let (mut recorder, recorder_err) = spawn(
+        &[
+            "record",
+            "--connect",
+            &router_ep,
+            "--mode",
+            "client",
+            "--prefix",
+            "wheelvib/stall/*",
+            "--out",
+            "recorded",
+        ],
+        dir.path(),
+    );
+    wait_line(&recorder_err, "ready");
+    // The publisher: its own puts may wait as long as they need (as wheelvib's sessions).
+    let publisher_session = {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("mode", "\"client\"").unwrap();
+        c.insert_json5("listen/endpoints", "[]").unwrap();
+        c.insert_json5("connect/endpoints", &format!("[\"{router_ep}\"]"))
+            .unwrap();
+        c.insert_json5("scouting/multicast/enabled", "false")
+            .unwrap();
+        c.insert_json5(
+            "transport/link/tx/queue/congestion_control/block/wait_before_close",
+            &wheelvib_net::BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+        )
+        .unwrap();
+        zenoh::open(c).wait().unwrap()
+    };
+    let key = "wheelvib/stall/c1/response";
+    let publisher = publisher_session
+        .declare_publisher(key)
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .unwrap();
+    wait_matching(&publisher, Some(Duration::from_secs(60)));
+    // Another session's view of the recorder: matched until the router drops it.
+    let (probe_tx, probe_rx) = (client(&router_ep), client(&router_ep));
+    let watch = probe_tx.declare_publisher(key).wait().unwrap();
+    wait_matching(&watch, Some(Duration::from_secs(60)));
+    let dropped = watch.matching_listener().wait().unwrap();
+    let pid = recorder.id().to_string();
+    let signal = move |sig: &str| {
+        let _ = std::process::Command::new("kill")
+            .args([sig, &pid])
+            .status();
+    };
+    signal("-STOP");
+    // Whatever happens below, the recorder does not outlive the test stopped.
+    struct Resume<F: Fn(&str)>(F);
+    impl<F: Fn(&str)> Drop for Resume<F> {
+        fn drop(&mut self) {
+            (self.0)("-CONT");
+            (self.0)("-KILL");
+        }
+    }
+    let resume = Resume(signal);
+    let puts = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let pump = {
+        let (puts, stop) = (puts.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let payload = vec![0x5au8; 64 << 10];
+            while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+                if publisher.put(payload.clone()).wait().is_err() {
+                    break;
+                }
+                puts.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            }
+        })
+    };
+    // The router drops the frozen recorder (its lease runs out).
+    loop {
+        let status = dropped
+            .recv_timeout(Duration::from_secs(120))
+            .unwrap()
+            .unwrap_or_else(|| {
+                panic!(
+                    "the router still had the frozen recorder after 120 s ({} puts)",
+                    puts.load(std::sync::atomic::Ordering::SeqCst)
+                )
+            });
+        if !status.matching() {
+            break;
+        }
+    }
+    // And forwards: a probe between two other sessions gets through...
+    let probes = probe_rx
+        .declare_subscriber("wheelvib/stall/probe")
+        .wait()
+        .unwrap();
+    let probe_pub = probe_tx
+        .declare_publisher("wheelvib/stall/probe")
+        .wait()
+        .unwrap();
+    wait_matching(&probe_pub, Some(Duration::from_secs(60)));
+    probe_pub.put(vec![1u8]).wait().unwrap();
+    let got = probes
+        .recv_timeout(Duration::from_secs(60))
+        .unwrap()
+        .expect("a probe through the router within 60 s");
+    assert_eq!(got.payload().to_bytes().first(), Some(&1));
+    // ... and the publisher's samples flow again (nobody subscribes any more).
+    let count = || puts.load(std::sync::atomic::Ordering::SeqCst);
+    let before = count();
+    let until = std::time::Instant::now() + Duration::from_secs(60);
+    while count() == before {
+        assert!(
+            std::time::Instant::now() < until,
+            "the publisher stayed blocked after the router dropped the recorder"
+        );
+        std::thread::yield_now();
+    }
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    pump.join().unwrap();
+    drop(resume);
+    let _ = recorder.wait();
+    router.kill().unwrap();
+    router.wait().unwrap();
+}
+
+/// The recorder's link drops before the stream ends and comes back only after the solver
+/// node has finished it: the node (exiting at the end of its streams) keeps the stream's
+/// results cache until the recorder confirms their end, so the recorder still recovers the
+/// tail and the end-of-stream batch. Its table equals the node's bit for bit, no gap, both
+/// exit 0, and the node notes nothing unconfirmed.
+#[test]
+fn a_recorder_cut_off_at_the_end_still_gets_the_tail() {
+    let _serial = one_at_a_time();
+    let dir = tmp();
+    let input = synth(dir.path());
+    let router_port = free_port();
+    let router_ep = endpoint(router_port);
+    let (router, _router_err) = start_router(dir.path(), &router_ep);
+    let link = Link::to(router_port);
+    let (recorder, recorder_err) = spawn(
+        &[
+            "record",
+            "--connect",
+            &link.endpoint(),
+            "--mode",
+            "client",
+            "--out",
+            "recorded",
+            "--exit-on-eos",
+            "--eos-timeout-s",
+            "30",
+        ],
+        dir.path(),
+    );
+    wait_line(&recorder_err, "ready");
+    let (solver, solver_err) = start_solver(
+        dir.path(),
+        &router_ep,
+        "zenoh_results = true\nzenoh_results_linger_s = 600",
+    );
+    let watch = client(&router_ep);
+    let responses = watch
+        .declare_subscriber("wheelvib/field/c1/response")
+        .wait()
+        .unwrap();
+    let (replay, replay_err) = spawn(
+        &[
+            "replay",
+            input.to_str().unwrap(),
+            "--trial",
+            "field",
+            "--chair",
+            "c1",
+            "--connect",
+            &router_ep,
+            "--speed",
+            "1",
+        ],
+        dir.path(),
+    );
+    // The stream is under way at the recorder too: cut its link.
+    responses
+        .recv_timeout(Duration::from_secs(120))
+        .unwrap()
+        .expect("the first results within 120 s");
+    link.cut();
+    // The stream ends (the node confirmed the chair's end), and its last results go out
+    // while the recorder cannot hear them.
+    wait_ok(replay, "replay", replay_err);
+    loop {
+        let s = responses
+            .recv_timeout(Duration::from_secs(120))
+            .unwrap()
+            .expect("the end-of-stream batch within 120 s");
+        if wheelvib_wire::decode_response(&s.payload().to_bytes()).is_ok_and(|c| c.is_empty()) {
+            break;
+        }
+    }
+    link.restore();
+    let solver_log = wait_ok(solver, "solver node", solver_err);
+    let (status, recorder_log) = recorder_result(recorder, recorder_err, router);
+    let context = format!("recorder:\n{recorder_log}\nsolver node:\n{solver_log}");
+    assert!(status.is_some_and(|s| s.success()), "{status:?}\n{context}");
+    let solved = read_table(&dir.path().join("solved"), "response", "field", "c1", None);
+    let recorded = read_table(
+        &dir.path().join("recorded"),
+        "response",
+        "field",
+        "c1",
+        None,
+    );
+    assert_eq!(solved.height(), 20_001);
+    assert_bit_identical(&solved, &recorded, "recorder cut off at the end");
+    let alarms = alarm_kinds(&dir.path().join("recorded"), "field", "c1");
+    assert!(
+        !alarms
+            .iter()
+            .any(|a| a.0 == "results_gap" || a.0 == "stream_incomplete"),
+        "{alarms:#?}\n{context}"
+    );
+    assert!(!solver_log.contains("no recorder confirmed"), "{context}");
 }

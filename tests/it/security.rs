@@ -150,7 +150,7 @@ permission = "allow"
 
 [[zenoh.access_control.rules]]
 id = "solver-trial"
-messages = ["put", "declare_subscriber", "liveliness_token", "reply"]
+messages = ["put", "declare_subscriber", "declare_liveliness_subscriber", "liveliness_token", "reply"]
 key_exprs = ["wheelvib/field/**"]
 permission = "allow"
 
@@ -176,6 +176,12 @@ permission = "allow"
 id = "recorder-recovery"
 messages = ["put", "declare_subscriber", "query"]
 key_exprs = ["wheelvib/*/*/response/@adv/pub/**", "wheelvib/*/*/alarm/@adv/pub/**"]
+permission = "allow"
+
+[[zenoh.access_control.rules]]
+id = "recorder-confirms"
+messages = ["liveliness_token"]
+key_exprs = ["wheelvib/*/*/recorded"]
 permission = "allow"
 
 [[zenoh.access_control.subjects]]
@@ -207,7 +213,7 @@ rules = ["solver-trial", "solver-recovery", "solver-results-cache"]
 subjects = ["solver"]
 
 [[zenoh.access_control.policies]]
-rules = ["recorder-results", "recorder-recovery"]
+rules = ["recorder-results", "recorder-recovery", "recorder-confirms"]
 subjects = ["recorder"]
 "#;
 

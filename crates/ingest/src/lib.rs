@@ -46,8 +46,8 @@ pub use error::IngestError;
 pub use events::{EventClock, EventsFile, RecordSpan, ResolvedEvents, read_events};
 #[cfg(feature = "live")]
 pub use live::{
-    IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle, replay,
-    replay_chunks, replay_prepared, replay_spool, subscribe_excitation,
+    Confirmations, IngestEvent, IngestStats, ReplayOptions, ReplayStats, Speed, SubscriptionHandle,
+    replay, replay_chunks, replay_prepared, replay_spool, subscribe_excitation,
 };
 pub use map::{MapSensor, MapTime, MapUnit, Orientation, RecordingMap};
 pub use offset::{MeanAccumulator, record_mean};

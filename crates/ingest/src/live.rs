@@ -28,7 +28,7 @@ use wheelvib_net::publisher::Publisher;
 mod subscribe;
 
 pub use subscribe::{
-    IngestEvent, IngestStats, STOP_POLL, SubscriptionHandle, subscribe_excitation,
+    Confirmations, IngestEvent, IngestStats, STOP_POLL, SubscriptionHandle, subscribe_excitation,
 };
 
 /// Replay pace: `max` or `0` ([`Speed::Max`]), or a positive factor of real time. The one

@@ -116,6 +116,15 @@ impl Publisher {
         }
     }
 
+    /// Whether a subscriber matches now (false if Zenoh cannot tell).
+    pub fn matching_now(&self) -> bool {
+        match self {
+            Publisher::Plain(p) => p.matching_status().wait(),
+            Publisher::Cached(p, _) => p.matching_status().wait(),
+        }
+        .is_ok_and(|s| s.matching())
+    }
+
     /// Waits until a subscriber matches, or `timeout` passes (false then).
     pub async fn wait_for_match(&self, timeout: Duration) -> Result<bool, NetError> {
         let (listener, status) = match self {

@@ -2,7 +2,7 @@
 
 use std::future::Future;
 
-use crate::{NetError, ZenohMode, ZenohSettings, open_session};
+use crate::{NetError, ZenohMode, ZenohSettings, open_bounded_session};
 
 /// A Zenoh router listening on `listen` (plain settings otherwise), until `shutdown`.
 pub async fn router(
@@ -31,7 +31,8 @@ pub async fn router_with(
         mode: ZenohMode::Router,
         ..settings.clone()
     };
-    let session = open_session(&cfg).await?;
+    // A router forwards on its receive threads: their blocked pushes must give up.
+    let session = open_bounded_session(&cfg).await?;
     on_ready();
     shutdown.await;
     let _ = session.close().await;

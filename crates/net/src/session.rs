@@ -1,7 +1,7 @@
 //! Zenoh settings and sessions: the `[zenoh]` table ([`ZenohSettings`]), the configuration
 //! built from it ([`zenoh_config`]: endpoints, scouting, the congestion wait, TLS and access
 //! control after [`crate::security::check`]) and the sessions every Zenoh user of wheelvib
-//! opens ([`open_session`], [`open_cached_publisher_session`]).
+//! opens ([`open_session`], [`open_bounded_session`]).
 
 use crate::NetError;
 
@@ -64,25 +64,31 @@ mod erased {
 /// How long a blocked put may wait for the subscriber before Zenoh closes the session (µs).
 pub const BLOCK_WAIT_BEFORE_CLOSE_US: u64 = 86_400_000_000;
 
-/// The same for a session that publishes with a recovery cache (µs): 30 s.
+/// The same for a session whose receive threads themselves push blocking messages (µs):
+/// 30 s. Such sessions are
+/// - publishers with a recovery cache, which answer recovery queries on Zenoh's receive
+///   thread: if the link dies while a reply waits for room in its queue, that thread is
+///   stuck in the reply and never sees the link close, so the session neither fails nor
+///   reconnects until the wait ends (found with 64 chairs through a killed router: 24 h);
+/// - routers (`wheelvib router`), which forward every sample on their two receive threads:
+///   when both wait on the full queue of a subscriber that stopped reading (a frozen
+///   process, a laptop asleep), nothing else gets through the router, and not even that
+///   subscriber's link can be closed, until the wait ends (found in the chaos test: a
+///   router that stopped forwarding for good).
 ///
-/// Such a publisher answers recovery queries on Zenoh's receive thread. If its link dies
-/// while a reply waits for room in the link's queue, that thread is stuck in the reply and
-/// never sees the link close, so the session neither fails nor reconnects until the wait
-/// ends (found with 64 chairs through a killed router: 24 h). After 30 s the link is closed
-/// and re-opened instead; what was queued on it is recovered from the cache.
-pub const CACHED_BLOCK_WAIT_BEFORE_CLOSE_US: u64 = 30_000_000;
+/// After 30 s the message is dropped and that link is closed and re-opened instead; what
+/// was queued on it is recovered from the publishers' caches.
+pub const BOUNDED_BLOCK_WAIT_BEFORE_CLOSE_US: u64 = 30_000_000;
 
-/// Opens a Zenoh session for a publisher with a recovery cache: [`open_session`] with
-/// [`CACHED_BLOCK_WAIT_BEFORE_CLOSE_US`].
-pub async fn open_cached_publisher_session(
-    settings: &ZenohSettings,
-) -> Result<zenoh::Session, NetError> {
+/// Opens a Zenoh session whose blocked pushes give up after
+/// [`BOUNDED_BLOCK_WAIT_BEFORE_CLOSE_US`] (see there which sessions need it):
+/// [`open_session`] otherwise.
+pub async fn open_bounded_session(settings: &ZenohSettings) -> Result<zenoh::Session, NetError> {
     let mut config = zenoh_config(settings)?;
     config
         .insert_json5(
             "transport/link/tx/queue/congestion_control/block/wait_before_close",
-            &CACHED_BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+            &BOUNDED_BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
         )
         .map_err(|source| NetError::Config {
             key: "transport/link/tx/queue/congestion_control/block/wait_before_close".into(),

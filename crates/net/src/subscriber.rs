@@ -380,6 +380,7 @@ impl<R: Receiver> State<R> {
     fn finished_queries(&mut self, now: Instant) -> Vec<RecoveryStep> {
         let mut out = Vec::new();
         for (attempt, end) in self.queries.finished() {
+            tracing::debug!(target: "wheelvib_net::recovery", "query {attempt} done: {end:?}");
             if let Some(r) = self.recovery.as_mut() {
                 out.extend(r.query_done(attempt, end, now));
             }
@@ -397,6 +398,11 @@ impl<R: Receiver> State<R> {
             } => match self.receiver.release(&sample, arrival) {
                 Flow::Continue => true,
                 Flow::Ended => {
+                    tracing::debug!(
+                        target: "wheelvib_net::recovery",
+                        "{}: end of stream released ({arrival:?})",
+                        sample.key_expr()
+                    );
                     if sample.source_info().is_some() {
                         self.keys.remove(&src);
                         if let Some(r) = self.recovery.as_mut() {
@@ -408,6 +414,11 @@ impl<R: Receiver> State<R> {
                 Flow::Stop => false,
             },
             Step::Lost { src, chunks } => {
+                tracing::debug!(
+                    target: "wheelvib_net::recovery",
+                    "{src:?}: {chunks} chunks lost ({:?})",
+                    self.keys.get(&src)
+                );
                 if let Some(key) = self.keys.get(&src) {
                     self.receiver.lost(key, chunks);
                 }
@@ -430,6 +441,12 @@ impl<R: Receiver> State<R> {
                     ),
                     None => false,
                 };
+                tracing::debug!(
+                    target: "wheelvib_net::recovery",
+                    "{src:?}: query {attempt} for {from}..={to} ({:?}): {}",
+                    self.keys.get(&src),
+                    if sent { "sent" } else { "not sent" }
+                );
                 if !sent {
                     // A failed query: tried again later, and not an answer.
                     let _ = self.queries.done_tx.send((attempt, 0, QueryEnd::Failed));

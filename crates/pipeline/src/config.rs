@@ -659,6 +659,12 @@ pub struct SinksConfig {
     /// replay --cache-mib`).
     #[serde(default = "default_results_cache_mib")]
     pub zenoh_results_cache_mib: f64,
+    /// Zenoh results: after a stream's end, how long (s) its caches are kept for a
+    /// recorder that has not confirmed the end yet (`wheelvib/<trial>/<chair>/recorded`);
+    /// a node exiting at the end of its streams waits for those confirmations up to this
+    /// long. 0: let go at once.
+    #[serde(default = "default_results_linger_s")]
+    pub zenoh_results_linger_s: f64,
     /// Sink failure policy.
     #[serde(default)]
     pub on_error: OnErrorConfig,
@@ -755,6 +761,10 @@ fn default_results_cache_s() -> f64 {
     wheelvib_net::recovery::DEFAULT_CACHE_S
 }
 
+fn default_results_linger_s() -> f64 {
+    wheelvib_sink::zenoh_sink::DEFAULT_LINGER.as_secs_f64()
+}
+
 fn default_results_cache_mib() -> f64 {
     (wheelvib_net::recovery::DEFAULT_CACHE_BYTES >> 20) as f64
 }
@@ -769,6 +779,7 @@ impl Default for SinksConfig {
             zenoh_results: false,
             zenoh_results_cache_s: default_results_cache_s(),
             zenoh_results_cache_mib: default_results_cache_mib(),
+            zenoh_results_linger_s: default_results_linger_s(),
             on_error: OnErrorConfig::default(),
             parquet_tables: TableSet::all(),
             parquet_compression: None,
@@ -934,6 +945,12 @@ impl PipelineFile {
                     "sinks.{key} must be a number of at least 0 (0: only the last chunk is kept), got {v}"
                 )));
             }
+        }
+        let linger_s = self.sinks.zenoh_results_linger_s;
+        if !(linger_s.is_finite() && (0.0..=86_400.0).contains(&linger_s)) {
+            return Err(bad(format!(
+                "sinks.zenoh_results_linger_s must be a number of seconds from 0 to a day (0: let a stream's results go at its end), got {linger_s}"
+            )));
         }
         if !(self.sinks.rerun_hz.is_finite() && self.sinks.rerun_hz > 0.0) {
             return Err(bad(format!(
@@ -1134,6 +1151,23 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("recovery_query_timeout_s"), "{e}");
+        for bad in ["-1", "1e9", "nan"] {
+            let e = PipelineFile::from_toml_str(
+                &format!("[source]\nkind = \"live\"\n[sinks]\nzenoh_results_linger_s = {bad}\n"),
+                "x.toml",
+            )
+            .unwrap_err();
+            assert!(
+                e.to_string().contains("zenoh_results_linger_s"),
+                "{bad}: {e}"
+            );
+        }
+        let ok = PipelineFile::from_toml_str(
+            "[source]\nkind = \"live\"\n[sinks]\nzenoh_results_linger_s = 0\n",
+            "x.toml",
+        )
+        .unwrap();
+        assert_eq!(ok.sinks.zenoh_results_linger_s, 0.0);
     }
 
     #[test]

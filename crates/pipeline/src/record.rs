@@ -179,6 +179,9 @@ pub async fn record(
     drop(tx);
     on_ready();
     let worker_stats = stats.clone();
+    // Confirms each stream's end to the node that published it (which keeps its caches
+    // until then, `wheelvib/<trial>/<chair>/recorded`), for as long as the recorder runs.
+    let confirm = session.clone();
     let done = Arc::new(tokio::sync::Notify::new());
     let worker_done = done.clone();
     let worker = std::thread::Builder::new()
@@ -191,6 +194,7 @@ pub async fn record(
                     let mut last_heard: BTreeMap<StreamId, std::time::Instant> = BTreeMap::new();
                     let mut timed_out = std::collections::BTreeSet::new();
                     let mut warnings = Vec::new();
+                    let mut confirmations = Vec::new();
                     loop {
                         // Streams whose end-of-stream marker never came: closed as incomplete.
                         let now = std::time::Instant::now();
@@ -334,6 +338,18 @@ pub async fn record(
                                         if chunk.is_empty() {
                                             rep.complete = true;
                                             fan.end_stream(&id, true)?;
+                                            use zenoh::Wait;
+                                            match confirm
+                                                .liveliness()
+                                                .declare_token(id.recorded_key())
+                                                .wait()
+                                            {
+                                                Ok(token) => confirmations.push(token),
+                                                Err(e) => warnings.push(format!(
+                                                    "could not confirm the end of {id}'s results ({}): {e}",
+                                                    id.recorded_key()
+                                                )),
+                                            }
                                             worker_stats
                                                 .streams_ended
                                                 .fetch_add(1, Ordering::Relaxed);
@@ -387,6 +403,7 @@ pub async fn record(
                     }
                     let report = fan.finish()?;
                     warnings.extend(crate::runtime::sink_warnings(&report));
+                    drop(confirmations);
                     Ok((streams.into_values().collect(), warnings))
                 })();
                 worker_done.notify_one();

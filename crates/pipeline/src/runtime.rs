@@ -218,7 +218,12 @@ pub async fn run(
     // Probe the model and stage settings once, so a bad location fails before any I/O.
     StreamProcessor::new(model.clone(), stage.clone())?;
 
-    let session = wheelvib_net::open_session(&p.zenoh).await?;
+    // Cached results answer recovery queries on Zenoh's receive threads.
+    let session = if p.sinks.zenoh_results {
+        wheelvib_net::open_bounded_session(&p.zenoh).await?
+    } else {
+        wheelvib_net::open_session(&p.zenoh).await?
+    };
     let sinks = build_sink_list(&p.sinks, &p.alarms, Some(&session))?;
     let exit_on_eos = p.exit_on_eos || replay.is_some();
     let expect_streams = p.expect_streams;
@@ -329,6 +334,10 @@ pub async fn run(
     for s in &subs {
         ingest.extend(s.stats().per_stream());
     }
+    // The chairs' end-of-stream confirmations stay declared until the sinks are done (the
+    // Zenoh sink may wait for its recorders): a chair whose link was down at its end still
+    // gets its confirmation meanwhile.
+    let confirmations: Vec<_> = subs.iter().map(|s| s.confirmations()).collect();
     drop(subs);
     // Every stream ended: the in-process replay has sent its end marker and is only
     // returning; let it, rather than calling a complete replay cut short.
@@ -379,6 +388,7 @@ pub async fn run(
             }
         }
     };
+    drop(confirmations);
     let outputs = sink_outputs(&p.sinks);
     let mut left = Vec::new();
     if solver.is_none() {

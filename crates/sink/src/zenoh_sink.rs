@@ -9,12 +9,23 @@
 //! ones kept (the response cache sized from the first chunk, like the replay's), heartbeats,
 //! so that a subscriber that missed some (a recorder whose link dropped) recovers them in
 //! order (`wheelvib record`, or zenoh-ext's `AdvancedSubscriber`).
+//!
+//! **A stream's end is kept for those who missed it.** When a stream ends, its cached
+//! publishers stay declared (their caches answering) until a subscriber confirms it has the
+//! results up to their end (the liveliness token `wheelvib/<trial>/<chair>/recorded`, which
+//! `wheelvib record` declares), or [`ZenohOptions::linger`] has passed since the end. A
+//! stream nobody subscribed to is let go at once. [`Sink::finish`] waits for the streams
+//! still kept (at most `linger` after each end; at most [`crate::shutdown::SHUTDOWN_WAIT`]
+//! once shutdown was requested), so a node that exits at the end of its streams does not
+//! take the tail of their results with it while a recorder's link is down.
 
 use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
 
 use wheelvib_exposure::alarm::{Alarm, ExposureRow};
 use wheelvib_net::CacheOptions;
 use wheelvib_net::publisher::Publisher;
+use wheelvib_net::tokens::TokenWatch;
 use wheelvib_solver::response::{ResponseChunk, ResponseSchema, WindowSummary};
 use wheelvib_wire::stream::StreamId;
 use wheelvib_wire::{encode_alarm, encode_response, end_of_stream_response};
@@ -35,7 +46,13 @@ pub struct ZenohOptions {
     /// Keep the recent samples of each publisher for subscribers to recover (`None`: plain
     /// publishers, what a subscriber misses is lost).
     pub cache: Option<CacheOptions>,
+    /// How long after a stream's end its cached publishers are kept for a subscriber that
+    /// has not confirmed the end yet (see the module docs).
+    pub linger: Duration,
 }
+
+/// Default [`ZenohOptions::linger`].
+pub const DEFAULT_LINGER: Duration = Duration::from_secs(30);
 
 impl Default for ZenohOptions {
     fn default() -> Self {
@@ -43,6 +60,7 @@ impl Default for ZenohOptions {
             responses: true,
             alarms: true,
             cache: Some(CacheOptions::default()),
+            linger: DEFAULT_LINGER,
         }
     }
 }
@@ -58,6 +76,25 @@ struct StreamPubs {
     dt_s: f64,
     response_key: String,
     alarm_key: String,
+    /// A subscriber matched the response publisher at some point.
+    ever_matched: bool,
+}
+
+/// A stream that has ended, its publishers kept for a subscriber that missed the end.
+struct Ended {
+    id: StreamId,
+    at: Instant,
+    ever_matched: bool,
+    publishers: Vec<Publisher>,
+}
+
+/// Why a kept stream is let go.
+#[derive(Debug, PartialEq)]
+enum LetGo {
+    /// Confirmed by a recorder, nobody subscribed, or no cache to keep.
+    Done,
+    /// Kept for `linger` without a confirmation.
+    Unconfirmed,
 }
 
 /// Publishes results on an open Zenoh session (which the caller configures and owns).
@@ -69,6 +106,12 @@ pub struct ZenohSink {
     response_rows: u64,
     samples: u64,
     finished: bool,
+    /// Ended streams whose publishers are kept.
+    ended: Vec<Ended>,
+    /// The recorders' confirmations, watched from each stream's beginning until it is let
+    /// go.
+    recorded: TokenWatch,
+    notes: Vec<String>,
 }
 
 fn zerr(key: &str) -> impl Fn(wheelvib_net::NetError) -> SinkError + '_ {
@@ -89,6 +132,9 @@ impl ZenohSink {
             response_rows: 0,
             samples: 0,
             finished: false,
+            ended: Vec::new(),
+            recorded: TokenWatch::new(),
+            notes: Vec::new(),
         }
     }
 
@@ -118,13 +164,80 @@ impl ZenohSink {
             p.put(end_of_stream_response(&s.schema))
                 .map_err(zerr(&s.response_key))?;
             self.samples += 1;
+            s.ever_matched = s.ever_matched || p.matching_now();
             s.response = Some(p);
         }
-        for p in [s.response, s.alarm].into_iter().flatten() {
-            let key = p.key();
-            p.undeclare().map_err(zerr(&key))?;
+        self.ended.push(Ended {
+            id: id.clone(),
+            at: Instant::now(),
+            ever_matched: s.ever_matched,
+            publishers: [s.response, s.alarm].into_iter().flatten().collect(),
+        });
+        self.let_go(Instant::now(), false)
+    }
+
+    /// Whether the kept stream `e` can be let go at `now`.
+    fn let_go_of(&self, e: &Ended, now: Instant, seen: impl Fn(&str) -> bool) -> Option<LetGo> {
+        if self.opts.cache.is_none() || !e.ever_matched || seen(&e.id.recorded_key()) {
+            Some(LetGo::Done)
+        } else if now.saturating_duration_since(e.at) >= self.opts.linger {
+            Some(LetGo::Unconfirmed)
+        } else {
+            None
         }
-        Ok(())
+    }
+
+    /// Undeclares the publishers of the kept streams that can be let go (all of them with
+    /// `all`), noting those no subscriber confirmed.
+    fn let_go(&mut self, now: Instant, all: bool) -> Result<(), SinkError> {
+        let mut first_error = None;
+        for e in std::mem::take(&mut self.ended) {
+            let seen = |key: &str| self.recorded.seen(key);
+            let why = match self.let_go_of(&e, now, seen) {
+                None if all => LetGo::Unconfirmed,
+                None => {
+                    self.ended.push(e);
+                    continue;
+                }
+                Some(why) => why,
+            };
+            if why == LetGo::Unconfirmed {
+                self.notes.push(format!(
+                    "results of {}: no recorder confirmed having their end ({}) within {:.0} s of it; a subscriber that missed the end lacks it",
+                    e.id,
+                    e.id.recorded_key(),
+                    now.saturating_duration_since(e.at).as_secs_f64()
+                ));
+            }
+            self.recorded.unwatch(&e.id.recorded_key());
+            for p in e.publishers {
+                let key = p.key();
+                if let Err(err) = p.undeclare() {
+                    first_error.get_or_insert_with(|| zerr(&key)(err));
+                }
+            }
+        }
+        first_error.map_or(Ok(()), Err)
+    }
+
+    /// Waits until every kept stream can be let go: at most `linger` after its end, and at
+    /// most [`crate::shutdown::SHUTDOWN_WAIT`] once shutdown was requested.
+    fn wait_for_confirmations(&self) {
+        let watch = &self.recorded;
+        let Some(last) = self.ended.iter().map(|e| e.at).max() else {
+            return;
+        };
+        let deadline = last + self.opts.linger;
+        let cut_short = Instant::now() + crate::shutdown::SHUTDOWN_WAIT;
+        watch.wait_until(deadline, Duration::from_millis(100), |seen| {
+            let now = Instant::now();
+            if crate::shutdown::requested() && now >= cut_short {
+                return false;
+            }
+            self.ended
+                .iter()
+                .any(|e| self.let_go_of(e, now, |k| seen.contains(k)).is_none())
+        });
     }
 }
 
@@ -136,6 +249,13 @@ impl Sink for ZenohSink {
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
         GUARD.live(self.finished)?;
         GUARD.begin(&info.id, self.streams.contains_key(&info.id))?;
+        if self.opts.cache.is_some() {
+            let key = info.id.recorded_key();
+            self.recorded
+                .watch_wait(&self.session, &key)
+                .map_err(zerr(&key))?;
+        }
+        self.let_go(Instant::now(), false)?;
         let response_key = info.id.response_key();
         let alarm_key = info.id.alarm_key();
         let alarm = if self.opts.alarms {
@@ -156,6 +276,7 @@ impl Sink for ZenohSink {
                 dt_s: info.dt_s,
                 response_key,
                 alarm_key,
+                ever_matched: false,
             },
         );
         self.streams_begun += 1;
@@ -188,6 +309,9 @@ impl Sink for ZenohSink {
             return Ok(());
         };
         p.put(bytes).map_err(zerr(&s.response_key))?;
+        if !s.ever_matched {
+            s.ever_matched = p.matching_now();
+        }
         self.samples += 1;
         self.response_rows += chunk.len() as u64;
         Ok(())
@@ -222,11 +346,14 @@ impl Sink for ZenohSink {
                 self.close(&id)?;
             }
             self.finished = true;
+            self.wait_for_confirmations();
+            self.let_go(Instant::now(), true)?;
         }
         Ok(SinkReport {
             sink: SINK.into(),
             streams: self.streams_begun,
             response_rows: self.response_rows,
+            notes: self.notes.clone(),
             ..SinkReport::default()
         })
     }
@@ -293,7 +420,12 @@ mod tests {
         wait_for_subscriber(&publisher, &info.id.response_key());
         wait_for_subscriber(&publisher, &info.id.alarm_key());
 
-        let mut sink = ZenohSink::new(publisher.clone(), ZenohOptions::default());
+        // The subscriber here does not confirm the end: let the stream go at once.
+        let opts = ZenohOptions {
+            linger: Duration::ZERO,
+            ..ZenohOptions::default()
+        };
+        let mut sink = ZenohSink::new(publisher.clone(), opts);
         let chunks = [
             chunk(&info.schema, 0, 100, 3),
             chunk(&info.schema, 100, 250, 4),
@@ -338,5 +470,115 @@ mod tests {
             }
         }
         assert_eq!(got_alarms, vec![(info.id.clone(), a)]);
+    }
+
+    /// The samples `session`'s query of the response cache of `id` brings back.
+    fn cached(session: &zenoh::Session, id: &StreamId) -> usize {
+        let replies = session
+            .get(format!("{}/@adv/pub/**", id.response_key()))
+            .accept_replies(zenoh::query::ReplyKeyExpr::Any)
+            .consolidation(zenoh::query::ConsolidationMode::None)
+            .timeout(Duration::from_secs(5))
+            .wait()
+            .unwrap();
+        let mut n = 0;
+        while let Ok(r) = replies.recv() {
+            n += usize::from(r.result().is_ok());
+        }
+        n
+    }
+
+    /// After a stream's end its cache still answers, until a recorder confirms the end;
+    /// `finish` waits for that confirmation (not for the linger) and then lets it go.
+    #[test]
+    fn an_ended_stream_is_kept_until_a_recorder_confirms_it() {
+        let port = free_port();
+        let node = zenoh::open(config(Some(port), None)).wait().unwrap();
+        let recorder = zenoh::open(config(None, Some(port))).wait().unwrap();
+        let info = stream_info("keep", "c1");
+        let _sub = recorder
+            .declare_subscriber(info.id.response_key())
+            .wait()
+            .unwrap();
+        wait_for_subscriber(&node, &info.id.response_key());
+        let opts = ZenohOptions {
+            linger: Duration::from_secs(600),
+            ..ZenohOptions::default()
+        };
+        let mut sink = ZenohSink::new(node.clone(), opts);
+        sink.begin_stream(&info).unwrap();
+        sink.response(&info.id, &chunk(&info.schema, 0, 100, 3))
+            .unwrap();
+        // Its cache's declaration has reached the recorder once its token has (declared
+        // after it, on the same session).
+        let token = recorder
+            .liveliness()
+            .declare_subscriber(format!("{}/@adv/pub/**", info.id.response_key()))
+            .history(true)
+            .wait()
+            .unwrap();
+        token
+            .recv_timeout(Duration::from_secs(20))
+            .unwrap()
+            .unwrap();
+        sink.end_stream(&info.id, true).unwrap();
+        // The chunk and the end-of-stream batch, from the cache.
+        assert_eq!(cached(&recorder, &info.id), 2);
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
+        let finishing = std::thread::spawn(move || {
+            let report = sink.finish();
+            let _ = done_tx.send(());
+            report
+        });
+        // Still kept while finishing, until the confirmation.
+        assert_eq!(cached(&recorder, &info.id), 2);
+        assert!(done_rx.try_recv().is_err());
+        let _token = recorder
+            .liveliness()
+            .declare_token(info.id.recorded_key())
+            .wait()
+            .unwrap();
+        done_rx
+            .recv_timeout(Duration::from_secs(60))
+            .expect("finish returns once the end is confirmed");
+        let report = finishing.join().unwrap().unwrap();
+        assert!(report.notes.is_empty(), "{:?}", report.notes);
+        assert_eq!(cached(&recorder, &info.id), 0);
+    }
+
+    /// A stream nobody subscribed to is let go at its end; one whose subscriber never
+    /// confirms is let go after the linger, with a note naming it.
+    #[test]
+    fn unwatched_streams_go_at_once_and_unconfirmed_ones_after_the_linger() {
+        let port = free_port();
+        let node = zenoh::open(config(Some(port), None)).wait().unwrap();
+        let other = zenoh::open(config(None, Some(port))).wait().unwrap();
+        let opts = ZenohOptions {
+            linger: Duration::from_millis(300),
+            ..ZenohOptions::default()
+        };
+        let alone = stream_info("keep", "alone");
+        let watched = stream_info("keep", "watched");
+        let _sub = other
+            .declare_subscriber(watched.id.response_key())
+            .wait()
+            .unwrap();
+        wait_for_subscriber(&node, &watched.id.response_key());
+        let mut sink = ZenohSink::new(node.clone(), opts);
+        for info in [&alone, &watched] {
+            sink.begin_stream(info).unwrap();
+            sink.response(&info.id, &chunk(&info.schema, 0, 100, 3))
+                .unwrap();
+            sink.end_stream(&info.id, true).unwrap();
+        }
+        assert_eq!(cached(&other, &alone.id), 0);
+        let report = sink.finish().unwrap();
+        assert_eq!(report.notes.len(), 1, "{:?}", report.notes);
+        assert!(
+            report.notes[0].contains("keep/watched"),
+            "{:?}",
+            report.notes
+        );
+        assert_eq!(cached(&other, &watched.id), 0);
     }
 }

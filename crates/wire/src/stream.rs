@@ -65,6 +65,12 @@ impl StreamId {
     pub fn ended_key(&self) -> String {
         format!("wheelvib/{}/{}/ended", self.trial, self.chair)
     }
+    /// `wheelvib/<trial>/<chair>/recorded`: a liveliness token a results subscriber (`wheelvib
+    /// record`) declares once it has the stream's results up to their end-of-stream batch;
+    /// the node that published them keeps their recovery caches until it sees one.
+    pub fn recorded_key(&self) -> String {
+        format!("wheelvib/{}/{}/recorded", self.trial, self.chair)
+    }
     /// Parses `wheelvib/<trial>/<chair>/<leaf>` and returns the id and the leaf.
     pub fn from_key(key: &str) -> Option<(Self, &str)> {
         let mut it = key.split('/');

@@ -7,7 +7,7 @@ use clap::Args;
 
 use wheelvib_ingest::{AccelSummary, RecordingKind, ReplayOptions, Speed, detect_with};
 use wheelvib_net::{
-    CacheOptions, DEFAULT_LISTEN, ZenohSettings, open_cached_publisher_session, open_session,
+    CacheOptions, DEFAULT_LISTEN, ZenohSettings, open_bounded_session, open_session,
 };
 use wheelvib_pipeline::replay::{
     ChunkSize, ReplayInput, ReplaySummary, prepare_replay, replay_accel_options,
@@ -211,7 +211,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let rt = crate::cmd::common::runtime()?;
     let stats = rt.block_on(async {
         let session = if opts.cache.is_some() {
-            open_cached_publisher_session(&settings).await
+            open_bounded_session(&settings).await
         } else {
             open_session(&settings).await
         };

@@ -111,13 +111,33 @@ impl IngestStats {
 #[derive(Debug)]
 pub struct SubscriptionHandle {
     pub(super) stats: Arc<IngestStats>,
+    confirmations: Confirmations,
     _subscription: Subscription,
+}
+
+/// The end-of-stream confirmations (liveliness tokens `wheelvib/<trial>/<chair>/ended`) a
+/// subscription has declared: they stay declared while any clone of this is held, after
+/// the subscription itself has stopped.
+#[derive(Clone, Default)]
+pub struct Confirmations(Arc<Mutex<Vec<zenoh::liveliness::LivelinessToken>>>);
+
+impl std::fmt::Debug for Confirmations {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map_or(0, |v| v.len());
+        write!(f, "Confirmations({n})")
+    }
 }
 
 impl SubscriptionHandle {
     /// Shared counters.
     pub fn stats(&self) -> Arc<IngestStats> {
         self.stats.clone()
+    }
+    /// The streams' end-of-stream confirmations: hold them to keep them declared after
+    /// the subscription stops (a node confirms until it exits, not only until it stops
+    /// listening).
+    pub fn confirmations(&self) -> Confirmations {
+        self.confirmations.clone()
     }
     /// Stops the subscription: no event is sent after this returns (samples still queued
     /// are discarded); the subscriber is undeclared within [`STOP_POLL`].
@@ -139,7 +159,8 @@ impl SubscriptionHandle {
 /// A malformed payload is counted against its stream, logged (a `tracing` warning) once
 /// per 1000 and sent as [`IngestEvent::Malformed`]; it does not touch any other stream's
 /// state. Each stream's end is confirmed with the liveliness token
-/// `wheelvib/<trial>/<chair>/ended`, held while subscribed.
+/// `wheelvib/<trial>/<chair>/ended`, held while subscribed (and while the handle's
+/// [`SubscriptionHandle::confirmations`] are held).
 pub async fn subscribe_excitation(
     session: &zenoh::Session,
     key_expr: &str,
@@ -147,13 +168,14 @@ pub async fn subscribe_excitation(
     cfg: OrderConfig,
 ) -> Result<SubscriptionHandle, IngestError> {
     let stats = Arc::new(IngestStats::default());
+    let confirmations = Confirmations::default();
     let receiver = Excitation {
         session: session.clone(),
         cfg,
         stats: stats.clone(),
         tx,
         orders: BTreeMap::new(),
-        ended: Vec::new(),
+        ended: confirmations.clone(),
     };
     let opts = SubscribeOptions {
         fifo_capacity: cfg.fifo_capacity,
@@ -164,6 +186,7 @@ pub async fn subscribe_excitation(
     let subscription = subscribe(session, key_expr, opts, "wheelvib-ingest", receiver).await?;
     Ok(SubscriptionHandle {
         stats,
+        confirmations,
         _subscription: subscription,
     })
 }
@@ -176,8 +199,9 @@ struct Excitation {
     stats: Arc<IngestStats>,
     tx: tokio::sync::mpsc::Sender<IngestEvent>,
     orders: BTreeMap<StreamId, StreamOrder>,
-    /// End-of-stream confirmations (liveliness tokens), held while subscribed.
-    ended: Vec<zenoh::liveliness::LivelinessToken>,
+    /// End-of-stream confirmations (liveliness tokens), held while subscribed and while
+    /// the handle's [`Confirmations`] are.
+    ended: Confirmations,
 }
 
 impl Receiver for Excitation {
@@ -203,8 +227,15 @@ impl Receiver for Excitation {
             }
             if let Some(key) = end {
                 flow = Flow::Ended;
-                match self.session.liveliness().declare_token(key).wait() {
-                    Ok(token) => self.ended.push(token),
+                match self.session.liveliness().declare_token(key.clone()).wait() {
+                    Ok(token) => {
+                        tracing::debug!(target: "wheelvib_ingest", "end of stream confirmed on {key}");
+                        self.ended
+                            .0
+                            .lock()
+                            .unwrap_or_else(PoisonError::into_inner)
+                            .push(token);
+                    }
                     Err(e) => {
                         tracing::warn!(target: "wheelvib", "cannot confirm an end of stream: {e}");
                     }

@@ -68,6 +68,7 @@ pub fn build_sink_list(
                 session.clone(),
                 ZenohOptions {
                     cache: Some(cfg.results_cache()),
+                    linger: std::time::Duration::from_secs_f64(cfg.zenoh_results_linger_s),
                     ..ZenohOptions::default()
                 },
             )),
