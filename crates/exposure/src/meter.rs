@@ -57,6 +57,69 @@ pub(crate) struct Sums {
     pub sum4: f64,
 }
 
+/// One meter's running sums while a block goes in, kept out of the meter (in registers):
+/// the one place the per-sample arithmetic is written, for one meter
+/// ([`ExposureMeter::accumulate_block_with`]) and for several side by side
+/// ([`ExposureMeter::accumulate_blocks`]), so both give the same bits.
+#[derive(Clone, Copy)]
+struct Running {
+    sum2: f64,
+    sum4: f64,
+    peak: f64,
+    win_sum: f64,
+    max_win_sum: f64,
+    exp_alpha: f64,
+    exp_ms: f64,
+    max_exp_ms: f64,
+}
+
+impl Running {
+    #[inline(always)]
+    fn load(m: &ExposureMeter) -> Self {
+        Self {
+            sum2: m.sum2,
+            sum4: m.sum4,
+            peak: m.peak,
+            win_sum: m.win_sum,
+            max_win_sum: m.max_win_sum,
+            exp_alpha: m.exp_alpha,
+            exp_ms: m.exp_ms,
+            max_exp_ms: m.max_exp_ms,
+        }
+    }
+
+    /// Back into `m`, with its sample count `n` and sliding-window position `win_pos`.
+    #[inline(always)]
+    fn store(self, m: &mut ExposureMeter, n: u64, win_pos: usize) {
+        (m.n, m.sum2, m.sum4, m.peak) = (n, self.sum2, self.sum4, self.peak);
+        (m.win_pos, m.win_sum, m.max_win_sum) = (win_pos, self.win_sum, self.max_win_sum);
+        (m.exp_ms, m.max_exp_ms) = (self.exp_ms, self.max_exp_ms);
+    }
+
+    /// Weighted sample `y` into the sums and into the sliding window's current `slot`
+    /// (the linear running r.m.s.: exact sliding window, resummed by the caller once per
+    /// wrap); returns `y²` for [`Running::settle`].
+    #[inline(always)]
+    fn take(&mut self, y: f64, slot: &mut f64) -> f64 {
+        let y2 = y * y;
+        self.sum2 += y2;
+        self.sum4 += y2 * y2;
+        self.peak = larger(self.peak, y.abs());
+        self.win_sum += y2 - *slot;
+        *slot = y2;
+        y2
+    }
+
+    /// The rest of the sample (`y2` = `y²`), once the window's wrap is handled: the
+    /// running maxima and the exponential running r.m.s.
+    #[inline(always)]
+    fn settle(&mut self, y2: f64) {
+        self.max_win_sum = larger(self.max_win_sum, self.win_sum);
+        self.exp_ms = self.exp_alpha * self.exp_ms + (1.0 - self.exp_alpha) * y2;
+        self.max_exp_ms = larger(self.max_exp_ms, self.exp_ms);
+    }
+}
+
 impl Sums {
     /// `a_w²` (0 before any sample).
     #[inline]
@@ -173,35 +236,28 @@ impl ExposureMeter {
     /// leaving the registers.
     #[inline(always)]
     pub(crate) fn accumulate_block_with(&mut self, ys: &[f64], mut after: impl FnMut(usize, Sums)) {
-        let (mut n, mut sum2, mut sum4, mut peak) = (self.n, self.sum2, self.sum4, self.peak);
-        let (mut win_pos, mut win_sum, mut max_win_sum) =
-            (self.win_pos, self.win_sum, self.max_win_sum);
-        let (mut exp_ms, mut max_exp_ms) = (self.exp_ms, self.max_exp_ms);
-        let alpha = self.exp_alpha;
+        let mut r = Running::load(self);
+        let (mut n, mut win_pos) = (self.n, self.win_pos);
         let window = &mut self.window[..];
         for (i, &y) in ys.iter().enumerate() {
-            let y2 = y * y;
             n += 1;
-            sum2 += y2;
-            sum4 += y2 * y2;
-            peak = larger(peak, y.abs());
-            // Linear running r.m.s.: exact sliding window, resummed once per wrap.
-            win_sum += y2 - window[win_pos];
-            window[win_pos] = y2;
+            let y2 = r.take(y, &mut window[win_pos]);
             win_pos += 1;
             if win_pos == window.len() {
                 win_pos = 0;
-                win_sum = window.iter().sum();
+                r.win_sum = window.iter().sum();
             }
-            max_win_sum = larger(max_win_sum, win_sum);
-            // Exponential running r.m.s.
-            exp_ms = alpha * exp_ms + (1.0 - alpha) * y2;
-            max_exp_ms = larger(max_exp_ms, exp_ms);
-            after(i, Sums { n, sum2, sum4 });
+            r.settle(y2);
+            after(
+                i,
+                Sums {
+                    n,
+                    sum2: r.sum2,
+                    sum4: r.sum4,
+                },
+            );
         }
-        (self.n, self.sum2, self.sum4, self.peak) = (n, sum2, sum4, peak);
-        (self.win_pos, self.win_sum, self.max_win_sum) = (win_pos, win_sum, max_win_sum);
-        (self.exp_ms, self.max_exp_ms) = (exp_ms, max_exp_ms);
+        r.store(self, n, win_pos);
     }
 
     /// The weighting filter, for callers that step several meters' filters together.
@@ -213,10 +269,10 @@ impl ExposureMeter {
     /// `meters[k]`. Each meter's running sums are a chain of dependent adds and
     /// multiplies; stepped together, the meters' chains overlap instead of running one
     /// after the other. Every meter does the operations of
-    /// [`ExposureMeter::accumulate_block`] in the same order, so its sums are the same bit
-    /// for bit. The meters must have seen the same number of samples at the same rate
-    /// (one stream's meters: the sliding windows then wrap together); otherwise, or with
-    /// blocks of different lengths, they accumulate one after the other.
+    /// [`ExposureMeter::accumulate_block`] in the same order ([`Running`]), so its sums are
+    /// the same bit for bit. The meters must have seen the same number of samples at the
+    /// same rate (one stream's meters: the sliding windows then wrap together); otherwise,
+    /// or with blocks of different lengths, they accumulate one after the other.
     // The lanes index the meters' states and blocks by meter and sample.
     #[allow(clippy::needless_range_loop)]
     pub(crate) fn accumulate_blocks<const K: usize>(
@@ -235,44 +291,28 @@ impl ExposureMeter {
             }
             return;
         }
-        let field =
-            |f: fn(&ExposureMeter) -> f64| std::array::from_fn::<f64, K, _>(|k| f(meters[k]));
-        let (mut sum2, mut sum4, mut peak) =
-            (field(|m| m.sum2), field(|m| m.sum4), field(|m| m.peak));
-        let (mut win_sum, mut max_win_sum) = (field(|m| m.win_sum), field(|m| m.max_win_sum));
-        let (mut exp_ms, mut max_exp_ms) = (field(|m| m.exp_ms), field(|m| m.max_exp_ms));
-        let alpha = field(|m| m.exp_alpha);
+        let mut r: [Running; K] = std::array::from_fn(|k| Running::load(meters[k]));
         let (mut n, mut win_pos, win_len) = (first.n, first.win_pos, first.window.len());
         let windows = meters.each_mut().map(|m| &mut m.window[..]);
         for i in 0..len {
             n += 1;
             let mut y2 = [0.0; K];
             for k in 0..K {
-                let y = ys[k][i];
-                y2[k] = y * y;
-                sum2[k] += y2[k];
-                sum4[k] += y2[k] * y2[k];
-                peak[k] = larger(peak[k], y.abs());
-                win_sum[k] += y2[k] - windows[k][win_pos];
-                windows[k][win_pos] = y2[k];
+                y2[k] = r[k].take(ys[k][i], &mut windows[k][win_pos]);
             }
             win_pos += 1;
             if win_pos == win_len {
                 win_pos = 0;
                 for k in 0..K {
-                    win_sum[k] = windows[k].iter().sum();
+                    r[k].win_sum = windows[k].iter().sum();
                 }
             }
             for k in 0..K {
-                max_win_sum[k] = larger(max_win_sum[k], win_sum[k]);
-                exp_ms[k] = alpha[k] * exp_ms[k] + (1.0 - alpha[k]) * y2[k];
-                max_exp_ms[k] = larger(max_exp_ms[k], exp_ms[k]);
+                r[k].settle(y2[k]);
             }
         }
         for (k, m) in meters.iter_mut().enumerate() {
-            (m.n, m.sum2, m.sum4, m.peak) = (n, sum2[k], sum4[k], peak[k]);
-            (m.win_pos, m.win_sum, m.max_win_sum) = (win_pos, win_sum[k], max_win_sum[k]);
-            (m.exp_ms, m.max_exp_ms) = (exp_ms[k], max_exp_ms[k]);
+            r[k].store(m, n, win_pos);
         }
     }
 

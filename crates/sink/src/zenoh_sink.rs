@@ -249,13 +249,19 @@ impl Sink for ZenohSink {
     fn begin_stream(&mut self, info: &StreamInfo) -> Result<(), SinkError> {
         GUARD.live(self.finished)?;
         GUARD.begin(&info.id, self.streams.contains_key(&info.id))?;
+        // A stream that starts again supersedes its kept end.
+        for e in &mut self.ended {
+            if e.id == info.id {
+                e.ever_matched = false;
+            }
+        }
+        self.let_go(Instant::now(), false)?;
         if self.opts.cache.is_some() {
             let key = info.id.recorded_key();
             self.recorded
                 .watch_wait(&self.session, &key)
                 .map_err(zerr(&key))?;
         }
-        self.let_go(Instant::now(), false)?;
         let response_key = info.id.response_key();
         let alarm_key = info.id.alarm_key();
         let alarm = if self.opts.alarms {
@@ -547,14 +553,15 @@ mod tests {
     }
 
     /// A stream nobody subscribed to is let go at its end; one whose subscriber never
-    /// confirms is let go after the linger, with a note naming it.
+    /// confirms is let go after the linger, with a note naming it, or when it starts
+    /// again.
     #[test]
     fn unwatched_streams_go_at_once_and_unconfirmed_ones_after_the_linger() {
         let port = free_port();
         let node = zenoh::open(config(Some(port), None)).wait().unwrap();
         let other = zenoh::open(config(None, Some(port))).wait().unwrap();
         let opts = ZenohOptions {
-            linger: Duration::from_millis(300),
+            linger: Duration::from_secs(2),
             ..ZenohOptions::default()
         };
         let alone = stream_info("keep", "alone");
@@ -572,6 +579,12 @@ mod tests {
             sink.end_stream(&info.id, true).unwrap();
         }
         assert_eq!(cached(&other, &alone.id), 0);
+        // The watched stream starts again: its kept end goes at once (no note for it).
+        sink.begin_stream(&watched).unwrap();
+        assert_eq!(cached(&other, &watched.id), 0);
+        sink.response(&watched.id, &chunk(&watched.schema, 0, 100, 4))
+            .unwrap();
+        sink.end_stream(&watched.id, true).unwrap();
         let report = sink.finish().unwrap();
         assert_eq!(report.notes.len(), 1, "{:?}", report.notes);
         assert!(
