@@ -232,6 +232,11 @@ struct Hole {
     /// The last query failed (timed out, or could not be sent): the publisher is not
     /// answering, and waiting does not count.
     failed: bool,
+    /// The publisher went unheard (longer than [`RecoverySettings::reachable_for`]) while
+    /// the query was out: the path broke, and the query or its answer may be lost with
+    /// it. Asked again as soon as the publisher is heard again, instead of waiting out the
+    /// query's timeout while the cache moves on.
+    interrupted: bool,
 }
 
 #[derive(Debug)]
@@ -401,6 +406,9 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
             if reachable && h.attempt.is_none() && !h.failed {
                 h.waited += idle;
             }
+            if !reachable && h.attempt.is_some() {
+                h.interrupted = true;
+            }
             if h.waited >= self.settings.window {
                 s.hole = None;
                 skip_to(src, s, end.saturating_add(1), &mut out);
@@ -469,6 +477,7 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
     /// Releases what is in order, then opens, keeps or closes the hole, sending a query
     /// when one is due.
     fn settle(&mut self, src: K, now: Instant, out: &mut Vec<Step<K, S>>) {
+        let reachable_for = self.settings.reachable_for;
         let Some(s) = self.sources.get_mut(&src) else {
             return;
         };
@@ -485,14 +494,24 @@ impl<K: Hash + Eq + Copy, S> Recovery<K, S> {
             s.hole = None;
             return;
         };
+        let reachable = now.saturating_duration_since(s.last_heard) <= reachable_for;
         let hole = s.hole.get_or_insert(Hole {
             waited: Duration::ZERO,
             attempt: None,
             retry_at: None,
             failed: false,
+            interrupted: false,
         });
         if s.next != before {
             hole.waited = Duration::ZERO; // progress
+        }
+        if hole.interrupted && reachable {
+            // Heard again after the path broke with the query out: ask again now (the old
+            // query's replies, if any still come, are taken as well).
+            hole.interrupted = false;
+            if hole.attempt.take().is_some() {
+                hole.retry_at = None;
+            }
         }
         if hole.attempt.is_none() && hole.retry_at.is_none_or(|t| now >= t) {
             let attempt = self.next_attempt;
@@ -733,6 +752,33 @@ mod tests {
         assert_eq!(show(&r.reply(1, 1, 1, t2)), ["1R"]);
         assert_eq!(show(&r.reply(1, 2, 2, t2)), ["2R", "3"]);
         assert_eq!(r.open_holes(), 0);
+    }
+
+    /// The path to the publisher breaks while a query is out (it goes unheard for longer
+    /// than `reachable_for`): once it is heard again, the hole is asked for again at once,
+    /// instead of after the lost query's 60 s timeout; replies to either count, and the
+    /// old query's end changes nothing.
+    #[test]
+    fn a_query_out_when_the_path_broke_is_sent_again_once_the_publisher_is_heard() {
+        let mut r = rec();
+        let t = Instant::now();
+        r.live(1, 0, 0, t);
+        assert_eq!(show(&r.live(1, 3, 3, t)), ["Q0:1-3"]);
+        // Unheard for 4 s (over reachable_for, 3 s) while query 0 is out.
+        let t1 = t + Duration::from_secs(4);
+        assert!(r.tick(t1, Duration::from_secs(4)).is_empty());
+        // Heard again: asked again at once.
+        let t2 = t1 + Duration::from_millis(500);
+        assert_eq!(show(&r.heartbeat(1, 3, t2)), ["Q1:1-3"]);
+        assert_eq!(show(&r.reply(1, 1, 1, t2)), ["1R"]);
+        // A late reply to the old query counts too.
+        assert_eq!(show(&r.reply(0, 2, 2, t2)), ["2R", "3"]);
+        assert_eq!(r.open_holes(), 0);
+        assert!(
+            r.query_done(0, QueryEnd::Failed, t + Duration::from_secs(60))
+                .is_empty()
+        );
+        assert!(r.query_done(1, QueryEnd::Ended, t2).is_empty());
     }
 
     #[test]
