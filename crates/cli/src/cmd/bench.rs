@@ -38,6 +38,11 @@ pub struct BenchArgs {
     /// Seconds of 1 kHz recording per stream in the pipeline measurement.
     #[arg(long, default_value_t = 60.0)]
     pub stream_s: f64,
+    /// Rounds of the pipeline measurement, each a fresh pipeline and fresh chairs: the
+    /// figure is the median round, with the range (a busy spell of a shared machine moves
+    /// one round, not the median).
+    #[arg(long, default_value_t = 3)]
+    pub pipeline_rounds: usize,
     /// Skip the end-to-end pipeline measurement.
     #[arg(long)]
     pub no_pipeline: bool,
@@ -163,9 +168,10 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         || a.solver_s.is_nan()
         || a.solver_s <= 0.0
         || a.reference_rounds == 0
+        || a.pipeline_rounds == 0
     {
         return Err(crate::exit::bad_input(
-            "--streams, --stream-s, --solver-s, --batch-files, --batch-s, --batch-rounds and --reference-rounds must be positive",
+            "--streams, --stream-s, --pipeline-rounds, --solver-s, --batch-files, --batch-s, --batch-rounds and --reference-rounds must be positive",
         ));
     }
     if let Some(k) = &a.kernel {
@@ -250,12 +256,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let pipeline = if a.no_pipeline {
         None
     } else {
-        Some(pipeline_bench(
-            a.streams,
-            a.stream_s,
-            a.zenoh_results,
-            &a.tls,
-        )?)
+        let mut rounds = Vec::with_capacity(a.pipeline_rounds);
+        for _ in 0..a.pipeline_rounds {
+            rounds.push(pipeline_bench(
+                a.streams,
+                a.stream_s,
+                a.zenoh_results,
+                &a.tls,
+            )?);
+        }
+        Some(PipelineRounds::new(rounds))
     };
     let latency = if a.no_pipeline {
         None
@@ -290,11 +300,18 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             "solver_seat_driven_window_median_samples_per_s": seat_t.median_samples_per_s,
             "solver_seat_driven_window_best_samples_per_s": seat_t.best_samples_per_s,
             "exposure_ns_per_sample": exposure_ns,
-            "pipeline_samples_per_s": pipeline.as_ref().map(|p| p.samples_per_s),
-            "pipeline": pipeline.as_ref().map(|p| json!({
-                "streams": p.streams, "samples": p.samples, "seconds": p.seconds,
-                "sinks": p.sinks, "transport": p.transport,
-            })),
+            "pipeline_samples_per_s": pipeline.as_ref().map(|p| p.median().samples_per_s),
+            "pipeline": pipeline.as_ref().map(|r| {
+                let p = r.median();
+                json!({
+                    "streams": p.streams, "samples": p.samples, "seconds": p.seconds,
+                    "sinks": p.sinks, "transport": p.transport,
+                    "cpu_s": p.cpu_s,
+                    "samples_per_cpu_s": p.cpu_s.map(|c| p.samples as f64 / c),
+                    "rounds": r.rounds.len(),
+                    "rounds_samples_per_s": r.rounds.iter().map(|p| p.samples_per_s).collect::<Vec<_>>(),
+                })
+            }),
             "batch_samples_per_s": batch.as_ref().map(|b| b.jobs[b.jobs.len() - 1].median()),
             "batch": batch.as_ref().map(|b| json!({
                 "files": b.files, "samples": b.samples, "input": "parquet (t_s, front_m, rear_m), 1 kHz",
@@ -312,15 +329,22 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             "build": if cfg!(debug_assertions) { "debug" } else { "release" },
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
-    } else if let Some(p) = &pipeline {
+    } else if let Some(r) = &pipeline {
+        let p = r.median();
+        let (lo, hi) = r.range();
         println!(
-            "pipeline ({} in, solver, exposure, {} out; {} streams x {} samples): {:>10.0} samples/s ({:.2} s)",
+            "pipeline ({} in, solver, exposure, {} out; {} streams x {} samples): {:>10.0} samples/s (median of {} rounds, {lo:.0}-{hi:.0}; {:.2} s{})",
             p.transport,
             p.sinks.join(" + "),
             p.streams,
             p.samples / p.streams as u64,
             p.samples_per_s,
-            p.seconds
+            r.rounds.len(),
+            p.seconds,
+            p.cpu_s.map_or(String::new(), |c| format!(
+                ", {c:.2} CPU-s: {:.0} samples per CPU-second",
+                p.samples as f64 / c
+            ))
         );
     }
     if let (false, Some(l)) = (a.json, &latency) {
@@ -359,7 +383,55 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The pipeline measurement's rounds.
+struct PipelineRounds {
+    /// Sorted by throughput.
+    rounds: Vec<PipelineFigures>,
+}
+
+impl PipelineRounds {
+    /// `rounds` must not be empty (`--pipeline-rounds` is at least 1).
+    fn new(mut rounds: Vec<PipelineFigures>) -> Self {
+        rounds.sort_by(|a, b| a.samples_per_s.total_cmp(&b.samples_per_s));
+        Self { rounds }
+    }
+
+    /// The median round (of an even count, the slower of the middle two).
+    fn median(&self) -> &PipelineFigures {
+        &self.rounds[self.rounds.len().saturating_sub(1) / 2]
+    }
+
+    /// The slowest and fastest rounds' samples/s.
+    fn range(&self) -> (f64, f64) {
+        let rate = |p: Option<&PipelineFigures>| p.map_or(0.0, |p| p.samples_per_s);
+        (rate(self.rounds.first()), rate(self.rounds.last()))
+    }
+}
+
+/// The process's CPU time so far (user + system, every thread), where the platform says it.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[allow(unsafe_code)]
+fn process_cpu_s() -> Option<f64> {
+    let mut usage = std::mem::MaybeUninit::<libc::rusage>::zeroed();
+    // SAFETY: getrusage fills the struct it is given (zeroed, so initialised either way)
+    // for RUSAGE_SELF, a valid target; its return value says whether it did.
+    let (rc, usage) = unsafe {
+        let rc = libc::getrusage(libc::RUSAGE_SELF, usage.as_mut_ptr());
+        (rc, usage.assume_init())
+    };
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    (rc == 0).then(|| secs(usage.ru_utime) + secs(usage.ru_stime))
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn process_cpu_s() -> Option<f64> {
+    None
+}
+
 struct PipelineFigures {
+    /// The whole process's CPU seconds over the same span as `seconds` (the pipeline and
+    /// the chairs' publishing), where the platform says it.
+    cpu_s: Option<f64>,
     streams: usize,
     samples: u64,
     seconds: f64,
@@ -445,7 +517,7 @@ fn pipeline_bench(
         reader.set_chunk_rows(1000);
         let chunks: Arc<Vec<wheelvib_wire::ExcitationChunk>> =
             Arc::new(reader.collect::<Result<_, _>>()?);
-        let started = Instant::now();
+        let started = (Instant::now(), process_cpu_s());
         let mut tasks = Vec::new();
         for (s, session) in sessions.iter().enumerate() {
             let session = session.clone();
@@ -471,7 +543,10 @@ fn pipeline_bench(
         anyhow::Ok((started, sessions))
     })?;
     let summary = rt.block_on(run)?.map_err(classify)?;
-    let seconds = started.0.elapsed().as_secs_f64();
+    let seconds = started.0.0.elapsed().as_secs_f64();
+    let cpu_s = process_cpu_s()
+        .zip(started.0.1)
+        .map(|(now, then)| now - then);
     let samples = stats.samples_solved.load(Ordering::Relaxed);
     anyhow::ensure!(
         summary.streams.iter().all(|s| s.complete),
@@ -479,6 +554,7 @@ fn pipeline_bench(
     );
     drop(started.1);
     Ok(PipelineFigures {
+        cpu_s,
         streams,
         samples,
         seconds,
@@ -767,5 +843,50 @@ mod tests {
         assert_eq!(r.len(), 3);
         assert!(r.iter().all(|x| x.is_finite() && *x > 0.0), "{r:?}");
         assert!(r.windows(2).all(|w| w[0] <= w[1]), "{r:?}");
+    }
+
+    fn round(samples_per_s: f64) -> PipelineFigures {
+        PipelineFigures {
+            cpu_s: None,
+            streams: 1,
+            samples: 1,
+            seconds: 1.0,
+            samples_per_s,
+            transport: "zenoh tcp loopback",
+            sinks: Vec::new(),
+        }
+    }
+
+    /// The pipeline figure is the middle round (the slower middle one of an even count).
+    #[test]
+    fn the_pipeline_figure_is_the_median_round_with_the_range() {
+        let r = PipelineRounds::new(vec![round(3.0), round(1.0), round(2.0)]);
+        assert_eq!(r.median().samples_per_s, 2.0);
+        assert_eq!(r.range(), (1.0, 3.0));
+        let r = PipelineRounds::new(vec![round(4.0), round(1.0)]);
+        assert_eq!(r.median().samples_per_s, 1.0);
+        let r = PipelineRounds::new(vec![round(5.0)]);
+        assert_eq!(r.median().samples_per_s, 5.0);
+        assert_eq!(r.range(), (5.0, 5.0));
+    }
+
+    /// The process's CPU time is read, and grows while this thread computes.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[test]
+    fn process_cpu_time_grows_with_work() {
+        let start = process_cpu_s().unwrap();
+        let mut now = start;
+        let mut x = 1_u64;
+        for i in 0..u64::MAX {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(i);
+            if i % 1_000_000 == 0 {
+                now = process_cpu_s().unwrap();
+                if now - start > 0.02 {
+                    break;
+                }
+            }
+        }
+        std::hint::black_box(x);
+        assert!(now - start > 0.02, "{start} -> {now}");
     }
 }

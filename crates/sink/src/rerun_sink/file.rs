@@ -5,24 +5,48 @@
 //! never comes: the run hangs. [`FileLink`] writes with Rerun's encoder on a thread of its
 //! own that keeps the first error, goes on draining its queue and answers every flush with
 //! that error, so the sink fails with the file's path and cause and removes the file.
+//!
+//! The file's footer (Rerun's RRD manifest: a row per chunk, with its entity, time ranges
+//! and byte span) is built on a second thread, [`FooterBuilder`], from the same messages,
+//! spans and sizes, in the same order, as Rerun's encoder builds it on its own thread: it
+//! parses every chunk back from its Arrow batch twice, which was about a sixth of the live
+//! pipeline's time when done in line with the writing (docs/performance.md).
 
+use std::collections::HashMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use crossbeam_channel::{Sender, bounded};
-use rerun::external::re_log_encoding::{Encoder, EncodingOptions};
-use rerun::external::re_log_types::LogMsg;
+use crossbeam_channel::{Receiver, Sender, bounded};
+use re_span::Span;
+use rerun::external::re_log_encoding::{
+    EncodeError, Encoder, EncodingOptions, RrdFooter, RrdManifestBuilder, ToTransport,
+};
+use rerun::external::re_log_types::{LogMsg, StoreId};
 use rerun::log::ChunkBatcherConfig;
 use rerun::sink::{LogSink, SinkFlushError};
 
 /// Messages queued in front of the writer (Rerun's file sink queues as many).
 const QUEUE: usize = 1024;
 
+/// How the file is encoded: Protobuf frames, Arrow payloads compressed with LZ4.
+const OPTIONS: EncodingOptions = EncodingOptions::PROTOBUF_COMPRESSED;
+
+/// A message in its transport form (Protobuf, the Arrow payload compressed).
+type Transport = <LogMsg as ToTransport>::Output;
+
+/// A message and its encoding, made by the caller of [`FileLink::send`] ([`encode`]).
+struct Encoded {
+    msg: LogMsg,
+    transport: Transport,
+}
+
 enum Job {
-    Msg(LogMsg),
+    Msg(Box<Encoded>),
+    /// A message that could not be encoded: the file fails with this.
+    Unencodable(String),
     Flush(Sender<Result<(), String>>),
 }
 
@@ -59,51 +83,7 @@ impl FileLink {
         let shared = state.clone();
         let writer = std::thread::Builder::new()
             .name("wheelvib-rrd-writer".into())
-            .spawn(move || {
-                // The sink's error names the file; the encoder's says what failed.
-                let fail = |e: &dyn std::fmt::Display| shared.fail(e.to_string());
-                let mut encoder = match Encoder::new_eager(
-                    rerun::external::re_build_info::CrateVersion::LOCAL,
-                    EncodingOptions::PROTOBUF_COMPRESSED,
-                    BufWriter::with_capacity(1 << 20, file),
-                ) {
-                    Ok(e) => Some(e),
-                    Err(e) => {
-                        fail(&e);
-                        None
-                    }
-                };
-                for job in rx {
-                    match job {
-                        Job::Msg(m) => {
-                            if let Some(enc) = encoder.as_mut()
-                                && let Err(e) = enc.append(&m)
-                            {
-                                fail(&e);
-                                encoder = None;
-                            }
-                        }
-                        Job::Flush(done) => {
-                            if let Some(enc) = encoder.as_mut()
-                                && let Err(e) = enc.flush_blocking()
-                            {
-                                fail(&e);
-                                encoder = None;
-                            }
-                            let _ = done.send(shared.failure().map_or(Ok(()), Err));
-                        }
-                    }
-                }
-                // Every sender is gone: the recording is closed. The footer, then the data
-                // out of the buffer.
-                if let Some(mut enc) = encoder {
-                    if let Err(e) = enc.finish() {
-                        fail(&e);
-                    } else if let Err(e) = enc.flush_blocking() {
-                        fail(&e);
-                    }
-                }
-            })?;
+            .spawn(move || write_file(file, &rx, &shared))?;
         Ok((
             Self {
                 tx: Some(tx),
@@ -111,6 +91,183 @@ impl FileLink {
             },
             state,
         ))
+    }
+}
+
+/// A message as written, for the footer: where its bytes are (after its header) and its
+/// size uncompressed, what Rerun's encoder records for it.
+struct Written {
+    msg: LogMsg,
+    span: Span<u64>,
+    size_uncompressed: u64,
+}
+
+/// The footer Rerun's encoder builds for itself (its private `FooterState` in 0.36.3): an
+/// RRD manifest per store, a row per Arrow message in the order written.
+#[derive(Default)]
+struct FooterBuilder {
+    manifests: HashMap<StoreId, RrdManifestBuilder>,
+}
+
+impl FooterBuilder {
+    fn append(&mut self, w: &Written) -> Result<(), EncodeError> {
+        if let LogMsg::ArrowMsg(store_id, msg) = &w.msg {
+            let batch = re_sorbet::ChunkBatch::try_from(&msg.batch)?;
+            self.manifests.entry(store_id.clone()).or_default().append(
+                &batch,
+                w.span,
+                w.size_uncompressed,
+            )?;
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> Result<RrdFooter, EncodeError> {
+        let manifests = self
+            .manifests
+            .into_iter()
+            .map(|(id, m)| m.build(id.clone()).map(|m| (id, m)))
+            .collect::<Result<_, _>>()?;
+        Ok(RrdFooter { manifests })
+    }
+}
+
+/// The footer thread: appends every written message, keeps draining after an error (the
+/// writer is never blocked by it), and returns the footer or the first error.
+fn build_footer(rx: &Receiver<Written>) -> Result<RrdFooter, EncodeError> {
+    let mut footer = FooterBuilder::default();
+    let mut failed = None;
+    for w in rx {
+        if failed.is_none()
+            && let Err(e) = footer.append(&w)
+        {
+            failed = Some(e);
+        }
+        // `w` is dropped here: the chunks' memory is freed on this thread too.
+    }
+    match failed {
+        Some(e) => Err(e),
+        None => footer.finish(),
+    }
+}
+
+/// Encodes a message as the file's encoder would ([`OPTIONS`]).
+fn encode(msg: LogMsg) -> Result<Encoded, EncodeError> {
+    let transport = msg.to_transport(OPTIONS.compression)?;
+    Ok(Encoded { msg, transport })
+}
+
+/// Writes one encoded message, without the encoder's own footer bookkeeping (the footer
+/// thread does it).
+#[allow(unsafe_code)]
+fn write_one<W: std::io::Write>(
+    enc: &mut Encoder<W>,
+    encoded: Encoded,
+) -> Result<Written, EncodeError> {
+    let Encoded { msg, transport } = encoded;
+    // SAFETY: the contract is that the message respects the encoder's settings: `encode`
+    // made it with `OPTIONS`' compression, and every encoder here is created with
+    // `OPTIONS`. (The encoder stops keeping a footer of its own; `write_file` gives it the
+    // one built alongside.)
+    let (span, size_uncompressed) = unsafe { enc.append_transport_without_footer(&transport)? };
+    Ok(Written {
+        msg,
+        span,
+        size_uncompressed,
+    })
+}
+
+/// Ends the file with the footer built alongside, then flushes it.
+#[allow(unsafe_code)]
+fn finish_file<W: std::io::Write>(
+    enc: &mut Encoder<W>,
+    footer: &RrdFooter,
+) -> Result<(), EncodeError> {
+    // SAFETY: the footer describes exactly this stream: every message written, with the
+    // spans and sizes the encoder returned, appended in write order by the same builder
+    // Rerun's encoder uses (`tests::the_footer_equals_the_one_rerun_builds_itself`).
+    unsafe { enc.finish_with_custom_footer(footer)? };
+    enc.flush_blocking()
+}
+
+/// The writer thread: see the module.
+fn write_file(file: File, rx: &Receiver<Job>, state: &FileState) {
+    // The sink's error names the file; the encoder's says what failed.
+    let fail = |e: &dyn std::fmt::Display| state.fail(e.to_string());
+    let mut encoder = match Encoder::new_eager(
+        rerun::external::re_build_info::CrateVersion::LOCAL,
+        OPTIONS,
+        BufWriter::with_capacity(1 << 20, file),
+    ) {
+        Ok(mut e) => {
+            e.do_not_emit_footer();
+            Some(e)
+        }
+        Err(e) => {
+            fail(&e);
+            None
+        }
+    };
+    let (footer_tx, footer_rx) = bounded::<Written>(QUEUE);
+    let footer = std::thread::Builder::new()
+        .name("wheelvib-rrd-footer".into())
+        .spawn(move || build_footer(&footer_rx));
+    let footer = match footer {
+        Ok(h) => Some(h),
+        Err(e) => {
+            fail(&format!("cannot start the footer thread: {e}"));
+            encoder = None;
+            None
+        }
+    };
+    for job in rx {
+        match job {
+            Job::Unencodable(e) => {
+                if encoder.take().is_some() {
+                    fail(&e);
+                }
+            }
+            Job::Msg(m) => {
+                if let Some(enc) = encoder.as_mut() {
+                    match write_one(enc, *m) {
+                        // The footer thread only stops once this sender is gone.
+                        Ok(w) => {
+                            let _ = footer_tx.send(w);
+                        }
+                        Err(e) => {
+                            fail(&e);
+                            encoder = None;
+                        }
+                    }
+                }
+            }
+            Job::Flush(done) => {
+                if let Some(enc) = encoder.as_mut()
+                    && let Err(e) = enc.flush_blocking()
+                {
+                    fail(&e);
+                    encoder = None;
+                }
+                let _ = done.send(state.failure().map_or(Ok(()), Err));
+            }
+        }
+    }
+    // Every sender is gone: the recording is closed. The footer, then the data out of the
+    // buffer.
+    drop(footer_tx);
+    let footer = footer.map(|h| h.join());
+    if let Some(mut enc) = encoder {
+        let result = match footer {
+            Some(Ok(Ok(footer))) => finish_file(&mut enc, &footer),
+            Some(Ok(Err(e))) => Err(e),
+            Some(Err(_)) | None => {
+                fail(&"the .rrd footer thread stopped");
+                return;
+            }
+        };
+        if let Err(e) = result {
+            fail(&e);
+        }
     }
 }
 
@@ -129,7 +286,14 @@ impl LogSink for FileLink {
         if let Some(tx) = &self.tx {
             // Blocks while the writer is behind (back-pressure); the writer never stops
             // taking jobs, even after an error.
-            let _ = tx.send(Job::Msg(msg));
+            // Encoded here, on the caller's thread (Rerun's recording-stream thread), so
+            // that the writer only writes and the footer thread indexes: when a burst of
+            // chunks arrives (every stream's last batch at its end) the three overlap.
+            let job = match encode(msg) {
+                Ok(e) => Job::Msg(Box::new(e)),
+                Err(e) => Job::Unencodable(e.to_string()),
+            };
+            let _ = tx.send(job);
         }
     }
 
@@ -154,5 +318,140 @@ impl LogSink for FileLink {
 
     fn defers_finalization_to_shutdown(&self) -> bool {
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use rerun::external::re_build_info::CrateVersion;
+
+    use super::*;
+
+    /// A recording's messages as the SDK sends them: store info, temporal and static chunks.
+    fn messages() -> Vec<LogMsg> {
+        let (rec, storage) = rerun::RecordingStreamBuilder::new("wheelvib-footer-test")
+            .memory()
+            .unwrap();
+        rec.log_static("notes", &rerun::TextDocument::new("static"))
+            .unwrap();
+        for i in 0..40_i64 {
+            rec.set_time_sequence("window", i);
+            rec.set_duration_secs("t", i as f64 * 0.01);
+            rec.log("a/seat", &rerun::Scalars::single(i as f64))
+                .unwrap();
+            rec.log(format!("b/{}", i % 3), &rerun::Scalars::single(-1.0))
+                .unwrap();
+            if i % 10 == 0 {
+                // Several chunks per entity.
+                rec.flush_blocking().unwrap();
+            }
+        }
+        rec.flush_blocking().unwrap();
+        storage.take()
+    }
+
+    /// A manifest's columns by name (their order is not fixed).
+    fn sorted_columns(
+        b: &rerun::external::arrow::array::RecordBatch,
+    ) -> Vec<(String, rerun::external::arrow::array::ArrayRef)> {
+        let mut cols: Vec<_> = b
+            .schema()
+            .fields()
+            .iter()
+            .zip(b.columns())
+            .map(|(f, c)| (f.name().clone(), c.clone()))
+            .collect();
+        cols.sort_by(|x, y| x.0.cmp(&y.0));
+        cols
+    }
+
+    #[test]
+    fn the_footer_equals_the_one_rerun_builds_itself() {
+        let msgs = messages();
+        let messages_copy = msgs.clone();
+        let chunks = msgs
+            .iter()
+            .filter(|m| matches!(m, LogMsg::ArrowMsg(..)))
+            .count();
+        assert!(chunks >= 8, "{chunks} chunks");
+        let options = OPTIONS;
+        // Rerun's encoder, with its own footer.
+        let mut theirs = Encoder::new_eager(CrateVersion::LOCAL, options, Vec::new()).unwrap();
+        for m in &msgs {
+            theirs.append(m).unwrap();
+        }
+        theirs.finish().unwrap();
+        let theirs = theirs.into_inner().unwrap();
+        // The writer's way: the footer built alongside.
+        let mut ours = Encoder::new_eager(CrateVersion::LOCAL, options, Vec::new()).unwrap();
+        ours.do_not_emit_footer();
+        let mut footer = FooterBuilder::default();
+        for m in msgs {
+            let w = write_one(&mut ours, encode(m).unwrap()).unwrap();
+            footer.append(&w).unwrap();
+        }
+        finish_file(&mut ours, &footer.finish().unwrap()).unwrap();
+        let ours = ours.into_inner().unwrap();
+        // Rerun's own footer is not the same bytes from run to run (its schema's field
+        // order), so the manifests are compared decoded, and the messages byte for byte.
+        let manifest = |rrd: &[u8]| {
+            let mut m = re_log_encoding::RawRrdManifest::from_rrd_bytes(rrd).unwrap();
+            assert_eq!(m.len(), 1, "one recording, one manifest");
+            m.remove(0)
+        };
+        let (mine, rerun) = (manifest(&ours), manifest(&theirs));
+        assert_eq!(mine.store_id, rerun.store_id);
+        assert_eq!(mine.sorbet_schema_sha256, rerun.sorbet_schema_sha256);
+        assert_eq!(mine.data.num_rows(), chunks);
+        assert_eq!(sorted_columns(&mine.data), sorted_columns(&rerun.data));
+        // The messages alone: the same writing, stopped before the footer.
+        let mut head = Encoder::new_eager(CrateVersion::LOCAL, options, Vec::new()).unwrap();
+        head.do_not_emit_footer();
+        for m in messages_copy {
+            write_one(&mut head, encode(m).unwrap()).unwrap();
+        }
+        let footer_at = head.into_inner().unwrap().len();
+        assert!(footer_at > 1000 && footer_at < ours.len());
+        assert_eq!(ours.len(), theirs.len());
+        assert!(
+            ours[..footer_at] == theirs[..footer_at],
+            "the messages differ"
+        );
+    }
+
+    #[test]
+    fn a_written_file_has_its_footer_and_every_chunk() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("f.rrd");
+        let msgs = messages();
+        let chunks = msgs
+            .iter()
+            .filter(|m| matches!(m, LogMsg::ArrowMsg(..)))
+            .count();
+        let (link, state) = FileLink::create(&path).unwrap();
+        for m in msgs {
+            link.send(m);
+        }
+        link.flush_blocking(Duration::from_secs(60)).unwrap();
+        drop(link);
+        assert_eq!(state.failure(), None);
+        let bytes = std::fs::read(&path).unwrap();
+        let manifests = re_log_encoding::RawRrdManifest::from_rrd_bytes(&bytes).unwrap();
+        assert_eq!(manifests.len(), 1, "one recording, one manifest");
+        manifests[0].sanity_check_heavy().unwrap();
+        assert_eq!(
+            manifests[0].data.num_rows(),
+            chunks,
+            "a manifest row per chunk"
+        );
+        let decoded = re_log_encoding::DecoderApp::decode_eager(std::io::BufReader::new(
+            std::fs::File::open(&path).unwrap(),
+        ))
+        .unwrap()
+        .filter(|m| matches!(m, Ok(LogMsg::ArrowMsg(..))))
+        .count();
+        assert_eq!(decoded, chunks);
     }
 }
