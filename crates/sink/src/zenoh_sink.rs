@@ -209,12 +209,22 @@ impl ZenohSink {
                     now.saturating_duration_since(e.at).as_secs_f64()
                 ));
             }
-            self.recorded.unwatch(&e.id.recorded_key());
-            for p in e.publishers {
-                let key = p.key();
-                if let Err(err) = p.undeclare() {
-                    first_error.get_or_insert_with(|| zerr(&key)(err));
-                }
+            if let Err(err) = self.release(e) {
+                first_error.get_or_insert(err);
+            }
+        }
+        first_error.map_or(Ok(()), Err)
+    }
+
+    /// Stops watching for `e`'s confirmation and undeclares its publishers (every one, even
+    /// after a failure: the first failure is returned).
+    fn release(&mut self, e: Ended) -> Result<(), SinkError> {
+        self.recorded.unwatch(&e.id.recorded_key());
+        let mut first_error = None;
+        for p in e.publishers {
+            let key = p.key();
+            if let Err(err) = p.undeclare() {
+                first_error.get_or_insert_with(|| zerr(&key)(err));
             }
         }
         first_error.map_or(Ok(()), Err)
@@ -250,10 +260,9 @@ impl Sink for ZenohSink {
         GUARD.live(self.finished)?;
         GUARD.begin(&info.id, self.streams.contains_key(&info.id))?;
         // A stream that starts again supersedes its kept end.
-        for e in &mut self.ended {
-            if e.id == info.id {
-                e.ever_matched = false;
-            }
+        while let Some(i) = self.ended.iter().position(|e| e.id == info.id) {
+            let e = self.ended.swap_remove(i);
+            self.release(e)?;
         }
         self.let_go(Instant::now(), false)?;
         if self.opts.cache.is_some() {
