@@ -67,6 +67,31 @@ fn start_solver(dir: &Path, ep: &str, extra_sinks: &str) -> (Child, mpsc::Receiv
     (child, err)
 }
 
+/// `wheelvib replay INPUT --trial T --chair C --connect EP --speed 1`, then `extra`.
+fn spawn_replay(
+    dir: &Path,
+    input: &Path,
+    (trial, chair): (&str, &str),
+    connect: &str,
+    extra: &[&str],
+) -> (Child, mpsc::Receiver<String>) {
+    let input = input.to_str().unwrap();
+    let mut args = vec![
+        "replay",
+        input,
+        "--trial",
+        trial,
+        "--chair",
+        chair,
+        "--connect",
+        connect,
+        "--speed",
+        "1",
+    ];
+    args.extend_from_slice(extra);
+    spawn(&args, dir)
+}
+
 /// A session with only the given endpoint (no listening, no scouting): a peer for a direct
 /// link to another peer, a client of a router (a router does not relay between peers).
 fn session_as(mode: &str, connect: &str) -> zenoh::Session {
@@ -378,22 +403,12 @@ fn a_plain_publisher_through_a_router_restart_gets_a_gap() {
         .declare_subscriber("wheelvib/plain/c1/excitation")
         .wait()
         .unwrap();
-    let (replay, replay_err) = spawn(
-        &[
-            "replay",
-            input.to_str().unwrap(),
-            "--trial",
-            "plain",
-            "--chair",
-            "c1",
-            "--connect",
-            &ep,
-            "--speed",
-            "1",
-            "--cache-s",
-            "0",
-        ],
+    let (replay, replay_err) = spawn_replay(
         dir.path(),
+        &input,
+        ("plain", "c1"),
+        &ep,
+        &["--cache-s", "0"],
     );
     // Chunks reach the watcher through the router: kill it once 2 s have been published.
     loop {
@@ -441,22 +456,12 @@ fn a_publisher_killed_mid_stream_still_ends_incomplete() {
         .declare_subscriber("wheelvib/killed/c1/response")
         .wait()
         .unwrap();
-    let (mut replay, _replay_err) = spawn(
-        &[
-            "replay",
-            input.to_str().unwrap(),
-            "--trial",
-            "killed",
-            "--chair",
-            "c1",
-            "--connect",
-            &ep,
-            "--listen",
-            &replay_ep,
-            "--speed",
-            "1",
-        ],
+    let (mut replay, _replay_err) = spawn_replay(
         dir.path(),
+        &input,
+        ("killed", "c1"),
+        &ep,
+        &["--listen", &replay_ep],
     );
     let beats = Heartbeats::new(&replay_ep, "wheelvib/killed/c1/excitation");
     beats.wait_for(20);
@@ -830,22 +835,12 @@ impl ResultsChain {
         .unwrap();
         let (solver, solver_err) = spawn(&["run", pipe.to_str().unwrap()], dir);
         wait_line(&solver_err, "ready");
-        let (replay, replay_err) = spawn(
-            &[
-                "replay",
-                input.to_str().unwrap(),
-                "--trial",
-                "field",
-                "--chair",
-                "c1",
-                "--connect",
-                &solver_ep,
-                "--listen",
-                &replay_ep,
-                "--speed",
-                "1",
-            ],
+        let (replay, replay_err) = spawn_replay(
             dir,
+            input,
+            ("field", "c1"),
+            &solver_ep,
+            &["--listen", &replay_ep],
         );
         let beats = Heartbeats::new(&solver_ep, "wheelvib/field/c1/response");
         Self {
@@ -1288,25 +1283,15 @@ impl Deployment {
             .iter()
             .enumerate()
             .map(|(i, input)| {
-                spawn(
-                    &[
-                        "replay",
-                        input.to_str().unwrap(),
-                        "--trial",
-                        "chaos",
-                        "--chair",
-                        &format!("c{i}"),
-                        "--connect",
-                        &links[i].endpoint(),
-                        "--speed",
-                        "1",
-                        // The chair keeps its cache until the solver node confirms the
-                        // end: on a loaded machine the recovery after the last drops can
-                        // take longer than the default 30 s.
-                        "--wait-s",
-                        "600",
-                    ],
+                spawn_replay(
                     dir,
+                    input,
+                    ("chaos", &format!("c{i}")),
+                    &links[i].endpoint(),
+                    // The chair keeps its cache until the solver node confirms the end:
+                    // on a loaded machine the recovery after the last drops can take
+                    // longer than the default 30 s.
+                    &["--wait-s", "600"],
                 )
             })
             .collect();
@@ -1758,21 +1743,7 @@ fn a_recorder_cut_off_at_the_end_still_gets_the_tail() {
         .declare_subscriber("wheelvib/field/c1/response")
         .wait()
         .unwrap();
-    let (replay, replay_err) = spawn(
-        &[
-            "replay",
-            input.to_str().unwrap(),
-            "--trial",
-            "field",
-            "--chair",
-            "c1",
-            "--connect",
-            &router_ep,
-            "--speed",
-            "1",
-        ],
-        dir.path(),
-    );
+    let (replay, replay_err) = spawn_replay(dir.path(), &input, ("field", "c1"), &router_ep, &[]);
     // The stream is under way at the recorder too: cut its link.
     responses
         .recv_timeout(Duration::from_secs(120))
