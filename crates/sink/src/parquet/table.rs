@@ -2,8 +2,7 @@
 //! polars' Parquet layer into a hidden `.inprogress` file), rolling to a new part, and the
 //! hand-over of finished parts to the [`Closer`](super::closer::Closer).
 
-use std::fs::{self, File};
-use std::io::Write;
+use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -321,9 +320,9 @@ impl Table {
         let final_path = self.dir.join(part_name(self.next_part));
         // `.part-NNNNN.parquet.inprogress`: what `begin` cleans up after a run that died.
         let tmp = wheelvib_fsio::temp_path(&final_path, "");
-        let f = File::create(&tmp).map_err(|e| SinkError::io(SINK, "create", &tmp, e))?;
+        let f = WritebackFile::create(&tmp).map_err(|e| SinkError::io(SINK, "create", &tmp, e))?;
         let writer = FileWriter::new_with_parquet_schema(
-            WritebackFile::new(f),
+            f,
             self.schema.clone(),
             polars_parquet::write::SchemaDescriptor::new(
                 "root".into(),
@@ -477,17 +476,10 @@ impl Table {
         }));
         let mut writer = part.writer;
         writer.end(Some(kv)).map_err(pl_err(&part.tmp))?;
-        let mut f = writer.into_inner();
-        f.flush()
+        let file = writer
+            .into_inner()
+            .finish()
             .map_err(|e| SinkError::io(SINK, "write", &part.tmp, e))?;
-        let file = f.inner.into_inner().map_err(|e| {
-            SinkError::io(
-                SINK,
-                "write",
-                &part.tmp,
-                std::io::Error::other(e.to_string()),
-            )
-        })?;
         self.stale.retain(|p| p != &part.final_path);
         self.submitted.push(part.final_path.clone());
         self.closer.submit(CloseJob {

@@ -1,7 +1,9 @@
-//! Streaming writeback of a part as it grows ([`WritebackFile`]).
+//! How a part reaches the disk as it grows ([`WritebackFile`]): direct I/O where the file
+//! system takes it, else buffered writes streamed out as they go.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
+use std::path::Path;
 
 /// Streaming-write hygiene for a file written once, front to back (Linux): starts the
 /// writeback of the range `[from, to)` just written, then waits for the writeback of the
@@ -41,10 +43,10 @@ fn stream_out(_f: &File, _prev: u64, _from: u64, _to: u64) {}
 /// A buffered file that streams its data out every [`WRITEBACK_BYTES`] ([`stream_out`])
 /// instead of leaving it all to the fsync at the end of the part, which would stall the
 /// run when many streams end together (docs/performance.md).
-pub(super) struct WritebackFile {
-    pub(super) inner: BufWriter<File>,
+struct Streaming {
+    inner: BufWriter<File>,
     /// Bytes written so far, and where the last two writeback ranges started.
-    pub(super) written: u64,
+    written: u64,
     range_start: u64,
     prev_start: u64,
 }
@@ -52,20 +54,19 @@ pub(super) struct WritebackFile {
 /// Bytes written between writeback starts.
 const WRITEBACK_BYTES: u64 = 8 << 20;
 
-impl WritebackFile {
-    pub(super) fn new(f: File) -> Self {
+impl Streaming {
+    /// Buffered writing of `f`, which already holds `written` bytes.
+    fn at(f: File, written: u64) -> Self {
         Self {
             // Smaller than a column page (16 384 rows x 8 B), so pages go straight to the
             // file without a copy through the buffer; the footer and small writes are buffered.
             inner: BufWriter::with_capacity(64 << 10, f),
-            written: 0,
-            range_start: 0,
-            prev_start: 0,
+            written,
+            range_start: written,
+            prev_start: written,
         }
     }
-}
 
-impl Write for WritebackFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         let n = self.inner.write(buf)?;
         self.written += n as u64;
@@ -82,7 +83,405 @@ impl Write for WritebackFile {
         }
         Ok(n)
     }
+}
+
+enum Mode {
+    #[cfg(target_os = "linux")]
+    Direct(DirectFile),
+    Buffered(Streaming),
+    /// Switching from direct to buffered writing failed: the part is lost, and says so.
+    Failed,
+}
+
+/// A part's file, written front to back once. Where the file system takes direct I/O
+/// (`O_DIRECT`, Linux), data goes from an aligned buffer straight to the disk, skipping the
+/// page cache; elsewhere, or once the file system refuses a direct write, buffered writes
+/// streamed out as they go ([`stream_out`]). The bytes are the same either way. Data is
+/// only sure to be in the file after [`WritebackFile::finish`] (a direct file keeps its
+/// unaligned tail until then; `flush` does not write it).
+pub(super) struct WritebackFile {
+    mode: Mode,
+}
+
+impl WritebackFile {
+    /// Creates (or truncates) `path`, as `File::create` does. Direct I/O on the local disk
+    /// file systems that serve it well ([`takes_direct_io`]); buffered elsewhere.
+    pub(super) fn create(path: &Path) -> std::io::Result<Self> {
+        let f = File::create(path)?;
+        #[cfg(target_os = "linux")]
+        if takes_direct_io(&f) && set_direct(&f, true).is_ok() {
+            return Ok(Self::direct(f));
+        }
+        Ok(Self::buffered(f))
+    }
+
+    /// Buffered writing of a new file (the fallback, and for tests).
+    pub(super) fn buffered(f: File) -> Self {
+        Self {
+            mode: Mode::Buffered(Streaming::at(f, 0)),
+        }
+    }
+
+    /// Direct writing of `f`, opened with `O_DIRECT`.
+    #[cfg(target_os = "linux")]
+    fn direct(f: File) -> Self {
+        Self {
+            mode: Mode::Direct(DirectFile::new(f)),
+        }
+    }
+
+    /// Whether writes still go around the page cache.
+    #[cfg(test)]
+    pub(super) fn is_direct(&self) -> bool {
+        #[cfg(target_os = "linux")]
+        if matches!(self.mode, Mode::Direct(_)) {
+            return true;
+        }
+        false
+    }
+
+    /// Goes on buffered from where direct writing stopped.
+    #[cfg(target_os = "linux")]
+    fn fall_back(&mut self) -> std::io::Result<()> {
+        let Mode::Direct(d) = std::mem::replace(&mut self.mode, Mode::Failed) else {
+            return Ok(());
+        };
+        set_direct(&d.file, false)?;
+        let pending = d.pending().to_vec();
+        let mut s = Streaming::at(d.file, d.written);
+        s.inner.write_all(&pending)?;
+        s.written += pending.len() as u64;
+        self.mode = Mode::Buffered(s);
+        Ok(())
+    }
+
+    /// Writes whatever is still buffered and hands the file back (for the fsync and rename).
+    pub(super) fn finish(mut self) -> std::io::Result<File> {
+        #[cfg(target_os = "linux")]
+        if let Mode::Direct(d) = &mut self.mode {
+            let aligned = d.len - d.len % DIRECT_ALIGN;
+            match d.write_out(aligned) {
+                Ok(()) | Err(DirectError::Unsupported) => {}
+                Err(DirectError::Io(e)) => return Err(e),
+            }
+            self.fall_back()?;
+        }
+        match self.mode {
+            Mode::Buffered(s) => s
+                .inner
+                .into_inner()
+                .map_err(|e| std::io::Error::other(e.to_string())),
+            #[cfg(target_os = "linux")]
+            Mode::Direct(_) => Err(std::io::Error::other("direct file not written out")),
+            Mode::Failed => Err(failed()),
+        }
+    }
+}
+
+fn failed() -> std::io::Error {
+    std::io::Error::other("an earlier write to this file failed")
+}
+
+impl Write for WritebackFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        loop {
+            match &mut self.mode {
+                Mode::Buffered(s) => return s.write(buf),
+                #[cfg(target_os = "linux")]
+                Mode::Direct(d) => match d.write(buf) {
+                    Ok(n) => return Ok(n),
+                    Err(DirectError::Io(e)) => return Err(e),
+                    Err(DirectError::Unsupported) => self.fall_back()?,
+                },
+                Mode::Failed => return Err(failed()),
+            }
+        }
+    }
+
+    /// Buffered: flushes the buffer. Direct: nothing (the tail waits for `finish`).
     fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
+        match &mut self.mode {
+            Mode::Buffered(s) => s.inner.flush(),
+            #[cfg(target_os = "linux")]
+            Mode::Direct(_) => Ok(()),
+            Mode::Failed => Err(failed()),
+        }
+    }
+}
+
+/// Alignment of direct-I/O buffers, file offsets and lengths: the page size, a multiple of
+/// every common logical block size (512 B, 4 KiB).
+const DIRECT_ALIGN: usize = 4096;
+/// First and largest size of a direct-I/O file's buffer: a table that writes little keeps a
+/// small one; a response table grows to 1 MiB writes.
+const DIRECT_FIRST: usize = 64 << 10;
+const DIRECT_MAX: usize = 1 << 20;
+
+/// A file opened with `O_DIRECT`: data goes from an aligned buffer to the disk without the
+/// page cache (no page allocation, copy or writeback work in the kernel). Full buffers are
+/// written as they fill; the unaligned tail at the end, after clearing `O_DIRECT`.
+#[cfg(target_os = "linux")]
+struct DirectFile {
+    file: File,
+    /// Backing bytes; the buffer is `store[start..start + cap]`, `start` 4096-aligned.
+    store: Vec<u8>,
+    start: usize,
+    cap: usize,
+    len: usize,
+    /// Bytes on the file so far (a multiple of [`DIRECT_ALIGN`]).
+    written: u64,
+}
+
+/// Why a direct write did not happen.
+#[cfg(target_os = "linux")]
+enum DirectError {
+    /// The file system refused direct I/O here (`EINVAL`), or wrote an unaligned part: go on
+    /// buffered.
+    Unsupported,
+    Io(std::io::Error),
+}
+
+/// Whether `f` is on a local disk file system where direct I/O pays: ext4, XFS, btrfs.
+/// Not on network file systems (NFS, SMB: each direct write would be a synchronous round
+/// trip, where buffered writes overlap), FUSE, or tmpfs (the page cache is the storage).
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+fn takes_direct_io(f: &File) -> bool {
+    use std::os::fd::AsRawFd;
+    const EXT4: i64 = 0xEF53;
+    const XFS: i64 = 0x5846_5342;
+    const BTRFS: i64 = 0x9123_683E;
+    // SAFETY: `fstatfs` writes into the zeroed struct it is given and reads the
+    // descriptor, owned by `f`, which outlives the call.
+    let st = unsafe {
+        let mut st: libc::statfs = std::mem::zeroed();
+        if libc::fstatfs(f.as_raw_fd(), &mut st) != 0 {
+            return false;
+        }
+        st
+    };
+    // `f_type` is an `i64` on 64-bit glibc, narrower elsewhere.
+    #[allow(clippy::useless_conversion)]
+    let kind = i64::from(st.f_type);
+    matches!(kind, EXT4 | XFS | BTRFS)
+}
+
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+fn set_direct(f: &File, on: bool) -> std::io::Result<()> {
+    use std::os::fd::AsRawFd;
+    let fd = f.as_raw_fd();
+    // SAFETY: fcntl with F_GETFL/F_SETFL only reads and sets the descriptor's status flags;
+    // the descriptor is owned by `f`, which outlives the calls.
+    unsafe {
+        let flags = libc::fcntl(fd, libc::F_GETFL);
+        if flags < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        let want = if on {
+            flags | libc::O_DIRECT
+        } else {
+            flags & !libc::O_DIRECT
+        };
+        if libc::fcntl(fd, libc::F_SETFL, want) < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
+#[cfg(target_os = "linux")]
+impl DirectFile {
+    fn new(file: File) -> Self {
+        let mut d = Self {
+            file,
+            store: Vec::new(),
+            start: 0,
+            cap: 0,
+            len: 0,
+            written: 0,
+        };
+        d.grow(DIRECT_FIRST);
+        d
+    }
+
+    fn grow(&mut self, cap: usize) {
+        let mut store = vec![0u8; cap + DIRECT_ALIGN];
+        let start = store.as_ptr().align_offset(DIRECT_ALIGN);
+        store[start..start + self.len]
+            .copy_from_slice(&self.store[self.start..self.start + self.len]);
+        self.store = store;
+        self.start = start;
+        self.cap = cap;
+    }
+
+    fn pending(&self) -> &[u8] {
+        &self.store[self.start..self.start + self.len]
+    }
+
+    /// Writes the first `n` pending bytes (`n` aligned) and moves the rest to the front.
+    fn write_out(&mut self, n: usize) -> Result<(), DirectError> {
+        let mut done = 0;
+        while done < n {
+            let from = self.start + done;
+            match self.file.write(&self.store[from..self.start + n]) {
+                Ok(0) => return Err(DirectError::Io(std::io::ErrorKind::WriteZero.into())),
+                Ok(k) => {
+                    done += k;
+                    self.written += k as u64;
+                    if k % DIRECT_ALIGN != 0 {
+                        self.consume(done);
+                        return Err(DirectError::Unsupported);
+                    }
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) if e.raw_os_error() == Some(libc::EINVAL) => {
+                    self.consume(done);
+                    return Err(DirectError::Unsupported);
+                }
+                Err(e) => {
+                    self.consume(done);
+                    return Err(DirectError::Io(e));
+                }
+            }
+        }
+        self.consume(done);
+        Ok(())
+    }
+
+    fn consume(&mut self, n: usize) {
+        self.store
+            .copy_within(self.start + n..self.start + self.len, self.start);
+        self.len -= n;
+    }
+
+    fn write(&mut self, buf: &[u8]) -> Result<usize, DirectError> {
+        if self.len == self.cap {
+            self.write_out(self.len)?;
+            if self.cap < DIRECT_MAX {
+                self.grow((self.cap * 2).min(DIRECT_MAX));
+            }
+        }
+        let n = buf.len().min(self.cap - self.len);
+        let at = self.start + self.len;
+        self.store[at..at + n].copy_from_slice(&buf[..n]);
+        self.len += n;
+        Ok(n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Bytes that differ from position to position (a shifted or dropped block shows).
+    fn pattern(n: usize) -> Vec<u8> {
+        (0..n)
+            .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+            .collect()
+    }
+
+    /// Writes `data` in uneven pieces (as polars does: headers, pages, a footer).
+    fn write_pieces(f: &mut WritebackFile, data: &[u8]) {
+        let sizes = [7usize, 4096, 131_072, 1, 65_536, 300_001, 12];
+        let mut at = 0;
+        for k in 0.. {
+            if at == data.len() {
+                break;
+            }
+            let n = sizes[k % sizes.len()].min(data.len() - at);
+            f.write_all(&data[at..at + n]).unwrap();
+            at += n;
+        }
+    }
+
+    const SIZES: [usize; 10] = [
+        0,
+        1,
+        4095,
+        4096,
+        4097,
+        DIRECT_FIRST - 1,
+        DIRECT_FIRST + 1,
+        3 * DIRECT_FIRST,
+        DIRECT_MAX + 12_345,
+        3 * DIRECT_MAX + 7,
+    ];
+
+    #[test]
+    fn every_size_reaches_the_file_whole_direct_or_buffered() {
+        let dir = tempfile::tempdir().unwrap();
+        for (k, &n) in SIZES.iter().enumerate() {
+            let data = pattern(n);
+            for buffered in [false, true] {
+                let path = dir.path().join(format!("f{k}-{buffered}"));
+                let mut f = if buffered {
+                    WritebackFile::buffered(File::create(&path).unwrap())
+                } else {
+                    WritebackFile::create(&path).unwrap()
+                };
+                write_pieces(&mut f, &data);
+                // `flush` mid-way must not break a direct file's alignment.
+                f.flush().unwrap();
+                f.write_all(b"end").unwrap();
+                let file = f.finish().unwrap();
+                drop(file);
+                let back = std::fs::read(&path).unwrap();
+                assert_eq!(back.len(), n + 3, "size {n}, buffered {buffered}");
+                assert!(back[..n] == data[..] && &back[n..] == b"end", "size {n}");
+            }
+        }
+    }
+
+    /// Where the folder is on a local disk that takes `O_DIRECT` (the machines this runs
+    /// on), a new part is written around the page cache; on tmpfs it is not.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_part_is_written_direct_where_the_file_system_allows_it() {
+        use std::os::unix::fs::OpenOptionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let probe = std::fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .custom_flags(libc::O_DIRECT)
+            .open(dir.path().join("probe"));
+        let f = WritebackFile::create(&dir.path().join("part")).unwrap();
+        let local = takes_direct_io(&File::open(dir.path().join("part")).unwrap());
+        assert_eq!(
+            f.is_direct(),
+            probe.is_ok() && local,
+            "{probe:?}, local disk {local}"
+        );
+        // tmpfs (where there is one): buffered, the page cache being its storage.
+        let shm = Path::new("/dev/shm");
+        if shm.is_dir() {
+            let dir = tempfile::tempdir_in(shm).unwrap();
+            let f = WritebackFile::create(&dir.path().join("part")).unwrap();
+            assert!(!f.is_direct(), "tmpfs");
+        }
+    }
+
+    /// A file system that refuses a direct write part-way: the rest goes on buffered, from
+    /// the same offset, with what was still in the buffer.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn falling_back_mid_file_keeps_every_byte() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = pattern(2 * DIRECT_MAX + 5_000);
+        for cut in [0, 1, 4096, DIRECT_FIRST + 3, DIRECT_MAX + 1] {
+            let path = dir.path().join(format!("cut{cut}"));
+            let mut f = WritebackFile::create(&path).unwrap();
+            if !f.is_direct() {
+                // Nothing to fall back from on this file system.
+                return;
+            }
+            write_pieces(&mut f, &data[..cut]);
+            f.fall_back().unwrap();
+            assert!(!f.is_direct());
+            write_pieces(&mut f, &data[cut..]);
+            drop(f.finish().unwrap());
+            assert!(std::fs::read(&path).unwrap() == data, "cut at {cut}");
+        }
     }
 }
