@@ -20,11 +20,16 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use crossbeam_channel::{Receiver, Sender, bounded};
+use re_protos::common::v1alpha1::Compression as ProtoCompression;
+use re_protos::log_msg::v1alpha1 as proto;
+use re_sorbet::{ChunkBatch, SorbetError};
 use re_span::Span;
+use rerun::external::arrow::ipc::writer::StreamWriter;
+use rerun::external::re_log_encoding::external::lz4_flex;
 use rerun::external::re_log_encoding::{
-    EncodeError, Encoder, EncodingOptions, RrdFooter, RrdManifestBuilder, ToTransport,
+    CodecError, EncodeError, Encoder, EncodingOptions, RrdFooter, RrdManifestBuilder, ToTransport,
 };
-use rerun::external::re_log_types::{LogMsg, StoreId};
+use rerun::external::re_log_types::{ArrowMsg, LogMsg, StoreId};
 use rerun::log::ChunkBatcherConfig;
 use rerun::sink::{LogSink, SinkFlushError};
 
@@ -41,6 +46,9 @@ type Transport = <LogMsg as ToTransport>::Output;
 struct Encoded {
     msg: LogMsg,
     transport: Transport,
+    /// An Arrow message's chunk, parsed back from its batch once, for the frame's
+    /// `is_static` and for the footer.
+    chunk: Option<Result<ChunkBatch, SorbetError>>,
 }
 
 enum Job {
@@ -98,6 +106,7 @@ impl FileLink {
 /// size uncompressed, what Rerun's encoder records for it.
 struct Written {
     msg: LogMsg,
+    chunk: Option<Result<ChunkBatch, SorbetError>>,
     span: Span<u64>,
     size_uncompressed: u64,
 }
@@ -110,9 +119,10 @@ struct FooterBuilder {
 }
 
 impl FooterBuilder {
-    fn append(&mut self, w: &Written) -> Result<(), EncodeError> {
-        if let LogMsg::ArrowMsg(store_id, msg) = &w.msg {
-            let batch = re_sorbet::ChunkBatch::try_from(&msg.batch)?;
+    fn append(&mut self, w: Written) -> Result<(), EncodeError> {
+        if let (LogMsg::ArrowMsg(store_id, _), Some(chunk)) = (&w.msg, w.chunk) {
+            // Rerun's `FooterState` parses the batch here; `encode` did, once.
+            let batch = chunk?;
             self.manifests.entry(store_id.clone()).or_default().append(
                 &batch,
                 w.span,
@@ -138,12 +148,13 @@ fn build_footer(rx: &Receiver<Written>) -> Result<RrdFooter, EncodeError> {
     let mut footer = FooterBuilder::default();
     let mut failed = None;
     for w in rx {
+        // `w` is dropped on this thread (by `append`, or here after an error): the chunks'
+        // memory is freed here too.
         if failed.is_none()
-            && let Err(e) = footer.append(&w)
+            && let Err(e) = footer.append(w)
         {
             failed = Some(e);
         }
-        // `w` is dropped here: the chunks' memory is freed on this thread too.
     }
     match failed {
         Some(e) => Err(e),
@@ -151,10 +162,55 @@ fn build_footer(rx: &Receiver<Written>) -> Result<RrdFooter, EncodeError> {
     }
 }
 
-/// Encodes a message as the file's encoder would ([`OPTIONS`]).
+/// Encodes a message as the file's encoder would ([`OPTIONS`]). An Arrow message's frame
+/// is built here as Rerun's `arrow_msg_app_to_transport` builds it (0.36.3), byte for byte
+/// (`tests::the_footer_equals_the_one_rerun_builds_itself`), except that the chunk is
+/// parsed back from its batch once, here, for both the frame's `is_static` and the footer:
+/// Rerun parses it for each (`re_sorbet::is_static_chunk`, its `FooterState`), which was
+/// a sixth of the `.rrd` path's time (docs/performance.md).
 fn encode(msg: LogMsg) -> Result<Encoded, EncodeError> {
-    let transport = msg.to_transport(OPTIONS.compression)?;
-    Ok(Encoded { msg, transport })
+    let LogMsg::ArrowMsg(store_id, arrow_msg) = &msg else {
+        let transport = msg.to_transport(OPTIONS.compression)?;
+        return Ok(Encoded {
+            msg,
+            transport,
+            chunk: None,
+        });
+    };
+    let chunk = ChunkBatch::try_from(&arrow_msg.batch);
+    let is_static = chunk.as_ref().ok().map(ChunkBatch::is_static);
+    let frame = arrow_frame(store_id, arrow_msg, is_static)?;
+    Ok(Encoded {
+        transport: proto::log_msg::Msg::ArrowMsg(frame),
+        msg,
+        chunk: Some(chunk),
+    })
+}
+
+/// An Arrow message's Protobuf frame: the batch as an Arrow IPC stream, LZ4-compressed
+/// ([`OPTIONS`]), as Rerun's `encode_arrow` writes it.
+fn arrow_frame(
+    store_id: &StoreId,
+    msg: &ArrowMsg,
+    is_static: Option<bool>,
+) -> Result<proto::ArrowMsg, CodecError> {
+    let mut uncompressed = Vec::new();
+    let mut sw = StreamWriter::try_new(&mut uncompressed, msg.batch.schema_ref().as_ref())
+        .map_err(CodecError::ArrowSerialization)?;
+    sw.write(&msg.batch)
+        .map_err(CodecError::ArrowSerialization)?;
+    sw.finish().map_err(CodecError::ArrowSerialization)?;
+    drop(sw);
+    let uncompressed_size = u64::try_from(uncompressed.len())?;
+    Ok(proto::ArrowMsg {
+        store_id: Some(store_id.clone().into()),
+        chunk_id: Some(msg.chunk_id.into()),
+        compression: ProtoCompression::Lz4 as i32,
+        uncompressed_size,
+        encoding: proto::Encoding::ArrowIpc as i32,
+        payload: lz4_flex::block::compress(&uncompressed).into(),
+        is_static,
+    })
 }
 
 /// Writes one encoded message, without the encoder's own footer bookkeeping (the footer
@@ -164,7 +220,11 @@ fn write_one<W: std::io::Write>(
     enc: &mut Encoder<W>,
     encoded: Encoded,
 ) -> Result<Written, EncodeError> {
-    let Encoded { msg, transport } = encoded;
+    let Encoded {
+        msg,
+        transport,
+        chunk,
+    } = encoded;
     // SAFETY: the contract is that the message respects the encoder's settings: `encode`
     // made it with `OPTIONS`' compression, and every encoder here is created with
     // `OPTIONS`. (The encoder stops keeping a footer of its own; `write_file` gives it the
@@ -172,6 +232,7 @@ fn write_one<W: std::io::Write>(
     let (span, size_uncompressed) = unsafe { enc.append_transport_without_footer(&transport)? };
     Ok(Written {
         msg,
+        chunk,
         span,
         size_uncompressed,
     })
@@ -390,7 +451,7 @@ mod tests {
         let mut footer = FooterBuilder::default();
         for m in msgs {
             let w = write_one(&mut ours, encode(m).unwrap()).unwrap();
-            footer.append(&w).unwrap();
+            footer.append(w).unwrap();
         }
         finish_file(&mut ours, &footer.finish().unwrap()).unwrap();
         let ours = ours.into_inner().unwrap();
