@@ -433,6 +433,49 @@ mod tests {
         }
     }
 
+    /// A write the file system refuses (`EINVAL`; here an unaligned length, which every
+    /// direct-I/O file system refuses): what was refused is written buffered, from the
+    /// same offset, and the file goes on buffered, every byte in place.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_refused_direct_write_is_written_again_buffered() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = pattern(3 * DIRECT_MAX);
+        for head in [0, DIRECT_FIRST, 2 * DIRECT_FIRST + DIRECT_MAX / 2] {
+            let path = dir.path().join(format!("refused{head}"));
+            let mut f = WritebackFile::create(&path).unwrap();
+            let Mode::Direct(_) = f.mode else {
+                // Nothing to refuse on this file system.
+                return;
+            };
+            // Direct writes that succeed, then a write of unaligned length.
+            write_pieces(&mut f, &data[..head]);
+            let Mode::Direct(d) = &mut f.mode else {
+                unreachable!()
+            };
+            let mut n = 5_000;
+            let mut at = head;
+            while n > 0 {
+                let k = d.write(&data[at..at + n]).ok().unwrap();
+                at += k;
+                n -= k;
+            }
+            if d.len % DIRECT_ALIGN == 0 {
+                assert_eq!(d.write(&data[at..=at]).ok(), Some(1));
+                at += 1;
+            }
+            let refused = d.write_out(d.len);
+            assert!(
+                matches!(refused, Err(DirectError::Unsupported)),
+                "head {head}"
+            );
+            f.fall_back().unwrap();
+            write_pieces(&mut f, &data[at..]);
+            drop(f.finish().unwrap());
+            assert!(std::fs::read(&path).unwrap() == data, "head {head}");
+        }
+    }
+
     /// Where the folder is on a local disk that takes `O_DIRECT` (the machines this runs
     /// on), a new part is written around the page cache; on tmpfs it is not.
     #[cfg(target_os = "linux")]
