@@ -146,35 +146,29 @@ impl WritebackFile {
         let Mode::Direct(d) = std::mem::replace(&mut self.mode, Mode::Failed) else {
             return Ok(());
         };
-        set_direct(&d.file, false)?;
-        let pending = d.pending().to_vec();
-        let mut s = Streaming::at(d.file, d.written);
-        s.inner.write_all(&pending)?;
-        s.written += pending.len() as u64;
-        self.mode = Mode::Buffered(s);
+        self.mode = Mode::Buffered(d.into_streaming()?);
         Ok(())
     }
 
     /// Writes whatever is still buffered and hands the file back (for the fsync and rename).
-    pub(super) fn finish(mut self) -> std::io::Result<File> {
-        #[cfg(target_os = "linux")]
-        if let Mode::Direct(d) = &mut self.mode {
-            let aligned = d.len - d.len % DIRECT_ALIGN;
-            match d.write_out(aligned) {
-                Ok(()) | Err(DirectError::Unsupported) => {}
-                Err(DirectError::Io(e)) => return Err(e),
-            }
-            self.fall_back()?;
-        }
-        match self.mode {
-            Mode::Buffered(s) => s
-                .inner
-                .into_inner()
-                .map_err(|e| std::io::Error::other(e.to_string())),
+    pub(super) fn finish(self) -> std::io::Result<File> {
+        let s = match self.mode {
             #[cfg(target_os = "linux")]
-            Mode::Direct(_) => Err(std::io::Error::other("direct file not written out")),
-            Mode::Failed => Err(failed()),
-        }
+            Mode::Direct(mut d) => {
+                // The aligned part direct, the unaligned tail buffered.
+                let aligned = d.len - d.len % DIRECT_ALIGN;
+                match d.write_out(aligned) {
+                    Ok(()) | Err(DirectError::Unsupported) => {}
+                    Err(DirectError::Io(e)) => return Err(e),
+                }
+                d.into_streaming()?
+            }
+            Mode::Buffered(s) => s,
+            Mode::Failed => return Err(failed()),
+        };
+        s.inner
+            .into_inner()
+            .map_err(|e| std::io::Error::other(e.to_string()))
     }
 }
 
@@ -315,8 +309,22 @@ impl DirectFile {
         self.cap = cap;
     }
 
-    fn pending(&self) -> &[u8] {
-        &self.store[self.start..self.start + self.len]
+    /// Buffered writing from where direct writing stopped, starting with what is still in
+    /// the buffer.
+    fn into_streaming(self) -> std::io::Result<Streaming> {
+        set_direct(&self.file, false)?;
+        let Self {
+            file,
+            store,
+            start,
+            len,
+            written,
+            ..
+        } = self;
+        let mut s = Streaming::at(file, written);
+        s.inner.write_all(&store[start..start + len])?;
+        s.written += len as u64;
+        Ok(s)
     }
 
     /// Writes the first `n` pending bytes (`n` aligned) and moves the rest to the front.
