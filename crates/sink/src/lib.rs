@@ -46,6 +46,7 @@ pub mod parquet;
 pub mod rerun_sink;
 pub mod shutdown;
 pub mod units;
+mod writeback;
 pub mod zenoh_sink;
 
 use std::sync::Arc;

@@ -55,7 +55,6 @@ mod pages;
 mod select;
 mod status;
 mod table;
-mod writeback;
 
 use closer::Closer;
 use select::Decimator;

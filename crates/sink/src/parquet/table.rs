@@ -18,8 +18,8 @@ use polars_parquet::write::{
 
 use super::closer::{CloseJob, Closer, wait_until_closed};
 use super::pages::PageCompressor;
-use super::writeback::WritebackFile;
 use super::{ParquetCompression, ParquetOptions, SINK, codec, units_json};
+use crate::writeback::WritebackFile;
 use crate::{SinkError, StreamInfo};
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -11,10 +11,15 @@
 //! spans and sizes, in the same order, as Rerun's encoder builds it on its own thread: it
 //! parses every chunk back from its Arrow batch twice, which was about a sixth of the live
 //! pipeline's time when done in line with the writing (docs/performance.md).
+//!
+//! The end of the file, the footer's Protobuf message and Rerun's stream footer, is written
+//! here as Rerun's encoder writes it ([`encode_footer`], [`finish_file`]), without the
+//! encoder's re-check of the manifest it has just built, which was half of the time the
+//! file's end took (every stream's pipeline waits for it). The file goes to the disk as it
+//! grows ([`WritebackFile`]: direct I/O on local disks), so its fsync has little left to do.
 
 use std::collections::HashMap;
-use std::fs::File;
-use std::io::BufWriter;
+use std::io::Write;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -27,11 +32,14 @@ use re_span::Span;
 use rerun::external::arrow::ipc::writer::StreamWriter;
 use rerun::external::re_log_encoding::external::lz4_flex;
 use rerun::external::re_log_encoding::{
-    CodecError, EncodeError, Encoder, EncodingOptions, RrdFooter, RrdManifestBuilder, ToTransport,
+    CodecError, Encodable, EncodeError, Encoder, EncodingOptions, MessageHeader, MessageKind,
+    RawRrdManifest, RrdFooter, RrdManifestBuilder, StreamFooter, ToTransport,
 };
 use rerun::external::re_log_types::{ArrowMsg, LogMsg, StoreId};
 use rerun::log::ChunkBatcherConfig;
 use rerun::sink::{LogSink, SinkFlushError};
+
+use crate::writeback::WritebackFile;
 
 /// Messages queued in front of the writer (Rerun's file sink queues as many).
 const QUEUE: usize = 1024;
@@ -85,7 +93,7 @@ pub(crate) struct FileLink {
 impl FileLink {
     /// Creates `path` and starts its writer.
     pub fn create(path: &Path) -> std::io::Result<(Self, Arc<FileState>)> {
-        let file = File::create(path)?;
+        let file = WritebackFile::create(path)?;
         let state = Arc::new(FileState::default());
         let (tx, rx) = bounded::<Job>(QUEUE);
         let shared = state.clone();
@@ -143,7 +151,22 @@ impl FooterBuilder {
 }
 
 /// The footer thread: appends every written message, keeps draining after an error (the
-/// writer is never blocked by it), and returns the footer or the first error.
+/// writer is never blocked by it), and sends the encoded footer or the first error to
+/// `done`. The footer's memory is freed after that, off the writer's way.
+fn footer_thread(rx: &Receiver<Written>, done: &Sender<Result<Vec<u8>, EncodeError>>) {
+    match build_footer(rx) {
+        Ok(footer) => {
+            let _ = done.send(encode_footer(&footer));
+            // Tens of thousands of schema fields and columns for a long recording.
+            drop(footer);
+        }
+        Err(e) => {
+            let _ = done.send(Err(e));
+        }
+    }
+}
+
+/// Appends every written message; the footer, or the first error.
 fn build_footer(rx: &Receiver<Written>) -> Result<RrdFooter, EncodeError> {
     let mut footer = FooterBuilder::default();
     let mut failed = None;
@@ -238,27 +261,82 @@ fn write_one<W: std::io::Write>(
     })
 }
 
-/// Ends the file with the footer built alongside, then flushes it.
-#[allow(unsafe_code)]
-fn finish_file<W: std::io::Write>(
-    enc: &mut Encoder<W>,
-    footer: &RrdFooter,
-) -> Result<(), EncodeError> {
-    // SAFETY: the footer describes exactly this stream: every message written, with the
-    // spans and sizes the encoder returned, appended in write order by the same builder
-    // Rerun's encoder uses (`tests::the_footer_equals_the_one_rerun_builds_itself`).
-    unsafe { enc.finish_with_custom_footer(footer)? };
-    enc.flush_blocking()
+/// The footer's Protobuf message, as Rerun's `RrdFooter::to_transport` makes it (0.36.3),
+/// byte for byte (`tests::the_footer_is_encoded_as_rerun_encodes_it`), except that each
+/// manifest is not checked again first (`sanity_check_cheap`: the columns Rerun's own
+/// builder has just made, half the time of the file's end). Tests check every manifest.
+fn encode_footer(footer: &RrdFooter) -> Result<Vec<u8>, EncodeError> {
+    let manifests = footer
+        .manifests
+        .values()
+        .map(manifest_transport)
+        .collect::<Result<Vec<_>, CodecError>>()?;
+    let mut out = Vec::new();
+    proto::RrdFooter { manifests }.to_rrd_bytes(&mut out)?;
+    Ok(out)
+}
+
+/// One manifest's Protobuf message (Rerun's `RawRrdManifest::to_transport`, unchecked).
+fn manifest_transport(m: &RawRrdManifest) -> Result<proto::RrdManifest, CodecError> {
+    let sorbet_schema = re_protos::common::v1alpha1::Schema::try_from(&m.sorbet_schema)
+        .map_err(CodecError::ArrowSerialization)?;
+    Ok(proto::RrdManifest {
+        store_id: Some(m.store_id.clone().into()),
+        sorbet_schema_sha256: Some(m.sorbet_schema_sha256.to_vec().into()),
+        sorbet_schema: Some(sorbet_schema),
+        data: Some(m.data.clone().into()),
+    })
+}
+
+/// A writer that counts the bytes through it: where the footer starts.
+struct Counted<W> {
+    inner: W,
+    written: u64,
+}
+
+impl<W: Write> Write for Counted<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.written += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// Ends the file with the encoded footer as Rerun's encoder ends it (its `finish_impl`,
+/// 0.36.3): the end message's header, the footer, then the stream footer that points at it
+/// (offset and checksum). Hands the writer back, flushed.
+fn finish_file<W: Write>(enc: Encoder<Counted<W>>, footer: &[u8]) -> Result<W, EncodeError> {
+    let mut w = enc.into_inner()?;
+    let mut header = Vec::with_capacity(MessageHeader::ENCODED_SIZE_BYTES);
+    MessageHeader {
+        kind: MessageKind::End,
+        len: footer.len() as u64,
+    }
+    .to_rrd_bytes(&mut header)?;
+    w.write_all(&header)?;
+    let footer_at = w.written;
+    w.write_all(footer)?;
+    let mut tail = Vec::new();
+    StreamFooter::from_rrd_footer_bytes(footer_at, footer).to_rrd_bytes(&mut tail)?;
+    w.write_all(&tail)?;
+    w.flush()?;
+    Ok(w.inner)
 }
 
 /// The writer thread: see the module.
-fn write_file(file: File, rx: &Receiver<Job>, state: &FileState) {
+fn write_file(file: WritebackFile, rx: &Receiver<Job>, state: &FileState) {
     // The sink's error names the file; the encoder's says what failed.
     let fail = |e: &dyn std::fmt::Display| state.fail(e.to_string());
     let mut encoder = match Encoder::new_eager(
         rerun::external::re_build_info::CrateVersion::LOCAL,
         OPTIONS,
-        BufWriter::with_capacity(1 << 20, file),
+        Counted {
+            inner: file,
+            written: 0,
+        },
     ) {
         Ok(mut e) => {
             e.do_not_emit_footer();
@@ -270,17 +348,15 @@ fn write_file(file: File, rx: &Receiver<Job>, state: &FileState) {
         }
     };
     let (footer_tx, footer_rx) = bounded::<Written>(QUEUE);
+    let (done_tx, done_rx) = bounded(1);
+    // Not joined: the writer waits for the footer's bytes, not for its memory to be freed.
     let footer = std::thread::Builder::new()
         .name("wheelvib-rrd-footer".into())
-        .spawn(move || build_footer(&footer_rx));
-    let footer = match footer {
-        Ok(h) => Some(h),
-        Err(e) => {
-            fail(&format!("cannot start the footer thread: {e}"));
-            encoder = None;
-            None
-        }
-    };
+        .spawn(move || footer_thread(&footer_rx, &done_tx));
+    if let Err(e) = footer {
+        fail(&format!("cannot start the footer thread: {e}"));
+        encoder = None;
+    }
     for job in rx {
         match job {
             Job::Unencodable(e) => {
@@ -316,12 +392,12 @@ fn write_file(file: File, rx: &Receiver<Job>, state: &FileState) {
     // Every sender is gone: the recording is closed. The footer, then the data out of the
     // buffer.
     drop(footer_tx);
-    let footer = footer.map(|h| h.join());
-    if let Some(mut enc) = encoder {
-        let result = match footer {
-            Some(Ok(Ok(footer))) => finish_file(&mut enc, &footer),
-            Some(Ok(Err(e))) => Err(e),
-            Some(Err(_)) | None => {
+    if let Some(enc) = encoder {
+        let result = match done_rx.recv() {
+            Ok(Ok(footer)) => finish_file(enc, &footer)
+                .and_then(|w| w.finish().map_err(EncodeError::Write).map(drop)),
+            Ok(Err(e)) => Err(e),
+            Err(_) => {
                 fail(&"the .rrd footer thread stopped");
                 return;
             }
@@ -445,16 +521,20 @@ mod tests {
         }
         theirs.finish().unwrap();
         let theirs = theirs.into_inner().unwrap();
-        // The writer's way: the footer built alongside.
-        let mut ours = Encoder::new_eager(CrateVersion::LOCAL, options, Vec::new()).unwrap();
+        // The writer's way: the footer built alongside, the end written here.
+        let counted = Counted {
+            inner: Vec::new(),
+            written: 0,
+        };
+        let mut ours = Encoder::new_eager(CrateVersion::LOCAL, options, counted).unwrap();
         ours.do_not_emit_footer();
         let mut footer = FooterBuilder::default();
         for m in msgs {
             let w = write_one(&mut ours, encode(m).unwrap()).unwrap();
             footer.append(w).unwrap();
         }
-        finish_file(&mut ours, &footer.finish().unwrap()).unwrap();
-        let ours = ours.into_inner().unwrap();
+        let footer = encode_footer(&footer.finish().unwrap()).unwrap();
+        let ours = finish_file(ours, &footer).unwrap();
         // Rerun's own footer is not the same bytes from run to run (its schema's field
         // order), so the manifests are compared decoded, and the messages byte for byte.
         let manifest = |rrd: &[u8]| {
@@ -480,6 +560,33 @@ mod tests {
             ours[..footer_at] == theirs[..footer_at],
             "the messages differ"
         );
+    }
+
+    #[test]
+    fn the_footer_is_encoded_as_rerun_encodes_it() {
+        let mut enc = Encoder::new_eager(CrateVersion::LOCAL, OPTIONS, Vec::new()).unwrap();
+        enc.do_not_emit_footer();
+        let mut builder = FooterBuilder::default();
+        for m in messages() {
+            builder
+                .append(write_one(&mut enc, encode(m).unwrap()).unwrap())
+                .unwrap();
+        }
+        let footer = builder.finish().unwrap();
+        // The check `encode_footer` leaves out holds for what the builder made.
+        for m in footer.manifests.values() {
+            m.sanity_check_cheap().unwrap();
+            m.sanity_check_heavy().unwrap();
+        }
+        let mut rerun = Vec::new();
+        footer
+            .to_transport(())
+            .unwrap()
+            .to_rrd_bytes(&mut rerun)
+            .unwrap();
+        let ours = encode_footer(&footer).unwrap();
+        assert!(ours.len() > 1000, "{} bytes", ours.len());
+        assert!(ours == rerun, "the footer's bytes differ from Rerun's");
     }
 
     #[test]

@@ -1,5 +1,6 @@
-//! How a part reaches the disk as it grows ([`WritebackFile`]): direct I/O where the file
-//! system takes it, else buffered writes streamed out as they go.
+//! How an output file (a Parquet part, a `.rrd`) reaches the disk as it grows
+//! ([`WritebackFile`]): direct I/O where the file system takes it, else buffered writes
+//! streamed out as they go. Either way little is left for the fsync before the rename.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -99,14 +100,14 @@ enum Mode {
 /// streamed out as they go ([`stream_out`]). The bytes are the same either way. Data is
 /// only sure to be in the file after [`WritebackFile::finish`] (a direct file keeps its
 /// unaligned tail until then; `flush` does not write it).
-pub(super) struct WritebackFile {
+pub(crate) struct WritebackFile {
     mode: Mode,
 }
 
 impl WritebackFile {
     /// Creates (or truncates) `path`, as `File::create` does. Direct I/O on the local disk
     /// file systems that serve it well ([`takes_direct_io`]); buffered elsewhere.
-    pub(super) fn create(path: &Path) -> std::io::Result<Self> {
+    pub(crate) fn create(path: &Path) -> std::io::Result<Self> {
         let f = File::create(path)?;
         #[cfg(target_os = "linux")]
         if takes_direct_io(&f) && set_direct(&f, true).is_ok() {
@@ -116,7 +117,7 @@ impl WritebackFile {
     }
 
     /// Buffered writing of a new file (the fallback, and for tests).
-    pub(super) fn buffered(f: File) -> Self {
+    pub(crate) fn buffered(f: File) -> Self {
         Self {
             mode: Mode::Buffered(Streaming::at(f, 0)),
         }
@@ -132,7 +133,7 @@ impl WritebackFile {
 
     /// Whether writes still go around the page cache.
     #[cfg(test)]
-    pub(super) fn is_direct(&self) -> bool {
+    pub(crate) fn is_direct(&self) -> bool {
         #[cfg(target_os = "linux")]
         if matches!(self.mode, Mode::Direct(_)) {
             return true;
@@ -151,7 +152,7 @@ impl WritebackFile {
     }
 
     /// Writes whatever is still buffered and hands the file back (for the fsync and rename).
-    pub(super) fn finish(self) -> std::io::Result<File> {
+    pub(crate) fn finish(self) -> std::io::Result<File> {
         let s = match self.mode {
             #[cfg(target_os = "linux")]
             Mode::Direct(mut d) => {
