@@ -57,22 +57,29 @@ pub struct SubscribeOptions {
     pub recovery: Option<RecoverySettings>,
 }
 
-/// A running subscription. Dropping it stops it within [`STOP_POLL`]: the samples held
-/// behind an open hole are handed on in order, after the hole is reported lost
+/// A running subscription. Dropping it stops it: at once if its thread is waiting for a
+/// sample, else after the step it is in (within [`STOP_POLL`] in any case). The samples
+/// held behind an open hole are handed on in order, after the hole is reported lost
 /// ([`Receiver::lost`]), so a shutdown keeps what arrived; samples still queued are
 /// discarded, nothing else is handed on, and the subscribers are undeclared.
 #[derive(Debug)]
 pub struct Subscription {
     stop: Arc<AtomicBool>,
+    /// Wakes the thread when it stops: the end of a run waits for it (its receiver is the
+    /// solver's intake).
+    wake: std::sync::mpsc::SyncSender<Item>,
 }
 
 impl Drop for Subscription {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::SeqCst);
+        // A full queue means the thread is busy and sees the flag after its step.
+        let _ = self.wake.try_send(Item::Wake);
     }
 }
 
-/// How often the subscriber's thread looks at its stop flag while no sample arrives.
+/// How often the subscriber's thread looks at its stop flag while no sample arrives (it is
+/// also woken when its [`Subscription`] is dropped).
 pub const STOP_POLL: Duration = Duration::from_millis(50);
 
 /// How often the thread counts its idle time against open holes and sends the recovery
@@ -117,6 +124,7 @@ pub async fn subscribe<R: Receiver>(
     };
     let stop = Arc::new(AtomicBool::new(false));
     let thread_stop = stop.clone();
+    let wake = item_tx.clone();
     let stopped = move || thread_stop.load(Ordering::SeqCst);
     let mut state = State {
         session: session.clone(),
@@ -183,7 +191,7 @@ pub async fn subscribe<R: Receiver>(
             what: "subscriber thread",
             source: e.to_string().into(),
         })?;
-    Ok(Subscription { stop })
+    Ok(Subscription { stop, wake })
 }
 
 /// What Zenoh's callbacks hand the thread, in the order they happened. Moved by value
@@ -196,7 +204,7 @@ enum Item {
     Heartbeat(EntityGlobalId, u32),
     /// A sample from a publisher's cache, in reply to recovery query `attempt`.
     Reply(u64, zenoh::sample::Sample),
-    /// A recovery query ended (see [`Queries`]).
+    /// A recovery query ended (see [`Queries`]), or the subscription was dropped.
     Wake,
 }
 

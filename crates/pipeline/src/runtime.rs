@@ -254,17 +254,14 @@ pub async fn run(
     let (sink_tx, sink_threads) = spawn_sinks(sinks, &stop)?;
     let solver_thread = {
         let (stats, stop, model) = (stats.clone(), stop.clone(), model.clone());
-        std::thread::Builder::new()
-            .name("wheelvib-solver".into())
-            .spawn(move || {
-                let exit = LoopSettings {
-                    all_seen_ended: exit_on_eos,
-                    streams: expect_streams,
-                    stage_columns_only,
-                };
-                solve_loop(ev_rx, sink_tx, model, stage, stats, stop, exit)
-            })
-            .map_err(|e| PipelineError::Internal(e.to_string()))?
+        spawn_stage("wheelvib-solver".into(), move || {
+            let exit = LoopSettings {
+                all_seen_ended: exit_on_eos,
+                streams: expect_streams,
+                stage_columns_only,
+            };
+            solve_loop(ev_rx, sink_tx, model, stage, stats, stop, exit)
+        })?
     };
 
     // Cancels the in-process replay (its blocking thread must be done before the runtime

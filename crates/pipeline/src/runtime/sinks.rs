@@ -100,21 +100,46 @@ pub fn sink_outputs(cfg: &SinksConfig) -> Vec<String> {
 /// a live viewer is then at most 1 s); what is still running after that is left.
 pub(super) const SHUTDOWN_GRACE: std::time::Duration = std::time::Duration::from_secs(8);
 
-/// Joins `h`; once the shared `deadline` is set and passes, gives up (`None`: the thread
-/// is left running and ends with the process).
+/// A stage's thread (the solver, a sink) whose end [`join_until`] sees at once.
+pub(super) struct StageThread<T> {
+    handle: std::thread::JoinHandle<T>,
+    /// Disconnected once the thread's work has returned or panicked.
+    ended: std::sync::mpsc::Receiver<()>,
+}
+
+/// Starts `work` on a thread named `name`.
+pub(super) fn spawn_stage<T: Send + 'static>(
+    name: String,
+    work: impl FnOnce() -> T + Send + 'static,
+) -> Result<StageThread<T>, PipelineError> {
+    let (ended_tx, ended) = std::sync::mpsc::channel::<()>();
+    let handle = std::thread::Builder::new()
+        .name(name)
+        .spawn(move || {
+            // Dropped after `work`, also when it panics.
+            let _ended = ended_tx;
+            work()
+        })
+        .map_err(|e| PipelineError::Internal(e.to_string()))?;
+    Ok(StageThread { handle, ended })
+}
+
+/// Joins `t` as soon as it ends; once the shared `deadline` is set and passes, gives up
+/// (`None`: the thread is left running and ends with the process).
 pub(super) fn join_until<T>(
-    h: std::thread::JoinHandle<T>,
+    t: StageThread<T>,
     deadline: &std::sync::Mutex<Option<std::time::Instant>>,
 ) -> Option<std::thread::Result<T>> {
     // A signal may set the deadline while this waits: look every 20 ms.
-    while !h.is_finished() {
+    while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+        t.ended.recv_timeout(std::time::Duration::from_millis(20))
+    {
         let d = deadline.lock().ok().and_then(|d| *d);
         if d.is_some_and(|d| std::time::Instant::now() >= d) {
             return None;
         }
-        std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    Some(h.join())
+    Some(t.handle.join())
 }
 
 /// Messages queued per sink thread (each holds at most one window of responses).
@@ -146,13 +171,7 @@ impl SinkTx {
 pub(super) fn spawn_sinks(
     sinks: SinkList,
     stop: &Arc<Notify>,
-) -> Result<
-    (
-        SinkTx,
-        Vec<std::thread::JoinHandle<Result<SinkDone, PipelineError>>>,
-    ),
-    PipelineError,
-> {
+) -> Result<(SinkTx, Vec<StageThread<Result<SinkDone, PipelineError>>>), PipelineError> {
     let mut txs = Vec::new();
     let mut handles = Vec::new();
     for (sink, policy) in sinks {
@@ -161,10 +180,7 @@ pub(super) fn spawn_sinks(
         let mut fan = FanOut::new();
         fan.add(sink, policy);
         let stop = stop.clone();
-        let h = std::thread::Builder::new()
-            .name(name)
-            .spawn(move || sink_loop(rx, fan, stop))
-            .map_err(|e| PipelineError::Internal(e.to_string()))?;
+        let h = spawn_stage(name, move || sink_loop(rx, fan, stop))?;
         txs.push(tx);
         handles.push(h);
     }
