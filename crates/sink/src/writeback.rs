@@ -42,7 +42,7 @@ fn stream_out(f: &File, prev: u64, from: u64, to: u64) {
 fn stream_out(_f: &File, _prev: u64, _from: u64, _to: u64) {}
 
 /// A buffered file that streams its data out every [`WRITEBACK_BYTES`] ([`stream_out`])
-/// instead of leaving it all to the fsync at the end of the part, which would stall the
+/// instead of leaving it all to the fsync at the end of the file, which would stall the
 /// run when many streams end together (docs/performance.md).
 struct Streaming {
     inner: BufWriter<File>,
@@ -90,16 +90,17 @@ enum Mode {
     #[cfg(target_os = "linux")]
     Direct(DirectFile),
     Buffered(Streaming),
-    /// Switching from direct to buffered writing failed: the part is lost, and says so.
+    /// Switching from direct to buffered writing failed: the file is lost, and says so.
     Failed,
 }
 
-/// A part's file, written front to back once. Where the file system takes direct I/O
-/// (`O_DIRECT`, Linux), data goes from an aligned buffer straight to the disk, skipping the
-/// page cache; elsewhere, or once the file system refuses a direct write, buffered writes
-/// streamed out as they go ([`stream_out`]). The bytes are the same either way. Data is
-/// only sure to be in the file after [`WritebackFile::finish`] (a direct file keeps its
-/// unaligned tail until then; `flush` does not write it).
+/// An output file (a Parquet part, a `.rrd`), written front to back once. Where the file
+/// system takes direct I/O (`O_DIRECT`, Linux), data goes from an aligned buffer straight
+/// to the disk, skipping the page cache; elsewhere, or once the file system refuses a
+/// direct write, buffered writes streamed out as they go ([`stream_out`]). The bytes are
+/// the same either way. Data is only sure to be in the file after
+/// [`WritebackFile::finish`] (a direct file keeps its unaligned tail until then; `flush`
+/// does not write it).
 pub(crate) struct WritebackFile {
     mode: Mode,
 }
