@@ -52,6 +52,7 @@ use crate::{Sink, SinkError, SinkReport, StreamInfo};
 
 mod closer;
 mod pages;
+mod plain;
 mod select;
 mod status;
 mod table;

@@ -36,6 +36,7 @@ mod blueprint;
 mod dashboard;
 mod field;
 mod file;
+mod manifest;
 mod series;
 mod side_view;
 mod stream;

@@ -11,13 +11,14 @@ use polars_arrow::array::{Array, BooleanArray, PrimitiveArray, Utf8Array};
 use polars_arrow::datatypes::{ArrowDataType, ArrowSchema, Field};
 use polars_parquet::parquet::error::ParquetError;
 use polars_parquet::write::{
-    DynIter, DynStreamingIterator, Encoding, FallibleStreamingIterator, FileWriter, KeyValue,
-    ParquetType, StatisticsOptions, Version, WriteOptions, array_to_columns,
-    schema_to_metadata_key, to_parquet_schema,
+    CompressedPage, CompressionOptions, DynIter, DynStreamingIterator, Encoding,
+    FallibleStreamingIterator, FileWriter, KeyValue, Page, ParquetType, StatisticsOptions, Version,
+    WriteOptions, array_to_columns, schema_to_metadata_key, to_parquet_schema,
 };
 
 use super::closer::{CloseJob, Closer, wait_until_closed};
 use super::pages::PageCompressor;
+use super::plain::{Uncompressed, f64_pages};
 use super::{ParquetCompression, ParquetOptions, SINK, codec, units_json};
 use crate::writeback::WritebackFile;
 use crate::{SinkError, StreamInfo};
@@ -180,6 +181,17 @@ fn pl_err(path: &Path) -> impl Fn(polars::error::PolarsError) -> SinkError + '_ 
         path: path.to_path_buf(),
         message: e.to_string(),
     }
+}
+
+/// One column chunk of a row group: its pages, compressed one at a time as the writer asks.
+fn compressed(
+    pages: DynIter<'static, Result<Page, PolarsError>>,
+    compression: CompressionOptions,
+) -> Result<DynStreamingIterator<'static, CompressedPage, PolarsError>, PolarsError> {
+    let pages = DynIter::new(pages.map(|p| p.map_err(|e| ParquetError::OutOfSpec(e.to_string()))));
+    let compressed = PageCompressor::new(pages, compression)
+        .map_err(|e| PolarsError::ComputeError(e.to_string().into()));
+    Ok(DynStreamingIterator::new(compressed))
 }
 
 impl Table {
@@ -418,19 +430,33 @@ impl Table {
             .zip(&self.parquet_fields)
             .zip(&self.col_opts)
         {
-            // Plain encoding: polars' default would first estimate every column's
-            // cardinality to try a dictionary, which never pays off for sampled signals.
-            let pages = array_to_columns(b.into_array(), type_.clone(), *opts, &[Encoding::Plain])
-                .map_err(&err)?;
+            // A required Float64 column's pages borrow its values (`plain.rs`); the others,
+            // and what that path hands back, go through polars with plain encoding:
+            // polars' default would first estimate every column's cardinality to try a
+            // dictionary, which never pays off for sampled signals.
+            let array = match b {
+                ColBuf::F64(v) => match f64_pages(v, type_, *opts) {
+                    Ok(pages) if opts.compression == CompressionOptions::Uncompressed => {
+                        columns.push(Ok(DynStreamingIterator::new(Uncompressed::new(pages))));
+                        continue;
+                    }
+                    Ok(pages) => {
+                        let pages = pages.into_iter().map(|p| Ok(p.into_page()));
+                        columns.push(compressed(DynIter::new(pages), opts.compression));
+                        continue;
+                    }
+                    Err(v) => PrimitiveArray::from_vec(v).boxed(),
+                },
+                b => b.into_array(),
+            };
+            let pages =
+                array_to_columns(array, type_.clone(), *opts, &[Encoding::Plain]).map_err(&err)?;
             let compression = opts.compression;
-            columns.extend(pages.into_iter().map(move |pages| {
-                let pages = DynIter::new(
-                    pages.map(|p| p.map_err(|e| ParquetError::OutOfSpec(e.to_string()))),
-                );
-                let compressed = PageCompressor::new(pages, compression)
-                    .map_err(|e| PolarsError::ComputeError(e.to_string().into()));
-                Ok(DynStreamingIterator::new(compressed))
-            }));
+            columns.extend(
+                pages
+                    .into_iter()
+                    .map(move |pages| compressed(DynIter::new(pages), compression)),
+            );
         }
         part.writer
             .write(height as u64, DynIter::new(columns.into_iter()))

@@ -8,9 +8,10 @@
 //!
 //! The file's footer (Rerun's RRD manifest: a row per chunk, with its entity, time ranges
 //! and byte span) is built on a second thread, [`FooterBuilder`], from the same messages,
-//! spans and sizes, in the same order, as Rerun's encoder builds it on its own thread: it
-//! parses every chunk back from its Arrow batch twice, which was about a sixth of the live
-//! pipeline's time when done in line with the writing (docs/performance.md).
+//! spans and sizes, in the same order, as Rerun's encoder builds it on its own thread. Rerun
+//! parses every chunk back from its Arrow batch twice for it (about a sixth of the live
+//! pipeline's time when done in line with the writing, docs/performance.md); here a batch
+//! is parsed only when its set of fields is new (`manifest.rs`).
 //!
 //! The end of the file, the footer's Protobuf message and Rerun's stream footer, is written
 //! here as Rerun's encoder writes it ([`encode_footer`], [`finish_file`]), without the
@@ -27,18 +28,19 @@ use std::time::Duration;
 use crossbeam_channel::{Receiver, Sender, bounded};
 use re_protos::common::v1alpha1::Compression as ProtoCompression;
 use re_protos::log_msg::v1alpha1 as proto;
-use re_sorbet::{ChunkBatch, SorbetError};
+use re_sorbet::SorbetError;
 use re_span::Span;
 use rerun::external::arrow::ipc::writer::StreamWriter;
 use rerun::external::re_log_encoding::external::lz4_flex;
 use rerun::external::re_log_encoding::{
     CodecError, Encodable, EncodeError, Encoder, EncodingOptions, MessageHeader, MessageKind,
-    RawRrdManifest, RrdFooter, RrdManifestBuilder, StreamFooter, ToTransport,
+    RawRrdManifest, RrdFooter, StreamFooter, ToTransport,
 };
 use rerun::external::re_log_types::{ArrowMsg, LogMsg, StoreId};
 use rerun::log::ChunkBatcherConfig;
 use rerun::sink::{LogSink, SinkFlushError};
 
+use super::manifest::{Laid, Layouts, Manifest};
 use crate::writeback::WritebackFile;
 
 /// Messages queued in front of the writer (Rerun's file sink queues as many).
@@ -54,9 +56,9 @@ type Transport = <LogMsg as ToTransport>::Output;
 struct Encoded {
     msg: LogMsg,
     transport: Transport,
-    /// An Arrow message's chunk, parsed back from its batch once, for the frame's
-    /// `is_static` and for the footer.
-    chunk: Option<Result<ChunkBatch, SorbetError>>,
+    /// An Arrow message's chunk shape and entity (its batch parsed only when the shape is
+    /// new), for the frame's `is_static` and for the footer.
+    laid: Option<Result<Laid, SorbetError>>,
 }
 
 enum Job {
@@ -88,6 +90,9 @@ impl FileState {
 pub(crate) struct FileLink {
     tx: Option<Sender<Job>>,
     writer: Option<std::thread::JoinHandle<()>>,
+    /// The chunk shapes and entities seen so far (`send` runs on Rerun's recording-stream
+    /// thread).
+    layouts: Mutex<Layouts>,
 }
 
 impl FileLink {
@@ -104,6 +109,7 @@ impl FileLink {
             Self {
                 tx: Some(tx),
                 writer: Some(writer),
+                layouts: Mutex::new(Layouts::default()),
             },
             state,
         ))
@@ -114,7 +120,7 @@ impl FileLink {
 /// size uncompressed, what Rerun's encoder records for it.
 struct Written {
     msg: LogMsg,
-    chunk: Option<Result<ChunkBatch, SorbetError>>,
+    laid: Option<Result<Laid, SorbetError>>,
     span: Span<u64>,
     size_uncompressed: u64,
 }
@@ -123,16 +129,18 @@ struct Written {
 /// RRD manifest per store, a row per Arrow message in the order written.
 #[derive(Default)]
 struct FooterBuilder {
-    manifests: HashMap<StoreId, RrdManifestBuilder>,
+    manifests: HashMap<StoreId, Manifest>,
 }
 
 impl FooterBuilder {
     fn append(&mut self, w: Written) -> Result<(), EncodeError> {
-        if let (LogMsg::ArrowMsg(store_id, _), Some(chunk)) = (&w.msg, w.chunk) {
-            // Rerun's `FooterState` parses the batch here; `encode` did, once.
-            let batch = chunk?;
+        if let (LogMsg::ArrowMsg(store_id, msg), Some(laid)) = (&w.msg, w.laid) {
+            // Rerun's `FooterState` parses the batch here; `encode` did only for a new
+            // shape (`manifest.rs`).
+            let laid = laid?;
             self.manifests.entry(store_id.clone()).or_default().append(
-                &batch,
+                &msg.batch,
+                &laid,
                 w.span,
                 w.size_uncompressed,
             )?;
@@ -187,26 +195,26 @@ fn build_footer(rx: &Receiver<Written>) -> Result<RrdFooter, EncodeError> {
 
 /// Encodes a message as the file's encoder would ([`OPTIONS`]). An Arrow message's frame
 /// is built here as Rerun's `arrow_msg_app_to_transport` builds it (0.36.3), byte for byte
-/// (`tests::the_footer_equals_the_one_rerun_builds_itself`), except that the chunk is
-/// parsed back from its batch once, here, for both the frame's `is_static` and the footer:
-/// Rerun parses it for each (`re_sorbet::is_static_chunk`, its `FooterState`), which was
-/// a sixth of the `.rrd` path's time (docs/performance.md).
-fn encode(msg: LogMsg) -> Result<Encoded, EncodeError> {
+/// (`tests::the_footer_equals_the_one_rerun_builds_itself`), except that the chunk is not
+/// parsed back from its batch for the frame's `is_static` (Rerun's
+/// `re_sorbet::is_static_chunk`) and again for the footer (its `FooterState`): its shape
+/// (`manifest.rs`) says both, and is parsed once per set of fields.
+fn encode(msg: LogMsg, layouts: &mut Layouts) -> Result<Encoded, EncodeError> {
     let LogMsg::ArrowMsg(store_id, arrow_msg) = &msg else {
         let transport = msg.to_transport(OPTIONS.compression)?;
         return Ok(Encoded {
             msg,
             transport,
-            chunk: None,
+            laid: None,
         });
     };
-    let chunk = ChunkBatch::try_from(&arrow_msg.batch);
-    let is_static = chunk.as_ref().ok().map(ChunkBatch::is_static);
+    let laid = layouts.get(&arrow_msg.batch);
+    let is_static = laid.as_ref().ok().map(|l| l.shape.is_static);
     let frame = arrow_frame(store_id, arrow_msg, is_static)?;
     Ok(Encoded {
         transport: proto::log_msg::Msg::ArrowMsg(frame),
         msg,
-        chunk: Some(chunk),
+        laid: Some(laid),
     })
 }
 
@@ -246,7 +254,7 @@ fn write_one<W: std::io::Write>(
     let Encoded {
         msg,
         transport,
-        chunk,
+        laid,
     } = encoded;
     // SAFETY: the contract is that the message respects the encoder's settings: `encode`
     // made it with `OPTIONS`' compression, and every encoder here is created with
@@ -255,7 +263,7 @@ fn write_one<W: std::io::Write>(
     let (span, size_uncompressed) = unsafe { enc.append_transport_without_footer(&transport)? };
     Ok(Written {
         msg,
-        chunk,
+        laid,
         span,
         size_uncompressed,
     })
@@ -426,7 +434,12 @@ impl LogSink for FileLink {
             // Encoded here, on the caller's thread (Rerun's recording-stream thread), so
             // that the writer only writes and the footer thread indexes: when a burst of
             // chunks arrives (every stream's last batch at its end) the three overlap.
-            let job = match encode(msg) {
+            // A cache only: after a panic elsewhere its map is still whole.
+            let mut layouts = self
+                .layouts
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            let job = match encode(msg, &mut layouts) {
                 Ok(e) => Job::Msg(Box::new(e)),
                 Err(e) => Job::Unencodable(e.to_string()),
             };
@@ -459,31 +472,83 @@ impl LogSink for FileLink {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
     use rerun::external::re_build_info::CrateVersion;
 
     use super::*;
 
-    /// A recording's messages as the SDK sends them: store info, temporal and static chunks.
-    fn messages() -> Vec<LogMsg> {
+    /// A recording's messages as the SDK sends them: store info, temporal and static chunks
+    /// (one with several components), several chunks per entity, times that go back within
+    /// a chunk, a component present in every other row only (sparse), one that is empty in
+    /// its first chunks and not later (the schema's `is_semantically_empty`), and an entity
+    /// on a timeline of its own, entities sharing their fields, a `Clear`.
+    pub(crate) fn messages() -> Vec<LogMsg> {
         let (rec, storage) = rerun::RecordingStreamBuilder::new("wheelvib-footer-test")
             .memory()
             .unwrap();
         rec.log_static("notes", &rerun::TextDocument::new("static"))
             .unwrap();
+        rec.log_static(
+            "frame",
+            &rerun::Points2D::new([(0.0, 0.0)])
+                .with_radii([1.0])
+                .with_colors([0xFF0000FF]),
+        )
+        .unwrap();
         for i in 0..40_i64 {
-            rec.set_time_sequence("window", i);
+            rec.set_time_sequence("window", if i % 7 == 3 { i - 2 } else { i });
             rec.set_duration_secs("t", i as f64 * 0.01);
             rec.log("a/seat", &rerun::Scalars::single(i as f64))
                 .unwrap();
             rec.log(format!("b/{}", i % 3), &rerun::Scalars::single(-1.0))
                 .unwrap();
+            let p = (i as f32, 0.5);
+            if i % 2 == 0 {
+                rec.log("p", &rerun::Points2D::new([p]).with_colors([0x00FF00FF]))
+            } else {
+                rec.log("p", &rerun::Points2D::update_fields().with_positions([p]))
+            }
+            .unwrap();
+            let e = if i < 15 { Vec::new() } else { vec![1.0] };
+            rec.log("e", &rerun::Scalars::new(e)).unwrap();
+            if i % 5 == 0 {
+                rec.reset_time();
+                rec.set_time_sequence("other", i);
+                rec.log("c", &rerun::Scalars::single(2.0)).unwrap();
+                rec.reset_time();
+                rec.set_time_sequence("window", i);
+                rec.set_duration_secs("t", i as f64 * 0.01);
+            }
+            if i == 25 {
+                // A tombstone (the schema marks `Clear`'s components).
+                rec.log("b/1", &rerun::Clear::flat()).unwrap();
+            }
             if i % 10 == 0 {
                 // Several chunks per entity.
                 rec.flush_blocking().unwrap();
             }
+        }
+        // Chunks made whole (the batcher splits logged rows by their components): colours
+        // in every other row only, the first row without, its times sorted, then reversed.
+        for (k, times) in [(0..8).collect::<Vec<i64>>(), (0..8).rev().collect()]
+            .into_iter()
+            .enumerate()
+        {
+            let mut chunk = rerun::log::Chunk::builder(format!("sparse/{k}"));
+            for (row, t) in times.into_iter().enumerate() {
+                let when = [(rerun::Timeline::new_sequence("window"), 100 + t)];
+                let p = [(t as f32, 1.0)];
+                chunk = if row % 2 == 1 {
+                    let full = rerun::Points2D::new(p).with_colors([0x0000FFFF]);
+                    chunk.with_archetype(rerun::log::RowId::new(), when, &full)
+                } else {
+                    let part = rerun::Points2D::update_fields().with_positions(p);
+                    chunk.with_archetype(rerun::log::RowId::new(), when, &part)
+                };
+            }
+            rec.send_chunk(chunk.build().unwrap());
         }
         rec.flush_blocking().unwrap();
         storage.take()
@@ -529,8 +594,9 @@ mod tests {
         let mut ours = Encoder::new_eager(CrateVersion::LOCAL, options, counted).unwrap();
         ours.do_not_emit_footer();
         let mut footer = FooterBuilder::default();
+        let mut layouts = Layouts::default();
         for m in msgs {
-            let w = write_one(&mut ours, encode(m).unwrap()).unwrap();
+            let w = write_one(&mut ours, encode(m, &mut layouts).unwrap()).unwrap();
             footer.append(w).unwrap();
         }
         let footer = encode_footer(&footer.finish().unwrap()).unwrap();
@@ -550,8 +616,9 @@ mod tests {
         // The messages alone: the same writing, stopped before the footer.
         let mut head = Encoder::new_eager(CrateVersion::LOCAL, options, Vec::new()).unwrap();
         head.do_not_emit_footer();
+        let mut layouts = Layouts::default();
         for m in messages_copy {
-            write_one(&mut head, encode(m).unwrap()).unwrap();
+            write_one(&mut head, encode(m, &mut layouts).unwrap()).unwrap();
         }
         let footer_at = head.into_inner().unwrap().len();
         assert!(footer_at > 1000 && footer_at < ours.len());
@@ -567,9 +634,10 @@ mod tests {
         let mut enc = Encoder::new_eager(CrateVersion::LOCAL, OPTIONS, Vec::new()).unwrap();
         enc.do_not_emit_footer();
         let mut builder = FooterBuilder::default();
+        let mut layouts = Layouts::default();
         for m in messages() {
             builder
-                .append(write_one(&mut enc, encode(m).unwrap()).unwrap())
+                .append(write_one(&mut enc, encode(m, &mut layouts).unwrap()).unwrap())
                 .unwrap();
         }
         let footer = builder.finish().unwrap();
