@@ -14,7 +14,7 @@
 //! is parsed only when its set of fields is new (`manifest.rs`).
 //!
 //! The end of the file, the footer's Protobuf message and Rerun's stream footer, is written
-//! here as Rerun's encoder writes it ([`encode_footer`], [`finish_file`]), without the
+//! here as Rerun's encoder writes it (`FooterBuilder::finish`, [`finish_file`]), without the
 //! encoder's re-check of the manifest it has just built, which was half of the time the
 //! file's end took (every stream's pipeline waits for it). The file goes to the disk as it
 //! grows ([`WritebackFile`]: direct I/O on local disks), so its fsync has little left to do.
@@ -34,7 +34,7 @@ use rerun::external::arrow::ipc::writer::StreamWriter;
 use rerun::external::re_log_encoding::external::lz4_flex;
 use rerun::external::re_log_encoding::{
     CodecError, Encodable, EncodeError, Encoder, EncodingOptions, MessageHeader, MessageKind,
-    RawRrdManifest, RrdFooter, StreamFooter, ToTransport,
+    RrdFooter, StreamFooter, ToTransport,
 };
 use rerun::external::re_log_types::{ArrowMsg, LogMsg, StoreId};
 use rerun::log::ChunkBatcherConfig;
@@ -148,13 +148,26 @@ impl FooterBuilder {
         Ok(())
     }
 
-    fn finish(self) -> Result<RrdFooter, EncodeError> {
-        let manifests = self
+    /// The footer, and its Protobuf message encoded (as Rerun's `RrdFooter::to_transport`
+    /// encodes it, byte for byte: `tests::the_footer_is_encoded_as_rerun_encodes_it`).
+    fn finish(self) -> Result<(RrdFooter, Vec<u8>), EncodeError> {
+        let mut transport = HashMap::new();
+        let mut manifests = HashMap::new();
+        for (id, m) in self.manifests {
+            let built = m.build(id.clone())?;
+            transport.insert(id.clone(), built.transport);
+            manifests.insert(id, built.manifest);
+        }
+        let footer = RrdFooter { manifests };
+        // In the order Rerun's `to_transport` takes them: the footer's own.
+        let manifests = footer
             .manifests
-            .into_iter()
-            .map(|(id, m)| m.build(id.clone()).map(|m| (id, m)))
-            .collect::<Result<_, _>>()?;
-        Ok(RrdFooter { manifests })
+            .keys()
+            .filter_map(|id| transport.remove(id))
+            .collect();
+        let mut out = Vec::new();
+        proto::RrdFooter { manifests }.to_rrd_bytes(&mut out)?;
+        Ok((footer, out))
     }
 }
 
@@ -163,8 +176,8 @@ impl FooterBuilder {
 /// `done`. The footer's memory is freed after that, off the writer's way.
 fn footer_thread(rx: &Receiver<Written>, done: &Sender<Result<Vec<u8>, EncodeError>>) {
     match build_footer(rx) {
-        Ok(footer) => {
-            let _ = done.send(encode_footer(&footer));
+        Ok((footer, bytes)) => {
+            let _ = done.send(Ok(bytes));
             // Tens of thousands of schema fields and columns for a long recording.
             drop(footer);
         }
@@ -175,7 +188,7 @@ fn footer_thread(rx: &Receiver<Written>, done: &Sender<Result<Vec<u8>, EncodeErr
 }
 
 /// Appends every written message; the footer, or the first error.
-fn build_footer(rx: &Receiver<Written>) -> Result<RrdFooter, EncodeError> {
+fn build_footer(rx: &Receiver<Written>) -> Result<(RrdFooter, Vec<u8>), EncodeError> {
     let mut footer = FooterBuilder::default();
     let mut failed = None;
     for w in rx {
@@ -266,33 +279,6 @@ fn write_one<W: std::io::Write>(
         laid,
         span,
         size_uncompressed,
-    })
-}
-
-/// The footer's Protobuf message, as Rerun's `RrdFooter::to_transport` makes it (0.36.3),
-/// byte for byte (`tests::the_footer_is_encoded_as_rerun_encodes_it`), except that each
-/// manifest is not checked again first (`sanity_check_cheap`: the columns Rerun's own
-/// builder has just made, half the time of the file's end). Tests check every manifest.
-fn encode_footer(footer: &RrdFooter) -> Result<Vec<u8>, EncodeError> {
-    let manifests = footer
-        .manifests
-        .values()
-        .map(manifest_transport)
-        .collect::<Result<Vec<_>, CodecError>>()?;
-    let mut out = Vec::new();
-    proto::RrdFooter { manifests }.to_rrd_bytes(&mut out)?;
-    Ok(out)
-}
-
-/// One manifest's Protobuf message (Rerun's `RawRrdManifest::to_transport`, unchecked).
-fn manifest_transport(m: &RawRrdManifest) -> Result<proto::RrdManifest, CodecError> {
-    let sorbet_schema = re_protos::common::v1alpha1::Schema::try_from(&m.sorbet_schema)
-        .map_err(CodecError::ArrowSerialization)?;
-    Ok(proto::RrdManifest {
-        store_id: Some(m.store_id.clone().into()),
-        sorbet_schema_sha256: Some(m.sorbet_schema_sha256.to_vec().into()),
-        sorbet_schema: Some(sorbet_schema),
-        data: Some(m.data.clone().into()),
     })
 }
 
@@ -599,7 +585,7 @@ pub(super) mod tests {
             let w = write_one(&mut ours, encode(m, &mut layouts).unwrap()).unwrap();
             footer.append(w).unwrap();
         }
-        let footer = encode_footer(&footer.finish().unwrap()).unwrap();
+        let (_, footer) = footer.finish().unwrap();
         let ours = finish_file(ours, &footer).unwrap();
         // Rerun's own footer is not the same bytes from run to run (its schema's field
         // order), so the manifests are compared decoded, and the messages byte for byte.
@@ -640,8 +626,8 @@ pub(super) mod tests {
                 .append(write_one(&mut enc, encode(m, &mut layouts).unwrap()).unwrap())
                 .unwrap();
         }
-        let footer = builder.finish().unwrap();
-        // The check `encode_footer` leaves out holds for what the builder made.
+        let (footer, ours) = builder.finish().unwrap();
+        // The check the footer's encoding leaves out holds for what the builder made.
         for m in footer.manifests.values() {
             m.sanity_check_cheap().unwrap();
             m.sanity_check_heavy().unwrap();
@@ -652,7 +638,6 @@ pub(super) mod tests {
             .unwrap()
             .to_rrd_bytes(&mut rerun)
             .unwrap();
-        let ours = encode_footer(&footer).unwrap();
         assert!(ours.len() > 1000, "{} bytes", ours.len());
         assert!(ours == rerun, "the footer's bytes differ from Rerun's");
     }

@@ -21,6 +21,8 @@
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
+use re_protos::common::v1alpha1::{DataframePart, Schema as ProtoSchema};
+use re_protos::log_msg::v1alpha1 as proto;
 use re_sorbet::{ChunkBatch, ColumnDescriptor, SorbetError};
 use re_span::Span;
 use rerun::ComponentBatch as _;
@@ -237,6 +239,12 @@ pub(super) struct Manifest {
     /// Rerun's `SchemaBuilder`: per column name of the recording's schema, the first
     /// descriptor seen and (static in any chunk, semantically empty in every chunk).
     schema: HashMap<String, (ColumnDescriptor, (bool, bool))>,
+    rows: Rows,
+}
+
+/// The manifest's rows: a row per chunk, an index column per timeline and component.
+#[derive(Default)]
+struct Rows {
     chunk_ids: Vec<ChunkId>,
     chunk_is_static: Vec<bool>,
     chunk_num_rows: Vec<u64>,
@@ -247,6 +255,13 @@ pub(super) struct Manifest {
     columns_static: BTreeMap<ComponentDescriptor, IndexColumn>,
     columns_temporal: BTreeMap<TimelineName, TemporalColumn>,
     columns: BTreeMap<(TimelineName, ComponentDescriptor), TemporalColumn>,
+}
+
+/// A manifest built, and its Protobuf message (Rerun's `RawRrdManifest::to_transport`
+/// without its re-check of the manifest, `sanity_check_cheap`: the tests run it).
+pub(super) struct Built {
+    pub(super) manifest: RawRrdManifest,
+    pub(super) transport: proto::RrdManifest,
 }
 
 /// The error Rerun's builder gives for a malformed chunk.
@@ -302,17 +317,18 @@ impl Manifest {
             })
             .collect::<Result<Vec<_>, CodecError>>()?;
         self.merge_schema(batch, shape, entity);
-        self.chunk_ids.push(chunk_id);
-        self.chunk_is_static.push(shape.is_static);
-        self.chunk_num_rows.push(batch.num_rows() as u64);
-        self.byte_offsets.push(span.start);
-        self.byte_sizes.push(span.len);
-        self.byte_sizes_uncompressed.push(size_uncompressed);
-        self.entity_paths.push(entity.entity_path.clone());
-        let n = self.chunk_ids.len().saturating_sub(1);
+        self.rows.chunk_ids.push(chunk_id);
+        self.rows.chunk_is_static.push(shape.is_static);
+        self.rows.chunk_num_rows.push(batch.num_rows() as u64);
+        self.rows.byte_offsets.push(span.start);
+        self.rows.byte_sizes.push(span.len);
+        self.rows.byte_sizes_uncompressed.push(size_uncompressed);
+        self.rows.entity_paths.push(entity.entity_path.clone());
+        let n = self.rows.chunk_ids.len().saturating_sub(1);
         if shape.is_static {
             for (_, desc) in &lists {
                 let column = self
+                    .rows
                     .columns_static
                     .entry((*desc).clone())
                     .or_insert_with(|| IndexColumn::new_padded(n));
@@ -320,12 +336,13 @@ impl Manifest {
                 column.ends_inclusive.push(TimeInt::STATIC);
                 column.has_static_data.push(true);
             }
-            self.pad_index_columns();
+            self.rows.pad_index_columns();
             return Ok(());
         }
         for time_column in &times {
             let timeline = *time_column.timeline();
             let column = self
+                .rows
                 .columns_temporal
                 .entry(*timeline.name())
                 .or_insert_with(|| TemporalColumn {
@@ -339,6 +356,7 @@ impl Manifest {
                     continue;
                 };
                 let column = self
+                    .rows
                     .columns
                     .entry((*timeline.name(), (*desc).clone()))
                     .or_insert_with(|| TemporalColumn {
@@ -353,7 +371,7 @@ impl Manifest {
                 column.index.has_static_data.push(true);
             }
         }
-        self.pad_index_columns();
+        self.rows.pad_index_columns();
         Ok(())
     }
 
@@ -404,6 +422,54 @@ impl Manifest {
             .collect()
     }
 
+    /// The manifest, as Rerun's `RrdManifestBuilder::build` makes it, and its Protobuf
+    /// message. The file's end waits for this, with the cores otherwise idle: the data's
+    /// columns and their IPC on one thread, the schema's fields and IPC on this one, and the
+    /// schema's hash (sorted fields, IPC, SHA-256) on a third.
+    pub(super) fn build(self, store_id: StoreId) -> Result<Built, CodecError> {
+        let Self { schema, rows } = self;
+        let panicked = |what: &str| malformed(format!("the footer's {what} thread panicked"));
+        std::thread::scope(|scope| {
+            let data = scope.spawn(move || {
+                rows.into_record_batch().map(|batch| {
+                    let part: DataframePart = batch.clone().into();
+                    (batch, part)
+                })
+            });
+            let sorbet_schema = Arc::new(Schema::new_with_metadata(
+                Self::schema_fields(schema),
+                HashMap::new(),
+            ));
+            let for_hash = sorbet_schema.clone();
+            let hash = scope.spawn(move || RawRrdManifest::compute_sorbet_schema_sha256(&for_hash));
+            let schema_proto = ProtoSchema::try_from(sorbet_schema.as_ref())
+                .map_err(CodecError::ArrowSerialization)?;
+            let sorbet_schema_sha256 = hash
+                .join()
+                .map_err(|_| panicked("schema hash"))?
+                .map_err(CodecError::ArrowSerialization)?;
+            // The hash thread has ended: the schema has one owner again.
+            let sorbet_schema = Arc::unwrap_or_clone(sorbet_schema);
+            let (data, part) = data.join().map_err(|_| panicked("manifest data"))??;
+            Ok(Built {
+                transport: proto::RrdManifest {
+                    store_id: Some(store_id.clone().into()),
+                    sorbet_schema_sha256: Some(sorbet_schema_sha256.to_vec().into()),
+                    sorbet_schema: Some(schema_proto),
+                    data: Some(part),
+                },
+                manifest: RawRrdManifest {
+                    store_id,
+                    sorbet_schema,
+                    sorbet_schema_sha256,
+                    data,
+                },
+            })
+        })
+    }
+}
+
+impl Rows {
     /// Rerun's `pad_index_columns`: every index column as long as the chunk list.
     fn pad_index_columns(&mut self) {
         for (_, desc) in self.columns.keys() {
@@ -420,23 +486,6 @@ impl Manifest {
         {
             column.pad_extend(rows.saturating_sub(column.has_static_data.len()));
         }
-    }
-
-    /// The manifest, as Rerun's `RrdManifestBuilder::build` makes it.
-    pub(super) fn build(mut self, store_id: StoreId) -> Result<RawRrdManifest, CodecError> {
-        let sorbet_schema = Schema::new_with_metadata(
-            Self::schema_fields(std::mem::take(&mut self.schema)),
-            HashMap::new(),
-        );
-        let sorbet_schema_sha256 = RawRrdManifest::compute_sorbet_schema_sha256(&sorbet_schema)
-            .map_err(CodecError::ArrowSerialization)?;
-        let data = self.into_record_batch()?;
-        Ok(RawRrdManifest {
-            store_id,
-            sorbet_schema,
-            sorbet_schema_sha256,
-            data,
-        })
     }
 
     /// Rerun's `fields`: the manifest's columns, in order.
