@@ -3,7 +3,9 @@
 use std::fs::File;
 use std::path::Path;
 
-use polars::prelude::{DataType, FileMetadataRef, ParallelStrategy, ParquetReader, SerReader};
+use polars::prelude::{
+    DataType, FileMetadataRef, Float64Chunked, ParallelStrategy, ParquetReader, SerReader,
+};
 
 use super::csv::Columns;
 use super::parquet_block_rows;
@@ -19,8 +21,9 @@ pub(crate) struct ParquetSource {
     /// Rows in the file.
     pub total_rows: usize,
     offset: usize,
-    /// Current block: `t_s` then the data columns, and the read position.
-    block: Vec<Vec<f64>>,
+    /// Current block: `t_s` then the data columns (each one contiguous array without nulls,
+    /// as decoded: read from where polars put them, not copied), and the read position.
+    block: Vec<Float64Chunked>,
     block_pos: usize,
     /// File row (from 0) of the block's first row.
     block_start: usize,
@@ -60,6 +63,11 @@ fn float_column(
         });
     }
     series.cast(&DataType::Float64).map_err(|e| pq_err(path, e))
+}
+
+/// A block column's values: one array without nulls, as `load_block` keeps them.
+fn values<'a>(ca: &'a Float64Chunked, path: &Path) -> Result<&'a [f64], IngestError> {
+    ca.cont_slice().map_err(|e| pq_err(path, e))
 }
 
 impl ParquetSource {
@@ -189,11 +197,13 @@ impl ParquetSource {
                     column: name.clone(),
                 });
             }
-            let mut values = Vec::with_capacity(height);
-            for arr in ca.downcast_iter() {
-                values.extend_from_slice(arr.values());
-            }
-            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            // One array (a block spanning row groups comes as several).
+            let ca = ca.rechunk().into_owned();
+            let values = ca.cont_slice().map_err(|e| pq_err(path, e))?;
+            // One pass the compiler vectorizes; only a failed one looks for the sample.
+            if values.iter().fold(false, |bad, v| bad | !v.is_finite())
+                && let Some(i) = values.iter().position(|v| !v.is_finite())
+            {
                 let row = (self.offset + i) as u64 + 1;
                 let value = values[i].to_string();
                 return Err(IngestError::NonFinite {
@@ -204,7 +214,7 @@ impl ParquetSource {
                     value,
                 });
             }
-            block.push(values);
+            block.push(ca);
         }
         self.block_start = self.offset;
         self.offset += height;
@@ -233,25 +243,29 @@ impl ParquetSource {
                     break;
                 }
                 self.load_block(path, columns)?;
-                if self.block.first().is_none_or(Vec::is_empty) {
+                if self.block.first().is_none_or(|c| c.is_empty()) {
                     break;
                 }
             }
-            let take = (n - (t.len() - start)).min(self.block[0].len() - self.block_pos);
+            let times = match self.block.first() {
+                Some(c) => values(c, path)?,
+                None => break,
+            };
+            let take = (n - (t.len() - start)).min(times.len() - self.block_pos);
             let range = self.block_pos..self.block_pos + take;
-            for &tv in &self.block[0][range.clone()] {
+            for &tv in &times[range.clone()] {
                 time.check(path, time.rows() + 1, None, tv)?;
             }
             if !self.gps_cols.is_empty() {
                 for i in range.clone() {
                     if let Some(fix) = self.gps_fix(path, i)? {
-                        self.gps_fixes.push((self.block[0][i], fix));
+                        self.gps_fixes.push((times[i], fix));
                     }
                 }
             }
-            t.extend_from_slice(&self.block[0][range.clone()]);
-            for (col, block) in data.iter_mut().zip(&self.block[1..]) {
-                col.extend_from_slice(&block[range.clone()]);
+            t.extend_from_slice(&times[range.clone()]);
+            for (col, block) in data.iter_mut().zip(self.block.iter().skip(1)) {
+                col.extend_from_slice(&values(block, path)?[range.clone()]);
             }
             self.block_pos += take;
         }
