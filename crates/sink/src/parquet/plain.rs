@@ -223,6 +223,17 @@ mod tests {
         to_parquet_type(&Field::new("x".into(), ArrowDataType::Float64, nullable)).unwrap()
     }
 
+    /// Null counts only: the response table's signal columns.
+    fn null_counts_only() -> StatisticsOptions {
+        StatisticsOptions {
+            min_value: false,
+            max_value: false,
+            distinct_count: false,
+            null_count: true,
+            binary_statistics_truncate_length: None,
+        }
+    }
+
     /// A page's header (by its Debug form: every field), buffer, descriptor and row count.
     fn summary(page: &Page) -> (String, Vec<u8>, String, Option<usize>) {
         let Page::Data(p) = page else {
@@ -266,13 +277,7 @@ mod tests {
         let ty = f64_type(false);
         let stats = [
             StatisticsOptions::default(),
-            StatisticsOptions {
-                min_value: false,
-                max_value: false,
-                distinct_count: false,
-                null_count: true,
-                binary_statistics_truncate_length: None,
-            },
+            null_counts_only(),
             StatisticsOptions {
                 min_value: true,
                 max_value: false,
@@ -384,13 +389,7 @@ mod tests {
         assert!(back[1].is_nan() && back[0] == 1.0 && back[2] == 2.0);
         // NaN without min/max statistics is plain bytes like any other value.
         let no_min_max = WriteOptions {
-            statistics: StatisticsOptions {
-                min_value: false,
-                max_value: false,
-                distinct_count: false,
-                null_count: true,
-                binary_statistics_truncate_length: None,
-            },
+            statistics: null_counts_only(),
             ..opts
         };
         let want = polars_pages(&with_nan, &f64_type(false), no_min_max);
@@ -438,13 +437,7 @@ mod tests {
             let col_opts = [
                 base,
                 WriteOptions {
-                    statistics: StatisticsOptions {
-                        min_value: false,
-                        max_value: false,
-                        distinct_count: false,
-                        null_count: true,
-                        binary_statistics_truncate_length: None,
-                    },
+                    statistics: null_counts_only(),
                     ..base
                 },
             ];
