@@ -6,17 +6,18 @@
 //! column descriptors from the fields' metadata) and that into a `Chunk`, then reads a few
 //! numbers off it; its `SchemaBuilder` takes the parsed batch again. The parsing is most of
 //! that work and depends only on the batch's fields and entity: a recording of 16 chairs has
-//! thousands of entities but a few dozen sets of fields. Here a batch is parsed only when its
-//! fields are new ([`Layouts`]: its [`Shape`]); a new entity of a known shape gets the
-//! shape's descriptors with its path ([`Entity`]), and every chunk's numbers are read from
-//! its arrays directly. The schema is built as Rerun's `SchemaBuilder` builds it.
+//! over two thousand entities, most of them logged in one or two chunks, and each chair's
+//! entities have the same sets of fields as every other chair's. Here a batch is parsed
+//! only when its fields are new ([`Layouts`]: its [`Shape`]); a new entity of a known shape
+//! gets the shape's descriptors with its path ([`Entity`]), and every chunk's numbers are
+//! read from its arrays directly. The schema is built as Rerun's `SchemaBuilder` builds it.
 //!
 //! The result is Rerun's manifest exactly: the same rows, columns and schema
 //! (`tests::the_footer_equals_the_one_rerun_builds_itself` in `file.rs` compares it with the
 //! footer Rerun's own encoder writes, on chunks with sparse and empty components, unsorted
-//! times, static data, several timelines and entities sharing fields). On a Rerun upgrade,
-//! compare [`Manifest`] with `RrdManifestBuilder` and `SchemaBuilder`, and [`Shape`] with
-//! `ChunkBatch`'s parse, again.
+//! times, static data, a `Clear`, several timelines and entities sharing fields). On a Rerun
+//! upgrade, compare [`Manifest`] with `RrdManifestBuilder` and `SchemaBuilder`, and
+//! [`Shape`] with `ChunkBatch`'s parse, again.
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
