@@ -125,8 +125,8 @@ type ShapedEntity = (Arc<Shape>, Arc<Entity>);
 /// The shapes and entities seen so far.
 #[derive(Default)]
 pub(super) struct Layouts {
-    /// Shapes by the names of their fields (then compared whole).
-    shapes: HashMap<Vec<String>, Vec<Arc<Shape>>>,
+    /// Shapes by a hash of their fields' names (then compared whole).
+    shapes: HashMap<u64, Vec<Arc<Shape>>>,
     /// Entities by their path as the batches' metadata spells it, then by shape.
     entities: HashMap<String, Vec<ShapedEntity>>,
 }
@@ -138,7 +138,14 @@ impl Layouts {
     pub(super) fn get(&mut self, batch: &RecordBatch) -> Result<Laid, SorbetError> {
         let schema = batch.schema_ref();
         let path = schema.metadata.get(re_sorbet::metadata::SORBET_ENTITY_PATH);
-        let names: Vec<String> = schema.fields().iter().map(|f| f.name().clone()).collect();
+        // Hashed in place: this runs for every chunk, on the recording-stream thread.
+        let names = {
+            let mut h = std::hash::DefaultHasher::new();
+            for f in schema.fields().iter() {
+                std::hash::Hash::hash(f.name(), &mut h);
+            }
+            std::hash::Hasher::finish(&h)
+        };
         // A batch without an entity is parsed, to fail or not as Rerun's parse does.
         let known = path
             .and(self.shapes.get(&names))
