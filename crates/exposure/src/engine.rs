@@ -271,6 +271,9 @@ impl AlarmEngine {
             });
         }
         let mut out = Vec::new();
+        if self.strain_quiet(strain) {
+            return Ok(out);
+        }
         for (&t, &s) in t_s.iter().zip(strain) {
             self.strain_one(t, s, &mut out);
         }
@@ -278,6 +281,20 @@ impl AlarmEngine {
     }
 
     #[inline]
+    /// True when feeding `strain` to [`AlarmEngine::strain_one`] sample by sample would
+    /// change neither strain latch (both lowered, and no `|strain|` above either one's raise
+    /// level), so would raise no alarm: one pass the compiler vectorizes, with no early exit.
+    pub(crate) fn strain_quiet(&self, strain: &[f64]) -> bool {
+        let (w, c) = (&self.strain_warning, &self.strain_critical);
+        if w.raised || c.raised {
+            return false;
+        }
+        let (w_above, c_above) = (w.raise_above, c.raise_above);
+        !strain.iter().fold(false, |any, s| {
+            any | (s.abs() > w_above) | (s.abs() > c_above)
+        })
+    }
+
     pub(crate) fn strain_one(&mut self, t_s: f64, strain: f64, out: &mut Vec<Alarm>) {
         debug_assert!(strain.is_finite(), "non-finite strain {strain} at {t_s} s");
         let v = strain.abs();
@@ -470,6 +487,42 @@ mod tests {
         assert_eq!(a[0].value, 0.101);
         assert_eq!(a[1].t_s, 10.0);
         assert!(a[0].message.contains("0.101"), "{}", a[0].message);
+    }
+
+    /// Blocks of strain through `strain` (which skips a quiet block in one pass) raise the
+    /// alarms, and leave the latches, exactly as the same samples one at a time do: blocks
+    /// below both levels, blocks that cross them, re-arming after the hysteresis, with the
+    /// latches raised or not at a block's start.
+    #[test]
+    fn a_quiet_block_is_skipped_as_its_samples_would_be() {
+        let cfg = AlarmConfig::default();
+        let mut blocks = AlarmEngine::new(cfg).unwrap();
+        let mut samples = AlarmEngine::new(cfg).unwrap();
+        let mut t = 0.0;
+        for k in 0..400_u32 {
+            let level = [0.02, 0.09, 0.2, 0.5, 0.3, 0.05, 0.45, 0.01][(k % 8) as usize];
+            let n = 1 + (k % 13) as usize;
+            let ts: Vec<f64> = (0..n).map(|i| t + i as f64 * 1e-3).collect();
+            let strain: Vec<f64> = (0..n)
+                .map(|i| {
+                    let s = level * (0.8 + 0.4 * ((k as usize * 7 + i) % 5) as f64 / 4.0);
+                    if i % 2 == 0 { s } else { -s }
+                })
+                .collect();
+            t += n as f64 * 1e-3;
+            let got = blocks.strain(&ts, &strain).unwrap();
+            let mut want = Vec::new();
+            for (&ti, &s) in ts.iter().zip(&strain) {
+                samples.strain_one(ti, s, &mut want);
+            }
+            assert_eq!(format!("{got:?}"), format!("{want:?}"), "block {k}");
+            for (a, b) in [
+                (&blocks.strain_warning, &samples.strain_warning),
+                (&blocks.strain_critical, &samples.strain_critical),
+            ] {
+                assert_eq!(a.raised, b.raised, "block {k}");
+            }
+        }
     }
 
     #[test]

@@ -280,10 +280,13 @@ impl ExposureTracker {
         // (within a sample: strain, then the locations in order).
         let mut tagged: Vec<(usize, usize, Alarm)> = Vec::new();
         let mut raised = Vec::new();
-        for (i, (&t, &s)) in t_s.iter().zip(strain).enumerate() {
-            self.strain.strain_one(t, s, &mut raised);
-            if !raised.is_empty() {
-                tagged.extend(raised.drain(..).map(|a| (i, 0, a)));
+        // Most blocks raise no strain alarm, and one pass over them says so.
+        if !self.strain.strain_quiet(strain) {
+            for (i, (&t, &s)) in t_s.iter().zip(strain).enumerate() {
+                self.strain.strain_one(t, s, &mut raised);
+                if !raised.is_empty() {
+                    tagged.extend(raised.drain(..).map(|a| (i, 0, a)));
+                }
             }
         }
         // The meters with alarms one by one, their latches checked after every sample; the

@@ -32,17 +32,6 @@ pub struct RoadDelay {
     cursor: usize,
     /// Per-sample delays of the block being converted (kept to reuse its allocation).
     delay_s: Vec<f64>,
-    /// Per-sample interpolation terms of the block being converted (likewise).
-    terms: Terms,
-}
-
-/// The rear input of sample `i` is `base[i] + (num[i] / den[i]) · rise[i]`.
-#[derive(Clone, Debug, Default)]
-struct Terms {
-    num: Vec<f64>,
-    den: Vec<f64>,
-    base: Vec<f64>,
-    rise: Vec<f64>,
 }
 
 impl RoadDelay {
@@ -70,7 +59,6 @@ impl RoadDelay {
             first: None,
             cursor: 0,
             delay_s: Vec::new(),
-            terms: Terms::default(),
         })
     }
 
@@ -154,47 +142,37 @@ impl RoadDelay {
         let (t0, r0) = *self.first.get_or_insert((t_first, road_first));
         self.t_hist.extend_from_slice(t_s);
         self.road_hist.extend_from_slice(road_m);
-        // Sample i of this block may look into the stored history up to itself.
+        // Sample i of this block looks into the stored history up to itself: its query
+        // time is not later than its own (the delay is positive), so the first stored
+        // sample at or after it is at the latest itself, and the search may run over the
+        // whole history (the later samples are never reached).
         let t_live = &self.t_hist[self.head..];
         let road_live = &self.road_hist[self.head..];
-        let before = t_live.len() - t_s.len();
         let mut cursor = self.cursor;
-        // First the search, sample by sample, gathering each sample's interpolation terms;
-        // then the arithmetic in one pass the compiler vectorizes (its divisions are most
-        // of the cost). A sample that takes a stored value as it is gets the terms
-        // `0 / 1 · (−0)`, which add exactly nothing to it.
-        let terms = &mut self.terms;
-        terms.num.clear();
-        terms.den.clear();
-        terms.base.clear();
-        terms.rise.clear();
-        for (i, (&t_i, &delay_s)) in t_s.iter().zip(&self.delay_s).enumerate() {
-            let tq = t_i - delay_s;
-            let (num, den, base, rise) = if tq <= t0 {
-                (0.0, 1.0, r0, -0.0)
-            } else {
-                let t = &t_live[..before + i + 1];
+        // A sample that takes a stored value as it is gets it exactly (as `base + 0/1 · −0`
+        // would); the others `ra + ((tq − ta) / (tb − ta)) · (rb − ra)`, the linear
+        // interpolation between the two stored samples around the query.
+        let rear: Vec<f64> = t_s
+            .iter()
+            .zip(&self.delay_s)
+            .map(|(&t_i, &delay_s)| {
+                let tq = t_i - delay_s;
+                if tq <= t0 {
+                    return r0;
+                }
                 // Index of the first stored sample with time >= tq (at least 1: the oldest
                 // stored sample is older than any allowed query, or is the first sample).
-                let j = first_at_or_after(t, cursor, tq);
+                let j = first_at_or_after(t_live, cursor, tq);
                 cursor = j;
-                match (j.checked_sub(1), t.get(j), road_live.get(j)) {
+                match (j.checked_sub(1), t_live.get(j), road_live.get(j)) {
                     (Some(a), Some(&tb), Some(&rb)) => {
-                        let (ta, ra) = (t[a], road_live[a]);
-                        (tq - ta, tb - ta, ra, rb - ra)
+                        let (ta, ra) = (t_live[a], road_live[a]);
+                        ra + ((tq - ta) / (tb - ta)) * (rb - ra)
                     }
-                    (None, ..) => (0.0, 1.0, road_live[0], -0.0),
-                    _ => (0.0, 1.0, road_live[t.len() - 1], -0.0),
+                    (None, ..) => road_live[0],
+                    _ => road_live[t_live.len() - 1],
                 }
-            };
-            terms.num.push(num);
-            terms.den.push(den);
-            terms.base.push(base);
-            terms.rise.push(rise);
-        }
-        let rear: Vec<f64> = (terms.num.iter().zip(&terms.den))
-            .zip(terms.base.iter().zip(&terms.rise))
-            .map(|((&num, &den), (&base, &rise))| base + (num / den) * rise)
+            })
             .collect();
         self.cursor = cursor;
         self.prune(last);

@@ -253,9 +253,7 @@ impl ParquetSource {
             };
             let take = (n - (t.len() - start)).min(times.len() - self.block_pos);
             let range = self.block_pos..self.block_pos + take;
-            for &tv in &times[range.clone()] {
-                time.check(path, time.rows() + 1, None, tv)?;
-            }
+            time.check_block(path, &times[range.clone()])?;
             if !self.gps_cols.is_empty() {
                 for i in range.clone() {
                     if let Some(fix) = self.gps_fix(path, i)? {

@@ -17,6 +17,15 @@ pub(crate) trait TimeRule {
         line: Option<u64>,
         t_s: f64,
     ) -> Result<(), IngestError>;
+
+    /// Checks the next times, rows `rows() + 1` on, of a source without line numbers: the
+    /// same as [`TimeRule::check`] on each in turn.
+    fn check_block(&mut self, path: &Path, t_s: &[f64]) -> Result<(), IngestError> {
+        for &t in t_s {
+            self.check(path, self.rows() + 1, None, t)?;
+        }
+        Ok(())
+    }
 }
 
 /// Road recordings: strictly increasing and uniform within [`UNIFORM_REL_TOL`] (the first
@@ -109,6 +118,40 @@ impl TimeRule for TimeChecker {
         self.prev_t_s = t_s;
         Ok(())
     }
+
+    /// Once the interval is known, a block whose every step is uniform (the usual case) is
+    /// accepted in one pass the compiler vectorizes; any other block is checked row by row,
+    /// from its start, so errors and gaps are found and reported exactly as by `check`.
+    fn check_block(&mut self, path: &Path, t_s: &[f64]) -> Result<(), IngestError> {
+        let mut rest = t_s;
+        while self.rows < 2 {
+            let Some((&t, tail)) = rest.split_first() else {
+                return Ok(());
+            };
+            self.check(path, self.rows + 1, None, t)?;
+            rest = tail;
+        }
+        let (Some(&first), Some(&last)) = (rest.first(), rest.last()) else {
+            return Ok(());
+        };
+        let dt_s = self.dt_s;
+        // What `check` accepts without a word: a step neither ≤ 0 nor off the interval.
+        let uniform = |step: f64| !((step <= 0.0) | ((step - dt_s).abs() > UNIFORM_REL_TOL * dt_s));
+        let all_uniform = rest
+            .windows(2)
+            .fold(uniform(first - self.prev_t_s), |ok, w| {
+                ok & uniform(w[1] - w[0])
+            });
+        if all_uniform {
+            self.rows += rest.len() as u64;
+            self.prev_t_s = last;
+            return Ok(());
+        }
+        for &t in rest {
+            self.check(path, self.rows + 1, None, t)?;
+        }
+        Ok(())
+    }
 }
 
 /// Irregular recordings (accelerometers): strictly increasing, nothing more. Spacing is
@@ -151,5 +194,70 @@ impl TimeRule for IncreasingTime {
         self.rows = row;
         self.last_t_s = t_s;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    /// Row by row, as `check_block`'s default does.
+    fn row_by_row(c: &mut TimeChecker, t: &[f64]) -> Result<(), IngestError> {
+        for &v in t {
+            c.check(Path::new("f"), c.rows + 1, None, v)?;
+        }
+        Ok(())
+    }
+
+    fn state(c: &TimeChecker, r: &Result<(), IngestError>) -> String {
+        format!(
+            "{:?} rows {} t0 {:?} prev {:?} dt {:?} gaps {:?}",
+            r.as_ref().map_err(ToString::to_string),
+            c.rows,
+            c.t0_s.to_bits(),
+            c.prev_t_s.to_bits(),
+            c.dt_s.to_bits(),
+            c.gaps
+                .iter()
+                .map(|g| (g.row, g.missing_samples))
+                .collect::<Vec<_>>()
+        )
+    }
+
+    /// The block check ends in the same state and with the same error as the row-by-row
+    /// check, for uniform times, a gap, a step back, an uneven step, a repeated time and a
+    /// NaN, at every place in the record and with every block length.
+    #[test]
+    fn a_block_is_checked_as_its_rows_are() {
+        let base: Vec<f64> = (0..40).map(|i| 0.25 + f64::from(i) * 1e-3).collect();
+        let mut cases = vec![base.clone()];
+        for at in [1, 2, 3, 17, 39] {
+            for fault in 0..5 {
+                let mut t = base.clone();
+                match fault {
+                    0 => t[at..].iter_mut().for_each(|v| *v += 2e-3),
+                    1 => t[at] = t[at - 1] - 1e-4,
+                    2 => t[at] += 4e-4,
+                    3 => t[at] = t[at - 1],
+                    _ => t[at] = f64::NAN,
+                }
+                cases.push(t);
+            }
+        }
+        for t in &cases {
+            for allow_gaps in [false, true] {
+                let mut want = TimeChecker::new(allow_gaps);
+                let r = row_by_row(&mut want, t);
+                let want = state(&want, &r);
+                for block in [1, 2, 3, 5, 16, 40] {
+                    let mut got = TimeChecker::new(allow_gaps);
+                    let r = t
+                        .chunks(block)
+                        .try_for_each(|b| got.check_block(Path::new("f"), b));
+                    assert_eq!(state(&got, &r), want, "block {block}, {t:?}");
+                }
+            }
+        }
     }
 }

@@ -24,6 +24,29 @@ pub(crate) fn drawn_offset(d_m: f64, scale: f64) -> f64 {
     OFFSET_CAP_M * (scale * d_m / OFFSET_CAP_M).tanh()
 }
 
+/// The largest `|v|` of the finite values (0 when there is none).
+///
+/// Eight running maxima side by side, so that the loop vectorizes (a single running
+/// maximum with `f64::max` does not). The maximum of values that are never NaN is the
+/// same whatever the order, so this equals the one-at-a-time fold exactly.
+pub(crate) fn finite_abs_peak(v: &[f64]) -> f64 {
+    const LANES: usize = 8;
+    let at_most = |acc: f64, x: f64| {
+        let x = if x.is_finite() { x.abs() } else { 0.0 };
+        if x > acc { x } else { acc }
+    };
+    let mut acc = [0.0_f64; LANES];
+    let blocks = v.chunks_exact(LANES);
+    let tail = blocks.remainder();
+    for b in blocks {
+        for (a, &x) in acc.iter_mut().zip(b) {
+            *a = at_most(*a, x);
+        }
+    }
+    let peak = tail.iter().fold(0.0, |a, &x| at_most(a, x));
+    acc.iter().fold(peak, |a, &x| if x > a { x } else { a })
+}
+
 /// Rerun's 2D y axis points down: a drawing-unit point with y up.
 pub(crate) fn draw([x, y]: [f32; 2]) -> [f32; 2] {
     [x, -y]
@@ -299,11 +322,7 @@ impl SideView {
         let nl = s.n_links();
         // Running peaks over everything seen (all rows, not only the drawn ones).
         for j in 0..nl {
-            let peak = chunk
-                .column(s.col_link(j))
-                .iter()
-                .filter(|v| v.is_finite())
-                .fold(0.0_f64, |a, v| a.max(v.abs()));
+            let peak = finite_abs_peak(chunk.column(s.col_link(j)));
             self.link_peak_m[j] = self.link_peak_m[j].max(peak);
         }
         if rows.is_empty() {
@@ -354,5 +373,36 @@ impl SideView {
             }
         }
         f.t_s.extend(rows.iter().map(|&r| chunk.t_s()[r]));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::finite_abs_peak;
+
+    /// Equal, bit for bit, to one running `f64::max` over the finite values, for every
+    /// length around the lanes' width and with NaN, infinities and negative zeros mixed in.
+    #[test]
+    fn finite_abs_peak_equals_the_plain_fold() {
+        let special = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.0, 0.0];
+        for n in 0..41 {
+            for seed in 0..7_u64 {
+                let v: Vec<f64> = (0..n as u64)
+                    .map(|i| {
+                        let h = (i + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ seed;
+                        if h % 5 == 0 {
+                            special[(h / 5 % 5) as usize]
+                        } else {
+                            ((h % 2001) as f64 - 1000.0) * 1e-3
+                        }
+                    })
+                    .collect();
+                let want = v
+                    .iter()
+                    .filter(|x| x.is_finite())
+                    .fold(0.0_f64, |a, x| a.max(x.abs()));
+                assert_eq!(finite_abs_peak(&v).to_bits(), want.to_bits(), "{v:?}");
+            }
+        }
     }
 }

@@ -556,8 +556,20 @@ impl StreamState {
         let rows = pick(self.scalar_stride);
         for g in &mut self.response {
             g.t_s.extend(rows.iter().map(|&r| t_all[r]));
-            for &r in &rows {
-                g.values.extend(g.cols.iter().map(|&c| chunk.column(c)[r]));
+            // Row-major values, filled a column at a time: one strided read of the chunk
+            // at a time, which the prefetcher follows, instead of every column at once.
+            let k = g.cols.len();
+            if k == 0 {
+                continue;
+            }
+            let base = g.values.len();
+            g.values.resize(base + rows.len() * k, 0.0);
+            let out = &mut g.values[base..];
+            for (j, &c) in g.cols.iter().enumerate() {
+                let col = chunk.column(c);
+                for (dst, &r) in out.iter_mut().skip(j).step_by(k).zip(&rows) {
+                    *dst = col[r];
+                }
             }
         }
         let strain = chunk.column(self.strain_col);
