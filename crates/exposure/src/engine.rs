@@ -280,7 +280,6 @@ impl AlarmEngine {
         Ok(out)
     }
 
-    #[inline]
     /// True when feeding `strain` to [`AlarmEngine::strain_one`] sample by sample would
     /// change neither strain latch (both lowered, and no `|strain|` above either one's raise
     /// level), so would raise no alarm: one pass the compiler vectorizes, with no early exit.
@@ -295,6 +294,7 @@ impl AlarmEngine {
         })
     }
 
+    #[inline]
     pub(crate) fn strain_one(&mut self, t_s: f64, strain: f64, out: &mut Vec<Alarm>) {
         debug_assert!(strain.is_finite(), "non-finite strain {strain} at {t_s} s");
         let v = strain.abs();

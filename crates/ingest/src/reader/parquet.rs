@@ -199,7 +199,7 @@ impl ParquetSource {
             }
             // One array (a block spanning row groups comes as several).
             let ca = ca.rechunk().into_owned();
-            let values = ca.cont_slice().map_err(|e| pq_err(path, e))?;
+            let values = values(&ca, path)?;
             // One pass the compiler vectorizes; only a failed one looks for the sample.
             if values.iter().fold(false, |bad, v| bad | !v.is_finite())
                 && let Some(i) = values.iter().position(|v| !v.is_finite())

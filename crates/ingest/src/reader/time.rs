@@ -21,11 +21,20 @@ pub(crate) trait TimeRule {
     /// Checks the next times, rows `rows() + 1` on, of a source without line numbers: the
     /// same as [`TimeRule::check`] on each in turn.
     fn check_block(&mut self, path: &Path, t_s: &[f64]) -> Result<(), IngestError> {
-        for &t in t_s {
-            self.check(path, self.rows() + 1, None, t)?;
-        }
-        Ok(())
+        check_each(self, path, t_s)
     }
+}
+
+/// [`TimeRule::check`] on each of `t_s` in turn, rows `rows() + 1` on.
+fn check_each(
+    rule: &mut (impl TimeRule + ?Sized),
+    path: &Path,
+    t_s: &[f64],
+) -> Result<(), IngestError> {
+    for &t in t_s {
+        rule.check(path, rule.rows() + 1, None, t)?;
+    }
+    Ok(())
 }
 
 /// Road recordings: strictly increasing and uniform within [`UNIFORM_REL_TOL`] (the first
@@ -123,14 +132,9 @@ impl TimeRule for TimeChecker {
     /// accepted in one pass the compiler vectorizes; any other block is checked row by row,
     /// from its start, so errors and gaps are found and reported exactly as by `check`.
     fn check_block(&mut self, path: &Path, t_s: &[f64]) -> Result<(), IngestError> {
-        let mut rest = t_s;
-        while self.rows < 2 {
-            let Some((&t, tail)) = rest.split_first() else {
-                return Ok(());
-            };
-            self.check(path, self.rows + 1, None, t)?;
-            rest = tail;
-        }
+        // Rows 1 and 2 set the start and the interval: one at a time.
+        let (head, rest) = t_s.split_at(t_s.len().min(2_u64.saturating_sub(self.rows) as usize));
+        check_each(self, path, head)?;
         let (Some(&first), Some(&last)) = (rest.first(), rest.last()) else {
             return Ok(());
         };
@@ -147,10 +151,7 @@ impl TimeRule for TimeChecker {
             self.prev_t_s = last;
             return Ok(());
         }
-        for &t in rest {
-            self.check(path, self.rows + 1, None, t)?;
-        }
-        Ok(())
+        check_each(self, path, rest)
     }
 }
 
