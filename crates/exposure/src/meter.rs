@@ -303,8 +303,17 @@ impl ExposureMeter {
             win_pos += 1;
             if win_pos == win_len {
                 win_pos = 0;
+                // Each window's exact sum, as `iter().sum()` adds it (in slot order from
+                // -0.0), the meters' sums side by side: K chains of additions that overlap
+                // instead of running one after the other.
+                let mut sums = [-0.0; K];
+                for j in 0..win_len {
+                    for k in 0..K {
+                        sums[k] += windows[k][j];
+                    }
+                }
                 for k in 0..K {
-                    r[k].win_sum = windows[k].iter().sum();
+                    r[k].win_sum = sums[k];
                 }
             }
             for k in 0..K {

@@ -641,10 +641,79 @@ impl Cascade {
         self.run_portable(x, seat, az);
     }
 
+    /// [`Cascade::run_portable`] written with AVX2 vectors, one per vector of the cascade,
+    /// so that the nine sections' states stay in registers for the block (the compiler kept
+    /// some of them on the stack, and each step waited for them there). Every lane does the
+    /// plain multiplies, subtractions and additions of [`Cascade::step`] in its order, so
+    /// the outputs and the state are the same bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    // The lane loop indexes the vectors' states by vector, as `step` does.
+    #[allow(clippy::needless_range_loop)]
     fn run_avx2(&mut self, x: &[f64], seat: &mut [f64], az: &mut [f64]) {
-        self.run_portable(x, seat, az);
+        use std::arch::x86_64::{
+            __m256d, _mm_cvtsd_f64, _mm256_add_pd, _mm256_blend_pd, _mm256_castpd256_pd128,
+            _mm256_extractf128_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute4x64_pd,
+            _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd,
+        };
+        #[target_feature(enable = "avx2")]
+        fn load(a: &[f64; CASCADE_LANES]) -> __m256d {
+            // SAFETY: `a` holds the four f64 the load reads.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_loadu_pd(a.as_ptr())
+            }
+        }
+        #[target_feature(enable = "avx2")]
+        fn store(v: __m256d, a: &mut [f64; CASCADE_LANES]) {
+            // SAFETY: `a` holds the four f64 the store writes.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_storeu_pd(a.as_mut_ptr(), v)
+            }
+        }
+        let coef: [[__m256d; 5]; CASCADE_VECTORS] = [0, 1, 2].map(|v| {
+            let c = &self.coef[v];
+            [
+                load(&c[0]),
+                load(&c[1]),
+                load(&c[2]),
+                load(&c[3]),
+                load(&c[4]),
+            ]
+        });
+        let mut s1 = [0, 1, 2].map(|v| load(&self.s1[v]));
+        let mut s2 = [0, 1, 2].map(|v| load(&self.s2[v]));
+        let mut y = [0, 1, 2].map(|v| load(&self.y[v]));
+        for ((&xi, s), a) in x.iter().zip(seat).zip(az) {
+            // Vector 0 takes the new sample, then vector 2's lanes 0..=2 (`[x, y2[0],
+            // y2[1], y2[2]]`); vectors 1 and 2 take vectors 0 and 1 lane for lane.
+            let up = _mm256_permute4x64_pd::<0b10_01_00_00>(y[2]);
+            let inputs = [
+                _mm256_blend_pd::<0b0001>(up, _mm256_set1_pd(xi)),
+                y[0],
+                y[1],
+            ];
+            for v in 0..CASCADE_VECTORS {
+                let [b0, b1, b2, a1, a2] = coef[v];
+                let i = inputs[v];
+                let out = _mm256_add_pd(_mm256_mul_pd(b0, i), s1[v]);
+                s1[v] = _mm256_add_pd(
+                    _mm256_sub_pd(_mm256_mul_pd(b1, i), _mm256_mul_pd(a1, out)),
+                    s2[v],
+                );
+                s2[v] = _mm256_sub_pd(_mm256_mul_pd(b2, i), _mm256_mul_pd(a2, out));
+                y[v] = out;
+            }
+            // Lanes 0 and 2 of vector 2: sections 2 and 8.
+            *s = _mm_cvtsd_f64(_mm256_castpd256_pd128(y[2]));
+            *a = _mm_cvtsd_f64(_mm256_extractf128_pd::<1>(y[2]));
+        }
+        for v in 0..CASCADE_VECTORS {
+            store(s1[v], &mut self.s1[v]);
+            store(s2[v], &mut self.s2[v]);
+            store(y[v], &mut self.y[v]);
+        }
     }
 
     #[inline(always)]
@@ -788,6 +857,25 @@ impl Tally {
         self.max_seat_abs_m_s2 = self.max_seat_abs_m_s2.max(v.abs());
     }
 
+    /// [`Tally::seat`] of every value of `vs`, in eight running maxima. The largest `|v|`
+    /// does not depend on the order it is taken in (`max` is exact; a NaN is passed over
+    /// either way), so the result is the same as one value at a time.
+    fn seat_block(&mut self, vs: &[f64]) {
+        const LANES: usize = 8;
+        let mut m = [self.max_seat_abs_m_s2; LANES];
+        let chunks = vs.chunks_exact(LANES);
+        let rest = chunks.remainder();
+        for c in chunks {
+            for (m, v) in m.iter_mut().zip(c) {
+                *m = m.max(v.abs());
+            }
+        }
+        self.max_seat_abs_m_s2 = m.into_iter().fold(f64::NEG_INFINITY, f64::max);
+        for &v in rest {
+            self.seat(v);
+        }
+    }
+
     /// `Dz` (m/s², Formula 2) over the peaks tallied.
     fn dz_m_s2(&self) -> f64 {
         DZ_FACTOR * self.sum6_m6_s12.powf(1.0 / 6.0)
@@ -893,9 +981,7 @@ impl SpinalDoseMeter {
             self.cascade.run(block, &mut seat[..n], &mut az[..n]);
             // The first steps of a stream give the samples before it: exact zeros, which
             // neither the maximum nor the peaks count.
-            for &v in &seat[..n] {
-                self.tally.seat(v);
-            }
+            self.tally.seat_block(&seat[..n]);
             for &a in &az[..n] {
                 self.tally.az(a);
             }

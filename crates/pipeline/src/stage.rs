@@ -770,8 +770,9 @@ impl StreamProcessor {
         if self.driven.is_some() {
             return self.push_driven(chunk);
         }
-        let (front, rear) = match &chunk.road {
-            Road::FrontRear { front_m, rear_m } => (front_m.clone(), rear_m.clone()),
+        let delayed;
+        let (front, rear): (&[f64], &[f64]) = match &chunk.road {
+            Road::FrontRear { front_m, rear_m } => (front_m, rear_m),
             Road::RoadSpeed { road_m, speed_m_s } => {
                 let geometry = &self.model.params().geometry;
                 if speed_m_s.is_none() && geometry.speed_m_s.is_none() {
@@ -783,7 +784,8 @@ impl StreamProcessor {
                 let Some(delay) = self.delay.as_mut() else {
                     return Err(PipelineError::NoSpeed);
                 };
-                delay.push(&chunk.t_s, road_m, speed_m_s.as_deref())?
+                delayed = delay.push_rear(&chunk.t_s, road_m, speed_m_s.as_deref())?;
+                (road_m, &delayed)
             }
             Road::Acceleration { channels } => {
                 return Err(PipelineError::AccelerationWithoutDrive {
@@ -813,15 +815,15 @@ impl StreamProcessor {
     fn accept(
         &mut self,
         t_s: &[f64],
-        front: Vec<f64>,
-        rear: Vec<f64>,
+        front: &[f64],
+        rear: &[f64],
         measured: Vec<Vec<f64>>,
         gps: Option<&Gps>,
     ) {
         self.accept_gps(t_s.len(), gps);
         self.t_s.extend_from_slice(t_s);
-        self.front_m.extend(front);
-        self.rear_m.extend(rear);
+        self.front_m.extend_from_slice(front);
+        self.rear_m.extend_from_slice(rear);
         if self.measured.len() < measured.len() {
             self.measured.resize_with(measured.len(), Vec::new);
         }

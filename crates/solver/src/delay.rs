@@ -68,15 +68,28 @@ impl RoadDelay {
         self
     }
 
-    /// Converts one window. `speed_m_s`, when given, is per sample; otherwise the fixed
-    /// speed is used (error if there is none). Times must increase strictly across calls.
-    /// On error nothing is consumed.
+    /// Converts one window: `(front, rear)`, the front a copy of `road_m`
+    /// ([`RoadDelay::push_rear`] gives the rear alone). `speed_m_s`, when given, is per
+    /// sample; otherwise the fixed speed is used (error if there is none). Times must
+    /// increase strictly across calls. On error nothing is consumed.
     pub fn push(
         &mut self,
         t_s: &[f64],
         road_m: &[f64],
         speed_m_s: Option<&[f64]>,
     ) -> Result<(Vec<f64>, Vec<f64>), SolverError> {
+        let rear = self.push_rear(t_s, road_m, speed_m_s)?;
+        Ok((road_m.to_vec(), rear))
+    }
+
+    /// [`RoadDelay::push`] without the copy of the front input (which is `road_m`): the
+    /// rear input of every sample of the window.
+    pub fn push_rear(
+        &mut self,
+        t_s: &[f64],
+        road_m: &[f64],
+        speed_m_s: Option<&[f64]>,
+    ) -> Result<Vec<f64>, SolverError> {
         let speed_len = speed_m_s.map_or(t_s.len(), <[f64]>::len);
         if t_s.len() != road_m.len() || t_s.len() != speed_len {
             return Err(SolverError::LengthMismatch {
@@ -136,7 +149,7 @@ impl RoadDelay {
         let (Some(&t_first), Some(&road_first), Some(&t_last)) =
             (t_s.first(), road_m.first(), t_s.last())
         else {
-            return Ok((Vec::new(), Vec::new()));
+            return Ok(Vec::new());
         };
         last = t_last;
         let (t0, r0) = *self.first.get_or_insert((t_first, road_first));
@@ -176,7 +189,7 @@ impl RoadDelay {
             .collect();
         self.cursor = cursor;
         self.prune(last);
-        Ok((road_m.to_vec(), rear))
+        Ok(rear)
     }
 
     /// Drops the history no allowed delay from `t_now` on can reach (all but the last

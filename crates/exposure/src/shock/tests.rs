@@ -394,25 +394,37 @@ fn the_skewed_cascade_equals_the_sections_in_turn() {
         want_seat.push(seat);
         want_az.push(sp.sections.iter_mut().fold(seat, |v, b| b.step(v)));
     }
-    let mut cascade = Cascade::new(&cond, &spine);
     let padded: Vec<f64> = x.iter().copied().chain([0.0; Cascade::LAG]).collect();
-    let (mut seat, mut az) = (vec![0.0; padded.len()], vec![0.0; padded.len()]);
-    let mut at = 0;
-    for block in [1, 7, 300, 2, padded.len() - 310] {
-        let r = at..at + block;
-        cascade.run(&padded[r.clone()], &mut seat[r.clone()], &mut az[r]);
-        at += block;
-    }
-    assert_eq!(at, padded.len());
-    assert!(seat[..Cascade::SEAT_LAG].iter().all(|&v| v == 0.0));
-    assert!(az[..Cascade::LAG].iter().all(|&v| v == 0.0));
     let bits = |a: &[f64]| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     let n = x.len();
-    assert_eq!(
-        bits(&seat[Cascade::SEAT_LAG..Cascade::SEAT_LAG + n]),
-        bits(&want_seat)
-    );
-    assert_eq!(bits(&az[Cascade::LAG..Cascade::LAG + n]), bits(&want_az));
+    // The build this processor runs (AVX2 where it has it), then the portable loop.
+    let mut ends = Vec::new();
+    for portable in [false, true] {
+        let mut cascade = Cascade::new(&cond, &spine);
+        let (mut seat, mut az) = (vec![0.0; padded.len()], vec![0.0; padded.len()]);
+        let mut at = 0;
+        for block in [1, 7, 300, 2, padded.len() - 310] {
+            let r = at..at + block;
+            let (x, s, a) = (&padded[r.clone()], &mut seat[r.clone()], &mut az[r]);
+            if portable {
+                cascade.run_portable(x, s, a);
+            } else {
+                cascade.run(x, s, a);
+            }
+            at += block;
+        }
+        assert_eq!(at, padded.len());
+        assert!(seat[..Cascade::SEAT_LAG].iter().all(|&v| v == 0.0));
+        assert!(az[..Cascade::LAG].iter().all(|&v| v == 0.0));
+        assert_eq!(
+            bits(&seat[Cascade::SEAT_LAG..Cascade::SEAT_LAG + n]),
+            bits(&want_seat)
+        );
+        assert_eq!(bits(&az[Cascade::LAG..Cascade::LAG + n]), bits(&want_az));
+        ends.push(cascade);
+    }
+    // The state after the stream, every lane of it, is equal in both builds.
+    assert_eq!(ends[0], ends[1]);
 
     let mut m = SpinalDoseMeter::new(fs).unwrap();
     m.push(&x[..4321]);
@@ -428,6 +440,44 @@ fn the_skewed_cascade_equals_the_sections_in_turn() {
     assert!(peaks.len() > 5);
     assert_eq!(m.peak_count(), peaks.len() as u64);
     assert_eq!(m.dz_m_s2().to_bits(), dz_from_peaks_m_s2(&peaks).to_bits());
+}
+
+/// The block maximum of the conditioned seat acceleration equals the one taken value by
+/// value, bit for bit, for every length around the eight lanes, wherever the largest value
+/// lies, with signed zeros and a starting maximum above the block's.
+#[test]
+fn the_seat_maximum_of_a_block_equals_one_value_at_a_time() {
+    let values: Vec<f64> = (0..40)
+        .map(|i| match i % 7 {
+            0 => -0.0,
+            1 => 0.0,
+            _ => ((i * 37 % 11) as f64 - 5.0) * 1.25e-3 * (i as f64),
+        })
+        .collect();
+    for start in [0.0, 0.02, 1.0e3] {
+        for len in 0..values.len() {
+            for peak_at in [None, Some(0), Some(len / 2), Some(len.saturating_sub(1))] {
+                let mut vs = values[..len].to_vec();
+                if let Some(k) = peak_at.filter(|&k| k < len) {
+                    vs[k] = -7.5;
+                }
+                let mut one = Tally {
+                    max_seat_abs_m_s2: start,
+                    ..Tally::default()
+                };
+                let mut block = one;
+                for &v in &vs {
+                    one.seat(v);
+                }
+                block.seat_block(&vs);
+                assert_eq!(
+                    block.max_seat_abs_m_s2.to_bits(),
+                    one.max_seat_abs_m_s2.to_bits(),
+                    "start {start}, length {len}, peak at {peak_at:?}"
+                );
+            }
+        }
+    }
 }
 
 /// The Dz level inverts Formulas 3 and 4: a record with that Dz reaches the target Sd a day.

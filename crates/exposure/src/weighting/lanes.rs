@@ -113,21 +113,162 @@ fn run_group<const W: usize>(
     while at < n {
         let stage = &mut staged[..(n - at).min(STAGE)];
         let end = at + stage.len();
-        for (l, x) in inputs.iter().enumerate() {
-            for (v, &xi) in stage.iter_mut().zip(&x[at..end]) {
-                v[l] = xi;
-            }
-        }
+        gather(inputs, at, stage);
         step_lanes(&mut g, stage);
-        for (l, out) in outputs.iter_mut().enumerate() {
-            out.extend(stage.iter().map(|v| v[l]));
-        }
+        scatter(stage, outputs);
         at = end;
     }
     for (l, f) in filters.iter_mut().enumerate() {
         for (k, s) in f.sections.iter_mut().enumerate() {
             s.s1 = g.s1[k][l];
             s.s2 = g.s2[k][l];
+        }
+    }
+}
+
+/// Lane `l` of every row of `stage` from `inputs[l][at..]` (one row per sample), for the
+/// lanes that have an input. The other lanes must hold zeros, and hold zeros after.
+fn gather<const W: usize>(inputs: &[&[f64]], at: usize, stage: &mut [[f64; W]]) {
+    #[cfg(target_arch = "x86_64")]
+    if W.is_multiple_of(4) && std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX, the only feature `gather_avx` enables.
+        #[allow(unsafe_code)]
+        unsafe {
+            transpose::gather_avx(inputs, at, stage)
+        };
+        return;
+    }
+    gather_portable(inputs, at, stage);
+}
+
+fn gather_portable<const W: usize>(inputs: &[&[f64]], at: usize, stage: &mut [[f64; W]]) {
+    let end = at + stage.len();
+    for (l, x) in inputs.iter().enumerate() {
+        for (v, &xi) in stage.iter_mut().zip(&x[at..end]) {
+            v[l] = xi;
+        }
+    }
+}
+
+/// Appends lane `l` of every row of `stage` to `outputs[l]`, for each output.
+fn scatter<const W: usize>(stage: &[[f64; W]], outputs: &mut [Vec<f64>]) {
+    #[cfg(target_arch = "x86_64")]
+    if W.is_multiple_of(4) && std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX, the only feature `scatter_avx` enables.
+        #[allow(unsafe_code)]
+        unsafe {
+            transpose::scatter_avx(stage, outputs)
+        };
+        return;
+    }
+    scatter_portable(stage, outputs);
+}
+
+fn scatter_portable<const W: usize>(stage: &[[f64; W]], outputs: &mut [Vec<f64>]) {
+    for (l, out) in outputs.iter_mut().enumerate() {
+        out.extend(stage.iter().map(|v| v[l]));
+    }
+}
+
+/// [`gather`] and [`scatter`] four samples of four lanes at a time, through 4 × 4 register
+/// transposes (the plain loops move one value at a time, with a strided load or store for
+/// each). Moving values changes none of them: the results are the plain loops' bits.
+#[cfg(target_arch = "x86_64")]
+mod transpose {
+    use std::arch::x86_64::{
+        __m256d, _mm256_loadu_pd, _mm256_permute2f128_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+        _mm256_unpackhi_pd, _mm256_unpacklo_pd,
+    };
+
+    /// The first four values of `x`.
+    #[target_feature(enable = "avx")]
+    fn load4(x: &[f64]) -> __m256d {
+        let x = &x[..4];
+        // SAFETY: `x` holds the four f64 the load reads.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_loadu_pd(x.as_ptr())
+        }
+    }
+
+    /// `v` into the first four values of `x`.
+    #[target_feature(enable = "avx")]
+    fn store4(v: __m256d, x: &mut [f64]) {
+        let x = &mut x[..4];
+        // SAFETY: `x` holds the four f64 the store writes.
+        #[allow(unsafe_code)]
+        unsafe {
+            _mm256_storeu_pd(x.as_mut_ptr(), v)
+        }
+    }
+
+    /// Rows to columns: element `k` of result `j` is element `j` of row `k`.
+    #[target_feature(enable = "avx")]
+    fn transpose4([r0, r1, r2, r3]: [__m256d; 4]) -> [__m256d; 4] {
+        let (lo01, hi01) = (_mm256_unpacklo_pd(r0, r1), _mm256_unpackhi_pd(r0, r1));
+        let (lo23, hi23) = (_mm256_unpacklo_pd(r2, r3), _mm256_unpackhi_pd(r2, r3));
+        [
+            _mm256_permute2f128_pd::<0x20>(lo01, lo23),
+            _mm256_permute2f128_pd::<0x20>(hi01, hi23),
+            _mm256_permute2f128_pd::<0x31>(lo01, lo23),
+            _mm256_permute2f128_pd::<0x31>(hi01, hi23),
+        ]
+    }
+
+    /// [`super::gather_portable`] (`W` a multiple of four).
+    #[target_feature(enable = "avx")]
+    pub(super) fn gather_avx<const W: usize>(inputs: &[&[f64]], at: usize, stage: &mut [[f64; W]]) {
+        let n = stage.len();
+        let whole = n - n % 4;
+        for g in (0..W).step_by(4) {
+            let ch: [Option<&[f64]>; 4] =
+                std::array::from_fn(|k| inputs.get(g + k).map(|x| &x[at..at + n]));
+            if ch[0].is_none() {
+                break;
+            }
+            for i in (0..whole).step_by(4) {
+                let rows = ch.map(|c| c.map_or(_mm256_setzero_pd(), |c| load4(&c[i..])));
+                for (k, v) in transpose4(rows).into_iter().enumerate() {
+                    store4(v, &mut stage[i + k][g..]);
+                }
+            }
+            for (k, c) in ch.iter().enumerate() {
+                if let Some(c) = c {
+                    for i in whole..n {
+                        stage[i][g + k] = c[i];
+                    }
+                }
+            }
+        }
+    }
+
+    /// [`super::scatter_portable`] (`W` a multiple of four).
+    #[target_feature(enable = "avx")]
+    pub(super) fn scatter_avx<const W: usize>(stage: &[[f64; W]], outputs: &mut [Vec<f64>]) {
+        let n = stage.len();
+        let whole = n - n % 4;
+        for (g, outs) in (0..W).step_by(4).zip(outputs.chunks_mut(4)) {
+            // Each output's new samples, zeroed first (a contiguous fill, far cheaper than
+            // growing the vector four values at a time).
+            let count = outs.len();
+            let mut ends: [&mut [f64]; 4] = Default::default();
+            for (end, out) in ends.iter_mut().zip(outs.iter_mut()) {
+                let old = out.len();
+                out.resize(old + n, 0.0);
+                *end = &mut out[old..];
+            }
+            let ends = &mut ends[..count];
+            for i in (0..whole).step_by(4) {
+                let rows = std::array::from_fn(|k| load4(&stage[i + k][g..]));
+                for (end, v) in ends.iter_mut().zip(transpose4(rows)) {
+                    store4(v, &mut end[i..]);
+                }
+            }
+            for (k, end) in ends.iter_mut().enumerate() {
+                for (y, v) in end[whole..].iter_mut().zip(&stage[whole..]) {
+                    *y = v[g + k];
+                }
+            }
         }
     }
 }
@@ -263,6 +404,47 @@ mod tests {
                 assert_eq!(together[k], alone[k], "{channels} channels: state {k}");
             }
         }
+    }
+
+    /// The transposing gather and scatter (where the processor has AVX) move the values
+    /// the plain loops move, for every count of channels of both widths, blocks of every
+    /// length around the four-sample tiles, an offset into the inputs, and outputs that
+    /// already hold values.
+    #[test]
+    fn the_gather_and_scatter_equal_the_plain_loops() {
+        fn check<const W: usize>() {
+            let inputs: Vec<Vec<f64>> = (0..W).map(|k| signal(40, 1.0 + k as f64)).collect();
+            for channels in 1..=W {
+                let xs: Vec<&[f64]> = inputs[..channels].iter().map(Vec::as_slice).collect();
+                for (at, len) in (0..13).map(|len| (len % 3, len)) {
+                    let mut fast = vec![[0.0; W]; len];
+                    let mut plain = fast.clone();
+                    gather(&xs, at, &mut fast);
+                    gather_portable(&xs, at, &mut plain);
+                    let bits = |st: &[[f64; W]]| -> Vec<u64> {
+                        st.iter().flatten().map(|v| v.to_bits()).collect()
+                    };
+                    assert_eq!(bits(&fast), bits(&plain), "gather {channels} of {W}, {len}");
+                    let mut fast_out: Vec<Vec<f64>> =
+                        (0..channels).map(|k| vec![k as f64; k % 2]).collect();
+                    let mut plain_out = fast_out.clone();
+                    scatter(&plain, &mut fast_out);
+                    scatter_portable(&plain, &mut plain_out);
+                    let bits = |o: &[Vec<f64>]| -> Vec<Vec<u64>> {
+                        o.iter()
+                            .map(|v| v.iter().map(|x| x.to_bits()).collect())
+                            .collect()
+                    };
+                    assert_eq!(
+                        bits(&fast_out),
+                        bits(&plain_out),
+                        "scatter {channels} of {W}"
+                    );
+                }
+            }
+        }
+        check::<LANES>();
+        check::<WIDE_LANES>();
     }
 
     /// Each width's vector builds (AVX2; AVX-512 for eight lanes, where the processor has

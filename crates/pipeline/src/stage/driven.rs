@@ -165,6 +165,6 @@ impl StreamProcessor {
         }
         let drive = values.remove(d.drive_ch);
         let zeros = vec![0.0; t_s.len()];
-        self.accept(t_s, drive, zeros, values, gps);
+        self.accept(t_s, &drive, &zeros, values, gps);
     }
 }
