@@ -56,9 +56,10 @@
 //! on theirs, so a sample costs about one section's recurrence instead of nine in a row.
 //! The operations per section are those of the plain cascade, in the same order, so the
 //! outputs are the same bits (tested); the accessors carry the last eight samples still in
-//! the pipeline through it before they answer. 13 ns a sample at 1 kHz on an AVX2 host
-//! (`cargo bench -p wheelvib-exposure --bench exposure -- spinal`), 33 ns one section after
-//! the other.
+//! the pipeline through it before they answer. With AVX2 the three vectors and their
+//! states stay in registers for a block (`Cascade::run_avx2`); the portable loop is the
+//! same steps. Figures: `docs/performance.md` (`cargo bench -p wheelvib-exposure --bench
+//! exposure -- spinal`).
 //!
 //! # Applicability
 //! ISO 2631-5 applies where the vibration contains shocks; the meter records whether some
