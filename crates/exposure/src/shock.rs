@@ -673,19 +673,11 @@ impl Cascade {
                 _mm256_storeu_pd(a.as_mut_ptr(), v)
             }
         }
-        let coef: [[__m256d; 5]; CASCADE_VECTORS] = [0, 1, 2].map(|v| {
-            let c = &self.coef[v];
-            [
-                load(&c[0]),
-                load(&c[1]),
-                load(&c[2]),
-                load(&c[3]),
-                load(&c[4]),
-            ]
-        });
-        let mut s1 = [0, 1, 2].map(|v| load(&self.s1[v]));
-        let mut s2 = [0, 1, 2].map(|v| load(&self.s2[v]));
-        let mut y = [0, 1, 2].map(|v| load(&self.y[v]));
+        let coef: [[__m256d; 5]; CASCADE_VECTORS] =
+            std::array::from_fn(|v| self.coef[v].each_ref().map(|c| load(c)));
+        let mut s1: [__m256d; CASCADE_VECTORS] = std::array::from_fn(|v| load(&self.s1[v]));
+        let mut s2: [__m256d; CASCADE_VECTORS] = std::array::from_fn(|v| load(&self.s2[v]));
+        let mut y: [__m256d; CASCADE_VECTORS] = std::array::from_fn(|v| load(&self.y[v]));
         for ((&xi, s), a) in x.iter().zip(seat).zip(az) {
             // Vector 0 takes the new sample, then vector 2's lanes 0..=2 (`[x, y2[0],
             // y2[1], y2[2]]`); vectors 1 and 2 take vectors 0 and 1 lane for lane.
