@@ -66,6 +66,8 @@
 //! builds.
 
 pub mod alarm;
+#[cfg(target_arch = "x86_64")]
+mod avx;
 pub mod axis;
 pub mod engine;
 pub mod meter;

@@ -654,30 +654,16 @@ impl Cascade {
     fn run_avx2(&mut self, x: &[f64], seat: &mut [f64], az: &mut [f64]) {
         use std::arch::x86_64::{
             __m256d, _mm_cvtsd_f64, _mm256_add_pd, _mm256_blend_pd, _mm256_castpd256_pd128,
-            _mm256_extractf128_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute4x64_pd,
-            _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd,
+            _mm256_extractf128_pd, _mm256_mul_pd, _mm256_permute4x64_pd, _mm256_set1_pd,
+            _mm256_sub_pd,
         };
-        #[target_feature(enable = "avx2")]
-        fn load(a: &[f64; CASCADE_LANES]) -> __m256d {
-            // SAFETY: `a` holds the four f64 the load reads.
-            #[allow(unsafe_code)]
-            unsafe {
-                _mm256_loadu_pd(a.as_ptr())
-            }
-        }
-        #[target_feature(enable = "avx2")]
-        fn store(v: __m256d, a: &mut [f64; CASCADE_LANES]) {
-            // SAFETY: `a` holds the four f64 the store writes.
-            #[allow(unsafe_code)]
-            unsafe {
-                _mm256_storeu_pd(a.as_mut_ptr(), v)
-            }
-        }
+
+        use crate::avx::{load4, store4};
         let coef: [[__m256d; 5]; CASCADE_VECTORS] =
-            std::array::from_fn(|v| self.coef[v].each_ref().map(|c| load(c)));
-        let mut s1: [__m256d; CASCADE_VECTORS] = std::array::from_fn(|v| load(&self.s1[v]));
-        let mut s2: [__m256d; CASCADE_VECTORS] = std::array::from_fn(|v| load(&self.s2[v]));
-        let mut y: [__m256d; CASCADE_VECTORS] = std::array::from_fn(|v| load(&self.y[v]));
+            std::array::from_fn(|v| self.coef[v].each_ref().map(|c| load4(c)));
+        let mut s1: [__m256d; CASCADE_VECTORS] = std::array::from_fn(|v| load4(&self.s1[v]));
+        let mut s2: [__m256d; CASCADE_VECTORS] = std::array::from_fn(|v| load4(&self.s2[v]));
+        let mut y: [__m256d; CASCADE_VECTORS] = std::array::from_fn(|v| load4(&self.y[v]));
         for ((&xi, s), a) in x.iter().zip(seat).zip(az) {
             // Vector 0 takes the new sample, then vector 2's lanes 0..=2 (`[x, y2[0],
             // y2[1], y2[2]]`); vectors 1 and 2 take vectors 0 and 1 lane for lane.
@@ -703,9 +689,9 @@ impl Cascade {
             *a = _mm_cvtsd_f64(_mm256_extractf128_pd::<1>(y[2]));
         }
         for v in 0..CASCADE_VECTORS {
-            store(s1[v], &mut self.s1[v]);
-            store(s2[v], &mut self.s2[v]);
-            store(y[v], &mut self.y[v]);
+            store4(s1[v], &mut self.s1[v]);
+            store4(s2[v], &mut self.s2[v]);
+            store4(y[v], &mut self.y[v]);
         }
     }
 

@@ -176,31 +176,10 @@ fn scatter_portable<const W: usize>(stage: &[[f64; W]], outputs: &mut [Vec<f64>]
 #[cfg(target_arch = "x86_64")]
 mod transpose {
     use std::arch::x86_64::{
-        __m256d, _mm256_loadu_pd, _mm256_permute2f128_pd, _mm256_setzero_pd, _mm256_storeu_pd,
-        _mm256_unpackhi_pd, _mm256_unpacklo_pd,
+        __m256d, _mm256_permute2f128_pd, _mm256_setzero_pd, _mm256_unpackhi_pd, _mm256_unpacklo_pd,
     };
 
-    /// The first four values of `x`.
-    #[target_feature(enable = "avx")]
-    fn load4(x: &[f64]) -> __m256d {
-        let x = &x[..4];
-        // SAFETY: `x` holds the four f64 the load reads.
-        #[allow(unsafe_code)]
-        unsafe {
-            _mm256_loadu_pd(x.as_ptr())
-        }
-    }
-
-    /// `v` into the first four values of `x`.
-    #[target_feature(enable = "avx")]
-    fn store4(v: __m256d, x: &mut [f64]) {
-        let x = &mut x[..4];
-        // SAFETY: `x` holds the four f64 the store writes.
-        #[allow(unsafe_code)]
-        unsafe {
-            _mm256_storeu_pd(x.as_mut_ptr(), v)
-        }
-    }
+    use crate::avx::{load4, store4};
 
     /// Rows to columns: element `k` of result `j` is element `j` of row `k`.
     #[target_feature(enable = "avx")]
