@@ -162,9 +162,9 @@ impl RoadDelay {
         let t_live = &self.t_hist[self.head..];
         let road_live = &self.road_hist[self.head..];
         let mut cursor = self.cursor;
-        // A sample that takes a stored value as it is gets it exactly (as `base + 0/1 · −0`
-        // would); the others `ra + ((tq − ta) / (tb − ta)) · (rb − ra)`, the linear
-        // interpolation between the two stored samples around the query.
+        // A query before the stream's first sample, or past either end of the history,
+        // takes that stored value as it is; the others `ra + ((tq − ta) / (tb − ta)) ·
+        // (rb − ra)`, the linear interpolation between the two stored samples around it.
         let rear: Vec<f64> = t_s
             .iter()
             .zip(&self.delay_s)
