@@ -203,14 +203,6 @@ impl TimeRule for IncreasingTime {
 mod tests {
     use super::*;
 
-    /// Row by row, as `check_block`'s default does.
-    fn row_by_row(c: &mut TimeChecker, t: &[f64]) -> Result<(), IngestError> {
-        for &v in t {
-            c.check(Path::new("f"), c.rows + 1, None, v)?;
-        }
-        Ok(())
-    }
-
     fn state(c: &TimeChecker, r: &Result<(), IngestError>) -> String {
         format!(
             "{:?} rows {} t0 {:?} prev {:?} dt {:?} gaps {:?}",
@@ -227,20 +219,25 @@ mod tests {
     }
 
     /// The block check ends in the same state and with the same error as the row-by-row
-    /// check, for uniform times, a gap, a step back, an uneven step, a repeated time and a
-    /// NaN, at every place in the record and with every block length.
+    /// check, for uniform times, a gap, a step back, an uneven step, a repeated time, a step
+    /// just outside the tolerance and a NaN, at every place in the record and with every
+    /// block length.
     #[test]
     fn a_block_is_checked_as_its_rows_are() {
         let base: Vec<f64> = (0..40).map(|i| 0.25 + f64::from(i) * 1e-3).collect();
         let mut cases = vec![base.clone()];
         for at in [1, 2, 3, 17, 39] {
-            for fault in 0..5 {
+            for fault in 0..6 {
                 let mut t = base.clone();
                 match fault {
                     0 => t[at..].iter_mut().for_each(|v| *v += 2e-3),
                     1 => t[at] = t[at - 1] - 1e-4,
                     2 => t[at] += 4e-4,
                     3 => t[at] = t[at - 1],
+                    // A step off by twice the tolerance, and no more.
+                    4 => t[at..]
+                        .iter_mut()
+                        .for_each(|v| *v += 2.0 * UNIFORM_REL_TOL * 1e-3),
                     _ => t[at] = f64::NAN,
                 }
                 cases.push(t);
@@ -249,7 +246,8 @@ mod tests {
         for t in &cases {
             for allow_gaps in [false, true] {
                 let mut want = TimeChecker::new(allow_gaps);
-                let r = row_by_row(&mut want, t);
+                // Row by row, as `check_block`'s default does.
+                let r = check_each(&mut want, Path::new("f"), t);
                 let want = state(&want, &r);
                 for block in [1, 2, 3, 5, 16, 40] {
                     let mut got = TimeChecker::new(allow_gaps);
