@@ -11,17 +11,25 @@
 //! are the ones polars-parquet's `array_to_columns` and `compress` make, byte for byte
 //! (tested against them); a column this path does not cover (nullable, NaN in a column with
 //! min/max statistics, a big-endian target) is handed back for polars' path.
+//!
+//! An all-null Float64 column (a mass the run does not solve, an exposure figure the run
+//! does not have) is written here too ([`null_f64_pages`]): polars-parquet would rebuild its
+//! validity with `Bitmap::new_zeroed`, whose first call in a process zero-fills an 8 MiB
+//! shared buffer, page by page (about 6 ms of page faults on a virtual machine) for a
+//! column that is nothing but definition levels.
 
 use polars::error::PolarsError;
 use polars_arrow::array::PrimitiveArray;
 use polars_parquet::parquet::CowBuffer;
 use polars_parquet::parquet::compression::Compression;
+use polars_parquet::parquet::encoding::hybrid_rle;
 use polars_parquet::parquet::metadata::Descriptor;
 use polars_parquet::parquet::page::{
     CompressedDataPage, DataPage, DataPageHeader, DataPageHeaderV1, DataPageHeaderV2,
 };
 use polars_parquet::parquet::schema::Repetition;
-use polars_parquet::parquet::statistics::PrimitiveStatistics;
+use polars_parquet::parquet::schema::types::PrimitiveType;
+use polars_parquet::parquet::statistics::{ParquetStatistics, PrimitiveStatistics};
 use polars_parquet::write::{
     CompressedPage, CompressionOptions, Encoding, FallibleStreamingIterator, Page, ParquetType,
     Version, WriteOptions,
@@ -139,38 +147,113 @@ pub(super) fn f64_pages(
         let buffer = bytes
             .clone()
             .sliced(offset * size_of::<f64>()..(offset + len) * size_of::<f64>());
-        // As polars-parquet's `build_plain_page`, for a column without nulls or levels.
-        let header = match opts.version {
-            Version::V1 => DataPageHeader::V1(DataPageHeaderV1 {
-                num_values: len as i32,
-                encoding: Encoding::Plain.into(),
-                definition_level_encoding: Encoding::Rle.into(),
-                repetition_level_encoding: Encoding::Rle.into(),
-                statistics,
-            }),
-            Version::V2 => DataPageHeader::V2(DataPageHeaderV2 {
-                num_values: len as i32,
-                encoding: Encoding::Plain.into(),
-                num_nulls: 0,
-                num_rows: len as i32,
-                definition_levels_byte_length: 0,
-                repetition_levels_byte_length: 0,
-                is_compressed: Some(opts.compression != CompressionOptions::Uncompressed),
-                statistics,
-            }),
-        };
-        pages.push(PlainPage {
-            header,
-            buffer: CowBuffer::Borrowed(buffer),
-            descriptor: Descriptor {
-                primitive_type: type_.clone(),
-                max_def_level: 0,
-                max_rep_level: 0,
-            },
-            rows: len,
-        });
+        // A column without nulls or levels.
+        pages.push(plain_page(
+            type_,
+            opts,
+            (len, 0, 0),
+            statistics,
+            CowBuffer::Borrowed(buffer),
+        ));
     }
     Ok(pages)
+}
+
+/// The pages polars-parquet would write for `rows` nulls as an optional Float64 column of
+/// type `type_`: the definition levels of every row (0, hybrid-RLE encoded at one bit,
+/// after a 4-byte length in V1 pages) and no values; the statistics count the nulls and
+/// have no minimum or maximum. `None` when this path does not cover the column (a required
+/// one, no rows): polars' path takes it.
+pub(super) fn null_f64_pages(
+    rows: usize,
+    type_: &ParquetType,
+    opts: WriteOptions,
+) -> Option<Vec<PlainPage>> {
+    let ParquetType::PrimitiveType(type_) = type_ else {
+        return None;
+    };
+    if type_.field_info.repetition != Repetition::Optional || rows == 0 {
+        return None;
+    }
+    // polars estimates a column's size from its buffers: the values and the validity bitmap.
+    let byte_size = rows * size_of::<f64>() + rows.div_ceil(8);
+    let mut pages = Vec::new();
+    for (_, len) in row_slice_ranges(rows, byte_size, opts) {
+        let mut buffer = Vec::new();
+        if opts.version == Version::V1 {
+            buffer.extend_from_slice(&[0; 4]);
+        }
+        let start = buffer.len();
+        // The encoder polars runs over the validity's bits, given the same bits.
+        hybrid_rle::encode::<bool, _, _>(&mut buffer, std::iter::repeat_n(false, len), 1).ok()?;
+        let levels_len = buffer.len() - start;
+        if opts.version == Version::V1 {
+            let prefix = i32::try_from(levels_len).ok()?.to_le_bytes();
+            buffer[..4].copy_from_slice(&prefix);
+        }
+        let stats = opts.statistics;
+        let statistics = opts.has_statistics().then(|| {
+            PrimitiveStatistics::<f64> {
+                primitive_type: type_.clone(),
+                null_count: stats.null_count.then_some(len as i64),
+                distinct_count: None,
+                min_value: None,
+                max_value: None,
+            }
+            .serialize()
+        });
+        let levels = buffer.len();
+        pages.push(plain_page(
+            type_,
+            opts,
+            (len, len, levels),
+            statistics,
+            CowBuffer::Owned(buffer),
+        ));
+    }
+    Some(pages)
+}
+
+/// One page as polars-parquet's `build_plain_page` makes it, for `(rows, nulls, levels)`:
+/// its rows (each one value or null), how many are null, and the bytes of definition levels
+/// at the front of `buffer` (a V2 header says how many; a V1 page's levels carry their own
+/// length).
+fn plain_page(
+    type_: &PrimitiveType,
+    opts: WriteOptions,
+    (rows, nulls, levels): (usize, usize, usize),
+    statistics: Option<ParquetStatistics>,
+    buffer: CowBuffer,
+) -> PlainPage {
+    let header = match opts.version {
+        Version::V1 => DataPageHeader::V1(DataPageHeaderV1 {
+            num_values: rows as i32,
+            encoding: Encoding::Plain.into(),
+            definition_level_encoding: Encoding::Rle.into(),
+            repetition_level_encoding: Encoding::Rle.into(),
+            statistics,
+        }),
+        Version::V2 => DataPageHeader::V2(DataPageHeaderV2 {
+            num_values: rows as i32,
+            encoding: Encoding::Plain.into(),
+            num_nulls: nulls as i32,
+            num_rows: rows as i32,
+            definition_levels_byte_length: levels as i32,
+            repetition_levels_byte_length: 0,
+            is_compressed: Some(opts.compression != CompressionOptions::Uncompressed),
+            statistics,
+        }),
+    };
+    PlainPage {
+        header,
+        buffer,
+        descriptor: Descriptor {
+            primitive_type: type_.clone(),
+            max_def_level: 0,
+            max_rep_level: 0,
+        },
+        rows,
+    }
 }
 
 /// polars-parquet's split of a column chunk into pages (`row_slice_ranges`): rows per page
@@ -234,6 +317,14 @@ mod tests {
         }
     }
 
+    /// No statistics at all.
+    fn no_statistics() -> StatisticsOptions {
+        StatisticsOptions {
+            null_count: false,
+            ..null_counts_only()
+        }
+    }
+
     /// A page's header (by its Debug form: every field), buffer, descriptor and row count.
     fn summary(page: &Page) -> (String, Vec<u8>, String, Option<usize>) {
         let Page::Data(p) = page else {
@@ -269,6 +360,53 @@ mod tests {
         columns.remove(0).map(|p| p.unwrap()).collect()
     }
 
+    /// Every statistics choice of `stats`, both page versions, uncompressed and zstd, and the
+    /// default page size, plus (for short columns) a `small` one and pages of one row.
+    fn option_grid(
+        stats: &[StatisticsOptions],
+        large: bool,
+        small: Option<usize>,
+    ) -> Vec<WriteOptions> {
+        let sizes: &[Option<usize>] = if large {
+            &[None]
+        } else {
+            &[None, small, Some(1)]
+        };
+        let mut grid = Vec::new();
+        for &statistics in stats {
+            for version in [Version::V1, Version::V2] {
+                for compression in [
+                    CompressionOptions::Uncompressed,
+                    CompressionOptions::Zstd(Some(ZstdLevel::try_new(3).unwrap())),
+                ] {
+                    for &data_page_size in sizes {
+                        grid.push(WriteOptions {
+                            statistics,
+                            version,
+                            compression,
+                            data_page_size,
+                        });
+                    }
+                }
+            }
+        }
+        grid
+    }
+
+    /// Our pages against polars': uncompressed, as `compress` leaves them (every byte the
+    /// writer takes); to be compressed, as the pages handed to the compressor.
+    fn assert_same_pages(got: Vec<PlainPage>, want: Vec<Page>, opts: WriteOptions, case: &str) {
+        assert_eq!(got.len(), want.len(), "{case}");
+        for (g, w) in got.into_iter().zip(want) {
+            if opts.compression == CompressionOptions::Uncompressed {
+                let w = compress(w, Vec::new(), opts.compression).unwrap();
+                assert!(compressed(g.into_uncompressed()) == compressed(w), "{case}");
+            } else {
+                assert!(summary(&g.into_page()) == summary(&w), "{case}");
+            }
+        }
+    }
+
     /// Lengths around the page boundaries, every statistics choice, both page versions,
     /// compressed or not, the default page size and small ones, values with both zeros,
     /// infinities, subnormals and a repeated minimum: the same pages as polars-parquet's.
@@ -285,13 +423,7 @@ mod tests {
                 null_count: false,
                 binary_statistics_truncate_length: None,
             },
-            StatisticsOptions {
-                min_value: false,
-                max_value: false,
-                distinct_count: false,
-                null_count: false,
-                binary_statistics_truncate_length: None,
-            },
+            no_statistics(),
         ];
         let specials = [
             0.0,
@@ -314,45 +446,57 @@ mod tests {
                     }
                 })
                 .collect();
-            for s in if large { &stats[..2] } else { &stats[..] } {
-                let s = *s;
-                for version in [Version::V1, Version::V2] {
-                    for compression in [
-                        CompressionOptions::Uncompressed,
-                        CompressionOptions::Zstd(Some(ZstdLevel::try_new(3).unwrap())),
-                    ] {
-                        let sizes: &[Option<usize>] = if large {
-                            &[None]
-                        } else {
-                            &[None, Some(4096), Some(1)]
-                        };
-                        for &data_page_size in sizes {
-                            let opts = WriteOptions {
-                                statistics: s,
-                                version,
-                                compression,
-                                data_page_size,
-                            };
-                            let want = polars_pages(&values, &ty, opts);
-                            let got = f64_pages(values.clone(), &ty, opts).unwrap();
-                            let case = format!("n {n} {s:?} {version:?} {data_page_size:?}");
-                            assert_eq!(got.len(), want.len(), "{case}");
-                            if compression == CompressionOptions::Uncompressed {
-                                for (g, w) in got.into_iter().zip(want) {
-                                    let w = compress(w, Vec::new(), compression).unwrap();
-                                    let g = g.into_uncompressed();
-                                    assert!(compressed(g) == compressed(w), "{case}");
-                                }
-                            } else {
-                                for (g, w) in got.into_iter().zip(&want) {
-                                    assert!(summary(&g.into_page()) == summary(w), "{case}");
-                                }
-                            }
-                        }
-                    }
+            let stats = if large { &stats[..2] } else { &stats[..] };
+            for opts in option_grid(stats, large, Some(4096)) {
+                let want = polars_pages(&values, &ty, opts);
+                let got = f64_pages(values.clone(), &ty, opts).unwrap();
+                assert_same_pages(got, want, opts, &format!("n {n} {opts:?}"));
+            }
+        }
+    }
+
+    /// An all-null column, as `PrimitiveArray::new_null` makes it or as nulls pushed one by
+    /// one: lengths around the hybrid-RLE runs (8 values) and the page boundaries, every
+    /// statistics choice, both page versions, compressed or not, the default page size and
+    /// small ones: the same pages as polars-parquet's.
+    #[test]
+    fn null_pages_equal_those_of_polars() {
+        let ty = f64_type(true);
+        let stats = [
+            StatisticsOptions::default(),
+            null_counts_only(),
+            no_statistics(),
+        ];
+        // The default page size holds 116 508 rows of nulls (9 bytes a row, by polars'
+        // estimate): the last two lengths are one page and two.
+        for n in [
+            1, 2, 3, 7, 8, 9, 15, 16, 17, 63, 64, 65, 1000, 116_508, 116_509,
+        ] {
+            let large = n > 1000;
+            let arrays = [
+                PrimitiveArray::<f64>::new_null(ArrowDataType::Float64, n).boxed(),
+                PrimitiveArray::<f64>::from(vec![None; n]).boxed(),
+            ];
+            for opts in option_grid(&stats, large, Some(64)) {
+                for array in &arrays {
+                    let mut columns =
+                        array_to_columns(array.clone(), ty.clone(), opts, &[Encoding::Plain])
+                            .unwrap();
+                    let want: Vec<Page> = columns.remove(0).map(|p| p.unwrap()).collect();
+                    let got = null_f64_pages(n, &ty, opts).unwrap();
+                    assert_same_pages(got, want, opts, &format!("n {n} {opts:?}"));
                 }
             }
         }
+        // Not covered: a required column, no rows.
+        let opts = WriteOptions {
+            statistics: StatisticsOptions::default(),
+            version: Version::V1,
+            compression: CompressionOptions::Uncompressed,
+            data_page_size: None,
+        };
+        assert!(null_f64_pages(3, &f64_type(false), opts).is_none());
+        assert!(null_f64_pages(0, &ty, opts).is_none());
     }
 
     /// Only zeros of both signs: the statistics' −0.0 minimum and +0.0 maximum, as polars'.

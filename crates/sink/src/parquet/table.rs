@@ -18,7 +18,7 @@ use polars_parquet::write::{
 
 use super::closer::{CloseJob, Closer, wait_until_closed};
 use super::pages::PageCompressor;
-use super::plain::{Uncompressed, f64_pages};
+use super::plain::{PlainPage, Uncompressed, f64_pages, null_f64_pages};
 use super::{ParquetCompression, ParquetOptions, SINK, codec, units_json};
 use crate::writeback::WritebackFile;
 use crate::{SinkError, StreamInfo};
@@ -170,6 +170,19 @@ impl Drop for Table {
     fn drop(&mut self) {
         self.discard_open();
     }
+}
+
+/// A column's pages made in `plain.rs`, compressed as polars' would be (or written as they
+/// are, uncompressed).
+fn plain_pages(
+    pages: Vec<PlainPage>,
+    compression: CompressionOptions,
+) -> Result<DynStreamingIterator<'static, CompressedPage, PolarsError>, PolarsError> {
+    if compression == CompressionOptions::Uncompressed {
+        return Ok(DynStreamingIterator::new(Uncompressed::new(pages)));
+    }
+    let pages = pages.into_iter().map(|p| Ok(p.into_page()));
+    compressed(DynIter::new(pages), compression)
 }
 
 fn part_name(i: usize) -> String {
@@ -434,15 +447,21 @@ impl Table {
             // and what that path hands back, go through polars with plain encoding:
             // polars' default would first estimate every column's cardinality to try a
             // dictionary, which never pays off for sampled signals.
+            // An all-null Float64 column's pages are only its definition levels, also made
+            // there, without polars' 8 MiB zeroed buffer.
+            let nulls = match &b {
+                ColBuf::Null(n) => Some(*n),
+                ColBuf::OptF64(v) if v.iter().all(Option::is_none) => Some(v.len()),
+                _ => None,
+            };
+            if let Some(pages) = nulls.and_then(|n| null_f64_pages(n, type_, *opts)) {
+                columns.push(plain_pages(pages, opts.compression));
+                continue;
+            }
             let array = match b {
                 ColBuf::F64(v) => match f64_pages(v, type_, *opts) {
-                    Ok(pages) if opts.compression == CompressionOptions::Uncompressed => {
-                        columns.push(Ok(DynStreamingIterator::new(Uncompressed::new(pages))));
-                        continue;
-                    }
                     Ok(pages) => {
-                        let pages = pages.into_iter().map(|p| Ok(p.into_page()));
-                        columns.push(compressed(DynIter::new(pages), opts.compression));
+                        columns.push(plain_pages(pages, opts.compression));
                         continue;
                     }
                     Err(v) => PrimitiveArray::from_vec(v).boxed(),
