@@ -99,8 +99,9 @@ enum Mode {
 /// to the disk, skipping the page cache; elsewhere, or once the file system refuses a
 /// direct write, buffered writes streamed out as they go ([`stream_out`]). The bytes are
 /// the same either way. Data is only sure to be in the file after
-/// [`WritebackFile::finish`] (a direct file keeps its unaligned tail until then; `flush`
-/// does not write it).
+/// [`WritebackFile::finish`] (a direct file keeps its buffer until it is full at its largest
+/// size, 1 MiB, and its unaligned tail until the end; `flush` does not write them). A file
+/// that never filled its buffer is written buffered by `finish`, for the fsync.
 pub(crate) struct WritebackFile {
     mode: Mode,
 }
@@ -157,11 +158,15 @@ impl WritebackFile {
         let s = match self.mode {
             #[cfg(target_os = "linux")]
             Mode::Direct(mut d) => {
-                // The aligned part direct, the unaligned tail buffered.
-                let aligned = d.len - d.len % DIRECT_ALIGN;
-                match d.write_out(aligned) {
-                    Ok(()) | Err(DirectError::Unsupported) => {}
-                    Err(DirectError::Io(e)) => return Err(e),
+                // The aligned part direct, the unaligned tail buffered; a file never written
+                // direct (one buffer or less) all buffered, for the fsync to write, off this
+                // thread, rather than waiting here for a direct write.
+                if d.written > 0 {
+                    let aligned = d.len - d.len % DIRECT_ALIGN;
+                    match d.write_out(aligned) {
+                        Ok(()) | Err(DirectError::Unsupported) => {}
+                        Err(DirectError::Io(e)) => return Err(e),
+                    }
                 }
                 d.into_streaming()?
             }
@@ -209,7 +214,7 @@ impl Write for WritebackFile {
 /// every common logical block size (512 B, 4 KiB).
 const DIRECT_ALIGN: usize = 4096;
 /// First and largest size of a direct-I/O file's buffer: a table that writes little keeps a
-/// small one; a response table grows to 1 MiB writes.
+/// small one and is written at its end; a response table grows to 1 MiB writes.
 const DIRECT_FIRST: usize = 64 << 10;
 const DIRECT_MAX: usize = 1 << 20;
 
@@ -366,10 +371,14 @@ impl DirectFile {
     }
 
     fn write(&mut self, buf: &[u8]) -> Result<usize, DirectError> {
+        // The buffer grows to its largest size before its first write: a file smaller than
+        // that never waits on a direct write (its bytes go out at `finish`, buffered, and
+        // the disk takes them at the fsync, off the writing thread).
         if self.len == self.cap {
-            self.write_out(self.len)?;
             if self.cap < DIRECT_MAX {
                 self.grow((self.cap * 2).min(DIRECT_MAX));
+            } else {
+                self.write_out(self.len)?;
             }
         }
         let n = buf.len().min(self.cap - self.len);
@@ -513,6 +522,35 @@ mod tests {
             let f = WritebackFile::create(&dir.path().join("part")).unwrap();
             assert!(!f.is_direct(), "tmpfs");
         }
+    }
+
+    /// Up to the largest buffer, nothing is written before `finish` (a small table's file
+    /// never waits on the disk while it is written, and `finish` writes it buffered); the
+    /// byte after it writes the buffer out whole, and the file still holds every byte.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_file_up_to_the_largest_buffer_is_written_at_its_end() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = pattern(DIRECT_MAX + 1);
+        let path = dir.path().join("small");
+        let mut f = WritebackFile::create(&path).unwrap();
+        if !f.is_direct() {
+            // Buffered writing on this file system.
+            return;
+        }
+        write_pieces(&mut f, &data[..DIRECT_MAX]);
+        let Mode::Direct(d) = &f.mode else {
+            unreachable!()
+        };
+        assert_eq!((d.written, d.len, d.cap), (0, DIRECT_MAX, DIRECT_MAX));
+        assert_eq!(std::fs::metadata(&path).unwrap().len(), 0);
+        write_pieces(&mut f, &data[DIRECT_MAX..]);
+        let Mode::Direct(d) = &f.mode else {
+            unreachable!()
+        };
+        assert_eq!((d.written, d.len), (DIRECT_MAX as u64, 1));
+        drop(f.finish().unwrap());
+        assert!(std::fs::read(&path).unwrap() == data);
     }
 
     /// A file system that refuses a direct write part-way: the rest goes on buffered, from
