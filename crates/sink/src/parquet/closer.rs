@@ -26,15 +26,53 @@ struct CloserState {
 /// Makes finished parts durable off the writing thread: fsync, rename into place, fsync
 /// the folder. A stream's end does not stall every other stream's writing for its four
 /// fsyncs, and the fsyncs of streams ending together overlap. A part is still only ever
-/// visible under its final name once complete on disk.
+/// visible under its final name once complete on disk. The threads are the process's
+/// ([`POOL`]), shared by every sink: a sink only counts its own parts.
 pub(super) struct Closer {
-    tx: Option<std::sync::mpsc::Sender<CloseJob>>,
     state: Arc<(Mutex<CloserState>, Condvar)>,
-    pub(super) threads: Vec<std::thread::JoinHandle<()>>,
 }
 
 /// Threads making parts durable (they mostly wait on the disk).
 const CLOSER_THREADS: usize = 4;
+
+/// A part handed to the pool, with the state of the closer that counts it.
+type Work = (CloseJob, Arc<(Mutex<CloserState>, Condvar)>);
+
+/// The process's closer threads, started with the first sink: an archive run's sinks (one
+/// per recording) would otherwise each start and join four threads. `None` when no thread
+/// could be started; parts are then made durable on the writing thread.
+static POOL: std::sync::LazyLock<Option<std::sync::mpsc::Sender<Work>>> =
+    std::sync::LazyLock::new(|| {
+        let (tx, rx) = std::sync::mpsc::channel::<Work>();
+        let rx = Arc::new(Mutex::new(rx));
+        let started = (0..CLOSER_THREADS)
+            .filter(|i| {
+                let rx = rx.clone();
+                std::thread::Builder::new()
+                    .name(format!("wheelvib-parquet-close-{i}"))
+                    .spawn(move || {
+                        loop {
+                            let work = match rx.lock() {
+                                Ok(guard) => guard.recv(),
+                                Err(_) => return,
+                            };
+                            let Ok((job, state)) = work else { return };
+                            let dir = job.dir.clone();
+                            let result = Closer::make_durable(job);
+                            closing_done(&dir);
+                            let (lock, cvar) = &*state;
+                            if let Ok(mut st) = lock.lock() {
+                                st.pending = st.pending.saturating_sub(1);
+                                st.done.push(result);
+                            }
+                            cvar.notify_all();
+                        }
+                    })
+                    .is_ok()
+            })
+            .count();
+        (started > 0).then_some(tx)
+    });
 
 /// Folders in which parts are still being made durable by this process (any sink), with
 /// how many: a table must not clean up its folder (removing `.inprogress` files of "a run
@@ -77,39 +115,8 @@ pub(super) fn wait_until_closed(dir: &Path) {
 
 impl Closer {
     pub(super) fn new() -> Self {
-        let (tx, rx) = std::sync::mpsc::channel::<CloseJob>();
-        let rx = Arc::new(Mutex::new(rx));
-        let state = Arc::new((Mutex::new(CloserState::default()), Condvar::new()));
-        let threads = (0..CLOSER_THREADS)
-            .filter_map(|i| {
-                let (rx, state) = (rx.clone(), state.clone());
-                std::thread::Builder::new()
-                    .name(format!("wheelvib-parquet-close-{i}"))
-                    .spawn(move || {
-                        loop {
-                            let job = match rx.lock() {
-                                Ok(guard) => guard.recv(),
-                                Err(_) => return,
-                            };
-                            let Ok(job) = job else { return };
-                            let dir = job.dir.clone();
-                            let result = Self::make_durable(job);
-                            closing_done(&dir);
-                            let (lock, cvar) = &*state;
-                            if let Ok(mut st) = lock.lock() {
-                                st.pending = st.pending.saturating_sub(1);
-                                st.done.push(result);
-                            }
-                            cvar.notify_all();
-                        }
-                    })
-                    .ok()
-            })
-            .collect();
         Self {
-            tx: Some(tx),
-            state,
-            threads,
+            state: Arc::new((Mutex::new(CloserState::default()), Condvar::new())),
         }
     }
 
@@ -123,33 +130,30 @@ impl Closer {
     /// Queues a part; without worker threads (spawn failed) it is made durable here.
     pub(super) fn submit(&self, job: CloseJob) -> Result<(), SinkError> {
         let (lock, _) = &*self.state;
-        match (&self.tx, self.threads.is_empty()) {
-            (Some(tx), false) => {
-                if let Ok(mut st) = lock.lock() {
-                    st.pending += 1;
-                }
-                closing_started(&job.dir);
-                tx.send(job).map_err(|e| {
-                    if let Ok(mut st) = lock.lock() {
-                        st.pending = st.pending.saturating_sub(1);
-                    }
-                    closing_done(&e.0.dir);
-                    SinkError::io(
-                        SINK,
-                        "hand over for fsync",
-                        &e.0.tmp,
-                        std::io::Error::other("closer stopped"),
-                    )
-                })
+        let Some(tx) = POOL.as_ref() else {
+            let r = Self::make_durable(job);
+            if let Ok(mut st) = lock.lock() {
+                st.done.push(r);
             }
-            _ => {
-                let r = Self::make_durable(job);
-                if let Ok(mut st) = lock.lock() {
-                    st.done.push(r);
-                }
-                Ok(())
-            }
+            return Ok(());
+        };
+        if let Ok(mut st) = lock.lock() {
+            st.pending += 1;
         }
+        closing_started(&job.dir);
+        tx.send((job, self.state.clone())).map_err(|e| {
+            if let Ok(mut st) = lock.lock() {
+                st.pending = st.pending.saturating_sub(1);
+            }
+            let job = &(e.0).0;
+            closing_done(&job.dir);
+            SinkError::io(
+                SINK,
+                "hand over for fsync",
+                &job.tmp,
+                std::io::Error::other("closer stopped"),
+            )
+        })
     }
 
     /// Results so far; with `wait`, after every queued part is done.
@@ -169,10 +173,9 @@ impl Closer {
 }
 
 impl Drop for Closer {
+    /// Waits for this closer's parts (as the sink's own threads were once joined): each is
+    /// in place, or removed, before the sink is gone.
     fn drop(&mut self) {
-        self.tx = None;
-        for t in self.threads.drain(..) {
-            let _ = t.join();
-        }
+        let _ = self.take(true);
     }
 }
