@@ -236,6 +236,28 @@ fn clear_stale(
     Ok(cleared)
 }
 
+/// A recording whose stream has ended, its sinks not yet finished (`run_batch`).
+struct Streamed {
+    index: usize,
+    /// Seconds from its start to the end of its stream.
+    stream_s: f64,
+    /// Its size, and the part of it the progress has counted.
+    bytes: u64,
+    bytes_seen: u64,
+    reason: Option<String>,
+    stamp: Stamp,
+    fan: FanOut,
+    result: Result<SimulateSummary, PipelineError>,
+}
+
+/// How `run_batch`'s first step left a recording.
+enum Begun {
+    /// Settled without a stream: up to date, or failed before it.
+    Report(RecordingReport),
+    /// Solved into its sinks; the sinks are still to be finished.
+    Streamed(Box<Streamed>),
+}
+
 /// How a batch runs.
 #[derive(Debug, Clone)]
 pub struct BatchSettings {
@@ -379,7 +401,10 @@ pub fn run_batch(
         .collect();
     let jobs = settings.jobs.clamp(1, recordings.len().max(1));
 
-    let one = |index: usize| -> RecordingReport {
+    // A recording runs in two steps: `begin` solves it into its sinks and ends the stream;
+    // `complete` finishes the sinks (waiting until every file is durable and in place) and
+    // reports it, on another thread, while the worker solves the next recording (below).
+    let begin = |index: usize| -> Begun {
         let rec = &recordings[index];
         let started = Instant::now();
         let bytes = sizes[index];
@@ -394,12 +419,12 @@ pub fn run_batch(
         let map_path = rec.map.as_deref().or(p.source.map.as_deref());
         let map = match crate::map_for(map_path, &rec.path) {
             Ok(m) => m,
-            Err(e) => return report(Outcome::Failed(e), None, Vec::new()),
+            Err(e) => return Begun::Report(report(Outcome::Failed(e), None, Vec::new())),
         };
         let events_path = rec.events.as_deref().or(p.source.events.as_deref());
         let events = match events_path.map(wheelvib_ingest::read_events).transpose() {
             Ok(e) => e.map(Arc::new),
-            Err(e) => return report(Outcome::Failed(e.into()), None, Vec::new()),
+            Err(e) => return Begun::Report(report(Outcome::Failed(e.into()), None, Vec::new())),
         };
         let stamp = (|| {
             let (fingerprint, size) = fingerprint(&rec.path)?;
@@ -421,17 +446,17 @@ pub fn run_batch(
         })();
         let stamp = match stamp {
             Ok(s) => s,
-            Err(e) => return report(Outcome::Failed(e), None, Vec::new()),
+            Err(e) => return Begun::Report(report(Outcome::Failed(e), None, Vec::new())),
         };
         let reason = if skippable {
             let segments = events_path.is_some() || !p.segments.detect.is_empty();
             match up_to_date(&out_dir, &rec.id, &parquet, &stamp, segments) {
                 Ok(None) => {
                     progress.bytes_done.fetch_add(bytes, Ordering::Relaxed);
-                    return report(Outcome::UpToDate, None, Vec::new());
+                    return Begun::Report(report(Outcome::UpToDate, None, Vec::new()));
                 }
                 Ok(Some(why)) => Some(why),
-                Err(e) => return report(Outcome::Failed(e), None, Vec::new()),
+                Err(e) => return Begun::Report(report(Outcome::Failed(e), None, Vec::new())),
             }
         } else {
             None
@@ -452,7 +477,7 @@ pub fn run_batch(
                     fan.add(s, policy);
                 }
             }
-            Err(e) => return report(Outcome::Failed(e), reason, Vec::new()),
+            Err(e) => return Begun::Report(report(Outcome::Failed(e), reason, Vec::new())),
         }
         let opts = StreamOptions {
             input: InputOptions {
@@ -487,6 +512,38 @@ pub fn run_batch(
                 }
             },
         );
+        Begun::Streamed(Box::new(Streamed {
+            index,
+            stream_s: started.elapsed().as_secs_f64(),
+            bytes,
+            bytes_seen,
+            reason,
+            stamp,
+            fan,
+            result,
+        }))
+    };
+    let complete = |s: Box<Streamed>| -> RecordingReport {
+        let Streamed {
+            index,
+            stream_s,
+            bytes,
+            bytes_seen,
+            reason,
+            stamp,
+            mut fan,
+            result,
+        } = *s;
+        let rec = &recordings[index];
+        let started = Instant::now();
+        let report = |outcome, reason, cleared| RecordingReport {
+            index,
+            outcome,
+            reason,
+            seconds: stream_s + started.elapsed().as_secs_f64(),
+            cleared,
+            notes: Vec::new(),
+        };
         // Every file of the recording is in place (or it failed) before it counts as done.
         let finished = fan.finish();
         progress
@@ -516,9 +573,55 @@ pub fn run_batch(
         }
     };
 
+    // What a worker does with a recording's report: counts it, shows it, keeps it.
+    let deliver = |r: RecordingReport| {
+        match &r.outcome {
+            Outcome::Failed(_) => {
+                progress.failed.fetch_add(1, Ordering::Relaxed);
+                progress.finished.fetch_add(1, Ordering::Relaxed);
+                if settings.fail_fast {
+                    stop.store(true, Ordering::Relaxed);
+                }
+            }
+            Outcome::UpToDate => {
+                progress.skipped.fetch_add(1, Ordering::Relaxed);
+                progress.finished.fetch_add(1, Ordering::Relaxed);
+            }
+            Outcome::Done(_) => {
+                progress.finished.fetch_add(1, Ordering::Relaxed);
+            }
+            Outcome::Interrupted | Outcome::NotStarted => {}
+        }
+        let i = r.index;
+        on_report(&recordings[i], &r);
+        if let Ok(mut slot) = slots[i].lock() {
+            *slot = Some(r);
+        }
+    };
+
     std::thread::scope(|scope| {
+        // Recordings whose streams have ended go to one thread that finishes their sinks
+        // (mostly waiting for the disk) and reports them, while the workers solve the next
+        // ones. A recording is reported as soon as its files are in place. With `fail_fast`
+        // each is finished by its worker, so that no recording starts after a failure; the
+        // channel holds at most one recording per worker.
+        let (to_complete, completing) = std::sync::mpsc::sync_channel::<Box<Streamed>>(jobs);
+        let (complete, deliver) = (&complete, &deliver);
+        let completer = std::thread::Builder::new()
+            .name("wheelvib-complete".into())
+            .spawn_scoped(scope, move || {
+                for s in completing {
+                    deliver(complete(s));
+                }
+            });
+        let to_complete = completer.is_ok().then_some(to_complete);
+        // The first recordings, read while the workers start (each asks for the one after).
+        for r in recordings.iter().take(jobs) {
+            inputs::read_ahead(&r.path);
+        }
         for w in 0..jobs {
-            let (next, stop, slots, one) = (&next, &stop, &slots, &one);
+            let (next, stop, begin) = (&next, &stop, &begin);
+            let to_complete = to_complete.clone();
             let spawned = std::thread::Builder::new()
                 .name(format!("wheelvib-job-{w}"))
                 .spawn_scoped(scope, move || {
@@ -530,27 +633,21 @@ pub fn run_batch(
                         if i >= recordings.len() {
                             return;
                         }
-                        let r = one(i);
-                        match &r.outcome {
-                            Outcome::Failed(_) => {
-                                progress.failed.fetch_add(1, Ordering::Relaxed);
-                                progress.finished.fetch_add(1, Ordering::Relaxed);
-                                if settings.fail_fast {
-                                    stop.store(true, Ordering::Relaxed);
-                                }
-                            }
-                            Outcome::UpToDate => {
-                                progress.skipped.fetch_add(1, Ordering::Relaxed);
-                                progress.finished.fetch_add(1, Ordering::Relaxed);
-                            }
-                            Outcome::Done(_) => {
-                                progress.finished.fetch_add(1, Ordering::Relaxed);
-                            }
-                            Outcome::Interrupted | Outcome::NotStarted => {}
+                        // The disk reads the next recording while this one is solved.
+                        if let Some(after) = recordings.get(i + 1) {
+                            inputs::read_ahead(&after.path);
                         }
-                        on_report(&recordings[i], &r);
-                        if let Ok(mut slot) = slots[i].lock() {
-                            *slot = Some(r);
+                        match begin(i) {
+                            Begun::Report(r) => deliver(r),
+                            Begun::Streamed(s) => match &to_complete {
+                                Some(tx) if !settings.fail_fast => {
+                                    // The completer only stops once every sender is gone.
+                                    if let Err(back) = tx.send(s) {
+                                        deliver(complete(back.0));
+                                    }
+                                }
+                                _ => deliver(complete(s)),
+                            },
                         }
                     }
                 });
@@ -559,6 +656,8 @@ pub fn run_batch(
                 continue;
             }
         }
+        // The workers hold the senders that are left: the completer ends after them.
+        drop(to_complete);
     });
     Ok(slots
         .into_iter()

@@ -440,6 +440,36 @@ pub fn check_unique(recordings: &[Recording]) -> Result<(), PipelineError> {
     Ok(())
 }
 
+/// Bytes of a recording [`read_ahead`] asks for: a whole archive file of the usual sizes,
+/// not all of a huge one.
+const READ_AHEAD_BYTES: i64 = 64 << 20;
+
+/// Asks the kernel to start reading the first [`READ_AHEAD_BYTES`] of `path` into the page
+/// cache now (`posix_fadvise(WILLNEED)`, Linux), so that the worker that takes it next finds
+/// it there instead of waiting on the disk while it hashes and decodes it. Advice only:
+/// nothing is read here, and an error only means no read-ahead.
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+pub(crate) fn read_ahead(path: &Path) {
+    use std::os::fd::AsRawFd;
+    let Ok(f) = std::fs::File::open(path) else {
+        return;
+    };
+    // SAFETY: the call reads its integer arguments only; the descriptor is owned by `f`,
+    // which outlives it.
+    unsafe {
+        let _ = libc::posix_fadvise(
+            f.as_raw_fd(),
+            0,
+            READ_AHEAD_BYTES,
+            libc::POSIX_FADV_WILLNEED,
+        );
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+pub(crate) fn read_ahead(_path: &Path) {}
+
 /// A file's fingerprint: `blake3:<hex>` of its bytes, and its size.
 pub fn fingerprint(path: &Path) -> Result<(String, u64), PipelineError> {
     let io = |source| wheelvib_ingest::IngestError::Io {
