@@ -241,8 +241,7 @@ struct Streamed {
     index: usize,
     /// Seconds from its start to the end of its stream.
     stream_s: f64,
-    /// Its size, and the part of it the progress has counted.
-    bytes: u64,
+    /// The part of its size the progress has counted.
     bytes_seen: u64,
     reason: Option<String>,
     stamp: Stamp,
@@ -515,7 +514,6 @@ pub fn run_batch(
         Begun::Streamed(Box::new(Streamed {
             index,
             stream_s: started.elapsed().as_secs_f64(),
-            bytes,
             bytes_seen,
             reason,
             stamp,
@@ -527,7 +525,6 @@ pub fn run_batch(
         let Streamed {
             index,
             stream_s,
-            bytes,
             bytes_seen,
             reason,
             stamp,
@@ -548,7 +545,7 @@ pub fn run_batch(
         let finished = fan.finish();
         progress
             .bytes_done
-            .fetch_add(bytes.saturating_sub(bytes_seen), Ordering::Relaxed);
+            .fetch_add(sizes[index].saturating_sub(bytes_seen), Ordering::Relaxed);
         let mut notes = Vec::new();
         let outcome = match (result, finished) {
             (Err(PipelineError::Interrupted), _) => Outcome::Interrupted,
@@ -615,7 +612,8 @@ pub fn run_batch(
                 }
             });
         let to_complete = completer.is_ok().then_some(to_complete);
-        // The first recordings, read while the workers start (each asks for the one after).
+        // The first recordings, read while the workers start; a worker taking recording i
+        // asks for i + jobs, the next one no worker has yet, so each is asked for once.
         for r in recordings.iter().take(jobs) {
             inputs::read_ahead(&r.path);
         }
@@ -633,8 +631,8 @@ pub fn run_batch(
                         if i >= recordings.len() {
                             return;
                         }
-                        // The disk reads the next recording while this one is solved.
-                        if let Some(after) = recordings.get(i + 1) {
+                        // The disk reads a recording ahead while this one is solved.
+                        if let Some(after) = recordings.get(i + jobs) {
                             inputs::read_ahead(&after.path);
                         }
                         match begin(i) {

@@ -443,12 +443,8 @@ impl Table {
             .zip(&self.parquet_fields)
             .zip(&self.col_opts)
         {
-            // A required Float64 column's pages borrow its values (`plain.rs`); the others,
-            // and what that path hands back, go through polars with plain encoding:
-            // polars' default would first estimate every column's cardinality to try a
-            // dictionary, which never pays off for sampled signals.
-            // An all-null Float64 column's pages are only its definition levels, also made
-            // there, without polars' 8 MiB zeroed buffer.
+            // An all-null Float64 column's pages are only its definition levels, made in
+            // `plain.rs` without polars' 8 MiB zeroed buffer.
             let nulls = match &b {
                 ColBuf::Null(n) => Some(*n),
                 ColBuf::OptF64(v) if v.iter().all(Option::is_none) => Some(v.len()),
@@ -458,6 +454,10 @@ impl Table {
                 columns.push(plain_pages(pages, opts.compression));
                 continue;
             }
+            // A required Float64 column's pages borrow its values (`plain.rs`); the others,
+            // and what that path hands back, go through polars with plain encoding:
+            // polars' default would first estimate every column's cardinality to try a
+            // dictionary, which never pays off for sampled signals.
             let array = match b {
                 ColBuf::F64(v) => match f64_pages(v, type_, *opts) {
                     Ok(pages) => {
